@@ -1,0 +1,216 @@
+//! Stage `collide`: no-time-counter (NTC) collisions in every layer (SPEC §2.3).
+//!
+//! In a layer holding N_c particles, with N̄_c = N/M the MEAN occupancy (a
+//! constant of the run, Bird's F_N), a pair collides in Δs with probability
+//! P_ij = π |g_ij| Δs / N̄_c. NTC draws
+//!
+//!   N_c (N_c − 1) π g_max Δs / (2 N̄_c) + remainder
+//!
+//! candidate pairs (the fractional part is carried to the next step), each
+//! accepted with probability |g|/g_max, where g_max is the layer's running upper
+//! bound of |g| (raised when a larger |g| is seen). An accepted pair gets an
+//! impact direction σ̂ with density ∝ ĝ·σ̂ on the hemisphere ĝ·σ̂ > 0
+//! (cos θ = √U, φ = 2πU′) and
+//!
+//!   v_i′ = v_i − ((1 + α)/2)(g·σ̂) σ̂,   v_j′ = v_j + ((1 + α)/2)(g·σ̂) σ̂,
+//!
+//! which conserves momentum and loses (1 − α²)(g·σ̂)²/4 of kinetic energy (m = 1).
+//!
+//! Random numbers: candidate c of layer l at step s in trajectory t reads
+//! block c of the streams (CollideSelect | CollideScatter, s, t, l).
+
+use crate::engine::Counters;
+use crate::rng::{self, Purpose, Stream};
+use std::f64::consts::{PI, TAU};
+
+/// The constants of one step's collide stage.
+#[derive(Clone, Copy, Debug)]
+pub struct CollideParams {
+    pub seed: u64,
+    pub step: u32,
+    pub traj: u32,
+    pub alpha: f64,
+    /// π Δs / (2 N̄_c): candidates = N_c (N_c − 1) g_max × this.
+    pub candidate_factor: f64,
+}
+
+impl CollideParams {
+    pub fn new(seed: u64, step: u32, traj: u32, alpha: f64, dt: f64, mean_per_cell: f64) -> Self {
+        CollideParams { seed, step, traj, alpha, candidate_factor: PI * dt / (2.0 * mean_per_cell) }
+    }
+}
+
+/// Velocities of the particles of one layer (contiguous slices).
+pub struct LayerVelocities<'a> {
+    pub vx: &'a mut [f64],
+    pub vy: &'a mut [f64],
+    pub vz: &'a mut [f64],
+}
+
+/// Collisions in every layer of one trajectory. `offsets` delimits the layers.
+pub fn collide(
+    vx: &mut [f64],
+    vy: &mut [f64],
+    vz: &mut [f64],
+    offsets: &[u32],
+    gmax: &mut [f64],
+    remainder: &mut [f64],
+    prm: &CollideParams,
+) -> Counters {
+    let mut c = Counters::default();
+    for l in 0..gmax.len() {
+        let (a, b) = (offsets[l] as usize, offsets[l + 1] as usize);
+        let layer = LayerVelocities { vx: &mut vx[a..b], vy: &mut vy[a..b], vz: &mut vz[a..b] };
+        collide_layer(layer, l as u32, &mut gmax[l], &mut remainder[l], prm, &mut c);
+    }
+    c
+}
+
+/// NTC in one layer; adds collisions, energy loss and g_max raises to `c`.
+pub fn collide_layer(
+    v: LayerVelocities<'_>,
+    layer: u32,
+    gmax: &mut f64,
+    remainder: &mut f64,
+    prm: &CollideParams,
+    c: &mut Counters,
+) {
+    let n = v.vx.len() as u32;
+    if n < 2 {
+        return;
+    }
+    let expected = (n as f64) * ((n - 1) as f64) * *gmax * prm.candidate_factor + *remainder;
+    let candidates = expected.floor();
+    *remainder = expected - candidates;
+    let candidates = candidates as u32;
+    assert!(candidates <= rng::MAX_BLOCK, "more than 2^24 candidates in one layer and step");
+    let select = Stream::new(prm.seed, Purpose::CollideSelect, prm.step, prm.traj, layer);
+    let scatter = Stream::new(prm.seed, Purpose::CollideScatter, prm.step, prm.traj, layer);
+    let half_1pa = 0.5 * (1.0 + prm.alpha);
+    let quarter_loss = 0.25 * (1.0 - prm.alpha * prm.alpha);
+    for k in 0..candidates {
+        let r = select.block(k);
+        let i = rng::index(r[0], n) as usize;
+        let mut j = rng::index(r[1], n - 1) as usize;
+        if j >= i {
+            j += 1;
+        }
+        let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
+        let gnorm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+        if gnorm > *gmax {
+            *gmax = gnorm;
+            c.gmax_raises += 1;
+        } else if rng::u01(r[2]) * *gmax >= gnorm {
+            continue;
+        }
+        let s = scatter.block(k);
+        let sigma = impact_direction(g, gnorm, rng::u01(s[0]), rng::u01(s[1]));
+        let gs = g[0] * sigma[0] + g[1] * sigma[1] + g[2] * sigma[2];
+        let d = half_1pa * gs;
+        v.vx[i] -= d * sigma[0];
+        v.vy[i] -= d * sigma[1];
+        v.vz[i] -= d * sigma[2];
+        v.vx[j] += d * sigma[0];
+        v.vy[j] += d * sigma[1];
+        v.vz[j] += d * sigma[2];
+        c.loss += quarter_loss * gs * gs;
+        c.collisions += 1;
+    }
+}
+
+/// Unit vector σ̂ with cos θ = √u (θ measured from ĝ) and azimuth φ = 2πu′:
+/// density ∝ ĝ·σ̂ on the hemisphere ĝ·σ̂ > 0.
+#[inline]
+pub fn impact_direction(g: [f64; 3], gnorm: f64, u: f64, uprime: f64) -> [f64; 3] {
+    let gh = [g[0] / gnorm, g[1] / gnorm, g[2] / gnorm];
+    let cos_t = u.sqrt();
+    let sin_t = (1.0 - u).sqrt();
+    let (sin_p, cos_p) = (TAU * uprime).sin_cos();
+    // Orthonormal e1, e2 ⊥ ĝ: e1 = (0, ĝz, −ĝy)/s with s = √(ĝy² + ĝz²), e2 = ĝ × e1.
+    let s = (gh[1] * gh[1] + gh[2] * gh[2]).sqrt();
+    let (e1, e2) = if s > 1e-8 {
+        let e1 = [0.0, gh[2] / s, -gh[1] / s];
+        let e2 = [
+            gh[1] * e1[2] - gh[2] * e1[1],
+            gh[2] * e1[0] - gh[0] * e1[2],
+            gh[0] * e1[1] - gh[1] * e1[0],
+        ];
+        (e1, e2)
+    } else {
+        ([0.0, 1.0, 0.0], [0.0, 0.0, 1.0])
+    };
+    let a = sin_t * cos_p;
+    let b = sin_t * sin_p;
+    [
+        cos_t * gh[0] + a * e1[0] + b * e2[0],
+        cos_t * gh[1] + a * e1[1] + b * e2[1],
+        cos_t * gh[2] + a * e1[2] + b * e2[2],
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Per-collision invariants: momentum to round-off, energy loss
+    /// (1 − α²)(g·σ̂)²/4, elastic collisions conserve energy.
+    #[test]
+    fn collision_invariants() {
+        for alpha in [1.0, 0.9, 0.5, 0.2] {
+            let mut vx = vec![0.3, -1.1, 0.7, 2.0];
+            let mut vy = vec![-0.4, 0.9, 0.1, -0.5];
+            let mut vz = vec![1.2, 0.05, -0.8, 0.3];
+            let ke = |vx: &[f64], vy: &[f64], vz: &[f64]| -> f64 {
+                (0..4).map(|i| 0.5 * (vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i])).sum()
+            };
+            let p0: [f64; 3] = [vx.iter().sum(), vy.iter().sum(), vz.iter().sum()];
+            let e0 = ke(&vx, &vy, &vz);
+            let mut gmax = 10.0;
+            let mut rem = 0.0;
+            // Many candidates in one call: 4·3·10·factor with factor = 1.
+            let prm = CollideParams { seed: 3, step: 1, traj: 0, alpha, candidate_factor: 1.0 };
+            let mut c = Counters::default();
+            let layer = LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz };
+            collide_layer(layer, 0, &mut gmax, &mut rem, &prm, &mut c);
+            assert!(c.collisions > 5);
+            let p1: [f64; 3] = [vx.iter().sum(), vy.iter().sum(), vz.iter().sum()];
+            for k in 0..3 {
+                assert!((p1[k] - p0[k]).abs() < 1e-13, "momentum {k}: {} vs {}", p1[k], p0[k]);
+            }
+            let e1 = ke(&vx, &vy, &vz);
+            assert!((e0 - e1 - c.loss).abs() < 1e-12 * e0, "alpha {alpha}: {e0} - {e1} != {}", c.loss);
+            if alpha == 1.0 {
+                assert_eq!(c.loss, 0.0);
+                assert!((e0 - e1).abs() < 1e-13);
+            } else {
+                assert!(c.loss > 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn single_collision_energy_loss_formula() {
+        let alpha = 0.7;
+        let g = [1.0, -0.5, 0.25];
+        let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) as f64;
+        let gn = gn.sqrt();
+        let s = impact_direction(g, gn, 0.37, 0.81);
+        let norm = s.iter().map(|x| x * x).sum::<f64>();
+        assert!((norm - 1.0).abs() < 1e-14);
+        let gs: f64 = (0..3).map(|k| g[k] * s[k]).sum();
+        assert!((gs - gn * 0.37f64.sqrt()).abs() < 1e-14);
+        // Two particles, v1 = g, v2 = 0.
+        let d = 0.5 * (1.0 + alpha) * gs;
+        let v1: Vec<f64> = (0..3).map(|k| g[k] - d * s[k]).collect();
+        let v2: Vec<f64> = (0..3).map(|k| d * s[k]).collect();
+        let e0 = 0.5 * gn * gn;
+        let e1 = 0.5 * (v1.iter().map(|x| x * x).sum::<f64>() + v2.iter().map(|x| x * x).sum::<f64>());
+        assert!((e0 - e1 - (1.0 - alpha * alpha) * gs * gs / 4.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn impact_direction_along_x_axis() {
+        let s = impact_direction([2.0, 0.0, 0.0], 2.0, 1.0, 0.3);
+        assert!((s[0] - 1.0).abs() < 1e-15);
+    }
+}

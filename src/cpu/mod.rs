@@ -1,0 +1,279 @@
+//! The CPU reference engine: f64, threads over trajectories.
+//!
+//! Each trajectory is an independent DSMC system of N particles stored as a
+//! structure of arrays sorted by layer. A step runs the stages of the
+//! [`Plan`] in order (SPEC §2):
+//!
+//! - Lie splitting: stream(Δs), bin, collide.
+//! - Strang splitting: stream(Δs/2), bin, collide, stream(Δs/2). The second
+//!   half flight of a step and the first half of the next are fused into one
+//!   stream(Δs), so the two splittings cost the same and differ only in where
+//!   the state is observed: a pending half flight is applied before a sample.
+//!
+//! Recentre runs every `recentre_every` steps. All random numbers come from
+//! [`crate::rng`] keyed by (seed, purpose, step, trajectory, layer or
+//! particle), so the result does not depend on the number of threads.
+
+mod bin;
+mod collide;
+mod recentre;
+mod sample;
+mod stream;
+
+pub use bin::{bin, layer_of};
+pub use collide::{CollideParams, LayerVelocities, collide, collide_layer, impact_direction};
+pub use recentre::recentre;
+pub use sample::sample;
+pub use stream::stream;
+
+use crate::engine::{Counters, Engine, TrajSample};
+use crate::plan::{Plan, Stage, StageTimes};
+use crate::rng::{self, Purpose, Stream};
+use crate::scene::{InitialDistribution, Setup, Splitting};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Particle coordinates of one trajectory, structure of arrays. Only x is
+/// stored: the layers are normal to x (and x is unused in a homogeneous cell).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Particles {
+    pub x: Vec<f64>,
+    pub vx: Vec<f64>,
+    pub vy: Vec<f64>,
+    pub vz: Vec<f64>,
+}
+
+impl Particles {
+    pub fn zeros(n: usize) -> Self {
+        Particles { x: vec![0.0; n], vx: vec![0.0; n], vy: vec![0.0; n], vz: vec![0.0; n] }
+    }
+    pub fn len(&self) -> usize {
+        self.vx.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.vx.is_empty()
+    }
+    /// Σ w²/2.
+    pub fn kinetic_energy(&self) -> f64 {
+        (0..self.len())
+            .map(|i| 0.5 * (self.vx[i] * self.vx[i] + self.vy[i] * self.vy[i] + self.vz[i] * self.vz[i]))
+            .sum()
+    }
+}
+
+/// The state of one trajectory.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Trajectory {
+    pub index: u32,
+    pub particles: Particles,
+    /// Layer l holds particles offsets[l]..offsets[l+1].
+    pub offsets: Vec<u32>,
+    /// Running upper bound of |g| per layer.
+    pub gmax: Vec<f64>,
+    /// Fractional NTC candidates carried to the next step, per layer.
+    pub remainder: Vec<f64>,
+    /// Kinetic energy, tracked through the step (exact at each sample).
+    pub energy: f64,
+    /// Strang splitting: the second half flight of the last step is pending.
+    pub pending_half: bool,
+    pub counters: Counters,
+    #[serde(skip)]
+    scratch: Particles,
+    #[serde(skip)]
+    counts: Vec<u32>,
+    #[serde(skip)]
+    times: StageTimes,
+}
+
+/// Initial |g|_max of a layer: 5 standard deviations of one component of g.
+pub fn initial_gmax(temperature: f64) -> f64 {
+    5.0 * (2.0 * 2.0 * temperature).sqrt()
+}
+
+impl Trajectory {
+    /// Initial state: velocities from the scene's distribution at T0 with the
+    /// centre-of-mass velocity removed, positions uniform on [0, L_x).
+    pub fn new(s: &Setup, index: u32) -> Self {
+        let n = s.particles as usize;
+        let m = s.layers as usize;
+        let mut p = Particles::zeros(n);
+        let sd = s.initial_temperature.sqrt();
+        for i in 0..n {
+            let r = Stream::new(s.seed, Purpose::InitVelocity, 0, index, i as u32).block(0);
+            let v = match s.initial_distribution {
+                InitialDistribution::Maxwellian => {
+                    let (a, b) = rng::normal_pair(r[0], r[1]);
+                    let (c, _) = rng::normal_pair(r[2], r[3]);
+                    [a * sd, b * sd, c * sd]
+                }
+                InitialDistribution::Shell => {
+                    let speed = (3.0 * s.initial_temperature).sqrt();
+                    let ct = 2.0 * rng::u01(r[0]) - 1.0;
+                    let st = (1.0 - ct * ct).sqrt();
+                    let (sp, cp) = (std::f64::consts::TAU * rng::u01(r[1])).sin_cos();
+                    [speed * st * cp, speed * st * sp, speed * ct]
+                }
+            };
+            p.vx[i] = v[0];
+            p.vy[i] = v[1];
+            p.vz[i] = v[2];
+            if s.is_layered() {
+                let u = Stream::new(s.seed, Purpose::InitPosition, 0, index, i as u32).block(0);
+                p.x[i] = rng::u01(u[0]) * s.length;
+            }
+        }
+        recentre(&mut p);
+        let mut t = Trajectory {
+            index,
+            energy: p.kinetic_energy(),
+            scratch: Particles::zeros(n),
+            particles: p,
+            offsets: {
+                let mut o = vec![n as u32; m + 1];
+                o[0] = 0;
+                o
+            },
+            gmax: vec![initial_gmax(s.initial_temperature); m],
+            remainder: vec![0.0; m],
+            pending_half: false,
+            counters: Counters::default(),
+            counts: vec![0; m],
+            times: StageTimes::default(),
+        };
+        if s.is_layered() {
+            bin(&mut t.particles, &mut t.scratch, &mut t.offsets, &mut t.counts, 1.0 / s.layer_width);
+        }
+        t
+    }
+
+    /// Restores the scratch buffers after deserialisation.
+    pub fn restore_scratch(&mut self) {
+        self.scratch = Particles::zeros(self.particles.len());
+        self.counts = vec![0; self.gmax.len()];
+    }
+
+    fn flight(&mut self, plan: &Plan, s: &Setup, tau: f64) {
+        if let Some(f) = plan.flight {
+            let t = Instant::now();
+            self.energy *= stream(&mut self.particles, f, tau, s.gamma, s.length);
+            self.times.add(Stage::Stream, t.elapsed());
+        }
+    }
+
+    /// Applies a pending Strang half flight, so the state is at a whole step.
+    pub fn synchronise(&mut self, plan: &Plan, s: &Setup) {
+        if self.pending_half {
+            self.flight(plan, s, 0.5 * s.time_step);
+            self.pending_half = false;
+        }
+    }
+
+    /// Step number `step` (0-based) of this trajectory.
+    pub fn step(&mut self, plan: &Plan, s: &Setup, step: u64) {
+        let dt = s.time_step;
+        let tau = match (plan.splitting, self.pending_half) {
+            (Splitting::Lie, _) | (Splitting::Strang, true) => dt,
+            (Splitting::Strang, false) => 0.5 * dt,
+        };
+        self.flight(plan, s, tau);
+        if plan.runs(Stage::Bin) {
+            let t = Instant::now();
+            let inv_dx = 1.0 / s.layer_width;
+            self.counters.multi_layer_crossings +=
+                bin(&mut self.particles, &mut self.scratch, &mut self.offsets, &mut self.counts, inv_dx);
+            self.times.add(Stage::Bin, t.elapsed());
+        }
+        let t = Instant::now();
+        let prm = CollideParams::new(s.seed, step as u32, self.index, s.alpha, dt, s.mean_per_cell);
+        let e = self.energy;
+        let vt = (4.0 * e / (3.0 * s.particles as f64)).sqrt();
+        let p = &mut self.particles;
+        let c = collide(&mut p.vx, &mut p.vy, &mut p.vz, &self.offsets, &mut self.gmax, &mut self.remainder, &prm);
+        self.energy -= c.loss;
+        self.counters.add(&Counters {
+            energy_time: e * dt,
+            energy_speed_time: e * vt * dt,
+            speed_time: vt * dt,
+            ..c
+        });
+        self.times.add(Stage::Collide, t.elapsed());
+        self.pending_half = plan.splitting == Splitting::Strang;
+        if plan.recentre_every > 0 && (step + 1) % plan.recentre_every == 0 {
+            let t = Instant::now();
+            self.energy -= recentre(&mut self.particles);
+            self.times.add(Stage::Recentre, t.elapsed());
+        }
+    }
+
+    /// Reduces the (synchronised) state and resets the counters.
+    pub fn sample(&mut self, plan: &Plan, s: &Setup) -> TrajSample {
+        self.synchronise(plan, s);
+        let t = Instant::now();
+        let mut out = sample(&self.particles, &self.offsets, &plan.sample);
+        self.energy = out.energy;
+        out.counters = std::mem::take(&mut self.counters);
+        self.times.add(Stage::Sample, t.elapsed());
+        out
+    }
+}
+
+/// The CPU engine: all trajectories, advanced in parallel.
+pub struct CpuEngine {
+    pub setup: Setup,
+    pub plan: Plan,
+    pub trajectories: Vec<Trajectory>,
+    pub step: u64,
+    pool: rayon::ThreadPool,
+}
+
+impl CpuEngine {
+    pub fn new(setup: &Setup, plan: &Plan) -> anyhow::Result<Self> {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(setup.threads).build()?;
+        let trajectories = pool.install(|| {
+            (0..setup.trajectories).into_par_iter().map(|i| Trajectory::new(setup, i)).collect()
+        });
+        Ok(CpuEngine { setup: setup.clone(), plan: plan.clone(), trajectories, step: 0, pool })
+    }
+
+    /// Worker threads in use.
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+}
+
+impl Engine for CpuEngine {
+    fn name(&self) -> String {
+        "cpu".into()
+    }
+
+    fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    fn advance(&mut self, steps: u64) -> anyhow::Result<()> {
+        let (plan, s, first) = (&self.plan, &self.setup, self.step);
+        self.pool.install(|| {
+            self.trajectories.par_iter_mut().for_each(|t| {
+                for k in first..first + steps {
+                    t.step(plan, s, k);
+                }
+            })
+        });
+        self.step += steps;
+        Ok(())
+    }
+
+    fn sample(&mut self) -> anyhow::Result<Vec<TrajSample>> {
+        let (plan, s) = (&self.plan, &self.setup);
+        Ok(self.pool.install(|| self.trajectories.par_iter_mut().map(|t| t.sample(plan, s)).collect()))
+    }
+
+    fn stage_times(&self) -> StageTimes {
+        let mut all = StageTimes::default();
+        for t in &self.trajectories {
+            all.merge(&t.times);
+        }
+        all
+    }
+}

@@ -1,0 +1,50 @@
+//! Stage `sample`: the reductions a scene asks for, over one trajectory
+//! (SPEC §4). Totals are accumulated in f64.
+//!
+//! - E = Σ w²/2 and P = Σ w, always;
+//! - Σ c², Σ c⁴ with c = w − P/N, when moments are sampled;
+//! - per layer: count, Σ w, Σ w²/2, when profiles or modes are sampled (the
+//!   layer assignment is that of the last binning).
+
+use super::Particles;
+use crate::engine::{LayerSums, TrajSample};
+use crate::plan::SampleSpec;
+
+pub fn sample(p: &Particles, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
+    let mut s = TrajSample::default();
+    let n = p.vx.len();
+    for i in 0..n {
+        let (a, b, c) = (p.vx[i], p.vy[i], p.vz[i]);
+        s.momentum[0] += a;
+        s.momentum[1] += b;
+        s.momentum[2] += c;
+        s.energy += 0.5 * (a * a + b * b + c * c);
+    }
+    if spec.moments {
+        let w = s.momentum.map(|q| q / n as f64);
+        for i in 0..n {
+            let (a, b, c) = (p.vx[i] - w[0], p.vy[i] - w[1], p.vz[i] - w[2]);
+            let c2 = a * a + b * b + c * c;
+            s.c2 += c2;
+            s.c4 += c2 * c2;
+        }
+    }
+    if spec.layer_sums {
+        let m = offsets.len() - 1;
+        s.layers = (0..m)
+            .map(|l| {
+                let mut ls = LayerSums::default();
+                for i in offsets[l] as usize..offsets[l + 1] as usize {
+                    let (a, b, c) = (p.vx[i], p.vy[i], p.vz[i]);
+                    ls.count += 1.0;
+                    ls.momentum[0] += a;
+                    ls.momentum[1] += b;
+                    ls.momentum[2] += c;
+                    ls.kinetic += 0.5 * (a * a + b * b + c * c);
+                }
+                ls
+            })
+            .collect();
+    }
+    s
+}

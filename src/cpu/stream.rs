@@ -1,0 +1,84 @@
+//! Stage `stream`: free flight over a time τ (SPEC §2.1, §3).
+//!
+//! In the steady representation the velocities grow between collisions,
+//! dw/ds = γ w, and the flight is integrated exactly:
+//!
+//!   w ← w e^{γτ},   x ← x + w (e^{γτ} − 1)/γ,
+//!
+//! followed by the periodic wrap x ∈ [0, L_x). In the cooling representation
+//! γ = 0 and x ← x + w τ. Only x is kept: the layers are normal to x.
+
+use super::Particles;
+use crate::plan::Flight;
+
+/// Advances all particles of one trajectory by τ and returns the factor by
+/// which the kinetic energy was multiplied (e^{2γτ}).
+pub fn stream(p: &mut Particles, flight: Flight, tau: f64, gamma: f64, length: f64) -> f64 {
+    let growth = (gamma * tau).exp();
+    // (e^{γτ} − 1)/γ, → τ as γ → 0 (expm1 keeps it accurate for small γτ).
+    let drift = if gamma > 0.0 { (gamma * tau).exp_m1() / gamma } else { tau };
+    match flight {
+        Flight::GrowOnly => {
+            for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
+                v.iter_mut().for_each(|w| *w *= growth);
+            }
+        }
+        Flight::MoveOnly => move_x(&mut p.x, &p.vx, drift, length),
+        Flight::MoveAndGrow => {
+            move_x(&mut p.x, &p.vx, drift, length);
+            for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
+                v.iter_mut().for_each(|w| *w *= growth);
+            }
+        }
+    }
+    match flight {
+        Flight::MoveOnly => 1.0,
+        _ => growth * growth,
+    }
+}
+
+#[inline]
+fn move_x(x: &mut [f64], vx: &[f64], drift: f64, length: f64) {
+    for (x, &w) in x.iter_mut().zip(vx) {
+        let mut y = *x + w * drift;
+        // Periodic wrap; the loop form is exact for any displacement and
+        // costs one compare in the usual case |w drift| < L.
+        if !(0.0..length).contains(&y) {
+            y = y.rem_euclid(length);
+            if y >= length {
+                y = 0.0;
+            }
+        }
+        *x = y;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exact_flight_matches_integration() {
+        let mut p = Particles {
+            x: vec![0.5, 4.9],
+            vx: vec![1.0, 2.0],
+            vy: vec![0.0, -1.0],
+            vz: vec![0.3, 0.0],
+        };
+        let (g, tau, l) = (0.3, 0.1, 5.0);
+        let f = stream(&mut p, Flight::MoveAndGrow, tau, g, l);
+        assert!((f - (2.0 * g * tau as f64).exp()).abs() < 1e-15);
+        // ∫0^τ w0 e^{γs} ds = w0 (e^{γτ} − 1)/γ
+        let d = ((g * tau).exp() - 1.0) / g;
+        assert!((p.x[0] - (0.5 + d)).abs() < 1e-14);
+        assert!((p.x[1] - (4.9 + 2.0 * d - 5.0)).abs() < 1e-14, "wrapped: {}", p.x[1]);
+        assert!((p.vy[1] + (g * tau).exp()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn wrap_handles_many_periods() {
+        let mut p = Particles { x: vec![0.1], vx: vec![-23.0], vy: vec![0.0], vz: vec![0.0] };
+        stream(&mut p, Flight::MoveOnly, 1.0, 0.0, 1.0);
+        assert!((p.x[0] - 0.1).abs() < 1e-12 && (0.0..1.0).contains(&p.x[0]));
+    }
+}

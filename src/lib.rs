@@ -1,0 +1,23 @@
+//! granwgpu: Direct Simulation Monte Carlo of dilute granular gases of smooth
+//! inelastic hard spheres, in the homogeneous cooling state and near its
+//! clustering (shear) instability; a reproduction of Brey and Ruiz-Montero,
+//! "Average energy and fluctuations of a granular gas in the threshold of the
+//! clustering instability".
+//!
+//! Entry point: [`Simulation::new`] from a [`Scene`], then
+//! [`Simulation::run`]. Physics and units: `SPEC.md` (lengths in
+//! ℓ0 = 1/(nσ²), velocities in v_h = (2T_h/m)^{1/2}, m = 1, T_h = 1/2).
+
+pub mod cpu;
+pub mod engine;
+pub mod observe;
+pub mod plan;
+pub mod report;
+pub mod rng;
+pub mod scene;
+pub mod simulation;
+pub mod stats;
+pub mod theory;
+
+pub use scene::{Scene, Setup};
+pub use simulation::{Backend, RunOptions, Simulation};

@@ -1,0 +1,160 @@
+//! The `granwgpu` command line: clap only; the work is in the library.
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use granwgpu::theory::TheoryRow;
+use granwgpu::{Backend, RunOptions, Scene, Simulation, report};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+#[derive(Parser)]
+#[command(name = "granwgpu", version, about = "DSMC of dilute granular gases near the clustering instability")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// First-Sonine theory: a2, ζ*, η*, L_c, k_c, A_ε, A_σ (SPEC §5).
+    Theory {
+        /// Coefficient(s) of restitution; default: the paper's five.
+        #[arg(long = "alpha")]
+        alpha: Vec<f64>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run a scene and write DIR/summary.json, DIR/timeseries.csv (and profiles.csv).
+    Run {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+        backend: Backend,
+        /// Output folder; default: out/<scene name>.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a scene field, e.g. --set run.trajectories=16 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Override run.seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Override run.threads (0 = all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+}
+
+fn main() {
+    if let Err(e) = real_main() {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn real_main() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Theory { alpha, json } => theory(alpha, json),
+        Command::Run { scene, backend, out, mut set, seed, threads, quiet } => {
+            if let Some(s) = seed {
+                set.push(format!("run.seed={s}"));
+            }
+            if let Some(t) = threads {
+                set.push(format!("run.threads={t}"));
+            }
+            run(scene, backend, out, set, quiet)
+        }
+    }
+}
+
+fn theory(mut alphas: Vec<f64>, json: bool) -> anyhow::Result<()> {
+    if alphas.is_empty() {
+        alphas = vec![0.95, 0.90, 0.85, 0.80, 0.75];
+    }
+    for a in &alphas {
+        if !(*a > 0.0 && *a <= 1.0) {
+            anyhow::bail!("--alpha {a}: the coefficient of restitution must lie in (0, 1]");
+        }
+    }
+    let rows: Vec<TheoryRow> = alphas.iter().map(|a| TheoryRow::new(*a)).collect();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!("first-Sonine theory, units l0 = 1/(n sigma^2), v_h = (2 T_h/m)^(1/2); A_eps, A_sigma for N_x = 2500");
+    println!(
+        "{:>6} {:>10} {:>9} {:>9} {:>9} {:>7} {:>7} {:>10} {:>10}",
+        "alpha", "a2", "zeta*", "nu*", "eta*", "L_c", "k_c", "A_eps", "A_sigma"
+    );
+    for r in rows {
+        println!(
+            "{:>6} {:>10.6} {:>9.6} {:>9.6} {:>9.6} {:>7.2} {:>7.4} {:>10.3e} {:>10.3e}",
+            r.alpha,
+            r.a2,
+            r.zeta_star,
+            r.collision_frequency,
+            r.eta_star,
+            r.critical_length,
+            r.critical_wavenumber,
+            r.a_epsilon,
+            r.a_sigma
+        );
+    }
+    Ok(())
+}
+
+fn run(path: PathBuf, backend: Backend, out: Option<PathBuf>, set: Vec<String>, quiet: bool) -> anyhow::Result<()> {
+    let scene = Scene::load(&path, &set)?;
+    let mut sim = Simulation::new(&scene, backend)?;
+    for n in &sim.notes {
+        eprintln!("{n}");
+    }
+    for w in &sim.setup.warnings {
+        eprintln!("warning: {w}");
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(&sim.setup.name));
+    // Fail now, not after hours, if the output folder cannot be written.
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("cannot create the output folder {}: choose another --out", out.display()))?;
+    let probe = out.join(".granwgpu-write-test");
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("the output folder {} is not writable: choose another --out", out.display()))?;
+    let _ = std::fs::remove_file(&probe);
+
+    let flag = Arc::new(AtomicBool::new(false));
+    {
+        let f = flag.clone();
+        ctrlc::set_handler(move || {
+            if f.swap(true, Ordering::SeqCst) {
+                eprintln!("second Ctrl-C: exiting without writing results");
+                std::process::exit(130);
+            }
+            eprintln!("Ctrl-C: stopping after the current chunk and writing what was sampled");
+        })
+        .context("cannot install the Ctrl-C handler")?;
+    }
+    let s = &sim.setup;
+    eprintln!(
+        "running {} on {:?}: {} steps ({} to equilibrate) x {} trajectories x {} particles",
+        s.name,
+        backend,
+        s.total_steps(),
+        s.equilibrate_steps,
+        s.trajectories,
+        s.particles
+    );
+    let opts = RunOptions { progress: !quiet, interrupt: Some(flag) };
+    let outcome = sim.run(&opts)?;
+    report::write(&out, &scene, &sim.setup, &outcome, sim.series(), &sim.notes)?;
+    print!("{}", report::human(&sim.setup, &outcome));
+    println!("wrote {}", out.join("summary.json").display());
+    if outcome.interrupted {
+        std::process::exit(130);
+    }
+    Ok(())
+}

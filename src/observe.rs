@@ -1,0 +1,462 @@
+//! Observables (SPEC §4) accumulated from the engine's samples, with standard
+//! errors.
+//!
+//! During equilibration only the time series is kept. During sampling every
+//! sample adds its sums to a block: one block per trajectory when there are
+//! several (they are independent), or one of [`SINGLE_TRAJECTORY_BATCHES`]
+//! consecutive batches of a lone trajectory (batch means; the correlation time
+//! is measured and the report warns when a batch is not much longer). Every
+//! observable is a function of the pooled block sums and gets its error by the
+//! jackknife ([`crate::stats::jackknife`]).
+//!
+//! Definitions (m = 1, e = E/N per particle, W = P/N):
+//! - temperature T = (2/3)(E − |P|²/2N)/N;
+//! - ε = ⟨E⟩/E_h − 1, E_h = (3/2) N T_h;
+//! - σ_E² = ⟨(E − ⟨E⟩)²⟩/⟨E⟩² over times and trajectories (SPEC §4: ⟨E⟩², not ⟨E⟩);
+//! - a2 = (3/5)⟨c⁴⟩/⟨c²⟩² − 1 from ensemble-averaged moments;
+//! - ζ* = Σ loss / Σ E v_T Δs, ν* = 2 Σ collisions / (N Σ v_T Δs) (see [`Counters`]);
+//! - ω_k⊥ = (L_x/N) Σ_l (P_y,l, P_z,l) e^{−i k x_l}, x_l the layer centre, so that
+//!   an elastic gas has ⟨|ω_k⊥|²⟩ = Λ_x²/N and the paper's Eq. (2.17) applies;
+//! - profiles per layer: density n_l/N̄_c, flow u_l = ⟨P_l⟩/⟨n_l⟩, temperature
+//!   (2/3)(⟨K_l⟩ − |⟨P_l⟩|²/2⟨n_l⟩)/⟨n_l⟩ from time-averaged sums.
+
+use crate::engine::{Counters, TrajSample};
+use crate::scene::{Representation, Setup};
+use crate::stats::{self, Estimate};
+use crate::theory;
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Batches of a single trajectory's sampling window.
+pub const SINGLE_TRAJECTORY_BATCHES: usize = 20;
+
+// Layout of a block's sum vector.
+const S_N: usize = 0;
+const S_E: usize = 1;
+const S_E2: usize = 2;
+const S_C2: usize = 3;
+const S_C4: usize = 4;
+const S_T: usize = 5;
+const S_LOSS: usize = 6;
+const S_ET: usize = 7;
+const S_EVT: usize = 8;
+const S_COLL: usize = 9;
+const S_VT: usize = 10;
+const S_MODES: usize = 11;
+
+/// Which part of the run a sample belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Phase {
+    Equilibrate,
+    Sample,
+}
+
+/// One row of the time series: ensemble statistics at one sample time.
+#[derive(Clone, Debug, Serialize)]
+pub struct SeriesRow {
+    pub step: u64,
+    pub time: f64,
+    pub phase: Phase,
+    /// Measured collisions per particle since the start, ensemble mean.
+    pub collisions_per_particle: f64,
+    pub energy_per_particle: Estimate,
+    pub temperature: Estimate,
+    pub epsilon: Estimate,
+    /// Pooled over the trajectories of this sample (NaN if not sampled).
+    pub a2: f64,
+    /// ⟨|ω_k⊥|²⟩ at k_min (NaN if modes are not sampled).
+    pub mode1_power: f64,
+    /// Largest |P|/(N v_T) over the trajectories.
+    pub max_momentum: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ModeResult {
+    pub n: u32,
+    pub k: f64,
+    /// ⟨|ω_k⊥|²⟩, both transverse components.
+    pub power: Estimate,
+    /// Eq. (2.17) of the paper with first-Sonine η*, ζ*; None if unstable.
+    pub theory: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ProfileRow {
+    pub layer: u32,
+    pub x: f64,
+    pub density: Estimate,
+    pub flow: [Estimate; 3],
+    pub temperature: Estimate,
+}
+
+/// Haff's law fit of a cooling run: T(t)^{-1/2} = T(0)^{-1/2} (1 + ζ(0) t/2),
+/// whose slope is ζ*/√2 in the paper's units.
+#[derive(Clone, Debug, Serialize)]
+pub struct HaffFit {
+    /// ζ* from the slope, mean and error over trajectories.
+    pub zeta_star: Estimate,
+    /// Largest |T − T_Haff|/T_Haff of the ensemble mean over the sampled window.
+    pub max_relative_deviation: f64,
+}
+
+/// Everything a finished (or interrupted) run reports.
+#[derive(Clone, Debug, Serialize)]
+pub struct Results {
+    pub samples: u64,
+    pub observables: BTreeMap<String, Estimate>,
+    pub modes: Vec<ModeResult>,
+    #[serde(skip)]
+    pub profiles: Vec<ProfileRow>,
+    pub haff: Option<HaffFit>,
+    /// Integrated autocorrelation time of E, in samples (None if it could not
+    /// be measured from the series).
+    pub energy_correlation_samples: Option<f64>,
+    /// How the errors were obtained.
+    pub error_method: String,
+    /// Largest |P|/(N v_T) seen in any trajectory at any sample.
+    pub max_momentum: f64,
+    /// Measured collisions per particle over the whole run (ensemble mean).
+    pub collisions_per_particle: f64,
+    pub totals: Counters,
+    pub warnings: Vec<String>,
+}
+
+/// Accumulates samples into time series and blocks.
+pub struct Observer {
+    s: Setup,
+    batches: usize,
+    expected_samples: u64,
+    sample_index: u64,
+    blocks: Vec<Vec<f64>>,
+    /// Per trajectory: (time, T) in the sampling window.
+    series: Vec<Vec<(f64, f64)>>,
+    pub rows: Vec<SeriesRow>,
+    cumulative_collisions: Vec<u64>,
+    max_momentum: f64,
+    totals: Counters,
+    /// cos and sin of k_n x_l per mode n and layer l.
+    phases: Vec<Vec<(f64, f64)>>,
+}
+
+impl Observer {
+    pub fn new(s: &Setup) -> Self {
+        let nt = s.trajectories as usize;
+        let batches = if nt == 1 { SINGLE_TRAJECTORY_BATCHES } else { 1 };
+        let len = S_MODES + s.modes as usize + if s.profiles { 5 * s.layers as usize } else { 0 };
+        let phases = (1..=s.modes)
+            .map(|n| {
+                let k = std::f64::consts::TAU * n as f64 / s.length;
+                (0..s.layers)
+                    .map(|l| {
+                        let x = (l as f64 + 0.5) * s.layer_width;
+                        ((k * x).cos(), (k * x).sin())
+                    })
+                    .collect()
+            })
+            .collect();
+        Observer {
+            s: s.clone(),
+            batches,
+            expected_samples: (s.sample_steps / s.sample_every).max(1),
+            sample_index: 0,
+            blocks: vec![vec![0.0; len]; nt * batches],
+            series: vec![Vec::new(); nt],
+            rows: Vec::new(),
+            cumulative_collisions: vec![0; nt],
+            max_momentum: 0.0,
+            totals: Counters::default(),
+            phases,
+        }
+    }
+
+    fn mode_powers(&self, t: &TrajSample) -> Vec<f64> {
+        let scale = self.s.length / self.s.particles as f64;
+        self.phases
+            .iter()
+            .map(|ph| {
+                let (mut yr, mut yi, mut zr, mut zi) = (0.0, 0.0, 0.0, 0.0);
+                for (ls, (c, s)) in t.layers.iter().zip(ph) {
+                    // e^{−ikx} = cos − i sin
+                    yr += ls.momentum[1] * c;
+                    yi -= ls.momentum[1] * s;
+                    zr += ls.momentum[2] * c;
+                    zi -= ls.momentum[2] * s;
+                }
+                scale * scale * (yr * yr + yi * yi + zr * zr + zi * zi)
+            })
+            .collect()
+    }
+
+    /// Records one sample of every trajectory, taken at `step`.
+    pub fn record(&mut self, step: u64, phase: Phase, samples: &[TrajSample]) {
+        let n = self.s.particles as f64;
+        let time = step as f64 * self.s.time_step;
+        let e_h = 1.5 * self.s.reference_temperature;
+        let nt = samples.len() as f64;
+        let (mut se, mut se2, mut st, mut st2, mut c2, mut c4, mut w1, mut pmax) =
+            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0f64);
+        let batch = ((self.sample_index as usize * self.batches) / self.expected_samples as usize).min(self.batches - 1);
+        for (j, t) in samples.iter().enumerate() {
+            let e = t.energy / n;
+            let p2 = t.momentum.iter().map(|p| p * p).sum::<f64>();
+            let temp = (2.0 / 3.0) * (t.energy - p2 / (2.0 * n)) / n;
+            let vt = (2.0 * temp).sqrt();
+            pmax = pmax.max(p2.sqrt() / (n * vt));
+            se += e;
+            se2 += e * e;
+            st += temp;
+            st2 += temp * temp;
+            c2 += t.c2 / n;
+            c4 += t.c4 / n;
+            self.cumulative_collisions[j] += t.counters.collisions;
+            self.totals.add(&t.counters);
+            let modes = if self.s.modes > 0 { self.mode_powers(t) } else { Vec::new() };
+            if let Some(m) = modes.first() {
+                w1 += m;
+            }
+            if phase == Phase::Sample {
+                self.series[j].push((time, temp));
+                let b = &mut self.blocks[j * self.batches + batch];
+                b[S_N] += 1.0;
+                b[S_E] += e;
+                b[S_E2] += e * e;
+                b[S_C2] += t.c2 / n;
+                b[S_C4] += t.c4 / n;
+                b[S_T] += temp;
+                let c = &t.counters;
+                b[S_LOSS] += c.loss;
+                b[S_ET] += c.energy_time;
+                b[S_EVT] += c.energy_speed_time;
+                b[S_COLL] += c.collisions as f64;
+                b[S_VT] += c.speed_time;
+                for (k, m) in modes.iter().enumerate() {
+                    b[S_MODES + k] += m;
+                }
+                if self.s.profiles {
+                    let off = S_MODES + self.s.modes as usize;
+                    for (l, ls) in t.layers.iter().enumerate() {
+                        let q = &mut b[off + 5 * l..off + 5 * l + 5];
+                        q[0] += ls.count;
+                        q[1] += ls.momentum[0];
+                        q[2] += ls.momentum[1];
+                        q[3] += ls.momentum[2];
+                        q[4] += ls.kinetic;
+                    }
+                }
+            }
+        }
+        if phase == Phase::Sample {
+            self.sample_index += 1;
+        }
+        self.max_momentum = self.max_momentum.max(pmax);
+        let spread = |s: f64, s2: f64| -> Estimate {
+            let m = s / nt;
+            let var = if nt > 1.0 { (s2 / nt - m * m).max(0.0) * nt / (nt - 1.0) } else { f64::NAN };
+            Estimate::new(m, (var / nt).sqrt())
+        };
+        let energy = spread(se, se2);
+        let cpp = 2.0 * self.cumulative_collisions.iter().sum::<u64>() as f64 / (n * nt);
+        self.rows.push(SeriesRow {
+            step,
+            time,
+            phase,
+            collisions_per_particle: cpp,
+            energy_per_particle: energy,
+            temperature: spread(st, st2),
+            epsilon: Estimate::new(energy.mean / e_h - 1.0, energy.stderr / e_h),
+            a2: if self.s.moments { 0.6 * c4 * nt / (c2 * c2) - 1.0 } else { f64::NAN },
+            mode1_power: if self.s.modes > 0 { w1 / nt } else { f64::NAN },
+            max_momentum: pmax,
+        });
+    }
+
+    /// The steady-state results from the samples recorded so far.
+    pub fn results(&self) -> Results {
+        let s = &self.s;
+        let n = s.particles as f64;
+        let mut warnings = Vec::new();
+        let blocks: Vec<Vec<f64>> = self.blocks.iter().filter(|b| b[S_N] > 0.0).cloned().collect();
+        let mut obs = BTreeMap::new();
+        let mut put = |name: &str, e: Estimate| {
+            obs.insert(name.to_string(), e);
+        };
+        let samples = blocks.iter().map(|b| b[S_N]).sum::<f64>() as u64;
+        // The temperature series carries the energy's correlations (T = 2E/3N
+        // up to the round-off momentum); 64 trajectories are plenty for τ.
+        let t_series: Vec<Vec<f64>> = self.series.iter().take(64).map(|v| v.iter().map(|p| p.1).collect()).collect();
+        let t_refs: Vec<&[f64]> = t_series.iter().map(|v| v.as_slice()).collect();
+        let tau = stats::integrated_autocorrelation(&t_refs);
+        let error_method = if s.trajectories > 1 {
+            format!("jackknife over {} independent trajectories", blocks.len())
+        } else {
+            let per_batch = samples as f64 / blocks.len().max(1) as f64;
+            match tau {
+                Some(t) if per_batch < 5.0 * t => warnings.push(format!(
+                    "one trajectory: batches of {per_batch:.0} samples are shorter than 5 correlation times ({t:.1} samples); error bars are underestimated: sample longer or use more trajectories"
+                )),
+                None => warnings.push(
+                    "one trajectory: the energy correlation time could not be measured (series too short); error bars are unreliable".into(),
+                ),
+                _ => {}
+            }
+            format!("jackknife over {} batches of one trajectory (batch means)", blocks.len())
+        };
+        if blocks.is_empty() {
+            return Results {
+                samples: 0,
+                observables: obs,
+                modes: Vec::new(),
+                profiles: Vec::new(),
+                haff: None,
+                energy_correlation_samples: tau,
+                error_method,
+                max_momentum: self.max_momentum,
+                collisions_per_particle: 0.0,
+                totals: self.totals,
+                warnings,
+            };
+        }
+
+        let e = stats::jackknife(&blocks, |b| b[S_E] / b[S_N]);
+        put("energy_per_particle", e);
+        let temp = stats::jackknife(&blocks, |b| b[S_T] / b[S_N]);
+        put("temperature", temp);
+        let th = s.reference_temperature;
+        let eps = e.mean / (1.5 * th) - 1.0;
+        let eps_err = ((e.stderr / (1.5 * th)).powi(2)
+            + ((1.0 + eps) * s.reference_temperature_stderr / th).powi(2))
+        .sqrt();
+        put("epsilon", Estimate::new(eps, eps_err));
+        let sig = |b: &[f64]| {
+            let m = b[S_E] / b[S_N];
+            (b[S_E2] / b[S_N] - m * m) / (m * m)
+        };
+        let sigma = stats::jackknife(&blocks, sig);
+        put("sigma_e2", sigma);
+        put("n_sigma_e2", Estimate::new(n * sigma.mean, n * sigma.stderr));
+        if s.moments {
+            put("c2", stats::jackknife(&blocks, |b| b[S_C2] / b[S_N]));
+            put("a2", stats::jackknife(&blocks, |b| 0.6 * b[S_C4] * b[S_N] / (b[S_C2] * b[S_C2]) - 1.0));
+        }
+        put("zeta", stats::jackknife(&blocks, |b| b[S_LOSS] / b[S_ET]));
+        put("zeta_star", stats::jackknife(&blocks, |b| b[S_LOSS] / b[S_EVT]));
+        put("collision_frequency", stats::jackknife(&blocks, |b| 2.0 * b[S_COLL] / (n * b[S_VT])));
+        let per_traj = s.trajectories as f64;
+        let window_cpp = stats::jackknife(&blocks, |b| 2.0 * b[S_COLL] / n);
+        put(
+            "collisions_per_particle_sampled",
+            Estimate::new(window_cpp.mean / per_traj, window_cpp.stderr / per_traj),
+        );
+
+        let modes = (0..s.modes as usize)
+            .map(|k| {
+                let kn = std::f64::consts::TAU * (k + 1) as f64 / s.length;
+                ModeResult {
+                    n: k as u32 + 1,
+                    k: kn,
+                    power: stats::jackknife(&blocks, |b| b[S_MODES + k] / b[S_N]),
+                    theory: if s.alpha < 1.0 {
+                        theory::transverse_mode_power(s.alpha, s.length, n, kn)
+                    } else {
+                        Some(s.length * s.length / n * 2.0 * s.reference_temperature)
+                    },
+                }
+            })
+            .collect();
+
+        let mut profiles = Vec::new();
+        if s.profiles {
+            let off = S_MODES + s.modes as usize;
+            for l in 0..s.layers as usize {
+                let q = off + 5 * l;
+                let density = stats::jackknife(&blocks, |b| b[q] / b[S_N] / s.mean_per_cell);
+                let flow = [1, 2, 3].map(|c| stats::jackknife(&blocks, |b| b[q + c] / b[q]));
+                let temperature = stats::jackknife(&blocks, |b| {
+                    let p2 = b[q + 1] * b[q + 1] + b[q + 2] * b[q + 2] + b[q + 3] * b[q + 3];
+                    (2.0 / 3.0) * (b[q + 4] - p2 / (2.0 * b[q])) / b[q]
+                });
+                profiles.push(ProfileRow {
+                    layer: l as u32,
+                    x: (l as f64 + 0.5) * s.layer_width,
+                    density,
+                    flow,
+                    temperature,
+                });
+            }
+        }
+
+        let haff = (s.representation == Representation::Cooling).then(|| self.haff_fit()).flatten();
+        if let Some(h) = &haff {
+            put("haff_zeta_star", h.zeta_star);
+        }
+        if self.totals.gmax_raises > 0 {
+            warnings.push(format!(
+                "{} candidate pairs exceeded their layer's running g_max (raised; each such pair is accepted with probability 1)",
+                self.totals.gmax_raises
+            ));
+        }
+        if self.totals.multi_layer_crossings > 0 {
+            warnings.push(format!(
+                "{} particle moves crossed more than one layer in one step (binned correctly; lower time_step if this is not rare)",
+                self.totals.multi_layer_crossings
+            ));
+        }
+        Results {
+            samples,
+            observables: obs,
+            modes,
+            profiles,
+            haff,
+            energy_correlation_samples: tau,
+            error_method,
+            max_momentum: self.max_momentum,
+            collisions_per_particle: 2.0 * self.cumulative_collisions.iter().sum::<u64>() as f64 / (n * per_traj),
+            totals: self.totals,
+            warnings,
+        }
+    }
+
+    /// Fits T^{-1/2} linearly in t per trajectory over the sampling window.
+    fn haff_fit(&self) -> Option<HaffFit> {
+        let slopes: Vec<f64> = self
+            .series
+            .iter()
+            .filter(|v| v.len() >= 3)
+            .map(|v| {
+                let x: Vec<f64> = v.iter().map(|p| p.0).collect();
+                let y: Vec<f64> = v.iter().map(|p| p.1.powf(-0.5)).collect();
+                stats::linear_fit(&x, &y).1
+            })
+            .collect();
+        if slopes.is_empty() {
+            return None;
+        }
+        let m = slopes.iter().sum::<f64>() / slopes.len() as f64;
+        let se = if slopes.len() > 1 {
+            (slopes.iter().map(|s| (s - m).powi(2)).sum::<f64>() / (slopes.len() as f64 - 1.0) / slopes.len() as f64)
+                .sqrt()
+        } else {
+            f64::NAN
+        };
+        // Ensemble-mean T(t) against the Haff law fitted to it.
+        let len = self.series.iter().map(|v| v.len()).min()?;
+        let nt = self.series.len() as f64;
+        let t: Vec<f64> = (0..len).map(|i| self.series[0][i].0).collect();
+        let mean_t: Vec<f64> = (0..len).map(|i| self.series.iter().map(|v| v[i].1).sum::<f64>() / nt).collect();
+        let y: Vec<f64> = mean_t.iter().map(|v| v.powf(-0.5)).collect();
+        let (a, b, _, _) = stats::linear_fit(&t, &y);
+        let dev = t
+            .iter()
+            .zip(&mean_t)
+            .map(|(ti, ti_t)| {
+                let haff = (a + b * ti).powi(-2);
+                ((ti_t - haff) / haff).abs()
+            })
+            .fold(0.0, f64::max);
+        Some(HaffFit {
+            zeta_star: Estimate::new(m * std::f64::consts::SQRT_2, se * std::f64::consts::SQRT_2),
+            max_relative_deviation: dev,
+        })
+    }
+}

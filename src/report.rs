@@ -1,0 +1,153 @@
+//! The run report: `summary.json`, time series and profiles as CSV, and the
+//! short human summary. Files are written to a temporary name and renamed, so
+//! a failed write never leaves a half file in place of a finished result.
+
+use crate::observe::SeriesRow;
+use crate::scene::{Scene, Setup};
+use crate::simulation::Outcome;
+use anyhow::Context;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+#[derive(Serialize)]
+struct Summary<'a> {
+    granwgpu_version: &'static str,
+    scene: &'a Scene,
+    setup: &'a Setup,
+    seed: u64,
+    #[serde(flatten)]
+    outcome: &'a Outcome,
+    notes: &'a [String],
+}
+
+/// Writes `contents` to `path` atomically (temporary file, then rename).
+pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, contents).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
+}
+
+/// Writes summary.json, timeseries.csv and (if sampled) profiles.csv to `dir`.
+pub fn write(
+    dir: &Path,
+    scene: &Scene,
+    setup: &Setup,
+    outcome: &Outcome,
+    series: &[SeriesRow],
+    notes: &[String],
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create the output folder {}: choose another --out", dir.display()))?;
+    let summary = Summary { granwgpu_version: env!("CARGO_PKG_VERSION"), scene, setup, seed: setup.seed, outcome, notes };
+    write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+
+    let mut csv = String::from(
+        "step,time,phase,collisions_per_particle,energy_per_particle,energy_stderr,temperature,temperature_stderr,epsilon,epsilon_stderr,a2,mode1_power,max_momentum\n",
+    );
+    for r in series {
+        let phase = match r.phase {
+            crate::observe::Phase::Equilibrate => "equilibrate",
+            crate::observe::Phase::Sample => "sample",
+        };
+        writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.step,
+            r.time,
+            phase,
+            r.collisions_per_particle,
+            r.energy_per_particle.mean,
+            r.energy_per_particle.stderr,
+            r.temperature.mean,
+            r.temperature.stderr,
+            r.epsilon.mean,
+            r.epsilon.stderr,
+            r.a2,
+            r.mode1_power,
+            r.max_momentum
+        )?;
+    }
+    write_atomic(&dir.join("timeseries.csv"), csv.as_bytes())?;
+
+    let prof = &outcome.results.profiles;
+    if !prof.is_empty() {
+        let mut csv = String::from(
+            "layer,x,density,density_stderr,ux,ux_stderr,uy,uy_stderr,uz,uz_stderr,temperature,temperature_stderr\n",
+        );
+        for p in prof {
+            writeln!(
+                csv,
+                "{},{},{},{},{},{},{},{},{},{},{},{}",
+                p.layer,
+                p.x,
+                p.density.mean,
+                p.density.stderr,
+                p.flow[0].mean,
+                p.flow[0].stderr,
+                p.flow[1].mean,
+                p.flow[1].stderr,
+                p.flow[2].mean,
+                p.flow[2].stderr,
+                p.temperature.mean,
+                p.temperature.stderr
+            )?;
+        }
+        write_atomic(&dir.join("profiles.csv"), csv.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// The short human summary printed after a run.
+pub fn human(setup: &Setup, o: &Outcome) -> String {
+    let mut s = String::new();
+    let r = &o.results;
+    let _ = writeln!(
+        s,
+        "{}: alpha = {}, N = {} x {} trajectories, {} layer(s), L_x = {:.4}, dt = {}, {:?} {:?}",
+        setup.name,
+        setup.alpha,
+        setup.particles,
+        setup.trajectories,
+        setup.layers,
+        setup.length,
+        setup.time_step,
+        setup.representation,
+        setup.splitting
+    );
+    if o.interrupted {
+        let _ = writeln!(
+            s,
+            "INTERRUPTED at step {} of {}: the results below cover the samples taken so far",
+            o.steps_done, o.steps_planned
+        );
+    }
+    let _ = writeln!(
+        s,
+        "{} samples, {:.1} collisions per particle, errors: {}",
+        r.samples, r.collisions_per_particle, r.error_method
+    );
+    for (name, e) in &r.observables {
+        let _ = writeln!(s, "  {name:32} {e}");
+    }
+    for m in &r.modes {
+        let th = m.theory.map_or("unstable".to_string(), |t| format!("{t:.4e}"));
+        let _ = writeln!(s, "  mode n={} k={:.4}: <|w_k|^2> = {}  (theory {th})", m.n, m.k, m.power);
+    }
+    if let Some(h) = &r.haff {
+        let _ = writeln!(s, "  Haff's law: max relative deviation {:.2e}", h.max_relative_deviation);
+    }
+    let _ = writeln!(s, "  max |P|/(N v_T)                  {:.2e}", r.max_momentum);
+    let _ = writeln!(
+        s,
+        "{} on {} thread(s): {:.2} s wall, {:.3e} particle-steps/s, {:.3e} collisions/s",
+        o.backend, o.threads, o.wall_seconds, o.particle_steps_per_second, o.collisions_per_second
+    );
+    for c in &o.stages {
+        let _ = writeln!(s, "  stage {:9} {:8.3} s  {:5.1} %", c.stage, c.seconds, 100.0 * c.fraction);
+    }
+    for w in setup.warnings.iter().chain(&r.warnings) {
+        let _ = writeln!(s, "warning: {w}");
+    }
+    s
+}

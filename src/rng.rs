@@ -1,0 +1,182 @@
+//! Counter-based random numbers: Philox4x32-10 (Salmon et al., SC'11).
+//!
+//! There is no generator state. Every random number is a pure function of
+//! `(seed, purpose, step, trajectory, index, block)`, so the CPU engine and a
+//! GPU kernel that evaluates the same function draw the very same numbers no
+//! matter how the work is split across threads or workgroups. This is what makes
+//! a run bitwise independent of the thread count.
+//!
+//! Counter layout (four 32-bit words), key = the 64-bit seed:
+//!
+//! | word | meaning                                                  |
+//! |------|----------------------------------------------------------|
+//! | c0   | step number (0 for initial conditions)                   |
+//! | c1   | trajectory index                                         |
+//! | c2   | cell (layer) or particle index, by purpose               |
+//! | c3   | `purpose << 24 \| block` (block < 2^24 within a stream)   |
+//!
+//! All purposes are listed in [`Purpose`], so two stages can never read the same
+//! stream by accident.
+
+/// Why a random number is drawn. The discriminant is part of the counter.
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Purpose {
+    /// Initial velocities, keyed by particle.
+    InitVelocity = 1,
+    /// Initial positions, keyed by particle.
+    InitPosition = 2,
+    /// NTC candidate selection (pair indices and acceptance), keyed by layer;
+    /// block = candidate number.
+    CollideSelect = 3,
+    /// Collision geometry (the impact direction), keyed by layer;
+    /// block = candidate number.
+    CollideScatter = 4,
+    /// Fractional-candidate Bernoulli trial, keyed by layer.
+    CollideRemainder = 5,
+}
+
+/// Largest block number a single stream may use.
+pub const MAX_BLOCK: u32 = (1 << 24) - 1;
+
+const M0: u32 = 0xD251_1F53;
+const M1: u32 = 0xCD9E_8D57;
+const W0: u32 = 0x9E37_79B9;
+const W1: u32 = 0xBB67_AE85;
+
+#[inline(always)]
+fn mulhilo(a: u32, b: u32) -> (u32, u32) {
+    let p = (a as u64) * (b as u64);
+    ((p >> 32) as u32, p as u32)
+}
+
+/// One Philox4x32 bijection with 10 rounds. Mirrored in `shaders/shared/rng.wgsl`.
+#[inline]
+pub fn philox4x32_10(ctr: [u32; 4], key: [u32; 2]) -> [u32; 4] {
+    let mut c = ctr;
+    let mut k = key;
+    for r in 0..10 {
+        if r > 0 {
+            k[0] = k[0].wrapping_add(W0);
+            k[1] = k[1].wrapping_add(W1);
+        }
+        let (hi0, lo0) = mulhilo(M0, c[0]);
+        let (hi1, lo1) = mulhilo(M1, c[2]);
+        c = [hi1 ^ c[1] ^ k[0], lo1, hi0 ^ c[3] ^ k[1], lo0];
+    }
+    c
+}
+
+/// A keyed stream: everything but the block number is fixed.
+#[derive(Clone, Copy, Debug)]
+pub struct Stream {
+    key: [u32; 2],
+    c0: u32,
+    c1: u32,
+    c2: u32,
+    c3: u32,
+}
+
+impl Stream {
+    /// The stream for `purpose` at `step`, trajectory `traj`, cell or particle `index`.
+    #[inline]
+    pub fn new(seed: u64, purpose: Purpose, step: u32, traj: u32, index: u32) -> Self {
+        Stream {
+            key: [seed as u32, (seed >> 32) as u32],
+            c0: step,
+            c1: traj,
+            c2: index,
+            c3: (purpose as u32) << 24,
+        }
+    }
+
+    /// Four independent 32-bit words of block `block` (< 2^24).
+    #[inline]
+    pub fn block(&self, block: u32) -> [u32; 4] {
+        debug_assert!(block <= MAX_BLOCK);
+        philox4x32_10([self.c0, self.c1, self.c2, self.c3 | block], self.key)
+    }
+}
+
+/// Uniform in [0, 1) with 24 random bits: exactly representable in f32, so the
+/// GPU (f32) and the CPU (f64) see the same value.
+#[inline(always)]
+pub fn u01(u: u32) -> f64 {
+    (u >> 8) as f64 * (1.0 / 16_777_216.0)
+}
+
+/// Uniform in (0, 1] with 24 random bits (safe for `ln`).
+#[inline(always)]
+pub fn u01_open0(u: u32) -> f64 {
+    ((u >> 8) + 1) as f64 * (1.0 / 16_777_216.0)
+}
+
+/// Uniform integer in [0, n): the high word of `u * n` (Lemire's method without
+/// rejection; bias < n / 2^32, irrelevant for n < 10^6).
+#[inline(always)]
+pub fn index(u: u32, n: u32) -> u32 {
+    ((u as u64 * n as u64) >> 32) as u32
+}
+
+/// Two independent standard normals from two words (Box–Muller).
+#[inline]
+pub fn normal_pair(a: u32, b: u32) -> (f64, f64) {
+    let r = (-2.0 * u01_open0(a).ln()).sqrt();
+    let phi = std::f64::consts::TAU * u01(b);
+    (r * phi.cos(), r * phi.sin())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Known-answer vectors of Random123 (kat_vectors, philox4x32 10 rounds).
+    #[test]
+    fn philox_known_answers() {
+        assert_eq!(
+            philox4x32_10([0, 0, 0, 0], [0, 0]),
+            [0x6627_e8d5, 0xe169_c58d, 0xbc57_ac4c, 0x9b00_dbd8]
+        );
+        assert_eq!(
+            philox4x32_10([u32::MAX; 4], [u32::MAX; 2]),
+            [0x408f_276d, 0x41c8_3b0e, 0xa20b_c7c6, 0x6d54_51fd]
+        );
+        assert_eq!(
+            philox4x32_10(
+                [0x243f_6a88, 0x85a3_08d3, 0x1319_8a2e, 0x0370_7344],
+                [0xa409_3822, 0x299f_31d0]
+            ),
+            [0xd16c_fe09, 0x94fd_cceb, 0x5001_e420, 0x2412_6ea1]
+        );
+    }
+
+    #[test]
+    fn uniforms_in_range_and_unbiased() {
+        let s = Stream::new(7, Purpose::CollideSelect, 3, 1, 2);
+        let n = 200_000u32;
+        let mut sum = 0.0;
+        let mut counts = [0u32; 7];
+        for b in 0..n / 4 {
+            for w in s.block(b) {
+                let u = u01(w);
+                assert!((0.0..1.0).contains(&u));
+                assert!(u01_open0(w) > 0.0 && u01_open0(w) <= 1.0);
+                sum += u;
+                counts[index(w, 7) as usize] += 1;
+            }
+        }
+        // mean of n uniforms: sd = 1/sqrt(12 n) = 6.5e-4; allow 5 sd.
+        assert!((sum / n as f64 - 0.5).abs() < 5.0 * (1.0 / (12.0 * n as f64)).sqrt());
+        // each bin: binomial sd = sqrt(n p (1-p)) ≈ 156; allow 5 sd.
+        for c in counts {
+            assert!((c as f64 - n as f64 / 7.0).abs() < 5.0 * 156.0, "{counts:?}");
+        }
+    }
+
+    #[test]
+    fn purposes_are_distinct_streams() {
+        let a = Stream::new(1, Purpose::CollideSelect, 5, 0, 0).block(0);
+        let b = Stream::new(1, Purpose::CollideScatter, 5, 0, 0).block(0);
+        assert_ne!(a, b);
+    }
+}

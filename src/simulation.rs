@@ -1,0 +1,195 @@
+//! The one entry point: `Simulation::new(&scene, backend)`, then `step` or `run`.
+//!
+//! A run equilibrates for `run.equilibrate`, then samples every
+//! `observe.every` steps for `run.sample`. The state is sampled at the end of
+//! equilibration too, so that the sampling window's counters start there.
+
+use crate::cpu::CpuEngine;
+use crate::engine::Engine;
+use crate::observe::{Observer, Phase, Results};
+use crate::plan::{Plan, Stage};
+use crate::scene::{Scene, Setup};
+use serde::Serialize;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Which engine runs the scene.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// The CPU reference engine.
+    Cpu,
+    /// The best GPU adapter, or the CPU when there is none.
+    Auto,
+    Vulkan,
+    Gl,
+    Metal,
+    Dx12,
+}
+
+/// How a run reports progress and stops early.
+#[derive(Clone, Default)]
+pub struct RunOptions {
+    /// Show a progress bar on standard error.
+    pub progress: bool,
+    /// Set (e.g. by Ctrl-C) to stop after the current chunk; what was sampled is kept.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+/// Per-stage cost in the run report.
+#[derive(Clone, Debug, Serialize)]
+pub struct StageCost {
+    pub stage: &'static str,
+    /// CPU seconds summed over worker threads.
+    pub seconds: f64,
+    pub fraction: f64,
+}
+
+/// What `run` returns.
+#[derive(Clone, Debug, Serialize)]
+pub struct Outcome {
+    pub backend: String,
+    pub threads: usize,
+    pub steps_done: u64,
+    pub steps_planned: u64,
+    pub interrupted: bool,
+    pub wall_seconds: f64,
+    pub stages: Vec<StageCost>,
+    /// N × trajectories × steps / wall time.
+    pub particle_steps_per_second: f64,
+    pub collisions_per_second: f64,
+    pub results: Results,
+}
+
+pub struct Simulation {
+    pub setup: Setup,
+    pub plan: Plan,
+    engine: Box<dyn Engine>,
+    threads: usize,
+    observer: Observer,
+    /// Messages for the user (e.g. a backend fallback).
+    pub notes: Vec<String>,
+}
+
+impl Simulation {
+    /// Validates the scene and builds the engine.
+    pub fn new(scene: &Scene, backend: Backend) -> anyhow::Result<Self> {
+        Self::from_setup(scene.resolve()?, backend)
+    }
+
+    pub fn from_setup(setup: Setup, backend: Backend) -> anyhow::Result<Self> {
+        let plan = Plan::new(&setup);
+        let mut notes = Vec::new();
+        match backend {
+            Backend::Cpu => {}
+            Backend::Auto => notes.push("backend auto: this build has no GPU engine; running on the CPU".into()),
+            other => anyhow::bail!(
+                "backend {other:?}: this build of granwgpu has no GPU engine yet; use --backend cpu (or auto)"
+            ),
+        }
+        let cpu = CpuEngine::new(&setup, &plan)?;
+        let threads = cpu.threads();
+        Ok(Simulation {
+            observer: Observer::new(&setup),
+            setup,
+            plan,
+            engine: Box::new(cpu),
+            threads,
+            notes,
+        })
+    }
+
+    /// Advances all trajectories by `n` steps without sampling.
+    pub fn step(&mut self, n: u64) -> anyhow::Result<()> {
+        self.engine.advance(n)
+    }
+
+    /// The next step at which a sample is due after `step`.
+    fn next_sample(&self, step: u64) -> u64 {
+        let s = &self.setup;
+        let (eq, total, every) = (s.equilibrate_steps, s.total_steps(), s.sample_every);
+        let candidate = if step < eq {
+            ((step / every + 1) * every).min(eq)
+        } else {
+            eq + ((step - eq) / every + 1) * every
+        };
+        candidate.min(total)
+    }
+
+    /// Runs the scene to the end (or until interrupted) and returns the report.
+    pub fn run(&mut self, opts: &RunOptions) -> anyhow::Result<Outcome> {
+        let total = self.setup.total_steps();
+        let eq = self.setup.equilibrate_steps;
+        let start = Instant::now();
+        let bar = opts.progress.then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{msg:12} [{elapsed_precise}] {wide_bar} {pos}/{len} steps (eta {eta})",
+                )
+                .unwrap(),
+            );
+            b
+        });
+        let first = self.engine.step_count();
+        if first == 0 {
+            let samples = self.engine.sample()?;
+            self.observer.record(0, Phase::Equilibrate, &samples);
+        }
+        let mut interrupted = false;
+        let mut step = first;
+        while step < total {
+            if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) {
+                interrupted = true;
+                break;
+            }
+            let next = self.next_sample(step);
+            self.engine.advance(next - step)?;
+            step = next;
+            let samples = self.engine.sample()?;
+            let phase = if step <= eq { Phase::Equilibrate } else { Phase::Sample };
+            self.observer.record(step, phase, &samples);
+            if let Some(b) = &bar {
+                b.set_position(step);
+                b.set_message(if step <= eq { "equilibrate" } else { "sample" });
+            }
+        }
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        let wall = start.elapsed().as_secs_f64();
+        let results = self.observer.results();
+        let times = self.engine.stage_times();
+        let busy: f64 = Stage::ALL.iter().map(|s| times.get(*s).as_secs_f64()).sum();
+        let stages = self
+            .plan
+            .stages
+            .iter()
+            .map(|s| StageCost {
+                stage: s.name(),
+                seconds: times.get(*s).as_secs_f64(),
+                fraction: times.get(*s).as_secs_f64() / busy.max(1e-300),
+            })
+            .collect();
+        let done = step - first;
+        let ps = self.setup.particles as f64 * self.setup.trajectories as f64 * done as f64;
+        Ok(Outcome {
+            backend: self.engine.name(),
+            threads: self.threads,
+            steps_done: step,
+            steps_planned: total,
+            interrupted,
+            wall_seconds: wall,
+            stages,
+            particle_steps_per_second: ps / wall,
+            collisions_per_second: results.totals.collisions as f64 / wall,
+            results,
+        })
+    }
+
+    /// The time series recorded so far.
+    pub fn series(&self) -> &[crate::observe::SeriesRow] {
+        &self.observer.rows
+    }
+}

@@ -1,0 +1,171 @@
+//! Estimators with standard errors.
+//!
+//! Every observable is a function f of pooled sums S = Σ_b S_b over blocks b.
+//! A block is one independent trajectory, or (for a single trajectory) one
+//! batch of consecutive samples. The delete-one jackknife
+//!
+//!   var f = (B − 1)/B Σ_b (f(S − S_b) − f̄)²
+//!
+//! gives the standard error of ratios and variances (ε, σ_E², a2, ζ*) without
+//! linearising them by hand.
+
+use serde::Serialize;
+
+/// A mean with its standard error.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Estimate {
+    pub mean: f64,
+    pub stderr: f64,
+}
+
+impl Estimate {
+    pub fn new(mean: f64, stderr: f64) -> Self {
+        Estimate { mean, stderr }
+    }
+    /// |self − x| in units of the standard error.
+    pub fn z(&self, x: f64) -> f64 {
+        (self.mean - x).abs() / self.stderr
+    }
+}
+
+impl std::fmt::Display for Estimate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.stderr > 0.0 && self.stderr.is_finite() {
+            // Two significant digits of the error.
+            let digits = (2 - self.stderr.log10().floor() as i32 - 1).clamp(0, 12) as usize;
+            write!(f, "{:.*} ± {:.*}", digits, self.mean, digits, self.stderr)
+        } else {
+            write!(f, "{:.6}", self.mean)
+        }
+    }
+}
+
+/// Delete-one jackknife of `f` over the blocks' sum vectors (all the same length).
+pub fn jackknife(blocks: &[Vec<f64>], f: impl Fn(&[f64]) -> f64) -> Estimate {
+    let len = blocks.first().map_or(0, |b| b.len());
+    let mut total = vec![0.0; len];
+    for b in blocks {
+        for (t, x) in total.iter_mut().zip(b) {
+            *t += x;
+        }
+    }
+    let full = f(&total);
+    let nb = blocks.len();
+    if nb < 2 {
+        return Estimate::new(full, f64::NAN);
+    }
+    let mut loo = vec![0.0; len];
+    let mut vals = Vec::with_capacity(nb);
+    for b in blocks {
+        for ((l, t), x) in loo.iter_mut().zip(&total).zip(b) {
+            *l = t - x;
+        }
+        vals.push(f(&loo));
+    }
+    let mean = vals.iter().sum::<f64>() / nb as f64;
+    let var = (nb as f64 - 1.0) / nb as f64 * vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>();
+    Estimate::new(full, var.sqrt())
+}
+
+/// Integrated autocorrelation time (in samples) of series that are
+/// independent realisations of one stationary process, from their pooled
+/// autocovariance with Sokal's automatic window (stop at lag W ≥ 6 τ).
+/// Returns τ_int = 1 + 2 Σ_{t≥1} ρ(t), the factor by which correlations
+/// inflate the variance of a mean (1 for uncorrelated samples).
+pub fn integrated_autocorrelation(series: &[&[f64]]) -> Option<f64> {
+    let n = series.iter().map(|s| s.len()).min()?;
+    if n < 8 {
+        return None;
+    }
+    let total: usize = series.iter().map(|s| s.len()).sum();
+    let mean = series.iter().flat_map(|s| s.iter()).sum::<f64>() / total as f64;
+    let cov = |lag: usize| -> f64 {
+        let mut acc = 0.0;
+        let mut cnt = 0usize;
+        for s in series {
+            for i in 0..s.len() - lag {
+                acc += (s[i] - mean) * (s[i + lag] - mean);
+            }
+            cnt += s.len() - lag;
+        }
+        acc / cnt as f64
+    };
+    let c0 = cov(0);
+    if c0 <= 0.0 {
+        return Some(1.0);
+    }
+    let mut tau = 1.0;
+    for lag in 1..n / 2 {
+        tau += 2.0 * cov(lag) / c0;
+        if lag as f64 >= 6.0 * tau.max(0.5) {
+            return Some(tau.max(1.0));
+        }
+    }
+    // The window never closed: the series is too short for its correlations.
+    None
+}
+
+/// Ordinary least squares y = a + b x; returns (a, b, stderr a, stderr b)
+/// with the residual scatter as the error model.
+pub fn linear_fit(x: &[f64], y: &[f64]) -> (f64, f64, f64, f64) {
+    let n = x.len() as f64;
+    let mx = x.iter().sum::<f64>() / n;
+    let my = y.iter().sum::<f64>() / n;
+    let sxx: f64 = x.iter().map(|v| (v - mx).powi(2)).sum();
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let b = sxy / sxx;
+    let a = my - b * mx;
+    let rss: f64 = x.iter().zip(y).map(|(u, v)| (v - a - b * u).powi(2)).sum();
+    let s2 = rss / (n - 2.0).max(1.0);
+    let sb = (s2 / sxx).sqrt();
+    let sa = (s2 * (1.0 / n + mx * mx / sxx)).sqrt();
+    (a, b, sa, sb)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jackknife_of_mean_is_standard_error() {
+        // Blocks of (sum, count): f = sum/count. For equal counts the jackknife
+        // error equals sd/√B.
+        let xs = [1.0, 2.0, 4.0, 7.0, 11.0];
+        let blocks: Vec<Vec<f64>> = xs.iter().map(|x| vec![*x, 1.0]).collect();
+        let e = jackknife(&blocks, |s| s[0] / s[1]);
+        let m = xs.iter().sum::<f64>() / 5.0;
+        let sd = (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / 4.0).sqrt();
+        assert!((e.mean - m).abs() < 1e-12);
+        assert!((e.stderr - sd / 5f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn autocorrelation_of_ar1() {
+        // AR(1) with φ = 0.8: τ_int = (1 + φ)/(1 − φ) = 9.
+        let phi = 0.8;
+        let mut series = Vec::new();
+        let mut state = 12345u64;
+        for _ in 0..20 {
+            let mut x = 0.0;
+            let mut s = Vec::new();
+            for _ in 0..5000 {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let u = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                x = phi * x + u;
+                s.push(x);
+            }
+            series.push(s);
+        }
+        let refs: Vec<&[f64]> = series.iter().map(|s| s.as_slice()).collect();
+        let tau = integrated_autocorrelation(&refs).unwrap();
+        assert!((tau - 9.0).abs() < 1.0, "tau = {tau}");
+    }
+
+    #[test]
+    fn exact_line() {
+        let x = [0.0, 1.0, 2.0, 3.0];
+        let y = [1.0, 3.0, 5.0, 7.0];
+        let (a, b, sa, sb) = linear_fit(&x, &y);
+        assert!((a - 1.0).abs() < 1e-12 && (b - 2.0).abs() < 1e-12 && sa < 1e-12 && sb < 1e-12);
+    }
+}
