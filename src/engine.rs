@@ -12,8 +12,9 @@ use serde::{Deserialize, Serialize};
 
 /// Per-trajectory tallies since the previous sample.
 ///
-/// With E the kinetic energy and T = 2E/(3N) the temperature at the collision
-/// instant of each step, and v_T = √(2T):
+/// With E the kinetic energy at the midpoint of each step's collide stage
+/// (E_before − loss/2: the gas cools during the stage, and referring the rates
+/// to the energy before it biases them by O(ζΔs)), T = 2E/(3N) and v_T = √(2T):
 /// - cooling rate ζ = Σ loss / Σ E Δs,
 /// - reduced cooling rate ζ* = ζ/v_T = Σ loss / Σ E v_T Δs,
 /// - reduced collision frequency ν* = 2 Σ collisions / (N Σ v_T Δs).

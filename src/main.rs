@@ -9,7 +9,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Parser)]
-#[command(name = "granwgpu", version, about = "DSMC of dilute granular gases near the clustering instability")]
+#[command(
+    name = "granwgpu",
+    version,
+    about = "DSMC of dilute granular gases near the clustering instability"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -60,7 +64,15 @@ fn main() {
 fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Theory { alpha, json } => theory(alpha, json),
-        Command::Run { scene, backend, out, mut set, seed, threads, quiet } => {
+        Command::Run {
+            scene,
+            backend,
+            out,
+            mut set,
+            seed,
+            threads,
+            quiet,
+        } => {
             if let Some(s) = seed {
                 set.push(format!("run.seed={s}"));
             }
@@ -86,7 +98,9 @@ fn theory(mut alphas: Vec<f64>, json: bool) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }
-    println!("first-Sonine theory, units l0 = 1/(n sigma^2), v_h = (2 T_h/m)^(1/2); A_eps, A_sigma for N_x = 2500");
+    println!(
+        "first-Sonine theory, units l0 = 1/(n sigma^2), v_h = (2 T_h/m)^(1/2); A_eps, A_sigma for N_x = 2500"
+    );
     println!(
         "{:>6} {:>10} {:>9} {:>9} {:>9} {:>7} {:>7} {:>10} {:>10}",
         "alpha", "a2", "zeta*", "nu*", "eta*", "L_c", "k_c", "A_eps", "A_sigma"
@@ -108,7 +122,13 @@ fn theory(mut alphas: Vec<f64>, json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run(path: PathBuf, backend: Backend, out: Option<PathBuf>, set: Vec<String>, quiet: bool) -> anyhow::Result<()> {
+fn run(
+    path: PathBuf,
+    backend: Backend,
+    out: Option<PathBuf>,
+    set: Vec<String>,
+    quiet: bool,
+) -> anyhow::Result<()> {
     let scene = Scene::load(&path, &set)?;
     let mut sim = Simulation::new(&scene, backend)?;
     for n in &sim.notes {
@@ -119,11 +139,19 @@ fn run(path: PathBuf, backend: Backend, out: Option<PathBuf>, set: Vec<String>, 
     }
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(&sim.setup.name));
     // Fail now, not after hours, if the output folder cannot be written.
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("cannot create the output folder {}: choose another --out", out.display()))?;
+    std::fs::create_dir_all(&out).with_context(|| {
+        format!(
+            "cannot create the output folder {}: choose another --out",
+            out.display()
+        )
+    })?;
     let probe = out.join(".granwgpu-write-test");
-    std::fs::write(&probe, b"")
-        .with_context(|| format!("the output folder {} is not writable: choose another --out", out.display()))?;
+    std::fs::write(&probe, b"").with_context(|| {
+        format!(
+            "the output folder {} is not writable: choose another --out",
+            out.display()
+        )
+    })?;
     let _ = std::fs::remove_file(&probe);
 
     let flag = Arc::new(AtomicBool::new(false));
@@ -148,7 +176,10 @@ fn run(path: PathBuf, backend: Backend, out: Option<PathBuf>, set: Vec<String>, 
         s.trajectories,
         s.particles
     );
-    let opts = RunOptions { progress: !quiet, interrupt: Some(flag) };
+    let opts = RunOptions {
+        progress: !quiet,
+        interrupt: Some(flag),
+    };
     let outcome = sim.run(&opts)?;
     report::write(&out, &scene, &sim.setup, &outcome, sim.series(), &sim.notes)?;
     print!("{}", report::human(&sim.setup, &outcome));

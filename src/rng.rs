@@ -169,7 +169,10 @@ mod tests {
         assert!((sum / n as f64 - 0.5).abs() < 5.0 * (1.0 / (12.0 * n as f64)).sqrt());
         // each bin: binomial sd = sqrt(n p (1-p)) ≈ 156; allow 5 sd.
         for c in counts {
-            assert!((c as f64 - n as f64 / 7.0).abs() < 5.0 * 156.0, "{counts:?}");
+            assert!(
+                (c as f64 - n as f64 / 7.0).abs() < 5.0 * 156.0,
+                "{counts:?}"
+            );
         }
     }
 

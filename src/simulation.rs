@@ -83,7 +83,9 @@ impl Simulation {
         let mut notes = Vec::new();
         match backend {
             Backend::Cpu => {}
-            Backend::Auto => notes.push("backend auto: this build has no GPU engine; running on the CPU".into()),
+            Backend::Auto => {
+                notes.push("backend auto: this build has no GPU engine; running on the CPU".into())
+            }
             other => anyhow::bail!(
                 "backend {other:?}: this build of granwgpu has no GPU engine yet; use --backend cpu (or auto)"
             ),
@@ -140,7 +142,11 @@ impl Simulation {
         let mut interrupted = false;
         let mut step = first;
         while step < total {
-            if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) {
+            if opts
+                .interrupt
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::SeqCst))
+            {
                 interrupted = true;
                 break;
             }
@@ -148,7 +154,11 @@ impl Simulation {
             self.engine.advance(next - step)?;
             step = next;
             let samples = self.engine.sample()?;
-            let phase = if step <= eq { Phase::Equilibrate } else { Phase::Sample };
+            let phase = if step <= eq {
+                Phase::Equilibrate
+            } else {
+                Phase::Sample
+            };
             self.observer.record(step, phase, &samples);
             if let Some(b) = &bar {
                 b.set_position(step);

@@ -123,7 +123,13 @@ mod tests {
     /// Theory column of the paper's Table 1, to the printed digits.
     #[test]
     fn table1_theory_column() {
-        for (alpha, lc) in [(0.95, 7.86), (0.90, 5.70), (0.85, 4.77), (0.80, 4.23), (0.75, 3.88)] {
+        for (alpha, lc) in [
+            (0.95, 7.86),
+            (0.90, 5.70),
+            (0.85, 4.77),
+            (0.80, 4.23),
+            (0.75, 3.88),
+        ] {
             let got = (critical_length(alpha) * 100.0).round() / 100.0;
             assert_eq!(got, lc, "alpha = {alpha}: L_c = {}", critical_length(alpha));
         }

@@ -36,7 +36,13 @@ pub struct CollideParams {
 
 impl CollideParams {
     pub fn new(seed: u64, step: u32, traj: u32, alpha: f64, dt: f64, mean_per_cell: f64) -> Self {
-        CollideParams { seed, step, traj, alpha, candidate_factor: PI * dt / (2.0 * mean_per_cell) }
+        CollideParams {
+            seed,
+            step,
+            traj,
+            alpha,
+            candidate_factor: PI * dt / (2.0 * mean_per_cell),
+        }
     }
 }
 
@@ -45,6 +51,21 @@ pub struct LayerVelocities<'a> {
     pub vx: &'a mut [f64],
     pub vy: &'a mut [f64],
     pub vz: &'a mut [f64],
+}
+
+/// A layer whose candidate count is not a sane finite number: the velocities
+/// have diverged (NaN, Inf, or a blown-up g_max).
+#[derive(Clone, Debug, thiserror::Error)]
+#[error(
+    "step {step}, trajectory {traj}, layer {layer}: {candidates:e} collision candidates in one step (g_max = {gmax:e}, {n} particles); the velocities have diverged: check time_step, alpha and recentre_every"
+)]
+pub struct Diverged {
+    pub step: u32,
+    pub traj: u32,
+    pub layer: u32,
+    pub candidates: f64,
+    pub gmax: f64,
+    pub n: u32,
 }
 
 /// Collisions in every layer of one trajectory. `offsets` delimits the layers.
@@ -56,14 +77,25 @@ pub fn collide(
     gmax: &mut [f64],
     remainder: &mut [f64],
     prm: &CollideParams,
-) -> Counters {
+) -> Result<Counters, Diverged> {
     let mut c = Counters::default();
     for l in 0..gmax.len() {
         let (a, b) = (offsets[l] as usize, offsets[l + 1] as usize);
-        let layer = LayerVelocities { vx: &mut vx[a..b], vy: &mut vy[a..b], vz: &mut vz[a..b] };
-        collide_layer(layer, l as u32, &mut gmax[l], &mut remainder[l], prm, &mut c);
+        let layer = LayerVelocities {
+            vx: &mut vx[a..b],
+            vy: &mut vy[a..b],
+            vz: &mut vz[a..b],
+        };
+        collide_layer(
+            layer,
+            l as u32,
+            &mut gmax[l],
+            &mut remainder[l],
+            prm,
+            &mut c,
+        )?;
     }
-    c
+    Ok(c)
 }
 
 /// NTC in one layer; adds collisions, energy loss and g_max raises to `c`.
@@ -74,16 +106,25 @@ pub fn collide_layer(
     remainder: &mut f64,
     prm: &CollideParams,
     c: &mut Counters,
-) {
+) -> Result<(), Diverged> {
     let n = v.vx.len() as u32;
     if n < 2 {
-        return;
+        return Ok(());
     }
     let expected = (n as f64) * ((n - 1) as f64) * *gmax * prm.candidate_factor + *remainder;
+    if expected.is_nan() || expected > rng::MAX_BLOCK as f64 {
+        return Err(Diverged {
+            step: prm.step,
+            traj: prm.traj,
+            layer,
+            candidates: expected,
+            gmax: *gmax,
+            n,
+        });
+    }
     let candidates = expected.floor();
     *remainder = expected - candidates;
     let candidates = candidates as u32;
-    assert!(candidates <= rng::MAX_BLOCK, "more than 2^24 candidates in one layer and step");
     let select = Stream::new(prm.seed, Purpose::CollideSelect, prm.step, prm.traj, layer);
     let scatter = Stream::new(prm.seed, Purpose::CollideScatter, prm.step, prm.traj, layer);
     let half_1pa = 0.5 * (1.0 + prm.alpha);
@@ -116,6 +157,7 @@ pub fn collide_layer(
         c.loss += quarter_loss * gs * gs;
         c.collisions += 1;
     }
+    Ok(())
 }
 
 /// Unit vector σ̂ with cos θ = √u (θ measured from ĝ) and azimuth φ = 2πu′:
@@ -161,24 +203,45 @@ mod tests {
             let mut vy = vec![-0.4, 0.9, 0.1, -0.5];
             let mut vz = vec![1.2, 0.05, -0.8, 0.3];
             let ke = |vx: &[f64], vy: &[f64], vz: &[f64]| -> f64 {
-                (0..4).map(|i| 0.5 * (vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i])).sum()
+                (0..4)
+                    .map(|i| 0.5 * (vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]))
+                    .sum()
             };
             let p0: [f64; 3] = [vx.iter().sum(), vy.iter().sum(), vz.iter().sum()];
             let e0 = ke(&vx, &vy, &vz);
             let mut gmax = 10.0;
             let mut rem = 0.0;
             // Many candidates in one call: 4·3·10·factor with factor = 1.
-            let prm = CollideParams { seed: 3, step: 1, traj: 0, alpha, candidate_factor: 1.0 };
+            let prm = CollideParams {
+                seed: 3,
+                step: 1,
+                traj: 0,
+                alpha,
+                candidate_factor: 1.0,
+            };
             let mut c = Counters::default();
-            let layer = LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz };
-            collide_layer(layer, 0, &mut gmax, &mut rem, &prm, &mut c);
+            let layer = LayerVelocities {
+                vx: &mut vx,
+                vy: &mut vy,
+                vz: &mut vz,
+            };
+            collide_layer(layer, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
             assert!(c.collisions > 5);
             let p1: [f64; 3] = [vx.iter().sum(), vy.iter().sum(), vz.iter().sum()];
             for k in 0..3 {
-                assert!((p1[k] - p0[k]).abs() < 1e-13, "momentum {k}: {} vs {}", p1[k], p0[k]);
+                assert!(
+                    (p1[k] - p0[k]).abs() < 1e-13,
+                    "momentum {k}: {} vs {}",
+                    p1[k],
+                    p0[k]
+                );
             }
             let e1 = ke(&vx, &vy, &vz);
-            assert!((e0 - e1 - c.loss).abs() < 1e-12 * e0, "alpha {alpha}: {e0} - {e1} != {}", c.loss);
+            assert!(
+                (e0 - e1 - c.loss).abs() < 1e-12 * e0,
+                "alpha {alpha}: {e0} - {e1} != {}",
+                c.loss
+            );
             if alpha == 1.0 {
                 assert_eq!(c.loss, 0.0);
                 assert!((e0 - e1).abs() < 1e-13);
@@ -191,9 +254,8 @@ mod tests {
     #[test]
     fn single_collision_energy_loss_formula() {
         let alpha = 0.7;
-        let g = [1.0, -0.5, 0.25];
-        let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) as f64;
-        let gn = gn.sqrt();
+        let g: [f64; 3] = [1.0, -0.5, 0.25];
+        let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
         let s = impact_direction(g, gn, 0.37, 0.81);
         let norm = s.iter().map(|x| x * x).sum::<f64>();
         assert!((norm - 1.0).abs() < 1e-14);
@@ -204,7 +266,8 @@ mod tests {
         let v1: Vec<f64> = (0..3).map(|k| g[k] - d * s[k]).collect();
         let v2: Vec<f64> = (0..3).map(|k| d * s[k]).collect();
         let e0 = 0.5 * gn * gn;
-        let e1 = 0.5 * (v1.iter().map(|x| x * x).sum::<f64>() + v2.iter().map(|x| x * x).sum::<f64>());
+        let e1 =
+            0.5 * (v1.iter().map(|x| x * x).sum::<f64>() + v2.iter().map(|x| x * x).sum::<f64>());
         assert!((e0 - e1 - (1.0 - alpha * alpha) * gs * gs / 4.0).abs() < 1e-14);
     }
 

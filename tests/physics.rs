@@ -1,0 +1,285 @@
+//! Physics of the CPU reference engine against first-Sonine theory (SPEC §5).
+//!
+//! Run with `cargo test --release`: each test simulates a few 10⁶–10⁷
+//! collisions. Tolerances are the requirement of the foundation issue or a
+//! multiple of the run's own standard error, whichever the test names; seeds
+//! are fixed, so every test is deterministic.
+
+use granwgpu::observe::Phase;
+use granwgpu::simulation::Outcome;
+use granwgpu::stats::Estimate;
+use granwgpu::{Backend, RunOptions, Scene, Simulation, theory};
+use std::path::Path;
+
+fn scene(text: &str) -> Scene {
+    Scene::parse(text, Path::new("test"), &[]).unwrap()
+}
+
+fn run(text: &str) -> (Simulation, Outcome) {
+    let mut sim = Simulation::new(&scene(text), Backend::Cpu).unwrap();
+    let o = sim.run(&RunOptions::default()).unwrap();
+    (sim, o)
+}
+
+fn obs(o: &Outcome, name: &str) -> Estimate {
+    *o.results
+        .observables
+        .get(name)
+        .unwrap_or_else(|| panic!("no observable {name}"))
+}
+
+fn homogeneous_steady(alpha: f64, n: u32, cpp: f64) -> String {
+    format!(
+        "version = 1
+[system]
+alpha = {alpha}
+[geometry]
+kind = \"homogeneous\"
+particles = {n}
+[dynamics]
+time_step = 0.005
+[run]
+trajectories = 8
+seed = 11
+equilibrate = {{ collisions_per_particle = 30 }}
+sample = {{ collisions_per_particle = {cpp} }}
+"
+    )
+}
+
+/// α = 1 relaxes a shell distribution (a2 = −2/5) to a Maxwellian (a2 = 0).
+#[test]
+fn elastic_gas_relaxes_to_maxwellian() {
+    let (sim, o) = run("version = 1
+[system]
+alpha = 1.0
+initial_distribution = \"shell\"
+[geometry]
+kind = \"homogeneous\"
+particles = 2000
+[run]
+trajectories = 8
+seed = 5
+equilibrate = { collisions_per_particle = 20 }
+sample = { collisions_per_particle = 200 }
+");
+    let first = &sim.series()[0];
+    assert!((first.a2 + 0.4).abs() < 0.01, "initial a2 = {}", first.a2);
+    let a2 = obs(&o, "a2");
+    assert!(a2.z(0.0) < 3.0, "a2 = {a2}");
+    assert!(
+        a2.stderr < 2e-3,
+        "a2 error bar too wide to test anything: {a2}"
+    );
+    // Elastic collisions conserve the energy exactly (no injection: zeta0 = 0).
+    let e = obs(&o, "energy_per_particle");
+    assert!(
+        (e.mean - first.energy_per_particle.mean).abs() < 1e-10,
+        "{e}"
+    );
+}
+
+/// Cooling representation: T(t) follows Haff's law, and ζ* from its slope
+/// agrees with the first-Sonine value within 0.5 % at α = 0.9.
+#[test]
+fn cooling_follows_haff_law() {
+    let (_, o) = run("version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"homogeneous\"
+particles = 4000
+[dynamics]
+representation = \"cooling\"
+time_step = 0.005
+[run]
+trajectories = 8
+seed = 3
+equilibrate = { collisions_per_particle = 10 }
+sample = { collisions_per_particle = 100 }
+[observe]
+every = 20
+");
+    let h = o.results.haff.as_ref().unwrap();
+    let zs = theory::zeta_star(0.9);
+    assert!(h.zeta_star.stderr < 0.002 * zs, "{}", h.zeta_star);
+    assert!(
+        (h.zeta_star.mean / zs - 1.0).abs() < 0.005,
+        "Haff zeta* = {} vs {zs}",
+        h.zeta_star
+    );
+    // The energy-loss estimate agrees too, and the law holds along the run.
+    let z = obs(&o, "zeta_star");
+    assert!((z.mean / zs - 1.0).abs() < 0.005, "zeta* = {z} vs {zs}");
+    assert!(
+        h.max_relative_deviation < 0.01,
+        "{}",
+        h.max_relative_deviation
+    );
+}
+
+/// Steady representation at α = 0.8: the temperature is stationary, the
+/// loss balances the injection (ζ = 2γ), ζ* matches first Sonine within
+/// 0.5 %, a2 within 0.005, and the collision frequency within 0.5 %.
+#[test]
+fn steady_state_at_alpha_08() {
+    let alpha = 0.8;
+    let n = 4000;
+    let (sim, o) = run(&homogeneous_steady(alpha, n, 500.0));
+    let gamma = sim.setup.gamma;
+    let zeta = obs(&o, "zeta");
+    assert!(
+        zeta.z(2.0 * gamma) < 3.0,
+        "zeta = {zeta}, 2 gamma = {}",
+        2.0 * gamma
+    );
+    // Stationarity: the two halves of the sampling window agree.
+    let rows: Vec<_> = sim
+        .series()
+        .iter()
+        .filter(|r| r.phase == Phase::Sample)
+        .collect();
+    let half = rows.len() / 2;
+    let mean = |r: &[&granwgpu::observe::SeriesRow]| {
+        r.iter().map(|x| x.temperature.mean).sum::<f64>() / r.len() as f64
+    };
+    let (t1, t2) = (mean(&rows[..half]), mean(&rows[half..]));
+    let t = obs(&o, "temperature");
+    assert!(
+        (t1 - t2).abs() < 4.0 * t.stderr * 2f64.sqrt(),
+        "T drifts: {t1} -> {t2} ({t})"
+    );
+    let zs = theory::zeta_star(alpha);
+    let z = obs(&o, "zeta_star");
+    assert!((z.mean / zs - 1.0).abs() < 0.005, "zeta* = {z} vs {zs}");
+    let a2 = obs(&o, "a2");
+    assert!(a2.stderr < 1e-3, "{a2}");
+    assert!(
+        (a2.mean - theory::a2(alpha)).abs() < 0.005,
+        "a2 = {a2} vs {}",
+        theory::a2(alpha)
+    );
+    // ν* = 2√(2π)(1 − a2/16), times (N − 1)/N for one cell of N particles.
+    let nu = obs(&o, "collision_frequency");
+    let nu_th = theory::collision_frequency(alpha) * (n as f64 - 1.0) / n as f64;
+    assert!(
+        (nu.mean / nu_th - 1.0).abs() < 0.005,
+        "nu* = {nu} vs {nu_th}"
+    );
+}
+
+/// The same at α = 0.9 (a2 and ν*; ζ* is tested at 0.8 and by Haff's law).
+#[test]
+fn steady_state_at_alpha_09() {
+    let alpha = 0.9;
+    let n = 4000;
+    let (_, o) = run(&homogeneous_steady(alpha, n, 500.0));
+    let a2 = obs(&o, "a2");
+    assert!((a2.mean - theory::a2(alpha)).abs() < 0.005, "a2 = {a2}");
+    let nu = obs(&o, "collision_frequency");
+    let nu_th = theory::collision_frequency(alpha) * (n as f64 - 1.0) / n as f64;
+    assert!(
+        (nu.mean / nu_th - 1.0).abs() < 0.005,
+        "nu* = {nu} vs {nu_th}"
+    );
+    let zs = theory::zeta_star(alpha);
+    let z = obs(&o, "zeta_star");
+    assert!((z.mean / zs - 1.0).abs() < 0.005, "zeta* = {z} vs {zs}");
+}
+
+/// The total momentum stays at round-off over a long steady run (e^{γs}
+/// amplifies it by e^{146} over these 400 time units at α = 0.75), and without the
+/// recentre stage it does not: the test can fail.
+#[test]
+fn momentum_stays_at_round_off() {
+    let text = |recentre: u32, time: f64| {
+        format!(
+            "version = 1
+[system]
+alpha = 0.75
+[geometry]
+kind = \"layers\"
+layer_width = 0.1
+length = 1.0
+particles_per_cell = 20
+[dynamics]
+time_step = 0.02
+recentre_every = {recentre}
+[run]
+trajectories = 2
+equilibrate = {{ steps = 0 }}
+sample = {{ time = {time} }}
+[observe]
+every = 100
+"
+        )
+    };
+    let (_, o) = run(&text(10, 400.0));
+    assert!(
+        o.results.max_momentum < 1e-13,
+        "|P|/(N v_T) = {:e}",
+        o.results.max_momentum
+    );
+    // e^{0.365 × 100} ≈ 10^{16}: round-off momentum becomes of order one.
+    let (_, o) = run(&text(0, 100.0));
+    assert!(
+        o.results.max_momentum > 1e-3,
+        "without recentre |P| = {:e}",
+        o.results.max_momentum
+    );
+}
+
+/// Same seed, same result (bitwise); the thread count does not matter; a
+/// different seed gives a different result.
+#[test]
+fn deterministic_and_thread_independent() {
+    let base = "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"layers\"
+length = 1.0
+particles_per_cell = 50
+[run]
+trajectories = 5
+seed = 9
+equilibrate = { steps = 50 }
+sample = { steps = 200 }
+[observe]
+profiles = true
+modes = 2
+";
+    let final_state = |threads: usize, seed: u64| {
+        let mut s = scene(base);
+        s.run.threads = threads;
+        s.run.seed = seed;
+        let mut sim = Simulation::new(&s, Backend::Cpu).unwrap();
+        let o = sim.run(&RunOptions::default()).unwrap();
+        serde_json::to_string(&o.results).unwrap()
+    };
+    let a = final_state(1, 9);
+    assert_eq!(a, final_state(1, 9));
+    assert_eq!(a, final_state(2, 9));
+    assert_eq!(a, final_state(3, 9));
+    assert_ne!(a, final_state(2, 10));
+}
+
+/// `granwgpu theory` prints the theory column of Table 1.
+#[test]
+fn theory_command_reproduces_table1() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_granwgpu"))
+        .arg("theory")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    for lc in ["7.86", "5.70", "4.77", "4.23", "3.88"] {
+        assert!(text.contains(&format!(" {lc} ")), "missing {lc} in\n{text}");
+    }
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_granwgpu"))
+        .args(["theory", "--alpha", "0.9", "--json"])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((v[0]["critical_length"].as_f64().unwrap() - 5.70).abs() < 0.005);
+}

@@ -1,0 +1,104 @@
+//! Scene files: every good scene resolves (and the small ones run), every bad
+//! scene fails with the message written in its `# expect:` line.
+
+use granwgpu::{Backend, RunOptions, Scene, Simulation};
+use std::path::{Path, PathBuf};
+
+fn files(dir: &str) -> Vec<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
+    let mut v: Vec<PathBuf> = std::fs::read_dir(&root)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    assert!(!v.is_empty(), "no scenes in {}", root.display());
+    v
+}
+
+fn load_and_resolve(p: &Path) -> anyhow::Result<granwgpu::Setup> {
+    Ok(Scene::load(p, &[])?.resolve()?)
+}
+
+#[test]
+fn bad_scenes_fail_with_their_expected_message() {
+    let mut failures = Vec::new();
+    for p in files("tests/scenes/bad") {
+        let text = std::fs::read_to_string(&p).unwrap();
+        let expect = text
+            .lines()
+            .find_map(|l| l.strip_prefix("# expect:"))
+            .unwrap_or_else(|| panic!("{} has no `# expect:` line", p.display()))
+            .trim();
+        match load_and_resolve(&p) {
+            Ok(_) => failures.push(format!(
+                "{}: accepted, expected error `{expect}`",
+                p.display()
+            )),
+            Err(e) => {
+                let msg = format!("{e:#}");
+                if !msg.contains(expect) {
+                    failures.push(format!(
+                        "{}:\n  expected `{expect}`\n  got      `{msg}`",
+                        p.display()
+                    ));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn shipped_and_good_scenes_resolve() {
+    for p in files("scenes")
+        .into_iter()
+        .chain(files("tests/scenes/good"))
+    {
+        let s = load_and_resolve(&p).unwrap_or_else(|e| panic!("{}: {e:#}", p.display()));
+        assert!(s.particles >= 2 && s.sample_steps > 0, "{}", p.display());
+    }
+}
+
+#[test]
+fn good_test_scenes_run() {
+    for p in files("tests/scenes/good") {
+        let scene = Scene::load(&p, &[]).unwrap();
+        let mut sim = Simulation::new(&scene, Backend::Cpu).unwrap();
+        let o = sim.run(&RunOptions::default()).unwrap();
+        assert!(!o.interrupted);
+        assert_eq!(o.steps_done, sim.setup.total_steps());
+        assert!(o.results.samples > 0, "{}", p.display());
+    }
+}
+
+#[test]
+fn set_overrides_reach_the_setup() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/homogeneous.toml");
+    let over = [
+        "run.trajectories=3".to_string(),
+        "system.alpha=0.7".into(),
+        "dynamics.splitting=lie".into(),
+    ];
+    let s = Scene::load(&p, &over).unwrap().resolve().unwrap();
+    assert_eq!(s.trajectories, 3);
+    assert_eq!(s.alpha, 0.7);
+    assert_eq!(s.splitting, granwgpu::scene::Splitting::Lie);
+    let err = Scene::load(&p, &["system.alpha".to_string()])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("expected KEY=VALUE"), "{err}");
+}
+
+#[test]
+fn gpu_backend_is_refused_with_a_clear_error() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/elastic-shell.toml");
+    let scene = Scene::load(&p, &[]).unwrap();
+    let err = Simulation::new(&scene, Backend::Vulkan)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("--backend cpu"), "{err}");
+    let sim = Simulation::new(&scene, Backend::Auto).unwrap();
+    assert!(sim.notes.iter().any(|n| n.contains("running on the CPU")));
+}
