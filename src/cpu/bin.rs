@@ -16,14 +16,15 @@ pub fn layer_of(x: f64, inv_dx: f64, m: u32) -> u32 {
 }
 
 /// Re-bins `p` into `scratch` and swaps them. `offsets` (length M+1) holds the
-/// previous binning on entry and the new one on exit; `counts` is scratch of
-/// length M. Returns the number of particles that moved by more than one layer
-/// since the previous binning (periodic distance).
+/// previous binning on entry and the new one on exit; `counts` (length M) and
+/// `layer` (length N) are scratch. Returns the number of particles that moved
+/// by more than one layer since the previous binning (periodic distance).
 pub fn bin(
     p: &mut Particles,
     scratch: &mut Particles,
     offsets: &mut [u32],
     counts: &mut [u32],
+    layer: &mut [u32],
     inv_dx: f64,
 ) -> u64 {
     let m = counts.len() as u32;
@@ -34,6 +35,7 @@ pub fn bin(
     for old in 0..m as usize {
         for i in offsets[old] as usize..offsets[old + 1] as usize {
             let l = layer_of(p.x[i], inv_dx, m);
+            layer[i] = l;
             counts[l as usize] += 1;
             let d = (l as i64 - old as i64).unsigned_abs();
             if d > 1 && m as u64 - d > 1 {
@@ -52,7 +54,7 @@ pub fn bin(
     debug_assert_eq!(acc as usize, n);
     // Stable scatter.
     for i in 0..n {
-        let l = layer_of(p.x[i], inv_dx, m) as usize;
+        let l = layer[i] as usize;
         let j = counts[l] as usize;
         counts[l] += 1;
         scratch.x[j] = p.x[i];
@@ -81,7 +83,8 @@ mod tests {
         let mut s = Particles::zeros(6);
         let mut off = vec![0, 6, 6, 6, 6];
         let mut cnt = vec![0; 4];
-        let jumps = bin(&mut p, &mut s, &mut off, &mut cnt, 1.0);
+        let mut lay = vec![0; 6];
+        let jumps = bin(&mut p, &mut s, &mut off, &mut cnt, &mut lay, 1.0);
         assert_eq!(off, vec![0, 2, 3, 4, 6]);
         // Stable: original indices in order within each layer.
         assert_eq!(p.vx, vec![1.0, 3.0, 5.0, 2.0, 0.0, 4.0]);

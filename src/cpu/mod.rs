@@ -92,6 +92,8 @@ pub struct Trajectory {
     #[serde(skip)]
     counts: Vec<u32>,
     #[serde(skip)]
+    layer: Vec<u32>,
+    #[serde(skip)]
     times: StageTimes,
 }
 
@@ -148,6 +150,7 @@ impl Trajectory {
             pending_half: false,
             counters: Counters::default(),
             counts: vec![0; m],
+            layer: vec![0; if s.is_layered() { n } else { 0 }],
             times: StageTimes::default(),
         };
         if s.is_layered() {
@@ -156,6 +159,7 @@ impl Trajectory {
                 &mut t.scratch,
                 &mut t.offsets,
                 &mut t.counts,
+                &mut t.layer,
                 1.0 / s.layer_width,
             );
         }
@@ -166,6 +170,7 @@ impl Trajectory {
     pub fn restore_scratch(&mut self) {
         self.scratch = Particles::zeros(self.particles.len());
         self.counts = vec![0; self.gmax.len()];
+        self.layer = vec![0; if self.gmax.len() > 1 { self.particles.len() } else { 0 }];
     }
 
     fn flight(&mut self, plan: &Plan, s: &Setup, tau: f64) {
@@ -200,6 +205,7 @@ impl Trajectory {
                 &mut self.scratch,
                 &mut self.offsets,
                 &mut self.counts,
+                &mut self.layer,
                 inv_dx,
             );
             self.times.add(Stage::Bin, t.elapsed());
