@@ -10,6 +10,7 @@
 
 pub mod cpu;
 pub mod engine;
+pub mod gpu;
 pub mod observe;
 pub mod plan;
 pub mod report;

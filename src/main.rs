@@ -9,11 +9,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Parser)]
-#[command(
-    name = "granwgpu",
-    version,
-    about = "DSMC of dilute granular gases near the clustering instability"
-)]
+#[command(name = "granwgpu", version, about = "DSMC of dilute granular gases near the clustering instability")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -36,6 +32,9 @@ enum Command {
         scene: PathBuf,
         #[arg(long, value_enum, default_value_t = Backend::Cpu)]
         backend: Backend,
+        /// Pick the GPU adapter whose name contains this (see `granwgpu devices`).
+        #[arg(long)]
+        adapter: Option<String>,
         /// Output folder; default: out/<scene name>.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -52,6 +51,8 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// List the GPU adapters wgpu finds (honours WGPU_BACKEND) with their limits.
+    Devices,
 }
 
 fn main() {
@@ -64,22 +65,26 @@ fn main() {
 fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Theory { alpha, json } => theory(alpha, json),
-        Command::Run {
-            scene,
-            backend,
-            out,
-            mut set,
-            seed,
-            threads,
-            quiet,
-        } => {
+        Command::Devices => {
+            let list = granwgpu::gpu::describe_adapters(granwgpu::gpu::GpuBackend::Any);
+            if list.is_empty() {
+                println!(
+                    "no GPU adapters found (install a driver, or mesa-vulkan-drivers for lavapipe); --backend cpu always works"
+                );
+            }
+            for l in list {
+                println!("{l}");
+            }
+            Ok(())
+        }
+        Command::Run { scene, backend, adapter, out, mut set, seed, threads, quiet } => {
             if let Some(s) = seed {
                 set.push(format!("run.seed={s}"));
             }
             if let Some(t) = threads {
                 set.push(format!("run.threads={t}"));
             }
-            run(scene, backend, out, set, quiet)
+            run(scene, backend, adapter, out, set, quiet)
         }
     }
 }
@@ -98,9 +103,7 @@ fn theory(mut alphas: Vec<f64>, json: bool) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }
-    println!(
-        "first-Sonine theory, units l0 = 1/(n sigma^2), v_h = (2 T_h/m)^(1/2); A_eps, A_sigma for N_x = 2500"
-    );
+    println!("first-Sonine theory, units l0 = 1/(n sigma^2), v_h = (2 T_h/m)^(1/2); A_eps, A_sigma for N_x = 2500");
     println!(
         "{:>6} {:>10} {:>9} {:>9} {:>9} {:>7} {:>7} {:>10} {:>10}",
         "alpha", "a2", "zeta*", "nu*", "eta*", "L_c", "k_c", "A_eps", "A_sigma"
@@ -125,12 +128,13 @@ fn theory(mut alphas: Vec<f64>, json: bool) -> anyhow::Result<()> {
 fn run(
     path: PathBuf,
     backend: Backend,
+    adapter: Option<String>,
     out: Option<PathBuf>,
     set: Vec<String>,
     quiet: bool,
 ) -> anyhow::Result<()> {
     let scene = Scene::load(&path, &set)?;
-    let mut sim = Simulation::new(&scene, backend)?;
+    let mut sim = Simulation::with_adapter(scene.resolve()?, backend, adapter.as_deref())?;
     for n in &sim.notes {
         eprintln!("{n}");
     }
@@ -139,19 +143,11 @@ fn run(
     }
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(&sim.setup.name));
     // Fail now, not after hours, if the output folder cannot be written.
-    std::fs::create_dir_all(&out).with_context(|| {
-        format!(
-            "cannot create the output folder {}: choose another --out",
-            out.display()
-        )
-    })?;
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("cannot create the output folder {}: choose another --out", out.display()))?;
     let probe = out.join(".granwgpu-write-test");
-    std::fs::write(&probe, b"").with_context(|| {
-        format!(
-            "the output folder {} is not writable: choose another --out",
-            out.display()
-        )
-    })?;
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("the output folder {} is not writable: choose another --out", out.display()))?;
     let _ = std::fs::remove_file(&probe);
 
     let flag = Arc::new(AtomicBool::new(false));
@@ -176,10 +172,7 @@ fn run(
         s.trajectories,
         s.particles
     );
-    let opts = RunOptions {
-        progress: !quiet,
-        interrupt: Some(flag),
-    };
+    let opts = RunOptions { progress: !quiet, interrupt: Some(flag) };
     let outcome = sim.run(&opts)?;
     report::write(&out, &scene, &sim.setup, &outcome, sim.series(), &sim.notes)?;
     print!("{}", report::human(&sim.setup, &outcome));

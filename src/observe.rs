@@ -143,11 +143,7 @@ pub struct Observer {
 impl Observer {
     pub fn new(s: &Setup) -> Self {
         let nt = s.trajectories as usize;
-        let batches = if nt == 1 {
-            SINGLE_TRAJECTORY_BATCHES
-        } else {
-            1
-        };
+        let batches = if nt == 1 { SINGLE_TRAJECTORY_BATCHES } else { 1 };
         let len = S_MODES + s.modes as usize + if s.profiles { 5 * s.layers as usize } else { 0 };
         let phases = (1..=s.modes)
             .map(|n| {
@@ -202,8 +198,8 @@ impl Observer {
         let nt = samples.len() as f64;
         let (mut se, mut se2, mut st, mut st2, mut c2, mut c4, mut w1, mut pmax) =
             (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0f64);
-        let batch = ((self.sample_index as usize * self.batches) / self.expected_samples as usize)
-            .min(self.batches - 1);
+        let batch =
+            ((self.sample_index as usize * self.batches) / self.expected_samples as usize).min(self.batches - 1);
         for (j, t) in samples.iter().enumerate() {
             let e = t.energy / n;
             let p2 = t.momentum.iter().map(|p| p * p).sum::<f64>();
@@ -218,11 +214,7 @@ impl Observer {
             c4 += t.c4 / n;
             self.cumulative_collisions[j] += t.counters.collisions;
             self.totals.add(&t.counters);
-            let modes = if self.s.modes > 0 {
-                self.mode_powers(t)
-            } else {
-                Vec::new()
-            };
+            let modes = if self.s.modes > 0 { self.mode_powers(t) } else { Vec::new() };
             if let Some(m) = modes.first() {
                 w1 += m;
             }
@@ -234,11 +226,7 @@ impl Observer {
                 b[S_E2] += e * e;
                 // A cooling gas is not stationary: its moments are pooled in
                 // units of the sample's own thermal speed v_T² = 2T.
-                let scale = if self.cooling {
-                    1.0 / (2.0 * temp)
-                } else {
-                    1.0
-                };
+                let scale = if self.cooling { 1.0 / (2.0 * temp) } else { 1.0 };
                 b[S_C2] += t.c2 / n * scale;
                 b[S_C4] += t.c4 / n * scale * scale;
                 b[S_T] += temp;
@@ -270,11 +258,7 @@ impl Observer {
         self.max_momentum = self.max_momentum.max(pmax);
         let spread = |s: f64, s2: f64| -> Estimate {
             let m = s / nt;
-            let var = if nt > 1.0 {
-                (s2 / nt - m * m).max(0.0) * nt / (nt - 1.0)
-            } else {
-                f64::NAN
-            };
+            let var = if nt > 1.0 { (s2 / nt - m * m).max(0.0) * nt / (nt - 1.0) } else { f64::NAN };
             Estimate::new(m, (var / nt).sqrt())
         };
         let energy = spread(se, se2);
@@ -287,11 +271,7 @@ impl Observer {
             energy_per_particle: energy,
             temperature: spread(st, st2),
             epsilon: Estimate::new(energy.mean / e_h - 1.0, energy.stderr / e_h),
-            a2: if self.s.moments {
-                0.6 * c4 * nt / (c2 * c2) - 1.0
-            } else {
-                f64::NAN
-            },
+            a2: if self.s.moments { 0.6 * c4 * nt / (c2 * c2) - 1.0 } else { f64::NAN },
             mode1_power: if self.s.modes > 0 { w1 / nt } else { f64::NAN },
             max_momentum: pmax,
         });
@@ -302,12 +282,7 @@ impl Observer {
         let s = &self.s;
         let n = s.particles as f64;
         let mut warnings = Vec::new();
-        let blocks: Vec<Vec<f64>> = self
-            .blocks
-            .iter()
-            .filter(|b| b[S_N] > 0.0)
-            .cloned()
-            .collect();
+        let blocks: Vec<Vec<f64>> = self.blocks.iter().filter(|b| b[S_N] > 0.0).cloned().collect();
         let mut obs = BTreeMap::new();
         let mut put = |name: &str, e: Estimate| {
             obs.insert(name.to_string(), e);
@@ -315,12 +290,7 @@ impl Observer {
         let samples = blocks.iter().map(|b| b[S_N]).sum::<f64>() as u64;
         // The temperature series carries the energy's correlations (T = 2E/3N
         // up to the round-off momentum); 64 trajectories are plenty for τ.
-        let t_series: Vec<Vec<f64>> = self
-            .series
-            .iter()
-            .take(64)
-            .map(|v| v.iter().map(|p| p.1).collect())
-            .collect();
+        let t_series: Vec<Vec<f64>> = self.series.iter().take(64).map(|v| v.iter().map(|p| p.1).collect()).collect();
         let t_refs: Vec<&[f64]> = t_series.iter().map(|v| v.as_slice()).collect();
         let tau = stats::integrated_autocorrelation(&t_refs);
         let error_method = if s.trajectories > 1 {
@@ -336,10 +306,7 @@ impl Observer {
                 ),
                 _ => {}
             }
-            format!(
-                "jackknife over {} batches of one trajectory (batch means)",
-                blocks.len()
-            )
+            format!("jackknife over {} batches of one trajectory (batch means)", blocks.len())
         };
         if blocks.is_empty() {
             return Results {
@@ -365,32 +332,18 @@ impl Observer {
             if !self.cooling {
                 put("c2", stats::jackknife(&blocks, |b| b[S_C2] / b[S_N]));
             }
-            put(
-                "a2",
-                stats::jackknife(&blocks, |b| {
-                    0.6 * b[S_C4] * b[S_N] / (b[S_C2] * b[S_C2]) - 1.0
-                }),
-            );
+            put("a2", stats::jackknife(&blocks, |b| 0.6 * b[S_C4] * b[S_N] / (b[S_C2] * b[S_C2]) - 1.0));
         }
 
         if !self.cooling {
             // Steady state: collisional loss balances the injection, ζ = 2γ.
             put("zeta", stats::jackknife(&blocks, |b| b[S_LOSS] / b[S_ET]));
         }
-        put(
-            "zeta_star",
-            stats::jackknife(&blocks, |b| b[S_LOSS] / b[S_EVT]),
-        );
-        put(
-            "collision_frequency",
-            stats::jackknife(&blocks, |b| 2.0 * b[S_COLL] / (n * b[S_VT])),
-        );
+        put("zeta_star", stats::jackknife(&blocks, |b| b[S_LOSS] / b[S_EVT]));
+        put("collision_frequency", stats::jackknife(&blocks, |b| 2.0 * b[S_COLL] / (n * b[S_VT])));
         let per_traj = s.trajectories as f64;
         let window_cpp = stats::jackknife(&blocks, |b| 2.0 * b[S_COLL] / n);
-        put(
-            "collisions_per_particle_sampled",
-            Estimate::new(window_cpp.mean / per_traj, window_cpp.stderr / per_traj),
-        );
+        put("collisions_per_particle_sampled", Estimate::new(window_cpp.mean / per_traj, window_cpp.stderr / per_traj));
 
         let modes = (0..s.modes as usize)
             .map(|k| {
@@ -429,9 +382,7 @@ impl Observer {
             }
         }
 
-        let haff = (s.representation == Representation::Cooling)
-            .then(|| self.haff_fit())
-            .flatten();
+        let haff = (s.representation == Representation::Cooling).then(|| self.haff_fit()).flatten();
         if let Some(h) = &haff {
             put("haff_zeta_star", h.zeta_star);
         }
@@ -456,8 +407,7 @@ impl Observer {
             energy_correlation_samples: tau,
             error_method,
             max_momentum: self.max_momentum,
-            collisions_per_particle: 2.0 * self.cumulative_collisions.iter().sum::<u64>() as f64
-                / (n * per_traj),
+            collisions_per_particle: 2.0 * self.cumulative_collisions.iter().sum::<u64>() as f64 / (n * per_traj),
             totals: self.totals,
             warnings,
         }
@@ -472,19 +422,15 @@ impl Observer {
         put("temperature", stats::jackknife(blocks, |b| b[S_T] / b[S_N]));
         let th = s.reference_temperature;
         let eps = e.mean / (1.5 * th) - 1.0;
-        let eps_err = ((e.stderr / (1.5 * th)).powi(2)
-            + ((1.0 + eps) * s.reference_temperature_stderr / th).powi(2))
-        .sqrt();
+        let eps_err =
+            ((e.stderr / (1.5 * th)).powi(2) + ((1.0 + eps) * s.reference_temperature_stderr / th).powi(2)).sqrt();
         put("epsilon", Estimate::new(eps, eps_err));
         let sigma = stats::jackknife(blocks, |b| {
             let m = b[S_E] / b[S_N];
             (b[S_E2] / b[S_N] - m * m) / (m * m)
         });
         put("sigma_e2", sigma);
-        put(
-            "n_sigma_e2",
-            Estimate::new(n * sigma.mean, n * sigma.stderr),
-        );
+        put("n_sigma_e2", Estimate::new(n * sigma.mean, n * sigma.stderr));
     }
 
     /// Fits T^{-1/2} linearly in t per trajectory over the sampling window.
@@ -504,9 +450,7 @@ impl Observer {
         }
         let m = slopes.iter().sum::<f64>() / slopes.len() as f64;
         let se = if slopes.len() > 1 {
-            (slopes.iter().map(|s| (s - m).powi(2)).sum::<f64>()
-                / (slopes.len() as f64 - 1.0)
-                / slopes.len() as f64)
+            (slopes.iter().map(|s| (s - m).powi(2)).sum::<f64>() / (slopes.len() as f64 - 1.0) / slopes.len() as f64)
                 .sqrt()
         } else {
             f64::NAN
@@ -515,9 +459,7 @@ impl Observer {
         let len = self.series.iter().map(|v| v.len()).min()?;
         let nt = self.series.len() as f64;
         let t: Vec<f64> = (0..len).map(|i| self.series[0][i].0).collect();
-        let mean_t: Vec<f64> = (0..len)
-            .map(|i| self.series.iter().map(|v| v[i].1).sum::<f64>() / nt)
-            .collect();
+        let mean_t: Vec<f64> = (0..len).map(|i| self.series.iter().map(|v| v[i].1).sum::<f64>() / nt).collect();
         let y: Vec<f64> = mean_t.iter().map(|v| v.powf(-0.5)).collect();
         let (a, b, _, _) = stats::linear_fit(&t, &y);
         let dev = t

@@ -27,13 +27,7 @@ pub enum Stage {
 }
 
 impl Stage {
-    pub const ALL: [Stage; 5] = [
-        Stage::Stream,
-        Stage::Bin,
-        Stage::Collide,
-        Stage::Recentre,
-        Stage::Sample,
-    ];
+    pub const ALL: [Stage; 5] = [Stage::Stream, Stage::Bin, Stage::Collide, Stage::Recentre, Stage::Sample];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -102,11 +96,7 @@ impl Plan {
             stages.push(Stage::Bin);
         }
         stages.push(Stage::Collide);
-        let recentre_every = if s.representation == Representation::Steady {
-            s.recentre_every
-        } else {
-            0
-        };
+        let recentre_every = if s.representation == Representation::Steady { s.recentre_every } else { 0 };
         if recentre_every > 0 {
             stages.push(Stage::Recentre);
         }
@@ -116,10 +106,7 @@ impl Plan {
             flight,
             splitting: s.splitting,
             recentre_every,
-            sample: SampleSpec {
-                moments: s.moments,
-                layer_sums: s.profiles || s.modes > 0,
-            },
+            sample: SampleSpec { moments: s.moments, layer_sums: s.profiles || s.modes > 0 },
         }
     }
 
@@ -153,28 +140,13 @@ mod tests {
     use std::path::Path;
 
     fn plan(s: &str) -> Plan {
-        Plan::new(
-            &Scene::parse(s, Path::new("t"), &[])
-                .unwrap()
-                .resolve()
-                .unwrap(),
-        )
+        Plan::new(&Scene::parse(s, Path::new("t"), &[]).unwrap().resolve().unwrap())
     }
 
     #[test]
     fn homogeneous_steady_has_no_positions_or_binning() {
-        let p = plan(
-            "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n",
-        );
-        assert_eq!(
-            p.stages,
-            vec![
-                Stage::Stream,
-                Stage::Collide,
-                Stage::Recentre,
-                Stage::Sample
-            ]
-        );
+        let p = plan("version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n");
+        assert_eq!(p.stages, vec![Stage::Stream, Stage::Collide, Stage::Recentre, Stage::Sample]);
         assert_eq!(p.flight, Some(Flight::GrowOnly));
         assert!(!p.sample.layer_sums);
     }

@@ -25,8 +25,7 @@ struct Summary<'a> {
 pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, contents).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
 }
 
 /// Writes summary.json, timeseries.csv and (if sampled) profiles.csv to `dir`.
@@ -38,24 +37,11 @@ pub fn write(
     series: &[SeriesRow],
     notes: &[String],
 ) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| {
-        format!(
-            "cannot create the output folder {}: choose another --out",
-            dir.display()
-        )
-    })?;
-    let summary = Summary {
-        granwgpu_version: env!("CARGO_PKG_VERSION"),
-        scene,
-        setup,
-        seed: setup.seed,
-        outcome,
-        notes,
-    };
-    write_atomic(
-        &dir.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create the output folder {}: choose another --out", dir.display()))?;
+    let summary =
+        Summary { granwgpu_version: env!("CARGO_PKG_VERSION"), scene, setup, seed: setup.seed, outcome, notes };
+    write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
 
     let mut csv = String::from(
         "step,time,phase,collisions_per_particle,energy_per_particle,energy_stderr,temperature,temperature_stderr,epsilon,epsilon_stderr,a2,mode1_power,max_momentum\n",
@@ -146,40 +132,20 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
         let _ = writeln!(s, "  {name:32} {e}");
     }
     for m in &r.modes {
-        let th = m
-            .theory
-            .map_or("unstable".to_string(), |t| format!("{t:.4e}"));
-        let _ = writeln!(
-            s,
-            "  mode n={} k={:.4}: <|w_k|^2> = {}  (theory {th})",
-            m.n, m.k, m.power
-        );
+        let th = m.theory.map_or("unstable".to_string(), |t| format!("{t:.4e}"));
+        let _ = writeln!(s, "  mode n={} k={:.4}: <|w_k|^2> = {}  (theory {th})", m.n, m.k, m.power);
     }
     if let Some(h) = &r.haff {
-        let _ = writeln!(
-            s,
-            "  Haff's law: max relative deviation {:.2e}",
-            h.max_relative_deviation
-        );
+        let _ = writeln!(s, "  Haff's law: max relative deviation {:.2e}", h.max_relative_deviation);
     }
-    let _ = writeln!(
-        s,
-        "  max |P|/(N v_T)                  {:.2e}",
-        r.max_momentum
-    );
+    let _ = writeln!(s, "  max |P|/(N v_T)                  {:.2e}", r.max_momentum);
     let _ = writeln!(
         s,
         "{} on {} thread(s): {:.2} s wall, {:.3e} particle-steps/s, {:.3e} collisions/s",
         o.backend, o.threads, o.wall_seconds, o.particle_steps_per_second, o.collisions_per_second
     );
     for c in &o.stages {
-        let _ = writeln!(
-            s,
-            "  stage {:9} {:8.3} s  {:5.1} %",
-            c.stage,
-            c.seconds,
-            100.0 * c.fraction
-        );
+        let _ = writeln!(s, "  stage {:9} {:8.3} s  {:5.1} %", c.stage, c.seconds, 100.0 * c.fraction);
     }
     for w in setup.warnings.iter().chain(&r.warnings) {
         let _ = writeln!(s, "warning: {w}");

@@ -81,13 +81,7 @@ impl Stream {
     /// The stream for `purpose` at `step`, trajectory `traj`, cell or particle `index`.
     #[inline]
     pub fn new(seed: u64, purpose: Purpose, step: u32, traj: u32, index: u32) -> Self {
-        Stream {
-            key: [seed as u32, (seed >> 32) as u32],
-            c0: step,
-            c1: traj,
-            c2: index,
-            c3: (purpose as u32) << 24,
-        }
+        Stream { key: [seed as u32, (seed >> 32) as u32], c0: step, c1: traj, c2: index, c3: (purpose as u32) << 24 }
     }
 
     /// Four independent 32-bit words of block `block` (< 2^24).
@@ -133,19 +127,10 @@ mod tests {
     /// Known-answer vectors of Random123 (kat_vectors, philox4x32 10 rounds).
     #[test]
     fn philox_known_answers() {
+        assert_eq!(philox4x32_10([0, 0, 0, 0], [0, 0]), [0x6627_e8d5, 0xe169_c58d, 0xbc57_ac4c, 0x9b00_dbd8]);
+        assert_eq!(philox4x32_10([u32::MAX; 4], [u32::MAX; 2]), [0x408f_276d, 0x41c8_3b0e, 0xa20b_c7c6, 0x6d54_51fd]);
         assert_eq!(
-            philox4x32_10([0, 0, 0, 0], [0, 0]),
-            [0x6627_e8d5, 0xe169_c58d, 0xbc57_ac4c, 0x9b00_dbd8]
-        );
-        assert_eq!(
-            philox4x32_10([u32::MAX; 4], [u32::MAX; 2]),
-            [0x408f_276d, 0x41c8_3b0e, 0xa20b_c7c6, 0x6d54_51fd]
-        );
-        assert_eq!(
-            philox4x32_10(
-                [0x243f_6a88, 0x85a3_08d3, 0x1319_8a2e, 0x0370_7344],
-                [0xa409_3822, 0x299f_31d0]
-            ),
+            philox4x32_10([0x243f_6a88, 0x85a3_08d3, 0x1319_8a2e, 0x0370_7344], [0xa409_3822, 0x299f_31d0]),
             [0xd16c_fe09, 0x94fd_cceb, 0x5001_e420, 0x2412_6ea1]
         );
     }
@@ -169,10 +154,7 @@ mod tests {
         assert!((sum / n as f64 - 0.5).abs() < 5.0 * (1.0 / (12.0 * n as f64)).sqrt());
         // each bin: binomial sd = sqrt(n p (1-p)) ≈ 156; allow 5 sd.
         for c in counts {
-            assert!(
-                (c as f64 - n as f64 / 7.0).abs() < 5.0 * 156.0,
-                "{counts:?}"
-            );
+            assert!((c as f64 - n as f64 / 7.0).abs() < 5.0 * 156.0, "{counts:?}");
         }
     }
 

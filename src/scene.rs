@@ -43,21 +43,13 @@ pub const MEAN_FREE_PATH: f64 = 0.225_079_079_039_276_7;
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     #[error("cannot read scene file {path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("scene file {path} is not valid TOML: {message}")]
     Syntax { path: PathBuf, message: String },
     #[error("scene: {0}")]
     Format(String),
     #[error("scene: {field} = {value}: {problem}. Fix: {fix}")]
-    Invalid {
-        field: &'static str,
-        value: String,
-        problem: String,
-        fix: String,
-    },
+    Invalid { field: &'static str, value: String, problem: String, fix: String },
     #[error("--set {0}: expected KEY=VALUE, e.g. --set run.trajectories=16")]
     BadOverride(String),
 }
@@ -68,12 +60,7 @@ fn invalid(
     problem: impl Into<String>,
     fix: impl Into<String>,
 ) -> SceneError {
-    SceneError::Invalid {
-        field,
-        value: value.to_string(),
-        problem: problem.into(),
-        fix: fix.into(),
-    }
+    SceneError::Invalid { field, value: value.to_string(), problem: problem.into(), fix: fix.into() }
 }
 
 /// The scene file, as written. Field docs state the default and the meaning.
@@ -240,16 +227,10 @@ fn default_seed() -> u64 {
     1
 }
 fn default_equilibrate() -> Duration {
-    Duration {
-        collisions_per_particle: Some(50.0),
-        ..Duration::default()
-    }
+    Duration { collisions_per_particle: Some(50.0), ..Duration::default() }
 }
 fn default_sample() -> Duration {
-    Duration {
-        collisions_per_particle: Some(200.0),
-        ..Duration::default()
-    }
+    Duration { collisions_per_particle: Some(200.0), ..Duration::default() }
 }
 
 impl Default for Run {
@@ -379,10 +360,8 @@ impl Setup {
 impl Scene {
     /// Reads a scene file and applies `--set key=value` overrides.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.to_path_buf(), source })?;
         let mut scene = Scene::parse(&text, path, overrides)?;
         if scene.name.is_none() {
             scene.name = path.file_stem().map(|s| s.to_string_lossy().into_owned());
@@ -398,12 +377,10 @@ impl Scene {
 
     /// Parses scene text (`origin` only names it in errors).
     pub fn parse(text: &str, origin: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
-        let mut table: toml::Table =
-            text.parse()
-                .map_err(|e: toml::de::Error| SceneError::Syntax {
-                    path: origin.to_path_buf(),
-                    message: format!("\n{}", e.to_string().trim_end()),
-                })?;
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| SceneError::Syntax {
+            path: origin.to_path_buf(),
+            message: format!("\n{}", e.to_string().trim_end()),
+        })?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
@@ -422,9 +399,7 @@ impl Scene {
         }
         toml::Value::Table(table)
             .try_into()
-            .map_err(|e: toml::de::Error| {
-                SceneError::Format(e.to_string().trim().replace('\n', " "))
-            })
+            .map_err(|e: toml::de::Error| SceneError::Format(e.to_string().trim().replace('\n', " ")))
     }
 
     /// Validates the scene and computes the run's [`Setup`].
@@ -457,10 +432,7 @@ impl Scene {
                     (g.layer_width.is_some(), "geometry.layer_width"),
                     (g.length.is_some(), "geometry.length"),
                     (g.length_over_lc.is_some(), "geometry.length_over_lc"),
-                    (
-                        g.particles_per_cell.is_some(),
-                        "geometry.particles_per_cell",
-                    ),
+                    (g.particles_per_cell.is_some(), "geometry.particles_per_cell"),
                 ] {
                     if set {
                         return Err(SceneError::Format(format!(
@@ -484,12 +456,7 @@ impl Scene {
                 }
                 let dx = g.layer_width.unwrap_or(0.04);
                 if !(dx > 0.0 && dx.is_finite()) {
-                    return Err(invalid(
-                        "geometry.layer_width",
-                        dx,
-                        "must be positive",
-                        "use 0.04 (the paper's)",
-                    ));
+                    return Err(invalid("geometry.layer_width", dx, "must be positive", "use 0.04 (the paper's)"));
                 }
                 if dx > MEAN_FREE_PATH {
                     warnings.push(format!(
@@ -499,18 +466,12 @@ impl Scene {
                 let m = match (g.length, g.length_over_lc) {
                     (Some(_), Some(_)) | (None, None) => {
                         return Err(SceneError::Format(
-                            "give exactly one of geometry.length and geometry.length_over_lc"
-                                .into(),
+                            "give exactly one of geometry.length and geometry.length_over_lc".into(),
                         ));
                     }
                     (Some(l), None) => {
                         if !(l > 0.0 && l.is_finite()) {
-                            return Err(invalid(
-                                "geometry.length",
-                                l,
-                                "must be positive",
-                                "e.g. length = 5.12",
-                            ));
+                            return Err(invalid("geometry.length", l, "must be positive", "e.g. length = 5.12"));
                         }
                         let m = (l / dx).round();
                         if m < 1.0 || ((m * dx - l) / l).abs() > 1e-9 {
@@ -534,12 +495,7 @@ impl Scene {
                             ));
                         }
                         if !(r > 0.0 && r.is_finite()) {
-                            return Err(invalid(
-                                "geometry.length_over_lc",
-                                r,
-                                "must be positive",
-                                "e.g. 0.9",
-                            ));
+                            return Err(invalid("geometry.length_over_lc", r, "must be positive", "e.g. 0.9"));
                         }
                         (r * theory::critical_length(alpha) / dx).round().max(1.0)
                     }
@@ -569,12 +525,7 @@ impl Scene {
         let d = &self.dynamics;
         let dt = d.time_step;
         if !(dt > 0.0 && dt.is_finite()) {
-            return Err(invalid(
-                "dynamics.time_step",
-                dt,
-                "must be positive",
-                "use 0.01",
-            ));
+            return Err(invalid("dynamics.time_step", dt, "must be positive", "use 0.01"));
         }
         // Collisions per particle per step at the initial temperature.
         let nu0 = theory::collision_frequency(alpha) * (2.0 * t0).sqrt();
@@ -587,10 +538,7 @@ impl Scene {
                     "each particle would collide {per_step:.2} times per step; DSMC needs a small fraction (the mean free time is {:.3})",
                     1.0 / nu0
                 ),
-                format!(
-                    "use time_step <= {:.3} (0.01 is the usual choice)",
-                    0.1 / nu0
-                ),
+                format!("use time_step <= {:.3} (0.01 is the usual choice)", 0.1 / nu0),
             ));
         }
         if per_step > 0.15 {
@@ -609,28 +557,18 @@ impl Scene {
                     format!(
                         "a fraction {frac:.1e} of the particles would cross more than one layer per step (layer_width = {layer_width})"
                     ),
-                    format!(
-                        "use time_step <= {:.4} or wider layers",
-                        layer_width / (3.3 * (2.0 * t0).sqrt())
-                    ),
+                    format!("use time_step <= {:.4} or wider layers", layer_width / (3.3 * (2.0 * t0).sqrt())),
                 ));
             }
             if frac > 1e-6 {
-                warnings.push(format!(
-                    "a fraction {frac:.1e} of the particles crosses more than one layer per step"
-                ));
+                warnings.push(format!("a fraction {frac:.1e} of the particles crosses more than one layer per step"));
             }
         }
         let gamma = match d.representation {
             Representation::Steady => {
                 let z0 = d.zeta0.unwrap_or_else(|| theory::zeta_star(alpha));
                 if !(z0 >= 0.0 && z0.is_finite()) {
-                    return Err(invalid(
-                        "dynamics.zeta0",
-                        z0,
-                        "must be >= 0",
-                        "leave it out to use ζ*(α)",
-                    ));
+                    return Err(invalid("dynamics.zeta0", z0, "must be >= 0", "leave it out to use ζ*(α)"));
                 }
                 if alpha == 1.0 && z0 > 0.0 {
                     return Err(invalid(
@@ -655,34 +593,18 @@ impl Scene {
         // Run.
         let r = &self.run;
         if r.trajectories == 0 {
-            return Err(invalid(
-                "run.trajectories",
-                0,
-                "at least one trajectory is needed",
-                "use 1 or more",
-            ));
+            return Err(invalid("run.trajectories", 0, "at least one trajectory is needed", "use 1 or more"));
         }
-        let equilibrate_steps =
-            self.duration_steps("run.equilibrate", &r.equilibrate, dt, t0, gamma, alpha)?;
+        let equilibrate_steps = self.duration_steps("run.equilibrate", &r.equilibrate, dt, t0, gamma, alpha)?;
         let sample_steps = self.duration_steps("run.sample", &r.sample, dt, t0, gamma, alpha)?;
         if sample_steps == 0 {
-            return Err(invalid(
-                "run.sample",
-                "0 steps",
-                "nothing would be sampled",
-                "sample for at least one step",
-            ));
+            return Err(invalid("run.sample", "0 steps", "nothing would be sampled", "sample for at least one step"));
         }
 
         // Observe.
         let o = &self.observe;
         if o.every == 0 {
-            return Err(invalid(
-                "observe.every",
-                0,
-                "the sampling period is in steps and must be >= 1",
-                "use 10",
-            ));
+            return Err(invalid("observe.every", 0, "the sampling period is in steps and must be >= 1", "use 10"));
         }
         if sample_steps < o.every {
             warnings.push(format!(
@@ -704,37 +626,22 @@ impl Scene {
                 format!("use modes <= {}", layers / 2),
             ));
         }
-        let (reference_temperature, reference_temperature_stderr, reference_source) =
-            match &o.reference {
-                Some(p) => {
-                    let (t, e) = read_reference(p, particles, alpha, dt, d.splitting)?;
-                    (t, e, p.display().to_string())
+        let (reference_temperature, reference_temperature_stderr, reference_source) = match &o.reference {
+            Some(p) => {
+                let (t, e) = read_reference(p, particles, alpha, dt, d.splitting)?;
+                (t, e, p.display().to_string())
+            }
+            None => {
+                let t = o.reference_temperature;
+                if !(t > 0.0 && t.is_finite()) {
+                    return Err(invalid("observe.reference_temperature", t, "must be positive", "use 0.5"));
                 }
-                None => {
-                    let t = o.reference_temperature;
-                    if !(t > 0.0 && t.is_finite()) {
-                        return Err(invalid(
-                            "observe.reference_temperature",
-                            t,
-                            "must be positive",
-                            "use 0.5",
-                        ));
-                    }
-                    (
-                        t,
-                        0.0,
-                        if t == 0.5 {
-                            "theory".into()
-                        } else {
-                            "scene".into()
-                        },
-                    )
-                }
-            };
+                (t, 0.0, if t == 0.5 { "theory".into() } else { "scene".into() })
+            }
+        };
         if d.representation == Representation::Steady && d.recentre_every == 0 {
-            warnings.push(
-                "dynamics.recentre_every = 0: the total momentum is amplified by e^{γs} without bound".into(),
-            );
+            warnings
+                .push("dynamics.recentre_every = 0: the total momentum is amplified by e^{γs} without bound".into());
         }
 
         Ok(Setup {
@@ -751,11 +658,7 @@ impl Scene {
             time_step: dt,
             splitting: d.splitting,
             gamma,
-            recentre_every: if d.representation == Representation::Steady {
-                d.recentre_every
-            } else {
-                0
-            },
+            recentre_every: if d.representation == Representation::Steady { d.recentre_every } else { 0 },
             trajectories: r.trajectories,
             seed: r.seed,
             threads: r.threads,
@@ -781,11 +684,7 @@ impl Scene {
         gamma: f64,
         alpha: f64,
     ) -> Result<u64, SceneError> {
-        let given = [
-            d.time.is_some(),
-            d.collisions_per_particle.is_some(),
-            d.steps.is_some(),
-        ];
+        let given = [d.time.is_some(), d.collisions_per_particle.is_some(), d.steps.is_some()];
         if given.iter().filter(|g| **g).count() != 1 {
             return Err(SceneError::Format(format!(
                 "{field}: give exactly one of time, collisions_per_particle, steps (e.g. {field} = {{ collisions_per_particle = 100 }})"
@@ -801,21 +700,11 @@ impl Scene {
             (c, time_for_collisions(c, alpha, t0, gamma))
         };
         if !(value >= 0.0 && value.is_finite()) {
-            return Err(invalid(
-                field,
-                value,
-                "a duration must be a finite number >= 0",
-                "use e.g. 100",
-            ));
+            return Err(invalid(field, value, "a duration must be a finite number >= 0", "use e.g. 100"));
         }
         let steps = (time / dt).ceil();
         if steps > 1e12 {
-            return Err(invalid(
-                field,
-                value,
-                "more than 10^12 steps",
-                "shorten the run or raise time_step",
-            ));
+            return Err(invalid(field, value, "more than 10^12 steps", "shorten the run or raise time_step"));
         }
         Ok(steps as u64)
     }
@@ -834,21 +723,12 @@ pub fn time_for_collisions(c: f64, alpha: f64, t0: f64, gamma: f64) -> f64 {
     let v0 = (2.0 * t0).sqrt();
     let nu0 = nu_star * v0;
     let zeta0 = theory::zeta_star(alpha) * v0;
-    if zeta0 == 0.0 {
-        c / nu0
-    } else {
-        (2.0 / zeta0) * ((c * zeta0 / (2.0 * nu0)).exp() - 1.0)
-    }
+    if zeta0 == 0.0 { c / nu0 } else { (2.0 / zeta0) * ((c * zeta0 / (2.0 * nu0)).exp() - 1.0) }
 }
 
 fn check_particles(field: &'static str, n: u64) -> Result<(), SceneError> {
     if n < 2 {
-        return Err(invalid(
-            field,
-            n,
-            "at least 2 particles are needed for a collision",
-            "use 1000 or more",
-        ));
+        return Err(invalid(field, n, "at least 2 particles are needed for a collision", "use 1000 or more"));
     }
     if n > 50_000_000 {
         return Err(invalid(
@@ -863,13 +743,7 @@ fn check_particles(field: &'static str, n: u64) -> Result<(), SceneError> {
 
 /// Reads T_h from a homogeneous run's `summary.json` and checks that it is a
 /// valid reference (SPEC §4: same N, α, Δs and splitting).
-fn read_reference(
-    path: &Path,
-    n: u64,
-    alpha: f64,
-    dt: f64,
-    split: Splitting,
-) -> Result<(f64, f64), SceneError> {
+fn read_reference(path: &Path, n: u64, alpha: f64, dt: f64, split: Splitting) -> Result<(f64, f64), SceneError> {
     let bad = |problem: String| {
         invalid(
             "observe.reference",
@@ -879,8 +753,7 @@ fn read_reference(
         )
     };
     let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read it ({e})")))?;
-    let v: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| bad(format!("not a summary.json ({e})")))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| bad(format!("not a summary.json ({e})")))?;
     let setup = &v["setup"];
     if setup["layers"].as_u64() != Some(1) {
         return Err(bad("the reference must be a homogeneous run".into()));
@@ -909,9 +782,7 @@ fn read_reference(
 /// TOML value (`0.9`, `true`, `"lie"`, `{ steps = 10 }`), or as a bare string
 /// when it is not one (`--set dynamics.splitting=lie`).
 pub fn apply_override(table: &mut toml::Table, o: &str) -> Result<(), SceneError> {
-    let (key, raw) = o
-        .split_once('=')
-        .ok_or_else(|| SceneError::BadOverride(o.into()))?;
+    let (key, raw) = o.split_once('=').ok_or_else(|| SceneError::BadOverride(o.into()))?;
     let key = key.trim();
     if key.is_empty() {
         return Err(SceneError::BadOverride(o.into()));
@@ -924,15 +795,11 @@ pub fn apply_override(table: &mut toml::Table, o: &str) -> Result<(), SceneError
     let last = parts.pop().unwrap();
     let mut cur = table;
     for p in parts {
-        let entry = cur
-            .entry(p.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        let entry = cur.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
         cur = match entry {
             toml::Value::Table(t) => t,
             _ => {
-                return Err(SceneError::Format(format!(
-                    "--set {key}: `{p}` is not a table"
-                )));
+                return Err(SceneError::Format(format!("--set {key}: `{p}` is not a table")));
             }
         };
     }
@@ -952,8 +819,7 @@ pub fn erfc(x: f64) -> f64 {
                         + t * (-0.186_288_06
                             + t * (0.278_868_07
                                 + t * (-1.135_203_98
-                                    + t * (1.488_515_87
-                                        + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+                                    + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
             .exp();
     if x >= 0.0 { r } else { 2.0 - r }
 }
@@ -968,10 +834,8 @@ mod tests {
 
     #[test]
     fn length_over_lc_rounds_to_layers() {
-        let s = parse(
-            "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"layers\"\nlength_over_lc = 0.9\n",
-        )
-        .unwrap();
+        let s =
+            parse("version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"layers\"\nlength_over_lc = 0.9\n").unwrap();
         let m = (0.9 * theory::critical_length(0.9) / 0.04).round();
         assert_eq!(s.layers as f64, m);
         assert_eq!(s.particles as f64, 100.0 * m);
@@ -981,10 +845,7 @@ mod tests {
 
     #[test]
     fn override_sets_nested_values() {
-        let over = vec![
-            "run.trajectories=16".to_string(),
-            "dynamics.splitting=lie".to_string(),
-        ];
+        let over = vec!["run.trajectories=16".to_string(), "dynamics.splitting=lie".to_string()];
         let sc = Scene::parse(
             "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n",
             Path::new("t"),

@@ -6,6 +6,7 @@
 
 use crate::cpu::CpuEngine;
 use crate::engine::Engine;
+use crate::gpu::{self, GpuBackend, GpuEngine};
 use crate::observe::{Observer, Phase, Results};
 use crate::plan::{Plan, Stage};
 use crate::scene::{Scene, Setup};
@@ -41,7 +42,8 @@ pub struct RunOptions {
 #[derive(Clone, Debug, Serialize)]
 pub struct StageCost {
     pub stage: &'static str,
-    /// CPU seconds summed over worker threads.
+    /// CPU seconds summed over worker threads, or GPU seconds from timestamp
+    /// queries (0 where the adapter has none).
     pub seconds: f64,
     pub fraction: f64,
 }
@@ -79,27 +81,41 @@ impl Simulation {
     }
 
     pub fn from_setup(setup: Setup, backend: Backend) -> anyhow::Result<Self> {
+        Self::with_adapter(setup, backend, None)
+    }
+
+    /// As [`Simulation::from_setup`], with a GPU adapter picked by name fragment.
+    ///
+    /// `auto` takes the best hardware adapter and falls back to the CPU engine
+    /// (saying so in [`Simulation::notes`]) when there is none; software
+    /// rasterisers such as lavapipe are used only when a backend is named
+    /// (`--backend vulkan`), since the CPU engine is faster than they are.
+    pub fn with_adapter(setup: Setup, backend: Backend, adapter: Option<&str>) -> anyhow::Result<Self> {
         let plan = Plan::new(&setup);
         let mut notes = Vec::new();
-        match backend {
-            Backend::Cpu => {}
-            Backend::Auto => {
-                notes.push("backend auto: this build has no GPU engine; running on the CPU".into())
+        let gpu = match backend {
+            Backend::Cpu => None,
+            Backend::Auto => match gpu::pick_adapter(GpuBackend::Any, adapter, adapter.is_none()) {
+                Ok(a) => Some(a),
+                Err(e) => {
+                    notes.push(format!("backend auto: {e}; running on the CPU"));
+                    None
+                }
+            },
+            Backend::Vulkan => Some(gpu::pick_adapter(GpuBackend::Vulkan, adapter, false)?),
+            Backend::Gl => Some(gpu::pick_adapter(GpuBackend::Gl, adapter, false)?),
+            Backend::Metal => Some(gpu::pick_adapter(GpuBackend::Metal, adapter, false)?),
+            Backend::Dx12 => Some(gpu::pick_adapter(GpuBackend::Dx12, adapter, false)?),
+        };
+        let (engine, threads): (Box<dyn Engine>, usize) = match gpu {
+            Some(a) => (Box::new(GpuEngine::new(&setup, &plan, a)?), 0),
+            None => {
+                let cpu = CpuEngine::new(&setup, &plan)?;
+                let threads = cpu.threads();
+                (Box::new(cpu), threads)
             }
-            other => anyhow::bail!(
-                "backend {other:?}: this build of granwgpu has no GPU engine yet; use --backend cpu (or auto)"
-            ),
-        }
-        let cpu = CpuEngine::new(&setup, &plan)?;
-        let threads = cpu.threads();
-        Ok(Simulation {
-            observer: Observer::new(&setup),
-            setup,
-            plan,
-            engine: Box::new(cpu),
-            threads,
-            notes,
-        })
+        };
+        Ok(Simulation { observer: Observer::new(&setup), setup, plan, engine, threads, notes })
     }
 
     /// Advances all trajectories by `n` steps without sampling.
@@ -111,11 +127,8 @@ impl Simulation {
     fn next_sample(&self, step: u64) -> u64 {
         let s = &self.setup;
         let (eq, total, every) = (s.equilibrate_steps, s.total_steps(), s.sample_every);
-        let candidate = if step < eq {
-            ((step / every + 1) * every).min(eq)
-        } else {
-            eq + ((step - eq) / every + 1) * every
-        };
+        let candidate =
+            if step < eq { ((step / every + 1) * every).min(eq) } else { eq + ((step - eq) / every + 1) * every };
         candidate.min(total)
     }
 
@@ -142,11 +155,7 @@ impl Simulation {
         let mut interrupted = false;
         let mut step = first;
         while step < total {
-            if opts
-                .interrupt
-                .as_ref()
-                .is_some_and(|f| f.load(Ordering::SeqCst))
-            {
+            if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) {
                 interrupted = true;
                 break;
             }
@@ -154,11 +163,7 @@ impl Simulation {
             self.engine.advance(next - step)?;
             step = next;
             let samples = self.engine.sample()?;
-            let phase = if step <= eq {
-                Phase::Equilibrate
-            } else {
-                Phase::Sample
-            };
+            let phase = if step <= eq { Phase::Equilibrate } else { Phase::Sample };
             self.observer.record(step, phase, &samples);
             if let Some(b) = &bar {
                 b.set_position(step);

@@ -149,9 +149,7 @@ mod tests {
             let mut x = 0.0;
             let mut s = Vec::new();
             for _ in 0..5000 {
-                state = state
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                 let u = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
                 x = phi * x + u;
                 s.push(x);

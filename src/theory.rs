@@ -12,8 +12,7 @@ pub const SQRT_2PI: f64 = 2.506_628_274_631_000_7;
 /// Fourth cumulant of the HCS velocity distribution,
 /// a2 = 16 (1 − α)(1 − 2α²) / (81 − 17α + 30 α² (1 − α)).
 pub fn a2(alpha: f64) -> f64 {
-    16.0 * (1.0 - alpha) * (1.0 - 2.0 * alpha * alpha)
-        / (81.0 - 17.0 * alpha + 30.0 * alpha * alpha * (1.0 - alpha))
+    16.0 * (1.0 - alpha) * (1.0 - 2.0 * alpha * alpha) / (81.0 - 17.0 * alpha + 30.0 * alpha * alpha * (1.0 - alpha))
 }
 
 /// Reduced cooling rate ζ* = ζ ℓ0 / v_h = (2√(2π)/3)(1 − α²)(1 + 3 a2/16).
@@ -123,13 +122,7 @@ mod tests {
     /// Theory column of the paper's Table 1, to the printed digits.
     #[test]
     fn table1_theory_column() {
-        for (alpha, lc) in [
-            (0.95, 7.86),
-            (0.90, 5.70),
-            (0.85, 4.77),
-            (0.80, 4.23),
-            (0.75, 3.88),
-        ] {
+        for (alpha, lc) in [(0.95, 7.86), (0.90, 5.70), (0.85, 4.77), (0.80, 4.23), (0.75, 3.88)] {
             let got = (critical_length(alpha) * 100.0).round() / 100.0;
             assert_eq!(got, lc, "alpha = {alpha}: L_c = {}", critical_length(alpha));
         }

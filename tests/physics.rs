@@ -22,10 +22,7 @@ fn run(text: &str) -> (Simulation, Outcome) {
 }
 
 fn obs(o: &Outcome, name: &str) -> Estimate {
-    *o.results
-        .observables
-        .get(name)
-        .unwrap_or_else(|| panic!("no observable {name}"))
+    *o.results.observables.get(name).unwrap_or_else(|| panic!("no observable {name}"))
 }
 
 fn homogeneous_steady(alpha: f64, n: u32, cpp: f64) -> String {
@@ -67,16 +64,10 @@ sample = { collisions_per_particle = 200 }
     assert!((first.a2 + 0.4).abs() < 0.01, "initial a2 = {}", first.a2);
     let a2 = obs(&o, "a2");
     assert!(a2.z(0.0) < 3.0, "a2 = {a2}");
-    assert!(
-        a2.stderr < 2e-3,
-        "a2 error bar too wide to test anything: {a2}"
-    );
+    assert!(a2.stderr < 2e-3, "a2 error bar too wide to test anything: {a2}");
     // Elastic collisions conserve the energy exactly (no injection: zeta0 = 0).
     let e = obs(&o, "energy_per_particle");
-    assert!(
-        (e.mean - first.energy_per_particle.mean).abs() < 1e-10,
-        "{e}"
-    );
+    assert!((e.mean - first.energy_per_particle.mean).abs() < 1e-10, "{e}");
 }
 
 /// Cooling representation: T(t) follows Haff's law, and ζ* from its slope
@@ -103,19 +94,11 @@ every = 20
     let h = o.results.haff.as_ref().unwrap();
     let zs = theory::zeta_star(0.9);
     assert!(h.zeta_star.stderr < 0.002 * zs, "{}", h.zeta_star);
-    assert!(
-        (h.zeta_star.mean / zs - 1.0).abs() < 0.005,
-        "Haff zeta* = {} vs {zs}",
-        h.zeta_star
-    );
+    assert!((h.zeta_star.mean / zs - 1.0).abs() < 0.005, "Haff zeta* = {} vs {zs}", h.zeta_star);
     // The energy-loss estimate agrees too, and the law holds along the run.
     let z = obs(&o, "zeta_star");
     assert!((z.mean / zs - 1.0).abs() < 0.005, "zeta* = {z} vs {zs}");
-    assert!(
-        h.max_relative_deviation < 0.01,
-        "{}",
-        h.max_relative_deviation
-    );
+    assert!(h.max_relative_deviation < 0.01, "{}", h.max_relative_deviation);
 }
 
 /// Steady representation at α = 0.8: the temperature is stationary, the
@@ -128,44 +111,24 @@ fn steady_state_at_alpha_08() {
     let (sim, o) = run(&homogeneous_steady(alpha, n, 500.0));
     let gamma = sim.setup.gamma;
     let zeta = obs(&o, "zeta");
-    assert!(
-        zeta.z(2.0 * gamma) < 3.0,
-        "zeta = {zeta}, 2 gamma = {}",
-        2.0 * gamma
-    );
+    assert!(zeta.z(2.0 * gamma) < 3.0, "zeta = {zeta}, 2 gamma = {}", 2.0 * gamma);
     // Stationarity: the two halves of the sampling window agree.
-    let rows: Vec<_> = sim
-        .series()
-        .iter()
-        .filter(|r| r.phase == Phase::Sample)
-        .collect();
+    let rows: Vec<_> = sim.series().iter().filter(|r| r.phase == Phase::Sample).collect();
     let half = rows.len() / 2;
-    let mean = |r: &[&granwgpu::observe::SeriesRow]| {
-        r.iter().map(|x| x.temperature.mean).sum::<f64>() / r.len() as f64
-    };
+    let mean = |r: &[&granwgpu::observe::SeriesRow]| r.iter().map(|x| x.temperature.mean).sum::<f64>() / r.len() as f64;
     let (t1, t2) = (mean(&rows[..half]), mean(&rows[half..]));
     let t = obs(&o, "temperature");
-    assert!(
-        (t1 - t2).abs() < 4.0 * t.stderr * 2f64.sqrt(),
-        "T drifts: {t1} -> {t2} ({t})"
-    );
+    assert!((t1 - t2).abs() < 4.0 * t.stderr * 2f64.sqrt(), "T drifts: {t1} -> {t2} ({t})");
     let zs = theory::zeta_star(alpha);
     let z = obs(&o, "zeta_star");
     assert!((z.mean / zs - 1.0).abs() < 0.005, "zeta* = {z} vs {zs}");
     let a2 = obs(&o, "a2");
     assert!(a2.stderr < 1e-3, "{a2}");
-    assert!(
-        (a2.mean - theory::a2(alpha)).abs() < 0.005,
-        "a2 = {a2} vs {}",
-        theory::a2(alpha)
-    );
+    assert!((a2.mean - theory::a2(alpha)).abs() < 0.005, "a2 = {a2} vs {}", theory::a2(alpha));
     // ν* = 2√(2π)(1 − a2/16), times (N − 1)/N for one cell of N particles.
     let nu = obs(&o, "collision_frequency");
     let nu_th = theory::collision_frequency(alpha) * (n as f64 - 1.0) / n as f64;
-    assert!(
-        (nu.mean / nu_th - 1.0).abs() < 0.005,
-        "nu* = {nu} vs {nu_th}"
-    );
+    assert!((nu.mean / nu_th - 1.0).abs() < 0.005, "nu* = {nu} vs {nu_th}");
 }
 
 /// The same at α = 0.9 (a2 and ν*; ζ* is tested at 0.8 and by Haff's law).
@@ -178,10 +141,7 @@ fn steady_state_at_alpha_09() {
     assert!((a2.mean - theory::a2(alpha)).abs() < 0.005, "a2 = {a2}");
     let nu = obs(&o, "collision_frequency");
     let nu_th = theory::collision_frequency(alpha) * (n as f64 - 1.0) / n as f64;
-    assert!(
-        (nu.mean / nu_th - 1.0).abs() < 0.005,
-        "nu* = {nu} vs {nu_th}"
-    );
+    assert!((nu.mean / nu_th - 1.0).abs() < 0.005, "nu* = {nu} vs {nu_th}");
     let zs = theory::zeta_star(alpha);
     let z = obs(&o, "zeta_star");
     assert!((z.mean / zs - 1.0).abs() < 0.005, "zeta* = {z} vs {zs}");
@@ -215,18 +175,10 @@ every = 100
         )
     };
     let (_, o) = run(&text(10, 400.0));
-    assert!(
-        o.results.max_momentum < 1e-13,
-        "|P|/(N v_T) = {:e}",
-        o.results.max_momentum
-    );
+    assert!(o.results.max_momentum < 1e-13, "|P|/(N v_T) = {:e}", o.results.max_momentum);
     // e^{0.365 × 100} ≈ 10^{16}: round-off momentum becomes of order one.
     let (_, o) = run(&text(0, 100.0));
-    assert!(
-        o.results.max_momentum > 1e-3,
-        "without recentre |P| = {:e}",
-        o.results.max_momentum
-    );
+    assert!(o.results.max_momentum > 1e-3, "without recentre |P| = {:e}", o.results.max_momentum);
 }
 
 /// Same seed, same result (bitwise); the thread count does not matter; a
@@ -267,10 +219,7 @@ modes = 2
 /// `granwgpu theory` prints the theory column of Table 1.
 #[test]
 fn theory_command_reproduces_table1() {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_granwgpu"))
-        .arg("theory")
-        .output()
-        .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_granwgpu")).arg("theory").output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     for lc in ["7.86", "5.70", "4.77", "4.23", "3.88"] {

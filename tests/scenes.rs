@@ -31,17 +31,11 @@ fn bad_scenes_fail_with_their_expected_message() {
             .unwrap_or_else(|| panic!("{} has no `# expect:` line", p.display()))
             .trim();
         match load_and_resolve(&p) {
-            Ok(_) => failures.push(format!(
-                "{}: accepted, expected error `{expect}`",
-                p.display()
-            )),
+            Ok(_) => failures.push(format!("{}: accepted, expected error `{expect}`", p.display())),
             Err(e) => {
                 let msg = format!("{e:#}");
                 if !msg.contains(expect) {
-                    failures.push(format!(
-                        "{}:\n  expected `{expect}`\n  got      `{msg}`",
-                        p.display()
-                    ));
+                    failures.push(format!("{}:\n  expected `{expect}`\n  got      `{msg}`", p.display()));
                 }
             }
         }
@@ -51,10 +45,7 @@ fn bad_scenes_fail_with_their_expected_message() {
 
 #[test]
 fn shipped_and_good_scenes_resolve() {
-    for p in files("scenes")
-        .into_iter()
-        .chain(files("tests/scenes/good"))
-    {
+    for p in files("scenes").into_iter().chain(files("tests/scenes/good")) {
         let s = load_and_resolve(&p).unwrap_or_else(|e| panic!("{}: {e:#}", p.display()));
         assert!(s.particles >= 2 && s.sample_steps > 0, "{}", p.display());
     }
@@ -75,18 +66,12 @@ fn good_test_scenes_run() {
 #[test]
 fn set_overrides_reach_the_setup() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/homogeneous.toml");
-    let over = [
-        "run.trajectories=3".to_string(),
-        "system.alpha=0.7".into(),
-        "dynamics.splitting=lie".into(),
-    ];
+    let over = ["run.trajectories=3".to_string(), "system.alpha=0.7".into(), "dynamics.splitting=lie".into()];
     let s = Scene::load(&p, &over).unwrap().resolve().unwrap();
     assert_eq!(s.trajectories, 3);
     assert_eq!(s.alpha, 0.7);
     assert_eq!(s.splitting, granwgpu::scene::Splitting::Lie);
-    let err = Scene::load(&p, &["system.alpha".to_string()])
-        .unwrap_err()
-        .to_string();
+    let err = Scene::load(&p, &["system.alpha".to_string()]).unwrap_err().to_string();
     assert!(err.contains("expected KEY=VALUE"), "{err}");
 }
 
@@ -94,10 +79,7 @@ fn set_overrides_reach_the_setup() {
 fn gpu_backend_is_refused_with_a_clear_error() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/elastic-shell.toml");
     let scene = Scene::load(&p, &[]).unwrap();
-    let err = Simulation::new(&scene, Backend::Vulkan)
-        .err()
-        .unwrap()
-        .to_string();
+    let err = Simulation::new(&scene, Backend::Vulkan).err().unwrap().to_string();
     assert!(err.contains("--backend cpu"), "{err}");
     let sim = Simulation::new(&scene, Backend::Auto).unwrap();
     assert!(sim.notes.iter().any(|n| n.contains("running on the CPU")));

@@ -19,6 +19,9 @@ pub fn layer_of(x: f64, inv_dx: f64, m: u32) -> u32 {
 /// previous binning on entry and the new one on exit; `counts` (length M) and
 /// `layer` (length N) are scratch. Returns the number of particles that moved
 /// by more than one layer since the previous binning (periodic distance).
+///
+/// Index loops on purpose: the same shape as `shaders/bin.wgsl`.
+#[allow(clippy::needless_range_loop)]
 pub fn bin(
     p: &mut Particles,
     scratch: &mut Particles,
@@ -74,12 +77,7 @@ mod tests {
     fn counting_sort_is_stable_and_counts_jumps() {
         // 4 layers of width 1; all particles start binned in layer 0.
         let x = vec![3.5, 0.2, 2.1, 0.9, 3.9, 1.5];
-        let mut p = Particles {
-            vx: (0..6).map(|i| i as f64).collect(),
-            vy: vec![0.0; 6],
-            vz: vec![0.0; 6],
-            x,
-        };
+        let mut p = Particles { vx: (0..6).map(|i| i as f64).collect(), vy: vec![0.0; 6], vz: vec![0.0; 6], x };
         let mut s = Particles::zeros(6);
         let mut off = vec![0, 6, 6, 6, 6];
         let mut cnt = vec![0; 4];

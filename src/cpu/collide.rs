@@ -36,13 +36,7 @@ pub struct CollideParams {
 
 impl CollideParams {
     pub fn new(seed: u64, step: u32, traj: u32, alpha: f64, dt: f64, mean_per_cell: f64) -> Self {
-        CollideParams {
-            seed,
-            step,
-            traj,
-            alpha,
-            candidate_factor: PI * dt / (2.0 * mean_per_cell),
-        }
+        CollideParams { seed, step, traj, alpha, candidate_factor: PI * dt / (2.0 * mean_per_cell) }
     }
 }
 
@@ -81,19 +75,8 @@ pub fn collide(
     let mut c = Counters::default();
     for l in 0..gmax.len() {
         let (a, b) = (offsets[l] as usize, offsets[l + 1] as usize);
-        let layer = LayerVelocities {
-            vx: &mut vx[a..b],
-            vy: &mut vy[a..b],
-            vz: &mut vz[a..b],
-        };
-        collide_layer(
-            layer,
-            l as u32,
-            &mut gmax[l],
-            &mut remainder[l],
-            prm,
-            &mut c,
-        )?;
+        let layer = LayerVelocities { vx: &mut vx[a..b], vy: &mut vy[a..b], vz: &mut vz[a..b] };
+        collide_layer(layer, l as u32, &mut gmax[l], &mut remainder[l], prm, &mut c)?;
     }
     Ok(c)
 }
@@ -113,14 +96,7 @@ pub fn collide_layer(
     }
     let expected = (n as f64) * ((n - 1) as f64) * *gmax * prm.candidate_factor + *remainder;
     if expected.is_nan() || expected > rng::MAX_BLOCK as f64 {
-        return Err(Diverged {
-            step: prm.step,
-            traj: prm.traj,
-            layer,
-            candidates: expected,
-            gmax: *gmax,
-            n,
-        });
+        return Err(Diverged { step: prm.step, traj: prm.traj, layer, candidates: expected, gmax: *gmax, n });
     }
     let candidates = expected.floor();
     *remainder = expected - candidates;
@@ -172,11 +148,7 @@ pub fn impact_direction(g: [f64; 3], gnorm: f64, u: f64, uprime: f64) -> [f64; 3
     let s = (gh[1] * gh[1] + gh[2] * gh[2]).sqrt();
     let (e1, e2) = if s > 1e-8 {
         let e1 = [0.0, gh[2] / s, -gh[1] / s];
-        let e2 = [
-            gh[1] * e1[2] - gh[2] * e1[1],
-            gh[2] * e1[0] - gh[0] * e1[2],
-            gh[0] * e1[1] - gh[1] * e1[0],
-        ];
+        let e2 = [gh[1] * e1[2] - gh[2] * e1[1], gh[2] * e1[0] - gh[0] * e1[2], gh[0] * e1[1] - gh[1] * e1[0]];
         (e1, e2)
     } else {
         ([0.0, 1.0, 0.0], [0.0, 0.0, 1.0])
@@ -203,45 +175,24 @@ mod tests {
             let mut vy = vec![-0.4, 0.9, 0.1, -0.5];
             let mut vz = vec![1.2, 0.05, -0.8, 0.3];
             let ke = |vx: &[f64], vy: &[f64], vz: &[f64]| -> f64 {
-                (0..4)
-                    .map(|i| 0.5 * (vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i]))
-                    .sum()
+                (0..4).map(|i| 0.5 * (vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i])).sum()
             };
             let p0: [f64; 3] = [vx.iter().sum(), vy.iter().sum(), vz.iter().sum()];
             let e0 = ke(&vx, &vy, &vz);
             let mut gmax = 10.0;
             let mut rem = 0.0;
             // Many candidates in one call: 4·3·10·factor with factor = 1.
-            let prm = CollideParams {
-                seed: 3,
-                step: 1,
-                traj: 0,
-                alpha,
-                candidate_factor: 1.0,
-            };
+            let prm = CollideParams { seed: 3, step: 1, traj: 0, alpha, candidate_factor: 1.0 };
             let mut c = Counters::default();
-            let layer = LayerVelocities {
-                vx: &mut vx,
-                vy: &mut vy,
-                vz: &mut vz,
-            };
+            let layer = LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz };
             collide_layer(layer, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
             assert!(c.collisions > 5);
             let p1: [f64; 3] = [vx.iter().sum(), vy.iter().sum(), vz.iter().sum()];
             for k in 0..3 {
-                assert!(
-                    (p1[k] - p0[k]).abs() < 1e-13,
-                    "momentum {k}: {} vs {}",
-                    p1[k],
-                    p0[k]
-                );
+                assert!((p1[k] - p0[k]).abs() < 1e-13, "momentum {k}: {} vs {}", p1[k], p0[k]);
             }
             let e1 = ke(&vx, &vy, &vz);
-            assert!(
-                (e0 - e1 - c.loss).abs() < 1e-12 * e0,
-                "alpha {alpha}: {e0} - {e1} != {}",
-                c.loss
-            );
+            assert!((e0 - e1 - c.loss).abs() < 1e-12 * e0, "alpha {alpha}: {e0} - {e1} != {}", c.loss);
             if alpha == 1.0 {
                 assert_eq!(c.loss, 0.0);
                 assert!((e0 - e1).abs() < 1e-13);
@@ -266,8 +217,7 @@ mod tests {
         let v1: Vec<f64> = (0..3).map(|k| g[k] - d * s[k]).collect();
         let v2: Vec<f64> = (0..3).map(|k| d * s[k]).collect();
         let e0 = 0.5 * gn * gn;
-        let e1 =
-            0.5 * (v1.iter().map(|x| x * x).sum::<f64>() + v2.iter().map(|x| x * x).sum::<f64>());
+        let e1 = 0.5 * (v1.iter().map(|x| x * x).sum::<f64>() + v2.iter().map(|x| x * x).sum::<f64>());
         assert!((e0 - e1 - (1.0 - alpha * alpha) * gs * gs / 4.0).abs() < 1e-14);
     }
 

@@ -21,9 +21,7 @@ mod sample;
 mod stream;
 
 pub use bin::{bin, layer_of};
-pub use collide::{
-    CollideParams, Diverged, LayerVelocities, collide, collide_layer, impact_direction,
-};
+pub use collide::{CollideParams, Diverged, LayerVelocities, collide, collide_layer, impact_direction};
 pub use recentre::recentre;
 pub use sample::sample;
 pub use stream::stream;
@@ -48,12 +46,7 @@ pub struct Particles {
 
 impl Particles {
     pub fn zeros(n: usize) -> Self {
-        Particles {
-            x: vec![0.0; n],
-            vx: vec![0.0; n],
-            vy: vec![0.0; n],
-            vz: vec![0.0; n],
-        }
+        Particles { x: vec![0.0; n], vx: vec![0.0; n], vy: vec![0.0; n], vz: vec![0.0; n] }
     }
     pub fn len(&self) -> usize {
         self.vx.len()
@@ -64,9 +57,7 @@ impl Particles {
     /// Σ w²/2.
     pub fn kinetic_energy(&self) -> f64 {
         (0..self.len())
-            .map(|i| {
-                0.5 * (self.vx[i] * self.vx[i] + self.vy[i] * self.vy[i] + self.vz[i] * self.vz[i])
-            })
+            .map(|i| 0.5 * (self.vx[i] * self.vx[i] + self.vy[i] * self.vy[i] + self.vz[i] * self.vz[i]))
             .sum()
     }
 }
@@ -154,14 +145,7 @@ impl Trajectory {
             times: StageTimes::default(),
         };
         if s.is_layered() {
-            bin(
-                &mut t.particles,
-                &mut t.scratch,
-                &mut t.offsets,
-                &mut t.counts,
-                &mut t.layer,
-                1.0 / s.layer_width,
-            );
+            bin(&mut t.particles, &mut t.scratch, &mut t.offsets, &mut t.counts, &mut t.layer, 1.0 / s.layer_width);
         }
         t
     }
@@ -211,35 +195,15 @@ impl Trajectory {
             self.times.add(Stage::Bin, t.elapsed());
         }
         let t = Instant::now();
-        let prm = CollideParams::new(
-            s.seed,
-            step as u32,
-            self.index,
-            s.alpha,
-            dt,
-            s.mean_per_cell,
-        );
+        let prm = CollideParams::new(s.seed, step as u32, self.index, s.alpha, dt, s.mean_per_cell);
         let p = &mut self.particles;
-        let c = collide(
-            &mut p.vx,
-            &mut p.vy,
-            &mut p.vz,
-            &self.offsets,
-            &mut self.gmax,
-            &mut self.remainder,
-            &prm,
-        )?;
+        let c = collide(&mut p.vx, &mut p.vy, &mut p.vz, &self.offsets, &mut self.gmax, &mut self.remainder, &prm)?;
         // The energy at the collisions' midpoint: the gas cools by ζΔs during
         // the stage, so the energy before it would bias the rates by O(ζΔs).
         let e = self.energy - 0.5 * c.loss;
         let vt = (4.0 * e / (3.0 * s.particles as f64)).sqrt();
         self.energy -= c.loss;
-        self.counters.add(&Counters {
-            energy_time: e * dt,
-            energy_speed_time: e * vt * dt,
-            speed_time: vt * dt,
-            ..c
-        });
+        self.counters.add(&Counters { energy_time: e * dt, energy_speed_time: e * vt * dt, speed_time: vt * dt, ..c });
         self.times.add(Stage::Collide, t.elapsed());
         self.pending_half = plan.splitting == Splitting::Strang;
         if plan.recentre_every > 0 && (step + 1).is_multiple_of(plan.recentre_every) {
@@ -273,22 +237,10 @@ pub struct CpuEngine {
 
 impl CpuEngine {
     pub fn new(setup: &Setup, plan: &Plan) -> anyhow::Result<Self> {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(setup.threads)
-            .build()?;
-        let trajectories = pool.install(|| {
-            (0..setup.trajectories)
-                .into_par_iter()
-                .map(|i| Trajectory::new(setup, i))
-                .collect()
-        });
-        Ok(CpuEngine {
-            setup: setup.clone(),
-            plan: plan.clone(),
-            trajectories,
-            step: 0,
-            pool,
-        })
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(setup.threads).build()?;
+        let trajectories =
+            pool.install(|| (0..setup.trajectories).into_par_iter().map(|i| Trajectory::new(setup, i)).collect());
+        Ok(CpuEngine { setup: setup.clone(), plan: plan.clone(), trajectories, step: 0, pool })
     }
 
     /// Worker threads in use.
@@ -319,12 +271,8 @@ impl Engine for CpuEngine {
 
     fn sample(&mut self) -> anyhow::Result<Vec<TrajSample>> {
         let (plan, s) = (&self.plan, &self.setup);
-        let out: Vec<TrajSample> = self.pool.install(|| {
-            self.trajectories
-                .par_iter_mut()
-                .map(|t| t.sample(plan, s))
-                .collect()
-        });
+        let out: Vec<TrajSample> =
+            self.pool.install(|| self.trajectories.par_iter_mut().map(|t| t.sample(plan, s)).collect());
         if let Some((j, t)) = out.iter().enumerate().find(|(_, t)| !t.energy.is_finite()) {
             anyhow::bail!(
                 "step {}, trajectory {j}: the kinetic energy is {} (NaN or Inf); the run diverged: check time_step and alpha",

@@ -16,11 +16,7 @@ use crate::plan::Flight;
 pub fn stream(p: &mut Particles, flight: Flight, tau: f64, gamma: f64, length: f64) -> f64 {
     let growth = (gamma * tau).exp();
     // (e^{γτ} − 1)/γ, → τ as γ → 0 (expm1 keeps it accurate for small γτ).
-    let drift = if gamma > 0.0 {
-        (gamma * tau).exp_m1() / gamma
-    } else {
-        tau
-    };
+    let drift = if gamma > 0.0 { (gamma * tau).exp_m1() / gamma } else { tau };
     match flight {
         Flight::GrowOnly => {
             for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
@@ -63,34 +59,20 @@ mod tests {
 
     #[test]
     fn exact_flight_matches_integration() {
-        let mut p = Particles {
-            x: vec![0.5, 4.9],
-            vx: vec![1.0, 2.0],
-            vy: vec![0.0, -1.0],
-            vz: vec![0.3, 0.0],
-        };
+        let mut p = Particles { x: vec![0.5, 4.9], vx: vec![1.0, 2.0], vy: vec![0.0, -1.0], vz: vec![0.3, 0.0] };
         let (g, tau, l) = (0.3, 0.1, 5.0);
         let f = stream(&mut p, Flight::MoveAndGrow, tau, g, l);
         assert!((f - (2.0 * g * tau).exp()).abs() < 1e-15);
         // ∫0^τ w0 e^{γs} ds = w0 (e^{γτ} − 1)/γ
         let d = ((g * tau).exp() - 1.0) / g;
         assert!((p.x[0] - (0.5 + d)).abs() < 1e-14);
-        assert!(
-            (p.x[1] - (4.9 + 2.0 * d - 5.0)).abs() < 1e-14,
-            "wrapped: {}",
-            p.x[1]
-        );
+        assert!((p.x[1] - (4.9 + 2.0 * d - 5.0)).abs() < 1e-14, "wrapped: {}", p.x[1]);
         assert!((p.vy[1] + (g * tau).exp()).abs() < 1e-15);
     }
 
     #[test]
     fn wrap_handles_many_periods() {
-        let mut p = Particles {
-            x: vec![0.1],
-            vx: vec![-23.0],
-            vy: vec![0.0],
-            vz: vec![0.0],
-        };
+        let mut p = Particles { x: vec![0.1], vx: vec![-23.0], vy: vec![0.0], vz: vec![0.0] };
         stream(&mut p, Flight::MoveOnly, 1.0, 0.0, 1.0);
         assert!((p.x[0] - 0.1).abs() < 1e-12 && (0.0..1.0).contains(&p.x[0]));
     }

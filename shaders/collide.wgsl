@@ -1,0 +1,148 @@
+// Stage `collide` (CPU twin: src/cpu/collide.rs): no-time-counter collisions
+// in one layer per workgroup; workgroup grid (M, trajectories).
+//
+//   candidates = N_c (N_c − 1) g_max π Δs / (2 N̄_c) + remainder (carried),
+//   accept with |g|/g_max (|g| > g_max raises g_max and accepts),
+//   σ̂ with cos θ = √U, φ = 2πU′ about ĝ,
+//   v_i −= ((1 + α)/2)(g·σ̂) σ̂,  v_j += ((1 + α)/2)(g·σ̂) σ̂,
+//   loss += (1 − α²)(g·σ̂)²/4.
+//
+// The layer's velocities live in workgroup memory (up to MAX_LOCAL particles;
+// larger layers are updated in place in storage). The 32 invocations draw the
+// random numbers of 32 candidates at once; invocation 0 then applies them in
+// candidate order, exactly as the CPU loop does.
+// Uses shared/params.wgsl and shared/rng.wgsl.
+
+@group(0) @binding(0) var<uniform> run: RunParams;
+@group(0) @binding(1) var<uniform> stp: StepParams;
+@group(0) @binding(2) var<storage, read_write> particles: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> offsets: array<u32>;
+@group(0) @binding(4) var<storage, read_write> gmax: array<f32>;
+@group(0) @binding(5) var<storage, read_write> remainder: array<f32>;
+// Per (trajectory, layer), accumulated until the host reads and clears them.
+@group(0) @binding(6) var<storage, read_write> collisions: array<u32>;
+@group(0) @binding(7) var<storage, read_write> loss: array<f32>;
+@group(0) @binding(8) var<storage, read_write> raises: array<u32>;
+
+const CW: u32 = 32u;
+const MAX_LOCAL: u32 = 512u;
+const MAX_CANDIDATES: f32 = 16777215.0;
+
+var<workgroup> lv: array<vec3<f32>, MAX_LOCAL>;
+var<workgroup> sel: array<vec4<u32>, CW>;
+var<workgroup> geo: array<vec4<f32>, CW>;
+var<workgroup> wg_cand: u32;
+
+fn load_v(local: bool, a: u32, k: u32) -> vec3<f32> {
+    if (local) {
+        return lv[k];
+    }
+    return particles[a + k].yzw;
+}
+
+fn store_v(local: bool, a: u32, k: u32, v: vec3<f32>) {
+    if (local) {
+        lv[k] = v;
+    } else {
+        particles[a + k] = vec4<f32>(particles[a + k].x, v);
+    }
+}
+
+@compute @workgroup_size(32)
+fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3: vec3<u32>) {
+    let l = wid.x;
+    let t = wid.y;
+    let lid = lid3.x;
+    let m = run.m;
+    let cell = t * m + l;
+    let a = t * run.n + offsets[t * (m + 1u) + l];
+    let n = offsets[t * (m + 1u) + l + 1u] - offsets[t * (m + 1u) + l];
+    let local = n <= MAX_LOCAL;
+
+    if (lid == 0u) {
+        var cand = 0u;
+        if (n >= 2u) {
+            let expected = f32(n) * f32(n - 1u) * gmax[cell] * run.candidate_factor + remainder[cell];
+            // A diverged layer (NaN or absurd counts) does nothing; the host
+            // detects the non-finite energy at the next sample.
+            if (expected <= MAX_CANDIDATES) {
+                let c = floor(expected);
+                remainder[cell] = expected - c;
+                cand = u32(c);
+            }
+        }
+        wg_cand = cand;
+    }
+    if (local) {
+        for (var k = lid; k < n; k = k + CW) {
+            lv[k] = particles[a + k].yzw;
+        }
+    }
+    let cand = workgroupUniformLoad(&wg_cand);
+    let half_1pa = 0.5 * (1.0 + run.alpha);
+    let quarter_loss = 0.25 * (1.0 - run.alpha * run.alpha);
+    var g_max = gmax[cell];
+    var ncoll = 0u;
+    var nraise = 0u;
+    var lost = 0.0;
+    for (var r = 0u; r < cand; r = r + CW) {
+        let c = r + lid;
+        if (c < cand) {
+            sel[lid] = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, t, l, c);
+            let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, t, l, c);
+            let u = u01(s.x);
+            let phi = 6.283185307179586 * u01(s.y);
+            geo[lid] = vec4<f32>(sqrt(u), sqrt(1.0 - u), cos(phi), sin(phi));
+        }
+        workgroupBarrier();
+        if (lid == 0u) {
+            let kmax = min(CW, cand - r);
+            for (var k = 0u; k < kmax; k = k + 1u) {
+                let w = sel[k];
+                let i = rng_index(w.x, n);
+                var j = rng_index(w.y, n - 1u);
+                if (j >= i) {
+                    j = j + 1u;
+                }
+                let vi = load_v(local, a, i);
+                let vj = load_v(local, a, j);
+                let g = vi - vj;
+                let gn = length(g);
+                if (gn > g_max) {
+                    g_max = gn;
+                    nraise = nraise + 1u;
+                } else if (u01(w.z) * g_max >= gn) {
+                    continue;
+                }
+                let q = geo[k];
+                let gh = g / gn;
+                let sp = sqrt(gh.y * gh.y + gh.z * gh.z);
+                var e1 = vec3<f32>(0.0, 1.0, 0.0);
+                var e2 = vec3<f32>(0.0, 0.0, 1.0);
+                if (sp > 1e-8) {
+                    e1 = vec3<f32>(0.0, gh.z / sp, -gh.y / sp);
+                    e2 = cross(gh, e1);
+                }
+                let sigma = q.x * gh + q.y * (q.z * e1 + q.w * e2);
+                let gs = dot(g, sigma);
+                let d = half_1pa * gs * sigma;
+                store_v(local, a, i, vi - d);
+                store_v(local, a, j, vj + d);
+                lost = lost + quarter_loss * gs * gs;
+                ncoll = ncoll + 1u;
+            }
+        }
+        workgroupBarrier();
+    }
+    if (local) {
+        for (var k = lid; k < n; k = k + CW) {
+            particles[a + k] = vec4<f32>(particles[a + k].x, lv[k]);
+        }
+    }
+    if (lid == 0u) {
+        gmax[cell] = g_max;
+        collisions[cell] = collisions[cell] + ncoll;
+        raises[cell] = raises[cell] + nraise;
+        loss[cell] = loss[cell] + lost;
+    }
+}

@@ -1,0 +1,41 @@
+// Parameter structs shared by every kernel.
+// Twins: `RunParams` and `StepParams` in src/gpu/params.rs (keep them in step).
+
+// Constants of a run. Twin of `granwgpu::gpu::params::RunParams`.
+struct RunParams {
+    // Particles per trajectory N.
+    n: u32,
+    // Layers M.
+    m: u32,
+    // Trajectories in the batch.
+    trajectories: u32,
+    // RNG key: the 64-bit seed as (low, high) words.
+    seed_lo: u32,
+    seed_hi: u32,
+    // Restitution α.
+    alpha: f32,
+    // 1/Δx.
+    inv_dx: f32,
+    // L_x.
+    length: f32,
+    // π Δs / (2 N̄_c): NTC candidates = N_c (N_c − 1) g_max × this.
+    candidate_factor: f32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+// What one dispatch of one step needs. Twin of `granwgpu::gpu::params::StepParams`.
+struct StepParams {
+    // Step number (the RNG counter word c0).
+    step: u32,
+    // Velocity growth e^{γτ} of the flight.
+    growth: f32,
+    // Drift (e^{γτ} − 1)/γ of the flight (τ when γ = 0).
+    drift: f32,
+    // Bit 0: move x; bit 1: grow velocities.
+    flags: u32,
+}
+
+// A particle: (x, w_x, w_y, w_z).
+// Twin of the CPU structure of arrays `granwgpu::cpu::Particles`.

@@ -1,0 +1,50 @@
+// Philox4x32-10, the counter-based generator of src/rng.rs (its twin):
+// the same (seed, purpose, step, trajectory, index, block) gives the same
+// four words on the CPU and here.
+
+const PURPOSE_COLLIDE_SELECT: u32 = 3u;
+const PURPOSE_COLLIDE_SCATTER: u32 = 4u;
+
+// (high, low) words of the 64-bit product a·b, from 16-bit limbs.
+fn mulhilo(a: u32, b: u32) -> vec2<u32> {
+    let a_lo = a & 0xffffu;
+    let a_hi = a >> 16u;
+    let b_lo = b & 0xffffu;
+    let b_hi = b >> 16u;
+    let ll = a_lo * b_lo;
+    let lh = a_lo * b_hi;
+    let hl = a_hi * b_lo;
+    let hh = a_hi * b_hi;
+    let mid = (ll >> 16u) + (lh & 0xffffu) + (hl & 0xffffu);
+    let hi = hh + (lh >> 16u) + (hl >> 16u) + (mid >> 16u);
+    return vec2<u32>(hi, a * b);
+}
+
+fn philox4x32_10(ctr: vec4<u32>, key: vec2<u32>) -> vec4<u32> {
+    var c = ctr;
+    var k = key;
+    for (var r = 0u; r < 10u; r = r + 1u) {
+        if (r > 0u) {
+            k = k + vec2<u32>(0x9e3779b9u, 0xbb67ae85u);
+        }
+        let p0 = mulhilo(0xd2511f53u, c.x);
+        let p1 = mulhilo(0xcd9e8d57u, c.z);
+        c = vec4<u32>(p1.x ^ c.y ^ k.x, p1.y, p0.x ^ c.w ^ k.y, p0.y);
+    }
+    return c;
+}
+
+// Block `block` of the stream (purpose, step, traj, index); see src/rng.rs.
+fn rng_block(purpose: u32, step: u32, traj: u32, index: u32, block: u32) -> vec4<u32> {
+    return philox4x32_10(vec4<u32>(step, traj, index, (purpose << 24u) | block), vec2<u32>(run.seed_lo, run.seed_hi));
+}
+
+// Uniform in [0, 1) with 24 bits (exact in f32; equal to rng::u01).
+fn u01(u: u32) -> f32 {
+    return f32(u >> 8u) * (1.0 / 16777216.0);
+}
+
+// Uniform integer in [0, n) (equal to rng::index).
+fn rng_index(u: u32, n: u32) -> u32 {
+    return mulhilo(u, n).x;
+}

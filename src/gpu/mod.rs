@@ -1,0 +1,813 @@
+//! The GPU engine: the DSMC step as WGSL compute kernels through wgpu, with
+//! many independent trajectories in every dispatch.
+//!
+//! The CPU engine ([`crate::cpu`]) is the reference; each kernel in
+//! `shaders/` mirrors its CPU twin loop for loop and draws the same Philox
+//! numbers, in f32. The GPU holds the particles of all trajectories
+//! (trajectory-major, one `vec4<f32>` (x, w) per particle), the layer
+//! offsets, g_max and candidate remainders, and per-layer tallies
+//! (collisions, energy lost, g_max raises). The host computes the flight
+//! factors e^{γτ} of every step, writes them once per submission, and reads
+//! back only when a sample is due: per-layer f32 sums that it adds up in f64.
+//!
+//! Between samples the host knows the total energy lost per trajectory, not
+//! its split over the steps; it rebuilds the energy at each collision stage
+//! (for ζ*, ν*) assuming an even split, an O((ζ K Δs)²) approximation for K
+//! steps between samples.
+
+pub mod params;
+pub mod shaders;
+
+use crate::cpu::{Particles, Trajectory};
+use crate::engine::{Counters, Engine, LayerSums, TrajSample};
+use crate::plan::{Flight, Plan, Stage, StageTimes};
+use crate::scene::{Setup, Splitting};
+use params::{FLIGHT_GROW, FLIGHT_MOVE, LayerSample, RunParams, StepParams};
+use rayon::prelude::*;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// Steps encoded per submission (slots of the step-parameter buffer).
+pub const STEPS_PER_SUBMIT: usize = 64;
+const SLOT: u64 = 256;
+/// Largest number of layers the bin kernel handles (its workgroup memory).
+pub const MAX_LAYERS: u32 = 2048;
+
+/// Which wgpu backend(s) to look for adapters on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GpuBackend {
+    /// `WGPU_BACKEND` if set, else every backend.
+    Any,
+    Vulkan,
+    Gl,
+    Metal,
+    Dx12,
+}
+
+impl GpuBackend {
+    fn backends(self) -> wgpu::Backends {
+        match self {
+            GpuBackend::Any => wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all()),
+            GpuBackend::Vulkan => wgpu::Backends::VULKAN,
+            GpuBackend::Gl => wgpu::Backends::GL,
+            GpuBackend::Metal => wgpu::Backends::METAL,
+            GpuBackend::Dx12 => wgpu::Backends::DX12,
+        }
+    }
+}
+
+fn instance(b: GpuBackend) -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    desc.backends = b.backends();
+    wgpu::Instance::new(desc)
+}
+
+/// All adapters on the chosen backend(s).
+pub fn adapters(b: GpuBackend) -> Vec<wgpu::Adapter> {
+    pollster::block_on(instance(b).enumerate_adapters(b.backends()))
+}
+
+fn rank(t: wgpu::DeviceType) -> u32 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+/// Picks an adapter: by (case-insensitive) name fragment if given, else the
+/// most capable kind (discrete, integrated, virtual, other, software).
+/// `hardware_only` skips software rasterisers such as lavapipe.
+pub fn pick_adapter(b: GpuBackend, name: Option<&str>, hardware_only: bool) -> anyhow::Result<wgpu::Adapter> {
+    let all = adapters(b);
+    let names: Vec<String> =
+        all.iter().map(|a| format!("{} ({:?})", a.get_info().name, a.get_info().backend)).collect();
+    let mut cands: Vec<wgpu::Adapter> = all
+        .into_iter()
+        .filter(|a| name.is_none_or(|n| a.get_info().name.to_lowercase().contains(&n.to_lowercase())))
+        .filter(|a| !hardware_only || a.get_info().device_type != wgpu::DeviceType::Cpu)
+        .collect();
+    cands.sort_by_key(|a| rank(a.get_info().device_type));
+    cands.into_iter().next().ok_or_else(|| {
+        let seen = if names.is_empty() { "none".to_string() } else { names.join(", ") };
+        match name {
+            Some(n) => anyhow::anyhow!("no GPU adapter matches --adapter {n:?} on {b:?} (adapters found: {seen})"),
+            None => anyhow::anyhow!(
+                "no usable GPU adapter on {b:?} (adapters found: {seen}); install a driver (on Linux without a GPU: `apt-get install mesa-vulkan-drivers libvulkan1` for lavapipe) or use --backend cpu"
+            ),
+        }
+    })
+}
+
+/// One line per adapter with the limits that bound a scene.
+pub fn describe_adapters(b: GpuBackend) -> Vec<String> {
+    adapters(b)
+        .iter()
+        .map(|a| {
+            let i = a.get_info();
+            let l = a.limits();
+            format!(
+                "{} | {:?} | {:?} | driver {} {} | max storage binding {} MiB, max buffer {} MiB, max workgroups/dim {}, workgroup memory {} KiB{}",
+                i.name,
+                i.backend,
+                i.device_type,
+                i.driver,
+                i.driver_info,
+                l.max_storage_buffer_binding_size >> 20,
+                l.max_buffer_size >> 20,
+                l.max_compute_workgroups_per_dimension,
+                l.max_compute_workgroup_storage_size >> 10,
+                if a.features().contains(wgpu::Features::TIMESTAMP_QUERY) { ", timestamps" } else { "" }
+            )
+        })
+        .collect()
+}
+
+/// Everything on the device that a test may want to compare with the CPU.
+#[derive(Clone, Debug)]
+pub struct GpuState {
+    pub particles: Vec<Particles>,
+    pub offsets: Vec<Vec<u32>>,
+    pub gmax: Vec<Vec<f32>>,
+    pub remainder: Vec<Vec<f32>>,
+    pub collisions: Vec<Vec<u32>>,
+    pub loss: Vec<Vec<f32>>,
+}
+
+struct Buffers {
+    run: wgpu::Buffer,
+    step: wgpu::Buffer,
+    particles: [wgpu::Buffer; 2],
+    offsets: wgpu::Buffer,
+    layers: wgpu::Buffer,
+    jumps: wgpu::Buffer,
+    gmax: wgpu::Buffer,
+    remainder: wgpu::Buffer,
+    collisions: wgpu::Buffer,
+    loss: wgpu::Buffer,
+    raises: wgpu::Buffer,
+    samples: wgpu::Buffer,
+}
+
+struct Timestamps {
+    set: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    read: wgpu::Buffer,
+    period_ns: f64,
+}
+
+pub struct GpuEngine {
+    setup: Setup,
+    plan: Plan,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    info: wgpu::AdapterInfo,
+    pipelines: Vec<(Stage, wgpu::ComputePipeline)>,
+    /// Bind groups per stage and per parity of the current particle buffer.
+    groups: Vec<(Stage, [wgpu::BindGroup; 2])>,
+    buf: Buffers,
+    cur: usize,
+    step: u64,
+    pending_half: bool,
+    /// Per trajectory: energy at the last sample.
+    energy: Vec<f64>,
+    /// Flight times τ applied before each collide stage since the last sample,
+    /// and the synchronising half flight (if any) at the end.
+    interval_taus: Vec<f64>,
+    sync_tau: f64,
+    times: StageTimes,
+    timestamps: Option<Timestamps>,
+    error: Arc<Mutex<Option<String>>>,
+}
+
+fn storage(device: &wgpu::Device, label: &str, size: u64, extra: wgpu::BufferUsages) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(16),
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC | extra,
+        mapped_at_creation: false,
+    })
+}
+
+#[derive(Clone, Copy)]
+enum Bind {
+    Uniform,
+    UniformDynamic,
+    Read,
+    ReadWrite,
+}
+
+fn layout_entries(stage: Stage) -> Vec<(u32, Bind)> {
+    use Bind::*;
+    match stage {
+        Stage::Stream => vec![(0, Uniform), (1, UniformDynamic), (2, ReadWrite)],
+        Stage::Bin => vec![(0, Uniform), (2, Read), (3, ReadWrite), (4, ReadWrite), (5, ReadWrite), (6, ReadWrite)],
+        Stage::Collide => vec![
+            (0, Uniform),
+            (1, UniformDynamic),
+            (2, ReadWrite),
+            (3, Read),
+            (4, ReadWrite),
+            (5, ReadWrite),
+            (6, ReadWrite),
+            (7, ReadWrite),
+            (8, ReadWrite),
+        ],
+        Stage::Recentre => vec![(0, Uniform), (2, ReadWrite)],
+        Stage::Sample => vec![(0, Uniform), (2, Read), (3, Read), (4, ReadWrite)],
+    }
+}
+
+impl GpuEngine {
+    /// Builds the engine on an adapter and uploads the initial state, which
+    /// is the CPU engine's (same seed, same numbers), rounded to f32.
+    pub fn new(setup: &Setup, plan: &Plan, adapter: wgpu::Adapter) -> anyhow::Result<Self> {
+        let info = adapter.get_info();
+        let lim = adapter.limits();
+        let (n, m, t) = (setup.particles as u64, setup.layers as u64, setup.trajectories as u64);
+        let name = &info.name;
+        let max_wg = lim.max_compute_workgroups_per_dimension as u64;
+        for (what, v) in [("trajectories", t), ("layers", m), ("particles per trajectory / 256", n.div_ceil(256))] {
+            if v > max_wg {
+                anyhow::bail!(
+                    "{what} = {v} exceeds the adapter's {max_wg} workgroups per dimension ({name}): split the run into several with fewer trajectories, or use --backend cpu"
+                );
+            }
+        }
+        if m > MAX_LAYERS as u64 {
+            anyhow::bail!(
+                "{m} layers exceed the GPU bin kernel's limit of {MAX_LAYERS}: use wider layers or --backend cpu"
+            );
+        }
+        let particle_bytes = t * n * 16;
+        let limit = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
+        if particle_bytes > limit {
+            anyhow::bail!(
+                "the particles of {t} trajectories x {n} need a {} MiB buffer; {name} allows {} MiB per storage binding: use at most {} trajectories per run",
+                particle_bytes >> 20,
+                limit >> 20,
+                (limit / (n * 16)).max(1)
+            );
+        }
+        let timestamps_ok = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let mut required_limits = wgpu::Limits::downlevel_defaults().using_resolution(lim.clone());
+        required_limits.max_storage_buffer_binding_size = lim.max_storage_buffer_binding_size;
+        required_limits.max_buffer_size = lim.max_buffer_size;
+        required_limits.max_storage_buffers_per_shader_stage = lim.max_storage_buffers_per_shader_stage.min(16);
+        required_limits.max_compute_workgroup_storage_size = lim.max_compute_workgroup_storage_size;
+        required_limits.max_compute_invocations_per_workgroup = 256;
+        required_limits.max_compute_workgroup_size_x = 256;
+        required_limits.max_compute_workgroups_per_dimension = lim.max_compute_workgroups_per_dimension;
+        required_limits.max_dynamic_uniform_buffers_per_pipeline_layout = 1;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("granwgpu"),
+            required_features: if timestamps_ok { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() },
+            required_limits,
+            ..Default::default()
+        }))
+        .map_err(|e| anyhow::anyhow!("cannot open a device on {name}: {e}"))?;
+        let error = Arc::new(Mutex::new(None::<String>));
+        {
+            let e = error.clone();
+            device.on_uncaptured_error(Arc::new(move |err: wgpu::Error| {
+                let mut slot = e.lock().unwrap();
+                if slot.is_none() {
+                    *slot = Some(err.to_string());
+                }
+            }));
+            let e = error.clone();
+            device.set_device_lost_callback(move |reason, msg| {
+                let mut slot = e.lock().unwrap();
+                if slot.is_none() {
+                    *slot = Some(format!("device lost ({reason:?}): {msg}"));
+                }
+            });
+        }
+
+        // Initial state: the CPU engine's, in f32.
+        let trajs: Vec<Trajectory> =
+            (0..setup.trajectories).into_par_iter().map(|i| Trajectory::new(setup, i)).collect();
+        let energy = trajs.iter().map(|t| t.particles.kinetic_energy()).collect();
+
+        let run = RunParams {
+            n: setup.particles,
+            m: setup.layers,
+            trajectories: setup.trajectories,
+            seed_lo: setup.seed as u32,
+            seed_hi: (setup.seed >> 32) as u32,
+            alpha: setup.alpha as f32,
+            inv_dx: if setup.layer_width > 0.0 { (1.0 / setup.layer_width) as f32 } else { 0.0 },
+            length: setup.length as f32,
+            candidate_factor: (std::f64::consts::PI * setup.time_step / (2.0 * setup.mean_per_cell)) as f32,
+            _pad: [0; 3],
+        };
+        let uniform = |label: &str, size: u64, dynamic: bool| {
+            let _ = dynamic;
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let tm = t * m;
+        let buf = Buffers {
+            run: uniform("granwgpu.run", std::mem::size_of::<RunParams>() as u64, false),
+            step: uniform("granwgpu.step", SLOT * STEPS_PER_SUBMIT as u64, true),
+            particles: [
+                storage(&device, "granwgpu.particles.0", particle_bytes, wgpu::BufferUsages::empty()),
+                storage(&device, "granwgpu.particles.1", particle_bytes, wgpu::BufferUsages::empty()),
+            ],
+            offsets: storage(&device, "granwgpu.offsets", t * (m + 1) * 4, wgpu::BufferUsages::empty()),
+            layers: storage(&device, "granwgpu.layers", t * n * 4, wgpu::BufferUsages::empty()),
+            jumps: storage(&device, "granwgpu.jumps", t * 4, wgpu::BufferUsages::empty()),
+            gmax: storage(&device, "granwgpu.gmax", tm * 4, wgpu::BufferUsages::empty()),
+            remainder: storage(&device, "granwgpu.remainder", tm * 4, wgpu::BufferUsages::empty()),
+            collisions: storage(&device, "granwgpu.collisions", tm * 4, wgpu::BufferUsages::empty()),
+            loss: storage(&device, "granwgpu.loss", tm * 4, wgpu::BufferUsages::empty()),
+            raises: storage(&device, "granwgpu.raises", tm * 4, wgpu::BufferUsages::empty()),
+            samples: storage(&device, "granwgpu.samples", tm * 32, wgpu::BufferUsages::empty()),
+        };
+        queue.write_buffer(&buf.run, 0, bytemuck::bytes_of(&run));
+
+        let mut pipelines = Vec::new();
+        let mut groups = Vec::new();
+        for stage in Stage::ALL {
+            let label = format!("granwgpu.{}", stage.name());
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(&label),
+                source: wgpu::ShaderSource::Wgsl(shaders::source(stage).into()),
+            });
+            let entries: Vec<wgpu::BindGroupLayoutEntry> = layout_entries(stage)
+                .into_iter()
+                .map(|(binding, kind)| wgpu::BindGroupLayoutEntry {
+                    binding,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: match kind {
+                        Bind::Uniform | Bind::UniformDynamic => wgpu::BindingType::Buffer {
+                            ty: wgpu::BufferBindingType::Uniform,
+                            has_dynamic_offset: matches!(kind, Bind::UniformDynamic),
+                            min_binding_size: None,
+                        },
+                        Bind::Read | Bind::ReadWrite => wgpu::BindingType::Buffer {
+                            ty: wgpu::BufferBindingType::Storage { read_only: matches!(kind, Bind::Read) },
+                            has_dynamic_offset: false,
+                            min_binding_size: None,
+                        },
+                    },
+                    count: None,
+                })
+                .collect();
+            let bgl = device
+                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(&label), entries: &entries });
+            let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(&label),
+                bind_group_layouts: &[Some(&bgl)],
+                immediate_size: 0,
+            });
+            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(&label),
+                layout: Some(&layout),
+                module: &module,
+                entry_point: Some(stage.name()),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+            let make = |cur: usize| {
+                let other = 1 - cur;
+                let res = |binding: u32| -> wgpu::BindingResource<'_> {
+                    let b = match (stage, binding) {
+                        (_, 0) => &buf.run,
+                        (_, 1) => {
+                            return wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                                buffer: &buf.step,
+                                offset: 0,
+                                size: std::num::NonZeroU64::new(std::mem::size_of::<StepParams>() as u64),
+                            });
+                        }
+                        (_, 2) => &buf.particles[cur],
+                        (Stage::Bin, 3) => &buf.particles[other],
+                        (Stage::Bin, 4) => &buf.offsets,
+                        (Stage::Bin, 5) => &buf.layers,
+                        (Stage::Bin, 6) => &buf.jumps,
+                        (_, 3) => &buf.offsets,
+                        (Stage::Collide, 4) => &buf.gmax,
+                        (Stage::Collide, 5) => &buf.remainder,
+                        (Stage::Collide, 6) => &buf.collisions,
+                        (Stage::Collide, 7) => &buf.loss,
+                        (Stage::Collide, 8) => &buf.raises,
+                        (Stage::Sample, 4) => &buf.samples,
+                        _ => unreachable!("no binding {binding} in {}", stage.name()),
+                    };
+                    b.as_entire_binding()
+                };
+                let entries: Vec<wgpu::BindGroupEntry> = layout_entries(stage)
+                    .into_iter()
+                    .map(|(binding, _)| wgpu::BindGroupEntry { binding, resource: res(binding) })
+                    .collect();
+                device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some(&label),
+                    layout: &bgl,
+                    entries: &entries,
+                })
+            };
+            groups.push((stage, [make(0), make(1)]));
+            pipelines.push((stage, pipeline));
+        }
+        let timestamps = timestamps_ok.then(|| {
+            let count = 2 * (4 * STEPS_PER_SUBMIT as u32);
+            Timestamps {
+                set: device.create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("granwgpu.timestamps"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count,
+                }),
+                resolve: device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("granwgpu.timestamps.resolve"),
+                    size: count as u64 * 8,
+                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                }),
+                read: device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("granwgpu.timestamps.read"),
+                    size: count as u64 * 8,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                }),
+                period_ns: queue.get_timestamp_period() as f64,
+            }
+        });
+        let mut eng = GpuEngine {
+            setup: setup.clone(),
+            plan: plan.clone(),
+            device,
+            queue,
+            info,
+            pipelines,
+            groups,
+            buf,
+            cur: 0,
+            step: 0,
+            pending_half: false,
+            energy,
+            interval_taus: Vec::new(),
+            sync_tau: 0.0,
+            times: StageTimes::default(),
+            timestamps,
+            error,
+        };
+        eng.load(&trajs)?;
+        Ok(eng)
+    }
+
+    /// Adapter name and backend.
+    pub fn adapter(&self) -> String {
+        format!("{} ({:?})", self.info.name, self.info.backend)
+    }
+
+    fn check(&self) -> anyhow::Result<()> {
+        if let Some(e) = self.error.lock().unwrap().take() {
+            anyhow::bail!("GPU error on {} at step {}: {e}", self.info.name, self.step);
+        }
+        Ok(())
+    }
+
+    /// Uploads trajectory states (rounded to f32) and zeroes the tallies.
+    pub fn load(&mut self, trajs: &[Trajectory]) -> anyhow::Result<()> {
+        let s = &self.setup;
+        let (n, m) = (s.particles as usize, s.layers as usize);
+        let mut p = Vec::with_capacity(trajs.len() * n * 4);
+        let mut layers = Vec::with_capacity(trajs.len() * n);
+        let mut offsets = Vec::with_capacity(trajs.len() * (m + 1));
+        let (mut gmax, mut rem) = (Vec::new(), Vec::new());
+        for t in trajs {
+            let q = &t.particles;
+            for i in 0..n {
+                p.extend_from_slice(&[q.x[i] as f32, q.vx[i] as f32, q.vy[i] as f32, q.vz[i] as f32]);
+            }
+            for l in 0..m {
+                layers.extend(std::iter::repeat_n(l as u32, (t.offsets[l + 1] - t.offsets[l]) as usize));
+            }
+            offsets.extend_from_slice(&t.offsets);
+            gmax.extend(t.gmax.iter().map(|g| *g as f32));
+            rem.extend(t.remainder.iter().map(|r| *r as f32));
+        }
+        self.queue.write_buffer(&self.buf.particles[self.cur], 0, bytemuck::cast_slice(&p));
+        self.queue.write_buffer(&self.buf.layers, 0, bytemuck::cast_slice(&layers));
+        self.queue.write_buffer(&self.buf.offsets, 0, bytemuck::cast_slice(&offsets));
+        self.queue.write_buffer(&self.buf.gmax, 0, bytemuck::cast_slice(&gmax));
+        self.queue.write_buffer(&self.buf.remainder, 0, bytemuck::cast_slice(&rem));
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        for b in [&self.buf.collisions, &self.buf.loss, &self.buf.raises, &self.buf.jumps] {
+            enc.clear_buffer(b, 0, None);
+        }
+        self.queue.submit([enc.finish()]);
+        self.energy = trajs.iter().map(|t| t.particles.kinetic_energy()).collect();
+        self.check()
+    }
+
+    fn pipeline(&self, s: Stage) -> &wgpu::ComputePipeline {
+        &self.pipelines.iter().find(|(x, _)| *x == s).unwrap().1
+    }
+    fn group(&self, s: Stage) -> &wgpu::BindGroup {
+        &self.groups.iter().find(|(x, _)| *x == s).unwrap().1[self.cur]
+    }
+
+    fn flight_params(&self, step: u64, tau: f64) -> StepParams {
+        let g = self.setup.gamma;
+        let flags = match self.plan.flight {
+            None => 0,
+            Some(Flight::GrowOnly) => FLIGHT_GROW,
+            Some(Flight::MoveOnly) => FLIGHT_MOVE,
+            Some(Flight::MoveAndGrow) => FLIGHT_MOVE | FLIGHT_GROW,
+        };
+        StepParams {
+            step: step as u32,
+            growth: (g * tau).exp() as f32,
+            drift: if g > 0.0 { ((g * tau).exp_m1() / g) as f32 } else { tau as f32 },
+            flags,
+        }
+    }
+
+    /// Encodes one stage as its own compute pass (with timestamps at `ts`).
+    fn encode(&mut self, enc: &mut wgpu::CommandEncoder, stage: Stage, slot: usize, ts: Option<u32>) {
+        let s = &self.setup;
+        let (n, m, t) = (s.particles, s.layers, s.trajectories);
+        let tw = match (&self.timestamps, ts) {
+            (Some(q), Some(i)) => Some(wgpu::ComputePassTimestampWrites {
+                query_set: &q.set,
+                beginning_of_pass_write_index: Some(i),
+                end_of_pass_write_index: Some(i + 1),
+            }),
+            _ => None,
+        };
+        let label = format!("granwgpu.{}", stage.name());
+        {
+            let mut pass =
+                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(&label), timestamp_writes: tw });
+            pass.set_pipeline(self.pipeline(stage));
+            let dynamic = [(slot as u64 * SLOT) as u32];
+            let offs: &[u32] = if matches!(stage, Stage::Stream | Stage::Collide) { &dynamic } else { &[] };
+            pass.set_bind_group(0, self.group(stage), offs);
+            match stage {
+                Stage::Stream => pass.dispatch_workgroups(n.div_ceil(256), t, 1),
+                Stage::Bin | Stage::Recentre => pass.dispatch_workgroups(t, 1, 1),
+                Stage::Collide | Stage::Sample => pass.dispatch_workgroups(m, t, 1),
+            }
+        }
+        if stage == Stage::Bin {
+            self.cur = 1 - self.cur;
+        }
+    }
+
+    /// Runs one stage alone on the device (for stage-by-stage parity tests):
+    /// `step` keys the RNG, `tau` is the flight time of `stream`.
+    pub fn run_stage(&mut self, stage: Stage, step: u64, tau: f64) -> anyhow::Result<()> {
+        let p = self.flight_params(step, tau);
+        self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        self.encode(&mut enc, stage, 0, None);
+        self.queue.submit([enc.finish()]);
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
+        self.check()
+    }
+
+    fn read<T: bytemuck::Pod>(&self, src: &wgpu::Buffer, bytes: u64) -> anyhow::Result<Vec<T>> {
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("granwgpu.readback"),
+            size: bytes.max(16),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(src, 0, &staging, 0, bytes);
+        self.queue.submit([enc.finish()]);
+        self.map_and_read(&staging, bytes)
+    }
+
+    fn map_and_read<T: bytemuck::Pod>(&self, staging: &wgpu::Buffer, bytes: u64) -> anyhow::Result<Vec<T>> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, 0..bytes, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
+        self.check()?;
+        rx.recv()?.map_err(|e| anyhow::anyhow!("cannot map a readback buffer: {e}"))?;
+        let out = {
+            let view = staging.get_mapped_range(0..bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+            bytemuck::cast_slice(&view[..]).to_vec()
+        };
+        staging.unmap();
+        Ok(out)
+    }
+
+    /// The device state, converted for comparison with the CPU.
+    pub fn state(&self) -> anyhow::Result<GpuState> {
+        let s = &self.setup;
+        let (n, m, t) = (s.particles as usize, s.layers as usize, s.trajectories as usize);
+        let p: Vec<f32> = self.read(&self.buf.particles[self.cur], (t * n * 16) as u64)?;
+        let split = |v: Vec<u32>, k: usize| v.chunks(k).map(|c| c.to_vec()).collect::<Vec<_>>();
+        let splitf = |v: Vec<f32>, k: usize| v.chunks(k).map(|c| c.to_vec()).collect::<Vec<_>>();
+        Ok(GpuState {
+            particles: p
+                .chunks(n * 4)
+                .map(|c| Particles {
+                    x: c.iter().step_by(4).map(|v| *v as f64).collect(),
+                    vx: c.iter().skip(1).step_by(4).map(|v| *v as f64).collect(),
+                    vy: c.iter().skip(2).step_by(4).map(|v| *v as f64).collect(),
+                    vz: c.iter().skip(3).step_by(4).map(|v| *v as f64).collect(),
+                })
+                .collect(),
+            offsets: split(self.read(&self.buf.offsets, (t * (m + 1) * 4) as u64)?, m + 1),
+            gmax: splitf(self.read(&self.buf.gmax, (t * m * 4) as u64)?, m),
+            remainder: splitf(self.read(&self.buf.remainder, (t * m * 4) as u64)?, m),
+            collisions: split(self.read(&self.buf.collisions, (t * m * 4) as u64)?, m),
+            loss: splitf(self.read(&self.buf.loss, (t * m * 4) as u64)?, m),
+        })
+    }
+
+    fn read_timestamps(&mut self, passes: &[Stage]) -> anyhow::Result<()> {
+        let Some(q) = &self.timestamps else { return Ok(()) };
+        let count = 2 * passes.len() as u32;
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.resolve_query_set(&q.set, 0..count, &q.resolve, 0);
+        enc.copy_buffer_to_buffer(&q.resolve, 0, &q.read, 0, count as u64 * 8);
+        self.queue.submit([enc.finish()]);
+        let ticks: Vec<u64> = self.map_and_read(&q.read, count as u64 * 8)?;
+        let period = q.period_ns;
+        for (k, stage) in passes.iter().enumerate() {
+            let dt = ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * period;
+            self.times.add(*stage, Duration::from_nanos(dt as u64));
+        }
+        Ok(())
+    }
+}
+
+impl Engine for GpuEngine {
+    fn name(&self) -> String {
+        self.adapter()
+    }
+
+    fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    fn advance(&mut self, steps: u64) -> anyhow::Result<()> {
+        let dt = self.setup.time_step;
+        let mut done = 0u64;
+        while done < steps {
+            let k = ((steps - done) as usize).min(STEPS_PER_SUBMIT);
+            let mut slots = vec![0u8; k * SLOT as usize];
+            let mut taus = Vec::with_capacity(k);
+            for j in 0..k {
+                let tau = match (self.plan.splitting, self.pending_half) {
+                    (Splitting::Lie, _) | (Splitting::Strang, true) => dt,
+                    (Splitting::Strang, false) => 0.5 * dt,
+                };
+                self.pending_half = self.plan.splitting == Splitting::Strang;
+                taus.push(tau);
+                let p = self.flight_params(self.step + done + j as u64, tau);
+                slots[j * SLOT as usize..j * SLOT as usize + 16].copy_from_slice(bytemuck::bytes_of(&p));
+            }
+            self.queue.write_buffer(&self.buf.step, 0, &slots);
+            let mut enc = self.device.create_command_encoder(&Default::default());
+            let mut timed = Vec::new();
+            for (j, tau) in taus.iter().enumerate() {
+                let global = self.step + done + j as u64;
+                for stage in [Stage::Stream, Stage::Bin, Stage::Collide, Stage::Recentre] {
+                    let due = match stage {
+                        Stage::Recentre => {
+                            self.plan.recentre_every > 0 && (global + 1).is_multiple_of(self.plan.recentre_every)
+                        }
+                        s => self.plan.runs(s),
+                    };
+                    if due {
+                        let ts = (self.timestamps.is_some() && done == 0).then(|| 2 * timed.len() as u32);
+                        if ts.is_some() {
+                            timed.push(stage);
+                        }
+                        self.encode(&mut enc, stage, j, ts);
+                    }
+                }
+                self.interval_taus.push(*tau);
+            }
+            self.queue.submit([enc.finish()]);
+            if !timed.is_empty() {
+                // Timestamps of the first submission of each advance, scaled
+                // to all its steps below.
+                let before = self.times;
+                self.read_timestamps(&timed)?;
+                let scale = steps as f64 / k as f64;
+                for s in Stage::ALL {
+                    let d = self.times.get(s) - before.get(s);
+                    self.times.0[s.index()] = before.get(s) + d.mul_f64(scale);
+                }
+            }
+            done += k as u64;
+        }
+        self.step += steps;
+        self.check()
+    }
+
+    fn sample(&mut self) -> anyhow::Result<Vec<TrajSample>> {
+        let s = self.setup.clone();
+        let (n, m, t) = (s.particles as usize, s.layers as usize, s.trajectories as usize);
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        if self.pending_half {
+            let p = self.flight_params(self.step, 0.5 * s.time_step);
+            self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
+            self.encode(&mut enc, Stage::Stream, 0, None);
+            self.sync_tau = 0.5 * s.time_step;
+            self.pending_half = false;
+        }
+        self.encode(&mut enc, Stage::Sample, 0, None);
+        self.queue.submit([enc.finish()]);
+        let sums: Vec<LayerSample> = self.read(&self.buf.samples, (t * m * 32) as u64)?;
+        let coll: Vec<u32> = self.read(&self.buf.collisions, (t * m * 4) as u64)?;
+        let loss: Vec<f32> = self.read(&self.buf.loss, (t * m * 4) as u64)?;
+        let raises: Vec<u32> = self.read(&self.buf.raises, (t * m * 4) as u64)?;
+        let jumps: Vec<u32> = self.read(&self.buf.jumps, (t * 4) as u64)?;
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        for b in [&self.buf.collisions, &self.buf.loss, &self.buf.raises, &self.buf.jumps] {
+            enc.clear_buffer(b, 0, None);
+        }
+        self.queue.submit([enc.finish()]);
+
+        let nf = n as f64;
+        let g = s.gamma;
+        let mut out = Vec::with_capacity(t);
+        for j in 0..t {
+            let layer = &sums[j * m..(j + 1) * m];
+            let mut ts = TrajSample::default();
+            for ls in layer {
+                ts.energy += ls.kinetic as f64;
+                for c in 0..3 {
+                    ts.momentum[c] += ls.momentum[c] as f64;
+                }
+                ts.c4 += ls.w4 as f64;
+            }
+            if !ts.energy.is_finite() {
+                anyhow::bail!(
+                    "step {}, trajectory {j}: the kinetic energy is {} on the GPU (NaN or Inf); the run diverged: check time_step and alpha",
+                    self.step,
+                    ts.energy
+                );
+            }
+            let p2: f64 = ts.momentum.iter().map(|p| p * p).sum();
+            if s.moments {
+                // c = w − W with W ≈ 0 (recentred or conserved at zero):
+                // Σc² = 2E − |P|²/N exactly, Σc⁴ = Σ|w|⁴ up to O(|W|/v_T).
+                ts.c2 = 2.0 * ts.energy - p2 / nf;
+            } else {
+                ts.c4 = 0.0;
+            }
+            if self.plan.sample.layer_sums {
+                ts.layers = layer
+                    .iter()
+                    .map(|ls| LayerSums {
+                        count: ls.count as f64,
+                        momentum: ls.momentum.map(|x| x as f64),
+                        kinetic: ls.kinetic as f64,
+                    })
+                    .collect();
+            }
+            let cells = j * m..(j + 1) * m;
+            let total_loss: f64 = loss[cells.clone()].iter().map(|x| *x as f64).sum();
+            let mut c = Counters {
+                collisions: coll[cells.clone()].iter().map(|x| *x as u64).sum(),
+                loss: total_loss,
+                gmax_raises: raises[cells].iter().map(|x| *x as u64).sum(),
+                multi_layer_crossings: jumps[j] as u64,
+                ..Counters::default()
+            };
+            // Rebuild the energy at each collide stage, loss split evenly.
+            let k = self.interval_taus.len();
+            if k > 0 {
+                let per = total_loss / k as f64;
+                let mut e = self.energy[j];
+                for tau in &self.interval_taus {
+                    e *= (2.0 * g * tau).exp();
+                    let mid = e - 0.5 * per;
+                    let vt = (4.0 * mid / (3.0 * nf)).sqrt();
+                    c.energy_time += mid * s.time_step;
+                    c.energy_speed_time += mid * vt * s.time_step;
+                    c.speed_time += vt * s.time_step;
+                    e -= per;
+                }
+            }
+            ts.counters = c;
+            self.energy[j] = ts.energy;
+            out.push(ts);
+        }
+        self.interval_taus.clear();
+        self.sync_tau = 0.0;
+        let _ = self.times;
+        Ok(out)
+    }
+
+    fn stage_times(&self) -> StageTimes {
+        self.times
+    }
+}
