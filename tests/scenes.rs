@@ -74,13 +74,3 @@ fn set_overrides_reach_the_setup() {
     let err = Scene::load(&p, &["system.alpha".to_string()]).unwrap_err().to_string();
     assert!(err.contains("expected KEY=VALUE"), "{err}");
 }
-
-#[test]
-fn gpu_backend_is_refused_with_a_clear_error() {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/elastic-shell.toml");
-    let scene = Scene::load(&p, &[]).unwrap();
-    let err = Simulation::new(&scene, Backend::Vulkan).err().unwrap().to_string();
-    assert!(err.contains("--backend cpu"), "{err}");
-    let sim = Simulation::new(&scene, Backend::Auto).unwrap();
-    assert!(sim.notes.iter().any(|n| n.contains("running on the CPU")));
-}

@@ -1,0 +1,310 @@
+//! GPU engine against its CPU twins, on whatever adapter wgpu finds (lavapipe
+//! in CI). Each test skips with a printed reason when there is no adapter,
+//! unless GRANWGPU_REQUIRE_GPU is set (CI sets it), in which case it fails.
+//!
+//! Stage by stage, both engines get the same input snapshot (rounded to f32):
+//! integer outputs (layer offsets, collision counts) must agree exactly,
+//! floating-point ones to f32 round-off. Whole runs must agree within their
+//! error bars.
+
+use granwgpu::cpu::{self, CollideParams, Particles, Trajectory};
+use granwgpu::engine::Engine;
+use granwgpu::gpu::{self, GpuBackend, GpuEngine};
+use granwgpu::plan::{Flight, Plan, Stage};
+use granwgpu::simulation::Outcome;
+use granwgpu::{Backend, RunOptions, Scene, Setup, Simulation};
+use std::path::Path;
+
+fn adapter() -> Option<wgpu::Adapter> {
+    match gpu::pick_adapter(GpuBackend::Any, None, false) {
+        Ok(a) => Some(a),
+        Err(e) if std::env::var_os("GRANWGPU_REQUIRE_GPU").is_some() => {
+            panic!("GRANWGPU_REQUIRE_GPU is set but there is no adapter: {e}")
+        }
+        Err(e) => {
+            eprintln!("skipping GPU test: {e}");
+            None
+        }
+    }
+}
+
+fn setup(text: &str) -> Setup {
+    Scene::parse(text, Path::new("gpu-test"), &[]).unwrap().resolve().unwrap()
+}
+
+const LAYERED: &str = "version = 1
+[system]
+alpha = 0.8
+[geometry]
+kind = \"layers\"
+layer_width = 0.04
+length = 1.0
+particles_per_cell = 50
+[dynamics]
+splitting = \"lie\"
+[run]
+trajectories = 3
+seed = 21
+";
+
+fn f32_round(p: &mut Particles) {
+    for v in [&mut p.x, &mut p.vx, &mut p.vy, &mut p.vz] {
+        v.iter_mut().for_each(|x| *x = *x as f32 as f64);
+    }
+}
+
+/// CPU trajectories in an f32-representable state, and a GPU engine loaded with them.
+fn twins(s: &Setup, a: wgpu::Adapter) -> (Vec<Trajectory>, GpuEngine) {
+    let plan = Plan::new(s);
+    let mut trajs: Vec<Trajectory> = (0..s.trajectories).map(|i| Trajectory::new(s, i)).collect();
+    for t in &mut trajs {
+        f32_round(&mut t.particles);
+        t.gmax.iter_mut().for_each(|g| *g = *g as f32 as f64);
+    }
+    let mut g = GpuEngine::new(s, &plan, a).unwrap();
+    g.load(&trajs).unwrap();
+    (trajs, g)
+}
+
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
+fn assert_velocities_close(cpu: &Particles, gpu: &Particles, tol: f64, what: &str) {
+    for (c, g, name) in [(&cpu.vx, &gpu.vx, "vx"), (&cpu.vy, &gpu.vy, "vy"), (&cpu.vz, &gpu.vz, "vz")] {
+        let d = max_diff(c, g);
+        assert!(d < tol, "{what}: max |Δ{name}| = {d:e} (tolerance {tol:e})");
+    }
+}
+
+#[test]
+fn stream_matches_cpu() {
+    let Some(a) = adapter() else { return };
+    let s = setup(LAYERED);
+    let (mut trajs, mut g) = twins(&s, a);
+    let tau = 0.03;
+    g.run_stage(Stage::Stream, 0, tau).unwrap();
+    let st = g.state().unwrap();
+    for (t, gp) in trajs.iter_mut().zip(&st.particles) {
+        cpu::stream(&mut t.particles, Flight::MoveAndGrow, tau, s.gamma, s.length);
+        assert_velocities_close(&t.particles, gp, 1e-6, "stream");
+        // Positions agree up to the periodic wrap.
+        let d = t
+            .particles
+            .x
+            .iter()
+            .zip(&gp.x)
+            .map(|(c, g)| {
+                let d = (c - g).abs();
+                d.min(s.length - d)
+            })
+            .fold(0.0, f64::max);
+        assert!(d < 1e-6, "stream: max |Δx| = {d:e}");
+    }
+}
+
+#[test]
+fn bin_matches_cpu_exactly() {
+    let Some(a) = adapter() else { return };
+    let s = setup(LAYERED);
+    let (mut trajs, _) = twins(&s, a.clone());
+    // Move the particles (on the CPU, in f32) so that binning has work to do.
+    for t in &mut trajs {
+        cpu::stream(&mut t.particles, Flight::MoveOnly, 0.05, 0.0, s.length);
+        f32_round(&mut t.particles);
+    }
+    let mut g = GpuEngine::new(&s, &Plan::new(&s), a).unwrap();
+    g.load(&trajs).unwrap();
+    g.run_stage(Stage::Bin, 0, 0.0).unwrap();
+    let st = g.state().unwrap();
+    for (k, t) in trajs.iter_mut().enumerate() {
+        let n = t.particles.len();
+        let mut scratch = Particles::zeros(n);
+        let mut counts = vec![0; s.layers as usize];
+        let mut layer = vec![0; n];
+        cpu::bin(&mut t.particles, &mut scratch, &mut t.offsets, &mut counts, &mut layer, 1.0 / s.layer_width);
+        assert_eq!(t.offsets, st.offsets[k], "layer offsets of trajectory {k}");
+        // The scatter only moves f32 values: identical order means identical data.
+        let g = &st.particles[k];
+        let wrong = (0..n).filter(|&i| (t.particles.x[i], t.particles.vx[i]) != (g.x[i], g.vx[i])).count();
+        assert_eq!(wrong, 0, "{wrong} of {n} particles out of the CPU order in trajectory {k}");
+    }
+}
+
+#[test]
+fn collide_matches_cpu() {
+    let Some(a) = adapter() else { return };
+    let s = setup(LAYERED);
+    let (mut trajs, mut g) = twins(&s, a);
+    let step = 7;
+    g.run_stage(Stage::Collide, step, 0.0).unwrap();
+    let st = g.state().unwrap();
+    let mut total = 0u64;
+    for (k, t) in trajs.iter_mut().enumerate() {
+        let prm = CollideParams::new(s.seed, step as u32, k as u32, s.alpha, s.time_step, s.mean_per_cell);
+        let p = &mut t.particles;
+        // Per-layer collision counts must match: run the CPU layer by layer.
+        for l in 0..s.layers as usize {
+            let (lo, hi) = (t.offsets[l] as usize, t.offsets[l + 1] as usize);
+            let mut c = granwgpu::engine::Counters::default();
+            let layer = cpu::LayerVelocities { vx: &mut p.vx[lo..hi], vy: &mut p.vy[lo..hi], vz: &mut p.vz[lo..hi] };
+            cpu::collide_layer(layer, l as u32, &mut t.gmax[l], &mut t.remainder[l], &prm, &mut c).unwrap();
+            assert_eq!(c.collisions, st.collisions[k][l] as u64, "collisions in trajectory {k}, layer {l}");
+            assert!((c.loss - st.loss[k][l] as f64).abs() < 1e-5, "loss in trajectory {k}, layer {l}");
+            assert!((t.remainder[l] - st.remainder[k][l] as f64).abs() < 1e-4);
+            assert!((t.gmax[l] - st.gmax[k][l] as f64).abs() < 1e-5);
+            total += c.collisions;
+        }
+        assert_velocities_close(p, &st.particles[k], 1e-5, "collide");
+    }
+    assert!(total > 20, "too few collisions ({total}) for the comparison to mean anything");
+}
+
+#[test]
+fn recentre_and_sample_match_cpu() {
+    let Some(a) = adapter() else { return };
+    let s = setup(LAYERED);
+    let plan = Plan::new(&s);
+    let (mut trajs, _) = twins(&s, a.clone());
+    for t in &mut trajs {
+        t.particles.vy.iter_mut().for_each(|v| *v += 0.25);
+        f32_round(&mut t.particles);
+    }
+    let mut g = GpuEngine::new(&s, &plan, a).unwrap();
+    g.load(&trajs).unwrap();
+    g.run_stage(Stage::Recentre, 0, 0.0).unwrap();
+    let st = g.state().unwrap();
+    for (t, gp) in trajs.iter_mut().zip(&st.particles) {
+        cpu::recentre(&mut t.particles);
+        assert_velocities_close(&t.particles, gp, 1e-6, "recentre");
+        let p: f64 = gp.vy.iter().sum();
+        assert!(p.abs() / (gp.len() as f64) < 1e-6, "GPU momentum after recentre: {p:e}");
+    }
+    let mut spec = plan.sample;
+    spec.layer_sums = true;
+    let gs = g.sample().unwrap();
+    for (t, gsm) in trajs.iter().zip(&gs) {
+        let c = cpu::sample(&t.particles, &t.offsets, &spec);
+        let rel = |a: f64, b: f64| (a - b).abs() / a.abs().max(1e-300);
+        assert!(rel(c.energy, gsm.energy) < 1e-5, "energy {} vs {}", c.energy, gsm.energy);
+        assert!(rel(c.c2, gsm.c2) < 1e-5, "c2 {} vs {}", c.c2, gsm.c2);
+        assert!(rel(c.c4, gsm.c4) < 1e-5, "c4 {} vs {}", c.c4, gsm.c4);
+        for (lc, lg) in c.layers.iter().zip(&gsm.layers) {
+            assert_eq!(lc.count, lg.count);
+            assert!(rel(lc.kinetic, lg.kinetic) < 1e-5);
+            assert!(max_diff(&lc.momentum, &lg.momentum) < 1e-4);
+        }
+    }
+}
+
+/// A few whole steps: the same particles up to f32 round-off.
+#[test]
+fn a_few_steps_match_cpu() {
+    let Some(a) = adapter() else { return };
+    let s = setup(LAYERED);
+    let plan = Plan::new(&s);
+    let (mut trajs, mut g) = twins(&s, a);
+    let steps = 4;
+    g.advance(steps).unwrap();
+    let st = g.state().unwrap();
+    for (t, gp) in trajs.iter_mut().zip(&st.particles) {
+        for k in 0..steps {
+            t.step(&plan, &s, k).unwrap();
+        }
+        assert_velocities_close(&t.particles, gp, 1e-4, "four steps");
+    }
+}
+
+fn run_both(text: &str) -> (Outcome, Outcome) {
+    let a = adapter().unwrap();
+    let s = setup(text);
+    let mut cpu = Simulation::from_setup(s.clone(), Backend::Cpu).unwrap();
+    let c = cpu.run(&RunOptions::default()).unwrap();
+    let name = a.get_info().name;
+    let mut gpu = Simulation::with_adapter(s, Backend::Auto, Some(&name)).unwrap();
+    assert!(gpu.notes.is_empty(), "{:?}", gpu.notes);
+    let g = gpu.run(&RunOptions::default()).unwrap();
+    (c, g)
+}
+
+fn agree(c: &Outcome, g: &Outcome, name: &str) {
+    let (a, b) = (c.results.observables[name], g.results.observables[name]);
+    let z = (a.mean - b.mean).abs() / (a.stderr.powi(2) + b.stderr.powi(2)).sqrt();
+    assert!(z < 3.5, "{name}: cpu {a} vs gpu {b} ({z:.1} sigma)");
+}
+
+#[test]
+fn whole_runs_agree_homogeneous() {
+    if adapter().is_none() {
+        return;
+    }
+    let (c, g) = run_both(
+        "version = 1
+[system]
+alpha = 0.8
+[geometry]
+kind = \"homogeneous\"
+particles = 1000
+[run]
+trajectories = 8
+seed = 4
+equilibrate = { collisions_per_particle = 20 }
+sample = { collisions_per_particle = 100 }
+",
+    );
+    for o in ["energy_per_particle", "a2", "zeta_star", "collision_frequency"] {
+        agree(&c, &g, o);
+    }
+    assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
+}
+
+#[test]
+fn whole_runs_agree_layered() {
+    if adapter().is_none() {
+        return;
+    }
+    let (c, g) = run_both(
+        "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"layers\"
+length = 2.0
+particles_per_cell = 40
+[run]
+trajectories = 4
+seed = 6
+equilibrate = { collisions_per_particle = 20 }
+sample = { collisions_per_particle = 80 }
+[observe]
+modes = 1
+",
+    );
+    for o in ["energy_per_particle", "a2", "zeta_star", "collision_frequency"] {
+        agree(&c, &g, o);
+    }
+    assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
+    let (a, b) = (c.results.modes[0].power, g.results.modes[0].power);
+    assert!((a.mean - b.mean).abs() < 3.5 * (a.stderr.powi(2) + b.stderr.powi(2)).sqrt(), "mode: {a} vs {b}");
+}
+
+/// A backend with no adapter fails with an error that names the fix; `auto`
+/// without a hardware adapter runs on the CPU and says so in one line.
+#[test]
+fn backend_selection_errors_and_fallback() {
+    let s = setup(LAYERED);
+    if gpu::adapters(GpuBackend::Metal).is_empty() {
+        let err = Simulation::from_setup(s.clone(), Backend::Metal).err().unwrap().to_string();
+        assert!(err.contains("no usable GPU adapter on Metal") && err.contains("--backend cpu"), "{err}");
+    }
+    let err = Simulation::with_adapter(s.clone(), Backend::Vulkan, Some("no-such-card")).err().unwrap().to_string();
+    assert!(err.contains("no GPU adapter matches"), "{err}");
+    let sim = Simulation::from_setup(s, Backend::Auto).unwrap();
+    let hardware = gpu::pick_adapter(GpuBackend::Any, None, true).is_ok();
+    if hardware {
+        assert!(sim.notes.is_empty(), "{:?}", sim.notes);
+    } else {
+        assert_eq!(sim.notes.len(), 1);
+        assert!(sim.notes[0].contains("running on the CPU"), "{:?}", sim.notes);
+    }
+}
