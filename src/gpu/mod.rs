@@ -173,10 +173,8 @@ pub struct GpuEngine {
     pending_half: bool,
     /// Per trajectory: energy at the last sample.
     energy: Vec<f64>,
-    /// Flight times τ applied before each collide stage since the last sample,
-    /// and the synchronising half flight (if any) at the end.
+    /// Flight times τ applied before each collide stage since the last sample.
     interval_taus: Vec<f64>,
-    sync_tau: f64,
     times: StageTimes,
     timestamps: Option<Timestamps>,
     error: Arc<Mutex<Option<String>>>,
@@ -303,8 +301,7 @@ impl GpuEngine {
             candidate_factor: (std::f64::consts::PI * setup.time_step / (2.0 * setup.mean_per_cell)) as f32,
             _pad: [0; 3],
         };
-        let uniform = |label: &str, size: u64, dynamic: bool| {
-            let _ = dynamic;
+        let uniform = |label: &str, size: u64| {
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
                 size,
@@ -314,8 +311,8 @@ impl GpuEngine {
         };
         let tm = t * m;
         let buf = Buffers {
-            run: uniform("granwgpu.run", std::mem::size_of::<RunParams>() as u64, false),
-            step: uniform("granwgpu.step", SLOT * STEPS_PER_SUBMIT as u64, true),
+            run: uniform("granwgpu.run", std::mem::size_of::<RunParams>() as u64),
+            step: uniform("granwgpu.step", SLOT * STEPS_PER_SUBMIT as u64),
             particles: [
                 storage(&device, "granwgpu.particles.0", particle_bytes, wgpu::BufferUsages::empty()),
                 storage(&device, "granwgpu.particles.1", particle_bytes, wgpu::BufferUsages::empty()),
@@ -453,7 +450,6 @@ impl GpuEngine {
             pending_half: false,
             energy,
             interval_taus: Vec::new(),
-            sync_tau: 0.0,
             times: StageTimes::default(),
             timestamps,
             error,
@@ -719,7 +715,6 @@ impl Engine for GpuEngine {
             let p = self.flight_params(self.step, 0.5 * s.time_step);
             self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
             self.encode(&mut enc, Stage::Stream, 0, None);
-            self.sync_tau = 0.5 * s.time_step;
             self.pending_half = false;
         }
         self.encode(&mut enc, Stage::Sample, 0, None);
@@ -802,8 +797,6 @@ impl Engine for GpuEngine {
             out.push(ts);
         }
         self.interval_taus.clear();
-        self.sync_tau = 0.0;
-        let _ = self.times;
         Ok(out)
     }
 
