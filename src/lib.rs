@@ -10,10 +10,13 @@
 
 pub mod cpu;
 pub mod engine;
+pub mod fit;
 pub mod gpu;
 pub mod observe;
 pub mod plan;
+pub mod plot;
 pub mod report;
+pub mod reproduce;
 pub mod rng;
 pub mod scene;
 pub mod simulation;

@@ -2,6 +2,7 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use granwgpu::reproduce::{Preset, SweepSpec};
 use granwgpu::theory::TheoryRow;
 use granwgpu::{Backend, RunOptions, Scene, Simulation, report};
 use std::path::PathBuf;
@@ -53,6 +54,32 @@ enum Command {
     },
     /// List the GPU adapters wgpu finds (honours WGPU_BACKEND) with their limits.
     Devices,
+    /// Reproduce the paper: size sweeps, fits, Table 1 and Figures 1–4.
+    Reproduce {
+        #[arg(long, value_enum, default_value_t = Preset::Quick)]
+        preset: Preset,
+        /// Restitution coefficient(s); default: the preset's.
+        #[arg(long = "alpha")]
+        alpha: Vec<f64>,
+        #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+        backend: Backend,
+        #[arg(long)]
+        adapter: Option<String>,
+        /// Output folder; default: out/reproduce-<preset>. Finished sizes there are reused.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Trajectories per size; default: the preset's.
+        #[arg(long)]
+        trajectories: Option<u32>,
+        /// Sizes as L_x/L_c, comma separated (ascending); default: the preset's.
+        #[arg(long, value_delimiter = ',')]
+        sizes: Vec<f64>,
+        #[arg(long)]
+        seed: Option<u64>,
+        /// No progress bars.
+        #[arg(long)]
+        quiet: bool,
+    },
 }
 
 fn main() {
@@ -65,6 +92,23 @@ fn main() {
 fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Theory { alpha, json } => theory(alpha, json),
+        Command::Reproduce { preset, alpha, backend, adapter, out, trajectories, sizes, seed, quiet } => {
+            let mut spec = SweepSpec::preset(preset);
+            if !alpha.is_empty() {
+                spec.alphas = alpha;
+            }
+            if let Some(t) = trajectories {
+                spec.trajectories = t;
+            }
+            if !sizes.is_empty() {
+                spec.ratios = sizes;
+            }
+            if let Some(s) = seed {
+                spec.seed = s;
+            }
+            let out = out.unwrap_or_else(|| PathBuf::from(format!("out/reproduce-{preset:?}").to_lowercase()));
+            reproduce(spec, backend, adapter, out, quiet)
+        }
         Command::Devices => {
             let list = granwgpu::gpu::describe_adapters(granwgpu::gpu::GpuBackend::Any);
             if list.is_empty() {
@@ -150,18 +194,7 @@ fn run(
         .with_context(|| format!("the output folder {} is not writable: choose another --out", out.display()))?;
     let _ = std::fs::remove_file(&probe);
 
-    let flag = Arc::new(AtomicBool::new(false));
-    {
-        let f = flag.clone();
-        ctrlc::set_handler(move || {
-            if f.swap(true, Ordering::SeqCst) {
-                eprintln!("second Ctrl-C: exiting without writing results");
-                std::process::exit(130);
-            }
-            eprintln!("Ctrl-C: stopping after the current chunk and writing what was sampled");
-        })
-        .context("cannot install the Ctrl-C handler")?;
-    }
+    let flag = interrupt_flag()?;
     let s = &sim.setup;
     eprintln!(
         "running {} on {:?}: {} steps ({} to equilibrate) x {} trajectories x {} particles",
@@ -180,5 +213,56 @@ fn run(
     if outcome.interrupted {
         std::process::exit(130);
     }
+    Ok(())
+}
+
+fn interrupt_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    ctrlc::set_handler(move || {
+        if f.swap(true, Ordering::SeqCst) {
+            eprintln!("second Ctrl-C: exiting without writing results");
+            std::process::exit(130);
+        }
+        eprintln!("Ctrl-C: stopping after the current chunk and writing what was finished");
+    })
+    .context("cannot install the Ctrl-C handler")?;
+    Ok(flag)
+}
+
+fn reproduce(
+    spec: SweepSpec,
+    backend: Backend,
+    adapter: Option<String>,
+    out: PathBuf,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    for a in &spec.alphas {
+        if !(*a > 0.0 && *a < 1.0) {
+            anyhow::bail!("--alpha {a}: the clustering instability needs 0 < alpha < 1");
+        }
+    }
+    if spec.trajectories == 0 {
+        anyhow::bail!("--trajectories 0: at least one trajectory is needed");
+    }
+    if spec.ratios.windows(2).any(|w| w[0] >= w[1]) || spec.ratios.iter().any(|r| !(*r > 0.0)) {
+        anyhow::bail!("--sizes: give positive L_x/L_c values in ascending order, e.g. 0.8,0.9,0.95");
+    }
+    let opts = granwgpu::reproduce::Options {
+        backend,
+        adapter,
+        out: out.clone(),
+        progress: !quiet,
+        interrupt: Some(interrupt_flag()?),
+    };
+    let (ps, coll, rate) = granwgpu::reproduce::estimate(&spec, &opts)?;
+    eprintln!(
+        "estimated cost: {ps:.2e} particle-steps ({coll:.2e} collisions), about {:.1} min at the measured {rate:.2e} particle-steps/s on {backend:?}",
+        ps / rate / 60.0
+    );
+    let t = std::time::Instant::now();
+    let results = granwgpu::reproduce::reproduce(&spec, &opts)?;
+    print!("{}", granwgpu::reproduce::table_markdown(&results));
+    println!("wall time {:.1} s; wrote {}", t.elapsed().as_secs_f64(), out.join("table1.md").display());
     Ok(())
 }

@@ -119,7 +119,49 @@ pub struct Results {
     /// Measured collisions per particle over the whole run (ensemble mean).
     pub collisions_per_particle: f64,
     pub totals: Counters,
+    /// Whether the sampling window looks stationary and free of vortices.
+    pub stationarity: Option<Stationarity>,
     pub warnings: Vec<String>,
+}
+
+/// Growth of the k_min mode power across the window (second half over first)
+/// that, at more than [`DRIFT_Z`] standard errors, marks vortices.
+pub const GROWTH_RATIO: f64 = 1.5;
+/// Significance (in standard errors) of a drift between the window's halves.
+pub const DRIFT_Z: f64 = 4.0;
+
+/// Halves of the sampling window compared. With several trajectories the
+/// differences are paired per trajectory (independent), with one the halves'
+/// batch means are compared.
+#[derive(Clone, Debug, Serialize)]
+pub struct Stationarity {
+    /// (second-half mean − first-half mean)/error of E/N.
+    pub energy_drift_z: f64,
+    /// Second-half over first-half mean of ⟨|ω_kmin|²⟩ (None without modes).
+    pub mode_growth_ratio: Option<f64>,
+    pub mode_growth_z: Option<f64>,
+    /// The k_min mode grows: vortices (L_x beyond L_c). Not a steady state.
+    pub unstable: bool,
+    /// No significant drift and no vortices.
+    pub stationary: bool,
+}
+
+/// (mean of b − a, z) for paired (a_j, b_j) or, when `paired` is false,
+/// independent samples a and b.
+fn half_difference(a: &[f64], b: &[f64], paired: bool) -> (f64, f64) {
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let var = |v: &[f64]| {
+        let m = mean(v);
+        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() as f64 - 1.0).max(1.0)
+    };
+    let d = mean(b) - mean(a);
+    let se = if paired {
+        let diff: Vec<f64> = a.iter().zip(b).map(|(x, y)| y - x).collect();
+        (var(&diff) / diff.len() as f64).sqrt()
+    } else {
+        (var(a) / a.len() as f64 + var(b) / b.len() as f64).sqrt()
+    };
+    (d, d / se.max(1e-300))
 }
 
 /// Accumulates samples into time series and blocks.
@@ -138,6 +180,8 @@ pub struct Observer {
     totals: Counters,
     /// cos and sin of k_n x_l per mode n and layer l.
     phases: Vec<Vec<(f64, f64)>>,
+    /// Per trajectory and half of the sampling window: [count, Σ E/N, Σ |ω_kmin|²].
+    halves: Vec<[[f64; 3]; 2]>,
 }
 
 impl Observer {
@@ -169,6 +213,7 @@ impl Observer {
             max_momentum: 0.0,
             totals: Counters::default(),
             phases,
+            halves: vec![[[0.0; 3]; 2]; nt],
         }
     }
 
@@ -219,6 +264,11 @@ impl Observer {
                 w1 += m;
             }
             if phase == Phase::Sample {
+                let half = ((2 * self.sample_index) / self.expected_samples).min(1) as usize;
+                let h = &mut self.halves[j][half];
+                h[0] += 1.0;
+                h[1] += e;
+                h[2] += modes.first().copied().unwrap_or(0.0);
                 self.series[j].push((time, temp));
                 let b = &mut self.blocks[j * self.batches + batch];
                 b[S_N] += 1.0;
@@ -320,6 +370,7 @@ impl Observer {
                 max_momentum: self.max_momentum,
                 collisions_per_particle: 0.0,
                 totals: self.totals,
+                stationarity: None,
                 warnings,
             };
         }
@@ -398,12 +449,28 @@ impl Observer {
                 self.totals.multi_layer_crossings
             ));
         }
+        let stationarity = (!self.cooling).then(|| self.stationarity()).flatten();
+        if let Some(st) = &stationarity {
+            if st.unstable {
+                warnings.push(format!(
+                    "the k_min transverse mode grows x{:.2} across the sampling window ({:.1} sigma): velocity vortices (L_x beyond L_c); this is not a steady state and its averages mean nothing",
+                    st.mode_growth_ratio.unwrap_or(f64::NAN),
+                    st.mode_growth_z.unwrap_or(f64::NAN)
+                ));
+            } else if !st.stationary {
+                warnings.push(format!(
+                    "the energy drifts between the halves of the sampling window ({:.1} sigma): not stationary; equilibrate longer (several tau_E = 1/(2 zeta* dL))",
+                    st.energy_drift_z
+                ));
+            }
+        }
         Results {
             samples,
             observables: obs,
             modes,
             profiles,
             haff,
+            stationarity,
             energy_correlation_samples: tau,
             error_method,
             max_momentum: self.max_momentum,
@@ -411,6 +478,40 @@ impl Observer {
             totals: self.totals,
             warnings,
         }
+    }
+
+    /// Compares the two halves of the sampling window.
+    fn stationarity(&self) -> Option<Stationarity> {
+        let (e1, e2, m1, m2, paired): (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, bool) = if self.s.trajectories > 1 {
+            let ok: Vec<&[[f64; 3]; 2]> = self.halves.iter().filter(|h| h[0][0] > 0.0 && h[1][0] > 0.0).collect();
+            let f = |k: usize, i: usize| ok.iter().map(|h| h[k][i] / h[k][0]).collect::<Vec<f64>>();
+            (f(0, 1), f(1, 1), f(0, 2), f(1, 2), true)
+        } else {
+            let b: Vec<&Vec<f64>> = self.blocks.iter().filter(|b| b[S_N] > 0.0).collect();
+            let h = b.len() / 2;
+            let f = |r: &[&Vec<f64>], i: usize| r.iter().map(|b| b[i] / b[S_N]).collect::<Vec<f64>>();
+            let mi = if self.s.modes > 0 { S_MODES } else { S_E };
+            (f(&b[..h], S_E), f(&b[h..], S_E), f(&b[..h], mi), f(&b[h..], mi), false)
+        };
+        if e1.len() < 2 || e2.len() < 2 {
+            return None;
+        }
+        let (_, ez) = half_difference(&e1, &e2, paired);
+        let (ratio, mz) = if self.s.modes > 0 {
+            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+            let (_, z) = half_difference(&m1, &m2, paired);
+            (Some(mean(&m2) / mean(&m1)), Some(z))
+        } else {
+            (None, None)
+        };
+        let unstable = ratio.is_some_and(|r| r > GROWTH_RATIO) && mz.is_some_and(|z| z > DRIFT_Z);
+        Some(Stationarity {
+            energy_drift_z: ez,
+            mode_growth_ratio: ratio,
+            mode_growth_z: mz,
+            unstable,
+            stationary: !unstable && ez.abs() < DRIFT_Z,
+        })
     }
 
     /// ⟨e⟩, T, ε (with the reference's error), σ_E² and N σ_E².

@@ -1,0 +1,99 @@
+//! Figures: data points with error bars and a fitted line, as SVG and PNG
+//! (plotters).
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// One figure: points used by the fit, points left out, and the fitted line.
+pub struct Figure<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    /// (x, y, σ_y) of the points in the fit.
+    pub used: Vec<(f64, f64, f64)>,
+    /// (x, y, σ_y) of the points outside the fit (drawn hollow).
+    pub other: Vec<(f64, f64, f64)>,
+    /// y = a + b x.
+    pub line: Option<(f64, f64)>,
+    /// A vertical marker (e.g. the theory L_c) with its legend text.
+    pub marker: Option<(f64, &'a str)>,
+}
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("plot {}: {e:?}", f.title);
+    root.fill(&WHITE).map_err(err)?;
+    let all: Vec<&(f64, f64, f64)> = f.used.iter().chain(&f.other).collect();
+    let mut xs: Vec<f64> = all.iter().map(|p| p.0).collect();
+    if let Some((x, _)) = f.marker {
+        xs.push(x);
+    }
+    let (mut x0, mut x1) = xs.iter().fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(*x), b.max(*x)));
+    if let Some((a, b)) = f.line
+        && b != 0.0
+    {
+        x1 = x1.max(-a / b);
+    }
+    let pad = 0.05 * (x1 - x0).max(1e-6);
+    x0 -= pad;
+    x1 += pad;
+    let mut ys: Vec<f64> = all.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2]).collect();
+    if let Some((a, b)) = f.line {
+        ys.extend([a + b * x0, a + b * x1]);
+    }
+    ys.push(0.0);
+    let (mut y0, mut y1) = ys.iter().fold((f64::MAX, f64::MIN), |(a, b), y| (a.min(*y), b.max(*y)));
+    let ypad = 0.05 * (y1 - y0).max(1e-12);
+    y0 -= ypad;
+    y1 += ypad;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(f.title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc(f.x_label).y_desc(f.y_label).draw().map_err(err)?;
+    if let Some((a, b)) = f.line {
+        chart
+            .draw_series(LineSeries::new([(x0, a + b * x0), (x1, a + b * x1)], RED.stroke_width(2)))
+            .map_err(err)?
+            .label("linear fit")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
+    }
+    if let Some((x, label)) = f.marker {
+        chart
+            .draw_series(LineSeries::new([(x, y0), (x, y1)], BLACK.mix(0.6).stroke_width(2)))
+            .map_err(err)?
+            .label(label)
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.6).stroke_width(2)));
+    }
+    for (pts, filled) in [(&f.used, true), (&f.other, false)] {
+        chart
+            .draw_series(
+                pts.iter().map(|(x, y, e)| ErrorBar::new_vertical(*x, y - e, *y, y + e, BLUE.stroke_width(1), 8)),
+            )
+            .map_err(err)?;
+        let style = if filled { BLUE.filled() } else { BLUE.stroke_width(1) };
+        let s = chart.draw_series(pts.iter().map(|(x, y, _)| Circle::new((*x, *y), 4, style))).map_err(err)?;
+        if !pts.is_empty() {
+            s.label(if filled { "DSMC (in fit)" } else { "DSMC (not in fit)" })
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, style));
+        }
+    }
+    chart.configure_series_labels().border_style(BLACK).background_style(WHITE.mix(0.9)).draw().map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Writes `stem.svg` and `stem.png`.
+pub fn write(stem: &Path, f: &Figure) -> anyhow::Result<()> {
+    let svg = stem.with_extension("svg");
+    draw(SVGBackend::new(&svg, (800, 600)).into_drawing_area(), f)?;
+    let png = stem.with_extension("png");
+    draw(BitMapBackend::new(&png, (800, 600)).into_drawing_area(), f)?;
+    Ok(())
+}
