@@ -245,7 +245,7 @@ fn reproduce(
     if spec.trajectories == 0 {
         anyhow::bail!("--trajectories 0: at least one trajectory is needed");
     }
-    if spec.ratios.windows(2).any(|w| w[0] >= w[1]) || spec.ratios.iter().any(|r| !(*r > 0.0)) {
+    if spec.ratios.windows(2).any(|w| w[0] >= w[1]) || spec.ratios.iter().any(|r| r.is_nan() || *r <= 0.0) {
         anyhow::bail!("--sizes: give positive L_x/L_c values in ascending order, e.g. 0.8,0.9,0.95");
     }
     let opts = granwgpu::reproduce::Options {
