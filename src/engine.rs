@@ -7,6 +7,7 @@
 //! integrals of the energy) is accumulated by the engine in [`Counters`], so
 //! that nothing has to be read back every step.
 
+use crate::cpu::Trajectory;
 use crate::plan::StageTimes;
 use serde::{Deserialize, Serialize};
 
@@ -87,4 +88,8 @@ pub trait Engine {
     fn sample(&mut self) -> anyhow::Result<Vec<TrajSample>>;
     /// Time per stage so far.
     fn stage_times(&self) -> StageTimes;
+    /// The state of every trajectory, right after a sample (for checkpoints).
+    fn snapshot(&self) -> anyhow::Result<Vec<Trajectory>>;
+    /// Replaces the state with a snapshot taken at step `step`.
+    fn restore(&mut self, step: u64, trajectories: Vec<Trajectory>) -> anyhow::Result<()>;
 }

@@ -29,8 +29,12 @@ enum Command {
     },
     /// Run a scene and write DIR/summary.json, DIR/timeseries.csv (and profiles.csv).
     Run {
-        /// The scene file (TOML).
-        scene: PathBuf,
+        /// The scene file (TOML); not with --resume.
+        #[arg(required_unless_present = "resume", conflicts_with = "resume")]
+        scene: Option<PathBuf>,
+        /// Continue the run whose checkpoint is in DIR (its --out), writing the results there.
+        #[arg(long, value_name = "DIR")]
+        resume: Option<PathBuf>,
         #[arg(long, value_enum, default_value_t = Backend::Cpu)]
         backend: Backend,
         /// Pick the GPU adapter whose name contains this (see `granwgpu devices`).
@@ -121,14 +125,26 @@ fn real_main() -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Run { scene, backend, adapter, out, mut set, seed, threads, quiet } => {
+        Command::Run { scene, resume, backend, adapter, out, mut set, seed, threads, quiet } => {
             if let Some(s) = seed {
                 set.push(format!("run.seed={s}"));
             }
             if let Some(t) = threads {
                 set.push(format!("run.threads={t}"));
             }
-            run(scene, backend, adapter, out, set, quiet)
+            let start = match (scene, resume) {
+                (_, Some(dir)) => {
+                    if !set.is_empty() || out.is_some() {
+                        anyhow::bail!(
+                            "--resume continues a run as it was: --set, --seed, --threads and --out do not apply"
+                        );
+                    }
+                    Start::Resume(dir)
+                }
+                (Some(path), None) => Start::Scene(path, set, out),
+                (None, None) => unreachable!("clap requires SCENE or --resume"),
+            };
+            run(start, backend, adapter, quiet)
         }
     }
 }
@@ -169,31 +185,56 @@ fn theory(mut alphas: Vec<f64>, json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run(
-    path: PathBuf,
-    backend: Backend,
-    adapter: Option<String>,
-    out: Option<PathBuf>,
-    set: Vec<String>,
-    quiet: bool,
-) -> anyhow::Result<()> {
-    let scene = Scene::load(&path, &set)?;
-    let mut sim = Simulation::with_adapter(scene.resolve()?, backend, adapter.as_deref())?;
+enum Start {
+    Scene(PathBuf, Vec<String>, Option<PathBuf>),
+    Resume(PathBuf),
+}
+
+/// Refuses to start a new run in a folder that holds results: finished ones
+/// are never overwritten, and an interrupted one is continued with --resume.
+fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
+    if granwgpu::checkpoint::path(out).exists() {
+        anyhow::bail!(
+            "{} holds an unfinished run (checkpoint.bin): continue it with `granwgpu run --resume {}`, or choose another --out",
+            out.display(),
+            out.display()
+        );
+    }
+    if out.join("summary.json").exists() {
+        anyhow::bail!("{} already holds the results of a run: choose another --out, or remove them", out.display());
+    }
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create the output folder {}: choose another --out", out.display()))?;
+    // Fail now, not after hours, if the output folder cannot be written.
+    let probe = out.join(".granwgpu-write-test");
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("the output folder {} is not writable: choose another --out", out.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+fn run(start: Start, backend: Backend, adapter: Option<String>, quiet: bool) -> anyhow::Result<()> {
+    let (scene, mut sim, out) = match start {
+        Start::Scene(path, set, out) => {
+            let scene = Scene::load(&path, &set)?;
+            let setup = scene.resolve()?;
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(&setup.name));
+            check_out(&out)?;
+            (scene, Simulation::with_adapter(setup, backend, adapter.as_deref())?, out)
+        }
+        Start::Resume(dir) => {
+            let c = granwgpu::checkpoint::read(&dir)?;
+            eprintln!("resuming {} from step {} of {}", c.setup.name, c.step, c.setup.total_steps());
+            let scene = c.scene.clone();
+            (scene, Simulation::resume(c, backend, adapter.as_deref())?, dir)
+        }
+    };
     for n in &sim.notes {
         eprintln!("{n}");
     }
     for w in &sim.setup.warnings {
         eprintln!("warning: {w}");
     }
-    let out = out.unwrap_or_else(|| PathBuf::from("out").join(&sim.setup.name));
-    // Fail now, not after hours, if the output folder cannot be written.
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("cannot create the output folder {}: choose another --out", out.display()))?;
-    let probe = out.join(".granwgpu-write-test");
-    std::fs::write(&probe, b"")
-        .with_context(|| format!("the output folder {} is not writable: choose another --out", out.display()))?;
-    let _ = std::fs::remove_file(&probe);
-
     let flag = interrupt_flag()?;
     let s = &sim.setup;
     eprintln!(
@@ -205,14 +246,17 @@ fn run(
         s.trajectories,
         s.particles
     );
-    let opts = RunOptions { progress: !quiet, interrupt: Some(flag) };
+    let opts = RunOptions { progress: !quiet, interrupt: Some(flag), checkpoint: Some((out.clone(), scene.clone())) };
     let outcome = sim.run(&opts)?;
     report::write(&out, &scene, &sim.setup, &outcome, sim.series(), &sim.notes)?;
     print!("{}", report::human(&sim.setup, &outcome));
     println!("wrote {}", out.join("summary.json").display());
     if outcome.interrupted {
+        println!("continue with: granwgpu run --resume {}", out.display());
         std::process::exit(130);
     }
+    // Finished: the checkpoint is no longer needed.
+    let _ = std::fs::remove_file(granwgpu::checkpoint::path(&out));
     Ok(())
 }
 

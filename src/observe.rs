@@ -24,7 +24,7 @@ use crate::engine::{Counters, TrajSample};
 use crate::scene::{Representation, Setup};
 use crate::stats::{self, Estimate};
 use crate::theory;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// Batches of a single trajectory's sampling window.
@@ -45,7 +45,7 @@ const S_VT: usize = 10;
 const S_MODES: usize = 11;
 
 /// Which part of the run a sample belongs to.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Phase {
     Equilibrate,
@@ -53,7 +53,7 @@ pub enum Phase {
 }
 
 /// One row of the time series: ensemble statistics at one sample time.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SeriesRow {
     pub step: u64,
     pub time: f64,
@@ -164,7 +164,9 @@ fn half_difference(a: &[f64], b: &[f64], paired: bool) -> (f64, f64) {
     (d, d / se.max(1e-300))
 }
 
-/// Accumulates samples into time series and blocks.
+/// Accumulates samples into time series and blocks. Serialisable, so that a
+/// checkpoint resumes the averages exactly.
+#[derive(Serialize, Deserialize)]
 pub struct Observer {
     s: Setup,
     cooling: bool,
@@ -325,6 +327,11 @@ impl Observer {
             mode1_power: if self.s.modes > 0 { w1 / nt } else { f64::NAN },
             max_momentum: pmax,
         });
+    }
+
+    /// Collisions counted so far (all trajectories).
+    pub fn total_collisions(&self) -> u64 {
+        self.totals.collisions
     }
 
     /// The steady-state results from the samples recorded so far.

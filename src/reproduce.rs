@@ -190,6 +190,8 @@ impl SweepSpec {
                 // Different seeds for the reference: independent noise.
                 seed: self.seed + if homogeneous_n.is_some() { 1_000_003 } else { 0 },
                 threads: 0,
+                // Each size is saved when done; a sweep resumes per size.
+                checkpoint_seconds: 0.0,
                 equilibrate: Duration { time: Some(eq), ..Duration::default() },
                 sample: Duration { time: Some(sample), ..Duration::default() },
             },
@@ -311,7 +313,7 @@ fn run_one(
     for n in &sim.notes {
         eprintln!("{n}");
     }
-    let o = sim.run(&RunOptions { progress: opts.progress, interrupt: opts.interrupt.clone() })?;
+    let o = sim.run(&RunOptions { progress: opts.progress, interrupt: opts.interrupt.clone(), checkpoint: None })?;
     Ok((o, sim.series().to_vec()))
 }
 

@@ -212,6 +212,11 @@ pub struct Run {
     /// does not depend on it.
     #[serde(default)]
     pub threads: usize,
+    /// Wall-clock seconds between checkpoints (`DIR/checkpoint.bin`, written
+    /// atomically at a sample time); `granwgpu run --resume DIR` continues
+    /// from the last one. 0 disables them. Default 300.
+    #[serde(default = "default_checkpoint")]
+    pub checkpoint_seconds: f64,
     /// How long to run before averaging. Default 50 collisions per particle.
     #[serde(default = "default_equilibrate")]
     pub equilibrate: Duration,
@@ -220,6 +225,9 @@ pub struct Run {
     pub sample: Duration,
 }
 
+fn default_checkpoint() -> f64 {
+    300.0
+}
 fn default_trajectories() -> u32 {
     4
 }
@@ -239,6 +247,7 @@ impl Default for Run {
             trajectories: default_trajectories(),
             seed: default_seed(),
             threads: 0,
+            checkpoint_seconds: default_checkpoint(),
             equilibrate: default_equilibrate(),
             sample: default_sample(),
         }
@@ -307,7 +316,7 @@ impl Default for Observe {
 }
 
 /// Everything a run needs, validated and in the engine's terms.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Setup {
     pub name: String,
     pub alpha: f64,
@@ -333,6 +342,7 @@ pub struct Setup {
     pub trajectories: u32,
     pub seed: u64,
     pub threads: usize,
+    pub checkpoint_seconds: f64,
     pub equilibrate_steps: u64,
     pub sample_steps: u64,
     pub sample_every: u64,
@@ -592,6 +602,14 @@ impl Scene {
 
         // Run.
         let r = &self.run;
+        if !(r.checkpoint_seconds >= 0.0 && r.checkpoint_seconds.is_finite()) {
+            return Err(invalid(
+                "run.checkpoint_seconds",
+                r.checkpoint_seconds,
+                "must be a finite number of seconds >= 0",
+                "use 300, or 0 to disable checkpoints",
+            ));
+        }
         if r.trajectories == 0 {
             return Err(invalid("run.trajectories", 0, "at least one trajectory is needed", "use 1 or more"));
         }
@@ -662,6 +680,7 @@ impl Scene {
             trajectories: r.trajectories,
             seed: r.seed,
             threads: r.threads,
+            checkpoint_seconds: r.checkpoint_seconds,
             equilibrate_steps,
             sample_steps,
             sample_every: o.every,

@@ -4,6 +4,7 @@
 //! `observe.every` steps for `run.sample`. The state is sampled at the end of
 //! equilibration too, so that the sampling window's counters start there.
 
+use crate::checkpoint::{self, Checkpoint, CheckpointRef};
 use crate::cpu::CpuEngine;
 use crate::engine::Engine;
 use crate::gpu::{self, GpuBackend, GpuEngine};
@@ -11,6 +12,7 @@ use crate::observe::{Observer, Phase, Results};
 use crate::plan::{Plan, Stage};
 use crate::scene::{Scene, Setup};
 use serde::Serialize;
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -36,6 +38,9 @@ pub struct RunOptions {
     pub progress: bool,
     /// Set (e.g. by Ctrl-C) to stop after the current chunk; what was sampled is kept.
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// Write checkpoints of this scene into this folder, every
+    /// `run.checkpoint_seconds` and when interrupted.
+    pub checkpoint: Option<(PathBuf, Scene)>,
 }
 
 /// Per-stage cost in the run report.
@@ -52,7 +57,12 @@ pub struct StageCost {
 #[derive(Clone, Debug, Serialize)]
 pub struct Outcome {
     pub backend: String,
+    /// CPU worker threads (0 for a GPU run).
     pub threads: usize,
+    /// The step this session started from (> 0 when resumed from a checkpoint).
+    pub resumed_from_step: u64,
+    /// Checkpoints written by this session.
+    pub checkpoints_written: u64,
     pub steps_done: u64,
     pub steps_planned: u64,
     pub interrupted: bool,
@@ -118,6 +128,29 @@ impl Simulation {
         Ok(Simulation { observer: Observer::new(&setup), setup, plan, engine, threads, notes })
     }
 
+    /// Continues a run from its checkpoint (on any backend).
+    pub fn resume(c: Checkpoint, backend: Backend, adapter: Option<&str>) -> anyhow::Result<Self> {
+        let mut sim = Self::with_adapter(c.setup, backend, adapter)?;
+        sim.engine.restore(c.step, c.trajectories)?;
+        sim.observer = c.observer;
+        Ok(sim)
+    }
+
+    fn write_checkpoint(&self, dir: &std::path::Path, scene: &Scene) -> anyhow::Result<()> {
+        checkpoint::write(
+            dir,
+            &CheckpointRef {
+                format: checkpoint::FORMAT,
+                granwgpu_version: env!("CARGO_PKG_VERSION"),
+                scene,
+                setup: &self.setup,
+                step: self.engine.step_count(),
+                trajectories: &self.engine.snapshot()?,
+                observer: &self.observer,
+            },
+        )
+    }
+
     /// Advances all trajectories by `n` steps without sampling.
     pub fn step(&mut self, n: u64) -> anyhow::Result<()> {
         self.engine.advance(n)
@@ -152,22 +185,39 @@ impl Simulation {
             let samples = self.engine.sample()?;
             self.observer.record(0, Phase::Equilibrate, &samples);
         }
+        let collisions_before = self.observer.total_collisions();
+        let every = self.setup.checkpoint_seconds;
+        let mut last_checkpoint = Instant::now();
+        let mut checkpoints = 0;
         let mut interrupted = false;
         let mut step = first;
         while step < total {
             if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) {
                 interrupted = true;
+                if let Some((dir, scene)) = &opts.checkpoint {
+                    self.write_checkpoint(dir, scene)?;
+                    checkpoints += 1;
+                }
                 break;
             }
             let next = self.next_sample(step);
-            self.engine.advance(next - step)?;
+            self.engine.advance(next - step).map_err(|e| self.with_last_checkpoint(e, &opts.checkpoint))?;
             step = next;
-            let samples = self.engine.sample()?;
+            let samples = self.engine.sample().map_err(|e| self.with_last_checkpoint(e, &opts.checkpoint))?;
             let phase = if step <= eq { Phase::Equilibrate } else { Phase::Sample };
             self.observer.record(step, phase, &samples);
             if let Some(b) = &bar {
                 b.set_position(step);
                 b.set_message(if step <= eq { "equilibrate" } else { "sample" });
+            }
+            if let Some((dir, scene)) = &opts.checkpoint
+                && every > 0.0
+                && step < total
+                && last_checkpoint.elapsed().as_secs_f64() >= every
+            {
+                self.write_checkpoint(dir, scene)?;
+                checkpoints += 1;
+                last_checkpoint = Instant::now();
             }
         }
         if let Some(b) = bar {
@@ -192,15 +242,30 @@ impl Simulation {
         Ok(Outcome {
             backend: self.engine.name(),
             threads: self.threads,
+            resumed_from_step: first,
+            checkpoints_written: checkpoints,
             steps_done: step,
             steps_planned: total,
             interrupted,
             wall_seconds: wall,
             stages,
             particle_steps_per_second: ps / wall,
-            collisions_per_second: results.totals.collisions as f64 / wall,
+            collisions_per_second: (results.totals.collisions - collisions_before) as f64 / wall,
             results,
         })
+    }
+
+    /// An engine error, with where the last checkpoint is (if any).
+    fn with_last_checkpoint(&self, e: anyhow::Error, ck: &Option<(PathBuf, Scene)>) -> anyhow::Error {
+        match ck {
+            Some((dir, _)) if checkpoint::path(dir).exists() => e.context(format!(
+                "at step {}; the last checkpoint is {} (continue with `granwgpu run --resume {}`)",
+                self.engine.step_count(),
+                checkpoint::path(dir).display(),
+                dir.display()
+            )),
+            _ => e.context(format!("at step {} (no checkpoint was written)", self.engine.step_count())),
+        }
     }
 
     /// The time series recorded so far.

@@ -9,10 +9,10 @@
 //! gives the standard error of ratios and variances (ε, σ_E², a2, ζ*) without
 //! linearising them by hand.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// A mean with its standard error.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {
     pub mean: f64,
     pub stderr: f64,

@@ -150,6 +150,33 @@ impl Trajectory {
         t
     }
 
+    /// A trajectory from plain state (e.g. read back from a GPU), at a sample time.
+    pub fn from_parts(
+        index: u32,
+        particles: Particles,
+        offsets: Vec<u32>,
+        gmax: Vec<f64>,
+        remainder: Vec<f64>,
+        energy: f64,
+    ) -> Self {
+        let mut t = Trajectory {
+            index,
+            particles,
+            offsets,
+            gmax,
+            remainder,
+            energy,
+            pending_half: false,
+            counters: Counters::default(),
+            scratch: Particles::default(),
+            counts: Vec::new(),
+            layer: Vec::new(),
+            times: StageTimes::default(),
+        };
+        t.restore_scratch();
+        t
+    }
+
     /// Restores the scratch buffers after deserialisation.
     pub fn restore_scratch(&mut self) {
         self.scratch = Particles::zeros(self.particles.len());
@@ -281,6 +308,17 @@ impl Engine for CpuEngine {
             );
         }
         Ok(out)
+    }
+
+    fn snapshot(&self) -> anyhow::Result<Vec<Trajectory>> {
+        Ok(self.trajectories.clone())
+    }
+
+    fn restore(&mut self, step: u64, mut trajectories: Vec<Trajectory>) -> anyhow::Result<()> {
+        trajectories.iter_mut().for_each(|t| t.restore_scratch());
+        self.trajectories = trajectories;
+        self.step = step;
+        Ok(())
     }
 
     fn stage_times(&self) -> StageTimes {

@@ -803,4 +803,30 @@ impl Engine for GpuEngine {
     fn stage_times(&self) -> StageTimes {
         self.times
     }
+
+    fn snapshot(&self) -> anyhow::Result<Vec<Trajectory>> {
+        let st = self.state()?;
+        Ok((0..self.setup.trajectories as usize)
+            .map(|j| {
+                Trajectory::from_parts(
+                    j as u32,
+                    st.particles[j].clone(),
+                    st.offsets[j].clone(),
+                    st.gmax[j].iter().map(|g| *g as f64).collect(),
+                    st.remainder[j].iter().map(|r| *r as f64).collect(),
+                    self.energy[j],
+                )
+            })
+            .collect())
+    }
+
+    fn restore(&mut self, step: u64, trajectories: Vec<Trajectory>) -> anyhow::Result<()> {
+        let energy: Vec<f64> = trajectories.iter().map(|t| t.energy).collect();
+        self.load(&trajectories)?;
+        self.energy = energy;
+        self.step = step;
+        self.pending_half = false;
+        self.interval_taus.clear();
+        Ok(())
+    }
 }

@@ -1,0 +1,131 @@
+//! Checkpoints and interruptions lose nothing: an interrupted (Ctrl-C) or
+//! killed run resumed from its last checkpoint gives, on the CPU, results
+//! bitwise identical to the run done in one go; finished results are never
+//! overwritten.
+
+use granwgpu::{Backend, RunOptions, Scene, Simulation, checkpoint};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+const SCENE: &str = "version = 1
+[system]
+alpha = 0.85
+[geometry]
+kind = \"layers\"
+length = 2.0
+particles_per_cell = 50
+[run]
+trajectories = 3
+seed = 17
+checkpoint_seconds = 0.2
+equilibrate = { steps = 500 }
+sample = { steps = 12000 }
+[observe]
+profiles = true
+modes = 2
+";
+
+fn tmp(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn results_json(o: &granwgpu::simulation::Outcome) -> String {
+    serde_json::to_string(&o.results).unwrap()
+}
+
+/// Interrupt (as Ctrl-C does) somewhere in the middle, resume: bitwise equal.
+#[test]
+fn interrupted_and_resumed_run_is_bitwise_identical() {
+    let scene = Scene::parse(SCENE, Path::new("ck"), &[]).unwrap();
+    let mut whole = Simulation::new(&scene, Backend::Cpu).unwrap();
+    let reference = results_json(&whole.run(&RunOptions::default()).unwrap());
+
+    let dir = tmp("checkpoint-interrupt");
+    std::fs::create_dir_all(&dir).unwrap();
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    let stopper = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(300));
+        f.store(true, Ordering::SeqCst);
+    });
+    let mut first = Simulation::new(&scene, Backend::Cpu).unwrap();
+    let opts = RunOptions { progress: false, interrupt: Some(flag), checkpoint: Some((dir.clone(), scene.clone())) };
+    let o = first.run(&opts).unwrap();
+    stopper.join().unwrap();
+    assert!(o.interrupted, "the run finished before the interruption: make it longer");
+    assert!(o.checkpoints_written >= 1);
+
+    let c = checkpoint::read(&dir).unwrap();
+    let at = c.step;
+    assert!(at > 0 && at < c.setup.total_steps());
+    let mut resumed = Simulation::resume(c, Backend::Cpu, None).unwrap();
+    let o2 = resumed.run(&RunOptions::default()).unwrap();
+    assert_eq!(o2.resumed_from_step, at);
+    assert!(!o2.interrupted);
+    assert_eq!(results_json(&o2), reference, "resumed from step {at}: results differ");
+}
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_granwgpu"))
+}
+
+/// Kill -9 the process once it has checkpointed; `--resume` finishes the run
+/// with the same results as an uninterrupted one.
+#[test]
+fn killed_process_resumes_from_its_last_checkpoint() {
+    let dir = tmp("checkpoint-kill");
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, SCENE).unwrap();
+    let (a, b) = (dir.join("whole"), dir.join("killed"));
+    let st = bin().args(["run", "--quiet", "--out"]).arg(&a).arg(&scene).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+
+    let mut child = bin().args(["run", "--quiet", "--out"]).arg(&b).arg(&scene).spawn().unwrap();
+    let t = Instant::now();
+    while !checkpoint::path(&b).exists() {
+        assert!(t.elapsed() < Duration::from_secs(60), "no checkpoint written");
+        if child.try_wait().unwrap().is_some() {
+            panic!("the run ended before it could be killed: make it longer");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(150));
+    child.kill().unwrap();
+    let _ = child.wait();
+    assert!(!b.join("summary.json").exists() || checkpoint::path(&b).exists());
+
+    // A new run may not start over the unfinished one.
+    let refused = bin().args(["run", "--quiet", "--out"]).arg(&b).arg(&scene).output().unwrap();
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--resume"), "{}", String::from_utf8_lossy(&refused.stderr));
+
+    let st = bin().args(["run", "--quiet", "--resume"]).arg(&b).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(!checkpoint::path(&b).exists(), "the checkpoint of a finished run is removed");
+    let read = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap()
+    };
+    let (ra, rb) = (read(&a), read(&b));
+    assert!(rb["resumed_from_step"].as_u64().unwrap() > 0);
+    assert_eq!(ra["results"], rb["results"]);
+
+    // Finished results are never overwritten by a new run.
+    let refused = bin().args(["run", "--quiet", "--out"]).arg(&a).arg(&scene).output().unwrap();
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("already holds the results"));
+}
+
+#[test]
+fn resume_without_checkpoint_is_a_clear_error() {
+    let dir = tmp("checkpoint-none");
+    let out = bin().args(["run", "--resume"]).arg(&dir).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no checkpoint to resume"), "{err}");
+}

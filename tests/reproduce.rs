@@ -1,0 +1,56 @@
+//! End-to-end reproduction on the `smoke` preset (α = 0.9, N̄_c = 20, three
+//! stable sizes and one beyond L_c; about half a minute in release on two
+//! cores): the fitted L_c lies within its own error bar or 10 % of theory,
+//! the supercritical size is detected as unstable and kept out, every output
+//! is written, and a second call resumes from the finished sizes.
+
+use granwgpu::reproduce::{self, Options, Preset, SweepSpec};
+use granwgpu::{Backend, theory};
+
+#[test]
+fn smoke_reproduction_finds_the_critical_length() {
+    let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("reproduce-smoke");
+    let _ = std::fs::remove_dir_all(&out);
+    let spec = SweepSpec::preset(Preset::Smoke);
+    let opts = Options { backend: Backend::Cpu, adapter: None, out: out.clone(), progress: false, interrupt: None };
+    let results = reproduce::reproduce(&spec, &opts).unwrap();
+    let a = &results[0];
+    let lc = theory::critical_length(0.9);
+
+    let last = a.sizes.last().unwrap();
+    assert!(last.ratio > 1.0 && last.unstable, "the size beyond L_c was not flagged: {last:?}");
+    assert!(a.sizes[..a.sizes.len() - 1].iter().all(|s| s.stationary && !s.unstable));
+
+    let ef = a.energy_fit.as_ref().expect("no energy fit");
+    assert!(ef.used.iter().all(|l| *l < lc), "the fit used a supercritical size: {:?}", ef.used);
+    let d = (ef.critical_length.mean - lc).abs();
+    assert!(d <= ef.critical_length.stderr.max(0.1 * lc), "L_c from <eps> = {} vs theory {lc:.3}", ef.critical_length);
+    let ff = a.fluctuation_fit.as_ref().expect("no fluctuation fit");
+    assert!(ff.critical_length.mean.is_finite() && ff.critical_length.stderr > 0.0);
+
+    for f in [
+        "table1.md",
+        "table1.json",
+        "sweep.json",
+        "figure1.svg",
+        "figure1.png",
+        "figure3.svg",
+        "figure3.png",
+        "alpha-0.900/sizes.csv",
+        "alpha-0.900/analysis.json",
+    ] {
+        assert!(out.join(f).metadata().is_ok_and(|m| m.len() > 0), "missing {f}");
+    }
+    let table = std::fs::read_to_string(out.join("table1.md")).unwrap();
+    assert!(table.contains("| 0.9 | 5.70 |") && table.contains("(5.71)"), "{table}");
+
+    // Resume: everything is reused, and the analysis is the same.
+    let t = std::time::Instant::now();
+    let again = reproduce::reproduce(&spec, &opts).unwrap();
+    assert!(t.elapsed().as_secs_f64() < 5.0, "resuming re-ran sizes");
+    assert_eq!(
+        again[0].energy_fit.as_ref().unwrap().critical_length.mean,
+        ef.critical_length.mean,
+        "resumed analysis differs"
+    );
+}
