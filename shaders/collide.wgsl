@@ -6,6 +6,10 @@
 //   σ̂ with cos θ = √U, φ = 2πU′ about ĝ,
 //   v_i −= ((1 + α)/2)(g·σ̂) σ̂,  v_j += ((1 + α)/2)(g·σ̂) σ̂,
 //   loss += (1 − α²)(g·σ̂)²/4.
+// A pair with |g| > g_max raises g_max and collides, then makes up the
+// d = |g|/g_max − 1 collisions it is owed: ⌊d⌋ more, and one with probability
+// d − ⌊d⌋ (at most MAX_OWED), with random words from (CollideExtra, 4c + e);
+// the step's remaining candidates (and remainder) are scaled by g_new/g_old.
 //
 // The layer's velocities live in workgroup memory (up to MAX_LOCAL particles;
 // larger layers are updated in place in storage). The 32 invocations draw the
@@ -27,9 +31,11 @@
 const CW: u32 = 32u;
 const MAX_LOCAL: u32 = 512u;
 const MAX_CANDIDATES: f32 = 16777215.0;
+const MAX_OWED: u32 = 4u;
 
 var<workgroup> lv: array<vec3<f32>, MAX_LOCAL>;
 var<workgroup> sel: array<vec4<u32>, CW>;
+// (u, u′) of each candidate's impact direction.
 var<workgroup> geo: array<vec4<f32>, CW>;
 var<workgroup> wg_cand: u32;
 
@@ -48,6 +54,30 @@ fn store_v(local: bool, a: u32, k: u32, v: vec3<f32>) {
     }
 }
 
+// Collides particles i and j of the layer with impact direction
+// cos θ = √u, φ = 2πu′ about their ĝ; returns the energy lost.
+fn collide_pair(local: bool, a: u32, i: u32, j: u32, u: f32, uprime: f32) -> f32 {
+    let vi = load_v(local, a, i);
+    let vj = load_v(local, a, j);
+    let g = vi - vj;
+    let gh = g / length(g);
+    let phi = 6.283185307179586 * uprime;
+    let q = vec4<f32>(sqrt(u), sqrt(1.0 - u), cos(phi), sin(phi));
+    let sp = sqrt(gh.y * gh.y + gh.z * gh.z);
+    var e1 = vec3<f32>(0.0, 1.0, 0.0);
+    var e2 = vec3<f32>(0.0, 0.0, 1.0);
+    if (sp > 1e-8) {
+        e1 = vec3<f32>(0.0, gh.z / sp, -gh.y / sp);
+        e2 = cross(gh, e1);
+    }
+    let sigma = q.x * gh + q.y * (q.z * e1 + q.w * e2);
+    let gs = dot(g, sigma);
+    let d = 0.5 * (1.0 + run.alpha) * gs * sigma;
+    store_v(local, a, i, vi - d);
+    store_v(local, a, j, vj + d);
+    return 0.25 * (1.0 - run.alpha * run.alpha) * gs * gs;
+}
+
 @compute @workgroup_size(32)
 fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3: vec3<u32>) {
     let l = wid.x;
@@ -59,15 +89,16 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
     let n = offsets[t * (m + 1u) + l + 1u] - offsets[t * (m + 1u) + l];
     let local = n <= MAX_LOCAL;
 
+    var rem = remainder[cell];
     if (lid == 0u) {
         var cand = 0u;
         if (n >= 2u) {
-            let expected = f32(n) * f32(n - 1u) * gmax[cell] * run.candidate_factor + remainder[cell];
+            let expected = f32(n) * f32(n - 1u) * gmax[cell] * run.candidate_factor + rem;
             // A diverged layer (NaN or absurd counts) does nothing; the host
             // detects the non-finite energy at the next sample.
             if (expected <= MAX_CANDIDATES) {
                 let c = floor(expected);
-                remainder[cell] = expected - c;
+                rem = expected - c;
                 cand = u32(c);
             }
         }
@@ -78,61 +109,63 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
             lv[k] = particles[a + k].yzw;
         }
     }
-    let cand = workgroupUniformLoad(&wg_cand);
-    let half_1pa = 0.5 * (1.0 + run.alpha);
-    let quarter_loss = 0.25 * (1.0 - run.alpha * run.alpha);
     var g_max = gmax[cell];
     var ncoll = 0u;
     var nraise = 0u;
     var lost = 0.0;
-    for (var r = 0u; r < cand; r = r + CW) {
-        let c = r + lid;
-        if (c < cand) {
-            sel[lid] = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, t, l, c);
-            let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, t, l, c);
-            let u = u01(s.x);
-            let phi = 6.283185307179586 * u01(s.y);
-            geo[lid] = vec4<f32>(sqrt(u), sqrt(1.0 - u), cos(phi), sin(phi));
+    var r = 0u;
+    loop {
+        // Thread 0 may have raised the count (a g_max raise rescales it).
+        let cand = workgroupUniformLoad(&wg_cand);
+        if (r >= cand) {
+            break;
         }
+        // All 32 slots: a g_max raise in this round may extend the count.
+        let c = r + lid;
+        sel[lid] = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, t, l, c);
+        let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, t, l, c);
+        geo[lid] = vec4<f32>(u01(s.x), u01(s.y), 0.0, 0.0);
         workgroupBarrier();
         if (lid == 0u) {
-            let kmax = min(CW, cand - r);
-            for (var k = 0u; k < kmax; k = k + 1u) {
+            var total = cand;
+            for (var k = 0u; k < min(CW, total - r); k = k + 1u) {
                 let w = sel[k];
                 let i = rng_index(w.x, n);
                 var j = rng_index(w.y, n - 1u);
                 if (j >= i) {
                     j = j + 1u;
                 }
-                let vi = load_v(local, a, i);
-                let vj = load_v(local, a, j);
-                let g = vi - vj;
-                let gn = length(g);
+                let gn = length(load_v(local, a, i) - load_v(local, a, j));
+                var owed = 0.0;
                 if (gn > g_max) {
+                    let ratio = gn / g_max;
+                    owed = ratio - 1.0;
+                    let rest = (f32(total - (r + k) - 1u) + rem) * ratio;
+                    if (rest <= MAX_CANDIDATES / f32(MAX_OWED)) {
+                        total = r + k + 1u + u32(floor(rest));
+                        rem = rest - floor(rest);
+                    }
                     g_max = gn;
                     nraise = nraise + 1u;
                 } else if (u01(w.z) * g_max >= gn) {
                     continue;
                 }
-                let q = geo[k];
-                let gh = g / gn;
-                let sp = sqrt(gh.y * gh.y + gh.z * gh.z);
-                var e1 = vec3<f32>(0.0, 1.0, 0.0);
-                var e2 = vec3<f32>(0.0, 0.0, 1.0);
-                if (sp > 1e-8) {
-                    e1 = vec3<f32>(0.0, gh.z / sp, -gh.y / sp);
-                    e2 = cross(gh, e1);
-                }
-                let sigma = q.x * gh + q.y * (q.z * e1 + q.w * e2);
-                let gs = dot(g, sigma);
-                let d = half_1pa * gs * sigma;
-                store_v(local, a, i, vi - d);
-                store_v(local, a, j, vj + d);
-                lost = lost + quarter_loss * gs * gs;
+                lost = lost + collide_pair(local, a, i, j, geo[k].x, geo[k].y);
                 ncoll = ncoll + 1u;
+                for (var e = 0u; e < MAX_OWED && owed > 0.0; e = e + 1u) {
+                    let x = rng_block(PURPOSE_COLLIDE_EXTRA, stp.step, t, l, MAX_OWED * (r + k) + e);
+                    if (owed < 1.0 && u01(x.x) >= owed) {
+                        break;
+                    }
+                    lost = lost + collide_pair(local, a, i, j, u01(x.y), u01(x.z));
+                    ncoll = ncoll + 1u;
+                    owed = owed - 1.0;
+                }
             }
+            wg_cand = total;
         }
         workgroupBarrier();
+        r = r + CW;
     }
     if (local) {
         for (var k = lid; k < n; k = k + CW) {
@@ -140,6 +173,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
         }
     }
     if (lid == 0u) {
+        remainder[cell] = rem;
         gmax[cell] = g_max;
         collisions[cell] = collisions[cell] + ncoll;
         raises[cell] = raises[cell] + nraise;

@@ -112,6 +112,10 @@ pub struct Results {
     /// Integrated autocorrelation time of E, in samples (None if it could not
     /// be measured from the series).
     pub energy_correlation_samples: Option<f64>,
+    /// The same in time units.
+    pub energy_correlation_time: Option<f64>,
+    /// First-Sonine τ_E = 1/(2ζ*δL) of a layered steady run below L_c.
+    pub energy_relaxation_time_theory: Option<f64>,
     /// How the errors were obtained.
     pub error_method: String,
     /// Largest |P|/(N v_T) seen in any trajectory at any sample.
@@ -329,6 +333,13 @@ impl Observer {
         });
     }
 
+    fn tau_theory(&self) -> Option<f64> {
+        let s = &self.s;
+        (s.is_layered() && !self.cooling && s.alpha < 1.0)
+            .then(|| theory::energy_relaxation_time(s.alpha, s.length))
+            .flatten()
+    }
+
     /// Collisions counted so far (all trajectories).
     pub fn total_collisions(&self) -> u64 {
         self.totals.collisions
@@ -373,6 +384,8 @@ impl Observer {
                 profiles: Vec::new(),
                 haff: None,
                 energy_correlation_samples: tau,
+                energy_correlation_time: None,
+                energy_relaxation_time_theory: self.tau_theory(),
                 error_method,
                 max_momentum: self.max_momentum,
                 collisions_per_particle: 0.0,
@@ -479,6 +492,8 @@ impl Observer {
             haff,
             stationarity,
             energy_correlation_samples: tau,
+            energy_correlation_time: tau.map(|t| t * (self.s.sample_every as f64) * self.s.time_step),
+            energy_relaxation_time_theory: self.tau_theory(),
             error_method,
             max_momentum: self.max_momentum,
             collisions_per_particle: 2.0 * self.cumulative_collisions.iter().sum::<u64>() as f64 / (n * per_traj),

@@ -139,6 +139,25 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
         let _ = writeln!(s, "  Haff's law: max relative deviation {:.2e}", h.max_relative_deviation);
     }
     let _ = writeln!(s, "  max |P|/(N v_T)                  {:.2e}", r.max_momentum);
+    if let Some(t) = r.energy_correlation_time {
+        let th = r.energy_relaxation_time_theory.map_or(String::new(), |x| format!(" (theory tau_E = {x:.1})"));
+        let _ = writeln!(s, "  energy correlation time          {t:.1} time units{th}");
+    }
+    if let Some(st) = &r.stationarity {
+        let _ = writeln!(
+            s,
+            "  stationarity: energy drift {:.1} sigma{}{}",
+            st.energy_drift_z,
+            st.mode_growth_ratio.map_or(String::new(), |g| format!(", k_min mode x{g:.2}")),
+            if st.unstable {
+                " -> UNSTABLE (vortices)"
+            } else if st.stationary {
+                " -> stationary"
+            } else {
+                " -> NOT stationary"
+            }
+        );
+    }
     let _ = writeln!(
         s,
         "{} on {} thread(s): {:.2} s wall, {:.3e} particle-steps/s, {:.3e} collisions/s",

@@ -32,8 +32,9 @@ pub enum Purpose {
     /// Collision geometry (the impact direction), keyed by layer;
     /// block = candidate number.
     CollideScatter = 4,
-    /// Fractional-candidate Bernoulli trial, keyed by layer.
-    CollideRemainder = 5,
+    /// Owed collisions of a pair whose |g| exceeded g_max, keyed by layer;
+    /// block = 4 × candidate + extra collision number.
+    CollideExtra = 6,
 }
 
 /// Largest block number a single stream may use.

@@ -657,6 +657,24 @@ impl Scene {
                 (t, 0.0, if t == 0.5 { "theory".into() } else { "scene".into() })
             }
         };
+        if g.kind == GeometryKind::Layers && d.representation == Representation::Steady && alpha < 1.0 {
+            let lc = theory::critical_length(alpha);
+            match theory::energy_relaxation_time(alpha, length) {
+                None => warnings.push(format!(
+                    "L_x = {length:.3} is beyond the first-Sonine L_c = {lc:.3}: expect velocity vortices (the run reports them)"
+                )),
+                Some(tau) => {
+                    let eq = equilibrate_steps as f64 * dt;
+                    if eq < 3.0 * tau {
+                        warnings.push(format!(
+                            "equilibration lasts {eq:.1} time units, under 3 tau_E = {:.1} (tau_E = 1/(2 zeta* dL) at L_x/L_c = {:.3}): near L_c the energy relaxes slowly; equilibrate longer or the run may not be stationary",
+                            3.0 * tau,
+                            length / lc
+                        ));
+                    }
+                }
+            }
+        }
         if d.representation == Representation::Steady && d.recentre_every == 0 {
             warnings
                 .push("dynamics.recentre_every = 0: the total momentum is amplified by e^{γs} without bound".into());

@@ -103,7 +103,11 @@ fn killed_process_resumes_from_its_last_checkpoint() {
     // A new run may not start over the unfinished one.
     let refused = bin().args(["run", "--quiet", "--out"]).arg(&b).arg(&scene).output().unwrap();
     assert!(!refused.status.success());
-    assert!(String::from_utf8_lossy(&refused.stderr).contains("--resume"), "{}", String::from_utf8_lossy(&refused.stderr));
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("--resume"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
 
     let st = bin().args(["run", "--quiet", "--resume"]).arg(&b).output().unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));

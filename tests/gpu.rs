@@ -308,3 +308,144 @@ fn backend_selection_errors_and_fallback() {
         assert!(sim.notes[0].contains("running on the CPU"), "{:?}", sim.notes);
     }
 }
+
+/// The collide kernel with a g_max far too low: raises, owed collisions and
+/// the rescaled candidate count match the CPU exactly in count.
+#[test]
+fn collide_with_gmax_raises_matches_cpu() {
+    let Some(a) = adapter() else { return };
+    let s = setup(LAYERED);
+    let plan = Plan::new(&s);
+    let mut trajs: Vec<Trajectory> = (0..s.trajectories).map(|i| Trajectory::new(&s, i)).collect();
+    for t in &mut trajs {
+        f32_round(&mut t.particles);
+        t.gmax.iter_mut().for_each(|g| *g = 1.2);
+    }
+    let mut g = GpuEngine::new(&s, &plan, a).unwrap();
+    g.load(&trajs).unwrap();
+    g.run_stage(Stage::Collide, 3, 0.0).unwrap();
+    let st = g.state().unwrap();
+    let mut raises = 0;
+    for (k, t) in trajs.iter_mut().enumerate() {
+        let prm = CollideParams::new(s.seed, 3, k as u32, s.alpha, s.time_step, s.mean_per_cell);
+        let p = &mut t.particles;
+        let mut c = granwgpu::engine::Counters::default();
+        for l in 0..s.layers as usize {
+            let (lo, hi) = (t.offsets[l] as usize, t.offsets[l + 1] as usize);
+            let before = c.collisions;
+            let layer = cpu::LayerVelocities { vx: &mut p.vx[lo..hi], vy: &mut p.vy[lo..hi], vz: &mut p.vz[lo..hi] };
+            cpu::collide_layer(layer, l as u32, &mut t.gmax[l], &mut t.remainder[l], &prm, &mut c).unwrap();
+            assert_eq!(c.collisions - before, st.collisions[k][l] as u64, "trajectory {k}, layer {l}");
+        }
+        raises += c.gmax_raises;
+        assert_velocities_close(p, &st.particles[k], 1e-4, "collide with raises");
+    }
+    assert!(raises > 10, "too few g_max raises ({raises}) to test them");
+}
+
+/// Same seed, same GPU run (the kernels are deterministic).
+#[test]
+fn gpu_runs_are_reproducible() {
+    let Some(a) = adapter() else { return };
+    let name = a.get_info().name;
+    let text = "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"layers\"
+length = 1.0
+particles_per_cell = 30
+[run]
+trajectories = 2
+equilibrate = { steps = 100 }
+sample = { steps = 300 }
+[observe]
+modes = 1
+";
+    let once = || {
+        let mut sim = Simulation::with_adapter(setup(text), Backend::Auto, Some(&name)).unwrap();
+        serde_json::to_string(&sim.run(&RunOptions::default()).unwrap().results).unwrap()
+    };
+    assert_eq!(once(), once());
+}
+
+/// f32 on the GPU against f64 on the CPU over a long run at α = 0.2, and a
+/// GPU run interrupted, checkpointed and resumed: all agree within error bars.
+#[test]
+fn long_gpu_run_and_resume_agree_with_cpu() {
+    let Some(a) = adapter() else { return };
+    let name = a.get_info().name;
+    let text = "version = 1
+[system]
+alpha = 0.2
+[geometry]
+kind = \"layers\"
+length = 1.0
+particles_per_cell = 20
+[run]
+trajectories = 4
+seed = 5
+equilibrate = { steps = 2000 }
+sample = { steps = 20000 }
+[observe]
+every = 50
+";
+    let s = setup(text);
+    let c = Simulation::from_setup(s.clone(), Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap();
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("gpu-resume");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let f = flag.clone();
+    let stopper = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        f.store(true, std::sync::atomic::Ordering::SeqCst);
+    });
+    let scene = Scene::parse(text, Path::new("gpu-resume"), &[]).unwrap();
+    let mut first = Simulation::with_adapter(s, Backend::Auto, Some(&name)).unwrap();
+    let opts = RunOptions { progress: false, interrupt: Some(flag), checkpoint: Some((dir.clone(), scene)) };
+    let o1 = first.run(&opts).unwrap();
+    stopper.join().unwrap();
+    let g = if o1.interrupted {
+        let ck = granwgpu::checkpoint::read(&dir).unwrap();
+        let mut resumed = Simulation::resume(ck, Backend::Auto, Some(&name)).unwrap();
+        let o = resumed.run(&RunOptions::default()).unwrap();
+        assert!(o.resumed_from_step > 0);
+        o
+    } else {
+        eprintln!("the GPU run finished before the interruption; compared without resume");
+        o1
+    };
+    for o in ["temperature", "a2", "zeta_star", "collision_frequency"] {
+        agree(&c, &g, o);
+    }
+    assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
+    assert!(g.results.stationarity.as_ref().unwrap().stationary);
+}
+
+/// A scene too large for the adapter's storage bindings gets an error that
+/// names the limit and the fix.
+#[test]
+fn too_large_scene_is_a_clear_error() {
+    let Some(a) = adapter() else { return };
+    let limit = a.limits().max_storage_buffer_binding_size.min(a.limits().max_buffer_size);
+    let traj = (limit / (100 * 16 * 100) + 1).min(65_000);
+    let s = setup(&format!(
+        "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"layers\"
+length = 4.0
+particles_per_cell = 100
+[run]
+trajectories = {traj}
+"
+    ));
+    if (s.particles as u64) * (traj as u64) * 16 <= limit {
+        eprintln!("adapter limit too large to exceed in a test");
+        return;
+    }
+    let err = GpuEngine::new(&s, &Plan::new(&s), a).err().unwrap().to_string();
+    assert!(err.contains("allows") && err.contains("use at most"), "{err}");
+}

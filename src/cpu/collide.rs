@@ -16,12 +16,25 @@
 //!
 //! which conserves momentum and loses (1 − α²)(g·σ̂)²/4 of kinetic energy (m = 1).
 //!
+//! A pair with |g| > g_max should have been accepted with probability
+//! |g|/g_max > 1. It raises g_max and collides, and the d = |g|/g_max − 1
+//! collisions it is still owed are made up at once: the pair collides again
+//! ⌊d⌋ times and once more with probability d − ⌊d⌋ (at most
+//! [`MAX_OWED`]). The candidates still to come this step were counted with
+//! the old g_max but are accepted with |g|/g_new, so their number (with the
+//! fractional remainder) is scaled by g_new/g_old. Together these keep the
+//! collision rate unbiased however low g_max started.
+//!
 //! Random numbers: candidate c of layer l at step s in trajectory t reads
-//! block c of the streams (CollideSelect | CollideScatter, s, t, l).
+//! block c of the streams (CollideSelect | CollideScatter, s, t, l), and its
+//! owed collision e block 4c + e of (CollideExtra, s, t, l).
 
 use crate::engine::Counters;
 use crate::rng::{self, Purpose, Stream};
 use std::f64::consts::{PI, TAU};
+
+/// Most owed collisions made up for one candidate.
+pub const MAX_OWED: u32 = 4;
 
 /// The constants of one step's collide stage.
 #[derive(Clone, Copy, Debug)]
@@ -83,7 +96,7 @@ pub fn collide(
 
 /// NTC in one layer; adds collisions, energy loss and g_max raises to `c`.
 pub fn collide_layer(
-    v: LayerVelocities<'_>,
+    mut v: LayerVelocities<'_>,
     layer: u32,
     gmax: &mut f64,
     remainder: &mut f64,
@@ -98,14 +111,13 @@ pub fn collide_layer(
     if expected.is_nan() || expected > rng::MAX_BLOCK as f64 {
         return Err(Diverged { step: prm.step, traj: prm.traj, layer, candidates: expected, gmax: *gmax, n });
     }
-    let candidates = expected.floor();
-    *remainder = expected - candidates;
-    let candidates = candidates as u32;
+    let mut candidates = expected.floor() as u32;
+    *remainder = expected - expected.floor();
     let select = Stream::new(prm.seed, Purpose::CollideSelect, prm.step, prm.traj, layer);
     let scatter = Stream::new(prm.seed, Purpose::CollideScatter, prm.step, prm.traj, layer);
-    let half_1pa = 0.5 * (1.0 + prm.alpha);
-    let quarter_loss = 0.25 * (1.0 - prm.alpha * prm.alpha);
-    for k in 0..candidates {
+    let owed_stream = Stream::new(prm.seed, Purpose::CollideExtra, prm.step, prm.traj, layer);
+    let mut k = 0;
+    while k < candidates {
         let r = select.block(k);
         let i = rng::index(r[0], n) as usize;
         let mut j = rng::index(r[1], n - 1) as usize;
@@ -114,26 +126,58 @@ pub fn collide_layer(
         }
         let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
         let gnorm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+        let mut owed = 0.0;
         if gnorm > *gmax {
+            let ratio = gnorm / *gmax;
+            owed = ratio - 1.0;
+            // The rest of this step's candidates, rescaled to the new g_max.
+            let rest = ((candidates - k - 1) as f64 + *remainder) * ratio;
+            if rest > (rng::MAX_BLOCK / MAX_OWED) as f64 {
+                return Err(Diverged { step: prm.step, traj: prm.traj, layer, candidates: rest, gmax: gnorm, n });
+            }
+            candidates = k + 1 + rest.floor() as u32;
+            *remainder = rest - rest.floor();
             *gmax = gnorm;
             c.gmax_raises += 1;
         } else if rng::u01(r[2]) * *gmax >= gnorm {
+            k += 1;
             continue;
         }
         let s = scatter.block(k);
-        let sigma = impact_direction(g, gnorm, rng::u01(s[0]), rng::u01(s[1]));
-        let gs = g[0] * sigma[0] + g[1] * sigma[1] + g[2] * sigma[2];
-        let d = half_1pa * gs;
-        v.vx[i] -= d * sigma[0];
-        v.vy[i] -= d * sigma[1];
-        v.vz[i] -= d * sigma[2];
-        v.vx[j] += d * sigma[0];
-        v.vy[j] += d * sigma[1];
-        v.vz[j] += d * sigma[2];
-        c.loss += quarter_loss * gs * gs;
+        c.loss += collide_pair(&mut v, i, j, prm.alpha, rng::u01(s[0]), rng::u01(s[1]));
         c.collisions += 1;
+        let mut e = 0;
+        while owed > 0.0 && e < MAX_OWED {
+            let w = owed_stream.block(MAX_OWED * k + e);
+            if owed < 1.0 && rng::u01(w[0]) >= owed {
+                break;
+            }
+            c.loss += collide_pair(&mut v, i, j, prm.alpha, rng::u01(w[1]), rng::u01(w[2]));
+            c.collisions += 1;
+            owed -= 1.0;
+            e += 1;
+        }
+        k += 1;
     }
     Ok(())
+}
+
+/// The inelastic collision of particles i and j with impact direction drawn
+/// from (u, u′); returns the kinetic energy lost.
+#[inline]
+fn collide_pair(v: &mut LayerVelocities<'_>, i: usize, j: usize, alpha: f64, u: f64, uprime: f64) -> f64 {
+    let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
+    let gnorm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    let sigma = impact_direction(g, gnorm, u, uprime);
+    let gs = g[0] * sigma[0] + g[1] * sigma[1] + g[2] * sigma[2];
+    let d = 0.5 * (1.0 + alpha) * gs;
+    v.vx[i] -= d * sigma[0];
+    v.vy[i] -= d * sigma[1];
+    v.vz[i] -= d * sigma[2];
+    v.vx[j] += d * sigma[0];
+    v.vy[j] += d * sigma[1];
+    v.vz[j] += d * sigma[2];
+    0.25 * (1.0 - alpha * alpha) * gs * gs
 }
 
 /// Unit vector σ̂ with cos θ = √u (θ measured from ĝ) and azimuth φ = 2πu′:

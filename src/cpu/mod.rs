@@ -301,9 +301,14 @@ impl Engine for CpuEngine {
         let out: Vec<TrajSample> =
             self.pool.install(|| self.trajectories.par_iter_mut().map(|t| t.sample(plan, s)).collect());
         if let Some((j, t)) = out.iter().enumerate().find(|(_, t)| !t.energy.is_finite()) {
+            let tr = &self.trajectories[j];
+            let p = &tr.particles;
+            let bad = (0..p.len()).find(|&i| !(p.vx[i].is_finite() && p.vy[i].is_finite() && p.vz[i].is_finite()));
+            let layer = bad.map(|i| tr.offsets.partition_point(|&o| o as usize <= i) - 1);
             anyhow::bail!(
-                "step {}, trajectory {j}: the kinetic energy is {} (NaN or Inf); the run diverged: check time_step and alpha",
+                "step {}, trajectory {j}, layer {}: the kinetic energy is {} (NaN or Inf); the run diverged: check time_step and alpha",
                 self.step,
+                layer.map_or("?".into(), |l| l.to_string()),
                 t.energy
             );
         }

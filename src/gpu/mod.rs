@@ -744,8 +744,9 @@ impl Engine for GpuEngine {
                 ts.c4 += ls.w4 as f64;
             }
             if !ts.energy.is_finite() {
+                let l = layer.iter().position(|ls| !ls.kinetic.is_finite()).unwrap_or(0);
                 anyhow::bail!(
-                    "step {}, trajectory {j}: the kinetic energy is {} on the GPU (NaN or Inf); the run diverged: check time_step and alpha",
+                    "step {}, trajectory {j}, layer {l}: the kinetic energy is {} on the GPU (NaN or Inf); the run diverged: check time_step and alpha",
                     self.step,
                     ts.energy
                 );

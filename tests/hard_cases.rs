@@ -1,0 +1,220 @@
+//! Hard cases that must stay numerically stable (CPU engine; the GPU versions
+//! are in tests/gpu.rs). Each prints what it measured, for the record.
+
+use granwgpu::cpu::{CpuEngine, layer_of};
+use granwgpu::engine::Engine;
+use granwgpu::plan::Plan;
+use granwgpu::simulation::Outcome;
+use granwgpu::{Backend, RunOptions, Scene, Setup, Simulation, theory};
+use std::path::Path;
+
+fn setup(text: &str) -> Setup {
+    Scene::parse(text, Path::new("hard"), &[]).unwrap().resolve().unwrap()
+}
+
+fn run(s: Setup) -> Outcome {
+    Simulation::from_setup(s, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap()
+}
+
+/// 10⁵ steps at α = 0.5 and 0.2 in layers: energy finite and stationary,
+/// momentum at round-off (e^{γs} amplifies it by e^{330} at α = 0.2), a2
+/// finite and near first Sonine, no NaN (a NaN would have stopped the run
+/// with an error).
+#[test]
+fn long_steady_runs_at_strong_inelasticity() {
+    for alpha in [0.5, 0.2] {
+        let s = setup(&format!(
+            "version = 1
+[system]
+alpha = {alpha}
+[geometry]
+kind = \"layers\"
+length = 1.0
+particles_per_cell = 20
+[run]
+trajectories = 2
+seed = 3
+equilibrate = {{ steps = 5000 }}
+sample = {{ steps = 100000 }}
+[observe]
+every = 100
+"
+        ));
+        let o = run(s);
+        let t = o.results.observables["temperature"];
+        let a2 = o.results.observables["a2"];
+        let st = o.results.stationarity.as_ref().unwrap();
+        eprintln!(
+            "alpha {alpha}: T = {t}, a2 = {a2} (Sonine {:.4}), max |P|/(N v_T) = {:.1e}, drift {:.1} sigma",
+            theory::a2(alpha),
+            o.results.max_momentum,
+            st.energy_drift_z
+        );
+        assert!(t.mean.is_finite() && (0.4..0.6).contains(&t.mean), "alpha {alpha}: T = {t}");
+        assert!(st.stationary, "alpha {alpha}: not stationary ({st:?})");
+        assert!(o.results.max_momentum < 1e-12, "alpha {alpha}: |P| = {:e}", o.results.max_momentum);
+        assert!((a2.mean - theory::a2(alpha)).abs() < 0.05, "alpha {alpha}: a2 = {a2}");
+    }
+}
+
+/// A size beyond L_c is detected as unstable, not averaged.
+#[test]
+fn supercritical_size_is_reported_unstable() {
+    let s = setup(
+        "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"layers\"
+length_over_lc = 1.05
+particles_per_cell = 20
+[run]
+trajectories = 4
+equilibrate = { time = 20.0 }
+sample = { time = 300.0 }
+[observe]
+modes = 1
+moments = false
+",
+    );
+    assert!(s.warnings.iter().any(|w| w.contains("beyond the first-Sonine L_c")), "{:?}", s.warnings);
+    let o = run(s);
+    let st = o.results.stationarity.unwrap();
+    eprintln!("1.05 L_c: mode growth x{:?} ({:?} sigma)", st.mode_growth_ratio, st.mode_growth_z);
+    assert!(st.unstable && !st.stationary, "{st:?}");
+    assert!(o.results.warnings.iter().any(|w| w.contains("vortices")));
+}
+
+/// N̄_c = 2 (many empty layers) and N̄_c = 1000: the collision frequency
+/// stays at 2√(2π)(1 − a2/16)(N − 1)/N within 1 %.
+#[test]
+fn extreme_layer_occupancies() {
+    for (nbar, length, traj) in [(2, 4.0, 16), (1000, 0.4, 2)] {
+        let s = setup(&format!(
+            "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"layers\"
+length = {length}
+particles_per_cell = {nbar}
+[run]
+trajectories = {traj}
+equilibrate = {{ time = 5.0 }}
+sample = {{ time = 60.0 }}
+"
+        ));
+        let n = s.particles as f64;
+        let o = run(s);
+        let nu = o.results.observables["collision_frequency"];
+        let th = theory::collision_frequency(0.9) * (n - 1.0) / n;
+        eprintln!("N_c = {nbar}: nu* = {nu} (theory {th:.4})");
+        assert!((nu.mean / th - 1.0).abs() < 0.01, "N_c = {nbar}: nu* = {nu} vs {th}");
+        assert!(o.results.observables["temperature"].mean.is_finite());
+    }
+}
+
+/// A particle fast enough to cross many layers in one step is binned
+/// correctly and counted.
+#[test]
+fn fast_particle_is_binned_and_counted() {
+    let s = setup(
+        "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"layers\"
+length = 1.0
+particles_per_cell = 20
+[run]
+trajectories = 1
+equilibrate = { steps = 0 }
+sample = { steps = 10 }
+",
+    );
+    let plan = Plan::new(&s);
+    let mut e = CpuEngine::new(&s, &plan).unwrap();
+    e.trajectories[0].particles.vx[0] = 60.0; // 0.6 l0 = 15 layers per step
+    let c = e.trajectories[0].particles.kinetic_energy();
+    e.trajectories[0].energy = c;
+    e.advance(3).unwrap();
+    let t = &e.trajectories[0];
+    for l in 0..s.layers as usize {
+        for i in t.offsets[l] as usize..t.offsets[l + 1] as usize {
+            assert_eq!(layer_of(t.particles.x[i], 1.0 / s.layer_width, s.layers) as usize, l);
+        }
+    }
+    let samples = e.sample().unwrap();
+    assert!(samples[0].counters.multi_layer_crossings >= 1, "{:?}", samples[0].counters);
+}
+
+/// A g_max far below the real max |g| is raised without losing collisions:
+/// in the first 20 steps (while g_max climbs from 0.3) the collision count of
+/// an elastic Maxwellian gas matches the analytic rate 2√(2π)(N − 1)/N.
+#[test]
+fn gmax_raises_keep_the_collision_rate_unbiased() {
+    let s = setup(
+        "version = 1
+[system]
+alpha = 1.0
+[geometry]
+kind = \"homogeneous\"
+particles = 2000
+[run]
+trajectories = 32
+seed = 8
+equilibrate = { steps = 0 }
+sample = { steps = 20 }
+",
+    );
+    let plan = Plan::new(&s);
+    let mut e = CpuEngine::new(&s, &plan).unwrap();
+    for t in &mut e.trajectories {
+        t.gmax.iter_mut().for_each(|g| *g = 0.3);
+    }
+    e.advance(20).unwrap();
+    let samples = e.sample().unwrap();
+    let n = s.particles as f64;
+    let coll: f64 = samples.iter().map(|x| x.counters.collisions as f64).sum();
+    let raises: u64 = samples.iter().map(|x| x.counters.gmax_raises).sum();
+    // Expected N ν t / 2 per trajectory, ν = 2√(2π)(N−1)/N at T = 1/2.
+    let expected = s.trajectories as f64 * n * theory::collision_frequency(1.0) * (n - 1.0) / n * 0.2 / 2.0;
+    let sigma = expected.sqrt() * 1.5; // Poisson, inflated for pair correlations
+    eprintln!("collisions {coll} vs {expected:.0} ± {sigma:.0}, {raises} raises");
+    assert!(raises > 32, "g_max was never raised: the test exercises nothing");
+    assert!((coll - expected).abs() < 4.0 * sigma, "collisions {coll} vs {expected:.0} ± {sigma:.0}");
+}
+
+/// Near L_c the energy relaxes in τ_E = 1/(2ζ*δL); a run that equilibrates
+/// for less than 3 τ_E is warned, and one that samples long enough measures
+/// a correlation time of the order of τ_E. Slow (≈ 3 min): run with
+/// `cargo test --release -- --ignored near_critical`.
+#[test]
+#[ignore]
+fn near_critical_sizes_equilibrate_slowly() {
+    for r in [0.99, 0.997] {
+        let s = setup(&format!(
+            "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"layers\"
+length_over_lc = {r}
+particles_per_cell = 20
+[run]
+trajectories = 8
+equilibrate = {{ time = 50.0 }}
+sample = {{ time = 1500.0 }}
+[observe]
+modes = 1
+moments = false
+"
+        ));
+        assert!(s.warnings.iter().any(|w| w.contains("3 tau_E")), "{:?}", s.warnings);
+        let o = run(s);
+        eprintln!(
+            "{r} L_c: correlation time {:?}, theory tau_E {:?}, stationarity {:?}",
+            o.results.energy_correlation_time, o.results.energy_relaxation_time_theory, o.results.stationarity
+        );
+    }
+}
