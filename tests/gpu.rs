@@ -442,7 +442,7 @@ particles_per_cell = 100
 trajectories = {traj}
 "
     ));
-    if (s.particles as u64) * (traj as u64) * 16 <= limit {
+    if (s.particles as u64) * traj * 16 <= limit {
         eprintln!("adapter limit too large to exceed in a test");
         return;
     }
