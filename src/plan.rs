@@ -96,7 +96,8 @@ impl Plan {
             stages.push(Stage::Bin);
         }
         stages.push(Stage::Collide);
-        let recentre_every = if s.representation == Representation::Steady { s.recentre_every } else { 0 };
+        // Momentum is amplified only by the velocity growth (γ > 0).
+        let recentre_every = if steady { s.recentre_every } else { 0 };
         if recentre_every > 0 {
             stages.push(Stage::Recentre);
         }

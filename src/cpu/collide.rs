@@ -125,7 +125,14 @@ pub fn collide_layer(
             j += 1;
         }
         let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
-        let gnorm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+        let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+        // Reject on |g|² < (U g_max)² first: no square root for most candidates.
+        let ug = rng::u01(r[2]) * *gmax;
+        if g2 <= *gmax * *gmax && ug * ug >= g2 {
+            k += 1;
+            continue;
+        }
+        let gnorm = g2.sqrt();
         let mut owed = 0.0;
         if gnorm > *gmax {
             let ratio = gnorm / *gmax;
@@ -139,9 +146,6 @@ pub fn collide_layer(
             *remainder = rest - rest.floor();
             *gmax = gnorm;
             c.gmax_raises += 1;
-        } else if rng::u01(r[2]) * *gmax >= gnorm {
-            k += 1;
-            continue;
         }
         let s = scatter.block(k);
         c.loss += collide_pair(&mut v, i, j, prm.alpha, rng::u01(s[0]), rng::u01(s[1]));
