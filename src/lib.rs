@@ -8,6 +8,7 @@
 //! [`Simulation::run`]. Physics and units: `SPEC.md` (lengths in
 //! ℓ0 = 1/(nσ²), velocities in v_h = (2T_h/m)^{1/2}, m = 1, T_h = 1/2).
 
+pub mod bench;
 pub mod checkpoint;
 pub mod cpu;
 pub mod engine;

@@ -58,6 +58,30 @@ enum Command {
     },
     /// List the GPU adapters wgpu finds (honours WGPU_BACKEND) with their limits.
     Devices,
+    /// Throughput of the standard workloads: particle-steps/s, collisions/s, time per stage.
+    Bench {
+        #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+        backend: Backend,
+        #[arg(long)]
+        adapter: Option<String>,
+        /// Workload(s); default: all.
+        #[arg(long, value_enum)]
+        workload: Vec<granwgpu::bench::Workload>,
+        /// CPU worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Override the workload's number of trajectories.
+        #[arg(long)]
+        trajectories: Option<u32>,
+        /// Steps per repetition; default: about 3·10⁷ particle-steps.
+        #[arg(long)]
+        steps: Option<u64>,
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Reproduce the paper: size sweeps, fits, Table 1 and Figures 1–4.
     Reproduce {
         #[arg(long, value_enum, default_value_t = Preset::Quick)]
@@ -112,6 +136,24 @@ fn real_main() -> anyhow::Result<()> {
             }
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/reproduce-{preset:?}").to_lowercase()));
             reproduce(spec, backend, adapter, out, quiet)
+        }
+        Command::Bench { backend, adapter, workload, threads, trajectories, steps, repeats, json } => {
+            let list = if workload.is_empty() { granwgpu::bench::Workload::ALL.to_vec() } else { workload };
+            if repeats == 0 {
+                anyhow::bail!("--repeats 0: at least one repetition is needed");
+            }
+            let mut all = Vec::new();
+            for w in list {
+                let r = granwgpu::bench::run(w, backend, adapter.as_deref(), threads, trajectories, steps, repeats)?;
+                if !json {
+                    print!("{}", granwgpu::bench::human(&r));
+                }
+                all.push(r);
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&all)?);
+            }
+            Ok(())
         }
         Command::Devices => {
             let list = granwgpu::gpu::describe_adapters(granwgpu::gpu::GpuBackend::Any);

@@ -102,29 +102,7 @@ impl Simulation {
     /// (`--backend vulkan`), since the CPU engine is faster than they are.
     pub fn with_adapter(setup: Setup, backend: Backend, adapter: Option<&str>) -> anyhow::Result<Self> {
         let plan = Plan::new(&setup);
-        let mut notes = Vec::new();
-        let gpu = match backend {
-            Backend::Cpu => None,
-            Backend::Auto => match gpu::pick_adapter(GpuBackend::Any, adapter, adapter.is_none()) {
-                Ok(a) => Some(a),
-                Err(e) => {
-                    notes.push(format!("backend auto: {e}; running on the CPU"));
-                    None
-                }
-            },
-            Backend::Vulkan => Some(gpu::pick_adapter(GpuBackend::Vulkan, adapter, false)?),
-            Backend::Gl => Some(gpu::pick_adapter(GpuBackend::Gl, adapter, false)?),
-            Backend::Metal => Some(gpu::pick_adapter(GpuBackend::Metal, adapter, false)?),
-            Backend::Dx12 => Some(gpu::pick_adapter(GpuBackend::Dx12, adapter, false)?),
-        };
-        let (engine, threads): (Box<dyn Engine>, usize) = match gpu {
-            Some(a) => (Box::new(GpuEngine::new(&setup, &plan, a)?), 0),
-            None => {
-                let cpu = CpuEngine::new(&setup, &plan)?;
-                let threads = cpu.threads();
-                (Box::new(cpu), threads)
-            }
-        };
+        let (engine, threads, notes) = make_engine(&setup, &plan, backend, adapter)?;
         Ok(Simulation { observer: Observer::new(&setup), setup, plan, engine, threads, notes })
     }
 
@@ -272,4 +250,37 @@ impl Simulation {
     pub fn series(&self) -> &[crate::observe::SeriesRow] {
         &self.observer.rows
     }
+}
+
+/// The engine for a backend: (engine, CPU threads or 0, notes for the user).
+/// See [`Simulation::with_adapter`] for how `auto` chooses.
+pub fn make_engine(
+    setup: &Setup,
+    plan: &Plan,
+    backend: Backend,
+    adapter: Option<&str>,
+) -> anyhow::Result<(Box<dyn Engine>, usize, Vec<String>)> {
+    let mut notes = Vec::new();
+    let gpu = match backend {
+        Backend::Cpu => None,
+        Backend::Auto => match gpu::pick_adapter(GpuBackend::Any, adapter, adapter.is_none()) {
+            Ok(a) => Some(a),
+            Err(e) => {
+                notes.push(format!("backend auto: {e}; running on the CPU"));
+                None
+            }
+        },
+        Backend::Vulkan => Some(gpu::pick_adapter(GpuBackend::Vulkan, adapter, false)?),
+        Backend::Gl => Some(gpu::pick_adapter(GpuBackend::Gl, adapter, false)?),
+        Backend::Metal => Some(gpu::pick_adapter(GpuBackend::Metal, adapter, false)?),
+        Backend::Dx12 => Some(gpu::pick_adapter(GpuBackend::Dx12, adapter, false)?),
+    };
+    Ok(match gpu {
+        Some(a) => (Box::new(GpuEngine::new(setup, plan, a)?), 0, notes),
+        None => {
+            let cpu = CpuEngine::new(setup, plan)?;
+            let threads = cpu.threads();
+            (Box::new(cpu), threads, notes)
+        }
+    })
 }

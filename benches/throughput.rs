@@ -1,0 +1,87 @@
+//! Criterion benchmarks: one id per stage and backend (`cpu::collide`,
+//! `gpu::bin`, …) on the paper's scene, and whole steps of the standard
+//! workloads (`step/<workload>`, see `granwgpu bench`). GPU ids run only where
+//! wgpu finds an adapter. `cargo bench` runs them; CI only compiles them.
+
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use granwgpu::bench::Workload;
+use granwgpu::cpu::{self, CollideParams, CpuEngine, Particles, Trajectory};
+use granwgpu::engine::Engine;
+use granwgpu::gpu::{self, GpuBackend, GpuEngine};
+use granwgpu::plan::{Flight, Plan, Stage};
+use std::hint::black_box;
+
+fn cpu_stages(c: &mut Criterion) {
+    let s = Workload::Paper1.scene(1, None).resolve().unwrap();
+    let plan = Plan::new(&s);
+    let mut t = Trajectory::new(&s, 0);
+    let n = t.particles.len();
+    let mut scratch = Particles::zeros(n);
+    let mut counts = vec![0; s.layers as usize];
+    let mut layer = vec![0; n];
+    let inv_dx = 1.0 / s.layer_width;
+    c.bench_function("cpu::stream", |b| {
+        b.iter(|| cpu::stream(&mut t.particles, Flight::MoveAndGrow, black_box(0.0), s.gamma, s.length))
+    });
+    // One step's worth of motion, re-binned from the same state each time.
+    let mut moved = t.particles.clone();
+    cpu::stream(&mut moved, Flight::MoveOnly, s.time_step, 0.0, s.length);
+    let offsets = t.offsets.clone();
+    c.bench_function("cpu::bin", |b| {
+        b.iter_batched(
+            || (moved.clone(), offsets.clone()),
+            |(mut p, mut o)| {
+                cpu::bin(&mut p, &mut scratch, &mut o, &mut counts, &mut layer, inv_dx);
+                (p, o)
+            },
+            BatchSize::SmallInput,
+        )
+    });
+    let mut step = 0u32;
+    c.bench_function("cpu::collide", |b| {
+        b.iter(|| {
+            step += 1;
+            let prm = CollideParams::new(s.seed, step, 0, s.alpha, s.time_step, s.mean_per_cell);
+            let p = &mut t.particles;
+            cpu::collide(&mut p.vx, &mut p.vy, &mut p.vz, &t.offsets, &mut t.gmax, &mut t.remainder, &prm).unwrap()
+        })
+    });
+    c.bench_function("cpu::recentre", |b| b.iter(|| cpu::recentre(&mut t.particles)));
+    let mut spec = plan.sample;
+    spec.layer_sums = true;
+    c.bench_function("cpu::sample", |b| b.iter(|| cpu::sample(&t.particles, &t.offsets, &spec)));
+}
+
+fn gpu_stages(c: &mut Criterion) {
+    let Ok(adapter) = gpu::pick_adapter(GpuBackend::Any, None, false) else {
+        eprintln!("no GPU adapter: gpu::* benchmarks skipped");
+        return;
+    };
+    let s = Workload::Paper1000.scene(0, Some(100)).resolve().unwrap();
+    let plan = Plan::new(&s);
+    let mut g = GpuEngine::new(&s, &plan, adapter).unwrap();
+    let mut step = 0;
+    for stage in [Stage::Stream, Stage::Bin, Stage::Collide, Stage::Recentre, Stage::Sample] {
+        c.bench_function(&format!("gpu::{}", stage.name()), |b| {
+            b.iter(|| {
+                step += 1;
+                g.run_stage(stage, step, s.time_step).unwrap()
+            })
+        });
+    }
+}
+
+fn whole_steps(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step");
+    group.sample_size(10);
+    for w in Workload::ALL {
+        let s = w.scene(0, None).resolve().unwrap();
+        let plan = Plan::new(&s);
+        let mut e = CpuEngine::new(&s, &plan).unwrap();
+        group.bench_function(format!("cpu/{}", w.id()), |b| b.iter(|| e.advance(1).unwrap()));
+    }
+    group.finish();
+}
+
+criterion_group!(benches, cpu_stages, gpu_stages, whole_steps);
+criterion_main!(benches);

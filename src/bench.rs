@@ -1,0 +1,272 @@
+//! `granwgpu bench`: throughput of the standard workloads on a backend.
+//!
+//! Each workload is built, warmed up, then timed over several repetitions of
+//! a fixed number of steps (each ending with a sample, which also
+//! synchronises the GPU); the report gives the median particle-steps per
+//! second, collisions per second, the time per stage and, on a GPU, the
+//! effective memory bandwidth of a simple traffic model against the card's
+//! peak where it is known.
+
+use crate::plan::{Plan, Stage};
+use crate::scene::{
+    Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Representation, Run, Scene, Setup,
+    Splitting, System,
+};
+use crate::simulation::{Backend, make_engine};
+use crate::theory;
+use serde::Serialize;
+use std::time::Instant;
+
+/// The benchmark workloads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Workload {
+    /// Homogeneous steady state, α = 0.9, one cell of 10⁵ particles.
+    Homogeneous,
+    /// The paper's scene (α = 0.9, L_x = 0.9 L_c, Δx = 0.04, N̄_c = 100), one trajectory.
+    Paper1,
+    /// The same with 1000 trajectories.
+    Paper1000,
+    /// Elastic column for the SPARTA comparison: 140 layers of 100, Δs = 0.1 mean free times.
+    Column,
+}
+
+impl Workload {
+    pub const ALL: [Workload; 4] = [Workload::Homogeneous, Workload::Paper1, Workload::Paper1000, Workload::Column];
+
+    pub fn id(self) -> &'static str {
+        match self {
+            Workload::Homogeneous => "homogeneous",
+            Workload::Paper1 => "paper-1",
+            Workload::Paper1000 => "paper-1000",
+            Workload::Column => "column",
+        }
+    }
+
+    /// The scene of the workload (with `trajectories` overriding its own count).
+    pub fn scene(self, threads: usize, trajectories: Option<u32>) -> Scene {
+        let (alpha, geometry, dt, traj) = match self {
+            Workload::Homogeneous => (
+                0.9,
+                Geometry {
+                    kind: GeometryKind::Homogeneous,
+                    particles: Some(100_000),
+                    layer_width: None,
+                    length: None,
+                    length_over_lc: None,
+                    particles_per_cell: None,
+                },
+                0.01,
+                1,
+            ),
+            Workload::Paper1 | Workload::Paper1000 => (
+                0.9,
+                Geometry {
+                    kind: GeometryKind::Layers,
+                    particles: None,
+                    layer_width: Some(0.04),
+                    length: None,
+                    length_over_lc: Some(0.9),
+                    particles_per_cell: Some(100),
+                },
+                0.01,
+                if self == Workload::Paper1 { 1 } else { 1000 },
+            ),
+            Workload::Column => (
+                1.0,
+                Geometry {
+                    kind: GeometryKind::Layers,
+                    particles: None,
+                    layer_width: Some(0.1),
+                    length: Some(14.0),
+                    length_over_lc: None,
+                    particles_per_cell: Some(100),
+                },
+                // 0.1 mean free times of an elastic gas at T_h: 0.1/(2√(2π)).
+                0.1 / theory::collision_frequency(1.0),
+                1,
+            ),
+        };
+        Scene {
+            version: Some(crate::scene::FORMAT_VERSION),
+            name: Some(self.id().into()),
+            description: None,
+            system: System { alpha, initial_temperature: 0.5, initial_distribution: InitialDistribution::Maxwellian },
+            geometry,
+            dynamics: Dynamics {
+                representation: Representation::Steady,
+                time_step: dt,
+                splitting: Splitting::Strang,
+                zeta0: None,
+                recentre_every: 10,
+            },
+            run: Run {
+                trajectories: trajectories.unwrap_or(traj),
+                seed: 1,
+                threads,
+                checkpoint_seconds: 0.0,
+                equilibrate: Duration { steps: Some(0), ..Duration::default() },
+                sample: Duration { steps: Some(1), ..Duration::default() },
+            },
+            observe: Observe { moments: false, ..Observe::default() },
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct StageShare {
+    pub stage: &'static str,
+    /// Seconds per step (CPU: summed over threads; GPU: timestamp queries).
+    pub seconds_per_step: f64,
+    pub fraction: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchResult {
+    pub workload: &'static str,
+    pub backend: String,
+    pub threads: usize,
+    pub particles: u32,
+    pub trajectories: u32,
+    pub steps_per_repeat: u64,
+    pub repeats: usize,
+    /// Median over repeats.
+    pub particle_steps_per_second: f64,
+    pub collisions_per_second: f64,
+    /// All repeats, for the spread.
+    pub particle_steps_per_second_all: Vec<f64>,
+    pub stages: Vec<StageShare>,
+    /// GPU: bytes per particle-step in the traffic model times the rate.
+    pub effective_bandwidth: Option<f64>,
+    pub peak_bandwidth: Option<f64>,
+}
+
+/// Modelled device-memory traffic per particle-step of a layered step:
+/// stream reads and writes a vec4 (32 B), bin reads it twice and writes it
+/// once with a layer index each way (56 B), collide reads and writes the
+/// layer's velocities (32 B); recentre (32 B) every `recentre_every` steps.
+pub fn bytes_per_particle_step(plan: &Plan) -> f64 {
+    let mut b = 0.0;
+    if plan.runs(Stage::Stream) {
+        b += 32.0;
+    }
+    if plan.runs(Stage::Bin) {
+        b += 56.0;
+    }
+    b += 32.0;
+    if plan.recentre_every > 0 {
+        b += 32.0 / plan.recentre_every as f64;
+    }
+    b
+}
+
+/// Peak memory bandwidth of a few well-known cards (bytes/s), by name.
+pub fn known_peak_bandwidth(name: &str) -> Option<f64> {
+    let n = name.to_lowercase();
+    [("h200", 4.8e12), ("h100", 3.35e12), ("a100", 2.0e12), ("l40", 0.864e12), ("rtx 4090", 1.008e12)]
+        .iter()
+        .find(|(k, _)| n.contains(k))
+        .map(|(_, v)| *v)
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.total_cmp(b));
+    let n = s.len();
+    if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) }
+}
+
+/// Times one workload.
+pub fn run(
+    w: Workload,
+    backend: Backend,
+    adapter: Option<&str>,
+    threads: usize,
+    trajectories: Option<u32>,
+    steps: Option<u64>,
+    repeats: usize,
+) -> anyhow::Result<BenchResult> {
+    let setup: Setup = w.scene(threads, trajectories).resolve()?;
+    let plan = Plan::new(&setup);
+    let (mut engine, threads, notes) = make_engine(&setup, &plan, backend, adapter)?;
+    for n in notes {
+        eprintln!("{n}");
+    }
+    let ps_per_step = setup.particles as f64 * setup.trajectories as f64;
+    // About 0.3 s of work per repeat at 10⁸ particle-steps/s, at least 10 steps.
+    let k = steps.unwrap_or(((3e7 / ps_per_step) as u64).clamp(10, 2000));
+    engine.advance(k.div_ceil(2).max(5))?; // warm-up
+    engine.sample()?;
+    let t0 = engine.stage_times();
+    let mut rates = Vec::new();
+    let mut coll_rates = Vec::new();
+    for _ in 0..repeats {
+        let t = Instant::now();
+        engine.advance(k)?;
+        let s = engine.sample()?;
+        let dt = t.elapsed().as_secs_f64();
+        let coll: u64 = s.iter().map(|x| x.counters.collisions).sum();
+        rates.push(ps_per_step * k as f64 / dt);
+        coll_rates.push(coll as f64 / dt);
+    }
+    let t1 = engine.stage_times();
+    let total_steps = (k * repeats as u64) as f64;
+    let busy: f64 = Stage::ALL.iter().map(|s| (t1.get(*s) - t0.get(*s)).as_secs_f64()).sum();
+    let stages = plan
+        .stages
+        .iter()
+        .map(|s| {
+            let sec = (t1.get(*s) - t0.get(*s)).as_secs_f64();
+            StageShare { stage: s.name(), seconds_per_step: sec / total_steps, fraction: sec / busy.max(1e-300) }
+        })
+        .collect();
+    let name = engine.name();
+    let rate = median(&rates);
+    let is_gpu = name != "cpu";
+    Ok(BenchResult {
+        workload: w.id(),
+        backend: name.clone(),
+        threads,
+        particles: setup.particles,
+        trajectories: setup.trajectories,
+        steps_per_repeat: k,
+        repeats,
+        particle_steps_per_second: rate,
+        collisions_per_second: median(&coll_rates),
+        particle_steps_per_second_all: rates,
+        stages,
+        effective_bandwidth: is_gpu.then(|| rate * bytes_per_particle_step(&plan)),
+        peak_bandwidth: if is_gpu { known_peak_bandwidth(&name) } else { None },
+    })
+}
+
+/// One line per result, then the per-stage split.
+pub fn human(r: &BenchResult) -> String {
+    let mut s = format!(
+        "{:12} {} ({} thread(s)): N = {} x {} trajectories, {:.3e} particle-steps/s, {:.3e} collisions/s (median of {} x {} steps)\n",
+        r.workload,
+        r.backend,
+        r.threads,
+        r.particles,
+        r.trajectories,
+        r.particle_steps_per_second,
+        r.collisions_per_second,
+        r.repeats,
+        r.steps_per_repeat
+    );
+    for st in &r.stages {
+        s.push_str(&format!(
+            "    {:9} {:10.3e} s/step {:5.1} %\n",
+            st.stage,
+            st.seconds_per_step,
+            100.0 * st.fraction
+        ));
+    }
+    if let Some(bw) = r.effective_bandwidth {
+        let peak = r
+            .peak_bandwidth
+            .map_or("peak unknown".to_string(), |p| format!("{:.1} % of the {:.2} TB/s peak", 100.0 * bw / p, p / 1e12));
+        s.push_str(&format!("    effective bandwidth {:.2} TB/s ({peak})\n", bw / 1e12));
+    }
+    s
+}
