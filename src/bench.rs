@@ -45,6 +45,11 @@ impl Workload {
 
     /// The scene of the workload (with `trajectories` overriding its own count).
     pub fn scene(self, threads: usize, trajectories: Option<u32>) -> Scene {
+        self.scene_sized(threads, trajectories, None)
+    }
+
+    /// The same, with `size` overriding N (homogeneous) or N̄_c (layers).
+    pub fn scene_sized(self, threads: usize, trajectories: Option<u32>, size: Option<u64>) -> Scene {
         let (alpha, geometry, dt, traj) = match self {
             Workload::Homogeneous => (
                 0.9,
@@ -87,6 +92,13 @@ impl Workload {
                 1,
             ),
         };
+        let mut geometry = geometry;
+        if let Some(n) = size {
+            match geometry.kind {
+                GeometryKind::Homogeneous => geometry.particles = Some(n),
+                GeometryKind::Layers => geometry.particles_per_cell = Some(n),
+            }
+        }
         Scene {
             version: Some(crate::scene::FORMAT_VERSION),
             name: Some(self.id().into()),
@@ -183,10 +195,11 @@ pub fn run(
     adapter: Option<&str>,
     threads: usize,
     trajectories: Option<u32>,
+    size: Option<u64>,
     steps: Option<u64>,
     repeats: usize,
 ) -> anyhow::Result<BenchResult> {
-    let setup: Setup = w.scene(threads, trajectories).resolve()?;
+    let setup: Setup = w.scene_sized(threads, trajectories, size).resolve()?;
     let plan = Plan::new(&setup);
     let (mut engine, threads, notes) = make_engine(&setup, &plan, backend, adapter)?;
     for n in notes {

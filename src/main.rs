@@ -73,6 +73,9 @@ enum Command {
         /// Override the workload's number of trajectories.
         #[arg(long)]
         trajectories: Option<u32>,
+        /// Override N (homogeneous) or the particles per layer (layered workloads).
+        #[arg(long)]
+        size: Option<u64>,
         /// Steps per repetition; default: about 3·10⁷ particle-steps.
         #[arg(long)]
         steps: Option<u64>,
@@ -137,14 +140,14 @@ fn real_main() -> anyhow::Result<()> {
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/reproduce-{preset:?}").to_lowercase()));
             reproduce(spec, backend, adapter, out, quiet)
         }
-        Command::Bench { backend, adapter, workload, threads, trajectories, steps, repeats, json } => {
+        Command::Bench { backend, adapter, workload, threads, trajectories, size, steps, repeats, json } => {
             let list = if workload.is_empty() { granwgpu::bench::Workload::ALL.to_vec() } else { workload };
             if repeats == 0 {
                 anyhow::bail!("--repeats 0: at least one repetition is needed");
             }
             let mut all = Vec::new();
             for w in list {
-                let r = granwgpu::bench::run(w, backend, adapter.as_deref(), threads, trajectories, steps, repeats)?;
+                let r = granwgpu::bench::run(w, backend, adapter.as_deref(), threads, trajectories, size, steps, repeats)?;
                 if !json {
                     print!("{}", granwgpu::bench::human(&r));
                 }
