@@ -119,6 +119,7 @@ impl Workload {
                 checkpoint_seconds: 0.0,
                 equilibrate: Duration { steps: Some(0), ..Duration::default() },
                 sample: Duration { steps: Some(1), ..Duration::default() },
+                target: None,
             },
             observe: Observe { moments: false, ..Observe::default() },
         }
@@ -268,17 +269,12 @@ pub fn human(r: &BenchResult) -> String {
         r.steps_per_repeat
     );
     for st in &r.stages {
-        s.push_str(&format!(
-            "    {:9} {:10.3e} s/step {:5.1} %\n",
-            st.stage,
-            st.seconds_per_step,
-            100.0 * st.fraction
-        ));
+        s.push_str(&format!("    {:9} {:10.3e} s/step {:5.1} %\n", st.stage, st.seconds_per_step, 100.0 * st.fraction));
     }
     if let Some(bw) = r.effective_bandwidth {
-        let peak = r
-            .peak_bandwidth
-            .map_or("peak unknown".to_string(), |p| format!("{:.1} % of the {:.2} TB/s peak", 100.0 * bw / p, p / 1e12));
+        let peak = r.peak_bandwidth.map_or("peak unknown".to_string(), |p| {
+            format!("{:.1} % of the {:.2} TB/s peak", 100.0 * bw / p, p / 1e12)
+        });
         s.push_str(&format!("    effective bandwidth {:.2} TB/s ({peak})\n", bw / 1e12));
     }
     s

@@ -10,6 +10,7 @@
 
 pub mod bench;
 pub mod checkpoint;
+pub mod cost;
 pub mod cpu;
 pub mod engine;
 pub mod fit;

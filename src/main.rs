@@ -58,6 +58,30 @@ enum Command {
     },
     /// List the GPU adapters wgpu finds (honours WGPU_BACKEND) with their limits.
     Devices,
+    /// What accuracy costs: run SCENE for each value of each knob and report time, observables and bias.
+    Cost {
+        scene: PathBuf,
+        /// KEY=v1,v2,... (repeatable), e.g. --vary dynamics.time_step=0.02,0.01,0.005
+        #[arg(long = "vary", value_name = "KEY=V1,V2,...", required = true)]
+        vary: Vec<String>,
+        /// Bias against first-Sonine `theory`, or a converged `run` (see --reference-set).
+        #[arg(long, default_value = "theory")]
+        reference: String,
+        /// Overrides of the converged reference run, e.g. --reference-set dynamics.time_step=0.0025
+        #[arg(long = "reference-set", value_name = "KEY=VALUE")]
+        reference_set: Vec<String>,
+        /// The observable of the printed table and the plot.
+        #[arg(long, default_value = "a2")]
+        observable: String,
+        /// Override scene fields of every run.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+        backend: Backend,
+        /// Output folder; default: out/cost-<scene name>.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Throughput of the standard workloads: particle-steps/s, collisions/s, time per stage.
     Bench {
         #[arg(long, value_enum, default_value_t = Backend::Cpu)]
@@ -147,7 +171,8 @@ fn real_main() -> anyhow::Result<()> {
             }
             let mut all = Vec::new();
             for w in list {
-                let r = granwgpu::bench::run(w, backend, adapter.as_deref(), threads, trajectories, size, steps, repeats)?;
+                let r =
+                    granwgpu::bench::run(w, backend, adapter.as_deref(), threads, trajectories, size, steps, repeats)?;
                 if !json {
                     print!("{}", granwgpu::bench::human(&r));
                 }
@@ -156,6 +181,37 @@ fn real_main() -> anyhow::Result<()> {
             if json {
                 println!("{}", serde_json::to_string_pretty(&all)?);
             }
+            Ok(())
+        }
+        Command::Cost { scene, vary, reference, reference_set, observable, set, backend, out } => {
+            let sc = Scene::load(&scene, &set)?;
+            sc.resolve()?;
+            let mut knobs = Vec::new();
+            for v in &vary {
+                let (k, vals) = v.split_once('=').ok_or_else(|| {
+                    anyhow::anyhow!("--vary {v}: expected KEY=V1,V2,... e.g. dynamics.time_step=0.02,0.01")
+                })?;
+                knobs.push((k.trim().to_string(), vals.split(',').map(|x| x.trim().to_string()).collect::<Vec<_>>()));
+            }
+            let reference = match reference.as_str() {
+                "theory" => granwgpu::cost::Reference::Theory,
+                "run" => {
+                    if reference_set.is_empty() {
+                        anyhow::bail!(
+                            "--reference run needs --reference-set KEY=VALUE (what makes the reference converged)"
+                        );
+                    }
+                    granwgpu::cost::Reference::Run(reference_set)
+                }
+                other => anyhow::bail!("--reference {other}: use `theory` or `run`"),
+            };
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("out").join(format!("cost-{}", sc.name.clone().unwrap_or_else(|| "scene".into())))
+            });
+            let rows = granwgpu::cost::sweep(&sc, &knobs, &reference, backend)?;
+            granwgpu::cost::write(&out, &rows, &observable)?;
+            print!("{}", granwgpu::cost::human(&rows, &observable));
+            println!("wrote {}", out.join("cost.csv").display());
             Ok(())
         }
         Command::Devices => {

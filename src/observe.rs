@@ -361,6 +361,13 @@ impl Observer {
         let t_series: Vec<Vec<f64>> = self.series.iter().take(64).map(|v| v.iter().map(|p| p.1).collect()).collect();
         let t_refs: Vec<&[f64]> = t_series.iter().map(|v| v.as_slice()).collect();
         let tau = stats::integrated_autocorrelation(&t_refs);
+        if blocks.len() < 5 && s.trajectories > 1 {
+            warnings.push(format!(
+                "only {} trajectories: their spread makes a poor error bar (the error of the error is about 1/sqrt(2(n-1)) = {:.0} %); use 8 or more",
+                blocks.len(),
+                100.0 / (2.0 * (blocks.len() as f64 - 1.0).max(1.0)).sqrt()
+            ));
+        }
         let error_method = if s.trajectories > 1 {
             format!("jackknife over {} independent trajectories", blocks.len())
         } else {

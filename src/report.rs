@@ -138,6 +138,18 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
     if let Some(h) = &r.haff {
         let _ = writeln!(s, "  Haff's law: max relative deviation {:.2e}", h.max_relative_deviation);
     }
+    if let Some(t) = &o.target {
+        let _ = writeln!(
+            s,
+            "  target: {} standard error {:.3e} {} (reached {}) after {} of at most {} sampling steps",
+            t.observable,
+            t.goal,
+            if t.met { "MET" } else { "NOT met" },
+            t.reached,
+            t.sample_steps,
+            t.max_sample_steps
+        );
+    }
     let _ = writeln!(s, "  max |P|/(N v_T)                  {:.2e}", r.max_momentum);
     if let Some(t) = r.energy_correlation_time {
         let th = r.energy_relaxation_time_theory.map_or(String::new(), |x| format!(" (theory tau_E = {x:.1})"));

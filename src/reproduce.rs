@@ -194,6 +194,7 @@ impl SweepSpec {
                 checkpoint_seconds: 0.0,
                 equilibrate: Duration { time: Some(eq), ..Duration::default() },
                 sample: Duration { time: Some(sample), ..Duration::default() },
+                target: None,
             },
             observe: Observe {
                 every: 10,

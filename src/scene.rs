@@ -223,6 +223,22 @@ pub struct Run {
     /// How long to average. Default 200 collisions per particle.
     #[serde(default = "default_sample")]
     pub sample: Duration,
+    /// Accuracy target: sample until the standard error of `observable`
+    /// reaches it, `run.sample` being the most it may take. Default: none.
+    #[serde(default)]
+    pub target: Option<Target>,
+}
+
+/// `target = { observable = "epsilon", rel_error = 0.05 }` (or `abs_error`).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Target {
+    /// An observable of the report (`epsilon`, `temperature`, `a2`, `zeta_star`, …).
+    pub observable: String,
+    /// Standard error relative to |mean|.
+    pub rel_error: Option<f64>,
+    /// Standard error in the observable's own units.
+    pub abs_error: Option<f64>,
 }
 
 fn default_checkpoint() -> f64 {
@@ -250,6 +266,7 @@ impl Default for Run {
             checkpoint_seconds: default_checkpoint(),
             equilibrate: default_equilibrate(),
             sample: default_sample(),
+            target: None,
         }
     }
 }
@@ -345,6 +362,7 @@ pub struct Setup {
     pub checkpoint_seconds: f64,
     pub equilibrate_steps: u64,
     pub sample_steps: u64,
+    pub target: Option<Target>,
     pub sample_every: u64,
     pub moments: bool,
     pub profiles: bool,
@@ -619,6 +637,50 @@ impl Scene {
             return Err(invalid("run.sample", "0 steps", "nothing would be sampled", "sample for at least one step"));
         }
 
+        if let Some(t) = &r.target {
+            const KNOWN: [&str; 9] = [
+                "epsilon",
+                "temperature",
+                "energy_per_particle",
+                "sigma_e2",
+                "n_sigma_e2",
+                "a2",
+                "zeta_star",
+                "zeta",
+                "collision_frequency",
+            ];
+            if !KNOWN.contains(&t.observable.as_str()) {
+                return Err(invalid(
+                    "run.target.observable",
+                    &t.observable,
+                    format!("not an observable a target can follow (one of {})", KNOWN.join(", ")),
+                    "e.g. target = { observable = \"epsilon\", rel_error = 0.05 }",
+                ));
+            }
+            match (t.rel_error, t.abs_error) {
+                (Some(e), None) | (None, Some(e)) if e > 0.0 && e.is_finite() => {}
+                _ => {
+                    return Err(SceneError::Format(
+                        "run.target: give exactly one of rel_error and abs_error, positive (e.g. rel_error = 0.05)"
+                            .into(),
+                    ));
+                }
+            }
+            if d.representation == Representation::Steady
+                && d.splitting == Splitting::Lie
+                && matches!(t.observable.as_str(), "temperature" | "energy_per_particle")
+                && let Some(rel) = t.rel_error
+            {
+                let bias = 1.0 - (-(gamma * dt)).exp();
+                if rel < bias {
+                    warnings.push(format!(
+                        "run.target: rel_error = {rel} is below the Lie splitting's known bias of the steady {} (1 − e^(−γΔs) = {bias:.1e}): use splitting = \"strang\" or a smaller time_step",
+                        t.observable
+                    ));
+                }
+            }
+        }
+
         // Observe.
         let o = &self.observe;
         if o.every == 0 {
@@ -701,6 +763,7 @@ impl Scene {
             checkpoint_seconds: r.checkpoint_seconds,
             equilibrate_steps,
             sample_steps,
+            target: r.target.clone(),
             sample_every: o.every,
             moments: o.moments,
             profiles: o.profiles,

@@ -53,6 +53,19 @@ pub struct StageCost {
     pub fraction: f64,
 }
 
+/// How an accuracy target ended.
+#[derive(Clone, Debug, Serialize)]
+pub struct TargetOutcome {
+    pub observable: String,
+    /// The standard error asked for (absolute).
+    pub goal: f64,
+    pub reached: crate::stats::Estimate,
+    pub met: bool,
+    /// Sampling steps taken, of the most `run.sample` allowed.
+    pub sample_steps: u64,
+    pub max_sample_steps: u64,
+}
+
 /// What `run` returns.
 #[derive(Clone, Debug, Serialize)]
 pub struct Outcome {
@@ -63,6 +76,8 @@ pub struct Outcome {
     pub resumed_from_step: u64,
     /// Checkpoints written by this session.
     pub checkpoints_written: u64,
+    /// The accuracy target, if the scene set one, and how it ended.
+    pub target: Option<TargetOutcome>,
     pub steps_done: u64,
     pub steps_planned: u64,
     pub interrupted: bool,
@@ -168,6 +183,9 @@ impl Simulation {
         let mut last_checkpoint = Instant::now();
         let mut checkpoints = 0;
         let mut interrupted = false;
+        let mut target = None;
+        // Check the target about 50 times over the window, after 20 samples.
+        let check_every = (self.setup.sample_steps / self.setup.sample_every / 50).max(5);
         let mut step = first;
         while step < total {
             if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) {
@@ -187,6 +205,29 @@ impl Simulation {
             if let Some(b) = &bar {
                 b.set_position(step);
                 b.set_message(if step <= eq { "equilibrate" } else { "sample" });
+            }
+            if let Some(t) = &self.setup.target
+                && step > eq
+            {
+                let k = (step - eq) / self.setup.sample_every;
+                if k >= 20 && k.is_multiple_of(check_every) || step >= total {
+                    let r = self.observer.results();
+                    if let Some(e) = r.observables.get(&t.observable).copied() {
+                        let goal = t.abs_error.unwrap_or_else(|| t.rel_error.unwrap_or(0.0) * e.mean.abs());
+                        let met = e.stderr.is_finite() && e.stderr <= goal;
+                        target = Some(TargetOutcome {
+                            observable: t.observable.clone(),
+                            goal,
+                            reached: e,
+                            met,
+                            sample_steps: step - eq,
+                            max_sample_steps: self.setup.sample_steps,
+                        });
+                        if met {
+                            break;
+                        }
+                    }
+                }
             }
             if let Some((dir, scene)) = &opts.checkpoint
                 && every > 0.0
@@ -222,6 +263,7 @@ impl Simulation {
             threads: self.threads,
             resumed_from_step: first,
             checkpoints_written: checkpoints,
+            target,
             steps_done: step,
             steps_planned: total,
             interrupted,
