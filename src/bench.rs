@@ -189,20 +189,28 @@ fn median(v: &[f64]) -> f64 {
     if n % 2 == 1 { s[n / 2] } else { 0.5 * (s[n / 2 - 1] + s[n / 2]) }
 }
 
+/// How to run a workload.
+#[derive(Clone, Debug)]
+pub struct BenchOptions {
+    pub backend: Backend,
+    pub adapter: Option<String>,
+    /// CPU worker threads (0 = all cores).
+    pub threads: usize,
+    /// Override the workload's trajectories.
+    pub trajectories: Option<u32>,
+    /// Override N (homogeneous) or N̄_c (layers).
+    pub size: Option<u64>,
+    /// Steps per repetition (default: about 3·10⁷ particle-steps).
+    pub steps: Option<u64>,
+    pub repeats: usize,
+}
+
 /// Times one workload.
-pub fn run(
-    w: Workload,
-    backend: Backend,
-    adapter: Option<&str>,
-    threads: usize,
-    trajectories: Option<u32>,
-    size: Option<u64>,
-    steps: Option<u64>,
-    repeats: usize,
-) -> anyhow::Result<BenchResult> {
-    let setup: Setup = w.scene_sized(threads, trajectories, size).resolve()?;
+pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
+    let (steps, repeats) = (o.steps, o.repeats);
+    let setup: Setup = w.scene_sized(o.threads, o.trajectories, o.size).resolve()?;
     let plan = Plan::new(&setup);
-    let (mut engine, threads, notes) = make_engine(&setup, &plan, backend, adapter)?;
+    let (mut engine, threads, notes) = make_engine(&setup, &plan, o.backend, o.adapter.as_deref())?;
     for n in notes {
         eprintln!("{n}");
     }
