@@ -169,10 +169,10 @@ fn real_main() -> anyhow::Result<()> {
             if repeats == 0 {
                 anyhow::bail!("--repeats 0: at least one repetition is needed");
             }
+            let opts = granwgpu::bench::BenchOptions { backend, adapter, threads, trajectories, size, steps, repeats };
             let mut all = Vec::new();
             for w in list {
-                let r =
-                    granwgpu::bench::run(w, backend, adapter.as_deref(), threads, trajectories, size, steps, repeats)?;
+                let r = granwgpu::bench::run(w, &opts)?;
                 if !json {
                     print!("{}", granwgpu::bench::human(&r));
                 }
