@@ -7,8 +7,10 @@
 //! - Lie splitting: stream(Δs), bin, collide.
 //! - Strang splitting: stream(Δs/2), bin, collide, stream(Δs/2). The second
 //!   half flight of a step and the first half of the next are fused into one
-//!   stream(Δs), so the two splittings cost the same and differ only in where
-//!   the state is observed: a pending half flight is applied before a sample.
+//!   stream(Δs), so the two splittings cost the same, alternate the same full
+//!   flights and collisions (statistically the same dynamics), and differ in
+//!   where the state is observed: a pending half flight is applied before a
+//!   sample.
 //!
 //! Recentre runs every `recentre_every` steps. All random numbers come from
 //! [`crate::rng`] keyed by (seed, purpose, step, trajectory, layer or
