@@ -37,6 +37,8 @@ pub struct CostRow {
     pub observables: BTreeMap<String, Estimate>,
     /// Observable → (value − reference) ± combined error (systematic).
     pub bias: BTreeMap<String, Estimate>,
+    /// Why this value did not run (the scene rejected it), if it did not.
+    pub error: Option<String>,
 }
 
 fn theory_values(scene: &Scene, extra: &[String]) -> anyhow::Result<BTreeMap<String, Estimate>> {
@@ -78,7 +80,23 @@ pub fn sweep(
         for v in values {
             let set = format!("{key}={v}");
             eprintln!("{set}");
-            let (o, ps) = run_one(scene, std::slice::from_ref(&set), backend)?;
+            let (o, ps) = match run_one(scene, std::slice::from_ref(&set), backend) {
+                Ok(x) => x,
+                Err(e) => {
+                    eprintln!("  skipped: {e:#}");
+                    rows.push(CostRow {
+                        knob: key.clone(),
+                        value: v.clone(),
+                        wall_seconds: f64::NAN,
+                        collisions: 0,
+                        particle_steps: 0.0,
+                        observables: BTreeMap::new(),
+                        bias: BTreeMap::new(),
+                        error: Some(format!("{e:#}")),
+                    });
+                    continue;
+                }
+            };
             let refs = match &reference_obs {
                 Some(r) => r.clone(),
                 None => theory_values(scene, std::slice::from_ref(&set))?,
@@ -101,6 +119,7 @@ pub fn sweep(
                 particle_steps: ps,
                 observables: o.results.observables.clone(),
                 bias,
+                error: None,
             });
         }
     }
@@ -111,7 +130,8 @@ pub fn sweep(
 pub fn write(dir: &Path, rows: &[CostRow], observable: &str) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)?;
     crate::report::write_atomic(&dir.join("cost.json"), serde_json::to_string_pretty(rows)?.as_bytes())?;
-    let names: Vec<String> = rows.first().map(|r| r.observables.keys().cloned().collect()).unwrap_or_default();
+    let names: Vec<String> =
+        rows.iter().find(|r| r.error.is_none()).map(|r| r.observables.keys().cloned().collect()).unwrap_or_default();
     let mut csv = String::from("knob,value,wall_seconds,collisions,particle_steps");
     for n in &names {
         csv.push_str(&format!(",{n},{n}_stderr,{n}_bias,{n}_bias_error"));
@@ -204,6 +224,10 @@ pub fn human(rows: &[CostRow], observable: &str) -> String {
         "knob = value", "wall (s)", "coll/1e6", "part-steps", observable, "bias (systematic)"
     );
     for r in rows {
+        if let Some(err) = &r.error {
+            s.push_str(&format!("{:28} skipped: {err}\n", format!("{} = {}", r.knob, r.value)));
+            continue;
+        }
         let e = r.observables.get(observable).map_or("—".into(), |e| e.to_string());
         let b = r.bias.get(observable).map_or("—".into(), |b| b.to_string());
         s.push_str(&format!(
