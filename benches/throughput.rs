@@ -77,7 +77,7 @@ fn whole_steps(c: &mut Criterion) {
     for w in Workload::ALL {
         let s = w.scene(0, None).resolve().unwrap();
         let plan = Plan::new(&s);
-        let mut e = CpuEngine::new(&s, &plan).unwrap();
+        let mut e = CpuEngine::<f64>::new(&s, &plan).unwrap();
         group.bench_function(format!("cpu/{}", w.id()), |b| b.iter(|| e.advance(1).unwrap()));
     }
     group.finish();

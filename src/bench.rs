@@ -111,6 +111,7 @@ impl Workload {
                 splitting: Splitting::Strang,
                 zeta0: None,
                 recentre_every: 10,
+                precision: crate::scene::Precision::F64,
             },
             run: Run {
                 trajectories: trajectories.unwrap_or(traj),

@@ -184,6 +184,7 @@ impl SweepSpec {
                 splitting: Splitting::Strang,
                 zeta0: None,
                 recentre_every: 10,
+                precision: crate::scene::Precision::F64,
             },
             run: Run {
                 trajectories: self.trajectories,

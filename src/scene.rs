@@ -162,6 +162,19 @@ pub struct Dynamics {
     /// many steps (0 disables it, for tests only). Default 10.
     #[serde(default = "default_recentre")]
     pub recentre_every: u64,
+    /// Particle arithmetic of the CPU engine: "f64" (default, the reference)
+    /// or "f32" (the GPU's precision). The GPU engine always computes in f32.
+    /// Totals are accumulated in f64 either way.
+    #[serde(default)]
+    pub precision: Precision,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    F32,
+    #[default]
+    F64,
 }
 
 fn default_dt() -> f64 {
@@ -179,6 +192,7 @@ impl Default for Dynamics {
             splitting: Splitting::default(),
             zeta0: None,
             recentre_every: default_recentre(),
+            precision: Precision::default(),
         }
     }
 }
@@ -352,6 +366,7 @@ pub struct Setup {
     pub representation: Representation,
     pub time_step: f64,
     pub splitting: Splitting,
+    pub precision: Precision,
     /// γ = ζ0/2 (0 in the cooling representation).
     pub gamma: f64,
     /// Steps between centre-of-mass removals (0 = never).
@@ -755,6 +770,7 @@ impl Scene {
             representation: d.representation,
             time_step: dt,
             splitting: d.splitting,
+            precision: d.precision,
             gamma,
             recentre_every: if d.representation == Representation::Steady { d.recentre_every } else { 0 },
             trajectories: r.trajectories,

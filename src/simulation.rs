@@ -10,7 +10,7 @@ use crate::engine::Engine;
 use crate::gpu::{self, GpuBackend, GpuEngine};
 use crate::observe::{Observer, Phase, Results};
 use crate::plan::{Plan, Stage};
-use crate::scene::{Scene, Setup};
+use crate::scene::{Precision, Scene, Setup};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -319,10 +319,17 @@ pub fn make_engine(
     };
     Ok(match gpu {
         Some(a) => (Box::new(GpuEngine::new(setup, plan, a)?), 0, notes),
-        None => {
-            let cpu = CpuEngine::new(setup, plan)?;
-            let threads = cpu.threads();
-            (Box::new(cpu), threads, notes)
-        }
+        None => match setup.precision {
+            Precision::F64 => {
+                let cpu = CpuEngine::<f64>::new(setup, plan)?;
+                let threads = cpu.threads();
+                (Box::new(cpu), threads, notes)
+            }
+            Precision::F32 => {
+                let cpu = CpuEngine::<f32>::new(setup, plan)?;
+                let threads = cpu.threads();
+                (Box::new(cpu), threads, notes)
+            }
+        },
     })
 }

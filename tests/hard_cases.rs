@@ -133,7 +133,7 @@ sample = { steps = 10 }
 ",
     );
     let plan = Plan::new(&s);
-    let mut e = CpuEngine::new(&s, &plan).unwrap();
+    let mut e = CpuEngine::<f64>::new(&s, &plan).unwrap();
     e.trajectories[0].particles.vx[0] = 60.0; // 0.6 l0 = 15 layers per step
     let c = e.trajectories[0].particles.kinetic_energy();
     e.trajectories[0].energy = c;
@@ -168,7 +168,7 @@ sample = { steps = 20 }
 ",
     );
     let plan = Plan::new(&s);
-    let mut e = CpuEngine::new(&s, &plan).unwrap();
+    let mut e = CpuEngine::<f64>::new(&s, &plan).unwrap();
     for t in &mut e.trajectories {
         t.gmax.iter_mut().for_each(|g| *g = 0.3);
     }

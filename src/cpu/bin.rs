@@ -6,13 +6,13 @@
 //! Stability makes the result independent of how the sort is parallelised,
 //! which a GPU counting sort must reproduce.
 
-use super::Particles;
+use super::{Particles, Real};
 
 /// Layer of position x (clamped: x < L_x holds after the stream wrap, but
 /// x/Δx may round up to M).
 #[inline(always)]
-pub fn layer_of(x: f64, inv_dx: f64, m: u32) -> u32 {
-    ((x * inv_dx) as u32).min(m - 1)
+pub fn layer_of<R: Real>(x: R, inv_dx: R, m: u32) -> u32 {
+    ((x * inv_dx).f64() as u32).min(m - 1)
 }
 
 /// Re-bins `p` into `scratch` and swaps them. `offsets` (length M+1) holds the
@@ -22,13 +22,13 @@ pub fn layer_of(x: f64, inv_dx: f64, m: u32) -> u32 {
 ///
 /// Index loops on purpose: the same shape as `shaders/bin.wgsl`.
 #[allow(clippy::needless_range_loop)]
-pub fn bin(
-    p: &mut Particles,
-    scratch: &mut Particles,
+pub fn bin<R: Real>(
+    p: &mut Particles<R>,
+    scratch: &mut Particles<R>,
     offsets: &mut [u32],
     counts: &mut [u32],
     layer: &mut [u32],
-    inv_dx: f64,
+    inv_dx: R,
 ) -> u64 {
     let m = counts.len() as u32;
     let n = p.x.len();
@@ -77,7 +77,7 @@ mod tests {
     fn counting_sort_is_stable_and_counts_jumps() {
         // 4 layers of width 1; all particles start binned in layer 0.
         let x = vec![3.5, 0.2, 2.1, 0.9, 3.9, 1.5];
-        let mut p = Particles { vx: (0..6).map(|i| i as f64).collect(), vy: vec![0.0; 6], vz: vec![0.0; 6], x };
+        let mut p: Particles = Particles { vx: (0..6).map(|i| i as f64).collect(), vy: vec![0.0; 6], vz: vec![0.0; 6], x };
         let mut s = Particles::zeros(6);
         let mut off = vec![0, 6, 6, 6, 6];
         let mut cnt = vec![0; 4];

@@ -29,6 +29,7 @@
 //! block c of the streams (CollideSelect | CollideScatter, s, t, l), and its
 //! owed collision e block 4c + e of (CollideExtra, s, t, l).
 
+use super::Real;
 use crate::engine::Counters;
 use crate::rng::{self, Purpose, Stream};
 use std::f64::consts::{PI, TAU};
@@ -54,10 +55,10 @@ impl CollideParams {
 }
 
 /// Velocities of the particles of one layer (contiguous slices).
-pub struct LayerVelocities<'a> {
-    pub vx: &'a mut [f64],
-    pub vy: &'a mut [f64],
-    pub vz: &'a mut [f64],
+pub struct LayerVelocities<'a, R: Real = f64> {
+    pub vx: &'a mut [R],
+    pub vy: &'a mut [R],
+    pub vz: &'a mut [R],
 }
 
 /// A layer whose candidate count is not a sane finite number: the velocities
@@ -76,13 +77,13 @@ pub struct Diverged {
 }
 
 /// Collisions in every layer of one trajectory. `offsets` delimits the layers.
-pub fn collide(
-    vx: &mut [f64],
-    vy: &mut [f64],
-    vz: &mut [f64],
+pub fn collide<R: Real>(
+    vx: &mut [R],
+    vy: &mut [R],
+    vz: &mut [R],
     offsets: &[u32],
-    gmax: &mut [f64],
-    remainder: &mut [f64],
+    gmax: &mut [R],
+    remainder: &mut [R],
     prm: &CollideParams,
 ) -> Result<Counters, Diverged> {
     let mut c = Counters::default();
@@ -95,11 +96,11 @@ pub fn collide(
 }
 
 /// NTC in one layer; adds collisions, energy loss and g_max raises to `c`.
-pub fn collide_layer(
-    mut v: LayerVelocities<'_>,
+pub fn collide_layer<R: Real>(
+    mut v: LayerVelocities<'_, R>,
     layer: u32,
-    gmax: &mut f64,
-    remainder: &mut f64,
+    gmax: &mut R,
+    remainder: &mut R,
     prm: &CollideParams,
     c: &mut Counters,
 ) -> Result<(), Diverged> {
@@ -107,11 +108,12 @@ pub fn collide_layer(
     if n < 2 {
         return Ok(());
     }
-    let expected = (n as f64) * ((n - 1) as f64) * *gmax * prm.candidate_factor + *remainder;
-    if expected.is_nan() || expected > rng::MAX_BLOCK as f64 {
-        return Err(Diverged { step: prm.step, traj: prm.traj, layer, candidates: expected, gmax: *gmax, n });
+    let expected = R::of(n as f64) * R::of((n - 1) as f64) * *gmax * R::of(prm.candidate_factor) + *remainder;
+    let e64 = expected.f64();
+    if e64.is_nan() || e64 > rng::MAX_BLOCK as f64 {
+        return Err(Diverged { step: prm.step, traj: prm.traj, layer, candidates: e64, gmax: gmax.f64(), n });
     }
-    let mut candidates = expected.floor() as u32;
+    let mut candidates = e64.floor() as u32;
     *remainder = expected - expected.floor();
     let select = Stream::new(prm.seed, Purpose::CollideSelect, prm.step, prm.traj, layer);
     let scatter = Stream::new(prm.seed, Purpose::CollideScatter, prm.step, prm.traj, layer);
@@ -127,7 +129,7 @@ pub fn collide_layer(
         let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
         let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
         // Reject on |g|² < (U g_max)² first: no square root for most candidates.
-        let ug = rng::u01(r[2]) * *gmax;
+        let ug = R::of(rng::u01(r[2])) * *gmax;
         if g2 <= *gmax * *gmax && ug * ug >= g2 {
             k += 1;
             continue;
@@ -136,13 +138,20 @@ pub fn collide_layer(
         let mut owed = 0.0;
         if gnorm > *gmax {
             let ratio = gnorm / *gmax;
-            owed = ratio - 1.0;
+            owed = ratio.f64() - 1.0;
             // The rest of this step's candidates, rescaled to the new g_max.
-            let rest = ((candidates - k - 1) as f64 + *remainder) * ratio;
-            if rest > (rng::MAX_BLOCK / MAX_OWED) as f64 {
-                return Err(Diverged { step: prm.step, traj: prm.traj, layer, candidates: rest, gmax: gnorm, n });
+            let rest = (R::of((candidates - k - 1) as f64) + *remainder) * ratio;
+            if rest.f64() > (rng::MAX_BLOCK / MAX_OWED) as f64 {
+                return Err(Diverged {
+                    step: prm.step,
+                    traj: prm.traj,
+                    layer,
+                    candidates: rest.f64(),
+                    gmax: gnorm.f64(),
+                    n,
+                });
             }
-            candidates = k + 1 + rest.floor() as u32;
+            candidates = k + 1 + rest.f64().floor() as u32;
             *remainder = rest - rest.floor();
             *gmax = gnorm;
             c.gmax_raises += 1;
@@ -169,37 +178,38 @@ pub fn collide_layer(
 /// The inelastic collision of particles i and j with impact direction drawn
 /// from (u, u′); returns the kinetic energy lost.
 #[inline]
-fn collide_pair(v: &mut LayerVelocities<'_>, i: usize, j: usize, alpha: f64, u: f64, uprime: f64) -> f64 {
+fn collide_pair<R: Real>(v: &mut LayerVelocities<'_, R>, i: usize, j: usize, alpha: f64, u: f64, uprime: f64) -> f64 {
     let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
     let gnorm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-    let sigma = impact_direction(g, gnorm, u, uprime);
+    let sigma = impact_direction(g, gnorm, R::of(u), R::of(uprime));
     let gs = g[0] * sigma[0] + g[1] * sigma[1] + g[2] * sigma[2];
-    let d = 0.5 * (1.0 + alpha) * gs;
+    let d = R::of(0.5 * (1.0 + alpha)) * gs;
     v.vx[i] -= d * sigma[0];
     v.vy[i] -= d * sigma[1];
     v.vz[i] -= d * sigma[2];
     v.vx[j] += d * sigma[0];
     v.vy[j] += d * sigma[1];
     v.vz[j] += d * sigma[2];
-    0.25 * (1.0 - alpha * alpha) * gs * gs
+    0.25 * (1.0 - alpha * alpha) * gs.f64() * gs.f64()
 }
 
 /// Unit vector σ̂ with cos θ = √u (θ measured from ĝ) and azimuth φ = 2πu′:
 /// density ∝ ĝ·σ̂ on the hemisphere ĝ·σ̂ > 0.
 #[inline]
-pub fn impact_direction(g: [f64; 3], gnorm: f64, u: f64, uprime: f64) -> [f64; 3] {
+pub fn impact_direction<R: Real>(g: [R; 3], gnorm: R, u: R, uprime: R) -> [R; 3] {
     let gh = [g[0] / gnorm, g[1] / gnorm, g[2] / gnorm];
     let cos_t = u.sqrt();
-    let sin_t = (1.0 - u).sqrt();
-    let (sin_p, cos_p) = (TAU * uprime).sin_cos();
+    let sin_t = (R::ONE - u).sqrt();
+    let (sin_p, cos_p) = (R::of(TAU) * uprime).sin_cos();
     // Orthonormal e1, e2 ⊥ ĝ: e1 = (0, ĝz, −ĝy)/s with s = √(ĝy² + ĝz²), e2 = ĝ × e1.
     let s = (gh[1] * gh[1] + gh[2] * gh[2]).sqrt();
-    let (e1, e2) = if s > 1e-8 {
-        let e1 = [0.0, gh[2] / s, -gh[1] / s];
+    let (o, l) = (R::ZERO, R::ONE);
+    let (e1, e2) = if s > R::of(1e-8) {
+        let e1 = [o, gh[2] / s, -gh[1] / s];
         let e2 = [gh[1] * e1[2] - gh[2] * e1[1], gh[2] * e1[0] - gh[0] * e1[2], gh[0] * e1[1] - gh[1] * e1[0]];
         (e1, e2)
     } else {
-        ([0.0, 1.0, 0.0], [0.0, 0.0, 1.0])
+        ([o, l, o], [o, o, l])
     };
     let a = sin_t * cos_p;
     let b = sin_t * sin_p;
@@ -271,7 +281,7 @@ mod tests {
 
     #[test]
     fn impact_direction_along_x_axis() {
-        let s = impact_direction([2.0, 0.0, 0.0], 2.0, 1.0, 0.3);
+        let s = impact_direction([2.0f64, 0.0, 0.0], 2.0, 1.0, 0.3);
         assert!((s[0] - 1.0).abs() < 1e-15);
     }
 }

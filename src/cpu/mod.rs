@@ -18,12 +18,14 @@
 
 mod bin;
 mod collide;
+mod real;
 mod recentre;
 mod sample;
 mod stream;
 
 pub use bin::{bin, layer_of};
 pub use collide::{CollideParams, Diverged, LayerVelocities, collide, collide_layer, impact_direction};
+pub use real::Real;
 pub use recentre::recentre;
 pub use sample::sample;
 pub use stream::stream;
@@ -39,16 +41,17 @@ use std::time::Instant;
 /// Particle coordinates of one trajectory, structure of arrays. Only x is
 /// stored: the layers are normal to x (and x is unused in a homogeneous cell).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Particles {
-    pub x: Vec<f64>,
-    pub vx: Vec<f64>,
-    pub vy: Vec<f64>,
-    pub vz: Vec<f64>,
+#[serde(bound = "R: Real")]
+pub struct Particles<R: Real = f64> {
+    pub x: Vec<R>,
+    pub vx: Vec<R>,
+    pub vy: Vec<R>,
+    pub vz: Vec<R>,
 }
 
-impl Particles {
+impl<R: Real> Particles<R> {
     pub fn zeros(n: usize) -> Self {
-        Particles { x: vec![0.0; n], vx: vec![0.0; n], vy: vec![0.0; n], vz: vec![0.0; n] }
+        Particles { x: vec![R::ZERO; n], vx: vec![R::ZERO; n], vy: vec![R::ZERO; n], vz: vec![R::ZERO; n] }
     }
     pub fn len(&self) -> usize {
         self.vx.len()
@@ -56,32 +59,42 @@ impl Particles {
     pub fn is_empty(&self) -> bool {
         self.vx.is_empty()
     }
-    /// Σ w²/2.
+    /// Σ w²/2, accumulated in f64.
     pub fn kinetic_energy(&self) -> f64 {
         (0..self.len())
-            .map(|i| 0.5 * (self.vx[i] * self.vx[i] + self.vy[i] * self.vy[i] + self.vz[i] * self.vz[i]))
+            .map(|i| {
+                let (a, b, c) = (self.vx[i].f64(), self.vy[i].f64(), self.vz[i].f64());
+                0.5 * (a * a + b * b + c * c)
+            })
             .sum()
+    }
+    /// The same values in another precision (rounded when narrowing).
+    pub fn convert<S: Real>(&self) -> Particles<S> {
+        let c = |v: &Vec<R>| v.iter().map(|x| S::of(x.f64())).collect();
+        Particles { x: c(&self.x), vx: c(&self.vx), vy: c(&self.vy), vz: c(&self.vz) }
     }
 }
 
-/// The state of one trajectory.
+/// The state of one trajectory, in precision R (f64 for checkpoints and the
+/// GPU's uploads).
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Trajectory {
+#[serde(bound = "R: Real")]
+pub struct Trajectory<R: Real = f64> {
     pub index: u32,
-    pub particles: Particles,
+    pub particles: Particles<R>,
     /// Layer l holds particles offsets[l]..offsets[l+1].
     pub offsets: Vec<u32>,
     /// Running upper bound of |g| per layer.
-    pub gmax: Vec<f64>,
+    pub gmax: Vec<R>,
     /// Fractional NTC candidates carried to the next step, per layer.
-    pub remainder: Vec<f64>,
+    pub remainder: Vec<R>,
     /// Kinetic energy, tracked through the step (exact at each sample).
     pub energy: f64,
     /// Strang splitting: the second half flight of the last step is pending.
     pub pending_half: bool,
     pub counters: Counters,
     #[serde(skip)]
-    scratch: Particles,
+    scratch: Particles<R>,
     #[serde(skip)]
     counts: Vec<u32>,
     #[serde(skip)]
@@ -95,7 +108,7 @@ pub fn initial_gmax(temperature: f64) -> f64 {
     5.0 * (2.0 * 2.0 * temperature).sqrt()
 }
 
-impl Trajectory {
+impl Trajectory<f64> {
     /// Initial state: velocities from the scene's distribution at T0 with the
     /// centre-of-mass velocity removed, positions uniform on [0, L_x).
     pub fn new(s: &Setup, index: u32) -> Self {
@@ -152,13 +165,36 @@ impl Trajectory {
         t
     }
 
+}
+
+impl<R: Real> Trajectory<R> {
+    /// The same state in another precision (rounded when narrowing).
+    pub fn convert<S: Real>(&self) -> Trajectory<S> {
+        let mut t = Trajectory {
+            index: self.index,
+            particles: self.particles.convert(),
+            offsets: self.offsets.clone(),
+            gmax: self.gmax.iter().map(|g| S::of(g.f64())).collect(),
+            remainder: self.remainder.iter().map(|r| S::of(r.f64())).collect(),
+            energy: self.energy,
+            pending_half: self.pending_half,
+            counters: self.counters,
+            scratch: Particles::default(),
+            counts: Vec::new(),
+            layer: Vec::new(),
+            times: StageTimes::default(),
+        };
+        t.restore_scratch();
+        t
+    }
+
     /// A trajectory from plain state (e.g. read back from a GPU), at a sample time.
     pub fn from_parts(
         index: u32,
-        particles: Particles,
+        particles: Particles<R>,
         offsets: Vec<u32>,
-        gmax: Vec<f64>,
-        remainder: Vec<f64>,
+        gmax: Vec<R>,
+        remainder: Vec<R>,
         energy: f64,
     ) -> Self {
         let mut t = Trajectory {
@@ -212,7 +248,7 @@ impl Trajectory {
         self.flight(plan, s, tau);
         if plan.runs(Stage::Bin) {
             let t = Instant::now();
-            let inv_dx = 1.0 / s.layer_width;
+            let inv_dx = R::of(1.0 / s.layer_width);
             self.counters.multi_layer_crossings += bin(
                 &mut self.particles,
                 &mut self.scratch,
@@ -255,20 +291,22 @@ impl Trajectory {
     }
 }
 
-/// The CPU engine: all trajectories, advanced in parallel.
-pub struct CpuEngine {
+/// The CPU engine: all trajectories, advanced in parallel, in precision R.
+pub struct CpuEngine<R: Real = f64> {
     pub setup: Setup,
     pub plan: Plan,
-    pub trajectories: Vec<Trajectory>,
+    pub trajectories: Vec<Trajectory<R>>,
     pub step: u64,
     pool: rayon::ThreadPool,
 }
 
-impl CpuEngine {
+impl<R: Real> CpuEngine<R> {
+    /// The initial state is the f64 one (same seed, same numbers), rounded to R.
     pub fn new(setup: &Setup, plan: &Plan) -> anyhow::Result<Self> {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(setup.threads).build()?;
-        let trajectories =
-            pool.install(|| (0..setup.trajectories).into_par_iter().map(|i| Trajectory::new(setup, i)).collect());
+        let trajectories = pool.install(|| {
+            (0..setup.trajectories).into_par_iter().map(|i| Trajectory::new(setup, i).convert::<R>()).collect()
+        });
         Ok(CpuEngine { setup: setup.clone(), plan: plan.clone(), trajectories, step: 0, pool })
     }
 
@@ -278,9 +316,9 @@ impl CpuEngine {
     }
 }
 
-impl Engine for CpuEngine {
+impl<R: Real> Engine for CpuEngine<R> {
     fn name(&self) -> String {
-        "cpu".into()
+        if R::NAME == "f64" { "cpu".into() } else { format!("cpu ({})", R::NAME) }
     }
 
     fn step_count(&self) -> u64 {
@@ -305,7 +343,8 @@ impl Engine for CpuEngine {
         if let Some((j, t)) = out.iter().enumerate().find(|(_, t)| !t.energy.is_finite()) {
             let tr = &self.trajectories[j];
             let p = &tr.particles;
-            let bad = (0..p.len()).find(|&i| !(p.vx[i].is_finite() && p.vy[i].is_finite() && p.vz[i].is_finite()));
+            let bad = (0..p.len())
+                .find(|&i| !(p.vx[i].f64().is_finite() && p.vy[i].f64().is_finite() && p.vz[i].f64().is_finite()));
             let layer = bad.map(|i| tr.offsets.partition_point(|&o| o as usize <= i) - 1);
             anyhow::bail!(
                 "step {}, trajectory {j}, layer {}: the kinetic energy is {} (NaN or Inf); the run diverged: check time_step and alpha",
@@ -318,12 +357,11 @@ impl Engine for CpuEngine {
     }
 
     fn snapshot(&self) -> anyhow::Result<Vec<Trajectory>> {
-        Ok(self.trajectories.clone())
+        Ok(self.trajectories.iter().map(|t| t.convert::<f64>()).collect())
     }
 
-    fn restore(&mut self, step: u64, mut trajectories: Vec<Trajectory>) -> anyhow::Result<()> {
-        trajectories.iter_mut().for_each(|t| t.restore_scratch());
-        self.trajectories = trajectories;
+    fn restore(&mut self, step: u64, trajectories: Vec<Trajectory>) -> anyhow::Result<()> {
+        self.trajectories = trajectories.iter().map(|t| t.convert::<R>()).collect();
         self.step = step;
         Ok(())
     }

@@ -6,15 +6,16 @@
 //! momentum grows exponentially. The exact HCS has P = 0: subtract W = P/N from
 //! every velocity. The kinetic energy drops by |P|²/(2N).
 
-use super::Particles;
+use super::{Particles, Real};
 
 /// Removes the centre-of-mass velocity; returns the kinetic energy removed.
-pub fn recentre(p: &mut Particles) -> f64 {
+pub fn recentre<R: Real>(p: &mut Particles<R>) -> f64 {
     let n = p.vx.len() as f64;
     let mut removed = 0.0;
     for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
-        let w = v.iter().sum::<f64>() / n;
-        v.iter_mut().for_each(|x| *x -= w);
+        let w = v.iter().map(|x| x.f64()).sum::<f64>() / n;
+        let wr = R::of(w);
+        v.iter_mut().for_each(|x| *x -= wr);
         removed += 0.5 * n * w * w;
     }
     removed
@@ -26,7 +27,7 @@ mod tests {
 
     #[test]
     fn removes_momentum_and_reports_energy() {
-        let mut p = Particles { x: vec![0.0; 3], vx: vec![1.0, 2.0, 3.0], vy: vec![0.0; 3], vz: vec![-1.0, 0.0, 0.0] };
+        let mut p: Particles = Particles { x: vec![0.0; 3], vx: vec![1.0, 2.0, 3.0], vy: vec![0.0; 3], vz: vec![-1.0, 0.0, 0.0] };
         let e0: f64 = 0.5 * (1.0 + 4.0 + 9.0 + 1.0);
         let removed = recentre(&mut p);
         let e1: f64 = 0.5 * (p.vx.iter().map(|x| x * x).sum::<f64>() + p.vz.iter().map(|x| x * x).sum::<f64>());

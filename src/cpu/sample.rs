@@ -6,15 +6,15 @@
 //! - per layer: count, Σ w, Σ w²/2, when profiles or modes are sampled (the
 //!   layer assignment is that of the last binning).
 
-use super::Particles;
+use super::{Particles, Real};
 use crate::engine::{LayerSums, TrajSample};
 use crate::plan::SampleSpec;
 
-pub fn sample(p: &Particles, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
+pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
     let mut s = TrajSample::default();
     let n = p.vx.len();
     for i in 0..n {
-        let (a, b, c) = (p.vx[i], p.vy[i], p.vz[i]);
+        let (a, b, c) = (p.vx[i].f64(), p.vy[i].f64(), p.vz[i].f64());
         s.momentum[0] += a;
         s.momentum[1] += b;
         s.momentum[2] += c;
@@ -23,7 +23,7 @@ pub fn sample(p: &Particles, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
     if spec.moments {
         let w = s.momentum.map(|q| q / n as f64);
         for i in 0..n {
-            let (a, b, c) = (p.vx[i] - w[0], p.vy[i] - w[1], p.vz[i] - w[2]);
+            let (a, b, c) = (p.vx[i].f64() - w[0], p.vy[i].f64() - w[1], p.vz[i].f64() - w[2]);
             let c2 = a * a + b * b + c * c;
             s.c2 += c2;
             s.c4 += c2 * c2;
@@ -35,7 +35,7 @@ pub fn sample(p: &Particles, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
             .map(|l| {
                 let mut ls = LayerSums::default();
                 for i in offsets[l] as usize..offsets[l + 1] as usize {
-                    let (a, b, c) = (p.vx[i], p.vy[i], p.vz[i]);
+                    let (a, b, c) = (p.vx[i].f64(), p.vy[i].f64(), p.vz[i].f64());
                     ls.count += 1.0;
                     ls.momentum[0] += a;
                     ls.momentum[1] += b;

@@ -8,15 +8,16 @@
 //! followed by the periodic wrap x ∈ [0, L_x). In the cooling representation
 //! γ = 0 and x ← x + w τ. Only x is kept: the layers are normal to x.
 
-use super::Particles;
+use super::{Particles, Real};
 use crate::plan::Flight;
 
 /// Advances all particles of one trajectory by τ and returns the factor by
 /// which the kinetic energy was multiplied (e^{2γτ}).
-pub fn stream(p: &mut Particles, flight: Flight, tau: f64, gamma: f64, length: f64) -> f64 {
-    let growth = (gamma * tau).exp();
+pub fn stream<R: Real>(p: &mut Particles<R>, flight: Flight, tau: f64, gamma: f64, length: f64) -> f64 {
+    let growth64 = (gamma * tau).exp();
     // (e^{γτ} − 1)/γ, → τ as γ → 0 (expm1 keeps it accurate for small γτ).
-    let drift = if gamma > 0.0 { (gamma * tau).exp_m1() / gamma } else { tau };
+    let drift = R::of(if gamma > 0.0 { (gamma * tau).exp_m1() / gamma } else { tau });
+    let (growth, length) = (R::of(growth64), R::of(length));
     match flight {
         Flight::GrowOnly => {
             for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
@@ -33,20 +34,20 @@ pub fn stream(p: &mut Particles, flight: Flight, tau: f64, gamma: f64, length: f
     }
     match flight {
         Flight::MoveOnly => 1.0,
-        _ => growth * growth,
+        _ => growth.f64() * growth.f64(),
     }
 }
 
 #[inline]
-fn move_x(x: &mut [f64], vx: &[f64], drift: f64, length: f64) {
+fn move_x<R: Real>(x: &mut [R], vx: &[R], drift: R, length: R) {
     for (x, &w) in x.iter_mut().zip(vx) {
         let mut y = *x + w * drift;
-        // Periodic wrap; the loop form is exact for any displacement and
-        // costs one compare in the usual case |w drift| < L.
-        if !(0.0..length).contains(&y) {
-            y = y.rem_euclid(length);
-            if y >= length {
-                y = 0.0;
+        // Periodic wrap, exact for any displacement, one compare in the usual
+        // case |w drift| < L (the same formula as shaders/stream.wgsl).
+        if y < R::ZERO || y >= length {
+            y = y - (y / length).floor() * length;
+            if y >= length || y < R::ZERO {
+                y = R::ZERO;
             }
         }
         *x = y;
@@ -72,7 +73,7 @@ mod tests {
 
     #[test]
     fn wrap_handles_many_periods() {
-        let mut p = Particles { x: vec![0.1], vx: vec![-23.0], vy: vec![0.0], vz: vec![0.0] };
+        let mut p: Particles = Particles { x: vec![0.1], vx: vec![-23.0], vy: vec![0.0], vz: vec![0.0] };
         stream(&mut p, Flight::MoveOnly, 1.0, 0.0, 1.0);
         assert!((p.x[0] - 0.1).abs() < 1e-12 && (0.0..1.0).contains(&p.x[0]));
     }
