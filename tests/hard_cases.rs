@@ -218,3 +218,43 @@ moments = false
         );
     }
 }
+
+/// f32 particle arithmetic (the GPU's precision) against the f64 reference
+/// over 10⁵ steps: the same steady state within error bars, stationary (the
+/// energy, accumulated in f64 from f32 velocities, does not drift), and
+/// momentum at f32 round-off.
+#[test]
+fn f32_and_f64_agree_over_a_long_run() {
+    let text = |precision: &str| {
+        format!(
+            "version = 1
+[system]
+alpha = 0.8
+[geometry]
+kind = \"layers\"
+length = 1.0
+particles_per_cell = 20
+[dynamics]
+precision = \"{precision}\"
+[run]
+trajectories = 8
+seed = 12
+equilibrate = {{ steps = 2000 }}
+sample = {{ steps = 100000 }}
+[observe]
+every = 100
+"
+        )
+    };
+    let a = run(setup(&text("f64")));
+    let b = run(setup(&text("f32")));
+    assert_eq!(b.backend, "cpu (f32)");
+    for name in ["temperature", "a2", "zeta_star", "collision_frequency"] {
+        let (x, y) = (a.results.observables[name], b.results.observables[name]);
+        let z = (x.mean - y.mean).abs() / (x.stderr.powi(2) + y.stderr.powi(2)).sqrt();
+        eprintln!("{name}: f64 {x}, f32 {y} ({z:.1} sigma)");
+        assert!(z < 3.5, "{name}: f64 {x} vs f32 {y}");
+    }
+    assert!(b.results.stationarity.as_ref().unwrap().stationary, "{:?}", b.results.stationarity);
+    assert!(b.results.max_momentum < 1e-5, "f32 |P|/(N v_T) = {:e}", b.results.max_momentum);
+}

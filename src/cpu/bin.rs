@@ -77,7 +77,8 @@ mod tests {
     fn counting_sort_is_stable_and_counts_jumps() {
         // 4 layers of width 1; all particles start binned in layer 0.
         let x = vec![3.5, 0.2, 2.1, 0.9, 3.9, 1.5];
-        let mut p: Particles = Particles { vx: (0..6).map(|i| i as f64).collect(), vy: vec![0.0; 6], vz: vec![0.0; 6], x };
+        let mut p: Particles =
+            Particles { vx: (0..6).map(|i| i as f64).collect(), vy: vec![0.0; 6], vz: vec![0.0; 6], x };
         let mut s = Particles::zeros(6);
         let mut off = vec![0, 6, 6, 6, 6];
         let mut cnt = vec![0; 4];

@@ -164,7 +164,6 @@ impl Trajectory<f64> {
         }
         t
     }
-
 }
 
 impl<R: Real> Trajectory<R> {
