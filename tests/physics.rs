@@ -216,6 +216,32 @@ modes = 2
     assert_ne!(a, final_state(2, 10));
 }
 
+/// A lone trajectory spreads its layers over the threads: same result.
+#[test]
+fn lone_trajectory_is_thread_independent() {
+    let text = "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"layers\"
+length = 2.0
+particles_per_cell = 50
+[run]
+trajectories = 1
+equilibrate = { steps = 50 }
+sample = { steps = 300 }
+[observe]
+modes = 1
+";
+    let with = |threads: usize| {
+        let mut s = scene(text);
+        s.run.threads = threads;
+        let mut sim = Simulation::new(&s, Backend::Cpu).unwrap();
+        serde_json::to_string(&sim.run(&RunOptions::default()).unwrap().results).unwrap()
+    };
+    assert_eq!(with(1), with(2));
+}
+
 /// `granwgpu theory` prints the theory column of Table 1.
 #[test]
 fn theory_command_reproduces_table1() {
