@@ -179,7 +179,7 @@ impl Simulation {
             self.observer.record(0, Phase::Equilibrate, &samples);
         }
         let collisions_before = self.observer.total_collisions();
-        let every = self.setup.checkpoint_seconds;
+        let checkpoint_every = self.setup.checkpoint_seconds;
         let mut last_checkpoint = Instant::now();
         let mut checkpoints = 0;
         let mut interrupted = false;
@@ -230,9 +230,9 @@ impl Simulation {
                 }
             }
             if let Some((dir, scene)) = &opts.checkpoint
-                && every > 0.0
+                && checkpoint_every > 0.0
                 && step < total
-                && last_checkpoint.elapsed().as_secs_f64() >= every
+                && last_checkpoint.elapsed().as_secs_f64() >= checkpoint_every
             {
                 self.write_checkpoint(dir, scene)?;
                 checkpoints += 1;
