@@ -86,7 +86,8 @@ moments = false
 }
 
 /// N̄_c = 2 (many empty layers) and N̄_c = 1000: the collision frequency
-/// stays at 2√(2π)(1 − a2/16)(N − 1)/N within 1 %.
+/// stays at 2√(2π)(1 − a2/16)(N − 1)/N within 0.5 % (the foundation's
+/// tolerance; the measured errors are 0.14 % and 0.005 %).
 #[test]
 fn extreme_layer_occupancies() {
     for (nbar, length, traj) in [(2, 4.0, 16), (1000, 0.4, 2)] {
@@ -109,7 +110,7 @@ sample = {{ time = 60.0 }}
         let nu = o.results.observables["collision_frequency"];
         let th = theory::collision_frequency(0.9) * (n - 1.0) / n;
         eprintln!("N_c = {nbar}: nu* = {nu} (theory {th:.4})");
-        assert!((nu.mean / th - 1.0).abs() < 0.01, "N_c = {nbar}: nu* = {nu} vs {th}");
+        assert!((nu.mean / th - 1.0).abs() < 0.005, "N_c = {nbar}: nu* = {nu} vs {th}");
         assert!(o.results.observables["temperature"].mean.is_finite());
     }
 }
