@@ -265,11 +265,12 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
 
 /// One line per result, then the per-stage split.
 pub fn human(r: &BenchResult) -> String {
+    let threads = if r.threads > 0 { format!(" ({} thread(s))", r.threads) } else { String::new() };
     let mut s = format!(
-        "{:12} {} ({} thread(s)): N = {} x {} trajectories, {:.3e} particle-steps/s, {:.3e} collisions/s (median of {} x {} steps)\n",
+        "{:12} {}{}: N = {} x {} trajectories, {:.3e} particle-steps/s, {:.3e} collisions/s (median of {} x {} steps)\n",
         r.workload,
         r.backend,
-        r.threads,
+        threads,
         r.particles,
         r.trajectories,
         r.particle_steps_per_second,
