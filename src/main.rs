@@ -134,6 +134,9 @@ enum Command {
         /// No progress bars.
         #[arg(long)]
         quiet: bool,
+        /// Print the estimated cost and stop.
+        #[arg(long)]
+        estimate_only: bool,
     },
 }
 
@@ -147,7 +150,18 @@ fn main() {
 fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Theory { alpha, json } => theory(alpha, json),
-        Command::Reproduce { preset, alpha, backend, adapter, out, trajectories, sizes, seed, quiet } => {
+        Command::Reproduce {
+            preset,
+            alpha,
+            backend,
+            adapter,
+            out,
+            trajectories,
+            sizes,
+            seed,
+            quiet,
+            estimate_only,
+        } => {
             let mut spec = SweepSpec::preset(preset);
             if !alpha.is_empty() {
                 spec.alphas = alpha;
@@ -162,7 +176,7 @@ fn real_main() -> anyhow::Result<()> {
                 spec.seed = s;
             }
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/reproduce-{preset:?}").to_lowercase()));
-            reproduce(spec, backend, adapter, out, quiet)
+            reproduce(spec, backend, adapter, out, quiet, estimate_only)
         }
         Command::Bench { backend, adapter, workload, threads, trajectories, size, steps, repeats, json } => {
             let list = if workload.is_empty() { granwgpu::bench::Workload::ALL.to_vec() } else { workload };
@@ -381,6 +395,7 @@ fn reproduce(
     adapter: Option<String>,
     out: PathBuf,
     quiet: bool,
+    estimate_only: bool,
 ) -> anyhow::Result<()> {
     for a in &spec.alphas {
         if !(*a > 0.0 && *a < 1.0) {
@@ -405,6 +420,9 @@ fn reproduce(
         "estimated cost: {ps:.2e} particle-steps ({coll:.2e} collisions), about {:.1} min at the measured {rate:.2e} particle-steps/s on {backend:?}",
         ps / rate / 60.0
     );
+    if estimate_only {
+        return Ok(());
+    }
     let t = std::time::Instant::now();
     let results = granwgpu::reproduce::reproduce(&spec, &opts)?;
     print!("{}", granwgpu::reproduce::table_markdown(&results));

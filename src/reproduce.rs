@@ -72,6 +72,10 @@ pub struct SweepSpec {
     /// Sampling: max(sample_floor, sample_tau τ_E) time units.
     pub sample_tau: f64,
     pub sample_floor: f64,
+    /// Upper bounds of equilibration and sampling (time units); the paper
+    /// stops at about 2000 collisions per particle each (≈ 400).
+    pub eq_cap: f64,
+    pub sample_cap: f64,
     /// Homogeneous references: equilibration and sampling time.
     pub ref_equilibrate: f64,
     pub ref_sample: f64,
@@ -92,6 +96,8 @@ impl SweepSpec {
                 eq_floor: 10.0,
                 sample_tau: 8.0,
                 sample_floor: 100.0,
+                eq_cap: f64::MAX,
+                sample_cap: f64::MAX,
                 ref_equilibrate: 10.0,
                 ref_sample: 400.0,
             },
@@ -107,6 +113,8 @@ impl SweepSpec {
                 eq_floor: 20.0,
                 sample_tau: 10.0,
                 sample_floor: 100.0,
+                eq_cap: f64::MAX,
+                sample_cap: f64::MAX,
                 ref_equilibrate: 20.0,
                 ref_sample: 400.0,
             },
@@ -120,12 +128,14 @@ impl SweepSpec {
                 time_step: 0.01,
                 trajectories: 1000,
                 seed: 1,
-                eq_tau: 5.0,
+                eq_tau: 4.0,
                 eq_floor: 20.0,
                 sample_tau: 10.0,
-                sample_floor: 200.0,
+                sample_floor: 100.0,
+                eq_cap: 400.0,
+                sample_cap: 400.0,
                 ref_equilibrate: 20.0,
-                ref_sample: 2000.0,
+                ref_sample: 400.0,
             },
         }
     }
@@ -144,9 +154,13 @@ impl SweepSpec {
             None => 1.0 / theory::lambda_perp(alpha, std::f64::consts::TAU / (r * lc)).max(1e-3),
         };
         if r >= 1.0 {
-            return (self.eq_floor, (self.sample_tau * tau).clamp(self.sample_floor, 20.0 * self.sample_floor));
+            let sample = (self.sample_tau * tau).clamp(self.sample_floor, 20.0 * self.sample_floor);
+            return (self.eq_floor, sample.min(self.sample_cap.max(self.sample_floor)));
         }
-        ((self.eq_tau * tau).max(self.eq_floor), (self.sample_tau * tau).max(self.sample_floor))
+        (
+            (self.eq_tau * tau).max(self.eq_floor).min(self.eq_cap),
+            (self.sample_tau * tau).max(self.sample_floor).min(self.sample_cap),
+        )
     }
 
     fn scene(&self, alpha: f64, r: f64, homogeneous_n: Option<u64>) -> Scene {
