@@ -55,11 +55,16 @@ fn f32_round(p: &mut Particles) {
 
 /// CPU trajectories in an f32-representable state, and a GPU engine loaded with them.
 fn twins(s: &Setup, a: wgpu::Adapter) -> (Vec<Trajectory>, GpuEngine) {
+    twins_with_gmax(s, a, None)
+}
+
+/// The same, with every layer's g_max set to `gmax` if given.
+fn twins_with_gmax(s: &Setup, a: wgpu::Adapter, gmax: Option<f64>) -> (Vec<Trajectory>, GpuEngine) {
     let plan = Plan::new(s);
     let mut trajs: Vec<Trajectory> = (0..s.trajectories).map(|i| Trajectory::new(s, i)).collect();
     for t in &mut trajs {
         f32_round(&mut t.particles);
-        t.gmax.iter_mut().for_each(|g| *g = *g as f32 as f64);
+        t.gmax.iter_mut().for_each(|g| *g = gmax.unwrap_or(*g) as f32 as f64);
     }
     let mut g = GpuEngine::new(s, &plan, a).unwrap();
     g.load(&trajs).unwrap();
@@ -131,19 +136,18 @@ fn bin_matches_cpu_exactly() {
     }
 }
 
-#[test]
-fn collide_matches_cpu() {
-    let Some(a) = adapter() else { return };
+/// One collide stage on both engines from the same snapshot; the CPU runs
+/// layer by layer so that every layer's tallies can be compared. Returns the
+/// collisions and g_max raises counted.
+fn collide_parity(a: wgpu::Adapter, gmax: Option<f64>, step: u64) -> (u64, u64) {
     let s = setup(LAYERED);
-    let (mut trajs, mut g) = twins(&s, a);
-    let step = 7;
+    let (mut trajs, mut g) = twins_with_gmax(&s, a, gmax);
     g.run_stage(Stage::Collide, step, 0.0).unwrap();
     let st = g.state().unwrap();
-    let mut total = 0u64;
+    let (mut total, mut raises) = (0u64, 0u64);
     for (k, t) in trajs.iter_mut().enumerate() {
         let prm = CollideParams::new(s.seed, step as u32, k as u32, s.alpha, s.time_step, s.mean_per_cell);
         let p = &mut t.particles;
-        // Per-layer collision counts must match: run the CPU layer by layer.
         for l in 0..s.layers as usize {
             let (lo, hi) = (t.offsets[l] as usize, t.offsets[l + 1] as usize);
             let mut c = granwgpu::engine::Counters::default();
@@ -151,13 +155,30 @@ fn collide_matches_cpu() {
             cpu::collide_layer(layer, l as u32, &mut t.gmax[l], &mut t.remainder[l], &prm, &mut c).unwrap();
             assert_eq!(c.collisions, st.collisions[k][l] as u64, "collisions in trajectory {k}, layer {l}");
             assert!((c.loss - st.loss[k][l] as f64).abs() < 1e-5, "loss in trajectory {k}, layer {l}");
-            assert!((t.remainder[l] - st.remainder[k][l] as f64).abs() < 1e-4);
-            assert!((t.gmax[l] - st.gmax[k][l] as f64).abs() < 1e-5);
+            assert!((t.remainder[l] - st.remainder[k][l] as f64).abs() < 1e-4, "remainder, {k}, {l}");
+            assert!((t.gmax[l] - st.gmax[k][l] as f64).abs() < 1e-5, "g_max, {k}, {l}");
             total += c.collisions;
+            raises += c.gmax_raises;
         }
         assert_velocities_close(p, &st.particles[k], 1e-5, "collide");
     }
+    (total, raises)
+}
+
+#[test]
+fn collide_matches_cpu() {
+    let Some(a) = adapter() else { return };
+    let (total, _) = collide_parity(a, None, 7);
     assert!(total > 20, "too few collisions ({total}) for the comparison to mean anything");
+}
+
+/// A g_max far too low: raises, owed collisions and the rescaled candidate
+/// count match the CPU exactly in count.
+#[test]
+fn collide_with_gmax_raises_matches_cpu() {
+    let Some(a) = adapter() else { return };
+    let (_, raises) = collide_parity(a, Some(1.2), 3);
+    assert!(raises > 10, "too few g_max raises ({raises}) to test them");
 }
 
 #[test]
@@ -307,40 +328,6 @@ fn backend_selection_errors_and_fallback() {
         assert_eq!(sim.notes.len(), 1);
         assert!(sim.notes[0].contains("running on the CPU"), "{:?}", sim.notes);
     }
-}
-
-/// The collide kernel with a g_max far too low: raises, owed collisions and
-/// the rescaled candidate count match the CPU exactly in count.
-#[test]
-fn collide_with_gmax_raises_matches_cpu() {
-    let Some(a) = adapter() else { return };
-    let s = setup(LAYERED);
-    let plan = Plan::new(&s);
-    let mut trajs: Vec<Trajectory> = (0..s.trajectories).map(|i| Trajectory::new(&s, i)).collect();
-    for t in &mut trajs {
-        f32_round(&mut t.particles);
-        t.gmax.iter_mut().for_each(|g| *g = 1.2);
-    }
-    let mut g = GpuEngine::new(&s, &plan, a).unwrap();
-    g.load(&trajs).unwrap();
-    g.run_stage(Stage::Collide, 3, 0.0).unwrap();
-    let st = g.state().unwrap();
-    let mut raises = 0;
-    for (k, t) in trajs.iter_mut().enumerate() {
-        let prm = CollideParams::new(s.seed, 3, k as u32, s.alpha, s.time_step, s.mean_per_cell);
-        let p = &mut t.particles;
-        let mut c = granwgpu::engine::Counters::default();
-        for l in 0..s.layers as usize {
-            let (lo, hi) = (t.offsets[l] as usize, t.offsets[l + 1] as usize);
-            let before = c.collisions;
-            let layer = cpu::LayerVelocities { vx: &mut p.vx[lo..hi], vy: &mut p.vy[lo..hi], vz: &mut p.vz[lo..hi] };
-            cpu::collide_layer(layer, l as u32, &mut t.gmax[l], &mut t.remainder[l], &prm, &mut c).unwrap();
-            assert_eq!(c.collisions - before, st.collisions[k][l] as u64, "trajectory {k}, layer {l}");
-        }
-        raises += c.gmax_raises;
-        assert_velocities_close(p, &st.particles[k], 1e-4, "collide with raises");
-    }
-    assert!(raises > 10, "too few g_max raises ({raises}) to test them");
 }
 
 /// Same seed, same GPU run (the kernels are deterministic).
