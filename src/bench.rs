@@ -9,8 +9,7 @@
 
 use crate::plan::{Plan, Stage};
 use crate::scene::{
-    Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Representation, Run, Scene, Setup,
-    Splitting, System,
+    Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Run, Scene, Setup, System,
 };
 use crate::simulation::{Backend, make_engine};
 use crate::theory;
@@ -105,22 +104,14 @@ impl Workload {
             description: None,
             system: System { alpha, initial_temperature: 0.5, initial_distribution: InitialDistribution::Maxwellian },
             geometry,
-            dynamics: Dynamics {
-                representation: Representation::Steady,
-                time_step: dt,
-                splitting: Splitting::Strang,
-                zeta0: None,
-                recentre_every: 10,
-                precision: crate::scene::Precision::F64,
-            },
+            dynamics: Dynamics { time_step: dt, ..Dynamics::default() },
             run: Run {
                 trajectories: trajectories.unwrap_or(traj),
-                seed: 1,
                 threads,
                 checkpoint_seconds: 0.0,
                 equilibrate: Duration { steps: Some(0), ..Duration::default() },
                 sample: Duration { steps: Some(1), ..Duration::default() },
-                target: None,
+                ..Run::default()
             },
             observe: Observe { moments: false, ..Observe::default() },
         }

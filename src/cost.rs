@@ -52,10 +52,15 @@ fn theory_values(scene: &Scene, extra: &[String]) -> anyhow::Result<BTreeMap<Str
     Ok(m)
 }
 
-fn run_one(scene: &Scene, sets: &[String], backend: Backend) -> anyhow::Result<(crate::simulation::Outcome, f64)> {
+fn run_one(
+    scene: &Scene,
+    sets: &[String],
+    backend: Backend,
+    adapter: Option<&str>,
+) -> anyhow::Result<(crate::simulation::Outcome, f64)> {
     let s = Scene::parse(&toml::to_string(scene)?, Path::new("cost"), sets)?.resolve()?;
     let ps = s.particles as f64 * s.trajectories as f64;
-    let mut sim = Simulation::from_setup(s, backend)?;
+    let mut sim = Simulation::with_adapter(s, backend, adapter)?;
     let o = sim.run(&RunOptions::default())?;
     let steps = o.steps_done as f64;
     Ok((o, ps * steps))
@@ -67,12 +72,13 @@ pub fn sweep(
     vary: &[(String, Vec<String>)],
     reference: &Reference,
     backend: Backend,
+    adapter: Option<&str>,
 ) -> anyhow::Result<Vec<CostRow>> {
     let reference_obs = match reference {
         Reference::Theory => None,
         Reference::Run(sets) => {
             eprintln!("reference run with {}", sets.join(" "));
-            Some(run_one(scene, sets, backend)?.0.results.observables)
+            Some(run_one(scene, sets, backend, adapter)?.0.results.observables)
         }
     };
     let mut rows = Vec::new();
@@ -80,7 +86,7 @@ pub fn sweep(
         for v in values {
             let set = format!("{key}={v}");
             eprintln!("{set}");
-            let (o, ps) = match run_one(scene, std::slice::from_ref(&set), backend) {
+            let (o, ps) = match run_one(scene, std::slice::from_ref(&set), backend, adapter) {
                 Ok(x) => x,
                 Err(e) => {
                     eprintln!("  skipped: {e:#}");

@@ -16,6 +16,16 @@ struct Cli {
     command: Command,
 }
 
+/// Which engine runs the work.
+#[derive(clap::Args)]
+struct EngineArgs {
+    #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+    backend: Backend,
+    /// Pick the GPU adapter whose name contains this (see `granwgpu devices`).
+    #[arg(long)]
+    adapter: Option<String>,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// First-Sonine theory: a2, ζ*, η*, L_c, k_c, A_ε, A_σ (SPEC §5).
@@ -35,11 +45,8 @@ enum Command {
         /// Continue the run whose checkpoint is in DIR (its --out), writing the results there.
         #[arg(long, value_name = "DIR")]
         resume: Option<PathBuf>,
-        #[arg(long, value_enum, default_value_t = Backend::Cpu)]
-        backend: Backend,
-        /// Pick the GPU adapter whose name contains this (see `granwgpu devices`).
-        #[arg(long)]
-        adapter: Option<String>,
+        #[command(flatten)]
+        engine: EngineArgs,
         /// Output folder; default: out/<scene name>.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -76,18 +83,16 @@ enum Command {
         /// Override scene fields of every run.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        #[arg(long, value_enum, default_value_t = Backend::Cpu)]
-        backend: Backend,
+        #[command(flatten)]
+        engine: EngineArgs,
         /// Output folder; default: out/cost-<scene name>.
         #[arg(long)]
         out: Option<PathBuf>,
     },
     /// Throughput of the standard workloads: particle-steps/s, collisions/s, time per stage.
     Bench {
-        #[arg(long, value_enum, default_value_t = Backend::Cpu)]
-        backend: Backend,
-        #[arg(long)]
-        adapter: Option<String>,
+        #[command(flatten)]
+        engine: EngineArgs,
         /// Workload(s); default: all.
         #[arg(long, value_enum)]
         workload: Vec<granwgpu::bench::Workload>,
@@ -116,10 +121,8 @@ enum Command {
         /// Restitution coefficient(s); default: the preset's.
         #[arg(long = "alpha")]
         alpha: Vec<f64>,
-        #[arg(long, value_enum, default_value_t = Backend::Cpu)]
-        backend: Backend,
-        #[arg(long)]
-        adapter: Option<String>,
+        #[command(flatten)]
+        engine: EngineArgs,
         /// Output folder; default: out/reproduce-<preset>. Finished sizes there are reused.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -150,18 +153,7 @@ fn main() {
 fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Theory { alpha, json } => theory(alpha, json),
-        Command::Reproduce {
-            preset,
-            alpha,
-            backend,
-            adapter,
-            out,
-            trajectories,
-            sizes,
-            seed,
-            quiet,
-            estimate_only,
-        } => {
+        Command::Reproduce { preset, alpha, engine, out, trajectories, sizes, seed, quiet, estimate_only } => {
             let mut spec = SweepSpec::preset(preset);
             if !alpha.is_empty() {
                 spec.alphas = alpha;
@@ -176,13 +168,14 @@ fn real_main() -> anyhow::Result<()> {
                 spec.seed = s;
             }
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/reproduce-{preset:?}").to_lowercase()));
-            reproduce(spec, backend, adapter, out, quiet, estimate_only)
+            reproduce(spec, engine, out, quiet, estimate_only)
         }
-        Command::Bench { backend, adapter, workload, threads, trajectories, size, steps, repeats, json } => {
+        Command::Bench { engine, workload, threads, trajectories, size, steps, repeats, json } => {
             let list = if workload.is_empty() { granwgpu::bench::Workload::ALL.to_vec() } else { workload };
             if repeats == 0 {
                 anyhow::bail!("--repeats 0: at least one repetition is needed");
             }
+            let EngineArgs { backend, adapter } = engine;
             let opts = granwgpu::bench::BenchOptions { backend, adapter, threads, trajectories, size, steps, repeats };
             let mut all = Vec::new();
             for w in list {
@@ -197,7 +190,7 @@ fn real_main() -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Cost { scene, vary, reference, reference_set, observable, set, backend, out } => {
+        Command::Cost { scene, vary, reference, reference_set, observable, set, engine, out } => {
             let sc = Scene::load(&scene, &set)?;
             sc.resolve()?;
             let mut knobs = Vec::new();
@@ -222,7 +215,7 @@ fn real_main() -> anyhow::Result<()> {
             let out = out.unwrap_or_else(|| {
                 PathBuf::from("out").join(format!("cost-{}", sc.name.clone().unwrap_or_else(|| "scene".into())))
             });
-            let rows = granwgpu::cost::sweep(&sc, &knobs, &reference, backend)?;
+            let rows = granwgpu::cost::sweep(&sc, &knobs, &reference, engine.backend, engine.adapter.as_deref())?;
             granwgpu::cost::write(&out, &rows, &observable)?;
             print!("{}", granwgpu::cost::human(&rows, &observable));
             println!("wrote {}", out.join("cost.csv").display());
@@ -240,7 +233,7 @@ fn real_main() -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Run { scene, resume, backend, adapter, out, mut set, seed, threads, quiet } => {
+        Command::Run { scene, resume, engine, out, mut set, seed, threads, quiet } => {
             if let Some(s) = seed {
                 set.push(format!("run.seed={s}"));
             }
@@ -259,7 +252,7 @@ fn real_main() -> anyhow::Result<()> {
                 (Some(path), None) => Start::Scene(path, set, out),
                 (None, None) => unreachable!("clap requires SCENE or --resume"),
             };
-            run(start, backend, adapter, quiet)
+            run(start, engine, quiet)
         }
     }
 }
@@ -328,7 +321,8 @@ fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run(start: Start, backend: Backend, adapter: Option<String>, quiet: bool) -> anyhow::Result<()> {
+fn run(start: Start, engine: EngineArgs, quiet: bool) -> anyhow::Result<()> {
+    let EngineArgs { backend, adapter } = engine;
     let (scene, mut sim, out) = match start {
         Start::Scene(path, set, out) => {
             let scene = Scene::load(&path, &set)?;
@@ -391,12 +385,12 @@ fn interrupt_flag() -> anyhow::Result<Arc<AtomicBool>> {
 
 fn reproduce(
     spec: SweepSpec,
-    backend: Backend,
-    adapter: Option<String>,
+    engine: EngineArgs,
     out: PathBuf,
     quiet: bool,
     estimate_only: bool,
 ) -> anyhow::Result<()> {
+    let EngineArgs { backend, adapter } = engine;
     for a in &spec.alphas {
         if !(*a > 0.0 && *a < 1.0) {
             anyhow::bail!("--alpha {a}: the clustering instability needs 0 < alpha < 1");

@@ -21,8 +21,7 @@ use crate::fit::{self, EnergyFit, FluctuationFit, Point};
 use crate::plot::{self, Figure};
 use crate::report::write_atomic;
 use crate::scene::{
-    Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Representation, Run, Scene, Setup,
-    Splitting, System,
+    Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Run, Scene, Setup, System,
 };
 use crate::simulation::{Backend, RunOptions, Simulation};
 use crate::stats::Estimate;
@@ -192,24 +191,17 @@ impl SweepSpec {
             description: None,
             system: System { alpha, initial_temperature: 0.5, initial_distribution: InitialDistribution::Maxwellian },
             geometry,
-            dynamics: Dynamics {
-                representation: Representation::Steady,
-                time_step: self.time_step,
-                splitting: Splitting::Strang,
-                zeta0: None,
-                recentre_every: 10,
-                precision: crate::scene::Precision::F64,
-            },
+            // The steady representation, Strang splitting, recentre every 10, f64.
+            dynamics: Dynamics { time_step: self.time_step, ..Dynamics::default() },
             run: Run {
                 trajectories: self.trajectories,
                 // Different seeds for the reference: independent noise.
                 seed: self.seed + if homogeneous_n.is_some() { 1_000_003 } else { 0 },
-                threads: 0,
                 // Each size is saved when done; a sweep resumes per size.
                 checkpoint_seconds: 0.0,
                 equilibrate: Duration { time: Some(eq), ..Duration::default() },
                 sample: Duration { time: Some(sample), ..Duration::default() },
-                target: None,
+                ..Run::default()
             },
             observe: Observe {
                 every: 10,
