@@ -21,6 +21,7 @@
 //!   (2/3)(⟨K_l⟩ − |⟨P_l⟩|²/2⟨n_l⟩)/⟨n_l⟩ from time-averaged sums.
 
 use crate::engine::{Counters, TrajSample};
+use crate::fit::Line;
 use crate::scene::{Representation, Setup};
 use crate::stats::{self, Estimate};
 use crate::theory;
@@ -572,7 +573,7 @@ impl Observer {
             .map(|v| {
                 let x: Vec<f64> = v.iter().map(|p| p.0).collect();
                 let y: Vec<f64> = v.iter().map(|p| p.1.powf(-0.5)).collect();
-                stats::linear_fit(&x, &y).1
+                Line::fit(&x, &y, &vec![1.0; x.len()]).map_or(f64::NAN, |l| l.b)
             })
             .collect();
         if slopes.is_empty() {
@@ -591,7 +592,7 @@ impl Observer {
         let t: Vec<f64> = (0..len).map(|i| self.series[0][i].0).collect();
         let mean_t: Vec<f64> = (0..len).map(|i| self.series.iter().map(|v| v[i].1).sum::<f64>() / nt).collect();
         let y: Vec<f64> = mean_t.iter().map(|v| v.powf(-0.5)).collect();
-        let (a, b, _, _) = stats::linear_fit(&t, &y);
+        let Line { a, b, .. } = Line::fit(&t, &y, &vec![1.0; t.len()])?;
         let dev = t
             .iter()
             .zip(&mean_t)

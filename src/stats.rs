@@ -105,23 +105,6 @@ pub fn integrated_autocorrelation(series: &[&[f64]]) -> Option<f64> {
     None
 }
 
-/// Ordinary least squares y = a + b x; returns (a, b, stderr a, stderr b)
-/// with the residual scatter as the error model.
-pub fn linear_fit(x: &[f64], y: &[f64]) -> (f64, f64, f64, f64) {
-    let n = x.len() as f64;
-    let mx = x.iter().sum::<f64>() / n;
-    let my = y.iter().sum::<f64>() / n;
-    let sxx: f64 = x.iter().map(|v| (v - mx).powi(2)).sum();
-    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let b = sxy / sxx;
-    let a = my - b * mx;
-    let rss: f64 = x.iter().zip(y).map(|(u, v)| (v - a - b * u).powi(2)).sum();
-    let s2 = rss / (n - 2.0).max(1.0);
-    let sb = (s2 / sxx).sqrt();
-    let sa = (s2 * (1.0 / n + mx * mx / sxx)).sqrt();
-    (a, b, sa, sb)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -159,13 +142,5 @@ mod tests {
         let refs: Vec<&[f64]> = series.iter().map(|s| s.as_slice()).collect();
         let tau = integrated_autocorrelation(&refs).unwrap();
         assert!((tau - 9.0).abs() < 1.0, "tau = {tau}");
-    }
-
-    #[test]
-    fn exact_line() {
-        let x = [0.0, 1.0, 2.0, 3.0];
-        let y = [1.0, 3.0, 5.0, 7.0];
-        let (a, b, sa, sb) = linear_fit(&x, &y);
-        assert!((a - 1.0).abs() < 1e-12 && (b - 2.0).abs() < 1e-12 && sa < 1e-12 && sb < 1e-12);
     }
 }
