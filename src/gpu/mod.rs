@@ -571,16 +571,39 @@ impl GpuEngine {
     }
 
     fn read<T: bytemuck::Pod>(&self, src: &wgpu::Buffer, bytes: u64) -> anyhow::Result<Vec<T>> {
+        let mut v = self.read_many(&[(src, bytes)])?;
+        Ok(bytemuck::cast_slice(&v.pop().unwrap()).to_vec())
+    }
+
+    /// Copies several buffers into one staging buffer and maps it once (one
+    /// synchronisation for all of them); returns their contents in order as
+    /// 32-bit words (every buffer here holds 4-byte values).
+    fn read_many(&self, srcs: &[(&wgpu::Buffer, u64)]) -> anyhow::Result<Vec<Vec<u32>>> {
+        // Copy offsets must be multiples of 4; every size here is.
+        let total: u64 = srcs.iter().map(|(_, b)| b.next_multiple_of(8)).sum();
         let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("granwgpu.readback"),
-            size: bytes.max(16),
+            size: total.max(16),
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
         let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(src, 0, &staging, 0, bytes);
+        let mut at = 0;
+        for (src, bytes) in srcs {
+            enc.copy_buffer_to_buffer(src, 0, &staging, at, *bytes);
+            at += bytes.next_multiple_of(8);
+        }
         self.queue.submit([enc.finish()]);
-        self.map_and_read(&staging, bytes)
+        let all: Vec<u32> = self.map_and_read(&staging, total.max(16))?;
+        let mut at = 0usize;
+        Ok(srcs
+            .iter()
+            .map(|(_, bytes)| {
+                let part = all[at..at + *bytes as usize / 4].to_vec();
+                at += bytes.next_multiple_of(8) as usize / 4;
+                part
+            })
+            .collect())
     }
 
     fn map_and_read<T: bytemuck::Pod>(&self, staging: &wgpu::Buffer, bytes: u64) -> anyhow::Result<Vec<T>> {
@@ -719,11 +742,19 @@ impl Engine for GpuEngine {
         }
         self.encode(&mut enc, Stage::Sample, 0, None);
         self.queue.submit([enc.finish()]);
-        let sums: Vec<LayerSample> = self.read(&self.buf.samples, (t * m * 32) as u64)?;
-        let coll: Vec<u32> = self.read(&self.buf.collisions, (t * m * 4) as u64)?;
-        let loss: Vec<f32> = self.read(&self.buf.loss, (t * m * 4) as u64)?;
-        let raises: Vec<u32> = self.read(&self.buf.raises, (t * m * 4) as u64)?;
-        let jumps: Vec<u32> = self.read(&self.buf.jumps, (t * 4) as u64)?;
+        let tm = (t * m) as u64;
+        let parts = self.read_many(&[
+            (&self.buf.samples, tm * 32),
+            (&self.buf.collisions, tm * 4),
+            (&self.buf.loss, tm * 4),
+            (&self.buf.raises, tm * 4),
+            (&self.buf.jumps, t as u64 * 4),
+        ])?;
+        let sums: Vec<LayerSample> = bytemuck::cast_slice(&parts[0]).to_vec();
+        let coll: Vec<u32> = bytemuck::cast_slice(&parts[1]).to_vec();
+        let loss: Vec<f32> = bytemuck::cast_slice(&parts[2]).to_vec();
+        let raises: Vec<u32> = bytemuck::cast_slice(&parts[3]).to_vec();
+        let jumps: Vec<u32> = bytemuck::cast_slice(&parts[4]).to_vec();
         let mut enc = self.device.create_command_encoder(&Default::default());
         for b in [&self.buf.collisions, &self.buf.loss, &self.buf.raises, &self.buf.jumps] {
             enc.clear_buffer(b, 0, None);
