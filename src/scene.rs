@@ -117,7 +117,10 @@ pub struct Geometry {
     /// "homogeneous" (one cell, no positions) or "layers" (M parallel layers
     /// of width Δx along x, periodic over L_x). Required.
     pub kind: GeometryKind,
-    /// Homogeneous only: particles per trajectory N. Required there.
+    /// Particles per trajectory N. Required for a homogeneous cell; for
+    /// layers, give this or `particles_per_cell` (not both): then N̄_c = N/M
+    /// need not be whole, which keeps N (hence the physics of the
+    /// fluctuations) fixed while Δx is varied.
     pub particles: Option<u64>,
     /// Layers only: layer width Δx in ℓ0. Default 0.04 (the paper's).
     pub layer_width: Option<f64>,
@@ -127,7 +130,8 @@ pub struct Geometry {
     /// Layers only: L_x as a fraction of the first-Sonine L_c(α); rounded to the
     /// nearest whole number of layers (the report gives the L_x actually used).
     pub length_over_lc: Option<f64>,
-    /// Layers only: mean particles per layer N̄_c. Default 100 (the paper's).
+    /// Layers only: mean particles per layer N̄_c, so N = N̄_c M. Default 100
+    /// (the paper's) when `particles` is not given either.
     pub particles_per_cell: Option<u64>,
 }
 
@@ -492,9 +496,9 @@ impl Scene {
                 (n, 1u64, 0.0, 0.0)
             }
             GeometryKind::Layers => {
-                if g.particles.is_some() {
+                if g.particles.is_some() && g.particles_per_cell.is_some() {
                     return Err(SceneError::Format(
-                        "geometry.particles is for kind = \"homogeneous\"; layers take particles_per_cell".into(),
+                        "give geometry.particles (N) or geometry.particles_per_cell (N̄_c), not both".into(),
                     ));
                 }
                 let dx = g.layer_width.unwrap_or(0.04);
@@ -543,22 +547,27 @@ impl Scene {
                         (r * theory::critical_length(alpha) / dx).round().max(1.0)
                     }
                 };
-                let nbar = g.particles_per_cell.unwrap_or(100);
-                if nbar < 2 {
+                let (n, nbar, field) = match g.particles {
+                    Some(n) => (n, n as f64 / m, "geometry.particles"),
+                    None => {
+                        let nbar = g.particles_per_cell.unwrap_or(100);
+                        (nbar * m as u64, nbar as f64, "geometry.particles_per_cell")
+                    }
+                };
+                if nbar < 2.0 {
                     return Err(invalid(
-                        "geometry.particles_per_cell",
-                        nbar,
-                        "a DSMC cell needs at least 2 particles on average to have collision pairs",
-                        "use 20 or more (the paper uses 100)",
+                        field,
+                        if g.particles.is_some() { n } else { nbar as u64 },
+                        format!(
+                            "a DSMC cell needs at least 2 particles on average to have collision pairs (N/M = {nbar})"
+                        ),
+                        "use 20 or more per layer (the paper uses 100)",
                     ));
                 }
-                if nbar < 10 {
-                    warnings.push(format!(
-                        "geometry.particles_per_cell = {nbar} is small: DSMC correlations grow as 1/N̄_c"
-                    ));
+                if nbar < 10.0 {
+                    warnings.push(format!("{nbar} particles per layer is small: DSMC correlations grow as 1/N̄_c"));
                 }
-                let n = nbar * m as u64;
-                check_particles("geometry.particles_per_cell", n)?;
+                check_particles(field, n)?;
                 (n, m as u64, dx, m * dx)
             }
         };
