@@ -8,8 +8,21 @@
 //! table goes to `cost.csv` / `cost.json`, and a log-log plot of the total
 //! error √(bias² + σ²) of one observable against wall time, one curve per
 //! knob, to `cost.svg` / `cost.png`.
+//!
+//! Convergence: a knob h whose systematic error has a known order p,
+//!
+//!   O(h) ≈ O₀ + c h^p,   p = 2 for Δs with Strang splitting and for Δx
+//!   (DSMC's cell-size error), p = 1 for Δs with Lie splitting,
+//!   p = −1 for N̄_c (correlations ∝ 1/N̄_c),
+//!
+//! is fitted by weighted least squares in x = h^p over its values; O₀ is the
+//! converged value, c the bias per unit of h^p, and with a tolerance τ the
+//! cheapest value keeping |c| h^p ≤ τ is reported (central c, and the
+//! conservative |c| + 2σ_c). Identical runs (a knob value equal to the
+//! scene's own) are run once.
 
-use crate::scene::Scene;
+use crate::fit::Line;
+use crate::scene::{Scene, Splitting};
 use crate::simulation::{Backend, RunOptions, Simulation};
 use crate::stats::Estimate;
 use crate::theory;
@@ -82,11 +95,26 @@ pub fn sweep(
         }
     };
     let mut rows = Vec::new();
+    // Resolved scene (as TOML) → its run: a value equal to the scene's own runs once.
+    let mut done: BTreeMap<String, (crate::simulation::Outcome, f64)> = BTreeMap::new();
     for (key, values) in vary {
         for v in values {
             let set = format!("{key}={v}");
             eprintln!("{set}");
-            let (o, ps) = match run_one(scene, std::slice::from_ref(&set), backend, adapter) {
+            let same = Scene::parse(&toml::to_string(scene)?, Path::new("cost"), std::slice::from_ref(&set))
+                .and_then(|s| s.resolve().map(|r| format!("{r:?}")))
+                .ok();
+            let run = match same.as_ref().and_then(|k| done.get(k)) {
+                Some(x) => {
+                    eprintln!("  the same run as an earlier value: reused");
+                    Ok(x.clone())
+                }
+                None => run_one(scene, std::slice::from_ref(&set), backend, adapter),
+            };
+            if let (Some(k), Ok(x)) = (&same, &run) {
+                done.insert(k.clone(), x.clone());
+            }
+            let (o, ps) = match run {
                 Ok(x) => x,
                 Err(e) => {
                     eprintln!("  skipped: {e:#}");
@@ -132,9 +160,129 @@ pub fn sweep(
     Ok(rows)
 }
 
+/// Order p of a knob's systematic error, O(h) ≈ O₀ + c h^p (module docs);
+/// None for knobs without one (trajectories, sampling length, precision).
+pub fn error_order(key: &str, splitting: Splitting) -> Option<f64> {
+    match key {
+        "dynamics.time_step" => Some(match splitting {
+            Splitting::Strang => 2.0,
+            Splitting::Lie => 1.0,
+        }),
+        "geometry.layer_width" => Some(2.0),
+        "geometry.particles_per_cell" => Some(-1.0),
+        _ => None,
+    }
+}
+
+/// The accuracy asked of one observable: |bias| ≤ `abs`, or ≤ `rel` × |O₀|.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub enum Tolerance {
+    Abs(f64),
+    Rel(f64),
+}
+
+/// The fit O(h) = O₀ + c h^p of one knob and observable.
+#[derive(Clone, Debug, Serialize)]
+pub struct Convergence {
+    pub knob: String,
+    pub observable: String,
+    pub order: f64,
+    /// O₀: the value extrapolated to no bias (h → 0, or h → ∞ when p < 0).
+    pub converged: Estimate,
+    /// c: the bias per unit of h^p.
+    pub coefficient: Estimate,
+    pub chi2_per_dof: Option<f64>,
+    pub points: usize,
+    /// The bias allowed (absolute; from `tolerance`).
+    pub allowed_bias: Option<f64>,
+    /// The cheapest h with |c| h^p ≤ allowed (largest h for p > 0, smallest
+    /// for p < 0); None when c is zero.
+    pub cheapest: Option<f64>,
+    /// The same with |c| + 2σ_c: the cheapest h that stays within the
+    /// tolerance unless c is more than 2σ above its estimate.
+    pub cheapest_2sigma: Option<f64>,
+}
+
+/// Fits every knob of `rows` that has an error order (at least two values).
+pub fn convergence(
+    rows: &[CostRow],
+    observable: &str,
+    splitting: Splitting,
+    tolerance: Option<Tolerance>,
+) -> Vec<Convergence> {
+    let mut knobs: Vec<&str> = rows.iter().map(|r| r.knob.as_str()).collect();
+    knobs.dedup();
+    let mut out = Vec::new();
+    for knob in knobs {
+        let Some(p) = error_order(knob, splitting) else { continue };
+        let (mut x, mut y, mut e) = (Vec::new(), Vec::new(), Vec::new());
+        for r in rows.iter().filter(|r| r.knob == knob && r.error.is_none()) {
+            if let (Ok(h), Some(o)) = (r.value.parse::<f64>(), r.observables.get(observable))
+                && h > 0.0
+                && o.stderr > 0.0
+            {
+                x.push(h.powf(p));
+                y.push(o.mean);
+                e.push(o.stderr);
+            }
+        }
+        let Some(line) = Line::fit(&x, &y, &e) else { continue };
+        let converged = Estimate::new(line.a, line.var_a.sqrt());
+        let coefficient = Estimate::new(line.b, line.var_b.sqrt());
+        let allowed = tolerance.map(|t| match t {
+            Tolerance::Abs(a) => a,
+            Tolerance::Rel(r) => r * converged.mean.abs(),
+        });
+        // |c| h^p ≤ allowed ⇔ h^p ≤ allowed/|c|.
+        let cheapest = |c: f64| allowed.filter(|_| c > 0.0).map(|a| (a / c).powf(1.0 / p));
+        out.push(Convergence {
+            knob: knob.to_string(),
+            observable: observable.to_string(),
+            order: p,
+            converged,
+            coefficient,
+            chi2_per_dof: (line.dof > 0).then(|| line.chi2 / line.dof as f64),
+            points: x.len(),
+            allowed_bias: allowed,
+            cheapest: cheapest(coefficient.mean.abs()),
+            cheapest_2sigma: cheapest(coefficient.mean.abs() + 2.0 * coefficient.stderr),
+        });
+    }
+    out
+}
+
+/// The printed convergence fits.
+pub fn human_convergence(fits: &[Convergence]) -> String {
+    let mut s = String::new();
+    for f in fits {
+        s.push_str(&format!(
+            "{} = {} + c h^{}: c = {} ({} points, chi2/dof {})",
+            f.observable,
+            f.converged,
+            f.order,
+            f.coefficient,
+            f.points,
+            f.chi2_per_dof.map_or("—".into(), |c| format!("{c:.2}"))
+        ));
+        s.push_str(&format!("   [h = {}]\n", f.knob));
+        if let Some(a) = f.allowed_bias {
+            let side = if f.order > 0.0 { "at most" } else { "at least" };
+            let v = |h: Option<f64>| h.map_or("any".into(), |h| format!("{h:.4}"));
+            s.push_str(&format!(
+                "  |bias| <= {a:.3e}: {} {side} {} (central c), {} (c + 2 sigma)\n",
+                f.knob,
+                v(f.cheapest),
+                v(f.cheapest_2sigma)
+            ));
+        }
+    }
+    s
+}
+
 /// cost.csv, cost.json and the error-against-time plot of `observable`.
-pub fn write(dir: &Path, rows: &[CostRow], observable: &str) -> anyhow::Result<()> {
+pub fn write(dir: &Path, rows: &[CostRow], fits: &[Convergence], observable: &str) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)?;
+    crate::report::write_atomic(&dir.join("convergence.json"), serde_json::to_string_pretty(fits)?.as_bytes())?;
     crate::report::write_atomic(&dir.join("cost.json"), serde_json::to_string_pretty(rows)?.as_bytes())?;
     let names: Vec<String> =
         rows.iter().find(|r| r.error.is_none()).map(|r| r.observables.keys().cloned().collect()).unwrap_or_default();
@@ -247,4 +395,52 @@ pub fn human(rows: &[CostRow], observable: &str) -> String {
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(knob: &str, h: f64, mean: f64) -> CostRow {
+        CostRow {
+            knob: knob.into(),
+            value: h.to_string(),
+            wall_seconds: 1.0,
+            collisions: 1,
+            particle_steps: 1.0,
+            observables: [("epsilon".to_string(), Estimate::new(mean, 0.01))].into(),
+            bias: BTreeMap::new(),
+            error: None,
+        }
+    }
+
+    #[test]
+    fn convergence_fit_recovers_the_order_and_the_cheapest_value() {
+        // ε(Δx) = 1 + 3 Δx² exactly; Δs with Lie: ε = 2 − 0.5 Δs; N̄_c: 1 + 4/N̄_c.
+        let mut rows: Vec<CostRow> =
+            [0.05, 0.1, 0.2, 0.4].iter().map(|&h| row("geometry.layer_width", h, 1.0 + 3.0 * h * h)).collect();
+        rows.extend([0.01, 0.02, 0.04].iter().map(|&h| row("dynamics.time_step", h, 2.0 - 0.5 * h)));
+        rows.extend([10.0, 40.0, 160.0].iter().map(|&h| row("geometry.particles_per_cell", h, 1.0 + 4.0 / h)));
+        rows.push(row("run.trajectories", 8.0, 1.0));
+        let fits = convergence(&rows, "epsilon", Splitting::Lie, Some(Tolerance::Abs(0.03)));
+        assert_eq!(fits.len(), 3, "trajectories has no error order");
+        let dx = &fits[0];
+        assert_eq!((dx.order, dx.points), (2.0, 4));
+        assert!((dx.converged.mean - 1.0).abs() < 1e-12 && (dx.coefficient.mean - 3.0).abs() < 1e-10);
+        // 3 h² = 0.03 at h = 0.1; the 2σ bound is stricter.
+        assert!((dx.cheapest.unwrap() - 0.1).abs() < 1e-9);
+        assert!(dx.cheapest_2sigma.unwrap() < 0.1);
+        let ds = &fits[1];
+        assert_eq!(ds.order, 1.0);
+        assert!((ds.coefficient.mean + 0.5).abs() < 1e-10 && (ds.cheapest.unwrap() - 0.06).abs() < 1e-9);
+        let nc = &fits[2];
+        // 4/N̄_c ≤ 0.03 needs N̄_c ≥ 133.3.
+        assert_eq!(nc.order, -1.0);
+        assert!((nc.cheapest.unwrap() - 400.0 / 3.0).abs() < 1e-6);
+        assert!(nc.cheapest_2sigma.unwrap() > nc.cheapest.unwrap());
+        // Relative: 5 % of O₀ = 1 is 0.05.
+        let rel = convergence(&rows, "epsilon", Splitting::Strang, Some(Tolerance::Rel(0.05)));
+        assert!((rel[0].allowed_bias.unwrap() - 0.05).abs() < 1e-12);
+        assert_eq!(rel[1].order, 2.0, "Strang's Δs error is second order");
+    }
 }

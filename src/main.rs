@@ -77,9 +77,13 @@ enum Command {
         /// Overrides of the converged reference run, e.g. --reference-set dynamics.time_step=0.0025
         #[arg(long = "reference-set", value_name = "KEY=VALUE")]
         reference_set: Vec<String>,
-        /// The observable of the printed table and the plot.
+        /// The observable of the printed table, the plot and the convergence fits.
         #[arg(long, default_value = "a2")]
         observable: String,
+        /// Bias allowed in the observable, relative (`5%`) or absolute (`1e-4`):
+        /// reports the cheapest value of each knob that keeps within it.
+        #[arg(long)]
+        tolerance: Option<String>,
         /// Override scene fields of every run.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -190,9 +194,26 @@ fn real_main() -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Cost { scene, vary, reference, reference_set, observable, set, engine, out } => {
+        Command::Cost { scene, vary, reference, reference_set, observable, tolerance, set, engine, out } => {
             let sc = Scene::load(&scene, &set)?;
-            sc.resolve()?;
+            let setup = sc.resolve()?;
+            let tolerance = match tolerance.as_deref().map(str::trim) {
+                None => None,
+                Some(t) => {
+                    let bad =
+                        || anyhow::anyhow!("--tolerance {t}: expected a positive number, or a percentage like 5%");
+                    let (num, rel) = t.strip_suffix('%').map_or((t, false), |n| (n, true));
+                    let v: f64 = num.trim().parse().map_err(|_| bad())?;
+                    if !(v > 0.0 && v.is_finite()) {
+                        return Err(bad());
+                    }
+                    Some(if rel {
+                        granwgpu::cost::Tolerance::Rel(v / 100.0)
+                    } else {
+                        granwgpu::cost::Tolerance::Abs(v)
+                    })
+                }
+            };
             let mut knobs = Vec::new();
             for v in &vary {
                 let (k, vals) = v.split_once('=').ok_or_else(|| {
@@ -216,8 +237,10 @@ fn real_main() -> anyhow::Result<()> {
                 PathBuf::from("out").join(format!("cost-{}", sc.name.clone().unwrap_or_else(|| "scene".into())))
             });
             let rows = granwgpu::cost::sweep(&sc, &knobs, &reference, engine.backend, engine.adapter.as_deref())?;
-            granwgpu::cost::write(&out, &rows, &observable)?;
+            let fits = granwgpu::cost::convergence(&rows, &observable, setup.splitting, tolerance);
+            granwgpu::cost::write(&out, &rows, &fits, &observable)?;
             print!("{}", granwgpu::cost::human(&rows, &observable));
+            print!("{}", granwgpu::cost::human_convergence(&fits));
             println!("wrote {}", out.join("cost.csv").display());
             Ok(())
         }
