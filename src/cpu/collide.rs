@@ -32,7 +32,7 @@
 use super::Real;
 use crate::engine::Counters;
 use crate::rng::{self, Purpose, Stream};
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::{FRAC_PI_2, PI};
 
 /// Most owed collisions made up for one candidate.
 pub const MAX_OWED: u32 = 4;
@@ -113,14 +113,20 @@ pub fn collide_layer<R: Real>(
     if e64.is_nan() || e64 > rng::MAX_BLOCK as f64 {
         return Err(Diverged { step: prm.step, traj: prm.traj, layer, candidates: e64, gmax: gmax.f64(), n });
     }
-    let mut candidates = e64.floor() as u32;
-    *remainder = expected - expected.floor();
+    // e64 ≥ 0: truncation is the floor (and needs no libm call).
+    let mut candidates = e64 as u32;
+    *remainder = expected - R::of(candidates as f64);
     let select = Stream::new(prm.seed, Purpose::CollideSelect, prm.step, prm.traj, layer);
     let scatter = Stream::new(prm.seed, Purpose::CollideScatter, prm.step, prm.traj, layer);
     let owed_stream = Stream::new(prm.seed, Purpose::CollideExtra, prm.step, prm.traj, layer);
     let mut k = 0;
+    // The next candidate's block is drawn before this one's accept/reject
+    // branch (whose outcome is a coin toss to the branch predictor), so that
+    // a mispredicted branch does not also wait for a whole Philox evaluation.
+    let mut r_next = select.block(0);
     while k < candidates {
-        let r = select.block(k);
+        let r = r_next;
+        r_next = select.block(k + 1);
         let i = rng::index(r[0], n) as usize;
         let mut j = rng::index(r[1], n - 1) as usize;
         if j >= i {
@@ -128,36 +134,39 @@ pub fn collide_layer<R: Real>(
         }
         let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
         let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-        // Reject on |g|² < (U g_max)² first: no square root for most candidates.
-        let ug = R::of(rng::u01(r[2])) * *gmax;
-        if g2 <= *gmax * *gmax && ug * ug >= g2 {
-            k += 1;
-            continue;
-        }
-        let gnorm = g2.sqrt();
         let mut owed = 0.0;
-        if gnorm > *gmax {
-            let ratio = gnorm / *gmax;
-            owed = ratio.f64() - 1.0;
-            // The rest of this step's candidates, rescaled to the new g_max.
-            let rest = (R::of((candidates - k - 1) as f64) + *remainder) * ratio;
-            if rest.f64() > (rng::MAX_BLOCK / MAX_OWED) as f64 {
-                return Err(Diverged {
-                    step: prm.step,
-                    traj: prm.traj,
-                    layer,
-                    candidates: rest.f64(),
-                    gmax: gnorm.f64(),
-                    n,
-                });
+        if g2 <= *gmax * *gmax {
+            // Reject on |g|² < (U g_max)²: no square root on this path.
+            let ug = R::of(rng::u01(r[2])) * *gmax;
+            if ug * ug >= g2 {
+                k += 1;
+                continue;
             }
-            candidates = k + 1 + rest.f64().floor() as u32;
-            *remainder = rest - rest.floor();
-            *gmax = gnorm;
-            c.gmax_raises += 1;
+        } else {
+            let gnorm = g2.sqrt();
+            if gnorm > *gmax {
+                let ratio = gnorm / *gmax;
+                owed = ratio.f64() - 1.0;
+                // The rest of this step's candidates, rescaled to the new g_max.
+                let rest = (R::of((candidates - k - 1) as f64) + *remainder) * ratio;
+                if rest.f64() > (rng::MAX_BLOCK / MAX_OWED) as f64 {
+                    return Err(Diverged {
+                        step: prm.step,
+                        traj: prm.traj,
+                        layer,
+                        candidates: rest.f64(),
+                        gmax: gnorm.f64(),
+                        n,
+                    });
+                }
+                candidates = k + 1 + rest.f64().floor() as u32;
+                *remainder = rest - rest.floor();
+                *gmax = gnorm;
+                c.gmax_raises += 1;
+            }
         }
         let s = scatter.block(k);
-        c.loss += collide_pair(&mut v, i, j, prm.alpha, rng::u01(s[0]), rng::u01(s[1]));
+        c.loss += collide_pair_g(&mut v, i, j, g, g2, prm.alpha, rng::u01(s[0]), rng::u01(s[1]));
         c.collisions += 1;
         let mut e = 0;
         while owed > 0.0 && e < MAX_OWED {
@@ -180,8 +189,24 @@ pub fn collide_layer<R: Real>(
 #[inline]
 fn collide_pair<R: Real>(v: &mut LayerVelocities<'_, R>, i: usize, j: usize, alpha: f64, u: f64, uprime: f64) -> f64 {
     let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
-    let gnorm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-    let sigma = impact_direction(g, gnorm, R::of(u), R::of(uprime));
+    let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+    collide_pair_g(v, i, j, g, g2, alpha, u, uprime)
+}
+
+/// The same, given g = v_i − v_j and |g|² (already computed by the caller).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn collide_pair_g<R: Real>(
+    v: &mut LayerVelocities<'_, R>,
+    i: usize,
+    j: usize,
+    g: [R; 3],
+    g2: R,
+    alpha: f64,
+    u: f64,
+    uprime: f64,
+) -> f64 {
+    let sigma = impact_direction(g, g2.sqrt(), R::of(u), R::of(uprime));
     let gs = g[0] * sigma[0] + g[1] * sigma[1] + g[2] * sigma[2];
     let d = R::of(0.5 * (1.0 + alpha)) * gs;
     v.vx[i] -= d * sigma[0];
@@ -200,7 +225,8 @@ pub fn impact_direction<R: Real>(g: [R; 3], gnorm: R, u: R, uprime: R) -> [R; 3]
     let gh = [g[0] / gnorm, g[1] / gnorm, g[2] / gnorm];
     let cos_t = u.sqrt();
     let sin_t = (R::ONE - u).sqrt();
-    let (sin_p, cos_p) = (R::of(TAU) * uprime).sin_cos();
+    let (cos_p, sin_p) = cos_sin_turn(uprime.f64());
+    let (cos_p, sin_p) = (R::of(cos_p), R::of(sin_p));
     // Orthonormal e1, e2 ⊥ ĝ: e1 = (0, ĝz, −ĝy)/s with s = √(ĝy² + ĝz²), e2 = ĝ × e1.
     let s = (gh[1] * gh[1] + gh[2] * gh[2]).sqrt();
     let (o, l) = (R::ZERO, R::ONE);
@@ -220,9 +246,41 @@ pub fn impact_direction<R: Real>(g: [R; 3], gnorm: R, u: R, uprime: R) -> [R; 3]
     ]
 }
 
+/// (cos 2πu, sin 2πu) for u ∈ [0, 1), to within 1e-15 of libm and inlined
+/// (libm's `sin_cos` was a tenth of a column step). With q = round(4u) and
+/// a = (4u − q) π/2 ∈ [−π/4, π/4], 2πu = qπ/2 + a: the Taylor series of
+/// sin a and cos a to a¹⁵ and a¹⁶ (next terms < 5e-17), then q quarter turns.
+#[inline(always)]
+pub fn cos_sin_turn(u: f64) -> (f64, f64) {
+    let t = 4.0 * u;
+    let q = (t + 0.5) as i64; // t ≥ 0: round to nearest without a libm call
+    let a = (t - q as f64) * FRAC_PI_2;
+    let z = a * a;
+    let s = a
+        * (1.0
+            + z * (-1.0 / 6.0
+                + z * (1.0 / 120.0
+                    + z * (-1.0 / 5040.0
+                        + z * (1.0 / 362_880.0
+                            + z * (-1.0 / 39_916_800.0
+                                + z * (1.0 / 6_227_020_800.0 + z * (-1.0 / 1_307_674_368_000.0))))))));
+    let c = 1.0
+        + z * (-0.5
+            + z * (1.0 / 24.0
+                + z * (-1.0 / 720.0
+                    + z * (1.0 / 40_320.0
+                        + z * (-1.0 / 3_628_800.0
+                            + z * (1.0 / 479_001_600.0
+                                + z * (-1.0 / 87_178_291_200.0 + z * (1.0 / 20_922_789_888_000.0))))))));
+    // Rotate (c, s) by q quarter turns, without a branch on q.
+    let k = (q & 3) as usize;
+    ([c, -s, -c, s][k], [s, c, -s, -c][k])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::TAU;
 
     /// Per-collision invariants: momentum to round-off, energy loss
     /// (1 − α²)(g·σ̂)²/4, elastic collisions conserve energy.
@@ -277,6 +335,19 @@ mod tests {
         let e0 = 0.5 * gn * gn;
         let e1 = 0.5 * (v1.iter().map(|x| x * x).sum::<f64>() + v2.iter().map(|x| x * x).sum::<f64>());
         assert!((e0 - e1 - (1.0 - alpha * alpha) * gs * gs / 4.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn cos_sin_turn_matches_libm() {
+        // Every 24-bit u the engine can draw, in steps of 7 (and the ends).
+        let mut worst = 0.0f64;
+        for k in (0..1u32 << 24).step_by(7).chain([(1 << 24) - 1]) {
+            let u = k as f64 / 16_777_216.0;
+            let (c, s) = cos_sin_turn(u);
+            let (s0, c0) = (TAU * u).sin_cos();
+            worst = worst.max((c - c0).abs()).max((s - s0).abs());
+        }
+        assert!(worst < 1e-15, "worst error {worst:e}");
     }
 
     #[test]
