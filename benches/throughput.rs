@@ -17,7 +17,7 @@ fn cpu_stages(c: &mut Criterion) {
     let mut t = Trajectory::new(&s, 0);
     let n = t.particles.len();
     let mut scratch = Particles::zeros(n);
-    let mut counts = vec![0; s.layers as usize];
+    let mut counts = vec![0; cpu::counts_len(s.layers as usize)];
     let mut layer = vec![0; n];
     let inv_dx = 1.0 / s.layer_width;
     c.bench_function("cpu::stream", |b| {

@@ -125,7 +125,7 @@ fn bin_matches_cpu_exactly() {
     for (k, t) in trajs.iter_mut().enumerate() {
         let n = t.particles.len();
         let mut scratch = Particles::zeros(n);
-        let mut counts = vec![0; s.layers as usize];
+        let mut counts = vec![0; cpu::counts_len(s.layers as usize)];
         let mut layer = vec![0; n];
         cpu::bin(&mut t.particles, &mut scratch, &mut t.offsets, &mut counts, &mut layer, 1.0 / s.layer_width);
         assert_eq!(t.offsets, st.offsets[k], "layer offsets of trajectory {k}");

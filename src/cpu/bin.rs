@@ -8,6 +8,18 @@
 
 use super::{Particles, Real};
 
+/// Sub-histograms of the count: particle i is counted in histogram i mod
+/// SUB. Consecutive particles mostly share a layer (the input is sorted), and
+/// one histogram would chain every `count[l] += 1` through the same memory
+/// cell, waiting on store forwarding each time; SUB of them do not.
+pub const SUB: usize = 4;
+
+/// Length of the `counts` scratch of [`bin`] for M layers: the cursors and
+/// the SUB sub-histograms.
+pub const fn counts_len(m: usize) -> usize {
+    (SUB + 1) * m
+}
+
 /// Layer of position x (clamped: x < L_x holds after the stream wrap, but
 /// x/Δx may round up to M).
 #[inline(always)]
@@ -16,8 +28,8 @@ pub fn layer_of<R: Real>(x: R, inv_dx: R, m: u32) -> u32 {
 }
 
 /// Re-bins `p` into `scratch` and swaps them. `offsets` (length M+1) holds the
-/// previous binning on entry and the new one on exit; `counts` (length M) and
-/// `layer` (length N) are scratch. Returns the number of particles that moved
+/// previous binning on entry and the new one on exit; `counts` (length
+/// [`counts_len`]`(M)`) and `layer` (length N) are scratch. Returns the number of particles that moved
 /// by more than one layer since the previous binning (periodic distance).
 ///
 /// Index loops on purpose: the same shape as `shaders/bin.wgsl`.
@@ -30,40 +42,56 @@ pub fn bin<R: Real>(
     layer: &mut [u32],
     inv_dx: R,
 ) -> u64 {
-    let m = counts.len() as u32;
+    let m = offsets.len() - 1;
     let n = p.x.len();
-    counts.iter_mut().for_each(|c| *c = 0);
+    let (counts, sub) = counts[..counts_len(m)].split_at_mut(m);
+    sub.iter_mut().for_each(|c| *c = 0);
     let mut jumps = 0u64;
     // Count, and compare with the old layer (known from the old offsets).
-    for old in 0..m as usize {
-        for i in offsets[old] as usize..offsets[old + 1] as usize {
-            let l = layer_of(p.x[i], inv_dx, m);
-            layer[i] = l;
-            counts[l as usize] += 1;
-            let d = (l as i64 - old as i64).unsigned_abs();
-            if d > 1 && m as u64 - d > 1 {
-                jumps += 1;
+    // A move by more than one layer (periodic distance d > 1) is one with
+    // w = (l − old + 1) mod M > 2; M ≤ 3 has no such moves.
+    let mu = m as u32;
+    for old in 0..mu {
+        let (a, b) = (offsets[old as usize] as usize, offsets[old as usize + 1] as usize);
+        for (i, (x, li)) in p.x[a..b].iter().zip(&mut layer[a..b]).enumerate() {
+            let l = layer_of(*x, inv_dx, mu);
+            *li = l;
+            sub[((a + i) % SUB) * m + l as usize] += 1;
+            let mut w = l + mu + 1 - old;
+            if w >= mu {
+                w -= mu;
             }
+            if w >= mu {
+                w -= mu;
+            }
+            jumps += (w > 2) as u64;
         }
     }
-    // Exclusive scan.
-    let mut acc = 0u32;
-    for (l, c) in counts.iter_mut().enumerate() {
-        offsets[l] = acc;
-        acc += *c;
-        *c = offsets[l]; // reuse as the write cursor
+    if m <= 3 {
+        jumps = 0;
     }
-    offsets[m as usize] = acc;
+    // Exclusive scan of the summed sub-histograms.
+    let mut acc = 0u32;
+    for l in 0..m {
+        offsets[l] = acc;
+        counts[l] = acc; // the write cursor of layer l
+        acc += (0..SUB).map(|q| sub[q * m + l]).sum::<u32>();
+    }
+    offsets[m] = acc;
     debug_assert_eq!(acc as usize, n);
-    // Stable scatter.
+    // Stable scatter. Every array re-sliced to length n: one bounds check
+    // per particle, and the compiler keeps the pointers in registers.
+    let (layer, x, vx, vy, vz) = (&layer[..n], &p.x[..n], &p.vx[..n], &p.vy[..n], &p.vz[..n]);
+    let (sx, svx, svy, svz) = (&mut scratch.x[..n], &mut scratch.vx[..n], &mut scratch.vy[..n], &mut scratch.vz[..n]);
     for i in 0..n {
         let l = layer[i] as usize;
         let j = counts[l] as usize;
         counts[l] += 1;
-        scratch.x[j] = p.x[i];
-        scratch.vx[j] = p.vx[i];
-        scratch.vy[j] = p.vy[i];
-        scratch.vz[j] = p.vz[i];
+        assert!(j < n);
+        sx[j] = x[i];
+        svx[j] = vx[i];
+        svy[j] = vy[i];
+        svz[j] = vz[i];
     }
     std::mem::swap(p, scratch);
     jumps
@@ -81,7 +109,7 @@ mod tests {
             Particles { vx: (0..6).map(|i| i as f64).collect(), vy: vec![0.0; 6], vz: vec![0.0; 6], x };
         let mut s = Particles::zeros(6);
         let mut off = vec![0, 6, 6, 6, 6];
-        let mut cnt = vec![0; 4];
+        let mut cnt = vec![0; counts_len(4)];
         let mut lay = vec![0; 6];
         let jumps = bin(&mut p, &mut s, &mut off, &mut cnt, &mut lay, 1.0);
         assert_eq!(off, vec![0, 2, 3, 4, 6]);

@@ -23,7 +23,7 @@ mod recentre;
 mod sample;
 mod stream;
 
-pub use bin::{bin, layer_of};
+pub use bin::{bin, counts_len, layer_of};
 pub use collide::{CollideParams, Diverged, LayerVelocities, collide, collide_layer, impact_direction};
 pub use real::Real;
 pub use recentre::recentre;
@@ -155,7 +155,7 @@ impl Trajectory<f64> {
             remainder: vec![0.0; m],
             pending_half: false,
             counters: Counters::default(),
-            counts: vec![0; m],
+            counts: vec![0; counts_len(m)],
             layer: vec![0; if s.is_layered() { n } else { 0 }],
             times: StageTimes::default(),
         };
@@ -217,7 +217,7 @@ impl<R: Real> Trajectory<R> {
     /// Restores the scratch buffers after deserialisation.
     pub fn restore_scratch(&mut self) {
         self.scratch = Particles::zeros(self.particles.len());
-        self.counts = vec![0; self.gmax.len()];
+        self.counts = vec![0; counts_len(self.gmax.len())];
         self.layer = vec![0; if self.gmax.len() > 1 { self.particles.len() } else { 0 }];
     }
 
