@@ -67,12 +67,21 @@ fn lie_splitting_bias_has_its_predicted_size_and_strang_removes_it() {
 
 #[test]
 fn statistical_error_falls_as_one_over_root_trajectories() {
-    let se = |traj: &str| run(HOMOGENEOUS, &[&format!("run.trajectories={traj}")]).results.observables["a2"].stderr;
-    let (a, b) = (se("8"), se("32"));
-    // Expected ratio 2; each error bar is itself uncertain by 1/√(2(n − 1)).
+    // A small cell, 16 against 256 trajectories: the error bars should differ
+    // by √16 = 4. A jackknife error bar from M trajectories is itself
+    // uncertain by 1/√(2(M − 1)), so ln(ratio) = ln 4 ± 0.19: the band below
+    // is 3σ wide, and excludes both no fall (1) and 1/M^¼ (2).
+    let se = |traj: &str| {
+        let sets = [format!("run.trajectories={traj}"), "geometry.particles=500".into()];
+        let sets: Vec<&str> =
+            sets.iter().map(String::as_str).chain(["run.sample.collisions_per_particle=100"]).collect();
+        run(HOMOGENEOUS, &sets).results.observables["a2"].stderr
+    };
+    let (a, b) = (se("16"), se("256"));
     let r = a / b;
-    eprintln!("stderr(8) / stderr(32) = {r:.2}");
-    assert!((1.3..3.0).contains(&r), "ratio {r}");
+    let sigma = (1.0 / 30.0 + 1.0 / 510.0f64).sqrt();
+    eprintln!("stderr(16) / stderr(256) = {r:.2} (expected 4, ln-uncertainty {sigma:.2})");
+    assert!((r.ln() - 4f64.ln()).abs() < 3.0 * sigma, "ratio {r}");
 }
 
 #[test]
