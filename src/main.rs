@@ -77,9 +77,10 @@ enum Command {
         /// Overrides of the converged reference run, e.g. --reference-set dynamics.time_step=0.0025
         #[arg(long = "reference-set", value_name = "KEY=VALUE")]
         reference_set: Vec<String>,
-        /// The observable of the printed table, the plot and the convergence fits.
+        /// Observable(s) of the convergence fits (repeatable); the first is the
+        /// one of the printed table and the plot.
         #[arg(long, default_value = "a2")]
-        observable: String,
+        observable: Vec<String>,
         /// Bias allowed in the observable, relative (`5%`) or absolute (`1e-4`):
         /// reports the cheapest value of each knob that keeps within it.
         #[arg(long)]
@@ -237,9 +238,12 @@ fn real_main() -> anyhow::Result<()> {
                 PathBuf::from("out").join(format!("cost-{}", sc.name.clone().unwrap_or_else(|| "scene".into())))
             });
             let rows = granwgpu::cost::sweep(&sc, &knobs, &reference, engine.backend, engine.adapter.as_deref())?;
-            let fits = granwgpu::cost::convergence(&rows, &observable, setup.splitting, tolerance);
-            granwgpu::cost::write(&out, &rows, &fits, &observable)?;
-            print!("{}", granwgpu::cost::human(&rows, &observable));
+            let fits: Vec<_> = observable
+                .iter()
+                .flat_map(|o| granwgpu::cost::convergence(&rows, o, setup.splitting, tolerance))
+                .collect();
+            granwgpu::cost::write(&out, &rows, &fits, &observable[0])?;
+            print!("{}", granwgpu::cost::human(&rows, &observable[0]));
             print!("{}", granwgpu::cost::human_convergence(&fits));
             println!("wrote {}", out.join("cost.csv").display());
             Ok(())
