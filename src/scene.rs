@@ -896,7 +896,7 @@ fn read_reference(path: &Path, n: u64, alpha: f64, dt: f64, split: Splitting) ->
     if setup["splitting"] != split_name {
         return Err(bad("the splitting differs from this scene".into()));
     }
-    let t = &v["observables"]["temperature"];
+    let t = &v["results"]["observables"]["temperature"];
     match (t["mean"].as_f64(), t["stderr"].as_f64()) {
         (Some(m), Some(e)) if m > 0.0 => Ok((m, e)),
         _ => Err(bad("it has no measured temperature".into())),

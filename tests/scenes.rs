@@ -74,3 +74,50 @@ fn set_overrides_reach_the_setup() {
     let err = Scene::load(&p, &["system.alpha".to_string()]).unwrap_err().to_string();
     assert!(err.contains("expected KEY=VALUE"), "{err}");
 }
+
+/// `observe.reference`: a homogeneous run's summary.json gives T_h of ε to a
+/// layered scene with the same N, α, Δs and splitting, and is refused when N
+/// differs.
+#[test]
+fn reference_run_summary_gives_the_reference_temperature() {
+    let dir = std::env::temp_dir().join(format!("granwgpu-reference-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let hom = "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"homogeneous\"
+particles = 400
+[run]
+trajectories = 2
+threads = 1
+sample = { collisions_per_particle = 20 }
+";
+    let scene = Scene::parse(hom, Path::new("reference"), &[]).unwrap();
+    let mut sim = Simulation::new(&scene, Backend::Cpu).unwrap();
+    let o = sim.run(&RunOptions::default()).unwrap();
+    granwgpu::report::write(&dir, &scene, &sim.setup, &o, sim.series(), &sim.notes).unwrap();
+    let measured = o.results.observables["temperature"];
+    let summary = dir.join("summary.json");
+    let layers = |n: u32| {
+        format!(
+            "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"layers\"
+length = 1.0
+particles = {n}
+[observe]
+reference = \"{}\"
+",
+            summary.display()
+        )
+    };
+    let s = Scene::parse(&layers(400), Path::new("layers"), &[]).unwrap().resolve().unwrap();
+    assert_eq!(s.reference_temperature, measured.mean);
+    assert_eq!(s.reference_temperature_stderr, measured.stderr);
+    let err = Scene::parse(&layers(500), Path::new("layers"), &[]).unwrap().resolve().unwrap_err().to_string();
+    assert!(err.contains("the reference has N = 400"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
