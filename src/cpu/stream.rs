@@ -24,10 +24,18 @@ pub fn stream<R: Real>(p: &mut Particles<R>, flight: Flight, tau: f64, gamma: f6
                 v.iter_mut().for_each(|w| *w *= growth);
             }
         }
-        Flight::MoveOnly => move_x(&mut p.x, &p.vx, drift, length),
+        Flight::MoveOnly => {
+            for (x, &w) in p.x.iter_mut().zip(&p.vx) {
+                *x = move_x(*x, w, drift, length);
+            }
+        }
         Flight::MoveAndGrow => {
-            move_x(&mut p.x, &p.vx, drift, length);
-            for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
+            // One pass over (x, w_x): the move uses w_x before it grows.
+            for (x, w) in p.x.iter_mut().zip(&mut p.vx) {
+                *x = move_x(*x, *w, drift, length);
+                *w *= growth;
+            }
+            for v in [&mut p.vy, &mut p.vz] {
                 v.iter_mut().for_each(|w| *w *= growth);
             }
         }
@@ -38,20 +46,19 @@ pub fn stream<R: Real>(p: &mut Particles<R>, flight: Flight, tau: f64, gamma: f6
     }
 }
 
-#[inline]
-fn move_x<R: Real>(x: &mut [R], vx: &[R], drift: R, length: R) {
-    for (x, &w) in x.iter_mut().zip(vx) {
-        let mut y = *x + w * drift;
-        // Periodic wrap, exact for any displacement, one compare in the usual
-        // case |w drift| < L (the same formula as shaders/stream.wgsl).
-        if y < R::ZERO || y >= length {
-            y = y - (y / length).floor() * length;
-            if y >= length || y < R::ZERO {
-                y = R::ZERO;
-            }
+/// x + w·drift wrapped into [0, L).
+#[inline(always)]
+fn move_x<R: Real>(x: R, w: R, drift: R, length: R) -> R {
+    let mut y = x + w * drift;
+    // Periodic wrap, exact for any displacement, one compare in the usual
+    // case |w drift| < L (the same formula as shaders/stream.wgsl).
+    if y < R::ZERO || y >= length {
+        y = y - (y / length).floor() * length;
+        if y >= length || y < R::ZERO {
+            y = R::ZERO;
         }
-        *x = y;
     }
+    y
 }
 
 #[cfg(test)]
