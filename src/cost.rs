@@ -95,7 +95,7 @@ pub fn sweep(
         }
     };
     let mut rows = Vec::new();
-    // Resolved scene (as TOML) → its run: a value equal to the scene's own runs once.
+    // Resolved setup (its Debug form) → its run: a value equal to the scene's own runs once.
     let mut done: BTreeMap<String, (crate::simulation::Outcome, f64)> = BTreeMap::new();
     for (key, values) in vary {
         for v in values {

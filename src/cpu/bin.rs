@@ -29,8 +29,9 @@ pub fn layer_of<R: Real>(x: R, inv_dx: R, m: u32) -> u32 {
 
 /// Re-bins `p` into `scratch` and swaps them. `offsets` (length M+1) holds the
 /// previous binning on entry and the new one on exit; `counts` (length
-/// [`counts_len`]`(M)`) and `layer` (length N) are scratch. Returns the number of particles that moved
-/// by more than one layer since the previous binning (periodic distance).
+/// [`counts_len`]`(M)`) and `layer` (length N) are scratch. Returns the
+/// number of particles that moved by more than one layer since the previous
+/// binning (periodic distance).
 ///
 /// Index loops on purpose: the same shape as `shaders/bin.wgsl`.
 #[allow(clippy::needless_range_loop)]
