@@ -22,8 +22,8 @@
 //! scene's own) are run once.
 
 use crate::fit::Line;
-use crate::scene::{Scene, Splitting};
-use crate::simulation::{Backend, RunOptions, Simulation};
+use crate::scene::{Scene, Setup, Splitting};
+use crate::simulation::{Backend, Outcome, RunOptions, Simulation};
 use crate::stats::Estimate;
 use crate::theory;
 use plotters::prelude::*;
@@ -54,24 +54,23 @@ pub struct CostRow {
     pub error: Option<String>,
 }
 
-fn theory_values(scene: &Scene, extra: &[String]) -> anyhow::Result<BTreeMap<String, Estimate>> {
-    let s = Scene::parse(&toml::to_string(scene)?, Path::new("reference"), extra)?.resolve()?;
+/// The scene with `sets` applied, resolved.
+fn setup_with(scene: &Scene, sets: &[String]) -> anyhow::Result<Setup> {
+    Ok(Scene::parse(&toml::to_string(scene)?, Path::new("cost"), sets)?.resolve()?)
+}
+
+fn theory_values(s: &Setup) -> BTreeMap<String, Estimate> {
     let n = s.particles as f64;
     let mut m = BTreeMap::new();
     m.insert("a2".into(), Estimate::new(theory::a2(s.alpha), 0.0));
     m.insert("zeta_star".into(), Estimate::new(theory::zeta_star(s.alpha), 0.0));
     m.insert("collision_frequency".into(), Estimate::new(theory::collision_frequency(s.alpha) * (n - 1.0) / n, 0.0));
     m.insert("temperature".into(), Estimate::new(0.5, 0.0));
-    Ok(m)
+    m
 }
 
-fn run_one(
-    scene: &Scene,
-    sets: &[String],
-    backend: Backend,
-    adapter: Option<&str>,
-) -> anyhow::Result<(crate::simulation::Outcome, f64)> {
-    let s = Scene::parse(&toml::to_string(scene)?, Path::new("cost"), sets)?.resolve()?;
+/// Runs `s`; returns the outcome and its particle-steps.
+fn run_one(s: Setup, backend: Backend, adapter: Option<&str>) -> anyhow::Result<(Outcome, f64)> {
     let ps = s.particles as f64 * s.trajectories as f64;
     let mut sim = Simulation::with_adapter(s, backend, adapter)?;
     let o = sim.run(&RunOptions::default())?;
@@ -91,30 +90,27 @@ pub fn sweep(
         Reference::Theory => None,
         Reference::Run(sets) => {
             eprintln!("reference run with {}", sets.join(" "));
-            Some(run_one(scene, sets, backend, adapter)?.0.results.observables)
+            Some(run_one(setup_with(scene, sets)?, backend, adapter)?.0.results.observables)
         }
     };
     let mut rows = Vec::new();
     // Resolved setup (its Debug form) → its run: a value equal to the scene's own runs once.
-    let mut done: BTreeMap<String, (crate::simulation::Outcome, f64)> = BTreeMap::new();
+    let mut done: BTreeMap<String, (Outcome, f64)> = BTreeMap::new();
     for (key, values) in vary {
         for v in values {
             let set = format!("{key}={v}");
             eprintln!("{set}");
-            let same = Scene::parse(&toml::to_string(scene)?, Path::new("cost"), std::slice::from_ref(&set))
-                .and_then(|s| s.resolve().map(|r| format!("{r:?}")))
-                .ok();
-            let run = match same.as_ref().and_then(|k| done.get(k)) {
-                Some(x) => {
+            let run = setup_with(scene, std::slice::from_ref(&set)).and_then(|s| {
+                let k = format!("{s:?}");
+                if let Some(x) = done.get(&k) {
                     eprintln!("  the same run as an earlier value: reused");
-                    Ok(x.clone())
+                    return Ok((s, x.clone()));
                 }
-                None => run_one(scene, std::slice::from_ref(&set), backend, adapter),
-            };
-            if let (Some(k), Ok(x)) = (&same, &run) {
-                done.insert(k.clone(), x.clone());
-            }
-            let (o, ps) = match run {
+                let x = run_one(s.clone(), backend, adapter)?;
+                done.insert(k, x.clone());
+                Ok((s, x))
+            });
+            let (setup, (o, ps)) = match run {
                 Ok(x) => x,
                 Err(e) => {
                     eprintln!("  skipped: {e:#}");
@@ -131,10 +127,7 @@ pub fn sweep(
                     continue;
                 }
             };
-            let refs = match &reference_obs {
-                Some(r) => r.clone(),
-                None => theory_values(scene, std::slice::from_ref(&set))?,
-            };
+            let refs = reference_obs.clone().unwrap_or_else(|| theory_values(&setup));
             let bias = o
                 .results
                 .observables
@@ -179,6 +172,19 @@ pub fn error_order(key: &str, splitting: Splitting) -> Option<f64> {
 pub enum Tolerance {
     Abs(f64),
     Rel(f64),
+}
+
+impl std::str::FromStr for Tolerance {
+    type Err = String;
+    /// `5%` (relative) or `1e-4` (absolute).
+    fn from_str(t: &str) -> Result<Self, String> {
+        let t = t.trim();
+        let (num, rel) = t.strip_suffix('%').map_or((t, false), |n| (n, true));
+        match num.trim().parse::<f64>() {
+            Ok(v) if v > 0.0 && v.is_finite() => Ok(if rel { Tolerance::Rel(v / 100.0) } else { Tolerance::Abs(v) }),
+            _ => Err(format!("{t}: expected a positive number, or a percentage like 5%")),
+        }
+    }
 }
 
 /// The fit O(h) = O₀ + c h^p of one knob and observable.
@@ -438,6 +444,9 @@ mod tests {
         assert_eq!(nc.order, -1.0);
         assert!((nc.cheapest.unwrap() - 400.0 / 3.0).abs() < 1e-6);
         assert!(nc.cheapest_2sigma.unwrap() > nc.cheapest.unwrap());
+        assert!(matches!("5%".parse(), Ok(Tolerance::Rel(r)) if (r - 0.05f64).abs() < 1e-15));
+        assert!(matches!(" 1e-4 ".parse(), Ok(Tolerance::Abs(a)) if a == 1e-4));
+        assert!("-3%".parse::<Tolerance>().is_err() && "five".parse::<Tolerance>().is_err());
         // Relative: 5 % of O₀ = 1 is 0.05.
         let rel = convergence(&rows, "epsilon", Splitting::Strang, Some(Tolerance::Rel(0.05)));
         assert!((rel[0].allowed_bias.unwrap() - 0.05).abs() < 1e-12);

@@ -84,7 +84,7 @@ enum Command {
         /// Bias allowed in the observable, relative (`5%`) or absolute (`1e-4`):
         /// reports the cheapest value of each knob that keeps within it.
         #[arg(long)]
-        tolerance: Option<String>,
+        tolerance: Option<granwgpu::cost::Tolerance>,
         /// Override scene fields of every run.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -198,23 +198,6 @@ fn real_main() -> anyhow::Result<()> {
         Command::Cost { scene, vary, reference, reference_set, observable, tolerance, set, engine, out } => {
             let sc = Scene::load(&scene, &set)?;
             let setup = sc.resolve()?;
-            let tolerance = match tolerance.as_deref().map(str::trim) {
-                None => None,
-                Some(t) => {
-                    let bad =
-                        || anyhow::anyhow!("--tolerance {t}: expected a positive number, or a percentage like 5%");
-                    let (num, rel) = t.strip_suffix('%').map_or((t, false), |n| (n, true));
-                    let v: f64 = num.trim().parse().map_err(|_| bad())?;
-                    if !(v > 0.0 && v.is_finite()) {
-                        return Err(bad());
-                    }
-                    Some(if rel {
-                        granwgpu::cost::Tolerance::Rel(v / 100.0)
-                    } else {
-                        granwgpu::cost::Tolerance::Abs(v)
-                    })
-                }
-            };
             let mut knobs = Vec::new();
             for v in &vary {
                 let (k, vals) = v.split_once('=').ok_or_else(|| {
