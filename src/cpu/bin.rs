@@ -33,7 +33,9 @@ pub fn layer_of<R: Real>(x: R, inv_dx: R, m: u32) -> u32 {
 /// number of particles that moved by more than one layer since the previous
 /// binning (periodic distance).
 ///
-/// Index loops on purpose: the same shape as `shaders/bin.wgsl`.
+/// The same three phases as `shaders/bin.wgsl` (count, exclusive scan, stable
+/// scatter in the previous order); the count's sub-histograms play the part
+/// of the kernel's atomic counters.
 #[allow(clippy::needless_range_loop)]
 pub fn bin<R: Real>(
     p: &mut Particles<R>,
