@@ -3,7 +3,8 @@
 //
 //   candidates = N_c (N_c − 1) g_max π Δs / (2 N̄_c) + remainder (carried),
 //   accept with |g|/g_max (|g| > g_max raises g_max and accepts),
-//   σ̂ with cos θ = √U, φ = 2πU′ about ĝ,
+//   σ̂ with cos θ = √U, φ = 2πU′ about ĝ (cos φ, sin φ: the builtins here,
+//   cos_sin_turn on the CPU; they agree to f32 round-off),
 //   v_i −= ((1 + α)/2)(g·σ̂) σ̂,  v_j += ((1 + α)/2)(g·σ̂) σ̂,
 //   loss += (1 − α²)(g·σ̂)²/4.
 // A pair with |g| > g_max raises g_max and collides, then makes up the
