@@ -5,7 +5,9 @@
 //! synchronises the GPU); the report gives the median particle-steps per
 //! second, collisions per second, the time per stage and, on a GPU, the
 //! effective memory bandwidth of a simple traffic model against the card's
-//! peak where it is known.
+//! peak where it is known, and the share of the wall time the stages keep the
+//! device busy (the stage times come from the timestamped first submission of
+//! each `advance`, scaled to its steps, so the share is an estimate).
 
 use crate::plan::{Plan, Stage};
 use crate::scene::{
@@ -144,6 +146,10 @@ pub struct BenchResult {
     /// GPU: bytes per particle-step in the traffic model times the rate.
     pub effective_bandwidth: Option<f64>,
     pub peak_bandwidth: Option<f64>,
+    /// GPU: the stages' timestamped time over the wall time of the timed
+    /// repeats; the rest is the host's share (encoding, submission, the
+    /// sample's readback) and the gaps between passes.
+    pub device_busy_fraction: Option<f64>,
 }
 
 /// Modelled device-memory traffic per particle-step of a layered step:
@@ -214,11 +220,13 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
     let t0 = engine.stage_times();
     let mut rates = Vec::new();
     let mut coll_rates = Vec::new();
+    let mut wall = 0.0;
     for _ in 0..repeats {
         let t = Instant::now();
         engine.advance(k)?;
         let s = engine.sample()?;
         let dt = t.elapsed().as_secs_f64();
+        wall += dt;
         let coll: u64 = s.iter().map(|x| x.counters.collisions).sum();
         rates.push(ps_per_step * k as f64 / dt);
         coll_rates.push(coll as f64 / dt);
@@ -251,6 +259,7 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
         stages,
         effective_bandwidth: is_gpu.then(|| rate * bytes_per_particle_step(&plan)),
         peak_bandwidth: if is_gpu { known_peak_bandwidth(&name) } else { None },
+        device_busy_fraction: (is_gpu && busy > 0.0).then(|| busy / wall),
     })
 }
 
@@ -273,10 +282,70 @@ pub fn human(r: &BenchResult) -> String {
         s.push_str(&format!("    {:9} {:10.3e} s/step {:5.1} %\n", st.stage, st.seconds_per_step, 100.0 * st.fraction));
     }
     if let Some(bw) = r.effective_bandwidth {
-        let peak = r.peak_bandwidth.map_or("peak unknown".to_string(), |p| {
-            format!("{:.1} % of the {:.2} TB/s peak", 100.0 * bw / p, p / 1e12)
-        });
-        s.push_str(&format!("    effective bandwidth {:.2} TB/s ({peak})\n", bw / 1e12));
+        let peak = r
+            .peak_bandwidth
+            .map_or("peak unknown".to_string(), |p| format!("{:.1} % of the {:.0} GB/s peak", 100.0 * bw / p, p / 1e9));
+        s.push_str(&format!("    effective bandwidth {:.1} GB/s ({peak})\n", bw / 1e9));
+    }
+    if let Some(f) = r.device_busy_fraction {
+        s.push_str(&format!(
+            "    stages busy {:.0} % of the wall time (the rest: host encoding and submission, readbacks, gaps)\n",
+            100.0 * f
+        ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small(backend: Backend) -> BenchOptions {
+        BenchOptions {
+            backend,
+            adapter: None,
+            threads: 1,
+            trajectories: Some(2),
+            size: Some(20),
+            steps: Some(10),
+            repeats: 3,
+        }
+    }
+
+    /// The report of a small layered run: the stages the plan runs, in its
+    /// order, with shares that add up to one; rates from every repeat, the
+    /// median among them; no GPU-only fields on the CPU.
+    #[test]
+    fn bench_reports_the_plans_stages_and_the_median_rate() {
+        let r = run(Workload::Paper1000, &small(Backend::Cpu)).unwrap();
+        let names: Vec<_> = r.stages.iter().map(|s| s.stage).collect();
+        assert_eq!(names, ["stream", "bin", "collide", "recentre", "sample"]);
+        let total: f64 = r.stages.iter().map(|s| s.fraction).sum();
+        assert!((total - 1.0).abs() < 1e-9, "fractions add to {total}");
+        assert!(r.stages.iter().all(|s| s.seconds_per_step >= 0.0));
+        assert_eq!((r.trajectories, r.repeats, r.steps_per_repeat), (2, 3, 10));
+        assert_eq!(r.particle_steps_per_second_all.len(), 3);
+        let mut all = r.particle_steps_per_second_all.clone();
+        all.sort_by(|a, b| a.total_cmp(b));
+        assert_eq!(r.particle_steps_per_second, all[1]);
+        assert!(r.collisions_per_second > 0.0);
+        assert!(r.effective_bandwidth.is_none() && r.device_busy_fraction.is_none());
+
+        // A homogeneous cell has no positions, so no bin.
+        let h = run(Workload::Homogeneous, &BenchOptions { size: Some(500), ..small(Backend::Cpu) }).unwrap();
+        assert!(h.stages.iter().all(|s| s.stage != "bin"), "{:?}", h.stages);
+    }
+
+    #[test]
+    fn traffic_model_counts_the_stages_that_run() {
+        let setup = |w: Workload| w.scene_sized(1, Some(1), Some(20)).resolve().unwrap();
+        let p = setup(Workload::Paper1);
+        let layered = bytes_per_particle_step(&Plan::new(&p));
+        let every = Plan::new(&p).recentre_every as f64;
+        assert_eq!(layered, 32.0 + 56.0 + 32.0 + 32.0 / every);
+        let h = setup(Workload::Homogeneous);
+        assert!(bytes_per_particle_step(&Plan::new(&h)) < layered - 50.0);
+        assert_eq!(known_peak_bandwidth("NVIDIA H100 80GB HBM3"), Some(3.35e12));
+        assert_eq!(known_peak_bandwidth("llvmpipe (LLVM 15.0.6, 256 bits)"), None);
+    }
 }

@@ -115,9 +115,12 @@ enum Command {
         steps: Option<u64>,
         #[arg(long, default_value_t = 5)]
         repeats: usize,
-        /// Print JSON.
+        /// Print JSON instead of the human summary.
         #[arg(long)]
         json: bool,
+        /// Also write the results as JSON to this file (the human summary still prints).
+        #[arg(long)]
+        json_out: Option<PathBuf>,
     },
     /// Reproduce the paper: size sweeps, fits, Table 1 and Figures 1–4.
     Reproduce {
@@ -175,7 +178,7 @@ fn real_main() -> anyhow::Result<()> {
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/reproduce-{preset:?}").to_lowercase()));
             reproduce(spec, engine, out, quiet, estimate_only)
         }
-        Command::Bench { engine, workload, threads, trajectories, size, steps, repeats, json } => {
+        Command::Bench { engine, workload, threads, trajectories, size, steps, repeats, json, json_out } => {
             let list = if workload.is_empty() { granwgpu::bench::Workload::ALL.to_vec() } else { workload };
             if repeats == 0 {
                 anyhow::bail!("--repeats 0: at least one repetition is needed");
@@ -190,8 +193,13 @@ fn real_main() -> anyhow::Result<()> {
                 }
                 all.push(r);
             }
+            let text = serde_json::to_string_pretty(&all)?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&all)?);
+                println!("{text}");
+            }
+            if let Some(path) = json_out {
+                std::fs::write(&path, text + "\n")
+                    .map_err(|e| anyhow::anyhow!("cannot write --json-out {}: {e}", path.display()))?;
             }
             Ok(())
         }

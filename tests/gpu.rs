@@ -436,3 +436,38 @@ trajectories = {traj}
     let err = GpuEngine::new(&s, &Plan::new(&s), a).err().unwrap().to_string();
     assert!(err.contains("allows") && err.contains("use at most"), "{err}");
 }
+
+/// `granwgpu bench` on the GPU: the plan's stages each timed by timestamp
+/// queries (where the adapter has them), the traffic-model bandwidth, and a
+/// busy share of the wall time that is a fraction (scaled from the first
+/// submission, so allowed a little over one).
+#[test]
+fn bench_on_the_gpu_reports_stages_bandwidth_and_busy_share() {
+    let Some(a) = adapter() else { return };
+    let name = a.get_info().name;
+    let timestamps = a.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+    let opts = granwgpu::bench::BenchOptions {
+        backend: Backend::Auto,
+        adapter: Some(name.clone()),
+        threads: 1,
+        trajectories: Some(2),
+        size: Some(20),
+        steps: Some(10),
+        repeats: 3,
+    };
+    let r = granwgpu::bench::run(granwgpu::bench::Workload::Paper1000, &opts).unwrap();
+    assert!(r.backend.starts_with(&name), "{} is not {name}", r.backend);
+    let names: Vec<_> = r.stages.iter().map(|s| s.stage).collect();
+    assert_eq!(names, ["stream", "bin", "collide", "recentre", "sample"]);
+    assert!(r.particle_steps_per_second > 0.0 && r.collisions_per_second > 0.0);
+    let bw = r.effective_bandwidth.unwrap();
+    let model = granwgpu::bench::bytes_per_particle_step(&Plan::new(
+        &granwgpu::bench::Workload::Paper1000.scene_sized(1, Some(2), Some(20)).resolve().unwrap(),
+    ));
+    assert!((bw / (r.particle_steps_per_second * model) - 1.0).abs() < 1e-12);
+    if timestamps {
+        assert!(r.stages.iter().all(|s| s.seconds_per_step > 0.0), "{:?}", r.stages);
+        let busy = r.device_busy_fraction.unwrap();
+        assert!(busy > 0.0 && busy < 1.5, "busy share {busy}");
+    }
+}

@@ -258,3 +258,34 @@ fn theory_command_reproduces_table1() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!((v[0]["critical_length"].as_f64().unwrap() - 5.70).abs() < 0.005);
 }
+
+/// `granwgpu bench --json-out FILE` prints the human summary and writes the
+/// same results as JSON; `--repeats 0` is an error that says why.
+#[test]
+fn bench_command_writes_json_and_rejects_zero_repeats() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("bench-json-out");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("bench.json");
+    let _ = std::fs::remove_file(&file);
+    let args = ["bench", "--backend", "cpu", "--workload", "homogeneous", "--size", "400", "--steps", "10"];
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_granwgpu"))
+        .args(args)
+        .args(["--repeats", "2", "--json-out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("particle-steps/s") && text.contains("collide"), "{text}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    assert_eq!(v[0]["workload"], "homogeneous");
+    assert_eq!(v[0]["particles"], 400);
+    assert_eq!(v[0]["particle_steps_per_second_all"].as_array().unwrap().len(), 2);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_granwgpu"))
+        .args(args)
+        .args(["--repeats", "0"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--repeats 0"));
+}

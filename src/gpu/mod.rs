@@ -734,13 +734,20 @@ impl Engine for GpuEngine {
         let s = self.setup.clone();
         let (n, m, t) = (s.particles as usize, s.layers as usize, s.trajectories as usize);
         let mut enc = self.device.create_command_encoder(&Default::default());
-        if self.pending_half {
+        let mut timed = Vec::new();
+        let mut ts = |stage: Stage| {
+            timed.push(stage);
+            self.timestamps.is_some().then(|| 2 * (timed.len() as u32 - 1))
+        };
+        let half = self.pending_half;
+        let (t_half, t_sample) = (if half { ts(Stage::Stream) } else { None }, ts(Stage::Sample));
+        if half {
             let p = self.flight_params(self.step, 0.5 * s.time_step);
             self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
-            self.encode(&mut enc, Stage::Stream, 0, None);
+            self.encode(&mut enc, Stage::Stream, 0, t_half);
             self.pending_half = false;
         }
-        self.encode(&mut enc, Stage::Sample, 0, None);
+        self.encode(&mut enc, Stage::Sample, 0, t_sample);
         self.queue.submit([enc.finish()]);
         let tm = (t * m) as u64;
         let parts = self.read_many(&[
@@ -760,6 +767,7 @@ impl Engine for GpuEngine {
             enc.clear_buffer(b, 0, None);
         }
         self.queue.submit([enc.finish()]);
+        self.read_timestamps(&timed)?;
 
         let nf = n as f64;
         let g = s.gamma;
