@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The prepared device check (issues 3 and 7): the GPU parity tests on the real
-# adapter, then throughput of the paper's scene at several trajectory counts on
-# the GPU and on the CPU, with the per-stage split and effective bandwidth.
+# adapter, then throughput of the paper's scene at several trajectory counts,
+# of each kernel variant, of the other workloads, and of the CPU, with the
+# per-stage split, effective bandwidth and busy share.
 #
 # The lent device machines have no Rust toolchain and no network, so the
 # binaries come from a kit built here by scripts/gpu-prepare.sh (.gpu-kit/,
@@ -9,7 +10,8 @@
 #
 #   bash scripts/gpu-prepare.sh                       # here, once per commit
 #   bash scripts/gpu-check.sh                         # there (carry .gpu-kit)
-#   BACKEND=vulkan TRAJECTORIES="2 8" bash scripts/gpu-check.sh   # dry run on lavapipe
+#   BACKEND=vulkan TRAJECTORIES="2 8" VARIANT_TRAJECTORIES=8 bash scripts/gpu-check.sh
+#                                                     # dry run on lavapipe
 #
 # Writes $OUT (or ./gpu-check)/log.txt and bench.json (two files: the device
 # tool returns at most eight). Runs on to the end when one step fails, and
@@ -83,6 +85,15 @@ bench() { # bench ARGS...: the human summary to the log, the JSON to $tmp
 }
 for t in $trajectories; do
     bench --backend "$backend" --workload paper1000 --trajectories "$t" --steps "$steps" --repeats 5
+done
+# Kernel variants (src/gpu/tuning.rs) at 1000 trajectories; the default
+# (serial, zero-filled) runs again first, for the spread of one version.
+for v in serial run sorted; do
+    for z in 1 0; do
+        GRANWGPU_BIN_SCATTER=$v GRANWGPU_ZERO_WORKGROUP_MEMORY=$z \
+            bench --backend "$backend" --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" \
+            --steps "$steps" --repeats 5
+    done
 done
 bench --backend "$backend" --workload column --workload homogeneous --steps $((5 * steps)) --repeats 5
 bench --backend cpu --workload paper1000 --repeats 3

@@ -1,10 +1,22 @@
 // Stage `bin` (CPU twin: src/cpu/bin.rs): layer l = min(⌊x/Δx⌋, M − 1),
 // count, exclusive scan, stable scatter, so that layer l of trajectory t holds
 // dst[t N + offsets[t(M+1) + l] ..]. One workgroup of 256 per trajectory; the
-// scatter walks the particles in chunks of 256 in their previous order: the
-// invocations load a chunk and compute its layers, invocation 0 hands out the
-// destinations in order (one cursor increment per particle), and all of them
-// move the particles. That keeps the sort stable (the CPU order).
+// scatter walks the particles in chunks of 256 in their previous order and
+// gives particle i of a chunk the destination
+//   cursor[l_i] + #{k < i in the chunk : l_k = l_i},
+// then advances each cursor by its layer's count in the chunk. That keeps the
+// sort stable (the CPU order). How the ranks are found is the pipeline
+// constant SCATTER (`granwgpu::gpu::BinScatter`; every variant gives the same
+// destinations, and tests/gpu.rs holds each to the CPU order):
+//   0 `serial`: invocation 0 walks the chunk, one load and store of the
+//     layer's cursor in workgroup memory per particle;
+//   1 `run`: the same walk, with the cursor of a run of equal layers (the
+//     common case: the particles arrive sorted by their old layer) kept in a
+//     register, so most steps wait on no workgroup-memory round trip;
+//   2 `sorted`: all invocations sort the chunk's keys (layer, index) with a
+//     bitonic network (36 barrier-separated rounds), then each finds its rank
+//     as its sorted position minus the first position of its layer (a binary
+//     search), and the last of each layer advances the cursor.
 // Uses shared/params.wgsl.
 
 @group(0) @binding(0) var<uniform> run: RunParams;
@@ -19,6 +31,9 @@
 const WG: u32 = 256u;
 // Largest M this kernel handles (workgroup memory); checked on the host.
 const MAX_LAYERS: u32 = 2048u;
+// Key of an empty slot in the sorted variant: after every (layer, index).
+const NO_KEY: u32 = 0xffffffffu;
+override SCATTER: u32 = 0u;
 
 var<workgroup> cursor: array<atomic<u32>, MAX_LAYERS>;
 var<workgroup> chunk_layer: array<u32, WG>;
@@ -27,6 +42,80 @@ var<workgroup> partial: array<u32, WG>;
 
 fn layer_of(x: f32) -> u32 {
     return min(u32(x * run.inv_dx), run.m - 1u);
+}
+
+// SCATTER 0 and 1, run by invocation 0 over the `count` particles of a chunk.
+fn rank_serial(count: u32) {
+    if (SCATTER == 0u) {
+        for (var k = 0u; k < count; k = k + 1u) {
+            let lk = chunk_layer[k];
+            let j = atomicLoad(&cursor[lk]);
+            chunk_dst[k] = j;
+            atomicStore(&cursor[lk], j + 1u);
+        }
+        return;
+    }
+    var run_l = chunk_layer[0];
+    var j = atomicLoad(&cursor[run_l]);
+    for (var k = 0u; k < count; k = k + 1u) {
+        let lk = chunk_layer[k];
+        if (lk != run_l) {
+            atomicStore(&cursor[run_l], j);
+            run_l = lk;
+            j = atomicLoad(&cursor[lk]);
+        }
+        chunk_dst[k] = j;
+        j = j + 1u;
+    }
+    atomicStore(&cursor[run_l], j);
+}
+
+// SCATTER 2, run by every invocation; ends with chunk_dst complete and the
+// cursors advanced (both behind a barrier).
+fn rank_sorted(lid: u32, valid: bool, l: u32) {
+    chunk_layer[lid] = select(NO_KEY, (l << 8u) | lid, valid);
+    workgroupBarrier();
+    for (var k = 2u; k <= WG; k = k << 1u) {
+        for (var h = k >> 1u; h > 0u; h = h >> 1u) {
+            let other = lid ^ h;
+            if (other > lid) {
+                let a = chunk_layer[lid];
+                let b = chunk_layer[other];
+                if ((a > b) == ((lid & k) == 0u)) {
+                    chunk_layer[lid] = b;
+                    chunk_layer[other] = a;
+                }
+            }
+            workgroupBarrier();
+        }
+    }
+    let key = chunk_layer[lid];
+    var last = false;
+    var next = 0u;
+    if (key != NO_KEY) {
+        let lk = key >> 8u;
+        // First sorted position of layer lk: the least p with key[p] ≥ lk·256.
+        var lo = 0u;
+        var hi = lid;
+        while (lo < hi) {
+            let mid = (lo + hi) >> 1u;
+            if (chunk_layer[mid] < (lk << 8u)) {
+                lo = mid + 1u;
+            } else {
+                hi = mid;
+            }
+        }
+        let j = atomicLoad(&cursor[lk]) + lid - lo;
+        chunk_dst[key & 0xffu] = j;
+        // NO_KEY >> 8 is no layer, so the last key of a layer is seen here.
+        last = lid + 1u == WG || (chunk_layer[lid + 1u] >> 8u) != lk;
+        next = j + 1u;
+    }
+    workgroupBarrier();
+    if (last) {
+        atomicStore(&cursor[key >> 8u], next);
+    }
+    workgroupBarrier();
 }
 
 @compute @workgroup_size(256)
@@ -99,18 +188,16 @@ fn bin(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3
             p = src[base + i];
             l = layer_of(p.x);
         }
-        chunk_layer[lid] = l;
-        workgroupBarrier();
-        if (lid == 0u) {
-            let count = min(WG, n - c * WG);
-            for (var k = 0u; k < count; k = k + 1u) {
-                let lk = chunk_layer[k];
-                let j = atomicLoad(&cursor[lk]);
-                chunk_dst[k] = j;
-                atomicStore(&cursor[lk], j + 1u);
+        if (SCATTER == 2u) {
+            rank_sorted(lid, valid, l);
+        } else {
+            chunk_layer[lid] = l;
+            workgroupBarrier();
+            if (lid == 0u) {
+                rank_serial(min(WG, n - c * WG));
             }
+            workgroupBarrier();
         }
-        workgroupBarrier();
         if (valid) {
             let j = chunk_dst[lid];
             dst[base + j] = p;

@@ -9,7 +9,7 @@
 
 use granwgpu::cpu::{self, CollideParams, Particles, Trajectory};
 use granwgpu::engine::Engine;
-use granwgpu::gpu::{self, GpuBackend, GpuEngine};
+use granwgpu::gpu::{self, BinScatter, GpuBackend, GpuEngine, GpuTuning};
 use granwgpu::plan::{Flight, Plan, Stage};
 use granwgpu::simulation::Outcome;
 use granwgpu::{Backend, RunOptions, Scene, Setup, Simulation};
@@ -60,13 +60,18 @@ fn twins(s: &Setup, a: wgpu::Adapter) -> (Vec<Trajectory>, GpuEngine) {
 
 /// The same, with every layer's g_max set to `gmax` if given.
 fn twins_with_gmax(s: &Setup, a: wgpu::Adapter, gmax: Option<f64>) -> (Vec<Trajectory>, GpuEngine) {
+    twins_tuned(s, a, gmax, GpuTuning::default())
+}
+
+/// The same, with given kernel variants.
+fn twins_tuned(s: &Setup, a: wgpu::Adapter, gmax: Option<f64>, tuning: GpuTuning) -> (Vec<Trajectory>, GpuEngine) {
     let plan = Plan::new(s);
     let mut trajs: Vec<Trajectory> = (0..s.trajectories).map(|i| Trajectory::new(s, i)).collect();
     for t in &mut trajs {
         f32_round(&mut t.particles);
         t.gmax.iter_mut().for_each(|g| *g = gmax.unwrap_or(*g) as f32 as f64);
     }
-    let mut g = GpuEngine::new(s, &plan, a).unwrap();
+    let mut g = GpuEngine::with_tuning(s, &plan, a, tuning).unwrap();
     g.load(&trajs).unwrap();
     (trajs, g)
 }
@@ -112,36 +117,54 @@ fn stream_matches_cpu() {
 fn bin_matches_cpu_exactly() {
     let Some(a) = adapter() else { return };
     let s = setup(LAYERED);
-    let (mut trajs, _) = twins(&s, a.clone());
-    // Move the particles (on the CPU, in f32) so that binning has work to do.
-    for t in &mut trajs {
-        cpu::stream(&mut t.particles, Flight::MoveOnly, 0.05, 0.0, s.length);
-        f32_round(&mut t.particles);
-    }
-    let mut g = GpuEngine::new(&s, &Plan::new(&s), a).unwrap();
-    g.load(&trajs).unwrap();
-    g.run_stage(Stage::Bin, 0, 0.0).unwrap();
-    let st = g.state().unwrap();
-    for (k, t) in trajs.iter_mut().enumerate() {
-        let n = t.particles.len();
-        let mut scratch = Particles::zeros(n);
-        let mut counts = vec![0; cpu::counts_len(s.layers as usize)];
-        let mut layer = vec![0; n];
-        cpu::bin(&mut t.particles, &mut scratch, &mut t.offsets, &mut counts, &mut layer, 1.0 / s.layer_width);
-        assert_eq!(t.offsets, st.offsets[k], "layer offsets of trajectory {k}");
-        // The scatter only moves f32 values: identical order means identical data.
-        let g = &st.particles[k];
-        let wrong = (0..n).filter(|&i| (t.particles.x[i], t.particles.vx[i]) != (g.x[i], g.vx[i])).count();
-        assert_eq!(wrong, 0, "{wrong} of {n} particles out of the CPU order in trajectory {k}");
+    // A short flight (a tenth of the particles change layer) and a long one
+    // (they land anywhere), through every bin variant, with and without
+    // zero-filled workgroup memory.
+    for tau in [0.05, 3.0] {
+        for bin_scatter in BinScatter::ALL {
+            for zero_workgroup_memory in [true, false] {
+                let tuning = GpuTuning { bin_scatter, zero_workgroup_memory };
+                let (mut trajs, _) = twins(&s, a.clone());
+                // Move the particles (on the CPU, in f32) so that binning has work to do.
+                for t in &mut trajs {
+                    cpu::stream(&mut t.particles, Flight::MoveOnly, tau, 0.0, s.length);
+                    f32_round(&mut t.particles);
+                }
+                let mut g = GpuEngine::with_tuning(&s, &Plan::new(&s), a.clone(), tuning).unwrap();
+                g.load(&trajs).unwrap();
+                g.run_stage(Stage::Bin, 0, 0.0).unwrap();
+                let st = g.state().unwrap();
+                for (k, t) in trajs.iter_mut().enumerate() {
+                    let n = t.particles.len();
+                    let mut scratch = Particles::zeros(n);
+                    let mut counts = vec![0; cpu::counts_len(s.layers as usize)];
+                    let mut layer = vec![0; n];
+                    cpu::bin(
+                        &mut t.particles,
+                        &mut scratch,
+                        &mut t.offsets,
+                        &mut counts,
+                        &mut layer,
+                        1.0 / s.layer_width,
+                    );
+                    let what = format!("trajectory {k}, flight {tau}, {tuning:?}");
+                    assert_eq!(t.offsets, st.offsets[k], "layer offsets of {what}");
+                    // The scatter only moves f32 values: identical order means identical data.
+                    let g = &st.particles[k];
+                    let wrong = (0..n).filter(|&i| (t.particles.x[i], t.particles.vx[i]) != (g.x[i], g.vx[i])).count();
+                    assert_eq!(wrong, 0, "{wrong} of {n} particles out of the CPU order in {what}");
+                }
+            }
+        }
     }
 }
 
 /// One collide stage on both engines from the same snapshot; the CPU runs
 /// layer by layer so that every layer's tallies can be compared. Returns the
 /// collisions and g_max raises counted.
-fn collide_parity(a: wgpu::Adapter, gmax: Option<f64>, step: u64) -> (u64, u64) {
+fn collide_parity(a: wgpu::Adapter, gmax: Option<f64>, step: u64, tuning: GpuTuning) -> (u64, u64) {
     let s = setup(LAYERED);
-    let (mut trajs, mut g) = twins_with_gmax(&s, a, gmax);
+    let (mut trajs, mut g) = twins_tuned(&s, a, gmax, tuning);
     g.run_stage(Stage::Collide, step, 0.0).unwrap();
     let st = g.state().unwrap();
     let (mut total, mut raises) = (0u64, 0u64);
@@ -168,8 +191,11 @@ fn collide_parity(a: wgpu::Adapter, gmax: Option<f64>, step: u64) -> (u64, u64) 
 #[test]
 fn collide_matches_cpu() {
     let Some(a) = adapter() else { return };
-    let (total, _) = collide_parity(a, None, 7);
-    assert!(total > 20, "too few collisions ({total}) for the comparison to mean anything");
+    for zero_workgroup_memory in [true, false] {
+        let tuning = GpuTuning { zero_workgroup_memory, ..GpuTuning::default() };
+        let (total, _) = collide_parity(a.clone(), None, 7, tuning);
+        assert!(total > 20, "too few collisions ({total}) for the comparison to mean anything");
+    }
 }
 
 /// A g_max far too low: raises, owed collisions and the rescaled candidate
@@ -177,7 +203,7 @@ fn collide_matches_cpu() {
 #[test]
 fn collide_with_gmax_raises_matches_cpu() {
     let Some(a) = adapter() else { return };
-    let (_, raises) = collide_parity(a, Some(1.2), 3);
+    let (_, raises) = collide_parity(a, Some(1.2), 3, GpuTuning::default());
     assert!(raises > 10, "too few g_max raises ({raises}) to test them");
 }
 
@@ -218,21 +244,25 @@ fn recentre_and_sample_match_cpu() {
     }
 }
 
-/// A few whole steps: the same particles up to f32 round-off.
+/// A few whole steps: the same particles up to f32 round-off, with the
+/// default kernels and with the non-default variants.
 #[test]
 fn a_few_steps_match_cpu() {
     let Some(a) = adapter() else { return };
     let s = setup(LAYERED);
     let plan = Plan::new(&s);
-    let (mut trajs, mut g) = twins(&s, a);
-    let steps = 4;
-    g.advance(steps).unwrap();
-    let st = g.state().unwrap();
-    for (t, gp) in trajs.iter_mut().zip(&st.particles) {
-        for k in 0..steps {
-            t.step(&plan, &s, k).unwrap();
+    let variants = [GpuTuning::default(), GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false }];
+    for tuning in variants {
+        let (mut trajs, mut g) = twins_tuned(&s, a.clone(), None, tuning);
+        let steps = 4;
+        g.advance(steps).unwrap();
+        let st = g.state().unwrap();
+        for (t, gp) in trajs.iter_mut().zip(&st.particles) {
+            for k in 0..steps {
+                t.step(&plan, &s, k).unwrap();
+            }
+            assert_velocities_close(&t.particles, gp, 1e-4, &format!("four steps, {tuning:?}"));
         }
-        assert_velocities_close(&t.particles, gp, 1e-4, "four steps");
     }
 }
 

@@ -17,6 +17,7 @@
 
 pub mod params;
 pub mod shaders;
+pub mod tuning;
 
 use crate::cpu::{Particles, Trajectory};
 use crate::engine::{Counters, Engine, LayerSums, TrajSample};
@@ -26,6 +27,7 @@ use params::{FLIGHT_GROW, FLIGHT_MOVE, LayerSample, RunParams, StepParams};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+pub use tuning::{BinScatter, GpuTuning};
 
 /// Steps encoded per submission (slots of the step-parameter buffer).
 pub const STEPS_PER_SUBMIT: usize = 64;
@@ -178,6 +180,7 @@ pub struct GpuEngine {
     times: StageTimes,
     timestamps: Option<Timestamps>,
     error: Arc<Mutex<Option<String>>>,
+    tuning: GpuTuning,
 }
 
 fn storage(device: &wgpu::Device, label: &str, size: u64, extra: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -220,8 +223,14 @@ fn layout_entries(stage: Stage) -> Vec<(u32, Bind)> {
 
 impl GpuEngine {
     /// Builds the engine on an adapter and uploads the initial state, which
-    /// is the CPU engine's (same seed, same numbers), rounded to f32.
+    /// is the CPU engine's (same seed, same numbers), rounded to f32; the
+    /// kernel variants are the environment's ([`GpuTuning::from_env`]).
     pub fn new(setup: &Setup, plan: &Plan, adapter: wgpu::Adapter) -> anyhow::Result<Self> {
+        Self::with_tuning(setup, plan, adapter, GpuTuning::from_env()?)
+    }
+
+    /// The same with given kernel variants.
+    pub fn with_tuning(setup: &Setup, plan: &Plan, adapter: wgpu::Adapter, tuning: GpuTuning) -> anyhow::Result<Self> {
         let info = adapter.get_info();
         let lim = adapter.limits();
         let (n, m, t) = (setup.particles as u64, setup.layers as u64, setup.trajectories as u64);
@@ -329,6 +338,7 @@ impl GpuEngine {
         };
         queue.write_buffer(&buf.run, 0, bytemuck::bytes_of(&run));
 
+        let bin_constants = [("SCATTER", tuning.bin_scatter.constant())];
         let mut pipelines = Vec::new();
         let mut groups = Vec::new();
         for stage in Stage::ALL {
@@ -369,7 +379,10 @@ impl GpuEngine {
                 layout: Some(&layout),
                 module: &module,
                 entry_point: Some(stage.name()),
-                compilation_options: Default::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: if stage == Stage::Bin { &bin_constants } else { &[] },
+                    zero_initialize_workgroup_memory: tuning.zero_workgroup_memory,
+                },
                 cache: None,
             });
             let make = |cur: usize| {
@@ -453,14 +466,19 @@ impl GpuEngine {
             times: StageTimes::default(),
             timestamps,
             error,
+            tuning,
         };
         eng.load(&trajs)?;
         Ok(eng)
     }
 
-    /// Adapter name and backend.
+    /// Adapter name and backend, and the kernel variants where they are not the defaults.
     pub fn adapter(&self) -> String {
-        format!("{} ({:?})", self.info.name, self.info.backend)
+        let base = format!("{} ({:?})", self.info.name, self.info.backend);
+        match self.tuning.describe() {
+            Some(t) => format!("{base} [{t}]"),
+            None => base,
+        }
     }
 
     fn check(&self) -> anyhow::Result<()> {

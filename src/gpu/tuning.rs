@@ -1,0 +1,124 @@
+//! Kernel variants that change the GPU engine's speed, never its results.
+//!
+//! Which variant is fastest depends on the card (workgroup-memory latency,
+//! barrier cost, occupancy), so they are chosen at run time, by environment
+//! variables, for `granwgpu bench` and `scripts/gpu-check.sh` to compare on
+//! real hardware. Every variant gives the same particles in the same order:
+//! `tests/gpu.rs` holds each to the CPU engine.
+//!
+//! - `GRANWGPU_BIN_SCATTER` = `serial` (default) | `run` | `sorted`: how `bin`
+//!   ranks the particles of a chunk within their layers (the WGSL pipeline
+//!   constant `SCATTER` in `shaders/bin.wgsl`, which describes each).
+//! - `GRANWGPU_ZERO_WORKGROUP_MEMORY` = `1` (default) | `0`: whether wgpu
+//!   zero-fills workgroup memory when each workgroup starts, as WebGPU
+//!   requires. Every kernel writes its workgroup memory before it reads it, so
+//!   `0` only skips work (collide starts ~10⁵ workgroups per step of the
+//!   paper's scene with 1000 trajectories, each with 9 KiB of workgroup memory).
+
+/// How `bin` ranks the particles of a chunk within their layers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BinScatter {
+    /// Invocation 0 walks the chunk; a workgroup-memory cursor load and store per particle.
+    #[default]
+    Serial,
+    /// The same walk with the cursor of a run of equal layers in a register.
+    Run,
+    /// A bitonic sort of (layer, index) keys by all invocations, then ranks by binary search.
+    Sorted,
+}
+
+impl BinScatter {
+    pub const ALL: [BinScatter; 3] = [BinScatter::Serial, BinScatter::Run, BinScatter::Sorted];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            BinScatter::Serial => "serial",
+            BinScatter::Run => "run",
+            BinScatter::Sorted => "sorted",
+        }
+    }
+
+    /// The value of the WGSL constant `SCATTER`.
+    pub fn constant(self) -> f64 {
+        match self {
+            BinScatter::Serial => 0.0,
+            BinScatter::Run => 1.0,
+            BinScatter::Sorted => 2.0,
+        }
+    }
+}
+
+/// The GPU engine's kernel variants (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GpuTuning {
+    /// Default [`BinScatter::Serial`]; `GRANWGPU_BIN_SCATTER`.
+    pub bin_scatter: BinScatter,
+    /// Default true; `GRANWGPU_ZERO_WORKGROUP_MEMORY`.
+    pub zero_workgroup_memory: bool,
+}
+
+impl Default for GpuTuning {
+    fn default() -> Self {
+        GpuTuning { bin_scatter: BinScatter::Serial, zero_workgroup_memory: true }
+    }
+}
+
+impl GpuTuning {
+    /// The variants the environment asks for; an unknown value is an error
+    /// that lists the valid ones.
+    pub fn from_env() -> anyhow::Result<Self> {
+        Self::from_vars(
+            std::env::var("GRANWGPU_BIN_SCATTER").ok().as_deref(),
+            std::env::var("GRANWGPU_ZERO_WORKGROUP_MEMORY").ok().as_deref(),
+        )
+    }
+
+    /// [`Self::from_env`] on given values (`None`: unset).
+    pub fn from_vars(bin_scatter: Option<&str>, zero: Option<&str>) -> anyhow::Result<Self> {
+        let mut t = GpuTuning::default();
+        if let Some(v) = bin_scatter.map(str::trim).filter(|v| !v.is_empty()) {
+            t.bin_scatter = *BinScatter::ALL.iter().find(|b| b.name() == v).ok_or_else(|| {
+                anyhow::anyhow!("GRANWGPU_BIN_SCATTER={v:?} is not a bin variant: use serial, run or sorted")
+            })?;
+        }
+        if let Some(v) = zero.map(str::trim).filter(|v| !v.is_empty()) {
+            t.zero_workgroup_memory = match v {
+                "1" | "true" => true,
+                "0" | "false" => false,
+                _ => anyhow::bail!("GRANWGPU_ZERO_WORKGROUP_MEMORY={v:?}: use 1 (zero-fill, the default) or 0"),
+            };
+        }
+        Ok(t)
+    }
+
+    /// A note for the engine's name, `None` for the defaults.
+    pub fn describe(&self) -> Option<String> {
+        let mut parts = Vec::new();
+        if self.bin_scatter != BinScatter::Serial {
+            parts.push(format!("bin scatter {}", self.bin_scatter.name()));
+        }
+        if !self.zero_workgroup_memory {
+            parts.push("workgroup memory not zero-filled".to_string());
+        }
+        (!parts.is_empty()).then(|| parts.join(", "))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tuning_from_the_environment_and_its_errors() {
+        assert_eq!(GpuTuning::from_vars(None, None).unwrap(), GpuTuning::default());
+        assert_eq!(GpuTuning::default().describe(), None);
+        let t = GpuTuning::from_vars(Some("sorted"), Some("0")).unwrap();
+        assert_eq!(t, GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false });
+        assert_eq!(t.describe().unwrap(), "bin scatter sorted, workgroup memory not zero-filled");
+        assert_eq!(GpuTuning::from_vars(Some(" run "), Some("")).unwrap().bin_scatter, BinScatter::Run);
+        let e = GpuTuning::from_vars(Some("bitonic"), None).unwrap_err().to_string();
+        assert!(e.contains("GRANWGPU_BIN_SCATTER") && e.contains("serial, run or sorted"), "{e}");
+        let e = GpuTuning::from_vars(None, Some("yes")).unwrap_err().to_string();
+        assert!(e.contains("GRANWGPU_ZERO_WORKGROUP_MEMORY"), "{e}");
+    }
+}
