@@ -111,6 +111,6 @@ bench --backend cpu --workload paper1000 --repeats 3
 rm -rf "$tmp"
 # The short table last (the device tool returns the end of the output).
 say "summary"
-grep -E "^[a-z0-9-]+ +.*particle-steps/s|effective bandwidth" "$log" | grep -v '^==' || true
+grep -E "^[a-z0-9-]+ +.*particle-steps/s|^    (bin|collide) |effective bandwidth|stages busy" "$log" | grep -v '^==' || true
 say "done (failed: $failed)"
 exit "$failed"
