@@ -1,9 +1,11 @@
 //! Criterion benchmarks: one id per stage and backend (`cpu::collide`,
 //! `gpu::bin`, …) on the paper's scene, and whole steps of the standard
-//! workloads (`step/<workload>`, see `granwgpu bench`). GPU ids run only where
-//! wgpu finds an adapter. `cargo bench` runs them; CI only compiles them.
+//! workloads (`step/cpu/<workload>`, `step/gpu/<workload>`, see `granwgpu
+//! bench`), whose throughput criterion reports in particle-steps per second.
+//! GPU ids run only where wgpu finds an adapter (and a workload only where it
+//! fits the adapter's limits). `cargo bench` runs them; CI only compiles them.
 
-use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use granwgpu::bench::Workload;
 use granwgpu::cpu::{self, CollideParams, CpuEngine, Particles, Trajectory};
 use granwgpu::engine::Engine;
@@ -71,14 +73,32 @@ fn gpu_stages(c: &mut Criterion) {
     }
 }
 
+/// Whole steps: one per iteration on the CPU; on the GPU ten steps and a
+/// sample per iteration (the sample's readback waits for the GPU to finish).
 fn whole_steps(c: &mut Criterion) {
     let mut group = c.benchmark_group("step");
     group.sample_size(10);
+    let adapter = gpu::pick_adapter(GpuBackend::Any, None, false).ok();
     for w in Workload::ALL {
         let s = w.scene(0, None).resolve().unwrap();
         let plan = Plan::new(&s);
+        let per_step = s.particles as u64 * s.trajectories as u64;
         let mut e = CpuEngine::<f64>::new(&s, &plan).unwrap();
+        group.throughput(Throughput::Elements(per_step));
         group.bench_function(format!("cpu/{}", w.id()), |b| b.iter(|| e.advance(1).unwrap()));
+        let Some(a) = adapter.clone() else { continue };
+        match GpuEngine::new(&s, &plan, a) {
+            Ok(mut g) => {
+                group.throughput(Throughput::Elements(10 * per_step));
+                group.bench_function(format!("gpu/{}", w.id()), |b| {
+                    b.iter(|| {
+                        g.advance(10).unwrap();
+                        black_box(g.sample().unwrap());
+                    })
+                });
+            }
+            Err(err) => eprintln!("step/gpu/{} skipped: {err}", w.id()),
+        }
     }
     group.finish();
 }
