@@ -31,7 +31,8 @@
 const WG: u32 = 256u;
 // Largest M this kernel handles (workgroup memory); checked on the host.
 const MAX_LAYERS: u32 = 2048u;
-// Key of an empty slot in the sorted variant: after every (layer, index).
+// The sorted variant's keys are (l << 8) | i for particle i of a chunk
+// (WG = 256: eight bits of index); an empty slot's key sorts after them all.
 const NO_KEY: u32 = 0xffffffffu;
 override SCATTER: u32 = 0u;
 
