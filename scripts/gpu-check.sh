@@ -49,6 +49,10 @@ if [ -x "$kit/granwgpu" ]; then
     say "kit built at $built; this tree is $here"
     [ "$built" = "$here" ] || [ "$here" = "?" ] || say "WARNING: the kit is not of this tree: rerun scripts/gpu-prepare.sh"
 else
+    if ! command -v cargo >/dev/null; then
+        say "no $kit and no cargo here: run scripts/gpu-prepare.sh where Rust is installed, and carry $kit"
+        exit 2
+    fi
     step build cargo build --release
     bin=target/release/granwgpu
     tests=(cargo test --release --test gpu --)
