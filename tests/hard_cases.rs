@@ -115,6 +115,39 @@ sample = {{ time = 60.0 }}
     }
 }
 
+/// A layered scene of a single layer, in f32 (whose engine converts the
+/// initial state, rebuilding the scratch buffers): it runs, and like a
+/// homogeneous cell it keeps the collision frequency of theory within 3σ
+/// (σ ≈ 0.2 % measured).
+/// (It used to panic: the rebuilt layer scratch was empty for one layer.)
+#[test]
+fn single_layer_scene_runs_in_f32() {
+    let s = setup(
+        "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"layers\"
+layer_width = 0.04
+length = 0.04
+particles_per_cell = 500
+[dynamics]
+precision = \"f32\"
+[run]
+trajectories = 4
+equilibrate = { time = 5.0 }
+sample = { time = 40.0 }
+",
+    );
+    assert_eq!(s.layers, 1);
+    let n = s.particles as f64;
+    let o = run(s);
+    let nu = o.results.observables["collision_frequency"];
+    let th = theory::collision_frequency(0.9) * (n - 1.0) / n;
+    eprintln!("one layer, f32: nu* = {nu} (theory {th:.4})");
+    assert!((nu.mean - th).abs() < 3.0 * nu.stderr, "nu* = {nu} vs {th}");
+}
+
 /// A particle fast enough to cross many layers in one step is binned
 /// correctly and counted.
 #[test]

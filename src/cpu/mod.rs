@@ -141,24 +141,17 @@ impl Trajectory<f64> {
             }
         }
         recentre(&mut p);
-        let mut t = Trajectory {
+        let mut offsets = vec![n as u32; m + 1];
+        offsets[0] = 0;
+        let energy = p.kinetic_energy();
+        let mut t = Trajectory::from_parts(
             index,
-            energy: p.kinetic_energy(),
-            scratch: Particles::zeros(n),
-            particles: p,
-            offsets: {
-                let mut o = vec![n as u32; m + 1];
-                o[0] = 0;
-                o
-            },
-            gmax: vec![initial_gmax(s.initial_temperature); m],
-            remainder: vec![0.0; m],
-            pending_half: false,
-            counters: Counters::default(),
-            counts: vec![0; counts_len(m)],
-            layer: vec![0; if s.is_layered() { n } else { 0 }],
-            times: StageTimes::default(),
-        };
+            p,
+            offsets,
+            vec![initial_gmax(s.initial_temperature); m],
+            vec![0.0; m],
+            energy,
+        );
         if s.is_layered() {
             bin(&mut t.particles, &mut t.scratch, &mut t.offsets, &mut t.counts, &mut t.layer, 1.0 / s.layer_width);
         }
@@ -169,21 +162,16 @@ impl Trajectory<f64> {
 impl<R: Real> Trajectory<R> {
     /// The same state in another precision (rounded when narrowing).
     pub fn convert<S: Real>(&self) -> Trajectory<S> {
-        let mut t = Trajectory {
-            index: self.index,
-            particles: self.particles.convert(),
-            offsets: self.offsets.clone(),
-            gmax: self.gmax.iter().map(|g| S::of(g.f64())).collect(),
-            remainder: self.remainder.iter().map(|r| S::of(r.f64())).collect(),
-            energy: self.energy,
-            pending_half: self.pending_half,
-            counters: self.counters,
-            scratch: Particles::default(),
-            counts: Vec::new(),
-            layer: Vec::new(),
-            times: StageTimes::default(),
-        };
-        t.restore_scratch();
+        let mut t = Trajectory::from_parts(
+            self.index,
+            self.particles.convert(),
+            self.offsets.clone(),
+            self.gmax.iter().map(|g| S::of(g.f64())).collect(),
+            self.remainder.iter().map(|r| S::of(r.f64())).collect(),
+            self.energy,
+        );
+        t.pending_half = self.pending_half;
+        t.counters = self.counters;
         t
     }
 
@@ -214,11 +202,12 @@ impl<R: Real> Trajectory<R> {
         t
     }
 
-    /// Restores the scratch buffers after deserialisation.
+    /// Restores the scratch buffers after deserialisation. `layer` is N long
+    /// whatever the geometry (a layered scene may have a single layer).
     pub fn restore_scratch(&mut self) {
         self.scratch = Particles::zeros(self.particles.len());
         self.counts = vec![0; counts_len(self.gmax.len())];
-        self.layer = vec![0; if self.gmax.len() > 1 { self.particles.len() } else { 0 }];
+        self.layer = vec![0; self.particles.len()];
     }
 
     fn flight(&mut self, plan: &Plan, s: &Setup, tau: f64) {
