@@ -35,7 +35,6 @@ pub trait Real:
     fn f64(self) -> f64;
     fn sqrt(self) -> Self;
     fn floor(self) -> Self;
-    fn sin_cos(self) -> (Self, Self);
 }
 
 macro_rules! real {
@@ -59,10 +58,6 @@ macro_rules! real {
             #[inline(always)]
             fn floor(self) -> Self {
                 <$t>::floor(self)
-            }
-            #[inline(always)]
-            fn sin_cos(self) -> (Self, Self) {
-                <$t>::sin_cos(self)
             }
         }
     };
