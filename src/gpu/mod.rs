@@ -588,11 +588,6 @@ impl GpuEngine {
         self.check()
     }
 
-    fn read<T: bytemuck::Pod>(&self, src: &wgpu::Buffer, bytes: u64) -> anyhow::Result<Vec<T>> {
-        let mut v = self.read_many(&[(src, bytes)])?;
-        Ok(bytemuck::cast_slice(&v.pop().unwrap()).to_vec())
-    }
-
     /// Copies several buffers into one staging buffer and maps it once (one
     /// synchronisation for all of them); returns their contents in order as
     /// 32-bit words (every buffer here holds 4-byte values).
@@ -640,28 +635,39 @@ impl GpuEngine {
         Ok(out)
     }
 
-    /// The device state, converted for comparison with the CPU.
+    /// The device state, converted for comparison with the CPU (one readback).
     pub fn state(&self) -> anyhow::Result<GpuState> {
         let s = &self.setup;
         let (n, m, t) = (s.particles as usize, s.layers as usize, s.trajectories as usize);
-        let p: Vec<f32> = self.read(&self.buf.particles[self.cur], (t * n * 16) as u64)?;
-        let split = |v: Vec<u32>, k: usize| v.chunks(k).map(|c| c.to_vec()).collect::<Vec<_>>();
-        let splitf = |v: Vec<f32>, k: usize| v.chunks(k).map(|c| c.to_vec()).collect::<Vec<_>>();
+        let tm = (t * m * 4) as u64;
+        let mut parts = self
+            .read_many(&[
+                (&self.buf.particles[self.cur], (t * n * 16) as u64),
+                (&self.buf.offsets, (t * (m + 1) * 4) as u64),
+                (&self.buf.gmax, tm),
+                (&self.buf.remainder, tm),
+                (&self.buf.collisions, tm),
+                (&self.buf.loss, tm),
+            ])?
+            .into_iter();
+        let mut next = || parts.next().unwrap();
+        fn split<T: bytemuck::Pod>(words: Vec<u32>, k: usize) -> Vec<Vec<T>> {
+            bytemuck::cast_slice::<u32, T>(&words).chunks(k).map(|c| c.to_vec()).collect()
+        }
+        let particles = split::<f32>(next(), n * 4)
+            .into_iter()
+            .map(|c| {
+                let comp = |k: usize| c.iter().skip(k).step_by(4).map(|v| *v as f64).collect();
+                Particles { x: comp(0), vx: comp(1), vy: comp(2), vz: comp(3) }
+            })
+            .collect();
         Ok(GpuState {
-            particles: p
-                .chunks(n * 4)
-                .map(|c| Particles {
-                    x: c.iter().step_by(4).map(|v| *v as f64).collect(),
-                    vx: c.iter().skip(1).step_by(4).map(|v| *v as f64).collect(),
-                    vy: c.iter().skip(2).step_by(4).map(|v| *v as f64).collect(),
-                    vz: c.iter().skip(3).step_by(4).map(|v| *v as f64).collect(),
-                })
-                .collect(),
-            offsets: split(self.read(&self.buf.offsets, (t * (m + 1) * 4) as u64)?, m + 1),
-            gmax: splitf(self.read(&self.buf.gmax, (t * m * 4) as u64)?, m),
-            remainder: splitf(self.read(&self.buf.remainder, (t * m * 4) as u64)?, m),
-            collisions: split(self.read(&self.buf.collisions, (t * m * 4) as u64)?, m),
-            loss: splitf(self.read(&self.buf.loss, (t * m * 4) as u64)?, m),
+            particles,
+            offsets: split(next(), m + 1),
+            gmax: split(next(), m),
+            remainder: split(next(), m),
+            collisions: split(next(), m),
+            loss: split(next(), m),
         })
     }
 
