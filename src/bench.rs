@@ -231,16 +231,13 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
         rates.push(ps_per_step * k as f64 / dt);
         coll_rates.push(coll as f64 / dt);
     }
-    let t1 = engine.stage_times();
+    let times = engine.stage_times().since(&t0);
     let total_steps = (k * repeats as u64) as f64;
-    let busy: f64 = Stage::ALL.iter().map(|s| (t1.get(*s) - t0.get(*s)).as_secs_f64()).sum();
-    let stages = plan
-        .stages
-        .iter()
-        .map(|s| {
-            let sec = (t1.get(*s) - t0.get(*s)).as_secs_f64();
-            StageShare { stage: s.name(), seconds_per_step: sec / total_steps, fraction: sec / busy.max(1e-300) }
-        })
+    let busy = times.total_seconds();
+    let stages = times
+        .shares(&plan.stages)
+        .into_iter()
+        .map(|(s, sec, fraction)| StageShare { stage: s.name(), seconds_per_step: sec / total_steps, fraction })
         .collect();
     let name = engine.name();
     let rate = median(&rates);

@@ -132,6 +132,19 @@ impl StageTimes {
             *a += *b;
         }
     }
+    /// The time spent since `earlier` (a reading of the same clock).
+    pub fn since(&self, earlier: &StageTimes) -> StageTimes {
+        StageTimes(std::array::from_fn(|k| self.0[k].saturating_sub(earlier.0[k])))
+    }
+    /// Seconds summed over all stages.
+    pub fn total_seconds(&self) -> f64 {
+        self.0.iter().map(|d| d.as_secs_f64()).sum()
+    }
+    /// (stage, seconds, share of the total) for each of `stages`, in order.
+    pub fn shares(&self, stages: &[Stage]) -> Vec<(Stage, f64, f64)> {
+        let total = self.total_seconds().max(1e-300);
+        stages.iter().map(|s| (*s, self.get(*s).as_secs_f64(), self.get(*s).as_secs_f64() / total)).collect()
+    }
 }
 
 #[cfg(test)]
@@ -142,6 +155,21 @@ mod tests {
 
     fn plan(s: &str) -> Plan {
         Plan::new(&Scene::parse(s, Path::new("t"), &[]).unwrap().resolve().unwrap())
+    }
+
+    #[test]
+    fn stage_times_since_and_shares() {
+        let ms = Duration::from_millis;
+        let mut a = StageTimes::default();
+        a.add(Stage::Bin, ms(10));
+        let mut b = a;
+        b.add(Stage::Bin, ms(30));
+        b.add(Stage::Collide, ms(10));
+        let d = b.since(&a);
+        assert_eq!((d.get(Stage::Bin), d.get(Stage::Collide)), (ms(30), ms(10)));
+        let sh = d.shares(&[Stage::Collide, Stage::Bin]);
+        assert_eq!(sh.iter().map(|x| x.0).collect::<Vec<_>>(), [Stage::Collide, Stage::Bin]);
+        assert!((sh[0].2 - 0.25).abs() < 1e-12 && (sh[1].1 - 0.03).abs() < 1e-12);
     }
 
     #[test]

@@ -9,7 +9,7 @@ use crate::cpu::CpuEngine;
 use crate::engine::Engine;
 use crate::gpu::{self, GpuBackend, GpuEngine};
 use crate::observe::{Observer, Phase, Results};
-use crate::plan::{Plan, Stage};
+use crate::plan::Plan;
 use crate::scene::{Precision, Scene, Setup};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -244,17 +244,8 @@ impl Simulation {
         }
         let wall = start.elapsed().as_secs_f64();
         let results = self.observer.results();
-        let times = self.engine.stage_times();
-        let busy: f64 = Stage::ALL.iter().map(|s| times.get(*s).as_secs_f64()).sum();
-        let stages = self
-            .plan
-            .stages
-            .iter()
-            .map(|s| StageCost {
-                stage: s.name(),
-                seconds: times.get(*s).as_secs_f64(),
-                fraction: times.get(*s).as_secs_f64() / busy.max(1e-300),
-            })
+        let stages = (self.engine.stage_times().shares(&self.plan.stages).into_iter())
+            .map(|(s, seconds, fraction)| StageCost { stage: s.name(), seconds, fraction })
             .collect();
         let done = step - first;
         let ps = self.setup.particles as f64 * self.setup.trajectories as f64 * done as f64;
