@@ -154,17 +154,12 @@ pub struct Stationarity {
 /// (mean of b − a, z) for paired (a_j, b_j) or, when `paired` is false,
 /// independent samples a and b.
 fn half_difference(a: &[f64], b: &[f64], paired: bool) -> (f64, f64) {
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let var = |v: &[f64]| {
-        let m = mean(v);
-        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() as f64 - 1.0).max(1.0)
-    };
-    let d = mean(b) - mean(a);
+    let d = stats::mean(b) - stats::mean(a);
     let se = if paired {
         let diff: Vec<f64> = a.iter().zip(b).map(|(x, y)| y - x).collect();
-        (var(&diff) / diff.len() as f64).sqrt()
+        stats::mean_and_error(&diff).stderr
     } else {
-        (var(a) / a.len() as f64 + var(b) / b.len() as f64).sqrt()
+        (stats::sample_variance(a) / a.len() as f64 + stats::sample_variance(b) / b.len() as f64).sqrt()
     };
     (d, d / se.max(1e-300))
 }
@@ -528,9 +523,8 @@ impl Observer {
         }
         let (_, ez) = half_difference(&e1, &e2, paired);
         let (ratio, mz) = if self.s.modes > 0 {
-            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
             let (_, z) = half_difference(&m1, &m2, paired);
-            (Some(mean(&m2) / mean(&m1)), Some(z))
+            (Some(stats::mean(&m2) / stats::mean(&m1)), Some(z))
         } else {
             (None, None)
         };
@@ -579,13 +573,7 @@ impl Observer {
         if slopes.is_empty() {
             return None;
         }
-        let m = slopes.iter().sum::<f64>() / slopes.len() as f64;
-        let se = if slopes.len() > 1 {
-            (slopes.iter().map(|s| (s - m).powi(2)).sum::<f64>() / (slopes.len() as f64 - 1.0) / slopes.len() as f64)
-                .sqrt()
-        } else {
-            f64::NAN
-        };
+        let Estimate { mean: m, stderr: se } = stats::mean_and_error(&slopes);
         // Ensemble-mean T(t) against the Haff law fitted to it.
         let len = self.series.iter().map(|v| v.len()).min()?;
         let nt = self.series.len() as f64;

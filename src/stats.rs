@@ -40,6 +40,25 @@ impl std::fmt::Display for Estimate {
     }
 }
 
+/// Arithmetic mean of `v` (NaN when empty).
+pub fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// Unbiased sample variance of `v` (NaN for fewer than two values).
+pub fn sample_variance(v: &[f64]) -> f64 {
+    if v.len() < 2 {
+        return f64::NAN;
+    }
+    let m = mean(v);
+    v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() as f64 - 1.0)
+}
+
+/// Mean of independent values with its standard error √(s²/n).
+pub fn mean_and_error(v: &[f64]) -> Estimate {
+    Estimate::new(mean(v), (sample_variance(v) / v.len() as f64).sqrt())
+}
+
 /// Delete-one jackknife of `f` over the blocks' sum vectors (all the same length).
 pub fn jackknife(blocks: &[Vec<f64>], f: impl Fn(&[f64]) -> f64) -> Estimate {
     let len = blocks.first().map_or(0, |b| b.len());
@@ -120,6 +139,10 @@ mod tests {
         let sd = (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / 4.0).sqrt();
         assert!((e.mean - m).abs() < 1e-12);
         assert!((e.stderr - sd / 5f64.sqrt()).abs() < 1e-12);
+        // The plain estimator of independent values gives the same.
+        let d = mean_and_error(&xs);
+        assert!((d.mean - m).abs() < 1e-12 && (d.stderr - sd / 5f64.sqrt()).abs() < 1e-12);
+        assert!(sample_variance(&[3.0]).is_nan());
     }
 
     #[test]
