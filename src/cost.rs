@@ -26,7 +26,6 @@ use crate::scene::{Scene, Setup, Splitting};
 use crate::simulation::{Backend, Outcome, RunOptions, Simulation};
 use crate::stats::Estimate;
 use crate::theory;
-use plotters::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -307,8 +306,7 @@ pub fn write(dir: &Path, rows: &[CostRow], fits: &[Convergence], observable: &st
         csv.push('\n');
     }
     crate::report::write_atomic(&dir.join("cost.csv"), csv.as_bytes())?;
-    plot(&dir.join("cost.svg"), rows, observable, false)?;
-    plot(&dir.join("cost.png"), rows, observable, true)?;
+    plot(&dir.join("cost"), rows, observable)?;
     Ok(())
 }
 
@@ -319,62 +317,21 @@ fn total_error(r: &CostRow, observable: &str) -> Option<(f64, f64)> {
     Some((r.wall_seconds, (b * b + e.stderr * e.stderr).sqrt()))
 }
 
-fn plot(path: &Path, rows: &[CostRow], observable: &str, png: bool) -> anyhow::Result<()> {
-    let pts: Vec<(f64, f64)> = rows.iter().filter_map(|r| total_error(r, observable)).filter(|p| p.1 > 0.0).collect();
-    if pts.is_empty() {
-        return Ok(());
-    }
-    let (x0, x1) = pts.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let (y0, y1) = pts.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+fn plot(stem: &Path, rows: &[CostRow], observable: &str) -> anyhow::Result<()> {
+    let mut knobs: Vec<&str> = rows.iter().map(|r| r.knob.as_str()).collect();
+    knobs.dedup();
+    let series = knobs
+        .iter()
+        .map(|k| {
+            let pts = rows.iter().filter(|r| r.knob == *k).filter_map(|r| total_error(r, observable));
+            (k.to_string(), pts.filter(|p| p.0 > 0.0 && p.1 > 0.0).collect())
+        })
+        .collect();
     let title = format!("error of {observable} against cost");
-    macro_rules! draw {
-        ($root:expr) => {{
-            let root = $root.into_drawing_area();
-            let e = |e: String| anyhow::anyhow!("plot {}: {e}", path.display());
-            root.fill(&WHITE).map_err(|x| e(format!("{x:?}")))?;
-            let mut chart = ChartBuilder::on(&root)
-                .caption(&title, ("sans-serif", 22))
-                .margin(15)
-                .x_label_area_size(45)
-                .y_label_area_size(70)
-                .build_cartesian_2d((x0 * 0.8..x1 * 1.25).log_scale(), (y0 * 0.8..y1 * 1.25).log_scale())
-                .map_err(|x| e(format!("{x:?}")))?;
-            chart
-                .configure_mesh()
-                .x_desc("wall time (s)")
-                .y_desc("sqrt(bias^2 + stderr^2)")
-                .draw()
-                .map_err(|x| e(format!("{x:?}")))?;
-            let mut knobs: Vec<&str> = rows.iter().map(|r| r.knob.as_str()).collect();
-            knobs.dedup();
-            for (i, k) in knobs.iter().enumerate() {
-                let color = Palette99::pick(i).to_rgba();
-                let series: Vec<(f64, f64)> =
-                    rows.iter().filter(|r| r.knob == *k).filter_map(|r| total_error(r, observable)).collect();
-                chart
-                    .draw_series(LineSeries::new(series.clone(), color.stroke_width(2)))
-                    .map_err(|x| e(format!("{x:?}")))?
-                    .label(*k)
-                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
-                chart
-                    .draw_series(series.iter().map(|p| Circle::new(*p, 4, color.filled())))
-                    .map_err(|x| e(format!("{x:?}")))?;
-            }
-            chart
-                .configure_series_labels()
-                .border_style(BLACK)
-                .background_style(WHITE.mix(0.9))
-                .draw()
-                .map_err(|x| e(format!("{x:?}")))?;
-            root.present().map_err(|x| e(format!("{x:?}")))?;
-        }};
-    }
-    if png {
-        draw!(BitMapBackend::new(path, (800, 600)));
-    } else {
-        draw!(SVGBackend::new(path, (800, 600)));
-    }
-    Ok(())
+    crate::plot::write_curves(
+        stem,
+        &crate::plot::Curves { title: &title, x_label: "wall time (s)", y_label: "sqrt(bias^2 + stderr^2)", series },
+    )
 }
 
 /// The printed table of one observable.

@@ -1,5 +1,5 @@
-//! Figures: data points with error bars and a fitted line, as SVG and PNG
-//! (plotters).
+//! Figures, as SVG and PNG (plotters): data points with error bars and a
+//! fitted line ([`Figure`]), and log-log curves ([`Curves`]).
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -96,4 +96,76 @@ pub fn write(stem: &Path, f: &Figure) -> anyhow::Result<()> {
     let png = stem.with_extension("png");
     draw(BitMapBackend::new(&png, (800, 600)).into_drawing_area(), f)?;
     Ok(())
+}
+
+/// A log-log figure of named curves of positive (x, y) points.
+pub struct Curves<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub series: Vec<(String, Vec<(f64, f64)>)>,
+}
+
+fn draw_curves<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, c: &Curves) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("plot {}: {e:?}", c.title);
+    let pts: Vec<&(f64, f64)> = c.series.iter().flat_map(|s| &s.1).collect();
+    let (x0, x1) = pts.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let (y0, y1) = pts.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(c.title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d((x0 * 0.8..x1 * 1.25).log_scale(), (y0 * 0.8..y1 * 1.25).log_scale())
+        .map_err(err)?;
+    chart.configure_mesh().x_desc(c.x_label).y_desc(c.y_label).draw().map_err(err)?;
+    for (i, (name, series)) in c.series.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(series.clone(), color.stroke_width(2)))
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
+        chart.draw_series(series.iter().map(|p| Circle::new(*p, 4, color.filled()))).map_err(err)?;
+    }
+    chart.configure_series_labels().border_style(BLACK).background_style(WHITE.mix(0.9)).draw().map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Writes `stem.svg` and `stem.png` of `c`; nothing when it has no points.
+pub fn write_curves(stem: &Path, c: &Curves) -> anyhow::Result<()> {
+    if c.series.iter().all(|s| s.1.is_empty()) {
+        return Ok(());
+    }
+    let svg = stem.with_extension("svg");
+    draw_curves(SVGBackend::new(&svg, (800, 600)).into_drawing_area(), c)?;
+    let png = stem.with_extension("png");
+    draw_curves(BitMapBackend::new(&png, (800, 600)).into_drawing_area(), c)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn curves_write_svg_and_png_and_nothing_when_empty() {
+        let dir = std::env::temp_dir().join(format!("granwgpu-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let stem = dir.join("c");
+        let empty = Curves { title: "t", x_label: "x", y_label: "y", series: vec![("a".into(), vec![])] };
+        write_curves(&stem, &empty).unwrap();
+        assert!(!stem.with_extension("svg").exists());
+        let c = Curves { series: vec![("a".into(), vec![(0.1, 1e-3), (1.0, 2e-4)])], ..empty };
+        write_curves(&stem, &c).unwrap();
+        for ext in ["svg", "png"] {
+            assert!(std::fs::metadata(stem.with_extension(ext)).unwrap().len() > 100, "{ext}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
