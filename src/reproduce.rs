@@ -224,11 +224,11 @@ pub struct SizeResult {
     pub length: f64,
     pub particles: u32,
     pub trajectories: u32,
-    pub energy_per_particle: EstimateSer,
-    pub sigma_e2: EstimateSer,
-    pub mode1_power: EstimateSer,
-    pub reference_energy_per_particle: EstimateSer,
-    pub reference_n_sigma_e2: EstimateSer,
+    pub energy_per_particle: Estimate,
+    pub sigma_e2: Estimate,
+    pub mode1_power: Estimate,
+    pub reference_energy_per_particle: Estimate,
+    pub reference_n_sigma_e2: Estimate,
     pub stationary: bool,
     pub unstable: bool,
     /// z of the energy drift and ratio of the mode power, second half over first.
@@ -246,24 +246,6 @@ pub struct SizeResult {
     pub series: Vec<(f64, f64, f64)>,
     /// What this size was run with; a saved size is reused only if it matches.
     pub key: String,
-}
-
-/// [`Estimate`] that also deserialises (for resumed sizes).
-#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
-pub struct EstimateSer {
-    pub mean: f64,
-    pub stderr: f64,
-}
-
-impl From<Estimate> for EstimateSer {
-    fn from(e: Estimate) -> Self {
-        EstimateSer { mean: e.mean, stderr: e.stderr }
-    }
-}
-impl From<EstimateSer> for Estimate {
-    fn from(e: EstimateSer) -> Self {
-        Estimate::new(e.mean, e.stderr)
-    }
 }
 
 /// Per-α analysis of the finished sizes.
@@ -368,8 +350,8 @@ pub fn run_size(spec: &SweepSpec, alpha: f64, r: f64, opts: &Options) -> anyhow:
         }
         (ro, rr)
     };
-    let obs = |o: &crate::simulation::Outcome, name: &str| -> EstimateSer {
-        o.results.observables.get(name).copied().unwrap_or_default().into()
+    let obs = |o: &crate::simulation::Outcome, name: &str| -> Estimate {
+        o.results.observables.get(name).copied().unwrap_or_default()
     };
     let res = SizeResult {
         alpha,
@@ -379,9 +361,9 @@ pub fn run_size(spec: &SweepSpec, alpha: f64, r: f64, opts: &Options) -> anyhow:
         trajectories: setup.trajectories,
         energy_per_particle: obs(&o, "energy_per_particle"),
         sigma_e2: obs(&o, "sigma_e2"),
-        mode1_power: o.results.modes.first().map(|m| m.power.into()).unwrap_or_default(),
-        reference_energy_per_particle: if unstable { EstimateSer::default() } else { obs(&ro, "energy_per_particle") },
-        reference_n_sigma_e2: if unstable { EstimateSer::default() } else { obs(&ro, "n_sigma_e2") },
+        mode1_power: o.results.modes.first().map(|m| m.power).unwrap_or_default(),
+        reference_energy_per_particle: if unstable { Estimate::default() } else { obs(&ro, "energy_per_particle") },
+        reference_n_sigma_e2: if unstable { Estimate::default() } else { obs(&ro, "n_sigma_e2") },
         stationary,
         unstable,
         energy_drift_z: drift_z,
@@ -431,7 +413,7 @@ pub fn analyse(spec: &SweepSpec, alpha: f64, sizes: Vec<SizeResult>) -> AlphaRes
                 let u = 1.0 / s.particles as f64;
                 Estimate::new(l.a + l.b * u, (l.var_a + u * u * l.var_b + 2.0 * u * l.cov_ab).max(0.0).sqrt())
             }
-            None => s.reference_energy_per_particle.into(),
+            None => s.reference_energy_per_particle,
         }
     };
     let bg = {
@@ -451,12 +433,12 @@ pub fn analyse(spec: &SweepSpec, alpha: f64, sizes: Vec<SizeResult>) -> AlphaRes
             continue;
         }
         let h = eh(s);
-        let e_l: Estimate = s.energy_per_particle.into();
+        let e_l = s.energy_per_particle;
         let eps = e_l.mean / h.mean - 1.0;
         let err = (1.0 + eps) * ((e_l.stderr / e_l.mean).powi(2) + (h.stderr / h.mean).powi(2)).sqrt();
         let eps = Estimate::new(eps, err);
         eps_list.push((s.length, Some(eps)));
-        points.push(Point { length: s.length, epsilon: eps, sigma_e2: s.sigma_e2.into() });
+        points.push(Point { length: s.length, epsilon: eps, sigma_e2: s.sigma_e2 });
     }
     let energy_fit = fit::energy_fit(&points, nx);
     let lc0 = energy_fit.as_ref().map_or(lc_th, |f| f.critical_length.mean);
