@@ -170,10 +170,12 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
             }
         );
     }
+    // A GPU run has no CPU worker threads (threads = 0).
+    let threads = if o.threads > 0 { format!(" on {} thread(s)", o.threads) } else { String::new() };
     let _ = writeln!(
         s,
-        "{} on {} thread(s): {:.2} s wall, {:.3e} particle-steps/s, {:.3e} collisions/s",
-        o.backend, o.threads, o.wall_seconds, o.particle_steps_per_second, o.collisions_per_second
+        "{}{threads}: {:.2} s wall, {:.3e} particle-steps/s, {:.3e} collisions/s",
+        o.backend, o.wall_seconds, o.particle_steps_per_second, o.collisions_per_second
     );
     for c in &o.stages {
         let _ = writeln!(s, "  stage {:9} {:8.3} s  {:5.1} %", c.stage, c.seconds, 100.0 * c.fraction);
