@@ -77,6 +77,15 @@ fn run_one(s: Setup, backend: Backend, adapter: Option<&str>) -> anyhow::Result<
     Ok((o, ps * steps))
 }
 
+/// One `--vary KEY=V1,V2,…`: the scene key and its values.
+pub fn parse_vary(v: &str) -> anyhow::Result<(String, Vec<String>)> {
+    let (k, vals) = v
+        .split_once('=')
+        .filter(|(k, vals)| !k.trim().is_empty() && !vals.trim().is_empty())
+        .ok_or_else(|| anyhow::anyhow!("--vary {v}: expected KEY=V1,V2,... e.g. dynamics.time_step=0.02,0.01"))?;
+    Ok((k.trim().to_string(), vals.split(',').map(|x| x.trim().to_string()).collect()))
+}
+
 /// Runs every knob value; `vary` holds (key, values).
 pub fn sweep(
     scene: &Scene,
@@ -404,6 +413,10 @@ mod tests {
         assert!(matches!("5%".parse(), Ok(Tolerance::Rel(r)) if (r - 0.05f64).abs() < 1e-15));
         assert!(matches!(" 1e-4 ".parse(), Ok(Tolerance::Abs(a)) if a == 1e-4));
         assert!("-3%".parse::<Tolerance>().is_err() && "five".parse::<Tolerance>().is_err());
+        let (k, v) = parse_vary("dynamics.time_step = 0.02, 0.01").unwrap();
+        assert_eq!((k.as_str(), v), ("dynamics.time_step", vec!["0.02".to_string(), "0.01".into()]));
+        assert!(parse_vary("dynamics.time_step").unwrap_err().to_string().contains("KEY=V1,V2"));
+        assert!(parse_vary("=0.1").is_err());
         // Relative: 5 % of O₀ = 1 is 0.05.
         let rel = convergence(&rows, "epsilon", Splitting::Strang, Some(Tolerance::Rel(0.05)));
         assert!((rel[0].allowed_bias.unwrap() - 0.05).abs() < 1e-12);

@@ -198,21 +198,14 @@ fn real_main() -> anyhow::Result<()> {
                 println!("{text}");
             }
             if let Some(path) = json_out {
-                std::fs::write(&path, text + "\n")
-                    .map_err(|e| anyhow::anyhow!("cannot write --json-out {}: {e}", path.display()))?;
+                report::write_atomic(&path, (text + "\n").as_bytes())?;
             }
             Ok(())
         }
         Command::Cost { scene, vary, reference, reference_set, observable, tolerance, set, engine, out } => {
             let sc = Scene::load(&scene, &set)?;
             let setup = sc.resolve()?;
-            let mut knobs = Vec::new();
-            for v in &vary {
-                let (k, vals) = v.split_once('=').ok_or_else(|| {
-                    anyhow::anyhow!("--vary {v}: expected KEY=V1,V2,... e.g. dynamics.time_step=0.02,0.01")
-                })?;
-                knobs.push((k.trim().to_string(), vals.split(',').map(|x| x.trim().to_string()).collect::<Vec<_>>()));
-            }
+            let knobs = vary.iter().map(|v| granwgpu::cost::parse_vary(v)).collect::<anyhow::Result<Vec<_>>>()?;
             let reference = match reference.as_str() {
                 "theory" => granwgpu::cost::Reference::Theory,
                 "run" => {
