@@ -12,6 +12,12 @@
 // d − ⌊d⌋ (at most MAX_OWED), with random words from (CollideExtra, 4c + e);
 // the step's remaining candidates (and remainder) are scaled by g_new/g_old.
 //
+// A layer whose candidate count is absurd (NaN, or beyond MAX_CANDIDATES, or
+// a raise beyond MAX_CANDIDATES / MAX_OWED) has diverged; where the CPU twin
+// returns `Diverged`, this kernel stops the layer and writes NaN into its
+// first velocity, so that the host's check of the sampled energy reports the
+// step, trajectory and layer instead of going on with a wrong count.
+//
 // The layer's velocities live in workgroup memory (up to MAX_LOCAL particles;
 // larger layers are updated in place in storage). The 32 invocations draw the
 // random numbers of 32 candidates at once; invocation 0 then applies them in
@@ -91,16 +97,18 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
     let local = n <= MAX_LOCAL;
 
     var rem = remainder[cell];
+    // Set by invocation 0 only (see the header).
+    var diverged = false;
     if (lid == 0u) {
         var cand = 0u;
         if (n >= 2u) {
             let expected = f32(n) * f32(n - 1u) * gmax[cell] * run.candidate_factor + rem;
-            // A diverged layer (NaN or absurd counts) does nothing; the host
-            // detects the non-finite energy at the next sample.
             if (expected <= MAX_CANDIDATES) {
                 let c = floor(expected);
                 rem = expected - c;
                 cand = u32(c);
+            } else {
+                diverged = true;
             }
         }
         wg_cand = cand;
@@ -142,10 +150,13 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                     let ratio = gn / g_max;
                     owed = ratio - 1.0;
                     let rest = (f32(total - (r + k) - 1u) + rem) * ratio;
-                    if (rest <= MAX_CANDIDATES / f32(MAX_OWED)) {
-                        total = r + k + 1u + u32(floor(rest));
-                        rem = rest - floor(rest);
+                    if (!(rest <= MAX_CANDIDATES / f32(MAX_OWED))) {
+                        diverged = true;
+                        total = r + k;
+                        break;
                     }
+                    total = r + k + 1u + u32(floor(rest));
+                    rem = rest - floor(rest);
                     g_max = gn;
                     nraise = nraise + 1u;
                 } else if (u01(w.z) * g_max >= gn) {
@@ -174,6 +185,9 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
         }
     }
     if (lid == 0u) {
+        if (diverged) {
+            particles[a] = vec4<f32>(particles[a].x, vec3<f32>(bitcast<f32>(0x7fc00000u)));
+        }
         remainder[cell] = rem;
         gmax[cell] = g_max;
         collisions[cell] = collisions[cell] + ncoll;

@@ -207,6 +207,31 @@ fn collide_with_gmax_raises_matches_cpu() {
     assert!(raises > 10, "too few g_max raises ({raises}) to test them");
 }
 
+/// A layer whose g_max raise would owe an absurd number of candidates (g_max
+/// 10⁻⁹ with a candidate carried over): the CPU twin returns `Diverged`; the
+/// GPU stops the layer and poisons it, so its next sample is an error that
+/// says the run diverged, never a silently wrong count.
+#[test]
+fn diverged_layer_is_an_error_on_both_engines() {
+    let Some(a) = adapter() else { return };
+    let s = setup(LAYERED);
+    let (mut trajs, mut g) = twins(&s, a);
+    for t in &mut trajs {
+        t.gmax.iter_mut().for_each(|x| *x = 1e-9);
+        t.remainder.iter_mut().for_each(|x| *x = 1.5);
+    }
+    g.load(&trajs).unwrap();
+    g.run_stage(Stage::Collide, 0, 0.0).unwrap();
+    let e = g.sample().unwrap_err().to_string();
+    let prm = CollideParams::new(s.seed, 0, 0, s.alpha, s.time_step, s.mean_per_cell);
+    let t = &mut trajs[0];
+    let p = &mut t.particles;
+    let cpu = cpu::collide(&mut p.vx, &mut p.vy, &mut p.vz, &t.offsets, &mut t.gmax, &mut t.remainder, &prm);
+    let c = cpu.unwrap_err().to_string();
+    assert!(c.contains("diverged") && c.contains("trajectory 0, layer 0"), "{c}");
+    assert!(e.contains("diverged") && e.contains("trajectory 0, layer 0"), "{e}");
+}
+
 #[test]
 fn recentre_and_sample_match_cpu() {
     let Some(a) = adapter() else { return };
