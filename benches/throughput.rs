@@ -17,18 +17,18 @@ fn cpu_stages(c: &mut Criterion) {
     let s = Workload::Paper1.scene(1, None).resolve().unwrap();
     let plan = Plan::new(&s);
     let mut t = Trajectory::new(&s, 0);
-    let n = t.particles.len();
+    let n = t.state.particles.len();
     let mut scratch = Particles::zeros(n);
     let mut counts = vec![0; cpu::counts_len(s.layers as usize)];
     let mut layer = vec![0; n];
     let inv_dx = 1.0 / s.layer_width;
     c.bench_function("cpu::stream", |b| {
-        b.iter(|| cpu::stream(&mut t.particles, Flight::MoveAndGrow, black_box(0.0), s.gamma, s.length))
+        b.iter(|| cpu::stream(&mut t.state.particles, Flight::MoveAndGrow, black_box(0.0), s.gamma, s.length))
     });
     // One step's worth of motion, re-binned from the same state each time.
-    let mut moved = t.particles.clone();
+    let mut moved = t.state.particles.clone();
     cpu::stream(&mut moved, Flight::MoveOnly, s.time_step, 0.0, s.length);
-    let offsets = t.offsets.clone();
+    let offsets = t.state.offsets.clone();
     c.bench_function("cpu::bin", |b| {
         b.iter_batched(
             || (moved.clone(), offsets.clone()),
@@ -44,14 +44,23 @@ fn cpu_stages(c: &mut Criterion) {
         b.iter(|| {
             step += 1;
             let prm = CollideParams::new(s.seed, step, 0, s.alpha, s.time_step, s.mean_per_cell);
-            let p = &mut t.particles;
-            cpu::collide(&mut p.vx, &mut p.vy, &mut p.vz, &t.offsets, &mut t.gmax, &mut t.remainder, &prm).unwrap()
+            let p = &mut t.state.particles;
+            cpu::collide(
+                &mut p.vx,
+                &mut p.vy,
+                &mut p.vz,
+                &t.state.offsets,
+                &mut t.state.gmax,
+                &mut t.state.remainder,
+                &prm,
+            )
+            .unwrap()
         })
     });
-    c.bench_function("cpu::recentre", |b| b.iter(|| cpu::recentre(&mut t.particles)));
+    c.bench_function("cpu::recentre", |b| b.iter(|| cpu::recentre(&mut t.state.particles)));
     let mut spec = plan.sample;
     spec.layer_sums = true;
-    c.bench_function("cpu::sample", |b| b.iter(|| cpu::sample(&t.particles, &t.offsets, &spec)));
+    c.bench_function("cpu::sample", |b| b.iter(|| cpu::sample(&t.state.particles, &t.state.offsets, &spec)));
 }
 
 fn gpu_stages(c: &mut Criterion) {

@@ -9,7 +9,7 @@
 //   loss += (1 − α²)(g·σ̂)²/4.
 // A pair with |g| > g_max raises g_max and collides, then makes up the
 // d = |g|/g_max − 1 collisions it is owed: ⌊d⌋ more, and one with probability
-// d − ⌊d⌋ (at most MAX_OWED), with random words from (CollideExtra, 4c + e);
+// d − ⌊d⌋ (at most MAX_OWED), with random words from (CollideOwed, 4c + e);
 // the step's remaining candidates (and remainder) are scaled by g_new/g_old.
 //
 // A layer whose candidate count is absurd (NaN, or beyond MAX_CANDIDATES, or
@@ -165,7 +165,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                 lost = lost + collide_pair(local, a, i, j, geo[k].x, geo[k].y);
                 ncoll = ncoll + 1u;
                 for (var e = 0u; e < MAX_OWED && owed > 0.0; e = e + 1u) {
-                    let x = rng_block(PURPOSE_COLLIDE_EXTRA, stp.step, t, l, MAX_OWED * (r + k) + e);
+                    let x = rng_block(PURPOSE_COLLIDE_OWED, stp.step, t, l, MAX_OWED * (r + k) + e);
                     if (owed < 1.0 && u01(x.x) >= owed) {
                         break;
                     }

@@ -296,8 +296,8 @@ pub fn human_convergence(fits: &[Convergence]) -> String {
 /// cost.csv, cost.json and the error-against-time plot of `observable`.
 pub fn write(dir: &Path, rows: &[CostRow], fits: &[Convergence], observable: &str) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)?;
-    crate::report::write_atomic(&dir.join("convergence.json"), serde_json::to_string_pretty(fits)?.as_bytes())?;
-    crate::report::write_atomic(&dir.join("cost.json"), serde_json::to_string_pretty(rows)?.as_bytes())?;
+    crate::files::write_atomic(&dir.join("convergence.json"), serde_json::to_string_pretty(fits)?.as_bytes())?;
+    crate::files::write_atomic(&dir.join("cost.json"), serde_json::to_string_pretty(rows)?.as_bytes())?;
     let names: Vec<String> =
         rows.iter().find(|r| r.error.is_none()).map(|r| r.observables.keys().cloned().collect()).unwrap_or_default();
     let mut csv = String::from("knob,value,wall_seconds,collisions,particle_steps");
@@ -314,7 +314,7 @@ pub fn write(dir: &Path, rows: &[CostRow], fits: &[Convergence], observable: &st
         }
         csv.push('\n');
     }
-    crate::report::write_atomic(&dir.join("cost.csv"), csv.as_bytes())?;
+    crate::files::write_atomic(&dir.join("cost.csv"), csv.as_bytes())?;
     plot(&dir.join("cost"), rows, observable)?;
     Ok(())
 }

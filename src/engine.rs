@@ -7,47 +7,9 @@
 //! integrals of the energy) is accumulated by the engine in [`Counters`], so
 //! that nothing has to be read back every step.
 
-use crate::cpu::Trajectory;
 use crate::plan::StageTimes;
+use crate::state::{Counters, TrajectoryState};
 use serde::{Deserialize, Serialize};
-
-/// Per-trajectory tallies since the previous sample.
-///
-/// With E the kinetic energy at the midpoint of each step's collide stage
-/// (E_before − loss/2: the gas cools during the stage, and referring the rates
-/// to the energy before it biases them by O(ζΔs)), T = 2E/(3N) and v_T = √(2T):
-/// - cooling rate ζ = Σ loss / Σ E Δs,
-/// - reduced cooling rate ζ* = ζ/v_T = Σ loss / Σ E v_T Δs,
-/// - reduced collision frequency ν* = 2 Σ collisions / (N Σ v_T Δs).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Counters {
-    /// Accepted collisions.
-    pub collisions: u64,
-    /// Kinetic energy lost in collisions, Σ (1 − α²)(g·σ̂)²/4.
-    pub loss: f64,
-    /// Σ E Δs over the steps.
-    pub energy_time: f64,
-    /// Σ E v_T Δs.
-    pub energy_speed_time: f64,
-    /// Σ v_T Δs.
-    pub speed_time: f64,
-    /// Candidates whose |g| exceeded the layer's running g_max (which was raised).
-    pub gmax_raises: u64,
-    /// Particles that moved by more than one layer in one step.
-    pub multi_layer_crossings: u64,
-}
-
-impl Counters {
-    pub fn add(&mut self, o: &Counters) {
-        self.collisions += o.collisions;
-        self.loss += o.loss;
-        self.energy_time += o.energy_time;
-        self.energy_speed_time += o.energy_speed_time;
-        self.speed_time += o.speed_time;
-        self.gmax_raises += o.gmax_raises;
-        self.multi_layer_crossings += o.multi_layer_crossings;
-    }
-}
 
 /// Sums over one layer's particles.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -89,7 +51,7 @@ pub trait Engine {
     /// Time per stage so far.
     fn stage_times(&self) -> StageTimes;
     /// The state of every trajectory, right after a sample (for checkpoints).
-    fn snapshot(&self) -> anyhow::Result<Vec<Trajectory>>;
+    fn snapshot(&self) -> anyhow::Result<Vec<TrajectoryState>>;
     /// Replaces the state with a snapshot taken at step `step`.
-    fn restore(&mut self, step: u64, trajectories: Vec<Trajectory>) -> anyhow::Result<()>;
+    fn restore(&mut self, step: u64, trajectories: Vec<TrajectoryState>) -> anyhow::Result<()>;
 }

@@ -194,7 +194,7 @@ mod tests {
 
     /// A deterministic pseudo-random normal for synthetic data.
     fn gauss(k: u64) -> f64 {
-        let w = crate::rng::Stream::new(99, crate::rng::Purpose::InitVelocity, 0, 0, k as u32).block(0);
+        let w = crate::rng::Sequence::new(99, crate::rng::Purpose::InitVelocity, 0, 0, k as u32).block(0);
         crate::rng::normal_pair(w[0], w[1]).0
     }
 

@@ -45,6 +45,10 @@ enum Command {
         /// Continue the run whose checkpoint is in DIR (its --out), writing the results there.
         #[arg(long, value_name = "DIR")]
         resume: Option<PathBuf>,
+        /// With --resume: continue from the checkpoint the latest one replaced
+        /// (checkpoint.prev.bin), e.g. when the latest is damaged.
+        #[arg(long, requires = "resume")]
+        previous: bool,
         #[command(flatten)]
         engine: EngineArgs,
         /// Output folder; default: out/<scene name>.
@@ -198,7 +202,7 @@ fn real_main() -> anyhow::Result<()> {
                 println!("{text}");
             }
             if let Some(path) = json_out {
-                report::write_atomic(&path, (text + "\n").as_bytes())?;
+                granwgpu::files::write_atomic(&path, (text + "\n").as_bytes())?;
             }
             Ok(())
         }
@@ -244,7 +248,7 @@ fn real_main() -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Run { scene, resume, engine, out, mut set, seed, threads, quiet } => {
+        Command::Run { scene, resume, previous, engine, out, mut set, seed, threads, quiet } => {
             if let Some(s) = seed {
                 set.push(format!("run.seed={s}"));
             }
@@ -258,7 +262,12 @@ fn real_main() -> anyhow::Result<()> {
                             "--resume continues a run as it was: --set, --seed, --threads and --out do not apply"
                         );
                     }
-                    Start::Resume(dir)
+                    let which = if previous {
+                        granwgpu::checkpoint::Which::Previous
+                    } else {
+                        granwgpu::checkpoint::Which::Latest
+                    };
+                    Start::Resume(dir, which)
                 }
                 (Some(path), None) => Start::Scene(path, set, out),
                 (None, None) => unreachable!("clap requires SCENE or --resume"),
@@ -306,13 +315,13 @@ fn theory(mut alphas: Vec<f64>, json: bool) -> anyhow::Result<()> {
 
 enum Start {
     Scene(PathBuf, Vec<String>, Option<PathBuf>),
-    Resume(PathBuf),
+    Resume(PathBuf, granwgpu::checkpoint::Which),
 }
 
 /// Refuses to start a new run in a folder that holds results: finished ones
 /// are never overwritten, and an interrupted one is continued with --resume.
 fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
-    if granwgpu::checkpoint::path(out).exists() {
+    if granwgpu::checkpoint::path(out).exists() || granwgpu::checkpoint::previous_path(out).exists() {
         anyhow::bail!(
             "{} holds an unfinished run (checkpoint.bin): continue it with `granwgpu run --resume {}`, or choose another --out",
             out.display(),
@@ -342,8 +351,8 @@ fn run(start: Start, engine: EngineArgs, quiet: bool) -> anyhow::Result<()> {
             check_out(&out)?;
             (scene, Simulation::with_adapter(setup, backend, adapter.as_deref())?, out)
         }
-        Start::Resume(dir) => {
-            let c = granwgpu::checkpoint::read(&dir)?;
+        Start::Resume(dir, which) => {
+            let c = granwgpu::checkpoint::read(&dir, which)?;
             eprintln!("resuming {} from step {} of {}", c.setup.name, c.step, c.setup.total_steps());
             let scene = c.scene.clone();
             (scene, Simulation::resume(c, backend, adapter.as_deref())?, dir)
@@ -375,8 +384,8 @@ fn run(start: Start, engine: EngineArgs, quiet: bool) -> anyhow::Result<()> {
         println!("continue with: granwgpu run --resume {}", out.display());
         std::process::exit(130);
     }
-    // Finished: the checkpoint is no longer needed.
-    let _ = std::fs::remove_file(granwgpu::checkpoint::path(&out));
+    // Finished: the checkpoints are no longer needed.
+    granwgpu::checkpoint::remove(&out)?;
     Ok(())
 }
 

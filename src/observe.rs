@@ -20,9 +20,10 @@
 //! - profiles per layer: density n_l/N̄_c, flow u_l = ⟨P_l⟩/⟨n_l⟩, temperature
 //!   (2/3)(⟨K_l⟩ − |⟨P_l⟩|²/2⟨n_l⟩)/⟨n_l⟩ from time-averaged sums.
 
-use crate::engine::{Counters, TrajSample};
+use crate::engine::TrajSample;
 use crate::fit::Line;
 use crate::scene::{Representation, Setup};
+use crate::state::Counters;
 use crate::stats::{self, Estimate};
 use crate::theory;
 use serde::{Deserialize, Serialize};

@@ -2,6 +2,7 @@
 //! short human summary. Files are written to a temporary name and renamed, so
 //! a failed write never leaves a half file in place of a finished result.
 
+use crate::files::write_atomic;
 use crate::observe::SeriesRow;
 use crate::scene::{Scene, Setup};
 use crate::simulation::Outcome;
@@ -19,13 +20,6 @@ struct Summary<'a> {
     #[serde(flatten)]
     outcome: &'a Outcome,
     notes: &'a [String],
-}
-
-/// Writes `contents` to `path` atomically (temporary file, then rename).
-pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, contents).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename {} to {}", tmp.display(), path.display()))
 }
 
 /// Writes summary.json, timeseries.csv and (if sampled) profiles.csv to `dir`.

@@ -17,15 +17,16 @@
 //! weighted mean of N σ_E² over the references. Each finished size is saved
 //! at once, so an interrupted sweep resumes from the finished sizes.
 
+use crate::files::{Seal, write_atomic};
 use crate::fit::{self, EnergyFit, FluctuationFit, Point};
 use crate::plot::{self, Figure};
-use crate::report::write_atomic;
 use crate::scene::{
     Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Run, Scene, Setup, System,
 };
 use crate::simulation::{Backend, RunOptions, Simulation};
 use crate::stats::Estimate;
 use crate::theory;
+use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -307,16 +308,36 @@ fn run_one(
     Ok((o, sim.series().to_vec()))
 }
 
+/// The seal of the size files (`alpha-*/size-*.json`): a granwgpu header
+/// line, then the JSON of a [`SizeResult`].
+pub const SIZE_SEAL: Seal = Seal { kind: "size-result", format: 1 };
+
+/// Where the result of one size is kept.
+pub fn size_path(out: &Path, alpha: f64, r: f64) -> PathBuf {
+    alpha_dir(out, alpha).join(format!("size-{r:.3}.json"))
+}
+
+/// A finished size made with the settings `key`; `None` if there is none or
+/// it was made with other settings (it is then rerun and replaced); an error
+/// if the file is damaged.
+pub fn load_size(path: &Path, key: &str) -> anyhow::Result<Option<SizeResult>> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let body = SIZE_SEAL.read(path)?;
+    let saved: SizeResult = serde_json::from_slice(&body).with_context(|| {
+        format!("{} passed its checksum but does not decode: delete it to rerun the size", path.display())
+    })?;
+    Ok((saved.key == key).then_some(saved))
+}
+
 /// Runs (or loads) one size; `None` if interrupted.
 pub fn run_size(spec: &SweepSpec, alpha: f64, r: f64, opts: &Options) -> anyhow::Result<Option<SizeResult>> {
     let dir = alpha_dir(&opts.out, alpha);
     std::fs::create_dir_all(&dir)?;
-    let path = dir.join(format!("size-{r:.3}.json"));
+    let path = size_path(&opts.out, alpha, r);
     let k = key(spec, alpha, r);
-    if let Ok(text) = std::fs::read_to_string(&path)
-        && let Ok(saved) = serde_json::from_str::<SizeResult>(&text)
-        && saved.key == k
-    {
+    if let Some(saved) = load_size(&path, &k)? {
         eprintln!("alpha {alpha}, L_x/L_c = {r}: finished earlier, reusing {}", path.display());
         return Ok(Some(saved));
     }
@@ -379,7 +400,7 @@ pub fn run_size(spec: &SweepSpec, alpha: f64, r: f64, opts: &Options) -> anyhow:
         series,
         key: k,
     };
-    write_atomic(&path, serde_json::to_string_pretty(&res)?.as_bytes())?;
+    SIZE_SEAL.write(&path, serde_json::to_string_pretty(&res)?.as_bytes())?;
     let verdict = if unstable {
         format!("UNSTABLE: the k_min mode power grew x{ratio:.2} across the window ({growth_z:.1} sigma): vortices")
     } else if !stationary {
@@ -539,11 +560,7 @@ pub fn estimate(spec: &SweepSpec, opts: &Options) -> anyhow::Result<(f64, f64, f
     let mut biggest: Option<(f64, f64)> = None;
     for &alpha in &spec.alphas {
         for &r in &spec.ratios {
-            let path = alpha_dir(&opts.out, alpha).join(format!("size-{r:.3}.json"));
-            let done = std::fs::read_to_string(&path)
-                .ok()
-                .and_then(|t| serde_json::from_str::<SizeResult>(&t).ok())
-                .is_some_and(|s| s.key == key(spec, alpha, r));
+            let done = load_size(&size_path(&opts.out, alpha, r), &key(spec, alpha, r))?.is_some();
             if !done {
                 todo += size_cost(spec, alpha, r)?;
                 if biggest.is_none_or(|b| r * theory::critical_length(alpha) > b.1) {

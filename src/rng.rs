@@ -34,7 +34,7 @@ pub enum Purpose {
     CollideScatter = 4,
     /// Owed collisions of a pair whose |g| exceeded g_max, keyed by layer;
     /// block = 4 × candidate + extra collision number.
-    CollideExtra = 6,
+    CollideOwed = 6,
 }
 
 /// Largest block number a single stream may use.
@@ -68,9 +68,10 @@ pub fn philox4x32_10(ctr: [u32; 4], key: [u32; 2]) -> [u32; 4] {
     c
 }
 
-/// A keyed stream: everything but the block number is fixed.
+/// A keyed sequence of blocks: everything but the block number is fixed.
+/// (Not to be confused with the `stream` stage, the free flight.)
 #[derive(Clone, Copy, Debug)]
-pub struct Stream {
+pub struct Sequence {
     key: [u32; 2],
     c0: u32,
     c1: u32,
@@ -78,11 +79,11 @@ pub struct Stream {
     c3: u32,
 }
 
-impl Stream {
-    /// The stream for `purpose` at `step`, trajectory `traj`, cell or particle `index`.
+impl Sequence {
+    /// The sequence for `purpose` at `step`, trajectory `traj`, cell or particle `index`.
     #[inline]
     pub fn new(seed: u64, purpose: Purpose, step: u32, traj: u32, index: u32) -> Self {
-        Stream { key: [seed as u32, (seed >> 32) as u32], c0: step, c1: traj, c2: index, c3: (purpose as u32) << 24 }
+        Sequence { key: [seed as u32, (seed >> 32) as u32], c0: step, c1: traj, c2: index, c3: (purpose as u32) << 24 }
     }
 
     /// Four independent 32-bit words of block `block` (< 2^24).
@@ -138,7 +139,7 @@ mod tests {
 
     #[test]
     fn uniforms_in_range_and_unbiased() {
-        let s = Stream::new(7, Purpose::CollideSelect, 3, 1, 2);
+        let s = Sequence::new(7, Purpose::CollideSelect, 3, 1, 2);
         let n = 200_000u32;
         let mut sum = 0.0;
         let mut counts = [0u32; 7];
@@ -161,8 +162,8 @@ mod tests {
 
     #[test]
     fn purposes_are_distinct_streams() {
-        let a = Stream::new(1, Purpose::CollideSelect, 5, 0, 0).block(0);
-        let b = Stream::new(1, Purpose::CollideScatter, 5, 0, 0).block(0);
+        let a = Sequence::new(1, Purpose::CollideSelect, 5, 0, 0).block(0);
+        let b = Sequence::new(1, Purpose::CollideScatter, 5, 0, 0).block(0);
         assert_ne!(a, b);
     }
 }

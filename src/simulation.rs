@@ -133,7 +133,6 @@ impl Simulation {
         checkpoint::write(
             dir,
             &CheckpointRef {
-                format: checkpoint::FORMAT,
                 granwgpu_version: env!("CARGO_PKG_VERSION"),
                 scene,
                 setup: &self.setup,

@@ -60,7 +60,7 @@ fn interrupted_and_resumed_run_is_bitwise_identical() {
     assert!(o.interrupted, "the run finished before the interruption: make it longer");
     assert!(o.checkpoints_written >= 1);
 
-    let c = checkpoint::read(&dir).unwrap();
+    let c = checkpoint::read(&dir, checkpoint::Which::Latest).unwrap();
     let at = c.step;
     assert!(at > 0 && at < c.setup.total_steps());
     let mut resumed = Simulation::resume(c, Backend::Cpu, None).unwrap();
@@ -132,4 +132,113 @@ fn resume_without_checkpoint_is_a_clear_error() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("no checkpoint to resume"), "{err}");
+}
+
+/// A run folder with a latest and a previous checkpoint (the run is
+/// interrupted after it has checkpointed at least twice).
+fn interrupted_folder(name: &str) -> (PathBuf, PathBuf) {
+    let dir = tmp(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = SCENE.replace("checkpoint_seconds = 0.2", "checkpoint_seconds = 0.000001");
+    let scene_path = dir.join("scene.toml");
+    std::fs::write(&scene_path, &text).unwrap();
+    let scene = Scene::parse(&text, Path::new("ck"), &[]).unwrap();
+    let mut sim = Simulation::new(&scene, Backend::Cpu).unwrap();
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    let stopper = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(200));
+        f.store(true, Ordering::SeqCst);
+    });
+    let run = dir.join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let opts = RunOptions { progress: false, interrupt: Some(flag), checkpoint: Some((run.clone(), scene)) };
+    let o = sim.run(&opts).unwrap();
+    stopper.join().unwrap();
+    assert!(o.interrupted && o.checkpoints_written >= 2, "{} checkpoints", o.checkpoints_written);
+    assert!(checkpoint::previous_path(&run).exists());
+    (run, scene_path)
+}
+
+/// Every file of a folder with its contents, to show that nothing changed.
+fn contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let p = e.unwrap().path();
+            (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap())
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+fn resume_fails(dir: &Path, expect: &[&str]) {
+    let before = contents(dir);
+    let out = bin().args(["run", "--quiet", "--resume"]).arg(dir).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "resumed from a bad checkpoint: {err}");
+    for e in expect {
+        assert!(err.contains(e), "expected {e:?} in: {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(contents(dir), before, "a failed resume changed the folder");
+}
+
+/// A flipped byte, a truncated file, a file of another format version and a
+/// state that cannot be continued are each a clear error that changes
+/// nothing; `--previous` then resumes from the checkpoint kept before, and
+/// the result equals the uninterrupted run's.
+#[test]
+fn damaged_checkpoints_are_refused_and_the_previous_one_resumes() {
+    let (dir, scene_path) = interrupted_folder("checkpoint-damage");
+    let path = checkpoint::path(&dir);
+    let good = std::fs::read(&path).unwrap();
+
+    let mut flipped = good.clone();
+    let mid = flipped.len() / 2;
+    flipped[mid] ^= 0x01;
+    std::fs::write(&path, &flipped).unwrap();
+    resume_fails(&dir, &["checkpoint.bin is damaged", "does not match its checksum", "--previous"]);
+
+    std::fs::write(&path, &good[..good.len() * 2 / 3]).unwrap();
+    resume_fails(&dir, &["is damaged: truncated"]);
+    std::fs::write(&path, &good[..7]).unwrap();
+    resume_fails(&dir, &["not a granwgpu checkpoint file"]);
+
+    let header_end = good.iter().position(|&b| b == b'\n').unwrap();
+    let header = String::from_utf8(good[..header_end].to_vec()).unwrap();
+    let other = header.replace(&format!("format={}", checkpoint::SEAL.format), "format=1");
+    std::fs::write(&path, [other.as_bytes(), &good[header_end..]].concat()).unwrap();
+    resume_fails(&dir, &["checkpoint format 1; this build reads format 2"]);
+
+    // A well-sealed checkpoint whose state is broken.
+    std::fs::write(&path, &good).unwrap();
+    let mut c = checkpoint::read(&dir, checkpoint::Which::Latest).unwrap();
+    c.trajectories[1].particles.vy[5] = f64::NAN;
+    let bad = checkpoint::CheckpointRef {
+        granwgpu_version: &c.granwgpu_version,
+        scene: &c.scene,
+        setup: &c.setup,
+        step: c.step,
+        trajectories: &c.trajectories,
+        observer: &c.observer,
+    };
+    std::fs::remove_file(&path).unwrap();
+    let prev = std::fs::read(checkpoint::previous_path(&dir)).unwrap();
+    checkpoint::write(&dir, &bad).unwrap();
+    std::fs::write(checkpoint::previous_path(&dir), &prev).unwrap();
+    resume_fails(&dir, &["cannot be resumed", "trajectory 1: particle 5 has a non-finite velocity"]);
+
+    // The previous checkpoint is intact: resume from it, finish, compare.
+    let st = bin().args(["run", "--quiet", "--previous", "--resume"]).arg(&dir).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(!checkpoint::path(&dir).exists() && !checkpoint::previous_path(&dir).exists());
+    let whole = dir.parent().unwrap().join("whole");
+    let st = bin().args(["run", "--quiet", "--out"]).arg(&whole).arg(&scene_path).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let read = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap()
+    };
+    assert_eq!(read(&dir)["results"], read(&whole)["results"]);
 }

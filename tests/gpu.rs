@@ -68,11 +68,11 @@ fn twins_tuned(s: &Setup, a: wgpu::Adapter, gmax: Option<f64>, tuning: GpuTuning
     let plan = Plan::new(s);
     let mut trajs: Vec<Trajectory> = (0..s.trajectories).map(|i| Trajectory::new(s, i)).collect();
     for t in &mut trajs {
-        f32_round(&mut t.particles);
-        t.gmax.iter_mut().for_each(|g| *g = gmax.unwrap_or(*g) as f32 as f64);
+        f32_round(&mut t.state.particles);
+        t.state.gmax.iter_mut().for_each(|g| *g = gmax.unwrap_or(*g) as f32 as f64);
     }
     let mut g = GpuEngine::with_tuning(s, &plan, a, tuning).unwrap();
-    g.load(&trajs).unwrap();
+    g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
     (trajs, g)
 }
 
@@ -96,10 +96,11 @@ fn stream_matches_cpu() {
     g.run_stage(Stage::Stream, 0, tau).unwrap();
     let st = g.state().unwrap();
     for (t, gp) in trajs.iter_mut().zip(&st.particles) {
-        cpu::stream(&mut t.particles, Flight::MoveAndGrow, tau, s.gamma, s.length);
-        assert_velocities_close(&t.particles, gp, 1e-6, "stream");
+        cpu::stream(&mut t.state.particles, Flight::MoveAndGrow, tau, s.gamma, s.length);
+        assert_velocities_close(&t.state.particles, gp, 1e-6, "stream");
         // Positions agree up to the periodic wrap.
         let d = t
+            .state
             .particles
             .x
             .iter()
@@ -127,31 +128,33 @@ fn bin_matches_cpu_exactly() {
                 let (mut trajs, _) = twins(&s, a.clone());
                 // Move the particles (on the CPU, in f32) so that binning has work to do.
                 for t in &mut trajs {
-                    cpu::stream(&mut t.particles, Flight::MoveOnly, tau, 0.0, s.length);
-                    f32_round(&mut t.particles);
+                    cpu::stream(&mut t.state.particles, Flight::MoveOnly, tau, 0.0, s.length);
+                    f32_round(&mut t.state.particles);
                 }
                 let mut g = GpuEngine::with_tuning(&s, &Plan::new(&s), a.clone(), tuning).unwrap();
-                g.load(&trajs).unwrap();
+                g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
                 g.run_stage(Stage::Bin, 0, 0.0).unwrap();
                 let st = g.state().unwrap();
                 for (k, t) in trajs.iter_mut().enumerate() {
-                    let n = t.particles.len();
+                    let n = t.state.particles.len();
                     let mut scratch = Particles::zeros(n);
                     let mut counts = vec![0; cpu::counts_len(s.layers as usize)];
                     let mut layer = vec![0; n];
                     cpu::bin(
-                        &mut t.particles,
+                        &mut t.state.particles,
                         &mut scratch,
-                        &mut t.offsets,
+                        &mut t.state.offsets,
                         &mut counts,
                         &mut layer,
                         1.0 / s.layer_width,
                     );
                     let what = format!("trajectory {k}, flight {tau}, {tuning:?}");
-                    assert_eq!(t.offsets, st.offsets[k], "layer offsets of {what}");
+                    assert_eq!(t.state.offsets, st.offsets[k], "layer offsets of {what}");
                     // The scatter only moves f32 values: identical order means identical data.
                     let g = &st.particles[k];
-                    let wrong = (0..n).filter(|&i| (t.particles.x[i], t.particles.vx[i]) != (g.x[i], g.vx[i])).count();
+                    let wrong = (0..n)
+                        .filter(|&i| (t.state.particles.x[i], t.state.particles.vx[i]) != (g.x[i], g.vx[i]))
+                        .count();
                     assert_eq!(wrong, 0, "{wrong} of {n} particles out of the CPU order in {what}");
                 }
             }
@@ -170,16 +173,16 @@ fn collide_parity(a: wgpu::Adapter, gmax: Option<f64>, step: u64, tuning: GpuTun
     let (mut total, mut raises) = (0u64, 0u64);
     for (k, t) in trajs.iter_mut().enumerate() {
         let prm = CollideParams::new(s.seed, step as u32, k as u32, s.alpha, s.time_step, s.mean_per_cell);
-        let p = &mut t.particles;
+        let p = &mut t.state.particles;
         for l in 0..s.layers as usize {
-            let (lo, hi) = (t.offsets[l] as usize, t.offsets[l + 1] as usize);
-            let mut c = granwgpu::engine::Counters::default();
+            let (lo, hi) = (t.state.offsets[l] as usize, t.state.offsets[l + 1] as usize);
+            let mut c = granwgpu::state::Counters::default();
             let layer = cpu::LayerVelocities { vx: &mut p.vx[lo..hi], vy: &mut p.vy[lo..hi], vz: &mut p.vz[lo..hi] };
-            cpu::collide_layer(layer, l as u32, &mut t.gmax[l], &mut t.remainder[l], &prm, &mut c).unwrap();
+            cpu::collide_layer(layer, l as u32, &mut t.state.gmax[l], &mut t.state.remainder[l], &prm, &mut c).unwrap();
             assert_eq!(c.collisions, st.collisions[k][l] as u64, "collisions in trajectory {k}, layer {l}");
             assert!((c.loss - st.loss[k][l] as f64).abs() < 1e-5, "loss in trajectory {k}, layer {l}");
-            assert!((t.remainder[l] - st.remainder[k][l] as f64).abs() < 1e-4, "remainder, {k}, {l}");
-            assert!((t.gmax[l] - st.gmax[k][l] as f64).abs() < 1e-5, "g_max, {k}, {l}");
+            assert!((t.state.remainder[l] - st.remainder[k][l] as f64).abs() < 1e-4, "remainder, {k}, {l}");
+            assert!((t.state.gmax[l] - st.gmax[k][l] as f64).abs() < 1e-5, "g_max, {k}, {l}");
             total += c.collisions;
             raises += c.gmax_raises;
         }
@@ -217,16 +220,24 @@ fn diverged_layer_is_an_error_on_both_engines() {
     let s = setup(LAYERED);
     let (mut trajs, mut g) = twins(&s, a);
     for t in &mut trajs {
-        t.gmax.iter_mut().for_each(|x| *x = 1e-9);
-        t.remainder.iter_mut().for_each(|x| *x = 1.5);
+        t.state.gmax.iter_mut().for_each(|x| *x = 1e-9);
+        t.state.remainder.iter_mut().for_each(|x| *x = 1.5);
     }
-    g.load(&trajs).unwrap();
+    g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
     g.run_stage(Stage::Collide, 0, 0.0).unwrap();
     let e = g.sample().unwrap_err().to_string();
     let prm = CollideParams::new(s.seed, 0, 0, s.alpha, s.time_step, s.mean_per_cell);
     let t = &mut trajs[0];
-    let p = &mut t.particles;
-    let cpu = cpu::collide(&mut p.vx, &mut p.vy, &mut p.vz, &t.offsets, &mut t.gmax, &mut t.remainder, &prm);
+    let p = &mut t.state.particles;
+    let cpu = cpu::collide(
+        &mut p.vx,
+        &mut p.vy,
+        &mut p.vz,
+        &t.state.offsets,
+        &mut t.state.gmax,
+        &mut t.state.remainder,
+        &prm,
+    );
     let c = cpu.unwrap_err().to_string();
     assert!(c.contains("diverged") && c.contains("trajectory 0, layer 0"), "{c}");
     assert!(e.contains("diverged") && e.contains("trajectory 0, layer 0"), "{e}");
@@ -239,16 +250,16 @@ fn recentre_and_sample_match_cpu() {
     let plan = Plan::new(&s);
     let (mut trajs, _) = twins(&s, a.clone());
     for t in &mut trajs {
-        t.particles.vy.iter_mut().for_each(|v| *v += 0.25);
-        f32_round(&mut t.particles);
+        t.state.particles.vy.iter_mut().for_each(|v| *v += 0.25);
+        f32_round(&mut t.state.particles);
     }
     let mut g = GpuEngine::new(&s, &plan, a).unwrap();
-    g.load(&trajs).unwrap();
+    g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
     g.run_stage(Stage::Recentre, 0, 0.0).unwrap();
     let st = g.state().unwrap();
     for (t, gp) in trajs.iter_mut().zip(&st.particles) {
-        cpu::recentre(&mut t.particles);
-        assert_velocities_close(&t.particles, gp, 1e-6, "recentre");
+        cpu::recentre(&mut t.state.particles);
+        assert_velocities_close(&t.state.particles, gp, 1e-6, "recentre");
         let p: f64 = gp.vy.iter().sum();
         assert!(p.abs() / (gp.len() as f64) < 1e-6, "GPU momentum after recentre: {p:e}");
     }
@@ -256,7 +267,7 @@ fn recentre_and_sample_match_cpu() {
     spec.layer_sums = true;
     let gs = g.sample().unwrap();
     for (t, gsm) in trajs.iter().zip(&gs) {
-        let c = cpu::sample(&t.particles, &t.offsets, &spec);
+        let c = cpu::sample(&t.state.particles, &t.state.offsets, &spec);
         let rel = |a: f64, b: f64| (a - b).abs() / a.abs().max(1e-300);
         assert!(rel(c.energy, gsm.energy) < 1e-5, "energy {} vs {}", c.energy, gsm.energy);
         assert!(rel(c.c2, gsm.c2) < 1e-5, "c2 {} vs {}", c.c2, gsm.c2);
@@ -286,7 +297,7 @@ fn a_few_steps_match_cpu() {
             for k in 0..steps {
                 t.step(&plan, &s, k).unwrap();
             }
-            assert_velocities_close(&t.particles, gp, 1e-4, &format!("four steps, {tuning:?}"));
+            assert_velocities_close(&t.state.particles, gp, 1e-4, &format!("four steps, {tuning:?}"));
         }
     }
 }
@@ -449,7 +460,7 @@ every = 50
     let o1 = first.run(&opts).unwrap();
     stopper.join().unwrap();
     let g = if o1.interrupted {
-        let ck = granwgpu::checkpoint::read(&dir).unwrap();
+        let ck = granwgpu::checkpoint::read(&dir, granwgpu::checkpoint::Which::Latest).unwrap();
         let mut resumed = Simulation::resume(ck, Backend::Auto, Some(&name)).unwrap();
         let o = resumed.run(&RunOptions::default()).unwrap();
         assert!(o.resumed_from_step > 0);

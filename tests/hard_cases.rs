@@ -168,14 +168,14 @@ sample = { steps = 10 }
     );
     let plan = Plan::new(&s);
     let mut e = CpuEngine::<f64>::new(&s, &plan).unwrap();
-    e.trajectories[0].particles.vx[0] = 60.0; // 0.6 l0 = 15 layers per step
-    let c = e.trajectories[0].particles.kinetic_energy();
-    e.trajectories[0].energy = c;
+    e.trajectories[0].state.particles.vx[0] = 60.0; // 0.6 l0 = 15 layers per step
+    let c = e.trajectories[0].state.particles.kinetic_energy();
+    e.trajectories[0].state.energy = c;
     e.advance(3).unwrap();
     let t = &e.trajectories[0];
     for l in 0..s.layers as usize {
-        for i in t.offsets[l] as usize..t.offsets[l + 1] as usize {
-            assert_eq!(layer_of(t.particles.x[i], 1.0 / s.layer_width, s.layers) as usize, l);
+        for i in t.state.offsets[l] as usize..t.state.offsets[l + 1] as usize {
+            assert_eq!(layer_of(t.state.particles.x[i], 1.0 / s.layer_width, s.layers) as usize, l);
         }
     }
     let samples = e.sample().unwrap();
@@ -204,7 +204,7 @@ sample = { steps = 20 }
     let plan = Plan::new(&s);
     let mut e = CpuEngine::<f64>::new(&s, &plan).unwrap();
     for t in &mut e.trajectories {
-        t.gmax.iter_mut().for_each(|g| *g = 0.3);
+        t.state.gmax.iter_mut().for_each(|g| *g = 0.3);
     }
     e.advance(20).unwrap();
     let samples = e.sample().unwrap();

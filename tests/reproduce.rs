@@ -2,7 +2,8 @@
 //! stable sizes and one beyond L_c; about half a minute in release on two
 //! cores): the fitted L_c lies within its own error bar or 10 % of theory,
 //! the supercritical size is detected as unstable and kept out, every output
-//! is written, and a second call resumes from the finished sizes.
+//! is written, a second call resumes from the finished sizes, and a damaged
+//! size file is refused.
 
 use granwgpu::reproduce::{self, Options, Preset, SweepSpec};
 use granwgpu::{Backend, theory};
@@ -53,4 +54,14 @@ fn smoke_reproduction_finds_the_critical_length() {
         ef.critical_length.mean,
         "resumed analysis differs"
     );
+
+    // A damaged size file is an error that names it, and is left as it is.
+    let size = reproduce::size_path(&out, 0.9, a.sizes[0].ratio);
+    let mut bytes = std::fs::read(&size).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x20;
+    std::fs::write(&size, &bytes).unwrap();
+    let e = format!("{:#}", reproduce::reproduce(&spec, &opts).unwrap_err());
+    assert!(e.contains("size-") && e.contains("is damaged") && e.contains("delete it"), "{e}");
+    assert_eq!(std::fs::read(&size).unwrap(), bytes);
 }

@@ -4,7 +4,7 @@
 
 const PURPOSE_COLLIDE_SELECT: u32 = 3u;
 const PURPOSE_COLLIDE_SCATTER: u32 = 4u;
-const PURPOSE_COLLIDE_EXTRA: u32 = 6u;
+const PURPOSE_COLLIDE_OWED: u32 = 6u;
 
 // (high, low) words of the 64-bit product a·b, from 16-bit limbs.
 fn mulhilo(a: u32, b: u32) -> vec2<u32> {

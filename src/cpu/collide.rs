@@ -27,11 +27,11 @@
 //!
 //! Random numbers: candidate c of layer l at step s in trajectory t reads
 //! block c of the streams (CollideSelect | CollideScatter, s, t, l), and its
-//! owed collision e block 4c + e of (CollideExtra, s, t, l).
+//! owed collision e block 4c + e of (CollideOwed, s, t, l).
 
 use super::Real;
-use crate::engine::Counters;
-use crate::rng::{self, Purpose, Stream};
+use crate::rng::{self, Purpose, Sequence};
+use crate::state::Counters;
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// Most owed collisions made up for one candidate.
@@ -116,9 +116,9 @@ pub fn collide_layer<R: Real>(
     // e64 ≥ 0: truncation is the floor (and needs no libm call).
     let mut candidates = e64 as u32;
     *remainder = expected - R::of(candidates as f64);
-    let select = Stream::new(prm.seed, Purpose::CollideSelect, prm.step, prm.traj, layer);
-    let scatter = Stream::new(prm.seed, Purpose::CollideScatter, prm.step, prm.traj, layer);
-    let owed_stream = Stream::new(prm.seed, Purpose::CollideExtra, prm.step, prm.traj, layer);
+    let select = Sequence::new(prm.seed, Purpose::CollideSelect, prm.step, prm.traj, layer);
+    let scatter = Sequence::new(prm.seed, Purpose::CollideScatter, prm.step, prm.traj, layer);
+    let owed_stream = Sequence::new(prm.seed, Purpose::CollideOwed, prm.step, prm.traj, layer);
     let mut k = 0;
     // The next candidate's block is drawn before this one's accept/reject
     // branch (whose outcome is a coin toss to the branch predictor), so that

@@ -18,250 +18,166 @@
 
 mod bin;
 mod collide;
-mod real;
 mod recentre;
 mod sample;
 mod stream;
 
+pub use crate::real::Real;
+pub use crate::state::{Counters, Particles, TrajectoryState};
 pub use bin::{bin, counts_len, layer_of};
 pub use collide::{CollideParams, Diverged, LayerVelocities, collide, collide_layer, impact_direction};
-pub use real::Real;
 pub use recentre::recentre;
 pub use sample::sample;
 pub use stream::stream;
 
-use crate::engine::{Counters, Engine, TrajSample};
+use crate::engine::{Engine, TrajSample};
 use crate::plan::{Plan, Stage, StageTimes};
-use crate::rng::{self, Purpose, Stream};
+use crate::rng::{self, Purpose, Sequence};
 use crate::scene::{InitialDistribution, Setup, Splitting};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
-/// Particle coordinates of one trajectory, structure of arrays. Only x is
-/// stored: the layers are normal to x (and x is unused in a homogeneous cell).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(bound = "R: Real")]
-pub struct Particles<R: Real = f64> {
-    pub x: Vec<R>,
-    pub vx: Vec<R>,
-    pub vy: Vec<R>,
-    pub vz: Vec<R>,
-}
-
-impl<R: Real> Particles<R> {
-    pub fn zeros(n: usize) -> Self {
-        Particles { x: vec![R::ZERO; n], vx: vec![R::ZERO; n], vy: vec![R::ZERO; n], vz: vec![R::ZERO; n] }
-    }
-    pub fn len(&self) -> usize {
-        self.vx.len()
-    }
-    pub fn is_empty(&self) -> bool {
-        self.vx.is_empty()
-    }
-    /// Σ w²/2, accumulated in f64.
-    pub fn kinetic_energy(&self) -> f64 {
-        (0..self.len())
-            .map(|i| {
-                let (a, b, c) = (self.vx[i].f64(), self.vy[i].f64(), self.vz[i].f64());
-                0.5 * (a * a + b * b + c * c)
-            })
-            .sum()
-    }
-    /// The same values in another precision (rounded when narrowing).
-    pub fn convert<S: Real>(&self) -> Particles<S> {
-        let c = |v: &Vec<R>| v.iter().map(|x| S::of(x.f64())).collect();
-        Particles { x: c(&self.x), vx: c(&self.vx), vy: c(&self.vy), vz: c(&self.vz) }
-    }
-}
-
-/// The state of one trajectory, in precision R (f64 for checkpoints and the
-/// GPU's uploads).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(bound = "R: Real")]
+/// One trajectory as the CPU engine holds it: the plain state and the
+/// engine's working buffers (not saved: rebuilt from the state).
+#[derive(Clone, Debug)]
 pub struct Trajectory<R: Real = f64> {
-    pub index: u32,
-    pub particles: Particles<R>,
-    /// Layer l holds particles offsets[l]..offsets[l+1].
-    pub offsets: Vec<u32>,
-    /// Running upper bound of |g| per layer.
-    pub gmax: Vec<R>,
-    /// Fractional NTC candidates carried to the next step, per layer.
-    pub remainder: Vec<R>,
-    /// Kinetic energy, tracked through the step (exact at each sample).
-    pub energy: f64,
-    /// Strang splitting: the second half flight of the last step is pending.
-    pub pending_half: bool,
-    pub counters: Counters,
-    #[serde(skip)]
+    pub state: TrajectoryState<R>,
     scratch: Particles<R>,
-    #[serde(skip)]
     counts: Vec<u32>,
-    #[serde(skip)]
     layer: Vec<u32>,
-    #[serde(skip)]
     times: StageTimes,
 }
 
-/// Initial |g|_max of a layer: 5 standard deviations of one component of g.
+/// Initial |g|_max of a layer: 5 √(4T). Each component of g = v_i − v_j has
+/// variance 2T, so this is 5√2 ≈ 7.1 standard deviations of one component,
+/// or 2.9 times the root-mean-square |g| = √(6T); the running bound is raised
+/// from there when a larger |g| is seen (see [`collide`]).
 pub fn initial_gmax(temperature: f64) -> f64 {
     5.0 * (2.0 * 2.0 * temperature).sqrt()
 }
 
-impl Trajectory<f64> {
-    /// Initial state: velocities from the scene's distribution at T0 with the
-    /// centre-of-mass velocity removed, positions uniform on [0, L_x).
-    pub fn new(s: &Setup, index: u32) -> Self {
-        let n = s.particles as usize;
-        let m = s.layers as usize;
-        let mut p = Particles::zeros(n);
-        let sd = s.initial_temperature.sqrt();
-        for i in 0..n {
-            let r = Stream::new(s.seed, Purpose::InitVelocity, 0, index, i as u32).block(0);
-            let v = match s.initial_distribution {
-                InitialDistribution::Maxwellian => {
-                    let (a, b) = rng::normal_pair(r[0], r[1]);
-                    let (c, _) = rng::normal_pair(r[2], r[3]);
-                    [a * sd, b * sd, c * sd]
-                }
-                InitialDistribution::Shell => {
-                    let speed = (3.0 * s.initial_temperature).sqrt();
-                    let ct = 2.0 * rng::u01(r[0]) - 1.0;
-                    let st = (1.0 - ct * ct).sqrt();
-                    let (sp, cp) = (std::f64::consts::TAU * rng::u01(r[1])).sin_cos();
-                    [speed * st * cp, speed * st * sp, speed * ct]
-                }
-            };
-            p.vx[i] = v[0];
-            p.vy[i] = v[1];
-            p.vz[i] = v[2];
-            if s.is_layered() {
-                let u = Stream::new(s.seed, Purpose::InitPosition, 0, index, i as u32).block(0);
-                p.x[i] = rng::u01(u[0]) * s.length;
+/// The initial state of trajectory `index`: velocities from the scene's
+/// distribution at T0 with the centre-of-mass velocity removed, positions
+/// uniform on [0, L_x), sorted into layers. The GPU engine uploads the same
+/// state (rounded to f32).
+pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
+    let n = s.particles as usize;
+    let m = s.layers as usize;
+    let mut p = Particles::zeros(n);
+    let sd = s.initial_temperature.sqrt();
+    for i in 0..n {
+        let r = Sequence::new(s.seed, Purpose::InitVelocity, 0, index, i as u32).block(0);
+        let v = match s.initial_distribution {
+            InitialDistribution::Maxwellian => {
+                let (a, b) = rng::normal_pair(r[0], r[1]);
+                let (c, _) = rng::normal_pair(r[2], r[3]);
+                [a * sd, b * sd, c * sd]
             }
-        }
-        recentre(&mut p);
-        let mut offsets = vec![n as u32; m + 1];
-        offsets[0] = 0;
-        let energy = p.kinetic_energy();
-        let mut t = Trajectory::from_parts(
-            index,
-            p,
-            offsets,
-            vec![initial_gmax(s.initial_temperature); m],
-            vec![0.0; m],
-            energy,
-        );
+            InitialDistribution::Shell => {
+                let speed = (3.0 * s.initial_temperature).sqrt();
+                let ct = 2.0 * rng::u01(r[0]) - 1.0;
+                let st = (1.0 - ct * ct).sqrt();
+                let (sp, cp) = (std::f64::consts::TAU * rng::u01(r[1])).sin_cos();
+                [speed * st * cp, speed * st * sp, speed * ct]
+            }
+        };
+        p.vx[i] = v[0];
+        p.vy[i] = v[1];
+        p.vz[i] = v[2];
         if s.is_layered() {
-            bin(&mut t.particles, &mut t.scratch, &mut t.offsets, &mut t.counts, &mut t.layer, 1.0 / s.layer_width);
+            let u = Sequence::new(s.seed, Purpose::InitPosition, 0, index, i as u32).block(0);
+            p.x[i] = rng::u01(u[0]) * s.length;
         }
-        t
+    }
+    recentre(&mut p);
+    let mut offsets = vec![n as u32; m + 1];
+    offsets[0] = 0;
+    let energy = p.kinetic_energy();
+    let mut t = Trajectory::from_state(TrajectoryState {
+        index,
+        particles: p,
+        offsets,
+        gmax: vec![initial_gmax(s.initial_temperature); m],
+        remainder: vec![0.0; m],
+        energy,
+        pending_half: false,
+        counters: Counters::default(),
+    });
+    if s.is_layered() {
+        let w = &mut t.state;
+        bin(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, 1.0 / s.layer_width);
+    }
+    t.state
+}
+
+impl Trajectory<f64> {
+    /// Trajectory `index` in its initial state ([`initial_state`]).
+    pub fn new(s: &Setup, index: u32) -> Self {
+        Trajectory::from_state(initial_state(s, index))
     }
 }
 
 impl<R: Real> Trajectory<R> {
-    /// The same state in another precision (rounded when narrowing).
-    pub fn convert<S: Real>(&self) -> Trajectory<S> {
-        let mut t = Trajectory::from_parts(
-            self.index,
-            self.particles.convert(),
-            self.offsets.clone(),
-            self.gmax.iter().map(|g| S::of(g.f64())).collect(),
-            self.remainder.iter().map(|r| S::of(r.f64())).collect(),
-            self.energy,
-        );
-        t.pending_half = self.pending_half;
-        t.counters = self.counters;
-        t
-    }
-
-    /// A trajectory from plain state (e.g. read back from a GPU), at a sample time.
-    pub fn from_parts(
-        index: u32,
-        particles: Particles<R>,
-        offsets: Vec<u32>,
-        gmax: Vec<R>,
-        remainder: Vec<R>,
-        energy: f64,
-    ) -> Self {
-        let mut t = Trajectory {
-            index,
-            particles,
-            offsets,
-            gmax,
-            remainder,
-            energy,
-            pending_half: false,
-            counters: Counters::default(),
-            scratch: Particles::default(),
-            counts: Vec::new(),
-            layer: Vec::new(),
+    /// A trajectory continuing from `state`, with fresh working buffers (N
+    /// long whatever the geometry: a layered scene may have a single layer).
+    pub fn from_state(state: TrajectoryState<R>) -> Self {
+        let n = state.particles.len();
+        Trajectory {
+            scratch: Particles::zeros(n),
+            counts: vec![0; counts_len(state.gmax.len())],
+            layer: vec![0; n],
             times: StageTimes::default(),
-        };
-        t.restore_scratch();
-        t
-    }
-
-    /// Restores the scratch buffers after deserialisation. `layer` is N long
-    /// whatever the geometry (a layered scene may have a single layer).
-    pub fn restore_scratch(&mut self) {
-        self.scratch = Particles::zeros(self.particles.len());
-        self.counts = vec![0; counts_len(self.gmax.len())];
-        self.layer = vec![0; self.particles.len()];
+            state,
+        }
     }
 
     fn flight(&mut self, plan: &Plan, s: &Setup, tau: f64) {
         if let Some(f) = plan.flight {
             let t = Instant::now();
-            self.energy *= stream(&mut self.particles, f, tau, s.gamma, s.length);
+            self.state.energy *= stream(&mut self.state.particles, f, tau, s.gamma, s.length);
             self.times.add(Stage::Stream, t.elapsed());
         }
     }
 
     /// Applies a pending Strang half flight, so the state is at a whole step.
     pub fn synchronise(&mut self, plan: &Plan, s: &Setup) {
-        if self.pending_half {
+        if self.state.pending_half {
             self.flight(plan, s, 0.5 * s.time_step);
-            self.pending_half = false;
+            self.state.pending_half = false;
         }
     }
 
     /// Step number `step` (0-based) of this trajectory.
     pub fn step(&mut self, plan: &Plan, s: &Setup, step: u64) -> Result<(), Diverged> {
         let dt = s.time_step;
-        let tau = match (plan.splitting, self.pending_half) {
+        let tau = match (plan.splitting, self.state.pending_half) {
             (Splitting::Lie, _) | (Splitting::Strang, true) => dt,
             (Splitting::Strang, false) => 0.5 * dt,
         };
         self.flight(plan, s, tau);
+        let w = &mut self.state;
         if plan.runs(Stage::Bin) {
             let t = Instant::now();
             let inv_dx = R::of(1.0 / s.layer_width);
-            self.counters.multi_layer_crossings += bin(
-                &mut self.particles,
-                &mut self.scratch,
-                &mut self.offsets,
-                &mut self.counts,
-                &mut self.layer,
-                inv_dx,
-            );
+            w.counters.multi_layer_crossings +=
+                bin(&mut w.particles, &mut self.scratch, &mut w.offsets, &mut self.counts, &mut self.layer, inv_dx);
             self.times.add(Stage::Bin, t.elapsed());
         }
         let t = Instant::now();
-        let prm = CollideParams::new(s.seed, step as u32, self.index, s.alpha, dt, s.mean_per_cell);
-        let p = &mut self.particles;
-        let c = collide(&mut p.vx, &mut p.vy, &mut p.vz, &self.offsets, &mut self.gmax, &mut self.remainder, &prm)?;
+        let prm = CollideParams::new(s.seed, step as u32, w.index, s.alpha, dt, s.mean_per_cell);
+        let p = &mut w.particles;
+        let c = collide(&mut p.vx, &mut p.vy, &mut p.vz, &w.offsets, &mut w.gmax, &mut w.remainder, &prm)?;
         // The energy at the collisions' midpoint: the gas cools by ζΔs during
         // the stage, so the energy before it would bias the rates by O(ζΔs).
-        let e = self.energy - 0.5 * c.loss;
+        let e = w.energy - 0.5 * c.loss;
         let vt = (4.0 * e / (3.0 * s.particles as f64)).sqrt();
-        self.energy -= c.loss;
-        self.counters.add(&Counters { energy_time: e * dt, energy_speed_time: e * vt * dt, speed_time: vt * dt, ..c });
+        w.energy -= c.loss;
+        w.counters.add(&Counters { energy_time: e * dt, energy_speed_time: e * vt * dt, speed_time: vt * dt, ..c });
         self.times.add(Stage::Collide, t.elapsed());
-        self.pending_half = plan.splitting == Splitting::Strang;
+        w.pending_half = plan.splitting == Splitting::Strang;
         if plan.recentre_every > 0 && (step + 1).is_multiple_of(plan.recentre_every) {
             let t = Instant::now();
-            self.energy -= recentre(&mut self.particles);
+            w.energy -= recentre(&mut w.particles);
             self.times.add(Stage::Recentre, t.elapsed());
         }
         Ok(())
@@ -271,9 +187,10 @@ impl<R: Real> Trajectory<R> {
     pub fn sample(&mut self, plan: &Plan, s: &Setup) -> TrajSample {
         self.synchronise(plan, s);
         let t = Instant::now();
-        let mut out = sample(&self.particles, &self.offsets, &plan.sample);
-        self.energy = out.energy;
-        out.counters = std::mem::take(&mut self.counters);
+        let w = &mut self.state;
+        let mut out = sample(&w.particles, &w.offsets, &plan.sample);
+        w.energy = out.energy;
+        out.counters = std::mem::take(&mut w.counters);
         self.times.add(Stage::Sample, t.elapsed());
         out
     }
@@ -293,7 +210,10 @@ impl<R: Real> CpuEngine<R> {
     pub fn new(setup: &Setup, plan: &Plan) -> anyhow::Result<Self> {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(setup.threads).build()?;
         let trajectories = pool.install(|| {
-            (0..setup.trajectories).into_par_iter().map(|i| Trajectory::new(setup, i).convert::<R>()).collect()
+            (0..setup.trajectories)
+                .into_par_iter()
+                .map(|i| Trajectory::from_state(initial_state(setup, i).convert::<R>()))
+                .collect()
         });
         Ok(CpuEngine { setup: setup.clone(), plan: plan.clone(), trajectories, step: 0, pool })
     }
@@ -329,7 +249,7 @@ impl<R: Real> Engine for CpuEngine<R> {
         let out: Vec<TrajSample> =
             self.pool.install(|| self.trajectories.par_iter_mut().map(|t| t.sample(plan, s)).collect());
         if let Some((j, t)) = out.iter().enumerate().find(|(_, t)| !t.energy.is_finite()) {
-            let tr = &self.trajectories[j];
+            let tr = &self.trajectories[j].state;
             let p = &tr.particles;
             let bad = (0..p.len())
                 .find(|&i| !(p.vx[i].f64().is_finite() && p.vy[i].f64().is_finite() && p.vz[i].f64().is_finite()));
@@ -344,12 +264,12 @@ impl<R: Real> Engine for CpuEngine<R> {
         Ok(out)
     }
 
-    fn snapshot(&self) -> anyhow::Result<Vec<Trajectory>> {
-        Ok(self.trajectories.iter().map(|t| t.convert::<f64>()).collect())
+    fn snapshot(&self) -> anyhow::Result<Vec<TrajectoryState>> {
+        Ok(self.trajectories.iter().map(|t| t.state.convert::<f64>()).collect())
     }
 
-    fn restore(&mut self, step: u64, trajectories: Vec<Trajectory>) -> anyhow::Result<()> {
-        self.trajectories = trajectories.iter().map(|t| t.convert::<R>()).collect();
+    fn restore(&mut self, step: u64, trajectories: Vec<TrajectoryState>) -> anyhow::Result<()> {
+        self.trajectories = trajectories.iter().map(|t| Trajectory::from_state(t.convert::<R>())).collect();
         self.step = step;
         Ok(())
     }

@@ -19,10 +19,10 @@ pub mod params;
 pub mod shaders;
 pub mod tuning;
 
-use crate::cpu::{Particles, Trajectory};
-use crate::engine::{Counters, Engine, LayerSums, TrajSample};
+use crate::engine::{Engine, LayerSums, TrajSample};
 use crate::plan::{Flight, Plan, Stage, StageTimes};
 use crate::scene::{Setup, Splitting};
+use crate::state::{Counters, Particles, TrajectoryState};
 use params::{FLIGHT_GROW, FLIGHT_MOVE, LayerSample, RunParams, StepParams};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
@@ -294,8 +294,8 @@ impl GpuEngine {
         }
 
         // Initial state: the CPU engine's, in f32.
-        let trajs: Vec<Trajectory> =
-            (0..setup.trajectories).into_par_iter().map(|i| Trajectory::new(setup, i)).collect();
+        let trajs: Vec<TrajectoryState> =
+            (0..setup.trajectories).into_par_iter().map(|i| crate::cpu::initial_state(setup, i)).collect();
         let energy = trajs.iter().map(|t| t.particles.kinetic_energy()).collect();
 
         let run = RunParams {
@@ -489,7 +489,7 @@ impl GpuEngine {
     }
 
     /// Uploads trajectory states (rounded to f32) and zeroes the tallies.
-    pub fn load(&mut self, trajs: &[Trajectory]) -> anyhow::Result<()> {
+    pub fn load(&mut self, trajs: &[TrajectoryState]) -> anyhow::Result<()> {
         let s = &self.setup;
         let (n, m) = (s.particles as usize, s.layers as usize);
         let mut p = Vec::with_capacity(trajs.len() * n * 4);
@@ -868,23 +868,23 @@ impl Engine for GpuEngine {
         self.times
     }
 
-    fn snapshot(&self) -> anyhow::Result<Vec<Trajectory>> {
+    fn snapshot(&self) -> anyhow::Result<Vec<TrajectoryState>> {
         let st = self.state()?;
         Ok((0..self.setup.trajectories as usize)
-            .map(|j| {
-                Trajectory::from_parts(
-                    j as u32,
-                    st.particles[j].clone(),
-                    st.offsets[j].clone(),
-                    st.gmax[j].iter().map(|g| *g as f64).collect(),
-                    st.remainder[j].iter().map(|r| *r as f64).collect(),
-                    self.energy[j],
-                )
+            .map(|j| TrajectoryState {
+                index: j as u32,
+                particles: st.particles[j].clone(),
+                offsets: st.offsets[j].clone(),
+                gmax: st.gmax[j].iter().map(|g| *g as f64).collect(),
+                remainder: st.remainder[j].iter().map(|r| *r as f64).collect(),
+                energy: self.energy[j],
+                pending_half: false,
+                counters: Counters::default(),
             })
             .collect())
     }
 
-    fn restore(&mut self, step: u64, trajectories: Vec<Trajectory>) -> anyhow::Result<()> {
+    fn restore(&mut self, step: u64, trajectories: Vec<TrajectoryState>) -> anyhow::Result<()> {
         let energy: Vec<f64> = trajectories.iter().map(|t| t.energy).collect();
         self.load(&trajectories)?;
         self.energy = energy;

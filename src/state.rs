@@ -1,0 +1,172 @@
+//! The plain state of a run: the particles of one trajectory, the per-layer
+//! NTC bookkeeping that carries from step to step, and the tallies the
+//! observers read between samples. Both engines hold it (the CPU engine in
+//! these structs, the GPU engine in buffers it converts from and to them),
+//! and checkpoints store it. It depends on nothing but [`Real`], so engine,
+//! GPU and checkpoint code can all name it without depending on each other.
+
+use crate::real::Real;
+use crate::scene::Setup;
+use serde::{Deserialize, Serialize};
+
+/// Particle coordinates of one trajectory, structure of arrays. Only x is
+/// stored: the layers are normal to x (and x is unused in a homogeneous cell).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(bound = "R: Real")]
+pub struct Particles<R: Real = f64> {
+    pub x: Vec<R>,
+    pub vx: Vec<R>,
+    pub vy: Vec<R>,
+    pub vz: Vec<R>,
+}
+
+impl<R: Real> Particles<R> {
+    pub fn zeros(n: usize) -> Self {
+        Particles { x: vec![R::ZERO; n], vx: vec![R::ZERO; n], vy: vec![R::ZERO; n], vz: vec![R::ZERO; n] }
+    }
+    pub fn len(&self) -> usize {
+        self.vx.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.vx.is_empty()
+    }
+    /// Σ w²/2, accumulated in f64.
+    pub fn kinetic_energy(&self) -> f64 {
+        (0..self.len())
+            .map(|i| {
+                let (a, b, c) = (self.vx[i].f64(), self.vy[i].f64(), self.vz[i].f64());
+                0.5 * (a * a + b * b + c * c)
+            })
+            .sum()
+    }
+    /// The same values in another precision (rounded when narrowing).
+    pub fn convert<S: Real>(&self) -> Particles<S> {
+        let c = |v: &Vec<R>| v.iter().map(|x| S::of(x.f64())).collect();
+        Particles { x: c(&self.x), vx: c(&self.vx), vy: c(&self.vy), vz: c(&self.vz) }
+    }
+}
+
+/// Per-trajectory tallies since the previous sample.
+///
+/// With E the kinetic energy at the midpoint of each step's collide stage
+/// (E_before − loss/2: the gas cools during the stage, and referring the rates
+/// to the energy before it biases them by O(ζΔs)), T = 2E/(3N) and v_T = √(2T):
+/// - cooling rate ζ = Σ loss / Σ E Δs,
+/// - reduced cooling rate ζ* = ζ/v_T = Σ loss / Σ E v_T Δs,
+/// - reduced collision frequency ν* = 2 Σ collisions / (N Σ v_T Δs).
+///
+/// The rule itself is [`crate::plan::collide_tally`], used by both engines.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counters {
+    /// Accepted collisions.
+    pub collisions: u64,
+    /// Kinetic energy lost in collisions, Σ (1 − α²)(g·σ̂)²/4.
+    pub loss: f64,
+    /// Σ E Δs over the steps.
+    pub energy_time: f64,
+    /// Σ E v_T Δs.
+    pub energy_speed_time: f64,
+    /// Σ v_T Δs.
+    pub speed_time: f64,
+    /// Candidates whose |g| exceeded the layer's running g_max (which was raised).
+    pub gmax_raises: u64,
+    /// Particles that moved by more than one layer in one step.
+    pub multi_layer_crossings: u64,
+}
+
+impl Counters {
+    pub fn add(&mut self, o: &Counters) {
+        self.collisions += o.collisions;
+        self.loss += o.loss;
+        self.energy_time += o.energy_time;
+        self.energy_speed_time += o.energy_speed_time;
+        self.speed_time += o.speed_time;
+        self.gmax_raises += o.gmax_raises;
+        self.multi_layer_crossings += o.multi_layer_crossings;
+    }
+}
+
+/// The state of one trajectory, in precision R (f64 for checkpoints and the
+/// GPU's uploads), at a sample time or between steps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(bound = "R: Real")]
+pub struct TrajectoryState<R: Real = f64> {
+    pub index: u32,
+    /// Sorted by layer: layer l holds particles offsets[l]..offsets[l+1].
+    pub particles: Particles<R>,
+    pub offsets: Vec<u32>,
+    /// Running upper bound of |g| per layer.
+    pub gmax: Vec<R>,
+    /// Fractional NTC candidates carried to the next step, per layer.
+    pub remainder: Vec<R>,
+    /// Kinetic energy, tracked through the step (exact at each sample).
+    pub energy: f64,
+    /// Strang splitting: the second half stream of the last step is pending.
+    pub pending_half: bool,
+    pub counters: Counters,
+}
+
+impl<R: Real> TrajectoryState<R> {
+    /// The same state in another precision (rounded when narrowing).
+    pub fn convert<S: Real>(&self) -> TrajectoryState<S> {
+        TrajectoryState {
+            index: self.index,
+            particles: self.particles.convert(),
+            offsets: self.offsets.clone(),
+            gmax: self.gmax.iter().map(|g| S::of(g.f64())).collect(),
+            remainder: self.remainder.iter().map(|r| S::of(r.f64())).collect(),
+            energy: self.energy,
+            pending_half: self.pending_half,
+            counters: self.counters,
+        }
+    }
+
+    /// Checks that this is a state the engines can continue from: the sizes
+    /// of the setup, finite velocities, positions inside the box, layer
+    /// offsets that partition the particles in order, sane NTC bookkeeping,
+    /// and a tracked energy that matches the velocities. Returns what is wrong.
+    pub fn validate(&self, s: &Setup) -> Result<(), String> {
+        let (n, m) = (s.particles as usize, s.layers as usize);
+        let p = &self.particles;
+        for (name, len) in [("x", p.x.len()), ("vx", p.vx.len()), ("vy", p.vy.len()), ("vz", p.vz.len())] {
+            if len != n {
+                return Err(format!("{len} values of {name}, the scene has {n} particles"));
+            }
+        }
+        if self.offsets.len() != m + 1 || self.gmax.len() != m || self.remainder.len() != m {
+            return Err(format!(
+                "{} layer offsets, {} g_max and {} remainders for {m} layers",
+                self.offsets.len(),
+                self.gmax.len(),
+                self.remainder.len()
+            ));
+        }
+        if self.offsets[0] != 0 || self.offsets[m] as usize != n || self.offsets.windows(2).any(|w| w[0] > w[1]) {
+            return Err("the layer offsets are not an ordered partition of the particles".into());
+        }
+        for i in 0..n {
+            if !(p.vx[i].f64().is_finite() && p.vy[i].f64().is_finite() && p.vz[i].f64().is_finite()) {
+                return Err(format!("particle {i} has a non-finite velocity"));
+            }
+        }
+        // Positions inside the box. (The layer a particle is stored in is
+        // that of the last bin stage; it may have streamed out of it since,
+        // and the next bin stage sorts it again from x.)
+        if s.is_layered()
+            && let Some(i) = p.x.iter().position(|x| !(0.0..s.length).contains(&x.f64()))
+        {
+            return Err(format!("particle {i} is at x = {}, outside [0, {})", p.x[i].f64(), s.length));
+        }
+        for l in 0..m {
+            let (g, r) = (self.gmax[l].f64(), self.remainder[l].f64());
+            if !(g.is_finite() && g > 0.0 && (0.0..=1.0).contains(&r)) {
+                return Err(format!("layer {l} has g_max = {g} and remainder {r}"));
+            }
+        }
+        let e = p.kinetic_energy();
+        if !(self.energy.is_finite() && (self.energy - e).abs() <= 1e-4 * e.max(1e-300)) {
+            return Err(format!("its recorded energy {} does not match its velocities' {e}", self.energy));
+        }
+        Ok(())
+    }
+}
