@@ -10,7 +10,7 @@ use granwgpu::bench::Workload;
 use granwgpu::cpu::{self, CollideParams, CpuEngine, Particles, Trajectory};
 use granwgpu::engine::Engine;
 use granwgpu::gpu::{self, GpuBackend, GpuEngine};
-use granwgpu::plan::{Flight, Plan, Stage};
+use granwgpu::plan::{Plan, Stage, StreamMode};
 use std::hint::black_box;
 
 fn cpu_stages(c: &mut Criterion) {
@@ -23,11 +23,11 @@ fn cpu_stages(c: &mut Criterion) {
     let mut layer = vec![0; n];
     let inv_dx = 1.0 / s.layer_width;
     c.bench_function("cpu::stream", |b| {
-        b.iter(|| cpu::stream(&mut t.state.particles, Flight::MoveAndGrow, black_box(0.0), s.gamma, s.length))
+        b.iter(|| cpu::stream(&mut t.state.particles, StreamMode::MoveAndGrow, black_box(0.0), s.gamma, s.length))
     });
     // One step's worth of motion, re-binned from the same state each time.
     let mut moved = t.state.particles.clone();
-    cpu::stream(&mut moved, Flight::MoveOnly, s.time_step, 0.0, s.length);
+    cpu::stream(&mut moved, StreamMode::MoveOnly, s.time_step, 0.0, s.length);
     let offsets = t.state.offsets.clone();
     c.bench_function("cpu::bin", |b| {
         b.iter_batched(

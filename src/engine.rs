@@ -38,6 +38,16 @@ pub struct TrajSample {
     pub counters: Counters,
 }
 
+/// The error of a trajectory whose energy is no longer finite, as both
+/// engines report it; `layer` is the first layer found with a non-finite
+/// value, `on` says where (e.g. " on the GPU").
+pub fn diverged(step: u64, trajectory: usize, layer: Option<usize>, energy: f64, on: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "step {step}, trajectory {trajectory}, layer {}: the kinetic energy is {energy}{on} (NaN or Inf); the run diverged: use a smaller dynamics.time_step, or check system.alpha",
+        layer.map_or("?".into(), |l| l.to_string()),
+    )
+}
+
 /// An engine advancing a batch of trajectories.
 pub trait Engine {
     /// "cpu", or the GPU adapter's name.

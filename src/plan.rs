@@ -1,12 +1,24 @@
 //! The DSMC step as a pipeline of named stages, and the plan of which stages a
-//! scene needs.
+//! scene needs: the one definition of the step that both engines iterate.
 //!
 //! One name per stage, used for the CPU function (`cpu::stream`, …), the timer
-//! in the run report, and (with the GPU engine) the WGSL file and GPU label.
-//! The [`Plan`] is built once from the [`Setup`]; nothing decides per step
-//! whether a stage is needed.
+//! in the run report, and (with the GPU engine) the WGSL file, the GPU label
+//! and the benchmark id. The [`Plan`] is built once from the [`Setup`]; it owns
+//! the stage order, the stream times of each step under the operator
+//! splitting ([`Plan::step_ops`], [`Plan::sync_op`]), the recentre cadence, and
+//! the rule by which the energy of each collide stage enters the tallies
+//! ([`collide_tally`]). The engines only execute what it hands them.
+//!
+//! Splitting (see `docs/method.md`, "The step"):
+//! - Lie: stream(Δs), bin, collide.
+//! - Strang: stream(Δs/2), bin, collide, stream(Δs/2). The second half stream
+//!   of a step and the first half of the next are fused into one stream(Δs),
+//!   so the two splittings cost the same and differ in where the state is
+//!   observed: a pending half stream is applied before a sample
+//!   ([`Plan::sync_op`]).
 
 use crate::scene::{Representation, Setup, Splitting};
+use crate::state::Counters;
 use serde::Serialize;
 use std::time::Duration;
 
@@ -47,7 +59,7 @@ impl Stage {
 /// What the stream stage does.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Flight {
+pub enum StreamMode {
     /// Homogeneous steady state: velocities grow, there are no positions.
     GrowOnly,
     /// Layers in the cooling representation: positions move, velocities do not grow.
@@ -72,24 +84,64 @@ pub struct Plan {
     /// Stages executed every step, in order (Sample and Recentre run on their own period).
     pub stages: Vec<Stage>,
     /// `None` when no stage moves or grows anything (homogeneous cooling).
-    pub flight: Option<Flight>,
+    pub stream: Option<StreamMode>,
     pub splitting: Splitting,
+    /// Δs.
+    pub time_step: f64,
+    /// Recentre after every this many steps (0: never).
     pub recentre_every: u64,
     pub sample: SampleSpec,
+}
+
+/// One stage of one step, with what it needs to run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Op {
+    /// Free flight over τ.
+    Stream {
+        tau: f64,
+    },
+    Bin,
+    Collide,
+    Recentre,
+}
+
+impl Op {
+    pub fn stage(self) -> Stage {
+        match self {
+            Op::Stream { .. } => Stage::Stream,
+            Op::Bin => Stage::Bin,
+            Op::Collide => Stage::Collide,
+            Op::Recentre => Stage::Recentre,
+        }
+    }
+}
+
+/// The operations of one step, in stage order (at most one per stage).
+#[derive(Clone, Copy, Debug)]
+pub struct StepOps {
+    ops: [Op; 4],
+    len: usize,
+}
+
+impl std::ops::Deref for StepOps {
+    type Target = [Op];
+    fn deref(&self) -> &[Op] {
+        &self.ops[..self.len]
+    }
 }
 
 impl Plan {
     pub fn new(s: &Setup) -> Plan {
         let layered = s.is_layered();
         let steady = s.representation == Representation::Steady && s.gamma > 0.0;
-        let flight = match (layered, steady) {
+        let stream = match (layered, steady) {
             (false, false) => None,
-            (false, true) => Some(Flight::GrowOnly),
-            (true, false) => Some(Flight::MoveOnly),
-            (true, true) => Some(Flight::MoveAndGrow),
+            (false, true) => Some(StreamMode::GrowOnly),
+            (true, false) => Some(StreamMode::MoveOnly),
+            (true, true) => Some(StreamMode::MoveAndGrow),
         };
         let mut stages = Vec::new();
-        if flight.is_some() {
+        if stream.is_some() {
             stages.push(Stage::Stream);
         }
         if layered {
@@ -104,8 +156,9 @@ impl Plan {
         stages.push(Stage::Sample);
         Plan {
             stages,
-            flight,
+            stream,
             splitting: s.splitting,
+            time_step: s.time_step,
             recentre_every,
             sample: SampleSpec { moments: s.moments, layer_sums: s.profiles || s.modes > 0 },
         }
@@ -114,6 +167,55 @@ impl Plan {
     pub fn runs(&self, stage: Stage) -> bool {
         self.stages.contains(&stage)
     }
+
+    /// The operations of step number `step` (0-based) for a trajectory whose
+    /// Strang half stream is `pending_half` (updated for after the step).
+    #[inline]
+    pub fn step_ops(&self, step: u64, pending_half: &mut bool) -> StepOps {
+        let dt = self.time_step;
+        let mut out = StepOps { ops: [Op::Collide; 4], len: 0 };
+        for &stage in &self.stages {
+            let op = match stage {
+                Stage::Stream => Op::Stream {
+                    tau: match (self.splitting, *pending_half) {
+                        (Splitting::Lie, _) | (Splitting::Strang, true) => dt,
+                        (Splitting::Strang, false) => 0.5 * dt,
+                    },
+                },
+                Stage::Bin => Op::Bin,
+                Stage::Collide => Op::Collide,
+                Stage::Recentre if (step + 1).is_multiple_of(self.recentre_every) => Op::Recentre,
+                Stage::Recentre | Stage::Sample => continue,
+            };
+            out.ops[out.len] = op;
+            out.len += 1;
+        }
+        *pending_half = self.splitting == Splitting::Strang;
+        out
+    }
+
+    /// What must run before a sample so that the state is at a whole step:
+    /// the pending Strang half stream, if any (and it is no longer pending).
+    pub fn sync_op(&self, pending_half: &mut bool) -> Option<Op> {
+        let op = (*pending_half && self.runs(Stage::Stream)).then_some(Op::Stream { tau: 0.5 * self.time_step });
+        *pending_half = false;
+        op
+    }
+}
+
+/// The tallies of one collide stage that lost `loss` of an energy `energy`
+/// (N particles, time step Δs): the energy after it, and the time integrals
+/// of [`Counters`] (the other fields zero). The rates are referred to the
+/// energy at the stage's midpoint, E − loss/2: the gas cools by ζΔs during the
+/// stage, and the energy before it would bias ζ* and ν* by O(ζΔs).
+#[inline]
+pub fn collide_tally(energy: f64, loss: f64, dt: f64, particles: u32) -> (f64, Counters) {
+    let e = energy - 0.5 * loss;
+    let vt = (4.0 * e / (3.0 * particles as f64)).sqrt();
+    (
+        energy - loss,
+        Counters { energy_time: e * dt, energy_speed_time: e * vt * dt, speed_time: vt * dt, ..Counters::default() },
+    )
 }
 
 /// Time spent per stage (summed over worker threads on the CPU).
@@ -176,7 +278,7 @@ mod tests {
     fn homogeneous_steady_has_no_positions_or_binning() {
         let p = plan("version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n");
         assert_eq!(p.stages, vec![Stage::Stream, Stage::Collide, Stage::Recentre, Stage::Sample]);
-        assert_eq!(p.flight, Some(Flight::GrowOnly));
+        assert_eq!(p.stream, Some(StreamMode::GrowOnly));
         assert!(!p.sample.layer_sums);
     }
 
@@ -186,7 +288,46 @@ mod tests {
             "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n[dynamics]\nrepresentation = \"cooling\"\n",
         );
         assert_eq!(p.stages, vec![Stage::Collide, Stage::Sample]);
-        assert_eq!(p.flight, None);
+        assert_eq!(p.stream, None);
+    }
+
+    /// Strang: a half stream first, then whole ones (the fused halves), and
+    /// the pending half before a sample; Lie: whole streams, nothing pending.
+    /// Recentre comes after collide every `recentre_every` steps.
+    #[test]
+    fn step_ops_own_the_stream_times_and_the_recentre_cadence() {
+        let base = "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"layers\"\nlength_over_lc = 0.5\n[dynamics]\ntime_step = 0.01\nrecentre_every = 3\n";
+        let p = plan(base);
+        let mut pending = false;
+        let first = p.step_ops(0, &mut pending);
+        assert_eq!(&first[..], &[Op::Stream { tau: 0.005 }, Op::Bin, Op::Collide]);
+        assert!(pending);
+        assert_eq!(&p.step_ops(1, &mut pending)[..], &[Op::Stream { tau: 0.01 }, Op::Bin, Op::Collide]);
+        assert_eq!(&p.step_ops(2, &mut pending)[..], &[Op::Stream { tau: 0.01 }, Op::Bin, Op::Collide, Op::Recentre]);
+        assert_eq!(p.sync_op(&mut pending), Some(Op::Stream { tau: 0.005 }));
+        assert!(!pending && p.sync_op(&mut pending).is_none());
+
+        let lie = plan(&format!("{base}splitting = \"lie\"\n"));
+        let mut pending = false;
+        assert_eq!(&lie.step_ops(5, &mut pending)[..], &[Op::Stream { tau: 0.01 }, Op::Bin, Op::Collide, Op::Recentre]);
+        assert!(!pending && lie.sync_op(&mut pending).is_none());
+
+        // Nothing streams in homogeneous cooling: Strang leaves nothing to sync.
+        let cool = plan(
+            "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n[dynamics]\nrepresentation = \"cooling\"\n",
+        );
+        let mut pending = false;
+        assert_eq!(&cool.step_ops(0, &mut pending)[..], &[Op::Collide]);
+        assert!(cool.sync_op(&mut pending).is_none());
+    }
+
+    #[test]
+    fn collide_tally_uses_the_midpoint_energy() {
+        let (after, c) = collide_tally(10.0, 2.0, 0.01, 5);
+        assert_eq!(after, 8.0);
+        let vt = (4.0 * 9.0 / 15.0f64).sqrt();
+        assert_eq!((c.energy_time, c.speed_time, c.energy_speed_time), (0.09, vt * 0.01, 9.0 * vt * 0.01));
+        assert_eq!((c.collisions, c.loss), (0, 0.0));
     }
 
     #[test]
@@ -195,7 +336,7 @@ mod tests {
             "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"layers\"\nlength_over_lc = 0.5\n[observe]\nmodes = 1\n",
         );
         assert_eq!(p.stages, Stage::ALL.to_vec());
-        assert_eq!(p.flight, Some(Flight::MoveAndGrow));
+        assert_eq!(p.stream, Some(StreamMode::MoveAndGrow));
         assert!(p.sample.layer_sums);
     }
 }

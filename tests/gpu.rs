@@ -10,7 +10,7 @@
 use granwgpu::cpu::{self, CollideParams, Particles, Trajectory};
 use granwgpu::engine::Engine;
 use granwgpu::gpu::{self, BinScatter, GpuBackend, GpuEngine, GpuTuning};
-use granwgpu::plan::{Flight, Plan, Stage};
+use granwgpu::plan::{Plan, Stage, StreamMode};
 use granwgpu::simulation::Outcome;
 use granwgpu::{Backend, RunOptions, Scene, Setup, Simulation};
 use std::path::Path;
@@ -96,7 +96,7 @@ fn stream_matches_cpu() {
     g.run_stage(Stage::Stream, 0, tau).unwrap();
     let st = g.state().unwrap();
     for (t, gp) in trajs.iter_mut().zip(&st.particles) {
-        cpu::stream(&mut t.state.particles, Flight::MoveAndGrow, tau, s.gamma, s.length);
+        cpu::stream(&mut t.state.particles, StreamMode::MoveAndGrow, tau, s.gamma, s.length);
         assert_velocities_close(&t.state.particles, gp, 1e-6, "stream");
         // Positions agree up to the periodic wrap.
         let d = t
@@ -128,7 +128,7 @@ fn bin_matches_cpu_exactly() {
                 let (mut trajs, _) = twins(&s, a.clone());
                 // Move the particles (on the CPU, in f32) so that binning has work to do.
                 for t in &mut trajs {
-                    cpu::stream(&mut t.state.particles, Flight::MoveOnly, tau, 0.0, s.length);
+                    cpu::stream(&mut t.state.particles, StreamMode::MoveOnly, tau, 0.0, s.length);
                     f32_round(&mut t.state.particles);
                 }
                 let mut g = GpuEngine::with_tuning(&s, &Plan::new(&s), a.clone(), tuning).unwrap();

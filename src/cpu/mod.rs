@@ -1,18 +1,10 @@
 //! The CPU reference engine: f64, threads over trajectories.
 //!
 //! Each trajectory is an independent DSMC system of N particles stored as a
-//! structure of arrays sorted by layer. A step runs the stages of the
-//! [`Plan`] in order (SPEC §2):
-//!
-//! - Lie splitting: stream(Δs), bin, collide.
-//! - Strang splitting: stream(Δs/2), bin, collide, stream(Δs/2). The second
-//!   half flight of a step and the first half of the next are fused into one
-//!   stream(Δs), so the two splittings cost the same, alternate the same full
-//!   flights and collisions (statistically the same dynamics), and differ in
-//!   where the state is observed: a pending half flight is applied before a
-//!   sample.
-//!
-//! Recentre runs every `recentre_every` steps. All random numbers come from
+//! structure of arrays sorted by layer. A step runs the operations the
+//! [`Plan`] hands it ([`Plan::step_ops`]: stage order, stream times under the
+//! splitting, recentre cadence), each with its CPU stage function; the energy
+//! tallies follow [`collide_tally`]. All random numbers come from
 //! [`crate::rng`] keyed by (seed, purpose, step, trajectory, layer or
 //! particle), so the result does not depend on the number of threads.
 
@@ -30,10 +22,10 @@ pub use recentre::recentre;
 pub use sample::sample;
 pub use stream::stream;
 
-use crate::engine::{Engine, TrajSample};
-use crate::plan::{Plan, Stage, StageTimes};
+use crate::engine::{Engine, TrajSample, diverged};
+use crate::plan::{Op, Plan, Stage, StageTimes, collide_tally};
 use crate::rng::{self, Purpose, Sequence};
-use crate::scene::{InitialDistribution, Setup, Splitting};
+use crate::scene::{InitialDistribution, Setup};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -131,54 +123,58 @@ impl<R: Real> Trajectory<R> {
         }
     }
 
-    fn flight(&mut self, plan: &Plan, s: &Setup, tau: f64) {
-        if let Some(f) = plan.flight {
+    /// Runs one operation of the plan (timed as its stage).
+    #[inline]
+    fn run(&mut self, op: Op, plan: &Plan, s: &Setup, step: u64) -> Result<(), Diverged> {
+        let t = Instant::now();
+        let w = &mut self.state;
+        match op {
+            Op::Stream { tau } => Self::stream(w, plan, s, tau),
+            Op::Bin => {
+                let inv_dx = R::of(1.0 / s.layer_width);
+                w.counters.multi_layer_crossings +=
+                    bin(&mut w.particles, &mut self.scratch, &mut w.offsets, &mut self.counts, &mut self.layer, inv_dx);
+            }
+            Op::Collide => {
+                let prm = CollideParams::new(s.seed, step as u32, w.index, s.alpha, s.time_step, s.mean_per_cell);
+                let p = &mut w.particles;
+                let c = collide(&mut p.vx, &mut p.vy, &mut p.vz, &w.offsets, &mut w.gmax, &mut w.remainder, &prm)?;
+                let (after, tally) = collide_tally(w.energy, c.loss, s.time_step, s.particles);
+                w.energy = after;
+                w.counters.add(&Counters {
+                    collisions: c.collisions,
+                    loss: c.loss,
+                    gmax_raises: c.gmax_raises,
+                    ..tally
+                });
+            }
+            Op::Recentre => w.energy -= recentre(&mut w.particles),
+        }
+        self.times.add(op.stage(), t.elapsed());
+        Ok(())
+    }
+
+    /// The stream stage over τ, with the energy it multiplies.
+    #[inline]
+    fn stream(w: &mut TrajectoryState<R>, plan: &Plan, s: &Setup, tau: f64) {
+        if let Some(mode) = plan.stream {
+            w.energy *= stream(&mut w.particles, mode, tau, s.gamma, s.length);
+        }
+    }
+
+    /// Applies a pending Strang half stream, so the state is at a whole step.
+    pub fn synchronise(&mut self, plan: &Plan, s: &Setup) {
+        if let Some(Op::Stream { tau }) = plan.sync_op(&mut self.state.pending_half) {
             let t = Instant::now();
-            self.state.energy *= stream(&mut self.state.particles, f, tau, s.gamma, s.length);
+            Self::stream(&mut self.state, plan, s, tau);
             self.times.add(Stage::Stream, t.elapsed());
         }
     }
 
-    /// Applies a pending Strang half flight, so the state is at a whole step.
-    pub fn synchronise(&mut self, plan: &Plan, s: &Setup) {
-        if self.state.pending_half {
-            self.flight(plan, s, 0.5 * s.time_step);
-            self.state.pending_half = false;
-        }
-    }
-
-    /// Step number `step` (0-based) of this trajectory.
+    /// Step number `step` (0-based) of this trajectory: the plan's operations in order.
     pub fn step(&mut self, plan: &Plan, s: &Setup, step: u64) -> Result<(), Diverged> {
-        let dt = s.time_step;
-        let tau = match (plan.splitting, self.state.pending_half) {
-            (Splitting::Lie, _) | (Splitting::Strang, true) => dt,
-            (Splitting::Strang, false) => 0.5 * dt,
-        };
-        self.flight(plan, s, tau);
-        let w = &mut self.state;
-        if plan.runs(Stage::Bin) {
-            let t = Instant::now();
-            let inv_dx = R::of(1.0 / s.layer_width);
-            w.counters.multi_layer_crossings +=
-                bin(&mut w.particles, &mut self.scratch, &mut w.offsets, &mut self.counts, &mut self.layer, inv_dx);
-            self.times.add(Stage::Bin, t.elapsed());
-        }
-        let t = Instant::now();
-        let prm = CollideParams::new(s.seed, step as u32, w.index, s.alpha, dt, s.mean_per_cell);
-        let p = &mut w.particles;
-        let c = collide(&mut p.vx, &mut p.vy, &mut p.vz, &w.offsets, &mut w.gmax, &mut w.remainder, &prm)?;
-        // The energy at the collisions' midpoint: the gas cools by ζΔs during
-        // the stage, so the energy before it would bias the rates by O(ζΔs).
-        let e = w.energy - 0.5 * c.loss;
-        let vt = (4.0 * e / (3.0 * s.particles as f64)).sqrt();
-        w.energy -= c.loss;
-        w.counters.add(&Counters { energy_time: e * dt, energy_speed_time: e * vt * dt, speed_time: vt * dt, ..c });
-        self.times.add(Stage::Collide, t.elapsed());
-        w.pending_half = plan.splitting == Splitting::Strang;
-        if plan.recentre_every > 0 && (step + 1).is_multiple_of(plan.recentre_every) {
-            let t = Instant::now();
-            w.energy -= recentre(&mut w.particles);
-            self.times.add(Stage::Recentre, t.elapsed());
+        for &op in plan.step_ops(step, &mut self.state.pending_half).iter() {
+            self.run(op, plan, s, step)?;
         }
         Ok(())
     }
@@ -254,12 +250,7 @@ impl<R: Real> Engine for CpuEngine<R> {
             let bad = (0..p.len())
                 .find(|&i| !(p.vx[i].f64().is_finite() && p.vy[i].f64().is_finite() && p.vz[i].f64().is_finite()));
             let layer = bad.map(|i| tr.offsets.partition_point(|&o| o as usize <= i) - 1);
-            anyhow::bail!(
-                "step {}, trajectory {j}, layer {}: the kinetic energy is {} (NaN or Inf); the run diverged: check time_step and alpha",
-                self.step,
-                layer.map_or("?".into(), |l| l.to_string()),
-                t.energy
-            );
+            return Err(diverged(self.step, j, layer, t.energy, ""));
         }
         Ok(out)
     }

@@ -9,27 +9,27 @@
 //! γ = 0 and x ← x + w τ. Only x is kept: the layers are normal to x.
 
 use super::{Particles, Real};
-use crate::plan::Flight;
+use crate::plan::StreamMode;
 
 /// Advances all particles of one trajectory by τ and returns the factor by
 /// which the kinetic energy was multiplied (e^{2γτ}).
-pub fn stream<R: Real>(p: &mut Particles<R>, flight: Flight, tau: f64, gamma: f64, length: f64) -> f64 {
+pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: f64, length: f64) -> f64 {
     let growth64 = (gamma * tau).exp();
     // (e^{γτ} − 1)/γ, → τ as γ → 0 (expm1 keeps it accurate for small γτ).
     let drift = R::of(if gamma > 0.0 { (gamma * tau).exp_m1() / gamma } else { tau });
     let (growth, length) = (R::of(growth64), R::of(length));
-    match flight {
-        Flight::GrowOnly => {
+    match mode {
+        StreamMode::GrowOnly => {
             for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
                 v.iter_mut().for_each(|w| *w *= growth);
             }
         }
-        Flight::MoveOnly => {
+        StreamMode::MoveOnly => {
             for (x, &w) in p.x.iter_mut().zip(&p.vx) {
                 *x = move_x(*x, w, drift, length);
             }
         }
-        Flight::MoveAndGrow => {
+        StreamMode::MoveAndGrow => {
             // One pass over (x, w_x): the move uses w_x before it grows.
             for (x, w) in p.x.iter_mut().zip(&mut p.vx) {
                 *x = move_x(*x, *w, drift, length);
@@ -40,8 +40,8 @@ pub fn stream<R: Real>(p: &mut Particles<R>, flight: Flight, tau: f64, gamma: f6
             }
         }
     }
-    match flight {
-        Flight::MoveOnly => 1.0,
+    match mode {
+        StreamMode::MoveOnly => 1.0,
         _ => growth.f64() * growth.f64(),
     }
 }
@@ -69,7 +69,7 @@ mod tests {
     fn exact_flight_matches_integration() {
         let mut p = Particles { x: vec![0.5, 4.9], vx: vec![1.0, 2.0], vy: vec![0.0, -1.0], vz: vec![0.3, 0.0] };
         let (g, tau, l) = (0.3, 0.1, 5.0);
-        let f = stream(&mut p, Flight::MoveAndGrow, tau, g, l);
+        let f = stream(&mut p, StreamMode::MoveAndGrow, tau, g, l);
         assert!((f - (2.0 * g * tau).exp()).abs() < 1e-15);
         // ∫0^τ w0 e^{γs} ds = w0 (e^{γτ} − 1)/γ
         let d = ((g * tau).exp() - 1.0) / g;
@@ -81,7 +81,7 @@ mod tests {
     #[test]
     fn wrap_handles_many_periods() {
         let mut p: Particles = Particles { x: vec![0.1], vx: vec![-23.0], vy: vec![0.0], vz: vec![0.0] };
-        stream(&mut p, Flight::MoveOnly, 1.0, 0.0, 1.0);
+        stream(&mut p, StreamMode::MoveOnly, 1.0, 0.0, 1.0);
         assert!((p.x[0] - 0.1).abs() < 1e-12 && (0.0..1.0).contains(&p.x[0]));
     }
 }

@@ -1,29 +1,30 @@
 //! The GPU engine: the DSMC step as WGSL compute kernels through wgpu, with
 //! many independent trajectories in every dispatch.
 //!
-//! The CPU engine ([`crate::cpu`]) is the reference; each kernel in
-//! `shaders/` mirrors its CPU twin loop for loop and draws the same Philox
-//! numbers, in f32. The GPU holds the particles of all trajectories
+//! The CPU engine ([`crate::cpu`]) is the reference. Each kernel in
+//! `shaders/` computes what its CPU twin computes and draws the same Philox
+//! numbers, in f32; where the loop shape differs it says so in its header
+//! (bin scatters in chunks, collide applies candidates from one invocation,
+//! sample's moments assume a centre-of-mass velocity W ≈ 0).
+//! Both engines run the same operations in the same order: those of
+//! [`Plan::step_ops`] and [`Plan::sync_op`]. The GPU holds the particles of all trajectories
 //! (trajectory-major, one `vec4<f32>` (x, w) per particle), the layer
 //! offsets, g_max and candidate remainders, and per-layer tallies
-//! (collisions, energy lost, g_max raises). The host computes the flight
+//! (collisions, energy lost, g_max raises). The host computes the stream
 //! factors e^{γτ} of every step, writes them once per submission, and reads
-//! back only when a sample is due: per-layer f32 sums that it adds up in f64.
-//!
-//! Between samples the host knows the total energy lost per trajectory, not
-//! its split over the steps; it rebuilds the energy at each collision stage
-//! (for ζ*, ν*) assuming an even split, an O((ζ K Δs)²) approximation for K
-//! steps between samples.
+//! back only when a sample is due: per-layer f32 sums that it adds up in f64
+//! ([`host`], pure functions of the read-back data).
 
+pub mod host;
 pub mod params;
 pub mod shaders;
 pub mod tuning;
 
-use crate::engine::{Engine, LayerSums, TrajSample};
-use crate::plan::{Flight, Plan, Stage, StageTimes};
-use crate::scene::{Setup, Splitting};
+use crate::engine::{Engine, TrajSample};
+use crate::plan::{Op, Plan, Stage, StageTimes, StreamMode};
+use crate::scene::Setup;
 use crate::state::{Counters, Particles, TrajectoryState};
-use params::{FLIGHT_GROW, FLIGHT_MOVE, LayerSample, RunParams, StepParams};
+use params::{LayerSample, RunParams, STREAM_GROW, STREAM_MOVE, StepParams};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -175,7 +176,7 @@ pub struct GpuEngine {
     pending_half: bool,
     /// Per trajectory: energy at the last sample.
     energy: Vec<f64>,
-    /// Flight times τ applied before each collide stage since the last sample.
+    /// StreamMode times τ applied before each collide stage since the last sample.
     interval_taus: Vec<f64>,
     times: StageTimes,
     timestamps: Option<Timestamps>,
@@ -529,13 +530,13 @@ impl GpuEngine {
         &self.groups.iter().find(|(x, _)| *x == s).unwrap().1[self.cur]
     }
 
-    fn flight_params(&self, step: u64, tau: f64) -> StepParams {
+    fn stream_params(&self, step: u64, tau: f64) -> StepParams {
         let g = self.setup.gamma;
-        let flags = match self.plan.flight {
+        let flags = match self.plan.stream {
             None => 0,
-            Some(Flight::GrowOnly) => FLIGHT_GROW,
-            Some(Flight::MoveOnly) => FLIGHT_MOVE,
-            Some(Flight::MoveAndGrow) => FLIGHT_MOVE | FLIGHT_GROW,
+            Some(StreamMode::GrowOnly) => STREAM_GROW,
+            Some(StreamMode::MoveOnly) => STREAM_MOVE,
+            Some(StreamMode::MoveAndGrow) => STREAM_MOVE | STREAM_GROW,
         };
         StepParams {
             step: step as u32,
@@ -577,9 +578,9 @@ impl GpuEngine {
     }
 
     /// Runs one stage alone on the device (for stage-by-stage parity tests):
-    /// `step` keys the RNG, `tau` is the flight time of `stream`.
+    /// `step` keys the RNG, `tau` is the stream time of `stream`.
     pub fn run_stage(&mut self, stage: Stage, step: u64, tau: f64) -> anyhow::Result<()> {
-        let p = self.flight_params(step, tau);
+        let p = self.stream_params(step, tau);
         self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
         let mut enc = self.device.create_command_encoder(&Default::default());
         self.encode(&mut enc, stage, 0, None);
@@ -698,43 +699,33 @@ impl Engine for GpuEngine {
     }
 
     fn advance(&mut self, steps: u64) -> anyhow::Result<()> {
-        let dt = self.setup.time_step;
         let mut done = 0u64;
         while done < steps {
             let k = ((steps - done) as usize).min(STEPS_PER_SUBMIT);
+            // The plan's operations of each step; one parameter slot per step.
             let mut slots = vec![0u8; k * SLOT as usize];
-            let mut taus = Vec::with_capacity(k);
+            let mut all_ops = Vec::with_capacity(k);
             for j in 0..k {
-                let tau = match (self.plan.splitting, self.pending_half) {
-                    (Splitting::Lie, _) | (Splitting::Strang, true) => dt,
-                    (Splitting::Strang, false) => 0.5 * dt,
-                };
-                self.pending_half = self.plan.splitting == Splitting::Strang;
-                taus.push(tau);
-                let p = self.flight_params(self.step + done + j as u64, tau);
+                let global = self.step + done + j as u64;
+                let ops = self.plan.step_ops(global, &mut self.pending_half);
+                let tau = ops.iter().find_map(|op| if let Op::Stream { tau } = op { Some(*tau) } else { None });
+                let tau = tau.unwrap_or(0.0);
+                let p = self.stream_params(global, tau);
                 slots[j * SLOT as usize..j * SLOT as usize + 16].copy_from_slice(bytemuck::bytes_of(&p));
+                self.interval_taus.push(tau);
+                all_ops.push(ops);
             }
             self.queue.write_buffer(&self.buf.step, 0, &slots);
             let mut enc = self.device.create_command_encoder(&Default::default());
             let mut timed = Vec::new();
-            for (j, tau) in taus.iter().enumerate() {
-                let global = self.step + done + j as u64;
-                for stage in [Stage::Stream, Stage::Bin, Stage::Collide, Stage::Recentre] {
-                    let due = match stage {
-                        Stage::Recentre => {
-                            self.plan.recentre_every > 0 && (global + 1).is_multiple_of(self.plan.recentre_every)
-                        }
-                        s => self.plan.runs(s),
-                    };
-                    if due {
-                        let ts = (self.timestamps.is_some() && done == 0).then(|| 2 * timed.len() as u32);
-                        if ts.is_some() {
-                            timed.push(stage);
-                        }
-                        self.encode(&mut enc, stage, j, ts);
+            for (j, ops) in all_ops.iter().enumerate() {
+                for op in ops.iter() {
+                    let ts = (self.timestamps.is_some() && done == 0).then(|| 2 * timed.len() as u32);
+                    if ts.is_some() {
+                        timed.push(op.stage());
                     }
+                    self.encode(&mut enc, op.stage(), j, ts);
                 }
-                self.interval_taus.push(*tau);
             }
             self.queue.submit([enc.finish()]);
             if !timed.is_empty() {
@@ -755,111 +746,45 @@ impl Engine for GpuEngine {
     }
 
     fn sample(&mut self) -> anyhow::Result<Vec<TrajSample>> {
-        let s = self.setup.clone();
-        let (n, m, t) = (s.particles as usize, s.layers as usize, s.trajectories as usize);
+        let (m, t) = (self.setup.layers as u64, self.setup.trajectories as u64);
         let mut enc = self.device.create_command_encoder(&Default::default());
         let mut timed = Vec::new();
         let mut ts = |stage: Stage| {
             timed.push(stage);
             self.timestamps.is_some().then(|| 2 * (timed.len() as u32 - 1))
         };
-        let half = self.pending_half;
-        let (t_half, t_sample) = (if half { ts(Stage::Stream) } else { None }, ts(Stage::Sample));
-        if half {
-            let p = self.flight_params(self.step, 0.5 * s.time_step);
+        let sync = self.plan.sync_op(&mut self.pending_half);
+        let (t_sync, t_sample) = (sync.and_then(|op| ts(op.stage())), ts(Stage::Sample));
+        if let Some(Op::Stream { tau }) = sync {
+            let p = self.stream_params(self.step, tau);
             self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
-            self.encode(&mut enc, Stage::Stream, 0, t_half);
-            self.pending_half = false;
+            self.encode(&mut enc, Stage::Stream, 0, t_sync);
         }
         self.encode(&mut enc, Stage::Sample, 0, t_sample);
         self.queue.submit([enc.finish()]);
-        let tm = (t * m) as u64;
+        let tm = t * m;
         let parts = self.read_many(&[
-            (&self.buf.samples, tm * 32),
+            (&self.buf.samples, tm * std::mem::size_of::<LayerSample>() as u64),
             (&self.buf.collisions, tm * 4),
             (&self.buf.loss, tm * 4),
             (&self.buf.raises, tm * 4),
-            (&self.buf.jumps, t as u64 * 4),
+            (&self.buf.jumps, t * 4),
         ])?;
-        let sums: Vec<LayerSample> = bytemuck::cast_slice(&parts[0]).to_vec();
-        let coll: Vec<u32> = bytemuck::cast_slice(&parts[1]).to_vec();
-        let loss: Vec<f32> = bytemuck::cast_slice(&parts[2]).to_vec();
-        let raises: Vec<u32> = bytemuck::cast_slice(&parts[3]).to_vec();
-        let jumps: Vec<u32> = bytemuck::cast_slice(&parts[4]).to_vec();
         let mut enc = self.device.create_command_encoder(&Default::default());
         for b in [&self.buf.collisions, &self.buf.loss, &self.buf.raises, &self.buf.jumps] {
             enc.clear_buffer(b, 0, None);
         }
         self.queue.submit([enc.finish()]);
         self.read_timestamps(&timed)?;
-
-        let nf = n as f64;
-        let g = s.gamma;
-        let mut out = Vec::with_capacity(t);
-        for j in 0..t {
-            let layer = &sums[j * m..(j + 1) * m];
-            let mut ts = TrajSample::default();
-            for ls in layer {
-                ts.energy += ls.kinetic as f64;
-                for c in 0..3 {
-                    ts.momentum[c] += ls.momentum[c] as f64;
-                }
-                ts.c4 += ls.w4 as f64;
-            }
-            if !ts.energy.is_finite() {
-                let l = layer.iter().position(|ls| !ls.kinetic.is_finite()).unwrap_or(0);
-                anyhow::bail!(
-                    "step {}, trajectory {j}, layer {l}: the kinetic energy is {} on the GPU (NaN or Inf); the run diverged: check time_step and alpha",
-                    self.step,
-                    ts.energy
-                );
-            }
-            let p2: f64 = ts.momentum.iter().map(|p| p * p).sum();
-            if s.moments {
-                // c = w − W with W ≈ 0 (recentred or conserved at zero):
-                // Σc² = 2E − |P|²/N exactly, Σc⁴ = Σ|w|⁴ up to O(|W|/v_T).
-                ts.c2 = 2.0 * ts.energy - p2 / nf;
-            } else {
-                ts.c4 = 0.0;
-            }
-            if self.plan.sample.layer_sums {
-                ts.layers = layer
-                    .iter()
-                    .map(|ls| LayerSums {
-                        count: ls.count as f64,
-                        momentum: ls.momentum.map(|x| x as f64),
-                        kinetic: ls.kinetic as f64,
-                    })
-                    .collect();
-            }
-            let cells = j * m..(j + 1) * m;
-            let total_loss: f64 = loss[cells.clone()].iter().map(|x| *x as f64).sum();
-            let mut c = Counters {
-                collisions: coll[cells.clone()].iter().map(|x| *x as u64).sum(),
-                loss: total_loss,
-                gmax_raises: raises[cells].iter().map(|x| *x as u64).sum(),
-                multi_layer_crossings: jumps[j] as u64,
-                ..Counters::default()
-            };
-            // Rebuild the energy at each collide stage, loss split evenly.
-            let k = self.interval_taus.len();
-            if k > 0 {
-                let per = total_loss / k as f64;
-                let mut e = self.energy[j];
-                for tau in &self.interval_taus {
-                    e *= (2.0 * g * tau).exp();
-                    let mid = e - 0.5 * per;
-                    let vt = (4.0 * mid / (3.0 * nf)).sqrt();
-                    c.energy_time += mid * s.time_step;
-                    c.energy_speed_time += mid * vt * s.time_step;
-                    c.speed_time += vt * s.time_step;
-                    e -= per;
-                }
-            }
-            ts.counters = c;
-            self.energy[j] = ts.energy;
-            out.push(ts);
-        }
+        let r = host::Readback {
+            sums: bytemuck::cast_slice(&parts[0]),
+            collisions: &parts[1],
+            loss: bytemuck::cast_slice(&parts[2]),
+            raises: &parts[3],
+            jumps: &parts[4],
+        };
+        let out =
+            host::trajectory_samples(&self.setup, &self.plan, self.step, &r, &mut self.energy, &self.interval_taus)?;
         self.interval_taus.clear();
         Ok(out)
     }

@@ -32,9 +32,9 @@ pub struct StepParams {
 }
 
 /// `StepParams::flags`: move x.
-pub const FLIGHT_MOVE: u32 = 1;
+pub const STREAM_MOVE: u32 = 1;
 /// `StepParams::flags`: grow velocities.
-pub const FLIGHT_GROW: u32 = 2;
+pub const STREAM_GROW: u32 = 2;
 
 /// Per (trajectory, layer) sums of the sample kernel. Twin of `LayerSample`
 /// in `shaders/sample.wgsl`.

@@ -1,0 +1,210 @@
+//! What the GPU engine's host computes from the numbers it reads back at a
+//! sample: per-trajectory [`TrajSample`]s from the per-layer f32 sums of the
+//! `sample` kernel and the tallies of `collide` and `bin`, added up in f64.
+//! Pure functions of the read-back data, so they are tested without an
+//! adapter.
+//!
+//! Between samples the device accumulates only the energy lost per layer,
+//! not its split over the steps; [`interval_tally`] rebuilds the energy at
+//! each collide stage (for ζ*, ν*) assuming an even split, an
+//! O((ζ K Δs)²) approximation for K steps between samples, with the same
+//! midpoint rule as the CPU engine ([`collide_tally`]).
+
+use super::params::LayerSample;
+use crate::engine::{LayerSums, TrajSample, diverged};
+use crate::plan::{Plan, collide_tally};
+use crate::scene::Setup;
+use crate::state::Counters;
+
+/// The buffers read back at a sample, trajectory-major (M entries per
+/// trajectory, one for `jumps`).
+pub struct Readback<'a> {
+    pub sums: &'a [LayerSample],
+    pub collisions: &'a [u32],
+    pub loss: &'a [f32],
+    pub raises: &'a [u32],
+    pub jumps: &'a [u32],
+}
+
+/// The time integrals of [`Counters`] over the steps since the last sample,
+/// given the energy then, the stream time τ of each step (0 where the plan
+/// streams nothing) and the total loss of the interval.
+pub fn interval_tally(energy: f64, taus: &[f64], total_loss: f64, s: &Setup) -> Counters {
+    let mut c = Counters::default();
+    if taus.is_empty() {
+        return c;
+    }
+    let per = total_loss / taus.len() as f64;
+    let mut e = energy;
+    for tau in taus {
+        // The stream multiplies the energy by e^{2γτ}.
+        e *= (2.0 * s.gamma * tau).exp();
+        let (after, t) = collide_tally(e, per, s.time_step, s.particles);
+        c.energy_time += t.energy_time;
+        c.energy_speed_time += t.energy_speed_time;
+        c.speed_time += t.speed_time;
+        e = after;
+    }
+    c
+}
+
+/// One [`TrajSample`] per trajectory at step `step`. `energy` holds each
+/// trajectory's energy at the last sample and is updated to this one's;
+/// `taus` are the stream times since then. A non-finite energy is the
+/// divergence error, naming the first layer whose sum is not finite.
+pub fn trajectory_samples(
+    s: &Setup,
+    plan: &Plan,
+    step: u64,
+    r: &Readback,
+    energy: &mut [f64],
+    taus: &[f64],
+) -> anyhow::Result<Vec<TrajSample>> {
+    let (n, m, t) = (s.particles as f64, s.layers as usize, s.trajectories as usize);
+    let mut out = Vec::with_capacity(t);
+    for (j, e_last) in energy.iter_mut().enumerate().take(t) {
+        let cells = j * m..(j + 1) * m;
+        let layer = &r.sums[cells.clone()];
+        let mut ts = TrajSample::default();
+        for ls in layer {
+            ts.energy += ls.kinetic as f64;
+            for c in 0..3 {
+                ts.momentum[c] += ls.momentum[c] as f64;
+            }
+            ts.c4 += ls.w4 as f64;
+        }
+        if !ts.energy.is_finite() {
+            let l = layer.iter().position(|ls| !ls.kinetic.is_finite());
+            return Err(diverged(step, j, l, ts.energy, " on the GPU"));
+        }
+        let p2: f64 = ts.momentum.iter().map(|p| p * p).sum();
+        if plan.sample.moments {
+            // c = w − W with W ≈ 0 (recentred, or conserved at zero):
+            // Σc² = 2E − |P|²/N exactly, and Σc⁴ = Σ|w|⁴ up to O(|W|/v_T),
+            // where |W|/v_T is of the order of the f32 round-off the
+            // recentre stage removes.
+            ts.c2 = 2.0 * ts.energy - p2 / n;
+        } else {
+            ts.c4 = 0.0;
+        }
+        if plan.sample.layer_sums {
+            ts.layers = layer
+                .iter()
+                .map(|ls| LayerSums {
+                    count: ls.count as f64,
+                    momentum: ls.momentum.map(|x| x as f64),
+                    kinetic: ls.kinetic as f64,
+                })
+                .collect();
+        }
+        let total_loss: f64 = r.loss[cells.clone()].iter().map(|x| *x as f64).sum();
+        let time = interval_tally(*e_last, taus, total_loss, s);
+        ts.counters = Counters {
+            collisions: r.collisions[cells.clone()].iter().map(|x| *x as u64).sum(),
+            loss: total_loss,
+            gmax_raises: r.raises[cells].iter().map(|x| *x as u64).sum(),
+            multi_layer_crossings: r.jumps[j] as u64,
+            ..time
+        };
+        *e_last = ts.energy;
+        out.push(ts);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::collide_tally;
+    use crate::scene::Scene;
+    use std::path::Path;
+
+    fn setup(extra: &str) -> Setup {
+        let text = format!(
+            "version = 1\n[system]\nalpha = 0.8\n[geometry]\nkind = \"layers\"\nlayer_width = 0.04\nlength = 0.08\nparticles_per_cell = 3\n[run]\ntrajectories = 2\n{extra}"
+        );
+        Scene::parse(&text, Path::new("t"), &[]).unwrap().resolve().unwrap()
+    }
+
+    /// With the loss of every step known, the CPU rule applied step by step
+    /// gives the same time integrals as the even-split rebuild.
+    #[test]
+    fn interval_tally_is_the_cpu_rule_with_an_even_split() {
+        let s = setup("");
+        let taus = [s.time_step, s.time_step, s.time_step];
+        let (e0, loss) = (7.0, 0.3);
+        let c = interval_tally(e0, &taus, loss, &s);
+        let (mut e, mut want) = (e0, Counters::default());
+        for tau in taus {
+            e *= (2.0 * s.gamma * tau).exp();
+            let (after, t) = collide_tally(e, loss / 3.0, s.time_step, s.particles);
+            want.energy_time += t.energy_time;
+            want.energy_speed_time += t.energy_speed_time;
+            want.speed_time += t.speed_time;
+            e = after;
+        }
+        assert_eq!(c, want);
+        // Without loss and growth the integrals are E0 K Δs and v_T K Δs.
+        let cooling = setup("[dynamics]\nrepresentation = \"cooling\"\n");
+        let c = interval_tally(e0, &taus, 0.0, &cooling);
+        let vt = (4.0 * e0 / (3.0 * cooling.particles as f64)).sqrt();
+        assert!((c.energy_time - 3.0 * e0 * cooling.time_step).abs() < 1e-15);
+        assert!((c.speed_time - 3.0 * vt * cooling.time_step).abs() < 1e-15);
+        assert_eq!(interval_tally(e0, &[], loss, &s), Counters::default());
+    }
+
+    fn sums(kinetic: &[f32]) -> Vec<LayerSample> {
+        kinetic
+            .iter()
+            .enumerate()
+            .map(|(k, &e)| LayerSample {
+                momentum: [0.5, -0.25, k as f32],
+                kinetic: e,
+                w4: 2.0 * e,
+                count: 3,
+                _pad: [0; 2],
+            })
+            .collect()
+    }
+
+    #[test]
+    fn samples_add_the_layers_of_each_trajectory_in_f64() {
+        let s = setup("[observe]\nprofiles = true\n");
+        let plan = Plan::new(&s);
+        let (m, t) = (s.layers as usize, s.trajectories as usize);
+        assert_eq!((m, t), (2, 2));
+        let sums = sums(&[1.0, 2.0, 3.0, 4.5]);
+        let r = Readback {
+            sums: &sums,
+            collisions: &[1, 2, 3, 4],
+            loss: &[0.25, 0.25, 0.5, 0.0],
+            raises: &[0, 1, 0, 0],
+            jumps: &[0, 5],
+        };
+        let mut energy = vec![3.2, 7.6];
+        let out = trajectory_samples(&s, &plan, 10, &r, &mut energy, &[s.time_step]).unwrap();
+        assert_eq!(energy, vec![3.0, 7.5]);
+        assert_eq!((out[0].energy, out[1].energy), (3.0, 7.5));
+        assert_eq!(out[1].momentum, [1.0, -0.5, 5.0]);
+        // Σc² = 2E − |P|²/N.
+        let p2 = 1.0 + 0.25 + 25.0;
+        assert_eq!(out[1].c2, 2.0 * 7.5 - p2 / s.particles as f64);
+        assert_eq!(out[1].c4, 15.0);
+        assert_eq!((out[0].counters.collisions, out[1].counters.collisions), (3, 7));
+        assert_eq!((out[0].counters.gmax_raises, out[1].counters.multi_layer_crossings), (1, 5));
+        assert_eq!(out[0].counters.loss, 0.5);
+        assert_eq!(out[0].counters.energy_time, interval_tally(3.2, &[s.time_step], 0.5, &s).energy_time);
+        assert_eq!(out[1].layers.len(), 2);
+        assert_eq!(out[1].layers[1].kinetic, 4.5);
+    }
+
+    #[test]
+    fn a_non_finite_layer_is_the_divergence_error() {
+        let s = setup("");
+        let plan = Plan::new(&s);
+        let sums = sums(&[1.0, 2.0, f32::NAN, 4.0]);
+        let r = Readback { sums: &sums, collisions: &[0; 4], loss: &[0.0; 4], raises: &[0; 4], jumps: &[0; 2] };
+        let e = trajectory_samples(&s, &plan, 42, &r, &mut [1.0, 1.0], &[]).unwrap_err().to_string();
+        assert!(e.starts_with("step 42, trajectory 1, layer 0: the kinetic energy is NaN on the GPU"), "{e}");
+    }
+}
