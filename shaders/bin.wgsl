@@ -29,8 +29,8 @@
 @group(0) @binding(6) var<storage, read_write> jumps: array<atomic<u32>>;
 
 const WG: u32 = 256u;
-// Largest M this kernel handles (workgroup memory); checked on the host.
-const MAX_LAYERS: u32 = 2048u;
+// MAX_LAYERS, the largest M this kernel handles (workgroup memory), is
+// generated from `granwgpu::gpu::MAX_LAYERS` and checked on the host.
 // The sorted variant's keys are (l << 8) | i for particle i of a chunk
 // (WG = 256: eight bits of index); an empty slot's key sorts after them all.
 const NO_KEY: u32 = 0xffffffffu;

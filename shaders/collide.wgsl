@@ -12,8 +12,8 @@
 // d − ⌊d⌋ (at most MAX_OWED), with random words from (CollideOwed, 4c + e);
 // the step's remaining candidates (and remainder) are scaled by g_new/g_old.
 //
-// A layer whose candidate count is absurd (NaN, or beyond MAX_CANDIDATES, or
-// a raise beyond MAX_CANDIDATES / MAX_OWED) has diverged; where the CPU twin
+// A layer whose candidate count is absurd (NaN, or beyond MAX_CANDIDATES,
+// before or after a raise) has diverged; where the CPU twin
 // returns `Diverged`, this kernel stops the layer and writes NaN into its
 // first velocity, so that the host's check of the sampled energy reports the
 // step, trajectory and layer instead of going on with a wrong count.
@@ -37,8 +37,7 @@
 
 const CW: u32 = 32u;
 const MAX_LOCAL: u32 = 512u;
-const MAX_CANDIDATES: f32 = 16777215.0;
-const MAX_OWED: u32 = 4u;
+// MAX_CANDIDATES and MAX_OWED are generated from the Rust constants.
 
 var<workgroup> lv: array<vec3<f32>, MAX_LOCAL>;
 var<workgroup> sel: array<vec4<u32>, CW>;
@@ -103,7 +102,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
         var cand = 0u;
         if (n >= 2u) {
             let expected = f32(n) * f32(n - 1u) * gmax[cell] * run.candidate_factor + rem;
-            if (expected <= MAX_CANDIDATES) {
+            if (expected <= f32(MAX_CANDIDATES)) {
                 let c = floor(expected);
                 rem = expected - c;
                 cand = u32(c);
@@ -150,7 +149,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                     let ratio = gn / g_max;
                     owed = ratio - 1.0;
                     let rest = (f32(total - (r + k) - 1u) + rem) * ratio;
-                    if (!(rest <= MAX_CANDIDATES / f32(MAX_OWED))) {
+                    if (!(f32(r + k + 1u) + rest <= f32(MAX_CANDIDATES))) {
                         diverged = true;
                         total = r + k;
                         break;

@@ -1,13 +1,14 @@
 // Stage `stream` (CPU twin: src/cpu/stream.rs): exact free flight over τ,
 //   w ← w e^{γτ},  x ← x + w_x (e^{γτ} − 1)/γ,  x wrapped into [0, L_x).
-// One invocation per particle; workgroup grid (⌈N/256⌉, trajectories).
+// One invocation per particle; workgroup grid (⌈N/STREAM_WORKGROUP⌉,
+// trajectories). STREAM_MOVE and STREAM_GROW are the generated flag bits.
 // Uses shared/params.wgsl.
 
 @group(0) @binding(0) var<uniform> run: RunParams;
 @group(0) @binding(1) var<uniform> stp: StepParams;
 @group(0) @binding(2) var<storage, read_write> particles: array<vec4<f32>>;
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(STREAM_WORKGROUP)
 fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     let t = gid.y;
@@ -16,7 +17,7 @@ fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let idx = t * run.n + i;
     var p = particles[idx];
-    if ((stp.flags & 1u) != 0u) {
+    if ((stp.flags & STREAM_MOVE) != 0u) {
         var x = p.x + p.y * stp.drift;
         if (x < 0.0 || x >= run.length) {
             x = x - floor(x / run.length) * run.length;
@@ -26,7 +27,7 @@ fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         p.x = x;
     }
-    if ((stp.flags & 2u) != 0u) {
+    if ((stp.flags & STREAM_GROW) != 0u) {
         p = vec4<f32>(p.x, p.yzw * stp.growth);
     }
     particles[idx] = p;

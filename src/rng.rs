@@ -33,12 +33,43 @@ pub enum Purpose {
     /// block = candidate number.
     CollideScatter = 4,
     /// Owed collisions of a pair whose |g| exceeded g_max, keyed by layer;
-    /// block = 4 × candidate + extra collision number.
+    /// block = MAX_OWED × candidate + owed collision number.
     CollideOwed = 6,
 }
 
-/// Largest block number a single stream may use.
+impl Purpose {
+    pub const ALL: [Purpose; 5] = [
+        Purpose::InitVelocity,
+        Purpose::InitPosition,
+        Purpose::CollideSelect,
+        Purpose::CollideScatter,
+        Purpose::CollideOwed,
+    ];
+
+    /// The name of its constant in the generated WGSL prefix (`src/gpu/shaders.rs`).
+    pub fn wgsl_name(self) -> &'static str {
+        match self {
+            Purpose::InitVelocity => "PURPOSE_INIT_VELOCITY",
+            Purpose::InitPosition => "PURPOSE_INIT_POSITION",
+            Purpose::CollideSelect => "PURPOSE_COLLIDE_SELECT",
+            Purpose::CollideScatter => "PURPOSE_COLLIDE_SCATTER",
+            Purpose::CollideOwed => "PURPOSE_COLLIDE_OWED",
+        }
+    }
+}
+
+/// Largest block number a single sequence may use (the low 24 bits of c3).
 pub const MAX_BLOCK: u32 = (1 << 24) - 1;
+
+/// Most owed collisions the collide stage makes up for one candidate.
+pub const MAX_OWED: u32 = 4;
+
+/// Most NTC candidates one layer may draw in one step: candidate c reads
+/// block c of its collide sequences and its owed collisions blocks
+/// MAX_OWED c + e, which must stay within [`MAX_BLOCK`]. A layer asking for
+/// more has diverged (`cpu::Diverged`); a scene whose expected count comes
+/// near it is refused when it is resolved (the candidate budget, `scene.rs`).
+pub const MAX_CANDIDATES: u32 = (MAX_BLOCK + 1) / MAX_OWED;
 
 const M0: u32 = 0xD251_1F53;
 const M1: u32 = 0xCD9E_8D57;
@@ -86,7 +117,9 @@ impl Sequence {
         Sequence { key: [seed as u32, (seed >> 32) as u32], c0: step, c1: traj, c2: index, c3: (purpose as u32) << 24 }
     }
 
-    /// Four independent 32-bit words of block `block` (< 2^24).
+    /// Four independent 32-bit words of block `block` (≤ [`MAX_BLOCK`]: a
+    /// larger block would spill into the purpose bits; the collide stage's
+    /// candidate budget keeps every block it asks for below it).
     #[inline]
     pub fn block(&self, block: u32) -> [u32; 4] {
         debug_assert!(block <= MAX_BLOCK);

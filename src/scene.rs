@@ -30,7 +30,7 @@
 //! Units are those of SPEC §1: lengths in ℓ0 = 1/(nσ²), velocities in
 //! v_h = (2T_h/m)^{1/2}, times in ℓ0/v_h, m = 1, so T_h = 1/2.
 
-use crate::theory;
+use crate::{rng, theory};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -359,7 +359,8 @@ pub struct Setup {
     pub initial_distribution: InitialDistribution,
     /// Particles per trajectory N.
     pub particles: u32,
-    /// Number of layers M (1 = homogeneous: no positions at all).
+    /// Number of layers M: 1 for the homogeneous cell (no positions at all);
+    /// a layered scene may also have a single layer ([`Setup::is_layered`]).
     pub layers: u32,
     /// Layer width Δx (= L_x; 0 for the homogeneous cell).
     pub layer_width: f64,
@@ -367,6 +368,8 @@ pub struct Setup {
     pub length: f64,
     /// N̄_c = N/M, the constant of the NTC normalisation.
     pub mean_per_cell: f64,
+    /// The initial g_max of every layer ([`initial_gmax`] of T0).
+    pub initial_gmax: f64,
     pub representation: Representation,
     pub time_step: f64,
     pub splitting: Splitting,
@@ -609,7 +612,8 @@ impl Scene {
                     format!(
                         "a fraction {frac:.1e} of the particles would cross more than one layer per step (layer_width = {layer_width})"
                     ),
-                    format!("use time_step <= {:.4} or wider layers", layer_width / (3.3 * (2.0 * t0).sqrt())),
+                    // erfc(3.5) = 7.4e-7: below the warning's 1e-6 as well.
+                    format!("use time_step <= {:.4} or wider layers", layer_width / (3.5 * (2.0 * t0).sqrt())),
                 ));
             }
             if frac > 1e-6 {
@@ -641,6 +645,8 @@ impl Scene {
                 0.0
             }
         };
+
+        check_candidate_budget(particles, layers, g.kind == GeometryKind::Layers, dt, t0, gamma, alpha)?;
 
         // Run.
         let r = &self.run;
@@ -776,6 +782,7 @@ impl Scene {
             layer_width,
             length,
             mean_per_cell,
+            initial_gmax: initial_gmax(t0),
             representation: d.representation,
             time_step: dt,
             splitting: d.splitting,
@@ -849,6 +856,58 @@ pub fn time_for_collisions(c: f64, alpha: f64, t0: f64, gamma: f64) -> f64 {
     let nu0 = nu_star * v0;
     let zeta0 = theory::zeta_star(alpha) * v0;
     if zeta0 == 0.0 { c / nu0 } else { (2.0 / zeta0) * ((c * zeta0 / (2.0 * nu0)).exp() - 1.0) }
+}
+
+/// Initial |g|_max of a layer: 5 √(4T). Each component of g = v_i − v_j has
+/// variance 2T, so this is 5√2 ≈ 7.1 standard deviations of one component,
+/// or 2.9 times the root-mean-square |g| = √(6T); the engines raise the
+/// running bound from there when a larger |g| is seen.
+pub fn initial_gmax(temperature: f64) -> f64 {
+    5.0 * (2.0 * 2.0 * temperature).sqrt()
+}
+
+/// Margin of the candidate budget for g_max raises above its initial value.
+const CANDIDATE_MARGIN: f64 = 2.0;
+
+/// The NTC candidates of one layer in one step, N_c (N_c − 1) π g_max Δs /
+/// (2 N̄_c), must stay below [`rng::MAX_CANDIDATES`] (the random-number
+/// blocks of its sequences); a layer beyond it stops the run as diverged.
+/// Checked for the fullest layer (N̄_c + 5√N̄_c of a Poisson occupancy; all N
+/// in the homogeneous cell) at the larger of T0 and the steady temperature,
+/// with a margin of [`CANDIDATE_MARGIN`] for g_max raises.
+fn check_candidate_budget(
+    particles: u64,
+    layers: u64,
+    layered: bool,
+    dt: f64,
+    t0: f64,
+    gamma: f64,
+    alpha: f64,
+) -> Result<(), SceneError> {
+    let mean = particles as f64 / layers as f64;
+    let fullest = if layered { (mean + 5.0 * mean.sqrt()).min(particles as f64) } else { mean };
+    // The steady temperature scales as (ζ0/ζ*)² around T_h = 1/2.
+    let t_steady = if gamma > 0.0 { 0.5 * (2.0 * gamma / theory::zeta_star(alpha)).powi(2) } else { 0.0 };
+    let gmax = initial_gmax(t0.max(t_steady));
+    let expected = fullest * (fullest - 1.0) * gmax * std::f64::consts::PI * dt / (2.0 * mean);
+    let budget = rng::MAX_CANDIDATES as f64 / CANDIDATE_MARGIN;
+    if expected > budget {
+        let per_layer =
+            if layered { "particles per layer (geometry.particles_per_cell)" } else { "geometry.particles" };
+        return Err(invalid(
+            "dynamics.time_step",
+            dt,
+            format!(
+                "the fullest layer ({fullest:.0} particles) would draw about {expected:.2e} collision candidates per step; the random-number budget allows {} per layer and step ({budget:.2e} with the margin for g_max raises)",
+                rng::MAX_CANDIDATES
+            ),
+            format!(
+                "use time_step <= {:.2e}, fewer {per_layer}, or layers (geometry.kind = \"layers\") to split the cell",
+                dt * budget / expected
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn check_particles(field: &'static str, n: u64) -> Result<(), SceneError> {

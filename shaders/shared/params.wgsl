@@ -33,7 +33,7 @@ struct StepParams {
     growth: f32,
     // Drift (e^{γτ} − 1)/γ of the flight (τ when γ = 0).
     drift: f32,
-    // Bit 0: move x; bit 1: grow velocities.
+    // STREAM_MOVE: move x; STREAM_GROW: grow velocities.
     flags: u32,
 }
 

@@ -2,9 +2,8 @@
 // the same (seed, purpose, step, trajectory, index, block) gives the same
 // four words on the CPU and here.
 
-const PURPOSE_COLLIDE_SELECT: u32 = 3u;
-const PURPOSE_COLLIDE_SCATTER: u32 = 4u;
-const PURPOSE_COLLIDE_OWED: u32 = 6u;
+// The PURPOSE_* ids come from the generated constants (src/gpu/shaders.rs,
+// from `granwgpu::rng::Purpose`).
 
 // (high, low) words of the 64-bit product a·b, from 16-bit limbs.
 fn mulhilo(a: u32, b: u32) -> vec2<u32> {

@@ -30,12 +30,9 @@
 //! owed collision e block 4c + e of (CollideOwed, s, t, l).
 
 use super::Real;
-use crate::rng::{self, Purpose, Sequence};
+use crate::rng::{self, MAX_CANDIDATES, MAX_OWED, Purpose, Sequence};
 use crate::state::Counters;
 use std::f64::consts::{FRAC_PI_2, PI};
-
-/// Most owed collisions made up for one candidate.
-pub const MAX_OWED: u32 = 4;
 
 /// The constants of one step's collide stage.
 #[derive(Clone, Copy, Debug)]
@@ -110,7 +107,7 @@ pub fn collide_layer<R: Real>(
     }
     let expected = R::of(n as f64) * R::of((n - 1) as f64) * *gmax * R::of(prm.candidate_factor) + *remainder;
     let e64 = expected.f64();
-    if e64.is_nan() || e64 > rng::MAX_BLOCK as f64 {
+    if e64.is_nan() || e64 > MAX_CANDIDATES as f64 {
         return Err(Diverged { step: prm.step, traj: prm.traj, layer, candidates: e64, gmax: gmax.f64(), n });
     }
     // e64 ≥ 0: truncation is the floor (and needs no libm call).
@@ -149,7 +146,7 @@ pub fn collide_layer<R: Real>(
                 owed = ratio.f64() - 1.0;
                 // The rest of this step's candidates, rescaled to the new g_max.
                 let rest = (R::of((candidates - k - 1) as f64) + *remainder) * ratio;
-                if rest.f64() > (rng::MAX_BLOCK / MAX_OWED) as f64 {
+                if (k + 1) as f64 + rest.f64() > MAX_CANDIDATES as f64 {
                     return Err(Diverged {
                         step: prm.step,
                         traj: prm.traj,

@@ -40,14 +40,6 @@ pub struct Trajectory<R: Real = f64> {
     times: StageTimes,
 }
 
-/// Initial |g|_max of a layer: 5 √(4T). Each component of g = v_i − v_j has
-/// variance 2T, so this is 5√2 ≈ 7.1 standard deviations of one component,
-/// or 2.9 times the root-mean-square |g| = √(6T); the running bound is raised
-/// from there when a larger |g| is seen (see [`collide`]).
-pub fn initial_gmax(temperature: f64) -> f64 {
-    5.0 * (2.0 * 2.0 * temperature).sqrt()
-}
-
 /// The initial state of trajectory `index`: velocities from the scene's
 /// distribution at T0 with the centre-of-mass velocity removed, positions
 /// uniform on [0, L_x), sorted into layers. The GPU engine uploads the same
@@ -89,7 +81,7 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
         index,
         particles: p,
         offsets,
-        gmax: vec![initial_gmax(s.initial_temperature); m],
+        gmax: vec![s.initial_gmax; m],
         remainder: vec![0.0; m],
         energy,
         pending_half: false,

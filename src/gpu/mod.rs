@@ -24,7 +24,7 @@ use crate::engine::{Engine, TrajSample};
 use crate::plan::{Op, Plan, Stage, StageTimes, StreamMode};
 use crate::scene::Setup;
 use crate::state::{Counters, Particles, TrajectoryState};
-use params::{LayerSample, RunParams, STREAM_GROW, STREAM_MOVE, StepParams};
+use params::{LayerSample, RunParams, STREAM_GROW, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -237,7 +237,11 @@ impl GpuEngine {
         let (n, m, t) = (setup.particles as u64, setup.layers as u64, setup.trajectories as u64);
         let name = &info.name;
         let max_wg = lim.max_compute_workgroups_per_dimension as u64;
-        for (what, v) in [("trajectories", t), ("layers", m), ("particles per trajectory / 256", n.div_ceil(256))] {
+        for (what, v) in [
+            ("trajectories", t),
+            ("layers", m),
+            ("particles per trajectory / STREAM_WORKGROUP", n.div_ceil(STREAM_WORKGROUP as u64)),
+        ] {
             if v > max_wg {
                 anyhow::bail!(
                     "{what} = {v} exceeds the adapter's {max_wg} workgroups per dimension ({name}): split the run into several with fewer trajectories, or use --backend cpu"
@@ -567,7 +571,7 @@ impl GpuEngine {
             let offs: &[u32] = if matches!(stage, Stage::Stream | Stage::Collide) { &dynamic } else { &[] };
             pass.set_bind_group(0, self.group(stage), offs);
             match stage {
-                Stage::Stream => pass.dispatch_workgroups(n.div_ceil(256), t, 1),
+                Stage::Stream => pass.dispatch_workgroups(n.div_ceil(STREAM_WORKGROUP), t, 1),
                 Stage::Bin | Stage::Recentre => pass.dispatch_workgroups(t, 1, 1),
                 Stage::Collide | Stage::Sample => pass.dispatch_workgroups(m, t, 1),
             }

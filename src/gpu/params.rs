@@ -1,5 +1,8 @@
 //! `#[repr(C)]` structs shared with the kernels. Each names its WGSL twin in
-//! `shaders/shared/params.wgsl` (or the kernel file), field for field.
+//! `shaders/shared/params.wgsl` (or the kernel file), field for field; the
+//! test `repr_c_structs_match_their_wgsl_twins` (`shaders.rs`) compares their
+//! offsets with naga's layout. The constants here are written into the WGSL
+//! prefix by `shaders::constants`.
 
 use bytemuck::{Pod, Zeroable};
 
@@ -31,6 +34,9 @@ pub struct StepParams {
     pub flags: u32,
 }
 
+/// Invocations per workgroup of the stream kernel (one per particle).
+pub const STREAM_WORKGROUP: u32 = 256;
+
 /// `StepParams::flags`: move x.
 pub const STREAM_MOVE: u32 = 1;
 /// `StepParams::flags`: grow velocities.
@@ -46,17 +52,4 @@ pub struct LayerSample {
     pub w4: f32,
     pub count: u32,
     pub _pad: [u32; 2],
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn sizes_match_the_wgsl_layout() {
-        assert_eq!(std::mem::size_of::<RunParams>(), 48);
-        assert_eq!(std::mem::size_of::<StepParams>(), 16);
-        // vec3<f32> + f32 packs into 16 bytes; the struct is 32 bytes, align 16.
-        assert_eq!(std::mem::size_of::<LayerSample>(), 32);
-    }
 }

@@ -1,7 +1,12 @@
-//! WGSL sources, one file per stage, each prefixed with the shared pieces it
-//! uses (WGSL has no include). Validated offline with naga in the tests below.
+//! WGSL sources, one file per stage, each prefixed with the constants
+//! generated from their Rust definitions and the shared pieces it uses (WGSL
+//! has no include). Validated offline with naga in the tests below, which
+//! also compare every `#[repr(C)]` struct of [`super::params`] with naga's
+//! layout of its WGSL twin.
 
 use crate::plan::Stage;
+use crate::rng::{MAX_CANDIDATES, MAX_OWED, Purpose};
+use std::fmt::Write as _;
 
 const PARAMS: &str = include_str!("../../shaders/shared/params.wgsl");
 const RNG: &str = include_str!("../../shaders/shared/rng.wgsl");
@@ -15,10 +20,30 @@ pub const KERNELS: [(Stage, &str); 5] = [
     (Stage::Sample, include_str!("../../shaders/sample.wgsl")),
 ];
 
+/// The WGSL constants that must equal Rust ones, written from them: the
+/// collide stage's candidate budget, the bin kernel's layer limit, the
+/// stream kernel's workgroup size and flag bits, and the RNG purpose ids.
+pub fn constants() -> String {
+    let mut s = String::from("// Generated from the Rust constants by src/gpu/shaders.rs.\n");
+    let u32s = [
+        ("MAX_OWED", MAX_OWED),
+        ("MAX_CANDIDATES", MAX_CANDIDATES),
+        ("MAX_LAYERS", super::MAX_LAYERS),
+        ("STREAM_WORKGROUP", super::params::STREAM_WORKGROUP),
+        ("STREAM_MOVE", super::params::STREAM_MOVE),
+        ("STREAM_GROW", super::params::STREAM_GROW),
+    ];
+    for (name, v) in u32s.into_iter().chain(Purpose::ALL.map(|p| (p.wgsl_name(), p as u32))) {
+        writeln!(s, "const {name}: u32 = {v}u;").unwrap();
+    }
+    s
+}
+
 /// The complete WGSL module of a stage.
 pub fn source(stage: Stage) -> String {
     let body = KERNELS.iter().find(|(s, _)| *s == stage).unwrap().1;
-    let mut src = String::from(PARAMS);
+    let mut src = constants();
+    src.push_str(PARAMS);
     if body.contains("rng_block") {
         src.push_str(RNG);
     }
@@ -39,7 +64,9 @@ pub fn validate(stage: Stage) -> Result<naga::Module, String> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::params::{LayerSample, RunParams, StepParams};
     use super::*;
+    use std::mem::{offset_of, size_of};
 
     #[test]
     fn every_shader_validates_with_naga() {
@@ -52,5 +79,60 @@ mod tests {
                 stage.name()
             );
         }
+    }
+
+    /// The shader files define none of the generated constants themselves
+    /// (naga would reject a second definition; this names the file).
+    #[test]
+    fn generated_constants_are_defined_only_in_rust() {
+        let names: Vec<String> = constants()
+            .lines()
+            .filter_map(|l| l.strip_prefix("const ").and_then(|l| l.split(':').next()).map(str::to_string))
+            .collect();
+        assert!(names.len() >= 11, "{names:?}");
+        assert!(constants().contains(&format!("const MAX_CANDIDATES: u32 = {MAX_CANDIDATES}u;")));
+        for (stage, body) in KERNELS.iter().map(|(s, b)| (s.name(), *b)).chain([("params", PARAMS), ("rng", RNG)]) {
+            for n in &names {
+                assert!(!body.contains(&format!("const {n}:")), "{stage}.wgsl defines {n}: it is generated");
+            }
+        }
+    }
+
+    /// (member name, offset) of a WGSL struct as naga lays it out, padding
+    /// members (names starting with `_`) left out, and its size.
+    fn wgsl_layout(module: &naga::Module, name: &str) -> (Vec<(String, u32)>, u32) {
+        let ty = module.types.iter().find(|(_, t)| t.name.as_deref() == Some(name)).map(|(_, t)| t);
+        let Some(naga::Type { inner: naga::TypeInner::Struct { members, span }, .. }) = ty else {
+            panic!("no struct {name} in the module")
+        };
+        let fields = members
+            .iter()
+            .filter_map(|m| {
+                let n = m.name.clone().unwrap();
+                (!n.starts_with('_')).then_some((n, m.offset))
+            })
+            .collect();
+        (fields, *span)
+    }
+
+    macro_rules! rust_layout {
+        ($t:ty; $($f:ident),*) => {
+            (vec![$((stringify!($f).to_string(), offset_of!($t, $f) as u32)),*], size_of::<$t>() as u32)
+        };
+    }
+
+    /// Every `#[repr(C)]` struct shared with the kernels has its WGSL twin's
+    /// member offsets and size, as naga computes them.
+    #[test]
+    fn repr_c_structs_match_their_wgsl_twins() {
+        let collide = validate(Stage::Collide).unwrap();
+        let sample = validate(Stage::Sample).unwrap();
+        let run =
+            rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor);
+        assert_eq!(wgsl_layout(&collide, "RunParams"), run, "RunParams");
+        let step = rust_layout!(StepParams; step, growth, drift, flags);
+        assert_eq!(wgsl_layout(&collide, "StepParams"), step, "StepParams");
+        let layer = rust_layout!(LayerSample; momentum, kinetic, w4, count);
+        assert_eq!(wgsl_layout(&sample, "LayerSample"), layer, "LayerSample");
     }
 }
