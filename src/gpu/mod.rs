@@ -15,151 +15,29 @@
 //! back only when a sample is due: per-layer f32 sums that it adds up in f64
 //! ([`host`], pure functions of the read-back data).
 
+mod adapter;
 pub mod host;
 pub mod params;
+mod readback;
+pub mod resources;
 pub mod shaders;
 pub mod tuning;
 
 use crate::engine::{Engine, TrajSample};
 use crate::plan::{Op, Plan, Stage, StageTimes, StreamMode};
 use crate::scene::Setup;
-use crate::state::{Counters, Particles, TrajectoryState};
+use crate::state::{Counters, TrajectoryState};
+pub use adapter::{GpuBackend, adapters, describe_adapters, pick_adapter};
 use params::{LayerSample, RunParams, STREAM_GROW, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
 use rayon::prelude::*;
+pub use readback::GpuState;
+use readback::Timestamps;
+use resources::{Buffers, SLOT, STEPS_PER_SUBMIT};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
 pub use tuning::{BinScatter, GpuTuning};
 
-/// Steps encoded per submission (slots of the step-parameter buffer).
-pub const STEPS_PER_SUBMIT: usize = 64;
-const SLOT: u64 = 256;
 /// Largest number of layers the bin kernel handles (its workgroup memory).
 pub const MAX_LAYERS: u32 = 2048;
-
-/// Which wgpu backend(s) to look for adapters on.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum GpuBackend {
-    /// `WGPU_BACKEND` if set, else every backend.
-    Any,
-    Vulkan,
-    Gl,
-    Metal,
-    Dx12,
-}
-
-impl GpuBackend {
-    fn backends(self) -> wgpu::Backends {
-        match self {
-            GpuBackend::Any => wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all()),
-            GpuBackend::Vulkan => wgpu::Backends::VULKAN,
-            GpuBackend::Gl => wgpu::Backends::GL,
-            GpuBackend::Metal => wgpu::Backends::METAL,
-            GpuBackend::Dx12 => wgpu::Backends::DX12,
-        }
-    }
-}
-
-fn instance(b: GpuBackend) -> wgpu::Instance {
-    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
-    desc.backends = b.backends();
-    wgpu::Instance::new(desc)
-}
-
-/// All adapters on the chosen backend(s).
-pub fn adapters(b: GpuBackend) -> Vec<wgpu::Adapter> {
-    pollster::block_on(instance(b).enumerate_adapters(b.backends()))
-}
-
-fn rank(t: wgpu::DeviceType) -> u32 {
-    match t {
-        wgpu::DeviceType::DiscreteGpu => 0,
-        wgpu::DeviceType::IntegratedGpu => 1,
-        wgpu::DeviceType::VirtualGpu => 2,
-        wgpu::DeviceType::Other => 3,
-        wgpu::DeviceType::Cpu => 4,
-    }
-}
-
-/// Picks an adapter: by (case-insensitive) name fragment if given, else the
-/// most capable kind (discrete, integrated, virtual, other, software).
-/// `hardware_only` skips software rasterisers such as lavapipe.
-pub fn pick_adapter(b: GpuBackend, name: Option<&str>, hardware_only: bool) -> anyhow::Result<wgpu::Adapter> {
-    let all = adapters(b);
-    let names: Vec<String> =
-        all.iter().map(|a| format!("{} ({:?})", a.get_info().name, a.get_info().backend)).collect();
-    let mut cands: Vec<wgpu::Adapter> = all
-        .into_iter()
-        .filter(|a| name.is_none_or(|n| a.get_info().name.to_lowercase().contains(&n.to_lowercase())))
-        .filter(|a| !hardware_only || a.get_info().device_type != wgpu::DeviceType::Cpu)
-        .collect();
-    cands.sort_by_key(|a| rank(a.get_info().device_type));
-    cands.into_iter().next().ok_or_else(|| {
-        let seen = if names.is_empty() { "none".to_string() } else { names.join(", ") };
-        match name {
-            Some(n) => anyhow::anyhow!("no GPU adapter matches --adapter {n:?} on {b:?} (adapters found: {seen})"),
-            None => anyhow::anyhow!(
-                "no usable GPU adapter on {b:?} (adapters found: {seen}); install a driver (on Linux without a GPU: `apt-get install mesa-vulkan-drivers libvulkan1` for lavapipe) or use --backend cpu"
-            ),
-        }
-    })
-}
-
-/// One line per adapter with the limits that bound a scene.
-pub fn describe_adapters(b: GpuBackend) -> Vec<String> {
-    adapters(b)
-        .iter()
-        .map(|a| {
-            let i = a.get_info();
-            let l = a.limits();
-            format!(
-                "{} | {:?} | {:?} | driver {} {} | max storage binding {} MiB, max buffer {} MiB, max workgroups/dim {}, workgroup memory {} KiB{}",
-                i.name,
-                i.backend,
-                i.device_type,
-                i.driver,
-                i.driver_info,
-                l.max_storage_buffer_binding_size >> 20,
-                l.max_buffer_size >> 20,
-                l.max_compute_workgroups_per_dimension,
-                l.max_compute_workgroup_storage_size >> 10,
-                if a.features().contains(wgpu::Features::TIMESTAMP_QUERY) { ", timestamps" } else { "" }
-            )
-        })
-        .collect()
-}
-
-/// Everything on the device that a test may want to compare with the CPU.
-#[derive(Clone, Debug)]
-pub struct GpuState {
-    pub particles: Vec<Particles>,
-    pub offsets: Vec<Vec<u32>>,
-    pub gmax: Vec<Vec<f32>>,
-    pub remainder: Vec<Vec<f32>>,
-    pub collisions: Vec<Vec<u32>>,
-    pub loss: Vec<Vec<f32>>,
-}
-
-struct Buffers {
-    run: wgpu::Buffer,
-    step: wgpu::Buffer,
-    particles: [wgpu::Buffer; 2],
-    offsets: wgpu::Buffer,
-    layers: wgpu::Buffer,
-    jumps: wgpu::Buffer,
-    gmax: wgpu::Buffer,
-    remainder: wgpu::Buffer,
-    collisions: wgpu::Buffer,
-    loss: wgpu::Buffer,
-    raises: wgpu::Buffer,
-    samples: wgpu::Buffer,
-}
-
-struct Timestamps {
-    set: wgpu::QuerySet,
-    resolve: wgpu::Buffer,
-    read: wgpu::Buffer,
-    period_ns: f64,
-}
 
 pub struct GpuEngine {
     setup: Setup,
@@ -182,44 +60,6 @@ pub struct GpuEngine {
     timestamps: Option<Timestamps>,
     error: Arc<Mutex<Option<String>>>,
     tuning: GpuTuning,
-}
-
-fn storage(device: &wgpu::Device, label: &str, size: u64, extra: wgpu::BufferUsages) -> wgpu::Buffer {
-    device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some(label),
-        size: size.max(16),
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC | extra,
-        mapped_at_creation: false,
-    })
-}
-
-#[derive(Clone, Copy)]
-enum Bind {
-    Uniform,
-    UniformDynamic,
-    Read,
-    ReadWrite,
-}
-
-fn layout_entries(stage: Stage) -> Vec<(u32, Bind)> {
-    use Bind::*;
-    match stage {
-        Stage::Stream => vec![(0, Uniform), (1, UniformDynamic), (2, ReadWrite)],
-        Stage::Bin => vec![(0, Uniform), (2, Read), (3, ReadWrite), (4, ReadWrite), (5, ReadWrite), (6, ReadWrite)],
-        Stage::Collide => vec![
-            (0, Uniform),
-            (1, UniformDynamic),
-            (2, ReadWrite),
-            (3, Read),
-            (4, ReadWrite),
-            (5, ReadWrite),
-            (6, ReadWrite),
-            (7, ReadWrite),
-            (8, ReadWrite),
-        ],
-        Stage::Recentre => vec![(0, Uniform), (2, ReadWrite)],
-        Stage::Sample => vec![(0, Uniform), (2, Read), (3, Read), (4, ReadWrite)],
-    }
 }
 
 impl GpuEngine {
@@ -253,7 +93,7 @@ impl GpuEngine {
                 "{m} layers exceed the GPU bin kernel's limit of {MAX_LAYERS}: use wider layers or --backend cpu"
             );
         }
-        let particle_bytes = t * n * 16;
+        let particle_bytes = Buffers::particle_bytes(setup);
         let limit = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
         if particle_bytes > limit {
             anyhow::bail!(
@@ -315,32 +155,7 @@ impl GpuEngine {
             candidate_factor: (std::f64::consts::PI * setup.time_step / (2.0 * setup.mean_per_cell)) as f32,
             _pad: [0; 3],
         };
-        let uniform = |label: &str, size: u64| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size,
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            })
-        };
-        let tm = t * m;
-        let buf = Buffers {
-            run: uniform("granwgpu.run", std::mem::size_of::<RunParams>() as u64),
-            step: uniform("granwgpu.step", SLOT * STEPS_PER_SUBMIT as u64),
-            particles: [
-                storage(&device, "granwgpu.particles.0", particle_bytes, wgpu::BufferUsages::empty()),
-                storage(&device, "granwgpu.particles.1", particle_bytes, wgpu::BufferUsages::empty()),
-            ],
-            offsets: storage(&device, "granwgpu.offsets", t * (m + 1) * 4, wgpu::BufferUsages::empty()),
-            layers: storage(&device, "granwgpu.layers", t * n * 4, wgpu::BufferUsages::empty()),
-            jumps: storage(&device, "granwgpu.jumps", t * 4, wgpu::BufferUsages::empty()),
-            gmax: storage(&device, "granwgpu.gmax", tm * 4, wgpu::BufferUsages::empty()),
-            remainder: storage(&device, "granwgpu.remainder", tm * 4, wgpu::BufferUsages::empty()),
-            collisions: storage(&device, "granwgpu.collisions", tm * 4, wgpu::BufferUsages::empty()),
-            loss: storage(&device, "granwgpu.loss", tm * 4, wgpu::BufferUsages::empty()),
-            raises: storage(&device, "granwgpu.raises", tm * 4, wgpu::BufferUsages::empty()),
-            samples: storage(&device, "granwgpu.samples", tm * 32, wgpu::BufferUsages::empty()),
-        };
+        let buf = Buffers::new(&device, setup);
         queue.write_buffer(&buf.run, 0, bytemuck::bytes_of(&run));
 
         let bin_constants = [("SCATTER", tuning.bin_scatter.constant())];
@@ -352,28 +167,7 @@ impl GpuEngine {
                 label: Some(&label),
                 source: wgpu::ShaderSource::Wgsl(shaders::source(stage).into()),
             });
-            let entries: Vec<wgpu::BindGroupLayoutEntry> = layout_entries(stage)
-                .into_iter()
-                .map(|(binding, kind)| wgpu::BindGroupLayoutEntry {
-                    binding,
-                    visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: match kind {
-                        Bind::Uniform | Bind::UniformDynamic => wgpu::BindingType::Buffer {
-                            ty: wgpu::BufferBindingType::Uniform,
-                            has_dynamic_offset: matches!(kind, Bind::UniformDynamic),
-                            min_binding_size: None,
-                        },
-                        Bind::Read | Bind::ReadWrite => wgpu::BindingType::Buffer {
-                            ty: wgpu::BufferBindingType::Storage { read_only: matches!(kind, Bind::Read) },
-                            has_dynamic_offset: false,
-                            min_binding_size: None,
-                        },
-                    },
-                    count: None,
-                })
-                .collect();
-            let bgl = device
-                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(&label), entries: &entries });
+            let bgl = resources::layout(&device, stage);
             let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some(&label),
                 bind_group_layouts: &[Some(&bgl)],
@@ -390,70 +184,11 @@ impl GpuEngine {
                 },
                 cache: None,
             });
-            let make = |cur: usize| {
-                let other = 1 - cur;
-                let res = |binding: u32| -> wgpu::BindingResource<'_> {
-                    let b = match (stage, binding) {
-                        (_, 0) => &buf.run,
-                        (_, 1) => {
-                            return wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                                buffer: &buf.step,
-                                offset: 0,
-                                size: std::num::NonZeroU64::new(std::mem::size_of::<StepParams>() as u64),
-                            });
-                        }
-                        (_, 2) => &buf.particles[cur],
-                        (Stage::Bin, 3) => &buf.particles[other],
-                        (Stage::Bin, 4) => &buf.offsets,
-                        (Stage::Bin, 5) => &buf.layers,
-                        (Stage::Bin, 6) => &buf.jumps,
-                        (_, 3) => &buf.offsets,
-                        (Stage::Collide, 4) => &buf.gmax,
-                        (Stage::Collide, 5) => &buf.remainder,
-                        (Stage::Collide, 6) => &buf.collisions,
-                        (Stage::Collide, 7) => &buf.loss,
-                        (Stage::Collide, 8) => &buf.raises,
-                        (Stage::Sample, 4) => &buf.samples,
-                        _ => unreachable!("no binding {binding} in {}", stage.name()),
-                    };
-                    b.as_entire_binding()
-                };
-                let entries: Vec<wgpu::BindGroupEntry> = layout_entries(stage)
-                    .into_iter()
-                    .map(|(binding, _)| wgpu::BindGroupEntry { binding, resource: res(binding) })
-                    .collect();
-                device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some(&label),
-                    layout: &bgl,
-                    entries: &entries,
-                })
-            };
+            let make = |cur| resources::bind_group(&device, &bgl, stage, &buf, cur);
             groups.push((stage, [make(0), make(1)]));
             pipelines.push((stage, pipeline));
         }
-        let timestamps = timestamps_ok.then(|| {
-            let count = 2 * (4 * STEPS_PER_SUBMIT as u32);
-            Timestamps {
-                set: device.create_query_set(&wgpu::QuerySetDescriptor {
-                    label: Some("granwgpu.timestamps"),
-                    ty: wgpu::QueryType::Timestamp,
-                    count,
-                }),
-                resolve: device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("granwgpu.timestamps.resolve"),
-                    size: count as u64 * 8,
-                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                    mapped_at_creation: false,
-                }),
-                read: device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("granwgpu.timestamps.read"),
-                    size: count as u64 * 8,
-                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                }),
-                period_ns: queue.get_timestamp_period() as f64,
-            }
-        });
+        let timestamps = timestamps_ok.then(|| Timestamps::new(&device, &queue));
         let mut eng = GpuEngine {
             setup: setup.clone(),
             plan: plan.clone(),
@@ -519,7 +254,7 @@ impl GpuEngine {
         self.queue.write_buffer(&self.buf.gmax, 0, bytemuck::cast_slice(&gmax));
         self.queue.write_buffer(&self.buf.remainder, 0, bytemuck::cast_slice(&rem));
         let mut enc = self.device.create_command_encoder(&Default::default());
-        for b in [&self.buf.collisions, &self.buf.loss, &self.buf.raises, &self.buf.jumps] {
+        for b in self.buf.tallies() {
             enc.clear_buffer(b, 0, None);
         }
         self.queue.submit([enc.finish()]);
@@ -591,105 +326,6 @@ impl GpuEngine {
         self.queue.submit([enc.finish()]);
         self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
         self.check()
-    }
-
-    /// Copies several buffers into one staging buffer and maps it once (one
-    /// synchronisation for all of them); returns their contents in order as
-    /// 32-bit words (every buffer here holds 4-byte values).
-    fn read_many(&self, srcs: &[(&wgpu::Buffer, u64)]) -> anyhow::Result<Vec<Vec<u32>>> {
-        // Copy offsets must be multiples of 4; every size here is.
-        let total: u64 = srcs.iter().map(|(_, b)| b.next_multiple_of(8)).sum();
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("granwgpu.readback"),
-            size: total.max(16),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        let mut at = 0;
-        for (src, bytes) in srcs {
-            enc.copy_buffer_to_buffer(src, 0, &staging, at, *bytes);
-            at += bytes.next_multiple_of(8);
-        }
-        self.queue.submit([enc.finish()]);
-        let all: Vec<u32> = self.map_and_read(&staging, total.max(16))?;
-        let mut at = 0usize;
-        Ok(srcs
-            .iter()
-            .map(|(_, bytes)| {
-                let part = all[at..at + *bytes as usize / 4].to_vec();
-                at += bytes.next_multiple_of(8) as usize / 4;
-                part
-            })
-            .collect())
-    }
-
-    fn map_and_read<T: bytemuck::Pod>(&self, staging: &wgpu::Buffer, bytes: u64) -> anyhow::Result<Vec<T>> {
-        let (tx, rx) = std::sync::mpsc::channel();
-        staging.map_async(wgpu::MapMode::Read, 0..bytes, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
-        self.check()?;
-        rx.recv()?.map_err(|e| anyhow::anyhow!("cannot map a readback buffer: {e}"))?;
-        let out = {
-            let view = staging.get_mapped_range(0..bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
-            bytemuck::cast_slice(&view[..]).to_vec()
-        };
-        staging.unmap();
-        Ok(out)
-    }
-
-    /// The device state, converted for comparison with the CPU (one readback).
-    pub fn state(&self) -> anyhow::Result<GpuState> {
-        let s = &self.setup;
-        let (n, m, t) = (s.particles as usize, s.layers as usize, s.trajectories as usize);
-        let tm = (t * m * 4) as u64;
-        let mut parts = self
-            .read_many(&[
-                (&self.buf.particles[self.cur], (t * n * 16) as u64),
-                (&self.buf.offsets, (t * (m + 1) * 4) as u64),
-                (&self.buf.gmax, tm),
-                (&self.buf.remainder, tm),
-                (&self.buf.collisions, tm),
-                (&self.buf.loss, tm),
-            ])?
-            .into_iter();
-        let mut next = || parts.next().unwrap();
-        fn split<T: bytemuck::Pod>(words: Vec<u32>, k: usize) -> Vec<Vec<T>> {
-            bytemuck::cast_slice::<u32, T>(&words).chunks(k).map(|c| c.to_vec()).collect()
-        }
-        let particles = split::<f32>(next(), n * 4)
-            .into_iter()
-            .map(|c| {
-                let comp = |k: usize| c.iter().skip(k).step_by(4).map(|v| *v as f64).collect();
-                Particles { x: comp(0), vx: comp(1), vy: comp(2), vz: comp(3) }
-            })
-            .collect();
-        Ok(GpuState {
-            particles,
-            offsets: split(next(), m + 1),
-            gmax: split(next(), m),
-            remainder: split(next(), m),
-            collisions: split(next(), m),
-            loss: split(next(), m),
-        })
-    }
-
-    fn read_timestamps(&mut self, passes: &[Stage]) -> anyhow::Result<()> {
-        let Some(q) = &self.timestamps else { return Ok(()) };
-        let count = 2 * passes.len() as u32;
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.resolve_query_set(&q.set, 0..count, &q.resolve, 0);
-        enc.copy_buffer_to_buffer(&q.resolve, 0, &q.read, 0, count as u64 * 8);
-        self.queue.submit([enc.finish()]);
-        let ticks: Vec<u64> = self.map_and_read(&q.read, count as u64 * 8)?;
-        let period = q.period_ns;
-        for (k, stage) in passes.iter().enumerate() {
-            let dt = ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * period;
-            self.times.add(*stage, Duration::from_nanos(dt as u64));
-        }
-        Ok(())
     }
 }
 
@@ -775,7 +411,7 @@ impl Engine for GpuEngine {
             (&self.buf.jumps, t * 4),
         ])?;
         let mut enc = self.device.create_command_encoder(&Default::default());
-        for b in [&self.buf.collisions, &self.buf.loss, &self.buf.raises, &self.buf.jumps] {
+        for b in self.buf.tallies() {
             enc.clear_buffer(b, 0, None);
         }
         self.queue.submit([enc.finish()]);

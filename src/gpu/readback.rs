@@ -1,0 +1,156 @@
+//! Reading the device back: the whole state (for tests and checkpoints) and
+//! the sample-time tallies in one staging copy and one synchronisation, and
+//! the timestamp queries of the stage timers.
+
+use super::GpuEngine;
+use super::resources::STEPS_PER_SUBMIT;
+use crate::plan::Stage;
+use crate::state::Particles;
+use std::time::Duration;
+
+/// Everything on the device that a test may want to compare with the CPU.
+#[derive(Clone, Debug)]
+pub struct GpuState {
+    pub particles: Vec<Particles>,
+    pub offsets: Vec<Vec<u32>>,
+    pub gmax: Vec<Vec<f32>>,
+    pub remainder: Vec<Vec<f32>>,
+    pub collisions: Vec<Vec<u32>>,
+    pub loss: Vec<Vec<f32>>,
+}
+
+/// One timestamp query per pass boundary of a submission.
+pub(super) struct Timestamps {
+    pub(super) set: wgpu::QuerySet,
+    resolve: wgpu::Buffer,
+    read: wgpu::Buffer,
+    period_ns: f64,
+}
+
+impl Timestamps {
+    /// Queries for every pass of one submission (two per pass).
+    pub(super) fn new(device: &wgpu::Device, queue: &wgpu::Queue) -> Self {
+        let count = 2 * (4 * STEPS_PER_SUBMIT as u32);
+        Timestamps {
+            set: device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("granwgpu.timestamps"),
+                ty: wgpu::QueryType::Timestamp,
+                count,
+            }),
+            resolve: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("granwgpu.timestamps.resolve"),
+                size: count as u64 * 8,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            }),
+            read: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("granwgpu.timestamps.read"),
+                size: count as u64 * 8,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            period_ns: queue.get_timestamp_period() as f64,
+        }
+    }
+}
+
+impl GpuEngine {
+    /// Copies several buffers into one staging buffer and maps it once (one
+    /// synchronisation for all of them); returns their contents in order as
+    /// 32-bit words (every buffer here holds 4-byte values).
+    pub(super) fn read_many(&self, srcs: &[(&wgpu::Buffer, u64)]) -> anyhow::Result<Vec<Vec<u32>>> {
+        // Copy offsets must be multiples of 4; every size here is.
+        let total: u64 = srcs.iter().map(|(_, b)| b.next_multiple_of(8)).sum();
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("granwgpu.readback"),
+            size: total.max(16),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        let mut at = 0;
+        for (src, bytes) in srcs {
+            enc.copy_buffer_to_buffer(src, 0, &staging, at, *bytes);
+            at += bytes.next_multiple_of(8);
+        }
+        self.queue.submit([enc.finish()]);
+        let all: Vec<u32> = self.map_and_read(&staging, total.max(16))?;
+        let mut at = 0usize;
+        Ok(srcs
+            .iter()
+            .map(|(_, bytes)| {
+                let part = all[at..at + *bytes as usize / 4].to_vec();
+                at += bytes.next_multiple_of(8) as usize / 4;
+                part
+            })
+            .collect())
+    }
+
+    pub(super) fn map_and_read<T: bytemuck::Pod>(&self, staging: &wgpu::Buffer, bytes: u64) -> anyhow::Result<Vec<T>> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, 0..bytes, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
+        self.check()?;
+        rx.recv()?.map_err(|e| anyhow::anyhow!("cannot map a readback buffer: {e}"))?;
+        let out = {
+            let view = staging.get_mapped_range(0..bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+            bytemuck::cast_slice(&view[..]).to_vec()
+        };
+        staging.unmap();
+        Ok(out)
+    }
+
+    /// The device state, converted for comparison with the CPU (one readback).
+    pub fn state(&self) -> anyhow::Result<GpuState> {
+        let s = &self.setup;
+        let (n, m, t) = (s.particles as usize, s.layers as usize, s.trajectories as usize);
+        let tm = (t * m * 4) as u64;
+        let mut parts = self
+            .read_many(&[
+                (&self.buf.particles[self.cur], (t * n * 16) as u64),
+                (&self.buf.offsets, (t * (m + 1) * 4) as u64),
+                (&self.buf.gmax, tm),
+                (&self.buf.remainder, tm),
+                (&self.buf.collisions, tm),
+                (&self.buf.loss, tm),
+            ])?
+            .into_iter();
+        let mut next = || parts.next().unwrap();
+        fn split<T: bytemuck::Pod>(words: Vec<u32>, k: usize) -> Vec<Vec<T>> {
+            bytemuck::cast_slice::<u32, T>(&words).chunks(k).map(|c| c.to_vec()).collect()
+        }
+        let particles = split::<f32>(next(), n * 4)
+            .into_iter()
+            .map(|c| {
+                let comp = |k: usize| c.iter().skip(k).step_by(4).map(|v| *v as f64).collect();
+                Particles { x: comp(0), vx: comp(1), vy: comp(2), vz: comp(3) }
+            })
+            .collect();
+        Ok(GpuState {
+            particles,
+            offsets: split(next(), m + 1),
+            gmax: split(next(), m),
+            remainder: split(next(), m),
+            collisions: split(next(), m),
+            loss: split(next(), m),
+        })
+    }
+
+    pub(super) fn read_timestamps(&mut self, passes: &[Stage]) -> anyhow::Result<()> {
+        let Some(q) = &self.timestamps else { return Ok(()) };
+        let count = 2 * passes.len() as u32;
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.resolve_query_set(&q.set, 0..count, &q.resolve, 0);
+        enc.copy_buffer_to_buffer(&q.resolve, 0, &q.read, 0, count as u64 * 8);
+        self.queue.submit([enc.finish()]);
+        let ticks: Vec<u64> = self.map_and_read(&q.read, count as u64 * 8)?;
+        let period = q.period_ns;
+        for (k, stage) in passes.iter().enumerate() {
+            let dt = ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * period;
+            self.times.add(*stage, Duration::from_nanos(dt as u64));
+        }
+        Ok(())
+    }
+}

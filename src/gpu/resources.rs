@@ -1,0 +1,257 @@
+//! The GPU engine's buffers and, per stage, its binding table: one list of
+//! (binding number, access, buffer) that makes both the bind-group layout
+//! and the bind groups, and that a test holds to the `@group(0)
+//! @binding(n)` declarations of each WGSL kernel as naga reads them.
+
+use super::params::{LayerSample, RunParams, StepParams};
+use crate::plan::Stage;
+use crate::scene::Setup;
+
+/// Steps encoded per submission (slots of the step-parameter buffer).
+pub const STEPS_PER_SUBMIT: usize = 64;
+/// Stride of the step-parameter slots (the dynamic-offset alignment).
+pub const SLOT: u64 = 256;
+
+/// How a kernel sees a binding.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    Uniform,
+    /// A uniform bound at a per-step dynamic offset (one [`SLOT`] per step).
+    UniformDynamic,
+    Read,
+    ReadWrite,
+}
+
+/// Which buffer a binding holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Res {
+    /// [`RunParams`].
+    Run,
+    /// [`StepParams`] slots.
+    Step,
+    /// The current particle buffer (the one the last bin stage wrote).
+    Particles,
+    /// The other particle buffer (what the bin stage writes).
+    ParticlesOut,
+    Offsets,
+    Layers,
+    Jumps,
+    Gmax,
+    Remainder,
+    Collisions,
+    Loss,
+    Raises,
+    Samples,
+}
+
+/// The binding table of a stage: (binding, access, buffer), group 0.
+pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
+    use Access::*;
+    match stage {
+        Stage::Stream => &[(0, Uniform, Res::Run), (1, UniformDynamic, Res::Step), (2, ReadWrite, Res::Particles)],
+        Stage::Bin => &[
+            (0, Uniform, Res::Run),
+            (2, Read, Res::Particles),
+            (3, ReadWrite, Res::ParticlesOut),
+            (4, ReadWrite, Res::Offsets),
+            (5, ReadWrite, Res::Layers),
+            (6, ReadWrite, Res::Jumps),
+        ],
+        Stage::Collide => &[
+            (0, Uniform, Res::Run),
+            (1, UniformDynamic, Res::Step),
+            (2, ReadWrite, Res::Particles),
+            (3, Read, Res::Offsets),
+            (4, ReadWrite, Res::Gmax),
+            (5, ReadWrite, Res::Remainder),
+            (6, ReadWrite, Res::Collisions),
+            (7, ReadWrite, Res::Loss),
+            (8, ReadWrite, Res::Raises),
+        ],
+        Stage::Recentre => &[(0, Uniform, Res::Run), (2, ReadWrite, Res::Particles)],
+        Stage::Sample => {
+            &[(0, Uniform, Res::Run), (2, Read, Res::Particles), (3, Read, Res::Offsets), (4, ReadWrite, Res::Samples)]
+        }
+    }
+}
+
+/// The device buffers of a batch of T trajectories of N particles in M layers.
+pub struct Buffers {
+    pub run: wgpu::Buffer,
+    pub step: wgpu::Buffer,
+    /// Two particle buffers, one `vec4<f32>` (x, w) per particle: the bin
+    /// stage reads one and writes the other.
+    pub particles: [wgpu::Buffer; 2],
+    /// T (M + 1) layer offsets.
+    pub offsets: wgpu::Buffer,
+    /// T N layer indices in the current order.
+    pub layers: wgpu::Buffer,
+    /// T multi-layer crossing counts.
+    pub jumps: wgpu::Buffer,
+    /// T M each: g_max, candidate remainder, collisions, energy lost, g_max raises.
+    pub gmax: wgpu::Buffer,
+    pub remainder: wgpu::Buffer,
+    pub collisions: wgpu::Buffer,
+    pub loss: wgpu::Buffer,
+    pub raises: wgpu::Buffer,
+    /// T M [`LayerSample`]s.
+    pub samples: wgpu::Buffer,
+}
+
+fn storage(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(16),
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    })
+}
+
+fn uniform(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+impl Buffers {
+    /// Bytes of one particle buffer.
+    pub fn particle_bytes(s: &Setup) -> u64 {
+        s.trajectories as u64 * s.particles as u64 * 16
+    }
+
+    pub fn new(device: &wgpu::Device, s: &Setup) -> Self {
+        let (n, m, t) = (s.particles as u64, s.layers as u64, s.trajectories as u64);
+        let (tm, pb) = (t * m, Self::particle_bytes(s));
+        Buffers {
+            run: uniform(device, "granwgpu.run", size_of::<RunParams>() as u64),
+            step: uniform(device, "granwgpu.step", SLOT * STEPS_PER_SUBMIT as u64),
+            particles: [storage(device, "granwgpu.particles.0", pb), storage(device, "granwgpu.particles.1", pb)],
+            offsets: storage(device, "granwgpu.offsets", t * (m + 1) * 4),
+            layers: storage(device, "granwgpu.layers", t * n * 4),
+            jumps: storage(device, "granwgpu.jumps", t * 4),
+            gmax: storage(device, "granwgpu.gmax", tm * 4),
+            remainder: storage(device, "granwgpu.remainder", tm * 4),
+            collisions: storage(device, "granwgpu.collisions", tm * 4),
+            loss: storage(device, "granwgpu.loss", tm * 4),
+            raises: storage(device, "granwgpu.raises", tm * 4),
+            samples: storage(device, "granwgpu.samples", tm * size_of::<LayerSample>() as u64),
+        }
+    }
+
+    /// The buffer of `res` when particle buffer `cur` is the current one.
+    fn get(&self, res: Res, cur: usize) -> &wgpu::Buffer {
+        match res {
+            Res::Run => &self.run,
+            Res::Step => &self.step,
+            Res::Particles => &self.particles[cur],
+            Res::ParticlesOut => &self.particles[1 - cur],
+            Res::Offsets => &self.offsets,
+            Res::Layers => &self.layers,
+            Res::Jumps => &self.jumps,
+            Res::Gmax => &self.gmax,
+            Res::Remainder => &self.remainder,
+            Res::Collisions => &self.collisions,
+            Res::Loss => &self.loss,
+            Res::Raises => &self.raises,
+            Res::Samples => &self.samples,
+        }
+    }
+
+    /// The tallies the host reads and clears at each sample.
+    pub fn tallies(&self) -> [&wgpu::Buffer; 4] {
+        [&self.collisions, &self.loss, &self.raises, &self.jumps]
+    }
+}
+
+/// The bind-group layout of a stage, from its binding table.
+pub fn layout(device: &wgpu::Device, stage: Stage) -> wgpu::BindGroupLayout {
+    let entries: Vec<wgpu::BindGroupLayoutEntry> = bindings(stage)
+        .iter()
+        .map(|&(binding, access, _)| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: match access {
+                    Access::Uniform | Access::UniformDynamic => wgpu::BufferBindingType::Uniform,
+                    Access::Read | Access::ReadWrite => {
+                        wgpu::BufferBindingType::Storage { read_only: access == Access::Read }
+                    }
+                },
+                has_dynamic_offset: access == Access::UniformDynamic,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect();
+    let label = format!("granwgpu.{}", stage.name());
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(&label), entries: &entries })
+}
+
+/// The bind group of a stage with particle buffer `cur` current, from its binding table.
+pub fn bind_group(
+    device: &wgpu::Device,
+    layout: &wgpu::BindGroupLayout,
+    stage: Stage,
+    buf: &Buffers,
+    cur: usize,
+) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> = bindings(stage)
+        .iter()
+        .map(|&(binding, access, res)| wgpu::BindGroupEntry {
+            binding,
+            resource: if access == Access::UniformDynamic {
+                // One slot at a time, at the step's dynamic offset.
+                wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: buf.get(res, cur),
+                    offset: 0,
+                    size: std::num::NonZeroU64::new(size_of::<StepParams>() as u64),
+                })
+            } else {
+                buf.get(res, cur).as_entire_binding()
+            },
+        })
+        .collect();
+    let label = format!("granwgpu.{}", stage.name());
+    device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(&label), layout, entries: &entries })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gpu::shaders::{KERNELS, validate};
+
+    /// The binding table of every stage is exactly the kernel's resource
+    /// declarations: same binding numbers, uniform or storage, read-only or not.
+    #[test]
+    fn binding_tables_match_the_kernels() {
+        for (stage, _) in KERNELS {
+            let module = validate(stage).unwrap();
+            let mut declared: Vec<(u32, Access)> = module
+                .global_variables
+                .iter()
+                .filter_map(|(_, g)| {
+                    let b = g.binding.as_ref()?;
+                    assert_eq!(b.group, 0, "{}: group {}", stage.name(), b.group);
+                    let access = match g.space {
+                        naga::AddressSpace::Uniform => Access::Uniform,
+                        naga::AddressSpace::Storage { access } if access.contains(naga::StorageAccess::STORE) => {
+                            Access::ReadWrite
+                        }
+                        naga::AddressSpace::Storage { .. } => Access::Read,
+                        other => panic!("{}: binding {} in {other:?}", stage.name(), b.binding),
+                    };
+                    Some((b.binding, access))
+                })
+                .collect();
+            declared.sort_by_key(|d| d.0);
+            let table: Vec<(u32, Access)> = bindings(stage)
+                .iter()
+                .map(|&(b, a, _)| (b, if a == Access::UniformDynamic { Access::Uniform } else { a }))
+                .collect();
+            assert_eq!(declared, table, "{}.wgsl against its binding table", stage.name());
+        }
+    }
+}
