@@ -121,3 +121,13 @@ reference = \"{}\"
     assert!(err.contains("the reference has N = 400"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A missing scene file names the path and the OS error once, with a hint.
+#[test]
+fn missing_scene_file_is_reported_once() {
+    let e = anyhow::Error::from(Scene::load(Path::new("no/such/scene.toml"), &[]).unwrap_err());
+    let msg = format!("{e:#}");
+    assert!(msg.starts_with("cannot read scene file no/such/scene.toml"), "{msg}");
+    assert_eq!(msg.matches("os error").count(), 1, "{msg}");
+    assert!(msg.contains("scenes/"), "{msg}");
+}

@@ -1,0 +1,531 @@
+//! Scene files: what to simulate.
+//!
+//! A scene is a versioned TOML file (format version 1). Unknown keys are
+//! rejected, every field has a documented default, and [`Scene::resolve`] turns
+//! the file into a [`Setup`] of typed, validated values, or into an error that
+//! names the field, the value, the allowed range and a fix.
+//!
+//! ```toml
+//! version = 1
+//! [system]
+//! alpha = 0.9
+//! [geometry]
+//! kind = "layers"            # or "homogeneous"
+//! layer_width = 0.04
+//! length_over_lc = 0.9       # or length = 5.12
+//! particles_per_cell = 100
+//! [dynamics]
+//! representation = "steady"  # or "cooling"
+//! time_step = 0.01
+//! [run]
+//! trajectories = 8
+//! equilibrate = { collisions_per_particle = 100 }
+//! sample = { collisions_per_particle = 400 }
+//! [observe]
+//! every = 10
+//! profiles = true
+//! modes = 3
+//! ```
+//!
+//! Units are those of SPEC §1: lengths in ℓ0 = 1/(nσ²), velocities in
+//! v_h = (2T_h/m)^{1/2}, times in ℓ0/v_h, m = 1, so T_h = 1/2.
+
+mod reference;
+mod resolve;
+
+pub use resolve::{initial_gmax, time_for_collisions};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The only scene format version this build reads.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Mean free path λ = 1/(√2 π n σ²) in units of ℓ0.
+pub const MEAN_FREE_PATH: f64 = 0.225_079_079_039_276_7;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// (The OS error is part of the message, not a source, so that it is
+    /// printed once.)
+    #[error("cannot read scene file {path}: {error}; check the path (the shipped scenes are in scenes/)")]
+    Io { path: PathBuf, error: std::io::Error },
+    #[error("scene file {path} is not valid TOML: {message}")]
+    Syntax { path: PathBuf, message: String },
+    #[error("scene: {0}")]
+    Format(String),
+    #[error("scene: {field} = {value}: {problem}. Fix: {fix}")]
+    Invalid { field: &'static str, value: String, problem: String, fix: String },
+    #[error("--set {0}: expected KEY=VALUE, e.g. --set run.trajectories=16")]
+    BadOverride(String),
+}
+
+fn invalid(
+    field: &'static str,
+    value: impl ToString,
+    problem: impl Into<String>,
+    fix: impl Into<String>,
+) -> SceneError {
+    SceneError::Invalid { field, value: value.to_string(), problem: problem.into(), fix: fix.into() }
+}
+
+/// The scene file, as written. Field docs state the default and the meaning.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Format version; required, must be 1.
+    pub version: Option<u32>,
+    /// Free-text name, copied into the report. Default: the file stem.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Free-text description. Default: none.
+    #[serde(default)]
+    pub description: Option<String>,
+    pub system: System,
+    pub geometry: Geometry,
+    #[serde(default)]
+    pub dynamics: Dynamics,
+    #[serde(default)]
+    pub run: Run,
+    #[serde(default)]
+    pub observe: Observe,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct System {
+    /// Coefficient of normal restitution α, 0 < α ≤ 1. Required.
+    pub alpha: f64,
+    /// Temperature of the initial state. Default 0.5 (= T_h, so v_h = 1).
+    #[serde(default = "default_half")]
+    pub initial_temperature: f64,
+    /// Initial velocity distribution: "maxwellian" (default) or "shell" (all
+    /// speeds equal, isotropic directions; a2 = −2/5), for relaxation tests.
+    #[serde(default)]
+    pub initial_distribution: InitialDistribution,
+}
+
+fn default_half() -> f64 {
+    0.5
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum InitialDistribution {
+    #[default]
+    Maxwellian,
+    Shell,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Geometry {
+    /// "homogeneous" (one cell, no positions) or "layers" (M parallel layers
+    /// of width Δx along x, periodic over L_x). Required.
+    pub kind: GeometryKind,
+    /// Particles per trajectory N. Required for a homogeneous cell; for
+    /// layers, give this or `particles_per_cell` (not both): then N̄_c = N/M
+    /// need not be whole, which keeps N (hence the physics of the
+    /// fluctuations) fixed while Δx is varied.
+    pub particles: Option<u64>,
+    /// Layers only: layer width Δx in ℓ0. Default 0.04 (the paper's).
+    pub layer_width: Option<f64>,
+    /// Layers only: L_x in ℓ0; must be a whole number of layers. Give this or
+    /// `length_over_lc`.
+    pub length: Option<f64>,
+    /// Layers only: L_x as a fraction of the first-Sonine L_c(α); rounded to the
+    /// nearest whole number of layers (the report gives the L_x actually used).
+    pub length_over_lc: Option<f64>,
+    /// Layers only: mean particles per layer N̄_c, so N = N̄_c M. Default 100
+    /// (the paper's) when `particles` is not given either.
+    pub particles_per_cell: Option<u64>,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum GeometryKind {
+    Homogeneous,
+    Layers,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Dynamics {
+    /// "steady" (default): the steady representation of the HCS, velocities
+    /// grow as e^{γs} between collisions, γ = ζ0/2 (SPEC §3). "cooling": real
+    /// time, the gas cools by Haff's law.
+    #[serde(default)]
+    pub representation: Representation,
+    /// Time step Δs in ℓ0/v_h. Default 0.01. Must be well below the mean free
+    /// time ≈ 0.2.
+    #[serde(default = "default_dt")]
+    pub time_step: f64,
+    /// Operator splitting of flight and collisions: "strang" (default; half
+    /// flight, collide, half flight, O(Δs²) bias) or "lie" (flight then
+    /// collide, O(Δs) bias).
+    #[serde(default)]
+    pub splitting: Splitting,
+    /// Steady only: the injection rate ζ0 = 2γ. Default: first-Sonine ζ*(α),
+    /// which makes the steady temperature ≈ T_h = 1/2.
+    pub zeta0: Option<f64>,
+    /// Steady only: remove each trajectory's centre-of-mass velocity every this
+    /// many steps (0 disables it, for tests only). Default 10.
+    #[serde(default = "default_recentre")]
+    pub recentre_every: u64,
+    /// Particle arithmetic of the CPU engine: "f64" (default, the reference)
+    /// or "f32" (the GPU's precision). The GPU engine always computes in f32.
+    /// Totals are accumulated in f64 either way.
+    #[serde(default)]
+    pub precision: Precision,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    F32,
+    #[default]
+    F64,
+}
+
+fn default_dt() -> f64 {
+    0.01
+}
+fn default_recentre() -> u64 {
+    10
+}
+
+impl Default for Dynamics {
+    fn default() -> Self {
+        Dynamics {
+            representation: Representation::default(),
+            time_step: default_dt(),
+            splitting: Splitting::default(),
+            zeta0: None,
+            recentre_every: default_recentre(),
+            precision: Precision::default(),
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Representation {
+    #[default]
+    Steady,
+    Cooling,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Splitting {
+    #[default]
+    Strang,
+    Lie,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Run {
+    /// Independent trajectories. Default 4.
+    #[serde(default = "default_trajectories")]
+    pub trajectories: u32,
+    /// Seed of the counter-based RNG. Default 1.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Worker threads for the CPU engine; 0 (default) = all cores. The result
+    /// does not depend on it.
+    #[serde(default)]
+    pub threads: usize,
+    /// Wall-clock seconds between checkpoints (`DIR/checkpoint.bin`, written
+    /// atomically at a sample time); `granwgpu run --resume DIR` continues
+    /// from the last one. 0 disables them. Default 300.
+    #[serde(default = "default_checkpoint")]
+    pub checkpoint_seconds: f64,
+    /// How long to run before averaging. Default 50 collisions per particle.
+    #[serde(default = "default_equilibrate")]
+    pub equilibrate: Duration,
+    /// How long to average. Default 200 collisions per particle.
+    #[serde(default = "default_sample")]
+    pub sample: Duration,
+    /// Accuracy target: sample until the standard error of `observable`
+    /// reaches it, `run.sample` being the most it may take. Default: none.
+    #[serde(default)]
+    pub target: Option<Target>,
+}
+
+/// `target = { observable = "epsilon", rel_error = 0.05 }` (or `abs_error`).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Target {
+    /// An observable of the report (`epsilon`, `temperature`, `a2`, `zeta_star`, …).
+    pub observable: String,
+    /// Standard error relative to |mean|.
+    pub rel_error: Option<f64>,
+    /// Standard error in the observable's own units.
+    pub abs_error: Option<f64>,
+}
+
+fn default_checkpoint() -> f64 {
+    300.0
+}
+fn default_trajectories() -> u32 {
+    4
+}
+fn default_seed() -> u64 {
+    1
+}
+fn default_equilibrate() -> Duration {
+    Duration { collisions_per_particle: Some(50.0), ..Duration::default() }
+}
+fn default_sample() -> Duration {
+    Duration { collisions_per_particle: Some(200.0), ..Duration::default() }
+}
+
+impl Default for Run {
+    fn default() -> Self {
+        Run {
+            trajectories: default_trajectories(),
+            seed: default_seed(),
+            threads: 0,
+            checkpoint_seconds: default_checkpoint(),
+            equilibrate: default_equilibrate(),
+            sample: default_sample(),
+            target: None,
+        }
+    }
+}
+
+/// A length of run: exactly one of the three.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Duration {
+    /// In time units ℓ0/v_h (of the representation's own clock).
+    pub time: Option<f64>,
+    /// In expected collisions per particle (2 × collisions / N), converted to
+    /// steps with the first-Sonine collision frequency; the report gives the
+    /// number actually counted.
+    pub collisions_per_particle: Option<f64>,
+    /// In steps.
+    pub steps: Option<u64>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Observe {
+    /// Sampling period in steps. Default 10.
+    #[serde(default = "default_every")]
+    pub every: u64,
+    /// Velocity moments ⟨c²⟩, ⟨c⁴⟩ and a2. Default true.
+    #[serde(default = "default_true")]
+    pub moments: bool,
+    /// Per-layer density, flow velocity and temperature. Layers only. Default false.
+    #[serde(default)]
+    pub profiles: bool,
+    /// Number of transverse Fourier modes ω_k⊥, k = 2πn/L_x, n = 1..modes.
+    /// Layers only. Default 0 (none).
+    #[serde(default)]
+    pub modes: u32,
+    /// Reference temperature T_h of ε = E/E_h − 1, E_h = (3/2) N T_h, used when
+    /// no `reference` run is given. Default 0.5 (first-Sonine T_h, which
+    /// differs from the DSMC one by the Sonine error: use `reference` for ⟨ε⟩).
+    #[serde(default = "default_half")]
+    pub reference_temperature: f64,
+    /// A `summary.json` of a homogeneous run with the same N, α, Δs and
+    /// splitting, whose measured temperature becomes T_h (SPEC §4). Relative
+    /// paths are taken from the scene file's folder. Default: none.
+    pub reference: Option<PathBuf>,
+}
+
+fn default_every() -> u64 {
+    10
+}
+fn default_true() -> bool {
+    true
+}
+
+impl Default for Observe {
+    fn default() -> Self {
+        Observe {
+            every: default_every(),
+            moments: true,
+            profiles: false,
+            modes: 0,
+            reference_temperature: default_half(),
+            reference: None,
+        }
+    }
+}
+
+/// Everything a run needs, validated and in the engine's terms.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Setup {
+    pub name: String,
+    pub alpha: f64,
+    pub initial_temperature: f64,
+    pub initial_distribution: InitialDistribution,
+    /// Particles per trajectory N.
+    pub particles: u32,
+    /// Number of layers M: 1 for the homogeneous cell (no positions at all);
+    /// a layered scene may also have a single layer ([`Setup::is_layered`]).
+    pub layers: u32,
+    /// Layer width Δx (= L_x; 0 for the homogeneous cell).
+    pub layer_width: f64,
+    /// L_x (0 for the homogeneous cell).
+    pub length: f64,
+    /// N̄_c = N/M, the constant of the NTC normalisation.
+    pub mean_per_cell: f64,
+    /// The initial g_max of every layer ([`initial_gmax`] of T0).
+    pub initial_gmax: f64,
+    pub representation: Representation,
+    pub time_step: f64,
+    pub splitting: Splitting,
+    pub precision: Precision,
+    /// γ = ζ0/2 (0 in the cooling representation).
+    pub gamma: f64,
+    /// Steps between centre-of-mass removals (0 = never).
+    pub recentre_every: u64,
+    pub trajectories: u32,
+    pub seed: u64,
+    pub threads: usize,
+    pub checkpoint_seconds: f64,
+    pub equilibrate_steps: u64,
+    pub sample_steps: u64,
+    pub target: Option<Target>,
+    pub sample_every: u64,
+    pub moments: bool,
+    pub profiles: bool,
+    pub modes: u32,
+    /// T_h of the ε reference and its standard error (0 for theory).
+    pub reference_temperature: f64,
+    pub reference_temperature_stderr: f64,
+    /// Where T_h came from: "theory", "scene" or a path.
+    pub reference_source: String,
+    /// Non-fatal remarks the run report repeats.
+    pub warnings: Vec<String>,
+}
+
+impl Setup {
+    pub fn is_layered(&self) -> bool {
+        self.layers > 1 || self.length > 0.0
+    }
+    pub fn total_steps(&self) -> u64 {
+        self.equilibrate_steps + self.sample_steps
+    }
+}
+
+impl Scene {
+    /// Reads a scene file and applies `--set key=value` overrides.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|error| SceneError::Io { path: path.to_path_buf(), error })?;
+        let mut scene = Scene::parse(&text, path, overrides)?;
+        if scene.name.is_none() {
+            scene.name = path.file_stem().map(|s| s.to_string_lossy().into_owned());
+        }
+        if let Some(r) = &scene.observe.reference
+            && r.is_relative()
+            && let Some(dir) = path.parent()
+        {
+            scene.observe.reference = Some(dir.join(r));
+        }
+        Ok(scene)
+    }
+
+    /// Parses scene text (`origin` only names it in errors).
+    pub fn parse(text: &str, origin: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| SceneError::Syntax {
+            path: origin.to_path_buf(),
+            message: format!("\n{}", e.to_string().trim_end()),
+        })?;
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        match table.get("version") {
+            None => {
+                return Err(SceneError::Format(
+                    "missing `version`: add `version = 1` at the top of the scene file".into(),
+                ));
+            }
+            Some(toml::Value::Integer(v)) if *v == FORMAT_VERSION as i64 => {}
+            Some(v) => {
+                return Err(SceneError::Format(format!(
+                    "version = {v}: this build reads scene format version {FORMAT_VERSION} only"
+                )));
+            }
+        }
+        toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| SceneError::Format(e.to_string().trim().replace('\n', " ")))
+    }
+}
+
+/// Applies one `--set a.b.c=value` to the raw table. The value is read as a
+/// TOML value (`0.9`, `true`, `"lie"`, `{ steps = 10 }`), or as a bare string
+/// when it is not one (`--set dynamics.splitting=lie`).
+pub fn apply_override(table: &mut toml::Table, o: &str) -> Result<(), SceneError> {
+    let (key, raw) = o.split_once('=').ok_or_else(|| SceneError::BadOverride(o.into()))?;
+    let key = key.trim();
+    if key.is_empty() {
+        return Err(SceneError::BadOverride(o.into()));
+    }
+    let value = match format!("v = {}", raw.trim()).parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").unwrap(),
+        Err(_) => toml::Value::String(raw.trim().to_string()),
+    };
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts.pop().unwrap();
+    let mut cur = table;
+    for p in parts {
+        let entry = cur.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = match entry {
+            toml::Value::Table(t) => t,
+            _ => {
+                return Err(SceneError::Format(format!("--set {key}: `{p}` is not a table")));
+            }
+        };
+    }
+    cur.insert(last.to_string(), value);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::theory;
+
+    fn parse(s: &str) -> Result<Setup, SceneError> {
+        Scene::parse(s, Path::new("test.toml"), &[])?.resolve()
+    }
+
+    #[test]
+    fn length_over_lc_rounds_to_layers() {
+        let s =
+            parse("version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"layers\"\nlength_over_lc = 0.9\n").unwrap();
+        let m = (0.9 * theory::critical_length(0.9) / 0.04).round();
+        assert_eq!(s.layers as f64, m);
+        assert_eq!(s.particles as f64, 100.0 * m);
+        assert!((s.length - m * 0.04).abs() < 1e-12);
+        assert_eq!(s.mean_per_cell, 100.0);
+    }
+
+    #[test]
+    fn override_sets_nested_values() {
+        let over = vec!["run.trajectories=16".to_string(), "dynamics.splitting=lie".to_string()];
+        let sc = Scene::parse(
+            "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n",
+            Path::new("t"),
+            &over,
+        )
+        .unwrap();
+        assert_eq!(sc.run.trajectories, 16);
+        assert_eq!(sc.dynamics.splitting, Splitting::Lie);
+    }
+
+    #[test]
+    fn haff_collision_time_inverts() {
+        // c(t) = (2ν0/ζ0) ln(1 + ζ0 t / 2)
+        let t = time_for_collisions(50.0, 0.9, 0.5, 0.0);
+        let nu0 = theory::collision_frequency(0.9);
+        let z0 = theory::zeta_star(0.9);
+        let c = 2.0 * nu0 / z0 * (1.0 + z0 * t / 2.0).ln();
+        assert!((c - 50.0).abs() < 1e-9);
+    }
+}

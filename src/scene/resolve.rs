@@ -1,0 +1,545 @@
+//! [`Scene::resolve`]: from the scene as written to the typed, validated
+//! [`Setup`], section by section, with the checks that keep the method
+//! valid (time step against the mean free time and the layer width, the
+//! NTC candidate budget, particle counts) and the conversions of durations
+//! given in time or collisions per particle into steps.
+
+use super::*;
+use crate::{rng, theory};
+
+/// The resolved geometry.
+#[derive(Clone, Copy)]
+struct Cell {
+    particles: u64,
+    layers: u64,
+    layer_width: f64,
+    length: f64,
+}
+
+impl Scene {
+    /// Validates the scene and computes the run's [`Setup`].
+    /// Validates the scene and computes the run's [`Setup`], section by section.
+    pub fn resolve(&self) -> Result<Setup, SceneError> {
+        let mut warnings = Vec::new();
+        let (alpha, t0) = self.resolve_system()?;
+        let geo = self.resolve_geometry(alpha, &mut warnings)?;
+        let Cell { particles, layers, layer_width, length } = geo;
+        let mean_per_cell = particles as f64 / layers as f64;
+        let (dt, gamma) = self.resolve_dynamics(alpha, t0, &geo, &mut warnings)?;
+        let (equilibrate_steps, sample_steps) = self.resolve_run(alpha, t0, dt, gamma, &mut warnings)?;
+        let (reference_temperature, reference_temperature_stderr, reference_source) =
+            self.resolve_observe(alpha, dt, &geo, equilibrate_steps, sample_steps, &mut warnings)?;
+        let (d, r, o) = (&self.dynamics, &self.run, &self.observe);
+        Ok(Setup {
+            name: self.name.clone().unwrap_or_else(|| "scene".into()),
+            alpha,
+            initial_temperature: t0,
+            initial_distribution: self.system.initial_distribution,
+            particles: particles as u32,
+            layers: layers as u32,
+            layer_width,
+            length,
+            mean_per_cell,
+            initial_gmax: initial_gmax(t0),
+            representation: d.representation,
+            time_step: dt,
+            splitting: d.splitting,
+            precision: d.precision,
+            gamma,
+            recentre_every: if d.representation == Representation::Steady { d.recentre_every } else { 0 },
+            trajectories: r.trajectories,
+            seed: r.seed,
+            threads: r.threads,
+            checkpoint_seconds: r.checkpoint_seconds,
+            equilibrate_steps,
+            sample_steps,
+            target: r.target.clone(),
+            sample_every: o.every,
+            moments: o.moments,
+            profiles: o.profiles,
+            modes: o.modes,
+            reference_temperature,
+            reference_temperature_stderr,
+            reference_source,
+            warnings,
+        })
+    }
+
+    /// `system`: α ∈ (0, 1] and T0 > 0.
+    fn resolve_system(&self) -> Result<(f64, f64), SceneError> {
+        let alpha = self.system.alpha;
+        if !(alpha > 0.0 && alpha <= 1.0) {
+            return Err(invalid(
+                "system.alpha",
+                alpha,
+                "the coefficient of restitution must lie in (0, 1]",
+                "choose 0 < alpha <= 1 (1 is elastic)",
+            ));
+        }
+        let t0 = self.system.initial_temperature;
+        if !(t0 > 0.0 && t0.is_finite()) {
+            return Err(invalid(
+                "system.initial_temperature",
+                t0,
+                "must be a positive finite number",
+                "use 0.5 (the HCS temperature T_h in these units)",
+            ));
+        }
+        Ok((alpha, t0))
+    }
+
+    /// `geometry`: N, M, Δx and L_x of the homogeneous cell or the layers.
+    fn resolve_geometry(&self, alpha: f64, warnings: &mut Vec<String>) -> Result<Cell, SceneError> {
+        let g = &self.geometry;
+        let (particles, layers, layer_width, length) = match g.kind {
+            GeometryKind::Homogeneous => {
+                for (set, name) in [
+                    (g.layer_width.is_some(), "geometry.layer_width"),
+                    (g.length.is_some(), "geometry.length"),
+                    (g.length_over_lc.is_some(), "geometry.length_over_lc"),
+                    (g.particles_per_cell.is_some(), "geometry.particles_per_cell"),
+                ] {
+                    if set {
+                        return Err(SceneError::Format(format!(
+                            "{name} is for kind = \"layers\"; a homogeneous cell takes `particles` only"
+                        )));
+                    }
+                }
+                let n = g.particles.ok_or_else(|| {
+                    SceneError::Format(
+                        "geometry.particles is required for kind = \"homogeneous\" (e.g. particles = 10000)".into(),
+                    )
+                })?;
+                check_particles("geometry.particles", n)?;
+                (n, 1u64, 0.0, 0.0)
+            }
+            GeometryKind::Layers => {
+                if g.particles.is_some() && g.particles_per_cell.is_some() {
+                    return Err(SceneError::Format(
+                        "give geometry.particles (N) or geometry.particles_per_cell (N̄_c), not both".into(),
+                    ));
+                }
+                let dx = g.layer_width.unwrap_or(0.04);
+                if !(dx > 0.0 && dx.is_finite()) {
+                    return Err(invalid("geometry.layer_width", dx, "must be positive", "use 0.04 (the paper's)"));
+                }
+                if dx > MEAN_FREE_PATH {
+                    warnings.push(format!(
+                        "geometry.layer_width = {dx} exceeds the mean free path {MEAN_FREE_PATH:.4}: DSMC cells should be smaller"
+                    ));
+                }
+                let m = match (g.length, g.length_over_lc) {
+                    (Some(_), Some(_)) | (None, None) => {
+                        return Err(SceneError::Format(
+                            "give exactly one of geometry.length and geometry.length_over_lc".into(),
+                        ));
+                    }
+                    (Some(l), None) => {
+                        if !(l > 0.0 && l.is_finite()) {
+                            return Err(invalid("geometry.length", l, "must be positive", "e.g. length = 5.12"));
+                        }
+                        let m = (l / dx).round();
+                        if m < 1.0 || ((m * dx - l) / l).abs() > 1e-9 {
+                            let near = (l / dx).round().max(1.0) * dx;
+                            return Err(invalid(
+                                "geometry.length",
+                                l,
+                                format!("L_x must be a whole number of layers of width {dx}"),
+                                format!("use length = {near} or set length_over_lc"),
+                            ));
+                        }
+                        m
+                    }
+                    (None, Some(r)) => {
+                        if alpha >= 1.0 {
+                            return Err(invalid(
+                                "geometry.length_over_lc",
+                                r,
+                                "an elastic gas (alpha = 1) has no critical length",
+                                "give geometry.length instead",
+                            ));
+                        }
+                        if !(r > 0.0 && r.is_finite()) {
+                            return Err(invalid("geometry.length_over_lc", r, "must be positive", "e.g. 0.9"));
+                        }
+                        (r * theory::critical_length(alpha) / dx).round().max(1.0)
+                    }
+                };
+                let (n, nbar, field) = match g.particles {
+                    Some(n) => (n, n as f64 / m, "geometry.particles"),
+                    None => {
+                        let nbar = g.particles_per_cell.unwrap_or(100);
+                        (nbar * m as u64, nbar as f64, "geometry.particles_per_cell")
+                    }
+                };
+                if nbar < 2.0 {
+                    return Err(invalid(
+                        field,
+                        if g.particles.is_some() { n } else { nbar as u64 },
+                        format!(
+                            "a DSMC cell needs at least 2 particles on average to have collision pairs (N/M = {nbar})"
+                        ),
+                        "use 20 or more per layer (the paper uses 100)",
+                    ));
+                }
+                if nbar < 10.0 {
+                    warnings.push(format!("{nbar} particles per layer is small: DSMC correlations grow as 1/N̄_c"));
+                }
+                check_particles(field, n)?;
+                (n, m as u64, dx, m * dx)
+            }
+        };
+        Ok(Cell { particles, layers, layer_width, length })
+    }
+
+    /// `dynamics`: Δs (checked against the mean free time, the layer width
+    /// and the candidate budget) and the growth rate γ.
+    fn resolve_dynamics(
+        &self,
+        alpha: f64,
+        t0: f64,
+        geo: &Cell,
+        warnings: &mut Vec<String>,
+    ) -> Result<(f64, f64), SceneError> {
+        let Cell { particles, layers, layer_width, .. } = *geo;
+        let g = &self.geometry;
+        let d = &self.dynamics;
+        let dt = d.time_step;
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(invalid("dynamics.time_step", dt, "must be positive", "use 0.01"));
+        }
+        // Collisions per particle per step at the initial temperature.
+        let nu0 = theory::collision_frequency(alpha) * (2.0 * t0).sqrt();
+        let per_step = nu0 * dt;
+        if per_step > 0.3 {
+            return Err(invalid(
+                "dynamics.time_step",
+                dt,
+                format!(
+                    "each particle would collide {per_step:.2} times per step; DSMC needs a small fraction (the mean free time is {:.3})",
+                    1.0 / nu0
+                ),
+                format!("use time_step <= {:.3} (0.01 is the usual choice)", 0.1 / nu0),
+            ));
+        }
+        if per_step > 0.15 {
+            warnings.push(format!(
+                "dynamics.time_step = {dt}: {per_step:.2} collisions per particle per step, large for DSMC"
+            ));
+        }
+        if g.kind == GeometryKind::Layers {
+            // Fraction of particles with |v_x| Δs > Δx for a Maxwellian at T0:
+            // libm::erfc(Δx / (Δs √(2T0))).
+            let frac = libm::erfc(layer_width / (dt * (2.0 * t0).sqrt()));
+            if frac > 1e-3 {
+                return Err(invalid(
+                    "dynamics.time_step",
+                    dt,
+                    format!(
+                        "a fraction {frac:.1e} of the particles would cross more than one layer per step (layer_width = {layer_width})"
+                    ),
+                    // libm::erfc(3.5) = 7.4e-7: below the warning's 1e-6 as well.
+                    format!("use time_step <= {:.4} or wider layers", layer_width / (3.5 * (2.0 * t0).sqrt())),
+                ));
+            }
+            if frac > 1e-6 {
+                warnings.push(format!("a fraction {frac:.1e} of the particles crosses more than one layer per step"));
+            }
+        }
+        let gamma = match d.representation {
+            Representation::Steady => {
+                let z0 = d.zeta0.unwrap_or_else(|| theory::zeta_star(alpha));
+                if !(z0 >= 0.0 && z0.is_finite()) {
+                    return Err(invalid("dynamics.zeta0", z0, "must be >= 0", "leave it out to use ζ*(α)"));
+                }
+                if alpha == 1.0 && z0 > 0.0 {
+                    return Err(invalid(
+                        "dynamics.zeta0",
+                        z0,
+                        "an elastic gas does not cool, so injected energy would grow without bound",
+                        "use zeta0 = 0 or leave it out for alpha = 1",
+                    ));
+                }
+                z0 / 2.0
+            }
+            Representation::Cooling => {
+                if d.zeta0.is_some() {
+                    return Err(SceneError::Format(
+                        "dynamics.zeta0 is for representation = \"steady\"; a cooling run has no injection".into(),
+                    ));
+                }
+                0.0
+            }
+        };
+
+        check_candidate_budget(particles, layers, g.kind == GeometryKind::Layers, dt, t0, gamma, alpha)?;
+        Ok((dt, gamma))
+    }
+
+    /// `run`: trajectories, checkpoints, durations in steps, the accuracy target.
+    fn resolve_run(
+        &self,
+        alpha: f64,
+        t0: f64,
+        dt: f64,
+        gamma: f64,
+        warnings: &mut Vec<String>,
+    ) -> Result<(u64, u64), SceneError> {
+        let d = &self.dynamics;
+        let r = &self.run;
+        if !(r.checkpoint_seconds >= 0.0 && r.checkpoint_seconds.is_finite()) {
+            return Err(invalid(
+                "run.checkpoint_seconds",
+                r.checkpoint_seconds,
+                "must be a finite number of seconds >= 0",
+                "use 300, or 0 to disable checkpoints",
+            ));
+        }
+        if r.trajectories == 0 {
+            return Err(invalid("run.trajectories", 0, "at least one trajectory is needed", "use 1 or more"));
+        }
+        let equilibrate_steps = self.duration_steps("run.equilibrate", &r.equilibrate, dt, t0, gamma, alpha)?;
+        let sample_steps = self.duration_steps("run.sample", &r.sample, dt, t0, gamma, alpha)?;
+        if sample_steps == 0 {
+            return Err(invalid("run.sample", "0 steps", "nothing would be sampled", "sample for at least one step"));
+        }
+
+        if let Some(t) = &r.target {
+            const KNOWN: [&str; 9] = [
+                "epsilon",
+                "temperature",
+                "energy_per_particle",
+                "sigma_e2",
+                "n_sigma_e2",
+                "a2",
+                "zeta_star",
+                "zeta",
+                "collision_frequency",
+            ];
+            if !KNOWN.contains(&t.observable.as_str()) {
+                return Err(invalid(
+                    "run.target.observable",
+                    &t.observable,
+                    format!("not an observable a target can follow (one of {})", KNOWN.join(", ")),
+                    "e.g. target = { observable = \"epsilon\", rel_error = 0.05 }",
+                ));
+            }
+            match (t.rel_error, t.abs_error) {
+                (Some(e), None) | (None, Some(e)) if e > 0.0 && e.is_finite() => {}
+                _ => {
+                    return Err(SceneError::Format(
+                        "run.target: give exactly one of rel_error and abs_error, positive (e.g. rel_error = 0.05)"
+                            .into(),
+                    ));
+                }
+            }
+            if d.representation == Representation::Steady
+                && d.splitting == Splitting::Lie
+                && matches!(t.observable.as_str(), "temperature" | "energy_per_particle")
+                && let Some(rel) = t.rel_error
+            {
+                let bias = 1.0 - (-(gamma * dt)).exp();
+                if rel < bias {
+                    warnings.push(format!(
+                        "run.target: rel_error = {rel} is below the Lie splitting's known bias of the steady {} (1 − e^(−γΔs) = {bias:.1e}): use splitting = \"strang\" or a smaller time_step",
+                        t.observable
+                    ));
+                }
+            }
+        }
+        Ok((equilibrate_steps, sample_steps))
+    }
+
+    /// `observe`: the sampling period, what is sampled, and the reference T_h
+    /// of ε (with its error and where it came from).
+    fn resolve_observe(
+        &self,
+        alpha: f64,
+        dt: f64,
+        geo: &Cell,
+        equilibrate_steps: u64,
+        sample_steps: u64,
+        warnings: &mut Vec<String>,
+    ) -> Result<(f64, f64, String), SceneError> {
+        let Cell { particles, layers, length, .. } = *geo;
+        let (g, d) = (&self.geometry, &self.dynamics);
+        let o = &self.observe;
+        if o.every == 0 {
+            return Err(invalid("observe.every", 0, "the sampling period is in steps and must be >= 1", "use 10"));
+        }
+        if sample_steps < o.every {
+            warnings.push(format!(
+                "run.sample is {sample_steps} steps, shorter than observe.every = {}: one sample at the end",
+                o.every
+            ));
+        }
+        if g.kind == GeometryKind::Homogeneous && (o.profiles || o.modes > 0) {
+            return Err(SceneError::Format(
+                "observe.profiles and observe.modes need geometry.kind = \"layers\"; a homogeneous cell has no positions"
+                    .into(),
+            ));
+        }
+        if o.modes as u64 > layers / 2 {
+            return Err(invalid(
+                "observe.modes",
+                o.modes,
+                format!("only {} modes are resolved by {layers} layers", layers / 2),
+                format!("use modes <= {}", layers / 2),
+            ));
+        }
+        let (reference_temperature, reference_temperature_stderr, reference_source) = match &o.reference {
+            Some(p) => {
+                let (t, e) = reference::read(p, particles, alpha, dt, d.splitting)?;
+                (t, e, p.display().to_string())
+            }
+            None => {
+                let t = o.reference_temperature;
+                if !(t > 0.0 && t.is_finite()) {
+                    return Err(invalid("observe.reference_temperature", t, "must be positive", "use 0.5"));
+                }
+                (t, 0.0, if t == 0.5 { "theory".into() } else { "scene".into() })
+            }
+        };
+        if g.kind == GeometryKind::Layers && d.representation == Representation::Steady && alpha < 1.0 {
+            let lc = theory::critical_length(alpha);
+            match theory::energy_relaxation_time(alpha, length) {
+                None => warnings.push(format!(
+                    "L_x = {length:.3} is beyond the first-Sonine L_c = {lc:.3}: expect velocity vortices (the run reports them)"
+                )),
+                Some(tau) => {
+                    let eq = equilibrate_steps as f64 * dt;
+                    if eq < 3.0 * tau {
+                        warnings.push(format!(
+                            "equilibration lasts {eq:.1} time units, under 3 tau_E = {:.1} (tau_E = 1/(2 zeta* dL) at L_x/L_c = {:.3}): near L_c the energy relaxes slowly; equilibrate longer or the run may not be stationary",
+                            3.0 * tau,
+                            length / lc
+                        ));
+                    }
+                }
+            }
+        }
+        if d.representation == Representation::Steady && d.recentre_every == 0 {
+            warnings
+                .push("dynamics.recentre_every = 0: the total momentum is amplified by e^{γs} without bound".into());
+        }
+
+        Ok((reference_temperature, reference_temperature_stderr, reference_source))
+    }
+
+    fn duration_steps(
+        &self,
+        field: &'static str,
+        d: &Duration,
+        dt: f64,
+        t0: f64,
+        gamma: f64,
+        alpha: f64,
+    ) -> Result<u64, SceneError> {
+        let given = [d.time.is_some(), d.collisions_per_particle.is_some(), d.steps.is_some()];
+        if given.iter().filter(|g| **g).count() != 1 {
+            return Err(SceneError::Format(format!(
+                "{field}: give exactly one of time, collisions_per_particle, steps (e.g. {field} = {{ collisions_per_particle = 100 }})"
+            )));
+        }
+        if let Some(s) = d.steps {
+            return Ok(s);
+        }
+        let (value, time) = if let Some(t) = d.time {
+            (t, t)
+        } else {
+            let c = d.collisions_per_particle.unwrap();
+            (c, time_for_collisions(c, alpha, t0, gamma))
+        };
+        if !(value >= 0.0 && value.is_finite()) {
+            return Err(invalid(field, value, "a duration must be a finite number >= 0", "use e.g. 100"));
+        }
+        let steps = (time / dt).ceil();
+        if steps > 1e12 {
+            return Err(invalid(field, value, "more than 10^12 steps", "shorten the run or raise time_step"));
+        }
+        Ok(steps as u64)
+    }
+}
+
+/// Time for `c` collisions per particle (first-Sonine rates). Steady: the
+/// temperature sits at T_st ≈ T0 only once equilibrated; we use ν*(α)·√(2·T_st)
+/// with T_st = (ζ0/ζ*)²/2. Cooling: Haff's law gives
+/// c(t) = (2ν0/ζ0) ln(1 + ζ0 t/2), so t = (2/ζ0)(e^{c ζ0/(2ν0)} − 1).
+pub fn time_for_collisions(c: f64, alpha: f64, t0: f64, gamma: f64) -> f64 {
+    let nu_star = theory::collision_frequency(alpha);
+    if gamma > 0.0 {
+        let t_st = (2.0 * gamma / theory::zeta_star(alpha)).powi(2) / 2.0;
+        return c / (nu_star * (2.0 * t_st).sqrt());
+    }
+    let v0 = (2.0 * t0).sqrt();
+    let nu0 = nu_star * v0;
+    let zeta0 = theory::zeta_star(alpha) * v0;
+    if zeta0 == 0.0 { c / nu0 } else { (2.0 / zeta0) * ((c * zeta0 / (2.0 * nu0)).exp() - 1.0) }
+}
+
+/// Initial |g|_max of a layer: 5 √(4T). Each component of g = v_i − v_j has
+/// variance 2T, so this is 5√2 ≈ 7.1 standard deviations of one component,
+/// or 2.9 times the root-mean-square |g| = √(6T); the engines raise the
+/// running bound from there when a larger |g| is seen.
+pub fn initial_gmax(temperature: f64) -> f64 {
+    5.0 * (2.0 * 2.0 * temperature).sqrt()
+}
+
+/// Margin of the candidate budget for g_max raises above its initial value.
+const CANDIDATE_MARGIN: f64 = 2.0;
+
+/// The NTC candidates of one layer in one step, N_c (N_c − 1) π g_max Δs /
+/// (2 N̄_c), must stay below [`rng::MAX_CANDIDATES`] (the random-number
+/// blocks of its sequences); a layer beyond it stops the run as diverged.
+/// Checked for the fullest layer (N̄_c + 5√N̄_c of a Poisson occupancy; all N
+/// in the homogeneous cell) at the larger of T0 and the steady temperature,
+/// with a margin of [`CANDIDATE_MARGIN`] for g_max raises.
+fn check_candidate_budget(
+    particles: u64,
+    layers: u64,
+    layered: bool,
+    dt: f64,
+    t0: f64,
+    gamma: f64,
+    alpha: f64,
+) -> Result<(), SceneError> {
+    let mean = particles as f64 / layers as f64;
+    let fullest = if layered { (mean + 5.0 * mean.sqrt()).min(particles as f64) } else { mean };
+    // The steady temperature scales as (ζ0/ζ*)² around T_h = 1/2.
+    let t_steady = if gamma > 0.0 { 0.5 * (2.0 * gamma / theory::zeta_star(alpha)).powi(2) } else { 0.0 };
+    let gmax = initial_gmax(t0.max(t_steady));
+    let expected = fullest * (fullest - 1.0) * gmax * std::f64::consts::PI * dt / (2.0 * mean);
+    let budget = rng::MAX_CANDIDATES as f64 / CANDIDATE_MARGIN;
+    if expected > budget {
+        let per_layer =
+            if layered { "particles per layer (geometry.particles_per_cell)" } else { "geometry.particles" };
+        return Err(invalid(
+            "dynamics.time_step",
+            dt,
+            format!(
+                "the fullest layer ({fullest:.0} particles) would draw about {expected:.2e} collision candidates per step; the random-number budget allows {} per layer and step ({budget:.2e} with the margin for g_max raises)",
+                rng::MAX_CANDIDATES
+            ),
+            format!(
+                "use time_step <= {:.2e}, fewer {per_layer}, or layers (geometry.kind = \"layers\") to split the cell",
+                dt * budget / expected
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn check_particles(field: &'static str, n: u64) -> Result<(), SceneError> {
+    if n < 2 {
+        return Err(invalid(field, n, "at least 2 particles are needed for a collision", "use 1000 or more"));
+    }
+    if n > 50_000_000 {
+        return Err(invalid(
+            field,
+            n,
+            "more than 5 × 10^7 particles per trajectory",
+            "use fewer particles and more trajectories",
+        ));
+    }
+    Ok(())
+}
