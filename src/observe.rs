@@ -20,7 +20,7 @@
 //! - profiles per layer: density n_l/N̄_c, flow u_l = ⟨P_l⟩/⟨n_l⟩, temperature
 //!   (2/3)(⟨K_l⟩ − |⟨P_l⟩|²/2⟨n_l⟩)/⟨n_l⟩ from time-averaged sums.
 
-use crate::engine::TrajSample;
+use crate::engine::{LayerSums, TrajSample};
 use crate::fit::Line;
 use crate::scene::{Representation, Setup};
 use crate::state::Counters;
@@ -32,19 +32,113 @@ use std::collections::BTreeMap;
 /// Batches of a single trajectory's sampling window.
 pub const SINGLE_TRAJECTORY_BATCHES: usize = 20;
 
-// Layout of a block's sum vector.
-const S_N: usize = 0;
-const S_E: usize = 1;
-const S_E2: usize = 2;
-const S_C2: usize = 3;
-const S_C4: usize = 4;
-const S_T: usize = 5;
-const S_LOSS: usize = 6;
-const S_ET: usize = 7;
-const S_EVT: usize = 8;
-const S_COLL: usize = 9;
-const S_VT: usize = 10;
-const S_MODES: usize = 11;
+/// The sums of one block over its samples in the sampling window: what
+/// every steady-state observable is a function of (e = E/N per particle).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BlockSums {
+    /// Samples.
+    pub samples: f64,
+    /// Σ e and Σ e².
+    pub energy: f64,
+    pub energy2: f64,
+    /// Σ (Σc²)/N and Σ (Σc⁴)/N; in a cooling run in units of each sample's
+    /// own v_T² = 2T (a cooling gas is not stationary).
+    pub c2: f64,
+    pub c4: f64,
+    /// Σ T.
+    pub temperature: f64,
+    /// The sums of the [`Counters`]: energy lost, Σ E Δs, Σ E v_T Δs,
+    /// collisions, Σ v_T Δs.
+    pub loss: f64,
+    pub energy_time: f64,
+    pub energy_speed_time: f64,
+    pub collisions: f64,
+    pub speed_time: f64,
+    /// Σ |ω_k⊥|² per sampled mode k = 2πn/L_x, n = 1, 2, …
+    pub modes: Vec<f64>,
+    /// Per layer when profiles are sampled: Σ count, Σ momentum, Σ kinetic energy.
+    pub layers: Vec<LayerSums>,
+}
+
+impl BlockSums {
+    fn fields(&self) -> [f64; 11] {
+        [
+            self.samples,
+            self.energy,
+            self.energy2,
+            self.c2,
+            self.c4,
+            self.temperature,
+            self.loss,
+            self.energy_time,
+            self.energy_speed_time,
+            self.collisions,
+            self.speed_time,
+        ]
+    }
+
+    fn fields_mut(&mut self) -> [&mut f64; 11] {
+        [
+            &mut self.samples,
+            &mut self.energy,
+            &mut self.energy2,
+            &mut self.c2,
+            &mut self.c4,
+            &mut self.temperature,
+            &mut self.loss,
+            &mut self.energy_time,
+            &mut self.energy_speed_time,
+            &mut self.collisions,
+            &mut self.speed_time,
+        ]
+    }
+}
+
+fn layer_values(l: &LayerSums) -> [f64; 5] {
+    [l.count, l.momentum[0], l.momentum[1], l.momentum[2], l.kinetic]
+}
+
+fn layer_values_mut(l: &mut LayerSums) -> [&mut f64; 5] {
+    let [a, b, c] = &mut l.momentum;
+    [&mut l.count, a, b, c, &mut l.kinetic]
+}
+
+impl stats::Sums for BlockSums {
+    fn add(&mut self, o: &Self) {
+        for (t, x) in self.fields_mut().into_iter().zip(o.fields()) {
+            *t += x;
+        }
+        self.modes.add(&o.modes);
+        for (t, x) in self.layers.iter_mut().zip(&o.layers) {
+            for (t, x) in layer_values_mut(t).into_iter().zip(layer_values(x)) {
+                *t += x;
+            }
+        }
+    }
+
+    fn set_difference(&mut self, a: &Self, b: &Self) {
+        for ((l, t), x) in self.fields_mut().into_iter().zip(a.fields()).zip(b.fields()) {
+            *l = t - x;
+        }
+        self.modes.set_difference(&a.modes, &b.modes);
+        for ((l, t), x) in self.layers.iter_mut().zip(&a.layers).zip(&b.layers) {
+            for ((l, t), x) in layer_values_mut(l).into_iter().zip(layer_values(t)).zip(layer_values(x)) {
+                *l = t - x;
+            }
+        }
+    }
+}
+
+/// One trajectory's sums over one half of the sampling window, for the
+/// stationarity test.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
+struct Half {
+    samples: f64,
+    /// Σ e.
+    energy: f64,
+    /// Σ |ω_kmin⊥|².
+    mode1: f64,
+}
 
 /// Which part of the run a sample belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -174,7 +268,7 @@ pub struct Observer {
     batches: usize,
     expected_samples: u64,
     sample_index: u64,
-    blocks: Vec<Vec<f64>>,
+    blocks: Vec<BlockSums>,
     /// Per trajectory: (time, T) in the sampling window.
     series: Vec<Vec<(f64, f64)>>,
     pub rows: Vec<SeriesRow>,
@@ -183,15 +277,19 @@ pub struct Observer {
     totals: Counters,
     /// cos and sin of k_n x_l per mode n and layer l.
     phases: Vec<Vec<(f64, f64)>>,
-    /// Per trajectory and half of the sampling window: [count, Σ E/N, Σ |ω_kmin|²].
-    halves: Vec<[[f64; 3]; 2]>,
+    /// Per trajectory, its two halves of the sampling window.
+    halves: Vec<[Half; 2]>,
 }
 
 impl Observer {
     pub fn new(s: &Setup) -> Self {
         let nt = s.trajectories as usize;
         let batches = if nt == 1 { SINGLE_TRAJECTORY_BATCHES } else { 1 };
-        let len = S_MODES + s.modes as usize + if s.profiles { 5 * s.layers as usize } else { 0 };
+        let block = BlockSums {
+            modes: vec![0.0; s.modes as usize],
+            layers: if s.profiles { vec![LayerSums::default(); s.layers as usize] } else { Vec::new() },
+            ..BlockSums::default()
+        };
         let phases = (1..=s.modes)
             .map(|n| {
                 let k = std::f64::consts::TAU * n as f64 / s.length;
@@ -209,14 +307,14 @@ impl Observer {
             batches,
             expected_samples: (s.sample_steps / s.sample_every).max(1),
             sample_index: 0,
-            blocks: vec![vec![0.0; len]; nt * batches],
+            blocks: vec![block; nt * batches],
             series: vec![Vec::new(); nt],
             rows: Vec::new(),
             cumulative_collisions: vec![0; nt],
             max_momentum: 0.0,
             totals: Counters::default(),
             phases,
-            halves: vec![[[0.0; 3]; 2]; nt],
+            halves: vec![[Half::default(); 2]; nt],
         }
     }
 
@@ -269,39 +367,35 @@ impl Observer {
             if phase == Phase::Sample {
                 let half = ((2 * self.sample_index) / self.expected_samples).min(1) as usize;
                 let h = &mut self.halves[j][half];
-                h[0] += 1.0;
-                h[1] += e;
-                h[2] += modes.first().copied().unwrap_or(0.0);
+                h.samples += 1.0;
+                h.energy += e;
+                h.mode1 += modes.first().copied().unwrap_or(0.0);
                 self.series[j].push((time, temp));
                 let b = &mut self.blocks[j * self.batches + batch];
-                b[S_N] += 1.0;
-                b[S_E] += e;
-                b[S_E2] += e * e;
+                b.samples += 1.0;
+                b.energy += e;
+                b.energy2 += e * e;
                 // A cooling gas is not stationary: its moments are pooled in
                 // units of the sample's own thermal speed v_T² = 2T.
                 let scale = if self.cooling { 1.0 / (2.0 * temp) } else { 1.0 };
-                b[S_C2] += t.c2 / n * scale;
-                b[S_C4] += t.c4 / n * scale * scale;
-                b[S_T] += temp;
+                b.c2 += t.c2 / n * scale;
+                b.c4 += t.c4 / n * scale * scale;
+                b.temperature += temp;
                 let c = &t.counters;
-                b[S_LOSS] += c.loss;
-                b[S_ET] += c.energy_time;
-                b[S_EVT] += c.energy_speed_time;
-                b[S_COLL] += c.collisions as f64;
-                b[S_VT] += c.speed_time;
-                for (k, m) in modes.iter().enumerate() {
-                    b[S_MODES + k] += m;
+                b.loss += c.loss;
+                b.energy_time += c.energy_time;
+                b.energy_speed_time += c.energy_speed_time;
+                b.collisions += c.collisions as f64;
+                b.speed_time += c.speed_time;
+                for (q, m) in b.modes.iter_mut().zip(&modes) {
+                    *q += m;
                 }
-                if self.s.profiles {
-                    let off = S_MODES + self.s.modes as usize;
-                    for (l, ls) in t.layers.iter().enumerate() {
-                        let q = &mut b[off + 5 * l..off + 5 * l + 5];
-                        q[0] += ls.count;
-                        q[1] += ls.momentum[0];
-                        q[2] += ls.momentum[1];
-                        q[3] += ls.momentum[2];
-                        q[4] += ls.kinetic;
+                for (q, ls) in b.layers.iter_mut().zip(&t.layers) {
+                    q.count += ls.count;
+                    for k in 0..3 {
+                        q.momentum[k] += ls.momentum[k];
                     }
+                    q.kinetic += ls.kinetic;
                 }
             }
         }
@@ -347,12 +441,12 @@ impl Observer {
         let s = &self.s;
         let n = s.particles as f64;
         let mut warnings = Vec::new();
-        let blocks: Vec<Vec<f64>> = self.blocks.iter().filter(|b| b[S_N] > 0.0).cloned().collect();
+        let blocks: Vec<BlockSums> = self.blocks.iter().filter(|b| b.samples > 0.0).cloned().collect();
         let mut obs = BTreeMap::new();
         let mut put = |name: &str, e: Estimate| {
             obs.insert(name.to_string(), e);
         };
-        let samples = blocks.iter().map(|b| b[S_N]).sum::<f64>() as u64;
+        let samples = blocks.iter().map(|b| b.samples).sum::<f64>() as u64;
         // The temperature series carries the energy's correlations (T = 2E/3N
         // up to the round-off momentum); 64 trajectories are plenty for τ.
         let t_series: Vec<Vec<f64>> = self.series.iter().take(64).map(|v| v.iter().map(|p| p.1).collect()).collect();
@@ -405,19 +499,19 @@ impl Observer {
         }
         if s.moments {
             if !self.cooling {
-                put("c2", stats::jackknife(&blocks, |b| b[S_C2] / b[S_N]));
+                put("c2", stats::jackknife(&blocks, |b| b.c2 / b.samples));
             }
-            put("a2", stats::jackknife(&blocks, |b| 0.6 * b[S_C4] * b[S_N] / (b[S_C2] * b[S_C2]) - 1.0));
+            put("a2", stats::jackknife(&blocks, |b| 0.6 * b.c4 * b.samples / (b.c2 * b.c2) - 1.0));
         }
 
         if !self.cooling {
             // Steady state: collisional loss balances the injection, ζ = 2γ.
-            put("zeta", stats::jackknife(&blocks, |b| b[S_LOSS] / b[S_ET]));
+            put("zeta", stats::jackknife(&blocks, |b| b.loss / b.energy_time));
         }
-        put("zeta_star", stats::jackknife(&blocks, |b| b[S_LOSS] / b[S_EVT]));
-        put("collision_frequency", stats::jackknife(&blocks, |b| 2.0 * b[S_COLL] / (n * b[S_VT])));
+        put("zeta_star", stats::jackknife(&blocks, |b| b.loss / b.energy_speed_time));
+        put("collision_frequency", stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.speed_time)));
         let per_traj = s.trajectories as f64;
-        let window_cpp = stats::jackknife(&blocks, |b| 2.0 * b[S_COLL] / n);
+        let window_cpp = stats::jackknife(&blocks, |b| 2.0 * b.collisions / n);
         put("collisions_per_particle_sampled", Estimate::new(window_cpp.mean / per_traj, window_cpp.stderr / per_traj));
 
         let modes = (0..s.modes as usize)
@@ -426,7 +520,7 @@ impl Observer {
                 ModeResult {
                     n: k as u32 + 1,
                     k: kn,
-                    power: stats::jackknife(&blocks, |b| b[S_MODES + k] / b[S_N]),
+                    power: stats::jackknife(&blocks, |b| b.modes[k] / b.samples),
                     theory: if s.alpha < 1.0 {
                         theory::transverse_mode_power(s.alpha, s.length, n, kn)
                     } else {
@@ -438,14 +532,15 @@ impl Observer {
 
         let mut profiles = Vec::new();
         if s.profiles {
-            let off = S_MODES + s.modes as usize;
             for l in 0..s.layers as usize {
-                let q = off + 5 * l;
-                let density = stats::jackknife(&blocks, |b| b[q] / b[S_N] / s.mean_per_cell);
-                let flow = [1, 2, 3].map(|c| stats::jackknife(&blocks, |b| b[q + c] / b[q]));
+                let density = stats::jackknife(&blocks, |b| b.layers[l].count / b.samples / s.mean_per_cell);
+                let flow =
+                    [0, 1, 2].map(|c| stats::jackknife(&blocks, |b| b.layers[l].momentum[c] / b.layers[l].count));
                 let temperature = stats::jackknife(&blocks, |b| {
-                    let p2 = b[q + 1] * b[q + 1] + b[q + 2] * b[q + 2] + b[q + 3] * b[q + 3];
-                    (2.0 / 3.0) * (b[q + 4] - p2 / (2.0 * b[q])) / b[q]
+                    let q = &b.layers[l];
+                    let p = q.momentum;
+                    let p2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+                    (2.0 / 3.0) * (q.kinetic - p2 / (2.0 * q.count)) / q.count
                 });
                 profiles.push(ProfileRow {
                     layer: l as u32,
@@ -509,15 +604,19 @@ impl Observer {
     /// Compares the two halves of the sampling window.
     fn stationarity(&self) -> Option<Stationarity> {
         let (e1, e2, m1, m2, paired): (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, bool) = if self.s.trajectories > 1 {
-            let ok: Vec<&[[f64; 3]; 2]> = self.halves.iter().filter(|h| h[0][0] > 0.0 && h[1][0] > 0.0).collect();
-            let f = |k: usize, i: usize| ok.iter().map(|h| h[k][i] / h[k][0]).collect::<Vec<f64>>();
-            (f(0, 1), f(1, 1), f(0, 2), f(1, 2), true)
+            let ok: Vec<&[Half; 2]> = self.halves.iter().filter(|h| h[0].samples > 0.0 && h[1].samples > 0.0).collect();
+            let e = |k: usize| ok.iter().map(|h| h[k].energy / h[k].samples).collect::<Vec<f64>>();
+            let m = |k: usize| ok.iter().map(|h| h[k].mode1 / h[k].samples).collect::<Vec<f64>>();
+            (e(0), e(1), m(0), m(1), true)
         } else {
-            let b: Vec<&Vec<f64>> = self.blocks.iter().filter(|b| b[S_N] > 0.0).collect();
+            let b: Vec<&BlockSums> = self.blocks.iter().filter(|b| b.samples > 0.0).collect();
             let h = b.len() / 2;
-            let f = |r: &[&Vec<f64>], i: usize| r.iter().map(|b| b[i] / b[S_N]).collect::<Vec<f64>>();
-            let mi = if self.s.modes > 0 { S_MODES } else { S_E };
-            (f(&b[..h], S_E), f(&b[h..], S_E), f(&b[..h], mi), f(&b[h..], mi), false)
+            let energy = |b: &BlockSums| b.energy;
+            let mode1 = |b: &BlockSums| if self.s.modes > 0 { b.modes[0] } else { b.energy };
+            let f = |r: &[&BlockSums], x: &dyn Fn(&BlockSums) -> f64| {
+                r.iter().map(|b| x(b) / b.samples).collect::<Vec<f64>>()
+            };
+            (f(&b[..h], &energy), f(&b[h..], &energy), f(&b[..h], &mode1), f(&b[h..], &mode1), false)
         };
         if e1.len() < 2 || e2.len() < 2 {
             return None;
@@ -540,20 +639,20 @@ impl Observer {
     }
 
     /// ⟨e⟩, T, ε (with the reference's error), σ_E² and N σ_E².
-    fn put_energy_observables(&self, blocks: &[Vec<f64>], put: &mut impl FnMut(&str, Estimate)) {
+    fn put_energy_observables(&self, blocks: &[BlockSums], put: &mut impl FnMut(&str, Estimate)) {
         let s = &self.s;
         let n = s.particles as f64;
-        let e = stats::jackknife(blocks, |b| b[S_E] / b[S_N]);
+        let e = stats::jackknife(blocks, |b| b.energy / b.samples);
         put("energy_per_particle", e);
-        put("temperature", stats::jackknife(blocks, |b| b[S_T] / b[S_N]));
+        put("temperature", stats::jackknife(blocks, |b| b.temperature / b.samples));
         let th = s.reference_temperature;
         let eps = e.mean / (1.5 * th) - 1.0;
         let eps_err =
             ((e.stderr / (1.5 * th)).powi(2) + ((1.0 + eps) * s.reference_temperature_stderr / th).powi(2)).sqrt();
         put("epsilon", Estimate::new(eps, eps_err));
         let sigma = stats::jackknife(blocks, |b| {
-            let m = b[S_E] / b[S_N];
-            (b[S_E2] / b[S_N] - m * m) / (m * m)
+            let m = b.energy / b.samples;
+            (b.energy2 / b.samples - m * m) / (m * m)
         });
         put("sigma_e2", sigma);
         put("n_sigma_e2", Estimate::new(n * sigma.mean, n * sigma.stderr));

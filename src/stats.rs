@@ -59,26 +59,55 @@ pub fn mean_and_error(v: &[f64]) -> Estimate {
     Estimate::new(mean(v), (sample_variance(v) / v.len() as f64).sqrt())
 }
 
-/// Delete-one jackknife of `f` over the blocks' sum vectors (all the same length).
-pub fn jackknife(blocks: &[Vec<f64>], f: impl Fn(&[f64]) -> f64) -> Estimate {
-    let len = blocks.first().map_or(0, |b| b.len());
-    let mut total = vec![0.0; len];
-    for b in blocks {
-        for (t, x) in total.iter_mut().zip(b) {
+/// Sums that blocks are made of: added up over blocks, and the sum of all
+/// but one recovered by a difference (what the jackknife needs).
+pub trait Sums: Clone {
+    /// self += other, element by element.
+    fn add(&mut self, other: &Self);
+    /// self = a − b, element by element (without allocating where the shape fits).
+    fn set_difference(&mut self, a: &Self, b: &Self);
+    /// The same shape with every sum zero.
+    fn zeroed(&self) -> Self {
+        let mut z = self.clone();
+        z.set_difference(self, self);
+        z
+    }
+}
+
+impl Sums for Vec<f64> {
+    fn add(&mut self, other: &Self) {
+        for (t, x) in self.iter_mut().zip(other) {
             *t += x;
         }
+    }
+    fn set_difference(&mut self, a: &Self, b: &Self) {
+        for ((l, t), x) in self.iter_mut().zip(a).zip(b) {
+            *l = t - x;
+        }
+    }
+    fn zeroed(&self) -> Self {
+        vec![0.0; self.len()]
+    }
+}
+
+/// Delete-one jackknife of `f` over the blocks' sums (all of one shape):
+/// f of the total, with the error √((n−1)/n Σ (f₋ᵢ − f̄₋)²) from the n
+/// totals that leave one block out.
+pub fn jackknife<B: Sums>(blocks: &[B], f: impl Fn(&B) -> f64) -> Estimate {
+    let Some(first) = blocks.first() else { return Estimate::new(f64::NAN, f64::NAN) };
+    let mut total = first.zeroed();
+    for b in blocks {
+        total.add(b);
     }
     let full = f(&total);
     let nb = blocks.len();
     if nb < 2 {
         return Estimate::new(full, f64::NAN);
     }
-    let mut loo = vec![0.0; len];
+    let mut loo = total.clone();
     let mut vals = Vec::with_capacity(nb);
     for b in blocks {
-        for ((l, t), x) in loo.iter_mut().zip(&total).zip(b) {
-            *l = t - x;
-        }
+        loo.set_difference(&total, b);
         vals.push(f(&loo));
     }
     let mean = vals.iter().sum::<f64>() / nb as f64;
