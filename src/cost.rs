@@ -300,21 +300,30 @@ pub fn write(dir: &Path, rows: &[CostRow], fits: &[Convergence], observable: &st
     crate::files::write_atomic(&dir.join("cost.json"), serde_json::to_string_pretty(rows)?.as_bytes())?;
     let names: Vec<String> =
         rows.iter().find(|r| r.error.is_none()).map(|r| r.observables.keys().cloned().collect()).unwrap_or_default();
-    let mut csv = String::from("knob,value,wall_seconds,collisions,particle_steps");
+    let mut header: Vec<String> =
+        ["knob", "value", "wall_seconds", "collisions", "particle_steps"].map(String::from).to_vec();
     for n in &names {
-        csv.push_str(&format!(",{n},{n}_stderr,{n}_bias,{n}_bias_error"));
+        header.extend([n.clone(), format!("{n}_stderr"), format!("{n}_bias"), format!("{n}_bias_error")]);
     }
-    csv.push('\n');
-    for r in rows {
-        csv.push_str(&format!("{},{},{},{},{}", r.knob, r.value, r.wall_seconds, r.collisions, r.particle_steps));
-        for n in &names {
-            let e = r.observables.get(n).copied().unwrap_or_default();
-            let b = r.bias.get(n).map_or((f64::NAN, f64::NAN), |b| (b.mean, b.stderr));
-            csv.push_str(&format!(",{},{},{},{}", e.mean, e.stderr, b.0, b.1));
-        }
-        csv.push('\n');
-    }
-    crate::files::write_atomic(&dir.join("cost.csv"), csv.as_bytes())?;
+    let records: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            let mut rec = vec![
+                r.knob.clone(),
+                r.value.to_string(),
+                r.wall_seconds.to_string(),
+                r.collisions.to_string(),
+                r.particle_steps.to_string(),
+            ];
+            for n in &names {
+                let e = r.observables.get(n).copied().unwrap_or_default();
+                let b = r.bias.get(n).map_or((f64::NAN, f64::NAN), |b| (b.mean, b.stderr));
+                rec.extend([e.mean, e.stderr, b.0, b.1].map(|x| x.to_string()));
+            }
+            rec
+        })
+        .collect();
+    crate::files::write_csv_records(&dir.join("cost.csv"), &header, &records)?;
     plot(&dir.join("cost"), rows, observable)?;
     Ok(())
 }

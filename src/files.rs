@@ -43,6 +43,29 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Writes `rows` as CSV, atomically: a header from the row type's field
+/// names, then one line per row.
+pub fn write_csv<T: serde::Serialize>(path: &Path, rows: impl IntoIterator<Item = T>) -> anyhow::Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r).with_context(|| format!("cannot write a row of {}", path.display()))?;
+    }
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    write_atomic(path, &bytes)
+}
+
+/// Writes a CSV of string records (for tables whose columns are not known
+/// until run time), atomically.
+pub fn write_csv_records(path: &Path, header: &[String], rows: &[Vec<String>]) -> anyhow::Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header)?;
+    for r in rows {
+        w.write_record(r)?;
+    }
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    write_atomic(path, &bytes)
+}
+
 /// What a sealed file holds, and which format version of it this build writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Seal {

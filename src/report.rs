@@ -2,8 +2,8 @@
 //! short human summary. Files are written to a temporary name and renamed, so
 //! a failed write never leaves a half file in place of a finished result.
 
-use crate::files::write_atomic;
-use crate::observe::SeriesRow;
+use crate::files::{write_atomic, write_csv};
+use crate::observe::{Phase, SeriesRow};
 use crate::scene::{Scene, Setup};
 use crate::simulation::Outcome;
 use anyhow::Context;
@@ -22,6 +22,41 @@ struct Summary<'a> {
     notes: &'a [String],
 }
 
+/// One row of timeseries.csv: the ensemble at one sample time.
+#[derive(Serialize)]
+struct TimeRow {
+    step: u64,
+    time: f64,
+    phase: Phase,
+    collisions_per_particle: f64,
+    energy_per_particle: f64,
+    energy_stderr: f64,
+    temperature: f64,
+    temperature_stderr: f64,
+    epsilon: f64,
+    epsilon_stderr: f64,
+    a2: f64,
+    mode1_power: f64,
+    max_momentum: f64,
+}
+
+/// One row of profiles.csv: one layer's time-averaged density, flow and temperature.
+#[derive(Serialize)]
+struct ProfileCsvRow {
+    layer: u32,
+    x: f64,
+    density: f64,
+    density_stderr: f64,
+    ux: f64,
+    ux_stderr: f64,
+    uy: f64,
+    uy_stderr: f64,
+    uz: f64,
+    uz_stderr: f64,
+    temperature: f64,
+    temperature_stderr: f64,
+}
+
 /// Writes summary.json, timeseries.csv and (if sampled) profiles.csv to `dir`.
 pub fn write(
     dir: &Path,
@@ -37,58 +72,40 @@ pub fn write(
         Summary { granwgpu_version: env!("CARGO_PKG_VERSION"), scene, setup, seed: setup.seed, outcome, notes };
     write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
 
-    let mut csv = String::from(
-        "step,time,phase,collisions_per_particle,energy_per_particle,energy_stderr,temperature,temperature_stderr,epsilon,epsilon_stderr,a2,mode1_power,max_momentum\n",
-    );
-    for r in series {
-        let phase = match r.phase {
-            crate::observe::Phase::Equilibrate => "equilibrate",
-            crate::observe::Phase::Sample => "sample",
-        };
-        writeln!(
-            csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.step,
-            r.time,
-            phase,
-            r.collisions_per_particle,
-            r.energy_per_particle.mean,
-            r.energy_per_particle.stderr,
-            r.temperature.mean,
-            r.temperature.stderr,
-            r.epsilon.mean,
-            r.epsilon.stderr,
-            r.a2,
-            r.mode1_power,
-            r.max_momentum
-        )?;
-    }
-    write_atomic(&dir.join("timeseries.csv"), csv.as_bytes())?;
+    let rows = series.iter().map(|r| TimeRow {
+        step: r.step,
+        time: r.time,
+        phase: r.phase,
+        collisions_per_particle: r.collisions_per_particle,
+        energy_per_particle: r.energy_per_particle.mean,
+        energy_stderr: r.energy_per_particle.stderr,
+        temperature: r.temperature.mean,
+        temperature_stderr: r.temperature.stderr,
+        epsilon: r.epsilon.mean,
+        epsilon_stderr: r.epsilon.stderr,
+        a2: r.a2,
+        mode1_power: r.mode1_power,
+        max_momentum: r.max_momentum,
+    });
+    write_csv(&dir.join("timeseries.csv"), rows)?;
 
     let prof = &outcome.results.profiles;
     if !prof.is_empty() {
-        let mut csv = String::from(
-            "layer,x,density,density_stderr,ux,ux_stderr,uy,uy_stderr,uz,uz_stderr,temperature,temperature_stderr\n",
-        );
-        for p in prof {
-            writeln!(
-                csv,
-                "{},{},{},{},{},{},{},{},{},{},{},{}",
-                p.layer,
-                p.x,
-                p.density.mean,
-                p.density.stderr,
-                p.flow[0].mean,
-                p.flow[0].stderr,
-                p.flow[1].mean,
-                p.flow[1].stderr,
-                p.flow[2].mean,
-                p.flow[2].stderr,
-                p.temperature.mean,
-                p.temperature.stderr
-            )?;
-        }
-        write_atomic(&dir.join("profiles.csv"), csv.as_bytes())?;
+        let rows = prof.iter().map(|p| ProfileCsvRow {
+            layer: p.layer,
+            x: p.x,
+            density: p.density.mean,
+            density_stderr: p.density.stderr,
+            ux: p.flow[0].mean,
+            ux_stderr: p.flow[0].stderr,
+            uy: p.flow[1].mean,
+            uy_stderr: p.flow[1].stderr,
+            uz: p.flow[2].mean,
+            uz_stderr: p.flow[2].stderr,
+            temperature: p.temperature.mean,
+            temperature_stderr: p.temperature.stderr,
+        });
+        write_csv(&dir.join("profiles.csv"), rows)?;
     }
     Ok(())
 }

@@ -1,0 +1,320 @@
+//! `granwgpu reproduce`: the paper's size sweeps, fits, Table 1 and Figures 1–4.
+//!
+//! For each α, sizes L_x = r L_c(α) are run in increasing order. Each size is a
+//! layered steady-state run plus its homogeneous reference: one cell with the
+//! SAME N, Δs, splitting and collision normalisation (SPEC §4). A size is
+//!
+//! - *unstable* when the k_min transverse mode power grows across the sampling
+//!   window ([`crate::observe::Stationarity`]): vortices form; the series
+//!   stops there and the size stays out of the fits;
+//! - *not stationary* when the energy drifts across the window: it is
+//!   reported and kept out of the fits.
+//!
+//! Equilibration and sampling last several relaxation times τ_E = 1/(2ζ*δL)
+//! (SPEC §5), with floors. The reference energies E_h(N) of all sizes are fitted
+//! together as E_h(N) = E_∞ + c/N (the finite-N correction of a single cell is
+//! O(1/N)); each size's ⟨ε⟩ uses the fit at its own N. (Nσ_E²)_h is the
+//! weighted mean of N σ_E² over the references. Each finished size is saved
+//! at once, so an interrupted sweep resumes from the finished sizes.
+
+mod analysis;
+mod output;
+mod paper;
+mod size;
+
+pub use analysis::{AlphaResult, analyse};
+pub use output::table_markdown;
+pub use paper::{PAPER_TABLE1, PaperRow, paper_row};
+pub use size::{SIZE_SEAL, SizeResult, load_size, run_size, size_path};
+
+use crate::files::write_atomic;
+use crate::scene::{Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Run, Scene, System};
+use crate::simulation::{Backend, Simulation};
+use crate::theory;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    /// Seconds on the CPU: N̄_c = 20, three stable sizes and one beyond L_c (tests).
+    Smoke,
+    /// α = 0.9 on the CPU in about ten minutes on two cores.
+    Quick,
+    /// The paper: five α, sizes up to 0.997 L_c, 1000 trajectories (a GPU job).
+    Paper,
+}
+
+/// Everything that defines a sweep.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SweepSpec {
+    pub alphas: Vec<f64>,
+    /// L_x/L_c(α), ascending.
+    pub ratios: Vec<f64>,
+    pub particles_per_cell: u64,
+    pub layer_width: f64,
+    pub time_step: f64,
+    pub trajectories: u32,
+    pub seed: u64,
+    /// Equilibration: max(eq_floor, eq_tau τ_E) time units.
+    pub eq_tau: f64,
+    pub eq_floor: f64,
+    /// Sampling: max(sample_floor, sample_tau τ_E) time units.
+    pub sample_tau: f64,
+    pub sample_floor: f64,
+    /// Upper bounds of equilibration and sampling (time units); the paper
+    /// stops at about 2000 collisions per particle each (≈ 400).
+    pub eq_cap: f64,
+    pub sample_cap: f64,
+    /// Homogeneous references: equilibration and sampling time.
+    pub ref_equilibrate: f64,
+    pub ref_sample: f64,
+}
+
+impl SweepSpec {
+    pub fn preset(p: Preset) -> Self {
+        match p {
+            Preset::Smoke => SweepSpec {
+                alphas: vec![0.9],
+                ratios: vec![0.80, 0.88, 0.94, 1.10],
+                particles_per_cell: 20,
+                layer_width: 0.04,
+                time_step: 0.01,
+                trajectories: 8,
+                seed: 1,
+                eq_tau: 3.0,
+                eq_floor: 10.0,
+                sample_tau: 8.0,
+                sample_floor: 100.0,
+                eq_cap: f64::MAX,
+                sample_cap: f64::MAX,
+                ref_equilibrate: 10.0,
+                ref_sample: 400.0,
+            },
+            Preset::Quick => SweepSpec {
+                alphas: vec![0.9],
+                ratios: vec![0.80, 0.85, 0.88, 0.91, 0.94, 0.96, 0.98, 1.05],
+                particles_per_cell: 100,
+                layer_width: 0.04,
+                time_step: 0.01,
+                trajectories: 8,
+                seed: 1,
+                eq_tau: 4.0,
+                eq_floor: 20.0,
+                sample_tau: 10.0,
+                sample_floor: 100.0,
+                eq_cap: f64::MAX,
+                sample_cap: f64::MAX,
+                ref_equilibrate: 20.0,
+                ref_sample: 400.0,
+            },
+            Preset::Paper => SweepSpec {
+                alphas: vec![0.95, 0.90, 0.85, 0.80, 0.75],
+                ratios: vec![
+                    0.80, 0.84, 0.88, 0.90, 0.92, 0.94, 0.95, 0.96, 0.97, 0.98, 0.985, 0.99, 0.995, 0.997, 1.01, 1.03,
+                ],
+                particles_per_cell: 100,
+                layer_width: 0.04,
+                time_step: 0.01,
+                trajectories: 1000,
+                seed: 1,
+                eq_tau: 4.0,
+                eq_floor: 20.0,
+                sample_tau: 10.0,
+                sample_floor: 100.0,
+                eq_cap: 400.0,
+                sample_cap: 400.0,
+                ref_equilibrate: 20.0,
+                ref_sample: 400.0,
+            },
+        }
+    }
+
+    /// N_x = N̄_c/Δx.
+    pub fn nx(&self) -> f64 {
+        self.particles_per_cell as f64 / self.layer_width
+    }
+
+    /// (equilibrate, sample) time of size r at α. Beyond L_c, τ_E is replaced
+    /// by the growth time 1/λ⊥(k_min) of the unstable mode.
+    pub fn durations(&self, alpha: f64, r: f64) -> (f64, f64) {
+        let lc = theory::critical_length(alpha);
+        let tau = match theory::energy_relaxation_time(alpha, r * lc) {
+            Some(t) => t,
+            None => 1.0 / theory::lambda_perp(alpha, std::f64::consts::TAU / (r * lc)).max(1e-3),
+        };
+        if r >= 1.0 {
+            let sample = (self.sample_tau * tau).clamp(self.sample_floor, 20.0 * self.sample_floor);
+            return (self.eq_floor, sample.min(self.sample_cap.max(self.sample_floor)));
+        }
+        (
+            (self.eq_tau * tau).max(self.eq_floor).min(self.eq_cap),
+            (self.sample_tau * tau).max(self.sample_floor).min(self.sample_cap),
+        )
+    }
+
+    fn scene(&self, alpha: f64, r: f64, homogeneous_n: Option<u64>) -> Scene {
+        let (eq, sample) = match homogeneous_n {
+            Some(_) => (self.ref_equilibrate, self.ref_sample),
+            None => self.durations(alpha, r),
+        };
+        let geometry = match homogeneous_n {
+            Some(n) => Geometry {
+                kind: GeometryKind::Homogeneous,
+                particles: Some(n),
+                layer_width: None,
+                length: None,
+                length_over_lc: None,
+                particles_per_cell: None,
+            },
+            None => Geometry {
+                kind: GeometryKind::Layers,
+                particles: None,
+                layer_width: Some(self.layer_width),
+                length: None,
+                length_over_lc: Some(r),
+                particles_per_cell: Some(self.particles_per_cell),
+            },
+        };
+        Scene {
+            version: Some(crate::scene::FORMAT_VERSION),
+            name: Some(format!("alpha-{alpha:.3}-r-{r:.3}{}", if homogeneous_n.is_some() { "-reference" } else { "" })),
+            description: None,
+            system: System { alpha, initial_temperature: 0.5, initial_distribution: InitialDistribution::Maxwellian },
+            geometry,
+            // The steady representation, Strang splitting, recentre every 10, f64.
+            dynamics: Dynamics { time_step: self.time_step, ..Dynamics::default() },
+            run: Run {
+                trajectories: self.trajectories,
+                // Different seeds for the reference: independent noise.
+                seed: self.seed + if homogeneous_n.is_some() { 1_000_003 } else { 0 },
+                // Each size is saved when done; a sweep resumes per size.
+                checkpoint_seconds: 0.0,
+                equilibrate: Duration { time: Some(eq), ..Duration::default() },
+                sample: Duration { time: Some(sample), ..Duration::default() },
+                ..Run::default()
+            },
+            observe: Observe {
+                every: 10,
+                moments: false,
+                profiles: false,
+                modes: if homogeneous_n.is_some() { 0 } else { 1 },
+                reference_temperature: 0.5,
+                reference: None,
+            },
+        }
+    }
+}
+
+pub struct Options {
+    pub backend: Backend,
+    pub adapter: Option<String>,
+    pub out: PathBuf,
+    pub progress: bool,
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+fn key(spec: &SweepSpec, alpha: f64, r: f64) -> String {
+    let (eq, sa) = spec.durations(alpha, r);
+    format!(
+        "alpha={alpha} r={r} nbar={} dx={} dt={} traj={} seed={} eq={eq:.4} sample={sa:.4} ref={}/{}",
+        spec.particles_per_cell,
+        spec.layer_width,
+        spec.time_step,
+        spec.trajectories,
+        spec.seed,
+        spec.ref_equilibrate,
+        spec.ref_sample
+    )
+}
+
+fn alpha_dir(out: &Path, alpha: f64) -> PathBuf {
+    out.join(format!("alpha-{alpha:.3}"))
+}
+
+/// Particle-steps of one size (layered run plus reference).
+pub fn size_cost(spec: &SweepSpec, alpha: f64, r: f64) -> anyhow::Result<f64> {
+    let s = spec.scene(alpha, r, None).resolve()?;
+    let rs = spec.scene(alpha, r, Some(s.particles as u64)).resolve()?;
+    Ok(s.particles as f64 * s.trajectories as f64 * (s.total_steps() + rs.total_steps()) as f64)
+}
+
+/// Particle-steps still to run, and the throughput measured on a few steps of
+/// the largest unfinished size (particle-steps per second).
+pub fn estimate(spec: &SweepSpec, opts: &Options) -> anyhow::Result<(f64, f64, f64)> {
+    let mut todo = 0.0;
+    let mut biggest: Option<(f64, f64)> = None;
+    for &alpha in &spec.alphas {
+        for &r in &spec.ratios {
+            let done = load_size(&size_path(&opts.out, alpha, r), &key(spec, alpha, r))?.is_some();
+            if !done {
+                todo += size_cost(spec, alpha, r)?;
+                if biggest.is_none_or(|b| r * theory::critical_length(alpha) > b.1) {
+                    biggest = Some((alpha, r * theory::critical_length(alpha)));
+                }
+            }
+        }
+    }
+    let Some((alpha, l)) = biggest else { return Ok((0.0, 0.0, 1.0)) };
+    let mut scene = spec.scene(alpha, l / theory::critical_length(alpha), None);
+    scene.run.equilibrate = Duration { steps: Some(0), ..Duration::default() };
+    scene.run.sample = Duration { steps: Some(40), ..Duration::default() };
+    let mut sim = Simulation::with_adapter(scene.resolve()?, opts.backend, opts.adapter.as_deref())?;
+    sim.step(10)?; // warm-up
+    let t = std::time::Instant::now();
+    sim.step(30)?;
+    let s = &sim.setup;
+    let rate = s.particles as f64 * s.trajectories as f64 * 30.0 / t.elapsed().as_secs_f64();
+    let collisions = todo * theory::collision_frequency(alpha) * spec.time_step / 2.0;
+    Ok((todo, collisions, rate))
+}
+
+/// The whole sweep. Returns the per-α results of the finished sizes.
+pub fn reproduce(spec: &SweepSpec, opts: &Options) -> anyhow::Result<Vec<AlphaResult>> {
+    std::fs::create_dir_all(&opts.out).map_err(|e| {
+        anyhow::anyhow!("cannot create the output folder {}: {e}; choose another --out", opts.out.display())
+    })?;
+    write_atomic(&opts.out.join("sweep.json"), serde_json::to_string_pretty(spec)?.as_bytes())?;
+    let mut results = Vec::new();
+    let mut interrupted = false;
+    'alphas: for &alpha in &spec.alphas {
+        let mut sizes = Vec::new();
+        for &r in &spec.ratios {
+            if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) {
+                interrupted = true;
+            }
+            if interrupted {
+                break;
+            }
+            match run_size(spec, alpha, r, opts)? {
+                None => {
+                    interrupted = true;
+                    break;
+                }
+                Some(s) => {
+                    let stop = s.unstable;
+                    sizes.push(s);
+                    if stop {
+                        eprintln!("alpha {alpha}: vortices at L_x/L_c = {r}; the series stops here");
+                        break;
+                    }
+                }
+            }
+        }
+        let a = analyse(spec, alpha, sizes);
+        let dir = alpha_dir(&opts.out, alpha);
+        std::fs::create_dir_all(&dir)?;
+        output::write_alpha(&dir, &opts.out, &a)?;
+        results.push(a);
+        if interrupted {
+            break 'alphas;
+        }
+    }
+    output::write_table1(&opts.out, &results)?;
+    if interrupted {
+        eprintln!("interrupted: the table covers the finished sizes; run the same command again to resume");
+    }
+    Ok(results)
+}

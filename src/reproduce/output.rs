@@ -1,0 +1,198 @@
+//! What a sweep writes: per α the analysis, sizes.csv and figures; for the
+//! sweep Table 1 (Markdown and JSON) and Figures 1–4.
+
+use super::analysis::AlphaResult;
+use super::paper::{PaperRow, paper_row};
+use super::size::SizeResult;
+use crate::files::{write_atomic, write_csv};
+use crate::fit::{EnergyFit, FluctuationFit};
+use crate::plot::{self, Figure};
+use crate::stats::Estimate;
+use serde::Serialize;
+use std::path::Path;
+
+/// The figures of one α: ⟨ε⟩⁻¹ and ψ against L_x.
+fn figures(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
+    let lc_label = format!("theory L_c = {:.2}", a.theory_critical_length);
+    let used_e: Vec<f64> = a.energy_fit.as_ref().map(|f| f.used.clone()).unwrap_or_default();
+    let mut fig = Figure {
+        title: &format!("<eps>^-1 against L_x, alpha = {}", a.alpha),
+        x_label: "L_x / l0",
+        y_label: "1 / <eps>",
+        used: Vec::new(),
+        other: Vec::new(),
+        line: a.energy_fit.as_ref().map(|f| (f.line.a, f.line.b)),
+        marker: Some((a.theory_critical_length, &lc_label)),
+    };
+    for (l, e) in &a.epsilon {
+        if let Some(e) = e
+            && e.mean > 0.0
+        {
+            let p = (*l, 1.0 / e.mean, e.stderr / (e.mean * e.mean));
+            if used_e.contains(l) { fig.used.push(p) } else { fig.other.push(p) }
+        }
+    }
+    plot::write(&dir.join("fig-epsilon"), &fig)?;
+    if let Some(ff) = &a.fluctuation_fit {
+        let stable: Vec<&SizeResult> = a.sizes.iter().filter(|s| !s.unstable && s.stationary).collect();
+        let mut fig = Figure {
+            title: &format!("psi against L_x, alpha = {}", a.alpha),
+            x_label: "L_x / l0",
+            y_label: "psi",
+            used: Vec::new(),
+            other: Vec::new(),
+            line: Some((ff.line.a, ff.line.b)),
+            marker: Some((a.theory_critical_length, &lc_label)),
+        };
+        for (s, p) in stable.iter().zip(&ff.psi) {
+            if let Some(p) = p {
+                let pt = (s.length, p.mean, p.stderr);
+                if ff.used.contains(&s.length) { fig.used.push(pt) } else { fig.other.push(pt) }
+            }
+        }
+        plot::write(&dir.join("fig-psi"), &fig)?;
+    }
+    Ok(())
+}
+
+fn fmt(e: Option<Estimate>) -> String {
+    match e {
+        Some(e) if e.mean.is_finite() => format!("{e}"),
+        _ => "—".into(),
+    }
+}
+
+/// table1.md.
+pub fn table_markdown(results: &[AlphaResult]) -> String {
+    let mut s = String::from(
+        "| α | L_c theory | L_c from ⟨ε⟩ (paper) | L_c from σ_E (paper) | L_c N_x A_ε (paper) | (A_σ N_x L_c)² (paper) |\n|---|---|---|---|---|---|\n",
+    );
+    for a in results {
+        let paper = paper_row(a.alpha);
+        let pp = |f: fn(&PaperRow) -> f64| paper.map_or("—".into(), |p| format!("{:.2}", f(p)));
+        let ef = a.energy_fit.as_ref();
+        let ff = a.fluctuation_fit.as_ref();
+        s.push_str(&format!(
+            "| {} | {:.2} | {} ({}) | {} ({}) | {} ({}) | {} ({}) |\n",
+            a.alpha,
+            a.theory_critical_length,
+            fmt(ef.map(|f| f.critical_length)),
+            pp(|p| p.critical_length_energy),
+            fmt(ff.map(|f| f.critical_length)),
+            pp(|p| p.critical_length_fluctuations),
+            fmt(ef.map(|f| f.lc_nx_a_epsilon)),
+            pp(|p| p.lc_nx_a_epsilon),
+            fmt(ff.map(|f| f.a_sigma_nx_lc_squared)),
+            pp(|p| p.a_sigma_nx_lc_squared),
+        ));
+    }
+    s.push_str("\nTheory predicts 2 for both amplitude columns.\n");
+    s
+}
+
+/// One row of `alpha-*/sizes.csv`.
+#[derive(Serialize)]
+struct SizeRow {
+    ratio: f64,
+    length: f64,
+    particles: u32,
+    trajectories: u32,
+    stationary: bool,
+    unstable: bool,
+    energy_per_particle: f64,
+    energy_stderr: f64,
+    reference_energy: f64,
+    reference_stderr: f64,
+    epsilon: f64,
+    epsilon_stderr: f64,
+    sigma_e2: f64,
+    sigma_e2_stderr: f64,
+    reference_n_sigma_e2: f64,
+    reference_n_sigma_e2_stderr: f64,
+    mode1_power: f64,
+    mode1_stderr: f64,
+    mode_growth_ratio: f64,
+    energy_drift_z: f64,
+    wall_seconds: f64,
+}
+
+/// The outputs of one α in `dir`: analysis.json, sizes.csv, the figures, and
+/// (for α = 0.9 and 0.8) their copies as the paper's Figures 1–4 in `out`.
+pub fn write_alpha(dir: &Path, out: &Path, a: &AlphaResult) -> anyhow::Result<()> {
+    write_atomic(&dir.join("analysis.json"), serde_json::to_string_pretty(a)?.as_bytes())?;
+    let rows = a.sizes.iter().zip(&a.epsilon).map(|(s, (_, e))| {
+        let e = e.unwrap_or(Estimate::new(f64::NAN, f64::NAN));
+        SizeRow {
+            ratio: s.ratio,
+            length: s.length,
+            particles: s.particles,
+            trajectories: s.trajectories,
+            stationary: s.stationary,
+            unstable: s.unstable,
+            energy_per_particle: s.energy_per_particle.mean,
+            energy_stderr: s.energy_per_particle.stderr,
+            reference_energy: s.reference_energy_per_particle.mean,
+            reference_stderr: s.reference_energy_per_particle.stderr,
+            epsilon: e.mean,
+            epsilon_stderr: e.stderr,
+            sigma_e2: s.sigma_e2.mean,
+            sigma_e2_stderr: s.sigma_e2.stderr,
+            reference_n_sigma_e2: s.reference_n_sigma_e2.mean,
+            reference_n_sigma_e2_stderr: s.reference_n_sigma_e2.stderr,
+            mode1_power: s.mode1_power.mean,
+            mode1_stderr: s.mode1_power.stderr,
+            mode_growth_ratio: s.mode_growth_ratio,
+            energy_drift_z: s.energy_drift_z,
+            wall_seconds: s.wall_seconds,
+        }
+    });
+    write_csv(&dir.join("sizes.csv"), rows)?;
+    figures(dir, a)?;
+    for (alpha_fig, eps_name, psi_name) in [(0.9, "figure1", "figure3"), (0.8, "figure2", "figure4")] {
+        if (a.alpha - alpha_fig).abs() < 1e-9 {
+            for ext in ["svg", "png"] {
+                for (from, to) in [("fig-epsilon", eps_name), ("fig-psi", psi_name)] {
+                    std::fs::copy(dir.join(format!("{from}.{ext}")), out.join(format!("{to}.{ext}")))
+                        .map_err(|e| anyhow::anyhow!("cannot copy {from}.{ext} to {to}.{ext}: {e}"))?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One row of table1.json: our fits beside the paper's.
+#[derive(Serialize)]
+struct Table1Row<'a> {
+    alpha: f64,
+    theory_critical_length: f64,
+    critical_length_energy: Option<Estimate>,
+    critical_length_fluctuations: Option<Estimate>,
+    lc_nx_a_epsilon: Option<Estimate>,
+    a_sigma_nx_lc_squared: Option<Estimate>,
+    background_n_sigma_e2: Estimate,
+    paper: Option<&'a PaperRow>,
+}
+
+/// table1.md and table1.json in `out`.
+pub fn write_table1(out: &Path, results: &[AlphaResult]) -> anyhow::Result<()> {
+    write_atomic(&out.join("table1.md"), table_markdown(results).as_bytes())?;
+    let rows: Vec<Table1Row> = results
+        .iter()
+        .map(|a| {
+            let (ef, ff): (Option<&EnergyFit>, Option<&FluctuationFit>) =
+                (a.energy_fit.as_ref(), a.fluctuation_fit.as_ref());
+            Table1Row {
+                alpha: a.alpha,
+                theory_critical_length: a.theory_critical_length,
+                critical_length_energy: ef.map(|f| f.critical_length),
+                critical_length_fluctuations: ff.map(|f| f.critical_length),
+                lc_nx_a_epsilon: ef.map(|f| f.lc_nx_a_epsilon),
+                a_sigma_nx_lc_squared: ff.map(|f| f.a_sigma_nx_lc_squared),
+                background_n_sigma_e2: a.background,
+                paper: paper_row(a.alpha),
+            }
+        })
+        .collect();
+    write_atomic(&out.join("table1.json"), serde_json::to_string_pretty(&rows)?.as_bytes())
+}
