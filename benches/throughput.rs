@@ -94,19 +94,19 @@ fn whole_steps(c: &mut Criterion) {
         let per_step = s.particles as u64 * s.trajectories as u64;
         let mut e = CpuEngine::<f64>::new(&s, &plan).unwrap();
         group.throughput(Throughput::Elements(per_step));
-        group.bench_function(format!("cpu/{}", w.id()), |b| b.iter(|| e.advance(1).unwrap()));
+        group.bench_function(format!("cpu/{}", w.name()), |b| b.iter(|| e.advance(1).unwrap()));
         let Some(a) = adapter.clone() else { continue };
         match GpuEngine::new(&s, &plan, a) {
             Ok(mut g) => {
                 group.throughput(Throughput::Elements(10 * per_step));
-                group.bench_function(format!("gpu/{}", w.id()), |b| {
+                group.bench_function(format!("gpu/{}", w.name()), |b| {
                     b.iter(|| {
                         g.advance(10).unwrap();
                         black_box(g.sample().unwrap());
                     })
                 });
             }
-            Err(err) => eprintln!("step/gpu/{} skipped: {err}", w.id()),
+            Err(err) => eprintln!("step/gpu/{} skipped: {err}", w.name()),
         }
     }
     group.finish();

@@ -18,32 +18,21 @@ use crate::theory;
 use serde::Serialize;
 use std::time::Instant;
 
-/// The benchmark workloads.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Workload {
-    /// Homogeneous steady state, α = 0.9, one cell of 10⁵ particles.
-    Homogeneous,
-    /// The paper's scene (α = 0.9, L_x = 0.9 L_c, Δx = 0.04, N̄_c = 100), one trajectory.
-    Paper1,
-    /// The same with 1000 trajectories.
-    Paper1000,
-    /// Elastic column for the SPARTA comparison: 140 layers of 100, Δs = 0.1 mean free times.
-    Column,
+crate::named_enum! {
+    /// The benchmark workloads.
+    pub enum Workload {
+        /// Homogeneous steady state, α = 0.9, one cell of 10⁵ particles.
+        Homogeneous => "homogeneous",
+        /// The paper's scene (α = 0.9, L_x = 0.9 L_c, Δx = 0.04, N̄_c = 100), one trajectory.
+        Paper1 => "paper1",
+        /// The same with 1000 trajectories.
+        Paper1000 => "paper1000",
+        /// Elastic column for the SPARTA comparison: 140 layers of 100, Δs = 0.1 mean free times.
+        Column => "column",
+    }
 }
 
 impl Workload {
-    pub const ALL: [Workload; 4] = [Workload::Homogeneous, Workload::Paper1, Workload::Paper1000, Workload::Column];
-
-    pub fn id(self) -> &'static str {
-        match self {
-            Workload::Homogeneous => "homogeneous",
-            Workload::Paper1 => "paper-1",
-            Workload::Paper1000 => "paper-1000",
-            Workload::Column => "column",
-        }
-    }
-
     /// The scene of the workload (with `trajectories` overriding its own count).
     pub fn scene(self, threads: usize, trajectories: Option<u32>) -> Scene {
         self.scene_sized(threads, trajectories, None)
@@ -102,7 +91,7 @@ impl Workload {
         }
         Scene {
             version: Some(crate::scene::FORMAT_VERSION),
-            name: Some(self.id().into()),
+            name: Some(self.name().into()),
             description: None,
             system: System { alpha, initial_temperature: 0.5, initial_distribution: InitialDistribution::Maxwellian },
             geometry,
@@ -243,7 +232,7 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
     let rate = median(&rates);
     let is_gpu = name != "cpu";
     Ok(BenchResult {
-        workload: w.id(),
+        workload: w.name(),
         backend: name.clone(),
         threads,
         particles: setup.particles,

@@ -16,6 +16,7 @@ pub mod engine;
 pub mod files;
 pub mod fit;
 pub mod gpu;
+pub mod named;
 pub mod observe;
 pub mod plan;
 pub mod plot;

@@ -1,11 +1,14 @@
 //! The `granwgpu` command line: clap only; the work is in the library.
 
 use anyhow::Context;
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::{Parser, Subcommand};
+use granwgpu::bench::Workload;
 use granwgpu::reproduce::{Preset, SweepSpec};
 use granwgpu::theory::TheoryRow;
 use granwgpu::{Backend, RunOptions, Scene, Simulation, report};
 use std::path::PathBuf;
+use std::str::FromStr;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -19,7 +22,7 @@ struct Cli {
 /// Which engine runs the work.
 #[derive(clap::Args)]
 struct EngineArgs {
-    #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+    #[arg(long, default_value = "cpu", value_parser = choice::<Backend>(Backend::NAMES, Backend::HELP))]
     backend: Backend,
     /// Pick the GPU adapter whose name contains this (see `granwgpu devices`).
     #[arg(long)]
@@ -103,8 +106,8 @@ enum Command {
         #[command(flatten)]
         engine: EngineArgs,
         /// Workload(s); default: all.
-        #[arg(long, value_enum)]
-        workload: Vec<granwgpu::bench::Workload>,
+        #[arg(long, value_parser = choice::<Workload>(Workload::NAMES, Workload::HELP))]
+        workload: Vec<Workload>,
         /// CPU worker threads (0 = all cores).
         #[arg(long, default_value_t = 0)]
         threads: usize,
@@ -128,7 +131,7 @@ enum Command {
     },
     /// Reproduce the paper: size sweeps, fits, Table 1 and Figures 1–4.
     Reproduce {
-        #[arg(long, value_enum, default_value_t = Preset::Quick)]
+        #[arg(long, default_value = "quick", value_parser = choice::<Preset>(Preset::NAMES, Preset::HELP))]
         preset: Preset,
         /// Restitution coefficient(s); default: the preset's.
         #[arg(long = "alpha")]
@@ -153,6 +156,16 @@ enum Command {
         #[arg(long)]
         estimate_only: bool,
     },
+}
+
+/// A clap parser for one of the library's named enums ([`granwgpu::named`]):
+/// the names with their help in `--help`, parsed by `FromStr`.
+fn choice<T>(names: &'static [&'static str], help: &'static [&'static str]) -> impl TypedValueParser<Value = T>
+where
+    T: FromStr<Err = String> + Clone + Send + Sync + 'static,
+{
+    let values = names.iter().zip(help).map(|(n, h)| PossibleValue::new(*n).help(h.trim()));
+    PossibleValuesParser::new(values).try_map(|s| s.parse::<T>())
 }
 
 fn main() {
@@ -367,7 +380,7 @@ fn run(start: Start, engine: EngineArgs, quiet: bool) -> anyhow::Result<()> {
     let flag = interrupt_flag()?;
     let s = &sim.setup;
     eprintln!(
-        "running {} on {:?}: {} steps ({} to equilibrate) x {} trajectories x {} particles",
+        "running {} on {}: {} steps ({} to equilibrate) x {} trajectories x {} particles",
         s.name,
         backend,
         s.total_steps(),
@@ -431,7 +444,7 @@ fn reproduce(
     };
     let (ps, coll, rate) = granwgpu::reproduce::estimate(&spec, &opts)?;
     eprintln!(
-        "estimated cost: {ps:.2e} particle-steps ({coll:.2e} collisions), about {:.1} min at the measured {rate:.2e} particle-steps/s on {backend:?}",
+        "estimated cost: {ps:.2e} particle-steps ({coll:.2e} collisions), about {:.1} min at the measured {rate:.2e} particle-steps/s on {backend}",
         ps / rate / 60.0
     );
     if estimate_only {

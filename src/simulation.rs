@@ -17,18 +17,22 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-/// Which engine runs the scene.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Backend {
-    /// The CPU reference engine.
-    Cpu,
-    /// The best GPU adapter, or the CPU when there is none.
-    Auto,
-    Vulkan,
-    Gl,
-    Metal,
-    Dx12,
+crate::named_enum! {
+    /// Which engine runs the scene.
+    pub enum Backend {
+        /// The CPU reference engine.
+        Cpu => "cpu",
+        /// The best GPU adapter, or the CPU when there is none.
+        Auto => "auto",
+        /// The GPU engine on a Vulkan adapter (lavapipe without a GPU).
+        Vulkan => "vulkan",
+        /// The GPU engine on OpenGL (ES).
+        Gl => "gl",
+        /// The GPU engine on Metal.
+        Metal => "metal",
+        /// The GPU engine on Direct3D 12.
+        Dx12 => "dx12",
+    }
 }
 
 /// How a run reports progress and stops early.

@@ -36,15 +36,16 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Preset {
-    /// Seconds on the CPU: N̄_c = 20, three stable sizes and one beyond L_c (tests).
-    Smoke,
-    /// α = 0.9 on the CPU in about ten minutes on two cores.
-    Quick,
-    /// The paper: five α, sizes up to 0.997 L_c, 1000 trajectories (a GPU job).
-    Paper,
+crate::named_enum! {
+    /// The sweeps `reproduce` knows.
+    pub enum Preset {
+        /// Seconds on the CPU: N̄_c = 20, three stable sizes and one beyond L_c (tests).
+        Smoke => "smoke",
+        /// α = 0.9 on the CPU in about ten minutes on two cores.
+        Quick => "quick",
+        /// The paper: five α, sizes up to 0.997 L_c, 1000 trajectories (a GPU job).
+        Paper => "paper",
+    }
 }
 
 /// Everything that defines a sweep.
