@@ -69,6 +69,10 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Stop, checkpoint and exit (status 130, like an interruption) at the
+        /// first sample at or after step N; continue later with --resume.
+        #[arg(long, value_name = "N")]
+        stop_at_step: Option<u64>,
     },
     /// List the GPU adapters wgpu finds (honours WGPU_BACKEND) with their limits.
     Devices,
@@ -261,7 +265,7 @@ fn real_main() -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Run { scene, resume, previous, engine, out, mut set, seed, threads, quiet } => {
+        Command::Run { scene, resume, previous, engine, out, mut set, seed, threads, quiet, stop_at_step } => {
             if let Some(s) = seed {
                 set.push(format!("run.seed={s}"));
             }
@@ -285,7 +289,7 @@ fn real_main() -> anyhow::Result<()> {
                 (Some(path), None) => Start::Scene(path, set, out),
                 (None, None) => unreachable!("clap requires SCENE or --resume"),
             };
-            run(start, engine, quiet)
+            run(start, engine, quiet, stop_at_step)
         }
     }
 }
@@ -354,7 +358,7 @@ fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run(start: Start, engine: EngineArgs, quiet: bool) -> anyhow::Result<()> {
+fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>) -> anyhow::Result<()> {
     let EngineArgs { backend, adapter } = engine;
     let (scene, mut sim, out) = match start {
         Start::Scene(path, set, out) => {
@@ -388,7 +392,12 @@ fn run(start: Start, engine: EngineArgs, quiet: bool) -> anyhow::Result<()> {
         s.trajectories,
         s.particles
     );
-    let opts = RunOptions { progress: !quiet, interrupt: Some(flag), checkpoint: Some((out.clone(), scene.clone())) };
+    let opts = RunOptions {
+        progress: !quiet,
+        interrupt: Some(flag),
+        checkpoint: Some((out.clone(), scene.clone())),
+        stop_at_step,
+    };
     let outcome = sim.run(&opts)?;
     report::write(&out, &scene, &sim.setup, &outcome, sim.series(), &sim.notes)?;
     print!("{}", report::human(&sim.setup, &outcome));

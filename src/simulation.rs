@@ -45,6 +45,11 @@ pub struct RunOptions {
     /// Write checkpoints of this scene into this folder, every
     /// `run.checkpoint_seconds` and when interrupted.
     pub checkpoint: Option<(PathBuf, Scene)>,
+    /// Stop as if interrupted (checkpoint, then return) at the first sample
+    /// at or after this step: a run split into chunks of known length, e.g.
+    /// to fit a batch system's time limit, and deterministic interruptions in
+    /// tests.
+    pub stop_at_step: Option<u64>,
 }
 
 /// Per-stage cost in the run report.
@@ -191,7 +196,9 @@ impl Simulation {
         let check_every = (self.setup.sample_steps / self.setup.sample_every / 50).max(5);
         let mut step = first;
         while step < total {
-            if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) {
+            if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst))
+                || opts.stop_at_step.is_some_and(|s| step >= s)
+            {
                 interrupted = true;
                 if let Some((dir, scene)) = &opts.checkpoint {
                     self.write_checkpoint(dir, scene)?;

@@ -47,6 +47,7 @@ fn interrupted_and_resumed_run_is_bitwise_identical() {
 
     let dir = tmp("checkpoint-interrupt");
     std::fs::create_dir_all(&dir).unwrap();
+    // As Ctrl-C does: the flag is raised while the run goes on.
     let flag = Arc::new(AtomicBool::new(false));
     let f = flag.clone();
     let stopper = std::thread::spawn(move || {
@@ -54,7 +55,8 @@ fn interrupted_and_resumed_run_is_bitwise_identical() {
         f.store(true, Ordering::SeqCst);
     });
     let mut first = Simulation::new(&scene, Backend::Cpu).unwrap();
-    let opts = RunOptions { progress: false, interrupt: Some(flag), checkpoint: Some((dir.clone(), scene.clone())) };
+    let opts =
+        RunOptions { interrupt: Some(flag), checkpoint: Some((dir.clone(), scene.clone())), ..RunOptions::default() };
     let o = first.run(&opts).unwrap();
     stopper.join().unwrap();
     assert!(o.interrupted, "the run finished before the interruption: make it longer");
@@ -134,8 +136,8 @@ fn resume_without_checkpoint_is_a_clear_error() {
     assert!(err.contains("no checkpoint to resume"), "{err}");
 }
 
-/// A run folder with a latest and a previous checkpoint (the run is
-/// interrupted after it has checkpointed at least twice).
+/// A run folder with a latest and a previous checkpoint (the run
+/// checkpoints at every sample and is stopped at step 2000).
 fn interrupted_folder(name: &str) -> (PathBuf, PathBuf) {
     let dir = tmp(name);
     std::fs::create_dir_all(&dir).unwrap();
@@ -144,17 +146,10 @@ fn interrupted_folder(name: &str) -> (PathBuf, PathBuf) {
     std::fs::write(&scene_path, &text).unwrap();
     let scene = Scene::parse(&text, Path::new("ck"), &[]).unwrap();
     let mut sim = Simulation::new(&scene, Backend::Cpu).unwrap();
-    let flag = Arc::new(AtomicBool::new(false));
-    let f = flag.clone();
-    let stopper = std::thread::spawn(move || {
-        std::thread::sleep(Duration::from_millis(200));
-        f.store(true, Ordering::SeqCst);
-    });
     let run = dir.join("run");
     std::fs::create_dir_all(&run).unwrap();
-    let opts = RunOptions { progress: false, interrupt: Some(flag), checkpoint: Some((run.clone(), scene)) };
+    let opts = RunOptions { checkpoint: Some((run.clone(), scene)), stop_at_step: Some(2000), ..RunOptions::default() };
     let o = sim.run(&opts).unwrap();
-    stopper.join().unwrap();
     assert!(o.interrupted && o.checkpoints_written >= 2, "{} checkpoints", o.checkpoints_written);
     assert!(checkpoint::previous_path(&run).exists());
     (run, scene_path)

@@ -448,27 +448,18 @@ every = 50
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("gpu-resume");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let f = flag.clone();
-    let stopper = std::thread::spawn(move || {
-        std::thread::sleep(std::time::Duration::from_millis(1500));
-        f.store(true, std::sync::atomic::Ordering::SeqCst);
-    });
+    // Interrupted a third of the way through the sampling window.
+    let stop = s.equilibrate_steps + (s.sample_steps / 3).next_multiple_of(s.sample_every);
     let scene = Scene::parse(text, Path::new("gpu-resume"), &[]).unwrap();
     let mut first = Simulation::with_adapter(s, Backend::Auto, Some(&name)).unwrap();
-    let opts = RunOptions { progress: false, interrupt: Some(flag), checkpoint: Some((dir.clone(), scene)) };
+    let opts = RunOptions { checkpoint: Some((dir.clone(), scene)), stop_at_step: Some(stop), ..RunOptions::default() };
     let o1 = first.run(&opts).unwrap();
-    stopper.join().unwrap();
-    let g = if o1.interrupted {
-        let ck = granwgpu::checkpoint::read(&dir, granwgpu::checkpoint::Which::Latest).unwrap();
-        let mut resumed = Simulation::resume(ck, Backend::Auto, Some(&name)).unwrap();
-        let o = resumed.run(&RunOptions::default()).unwrap();
-        assert!(o.resumed_from_step > 0);
-        o
-    } else {
-        eprintln!("the GPU run finished before the interruption; compared without resume");
-        o1
-    };
+    assert!(o1.interrupted && o1.steps_done == stop, "stopped at {} of {stop}", o1.steps_done);
+    let ck = granwgpu::checkpoint::read(&dir, granwgpu::checkpoint::Which::Latest).unwrap();
+    let mut resumed = Simulation::resume(ck, Backend::Auto, Some(&name)).unwrap();
+    let g = resumed.run(&RunOptions::default()).unwrap();
+    assert_eq!(g.resumed_from_step, stop);
+    assert!(!g.interrupted);
     for o in ["temperature", "a2", "zeta_star", "collision_frequency"] {
         agree(&c, &g, o);
     }
@@ -526,11 +517,15 @@ fn bench_on_the_gpu_reports_stages_bandwidth_and_busy_share() {
     let names: Vec<_> = r.stages.iter().map(|s| s.stage).collect();
     assert_eq!(names, ["stream", "bin", "collide", "recentre", "sample"]);
     assert!(r.particle_steps_per_second > 0.0 && r.collisions_per_second > 0.0);
-    let bw = r.effective_bandwidth.unwrap();
-    let model = granwgpu::bench::bytes_per_particle_step(&Plan::new(
-        &granwgpu::bench::Workload::Paper1000.scene_sized(1, Some(2), Some(20)).resolve().unwrap(),
-    ));
-    assert!((bw / (r.particle_steps_per_second * model) - 1.0).abs() < 1e-12);
+    // A GPU run reports the traffic model's bandwidth (the model itself is
+    // tested in bench.rs); a CPU run of the same workload does not.
+    assert!(r.effective_bandwidth.is_some_and(|b| b > 0.0));
+    let cpu = granwgpu::bench::run(
+        granwgpu::bench::Workload::Paper1000,
+        &granwgpu::bench::BenchOptions { backend: Backend::Cpu, adapter: None, ..opts },
+    )
+    .unwrap();
+    assert!(cpu.effective_bandwidth.is_none() && cpu.device_busy_fraction.is_none());
     if timestamps {
         assert!(r.stages.iter().all(|s| s.seconds_per_step > 0.0), "{:?}", r.stages);
         let busy = r.device_busy_fraction.unwrap();

@@ -40,8 +40,17 @@ sample = {{ steps = 100000 }}
 every = 100
 "
         ));
+        // In the steady state the loss balances the injection: over a step
+        // the stream multiplies E by e^{2γΔs} and the collide stage removes
+        // it again, so ζ (referred to the stage-midpoint energy) is
+        // (2/Δs) tanh(γΔs), up to the energy change across the window,
+        // (E_0 − E_end)/(2γ T_window ⟨E⟩) per trajectory, whose spread
+        // √2 σ_E/(2γ T_window) two trajectories cannot measure: it enters the band.
+        let balance = 2.0 / s.time_step * (s.gamma * s.time_step).tanh();
+        let (gamma, window, m) = (s.gamma, s.sample_steps as f64 * s.time_step, s.trajectories as f64);
         let o = run(s);
         let t = o.results.observables["temperature"];
+        let zeta = o.results.observables["zeta"];
         let a2 = o.results.observables["a2"];
         let st = o.results.stationarity.as_ref().unwrap();
         eprintln!(
@@ -50,7 +59,12 @@ every = 100
             o.results.max_momentum,
             st.energy_drift_z
         );
-        assert!(t.mean.is_finite() && (0.4..0.6).contains(&t.mean), "alpha {alpha}: T = {t}");
+        let sigma_e = o.results.observables["sigma_e2"].mean.sqrt();
+        let ends = balance * std::f64::consts::SQRT_2 * sigma_e / (2.0 * gamma * window) / m.sqrt();
+        let band = 4.0 * (zeta.stderr.powi(2) + ends.powi(2)).sqrt();
+        eprintln!("alpha {alpha}: zeta = {zeta}, balance {balance}, window term {ends:.1e}");
+        assert!((zeta.mean - balance).abs() < band, "alpha {alpha}: zeta = {zeta}, balance {balance} ± {band:.1e}");
+        assert!(t.mean.is_finite() && t.stderr > 0.0, "alpha {alpha}: T = {t}");
         assert!(st.stationary, "alpha {alpha}: not stationary ({st:?})");
         assert!(o.results.max_momentum < 1e-12, "alpha {alpha}: |P| = {:e}", o.results.max_momentum);
         assert!((a2.mean - theory::a2(alpha)).abs() < 0.05, "alpha {alpha}: a2 = {a2}");
@@ -219,14 +233,12 @@ sample = { steps = 20 }
     assert!((coll - expected).abs() < 4.0 * sigma, "collisions {coll} vs {expected:.0} ± {sigma:.0}");
 }
 
-/// Near L_c the energy relaxes in τ_E = 1/(2ζ*δL); a run that equilibrates
-/// for less than 3 τ_E is warned, and one that samples long enough measures
-/// a correlation time of the order of τ_E. Slow (≈ 3 min): run with
-/// `cargo test --release -- --ignored near_critical`.
+/// Near L_c the energy relaxes in τ_E = 1/(2ζ*δL) (660 time units at
+/// 0.997 L_c for α = 0.9): a scene that equilibrates for less than 3 τ_E is
+/// warned when it is resolved, and one that equilibrates long enough is not.
 #[test]
-#[ignore]
-fn near_critical_sizes_equilibrate_slowly() {
-    for r in [0.99, 0.997] {
+fn short_equilibration_near_lc_is_warned() {
+    for (r, eq, warned) in [(0.99, 50.0, true), (0.997, 50.0, true), (0.99, 600.0, false), (0.8, 50.0, false)] {
         let s = setup(&format!(
             "version = 1
 [system]
@@ -236,20 +248,18 @@ kind = \"layers\"
 length_over_lc = {r}
 particles_per_cell = 20
 [run]
-trajectories = 8
-equilibrate = {{ time = 50.0 }}
+equilibrate = {{ time = {eq} }}
 sample = {{ time = 1500.0 }}
-[observe]
-modes = 1
-moments = false
 "
         ));
-        assert!(s.warnings.iter().any(|w| w.contains("3 tau_E")), "{:?}", s.warnings);
-        let o = run(s);
-        eprintln!(
-            "{r} L_c: correlation time {:?}, theory tau_E {:?}, stationarity {:?}",
-            o.results.energy_correlation_time, o.results.energy_relaxation_time_theory, o.results.stationarity
+        let tau = theory::energy_relaxation_time(0.9, s.length).unwrap();
+        assert_eq!(
+            s.warnings.iter().any(|w| w.contains("3 tau_E")),
+            warned,
+            "{r} L_c, {eq} vs tau_E {tau}: {:?}",
+            s.warnings
         );
+        assert_eq!(eq < 3.0 * tau, warned);
     }
 }
 

@@ -26,8 +26,17 @@ fn smoke_reproduction_finds_the_critical_length() {
     assert!(ef.used.iter().all(|l| *l < lc), "the fit used a supercritical size: {:?}", ef.used);
     let d = (ef.critical_length.mean - lc).abs();
     assert!(d <= ef.critical_length.stderr.max(0.1 * lc), "L_c from <eps> = {} vs theory {lc:.3}", ef.critical_length);
+    // The same for the fit of ψ: L_c within 3 of its error bars or 10 % of
+    // theory (the smoke preset's N̄_c = 20 and short runs allow no less).
     let ff = a.fluctuation_fit.as_ref().expect("no fluctuation fit");
-    assert!(ff.critical_length.mean.is_finite() && ff.critical_length.stderr > 0.0);
+    eprintln!("L_c from <eps> {}, from sigma_E {}, theory {lc:.3}", ef.critical_length, ff.critical_length);
+    assert!(ff.used.iter().all(|l| *l < lc), "the fit used a supercritical size: {:?}", ff.used);
+    let d = (ff.critical_length.mean - lc).abs();
+    assert!(
+        ff.critical_length.stderr > 0.0 && d <= (3.0 * ff.critical_length.stderr).max(0.1 * lc),
+        "L_c from sigma_E = {} vs theory {lc:.3}",
+        ff.critical_length
+    );
 
     for f in [
         "table1.md",

@@ -52,7 +52,8 @@ fn run_one(
     for n in &sim.notes {
         eprintln!("{n}");
     }
-    let o = sim.run(&RunOptions { progress: opts.progress, interrupt: opts.interrupt.clone(), checkpoint: None })?;
+    let o =
+        sim.run(&RunOptions { progress: opts.progress, interrupt: opts.interrupt.clone(), ..RunOptions::default() })?;
     Ok((o, sim.series().to_vec()))
 }
 

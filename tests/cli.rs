@@ -1,0 +1,74 @@
+//! The command line: subcommands, their outputs and their errors.
+
+use std::path::Path;
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_granwgpu"))
+}
+
+/// `granwgpu theory` prints the theory column of Table 1.
+#[test]
+fn theory_command_reproduces_table1() {
+    let out = bin().arg("theory").output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    for lc in ["7.86", "5.70", "4.77", "4.23", "3.88"] {
+        assert!(text.contains(&format!(" {lc} ")), "missing {lc} in\n{text}");
+    }
+    let out = bin().args(["theory", "--alpha", "0.9", "--json"]).output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((v[0]["critical_length"].as_f64().unwrap() - 5.70).abs() < 0.005);
+}
+
+/// `granwgpu bench --json-out FILE` prints the human summary and writes the
+/// same results as JSON; `--repeats 0` is an error that says why.
+#[test]
+fn bench_command_writes_json_and_rejects_zero_repeats() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("bench-json-out");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("bench.json");
+    let _ = std::fs::remove_file(&file);
+    let args = ["bench", "--backend", "cpu", "--workload", "homogeneous", "--size", "400", "--steps", "10"];
+    let out = bin().args(args).args(["--repeats", "2", "--json-out"]).arg(&file).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("particle-steps/s") && text.contains("collide"), "{text}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    assert_eq!(v[0]["workload"], "homogeneous");
+    assert_eq!(v[0]["particles"], 400);
+    assert_eq!(v[0]["particle_steps_per_second_all"].as_array().unwrap().len(), 2);
+    let out = bin().args(args).args(["--repeats", "0"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--repeats 0"));
+}
+
+/// `run --stop-at-step N` stops at the first sample at or after N with
+/// status 130 and a checkpoint; `--resume` then finishes with the results of
+/// the run done in one go.
+#[test]
+fn stop_at_step_then_resume_equals_the_whole_run() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli-stop-at-step");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("scene.toml");
+    std::fs::write(
+        &scene,
+        "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"layers\"\nlength = 1.0\nparticles_per_cell = 40\n[run]\ntrajectories = 2\nequilibrate = { steps = 100 }\nsample = { steps = 600 }\n",
+    )
+    .unwrap();
+    let (whole, parts) = (dir.join("whole"), dir.join("parts"));
+    let st = bin().args(["run", "--quiet", "--out"]).arg(&whole).arg(&scene).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let st = bin().args(["run", "--quiet", "--stop-at-step", "305", "--out"]).arg(&parts).arg(&scene).output().unwrap();
+    assert_eq!(st.status.code(), Some(130), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(parts.join("checkpoint.bin").exists());
+    let st = bin().args(["run", "--quiet", "--resume"]).arg(&parts).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let read = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap()
+    };
+    let (a, b) = (read(&whole), read(&parts));
+    assert_eq!(b["resumed_from_step"], 310);
+    assert_eq!(a["results"], b["results"]);
+}
