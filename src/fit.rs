@@ -1,4 +1,4 @@
-//! The paper's fits (SPEC §5, §6), with errors propagated from the points.
+//! The paper's fits (docs/method.md §5, §6), with errors propagated from the points.
 //!
 //! - Energy: 1/⟨ε⟩ = b + m Λ_x, weighted by the errors of 1/⟨ε⟩, gives
 //!   L_c = −b/m, A_ε = 1/b and L_c N_x A_ε = −N_x/m.

@@ -5,7 +5,7 @@
 //! clustering instability".
 //!
 //! Entry point: [`Simulation::new`] from a [`Scene`], then
-//! [`Simulation::run`]. Physics and units: `SPEC.md` (lengths in
+//! [`Simulation::run`]. Physics and units: `docs/method.md` (lengths in
 //! ℓ0 = 1/(nσ²), velocities in v_h = (2T_h/m)^{1/2}, m = 1, T_h = 1/2).
 
 pub mod bench;

@@ -31,7 +31,7 @@ struct EngineArgs {
 
 #[derive(Subcommand)]
 enum Command {
-    /// First-Sonine theory: a2, ζ*, η*, L_c, k_c, A_ε, A_σ (SPEC §5).
+    /// First-Sonine theory: a2, ζ*, η*, L_c, k_c, A_ε, A_σ (docs/method.md §5).
     Theory {
         /// Coefficient(s) of restitution; default: the paper's five.
         #[arg(long = "alpha")]

@@ -1,4 +1,4 @@
-//! Observables (SPEC §4) accumulated from the engine's samples, with standard
+//! Observables (docs/method.md §4) accumulated from the engine's samples, with standard
 //! errors.
 //!
 //! During equilibration only the time series is kept. During sampling every
@@ -12,7 +12,7 @@
 //! Definitions (m = 1, e = E/N per particle, W = P/N):
 //! - temperature T = (2/3)(E − |P|²/2N)/N;
 //! - ε = ⟨E⟩/E_h − 1, E_h = (3/2) N T_h;
-//! - σ_E² = ⟨(E − ⟨E⟩)²⟩/⟨E⟩² over times and trajectories (SPEC §4: ⟨E⟩², not ⟨E⟩);
+//! - σ_E² = ⟨(E − ⟨E⟩)²⟩/⟨E⟩² over times and trajectories (docs/method.md §4: ⟨E⟩², not ⟨E⟩);
 //! - a2 = (3/5)⟨c⁴⟩/⟨c²⟩² − 1 from ensemble-averaged moments;
 //! - ζ* = Σ loss / Σ E v_T Δs, ν* = 2 Σ collisions / (N Σ v_T Δs) (see [`Counters`]);
 //! - ω_k⊥ = (L_x/N) Σ_l (P_y,l, P_z,l) e^{−i k x_l}, x_l the layer centre, so that

@@ -9,7 +9,7 @@
 //! the rule by which the energy of each collide stage enters the tallies
 //! ([`collide_tally`]). The engines only execute what it hands them.
 //!
-//! Splitting (see `docs/method.md`, "The step"):
+//! Splitting (docs/method.md §2):
 //! - Lie: stream(Δs), bin, collide.
 //! - Strang: stream(Δs/2), bin, collide, stream(Δs/2). The second half stream
 //!   of a step and the first half of the next are fused into one stream(Δs),
@@ -22,7 +22,7 @@ use crate::state::Counters;
 use serde::Serialize;
 use std::time::Duration;
 
-/// A stage of the DSMC step (SPEC §2).
+/// A stage of the DSMC step (docs/method.md §2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Stage {

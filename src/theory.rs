@@ -1,7 +1,7 @@
 //! First-Sonine kinetic theory of the homogeneous cooling state of smooth
 //! inelastic hard spheres in d = 3 (Brey, Dufty, Kim and Santos, PRE 58, 4638
 //! (1998)), in the units of the paper: lengths in ℓ0 = 1/(n σ²), velocities in
-//! v_h = (2 T_h / m)^{1/2}, times in ℓ0 / v_h (SPEC §1, §5).
+//! v_h = (2 T_h / m)^{1/2}, times in ℓ0 / v_h (docs/method.md §1, §5).
 
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -151,7 +151,7 @@ mod tests {
         let kc = critical_wavenumber(a);
         assert!(lambda_perp(a, kc).abs() < 1e-14);
         assert!((2.0 * PI / kc - critical_length(a)).abs() < 1e-12);
-        // SPEC §5: τ_E in collisions per particle, √(2π)/(ζ* δL) = 66 at 0.88 L_c.
+        // docs/method.md §5: τ_E in collisions per particle, √(2π)/(ζ* δL) = 66 at 0.88 L_c.
         let tau = energy_relaxation_time(a, 0.88 * critical_length(a)).unwrap();
         let cpp = tau * 2.0 * SQRT_2PI;
         assert!((cpp - 66.0).abs() < 1.0, "{cpp}");

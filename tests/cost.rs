@@ -1,14 +1,14 @@
 //! Accuracy against cost: the splitting bias of the steady temperature, the
 //! 1/√trajectories statistical error, and accuracy targets.
 //!
-//! On the splitting bias: SPEC §3 estimates that Lie splitting lowers the
+//! On the splitting bias: docs/method.md §3 estimates that Lie splitting lowers the
 //! steady temperature by about (1 + 2γΔs)⁻². In this engine both splittings
 //! alternate a full flight and a collide stage (the Strang half flights of
 //! consecutive steps fuse into one), so their dynamics are statistically the
 //! same; they differ in where the state is observed. Lie observes right
 //! after the collisions, Strang half a flight later, so ⟨T⟩_Lie ≈
 //! ⟨T⟩_Strang e^{−γΔs}: a bias of γΔs (0.3 % at α = 0.8, Δs = 0.01), half
-//! the SPEC's estimate. The Strang observation point is the time-symmetric
+//! the estimate of docs/method.md §3. The Strang observation point is the time-symmetric
 //! one, and its temperature is independent of Δs within the errors below.
 
 use granwgpu::simulation::Outcome;

@@ -1,5 +1,5 @@
 //! Validation: physics of the CPU reference engine against first-Sonine
-//! theory (`docs/method.md`, "Theory"). Determinism is in determinism.rs,
+//! theory (docs/method.md §5). Determinism is in determinism.rs,
 //! the command line in cli.rs.
 //!
 //! Run with `cargo test --release`: each test simulates a few 10⁶–10⁷

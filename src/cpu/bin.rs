@@ -1,4 +1,4 @@
-//! Stage `bin`: sort the particles of one trajectory by layer (SPEC §2.2).
+//! Stage `bin`: sort the particles of one trajectory by layer (docs/method.md §2).
 //!
 //! Layer index l = floor(x/Δx) ∈ [0, M). A counting sort (count, exclusive
 //! scan, stable scatter) keeps the particles of a layer contiguous, in their

@@ -1,4 +1,4 @@
-//! Stage `collide`: no-time-counter (NTC) collisions in every layer (SPEC §2.3).
+//! Stage `collide`: no-time-counter (NTC) collisions in every layer (docs/method.md §2).
 //!
 //! In a layer holding N_c particles, with N̄_c = N/M the MEAN occupancy (a
 //! constant of the run, Bird's F_N), a pair collides in Δs with probability

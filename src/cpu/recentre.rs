@@ -1,5 +1,5 @@
 //! Stage `recentre`: remove the centre-of-mass velocity of one trajectory
-//! (SPEC §3).
+//! (docs/method.md §3).
 //!
 //! Collisions conserve the total momentum P exactly, but in the steady
 //! representation the flight multiplies it by e^{γΔs} each step, so round-off

@@ -1,5 +1,5 @@
 //! Stage `sample`: the reductions a scene asks for, over one trajectory
-//! (SPEC §4). Totals are accumulated in f64.
+//! (docs/method.md §4). Totals are accumulated in f64.
 //!
 //! - E = Σ w²/2 and P = Σ w, always;
 //! - Σ c², Σ c⁴ with c = w − P/N, when moments are sampled;

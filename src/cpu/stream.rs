@@ -1,4 +1,4 @@
-//! Stage `stream`: free flight over a time τ (SPEC §2.1, §3).
+//! Stage `stream`: free flight over a time τ (docs/method.md §2, §3).
 //!
 //! In the steady representation the velocities grow between collisions,
 //! dw/ds = γ w, and the flight is integrated exactly:

@@ -2,7 +2,7 @@
 //!
 //! For each α, sizes L_x = r L_c(α) are run in increasing order. Each size is a
 //! layered steady-state run plus its homogeneous reference: one cell with the
-//! SAME N, Δs, splitting and collision normalisation (SPEC §4). A size is
+//! SAME N, Δs, splitting and collision normalisation (docs/method.md §4). A size is
 //!
 //! - *unstable* when the k_min transverse mode power grows across the sampling
 //!   window ([`crate::observe::Stationarity`]): vortices form; the series
@@ -11,7 +11,7 @@
 //!   reported and kept out of the fits.
 //!
 //! Equilibration and sampling last several relaxation times τ_E = 1/(2ζ*δL)
-//! (SPEC §5), with floors. The reference energies E_h(N) of all sizes are fitted
+//! (docs/method.md §5), with floors. The reference energies E_h(N) of all sizes are fitted
 //! together as E_h(N) = E_∞ + c/N (the finite-N correction of a single cell is
 //! O(1/N)); each size's ⟨ε⟩ uses the fit at its own N. (Nσ_E²)_h is the
 //! weighted mean of N σ_E² over the references. Each finished size is saved

@@ -27,7 +27,7 @@
 //! modes = 3
 //! ```
 //!
-//! Units are those of SPEC §1: lengths in ℓ0 = 1/(nσ²), velocities in
+//! Units are those of docs/method.md §1: lengths in ℓ0 = 1/(nσ²), velocities in
 //! v_h = (2T_h/m)^{1/2}, times in ℓ0/v_h, m = 1, so T_h = 1/2.
 
 mod reference;
@@ -151,7 +151,7 @@ pub enum GeometryKind {
 #[serde(deny_unknown_fields)]
 pub struct Dynamics {
     /// "steady" (default): the steady representation of the HCS, velocities
-    /// grow as e^{γs} between collisions, γ = ζ0/2 (SPEC §3). "cooling": real
+    /// grow as e^{γs} between collisions, γ = ζ0/2 (docs/method.md §3). "cooling": real
     /// time, the gas cools by Haff's law.
     #[serde(default)]
     pub representation: Representation,
@@ -330,7 +330,7 @@ pub struct Observe {
     #[serde(default = "default_half")]
     pub reference_temperature: f64,
     /// A `summary.json` of a homogeneous run with the same N, α, Δs and
-    /// splitting, whose measured temperature becomes T_h (SPEC §4). Relative
+    /// splitting, whose measured temperature becomes T_h (docs/method.md §4). Relative
     /// paths are taken from the scene file's folder. Default: none.
     pub reference: Option<PathBuf>,
 }

@@ -3,7 +3,7 @@
 //! A valid reference is a homogeneous run (a single layer) with the same N,
 //! α, Δs and splitting as the scene, since the 1/N terms of the collision
 //! rate and the splitting bias of the steady temperature are as large as the
-//! ε being measured (`docs/method.md`, "Observables").
+//! ε being measured (docs/method.md §4).
 
 use super::{SceneError, Splitting, invalid};
 use crate::stats::Estimate;
