@@ -11,6 +11,7 @@
 pub mod bench;
 pub mod checkpoint;
 pub mod cost;
+pub mod coverage;
 pub mod cpu;
 pub mod engine;
 pub mod files;

@@ -105,6 +105,27 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Are the error bars right? Run SCENE once per seed and compare the spread
+    /// of the results with the errors they report (coverage.csv, pulls.png).
+    Coverage {
+        scene: PathBuf,
+        /// Independent runs (seeds first-seed, first-seed + 1, …).
+        #[arg(long, default_value_t = 16)]
+        seeds: u64,
+        #[arg(long, default_value_t = 1)]
+        first_seed: u64,
+        /// Override scene fields of every run.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        #[command(flatten)]
+        engine: EngineArgs,
+        /// Output folder; default: out/coverage-<scene name>.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress lines.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Throughput of the standard workloads: particle-steps/s, collisions/s, time per stage.
     Bench {
         #[command(flatten)]
@@ -251,6 +272,29 @@ fn real_main() -> anyhow::Result<()> {
             print!("{}", granwgpu::cost::human(&rows, &observable[0]));
             print!("{}", granwgpu::cost::human_convergence(&fits));
             println!("wrote {}", out.join("cost.csv").display());
+            Ok(())
+        }
+        Command::Coverage { scene, seeds, first_seed, set, engine, out, quiet } => {
+            if seeds < 3 {
+                anyhow::bail!("--seeds {seeds}: a coverage study needs at least 3 runs (16 or more to say much)");
+            }
+            let sc = Scene::load(&scene, &set)?;
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("out").join(format!("coverage-{}", sc.name.clone().unwrap_or_else(|| "scene".into())))
+            });
+            let study = granwgpu::coverage::Study {
+                scene: &sc,
+                seeds,
+                first_seed,
+                backend: engine.backend,
+                adapter: engine.adapter.as_deref(),
+                progress: !quiet,
+            };
+            let runs = granwgpu::coverage::run(&study)?;
+            let cov = granwgpu::coverage::analyse(&runs);
+            granwgpu::coverage::write(&out, &runs, &cov)?;
+            print!("{}", granwgpu::coverage::human(&cov));
+            println!("wrote {}", out.join("coverage.csv").display());
             Ok(())
         }
         Command::Devices => {

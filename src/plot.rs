@@ -149,6 +149,75 @@ pub fn write_curves(stem: &Path, c: &Curves) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A histogram of values as a probability density, with a reference curve.
+pub struct Histogram<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub values: Vec<f64>,
+    /// The range binned (values outside it are counted in no bin but in the
+    /// normalisation, so the density stays comparable with the curve).
+    pub range: (f64, f64),
+    pub bins: usize,
+    /// The reference density, with its legend.
+    pub curve: (&'a str, fn(f64) -> f64),
+}
+
+fn draw_histogram<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, h: &Histogram) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("plot {}: {e:?}", h.title);
+    let (a, b) = h.range;
+    let width = (b - a) / h.bins as f64;
+    let mut counts = vec![0usize; h.bins];
+    for v in &h.values {
+        if (a..b).contains(v) {
+            counts[((v - a) / width) as usize] += 1;
+        }
+    }
+    let n = h.values.len().max(1) as f64;
+    let density: Vec<f64> = counts.iter().map(|c| *c as f64 / (n * width)).collect();
+    let top = density.iter().copied().fold((h.curve.1)(0.0), f64::max) * 1.15;
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(h.title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(a..b, 0.0..top)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc(h.x_label).y_desc(h.y_label).draw().map_err(err)?;
+    let label = format!("{} values", h.values.len());
+    chart
+        .draw_series(density.iter().enumerate().map(|(k, d)| {
+            let x = a + k as f64 * width;
+            Rectangle::new([(x, 0.0), (x + width, *d)], BLUE.mix(0.4).filled())
+        }))
+        .map_err(err)?
+        .label(label)
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], BLUE.mix(0.4).filled()));
+    let curve: Vec<(f64, f64)> =
+        (0..=200).map(|k| a + (b - a) * k as f64 / 200.0).map(|x| (x, (h.curve.1)(x))).collect();
+    chart
+        .draw_series(LineSeries::new(curve, RED.stroke_width(2)))
+        .map_err(err)?
+        .label(h.curve.0)
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
+    chart.configure_series_labels().border_style(BLACK).background_style(WHITE.mix(0.9)).draw().map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Writes `stem.svg` and `stem.png` of a histogram.
+pub fn write_histogram(stem: &Path, h: &Histogram) -> anyhow::Result<()> {
+    let svg = stem.with_extension("svg");
+    draw_histogram(SVGBackend::new(&svg, (800, 600)).into_drawing_area(), h)?;
+    let png = stem.with_extension("png");
+    draw_histogram(BitMapBackend::new(&png, (800, 600)).into_drawing_area(), h)?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
