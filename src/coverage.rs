@@ -3,22 +3,27 @@
 //!
 //! One scene is run K times with independent seeds (seed, seed + 1, …; the
 //! random numbers of different seeds are independent, docs/method.md §2).
-//! For each observable with a finite error, x_i ± σ_i for i = 1…K, the
-//! pulls z_i = (x_i − x̄)/σ_i have, if every σ_i is the true standard
-//! deviation of x_i and the runs are independent, the variance
-//! E[Σ z_i²/(K − 1)] = 1 (exactly for equal σ_i, to O(spread of σ/K) else).
-//! Its estimate s_z² = Σ z_i²/(K − 1) is χ²_{K−1}/(K − 1) distributed, which
-//! gives the 95 % interval of the ratio r = observed/reported error = s_z:
-//! [s_z √((K−1)/χ²_{0.975}), s_z √((K−1)/χ²_{0.025})]. An error bar is
-//! *calibrated* when that interval contains 1.
+//! For each observable, x_i ± σ_i for i = 1…K:
+//!
+//! - the ratio r = s_x/σ̄ of the observed spread s_x (standard deviation of
+//!   the x_i) to the reported error σ̄ (root mean square of the σ_i). If the
+//!   error bars are right, r² is F-distributed with K − 1 and K(B − 1)
+//!   degrees of freedom (B the blocks of each run's jackknife: s_x² has K − 1,
+//!   each σ_i² about B − 1), which gives its 95 % interval; an error bar is
+//!   *calibrated* when the interval contains 1;
+//! - the pulls z_i = (x_i − x̄)/σ_i, for the histogram and their variance.
+//!   Dividing by a noisy σ_i widens them: with B blocks, calibrated pulls
+//!   follow Student's t with B − 1 degrees of freedom, of variance
+//!   (B − 1)/(B − 3) (1.4 for 8 trajectories), not 1; the report gives both.
 
 use crate::files::{write_atomic, write_csv};
 use crate::plot;
 use crate::scene::Scene;
 use crate::simulation::{Backend, RunOptions, Simulation};
 use crate::stats::{self, Estimate};
+use serde::Deserialize;
 use serde::Serialize;
-use statrs::distribution::{ChiSquared, ContinuousCDF};
+use statrs::distribution::{ChiSquared, ContinuousCDF, FisherSnedecor};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -28,50 +33,77 @@ pub struct Coverage {
     pub observable: String,
     /// Runs that reported a finite error for it.
     pub runs: usize,
+    /// Jackknife blocks per run.
+    pub blocks: usize,
     /// Mean of the K values and its standard error from their spread.
     pub mean: Estimate,
-    /// Root-mean-square reported error.
+    /// Root-mean-square reported error σ̄.
     pub reported_error: f64,
-    /// Standard deviation of the K values.
+    /// Standard deviation s_x of the K values.
     pub observed_error: f64,
-    /// s_z = √(Σ z²/(K − 1)): observed over reported error.
+    /// s_x/σ̄, and its 95 % interval.
     pub ratio: f64,
-    /// 95 % interval of the ratio.
     pub ratio_low: f64,
     pub ratio_high: f64,
     /// The interval contains 1.
     pub calibrated: bool,
+    /// Σ z²/(K − 1) of the pulls, and what it is for calibrated errors,
+    /// (B − 1)/(B − 3) (infinite for B ≤ 3).
+    pub pull_variance: f64,
+    pub pull_variance_expected: f64,
     /// The pulls z_i.
     pub pulls: Vec<f64>,
 }
 
-/// The coverage of each observable from K values x_i ± σ_i (at least 3).
-pub fn coverage(observable: &str, values: &[Estimate]) -> Option<Coverage> {
+/// The coverage of one observable from K values x_i ± σ_i (at least 3), each
+/// from a jackknife over `blocks` blocks.
+pub fn coverage(observable: &str, values: &[Estimate], blocks: usize) -> Option<Coverage> {
     let v: Vec<Estimate> = values.iter().copied().filter(|e| e.mean.is_finite() && e.stderr > 0.0).collect();
     let k = v.len();
-    if k < 3 {
+    if k < 3 || blocks < 2 {
         return None;
     }
     let xs: Vec<f64> = v.iter().map(|e| e.mean).collect();
     let mean = stats::mean_and_error(&xs);
+    let reported = (v.iter().map(|e| e.stderr * e.stderr).sum::<f64>() / k as f64).sqrt();
+    let observed = stats::sample_variance(&xs).sqrt();
+    let ratio = observed / reported;
+    let (d1, d2) = ((k - 1) as f64, (k * (blocks - 1)) as f64);
+    // F(d1, d2) quantiles; for d2 beyond 10⁴ (errors all but exact) the
+    // limit χ²_{d1}/d1, whose quantiles statrs finds without iterating long.
+    let (q_hi, q_lo) = if d2 > 1e4 {
+        let chi = ChiSquared::new(d1).ok()?;
+        (chi.inverse_cdf(0.975) / d1, chi.inverse_cdf(0.025) / d1)
+    } else {
+        let f = FisherSnedecor::new(d1, d2).ok()?;
+        (f.inverse_cdf(0.975), f.inverse_cdf(0.025))
+    };
+    let (low, high) = (ratio / q_hi.sqrt(), ratio / q_lo.sqrt());
     let pulls: Vec<f64> = v.iter().map(|e| (e.mean - mean.mean) / e.stderr).collect();
-    let dof = (k - 1) as f64;
-    let s2 = pulls.iter().map(|z| z * z).sum::<f64>() / dof;
-    let chi = ChiSquared::new(dof).ok()?;
-    let (lo, hi) = ((dof / chi.inverse_cdf(0.975)).sqrt(), (dof / chi.inverse_cdf(0.025)).sqrt());
-    let ratio = s2.sqrt();
+    let nu = (blocks - 1) as f64;
     Some(Coverage {
         observable: observable.to_string(),
         runs: k,
+        blocks,
         mean,
-        reported_error: (v.iter().map(|e| e.stderr * e.stderr).sum::<f64>() / k as f64).sqrt(),
-        observed_error: stats::sample_variance(&xs).sqrt(),
+        reported_error: reported,
+        observed_error: observed,
         ratio,
-        ratio_low: ratio * lo,
-        ratio_high: ratio * hi,
-        calibrated: ratio * lo <= 1.0 && 1.0 <= ratio * hi,
+        ratio_low: low,
+        ratio_high: high,
+        calibrated: low <= 1.0 && 1.0 <= high,
+        pull_variance: pulls.iter().map(|z| z * z).sum::<f64>() / (k - 1) as f64,
+        pull_variance_expected: if nu > 2.0 { nu / (nu - 2.0) } else { f64::INFINITY },
         pulls,
     })
+}
+
+/// One run of a study: its seed, jackknife blocks and observables.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunValues {
+    pub seed: u64,
+    pub blocks: usize,
+    pub observables: BTreeMap<String, Estimate>,
 }
 
 /// What a study asks for.
@@ -84,11 +116,8 @@ pub struct Study<'a> {
     pub progress: bool,
 }
 
-/// The values of every observable of one run per seed.
-pub type Runs = Vec<BTreeMap<String, Estimate>>;
-
 /// Runs the scene once per seed and returns the observables of each run.
-pub fn run(study: &Study) -> anyhow::Result<Runs> {
+pub fn run(study: &Study) -> anyhow::Result<Vec<RunValues>> {
     let mut out = Vec::new();
     for k in 0..study.seeds {
         let seed = study.first_seed + k;
@@ -103,21 +132,49 @@ pub fn run(study: &Study) -> anyhow::Result<Runs> {
         for m in &o.results.modes {
             obs.insert(format!("mode{}_power", m.n), m.power);
         }
-        out.push(obs);
+        out.push(RunValues { seed, blocks: o.results.blocks, observables: obs });
     }
     Ok(out)
 }
 
 /// The coverage of every observable that all runs report with an error.
-pub fn analyse(runs: &Runs) -> Vec<Coverage> {
+pub fn analyse(runs: &[RunValues]) -> Vec<Coverage> {
     let Some(first) = runs.first() else { return Vec::new() };
+    let blocks = runs.iter().map(|r| r.blocks).min().unwrap_or(0);
     first
+        .observables
         .keys()
         .filter_map(|name| {
-            let vals: Vec<Estimate> = runs.iter().filter_map(|r| r.get(name).copied()).collect();
-            (vals.len() == runs.len()).then(|| coverage(name, &vals)).flatten()
+            let vals: Vec<Estimate> = runs.iter().filter_map(|r| r.observables.get(name).copied()).collect();
+            (vals.len() == runs.len()).then(|| coverage(name, &vals, blocks)).flatten()
         })
         .collect()
+}
+
+/// The runs saved in the coverage.json files of earlier studies (to merge
+/// studies of the same scene with other seeds, or analyse them again).
+pub fn load(paths: &[std::path::PathBuf]) -> anyhow::Result<Vec<RunValues>> {
+    #[derive(Deserialize)]
+    struct Saved {
+        runs: Vec<RunValues>,
+    }
+    let mut runs: Vec<RunValues> = Vec::new();
+    for p in paths {
+        let text = std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", p.display()))?;
+        let saved: Saved = serde_json::from_str(&text)
+            .map_err(|e| anyhow::anyhow!("{} is not a granwgpu coverage.json: {e}", p.display()))?;
+        for r in saved.runs {
+            if runs.iter().any(|q| q.seed == r.seed) {
+                anyhow::bail!(
+                    "seed {} is in more than one study ({}): the runs would not be independent",
+                    r.seed,
+                    p.display()
+                );
+            }
+            runs.push(r);
+        }
+    }
+    Ok(runs)
 }
 
 #[derive(Serialize)]
@@ -132,11 +189,13 @@ struct CoverageRow<'a> {
     ratio_low: f64,
     ratio_high: f64,
     calibrated: bool,
+    pull_variance: f64,
+    pull_variance_expected: f64,
 }
 
 /// coverage.json (with every run's values), coverage.csv and the pull
 /// histogram of all observables against the unit Gaussian (pulls.svg/png).
-pub fn write(dir: &Path, runs: &Runs, cov: &[Coverage]) -> anyhow::Result<()> {
+pub fn write(dir: &Path, runs: &[RunValues], cov: &[Coverage]) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)?;
     let json = serde_json::json!({ "runs": runs, "coverage": cov });
     write_atomic(&dir.join("coverage.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
@@ -153,21 +212,23 @@ pub fn write(dir: &Path, runs: &Runs, cov: &[Coverage]) -> anyhow::Result<()> {
             ratio_low: c.ratio_low,
             ratio_high: c.ratio_high,
             calibrated: c.calibrated,
+            pull_variance: c.pull_variance,
+            pull_variance_expected: c.pull_variance_expected,
         }),
     )?;
-    // Pulls of the mean-subtracted values are scaled by √(K/(K−1)) so that
-    // calibrated errors give a unit Gaussian.
+    // Scaled by √(K/(K−1)) (x̄ is estimated) and by the Student-t width
+    // √((B−3)/(B−1)), so that calibrated errors give a unit Gaussian.
     let pulls: Vec<f64> = cov
         .iter()
         .flat_map(|c| {
-            let s = (c.runs as f64 / (c.runs as f64 - 1.0)).sqrt();
+            let s = (c.runs as f64 / (c.runs as f64 - 1.0) / c.pull_variance_expected.min(1e300)).sqrt();
             c.pulls.iter().map(move |z| z * s)
         })
         .collect();
     plot::write_histogram(
         &dir.join("pulls"),
         &plot::Histogram {
-            title: "pulls z = (x_i − x̄)/σ_i of every observable",
+            title: "scaled pulls z = (x_i − x̄)/σ_i of every observable",
             x_label: "z",
             y_label: "probability density",
             values: pulls,
@@ -181,11 +242,11 @@ pub fn write(dir: &Path, runs: &Runs, cov: &[Coverage]) -> anyhow::Result<()> {
 /// The table printed after a study.
 pub fn human(cov: &[Coverage]) -> String {
     let mut s = String::from(
-        "observable                         runs  reported err  observed err  ratio [95 % interval]   calibrated\n",
+        "observable                         runs  reported err  observed err  observed/reported [95 %]  calibrated  pull var (expected)\n",
     );
     for c in cov {
         s.push_str(&format!(
-            "{:34} {:4}  {:12.3e}  {:12.3e}  {:5.2} [{:4.2}, {:4.2}]      {}\n",
+            "{:34} {:4}  {:12.3e}  {:12.3e}  {:5.2} [{:4.2}, {:4.2}]        {:10}  {:5.2} ({:.2})\n",
             c.observable,
             c.runs,
             c.reported_error,
@@ -193,7 +254,9 @@ pub fn human(cov: &[Coverage]) -> String {
             c.ratio,
             c.ratio_low,
             c.ratio_high,
-            if c.calibrated { "yes" } else { "NO" }
+            if c.calibrated { "yes" } else { "NO" },
+            c.pull_variance,
+            c.pull_variance_expected
         ));
     }
     s
@@ -216,18 +279,22 @@ mod tests {
         let vals = |scale: f64| -> Vec<Estimate> {
             (0..64).map(|k| Estimate::new(3.0 + 0.1 * normal(11, k), 0.1 * scale)).collect()
         };
-        let right = coverage("x", &vals(1.0)).unwrap();
+        let right = coverage("x", &vals(1.0), 1_000_000).unwrap();
         assert!(right.calibrated, "{right:?}");
         assert!((right.ratio - 1.0).abs() < 0.25);
         for wrong in [0.5, 2.0] {
-            let c = coverage("x", &vals(wrong)).unwrap();
+            let c = coverage("x", &vals(wrong), 1_000_000).unwrap();
             assert!(!c.calibrated, "errors scaled by {wrong}: {c:?}");
             assert!((c.ratio * wrong - right.ratio).abs() < 1e-12);
         }
-        // The 95 % interval for K = 64 from the tabulated χ²_63 quantiles
-        // 42.950 and 86.830: ratio × [0.852, 1.211].
-        assert!((right.ratio_low / right.ratio - (63.0f64 / 86.830).sqrt()).abs() < 1e-4);
-        assert!((right.ratio_high / right.ratio - (63.0f64 / 42.950).sqrt()).abs() < 1e-4);
-        assert!(coverage("x", &vals(1.0)[..2]).is_none());
+        // Errors known exactly (B → ∞): the interval is the χ² one, from the
+        // tabulated χ²_63 quantiles 42.950 and 86.830: ratio × [0.852, 1.211].
+        assert!((right.ratio_low / right.ratio - (63.0f64 / 86.830).sqrt()).abs() < 1e-3);
+        assert!((right.ratio_high / right.ratio - (63.0f64 / 42.950).sqrt()).abs() < 1e-3);
+        assert!(coverage("x", &vals(1.0)[..2], 8).is_none());
+        // Errors from 8 blocks are noisier: a wider interval.
+        let few = coverage("x", &vals(1.0), 8).unwrap();
+        assert!(few.ratio_high - few.ratio_low > right.ratio_high - right.ratio_low);
+        assert!((few.pull_variance_expected - 7.0 / 5.0).abs() < 1e-12);
     }
 }

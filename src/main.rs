@@ -108,7 +108,13 @@ enum Command {
     /// Are the error bars right? Run SCENE once per seed and compare the spread
     /// of the results with the errors they report (coverage.csv, pulls.png).
     Coverage {
-        scene: PathBuf,
+        /// The scene (not with --merge).
+        #[arg(required_unless_present = "merge")]
+        scene: Option<PathBuf>,
+        /// Analyse the runs of earlier studies (their coverage.json) together
+        /// instead of running: studies of one scene with different seeds.
+        #[arg(long, value_name = "COVERAGE_JSON", num_args = 1.., conflicts_with = "scene")]
+        merge: Vec<PathBuf>,
         /// Independent runs (seeds first-seed, first-seed + 1, …).
         #[arg(long, default_value_t = 16)]
         seeds: u64,
@@ -274,23 +280,28 @@ fn real_main() -> anyhow::Result<()> {
             println!("wrote {}", out.join("cost.csv").display());
             Ok(())
         }
-        Command::Coverage { scene, seeds, first_seed, set, engine, out, quiet } => {
-            if seeds < 3 {
-                anyhow::bail!("--seeds {seeds}: a coverage study needs at least 3 runs (16 or more to say much)");
-            }
-            let sc = Scene::load(&scene, &set)?;
-            let out = out.unwrap_or_else(|| {
-                PathBuf::from("out").join(format!("coverage-{}", sc.name.clone().unwrap_or_else(|| "scene".into())))
-            });
-            let study = granwgpu::coverage::Study {
-                scene: &sc,
-                seeds,
-                first_seed,
-                backend: engine.backend,
-                adapter: engine.adapter.as_deref(),
-                progress: !quiet,
+        Command::Coverage { scene, merge, seeds, first_seed, set, engine, out, quiet } => {
+            let (runs, name) = match scene {
+                Some(scene) => {
+                    if seeds < 3 {
+                        anyhow::bail!(
+                            "--seeds {seeds}: a coverage study needs at least 3 runs (16 or more to say much)"
+                        );
+                    }
+                    let sc = Scene::load(&scene, &set)?;
+                    let study = granwgpu::coverage::Study {
+                        scene: &sc,
+                        seeds,
+                        first_seed,
+                        backend: engine.backend,
+                        adapter: engine.adapter.as_deref(),
+                        progress: !quiet,
+                    };
+                    (granwgpu::coverage::run(&study)?, sc.name.clone().unwrap_or_else(|| "scene".into()))
+                }
+                None => (granwgpu::coverage::load(&merge)?, "merged".to_string()),
             };
-            let runs = granwgpu::coverage::run(&study)?;
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("coverage-{name}")));
             let cov = granwgpu::coverage::analyse(&runs);
             granwgpu::coverage::write(&out, &runs, &cov)?;
             print!("{}", granwgpu::coverage::human(&cov));

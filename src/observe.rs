@@ -214,6 +214,9 @@ pub struct Results {
     pub energy_relaxation_time_theory: Option<f64>,
     /// How the errors were obtained.
     pub error_method: String,
+    /// The independent blocks of the jackknife (trajectories, or batches of
+    /// a lone trajectory): an error bar has about blocks − 1 degrees of freedom.
+    pub blocks: usize,
     /// Largest |P|/(N v_T) seen in any trajectory at any sample.
     pub max_momentum: f64,
     /// Measured collisions per particle over the whole run (ensemble mean).
@@ -485,6 +488,7 @@ impl Observer {
                 energy_correlation_time: None,
                 energy_relaxation_time_theory: self.tau_theory(),
                 error_method,
+                blocks: 0,
                 max_momentum: self.max_momentum,
                 collisions_per_particle: 0.0,
                 totals: self.totals,
@@ -594,6 +598,7 @@ impl Observer {
             energy_correlation_time: tau.map(|t| t * (self.s.sample_every as f64) * self.s.time_step),
             energy_relaxation_time_theory: self.tau_theory(),
             error_method,
+            blocks: blocks.len(),
             max_momentum: self.max_momentum,
             collisions_per_particle: 2.0 * self.cumulative_collisions.iter().sum::<u64>() as f64 / (n * per_traj),
             totals: self.totals,

@@ -55,7 +55,7 @@ fn ar1(seed: u64, trajectory: u32) -> Vec<f64> {
 /// The energy per particle e_t = 0.75 + 0.01 x_t of each trajectory, through
 /// an Observer; returns its energy_per_particle estimate and the naive one
 /// that treats all samples as independent.
-fn observe(trajectories: u32, seed: u64) -> (Estimate, Estimate) {
+fn observe(trajectories: u32, seed: u64) -> (Estimate, Estimate, usize) {
     let s = setup(trajectories);
     let mut obs = Observer::new(&s);
     let series: Vec<Vec<f64>> = (0..trajectories).map(|j| ar1(seed, j)).collect();
@@ -67,17 +67,22 @@ fn observe(trajectories: u32, seed: u64) -> (Estimate, Estimate) {
     for t in 1..=SAMPLES {
         obs.record(t, Phase::Sample, &sample(t as usize));
     }
-    let est = obs.results().observables["energy_per_particle"];
+    let r = obs.results();
+    let est = r.observables["energy_per_particle"];
     let all: Vec<f64> = (0..trajectories as usize)
         .flat_map(|j| (1..=SAMPLES as usize).map(move |t| (j, t)))
         .map(|(j, t)| e(j, t))
         .collect();
-    (est, granwgpu::stats::mean_and_error(&all))
+    (est, granwgpu::stats::mean_and_error(&all), r.blocks)
 }
 
 fn check(trajectories: u32) {
-    let (shipped, naive): (Vec<Estimate>, Vec<Estimate>) = (0..48).map(|r| observe(trajectories, 100 + r)).unzip();
-    let c = coverage("energy_per_particle", &shipped).unwrap();
+    let runs: Vec<(Estimate, Estimate, usize)> = (0..48).map(|r| observe(trajectories, 100 + r)).collect();
+    let blocks = runs[0].2;
+    assert_eq!(blocks, if trajectories == 1 { 20 } else { trajectories as usize });
+    let shipped: Vec<Estimate> = runs.iter().map(|r| r.0).collect();
+    let naive: Vec<Estimate> = runs.iter().map(|r| r.1).collect();
+    let c = coverage("energy_per_particle", &shipped, blocks).unwrap();
     eprintln!(
         "{trajectories} trajectories: ratio {:.2} [{:.2}, {:.2}], reported {:.2e}",
         c.ratio, c.ratio_low, c.ratio_high, c.reported_error
@@ -87,7 +92,7 @@ fn check(trajectories: u32) {
     // σ √(τ_int / n), with τ_int = (1 + ρ)/(1 − ρ).
     let exact = 0.01 * ((1.0 + RHO) / (1.0 - RHO) / (SAMPLES as f64 * trajectories as f64)).sqrt();
     assert!((c.reported_error / exact - 1.0).abs() < 0.25, "reported {:.3e}, exact {exact:.3e}", c.reported_error);
-    let n = coverage("naive", &naive).unwrap();
+    let n = coverage("naive", &naive, SAMPLES as usize * trajectories as usize).unwrap();
     assert!(!n.calibrated && n.ratio > 2.0, "the naive error passed: {n:?}");
 }
 
