@@ -36,6 +36,9 @@ pub const SINGLE_TRAJECTORY_BATCHES: usize = 20;
 /// every steady-state observable is a function of (e = E/N per particle).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct BlockSums {
+    /// Blocks summed (1 in each block): turns a sum over the blocks into a
+    /// mean per block, which is what the jackknife can be applied to.
+    pub blocks: f64,
     /// Samples.
     pub samples: f64,
     /// Σ e and Σ e².
@@ -61,8 +64,9 @@ pub struct BlockSums {
 }
 
 impl BlockSums {
-    fn fields(&self) -> [f64; 11] {
+    fn fields(&self) -> [f64; 12] {
         [
+            self.blocks,
             self.samples,
             self.energy,
             self.energy2,
@@ -77,8 +81,9 @@ impl BlockSums {
         ]
     }
 
-    fn fields_mut(&mut self) -> [&mut f64; 11] {
+    fn fields_mut(&mut self) -> [&mut f64; 12] {
         [
+            &mut self.blocks,
             &mut self.samples,
             &mut self.energy,
             &mut self.energy2,
@@ -289,6 +294,7 @@ impl Observer {
         let nt = s.trajectories as usize;
         let batches = if nt == 1 { SINGLE_TRAJECTORY_BATCHES } else { 1 };
         let block = BlockSums {
+            blocks: 1.0,
             modes: vec![0.0; s.modes as usize],
             layers: if s.profiles { vec![LayerSums::default(); s.layers as usize] } else { Vec::new() },
             ..BlockSums::default()
@@ -515,8 +521,15 @@ impl Observer {
         put("zeta_star", stats::jackknife(&blocks, |b| b.loss / b.energy_speed_time));
         put("collision_frequency", stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.speed_time)));
         let per_traj = s.trajectories as f64;
-        let window_cpp = stats::jackknife(&blocks, |b| 2.0 * b.collisions / n);
-        put("collisions_per_particle_sampled", Estimate::new(window_cpp.mean / per_traj, window_cpp.stderr / per_traj));
+        // Collisions per particle and trajectory: the mean per block times
+        // the blocks per trajectory. (The jackknife of the plain sum over
+        // blocks underestimated its error by (B − 1)/B: the sum without a
+        // block is smaller, not just different.)
+        let per_block = blocks.len() as f64 / per_traj;
+        put(
+            "collisions_per_particle_sampled",
+            stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.blocks) * per_block),
+        );
 
         let modes = (0..s.modes as usize)
             .map(|k| {

@@ -108,3 +108,32 @@ fn batch_means_of_a_lone_trajectory_are_calibrated() {
 fn jackknife_over_trajectories_is_calibrated() {
     check(8);
 }
+
+/// The sampled collisions per particle and trajectory is a mean over
+/// trajectories: its error is their standard error s/√T exactly (the
+/// jackknife of the plain sum reported (T − 1)/T of it, 12 % too small for
+/// T = 8, which 128 seeds of the homogeneous scene showed: 1.20 [1.06, 1.38]).
+#[test]
+fn collisions_per_particle_error_is_the_standard_error_over_trajectories() {
+    let t = 8u32;
+    let s = setup(t);
+    let mut obs = Observer::new(&s);
+    let coll = |j: u32| 1000 + 37 * j as u64 + (j as u64 * j as u64) % 11;
+    let sample = |with: bool| -> Vec<TrajSample> {
+        (0..t)
+            .map(|j| {
+                let mut ts = TrajSample { energy: N * 0.75, ..TrajSample::default() };
+                if with {
+                    ts.counters.collisions = coll(j);
+                }
+                ts
+            })
+            .collect()
+    };
+    obs.record(0, Phase::Equilibrate, &sample(false));
+    obs.record(1, Phase::Sample, &sample(true));
+    let e = obs.results().observables["collisions_per_particle_sampled"];
+    let per: Vec<f64> = (0..t).map(|j| 2.0 * coll(j) as f64 / N).collect();
+    let want = granwgpu::stats::mean_and_error(&per);
+    assert!((e.mean - want.mean).abs() < 1e-12 && (e.stderr / want.stderr - 1.0).abs() < 1e-12, "{e} vs {want}");
+}
