@@ -177,6 +177,56 @@ pub fn load(paths: &[std::path::PathBuf]) -> anyhow::Result<Vec<RunValues>> {
     Ok(runs)
 }
 
+/// One observable of two studies of a scene (e.g. f32 against f64): the
+/// difference of their means over the runs, with the error from the spread
+/// of each study (independent seeds, so no error bar of a single run enters).
+#[derive(Clone, Debug, Serialize)]
+pub struct Difference {
+    pub observable: String,
+    pub reference: Estimate,
+    pub other: Estimate,
+    /// other − reference.
+    pub difference: Estimate,
+    /// difference / its error.
+    pub z: f64,
+}
+
+/// `other` − `reference` for every observable both report.
+pub fn compare(reference: &[Coverage], other: &[Coverage]) -> Vec<Difference> {
+    reference
+        .iter()
+        .filter_map(|a| {
+            let b = other.iter().find(|b| b.observable == a.observable)?;
+            let d = Estimate::new(b.mean.mean - a.mean.mean, a.mean.stderr.hypot(b.mean.stderr));
+            Some(Difference {
+                observable: a.observable.clone(),
+                reference: a.mean,
+                other: b.mean,
+                z: d.mean / d.stderr,
+                difference: d,
+            })
+        })
+        .collect()
+}
+
+/// The table of [`compare`].
+pub fn human_compare(d: &[Difference]) -> String {
+    let mut s = String::from(
+        "observable                         reference                 other                     other − reference         z\n",
+    );
+    for x in d {
+        s.push_str(&format!(
+            "{:34} {:25} {:25} {:25} {:5.1}\n",
+            x.observable,
+            x.reference.to_string(),
+            x.other.to_string(),
+            x.difference.to_string(),
+            x.z
+        ));
+    }
+    s
+}
+
 #[derive(Serialize)]
 struct CoverageRow<'a> {
     observable: &'a str,
@@ -296,5 +346,19 @@ mod tests {
         let few = coverage("x", &vals(1.0), 8).unwrap();
         assert!(few.ratio_high - few.ratio_low > right.ratio_high - right.ratio_low);
         assert!((few.pull_variance_expected - 7.0 / 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn compare_takes_the_difference_of_the_means_with_both_spreads() {
+        let study = |shift: f64, seed: u64| -> Vec<Coverage> {
+            let v: Vec<Estimate> = (0..16).map(|k| Estimate::new(shift + 0.1 * normal(seed, k), 0.1)).collect();
+            vec![coverage("x", &v, 8).unwrap()]
+        };
+        let (a, b) = (study(1.0, 3), study(1.5, 4));
+        let d = &compare(&a, &b)[0];
+        assert!((d.difference.mean - (b[0].mean.mean - a[0].mean.mean)).abs() < 1e-15);
+        assert!((d.difference.stderr - a[0].mean.stderr.hypot(b[0].mean.stderr)).abs() < 1e-15);
+        assert!(d.z > 5.0, "a shift of 0.5 at errors 0.1/4 each: z = {}", d.z);
+        assert!(compare(&a, &[]).is_empty());
     }
 }

@@ -115,6 +115,11 @@ enum Command {
         /// instead of running: studies of one scene with different seeds.
         #[arg(long, value_name = "COVERAGE_JSON", num_args = 1.., conflicts_with = "scene")]
         merge: Vec<PathBuf>,
+        /// Also print, per observable, the difference of this study's mean
+        /// from that of the study in these coverage.json files (e.g. f32
+        /// against f64), with its error from both studies' spreads.
+        #[arg(long, value_name = "COVERAGE_JSON", num_args = 1..)]
+        against: Vec<PathBuf>,
         /// Independent runs (seeds first-seed, first-seed + 1, …).
         #[arg(long, default_value_t = 16)]
         seeds: u64,
@@ -280,7 +285,7 @@ fn real_main() -> anyhow::Result<()> {
             println!("wrote {}", out.join("cost.csv").display());
             Ok(())
         }
-        Command::Coverage { scene, merge, seeds, first_seed, set, engine, out, quiet } => {
+        Command::Coverage { scene, merge, against, seeds, first_seed, set, engine, out, quiet } => {
             let (runs, name) = match scene {
                 Some(scene) => {
                     if seeds < 3 {
@@ -305,6 +310,15 @@ fn real_main() -> anyhow::Result<()> {
             let cov = granwgpu::coverage::analyse(&runs);
             granwgpu::coverage::write(&out, &runs, &cov)?;
             print!("{}", granwgpu::coverage::human(&cov));
+            if !against.is_empty() {
+                let reference = granwgpu::coverage::analyse(&granwgpu::coverage::load(&against)?);
+                let d = granwgpu::coverage::compare(&reference, &cov);
+                granwgpu::files::write_atomic(
+                    &out.join("difference.json"),
+                    serde_json::to_string_pretty(&d)?.as_bytes(),
+                )?;
+                print!("{}", granwgpu::coverage::human_compare(&d));
+            }
             println!("wrote {}", out.join("coverage.csv").display());
             Ok(())
         }
