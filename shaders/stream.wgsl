@@ -1,5 +1,6 @@
 // Stage `stream` (CPU twin: src/cpu/stream.rs): exact free flight over τ,
-//   w ← w e^{γτ},  x ← x + w_x (e^{γτ} − 1)/γ,  x wrapped into [0, L_x).
+//   w ← w e^{γτ} (as w + w (e^{γτ} − 1)),  x ← x + w_x (e^{γτ} − 1)/γ,
+//   x wrapped into [0, L_x).
 // One invocation per particle; workgroup grid (⌈N/STREAM_WORKGROUP⌉,
 // trajectories). STREAM_MOVE and STREAM_GROW are the generated flag bits.
 // Uses shared/params.wgsl.
@@ -28,7 +29,7 @@ fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
         p.x = x;
     }
     if ((stp.flags & STREAM_GROW) != 0u) {
-        p = vec4<f32>(p.x, p.yzw * stp.growth);
+        p = vec4<f32>(p.x, p.yzw + p.yzw * stp.growth_m1);
     }
     particles[idx] = p;
 }

@@ -35,10 +35,18 @@ pub trait Real:
     fn f64(self) -> f64;
     fn sqrt(self) -> Self;
     fn floor(self) -> Self;
+    /// A velocity after the stream stage's growth by e^{γτ} = 1 + δ. In f64
+    /// `w · (1 + δ)`; in f32 `w + w δ`, because 1 + δ rounded to f32 is off
+    /// by up to 6 × 10⁻⁸, a systematic error of the injection rate γ of
+    /// 2.5 × 10⁻⁵ at Δs = 0.01 (measured in ζ: docs/method.md §3), while δ
+    /// itself is held to 6 × 10⁻⁸ of δ.
+    fn grow(self, growth: Self, delta: Self) -> Self;
+    /// The factor by which [`Real::grow`] multiplies the kinetic energy.
+    fn energy_growth(growth: Self, delta: Self) -> f64;
 }
 
 macro_rules! real {
-    ($t:ty, $name:literal) => {
+    ($t:ty, $name:literal, |$w:ident, $g:ident, $d:ident| $grow:expr, $factor:expr) => {
         impl Real for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -59,8 +67,39 @@ macro_rules! real {
             fn floor(self) -> Self {
                 <$t>::floor(self)
             }
+            #[inline(always)]
+            fn grow(self, growth: Self, delta: Self) -> Self {
+                let ($w, $g, $d) = (self, growth, delta);
+                $grow
+            }
+            fn energy_growth(growth: Self, delta: Self) -> f64 {
+                let ($g, $d) = (growth as f64, delta as f64);
+                $factor
+            }
         }
     };
 }
-real!(f32, "f32");
-real!(f64, "f64");
+real!(
+    f32,
+    "f32",
+    |w, g, d| {
+        let _ = g;
+        w + w * d
+    },
+    {
+        let _ = g;
+        (1.0 + d) * (1.0 + d)
+    }
+);
+real!(
+    f64,
+    "f64",
+    |w, g, d| {
+        let _ = d;
+        w * g
+    },
+    {
+        let _ = d;
+        g * g
+    }
+);

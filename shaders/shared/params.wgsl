@@ -29,8 +29,9 @@ struct RunParams {
 struct StepParams {
     // Step number (the RNG counter word c0).
     step: u32,
-    // Velocity growth e^{γτ} of the flight.
-    growth: f32,
+    // e^{γτ} − 1 of the stream: w grows as w + w δ (f32 holds δ to 6e-8 of
+    // itself, 1 + δ only to 6e-8 of 1: a bias of γ; see `Real::grow`).
+    growth_m1: f32,
     // Drift (e^{γτ} − 1)/γ of the flight (τ when γ = 0).
     drift: f32,
     // STREAM_MOVE: move x; STREAM_GROW: grow velocities.

@@ -5,7 +5,8 @@
 //!
 //!   w ← w e^{γτ},   x ← x + w (e^{γτ} − 1)/γ,
 //!
-//! followed by the periodic wrap x ∈ [0, L_x). In the cooling representation
+//! followed by the periodic wrap x ∈ [0, L_x). In f32 the growth is applied
+//! as w + w(e^{γτ} − 1) ([`Real::grow`]), as in the kernel. In the cooling representation
 //! γ = 0 and x ← x + w τ. Only x is kept: the layers are normal to x.
 
 use super::{Particles, Real};
@@ -15,13 +16,14 @@ use crate::plan::StreamMode;
 /// which the kinetic energy was multiplied (e^{2γτ}).
 pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: f64, length: f64) -> f64 {
     let growth64 = (gamma * tau).exp();
+    let delta = R::of((gamma * tau).exp_m1());
     // (e^{γτ} − 1)/γ, → τ as γ → 0 (expm1 keeps it accurate for small γτ).
     let drift = R::of(if gamma > 0.0 { (gamma * tau).exp_m1() / gamma } else { tau });
     let (growth, length) = (R::of(growth64), R::of(length));
     match mode {
         StreamMode::GrowOnly => {
             for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
-                v.iter_mut().for_each(|w| *w *= growth);
+                v.iter_mut().for_each(|w| *w = w.grow(growth, delta));
             }
         }
         StreamMode::MoveOnly => {
@@ -33,16 +35,16 @@ pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: 
             // One pass over (x, w_x): the move uses w_x before it grows.
             for (x, w) in p.x.iter_mut().zip(&mut p.vx) {
                 *x = move_x(*x, *w, drift, length);
-                *w *= growth;
+                *w = w.grow(growth, delta);
             }
             for v in [&mut p.vy, &mut p.vz] {
-                v.iter_mut().for_each(|w| *w *= growth);
+                v.iter_mut().for_each(|w| *w = w.grow(growth, delta));
             }
         }
     }
     match mode {
         StreamMode::MoveOnly => 1.0,
-        _ => growth.f64() * growth.f64(),
+        _ => R::energy_growth(growth, delta),
     }
 }
 
@@ -83,5 +85,26 @@ mod tests {
         let mut p: Particles = Particles { x: vec![0.1], vx: vec![-23.0], vy: vec![0.0], vz: vec![0.0] };
         stream(&mut p, StreamMode::MoveOnly, 1.0, 0.0, 1.0);
         assert!((p.x[0] - 0.1).abs() < 1e-12 && (0.0..1.0).contains(&p.x[0]));
+    }
+
+    /// In f32 the growth has no systematic error: 1000 steps at the α = 0.9
+    /// steady γ multiply the energy by e^{2000γΔs} within 5 × 10⁻⁶, and the
+    /// returned factors agree. (Growing by 1 + δ rounded to f32 was off by
+    /// −8 × 10⁻⁵ here: γ too small by 2.5 × 10⁻⁵.)
+    #[test]
+    fn f32_growth_is_unbiased_over_many_steps() {
+        let n = 3000;
+        let v = |k: usize| (0..n).map(|i| ((i * 7 + k) % 101) as f32 * 0.01 - 0.5).collect::<Vec<f32>>();
+        let mut p: Particles<f32> = Particles { x: vec![0.0; n], vx: v(0), vy: v(1), vz: v(2) };
+        let e0 = p.kinetic_energy();
+        let (g, tau) = (0.158_319_716_147_514_28, 0.01);
+        let mut factor = 1.0;
+        for _ in 0..1000 {
+            factor *= stream(&mut p, StreamMode::GrowOnly, tau, g, 1.0);
+        }
+        let want = (2.0 * g * tau * 1000.0).exp();
+        let got = p.kinetic_energy() / e0;
+        assert!((got / want - 1.0).abs() < 5e-6, "energy grew by {got}, exact {want}");
+        assert!((factor / want - 1.0).abs() < 5e-6, "tallied {factor}, exact {want}");
     }
 }

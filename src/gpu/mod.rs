@@ -279,7 +279,7 @@ impl GpuEngine {
         };
         StepParams {
             step: step as u32,
-            growth: (g * tau).exp() as f32,
+            growth_m1: (g * tau).exp_m1() as f32,
             drift: if g > 0.0 { ((g * tau).exp_m1() / g) as f32 } else { tau as f32 },
             flags,
         }

@@ -29,7 +29,8 @@ pub struct RunParams {
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct StepParams {
     pub step: u32,
-    pub growth: f32,
+    /// e^{γτ} − 1: the kernel grows w as w + w δ (see `Real::grow`).
+    pub growth_m1: f32,
     pub drift: f32,
     pub flags: u32,
 }

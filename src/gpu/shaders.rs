@@ -130,7 +130,7 @@ mod tests {
         let run =
             rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor);
         assert_eq!(wgsl_layout(&collide, "RunParams"), run, "RunParams");
-        let step = rust_layout!(StepParams; step, growth, drift, flags);
+        let step = rust_layout!(StepParams; step, growth_m1, drift, flags);
         assert_eq!(wgsl_layout(&collide, "StepParams"), step, "StepParams");
         let layer = rust_layout!(LayerSample; momentum, kinetic, w4, count);
         assert_eq!(wgsl_layout(&sample, "LayerSample"), layer, "LayerSample");
