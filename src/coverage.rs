@@ -278,7 +278,7 @@ pub fn write(dir: &Path, runs: &[RunValues], cov: &[Coverage]) -> anyhow::Result
     plot::write_histogram(
         &dir.join("pulls"),
         &plot::Histogram {
-            title: "scaled pulls z = (x_i − x̄)/σ_i of every observable",
+            title: "scaled pulls z = (x_i − mean)/σ_i of every observable",
             x_label: "z",
             y_label: "probability density",
             values: pulls,
