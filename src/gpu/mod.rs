@@ -11,7 +11,7 @@
 //! (trajectory-major, one `vec4<f32>` (x, w) per particle), the layer
 //! offsets, g_max and candidate remainders, and per-layer tallies
 //! (collisions, energy lost, g_max raises). The host computes the stream
-//! factors e^{γτ} of every step, writes them once per submission, and reads
+//! factors e^{γτ} − 1 of every step, writes them once per submission, and reads
 //! back only when a sample is due: per-layer f32 sums that it adds up in f64
 //! ([`host`], pure functions of the read-back data).
 
@@ -54,7 +54,7 @@ pub struct GpuEngine {
     pending_half: bool,
     /// Per trajectory: energy at the last sample.
     energy: Vec<f64>,
-    /// StreamMode times τ applied before each collide stage since the last sample.
+    /// Stream times τ applied before each collide stage since the last sample (0 where none).
     interval_taus: Vec<f64>,
     times: StageTimes,
     timestamps: Option<Timestamps>,

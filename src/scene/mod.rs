@@ -159,9 +159,9 @@ pub struct Dynamics {
     /// time ≈ 0.2.
     #[serde(default = "default_dt")]
     pub time_step: f64,
-    /// Operator splitting of flight and collisions: "strang" (default; half
-    /// flight, collide, half flight, O(Δs²) bias) or "lie" (flight then
-    /// collide, O(Δs) bias).
+    /// Operator splitting of the stream (free flight) and collide stages:
+    /// "strang" (default; half stream, collide, half stream, O(Δs²) bias) or
+    /// "lie" (stream then collide, O(Δs) bias).
     #[serde(default)]
     pub splitting: Splitting,
     /// Steady only: the injection rate ζ0 = 2γ. Default: first-Sonine ζ*(α),
