@@ -81,7 +81,7 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
         index,
         particles: p,
         offsets,
-        gmax: vec![s.initial_gmax; m],
+        gmax: vec![crate::scene::initial_gmax(s.initial_temperature); m],
         remainder: vec![0.0; m],
         energy,
         pending_half: false,

@@ -373,8 +373,6 @@ pub struct Setup {
     pub length: f64,
     /// N̄_c = N/M, the constant of the NTC normalisation.
     pub mean_per_cell: f64,
-    /// The initial g_max of every layer ([`initial_gmax`] of T0).
-    pub initial_gmax: f64,
     pub representation: Representation,
     pub time_step: f64,
     pub splitting: Splitting,

@@ -40,7 +40,6 @@ impl Scene {
             layer_width,
             length,
             mean_per_cell,
-            initial_gmax: initial_gmax(t0),
             representation: d.representation,
             time_step: dt,
             splitting: d.splitting,
