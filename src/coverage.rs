@@ -118,11 +118,11 @@ pub struct Study<'a> {
 
 /// Runs the scene once per seed and returns the observables of each run.
 pub fn run(study: &Study) -> anyhow::Result<Vec<RunValues>> {
+    let base = study.scene.resolve()?;
     let mut out = Vec::new();
     for k in 0..study.seeds {
         let seed = study.first_seed + k;
-        let mut setup = study.scene.resolve()?;
-        setup.seed = seed;
+        let setup = crate::Setup { seed, ..base.clone() };
         if study.progress {
             eprintln!("coverage: seed {seed} ({} of {})", k + 1, study.seeds);
         }
@@ -267,11 +267,13 @@ pub fn write(dir: &Path, runs: &[RunValues], cov: &[Coverage]) -> anyhow::Result
         }),
     )?;
     // Scaled by √(K/(K−1)) (x̄ is estimated) and by the Student-t width
-    // √((B−3)/(B−1)), so that calibrated errors give a unit Gaussian.
+    // √((B−3)/(B−1)), so that calibrated errors give a unit Gaussian; with
+    // B ≤ 3 blocks the pulls have no finite variance and are left out.
     let pulls: Vec<f64> = cov
         .iter()
+        .filter(|c| c.pull_variance_expected.is_finite())
         .flat_map(|c| {
-            let s = (c.runs as f64 / (c.runs as f64 - 1.0) / c.pull_variance_expected.min(1e300)).sqrt();
+            let s = (c.runs as f64 / (c.runs as f64 - 1.0) / c.pull_variance_expected).sqrt();
             c.pulls.iter().map(move |z| z * s)
         })
         .collect();

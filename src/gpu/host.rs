@@ -115,7 +115,6 @@ pub fn trajectory_samples(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plan::collide_tally;
     use crate::scene::Scene;
     use std::path::Path;
 
@@ -126,24 +125,25 @@ mod tests {
         Scene::parse(&text, Path::new("t"), &[]).unwrap().resolve().unwrap()
     }
 
-    /// With the loss of every step known, the CPU rule applied step by step
-    /// gives the same time integrals as the even-split rebuild.
+    /// Three steps with the loss split evenly, written out by hand: the energy
+    /// grows by f = e^{2γΔs}, then the collide stage's midpoint is taken.
     #[test]
-    fn interval_tally_is_the_cpu_rule_with_an_even_split() {
+    fn interval_tally_rebuilds_the_midpoint_energies_of_an_even_split() {
         let s = setup("");
         let taus = [s.time_step, s.time_step, s.time_step];
         let (e0, loss) = (7.0, 0.3);
         let c = interval_tally(e0, &taus, loss, &s);
-        let (mut e, mut want) = (e0, Counters::default());
-        for tau in taus {
-            e *= (2.0 * s.gamma * tau).exp();
-            let (after, t) = collide_tally(e, loss / 3.0, s.time_step, s.particles);
-            want.energy_time += t.energy_time;
-            want.energy_speed_time += t.energy_speed_time;
-            want.speed_time += t.speed_time;
-            e = after;
-        }
-        assert_eq!(c, want);
+        let f = (2.0 * s.gamma * s.time_step).exp();
+        let mid1 = e0 * f - 0.05;
+        let mid2 = (e0 * f - 0.1) * f - 0.05;
+        let mid3 = ((e0 * f - 0.1) * f - 0.1) * f - 0.05;
+        let dt = s.time_step;
+        assert!((c.energy_time - (mid1 + mid2 + mid3) * dt).abs() < 1e-14, "{c:?}");
+        let vt = |e: f64| (4.0 * e / (3.0 * s.particles as f64)).sqrt();
+        assert!((c.speed_time - (vt(mid1) + vt(mid2) + vt(mid3)) * dt).abs() < 1e-14);
+        let evt = mid1 * vt(mid1) + mid2 * vt(mid2) + mid3 * vt(mid3);
+        assert!((c.energy_speed_time - evt * dt).abs() < 1e-13);
+        assert_eq!((c.collisions, c.loss), (0, 0.0));
         // Without loss and growth the integrals are E0 K Δs and v_T K Δs.
         let cooling = setup("[dynamics]\nrepresentation = \"cooling\"\n");
         let c = interval_tally(e0, &taus, 0.0, &cooling);
