@@ -88,6 +88,8 @@ fn collide_pair(local: bool, a: u32, i: u32, j: u32, u: f32, uprime: f32) -> f32
 fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3: vec3<u32>) {
     let l = wid.x;
     let t = wid.y;
+    // The trajectory's ensemble index: the RNG key (a shard's batch starts at run.first_trajectory).
+    let key = run.first_trajectory + t;
     let lid = lid3.x;
     let m = run.m;
     let cell = t * m + l;
@@ -130,8 +132,8 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
         }
         // All 32 slots: a g_max raise in this round may extend the count.
         let c = r + lid;
-        sel[lid] = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, t, l, c);
-        let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, t, l, c);
+        sel[lid] = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, c);
+        let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, key, l, c);
         geo[lid] = vec4<f32>(u01(s.x), u01(s.y), 0.0, 0.0);
         workgroupBarrier();
         if (lid == 0u) {
@@ -164,7 +166,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                 lost = lost + collide_pair(local, a, i, j, geo[k].x, geo[k].y);
                 ncoll = ncoll + 1u;
                 for (var e = 0u; e < MAX_OWED && owed > 0.0; e = e + 1u) {
-                    let x = rng_block(PURPOSE_COLLIDE_OWED, stp.step, t, l, MAX_OWED * (r + k) + e);
+                    let x = rng_block(PURPOSE_COLLIDE_OWED, stp.step, key, l, MAX_OWED * (r + k) + e);
                     if (owed < 1.0 && u01(x.x) >= owed) {
                         break;
                     }

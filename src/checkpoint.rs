@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 
 /// The seal of checkpoint files; the format is bumped whenever the layout
 /// changes, and other formats are refused.
-pub const SEAL: Seal = Seal { kind: "checkpoint", format: 2 };
+pub const SEAL: Seal = Seal { kind: "checkpoint", format: 3 };
 
 #[derive(Serialize, Deserialize)]
 pub struct Checkpoint {
@@ -123,8 +123,9 @@ impl Checkpoint {
             return Err(format!("step {} is past the run's {} steps", self.step, s.total_steps()));
         }
         for (k, t) in self.trajectories.iter().enumerate() {
-            if t.index as usize != k {
-                return Err(format!("trajectory {k} is stored as trajectory {}", t.index));
+            let want = s.first_trajectory as usize + k;
+            if t.index as usize != want {
+                return Err(format!("trajectory {want} is stored as trajectory {}", t.index));
             }
             t.validate(s).map_err(|e| format!("trajectory {k}: {e}"))?;
         }

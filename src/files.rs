@@ -35,6 +35,12 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> anyhow::Result<()> {
         .tempfile_in(dir)
         .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
     tmp.write_all(contents).with_context(|| format!("cannot write {}", tmp.path().display()))?;
+    // Temporary files are private (0600); results are not.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = tmp.as_file().set_permissions(std::fs::Permissions::from_mode(0o644));
+    }
     tmp.as_file().sync_all().with_context(|| format!("cannot flush {} to disk", tmp.path().display()))?;
     tmp.persist(path).with_context(|| format!("cannot rename a temporary file to {}", path.display()))?;
     if let Ok(d) = std::fs::File::open(dir) {

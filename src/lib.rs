@@ -26,6 +26,7 @@ pub mod report;
 pub mod reproduce;
 pub mod rng;
 pub mod scene;
+pub mod shard;
 pub mod simulation;
 pub mod state;
 pub mod stats;

@@ -4,6 +4,7 @@ use anyhow::Context;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::{Parser, Subcommand};
 use granwgpu::bench::Workload;
+use granwgpu::reproduce::slurm::{SlurmOptions, Submit};
 use granwgpu::reproduce::{Preset, SweepSpec};
 use granwgpu::theory::TheoryRow;
 use granwgpu::{Backend, RunOptions, Scene, Simulation, report};
@@ -27,6 +28,63 @@ struct EngineArgs {
     /// Pick the GPU adapter whose name contains this (see `granwgpu devices`).
     #[arg(long)]
     adapter: Option<String>,
+}
+
+/// Handing a sweep to Slurm.
+#[derive(clap::Args)]
+struct SlurmArgs {
+    /// Write the batch scripts (OUT/slurm/) and submit them with sbatch
+    /// (`slurm`), or only write them (`print`); see README "Running on a cluster".
+    #[arg(long, value_parser = choice::<Submit>(Submit::NAMES, Submit::HELP))]
+    submit: Option<Submit>,
+    /// Slurm partition of every job.
+    #[arg(long, requires = "submit")]
+    partition: Option<String>,
+    /// Slurm account of every job.
+    #[arg(long, requires = "submit")]
+    account: Option<String>,
+    /// CPUs per array task (default: 4 on the CPU backend, 2 with a GPU).
+    #[arg(long, requires = "submit")]
+    cpus_per_task: Option<u32>,
+    /// Time limit per array task, in Slurm's format (default: the cost
+    /// estimate times --time-margin, at least 10 minutes).
+    #[arg(long, requires = "submit")]
+    time_limit: Option<String>,
+    /// Safety factor on the estimated task time.
+    #[arg(long, default_value_t = 3.0, requires = "submit")]
+    time_margin: f64,
+    /// Another #SBATCH option for every job, verbatim (repeatable), e.g. --sbatch-arg=--qos=long.
+    #[arg(long = "sbatch-arg", value_name = "OPTION", allow_hyphen_values = true, requires = "submit")]
+    sbatch_arg: Vec<String>,
+}
+
+#[derive(Subcommand)]
+enum SweepStep {
+    /// One array task: shard K/N of one size, its layered run and its reference.
+    Task {
+        out: PathBuf,
+        #[arg(long)]
+        alpha: f64,
+        /// L_x/L_c of the size.
+        #[arg(long)]
+        size: f64,
+        #[arg(long, value_name = "K/N")]
+        shard: granwgpu::scene::Shard,
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
+    /// Merge the shards of every size of one α and analyse it.
+    Merge {
+        out: PathBuf,
+        #[arg(long)]
+        alpha: f64,
+        #[arg(long, value_name = "N")]
+        shards: u32,
+    },
+    /// Table 1 and the figures from the finished sizes.
+    Table { out: PathBuf },
 }
 
 #[derive(Subcommand)]
@@ -73,6 +131,24 @@ enum Command {
         /// first sample at or after step N; continue later with --resume.
         #[arg(long, value_name = "N")]
         stop_at_step: Option<u64>,
+        /// Run only shard K of N of the scene's trajectories (0 <= K < N) and
+        /// write a shard folder (shard.bin) for `granwgpu merge`; default
+        /// --out: out/<scene name>-shard-K-of-N.
+        #[arg(long, value_name = "K/N", conflicts_with = "resume")]
+        shard: Option<granwgpu::scene::Shard>,
+    },
+    /// Merge the shard folders of one run (`run --shard K/N`) into OUT: the
+    /// same summary.json, CSVs and report as the run done in one go.
+    Merge {
+        /// Output folder of the merged run.
+        out: PathBuf,
+        /// The shard folders, one per shard, in any order.
+        #[arg(required = true, num_args = 1..)]
+        shards: Vec<PathBuf>,
+        /// Merge shards run on different engines or precisions (different
+        /// runs: the summary lists where each trajectory came from).
+        #[arg(long)]
+        allow_mixed: bool,
     },
     /// List the GPU adapters wgpu finds (honours WGPU_BACKEND) with their limits.
     Devices,
@@ -191,6 +267,22 @@ enum Command {
         /// Print the estimated cost and stop.
         #[arg(long)]
         estimate_only: bool,
+        /// Split each size's trajectories (and its reference's) into N shards,
+        /// merged bitwise into the same results; without --submit they run
+        /// here one after another.
+        #[arg(long, default_value_t = 1, value_name = "N")]
+        shards: u32,
+        /// CPU worker threads per run (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        #[command(flatten)]
+        slurm: SlurmArgs,
+    },
+    /// The steps of a sweep that `reproduce --submit` hands to a cluster
+    /// (they read the sweep from OUT/sweep.json).
+    Sweep {
+        #[command(subcommand)]
+        step: SweepStep,
     },
 }
 
@@ -214,7 +306,21 @@ fn main() {
 fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Theory { alpha, json } => theory(alpha, json),
-        Command::Reproduce { preset, alpha, engine, out, trajectories, sizes, seed, quiet, estimate_only } => {
+        Command::Sweep { step } => sweep(step),
+        Command::Reproduce {
+            preset,
+            alpha,
+            engine,
+            out,
+            trajectories,
+            sizes,
+            seed,
+            quiet,
+            estimate_only,
+            shards,
+            threads,
+            slurm,
+        } => {
             let mut spec = SweepSpec::preset(preset);
             if !alpha.is_empty() {
                 spec.alphas = alpha;
@@ -229,7 +335,8 @@ fn real_main() -> anyhow::Result<()> {
                 spec.seed = s;
             }
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/reproduce-{preset:?}").to_lowercase()));
-            reproduce(spec, engine, out, quiet, estimate_only)
+            let run = Reproduce { engine, out, quiet, estimate_only, shards, threads, slurm };
+            reproduce(spec, run)
         }
         Command::Bench { engine, workload, threads, trajectories, size, steps, repeats, json, json_out } => {
             let list = if workload.is_empty() { granwgpu::bench::Workload::ALL.to_vec() } else { workload };
@@ -334,7 +441,21 @@ fn real_main() -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Run { scene, resume, previous, engine, out, mut set, seed, threads, quiet, stop_at_step } => {
+        Command::Merge { out, shards, allow_mixed } => {
+            check_out(&out)?;
+            let t = std::time::Instant::now();
+            let m = granwgpu::shard::merge(&shards, allow_mixed)?;
+            report::write(&out, &m.scene, &m.setup, &m.outcome, &m.series, &m.notes)?;
+            print!("{}", report::human(&m.setup, &m.outcome));
+            println!(
+                "merged {} shards in {:.2} s; wrote {}",
+                shards.len(),
+                t.elapsed().as_secs_f64(),
+                out.join("summary.json").display()
+            );
+            Ok(())
+        }
+        Command::Run { scene, resume, previous, engine, out, mut set, seed, threads, quiet, stop_at_step, shard } => {
             if let Some(s) = seed {
                 set.push(format!("run.seed={s}"));
             }
@@ -355,7 +476,7 @@ fn real_main() -> anyhow::Result<()> {
                     };
                     Start::Resume(dir, which)
                 }
-                (Some(path), None) => Start::Scene(path, set, out),
+                (Some(path), None) => Start::Scene(path, set, out, shard),
                 (None, None) => unreachable!("clap requires SCENE or --resume"),
             };
             run(start, engine, quiet, stop_at_step)
@@ -400,7 +521,7 @@ fn theory(mut alphas: Vec<f64>, json: bool) -> anyhow::Result<()> {
 }
 
 enum Start {
-    Scene(PathBuf, Vec<String>, Option<PathBuf>),
+    Scene(PathBuf, Vec<String>, Option<PathBuf>, Option<granwgpu::scene::Shard>),
     Resume(PathBuf, granwgpu::checkpoint::Which),
 }
 
@@ -413,6 +534,9 @@ fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
             out.display(),
             out.display()
         );
+    }
+    if granwgpu::shard::path(out).exists() {
+        anyhow::bail!("{} already holds a finished shard: choose another --out, or remove it", out.display());
     }
     if out.join("summary.json").exists() {
         anyhow::bail!("{} already holds the results of a run: choose another --out, or remove them", out.display());
@@ -430,10 +554,17 @@ fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
 fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>) -> anyhow::Result<()> {
     let EngineArgs { backend, adapter } = engine;
     let (scene, mut sim, out) = match start {
-        Start::Scene(path, set, out) => {
+        Start::Scene(path, set, out, shard) => {
             let scene = Scene::load(&path, &set)?;
-            let setup = scene.resolve()?;
-            let out = out.unwrap_or_else(|| PathBuf::from("out").join(&setup.name));
+            let mut setup = scene.resolve()?;
+            let default_out = match shard {
+                Some(k) => {
+                    setup = setup.shard(k)?;
+                    format!("{}-shard-{}-of-{}", setup.name, k.index, k.count)
+                }
+                None => setup.name.clone(),
+            };
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(default_out));
             check_out(&out)?;
             (scene, Simulation::with_adapter(setup, backend, adapter.as_deref())?, out)
         }
@@ -452,8 +583,17 @@ fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>)
     }
     let flag = interrupt_flag()?;
     let s = &sim.setup;
+    let part = match s.shard {
+        Some(k) => format!(
+            " (shard {k}: trajectories {}-{} of {})",
+            s.first_trajectory,
+            s.first_trajectory + s.trajectories - 1,
+            s.ensemble_trajectories
+        ),
+        None => String::new(),
+    };
     eprintln!(
-        "running {} on {}: {} steps ({} to equilibrate) x {} trajectories x {} particles",
+        "running {} on {}: {} steps ({} to equilibrate) x {} trajectories{part} x {} particles",
         s.name,
         backend,
         s.total_steps(),
@@ -468,7 +608,22 @@ fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>)
         stop_at_step,
     };
     let outcome = sim.run(&opts)?;
-    report::write(&out, &scene, &sim.setup, &outcome, sim.series(), &sim.notes)?;
+    if sim.setup.shard.is_some() {
+        // A shard writes no report of its own: its records are merged.
+        if outcome.interrupted {
+            println!(
+                "shard interrupted at step {}; continue with: granwgpu run --resume {}",
+                outcome.steps_done,
+                out.display()
+            );
+            std::process::exit(130);
+        }
+        granwgpu::shard::ShardFile::new(&scene, &sim.setup, sim.observer(), &outcome, &sim.notes).write(&out)?;
+        granwgpu::checkpoint::remove(&out)?;
+        println!("wrote shard {}", granwgpu::shard::path(&out).display());
+        return Ok(());
+    }
+    report::write(&out, &scene, &sim.setup, &outcome, &sim.series(), &sim.notes)?;
     print!("{}", report::human(&sim.setup, &outcome));
     println!("wrote {}", out.join("summary.json").display());
     if outcome.interrupted {
@@ -478,6 +633,41 @@ fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>)
     // Finished: the checkpoints are no longer needed.
     granwgpu::checkpoint::remove(&out)?;
     Ok(())
+}
+
+fn sweep(step: SweepStep) -> anyhow::Result<()> {
+    match step {
+        SweepStep::Task { out, alpha, size, shard, engine, threads } => {
+            let spec = granwgpu::reproduce::load_spec(&out)?;
+            let opts = granwgpu::reproduce::Options {
+                backend: engine.backend,
+                adapter: engine.adapter,
+                out: out.clone(),
+                progress: false,
+                interrupt: Some(interrupt_flag()?),
+                shards: shard.count,
+                threads,
+            };
+            if !granwgpu::reproduce::sweep_task(&spec, alpha, size, shard, &opts)? {
+                eprintln!("interrupted: the shard's checkpoint is kept; resubmitting resumes it");
+                std::process::exit(130);
+            }
+            Ok(())
+        }
+        SweepStep::Merge { out, alpha, shards } => {
+            let spec = granwgpu::reproduce::load_spec(&out)?;
+            let a = granwgpu::reproduce::sweep_merge(&spec, alpha, &out, shards)?;
+            println!("alpha {alpha}: merged {} sizes", a.sizes.len());
+            Ok(())
+        }
+        SweepStep::Table { out } => {
+            let spec = granwgpu::reproduce::load_spec(&out)?;
+            let results = granwgpu::reproduce::sweep_table(&spec, &out)?;
+            print!("{}", granwgpu::reproduce::table_markdown(&results));
+            println!("wrote {}", out.join("table1.md").display());
+            Ok(())
+        }
+    }
 }
 
 fn interrupt_flag() -> anyhow::Result<Arc<AtomicBool>> {
@@ -494,13 +684,19 @@ fn interrupt_flag() -> anyhow::Result<Arc<AtomicBool>> {
     Ok(flag)
 }
 
-fn reproduce(
-    spec: SweepSpec,
+/// How `reproduce` runs its sweep.
+struct Reproduce {
     engine: EngineArgs,
     out: PathBuf,
     quiet: bool,
     estimate_only: bool,
-) -> anyhow::Result<()> {
+    shards: u32,
+    threads: usize,
+    slurm: SlurmArgs,
+}
+
+fn reproduce(spec: SweepSpec, how: Reproduce) -> anyhow::Result<()> {
+    let Reproduce { engine, out, quiet, estimate_only, shards, threads, slurm } = how;
     let EngineArgs { backend, adapter } = engine;
     for a in &spec.alphas {
         if !(*a > 0.0 && *a < 1.0) {
@@ -513,19 +709,64 @@ fn reproduce(
     if spec.ratios.windows(2).any(|w| w[0] >= w[1]) || spec.ratios.iter().any(|r| r.is_nan() || *r <= 0.0) {
         anyhow::bail!("--sizes: give positive L_x/L_c values in ascending order, e.g. 0.8,0.9,0.95");
     }
+    if shards == 0 {
+        anyhow::bail!("--shards 0: use 1 (unsharded) or more");
+    }
+    if shards > spec.trajectories {
+        anyhow::bail!(
+            "--shards {shards}: more shards than the {} trajectories per size would leave some empty; use at most {}",
+            spec.trajectories,
+            spec.trajectories
+        );
+    }
     let opts = granwgpu::reproduce::Options {
         backend,
         adapter,
         out: out.clone(),
         progress: !quiet,
         interrupt: Some(interrupt_flag()?),
+        shards,
+        threads,
     };
     let (ps, coll, rate) = granwgpu::reproduce::estimate(&spec, &opts)?;
     eprintln!(
         "estimated cost: {ps:.2e} particle-steps ({coll:.2e} collisions), about {:.1} min at the measured {rate:.2e} particle-steps/s on {backend}",
         ps / rate / 60.0
     );
+    if shards > 1 {
+        eprintln!(
+            "in {shards} shards per size: about {:.1} min per shard on such a machine, {:.1} min for the sweep on {shards} of them",
+            ps / rate / 60.0 / shards as f64,
+            ps / rate / 60.0 / shards as f64
+        );
+    }
     if estimate_only {
+        return Ok(());
+    }
+    if let Some(submit) = slurm.submit {
+        granwgpu::reproduce::save_spec(&spec, &out)?;
+        let so = SlurmOptions {
+            submit,
+            partition: slurm.partition,
+            account: slurm.account,
+            cpus_per_task: slurm.cpus_per_task,
+            time_limit: slurm.time_limit,
+            time_margin: slurm.time_margin,
+            extra: slurm.sbatch_arg,
+        };
+        let plan = granwgpu::reproduce::slurm::submit(&spec, &opts, &so, rate)?;
+        for (alpha, n) in &plan.tasks {
+            println!("alpha {alpha}: {n} (size, shard) tasks to run");
+        }
+        for j in &plan.jobs {
+            println!("submitted {j}");
+        }
+        match submit {
+            Submit::Slurm => println!("submitted; Table 1 will be in {}", out.join("table1.md").display()),
+            Submit::Print => {
+                println!("wrote the batch scripts; submit them with: bash {}", plan.dir.join("submit.sh").display())
+            }
+        }
         return Ok(());
     }
     let t = std::time::Instant::now();

@@ -136,13 +136,50 @@ impl stats::Sums for BlockSums {
 
 /// One trajectory's sums over one half of the sampling window, for the
 /// stationarity test.
-#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 struct Half {
     samples: f64,
     /// Σ e.
     energy: f64,
     /// Σ |ω_kmin⊥|².
     mode1: f64,
+}
+
+/// One trajectory at one sample time, reduced to what the time series is
+/// made of.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    /// e = E/N and T.
+    pub energy: f64,
+    pub temperature: f64,
+    /// Σc²/N and Σc⁴/N (0 when moments are not sampled).
+    pub c2: f64,
+    pub c4: f64,
+    /// |ω_kmin⊥|² (0 when modes are not sampled).
+    pub mode1: f64,
+    /// |P|/(N v_T).
+    pub momentum: f64,
+    /// Collisions since the previous sample.
+    pub collisions: u64,
+}
+
+/// Everything the observer keeps of one trajectory: its points, its
+/// blocks, the halves of its window and its counters. Trajectories are
+/// independent and every result is computed from these records taken in
+/// trajectory order, so the records of a run's shards, put side by side,
+/// give exactly (bitwise) the results of the run done in one go
+/// ([`Observer::merge`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryRecord {
+    /// The trajectory's ensemble index.
+    pub index: u32,
+    /// One per sample, equilibration included.
+    pub points: Vec<Point>,
+    /// Its block (or, for a lone trajectory, its batches) of the sampling window.
+    pub blocks: Vec<BlockSums>,
+    halves: [Half; 2],
+    /// Its counters summed over the run.
+    pub totals: Counters,
 }
 
 /// Which part of the run a sample belongs to.
@@ -267,32 +304,48 @@ fn half_difference(a: &[f64], b: &[f64], paired: bool) -> (f64, f64) {
     (d, d / se.max(1e-300))
 }
 
-/// Accumulates samples into time series and blocks. Serialisable, so that a
-/// checkpoint resumes the averages exactly.
-#[derive(Serialize, Deserialize)]
+/// Accumulates samples into per-trajectory records ([`TrajectoryRecord`]),
+/// from which the time series and the results are computed. Serialisable,
+/// so that a checkpoint resumes the averages exactly and a shard carries them.
+#[derive(Clone, Serialize, Deserialize)]
 pub struct Observer {
     s: Setup,
     cooling: bool,
     batches: usize,
     expected_samples: u64,
     sample_index: u64,
-    blocks: Vec<BlockSums>,
-    /// Per trajectory: (time, T) in the sampling window.
-    series: Vec<Vec<(f64, f64)>>,
-    pub rows: Vec<SeriesRow>,
-    cumulative_collisions: Vec<u64>,
-    max_momentum: f64,
-    totals: Counters,
+    /// The step and phase of each sample so far.
+    times: Vec<(u64, Phase)>,
+    /// One per trajectory of this run, in ensemble order.
+    records: Vec<TrajectoryRecord>,
     /// cos and sin of k_n x_l per mode n and layer l.
     phases: Vec<Vec<(f64, f64)>>,
-    /// Per trajectory, its two halves of the sampling window.
-    halves: Vec<[Half; 2]>,
+}
+
+/// |ω_k⊥|² of each sampled mode of one trajectory's sample.
+fn mode_powers(s: &Setup, phases: &[Vec<(f64, f64)>], t: &TrajSample) -> Vec<f64> {
+    let scale = s.length / s.particles as f64;
+    phases
+        .iter()
+        .map(|ph| {
+            let (mut yr, mut yi, mut zr, mut zi) = (0.0, 0.0, 0.0, 0.0);
+            for (ls, (c, s)) in t.layers.iter().zip(ph) {
+                // e^{−ikx} = cos − i sin
+                yr += ls.momentum[1] * c;
+                yi -= ls.momentum[1] * s;
+                zr += ls.momentum[2] * c;
+                zi -= ls.momentum[2] * s;
+            }
+            scale * scale * (yr * yr + yi * yi + zr * zr + zi * zi)
+        })
+        .collect()
 }
 
 impl Observer {
     pub fn new(s: &Setup) -> Self {
-        let nt = s.trajectories as usize;
-        let batches = if nt == 1 { SINGLE_TRAJECTORY_BATCHES } else { 1 };
+        // Batch means for a lone trajectory; decided by the ensemble, so that
+        // a shard's blocks are those of the whole run.
+        let batches = if s.ensemble_trajectories == 1 { SINGLE_TRAJECTORY_BATCHES } else { 1 };
         let block = BlockSums {
             blocks: 1.0,
             modes: vec![0.0; s.modes as usize],
@@ -310,77 +363,106 @@ impl Observer {
                     .collect()
             })
             .collect();
+        let records = (0..s.trajectories)
+            .map(|j| TrajectoryRecord {
+                index: s.first_trajectory + j,
+                points: Vec::new(),
+                blocks: vec![block.clone(); batches],
+                halves: [Half::default(); 2],
+                totals: Counters::default(),
+            })
+            .collect();
         Observer {
             s: s.clone(),
             cooling: s.representation == Representation::Cooling,
             batches,
             expected_samples: (s.sample_steps / s.sample_every).max(1),
             sample_index: 0,
-            blocks: vec![block; nt * batches],
-            series: vec![Vec::new(); nt],
-            rows: Vec::new(),
-            cumulative_collisions: vec![0; nt],
-            max_momentum: 0.0,
-            totals: Counters::default(),
+            times: Vec::new(),
+            records,
             phases,
-            halves: vec![[Half::default(); 2]; nt],
         }
     }
 
-    fn mode_powers(&self, t: &TrajSample) -> Vec<f64> {
-        let scale = self.s.length / self.s.particles as f64;
-        self.phases
-            .iter()
-            .map(|ph| {
-                let (mut yr, mut yi, mut zr, mut zi) = (0.0, 0.0, 0.0, 0.0);
-                for (ls, (c, s)) in t.layers.iter().zip(ph) {
-                    // e^{−ikx} = cos − i sin
-                    yr += ls.momentum[1] * c;
-                    yi -= ls.momentum[1] * s;
-                    zr += ls.momentum[2] * c;
-                    zi -= ls.momentum[2] * s;
-                }
-                scale * scale * (yr * yr + yi * yi + zr * zr + zi * zi)
-            })
-            .collect()
+    /// The run this observer describes.
+    pub fn setup(&self) -> &Setup {
+        &self.s
+    }
+
+    /// The per-trajectory records, in ensemble order.
+    pub fn records(&self) -> &[TrajectoryRecord] {
+        &self.records
+    }
+
+    /// The step and phase of every sample so far.
+    pub fn times(&self) -> &[(u64, Phase)] {
+        &self.times
+    }
+
+    /// The observer of a whole ensemble from the observers of its shards,
+    /// given in ensemble order, which must follow each other without gap
+    /// from trajectory 0 to the last (the caller checks and names the
+    /// shards; this checks again) and share their samples.
+    pub fn merge(ensemble: &Setup, parts: Vec<Observer>) -> Result<Observer, String> {
+        let mut all = Observer::new(ensemble);
+        let Some(first) = parts.first() else { return Err("no shards to merge".into()) };
+        all.times = first.times.clone();
+        all.sample_index = first.sample_index;
+        let mut records = Vec::with_capacity(ensemble.trajectories as usize);
+        for p in parts {
+            if p.times != all.times || p.sample_index != all.sample_index {
+                return Err(format!(
+                    "the shard of trajectories from {} has {} samples, the first shard {}",
+                    p.s.first_trajectory,
+                    p.times.len(),
+                    all.times.len()
+                ));
+            }
+            records.extend(p.records);
+        }
+        for (k, r) in records.iter().enumerate() {
+            if r.index as usize != k {
+                return Err(format!("trajectory {k} is missing (found trajectory {} in its place)", r.index));
+            }
+        }
+        if records.len() != ensemble.trajectories as usize {
+            return Err(format!("{} trajectories, the ensemble has {}", records.len(), ensemble.trajectories));
+        }
+        all.records = records;
+        Ok(all)
     }
 
     /// Records one sample of every trajectory, taken at `step`.
     pub fn record(&mut self, step: u64, phase: Phase, samples: &[TrajSample]) {
-        let n = self.s.particles as f64;
-        let time = step as f64 * self.s.time_step;
-        let e_h = 1.5 * self.s.reference_temperature;
-        let nt = samples.len() as f64;
-        let (mut se, mut se2, mut st, mut st2, mut c2, mut c4, mut w1, mut pmax) =
-            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0f64);
+        assert_eq!(samples.len(), self.records.len(), "one sample per trajectory");
+        let s = &self.s;
+        let n = s.particles as f64;
         let batch =
             ((self.sample_index as usize * self.batches) / self.expected_samples as usize).min(self.batches - 1);
-        for (j, t) in samples.iter().enumerate() {
+        let half = ((2 * self.sample_index) / self.expected_samples).min(1) as usize;
+        for (rec, t) in self.records.iter_mut().zip(samples) {
             let e = t.energy / n;
             let p2 = t.momentum.iter().map(|p| p * p).sum::<f64>();
             let temp = (2.0 / 3.0) * (t.energy - p2 / (2.0 * n)) / n;
             let vt = (2.0 * temp).sqrt();
-            pmax = pmax.max(p2.sqrt() / (n * vt));
-            se += e;
-            se2 += e * e;
-            st += temp;
-            st2 += temp * temp;
-            c2 += t.c2 / n;
-            c4 += t.c4 / n;
-            self.cumulative_collisions[j] += t.counters.collisions;
-            self.totals.add(&t.counters);
-            let modes = if self.s.modes > 0 { self.mode_powers(t) } else { Vec::new() };
-            if let Some(m) = modes.first() {
-                w1 += m;
-            }
+            let modes = if s.modes > 0 { mode_powers(s, &self.phases, t) } else { Vec::new() };
+            let mode1 = modes.first().copied().unwrap_or(0.0);
+            rec.points.push(Point {
+                energy: e,
+                temperature: temp,
+                c2: t.c2 / n,
+                c4: t.c4 / n,
+                mode1,
+                momentum: p2.sqrt() / (n * vt),
+                collisions: t.counters.collisions,
+            });
+            rec.totals.add(&t.counters);
             if phase == Phase::Sample {
-                let half = ((2 * self.sample_index) / self.expected_samples).min(1) as usize;
-                let h = &mut self.halves[j][half];
+                let h = &mut rec.halves[half];
                 h.samples += 1.0;
                 h.energy += e;
-                h.mode1 += modes.first().copied().unwrap_or(0.0);
-                self.series[j].push((time, temp));
-                let b = &mut self.blocks[j * self.batches + batch];
+                h.mode1 += mode1;
+                let b = &mut rec.blocks[batch];
                 b.samples += 1.0;
                 b.energy += e;
                 b.energy2 += e * e;
@@ -408,29 +490,84 @@ impl Observer {
                 }
             }
         }
+        self.times.push((step, phase));
         if phase == Phase::Sample {
             self.sample_index += 1;
         }
-        self.max_momentum = self.max_momentum.max(pmax);
+    }
+
+    /// The time series: ensemble statistics at each sample time, summed over
+    /// the trajectories in ensemble order.
+    pub fn rows(&self) -> Vec<SeriesRow> {
+        let n = self.s.particles as f64;
+        let e_h = 1.5 * self.s.reference_temperature;
+        let nt = self.records.len() as f64;
         let spread = |s: f64, s2: f64| -> Estimate {
             let m = s / nt;
             let var = if nt > 1.0 { (s2 / nt - m * m).max(0.0) * nt / (nt - 1.0) } else { f64::NAN };
             Estimate::new(m, (var / nt).sqrt())
         };
-        let energy = spread(se, se2);
-        let cpp = 2.0 * self.cumulative_collisions.iter().sum::<u64>() as f64 / (n * nt);
-        self.rows.push(SeriesRow {
-            step,
-            time,
-            phase,
-            collisions_per_particle: cpp,
-            energy_per_particle: energy,
-            temperature: spread(st, st2),
-            epsilon: Estimate::new(energy.mean / e_h - 1.0, energy.stderr / e_h),
-            a2: if self.s.moments { 0.6 * c4 * nt / (c2 * c2) - 1.0 } else { f64::NAN },
-            mode1_power: if self.s.modes > 0 { w1 / nt } else { f64::NAN },
-            max_momentum: pmax,
-        });
+        let mut cumulative = vec![0u64; self.records.len()];
+        let mut rows = Vec::with_capacity(self.times.len());
+        for (k, &(step, phase)) in self.times.iter().enumerate() {
+            let (mut se, mut se2, mut st, mut st2, mut c2, mut c4, mut w1, mut pmax) =
+                (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0f64);
+            for (r, c) in self.records.iter().zip(cumulative.iter_mut()) {
+                let p = &r.points[k];
+                pmax = pmax.max(p.momentum);
+                se += p.energy;
+                se2 += p.energy * p.energy;
+                st += p.temperature;
+                st2 += p.temperature * p.temperature;
+                c2 += p.c2;
+                c4 += p.c4;
+                w1 += p.mode1;
+                *c += p.collisions;
+            }
+            let energy = spread(se, se2);
+            let cpp = 2.0 * cumulative.iter().sum::<u64>() as f64 / (n * nt);
+            rows.push(SeriesRow {
+                step,
+                time: step as f64 * self.s.time_step,
+                phase,
+                collisions_per_particle: cpp,
+                energy_per_particle: energy,
+                temperature: spread(st, st2),
+                epsilon: Estimate::new(energy.mean / e_h - 1.0, energy.stderr / e_h),
+                a2: if self.s.moments { 0.6 * c4 * nt / (c2 * c2) - 1.0 } else { f64::NAN },
+                mode1_power: if self.s.modes > 0 { w1 / nt } else { f64::NAN },
+                max_momentum: pmax,
+            });
+        }
+        rows
+    }
+
+    /// Per trajectory: (time, T) over the sampling window.
+    fn window_series(&self) -> Vec<Vec<(f64, f64)>> {
+        let dt = self.s.time_step;
+        self.records
+            .iter()
+            .map(|r| {
+                (self.times.iter().zip(&r.points))
+                    .filter(|(t, _)| t.1 == Phase::Sample)
+                    .map(|(t, p)| (t.0 as f64 * dt, p.temperature))
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The counters of all trajectories, summed in ensemble order.
+    fn totals(&self) -> Counters {
+        let mut all = Counters::default();
+        for r in &self.records {
+            all.add(&r.totals);
+        }
+        all
+    }
+
+    /// Largest |P|/(N v_T) of any trajectory at any sample.
+    fn max_momentum(&self) -> f64 {
+        self.records.iter().flat_map(|r| &r.points).fold(0.0, |m, p| m.max(p.momentum))
     }
 
     fn tau_theory(&self) -> Option<f64> {
@@ -442,7 +579,7 @@ impl Observer {
 
     /// Collisions counted so far (all trajectories).
     pub fn total_collisions(&self) -> u64 {
-        self.totals.collisions
+        self.records.iter().map(|r| r.totals.collisions).sum()
     }
 
     /// The steady-state results from the samples recorded so far.
@@ -450,7 +587,11 @@ impl Observer {
         let s = &self.s;
         let n = s.particles as f64;
         let mut warnings = Vec::new();
-        let blocks: Vec<BlockSums> = self.blocks.iter().filter(|b| b.samples > 0.0).cloned().collect();
+        let blocks: Vec<BlockSums> =
+            self.records.iter().flat_map(|r| &r.blocks).filter(|b| b.samples > 0.0).cloned().collect();
+        let totals = self.totals();
+        let max_momentum = self.max_momentum();
+        let series = self.window_series();
         let mut obs = BTreeMap::new();
         let mut put = |name: &str, e: Estimate| {
             obs.insert(name.to_string(), e);
@@ -458,17 +599,18 @@ impl Observer {
         let samples = blocks.iter().map(|b| b.samples).sum::<f64>() as u64;
         // The temperature series carries the energy's correlations (T = 2E/3N
         // up to the round-off momentum); 64 trajectories are plenty for τ.
-        let t_series: Vec<Vec<f64>> = self.series.iter().take(64).map(|v| v.iter().map(|p| p.1).collect()).collect();
+        let t_series: Vec<Vec<f64>> = series.iter().take(64).map(|v| v.iter().map(|p| p.1).collect()).collect();
         let t_refs: Vec<&[f64]> = t_series.iter().map(|v| v.as_slice()).collect();
         let tau = stats::integrated_autocorrelation(&t_refs);
-        if blocks.len() < 5 && s.trajectories > 1 {
+        let ensemble = s.ensemble_trajectories > 1;
+        if blocks.len() < 5 && ensemble {
             warnings.push(format!(
                 "only {} trajectories: their spread makes a poor error bar (the error of the error is about 1/sqrt(2(n-1)) = {:.0} %); use 8 or more",
                 blocks.len(),
                 100.0 / (2.0 * (blocks.len() as f64 - 1.0).max(1.0)).sqrt()
             ));
         }
-        let error_method = if s.trajectories > 1 {
+        let error_method = if ensemble {
             format!("jackknife over {} independent trajectories", blocks.len())
         } else {
             let per_batch = samples as f64 / blocks.len().max(1) as f64;
@@ -495,9 +637,9 @@ impl Observer {
                 energy_relaxation_time_theory: self.tau_theory(),
                 error_method,
                 blocks: 0,
-                max_momentum: self.max_momentum,
+                max_momentum,
                 collisions_per_particle: 0.0,
-                totals: self.totals,
+                totals,
                 stationarity: None,
                 warnings,
             };
@@ -569,20 +711,20 @@ impl Observer {
             }
         }
 
-        let haff = (s.representation == Representation::Cooling).then(|| self.haff_fit()).flatten();
+        let haff = (s.representation == Representation::Cooling).then(|| haff_fit(&series)).flatten();
         if let Some(h) = &haff {
             put("haff_zeta_star", h.zeta_star);
         }
-        if self.totals.gmax_raises > 0 {
+        if totals.gmax_raises > 0 {
             warnings.push(format!(
                 "{} candidate pairs exceeded their layer's running g_max (raised; each such pair is accepted with probability 1)",
-                self.totals.gmax_raises
+                totals.gmax_raises
             ));
         }
-        if self.totals.multi_layer_crossings > 0 {
+        if totals.multi_layer_crossings > 0 {
             warnings.push(format!(
                 "{} particle moves crossed more than one layer in one step (binned correctly; lower time_step if this is not rare)",
-                self.totals.multi_layer_crossings
+                totals.multi_layer_crossings
             ));
         }
         let stationarity = (!self.cooling).then(|| self.stationarity()).flatten();
@@ -612,22 +754,25 @@ impl Observer {
             energy_relaxation_time_theory: self.tau_theory(),
             error_method,
             blocks: blocks.len(),
-            max_momentum: self.max_momentum,
-            collisions_per_particle: 2.0 * self.cumulative_collisions.iter().sum::<u64>() as f64 / (n * per_traj),
-            totals: self.totals,
+            max_momentum,
+            collisions_per_particle: 2.0 * totals.collisions as f64 / (n * per_traj),
+            totals,
             warnings,
         }
     }
 
     /// Compares the two halves of the sampling window.
     fn stationarity(&self) -> Option<Stationarity> {
-        let (e1, e2, m1, m2, paired): (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, bool) = if self.s.trajectories > 1 {
-            let ok: Vec<&[Half; 2]> = self.halves.iter().filter(|h| h[0].samples > 0.0 && h[1].samples > 0.0).collect();
+        let (e1, e2, m1, m2, paired): (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, bool) = if self.s.ensemble_trajectories
+            > 1
+        {
+            let ok: Vec<&[Half; 2]> =
+                self.records.iter().map(|r| &r.halves).filter(|h| h[0].samples > 0.0 && h[1].samples > 0.0).collect();
             let e = |k: usize| ok.iter().map(|h| h[k].energy / h[k].samples).collect::<Vec<f64>>();
             let m = |k: usize| ok.iter().map(|h| h[k].mode1 / h[k].samples).collect::<Vec<f64>>();
             (e(0), e(1), m(0), m(1), true)
         } else {
-            let b: Vec<&BlockSums> = self.blocks.iter().filter(|b| b.samples > 0.0).collect();
+            let b: Vec<&BlockSums> = self.records.iter().flat_map(|r| &r.blocks).filter(|b| b.samples > 0.0).collect();
             let h = b.len() / 2;
             let energy = |b: &BlockSums| b.energy;
             let mode1 = |b: &BlockSums| if self.s.modes > 0 { b.modes[0] } else { b.energy };
@@ -675,41 +820,40 @@ impl Observer {
         put("sigma_e2", sigma);
         put("n_sigma_e2", Estimate::new(n * sigma.mean, n * sigma.stderr));
     }
+}
 
-    /// Fits T^{-1/2} linearly in t per trajectory over the sampling window.
-    fn haff_fit(&self) -> Option<HaffFit> {
-        let slopes: Vec<f64> = self
-            .series
-            .iter()
-            .filter(|v| v.len() >= 3)
-            .map(|v| {
-                let x: Vec<f64> = v.iter().map(|p| p.0).collect();
-                let y: Vec<f64> = v.iter().map(|p| p.1.powf(-0.5)).collect();
-                Line::fit(&x, &y, &vec![1.0; x.len()]).map_or(f64::NAN, |l| l.b)
-            })
-            .collect();
-        if slopes.is_empty() {
-            return None;
-        }
-        let Estimate { mean: m, stderr: se } = stats::mean_and_error(&slopes);
-        // Ensemble-mean T(t) against the Haff law fitted to it.
-        let len = self.series.iter().map(|v| v.len()).min()?;
-        let nt = self.series.len() as f64;
-        let t: Vec<f64> = (0..len).map(|i| self.series[0][i].0).collect();
-        let mean_t: Vec<f64> = (0..len).map(|i| self.series.iter().map(|v| v[i].1).sum::<f64>() / nt).collect();
-        let y: Vec<f64> = mean_t.iter().map(|v| v.powf(-0.5)).collect();
-        let Line { a, b, .. } = Line::fit(&t, &y, &vec![1.0; t.len()])?;
-        let dev = t
-            .iter()
-            .zip(&mean_t)
-            .map(|(ti, ti_t)| {
-                let haff = (a + b * ti).powi(-2);
-                ((ti_t - haff) / haff).abs()
-            })
-            .fold(0.0, f64::max);
-        Some(HaffFit {
-            zeta_star: Estimate::new(m * std::f64::consts::SQRT_2, se * std::f64::consts::SQRT_2),
-            max_relative_deviation: dev,
+/// Fits T^{-1/2} linearly in t per trajectory over the sampling window.
+fn haff_fit(series: &[Vec<(f64, f64)>]) -> Option<HaffFit> {
+    let slopes: Vec<f64> = series
+        .iter()
+        .filter(|v| v.len() >= 3)
+        .map(|v| {
+            let x: Vec<f64> = v.iter().map(|p| p.0).collect();
+            let y: Vec<f64> = v.iter().map(|p| p.1.powf(-0.5)).collect();
+            Line::fit(&x, &y, &vec![1.0; x.len()]).map_or(f64::NAN, |l| l.b)
         })
+        .collect();
+    if slopes.is_empty() {
+        return None;
     }
+    let Estimate { mean: m, stderr: se } = stats::mean_and_error(&slopes);
+    // Ensemble-mean T(t) against the Haff law fitted to it.
+    let len = series.iter().map(|v| v.len()).min()?;
+    let nt = series.len() as f64;
+    let t: Vec<f64> = (0..len).map(|i| series[0][i].0).collect();
+    let mean_t: Vec<f64> = (0..len).map(|i| series.iter().map(|v| v[i].1).sum::<f64>() / nt).collect();
+    let y: Vec<f64> = mean_t.iter().map(|v| v.powf(-0.5)).collect();
+    let Line { a, b, .. } = Line::fit(&t, &y, &vec![1.0; t.len()])?;
+    let dev = t
+        .iter()
+        .zip(&mean_t)
+        .map(|(ti, ti_t)| {
+            let haff = (a + b * ti).powi(-2);
+            ((ti_t - haff) / haff).abs()
+        })
+        .fold(0.0, f64::max);
+    Some(HaffFit {
+        zeta_star: Estimate::new(m * std::f64::consts::SQRT_2, se * std::f64::consts::SQRT_2),
+        max_relative_deviation: dev,
+    })
 }

@@ -95,6 +95,9 @@ pub struct Outcome {
     /// N × trajectories × steps / wall time.
     pub particle_steps_per_second: f64,
     pub collisions_per_second: f64,
+    /// The shards a merged run was made of ([`crate::shard::merge`]); empty otherwise.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub shards: Vec<crate::shard::ShardOrigin>,
     pub results: Results,
 }
 
@@ -182,7 +185,9 @@ impl Simulation {
             b
         });
         let first = self.engine.step_count();
-        if first == 0 {
+        // The sample at step 0, unless a checkpoint (even one written at
+        // step 0) holds it already.
+        if self.observer.times().is_empty() {
             let samples = self.engine.sample()?;
             self.observer.record(0, Phase::Equilibrate, &samples);
         }
@@ -272,6 +277,7 @@ impl Simulation {
             stages,
             particle_steps_per_second: ps / wall,
             collisions_per_second: (results.totals.collisions - collisions_before) as f64 / wall,
+            shards: Vec::new(),
             results,
         })
     }
@@ -290,8 +296,14 @@ impl Simulation {
     }
 
     /// The time series recorded so far.
-    pub fn series(&self) -> &[crate::observe::SeriesRow] {
-        &self.observer.rows
+    pub fn series(&self) -> Vec<crate::observe::SeriesRow> {
+        self.observer.rows()
+    }
+
+    /// What has been observed so far: the per-trajectory records that a
+    /// shard carries.
+    pub fn observer(&self) -> &Observer {
+        &self.observer
     }
 }
 

@@ -205,7 +205,8 @@ fn damaged_checkpoints_are_refused_and_the_previous_one_resumes() {
     let header = String::from_utf8(good[..header_end].to_vec()).unwrap();
     let other = header.replace(&format!("format={}", checkpoint::SEAL.format), "format=1");
     std::fs::write(&path, [other.as_bytes(), &good[header_end..]].concat()).unwrap();
-    resume_fails(&dir, &["checkpoint format 1; this build reads format 2"]);
+    let expect = format!("checkpoint format 1; this build reads format {}", checkpoint::SEAL.format);
+    resume_fails(&dir, &[&expect]);
 
     // A well-sealed checkpoint whose state is broken.
     std::fs::write(&path, &good).unwrap();

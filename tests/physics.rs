@@ -115,7 +115,8 @@ fn steady_state_at_alpha_08() {
     let zeta = obs(&o, "zeta");
     assert!(zeta.z(2.0 * gamma) < 3.0, "zeta = {zeta}, 2 gamma = {}", 2.0 * gamma);
     // Stationarity: the two halves of the sampling window agree.
-    let rows: Vec<_> = sim.series().iter().filter(|r| r.phase == Phase::Sample).collect();
+    let series = sim.series();
+    let rows: Vec<_> = series.iter().filter(|r| r.phase == Phase::Sample).collect();
     let half = rows.len() / 2;
     let mean = |r: &[&granwgpu::observe::SeriesRow]| r.iter().map(|x| x.temperature.mean).sum::<f64>() / r.len() as f64;
     let (t1, t2) = (mean(&rows[..half]), mean(&rows[half..]));

@@ -13,7 +13,15 @@ fn smoke_reproduction_finds_the_critical_length() {
     let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("reproduce-smoke");
     let _ = std::fs::remove_dir_all(&out);
     let spec = SweepSpec::preset(Preset::Smoke);
-    let opts = Options { backend: Backend::Cpu, adapter: None, out: out.clone(), progress: false, interrupt: None };
+    let opts = Options {
+        backend: Backend::Cpu,
+        adapter: None,
+        out: out.clone(),
+        progress: false,
+        interrupt: None,
+        shards: 1,
+        threads: 0,
+    };
     let results = reproduce::reproduce(&spec, &opts).unwrap();
     let a = &results[0];
     let lc = theory::critical_length(0.9);
@@ -73,4 +81,52 @@ fn smoke_reproduction_finds_the_critical_length() {
     let e = format!("{:#}", reproduce::reproduce(&spec, &opts).unwrap_err());
     assert!(e.contains("size-") && e.contains("is damaged") && e.contains("delete it"), "{e}");
     assert_eq!(std::fs::read(&size).unwrap(), bytes);
+}
+
+/// A sweep split into shards (run here one after another) gives the same
+/// size files and Table 1 as the unsharded sweep, stops at the unstable
+/// size as it does, and an interrupted shard resumes from its checkpoint.
+#[test]
+fn sharded_sweep_equals_the_unsharded_one() {
+    let root = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("reproduce-shards");
+    let _ = std::fs::remove_dir_all(&root);
+    let spec = SweepSpec { ratios: vec![0.8, 1.1, 1.2], trajectories: 5, ..SweepSpec::preset(Preset::Smoke) };
+    let opts = |dir: &str, shards: u32| Options {
+        backend: Backend::Cpu,
+        adapter: None,
+        out: root.join(dir),
+        progress: false,
+        interrupt: None,
+        shards,
+        threads: 0,
+    };
+    let whole = reproduce::reproduce(&spec, &opts("whole", 1)).unwrap();
+    assert_eq!(whole[0].sizes.len(), 2, "the sweep stops at the first unstable size");
+
+    // Shard 1/3 of the first size is interrupted at once, then resumed.
+    let sharded = opts("sharded", 3);
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let k = granwgpu::scene::Shard { index: 1, count: 3 };
+    let part = reproduce::Part::Layered;
+    let stopped = Options { interrupt: Some(stop), ..opts("sharded", 3) };
+    assert!(reproduce::run_shard(&spec, 0.9, 0.8, part, k, &stopped).unwrap().is_none());
+    let dir = reproduce::shard_dir(&sharded.out, 0.9, 0.8, part, k);
+    assert!(granwgpu::checkpoint::path(&dir).exists());
+
+    let split = reproduce::reproduce(&spec, &sharded).unwrap();
+    assert!(!granwgpu::checkpoint::path(&dir).exists(), "the resumed shard's checkpoint was not removed");
+    assert_eq!(split[0].sizes.len(), 2);
+    let read = |d: &str, f: &str| std::fs::read_to_string(root.join(d).join(f)).unwrap();
+    assert_eq!(read("whole", "table1.json"), read("sharded", "table1.json"));
+    for r in ["0.800", "1.100"] {
+        let size = |d: &str| {
+            let text = read(d, &format!("alpha-0.900/size-{r}.json"));
+            let mut j: serde_json::Value = serde_json::from_str(text.split_once('\n').unwrap().1).unwrap();
+            j.as_object_mut().unwrap().remove("wall_seconds");
+            j
+        };
+        assert_eq!(size("whole"), size("sharded"), "size {r}");
+    }
+    // The unstable size ran no reference, sharded or not.
+    assert!(!root.join("sharded/alpha-0.900/size-1.100/reference").exists());
 }

@@ -20,9 +20,11 @@ struct RunParams {
     length: f32,
     // π Δs / (2 N̄_c): NTC candidates = N_c (N_c − 1) g_max × this.
     candidate_factor: f32,
+    // Ensemble index of the batch's first trajectory: batch trajectory t
+    // draws the random numbers of trajectory first_trajectory + t.
+    first_trajectory: u32,
     _pad0: u32,
     _pad1: u32,
-    _pad2: u32,
 }
 
 // What one dispatch of one step needs. Twin of `granwgpu::gpu::params::StepParams`.

@@ -200,7 +200,7 @@ impl<R: Real> CpuEngine<R> {
         let trajectories = pool.install(|| {
             (0..setup.trajectories)
                 .into_par_iter()
-                .map(|i| Trajectory::from_state(initial_state(setup, i).convert::<R>()))
+                .map(|i| Trajectory::from_state(initial_state(setup, setup.first_trajectory + i).convert::<R>()))
                 .collect()
         });
         Ok(CpuEngine { setup: setup.clone(), plan: plan.clone(), trajectories, step: 0, pool })
@@ -242,7 +242,7 @@ impl<R: Real> Engine for CpuEngine<R> {
             let bad = (0..p.len())
                 .find(|&i| !(p.vx[i].f64().is_finite() && p.vy[i].f64().is_finite() && p.vz[i].f64().is_finite()));
             let layer = bad.map(|i| tr.offsets.partition_point(|&o| o as usize <= i) - 1);
-            return Err(diverged(self.step, j, layer, t.energy, ""));
+            return Err(diverged(self.step, tr.index as usize, layer, t.energy, ""));
         }
         Ok(out)
     }

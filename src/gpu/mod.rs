@@ -139,8 +139,10 @@ impl GpuEngine {
         }
 
         // Initial state: the CPU engine's, in f32.
-        let trajs: Vec<TrajectoryState> =
-            (0..setup.trajectories).into_par_iter().map(|i| crate::cpu::initial_state(setup, i)).collect();
+        let trajs: Vec<TrajectoryState> = (0..setup.trajectories)
+            .into_par_iter()
+            .map(|i| crate::cpu::initial_state(setup, setup.first_trajectory + i))
+            .collect();
         let energy = trajs.iter().map(|t| t.particles.kinetic_energy()).collect();
 
         let run = RunParams {
@@ -153,7 +155,8 @@ impl GpuEngine {
             inv_dx: if setup.layer_width > 0.0 { (1.0 / setup.layer_width) as f32 } else { 0.0 },
             length: setup.length as f32,
             candidate_factor: (std::f64::consts::PI * setup.time_step / (2.0 * setup.mean_per_cell)) as f32,
-            _pad: [0; 3],
+            first_trajectory: setup.first_trajectory,
+            _pad: [0; 2],
         };
         let buf = Buffers::new(&device, setup);
         queue.write_buffer(&buf.run, 0, bytemuck::bytes_of(&run));
@@ -437,7 +440,7 @@ impl Engine for GpuEngine {
         let st = self.state()?;
         Ok((0..self.setup.trajectories as usize)
             .map(|j| TrajectoryState {
-                index: j as u32,
+                index: self.setup.first_trajectory + j as u32,
                 particles: st.particles[j].clone(),
                 offsets: st.offsets[j].clone(),
                 gmax: st.gmax[j].iter().map(|g| *g as f64).collect(),

@@ -19,7 +19,10 @@ pub struct RunParams {
     pub inv_dx: f32,
     pub length: f32,
     pub candidate_factor: f32,
-    pub _pad: [u32; 3],
+    /// The ensemble index of the batch's first trajectory: the RNG key of
+    /// batch trajectory t is `first_trajectory + t` (a shard's offset).
+    pub first_trajectory: u32,
+    pub _pad: [u32; 2],
 }
 
 /// One step's dispatch parameters. Twin of `StepParams` in

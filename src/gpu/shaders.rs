@@ -127,8 +127,7 @@ mod tests {
     fn repr_c_structs_match_their_wgsl_twins() {
         let collide = validate(Stage::Collide).unwrap();
         let sample = validate(Stage::Sample).unwrap();
-        let run =
-            rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor);
+        let run = rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor, first_trajectory);
         assert_eq!(wgsl_layout(&collide, "RunParams"), run, "RunParams");
         let step = rust_layout!(StepParams; step, growth_m1, drift, flags);
         assert_eq!(wgsl_layout(&collide, "StepParams"), step, "StepParams");

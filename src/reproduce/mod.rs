@@ -21,11 +21,14 @@ mod analysis;
 mod output;
 mod paper;
 mod size;
+pub mod slurm;
 
 pub use analysis::{AlphaResult, analyse};
 pub use output::table_markdown;
 pub use paper::{PAPER_TABLE1, PaperRow, paper_row};
-pub use size::{SIZE_SEAL, SizeResult, load_size, run_size, size_path};
+pub use size::{
+    Part, SIZE_SEAL, SizeResult, load_size, merge_size, run_shard, run_size, shard_dir, shard_done, size_path,
+};
 
 use crate::files::write_atomic;
 use crate::scene::{Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Run, Scene, System};
@@ -215,6 +218,11 @@ pub struct Options {
     pub out: PathBuf,
     pub progress: bool,
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// Shards per run (1: unsharded). Sharded runs merge bitwise to the
+    /// unsharded ones, so the size files are the same either way.
+    pub shards: u32,
+    /// CPU worker threads (0: all cores).
+    pub threads: usize,
 }
 
 fn key(spec: &SweepSpec, alpha: f64, r: f64) -> String {
@@ -272,12 +280,95 @@ pub fn estimate(spec: &SweepSpec, opts: &Options) -> anyhow::Result<(f64, f64, f
     Ok((todo, collisions, rate))
 }
 
+/// The sweep of a folder, as `reproduce` saved it in `OUT/sweep.json`.
+pub fn load_spec(out: &Path) -> anyhow::Result<SweepSpec> {
+    let p = out.join("sweep.json");
+    let text = std::fs::read_to_string(&p).map_err(|e| {
+        anyhow::anyhow!("cannot read {}: {e}; is {} the --out of `granwgpu reproduce`?", p.display(), out.display())
+    })?;
+    serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} does not decode: {e}", p.display()))
+}
+
+/// Creates the sweep folder and saves the sweep, or checks it against the
+/// one saved there.
+pub fn save_spec(spec: &SweepSpec, out: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| anyhow::anyhow!("cannot create the output folder {}: {e}; choose another --out", out.display()))?;
+    write_atomic(&out.join("sweep.json"), serde_json::to_string_pretty(spec)?.as_bytes())
+}
+
+/// One task of a cluster job array: shard `k` of size r, its layered run
+/// and its reference. `false` if interrupted (the shards' checkpoints are
+/// kept and the next try resumes them).
+pub fn sweep_task(
+    spec: &SweepSpec,
+    alpha: f64,
+    r: f64,
+    k: crate::scene::Shard,
+    opts: &Options,
+) -> anyhow::Result<bool> {
+    for part in [Part::Layered, Part::Reference] {
+        eprintln!("alpha {alpha}, L_x/L_c = {r}, {} run, shard {k}", part.name());
+        if run_shard(spec, alpha, r, part, k, opts)?.is_none() {
+            return Ok(false);
+        }
+    }
+    Ok(true)
+}
+
+/// The merge job of one α: the shards of each size into its size file (up
+/// to the first unstable size, as a local sweep stops there), then the α's
+/// analysis and figures.
+pub fn sweep_merge(spec: &SweepSpec, alpha: f64, out: &Path, shards: u32) -> anyhow::Result<AlphaResult> {
+    let mut sizes = Vec::new();
+    for &r in &spec.ratios {
+        let s = merge_size(spec, alpha, r, out, shards)?;
+        let stop = s.unstable;
+        sizes.push(s);
+        if stop {
+            break;
+        }
+    }
+    let a = analyse(spec, alpha, sizes);
+    let dir = alpha_dir(out, alpha);
+    std::fs::create_dir_all(&dir)?;
+    output::write_alpha(&dir, out, &a)?;
+    Ok(a)
+}
+
+/// The finished sizes of one α in ratio order, up to the first unstable one
+/// or the first missing one.
+fn finished_sizes(spec: &SweepSpec, alpha: f64, out: &Path) -> anyhow::Result<Vec<SizeResult>> {
+    let mut sizes = Vec::new();
+    for &r in &spec.ratios {
+        let Some(s) = load_size(&size_path(out, alpha, r), &key(spec, alpha, r))? else { break };
+        let stop = s.unstable;
+        sizes.push(s);
+        if stop {
+            break;
+        }
+    }
+    Ok(sizes)
+}
+
+/// The final job: every α's analysis from its size files, Table 1 and the figures.
+pub fn sweep_table(spec: &SweepSpec, out: &Path) -> anyhow::Result<Vec<AlphaResult>> {
+    let mut results = Vec::new();
+    for &alpha in &spec.alphas {
+        let sizes = finished_sizes(spec, alpha, out)?;
+        let a = analyse(spec, alpha, sizes);
+        let dir = alpha_dir(out, alpha);
+        std::fs::create_dir_all(&dir)?;
+        output::write_alpha(&dir, out, &a)?;
+        results.push(a);
+    }
+    output::write_table1(out, &results)?;
+    Ok(results)
+}
+
 /// The whole sweep. Returns the per-α results of the finished sizes.
 pub fn reproduce(spec: &SweepSpec, opts: &Options) -> anyhow::Result<Vec<AlphaResult>> {
-    std::fs::create_dir_all(&opts.out).map_err(|e| {
-        anyhow::anyhow!("cannot create the output folder {}: {e}; choose another --out", opts.out.display())
-    })?;
-    write_atomic(&opts.out.join("sweep.json"), serde_json::to_string_pretty(spec)?.as_bytes())?;
+    save_spec(spec, &opts.out)?;
     let mut results = Vec::new();
     let mut interrupted = false;
     'alphas: for &alpha in &spec.alphas {

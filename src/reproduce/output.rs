@@ -152,6 +152,10 @@ pub fn write_alpha(dir: &Path, out: &Path, a: &AlphaResult) -> anyhow::Result<()
         if (a.alpha - alpha_fig).abs() < 1e-9 {
             for ext in ["svg", "png"] {
                 for (from, to) in [("fig-epsilon", eps_name), ("fig-psi", psi_name)] {
+                    // A figure without its fit (too few sizes) is not drawn.
+                    if !dir.join(format!("{from}.{ext}")).exists() {
+                        continue;
+                    }
                     std::fs::copy(dir.join(format!("{from}.{ext}")), out.join(format!("{to}.{ext}")))
                         .map_err(|e| anyhow::anyhow!("cannot copy {from}.{ext} to {to}.{ext}: {e}"))?;
                 }

@@ -4,8 +4,10 @@
 
 use super::{Options, SweepSpec, alpha_dir, key};
 use crate::files::Seal;
-use crate::scene::Setup;
-use crate::simulation::{RunOptions, Simulation};
+use crate::observe::SeriesRow;
+use crate::scene::{Scene, Setup, Shard};
+use crate::shard::{self, ShardFile};
+use crate::simulation::{Outcome, RunOptions, Simulation};
 use crate::stats::Estimate;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -44,17 +46,156 @@ pub struct SizeResult {
     pub key: String,
 }
 
-fn run_one(
-    setup: Setup,
+/// The two runs of a size.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    /// The layered steady-state run at L_x = r L_c.
+    Layered,
+    /// Its homogeneous reference with the same N.
+    Reference,
+}
+
+impl Part {
+    pub fn name(self) -> &'static str {
+        match self {
+            Part::Layered => "layered",
+            Part::Reference => "reference",
+        }
+    }
+}
+
+/// The scene of one part of size r.
+pub fn part_scene(spec: &SweepSpec, alpha: f64, r: f64, part: Part) -> anyhow::Result<Scene> {
+    Ok(match part {
+        Part::Layered => spec.scene(alpha, r, None),
+        Part::Reference => {
+            let layered = spec.scene(alpha, r, None).resolve()?;
+            spec.scene(alpha, r, Some(layered.particles as u64))
+        }
+    })
+}
+
+/// The folder of shard `k` of a part of size r.
+pub fn shard_dir(out: &Path, alpha: f64, r: f64, part: Part, k: Shard) -> PathBuf {
+    alpha_dir(out, alpha)
+        .join(format!("size-{r:.3}"))
+        .join(part.name())
+        .join(format!("shard-{}-of-{}", k.index, k.count))
+}
+
+/// Whether `dir` holds shard `k` of `setup`, finished.
+fn finished_shard(dir: &Path, setup: &Setup) -> anyhow::Result<Option<ShardFile>> {
+    if !shard::path(dir).exists() {
+        return Ok(None);
+    }
+    let f = ShardFile::read(dir)?;
+    Ok(shard::same_run(&f.setup, setup).then_some(f))
+}
+
+/// Whether shard `k` of both parts of size r is finished.
+pub fn shard_done(spec: &SweepSpec, alpha: f64, r: f64, k: Shard, out: &Path) -> anyhow::Result<bool> {
+    for part in [Part::Layered, Part::Reference] {
+        let setup = part_scene(spec, alpha, r, part)?.resolve()?.shard(k)?;
+        if finished_shard(&shard_dir(out, alpha, r, part, k), &setup)?.is_none() {
+            return Ok(false);
+        }
+    }
+    Ok(true)
+}
+
+/// Runs shard `k` of a part into its folder, or resumes it from its
+/// checkpoint, or reuses it when it is finished; `None` if interrupted (its
+/// checkpoint is then in the folder).
+pub fn run_shard(
+    spec: &SweepSpec,
+    alpha: f64,
+    r: f64,
+    part: Part,
+    k: Shard,
     opts: &Options,
-) -> anyhow::Result<(crate::simulation::Outcome, Vec<crate::observe::SeriesRow>)> {
-    let mut sim = Simulation::with_adapter(setup, opts.backend, opts.adapter.as_deref())?;
+) -> anyhow::Result<Option<ShardFile>> {
+    let mut scene = part_scene(spec, alpha, r, part)?;
+    // A cluster task may be stopped at its time limit: checkpoint every 10
+    // minutes (it changes no result).
+    scene.run.checkpoint_seconds = 600.0;
+    scene.run.threads = opts.threads;
+    let setup = scene.resolve()?.shard(k)?;
+    let dir = shard_dir(&opts.out, alpha, r, part, k);
+    if let Some(f) = finished_shard(&dir, &setup)? {
+        return Ok(Some(f));
+    }
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let ck = crate::checkpoint::path(&dir);
+    let resumable = ck.exists() && {
+        let c = crate::checkpoint::read(&dir, crate::checkpoint::Which::Latest)?;
+        shard::same_run(&c.setup, &setup)
+    };
+    let mut sim = if resumable {
+        let c = crate::checkpoint::read(&dir, crate::checkpoint::Which::Latest)?;
+        eprintln!("  {} shard {k}: resuming from step {}", part.name(), c.step);
+        Simulation::resume(c, opts.backend, opts.adapter.as_deref())?
+    } else {
+        crate::checkpoint::remove(&dir)?;
+        Simulation::with_adapter(setup, opts.backend, opts.adapter.as_deref())?
+    };
+    let o = sim.run(&RunOptions {
+        progress: opts.progress,
+        interrupt: opts.interrupt.clone(),
+        checkpoint: Some((dir.clone(), scene.clone())),
+        ..RunOptions::default()
+    })?;
+    if o.interrupted {
+        return Ok(None);
+    }
+    let f = ShardFile::new(&scene, &sim.setup, sim.observer(), &o, &sim.notes);
+    f.write(&dir)?;
+    crate::checkpoint::remove(&dir)?;
+    Ok(Some(f))
+}
+
+/// The shard folders of a part, all of which must be finished.
+fn merge_part(spec: &SweepSpec, alpha: f64, r: f64, part: Part, out: &Path, n: u32) -> anyhow::Result<shard::Merged> {
+    let dirs: Vec<PathBuf> = (0..n).map(|k| shard_dir(out, alpha, r, part, Shard { index: k, count: n })).collect();
+    let what = || format!("alpha {alpha}, L_x/L_c = {r}, {} run", part.name());
+    let m = shard::merge(&dirs, false).with_context(what)?;
+    let expected = part_scene(spec, alpha, r, part)?.resolve()?;
+    if !shard::same_run(&m.setup, &expected) {
+        anyhow::bail!(
+            "{}: the shards in {} were run with other settings than this sweep's: delete them to rerun",
+            what(),
+            dirs[0].display()
+        );
+    }
+    Ok(m)
+}
+
+/// One part of a size: run in one go, or shard by shard and merged (bitwise
+/// the same). `None` if interrupted.
+fn run_part(
+    spec: &SweepSpec,
+    alpha: f64,
+    r: f64,
+    part: Part,
+    opts: &Options,
+) -> anyhow::Result<Option<(Outcome, Vec<SeriesRow>)>> {
+    if opts.shards > 1 {
+        for k in 0..opts.shards {
+            if run_shard(spec, alpha, r, part, Shard { index: k, count: opts.shards }, opts)?.is_none() {
+                return Ok(None);
+            }
+        }
+        let m = merge_part(spec, alpha, r, part, &opts.out, opts.shards)?;
+        return Ok(Some((m.outcome, m.series)));
+    }
+    let mut scene = part_scene(spec, alpha, r, part)?;
+    scene.run.threads = opts.threads;
+    let mut sim = Simulation::with_adapter(scene.resolve()?, opts.backend, opts.adapter.as_deref())?;
     for n in &sim.notes {
         eprintln!("{n}");
     }
     let o =
         sim.run(&RunOptions { progress: opts.progress, interrupt: opts.interrupt.clone(), ..RunOptions::default() })?;
-    Ok((o, sim.series().to_vec()))
+    Ok((!o.interrupted).then(|| (o, sim.series())))
 }
 
 /// The seal of the size files (`alpha-*/size-*.json`): a granwgpu header
@@ -92,48 +233,75 @@ pub fn run_size(spec: &SweepSpec, alpha: f64, r: f64, opts: &Options) -> anyhow:
     }
     let setup = spec.scene(alpha, r, None).resolve()?;
     eprintln!(
-        "alpha {alpha}, L_x/L_c = {r}: L_x = {:.2}, N = {}, {} trajectories, equilibrate {:.0} + sample {:.0} time units",
+        "alpha {alpha}, L_x/L_c = {r}: L_x = {:.2}, N = {}, {} trajectories{}, equilibrate {:.0} + sample {:.0} time units",
         setup.length,
         setup.particles,
         setup.trajectories,
+        if opts.shards > 1 { format!(" in {} shards", opts.shards) } else { String::new() },
         setup.equilibrate_steps as f64 * setup.time_step,
         setup.sample_steps as f64 * setup.time_step
     );
-    let (o, rows) = run_one(setup.clone(), opts)?;
-    if o.interrupted {
-        return Ok(None);
+    let Some((o, rows)) = run_part(spec, alpha, r, Part::Layered, opts)? else { return Ok(None) };
+    let unstable = o.results.stationarity.as_ref().is_some_and(|s| s.unstable);
+    // No reference is needed for a size that is left out.
+    let reference = if unstable {
+        None
+    } else {
+        match run_part(spec, alpha, r, Part::Reference, opts)? {
+            Some((ro, _)) => Some(ro),
+            None => return Ok(None),
+        }
+    };
+    let res = size_result(&setup, r, (&o, &rows), reference.as_ref(), k)?;
+    save_size(&path, &res)?;
+    Ok(Some(res))
+}
+
+/// Merges the finished shards of size r that a cluster ran into its size
+/// file (for the merge job of `reproduce --submit`); the reference is left
+/// out, as in [`run_size`], when the layered run is unstable.
+pub fn merge_size(spec: &SweepSpec, alpha: f64, r: f64, out: &Path, shards: u32) -> anyhow::Result<SizeResult> {
+    let path = size_path(out, alpha, r);
+    let k = key(spec, alpha, r);
+    if let Some(saved) = load_size(&path, &k)? {
+        return Ok(saved);
     }
+    let setup = spec.scene(alpha, r, None).resolve()?;
+    let m = merge_part(spec, alpha, r, Part::Layered, out, shards)?;
+    let unstable = m.outcome.results.stationarity.as_ref().is_some_and(|s| s.unstable);
+    let reference =
+        if unstable { None } else { Some(merge_part(spec, alpha, r, Part::Reference, out, shards)?.outcome) };
+    let res = size_result(&setup, r, (&m.outcome, &m.series), reference.as_ref(), k)?;
+    save_size(&path, &res)?;
+    Ok(res)
+}
+
+/// The size file of a size from its layered run and (if stable) its reference.
+fn size_result(
+    setup: &Setup,
+    r: f64,
+    (o, rows): (&Outcome, &[SeriesRow]),
+    reference: Option<&Outcome>,
+    k: String,
+) -> anyhow::Result<SizeResult> {
     let st = o.results.stationarity.clone().ok_or_else(|| anyhow::anyhow!("too few samples to test stationarity"))?;
     let (unstable, stationary, drift_z) = (st.unstable, st.stationary, st.energy_drift_z);
     let (ratio, growth_z) = (st.mode_growth_ratio.unwrap_or(f64::NAN), st.mode_growth_z.unwrap_or(f64::NAN));
     let series: Vec<(f64, f64, f64)> =
         rows.iter().step_by(10).map(|r| (r.time, r.energy_per_particle.mean, r.mode1_power)).collect();
-
-    let (ro, _) = if unstable {
-        // No reference needed for a size that is left out.
-        (o.clone(), Vec::new())
-    } else {
-        let rs = spec.scene(alpha, r, Some(setup.particles as u64)).resolve()?;
-        let (ro, rr) = run_one(rs, opts)?;
-        if ro.interrupted {
-            return Ok(None);
-        }
-        (ro, rr)
-    };
-    let obs = |o: &crate::simulation::Outcome, name: &str| -> Estimate {
-        o.results.observables.get(name).copied().unwrap_or_default()
-    };
-    let res = SizeResult {
-        alpha,
+    let obs = |o: &Outcome, name: &str| -> Estimate { o.results.observables.get(name).copied().unwrap_or_default() };
+    let ref_obs = |name: &str| reference.map(|ro| obs(ro, name)).unwrap_or_default();
+    Ok(SizeResult {
+        alpha: setup.alpha,
         ratio: r,
         length: setup.length,
         particles: setup.particles,
         trajectories: setup.trajectories,
-        energy_per_particle: obs(&o, "energy_per_particle"),
-        sigma_e2: obs(&o, "sigma_e2"),
+        energy_per_particle: obs(o, "energy_per_particle"),
+        sigma_e2: obs(o, "sigma_e2"),
         mode1_power: o.results.modes.first().map(|m| m.power).unwrap_or_default(),
-        reference_energy_per_particle: if unstable { Estimate::default() } else { obs(&ro, "energy_per_particle") },
-        reference_n_sigma_e2: if unstable { Estimate::default() } else { obs(&ro, "n_sigma_e2") },
+        reference_energy_per_particle: ref_obs("energy_per_particle"),
+        reference_n_sigma_e2: ref_obs("n_sigma_e2"),
         stationary,
         unstable,
         energy_drift_z: drift_z,
@@ -142,21 +310,32 @@ pub fn run_size(spec: &SweepSpec, alpha: f64, r: f64, opts: &Options) -> anyhow:
         equilibrate_time: setup.equilibrate_steps as f64 * setup.time_step,
         sample_time: setup.sample_steps as f64 * setup.time_step,
         collisions_per_particle: o.results.collisions_per_particle,
-        particle_steps: o.particle_steps_per_second * o.wall_seconds
-            + if unstable { 0.0 } else { ro.particle_steps_per_second * ro.wall_seconds },
-        wall_seconds: o.wall_seconds + if unstable { 0.0 } else { ro.wall_seconds },
+        // The reference has the same N and trajectories.
+        particle_steps: setup.particles as f64
+            * setup.trajectories as f64
+            * (o.steps_done + reference.map_or(0, |ro| ro.steps_done)) as f64,
+        wall_seconds: o.wall_seconds + reference.map_or(0.0, |ro| ro.wall_seconds),
         backend: o.backend.clone(),
         series,
         key: k,
-    };
-    SIZE_SEAL.write(&path, serde_json::to_string_pretty(&res)?.as_bytes())?;
-    let verdict = if unstable {
-        format!("UNSTABLE: the k_min mode power grew x{ratio:.2} across the window ({growth_z:.1} sigma): vortices")
-    } else if !stationary {
-        format!("NOT STATIONARY: the energy drifts by {drift_z:.1} sigma across the window; left out of the fits")
+    })
+}
+
+fn save_size(path: &Path, res: &SizeResult) -> anyhow::Result<()> {
+    SIZE_SEAL.write(path, serde_json::to_string_pretty(res)?.as_bytes())?;
+    let verdict = if res.unstable {
+        format!(
+            "UNSTABLE: the k_min mode power grew x{:.2} across the window ({:.1} sigma): vortices",
+            res.mode_growth_ratio, res.mode_growth_z
+        )
+    } else if !res.stationary {
+        format!(
+            "NOT STATIONARY: the energy drifts by {:.1} sigma across the window; left out of the fits",
+            res.energy_drift_z
+        )
     } else {
         "stationary".to_string()
     };
-    eprintln!("  -> {verdict} ({:.1} s)", res.wall_seconds);
-    Ok(Some(res))
+    eprintln!("  -> alpha {}, L_x/L_c = {}: {verdict} ({:.1} s)", res.alpha, res.ratio, res.wall_seconds);
+    Ok(())
 }

@@ -381,7 +381,17 @@ pub struct Setup {
     pub gamma: f64,
     /// Steps between centre-of-mass removals (0 = never).
     pub recentre_every: u64,
+    /// Trajectories this run advances: all of the ensemble's, or one shard's.
     pub trajectories: u32,
+    /// The ensemble's trajectories M (`run.trajectories`); equal to
+    /// `trajectories` unless this run is a shard.
+    pub ensemble_trajectories: u32,
+    /// The ensemble index of this run's first trajectory (0 unless a shard):
+    /// trajectory j here is trajectory `first_trajectory + j` of the
+    /// ensemble, with that trajectory's random numbers.
+    pub first_trajectory: u32,
+    /// The shard this run is, if it is one ([`Setup::shard`]).
+    pub shard: Option<Shard>,
     pub seed: u64,
     pub threads: usize,
     pub checkpoint_seconds: f64,
@@ -401,7 +411,77 @@ pub struct Setup {
     pub warnings: Vec<String>,
 }
 
+/// Shard K of N of an ensemble of M trajectories: trajectories
+/// ⌊K M/N⌋ … ⌊(K+1) M/N⌋ − 1.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    pub index: u32,
+    pub count: u32,
+}
+
+impl Shard {
+    /// (first trajectory, trajectories) of this shard of an ensemble of `m`.
+    pub fn range(&self, m: u32) -> (u32, u32) {
+        let edge = |k: u32| (k as u64 * m as u64 / self.count as u64) as u32;
+        (edge(self.index), edge(self.index + 1) - edge(self.index))
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    /// "K/N", 0 ≤ K < N.
+    fn from_str(text: &str) -> Result<Self, String> {
+        let bad = || format!("--shard {text}: give K/N with 0 <= K < N, e.g. --shard 0/4 for the first of four shards");
+        let (k, n) = text.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (k.trim().parse::<u32>().map_err(|_| bad())?, n.trim().parse::<u32>().map_err(|_| bad())?);
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
 impl Setup {
+    /// This setup restricted to one shard of its ensemble. A lone trajectory
+    /// cannot be split (its error bars come from batches of its own
+    /// window), nor can a run with an accuracy target (it stops on the
+    /// ensemble's error), nor more shards than trajectories.
+    pub fn shard(&self, shard: Shard) -> anyhow::Result<Setup> {
+        let m = self.ensemble_trajectories;
+        if self.shard.is_some() {
+            anyhow::bail!("{} is already a shard; shard the whole scene", self.name);
+        }
+        if m < 2 {
+            anyhow::bail!(
+                "--shard {shard}: the scene has one trajectory, whose error bars come from batches of its own run; it cannot be split: set run.trajectories to 2 or more, or run it unsharded"
+            );
+        }
+        if shard.count > m {
+            anyhow::bail!(
+                "--shard {shard}: {} shards of {m} trajectories would leave some empty: use at most {m} shards",
+                shard.count
+            );
+        }
+        if self.target.is_some() {
+            anyhow::bail!(
+                "--shard {shard}: run.target stops the run when the ensemble's error bar is small enough, which no shard can see: remove the target (fix run.sample) or run unsharded"
+            );
+        }
+        let (first, count) = shard.range(m);
+        Ok(Setup { trajectories: count, first_trajectory: first, shard: Some(shard), ..self.clone() })
+    }
+
+    /// The whole ensemble this setup is a part of (itself when not a shard).
+    pub fn ensemble(&self) -> Setup {
+        Setup { trajectories: self.ensemble_trajectories, first_trajectory: 0, shard: None, ..self.clone() }
+    }
+
     pub fn is_layered(&self) -> bool {
         self.layers > 1 || self.length > 0.0
     }
