@@ -728,15 +728,29 @@ fn reproduce(spec: SweepSpec, how: Reproduce) -> anyhow::Result<()> {
         shards,
         threads,
     };
-    let (ps, coll, rate) = granwgpu::reproduce::estimate(&spec, &opts)?;
-    eprintln!(
-        "estimated cost: {ps:.2e} particle-steps ({coll:.2e} collisions), about {:.1} min at the measured {rate:.2e} particle-steps/s on {backend}",
-        ps / rate / 60.0
-    );
-    if shards > 1 {
+    let (ps, coll, rate) = match granwgpu::reproduce::estimate(&spec, &opts) {
+        Ok(e) => e,
+        // A login node may have no GPU: the time limit can still be given.
+        Err(e) if slurm.submit.is_some() && slurm.time_limit.is_some() => {
+            eprintln!("cannot measure the throughput here ({e:#}); using --time-limit");
+            (f64::NAN, f64::NAN, f64::NAN)
+        }
+        Err(e) if slurm.submit.is_some() => {
+            return Err(e.context(
+                "cannot measure the throughput here for the tasks' time limit: give --time-limit (e.g. 0-04:00:00)",
+            ));
+        }
+        Err(e) => return Err(e),
+    };
+    if rate.is_finite() {
         eprintln!(
-            "in {shards} shards per size: about {:.1} min per shard on such a machine, {:.1} min for the sweep on {shards} of them",
-            ps / rate / 60.0 / shards as f64,
+            "estimated cost: {ps:.2e} particle-steps ({coll:.2e} collisions), about {:.1} min at the measured {rate:.2e} particle-steps/s on {backend}",
+            ps / rate / 60.0
+        );
+    }
+    if shards > 1 && rate.is_finite() {
+        eprintln!(
+            "in {shards} shards per size: about {:.1} min of such a machine per shard, so about that for the sweep on {shards} such machines at once",
             ps / rate / 60.0 / shards as f64
         );
     }
