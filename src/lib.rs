@@ -19,6 +19,7 @@ pub mod fit;
 pub mod gpu;
 pub mod named;
 pub mod observe;
+pub mod pdf;
 pub mod plan;
 pub mod plot;
 pub mod real;

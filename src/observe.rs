@@ -266,6 +266,9 @@ pub struct Results {
     pub totals: Counters,
     /// Whether the sampling window looks stationary and free of vortices.
     pub stationarity: Option<Stationarity>,
+    /// The scaled energy distribution, when the scene asks for it (`observe.energy_pdf`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub energy_pdf: Option<crate::pdf::EnergyPdf>,
     pub warnings: Vec<String>,
 }
 
@@ -641,6 +644,7 @@ impl Observer {
                 collisions_per_particle: 0.0,
                 totals,
                 stationarity: None,
+                energy_pdf: None,
                 warnings,
             };
         }
@@ -728,6 +732,9 @@ impl Observer {
             ));
         }
         let stationarity = (!self.cooling).then(|| self.stationarity()).flatten();
+        // Only when asked: the histogram is the one piece of work it costs
+        // (E is reduced at every sample anyway).
+        let energy_pdf = (s.energy_pdf && !self.cooling).then(|| self.energy_pdf()).flatten();
         if let Some(st) = &stationarity {
             if st.unstable {
                 warnings.push(format!(
@@ -757,8 +764,26 @@ impl Observer {
             max_momentum,
             collisions_per_particle: 2.0 * totals.collisions as f64 / (n * per_traj),
             totals,
+            energy_pdf,
             warnings,
         }
+    }
+
+    /// The energies per particle of the sampling window in independent
+    /// blocks (each trajectory's, or the batches of a lone one) and their
+    /// scaled distribution.
+    fn energy_pdf(&self) -> Option<crate::pdf::EnergyPdf> {
+        let window = |r: &TrajectoryRecord| -> Vec<f64> {
+            (self.times.iter().zip(&r.points)).filter(|(t, _)| t.1 == Phase::Sample).map(|(_, p)| p.energy).collect()
+        };
+        let blocks: Vec<Vec<f64>> = if self.s.ensemble_trajectories > 1 {
+            self.records.iter().map(window).collect()
+        } else {
+            let all = window(self.records.first()?);
+            let per = all.len().div_ceil(SINGLE_TRAJECTORY_BATCHES).max(1);
+            all.chunks(per).map(|c| c.to_vec()).collect()
+        };
+        crate::pdf::energy_pdf(&blocks)
     }
 
     /// Compares the two halves of the sampling window.

@@ -218,6 +218,90 @@ pub fn write_histogram(stem: &Path, h: &Histogram) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// (x, y, σ_y).
+pub type PointWithError = (f64, f64, f64);
+
+/// Probability densities on a logarithmic axis: measured series with error
+/// bars and reference curves.
+pub struct Densities<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    /// Each measured series; densities at or below `floor` are left out.
+    pub measured: Vec<(String, Vec<PointWithError>)>,
+    /// (name, (x, density)) of each curve.
+    pub curves: Vec<(String, Vec<(f64, f64)>)>,
+    /// Densities below this are not drawn.
+    pub floor: f64,
+}
+
+fn draw_densities<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, d: &Densities) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("plot {}: {e:?}", d.title);
+    let pts: Vec<(f64, f64)> =
+        d.measured.iter().flat_map(|s| s.1.iter().map(|p| (p.0, p.1))).filter(|p| p.1 > d.floor).collect();
+    let (x0, x1) = pts.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let y1 = pts.iter().fold(0.0f64, |a, p| a.max(p.1));
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(d.title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0 - 0.5..x1 + 0.5, (d.floor..y1 * 2.0).log_scale())
+        .map_err(err)?;
+    chart.configure_mesh().x_desc(d.x_label).y_desc(d.y_label).draw().map_err(err)?;
+    for (i, (name, c)) in d.curves.iter().enumerate() {
+        let color = if i == 0 { BLACK.to_rgba() } else { RGBColor(120, 120, 120).to_rgba() };
+        let line: Vec<(f64, f64)> =
+            c.iter().copied().filter(|p| p.1 > d.floor && p.0 >= x0 - 0.5 && p.0 <= x1 + 0.5).collect();
+        let style = color.stroke_width(2);
+        chart
+            .draw_series(LineSeries::new(line, style))
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+    }
+    for (i, (name, s)) in d.measured.iter().enumerate() {
+        let color = Palette99::pick(i + 1).to_rgba();
+        let shown: Vec<(f64, f64, f64)> = s.iter().copied().filter(|p| p.1 > d.floor).collect();
+        chart
+            .draw_series(shown.iter().map(|p| {
+                let lo = (p.1 - p.2).max(d.floor);
+                ErrorBar::new_vertical(p.0, lo, p.1, p.1 + p.2, color.stroke_width(1), 4)
+            }))
+            .map_err(err)?;
+        chart
+            .draw_series(shown.iter().map(|p| Circle::new((p.0, p.1), 3, color.filled())))
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerMiddle)
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.9))
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Writes `stem.svg` and `stem.png` of `d`; nothing when it has no points.
+pub fn write_densities(stem: &Path, d: &Densities) -> anyhow::Result<()> {
+    if d.measured.iter().all(|s| s.1.iter().all(|p| p.1 <= d.floor)) {
+        return Ok(());
+    }
+    let svg = stem.with_extension("svg");
+    draw_densities(SVGBackend::new(&svg, (800, 600)).into_drawing_area(), d)?;
+    let png = stem.with_extension("png");
+    draw_densities(BitMapBackend::new(&png, (800, 600)).into_drawing_area(), d)?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

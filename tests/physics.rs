@@ -183,3 +183,26 @@ every = 100
     let (_, o) = run(&text(0, 100.0));
     assert!(o.results.max_momentum > 1e-3, "without recentre |P| = {:e}", o.results.max_momentum);
 }
+
+/// The homogeneous steady state's total energy is Gaussian within errors
+/// (N = 2000: the skewness of a sum of N kinetic energies, ≈ 2/√(3N/2) =
+/// 0.04, is below what 16 trajectories resolve), the BHP form is not; and a
+/// scene that does not ask for the distribution gets none.
+#[test]
+fn homogeneous_energy_is_gaussian() {
+    let text = homogeneous_steady(0.9, 2000, 600.0).replace("trajectories = 8", "trajectories = 16");
+    let (_, plain) = run(&text);
+    assert!(plain.results.energy_pdf.is_none());
+    let (_, o) = run(&format!("{text}[observe]\nenergy_pdf = true\n"));
+    let pdf = o.results.energy_pdf.expect("energy_pdf was asked for");
+    eprintln!(
+        "samples {}, skewness {}, kurtosis {}, chi2/dof gauss {:?}, bhp {:?}",
+        pdf.samples, pdf.skewness, pdf.excess_kurtosis, pdf.gaussian, pdf.bhp
+    );
+    let band = |d: &granwgpu::pdf::Distance| 1.0 + 5.0 * (2.0 / d.dof as f64).sqrt();
+    assert!(pdf.gaussian.dof >= 20, "{:?}", pdf.gaussian);
+    assert!(pdf.gaussian.chi2_per_dof < band(&pdf.gaussian), "{:?}", pdf.gaussian);
+    assert!(pdf.bhp.chi2_per_dof > band(&pdf.bhp), "{:?}", pdf.bhp);
+    assert!(pdf.skewness.mean.abs() < 4.0 * pdf.skewness.stderr + 0.04, "{}", pdf.skewness);
+    assert!(pdf.excess_kurtosis.mean.abs() < 4.0 * pdf.excess_kurtosis.stderr, "{}", pdf.excess_kurtosis);
+}

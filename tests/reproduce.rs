@@ -56,6 +56,11 @@ fn smoke_reproduction_finds_the_critical_length() {
         "figure3.png",
         "alpha-0.900/sizes.csv",
         "alpha-0.900/analysis.json",
+        "figure5.svg",
+        "figure5.png",
+        "alpha-0.900/figure5.png",
+        "alpha-0.900/energy-pdf.csv",
+        "alpha-0.900/energy-moments.csv",
     ] {
         assert!(out.join(f).metadata().is_ok_and(|m| m.len() > 0), "missing {f}");
     }

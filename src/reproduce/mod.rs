@@ -205,6 +205,7 @@ impl SweepSpec {
                 moments: false,
                 profiles: false,
                 modes: if homogeneous_n.is_some() { 0 } else { 1 },
+                energy_pdf: true,
                 reference_temperature: 0.5,
                 reference: None,
             },

@@ -13,12 +13,12 @@ use std::path::Path;
 
 /// The figures of one α: ⟨ε⟩⁻¹ and ψ against L_x.
 fn figures(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
-    let lc_label = format!("theory L_c = {:.2}", a.theory_critical_length);
+    let lc_label = format!("first-Sonine L_c = {:.2} ℓ₀", a.theory_critical_length);
     let used_e: Vec<f64> = a.energy_fit.as_ref().map(|f| f.used.clone()).unwrap_or_default();
     let mut fig = Figure {
-        title: &format!("<eps>^-1 against L_x, alpha = {}", a.alpha),
-        x_label: "L_x / l0",
-        y_label: "1 / <eps>",
+        title: &format!("⟨ε⟩⁻¹ against L_x, α = {}", a.alpha),
+        x_label: "L_x / ℓ₀",
+        y_label: "1/⟨ε⟩",
         used: Vec::new(),
         other: Vec::new(),
         line: a.energy_fit.as_ref().map(|f| (f.line.a, f.line.b)),
@@ -36,9 +36,9 @@ fn figures(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
     if let Some(ff) = &a.fluctuation_fit {
         let stable: Vec<&SizeResult> = a.sizes.iter().filter(|s| !s.unstable && s.stationary).collect();
         let mut fig = Figure {
-            title: &format!("psi against L_x, alpha = {}", a.alpha),
-            x_label: "L_x / l0",
-            y_label: "psi",
+            title: &format!("ψ against L_x, α = {}", a.alpha),
+            x_label: "L_x / ℓ₀",
+            y_label: "ψ = [N_x L_c σ_E²/(Nσ_E²)_h − 1]^(−1/2)",
             used: Vec::new(),
             other: Vec::new(),
             line: Some((ff.line.a, ff.line.b)),
@@ -147,6 +147,23 @@ pub fn write_alpha(dir: &Path, out: &Path, a: &AlphaResult) -> anyhow::Result<()
         }
     });
     write_csv(&dir.join("sizes.csv"), rows)?;
+    write_energy_pdf(dir, a)?;
+    let near: Vec<(String, &crate::pdf::EnergyPdf)> = stable_pdfs(a)
+        .iter()
+        .rev()
+        .take(3)
+        .rev()
+        .map(|(s, p)| (format!("L_x/L_c = {:.3}", s.ratio), *p))
+        .chain(
+            a.sizes
+                .iter()
+                .rev()
+                .find(|s| !s.unstable)
+                .and_then(|s| s.reference_energy_pdf.as_ref())
+                .map(|p| ("homogeneous reference".to_string(), p)),
+        )
+        .collect();
+    figure5(&dir.join("figure5"), &format!("Scaled energy distribution near L_c, α = {}", a.alpha), &near)?;
     figures(dir, a)?;
     for (alpha_fig, eps_name, psi_name) in [(0.9, "figure1", "figure3"), (0.8, "figure2", "figure4")] {
         if (a.alpha - alpha_fig).abs() < 1e-9 {
@@ -165,6 +182,104 @@ pub fn write_alpha(dir: &Path, out: &Path, a: &AlphaResult) -> anyhow::Result<()
     Ok(())
 }
 
+/// The stable sizes' scaled energy distributions, nearest L_c last.
+fn stable_pdfs(a: &AlphaResult) -> Vec<(&SizeResult, &crate::pdf::EnergyPdf)> {
+    a.sizes
+        .iter()
+        .filter(|s| !s.unstable && s.stationary)
+        .filter_map(|s| s.energy_pdf.as_ref().map(|p| (s, p)))
+        .collect()
+}
+
+/// `energy-pdf.csv`: per bin y, the BHP and Gaussian curves (bin means),
+/// the density and error of every stable size (`r<L_x/L_c>`) and of the
+/// reference of the size nearest L_c; `energy-moments.csv`: skewness,
+/// excess kurtosis and the χ²/dof distances per size.
+fn write_energy_pdf(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
+    use crate::pdf;
+    let sizes = stable_pdfs(a);
+    let Some((near, _)) = sizes.last() else { return Ok(()) };
+    let mut header = vec!["y".to_string(), "bhp".into(), "gaussian".into()];
+    let mut columns: Vec<Vec<f64>> =
+        vec![pdf::bin_centres(), pdf::binned(|y| pdf::Bhp::new().density(y)), pdf::binned(pdf::gaussian)];
+    let mut add = |name: String, p: &pdf::EnergyPdf| {
+        header.push(name.clone());
+        header.push(format!("{name}_stderr"));
+        columns.push(p.density.iter().map(|d| d.mean).collect());
+        columns.push(p.density.iter().map(|d| d.stderr).collect());
+    };
+    for (s, p) in &sizes {
+        add(format!("r{:.3}", s.ratio), p);
+    }
+    if let Some(p) = &near.reference_energy_pdf {
+        add(format!("reference_r{:.3}", near.ratio), p);
+    }
+    let rows: Vec<Vec<String>> =
+        (0..pdf::PDF_BINS).map(|i| columns.iter().map(|c| format!("{}", c[i])).collect()).collect();
+    crate::files::write_csv_records(&dir.join("energy-pdf.csv"), &header, &rows)?;
+    let mut rows = Vec::new();
+    for (s, p, which) in sizes
+        .iter()
+        .map(|(s, p)| (*s, *p, "layered"))
+        .chain(near.reference_energy_pdf.as_ref().map(|p| (*near, p, "reference")))
+    {
+        rows.push(vec![
+            which.to_string(),
+            format!("{}", s.ratio),
+            format!("{}", s.length),
+            format!("{}", p.samples),
+            format!("{}", p.skewness.mean),
+            format!("{}", p.skewness.stderr),
+            format!("{}", p.excess_kurtosis.mean),
+            format!("{}", p.excess_kurtosis.stderr),
+            format!("{}", p.gaussian.chi2_per_dof),
+            format!("{}", p.bhp.chi2_per_dof),
+            format!("{}", p.bhp_mirrored.chi2_per_dof),
+            format!("{}", p.gaussian.dof),
+        ]);
+    }
+    let header: Vec<String> = [
+        "run",
+        "ratio",
+        "length",
+        "samples",
+        "skewness",
+        "skewness_stderr",
+        "excess_kurtosis",
+        "excess_kurtosis_stderr",
+        "chi2_gaussian",
+        "chi2_bhp",
+        "chi2_bhp_mirrored",
+        "bins",
+    ]
+    .map(String::from)
+    .to_vec();
+    crate::files::write_csv_records(&dir.join("energy-moments.csv"), &header, &rows)
+}
+
+/// Figure 5 of `sizes`: the scaled energy distributions (as (label, pdf)),
+/// with the BHP curve and the Gaussian, on a logarithmic axis.
+fn figure5(stem: &Path, title: &str, sizes: &[(String, &crate::pdf::EnergyPdf)]) -> anyhow::Result<()> {
+    use crate::pdf;
+    let fine: Vec<f64> = (0..=400).map(|i| -pdf::PDF_RANGE + i as f64 * 2.0 * pdf::PDF_RANGE / 400.0).collect();
+    let bhp = pdf::Bhp::new();
+    let fig = plot::Densities {
+        title,
+        x_label: "y = (E − ⟨E⟩)/σ_E",
+        y_label: "P(y)",
+        measured: sizes
+            .iter()
+            .map(|(name, p)| (name.clone(), p.y.iter().zip(&p.density).map(|(y, d)| (*y, d.mean, d.stderr)).collect()))
+            .collect(),
+        curves: vec![
+            ("BHP, a = π/2".to_string(), fine.iter().map(|y| (*y, bhp.density(*y))).collect()),
+            ("Gaussian".to_string(), fine.iter().map(|y| (*y, pdf::gaussian(*y))).collect()),
+        ],
+        floor: 1e-5,
+    };
+    plot::write_densities(stem, &fig)
+}
+
 /// One row of table1.json: our fits beside the paper's.
 #[derive(Serialize)]
 struct Table1Row<'a> {
@@ -175,17 +290,30 @@ struct Table1Row<'a> {
     lc_nx_a_epsilon: Option<Estimate>,
     a_sigma_nx_lc_squared: Option<Estimate>,
     background_n_sigma_e2: Estimate,
+    /// The scaled energy distribution of the stable size nearest L_c: its
+    /// L_x/L_c, skewness, and χ²/dof against BHP and the Gaussian.
+    pdf_nearest_ratio: Option<f64>,
+    pdf_skewness: Option<Estimate>,
+    pdf_chi2_bhp: Option<f64>,
+    pdf_chi2_gaussian: Option<f64>,
     paper: Option<&'a PaperRow>,
 }
 
-/// table1.md and table1.json in `out`.
+/// table1.md and table1.json in `out`, and the combined Figure 5: the
+/// stable size nearest L_c of every α.
 pub fn write_table1(out: &Path, results: &[AlphaResult]) -> anyhow::Result<()> {
+    let near: Vec<(String, &crate::pdf::EnergyPdf)> = results
+        .iter()
+        .filter_map(|a| stable_pdfs(a).last().map(|(s, p)| (format!("α = {}, L_x/L_c = {:.3}", a.alpha, s.ratio), *p)))
+        .collect();
+    figure5(&out.join("figure5"), "Scaled energy distribution, the size nearest L_c", &near)?;
     write_atomic(&out.join("table1.md"), table_markdown(results).as_bytes())?;
     let rows: Vec<Table1Row> = results
         .iter()
         .map(|a| {
             let (ef, ff): (Option<&EnergyFit>, Option<&FluctuationFit>) =
                 (a.energy_fit.as_ref(), a.fluctuation_fit.as_ref());
+            let near = stable_pdfs(a).last().copied();
             Table1Row {
                 alpha: a.alpha,
                 theory_critical_length: a.theory_critical_length,
@@ -194,6 +322,10 @@ pub fn write_table1(out: &Path, results: &[AlphaResult]) -> anyhow::Result<()> {
                 lc_nx_a_epsilon: ef.map(|f| f.lc_nx_a_epsilon),
                 a_sigma_nx_lc_squared: ff.map(|f| f.a_sigma_nx_lc_squared),
                 background_n_sigma_e2: a.background,
+                pdf_nearest_ratio: near.map(|(s, _)| s.ratio),
+                pdf_skewness: near.map(|(_, p)| p.skewness),
+                pdf_chi2_bhp: near.map(|(_, p)| p.bhp.chi2_per_dof),
+                pdf_chi2_gaussian: near.map(|(_, p)| p.gaussian.chi2_per_dof),
                 paper: paper_row(a.alpha),
             }
         })

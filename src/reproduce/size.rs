@@ -44,6 +44,12 @@ pub struct SizeResult {
     pub series: Vec<(f64, f64, f64)>,
     /// What this size was run with; a saved size is reused only if it matches.
     pub key: String,
+    /// The scaled energy distribution of the layered run and of its reference
+    /// (absent in size files of earlier versions).
+    #[serde(default)]
+    pub energy_pdf: Option<crate::pdf::EnergyPdf>,
+    #[serde(default)]
+    pub reference_energy_pdf: Option<crate::pdf::EnergyPdf>,
 }
 
 /// The two runs of a size.
@@ -318,6 +324,8 @@ fn size_result(
         backend: o.backend.clone(),
         series,
         key: k,
+        energy_pdf: o.results.energy_pdf.clone(),
+        reference_energy_pdf: reference.and_then(|ro| ro.results.energy_pdf.clone()),
     })
 }
 

@@ -324,6 +324,11 @@ pub struct Observe {
     /// Layers only. Default 0 (none).
     #[serde(default)]
     pub modes: u32,
+    /// The scaled distribution of the total energy, y = (E − ⟨E⟩)/σ_E, its
+    /// skewness and kurtosis and its distance from the Gaussian and the BHP
+    /// form ([`crate::pdf`]); steady runs only. Default false.
+    #[serde(default)]
+    pub energy_pdf: bool,
     /// Reference temperature T_h of ε = E/E_h − 1, E_h = (3/2) N T_h, used when
     /// no `reference` run is given. Default 0.5 (first-Sonine T_h, which
     /// differs from the DSMC one by the Sonine error: use `reference` for ⟨ε⟩).
@@ -349,6 +354,7 @@ impl Default for Observe {
             moments: true,
             profiles: false,
             modes: 0,
+            energy_pdf: false,
             reference_temperature: default_half(),
             reference: None,
         }
@@ -402,6 +408,7 @@ pub struct Setup {
     pub moments: bool,
     pub profiles: bool,
     pub modes: u32,
+    pub energy_pdf: bool,
     /// T_h of the ε reference and its standard error (0 for theory).
     pub reference_temperature: f64,
     pub reference_temperature_stderr: f64,

@@ -60,6 +60,7 @@ impl Scene {
             moments: o.moments,
             profiles: o.profiles,
             modes: o.modes,
+            energy_pdf: o.energy_pdf,
             reference_temperature,
             reference_temperature_stderr,
             reference_source,
@@ -378,6 +379,12 @@ impl Scene {
         if g.kind == GeometryKind::Homogeneous && (o.profiles || o.modes > 0) {
             return Err(SceneError::Format(
                 "observe.profiles and observe.modes need geometry.kind = \"layers\"; a homogeneous cell has no positions"
+                    .into(),
+            ));
+        }
+        if o.energy_pdf && d.representation == Representation::Cooling {
+            return Err(SceneError::Format(
+                "observe.energy_pdf needs a steady state: a cooling gas's energy decays, it has no stationary distribution; use dynamics.representation = \"steady\""
                     .into(),
             ));
         }
