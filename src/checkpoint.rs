@@ -123,11 +123,11 @@ impl Checkpoint {
             return Err(format!("step {} is past the run's {} steps", self.step, s.total_steps()));
         }
         for (k, t) in self.trajectories.iter().enumerate() {
-            let want = s.first_trajectory as usize + k;
+            let want = s.first_trajectory() as usize + k;
             if t.index as usize != want {
                 return Err(format!("trajectory {want} is stored as trajectory {}", t.index));
             }
-            t.validate(s).map_err(|e| format!("trajectory {k}: {e}"))?;
+            t.validate(s).map_err(|e| format!("trajectory {want}: {e}"))?;
         }
         Ok(())
     }

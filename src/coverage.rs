@@ -286,7 +286,7 @@ pub fn write(dir: &Path, runs: &[RunValues], cov: &[Coverage]) -> anyhow::Result
             values: pulls,
             range: (-4.0, 4.0),
             bins: 16,
-            curve: ("unit Gaussian", |z: f64| (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt()),
+            curve: ("unit Gaussian", crate::pdf::gaussian),
         },
     )
 }

@@ -109,25 +109,64 @@ impl Seal {
 
     /// [`Seal::read`] on bytes already read from `path`.
     pub fn open(&self, path: &Path, mut bytes: Vec<u8>) -> anyhow::Result<Vec<u8>> {
-        let p = path.display();
-        let damaged = |what: String| {
-            anyhow::anyhow!(
-                "{p} is damaged: {what}. It cannot be used; {}",
-                if self.kind == "checkpoint" {
-                    "resume from the previous checkpoint (`granwgpu run --resume DIR --previous`) if the folder keeps one, or rerun"
+        let (end, length, crc) = self.header_of(path, &bytes)?;
+        let body = bytes.len() - end - 1;
+        if body != length {
+            return Err(self.damaged(
+                path,
+                if body < length {
+                    format!("truncated: its header promises {length} bytes, it holds {body}")
                 } else {
-                    "delete it and rerun what wrote it"
-                }
-            )
-        };
+                    format!("{} bytes longer than its header says", body - length)
+                },
+            ));
+        }
+        bytes.drain(..=end);
+        if crc32fast::hash(&bytes) != crc {
+            return Err(self.damaged(path, "its content does not match its checksum".into()));
+        }
+        Ok(bytes)
+    }
+
+    /// The body of a sealed file as a reader, after checking its header
+    /// (kind and format) but not its length or checksum: for reading the
+    /// front of a large body without the rest.
+    pub fn open_body(&self, path: &Path) -> anyhow::Result<impl std::io::Read> {
+        use std::io::{BufRead, BufReader};
+        let file = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let mut r = BufReader::new(file);
+        let head = r.fill_buf().with_context(|| format!("cannot read {}", path.display()))?;
+        let head = head[..head.len().min(MAX_HEADER)].to_vec();
+        let (end, _, _) = self.header_of(path, &head)?;
+        r.consume(end + 1);
+        Ok(r)
+    }
+
+    fn damaged(&self, path: &Path, what: String) -> anyhow::Error {
+        anyhow::anyhow!(
+            "{} is damaged: {what}. It cannot be used; {}",
+            path.display(),
+            if self.kind == "checkpoint" {
+                "resume from the previous checkpoint (`granwgpu run --resume DIR --previous`) if the folder keeps one, or rerun"
+            } else {
+                "delete it and rerun what wrote it"
+            }
+        )
+    }
+
+    /// Checks the header line at the start of `bytes`: (its length without
+    /// the newline, the body length and the CRC-32 it states).
+    fn header_of(&self, path: &Path, bytes: &[u8]) -> anyhow::Result<(usize, usize, u32)> {
+        let p = path.display();
         let Some(end) = bytes.iter().take(MAX_HEADER).position(|&b| b == b'\n') else {
             return Err(if bytes.starts_with(b"granwgpu ") {
-                damaged("its header line is cut or altered".into())
+                self.damaged(path, "its header line is cut or altered".into())
             } else {
                 anyhow::anyhow!("{p} is not a granwgpu {} file (it has no granwgpu header)", self.kind)
             });
         };
-        let header = std::str::from_utf8(&bytes[..end]).map_err(|_| damaged("its header is not text".into()))?;
+        let header =
+            std::str::from_utf8(&bytes[..end]).map_err(|_| self.damaged(path, "its header is not text".into()))?;
         let words: Vec<&str> = header.split(' ').collect();
         if words.first() != Some(&"granwgpu") {
             anyhow::bail!("{p} is not a granwgpu {} file (it has no granwgpu header)", self.kind);
@@ -140,7 +179,7 @@ impl Seal {
             field("crc32=").and_then(|v| u32::from_str_radix(v, 16).ok()),
         );
         let (Some(kind), Some(format), Some(length), Some(crc), 5) = (kind, format, length, crc, words.len()) else {
-            return Err(damaged(format!("its header {header:?} is not one this build can read")));
+            return Err(self.damaged(path, format!("its header {header:?} is not one this build can read")));
         };
         if kind != self.kind {
             anyhow::bail!("{p} is a granwgpu {kind} file, not a {}", self.kind);
@@ -151,19 +190,7 @@ impl Seal {
                 self.format
             );
         }
-        let body = bytes.len() - end - 1;
-        if body != length {
-            return Err(damaged(if body < length {
-                format!("truncated: its header promises {length} bytes, it holds {body}")
-            } else {
-                format!("{} bytes longer than its header says", body - length)
-            }));
-        }
-        bytes.drain(..=end);
-        if crc32fast::hash(&bytes) != crc {
-            return Err(damaged("its content does not match its checksum".into()));
-        }
-        Ok(bytes)
+        Ok((end, length, crc))
     }
 }
 
@@ -175,6 +202,23 @@ mod tests {
 
     fn err(bytes: Vec<u8>) -> String {
         SEAL.open(Path::new("f"), bytes).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn the_body_of_a_sealed_file_as_a_reader() {
+        use std::io::Read;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("f");
+        let body: Vec<u8> = (0..100_000u32).map(|i| (i % 253) as u8).collect();
+        SEAL.write(&path, &body).unwrap();
+        let mut front = [0u8; 10];
+        SEAL.open_body(&path).unwrap().read_exact(&mut front).unwrap();
+        assert_eq!(front[..], body[..10]);
+        let other = Seal { kind: "other", format: 3 };
+        let e = other.open_body(&path).err().unwrap().to_string();
+        assert!(e.contains("is a granwgpu test file, not a other"), "{e}");
+        std::fs::write(&path, b"no header at all").unwrap();
+        assert!(SEAL.open_body(&path).err().unwrap().to_string().contains("not a granwgpu test file"));
     }
 
     #[test]

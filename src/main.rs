@@ -584,12 +584,10 @@ fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>)
     let flag = interrupt_flag()?;
     let s = &sim.setup;
     let part = match s.shard {
-        Some(k) => format!(
-            " (shard {k}: trajectories {}-{} of {})",
-            s.first_trajectory,
-            s.first_trajectory + s.trajectories - 1,
-            s.ensemble_trajectories
-        ),
+        Some(k) => {
+            let [first, last] = s.trajectory_span();
+            format!(" (shard {k}: trajectories {first}-{last} of {})", s.ensemble_trajectories)
+        }
         None => String::new(),
     };
     eprintln!(
@@ -618,8 +616,7 @@ fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>)
             );
             std::process::exit(130);
         }
-        granwgpu::shard::ShardFile::new(&scene, &sim.setup, sim.observer(), &outcome, &sim.notes).write(&out)?;
-        granwgpu::checkpoint::remove(&out)?;
+        granwgpu::shard::ShardFile::finish(&out, &scene, &sim, &outcome)?;
         println!("wrote shard {}", granwgpu::shard::path(&out).display());
         return Ok(());
     }

@@ -368,7 +368,7 @@ impl Observer {
             .collect();
         let records = (0..s.trajectories)
             .map(|j| TrajectoryRecord {
-                index: s.first_trajectory + j,
+                index: s.first_trajectory() + j,
                 points: Vec::new(),
                 blocks: vec![block.clone(); batches],
                 halves: [Half::default(); 2],
@@ -416,7 +416,7 @@ impl Observer {
             if p.times != all.times || p.sample_index != all.sample_index {
                 return Err(format!(
                     "the shard of trajectories from {} has {} samples, the first shard {}",
-                    p.s.first_trajectory,
+                    p.s.first_trajectory(),
                     p.times.len(),
                     all.times.len()
                 ));
@@ -545,18 +545,9 @@ impl Observer {
         rows
     }
 
-    /// Per trajectory: (time, T) over the sampling window.
-    fn window_series(&self) -> Vec<Vec<(f64, f64)>> {
-        let dt = self.s.time_step;
-        self.records
-            .iter()
-            .map(|r| {
-                (self.times.iter().zip(&r.points))
-                    .filter(|(t, _)| t.1 == Phase::Sample)
-                    .map(|(t, p)| (t.0 as f64 * dt, p.temperature))
-                    .collect()
-            })
-            .collect()
+    /// A trajectory's points in the sampling window, with their steps.
+    fn window<'a>(&'a self, r: &'a TrajectoryRecord) -> impl Iterator<Item = (u64, &'a Point)> + 'a {
+        (self.times.iter().zip(&r.points)).filter(|(t, _)| t.1 == Phase::Sample).map(|(t, p)| (t.0, p))
     }
 
     /// The counters of all trajectories, summed in ensemble order.
@@ -594,7 +585,6 @@ impl Observer {
             self.records.iter().flat_map(|r| &r.blocks).filter(|b| b.samples > 0.0).cloned().collect();
         let totals = self.totals();
         let max_momentum = self.max_momentum();
-        let series = self.window_series();
         let mut obs = BTreeMap::new();
         let mut put = |name: &str, e: Estimate| {
             obs.insert(name.to_string(), e);
@@ -602,7 +592,8 @@ impl Observer {
         let samples = blocks.iter().map(|b| b.samples).sum::<f64>() as u64;
         // The temperature series carries the energy's correlations (T = 2E/3N
         // up to the round-off momentum); 64 trajectories are plenty for τ.
-        let t_series: Vec<Vec<f64>> = series.iter().take(64).map(|v| v.iter().map(|p| p.1).collect()).collect();
+        let t_series: Vec<Vec<f64>> =
+            self.records.iter().take(64).map(|r| self.window(r).map(|(_, p)| p.temperature).collect()).collect();
         let t_refs: Vec<&[f64]> = t_series.iter().map(|v| v.as_slice()).collect();
         let tau = stats::integrated_autocorrelation(&t_refs);
         let ensemble = s.ensemble_trajectories > 1;
@@ -715,7 +706,15 @@ impl Observer {
             }
         }
 
-        let haff = (s.representation == Representation::Cooling).then(|| haff_fit(&series)).flatten();
+        let haff = self
+            .cooling
+            .then(|| {
+                let series: Vec<Vec<(f64, f64)>> = (self.records.iter())
+                    .map(|r| self.window(r).map(|(k, p)| (k as f64 * s.time_step, p.temperature)).collect())
+                    .collect();
+                haff_fit(&series)
+            })
+            .flatten();
         if let Some(h) = &haff {
             put("haff_zeta_star", h.zeta_star);
         }
@@ -773,9 +772,7 @@ impl Observer {
     /// blocks (each trajectory's, or the batches of a lone one) and their
     /// scaled distribution.
     fn energy_pdf(&self) -> Option<crate::pdf::EnergyPdf> {
-        let window = |r: &TrajectoryRecord| -> Vec<f64> {
-            (self.times.iter().zip(&r.points)).filter(|(t, _)| t.1 == Phase::Sample).map(|(_, p)| p.energy).collect()
-        };
+        let window = |r: &TrajectoryRecord| -> Vec<f64> { self.window(r).map(|(_, p)| p.energy).collect() };
         let blocks: Vec<Vec<f64>> = if self.s.ensemble_trajectories > 1 {
             self.records.iter().map(window).collect()
         } else {

@@ -100,16 +100,19 @@ pub fn gaussian(y: f64) -> f64 {
     (-0.5 * y * y).exp() / (2.0 * std::f64::consts::PI).sqrt()
 }
 
-/// The mean of `f` over [lo, hi] (Simpson's rule on 8 intervals): a curve's
-/// value for a histogram bin.
-fn bin_mean(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
-    let n = 8;
+/// ∫ f over [lo, hi] by Simpson's rule on `n` (even) intervals.
+fn simpson(f: impl Fn(f64) -> f64, lo: f64, hi: f64, n: usize) -> f64 {
     let h = (hi - lo) / n as f64;
     let mut s = f(lo) + f(hi);
     for i in 1..n {
         s += f(lo + i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
     }
-    s * h / 3.0 / (hi - lo)
+    s * h / 3.0
+}
+
+/// The mean of `f` over [lo, hi]: a curve's value for a histogram bin.
+fn bin_mean(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
+    simpson(f, lo, hi, 8) / (hi - lo)
 }
 
 /// χ² of a measured density against a curve over the bins with enough samples.
@@ -243,16 +246,9 @@ mod tests {
     use super::*;
     use crate::rng::{self, Purpose, Sequence};
 
-    /// ∫ y^k f(y) dy over [−30, 30] by Simpson's rule.
+    /// ∫ y^k f(y) dy over [−30, 30].
     fn moment(f: impl Fn(f64) -> f64, k: i32) -> f64 {
-        let (lo, hi, n) = (-30.0, 30.0, 60_000);
-        let h = (hi - lo) / n as f64;
-        let g = |y: f64| y.powi(k) * f(y);
-        let mut s = g(lo) + g(hi);
-        for i in 1..n {
-            s += g(lo + i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
-        }
-        s * h / 3.0
+        simpson(|y| y.powi(k) * f(y), -30.0, 30.0, 60_000)
     }
 
     #[test]

@@ -91,11 +91,7 @@ where
 
 /// Writes `stem.svg` and `stem.png`.
 pub fn write(stem: &Path, f: &Figure) -> anyhow::Result<()> {
-    let svg = stem.with_extension("svg");
-    draw(SVGBackend::new(&svg, (800, 600)).into_drawing_area(), f)?;
-    let png = stem.with_extension("png");
-    draw(BitMapBackend::new(&png, (800, 600)).into_drawing_area(), f)?;
-    Ok(())
+    write_svg_png(stem, f)
 }
 
 /// A log-log figure of named curves of positive (x, y) points.
@@ -142,11 +138,7 @@ pub fn write_curves(stem: &Path, c: &Curves) -> anyhow::Result<()> {
     if c.series.iter().all(|s| s.1.is_empty()) {
         return Ok(());
     }
-    let svg = stem.with_extension("svg");
-    draw_curves(SVGBackend::new(&svg, (800, 600)).into_drawing_area(), c)?;
-    let png = stem.with_extension("png");
-    draw_curves(BitMapBackend::new(&png, (800, 600)).into_drawing_area(), c)?;
-    Ok(())
+    write_svg_png(stem, c)
 }
 
 /// A histogram of values as a probability density, with a reference curve.
@@ -211,11 +203,7 @@ where
 
 /// Writes `stem.svg` and `stem.png` of a histogram.
 pub fn write_histogram(stem: &Path, h: &Histogram) -> anyhow::Result<()> {
-    let svg = stem.with_extension("svg");
-    draw_histogram(SVGBackend::new(&svg, (800, 600)).into_drawing_area(), h)?;
-    let png = stem.with_extension("png");
-    draw_histogram(BitMapBackend::new(&png, (800, 600)).into_drawing_area(), h)?;
-    Ok(())
+    write_svg_png(stem, h)
 }
 
 /// (x, y, σ_y).
@@ -295,11 +283,58 @@ pub fn write_densities(stem: &Path, d: &Densities) -> anyhow::Result<()> {
     if d.measured.iter().all(|s| s.1.iter().all(|p| p.1 <= d.floor)) {
         return Ok(());
     }
+    write_svg_png(stem, d)
+}
+
+/// A figure that draws itself on any plotters backend.
+trait Draw {
+    fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Writes `stem.svg` and `stem.png` of `fig`, 800 × 600.
+fn write_svg_png(stem: &Path, fig: &impl Draw) -> anyhow::Result<()> {
     let svg = stem.with_extension("svg");
-    draw_densities(SVGBackend::new(&svg, (800, 600)).into_drawing_area(), d)?;
+    fig.draw_on(SVGBackend::new(&svg, (800, 600)).into_drawing_area())?;
     let png = stem.with_extension("png");
-    draw_densities(BitMapBackend::new(&png, (800, 600)).into_drawing_area(), d)?;
-    Ok(())
+    fig.draw_on(BitMapBackend::new(&png, (800, 600)).into_drawing_area())
+}
+
+impl Draw for Figure<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(root, self)
+    }
+}
+
+impl Draw for Curves<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_curves(root, self)
+    }
+}
+
+impl Draw for Histogram<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_histogram(root, self)
+    }
+}
+
+impl Draw for Densities<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_densities(root, self)
+    }
 }
 
 #[cfg(test)]

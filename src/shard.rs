@@ -35,7 +35,7 @@ use crate::files::{Seal, write_atomic};
 use crate::observe::{Observer, SeriesRow};
 use crate::plan::Stage;
 use crate::scene::{Precision, Scene, Setup, Shard};
-use crate::simulation::{Outcome, StageCost};
+use crate::simulation::{Outcome, Simulation, StageCost};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -89,13 +89,19 @@ struct Identity<'a> {
     granwgpu_version: &'a str,
     scene: &'a str,
     seed: u64,
-    shard: String,
-    trajectories: [u32; 2],
     ensemble_trajectories: u32,
-    engine: &'a str,
-    precision: Precision,
     steps: u64,
-    wall_seconds: f64,
+    #[serde(flatten)]
+    origin: ShardOrigin,
+}
+
+/// The first fields of a [`ShardFile`], in its order: bincode reads them
+/// from the front of the body without the rest ([`ShardFile::read_head`]).
+#[derive(Deserialize)]
+pub struct ShardHead {
+    pub granwgpu_version: String,
+    pub scene: Scene,
+    pub setup: Setup,
 }
 
 impl ShardFile {
@@ -124,12 +130,21 @@ impl ShardFile {
         let s = &self.setup;
         ShardOrigin {
             shard: self.shard().to_string(),
-            trajectories: [s.first_trajectory, s.first_trajectory + s.trajectories - 1],
+            trajectories: s.trajectory_span(),
             engine: self.engine.clone(),
             precision: s.precision,
             folder: folder.to_path_buf(),
             wall_seconds: self.wall_seconds,
         }
+    }
+
+    /// Saves the shard of a finished run into its folder `dir` (its
+    /// checkpoint folder too) and removes the checkpoints it no longer needs.
+    pub fn finish(dir: &Path, scene: &Scene, sim: &Simulation, o: &Outcome) -> anyhow::Result<ShardFile> {
+        let f = ShardFile::new(scene, &sim.setup, sim.observer(), o, &sim.notes);
+        f.write(dir)?;
+        crate::checkpoint::remove(dir)?;
+        Ok(f)
     }
 
     /// Writes `shard.bin` and `shard.json` into `dir`.
@@ -139,18 +154,26 @@ impl ShardFile {
             granwgpu_version: &self.granwgpu_version,
             scene: &s.name,
             seed: s.seed,
-            shard: self.shard().to_string(),
-            trajectories: [s.first_trajectory, s.first_trajectory + s.trajectories - 1],
             ensemble_trajectories: s.ensemble_trajectories,
-            engine: &self.engine,
-            precision: s.precision,
             steps: self.steps,
-            wall_seconds: self.wall_seconds,
+            origin: self.origin(dir),
         };
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create the shard folder {}", dir.display()))?;
         let body = bincode::serialize(self).context("cannot encode the shard")?;
         SEAL.write(&path(dir), &body)?;
         write_atomic(&dir.join("shard.json"), serde_json::to_string_pretty(&id)?.as_bytes())
+    }
+
+    /// The version, scene and setup of the shard in `dir`, read from the
+    /// front of `shard.bin` without reading (or checking) the rest: enough to
+    /// tell whether a finished shard is there, not that it is intact
+    /// ([`ShardFile::read`] checks that, as `merge` does).
+    pub fn read_head(dir: &Path) -> anyhow::Result<ShardHead> {
+        let p = path(dir);
+        let mut r = SEAL.open_body(&p)?;
+        bincode::deserialize_from(&mut r).with_context(|| {
+            format!("{} does not decode: it was written by another granwgpu build, or is damaged", p.display())
+        })
     }
 
     /// Reads and checks the shard of folder `dir`.
@@ -180,9 +203,9 @@ impl ShardFile {
         if f.steps != s.total_steps() {
             anyhow::bail!("{} is damaged: it stopped at step {} of {}", p.display(), f.steps, s.total_steps());
         }
-        if shard.range(s.ensemble_trajectories) != (s.first_trajectory, s.trajectories)
+        if shard.range(s.ensemble_trajectories) != (s.first_trajectory(), s.trajectories)
             || f.observer.records().len() != s.trajectories as usize
-            || (f.observer.records().iter().enumerate()).any(|(k, r)| r.index != s.first_trajectory + k as u32)
+            || (f.observer.records().iter().enumerate()).any(|(k, r)| r.index != s.first_trajectory() + k as u32)
         {
             anyhow::bail!(
                 "{} is damaged: its trajectories are not those of shard {shard} of {}",

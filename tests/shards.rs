@@ -114,6 +114,11 @@ fn bad_shard_sets_are_refused_by_name() {
     for (k, d) in dirs.iter().enumerate() {
         run_shard(&sc, k as u32, 3, Backend::Cpu, d);
     }
+    // The front of a shard file alone gives its setup (what a submission
+    // checks of every shard).
+    let head = ShardFile::read_head(&dirs[1]).unwrap();
+    assert!(shard::same_run(&head.setup, &ShardFile::read(&dirs[1]).unwrap().setup));
+    assert_eq!(head.setup.trajectory_span(), [1, 1]);
     // Missing: names the shard and its trajectories.
     let e = err(&dirs[..2], false);
     assert!(e.contains("shard(s) 2/3 (trajectories 2-3) missing"), "{e}");

@@ -94,6 +94,13 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
     t.state
 }
 
+/// The initial states of a run's trajectories (ensemble indices
+/// `first_trajectory()` onwards), built in parallel on the current rayon pool.
+pub fn initial_states(s: &Setup) -> Vec<TrajectoryState> {
+    let first = s.first_trajectory();
+    (0..s.trajectories).into_par_iter().map(|j| initial_state(s, first + j)).collect()
+}
+
 impl Trajectory<f64> {
     /// Trajectory `index` in its initial state ([`initial_state`]).
     pub fn new(s: &Setup, index: u32) -> Self {
@@ -198,10 +205,7 @@ impl<R: Real> CpuEngine<R> {
     pub fn new(setup: &Setup, plan: &Plan) -> anyhow::Result<Self> {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(setup.threads).build()?;
         let trajectories = pool.install(|| {
-            (0..setup.trajectories)
-                .into_par_iter()
-                .map(|i| Trajectory::from_state(initial_state(setup, setup.first_trajectory + i).convert::<R>()))
-                .collect()
+            initial_states(setup).into_par_iter().map(|t| Trajectory::from_state(t.convert::<R>())).collect()
         });
         Ok(CpuEngine { setup: setup.clone(), plan: plan.clone(), trajectories, step: 0, pool })
     }

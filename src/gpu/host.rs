@@ -75,7 +75,7 @@ pub fn trajectory_samples(
         }
         if !ts.energy.is_finite() {
             let l = layer.iter().position(|ls| !ls.kinetic.is_finite());
-            return Err(diverged(step, s.first_trajectory as usize + j, l, ts.energy, " on the GPU"));
+            return Err(diverged(step, s.first_trajectory() as usize + j, l, ts.energy, " on the GPU"));
         }
         let p2: f64 = ts.momentum.iter().map(|p| p * p).sum();
         if plan.sample.moments {

@@ -29,7 +29,6 @@ use crate::scene::Setup;
 use crate::state::{Counters, TrajectoryState};
 pub use adapter::{GpuBackend, adapters, describe_adapters, pick_adapter};
 use params::{LayerSample, RunParams, STREAM_GROW, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
-use rayon::prelude::*;
 pub use readback::GpuState;
 use readback::Timestamps;
 use resources::{Buffers, SLOT, STEPS_PER_SUBMIT};
@@ -139,10 +138,7 @@ impl GpuEngine {
         }
 
         // Initial state: the CPU engine's, in f32.
-        let trajs: Vec<TrajectoryState> = (0..setup.trajectories)
-            .into_par_iter()
-            .map(|i| crate::cpu::initial_state(setup, setup.first_trajectory + i))
-            .collect();
+        let trajs = crate::cpu::initial_states(setup);
         let energy = trajs.iter().map(|t| t.particles.kinetic_energy()).collect();
 
         let run = RunParams {
@@ -155,7 +151,7 @@ impl GpuEngine {
             inv_dx: if setup.layer_width > 0.0 { (1.0 / setup.layer_width) as f32 } else { 0.0 },
             length: setup.length as f32,
             candidate_factor: (std::f64::consts::PI * setup.time_step / (2.0 * setup.mean_per_cell)) as f32,
-            first_trajectory: setup.first_trajectory,
+            first_trajectory: setup.first_trajectory(),
             _pad: [0; 2],
         };
         let buf = Buffers::new(&device, setup);
@@ -440,7 +436,7 @@ impl Engine for GpuEngine {
         let st = self.state()?;
         Ok((0..self.setup.trajectories as usize)
             .map(|j| TrajectoryState {
-                index: self.setup.first_trajectory + j as u32,
+                index: self.setup.first_trajectory() + j as u32,
                 particles: st.particles[j].clone(),
                 offsets: st.offsets[j].clone(),
                 gmax: st.gmax[j].iter().map(|g| *g as f64).collect(),

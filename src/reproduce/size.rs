@@ -98,11 +98,14 @@ fn finished_shard(dir: &Path, setup: &Setup) -> anyhow::Result<Option<ShardFile>
     Ok(shard::same_run(&f.setup, setup).then_some(f))
 }
 
-/// Whether shard `k` of both parts of size r is finished.
+/// Whether shard `k` of both parts of size r is finished, from the front
+/// of its shard files (a submission asks this of every shard; the task and
+/// the merge read them whole and check them).
 pub fn shard_done(spec: &SweepSpec, alpha: f64, r: f64, k: Shard, out: &Path) -> anyhow::Result<bool> {
     for part in [Part::Layered, Part::Reference] {
         let setup = part_scene(spec, alpha, r, part)?.resolve()?.shard(k)?;
-        if finished_shard(&shard_dir(out, alpha, r, part, k), &setup)?.is_none() {
+        let dir = shard_dir(out, alpha, r, part, k);
+        if !shard::path(&dir).exists() || !shard::same_run(&ShardFile::read_head(&dir)?.setup, &setup) {
             return Ok(false);
         }
     }
@@ -131,18 +134,19 @@ pub fn run_shard(
         return Ok(Some(f));
     }
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let ck = crate::checkpoint::path(&dir);
-    let resumable = ck.exists() && {
-        let c = crate::checkpoint::read(&dir, crate::checkpoint::Which::Latest)?;
-        shard::same_run(&c.setup, &setup)
+    let checkpoint = match crate::checkpoint::path(&dir).exists() {
+        true => Some(crate::checkpoint::read(&dir, crate::checkpoint::Which::Latest)?),
+        false => None,
     };
-    let mut sim = if resumable {
-        let c = crate::checkpoint::read(&dir, crate::checkpoint::Which::Latest)?;
-        eprintln!("  {} shard {k}: resuming from step {}", part.name(), c.step);
-        Simulation::resume(c, opts.backend, opts.adapter.as_deref())?
-    } else {
-        crate::checkpoint::remove(&dir)?;
-        Simulation::with_adapter(setup, opts.backend, opts.adapter.as_deref())?
+    let mut sim = match checkpoint {
+        Some(c) if shard::same_run(&c.setup, &setup) => {
+            eprintln!("  {} shard {k}: resuming from step {}", part.name(), c.step);
+            Simulation::resume(c, opts.backend, opts.adapter.as_deref())?
+        }
+        _ => {
+            crate::checkpoint::remove(&dir)?;
+            Simulation::with_adapter(setup, opts.backend, opts.adapter.as_deref())?
+        }
     };
     let o = sim.run(&RunOptions {
         progress: opts.progress,
@@ -153,10 +157,7 @@ pub fn run_shard(
     if o.interrupted {
         return Ok(None);
     }
-    let f = ShardFile::new(&scene, &sim.setup, sim.observer(), &o, &sim.notes);
-    f.write(&dir)?;
-    crate::checkpoint::remove(&dir)?;
-    Ok(Some(f))
+    Ok(Some(ShardFile::finish(&dir, &scene, &sim, &o)?))
 }
 
 /// The shard folders of a part, all of which must be finished.

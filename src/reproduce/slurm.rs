@@ -120,14 +120,18 @@ pub fn submit(spec: &SweepSpec, opts: &Options, slurm: &SlurmOptions, rate: f64)
             if super::load_size(&size_path(&out, alpha, r), &super::key(spec, alpha, r))?.is_some() {
                 continue;
             }
+            let mut pending = false;
             for k in 0..n {
                 if super::shard_done(spec, alpha, r, Shard { index: k, count: n }, &out)? {
                     continue;
                 }
                 let _ = writeln!(list, "{r} {k}");
                 count += 1;
+                pending = true;
             }
-            longest = longest.max(size_cost(spec, alpha, r)? / n as f64 / rate);
+            if pending {
+                longest = longest.max(size_cost(spec, alpha, r)? / n as f64 / rate);
+            }
         }
         tasks.push((alpha, count));
         let time = slurm.time_limit.clone().unwrap_or_else(|| slurm_time((longest * slurm.time_margin).max(600.0)));

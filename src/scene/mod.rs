@@ -392,10 +392,6 @@ pub struct Setup {
     /// The ensemble's trajectories M (`run.trajectories`); equal to
     /// `trajectories` unless this run is a shard.
     pub ensemble_trajectories: u32,
-    /// The ensemble index of this run's first trajectory (0 unless a shard):
-    /// trajectory j here is trajectory `first_trajectory + j` of the
-    /// ensemble, with that trajectory's random numbers.
-    pub first_trajectory: u32,
     /// The shard this run is, if it is one ([`Setup::shard`]).
     pub shard: Option<Shard>,
     pub seed: u64,
@@ -480,13 +476,26 @@ impl Setup {
                 "--shard {shard}: run.target stops the run when the ensemble's error bar is small enough, which no shard can see: remove the target (fix run.sample) or run unsharded"
             );
         }
-        let (first, count) = shard.range(m);
-        Ok(Setup { trajectories: count, first_trajectory: first, shard: Some(shard), ..self.clone() })
+        let (_, count) = shard.range(m);
+        Ok(Setup { trajectories: count, shard: Some(shard), ..self.clone() })
     }
 
     /// The whole ensemble this setup is a part of (itself when not a shard).
     pub fn ensemble(&self) -> Setup {
-        Setup { trajectories: self.ensemble_trajectories, first_trajectory: 0, shard: None, ..self.clone() }
+        Setup { trajectories: self.ensemble_trajectories, shard: None, ..self.clone() }
+    }
+
+    /// The ensemble index of this run's first trajectory (0 unless a shard):
+    /// trajectory j here is trajectory `first_trajectory() + j` of the
+    /// ensemble, with that trajectory's random numbers.
+    pub fn first_trajectory(&self) -> u32 {
+        self.shard.map_or(0, |k| k.range(self.ensemble_trajectories).0)
+    }
+
+    /// The ensemble indices of this run's first and last trajectories.
+    pub fn trajectory_span(&self) -> [u32; 2] {
+        let first = self.first_trajectory();
+        [first, first + self.trajectories - 1]
     }
 
     pub fn is_layered(&self) -> bool {

@@ -48,7 +48,6 @@ impl Scene {
             recentre_every: if d.representation == Representation::Steady { d.recentre_every } else { 0 },
             trajectories: r.trajectories,
             ensemble_trajectories: r.trajectories,
-            first_trajectory: 0,
             shard: None,
             seed: r.seed,
             threads: r.threads,
