@@ -1,7 +1,9 @@
 //! Criterion benchmarks: one id per stage and backend (`cpu::collide`,
-//! `gpu::bin`, …) on the paper's scene, and whole steps of the standard
-//! workloads (`step/cpu/<workload>`, `step/gpu/<workload>`, see `granwgpu
-//! bench`), whose throughput criterion reports in particle-steps per second.
+//! `gpu::bin`, …) on the paper's scene, the effects' stages on their own
+//! workloads (`cpu::collide/rough`, `cpu::stream/kick`), and whole steps of
+//! the standard workloads (`step/cpu/<workload>`, `step/gpu/<workload>`,
+//! rough and white-noise included, see `granwgpu bench`), whose throughput
+//! criterion reports in particle-steps per second.
 //! GPU ids run only where wgpu finds an adapter (and a workload only where it
 //! fits the adapter's limits). `cargo bench` runs them; CI only compiles them.
 
@@ -23,11 +25,11 @@ fn cpu_stages(c: &mut Criterion) {
     let mut layer = vec![0; n];
     let inv_dx = 1.0 / s.layer_width;
     c.bench_function("cpu::stream", |b| {
-        b.iter(|| cpu::stream(&mut t.state.particles, StreamMode::MoveAndGrow, black_box(0.0), s.gamma, s.length))
+        b.iter(|| cpu::stream(&mut t.state.particles, StreamMode::MOVE_AND_GROW, black_box(0.0), s.gamma, s.length))
     });
     // One step's worth of motion, re-binned from the same state each time.
     let mut moved = t.state.particles.clone();
-    cpu::stream(&mut moved, StreamMode::MoveOnly, s.time_step, 0.0, s.length);
+    cpu::stream(&mut moved, StreamMode::MOVE_ONLY, s.time_step, 0.0, s.length);
     let offsets = t.state.offsets.clone();
     c.bench_function("cpu::bin", |b| {
         b.iter_batched(
@@ -43,21 +45,33 @@ fn cpu_stages(c: &mut Criterion) {
     c.bench_function("cpu::collide", |b| {
         b.iter(|| {
             step += 1;
-            let prm = CollideParams::new(s.seed, step, 0, s.alpha, s.time_step, s.mean_per_cell);
-            let p = &mut t.state.particles;
-            cpu::collide(
-                &mut p.vx,
-                &mut p.vy,
-                &mut p.vz,
-                &t.state.offsets,
-                &mut t.state.gmax,
-                &mut t.state.remainder,
-                &prm,
-            )
-            .unwrap()
+            let prm = CollideParams::new(&s, step, 0);
+            cpu::collide(&mut t.state.particles, &t.state.offsets, &mut t.state.gmax, &mut t.state.remainder, &prm)
+                .unwrap()
         })
     });
     c.bench_function("cpu::recentre", |b| b.iter(|| cpu::recentre(&mut t.state.particles)));
+    // The effects: the rough collide rule and the kicked stream, on the
+    // homogeneous workloads that call for them (10⁵ particles).
+    let rough = Workload::Rough.scene(1, None).resolve().unwrap();
+    let mut tr = Trajectory::new(&rough, 0);
+    c.bench_function("cpu::collide/rough", |b| {
+        b.iter(|| {
+            step += 1;
+            let prm = CollideParams::new(&rough, step, 0);
+            let w = &mut tr.state;
+            cpu::collide(&mut w.particles, &w.offsets, &mut w.gmax, &mut w.remainder, &prm).unwrap()
+        })
+    });
+    let kicked = Workload::WhiteNoise.scene(1, None).resolve().unwrap();
+    let mut tk = Trajectory::new(&kicked, 0);
+    let sd = (kicked.thermostat.unwrap().strength * kicked.time_step).sqrt();
+    c.bench_function("cpu::stream/kick", |b| {
+        b.iter(|| {
+            step += 1;
+            cpu::kick(&mut tk.state.particles, &cpu::Kick { seed: kicked.seed, step, traj: 0, block: 0, sd })
+        })
+    });
     let mut spec = plan.sample;
     spec.layer_sums = true;
     c.bench_function("cpu::sample", |b| b.iter(|| cpu::sample(&t.state.particles, &t.state.offsets, &spec)));

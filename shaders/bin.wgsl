@@ -27,6 +27,9 @@
 @group(0) @binding(5) var<storage, read_write> layers: array<u32>;
 // Per trajectory: particles that moved by more than one layer (accumulated).
 @group(0) @binding(6) var<storage, read_write> jumps: array<atomic<u32>>;
+// Rough spheres' spins, scattered with their particles (unused when smooth).
+@group(0) @binding(7) var<storage, read> spin_src: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read_write> spin_dst: array<vec4<f32>>;
 
 const WG: u32 = 256u;
 // MAX_LAYERS, the largest M this kernel handles (workgroup memory), is
@@ -203,6 +206,9 @@ fn bin(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3
             let j = chunk_dst[lid];
             dst[base + j] = p;
             layers[base + j] = l;
+            if (run.eta_t > 0.0) {
+                spin_dst[base + j] = spin_src[base + i];
+            }
         }
         workgroupBarrier();
     }

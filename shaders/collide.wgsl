@@ -7,6 +7,11 @@
 //   cos_sin_turn on the CPU; they agree to f32 round-off),
 //   v_i −= ((1 + α)/2)(g·σ̂) σ̂,  v_j += ((1 + α)/2)(g·σ̂) σ̂,
 //   loss += (1 − α²)(g·σ̂)²/4.
+// Rough spheres (run.eta_t > 0; spins s in their own buffer, in storage):
+//   t = g − σ̂ × (s_i + s_j) − (g·σ̂) σ̂,  Δ = ((1 + α)/2)(g·σ̂) σ̂ + η_t t,
+//   v_i −= Δ, v_j += Δ, s_i, s_j −= (η_t/κ) σ̂ × t;
+//   loss += Δ·g − Δ² (translational), rot_loss −= κ (Δs·S + Δs²),
+// the rotational loss kept in the second half of the loss buffer (T M on).
 // A pair with |g| > g_max raises g_max and collides, then makes up the
 // d = |g|/g_max − 1 collisions it is owed: ⌊d⌋ more, and one with probability
 // d − ⌊d⌋ (at most MAX_OWED), with random words from (CollideOwed, 4c + e);
@@ -34,6 +39,7 @@
 @group(0) @binding(6) var<storage, read_write> collisions: array<u32>;
 @group(0) @binding(7) var<storage, read_write> loss: array<f32>;
 @group(0) @binding(8) var<storage, read_write> raises: array<u32>;
+@group(0) @binding(9) var<storage, read_write> spins: array<vec4<f32>>;
 
 const CW: u32 = 32u;
 const MAX_LOCAL: u32 = 512u;
@@ -61,8 +67,9 @@ fn store_v(local: bool, a: u32, k: u32, v: vec3<f32>) {
 }
 
 // Collides particles i and j of the layer with impact direction
-// cos θ = √u, φ = 2πu′ about their ĝ; returns the energy lost.
-fn collide_pair(local: bool, a: u32, i: u32, j: u32, u: f32, uprime: f32) -> f32 {
+// cos θ = √u, φ = 2πu′ about their ĝ; returns the (translational,
+// rotational) energy lost.
+fn collide_pair(local: bool, a: u32, i: u32, j: u32, u: f32, uprime: f32) -> vec2<f32> {
     let vi = load_v(local, a, i);
     let vj = load_v(local, a, j);
     let g = vi - vj;
@@ -78,10 +85,23 @@ fn collide_pair(local: bool, a: u32, i: u32, j: u32, u: f32, uprime: f32) -> f32
     }
     let sigma = q.x * gh + q.y * (q.z * e1 + q.w * e2);
     let gs = dot(g, sigma);
+    if (run.eta_t > 0.0) {
+        let si = spins[a + i].xyz;
+        let sj = spins[a + j].xyz;
+        let sum = si + sj;
+        let tng = g - cross(sigma, sum) - gs * sigma;
+        let d = 0.5 * (1.0 + run.alpha) * gs * sigma + run.eta_t * tng;
+        let ds = -run.spin * cross(sigma, tng);
+        store_v(local, a, i, vi - d);
+        store_v(local, a, j, vj + d);
+        spins[a + i] = vec4<f32>(si + ds, 0.0);
+        spins[a + j] = vec4<f32>(sj + ds, 0.0);
+        return vec2<f32>(dot(d, g) - dot(d, d), -run.inertia * (dot(ds, sum) + dot(ds, ds)));
+    }
     let d = 0.5 * (1.0 + run.alpha) * gs * sigma;
     store_v(local, a, i, vi - d);
     store_v(local, a, j, vj + d);
-    return 0.25 * (1.0 - run.alpha * run.alpha) * gs * gs;
+    return vec2<f32>(0.25 * (1.0 - run.alpha * run.alpha) * gs * gs, 0.0);
 }
 
 @compute @workgroup_size(32)
@@ -122,7 +142,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
     var g_max = gmax[cell];
     var ncoll = 0u;
     var nraise = 0u;
-    var lost = 0.0;
+    var lost = vec2<f32>(0.0);
     var r = 0u;
     loop {
         // Thread 0 may have raised the count (a g_max raise rescales it).
@@ -193,6 +213,10 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
         gmax[cell] = g_max;
         collisions[cell] = collisions[cell] + ncoll;
         raises[cell] = raises[cell] + nraise;
-        loss[cell] = loss[cell] + lost;
+        loss[cell] = loss[cell] + lost.x;
+        if (run.eta_t > 0.0) {
+            let rc = run.trajectories * m + cell;
+            loss[rc] = loss[rc] + lost.y;
+        }
     }
 }

@@ -1,13 +1,17 @@
 // Stage `stream` (CPU twin: src/cpu/stream.rs): exact free flight over τ,
 //   w ← w e^{γτ} (as w + w (e^{γτ} − 1)),  x ← x + w_x (e^{γτ} − 1)/γ,
-//   x wrapped into [0, L_x).
+//   x wrapped into [0, L_x); rough spheres' spins grow with w;
+// and, with the white-noise thermostat, the kicks
+//   w ← w + √(ξ²τ) (n1, n2, n3),  n from block kick_block of (Kick, step, t, i).
 // One invocation per particle; workgroup grid (⌈N/STREAM_WORKGROUP⌉,
-// trajectories). STREAM_MOVE and STREAM_GROW are the generated flag bits.
-// Uses shared/params.wgsl.
+// trajectories). STREAM_MOVE, STREAM_GROW and STREAM_KICK are the generated
+// flag bits.
+// Uses shared/params.wgsl and shared/rng.wgsl.
 
 @group(0) @binding(0) var<uniform> run: RunParams;
 @group(0) @binding(1) var<uniform> stp: StepParams;
 @group(0) @binding(2) var<storage, read_write> particles: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read_write> spins: array<vec4<f32>>;
 
 @compute @workgroup_size(STREAM_WORKGROUP)
 fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -30,6 +34,16 @@ fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     if ((stp.flags & STREAM_GROW) != 0u) {
         p = vec4<f32>(p.x, p.yzw + p.yzw * stp.growth_m1);
+        if (run.eta_t > 0.0) {
+            let s = spins[idx];
+            spins[idx] = vec4<f32>(s.xyz + s.xyz * stp.growth_m1, 0.0);
+        }
+    }
+    if ((stp.flags & STREAM_KICK) != 0u) {
+        let r = rng_block(PURPOSE_KICK, stp.step, run.first_trajectory + t, i, stp.kick_block);
+        let ab = normal_pair(r.x, r.y);
+        let c = normal_pair(r.z, r.w);
+        p = vec4<f32>(p.x, p.yzw + stp.kick_sd * vec3<f32>(ab, c.x));
     }
     particles[idx] = p;
 }

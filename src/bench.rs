@@ -11,7 +11,8 @@
 
 use crate::plan::{Plan, Stage};
 use crate::scene::{
-    Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Run, Scene, Setup, System,
+    Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Representation, Roughness, Run, Scene,
+    Setup, System, Thermostat, ThermostatKind,
 };
 use crate::simulation::{Backend, make_engine};
 use crate::theory;
@@ -29,6 +30,10 @@ crate::named_enum! {
         Paper1000 => "paper1000",
         /// Elastic column for the SPARTA comparison: 140 layers of 100, Δs = 0.1 mean free times.
         Column => "column",
+        /// The homogeneous workload with rough spheres (β = 0, κ = 2/5): spins, the rough collide rule.
+        Rough => "rough",
+        /// The homogeneous workload in real time, driven by the white-noise thermostat (T = 1/2).
+        WhiteNoise => "white-noise",
     }
 }
 
@@ -41,7 +46,7 @@ impl Workload {
     /// The same, with `size` overriding N (homogeneous) or N̄_c (layers).
     pub fn scene_sized(self, threads: usize, trajectories: Option<u32>, size: Option<u64>) -> Scene {
         let (alpha, geometry, dt, traj) = match self {
-            Workload::Homogeneous => (
+            Workload::Homogeneous | Workload::Rough | Workload::WhiteNoise => (
                 0.9,
                 Geometry {
                     kind: GeometryKind::Homogeneous,
@@ -89,13 +94,36 @@ impl Workload {
                 GeometryKind::Layers => geometry.particles_per_cell = Some(n),
             }
         }
+        let roughness = (self == Workload::Rough).then_some(Roughness {
+            beta: 0.0,
+            inertia: 0.4,
+            initial_rotational_temperature: None,
+        });
+        let n = geometry.particles.unwrap_or(1) as f64;
+        let dynamics = match self {
+            Workload::WhiteNoise => Dynamics {
+                time_step: dt,
+                representation: Representation::Cooling,
+                thermostat: Some(Thermostat {
+                    kind: ThermostatKind::WhiteNoise,
+                    strength: theory::white_noise_strength(alpha, 0.5, n),
+                }),
+                ..Dynamics::default()
+            },
+            _ => Dynamics { time_step: dt, ..Dynamics::default() },
+        };
         Scene {
             version: Some(crate::scene::FORMAT_VERSION),
             name: Some(self.name().into()),
             description: None,
-            system: System { alpha, initial_temperature: 0.5, initial_distribution: InitialDistribution::Maxwellian },
+            system: System {
+                alpha,
+                initial_temperature: 0.5,
+                initial_distribution: InitialDistribution::Maxwellian,
+                roughness,
+            },
             geometry,
-            dynamics: Dynamics { time_step: dt, ..Dynamics::default() },
+            dynamics,
             run: Run {
                 trajectories: trajectories.unwrap_or(traj),
                 threads,

@@ -21,6 +21,17 @@ pub struct LayerSums {
     pub kinetic: f64,
 }
 
+/// Sums over the spins s = (σ/2)ω of rough spheres.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SpinSums {
+    /// Σ s².
+    pub s2: f64,
+    /// Σ s⁴.
+    pub s4: f64,
+    /// Σ c² s² (c = w − W), when moments are sampled.
+    pub c2s2: f64,
+}
+
 /// One trajectory at one sample time.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct TrajSample {
@@ -34,6 +45,8 @@ pub struct TrajSample {
     pub c4: f64,
     /// Per-layer sums when profiles or modes are sampled, else empty.
     pub layers: Vec<LayerSums>,
+    /// Spin sums of rough spheres (zero for smooth ones).
+    pub spin: SpinSums,
     /// Tallies since the previous sample.
     pub counters: Counters,
 }

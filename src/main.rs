@@ -89,11 +89,25 @@ enum SweepStep {
 
 #[derive(Subcommand)]
 enum Command {
-    /// First-Sonine theory: a2, ζ*, η*, L_c, k_c, A_ε, A_σ (docs/method.md §5).
+    /// First-Sonine theory: a2, ζ*, η*, L_c, k_c, A_ε, A_σ (docs/method.md §5);
+    /// the white-noise a2 and ζ* (§9); with --beta, rough spheres' T_rot/T_tr
+    /// and ζ*_tr (§8); with --strength, the white-noise temperature.
     Theory {
         /// Coefficient(s) of restitution; default: the paper's five.
         #[arg(long = "alpha")]
         alpha: Vec<f64>,
+        /// Tangential restitution(s) β of rough spheres, in [-1, 1].
+        #[arg(long = "beta", allow_negative_numbers = true)]
+        beta: Vec<f64>,
+        /// Rough spheres' κ = 4I/(mσ²).
+        #[arg(long, default_value_t = 0.4)]
+        inertia: f64,
+        /// White-noise strength ξ²: print the steady temperature it makes.
+        #[arg(long)]
+        strength: Option<f64>,
+        /// Particles N for the white-noise temperature (its 1/N correction).
+        #[arg(long, default_value_t = 2000)]
+        particles: u64,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -305,7 +319,18 @@ fn main() {
 
 fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
-        Command::Theory { alpha, json } => theory(alpha, json),
+        Command::Theory { alpha, beta, inertia, strength, particles, json } => {
+            let alpha = alpha_or_paper(&alpha)?;
+            let effects = !beta.is_empty() || strength.is_some();
+            // One JSON document: the smooth table alone, or an object with the effects too.
+            if !(json && effects) {
+                theory(&alpha, json)?;
+            }
+            if effects {
+                effects_theory(&alpha, &beta, inertia, strength, particles, json)?;
+            }
+            Ok(())
+        }
         Command::Sweep { step } => sweep(step),
         Command::Reproduce {
             preset,
@@ -484,15 +509,98 @@ fn real_main() -> anyhow::Result<()> {
     }
 }
 
-fn theory(mut alphas: Vec<f64>, json: bool) -> anyhow::Result<()> {
-    if alphas.is_empty() {
-        alphas = vec![0.95, 0.90, 0.85, 0.80, 0.75];
-    }
-    for a in &alphas {
+/// The α of `granwgpu theory` (default: the paper's five), each in (0, 1].
+fn alpha_or_paper(alphas: &[f64]) -> anyhow::Result<Vec<f64>> {
+    for a in alphas {
         if !(*a > 0.0 && *a <= 1.0) {
             anyhow::bail!("--alpha {a}: the coefficient of restitution must lie in (0, 1]");
         }
     }
+    Ok(if alphas.is_empty() { vec![0.95, 0.90, 0.85, 0.80, 0.75] } else { alphas.to_vec() })
+}
+
+/// The effects' theory: rough spheres (Maxwellian, docs/method.md §8) for
+/// each α and β, and the white-noise steady temperature (§9).
+fn effects_theory(
+    alphas: &[f64],
+    betas: &[f64],
+    inertia: f64,
+    strength: Option<f64>,
+    particles: u64,
+    json: bool,
+) -> anyhow::Result<()> {
+    for b in betas {
+        if !(-1.0..=1.0).contains(b) {
+            anyhow::bail!("--beta {b}: the tangential restitution must lie in [-1, 1]");
+        }
+    }
+    if !(inertia > 0.0 && inertia <= 2.0 / 3.0) {
+        anyhow::bail!("--inertia {inertia}: kappa = 4I/(m sigma^2) lies in (0, 2/3]");
+    }
+    if let Some(x) = strength
+        && !(x > 0.0 && x.is_finite())
+    {
+        anyhow::bail!("--strength {x}: must be positive");
+    }
+    #[derive(serde::Serialize)]
+    struct RoughRow {
+        alpha: f64,
+        beta: f64,
+        inertia: f64,
+        eta_t: f64,
+        temperature_ratio: f64,
+        zeta_star_tr: f64,
+    }
+    let rows: Vec<RoughRow> = alphas
+        .iter()
+        .flat_map(|&alpha| betas.iter().map(move |&beta| (alpha, beta)))
+        .map(|(alpha, beta)| {
+            let r = granwgpu::theory::Rough { alpha, beta, inertia };
+            RoughRow {
+                alpha,
+                beta,
+                inertia,
+                eta_t: r.eta_t(),
+                temperature_ratio: r.temperature_ratio(),
+                zeta_star_tr: r.zeta_star(),
+            }
+        })
+        .collect();
+    let wn: Vec<(f64, f64)> = strength
+        .map(|x| {
+            alphas.iter().map(|&a| (a, granwgpu::theory::white_noise_temperature(a, x, particles as f64))).collect()
+        })
+        .unwrap_or_default();
+    if json {
+        let smooth: Vec<TheoryRow> = alphas.iter().map(|a| TheoryRow::new(*a)).collect();
+        let white_noise: Vec<_> = wn
+            .iter()
+            .map(|(a, t)| serde_json::json!({"alpha": a, "strength": strength, "particles": particles, "temperature": t}))
+            .collect();
+        let all = serde_json::json!({"smooth": smooth, "rough": rows, "white_noise": white_noise});
+        println!("{}", serde_json::to_string_pretty(&all)?);
+        return Ok(());
+    }
+    if !rows.is_empty() {
+        println!("rough spheres, Maxwellian approximation (docs/method.md §8), kappa = {inertia}");
+        println!("{:>6} {:>6} {:>9} {:>12} {:>10}", "alpha", "beta", "eta_t", "T_rot/T_tr", "zeta*_tr");
+        for r in &rows {
+            println!(
+                "{:>6} {:>6} {:>9.6} {:>12.6} {:>10.6}",
+                r.alpha, r.beta, r.eta_t, r.temperature_ratio, r.zeta_star_tr
+            );
+        }
+    }
+    if let Some(x) = strength {
+        println!("white-noise steady temperature (docs/method.md §9), strength {x}, N = {particles}");
+        for (a, t) in &wn {
+            println!("  alpha = {a}: T = {t:.6}");
+        }
+    }
+    Ok(())
+}
+
+fn theory(alphas: &[f64], json: bool) -> anyhow::Result<()> {
     let rows: Vec<TheoryRow> = alphas.iter().map(|a| TheoryRow::new(*a)).collect();
     if json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
@@ -500,12 +608,12 @@ fn theory(mut alphas: Vec<f64>, json: bool) -> anyhow::Result<()> {
     }
     println!("first-Sonine theory, units l0 = 1/(n sigma^2), v_h = (2 T_h/m)^(1/2); A_eps, A_sigma for N_x = 2500");
     println!(
-        "{:>6} {:>10} {:>9} {:>9} {:>9} {:>7} {:>7} {:>10} {:>10}",
-        "alpha", "a2", "zeta*", "nu*", "eta*", "L_c", "k_c", "A_eps", "A_sigma"
+        "{:>6} {:>10} {:>9} {:>9} {:>9} {:>7} {:>7} {:>10} {:>10} {:>10} {:>9}",
+        "alpha", "a2", "zeta*", "nu*", "eta*", "L_c", "k_c", "A_eps", "A_sigma", "a2_wn", "zeta*_wn"
     );
     for r in rows {
         println!(
-            "{:>6} {:>10.6} {:>9.6} {:>9.6} {:>9.6} {:>7.2} {:>7.4} {:>10.3e} {:>10.3e}",
+            "{:>6} {:>10.6} {:>9.6} {:>9.6} {:>9.6} {:>7.2} {:>7.4} {:>10.3e} {:>10.3e} {:>10.6} {:>9.6}",
             r.alpha,
             r.a2,
             r.zeta_star,
@@ -514,9 +622,12 @@ fn theory(mut alphas: Vec<f64>, json: bool) -> anyhow::Result<()> {
             r.critical_length,
             r.critical_wavenumber,
             r.a_epsilon,
-            r.a_sigma
+            r.a_sigma,
+            r.a2_white_noise,
+            r.zeta_star_white_noise
         );
     }
+    println!("a2_wn, zeta*_wn: the white-noise thermostat's steady state (docs/method.md §9)");
     Ok(())
 }
 

@@ -18,11 +18,20 @@
 //! - ω_k⊥ = (L_x/N) Σ_l (P_y,l, P_z,l) e^{−i k x_l}, x_l the layer centre, so that
 //!   an elastic gas has ⟨|ω_k⊥|²⟩ = Λ_x²/N and the paper's Eq. (2.17) applies;
 //! - profiles per layer: density n_l/N̄_c, flow u_l = ⟨P_l⟩/⟨n_l⟩, temperature
-//!   (2/3)(⟨K_l⟩ − |⟨P_l⟩|²/2⟨n_l⟩)/⟨n_l⟩ from time-averaged sums.
+//!   (2/3)(⟨K_l⟩ − |⟨P_l⟩|²/2⟨n_l⟩)/⟨n_l⟩ from time-averaged sums;
+//! - rough spheres (spins s, docs/method.md §8): T_rot = κ Σs²/(3N),
+//!   T_rot/T_tr averaged over samples, a2_rot = (3/5)⟨s⁴⟩/⟨s²⟩² − 1, the
+//!   correlation ⟨c²s²⟩/(⟨c²⟩⟨s²⟩) − 1, the rotational cooling rate
+//!   ζ_rot = Σ rot_loss / Σ E_rot Δs and its ratio to the translational
+//!   ζ_tr = Σ loss / Σ E Δs (1 in the HCS).
+//!
+//! A stationary state (the steady representation, or a thermostat) gets the
+//! energy observables; a freely cooling gas gets its moments in units of
+//! each sample's own temperature and Haff's law.
 
 use crate::engine::{LayerSums, TrajSample};
 use crate::fit::Line;
-use crate::scene::{Representation, Setup};
+use crate::scene::Setup;
 use crate::state::Counters;
 use crate::stats::{self, Estimate};
 use crate::theory;
@@ -61,10 +70,20 @@ pub struct BlockSums {
     pub modes: Vec<f64>,
     /// Per layer when profiles are sampled: Σ count, Σ momentum, Σ kinetic energy.
     pub layers: Vec<LayerSums>,
+    /// Rough spheres (0 for smooth ones): Σ T_rot, Σ T_rot/T_tr, Σ (Σs²)/N,
+    /// Σ (Σs⁴)/N, Σ (Σc²s²)/N (the moments of a cooling run in units of each
+    /// sample's own temperatures), and the sums of the rotational counters.
+    pub rot_temperature: f64,
+    pub temperature_ratio: f64,
+    pub s2: f64,
+    pub s4: f64,
+    pub c2s2: f64,
+    pub rot_loss: f64,
+    pub rot_energy_time: f64,
 }
 
 impl BlockSums {
-    fn fields(&self) -> [f64; 12] {
+    fn fields(&self) -> [f64; 19] {
         [
             self.blocks,
             self.samples,
@@ -78,10 +97,17 @@ impl BlockSums {
             self.energy_speed_time,
             self.collisions,
             self.speed_time,
+            self.rot_temperature,
+            self.temperature_ratio,
+            self.s2,
+            self.s4,
+            self.c2s2,
+            self.rot_loss,
+            self.rot_energy_time,
         ]
     }
 
-    fn fields_mut(&mut self) -> [&mut f64; 12] {
+    fn fields_mut(&mut self) -> [&mut f64; 19] {
         [
             &mut self.blocks,
             &mut self.samples,
@@ -95,6 +121,13 @@ impl BlockSums {
             &mut self.energy_speed_time,
             &mut self.collisions,
             &mut self.speed_time,
+            &mut self.rot_temperature,
+            &mut self.temperature_ratio,
+            &mut self.s2,
+            &mut self.s4,
+            &mut self.c2s2,
+            &mut self.rot_loss,
+            &mut self.rot_energy_time,
         ]
     }
 }
@@ -269,6 +302,11 @@ pub struct Results {
     /// The scaled energy distribution, when the scene asks for it (`observe.energy_pdf`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub energy_pdf: Option<crate::pdf::EnergyPdf>,
+    /// The theory's values of observables of the effects a scene calls for
+    /// ([`Observer::theory`]): rough spheres' T_rot/T_tr and ζ_rot/ζ_tr,
+    /// the white-noise temperature and a2.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub theory: BTreeMap<String, f64>,
     pub warnings: Vec<String>,
 }
 
@@ -377,7 +415,7 @@ impl Observer {
             .collect();
         Observer {
             s: s.clone(),
-            cooling: s.representation == Representation::Cooling,
+            cooling: !s.is_stationary(),
             batches,
             expected_samples: (s.sample_steps / s.sample_every).max(1),
             sample_index: 0,
@@ -490,6 +528,18 @@ impl Observer {
                         q.momentum[k] += ls.momentum[k];
                     }
                     q.kinetic += ls.kinetic;
+                }
+                if let Some(r) = s.roughness {
+                    // T_rot = κ⟨s²⟩/3; a cooling run's spin moments in units of T_rot/κ.
+                    let t_rot = r.inertia * t.spin.s2 / (3.0 * n);
+                    let rs = if self.cooling { r.inertia / t_rot } else { 1.0 };
+                    b.rot_temperature += t_rot;
+                    b.temperature_ratio += t_rot / temp;
+                    b.s2 += t.spin.s2 / n * rs;
+                    b.s4 += t.spin.s4 / n * rs * rs;
+                    b.c2s2 += t.spin.c2s2 / n * rs * scale;
+                    b.rot_loss += c.rot_loss;
+                    b.rot_energy_time += c.rot_energy_time;
                 }
             }
         }
@@ -636,6 +686,7 @@ impl Observer {
                 totals,
                 stationarity: None,
                 energy_pdf: None,
+                theory: self.theory(),
                 warnings,
             };
         }
@@ -656,6 +707,9 @@ impl Observer {
             put("zeta", stats::jackknife(&blocks, |b| b.loss / b.energy_time));
         }
         put("zeta_star", stats::jackknife(&blocks, |b| b.loss / b.energy_speed_time));
+        if s.roughness.is_some() {
+            self.put_rough_observables(&blocks, &mut put);
+        }
         put("collision_frequency", stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.speed_time)));
         let per_traj = s.trajectories as f64;
         // Collisions per particle and trajectory: the mean per block times
@@ -764,8 +818,48 @@ impl Observer {
             collisions_per_particle: 2.0 * totals.collisions as f64 / (n * per_traj),
             totals,
             energy_pdf,
+            theory: self.theory(),
             warnings,
         }
+    }
+
+    /// Rough spheres: T_rot, T_rot/T_tr, a2_rot, the spin–velocity
+    /// correlation, ζ_rot and ζ_rot/ζ_tr.
+    fn put_rough_observables(&self, blocks: &[BlockSums], put: &mut impl FnMut(&str, Estimate)) {
+        if !self.cooling {
+            put("rotational_temperature", stats::jackknife(blocks, |b| b.rot_temperature / b.samples));
+        }
+        put("temperature_ratio", stats::jackknife(blocks, |b| b.temperature_ratio / b.samples));
+        put("a2_rot", stats::jackknife(blocks, |b| 0.6 * b.s4 * b.samples / (b.s2 * b.s2) - 1.0));
+        if self.s.moments {
+            put("spin_velocity_correlation", stats::jackknife(blocks, |b| b.c2s2 * b.samples / (b.c2 * b.s2) - 1.0));
+        }
+        put("zeta_rot", stats::jackknife(blocks, |b| b.rot_loss / b.rot_energy_time));
+        put("zeta_ratio", stats::jackknife(blocks, |b| (b.rot_loss / b.rot_energy_time) / (b.loss / b.energy_time)));
+    }
+
+    /// The theory's values of the effects' observables: for rough spheres
+    /// the Maxwellian T_rot/T_tr of the HCS and ζ_rot/ζ_tr = 1 (free or
+    /// steady cooling only); for the white-noise thermostat (smooth spheres)
+    /// the steady temperature and the first-Sonine a2.
+    pub fn theory(&self) -> BTreeMap<String, f64> {
+        let s = &self.s;
+        let mut t = BTreeMap::new();
+        match (s.rough(), s.thermostat) {
+            (Some(r), None) => {
+                t.insert("temperature_ratio".into(), r.temperature_ratio());
+                t.insert("zeta_ratio".into(), 1.0);
+            }
+            (None, Some(th)) => {
+                t.insert(
+                    "temperature".into(),
+                    theory::white_noise_temperature(s.alpha, th.strength, s.particles as f64),
+                );
+                t.insert("a2".into(), theory::a2_white_noise(s.alpha));
+            }
+            _ => {}
+        }
+        t
     }
 
     /// The energies per particle of the sampling window in independent

@@ -56,16 +56,24 @@ impl Stage {
     }
 }
 
-/// What the stream stage does.
+/// What the stream stage does (at least one of these).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StreamMode {
+pub struct StreamMode {
+    /// Positions move (layers).
+    pub moves: bool,
+    /// Velocities (and spins) grow by e^{γτ} (the steady representation).
+    pub grows: bool,
+    /// The white-noise thermostat kicks the velocities.
+    pub kicks: bool,
+}
+
+impl StreamMode {
     /// Homogeneous steady state: velocities grow, there are no positions.
-    GrowOnly,
+    pub const GROW_ONLY: StreamMode = StreamMode { moves: false, grows: true, kicks: false };
     /// Layers in the cooling representation: positions move, velocities do not grow.
-    MoveOnly,
+    pub const MOVE_ONLY: StreamMode = StreamMode { moves: true, grows: false, kicks: false };
     /// Layers in the steady representation: both.
-    MoveAndGrow,
+    pub const MOVE_AND_GROW: StreamMode = StreamMode { moves: true, grows: true, kicks: false };
 }
 
 /// What the sample stage reduces.
@@ -76,6 +84,8 @@ pub struct SampleSpec {
     /// Per-layer sums (count, momentum, kinetic energy): needed for profiles
     /// and for the transverse modes.
     pub layer_sums: bool,
+    /// Spin moments Σs², Σs⁴, Σc²s² (rough spheres).
+    pub spins: bool,
 }
 
 /// The stages a scene needs and their parameters.
@@ -134,12 +144,9 @@ impl Plan {
     pub fn new(s: &Setup) -> Plan {
         let layered = s.is_layered();
         let steady = s.representation == Representation::Steady && s.gamma > 0.0;
-        let stream = match (layered, steady) {
-            (false, false) => None,
-            (false, true) => Some(StreamMode::GrowOnly),
-            (true, false) => Some(StreamMode::MoveOnly),
-            (true, true) => Some(StreamMode::MoveAndGrow),
-        };
+        let kicks = s.thermostat.is_some();
+        let mode = StreamMode { moves: layered, grows: steady, kicks };
+        let stream = (layered || steady || kicks).then_some(mode);
         let mut stages = Vec::new();
         if stream.is_some() {
             stages.push(Stage::Stream);
@@ -148,8 +155,9 @@ impl Plan {
             stages.push(Stage::Bin);
         }
         stages.push(Stage::Collide);
-        // Momentum is amplified only by the velocity growth (γ > 0).
-        let recentre_every = if steady { s.recentre_every } else { 0 };
+        // Momentum is amplified only by the velocity growth (γ > 0); the
+        // kicks add some every step.
+        let recentre_every = if steady || kicks { s.recentre_every } else { 0 };
         if recentre_every > 0 {
             stages.push(Stage::Recentre);
         }
@@ -160,7 +168,11 @@ impl Plan {
             splitting: s.splitting,
             time_step: s.time_step,
             recentre_every,
-            sample: SampleSpec { moments: s.moments, layer_sums: s.profiles || s.modes > 0 },
+            sample: SampleSpec {
+                moments: s.moments,
+                layer_sums: s.profiles || s.modes > 0,
+                spins: s.roughness.is_some(),
+            },
         }
     }
 
@@ -216,6 +228,13 @@ pub fn collide_tally(energy: f64, loss: f64, dt: f64, particles: u32) -> (f64, C
         energy - loss,
         Counters { energy_time: e * dt, energy_speed_time: e * vt * dt, speed_time: vt * dt, ..Counters::default() },
     )
+}
+
+/// The same for the rotational energy of rough spheres: the energy after
+/// the stage and Σ E_rot Δs at its midpoint ([`Counters::rot_energy_time`]).
+#[inline]
+pub fn rot_tally(rot_energy: f64, rot_loss: f64, dt: f64) -> (f64, f64) {
+    (rot_energy - rot_loss, (rot_energy - 0.5 * rot_loss) * dt)
 }
 
 /// Time spent per stage (summed over worker threads on the CPU).
@@ -278,7 +297,7 @@ mod tests {
     fn homogeneous_steady_has_no_positions_or_binning() {
         let p = plan("version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n");
         assert_eq!(p.stages, vec![Stage::Stream, Stage::Collide, Stage::Recentre, Stage::Sample]);
-        assert_eq!(p.stream, Some(StreamMode::GrowOnly));
+        assert_eq!(p.stream, Some(StreamMode::GROW_ONLY));
         assert!(!p.sample.layer_sums);
     }
 
@@ -336,7 +355,27 @@ mod tests {
             "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"layers\"\nlength_over_lc = 0.5\n[observe]\nmodes = 1\n",
         );
         assert_eq!(p.stages, Stage::ALL.to_vec());
-        assert_eq!(p.stream, Some(StreamMode::MoveAndGrow));
+        assert_eq!(p.stream, Some(StreamMode::MOVE_AND_GROW));
         assert!(p.sample.layer_sums);
+    }
+
+    /// The effects add work only when called for: a thermostat makes the
+    /// homogeneous cooling cell stream (kicks only) and recentre every step;
+    /// roughness makes the sample reduce spins.
+    #[test]
+    fn effects_add_their_stages_only_when_called_for() {
+        let cool = "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n[dynamics]\nrepresentation = \"cooling\"\n";
+        let p = plan(&format!("{cool}thermostat = {{ kind = \"white-noise\", strength = 0.2 }}\n"));
+        assert_eq!(p.stages, vec![Stage::Stream, Stage::Collide, Stage::Recentre, Stage::Sample]);
+        assert_eq!(p.stream, Some(StreamMode { moves: false, grows: false, kicks: true }));
+        assert_eq!(p.recentre_every, 1);
+        assert!(!p.sample.spins);
+        let rough = cool.replace("alpha = 0.9\n", "alpha = 0.9\nroughness = { beta = 0.5 }\n");
+        let p = plan(&rough);
+        assert_eq!(p.stages, vec![Stage::Collide, Stage::Sample]);
+        assert!(p.sample.spins);
+        // β = −1 is smooth: nothing changes.
+        let p = plan(&cool.replace("alpha = 0.9\n", "alpha = 0.9\nroughness = { beta = -1.0 }\n"));
+        assert!(!p.sample.spins);
     }
 }

@@ -127,6 +127,12 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
         setup.representation,
         setup.splitting
     );
+    if let Some(r) = setup.roughness {
+        let _ = writeln!(s, "rough spheres: beta = {}, kappa = {}", r.beta, r.inertia);
+    }
+    if let Some(t) = setup.thermostat {
+        let _ = writeln!(s, "white-noise thermostat: strength xi^2 = {}", t.strength);
+    }
     if o.interrupted {
         let _ = writeln!(
             s,
@@ -140,7 +146,11 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
         r.samples, r.collisions_per_particle, r.error_method
     );
     for (name, e) in &r.observables {
-        let _ = writeln!(s, "  {name:32} {e}");
+        let th = r
+            .theory
+            .get(name)
+            .map_or(String::new(), |t| format!("  (theory {t:.5}: {:+.1} sigma)", (e.mean - t) / e.stderr.max(1e-300)));
+        let _ = writeln!(s, "  {name:32} {e}{th}");
     }
     for m in &r.modes {
         let th = m.theory.map_or("unstable".to_string(), |t| format!("{t:.4e}"));

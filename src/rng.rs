@@ -35,15 +35,22 @@ pub enum Purpose {
     /// Owed collisions of a pair whose |g| exceeded g_max, keyed by layer;
     /// block = MAX_OWED × candidate + owed collision number.
     CollideOwed = 6,
+    /// The white-noise thermostat's kicks, keyed by particle (storage
+    /// position); block 0 for a step's stream, 1 for a sample's half stream.
+    Kick = 7,
+    /// Initial spins of rough spheres, keyed by particle.
+    InitSpin = 8,
 }
 
 impl Purpose {
-    pub const ALL: [Purpose; 5] = [
+    pub const ALL: [Purpose; 7] = [
         Purpose::InitVelocity,
         Purpose::InitPosition,
         Purpose::CollideSelect,
         Purpose::CollideScatter,
         Purpose::CollideOwed,
+        Purpose::Kick,
+        Purpose::InitSpin,
     ];
 
     /// The name of its constant in the generated WGSL prefix (`src/gpu/shaders.rs`).
@@ -54,6 +61,8 @@ impl Purpose {
             Purpose::CollideSelect => "PURPOSE_COLLIDE_SELECT",
             Purpose::CollideScatter => "PURPOSE_COLLIDE_SCATTER",
             Purpose::CollideOwed => "PURPOSE_COLLIDE_OWED",
+            Purpose::Kick => "PURPOSE_KICK",
+            Purpose::InitSpin => "PURPOSE_INIT_SPIN",
         }
     }
 }

@@ -11,6 +11,9 @@ use serde::{Deserialize, Serialize};
 
 /// Particle coordinates of one trajectory, structure of arrays. Only x is
 /// stored: the layers are normal to x (and x is unused in a homogeneous cell).
+/// Rough spheres also carry their spin velocity s = (σ/2) ω (the velocity
+/// of a point of the equator relative to the centre; rotational energy
+/// κ s²/2, docs/method.md §8); smooth ones store none (empty vectors).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(bound = "R: Real")]
 pub struct Particles<R: Real = f64> {
@@ -18,11 +21,38 @@ pub struct Particles<R: Real = f64> {
     pub vx: Vec<R>,
     pub vy: Vec<R>,
     pub vz: Vec<R>,
+    pub sx: Vec<R>,
+    pub sy: Vec<R>,
+    pub sz: Vec<R>,
 }
 
 impl<R: Real> Particles<R> {
+    /// N particles at rest, with spins when `rough`.
     pub fn zeros(n: usize) -> Self {
-        Particles { x: vec![R::ZERO; n], vx: vec![R::ZERO; n], vy: vec![R::ZERO; n], vz: vec![R::ZERO; n] }
+        Particles {
+            x: vec![R::ZERO; n],
+            vx: vec![R::ZERO; n],
+            vy: vec![R::ZERO; n],
+            vz: vec![R::ZERO; n],
+            ..Default::default()
+        }
+    }
+    /// The same with spins (all zero) as well.
+    pub fn zeros_rough(n: usize) -> Self {
+        Particles { sx: vec![R::ZERO; n], sy: vec![R::ZERO; n], sz: vec![R::ZERO; n], ..Self::zeros(n) }
+    }
+    /// Whether spins are stored (rough spheres).
+    pub fn is_rough(&self) -> bool {
+        !self.sx.is_empty()
+    }
+    /// Σ s² (the rotational energy is κ/2 times this), accumulated in f64.
+    pub fn spin_square(&self) -> f64 {
+        (0..self.sx.len())
+            .map(|i| {
+                let (a, b, c) = (self.sx[i].f64(), self.sy[i].f64(), self.sz[i].f64());
+                a * a + b * b + c * c
+            })
+            .sum()
     }
     pub fn len(&self) -> usize {
         self.vx.len()
@@ -42,7 +72,15 @@ impl<R: Real> Particles<R> {
     /// The same values in another precision (rounded when narrowing).
     pub fn convert<S: Real>(&self) -> Particles<S> {
         let c = |v: &Vec<R>| v.iter().map(|x| S::of(x.f64())).collect();
-        Particles { x: c(&self.x), vx: c(&self.vx), vy: c(&self.vy), vz: c(&self.vz) }
+        Particles {
+            x: c(&self.x),
+            vx: c(&self.vx),
+            vy: c(&self.vy),
+            vz: c(&self.vz),
+            sx: c(&self.sx),
+            sy: c(&self.sy),
+            sz: c(&self.sz),
+        }
     }
 }
 
@@ -60,8 +98,14 @@ impl<R: Real> Particles<R> {
 pub struct Counters {
     /// Accepted collisions.
     pub collisions: u64,
-    /// Kinetic energy lost in collisions, Σ (1 − α²)(g·σ̂)²/4.
+    /// Translational kinetic energy lost in collisions (Σ (1 − α²)(g·σ̂)²/4
+    /// for smooth spheres).
     pub loss: f64,
+    /// Rough spheres: rotational energy lost in collisions (negative where
+    /// the collisions feed rotation); 0 for smooth ones.
+    pub rot_loss: f64,
+    /// Rough spheres: Σ E_rot Δs, E_rot at each collide stage's midpoint.
+    pub rot_energy_time: f64,
     /// Σ E Δs over the steps.
     pub energy_time: f64,
     /// Σ E v_T Δs.
@@ -78,6 +122,8 @@ impl Counters {
     pub fn add(&mut self, o: &Counters) {
         self.collisions += o.collisions;
         self.loss += o.loss;
+        self.rot_loss += o.rot_loss;
+        self.rot_energy_time += o.rot_energy_time;
         self.energy_time += o.energy_time;
         self.energy_speed_time += o.energy_speed_time;
         self.speed_time += o.speed_time;
@@ -101,6 +147,8 @@ pub struct TrajectoryState<R: Real = f64> {
     pub remainder: Vec<R>,
     /// Kinetic energy, tracked through the step (exact at each sample).
     pub energy: f64,
+    /// Rotational energy κ Σ s²/2, tracked likewise (0 for smooth spheres).
+    pub rot_energy: f64,
     /// Strang splitting: the second half stream of the last step is pending.
     pub pending_half: bool,
     pub counters: Counters,
@@ -116,6 +164,7 @@ impl<R: Real> TrajectoryState<R> {
             gmax: self.gmax.iter().map(|g| S::of(g.f64())).collect(),
             remainder: self.remainder.iter().map(|r| S::of(r.f64())).collect(),
             energy: self.energy,
+            rot_energy: self.rot_energy,
             pending_half: self.pending_half,
             counters: self.counters,
         }
@@ -131,6 +180,20 @@ impl<R: Real> TrajectoryState<R> {
         for (name, len) in [("x", p.x.len()), ("vx", p.vx.len()), ("vy", p.vy.len()), ("vz", p.vz.len())] {
             if len != n {
                 return Err(format!("{len} values of {name}, the scene has {n} particles"));
+            }
+        }
+        let spins = if s.roughness.is_some() { n } else { 0 };
+        for (name, len) in [("sx", p.sx.len()), ("sy", p.sy.len()), ("sz", p.sz.len())] {
+            if len != spins {
+                return Err(format!(
+                    "{len} spin values {name} for {spins} ({})",
+                    if spins > 0 { "the scene's spheres are rough" } else { "the scene's spheres are smooth" }
+                ));
+            }
+        }
+        for i in 0..p.sx.len() {
+            if !(p.sx[i].f64().is_finite() && p.sy[i].f64().is_finite() && p.sz[i].f64().is_finite()) {
+                return Err(format!("particle {i} has a non-finite spin"));
             }
         }
         if self.offsets.len() != m + 1 || self.gmax.len() != m || self.remainder.len() != m {
@@ -166,6 +229,15 @@ impl<R: Real> TrajectoryState<R> {
         let e = p.kinetic_energy();
         if !(self.energy.is_finite() && (self.energy - e).abs() <= 1e-4 * e.max(1e-300)) {
             return Err(format!("its recorded energy {} does not match its velocities' {e}", self.energy));
+        }
+        if let Some(r) = s.roughness {
+            let e = 0.5 * r.inertia * p.spin_square();
+            if !(self.rot_energy.is_finite() && (self.rot_energy - e).abs() <= 1e-4 * e.max(1e-300)) {
+                return Err(format!(
+                    "its recorded rotational energy {} does not match its spins' {e}",
+                    self.rot_energy
+                ));
+            }
         }
         Ok(())
     }

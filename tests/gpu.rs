@@ -48,7 +48,7 @@ seed = 21
 ";
 
 fn f32_round(p: &mut Particles) {
-    for v in [&mut p.x, &mut p.vx, &mut p.vy, &mut p.vz] {
+    for v in [&mut p.x, &mut p.vx, &mut p.vy, &mut p.vz, &mut p.sx, &mut p.sy, &mut p.sz] {
         v.iter_mut().for_each(|x| *x = *x as f32 as f64);
     }
 }
@@ -96,7 +96,7 @@ fn stream_matches_cpu() {
     g.run_stage(Stage::Stream, 0, tau).unwrap();
     let st = g.state().unwrap();
     for (t, gp) in trajs.iter_mut().zip(&st.particles) {
-        cpu::stream(&mut t.state.particles, StreamMode::MoveAndGrow, tau, s.gamma, s.length);
+        cpu::stream(&mut t.state.particles, StreamMode::MOVE_AND_GROW, tau, s.gamma, s.length);
         assert_velocities_close(&t.state.particles, gp, 1e-6, "stream");
         // Positions agree up to the periodic wrap.
         let d = t
@@ -128,7 +128,7 @@ fn bin_matches_cpu_exactly() {
                 let (mut trajs, _) = twins(&s, a.clone());
                 // Move the particles (on the CPU, in f32) so that binning has work to do.
                 for t in &mut trajs {
-                    cpu::stream(&mut t.state.particles, StreamMode::MoveOnly, tau, 0.0, s.length);
+                    cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, tau, 0.0, s.length);
                     f32_round(&mut t.state.particles);
                 }
                 let mut g = GpuEngine::with_tuning(&s, &Plan::new(&s), a.clone(), tuning).unwrap();
@@ -166,29 +166,53 @@ fn bin_matches_cpu_exactly() {
 /// layer by layer so that every layer's tallies can be compared. Returns the
 /// collisions and g_max raises counted.
 fn collide_parity(a: wgpu::Adapter, gmax: Option<f64>, step: u64, tuning: GpuTuning) -> (u64, u64) {
-    let s = setup(LAYERED);
+    collide_parity_of(LAYERED, a, gmax, step, tuning)
+}
+
+/// The same for the scene `text`; rough spheres' spins and rotational
+/// losses are compared as well.
+fn collide_parity_of(text: &str, a: wgpu::Adapter, gmax: Option<f64>, step: u64, tuning: GpuTuning) -> (u64, u64) {
+    let s = setup(text);
     let (mut trajs, mut g) = twins_tuned(&s, a, gmax, tuning);
     g.run_stage(Stage::Collide, step, 0.0).unwrap();
     let st = g.state().unwrap();
     let (mut total, mut raises) = (0u64, 0u64);
     for (k, t) in trajs.iter_mut().enumerate() {
-        let prm = CollideParams::new(s.seed, step as u32, k as u32, s.alpha, s.time_step, s.mean_per_cell);
+        let prm = CollideParams::new(&s, step as u32, k as u32);
         let p = &mut t.state.particles;
         for l in 0..s.layers as usize {
             let (lo, hi) = (t.state.offsets[l] as usize, t.state.offsets[l + 1] as usize);
             let mut c = granwgpu::state::Counters::default();
-            let layer = cpu::LayerVelocities { vx: &mut p.vx[lo..hi], vy: &mut p.vy[lo..hi], vz: &mut p.vz[lo..hi] };
+            let layer = p.layer(lo, hi);
             cpu::collide_layer(layer, l as u32, &mut t.state.gmax[l], &mut t.state.remainder[l], &prm, &mut c).unwrap();
             assert_eq!(c.collisions, st.collisions[k][l] as u64, "collisions in trajectory {k}, layer {l}");
             assert!((c.loss - st.loss[k][l] as f64).abs() < 1e-5, "loss in trajectory {k}, layer {l}");
+            if s.roughness.is_some() {
+                let d = (c.rot_loss - st.rot_loss[k][l] as f64).abs();
+                assert!(
+                    d < 1e-5,
+                    "rotational loss in trajectory {k}, layer {l}: {} vs {}",
+                    c.rot_loss,
+                    st.rot_loss[k][l]
+                );
+            }
             assert!((t.state.remainder[l] - st.remainder[k][l] as f64).abs() < 1e-4, "remainder, {k}, {l}");
             assert!((t.state.gmax[l] - st.gmax[k][l] as f64).abs() < 1e-5, "g_max, {k}, {l}");
             total += c.collisions;
             raises += c.gmax_raises;
         }
         assert_velocities_close(p, &st.particles[k], 1e-5, "collide");
+        assert_spins_close(p, &st.particles[k], 1e-5, "collide");
     }
     (total, raises)
+}
+
+fn assert_spins_close(cpu: &Particles, gpu: &Particles, tol: f64, what: &str) {
+    assert_eq!(cpu.sx.len(), gpu.sx.len(), "{what}: spins stored on one engine only");
+    for (c, g, name) in [(&cpu.sx, &gpu.sx, "sx"), (&cpu.sy, &gpu.sy, "sy"), (&cpu.sz, &gpu.sz, "sz")] {
+        let d = max_diff(c, g);
+        assert!(d < tol, "{what}: max |Δ{name}| = {d:e} (tolerance {tol:e})");
+    }
 }
 
 #[test]
@@ -226,18 +250,9 @@ fn diverged_layer_is_an_error_on_both_engines() {
     g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
     g.run_stage(Stage::Collide, 0, 0.0).unwrap();
     let e = g.sample().unwrap_err().to_string();
-    let prm = CollideParams::new(s.seed, 0, 0, s.alpha, s.time_step, s.mean_per_cell);
+    let prm = CollideParams::new(&s, 0, 0);
     let t = &mut trajs[0];
-    let p = &mut t.state.particles;
-    let cpu = cpu::collide(
-        &mut p.vx,
-        &mut p.vy,
-        &mut p.vz,
-        &t.state.offsets,
-        &mut t.state.gmax,
-        &mut t.state.remainder,
-        &prm,
-    );
+    let cpu = cpu::collide(&mut t.state.particles, &t.state.offsets, &mut t.state.gmax, &mut t.state.remainder, &prm);
     let c = cpu.unwrap_err().to_string();
     assert!(c.contains("diverged") && c.contains("trajectory 0, layer 0"), "{c}");
     assert!(e.contains("diverged") && e.contains("trajectory 0, layer 0"), "{e}");
@@ -299,6 +314,126 @@ fn a_few_steps_match_cpu() {
             }
             assert_velocities_close(&t.state.particles, gp, 1e-4, &format!("four steps, {tuning:?}"));
         }
+    }
+}
+
+/// The layered scene with rough spheres (steady: the stream grows spins).
+fn rough_layered() -> String {
+    LAYERED.replace("alpha = 0.8\n", "alpha = 0.8\nroughness = { beta = 0.3, inertia = 0.4 }\n")
+}
+
+/// The layered scene in real time with the white-noise thermostat.
+fn kicked_layered() -> String {
+    LAYERED.replace(
+        "splitting = \"lie\"\n",
+        "splitting = \"lie\"\nrepresentation = \"cooling\"\nthermostat = { kind = \"white-noise\", strength = 0.2 }\n",
+    )
+}
+
+/// Rough spheres stage by stage: the stream grows the spins with the
+/// velocities, the bin stage carries them with their particles, the rough
+/// collide stage changes them (and counts the rotational loss) as the CPU
+/// twin does, and the sample reduces their moments.
+#[test]
+fn rough_stages_match_cpu() {
+    let Some(a) = adapter() else { return };
+    let text = rough_layered();
+    let s = setup(&text);
+    assert!(s.roughness.is_some());
+    // stream
+    let (mut trajs, mut g) = twins(&s, a.clone());
+    g.run_stage(Stage::Stream, 0, 0.03).unwrap();
+    let st = g.state().unwrap();
+    for (t, gp) in trajs.iter_mut().zip(&st.particles) {
+        cpu::stream(&mut t.state.particles, Plan::new(&s).stream.unwrap(), 0.03, s.gamma, s.length);
+        assert_velocities_close(&t.state.particles, gp, 1e-6, "rough stream");
+        assert_spins_close(&t.state.particles, gp, 1e-6, "rough stream");
+    }
+    // bin, after a flight on the CPU
+    let (mut trajs, _) = twins(&s, a.clone());
+    for t in &mut trajs {
+        cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, 0.2, 0.0, s.length);
+        f32_round(&mut t.state.particles);
+    }
+    let mut g = GpuEngine::new(&s, &Plan::new(&s), a.clone()).unwrap();
+    g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
+    g.run_stage(Stage::Bin, 0, 0.0).unwrap();
+    let st = g.state().unwrap();
+    for (k, t) in trajs.iter_mut().enumerate() {
+        let n = t.state.particles.len();
+        let (mut scratch, mut counts, mut layer) =
+            (Particles::zeros_rough(n), vec![0; cpu::counts_len(s.layers as usize)], vec![0; n]);
+        let st_off = &mut t.state.offsets;
+        cpu::bin(&mut t.state.particles, &mut scratch, st_off, &mut counts, &mut layer, 1.0 / s.layer_width);
+        assert_eq!(t.state.offsets, st.offsets[k]);
+        assert_eq!(t.state.particles.sx, st.particles[k].sx, "spins out of order after bin, trajectory {k}");
+        assert_eq!(t.state.particles.sz, st.particles[k].sz);
+    }
+    // collide, with and without g_max raises
+    let (total, _) = collide_parity_of(&text, a.clone(), None, 5, GpuTuning::default());
+    assert!(total > 20, "{total} collisions");
+    let (_, raises) = collide_parity_of(&text, a.clone(), Some(1.2), 2, GpuTuning::default());
+    assert!(raises > 10, "{raises} raises");
+    // sample
+    let (trajs, mut g) = twins(&s, a.clone());
+    let spec = Plan::new(&s).sample;
+    for (t, gsm) in trajs.iter().zip(&g.sample().unwrap()) {
+        let c = cpu::sample(&t.state.particles, &t.state.offsets, &spec);
+        let rel = |a: f64, b: f64| (a - b).abs() / a.abs().max(1e-300);
+        assert!(rel(c.spin.s2, gsm.spin.s2) < 1e-5, "s2 {} vs {}", c.spin.s2, gsm.spin.s2);
+        assert!(rel(c.spin.s4, gsm.spin.s4) < 1e-5, "s4 {} vs {}", c.spin.s4, gsm.spin.s4);
+        // The GPU takes c = w (W ≈ 0 after the initial recentre).
+        assert!(rel(c.spin.c2s2, gsm.spin.c2s2) < 1e-4, "c2s2 {} vs {}", c.spin.c2s2, gsm.spin.c2s2);
+    }
+    // and a few whole steps
+    let plan = Plan::new(&s);
+    let (mut trajs, mut g) = twins(&s, a);
+    g.advance(4).unwrap();
+    let st = g.state().unwrap();
+    for (t, gp) in trajs.iter_mut().zip(&st.particles) {
+        for k in 0..4 {
+            t.step(&plan, &s, k).unwrap();
+        }
+        assert_velocities_close(&t.state.particles, gp, 1e-4, "four rough steps");
+        assert_spins_close(&t.state.particles, gp, 1e-4, "four rough steps");
+    }
+}
+
+/// The kicked stream: the thermostat's kicks are the CPU twin's (same
+/// Philox words, Box–Muller in f32 against f64), for a step's stream
+/// (block 0) and through a sample's half stream (block 1).
+#[test]
+fn kicked_stream_matches_cpu() {
+    let Some(a) = adapter() else { return };
+    let s = setup(&kicked_layered());
+    let plan = Plan::new(&s);
+    assert!(plan.stream.unwrap().kicks);
+    let (mut trajs, mut g) = twins(&s, a.clone());
+    let tau = 0.01;
+    g.run_stage(Stage::Stream, 9, tau).unwrap();
+    let st = g.state().unwrap();
+    for (k, (t, gp)) in trajs.iter_mut().zip(&st.particles).enumerate() {
+        let p = &mut t.state.particles;
+        cpu::stream(p, plan.stream.unwrap(), tau, 0.0, s.length);
+        let kick = cpu::Kick { seed: s.seed, step: 9, traj: k as u32, block: 0, sd: (0.2f64 * tau).sqrt() };
+        let added = cpu::kick(p, &kick);
+        assert!(added.abs() > 0.0);
+        assert_velocities_close(p, gp, 2e-6, "kicked stream");
+    }
+    // Whole steps with Strang half kicks and the sample's synchronising one.
+    let s = setup(&kicked_layered().replace("splitting = \"lie\"\n", ""));
+    let plan = Plan::new(&s);
+    let (mut trajs, mut g) = twins(&s, a);
+    g.advance(3).unwrap();
+    let gs = g.sample().unwrap();
+    let st = g.state().unwrap();
+    for ((t, gp), gsm) in trajs.iter_mut().zip(&st.particles).zip(&gs) {
+        for k in 0..3 {
+            t.step(&plan, &s, k).unwrap();
+        }
+        let c = t.sample(&plan, &s, 3);
+        assert_velocities_close(&t.state.particles, gp, 1e-4, "three kicked steps and a sample");
+        assert!((c.energy - gsm.energy).abs() < 1e-4 * c.energy, "energy {} vs {}", c.energy, gsm.energy);
     }
 }
 
@@ -373,6 +508,39 @@ modes = 1
     assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
     let (a, b) = (c.results.modes[0].power, g.results.modes[0].power);
     assert!((a.mean - b.mean).abs() < 3.5 * (a.stderr.powi(2) + b.stderr.powi(2)).sqrt(), "mode: {a} vs {b}");
+}
+
+/// Rough spheres and the thermostat over whole runs: the GPU's
+/// observables (with the effects' own) agree with the CPU's within errors.
+#[test]
+fn whole_runs_agree_with_the_effects() {
+    if adapter().is_none() {
+        return;
+    }
+    let base = "version = 1
+[system]
+alpha = 0.8
+[geometry]
+kind = \"homogeneous\"
+particles = 1000
+[run]
+trajectories = 8
+seed = 4
+equilibrate = { collisions_per_particle = 20 }
+sample = { collisions_per_particle = 100 }
+";
+    let rough = base.replace("alpha = 0.8\n", "alpha = 0.8\nroughness = { beta = 0.5 }\n");
+    let (c, g) = run_both(&rough);
+    for o in ["temperature", "a2", "temperature_ratio", "a2_rot", "spin_velocity_correlation", "zeta_ratio"] {
+        agree(&c, &g, o);
+    }
+    let kicked = format!(
+        "{base}[dynamics]\nrepresentation = \"cooling\"\nthermostat = {{ kind = \"white-noise\", strength = 0.3 }}\n"
+    );
+    let (c, g) = run_both(&kicked);
+    for o in ["temperature", "a2", "zeta_star", "collision_frequency"] {
+        agree(&c, &g, o);
+    }
 }
 
 /// A backend with no adapter fails with an error that names the fix; `auto`

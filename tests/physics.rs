@@ -206,3 +206,115 @@ fn homogeneous_energy_is_gaussian() {
     assert!(pdf.skewness.mean.abs() < 4.0 * pdf.skewness.stderr + 0.04, "{}", pdf.skewness);
     assert!(pdf.excess_kurtosis.mean.abs() < 4.0 * pdf.excess_kurtosis.stderr, "{}", pdf.excess_kurtosis);
 }
+
+fn rough(alpha: f64, beta: f64, extra: &str) -> String {
+    format!(
+        "version = 1
+[system]
+alpha = {alpha}
+roughness = {{ beta = {beta}, inertia = 0.4{extra} }}
+[geometry]
+kind = \"homogeneous\"
+particles = 2000
+[run]
+trajectories = 8
+seed = 12
+equilibrate = {{ collisions_per_particle = 40 }}
+sample = {{ collisions_per_particle = 150 }}
+"
+    )
+}
+
+/// Elastic, perfectly rough spheres exchange energy between translation and
+/// rotation without losing any: from T_rot = T_tr/5 they relax to
+/// equipartition, the exact equilibrium, with Maxwellian velocities and
+/// spins (a2 = a2_rot = 0, no correlation), each within 4 of its errors.
+#[test]
+fn elastic_rough_spheres_relax_to_equipartition() {
+    let (_, o) = run(&rough(1.0, 1.0, ", initial_rotational_temperature = 0.1"));
+    let ratio = obs(&o, "temperature_ratio");
+    assert!((ratio.mean - 1.0).abs() < 4.0 * ratio.stderr, "T_rot/T_tr = {ratio}");
+    for (name, want) in [("a2", 0.0), ("a2_rot", 0.0), ("spin_velocity_correlation", 0.0)] {
+        let e = obs(&o, name);
+        assert!((e.mean - want).abs() < 4.0 * e.stderr, "{name} = {e}");
+    }
+    // Energy flows between translation and rotation, and none is lost.
+    let t = &o.results.totals;
+    assert!(t.rot_loss.abs() > 1e3 * (t.loss + t.rot_loss).abs(), "lost {} + {}", t.loss, t.rot_loss);
+    assert!((t.loss + t.rot_loss).abs() < 1e-9 * t.energy_time, "lost {} + {}", t.loss, t.rot_loss);
+}
+
+/// The HCS of rough spheres in the steady representation (α = 0.9, β = 0):
+/// both temperatures cool at one rate (ζ_rot/ζ_tr = 1 within 4 errors, an
+/// identity of a steady state), T_rot/T_tr lies within 10 % of the
+/// Maxwellian theory (the DSMC deviation at this roughness is measured in
+/// the README, −4.6 ± 0.2 %, and must stay below the band), and the
+/// rotational distribution is clearly non-Maxwellian (a2_rot > 10 errors).
+#[test]
+fn rough_hcs_against_the_maxwellian_theory() {
+    let (sim, o) = run(&rough(0.9, 0.0, ""));
+    let th = sim.setup.rough().unwrap().temperature_ratio();
+    let ratio = obs(&o, "temperature_ratio");
+    assert!(((ratio.mean - th) / th).abs() < 0.10, "T_rot/T_tr = {ratio}, theory {th}");
+    assert!(ratio.mean < th, "the DSMC ratio lies below the Maxwellian one at beta = 0: {ratio} vs {th}");
+    let z = obs(&o, "zeta_ratio");
+    assert!((z.mean - 1.0).abs() < 4.0 * z.stderr, "zeta_rot/zeta_tr = {z}");
+    let a2r = obs(&o, "a2_rot");
+    assert!(a2r.mean > 10.0 * a2r.stderr, "a2_rot = {a2r}");
+    assert_eq!(o.results.theory["temperature_ratio"], th);
+}
+
+/// β = −1 (smooth) is today's engine bit for bit: no spins, no new stage,
+/// the same numbers.
+#[test]
+fn smooth_roughness_is_the_smooth_engine_bitwise() {
+    let base = homogeneous_steady(0.9, 500, 30.0);
+    let (s1, a) = run(&base);
+    let (s2, b) = run(&base.replace("alpha = 0.9\n", "alpha = 0.9\nroughness = { beta = -1.0 }\n"));
+    assert!(s2.setup.roughness.is_none());
+    assert_eq!(
+        serde_json::to_string(&a.results).unwrap(),
+        serde_json::to_string(&b.results).unwrap(),
+        "beta = -1 changed the results"
+    );
+    assert_eq!(s1.plan.stages, s2.plan.stages);
+}
+
+/// The white-noise steady state (α = 0.5): the temperature balances the
+/// heating ξ²(1 − 1/N) against ζ*_wn √(2T) T, and a2 takes the van
+/// Noije–Ernst heated value, within 4 of the run's errors, and differs from
+/// the free HCS value (twice as large) by far more than that. (Near the sign
+/// change of a2, α = 0.8–0.9, the first-Sonine value is off by about 10⁻³,
+/// several errors of a long run: measured in the README.)
+#[test]
+fn white_noise_steady_state() {
+    let alpha = 0.5;
+    let n = 2000.0;
+    let strength = theory::white_noise_strength(alpha, 0.5, n);
+    let (_, o) = run(&format!(
+        "version = 1
+[system]
+alpha = {alpha}
+[geometry]
+kind = \"homogeneous\"
+particles = {n}
+[dynamics]
+representation = \"cooling\"
+thermostat = {{ kind = \"white-noise\", strength = {strength} }}
+[run]
+trajectories = 8
+seed = 13
+equilibrate = {{ collisions_per_particle = 40 }}
+sample = {{ collisions_per_particle = 400 }}
+"
+    ));
+    let t = obs(&o, "temperature");
+    let t_th = theory::white_noise_temperature(alpha, strength, n);
+    assert!((t_th - 0.5).abs() < 1e-12);
+    assert!((t.mean - t_th).abs() < 4.0 * t.stderr, "T = {t}, theory {t_th}");
+    let a2 = obs(&o, "a2");
+    let (wn, hcs) = (theory::a2_white_noise(alpha), theory::a2(alpha));
+    assert!((a2.mean - wn).abs() < 4.0 * a2.stderr, "a2 = {a2}, white-noise theory {wn}");
+    assert!((a2.mean - hcs).abs() > 4.0 * a2.stderr, "a2 = {a2} cannot tell the HCS value {hcs}");
+    assert!(o.results.stationarity.as_ref().unwrap().stationary);
+}

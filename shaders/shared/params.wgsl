@@ -23,8 +23,14 @@ struct RunParams {
     // Ensemble index of the batch's first trajectory: batch trajectory t
     // draws the random numbers of trajectory first_trajectory + t.
     first_trajectory: u32,
+    // Rough spheres: η_t = (1 + β)κ/(2(1 + κ)), η_t/κ and κ; eta_t = 0 for
+    // smooth ones (their kernels then touch no spins).
+    eta_t: f32,
+    spin: f32,
+    inertia: f32,
     _pad0: u32,
     _pad1: u32,
+    _pad2: u32,
 }
 
 // What one dispatch of one step needs. Twin of `granwgpu::gpu::params::StepParams`.
@@ -36,9 +42,18 @@ struct StepParams {
     growth_m1: f32,
     // Drift (e^{γτ} − 1)/γ of the flight (τ when γ = 0).
     drift: f32,
-    // STREAM_MOVE: move x; STREAM_GROW: grow velocities.
+    // STREAM_MOVE: move x; STREAM_GROW: grow velocities (and spins);
+    // STREAM_KICK: the thermostat's kicks.
     flags: u32,
+    // √(ξ² τ), the kick's standard deviation per component.
+    kick_sd: f32,
+    // The kicks' RNG block (0 in a step, 1 in a sample's half stream).
+    kick_block: u32,
+    _pad3: u32,
+    _pad4: u32,
 }
 
 // A particle: (x, w_x, w_y, w_z).
 // Twin of the CPU structure of arrays `granwgpu::cpu::Particles`.
+// A rough sphere's spin s = (σ/2) ω in the xyz of a vec4 (w unused), in
+// buffers parallel to the particles. Twin of `Particles::{sx, sy, sz}`.

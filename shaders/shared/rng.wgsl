@@ -48,3 +48,11 @@ fn u01(u: u32) -> f32 {
 fn rng_index(u: u32, n: u32) -> u32 {
     return mulhilo(u, n).x;
 }
+
+// Two standard normals from two words, Box–Muller (equal to rng::normal_pair
+// up to f32 round-off): √(−2 ln u) (cos 2πu′, sin 2πu′), u ∈ (0, 1].
+fn normal_pair(a: u32, b: u32) -> vec2<f32> {
+    let r = sqrt(-2.0 * log(f32((a >> 8u) + 1u) * (1.0 / 16777216.0)));
+    let phi = 6.283185307179586 * u01(b);
+    return r * vec2<f32>(cos(phi), sin(phi));
+}

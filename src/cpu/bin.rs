@@ -96,6 +96,21 @@ pub fn bin<R: Real>(
         svy[j] = vy[i];
         svz[j] = vz[i];
     }
+    if p.is_rough() {
+        // The spins follow their particles: the same stable scatter again
+        // (a second pass keeps the smooth loop as it was).
+        counts[..m].copy_from_slice(&offsets[..m]);
+        let (ox, oy, oz) = (&p.sx[..n], &p.sy[..n], &p.sz[..n]);
+        let (dx, dy, dz) = (&mut scratch.sx[..n], &mut scratch.sy[..n], &mut scratch.sz[..n]);
+        for i in 0..n {
+            let l = layer[i] as usize;
+            let j = counts[l] as usize;
+            counts[l] += 1;
+            dx[j] = ox[i];
+            dy[j] = oy[i];
+            dz[j] = oz[i];
+        }
+    }
     std::mem::swap(p, scratch);
     jumps
 }
@@ -108,8 +123,13 @@ mod tests {
     fn counting_sort_is_stable_and_counts_jumps() {
         // 4 layers of width 1; all particles start binned in layer 0.
         let x = vec![3.5, 0.2, 2.1, 0.9, 3.9, 1.5];
-        let mut p: Particles =
-            Particles { vx: (0..6).map(|i| i as f64).collect(), vy: vec![0.0; 6], vz: vec![0.0; 6], x };
+        let mut p: Particles = Particles {
+            vx: (0..6).map(|i| i as f64).collect(),
+            vy: vec![0.0; 6],
+            vz: vec![0.0; 6],
+            x,
+            ..Default::default()
+        };
         let mut s = Particles::zeros(6);
         let mut off = vec![0, 6, 6, 6, 6];
         let mut cnt = vec![0; counts_len(4)];
@@ -120,5 +140,22 @@ mod tests {
         assert_eq!(p.vx, vec![1.0, 3.0, 5.0, 2.0, 0.0, 4.0]);
         // From layer 0: to 2 is a jump; to 3 is a periodic neighbour.
         assert_eq!(jumps, 1);
+    }
+
+    /// Rough spheres: the spins are permuted with their particles.
+    #[test]
+    fn spins_follow_their_particles() {
+        let x = vec![3.5, 0.2, 2.1, 0.9, 3.9, 1.5];
+        let mut p: Particles = Particles { x, ..Particles::zeros_rough(6) };
+        for i in 0..6 {
+            (p.vx[i], p.sx[i], p.sy[i], p.sz[i]) = (i as f64, 10.0 + i as f64, 20.0 + i as f64, -(i as f64));
+        }
+        let mut s = Particles::zeros_rough(6);
+        let (mut off, mut cnt, mut lay) = (vec![0, 6, 6, 6, 6], vec![0; counts_len(4)], vec![0; 6]);
+        bin(&mut p, &mut s, &mut off, &mut cnt, &mut lay, 1.0);
+        for i in 0..6 {
+            let k = p.vx[i];
+            assert_eq!((p.sx[i], p.sy[i], p.sz[i]), (10.0 + k, 20.0 + k, -k));
+        }
     }
 }

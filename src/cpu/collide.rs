@@ -16,6 +16,18 @@
 //!
 //! which conserves momentum and loses (1 − α²)(g·σ̂)²/4 of kinetic energy (m = 1).
 //!
+//! Rough spheres (docs/method.md §8), spin velocities s = (σ/2)ω: the
+//! contact points' relative velocity g_c = g − σ̂ × (s_i + s_j) has the
+//! tangential part t = g_c − (g·σ̂) σ̂, and with η_n = (1 + α)/2,
+//! η_t = (1 + β)κ/(2(1 + κ)),
+//!
+//!   Δ = η_n (g·σ̂) σ̂ + η_t t,  v_i −= Δ,  v_j += Δ,  s_i, s_j −= (η_t/κ) σ̂ × t,
+//!
+//! which conserves momentum and the angular momentum about the contact
+//! point, reverses σ̂·g_c by α and t by β, and loses
+//! [(1 − α²)(g·σ̂)² + (1 − β²) κ/(1 + κ) t²]/4 in all. The selection (NTC on
+//! the centres' |g|) and σ̂ are those of smooth spheres.
+//!
 //! A pair with |g| > g_max should have been accepted with probability
 //! |g|/g_max > 1. It raises g_max and collides, and the d = |g|/g_max − 1
 //! collisions it is still owed are made up at once: the pair collides again
@@ -29,8 +41,9 @@
 //! block c of the streams (CollideSelect | CollideScatter, s, t, l), and its
 //! owed collision e block 4c + e of (CollideOwed, s, t, l).
 
-use super::Real;
+use super::{Particles, Real};
 use crate::rng::{self, MAX_CANDIDATES, MAX_OWED, Purpose, Sequence};
+use crate::scene::Setup;
 use crate::state::Counters;
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -43,19 +56,65 @@ pub struct CollideParams {
     pub alpha: f64,
     /// π Δs / (2 N̄_c): candidates = N_c (N_c − 1) g_max × this.
     pub candidate_factor: f64,
+    /// The rough collision rule, for rough spheres.
+    pub rough: Option<RoughRule>,
 }
 
-impl CollideParams {
-    pub fn new(seed: u64, step: u32, traj: u32, alpha: f64, dt: f64, mean_per_cell: f64) -> Self {
-        CollideParams { seed, step, traj, alpha, candidate_factor: PI * dt / (2.0 * mean_per_cell) }
+/// The coefficients of the rough collision rule.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RoughRule {
+    /// η_t = (1 + β)κ/(2(1 + κ)).
+    pub eta_t: f64,
+    /// η_t/κ: the spin change per unit of σ̂ × t.
+    pub spin: f64,
+    /// κ, to count the rotational energy κ s²/2.
+    pub inertia: f64,
+}
+
+impl RoughRule {
+    pub fn new(r: &crate::theory::Rough) -> Self {
+        RoughRule { eta_t: r.eta_t(), spin: r.eta_t() / r.inertia, inertia: r.inertia }
     }
 }
 
-/// Velocities of the particles of one layer (contiguous slices).
+impl CollideParams {
+    /// The collide stage of step `step` of trajectory `traj` (its ensemble index).
+    pub fn new(s: &Setup, step: u32, traj: u32) -> Self {
+        CollideParams {
+            seed: s.seed,
+            step,
+            traj,
+            alpha: s.alpha,
+            candidate_factor: PI * s.time_step / (2.0 * s.mean_per_cell),
+            rough: s.rough().map(|r| RoughRule::new(&r)),
+        }
+    }
+}
+
+/// Velocities (and, for rough spheres, spins) of the particles of one
+/// layer: contiguous slices; the spins are empty for smooth spheres.
 pub struct LayerVelocities<'a, R: Real = f64> {
     pub vx: &'a mut [R],
     pub vy: &'a mut [R],
     pub vz: &'a mut [R],
+    pub sx: &'a mut [R],
+    pub sy: &'a mut [R],
+    pub sz: &'a mut [R],
+}
+
+impl<R: Real> Particles<R> {
+    /// The velocities (and spins) of particles a..b.
+    pub fn layer(&mut self, a: usize, b: usize) -> LayerVelocities<'_, R> {
+        let spins = if self.is_rough() { a..b } else { 0..0 };
+        LayerVelocities {
+            vx: &mut self.vx[a..b],
+            vy: &mut self.vy[a..b],
+            vz: &mut self.vz[a..b],
+            sx: &mut self.sx[spins.clone()],
+            sy: &mut self.sy[spins.clone()],
+            sz: &mut self.sz[spins],
+        }
+    }
 }
 
 /// A layer whose candidate count is not a sane finite number: the velocities
@@ -75,9 +134,7 @@ pub struct Diverged {
 
 /// Collisions in every layer of one trajectory. `offsets` delimits the layers.
 pub fn collide<R: Real>(
-    vx: &mut [R],
-    vy: &mut [R],
-    vz: &mut [R],
+    p: &mut Particles<R>,
     offsets: &[u32],
     gmax: &mut [R],
     remainder: &mut [R],
@@ -85,8 +142,7 @@ pub fn collide<R: Real>(
 ) -> Result<Counters, Diverged> {
     let mut c = Counters::default();
     for l in 0..gmax.len() {
-        let (a, b) = (offsets[l] as usize, offsets[l + 1] as usize);
-        let layer = LayerVelocities { vx: &mut vx[a..b], vy: &mut vy[a..b], vz: &mut vz[a..b] };
+        let layer = p.layer(offsets[l] as usize, offsets[l + 1] as usize);
         collide_layer(layer, l as u32, &mut gmax[l], &mut remainder[l], prm, &mut c)?;
     }
     Ok(c)
@@ -163,7 +219,10 @@ pub fn collide_layer<R: Real>(
             }
         }
         let s = scatter.block(k);
-        c.loss += collide_pair_g(&mut v, i, j, g, g2, prm.alpha, rng::u01(s[0]), rng::u01(s[1]));
+        match &prm.rough {
+            None => c.loss += collide_pair_g(&mut v, i, j, g, g2, prm.alpha, rng::u01(s[0]), rng::u01(s[1])),
+            Some(r) => collide_rough(&mut v, i, j, g, g2, prm.alpha, r, rng::u01(s[0]), rng::u01(s[1]), c),
+        }
         c.collisions += 1;
         let mut e = 0;
         while owed > 0.0 && e < MAX_OWED {
@@ -171,7 +230,13 @@ pub fn collide_layer<R: Real>(
             if owed < 1.0 && rng::u01(w[0]) >= owed {
                 break;
             }
-            c.loss += collide_pair(&mut v, i, j, prm.alpha, rng::u01(w[1]), rng::u01(w[2]));
+            let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
+            let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+            let (u, uprime) = (rng::u01(w[1]), rng::u01(w[2]));
+            match &prm.rough {
+                None => c.loss += collide_pair_g(&mut v, i, j, g, g2, prm.alpha, u, uprime),
+                Some(r) => collide_rough(&mut v, i, j, g, g2, prm.alpha, r, u, uprime, c),
+            }
             c.collisions += 1;
             owed -= 1.0;
             e += 1;
@@ -181,16 +246,9 @@ pub fn collide_layer<R: Real>(
     Ok(())
 }
 
-/// The inelastic collision of particles i and j with impact direction drawn
-/// from (u, u′); returns the kinetic energy lost.
-#[inline]
-fn collide_pair<R: Real>(v: &mut LayerVelocities<'_, R>, i: usize, j: usize, alpha: f64, u: f64, uprime: f64) -> f64 {
-    let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
-    let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-    collide_pair_g(v, i, j, g, g2, alpha, u, uprime)
-}
-
-/// The same, given g = v_i − v_j and |g|² (already computed by the caller).
+/// The inelastic collision of smooth particles i and j with impact
+/// direction drawn from (u, u′), given g = v_i − v_j and |g|²; returns the
+/// kinetic energy lost.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn collide_pair_g<R: Real>(
@@ -213,6 +271,62 @@ fn collide_pair_g<R: Real>(
     v.vy[j] += d * sigma[1];
     v.vz[j] += d * sigma[2];
     0.25 * (1.0 - alpha * alpha) * gs.f64() * gs.f64()
+}
+
+/// The collision of rough particles i and j (the rule of the module docs),
+/// given g = v_i − v_j and |g|²; adds the translational and rotational
+/// energy lost to `c` (each from the exact change of its sum of squares).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn collide_rough<R: Real>(
+    v: &mut LayerVelocities<'_, R>,
+    i: usize,
+    j: usize,
+    g: [R; 3],
+    g2: R,
+    alpha: f64,
+    r: &RoughRule,
+    u: f64,
+    uprime: f64,
+    c: &mut Counters,
+) {
+    let n = impact_direction(g, g2.sqrt(), R::of(u), R::of(uprime));
+    let gn = g[0] * n[0] + g[1] * n[1] + g[2] * n[2];
+    let sum = [v.sx[i] + v.sx[j], v.sy[i] + v.sy[j], v.sz[i] + v.sz[j]];
+    // g_c = g − σ̂ × S; its tangential part t = g_c − (g·σ̂) σ̂.
+    let nxs = cross(n, sum);
+    let t = [0, 1, 2].map(|k| g[k] - nxs[k] - gn * n[k]);
+    let (en, et, es) = (R::of(0.5 * (1.0 + alpha)), R::of(r.eta_t), R::of(r.spin));
+    let d = [0, 1, 2].map(|k| en * gn * n[k] + et * t[k]);
+    let nxt = cross(n, t);
+    let ds = [0, 1, 2].map(|k| -(es * nxt[k]));
+    let sq = |a: [R; 3]| a[0].f64() * a[0].f64() + a[1].f64() * a[1].f64() + a[2].f64() * a[2].f64();
+    let (ti, tj) = (v3(v.vx, v.vy, v.vz, i), v3(v.vx, v.vy, v.vz, j));
+    let (si, sj) = (v3(v.sx, v.sy, v.sz, i), v3(v.sx, v.sy, v.sz, j));
+    let before = (sq(ti) + sq(tj), sq(si) + sq(sj));
+    let (ti, tj) = ([0, 1, 2].map(|k| ti[k] - d[k]), [0, 1, 2].map(|k| tj[k] + d[k]));
+    let (si, sj) = ([0, 1, 2].map(|k| si[k] + ds[k]), [0, 1, 2].map(|k| sj[k] + ds[k]));
+    put3(v.vx, v.vy, v.vz, i, ti);
+    put3(v.vx, v.vy, v.vz, j, tj);
+    put3(v.sx, v.sy, v.sz, i, si);
+    put3(v.sx, v.sy, v.sz, j, sj);
+    c.loss += 0.5 * (before.0 - (sq(ti) + sq(tj)));
+    c.rot_loss += 0.5 * r.inertia * (before.1 - (sq(si) + sq(sj)));
+}
+
+#[inline(always)]
+fn cross<R: Real>(a: [R; 3], b: [R; 3]) -> [R; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+#[inline(always)]
+fn v3<R: Real>(x: &[R], y: &[R], z: &[R], i: usize) -> [R; 3] {
+    [x[i], y[i], z[i]]
+}
+
+#[inline(always)]
+fn put3<R: Real>(x: &mut [R], y: &mut [R], z: &mut [R], i: usize, v: [R; 3]) {
+    (x[i], y[i], z[i]) = (v[0], v[1], v[2]);
 }
 
 /// Unit vector σ̂ with cos θ = √u (θ measured from ĝ) and azimuth φ = 2πu′:
@@ -295,9 +409,10 @@ mod tests {
             let mut gmax = 10.0;
             let mut rem = 0.0;
             // Many candidates in one call: 4·3·10·factor with factor = 1.
-            let prm = CollideParams { seed: 3, step: 1, traj: 0, alpha, candidate_factor: 1.0 };
+            let prm = CollideParams { seed: 3, step: 1, traj: 0, alpha, candidate_factor: 1.0, rough: None };
             let mut c = Counters::default();
-            let layer = LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz };
+            let layer =
+                LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
             collide_layer(layer, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
             assert!(c.collisions > 5);
             let p1: [f64; 3] = [vx.iter().sum(), vy.iter().sum(), vz.iter().sum()];
@@ -351,5 +466,76 @@ mod tests {
     fn impact_direction_along_x_axis() {
         let s = impact_direction([2.0f64, 0.0, 0.0], 2.0, 1.0, 0.3);
         assert!((s[0] - 1.0).abs() < 1e-15);
+    }
+
+    fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    }
+
+    /// One rough collision against the rule: momentum and the angular
+    /// momentum (orbital about the origin plus spin) conserved, the normal
+    /// contact velocity reversed by α and the tangential one by β, and the
+    /// energies lost as counted equal to the closed form.
+    #[test]
+    fn rough_collision_rule() {
+        for (alpha, beta, kappa) in
+            [(0.9, 0.0, 0.4), (0.7, 1.0, 0.4), (1.0, 1.0, 2.0 / 3.0), (0.8, -0.5, 0.1), (0.9, -1.0, 0.4)]
+        {
+            let (mut vx, mut vy, mut vz) = (vec![0.3, -1.1], vec![-0.4, 0.9], vec![1.2, 0.05]);
+            let (mut sx, mut sy, mut sz) = (vec![0.2, -0.7], vec![0.5, 0.1], vec![-0.3, 0.4]);
+            let rough = crate::theory::Rough { alpha, beta, inertia: kappa };
+            let r = RoughRule::new(&rough);
+            let g = [vx[0] - vx[1], vy[0] - vy[1], vz[0] - vz[1]];
+            let g2 = dot(g, g);
+            let (u, up) = (0.37, 0.81);
+            let n = impact_direction(g, g2.sqrt(), u, up);
+            let contact = |vx: &[f64], vy: &[f64], vz: &[f64], sx: &[f64], sy: &[f64], sz: &[f64]| {
+                let g = [vx[0] - vx[1], vy[0] - vy[1], vz[0] - vz[1]];
+                let s = [sx[0] + sx[1], sy[0] + sy[1], sz[0] + sz[1]];
+                let nxs = cross(n, s);
+                [g[0] - nxs[0], g[1] - nxs[1], g[2] - nxs[2]]
+            };
+            // Positions at contact (σ = 1): r_j = r_i + σ̂; the spin angular
+            // momentum of a sphere is I ω = (κ/2) s.
+            let ri = [0.1, -0.2, 0.3];
+            let rj = [ri[0] + n[0], ri[1] + n[1], ri[2] + n[2]];
+            let ang = |vx: &[f64], vy: &[f64], vz: &[f64], sx: &[f64], sy: &[f64], sz: &[f64]| {
+                let (li, lj) = (cross(ri, [vx[0], vy[0], vz[0]]), cross(rj, [vx[1], vy[1], vz[1]]));
+                [0, 1, 2].map(|k| li[k] + lj[k] + 0.5 * kappa * [sx[0] + sx[1], sy[0] + sy[1], sz[0] + sz[1]][k])
+            };
+            let gc0 = contact(&vx, &vy, &vz, &sx, &sy, &sz);
+            let l0 = ang(&vx, &vy, &vz, &sx, &sy, &sz);
+            let p0 = [vx[0] + vx[1], vy[0] + vy[1], vz[0] + vz[1]];
+            let mut c = Counters::default();
+            {
+                let mut v =
+                    LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut sx, sy: &mut sy, sz: &mut sz };
+                collide_rough(&mut v, 0, 1, g, g2, alpha, &r, u, up, &mut c);
+            }
+            let gc1 = contact(&vx, &vy, &vz, &sx, &sy, &sz);
+            let l1 = ang(&vx, &vy, &vz, &sx, &sy, &sz);
+            let p1 = [vx[0] + vx[1], vy[0] + vy[1], vz[0] + vz[1]];
+            for k in 0..3 {
+                assert!((p1[k] - p0[k]).abs() < 1e-14 && (l1[k] - l0[k]).abs() < 1e-14, "{alpha} {beta}: P or L");
+            }
+            let (gn0, gn1) = (dot(gc0, n), dot(gc1, n));
+            assert!((gn1 + alpha * gn0).abs() < 1e-14);
+            let t0 = [0, 1, 2].map(|k| gc0[k] - gn0 * n[k]);
+            let t1 = [0, 1, 2].map(|k| gc1[k] - gn1 * n[k]);
+            for k in 0..3 {
+                assert!((t1[k] + beta * t0[k]).abs() < 1e-14, "{alpha} {beta}: tangential");
+            }
+            let want =
+                0.25 * ((1.0 - alpha * alpha) * gn0 * gn0 + (1.0 - beta * beta) * kappa / (1.0 + kappa) * dot(t0, t0));
+            assert!(
+                (c.loss + c.rot_loss - want).abs() < 1e-14,
+                "{alpha} {beta}: {} + {} vs {want}",
+                c.loss,
+                c.rot_loss
+            );
+            if beta == -1.0 {
+                assert_eq!((sx[0], sy[1], c.rot_loss), (0.2, 0.1, 0.0));
+            }
+        }
     }
 }

@@ -17,13 +17,13 @@ mod stream;
 pub use crate::real::Real;
 pub use crate::state::{Counters, Particles, TrajectoryState};
 pub use bin::{bin, counts_len, layer_of};
-pub use collide::{CollideParams, Diverged, LayerVelocities, collide, collide_layer, impact_direction};
+pub use collide::{CollideParams, Diverged, LayerVelocities, RoughRule, collide, collide_layer, impact_direction};
 pub use recentre::recentre;
 pub use sample::sample;
-pub use stream::stream;
+pub use stream::{Kick, kick, stream};
 
 use crate::engine::{Engine, TrajSample, diverged};
-use crate::plan::{Op, Plan, Stage, StageTimes, collide_tally};
+use crate::plan::{Op, Plan, Stage, StageTimes, collide_tally, rot_tally};
 use crate::rng::{self, Purpose, Sequence};
 use crate::scene::{InitialDistribution, Setup};
 use rayon::prelude::*;
@@ -42,12 +42,14 @@ pub struct Trajectory<R: Real = f64> {
 
 /// The initial state of trajectory `index`: velocities from the scene's
 /// distribution at T0 with the centre-of-mass velocity removed, positions
-/// uniform on [0, L_x), sorted into layers. The GPU engine uploads the same
-/// state (rounded to f32).
+/// uniform on [0, L_x), sorted into layers; rough spheres' spins Maxwellian
+/// at T_rot (`initial_rotational_temperature`, default T0; each component of
+/// variance T_rot/κ). The GPU
+/// engine uploads the same state (rounded to f32).
 pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
     let n = s.particles as usize;
     let m = s.layers as usize;
-    let mut p = Particles::zeros(n);
+    let mut p = if s.roughness.is_some() { Particles::zeros_rough(n) } else { Particles::zeros(n) };
     let sd = s.initial_temperature.sqrt();
     for i in 0..n {
         let r = Sequence::new(s.seed, Purpose::InitVelocity, 0, index, i as u32).block(0);
@@ -72,11 +74,19 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
             let u = Sequence::new(s.seed, Purpose::InitPosition, 0, index, i as u32).block(0);
             p.x[i] = rng::u01(u[0]) * s.length;
         }
+        if let Some(r) = s.roughness {
+            let sd = (r.initial_rotational_temperature.unwrap_or(s.initial_temperature) / r.inertia).sqrt();
+            let q = Sequence::new(s.seed, Purpose::InitSpin, 0, index, i as u32).block(0);
+            let (a, b) = rng::normal_pair(q[0], q[1]);
+            let (c, _) = rng::normal_pair(q[2], q[3]);
+            (p.sx[i], p.sy[i], p.sz[i]) = (a * sd, b * sd, c * sd);
+        }
     }
     recentre(&mut p);
     let mut offsets = vec![n as u32; m + 1];
     offsets[0] = 0;
     let energy = p.kinetic_energy();
+    let rot_energy = s.roughness.map_or(0.0, |r| 0.5 * r.inertia * p.spin_square());
     let mut t = Trajectory::from_state(TrajectoryState {
         index,
         particles: p,
@@ -84,6 +94,7 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
         gmax: vec![crate::scene::initial_gmax(s.initial_temperature); m],
         remainder: vec![0.0; m],
         energy,
+        rot_energy,
         pending_half: false,
         counters: Counters::default(),
     });
@@ -114,7 +125,7 @@ impl<R: Real> Trajectory<R> {
     pub fn from_state(state: TrajectoryState<R>) -> Self {
         let n = state.particles.len();
         Trajectory {
-            scratch: Particles::zeros(n),
+            scratch: if state.particles.is_rough() { Particles::zeros_rough(n) } else { Particles::zeros(n) },
             counts: vec![0; counts_len(state.gmax.len())],
             layer: vec![0; n],
             times: StageTimes::default(),
@@ -128,21 +139,26 @@ impl<R: Real> Trajectory<R> {
         let t = Instant::now();
         let w = &mut self.state;
         match op {
-            Op::Stream { tau } => Self::stream(w, plan, s, tau),
+            Op::Stream { tau } => Self::stream(w, plan, s, tau, step, 0),
             Op::Bin => {
                 let inv_dx = R::of(1.0 / s.layer_width);
                 w.counters.multi_layer_crossings +=
                     bin(&mut w.particles, &mut self.scratch, &mut w.offsets, &mut self.counts, &mut self.layer, inv_dx);
             }
             Op::Collide => {
-                let prm = CollideParams::new(s.seed, step as u32, w.index, s.alpha, s.time_step, s.mean_per_cell);
-                let p = &mut w.particles;
-                let c = collide(&mut p.vx, &mut p.vy, &mut p.vz, &w.offsets, &mut w.gmax, &mut w.remainder, &prm)?;
+                let prm = CollideParams::new(s, step as u32, w.index);
+                let c = collide(&mut w.particles, &w.offsets, &mut w.gmax, &mut w.remainder, &prm)?;
                 let (after, tally) = collide_tally(w.energy, c.loss, s.time_step, s.particles);
                 w.energy = after;
+                let mut rot_energy_time = 0.0;
+                if prm.rough.is_some() {
+                    (w.rot_energy, rot_energy_time) = rot_tally(w.rot_energy, c.rot_loss, s.time_step);
+                }
                 w.counters.add(&Counters {
                     collisions: c.collisions,
                     loss: c.loss,
+                    rot_loss: c.rot_loss,
+                    rot_energy_time,
                     gmax_raises: c.gmax_raises,
                     ..tally
                 });
@@ -153,19 +169,27 @@ impl<R: Real> Trajectory<R> {
         Ok(())
     }
 
-    /// The stream stage over τ, with the energy it multiplies.
+    /// The stream stage over τ, with the energy it multiplies (and, with the
+    /// thermostat, adds: kicks keyed by `step` and `block`, see [`Kick`]).
     #[inline]
-    fn stream(w: &mut TrajectoryState<R>, plan: &Plan, s: &Setup, tau: f64) {
+    fn stream(w: &mut TrajectoryState<R>, plan: &Plan, s: &Setup, tau: f64, step: u64, block: u32) {
         if let Some(mode) = plan.stream {
-            w.energy *= stream(&mut w.particles, mode, tau, s.gamma, s.length);
+            let f = stream(&mut w.particles, mode, tau, s.gamma, s.length);
+            w.energy *= f;
+            w.rot_energy *= f;
+            if let (true, Some(th)) = (mode.kicks, s.thermostat) {
+                let k = Kick { seed: s.seed, step: step as u32, traj: w.index, block, sd: (th.strength * tau).sqrt() };
+                w.energy += kick(&mut w.particles, &k);
+            }
         }
     }
 
-    /// Applies a pending Strang half stream, so the state is at a whole step.
-    pub fn synchronise(&mut self, plan: &Plan, s: &Setup) {
+    /// Applies a pending Strang half stream, so the state is at a whole step
+    /// (`step` steps done; its kicks are block 1 of that step's counters).
+    pub fn synchronise(&mut self, plan: &Plan, s: &Setup, step: u64) {
         if let Some(Op::Stream { tau }) = plan.sync_op(&mut self.state.pending_half) {
             let t = Instant::now();
-            Self::stream(&mut self.state, plan, s, tau);
+            Self::stream(&mut self.state, plan, s, tau, step, 1);
             self.times.add(Stage::Stream, t.elapsed());
         }
     }
@@ -178,13 +202,16 @@ impl<R: Real> Trajectory<R> {
         Ok(())
     }
 
-    /// Reduces the (synchronised) state and resets the counters.
-    pub fn sample(&mut self, plan: &Plan, s: &Setup) -> TrajSample {
-        self.synchronise(plan, s);
+    /// Reduces the state, synchronised after `step` steps, and resets the counters.
+    pub fn sample(&mut self, plan: &Plan, s: &Setup, step: u64) -> TrajSample {
+        self.synchronise(plan, s, step);
         let t = Instant::now();
         let w = &mut self.state;
         let mut out = sample(&w.particles, &w.offsets, &plan.sample);
         w.energy = out.energy;
+        if let Some(r) = s.roughness {
+            w.rot_energy = 0.5 * r.inertia * out.spin.s2;
+        }
         out.counters = std::mem::take(&mut w.counters);
         self.times.add(Stage::Sample, t.elapsed());
         out
@@ -237,9 +264,9 @@ impl<R: Real> Engine for CpuEngine<R> {
     }
 
     fn sample(&mut self) -> anyhow::Result<Vec<TrajSample>> {
-        let (plan, s) = (&self.plan, &self.setup);
+        let (plan, s, step) = (&self.plan, &self.setup, self.step);
         let out: Vec<TrajSample> =
-            self.pool.install(|| self.trajectories.par_iter_mut().map(|t| t.sample(plan, s)).collect());
+            self.pool.install(|| self.trajectories.par_iter_mut().map(|t| t.sample(plan, s, step)).collect());
         if let Some((j, t)) = out.iter().enumerate().find(|(_, t)| !t.energy.is_finite()) {
             let tr = &self.trajectories[j].state;
             let p = &tr.particles;

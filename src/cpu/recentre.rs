@@ -27,8 +27,13 @@ mod tests {
 
     #[test]
     fn removes_momentum_and_reports_energy() {
-        let mut p: Particles =
-            Particles { x: vec![0.0; 3], vx: vec![1.0, 2.0, 3.0], vy: vec![0.0; 3], vz: vec![-1.0, 0.0, 0.0] };
+        let mut p: Particles = Particles {
+            x: vec![0.0; 3],
+            vx: vec![1.0, 2.0, 3.0],
+            vy: vec![0.0; 3],
+            vz: vec![-1.0, 0.0, 0.0],
+            ..Default::default()
+        };
         let e0: f64 = 0.5 * (1.0 + 4.0 + 9.0 + 1.0);
         let removed = recentre(&mut p);
         let e1: f64 = 0.5 * (p.vx.iter().map(|x| x * x).sum::<f64>() + p.vz.iter().map(|x| x * x).sum::<f64>());

@@ -4,7 +4,8 @@
 //! - E = Σ w²/2 and P = Σ w, always;
 //! - Σ c², Σ c⁴ with c = w − P/N, when moments are sampled;
 //! - per layer: count, Σ w, Σ w²/2, when profiles or modes are sampled (the
-//!   layer assignment is that of the last binning).
+//!   layer assignment is that of the last binning);
+//! - Σ s², Σ s⁴ and Σ c² s² of rough spheres' spins s.
 
 use super::{Particles, Real};
 use crate::engine::{LayerSums, TrajSample};
@@ -27,6 +28,17 @@ pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> 
             let c2 = a * a + b * b + c * c;
             s.c2 += c2;
             s.c4 += c2 * c2;
+        }
+    }
+    if spec.spins {
+        let w = s.momentum.map(|q| q / n as f64);
+        for i in 0..n {
+            let (a, b, c) = (p.sx[i].f64(), p.sy[i].f64(), p.sz[i].f64());
+            let s2 = a * a + b * b + c * c;
+            s.spin.s2 += s2;
+            s.spin.s4 += s2 * s2;
+            let (a, b, c) = (p.vx[i].f64() - w[0], p.vy[i].f64() - w[1], p.vz[i].f64() - w[2]);
+            s.spin.c2s2 += (a * a + b * b + c * c) * s2;
         }
     }
     if spec.layer_sums {

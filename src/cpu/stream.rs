@@ -8,9 +8,18 @@
 //! followed by the periodic wrap x ∈ [0, L_x). In f32 the growth is applied
 //! as w + w(e^{γτ} − 1) ([`Real::grow`]), as in the kernel. In the cooling representation
 //! γ = 0 and x ← x + w τ. Only x is kept: the layers are normal to x.
+//! Rough spheres' spins s grow with the velocities (both temperatures of the
+//! HCS decay at one rate, docs/method.md §8).
+//!
+//! With the white-noise thermostat (docs/method.md §9) the stage also kicks
+//! every velocity, [`kick`]: w ← w + √(ξ²τ) (n1, n2, n3), n standard
+//! normals, so that the Strang schedule of the stream times applies to the
+//! heating as well (half kicks around the collisions).
 
+use super::collide::cos_sin_turn;
 use super::{Particles, Real};
 use crate::plan::StreamMode;
+use crate::rng::{self, Purpose, Sequence};
 
 /// Advances all particles of one trajectory by τ and returns the factor by
 /// which the kinetic energy was multiplied (e^{2γτ}).
@@ -20,18 +29,18 @@ pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: 
     // (e^{γτ} − 1)/γ, → τ as γ → 0 (expm1 keeps it accurate for small γτ).
     let drift = R::of(if gamma > 0.0 { (gamma * tau).exp_m1() / gamma } else { tau });
     let (growth, length) = (R::of(growth64), R::of(length));
-    match mode {
-        StreamMode::GrowOnly => {
+    match (mode.moves, mode.grows) {
+        (false, true) => {
             for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
                 v.iter_mut().for_each(|w| *w = w.grow(growth, delta));
             }
         }
-        StreamMode::MoveOnly => {
+        (true, false) => {
             for (x, &w) in p.x.iter_mut().zip(&p.vx) {
                 *x = move_x(*x, w, drift, length);
             }
         }
-        StreamMode::MoveAndGrow => {
+        (true, true) => {
             // One pass over (x, w_x): the move uses w_x before it grows.
             for (x, w) in p.x.iter_mut().zip(&mut p.vx) {
                 *x = move_x(*x, *w, drift, length);
@@ -41,11 +50,61 @@ pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: 
                 v.iter_mut().for_each(|w| *w = w.grow(growth, delta));
             }
         }
+        (false, false) => {}
     }
-    match mode {
-        StreamMode::MoveOnly => 1.0,
-        _ => R::energy_growth(growth, delta),
+    if mode.grows {
+        for v in [&mut p.sx, &mut p.sy, &mut p.sz] {
+            v.iter_mut().for_each(|w| *w = w.grow(growth, delta));
+        }
+        R::energy_growth(growth, delta)
+    } else {
+        1.0
     }
+}
+
+/// The thermostat's kicks of one stream stage.
+#[derive(Clone, Copy, Debug)]
+pub struct Kick {
+    pub seed: u64,
+    pub step: u32,
+    /// The trajectory's ensemble index.
+    pub traj: u32,
+    /// 0 for the stream of a step, 1 for the half stream that synchronises
+    /// a sample (a different block of the same counters).
+    pub block: u32,
+    /// √(ξ² τ): the standard deviation of each component's kick.
+    pub sd: f64,
+}
+
+/// Box–Muller as [`rng::normal_pair`], with the inlined cos and sin of the
+/// collide stage ([`cos_sin_turn`], within 1e-15 of libm): the kicks draw
+/// 3N normals every step, and libm's sin and cos were half their cost.
+#[inline(always)]
+fn normal_pair(a: u32, b: u32) -> (f64, f64) {
+    let r = (-2.0 * rng::u01_open0(a).ln()).sqrt();
+    let (c, s) = cos_sin_turn(rng::u01(b));
+    (r * c, r * s)
+}
+
+/// Kicks every velocity of one trajectory: particle i (in its storage
+/// order) draws block `block` of (Kick, step, traj, i), two Box–Muller
+/// pairs of which three normals are used. Returns the kinetic energy added,
+/// Σ ((w + δ)² − w²)/2.
+pub fn kick<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
+    let sd = R::of(k.sd);
+    let mut added = 0.0;
+    for i in 0..p.vx.len() {
+        let r = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, i as u32).block(k.block);
+        let (a, b) = normal_pair(r[0], r[1]);
+        let (c, _) = normal_pair(r[2], r[3]);
+        let before = [p.vx[i].f64(), p.vy[i].f64(), p.vz[i].f64()];
+        p.vx[i] += sd * R::of(a);
+        p.vy[i] += sd * R::of(b);
+        p.vz[i] += sd * R::of(c);
+        let after = [p.vx[i].f64(), p.vy[i].f64(), p.vz[i].f64()];
+        added += (0..3).map(|d| 0.5 * (after[d] * after[d] - before[d] * before[d])).sum::<f64>();
+    }
+    added
 }
 
 /// x + w·drift wrapped into [0, L).
@@ -69,9 +128,15 @@ mod tests {
 
     #[test]
     fn exact_flight_matches_integration() {
-        let mut p = Particles { x: vec![0.5, 4.9], vx: vec![1.0, 2.0], vy: vec![0.0, -1.0], vz: vec![0.3, 0.0] };
+        let mut p = Particles {
+            x: vec![0.5, 4.9],
+            vx: vec![1.0, 2.0],
+            vy: vec![0.0, -1.0],
+            vz: vec![0.3, 0.0],
+            ..Default::default()
+        };
         let (g, tau, l) = (0.3, 0.1, 5.0);
-        let f = stream(&mut p, StreamMode::MoveAndGrow, tau, g, l);
+        let f = stream(&mut p, StreamMode::MOVE_AND_GROW, tau, g, l);
         assert!((f - (2.0 * g * tau).exp()).abs() < 1e-15);
         // ∫0^τ w0 e^{γs} ds = w0 (e^{γτ} − 1)/γ
         let d = ((g * tau).exp() - 1.0) / g;
@@ -82,8 +147,9 @@ mod tests {
 
     #[test]
     fn wrap_handles_many_periods() {
-        let mut p: Particles = Particles { x: vec![0.1], vx: vec![-23.0], vy: vec![0.0], vz: vec![0.0] };
-        stream(&mut p, StreamMode::MoveOnly, 1.0, 0.0, 1.0);
+        let mut p: Particles =
+            Particles { x: vec![0.1], vx: vec![-23.0], vy: vec![0.0], vz: vec![0.0], ..Default::default() };
+        stream(&mut p, StreamMode::MOVE_ONLY, 1.0, 0.0, 1.0);
         assert!((p.x[0] - 0.1).abs() < 1e-12 && (0.0..1.0).contains(&p.x[0]));
     }
 
@@ -95,16 +161,39 @@ mod tests {
     fn f32_growth_is_unbiased_over_many_steps() {
         let n = 3000;
         let v = |k: usize| (0..n).map(|i| ((i * 7 + k) % 101) as f32 * 0.01 - 0.5).collect::<Vec<f32>>();
-        let mut p: Particles<f32> = Particles { x: vec![0.0; n], vx: v(0), vy: v(1), vz: v(2) };
+        let mut p: Particles<f32> = Particles { x: vec![0.0; n], vx: v(0), vy: v(1), vz: v(2), ..Default::default() };
         let e0 = p.kinetic_energy();
         let (g, tau) = (0.158_319_716_147_514_28, 0.01);
         let mut factor = 1.0;
         for _ in 0..1000 {
-            factor *= stream(&mut p, StreamMode::GrowOnly, tau, g, 1.0);
+            factor *= stream(&mut p, StreamMode::GROW_ONLY, tau, g, 1.0);
         }
         let want = (2.0 * g * tau * 1000.0).exp();
         let got = p.kinetic_energy() / e0;
         assert!((got / want - 1.0).abs() < 5e-6, "energy grew by {got}, exact {want}");
         assert!((factor / want - 1.0).abs() < 5e-6, "tallied {factor}, exact {want}");
+    }
+
+    /// The kicks have the variance they are asked for, are independent
+    /// between components, and the energy they report is the energy added.
+    #[test]
+    fn kicks_have_the_requested_variance() {
+        let n = 20_000;
+        let mut p: Particles = Particles::zeros(n);
+        let k = Kick { seed: 5, step: 3, traj: 1, block: 0, sd: 0.3 };
+        let added = kick(&mut p, &k);
+        assert!((added - p.kinetic_energy()).abs() < 1e-9);
+        let var = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>() / n as f64;
+        // The variance of a variance estimate of n normals: 2σ⁴/n; 5 sd.
+        let band = 5.0 * (2.0f64 / n as f64).sqrt() * 0.09;
+        for v in [&p.vx, &p.vy, &p.vz] {
+            assert!((var(v) - 0.09).abs() < band, "{} vs 0.09 ± {band}", var(v));
+        }
+        let cov = (0..n).map(|i| p.vx[i] * p.vy[i]).sum::<f64>() / n as f64;
+        assert!(cov.abs() < 5.0 * 0.09 / (n as f64).sqrt());
+        // Another block draws other numbers.
+        let mut q: Particles = Particles::zeros(n);
+        kick(&mut q, &Kick { block: 1, ..k });
+        assert_ne!(p.vx[0], q.vx[0]);
     }
 }

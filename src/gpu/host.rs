@@ -8,11 +8,14 @@
 //! not its split over the steps; [`interval_tally`] rebuilds the energy at
 //! each collide stage (for ζ*, ν*) assuming an even split, an
 //! O((ζ K Δs)²) approximation for K steps between samples, with the same
-//! midpoint rule as the CPU engine ([`collide_tally`]).
+//! midpoint rule as the CPU engine ([`collide_tally`]). The thermostat's
+//! heat is not tallied on the device either: it is what the energy balance
+//! of the interval leaves (E_now − E_last + loss), split in proportion to
+//! the stream times. Rough spheres' rotational energy is rebuilt likewise.
 
 use super::params::LayerSample;
 use crate::engine::{LayerSums, TrajSample, diverged};
-use crate::plan::{Plan, collide_tally};
+use crate::plan::{Plan, collide_tally, rot_tally};
 use crate::scene::Setup;
 use crate::state::Counters;
 
@@ -22,23 +25,30 @@ pub struct Readback<'a> {
     pub sums: &'a [LayerSample],
     pub collisions: &'a [u32],
     pub loss: &'a [f32],
+    /// Rough spheres' rotational loss (empty for smooth ones).
+    pub rot_loss: &'a [f32],
     pub raises: &'a [u32],
     pub jumps: &'a [u32],
 }
 
 /// The time integrals of [`Counters`] over the steps since the last sample,
 /// given the energy then, the stream time τ of each step (0 where the plan
-/// streams nothing) and the total loss of the interval.
-pub fn interval_tally(energy: f64, taus: &[f64], total_loss: f64, s: &Setup) -> Counters {
+/// streams nothing), the total loss of the interval and the thermostat's
+/// total heat (0 without one).
+pub fn interval_tally(energy: f64, taus: &[f64], total_loss: f64, heat: f64, s: &Setup) -> Counters {
     let mut c = Counters::default();
     if taus.is_empty() {
         return c;
     }
     let per = total_loss / taus.len() as f64;
+    let heat_rate = if heat != 0.0 { heat / taus.iter().sum::<f64>() } else { 0.0 };
     let mut e = energy;
     for tau in taus {
-        // The stream multiplies the energy by e^{2γτ}.
+        // The stream multiplies the energy by e^{2γτ} (and the kicks add some).
         e *= (2.0 * s.gamma * tau).exp();
+        if heat_rate != 0.0 {
+            e += heat_rate * tau;
+        }
         let (after, t) = collide_tally(e, per, s.time_step, s.particles);
         c.energy_time += t.energy_time;
         c.energy_speed_time += t.energy_speed_time;
@@ -48,8 +58,30 @@ pub fn interval_tally(energy: f64, taus: &[f64], total_loss: f64, s: &Setup) -> 
     c
 }
 
-/// One [`TrajSample`] per trajectory at step `step`. `energy` holds each
-/// trajectory's energy at the last sample and is updated to this one's;
+/// Σ E_rot Δs over the interval ([`Counters::rot_energy_time`]), rebuilt
+/// like [`interval_tally`] from the rotational energy at the last sample and
+/// the interval's rotational loss.
+pub fn interval_rot_tally(rot_energy: f64, taus: &[f64], total_rot_loss: f64, s: &Setup) -> f64 {
+    let per = total_rot_loss / taus.len().max(1) as f64;
+    let (mut e, mut sum) = (rot_energy, 0.0);
+    for tau in taus {
+        e *= (2.0 * s.gamma * tau).exp();
+        let (after, t) = rot_tally(e, per, s.time_step);
+        sum += t;
+        e = after;
+    }
+    sum
+}
+
+/// Each trajectory's energies at the last sample, updated to this one's.
+pub struct Energies<'a> {
+    pub energy: &'a mut [f64],
+    /// Rough spheres' rotational energy (ignored for smooth ones).
+    pub rot_energy: &'a mut [f64],
+}
+
+/// One [`TrajSample`] per trajectory at step `step`. `last` holds each
+/// trajectory's energies at the last sample and is updated to this one's;
 /// `taus` are the stream times since then. A non-finite energy is the
 /// divergence error, naming the first layer whose sum is not finite.
 pub fn trajectory_samples(
@@ -57,12 +89,12 @@ pub fn trajectory_samples(
     plan: &Plan,
     step: u64,
     r: &Readback,
-    energy: &mut [f64],
+    last: Energies,
     taus: &[f64],
 ) -> anyhow::Result<Vec<TrajSample>> {
     let (n, m, t) = (s.particles as f64, s.layers as usize, s.trajectories as usize);
     let mut out = Vec::with_capacity(t);
-    for (j, e_last) in energy.iter_mut().enumerate().take(t) {
+    for (j, e_last) in last.energy.iter_mut().enumerate().take(t) {
         let cells = j * m..(j + 1) * m;
         let layer = &r.sums[cells.clone()];
         let mut ts = TrajSample::default();
@@ -72,6 +104,11 @@ pub fn trajectory_samples(
                 ts.momentum[c] += ls.momentum[c] as f64;
             }
             ts.c4 += ls.w4 as f64;
+            if plan.sample.spins {
+                ts.spin.s2 += ls.s2 as f64;
+                ts.spin.s4 += ls.s4 as f64;
+                ts.spin.c2s2 += ls.w2s2 as f64;
+            }
         }
         if !ts.energy.is_finite() {
             let l = layer.iter().position(|ls| !ls.kinetic.is_finite());
@@ -98,10 +135,21 @@ pub fn trajectory_samples(
                 .collect();
         }
         let total_loss: f64 = r.loss[cells.clone()].iter().map(|x| *x as f64).sum();
-        let time = interval_tally(*e_last, taus, total_loss, s);
+        // The thermostat's heat: what the balance of the interval leaves
+        // (the energy was not grown: a thermostat runs in real time).
+        let heat = if plan.stream.is_some_and(|m| m.kicks) { ts.energy - *e_last + total_loss } else { 0.0 };
+        let time = interval_tally(*e_last, taus, total_loss, heat, s);
+        let (mut rot_loss, mut rot_energy_time) = (0.0, 0.0);
+        if let Some(rough) = s.roughness {
+            rot_loss = r.rot_loss[cells.clone()].iter().map(|x| *x as f64).sum();
+            rot_energy_time = interval_rot_tally(last.rot_energy[j], taus, rot_loss, s);
+            last.rot_energy[j] = 0.5 * rough.inertia * ts.spin.s2;
+        }
         ts.counters = Counters {
             collisions: r.collisions[cells.clone()].iter().map(|x| *x as u64).sum(),
             loss: total_loss,
+            rot_loss,
+            rot_energy_time,
             gmax_raises: r.raises[cells].iter().map(|x| *x as u64).sum(),
             multi_layer_crossings: r.jumps[j] as u64,
             ..time
@@ -132,7 +180,7 @@ mod tests {
         let s = setup("");
         let taus = [s.time_step, s.time_step, s.time_step];
         let (e0, loss) = (7.0, 0.3);
-        let c = interval_tally(e0, &taus, loss, &s);
+        let c = interval_tally(e0, &taus, loss, 0.0, &s);
         let f = (2.0 * s.gamma * s.time_step).exp();
         let mid1 = e0 * f - 0.05;
         let mid2 = (e0 * f - 0.1) * f - 0.05;
@@ -146,11 +194,11 @@ mod tests {
         assert_eq!((c.collisions, c.loss), (0, 0.0));
         // Without loss and growth the integrals are E0 K Δs and v_T K Δs.
         let cooling = setup("[dynamics]\nrepresentation = \"cooling\"\n");
-        let c = interval_tally(e0, &taus, 0.0, &cooling);
+        let c = interval_tally(e0, &taus, 0.0, 0.0, &cooling);
         let vt = (4.0 * e0 / (3.0 * cooling.particles as f64)).sqrt();
         assert!((c.energy_time - 3.0 * e0 * cooling.time_step).abs() < 1e-15);
         assert!((c.speed_time - 3.0 * vt * cooling.time_step).abs() < 1e-15);
-        assert_eq!(interval_tally(e0, &[], loss, &s), Counters::default());
+        assert_eq!(interval_tally(e0, &[], loss, 0.0, &s), Counters::default());
     }
 
     fn sums(kinetic: &[f32]) -> Vec<LayerSample> {
@@ -162,7 +210,7 @@ mod tests {
                 kinetic: e,
                 w4: 2.0 * e,
                 count: 3,
-                _pad: [0; 2],
+                ..LayerSample::default()
             })
             .collect()
     }
@@ -178,11 +226,13 @@ mod tests {
             sums: &sums,
             collisions: &[1, 2, 3, 4],
             loss: &[0.25, 0.25, 0.5, 0.0],
+            rot_loss: &[],
             raises: &[0, 1, 0, 0],
             jumps: &[0, 5],
         };
         let mut energy = vec![3.2, 7.6];
-        let out = trajectory_samples(&s, &plan, 10, &r, &mut energy, &[s.time_step]).unwrap();
+        let last = Energies { energy: &mut energy, rot_energy: &mut [] };
+        let out = trajectory_samples(&s, &plan, 10, &r, last, &[s.time_step]).unwrap();
         assert_eq!(energy, vec![3.0, 7.5]);
         assert_eq!((out[0].energy, out[1].energy), (3.0, 7.5));
         assert_eq!(out[1].momentum, [1.0, -0.5, 5.0]);
@@ -193,7 +243,7 @@ mod tests {
         assert_eq!((out[0].counters.collisions, out[1].counters.collisions), (3, 7));
         assert_eq!((out[0].counters.gmax_raises, out[1].counters.multi_layer_crossings), (1, 5));
         assert_eq!(out[0].counters.loss, 0.5);
-        assert_eq!(out[0].counters.energy_time, interval_tally(3.2, &[s.time_step], 0.5, &s).energy_time);
+        assert_eq!(out[0].counters.energy_time, interval_tally(3.2, &[s.time_step], 0.5, 0.0, &s).energy_time);
         assert_eq!(out[1].layers.len(), 2);
         assert_eq!(out[1].layers[1].kinetic, 4.5);
     }
@@ -203,8 +253,16 @@ mod tests {
         let s = setup("");
         let plan = Plan::new(&s);
         let sums = sums(&[1.0, 2.0, f32::NAN, 4.0]);
-        let r = Readback { sums: &sums, collisions: &[0; 4], loss: &[0.0; 4], raises: &[0; 4], jumps: &[0; 2] };
-        let e = trajectory_samples(&s, &plan, 42, &r, &mut [1.0, 1.0], &[]).unwrap_err().to_string();
+        let r = Readback {
+            sums: &sums,
+            collisions: &[0; 4],
+            loss: &[0.0; 4],
+            rot_loss: &[],
+            raises: &[0; 4],
+            jumps: &[0; 2],
+        };
+        let last = Energies { energy: &mut [1.0, 1.0], rot_energy: &mut [] };
+        let e = trajectory_samples(&s, &plan, 42, &r, last, &[]).unwrap_err().to_string();
         assert!(e.starts_with("step 42, trajectory 1, layer 0: the kinetic energy is NaN on the GPU"), "{e}");
     }
 }

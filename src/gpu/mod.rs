@@ -24,11 +24,11 @@ pub mod shaders;
 pub mod tuning;
 
 use crate::engine::{Engine, TrajSample};
-use crate::plan::{Op, Plan, Stage, StageTimes, StreamMode};
+use crate::plan::{Op, Plan, Stage, StageTimes};
 use crate::scene::Setup;
 use crate::state::{Counters, TrajectoryState};
 pub use adapter::{GpuBackend, adapters, describe_adapters, pick_adapter};
-use params::{LayerSample, RunParams, STREAM_GROW, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
+use params::{LayerSample, RunParams, STREAM_GROW, STREAM_KICK, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
 pub use readback::GpuState;
 use readback::Timestamps;
 use resources::{Buffers, SLOT, STEPS_PER_SUBMIT};
@@ -53,6 +53,8 @@ pub struct GpuEngine {
     pending_half: bool,
     /// Per trajectory: energy at the last sample.
     energy: Vec<f64>,
+    /// Per trajectory: rotational energy at the last sample (rough spheres).
+    rot_energy: Vec<f64>,
     /// Stream times τ applied before each collide stage since the last sample (0 where none).
     interval_taus: Vec<f64>,
     times: StageTimes,
@@ -139,7 +141,6 @@ impl GpuEngine {
 
         // Initial state: the CPU engine's, in f32.
         let trajs = crate::cpu::initial_states(setup);
-        let energy = trajs.iter().map(|t| t.particles.kinetic_energy()).collect();
 
         let run = RunParams {
             n: setup.particles,
@@ -152,7 +153,10 @@ impl GpuEngine {
             length: setup.length as f32,
             candidate_factor: (std::f64::consts::PI * setup.time_step / (2.0 * setup.mean_per_cell)) as f32,
             first_trajectory: setup.first_trajectory(),
-            _pad: [0; 2],
+            eta_t: setup.rough().map_or(0.0, |r| r.eta_t() as f32),
+            spin: setup.rough().map_or(0.0, |r| (r.eta_t() / r.inertia) as f32),
+            inertia: setup.rough().map_or(0.0, |r| r.inertia as f32),
+            _pad: [0; 3],
         };
         let buf = Buffers::new(&device, setup);
         queue.write_buffer(&buf.run, 0, bytemuck::bytes_of(&run));
@@ -200,7 +204,8 @@ impl GpuEngine {
             cur: 0,
             step: 0,
             pending_half: false,
-            energy,
+            energy: Vec::new(),
+            rot_energy: Vec::new(),
             interval_taus: Vec::new(),
             times: StageTimes::default(),
             timestamps,
@@ -232,6 +237,7 @@ impl GpuEngine {
         let s = &self.setup;
         let (n, m) = (s.particles as usize, s.layers as usize);
         let mut p = Vec::with_capacity(trajs.len() * n * 4);
+        let mut spins = Vec::new();
         let mut layers = Vec::with_capacity(trajs.len() * n);
         let mut offsets = Vec::with_capacity(trajs.len() * (m + 1));
         let (mut gmax, mut rem) = (Vec::new(), Vec::new());
@@ -239,6 +245,11 @@ impl GpuEngine {
             let q = &t.particles;
             for i in 0..n {
                 p.extend_from_slice(&[q.x[i] as f32, q.vx[i] as f32, q.vy[i] as f32, q.vz[i] as f32]);
+            }
+            if s.roughness.is_some() {
+                for i in 0..n {
+                    spins.extend_from_slice(&[q.sx[i] as f32, q.sy[i] as f32, q.sz[i] as f32, 0.0]);
+                }
             }
             for l in 0..m {
                 layers.extend(std::iter::repeat_n(l as u32, (t.offsets[l + 1] - t.offsets[l]) as usize));
@@ -248,6 +259,9 @@ impl GpuEngine {
             rem.extend(t.remainder.iter().map(|r| *r as f32));
         }
         self.queue.write_buffer(&self.buf.particles[self.cur], 0, bytemuck::cast_slice(&p));
+        if !spins.is_empty() {
+            self.queue.write_buffer(&self.buf.spins[self.cur], 0, bytemuck::cast_slice(&spins));
+        }
         self.queue.write_buffer(&self.buf.layers, 0, bytemuck::cast_slice(&layers));
         self.queue.write_buffer(&self.buf.offsets, 0, bytemuck::cast_slice(&offsets));
         self.queue.write_buffer(&self.buf.gmax, 0, bytemuck::cast_slice(&gmax));
@@ -258,6 +272,8 @@ impl GpuEngine {
         }
         self.queue.submit([enc.finish()]);
         self.energy = trajs.iter().map(|t| t.particles.kinetic_energy()).collect();
+        let kappa = s.roughness.map_or(0.0, |r| r.inertia);
+        self.rot_energy = trajs.iter().map(|t| 0.5 * kappa * t.particles.spin_square()).collect();
         self.check()
     }
 
@@ -268,19 +284,22 @@ impl GpuEngine {
         &self.groups.iter().find(|(x, _)| *x == s).unwrap().1[self.cur]
     }
 
-    fn stream_params(&self, step: u64, tau: f64) -> StepParams {
+    /// The stream's parameters over τ at `step`; `kick_block` as in [`crate::cpu::Kick`].
+    fn stream_params(&self, step: u64, tau: f64, kick_block: u32) -> StepParams {
         let g = self.setup.gamma;
-        let flags = match self.plan.stream {
-            None => 0,
-            Some(StreamMode::GrowOnly) => STREAM_GROW,
-            Some(StreamMode::MoveOnly) => STREAM_MOVE,
-            Some(StreamMode::MoveAndGrow) => STREAM_MOVE | STREAM_GROW,
-        };
+        let flags = self.plan.stream.map_or(0, |m| {
+            (if m.moves { STREAM_MOVE } else { 0 })
+                | (if m.grows { STREAM_GROW } else { 0 })
+                | (if m.kicks { STREAM_KICK } else { 0 })
+        });
         StepParams {
             step: step as u32,
             growth_m1: (g * tau).exp_m1() as f32,
             drift: if g > 0.0 { ((g * tau).exp_m1() / g) as f32 } else { tau as f32 },
             flags,
+            kick_sd: self.setup.thermostat.map_or(0.0, |t| (t.strength * tau).sqrt() as f32),
+            kick_block,
+            _pad: [0; 2],
         }
     }
 
@@ -316,9 +335,10 @@ impl GpuEngine {
     }
 
     /// Runs one stage alone on the device (for stage-by-stage parity tests):
-    /// `step` keys the RNG, `tau` is the stream time of `stream`.
+    /// `step` keys the RNG, `tau` is the stream time of `stream` (whose
+    /// kicks, if any, are those of a step: block 0).
     pub fn run_stage(&mut self, stage: Stage, step: u64, tau: f64) -> anyhow::Result<()> {
-        let p = self.stream_params(step, tau);
+        let p = self.stream_params(step, tau, 0);
         self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
         let mut enc = self.device.create_command_encoder(&Default::default());
         self.encode(&mut enc, stage, 0, None);
@@ -349,8 +369,9 @@ impl Engine for GpuEngine {
                 let ops = self.plan.step_ops(global, &mut self.pending_half);
                 let tau = ops.iter().find_map(|op| if let Op::Stream { tau } = op { Some(*tau) } else { None });
                 let tau = tau.unwrap_or(0.0);
-                let p = self.stream_params(global, tau);
-                slots[j * SLOT as usize..j * SLOT as usize + 16].copy_from_slice(bytemuck::bytes_of(&p));
+                let p = self.stream_params(global, tau, 0);
+                let at = j * SLOT as usize;
+                slots[at..at + size_of::<StepParams>()].copy_from_slice(bytemuck::bytes_of(&p));
                 self.interval_taus.push(tau);
                 all_ops.push(ops);
             }
@@ -395,17 +416,18 @@ impl Engine for GpuEngine {
         let sync = self.plan.sync_op(&mut self.pending_half);
         let (t_sync, t_sample) = (sync.and_then(|op| ts(op.stage())), ts(Stage::Sample));
         if let Some(Op::Stream { tau }) = sync {
-            let p = self.stream_params(self.step, tau);
+            let p = self.stream_params(self.step, tau, 1);
             self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
             self.encode(&mut enc, Stage::Stream, 0, t_sync);
         }
         self.encode(&mut enc, Stage::Sample, 0, t_sample);
         self.queue.submit([enc.finish()]);
         let tm = t * m;
+        let losses = if self.setup.roughness.is_some() { 2 } else { 1 };
         let parts = self.read_many(&[
             (&self.buf.samples, tm * std::mem::size_of::<LayerSample>() as u64),
             (&self.buf.collisions, tm * 4),
-            (&self.buf.loss, tm * 4),
+            (&self.buf.loss, losses * tm * 4),
             (&self.buf.raises, tm * 4),
             (&self.buf.jumps, t * 4),
         ])?;
@@ -415,15 +437,17 @@ impl Engine for GpuEngine {
         }
         self.queue.submit([enc.finish()]);
         self.read_timestamps(&timed)?;
+        let (loss, rot_loss) = bytemuck::cast_slice::<u32, f32>(&parts[2]).split_at(tm as usize);
         let r = host::Readback {
             sums: bytemuck::cast_slice(&parts[0]),
             collisions: &parts[1],
-            loss: bytemuck::cast_slice(&parts[2]),
+            loss,
+            rot_loss,
             raises: &parts[3],
             jumps: &parts[4],
         };
-        let out =
-            host::trajectory_samples(&self.setup, &self.plan, self.step, &r, &mut self.energy, &self.interval_taus)?;
+        let last = host::Energies { energy: &mut self.energy, rot_energy: &mut self.rot_energy };
+        let out = host::trajectory_samples(&self.setup, &self.plan, self.step, &r, last, &self.interval_taus)?;
         self.interval_taus.clear();
         Ok(out)
     }
@@ -442,6 +466,7 @@ impl Engine for GpuEngine {
                 gmax: st.gmax[j].iter().map(|g| *g as f64).collect(),
                 remainder: st.remainder[j].iter().map(|r| *r as f64).collect(),
                 energy: self.energy[j],
+                rot_energy: self.rot_energy[j],
                 pending_half: false,
                 counters: Counters::default(),
             })
@@ -450,8 +475,9 @@ impl Engine for GpuEngine {
 
     fn restore(&mut self, step: u64, trajectories: Vec<TrajectoryState>) -> anyhow::Result<()> {
         let energy: Vec<f64> = trajectories.iter().map(|t| t.energy).collect();
+        let rot_energy: Vec<f64> = trajectories.iter().map(|t| t.rot_energy).collect();
         self.load(&trajectories)?;
-        self.energy = energy;
+        (self.energy, self.rot_energy) = (energy, rot_energy);
         self.step = step;
         self.pending_half = false;
         self.interval_taus.clear();

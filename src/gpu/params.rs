@@ -22,7 +22,14 @@ pub struct RunParams {
     /// The ensemble index of the batch's first trajectory: the RNG key of
     /// batch trajectory t is `first_trajectory + t` (a shard's offset).
     pub first_trajectory: u32,
-    pub _pad: [u32; 2],
+    /// Rough spheres' η_t = (1 + β)κ/(2(1 + κ)); 0 for smooth ones, whose
+    /// kernels then run the smooth rule and touch no spins.
+    pub eta_t: f32,
+    /// η_t/κ.
+    pub spin: f32,
+    /// κ.
+    pub inertia: f32,
+    pub _pad: [u32; 3],
 }
 
 /// One step's dispatch parameters. Twin of `StepParams` in
@@ -36,6 +43,11 @@ pub struct StepParams {
     pub growth_m1: f32,
     pub drift: f32,
     pub flags: u32,
+    /// √(ξ² τ): the thermostat's kick per component (STREAM_KICK).
+    pub kick_sd: f32,
+    /// The kicks' RNG block: 0 in a step, 1 in a sample's half stream.
+    pub kick_block: u32,
+    pub _pad: [u32; 2],
 }
 
 /// Invocations per workgroup of the stream kernel (one per particle).
@@ -43,8 +55,10 @@ pub const STREAM_WORKGROUP: u32 = 256;
 
 /// `StepParams::flags`: move x.
 pub const STREAM_MOVE: u32 = 1;
-/// `StepParams::flags`: grow velocities.
+/// `StepParams::flags`: grow velocities (and spins).
 pub const STREAM_GROW: u32 = 2;
+/// `StepParams::flags`: kick velocities (the white-noise thermostat).
+pub const STREAM_KICK: u32 = 4;
 
 /// Per (trajectory, layer) sums of the sample kernel. Twin of `LayerSample`
 /// in `shaders/sample.wgsl`.
@@ -55,5 +69,9 @@ pub struct LayerSample {
     pub kinetic: f32,
     pub w4: f32,
     pub count: u32,
-    pub _pad: [u32; 2],
+    /// Rough spheres: Σ s², Σ s⁴, Σ |w|² s² (0 for smooth ones).
+    pub s2: f32,
+    pub s4: f32,
+    pub w2s2: f32,
+    pub _pad: [u32; 3],
 }

@@ -17,6 +17,8 @@ pub struct GpuState {
     pub remainder: Vec<Vec<f32>>,
     pub collisions: Vec<Vec<u32>>,
     pub loss: Vec<Vec<f32>>,
+    /// Rough spheres: the rotational energy lost per layer (else empty).
+    pub rot_loss: Vec<Vec<f32>>,
 }
 
 /// One timestamp query per pass boundary of a submission.
@@ -107,35 +109,45 @@ impl GpuEngine {
         let s = &self.setup;
         let (n, m, t) = (s.particles as usize, s.layers as usize, s.trajectories as usize);
         let tm = (t * m * 4) as u64;
+        let rough = s.roughness.is_some();
+        let spin_bytes = if rough { (t * n * 16) as u64 } else { 4 };
         let mut parts = self
             .read_many(&[
                 (&self.buf.particles[self.cur], (t * n * 16) as u64),
+                (&self.buf.spins[self.cur], spin_bytes),
                 (&self.buf.offsets, (t * (m + 1) * 4) as u64),
                 (&self.buf.gmax, tm),
                 (&self.buf.remainder, tm),
                 (&self.buf.collisions, tm),
-                (&self.buf.loss, tm),
+                (&self.buf.loss, if rough { 2 * tm } else { tm }),
             ])?
             .into_iter();
         let mut next = || parts.next().unwrap();
         fn split<T: bytemuck::Pod>(words: Vec<u32>, k: usize) -> Vec<Vec<T>> {
             bytemuck::cast_slice::<u32, T>(&words).chunks(k).map(|c| c.to_vec()).collect()
         }
-        let particles = split::<f32>(next(), n * 4)
+        let comp = |c: &[f32], k: usize| c.iter().skip(k).step_by(4).map(|v| *v as f64).collect();
+        let mut particles: Vec<Particles> = split::<f32>(next(), n * 4)
             .into_iter()
-            .map(|c| {
-                let comp = |k: usize| c.iter().skip(k).step_by(4).map(|v| *v as f64).collect();
-                Particles { x: comp(0), vx: comp(1), vy: comp(2), vz: comp(3) }
+            .map(|c| Particles {
+                x: comp(&c, 0),
+                vx: comp(&c, 1),
+                vy: comp(&c, 2),
+                vz: comp(&c, 3),
+                ..Default::default()
             })
             .collect();
-        Ok(GpuState {
-            particles,
-            offsets: split(next(), m + 1),
-            gmax: split(next(), m),
-            remainder: split(next(), m),
-            collisions: split(next(), m),
-            loss: split(next(), m),
-        })
+        let spins = next();
+        if rough {
+            for (p, c) in particles.iter_mut().zip(split::<f32>(spins, n * 4)) {
+                (p.sx, p.sy, p.sz) = (comp(&c, 0), comp(&c, 1), comp(&c, 2));
+            }
+        }
+        let (offsets, gmax, remainder, collisions) =
+            (split(next(), m + 1), split(next(), m), split(next(), m), split(next(), m));
+        let mut loss = next();
+        let rot_loss = split(loss.split_off(t * m), m);
+        Ok(GpuState { particles, offsets, gmax, remainder, collisions, loss: split(loss, m), rot_loss })
     }
 
     pub(super) fn read_timestamps(&mut self, passes: &[Stage]) -> anyhow::Result<()> {

@@ -33,6 +33,10 @@ pub enum Res {
     Particles,
     /// The other particle buffer (what the bin stage writes).
     ParticlesOut,
+    /// The current spin buffer (rough spheres; a 16-byte stand-in when smooth).
+    Spins,
+    /// The other spin buffer (what the bin stage writes).
+    SpinsOut,
     Offsets,
     Layers,
     Jumps,
@@ -48,7 +52,12 @@ pub enum Res {
 pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
     use Access::*;
     match stage {
-        Stage::Stream => &[(0, Uniform, Res::Run), (1, UniformDynamic, Res::Step), (2, ReadWrite, Res::Particles)],
+        Stage::Stream => &[
+            (0, Uniform, Res::Run),
+            (1, UniformDynamic, Res::Step),
+            (2, ReadWrite, Res::Particles),
+            (3, ReadWrite, Res::Spins),
+        ],
         Stage::Bin => &[
             (0, Uniform, Res::Run),
             (2, Read, Res::Particles),
@@ -56,6 +65,8 @@ pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
             (4, ReadWrite, Res::Offsets),
             (5, ReadWrite, Res::Layers),
             (6, ReadWrite, Res::Jumps),
+            (7, Read, Res::Spins),
+            (8, ReadWrite, Res::SpinsOut),
         ],
         Stage::Collide => &[
             (0, Uniform, Res::Run),
@@ -67,11 +78,16 @@ pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
             (6, ReadWrite, Res::Collisions),
             (7, ReadWrite, Res::Loss),
             (8, ReadWrite, Res::Raises),
+            (9, ReadWrite, Res::Spins),
         ],
         Stage::Recentre => &[(0, Uniform, Res::Run), (2, ReadWrite, Res::Particles)],
-        Stage::Sample => {
-            &[(0, Uniform, Res::Run), (2, Read, Res::Particles), (3, Read, Res::Offsets), (4, ReadWrite, Res::Samples)]
-        }
+        Stage::Sample => &[
+            (0, Uniform, Res::Run),
+            (2, Read, Res::Particles),
+            (3, Read, Res::Offsets),
+            (4, ReadWrite, Res::Samples),
+            (5, Read, Res::Spins),
+        ],
     }
 }
 
@@ -82,13 +98,18 @@ pub struct Buffers {
     /// Two particle buffers, one `vec4<f32>` (x, w) per particle: the bin
     /// stage reads one and writes the other.
     pub particles: [wgpu::Buffer; 2],
+    /// Two spin buffers, one `vec4<f32>` (s, 0) per particle, swapped with
+    /// the particle buffers (rough spheres; 16 bytes each when smooth).
+    pub spins: [wgpu::Buffer; 2],
     /// T (M + 1) layer offsets.
     pub offsets: wgpu::Buffer,
     /// T N layer indices in the current order.
     pub layers: wgpu::Buffer,
     /// T multi-layer crossing counts.
     pub jumps: wgpu::Buffer,
-    /// T M each: g_max, candidate remainder, collisions, energy lost, g_max raises.
+    /// T M each: g_max, candidate remainder, collisions, energy lost, g_max
+    /// raises; for rough spheres the energy lost is 2 T M long, the
+    /// translational loss then the rotational one.
     pub gmax: wgpu::Buffer,
     pub remainder: wgpu::Buffer,
     pub collisions: wgpu::Buffer,
@@ -122,20 +143,27 @@ impl Buffers {
         s.trajectories as u64 * s.particles as u64 * 16
     }
 
+    /// Bytes of one spin buffer (0 for smooth spheres).
+    pub fn spin_bytes(s: &Setup) -> u64 {
+        if s.roughness.is_some() { Self::particle_bytes(s) } else { 0 }
+    }
+
     pub fn new(device: &wgpu::Device, s: &Setup) -> Self {
         let (n, m, t) = (s.particles as u64, s.layers as u64, s.trajectories as u64);
-        let (tm, pb) = (t * m, Self::particle_bytes(s));
+        let (tm, pb, sb) = (t * m, Self::particle_bytes(s), Self::spin_bytes(s));
+        let losses = if s.roughness.is_some() { 2 } else { 1 };
         Buffers {
             run: uniform(device, "granwgpu.run", size_of::<RunParams>() as u64),
             step: uniform(device, "granwgpu.step", SLOT * STEPS_PER_SUBMIT as u64),
             particles: [storage(device, "granwgpu.particles.0", pb), storage(device, "granwgpu.particles.1", pb)],
+            spins: [storage(device, "granwgpu.spins.0", sb), storage(device, "granwgpu.spins.1", sb)],
             offsets: storage(device, "granwgpu.offsets", t * (m + 1) * 4),
             layers: storage(device, "granwgpu.layers", t * n * 4),
             jumps: storage(device, "granwgpu.jumps", t * 4),
             gmax: storage(device, "granwgpu.gmax", tm * 4),
             remainder: storage(device, "granwgpu.remainder", tm * 4),
             collisions: storage(device, "granwgpu.collisions", tm * 4),
-            loss: storage(device, "granwgpu.loss", tm * 4),
+            loss: storage(device, "granwgpu.loss", losses * tm * 4),
             raises: storage(device, "granwgpu.raises", tm * 4),
             samples: storage(device, "granwgpu.samples", tm * size_of::<LayerSample>() as u64),
         }
@@ -148,6 +176,8 @@ impl Buffers {
             Res::Step => &self.step,
             Res::Particles => &self.particles[cur],
             Res::ParticlesOut => &self.particles[1 - cur],
+            Res::Spins => &self.spins[cur],
+            Res::SpinsOut => &self.spins[1 - cur],
             Res::Offsets => &self.offsets,
             Res::Layers => &self.layers,
             Res::Jumps => &self.jumps,

@@ -32,6 +32,7 @@ pub fn constants() -> String {
         ("STREAM_WORKGROUP", super::params::STREAM_WORKGROUP),
         ("STREAM_MOVE", super::params::STREAM_MOVE),
         ("STREAM_GROW", super::params::STREAM_GROW),
+        ("STREAM_KICK", super::params::STREAM_KICK),
     ];
     for (name, v) in u32s.into_iter().chain(Purpose::ALL.map(|p| (p.wgsl_name(), p as u32))) {
         writeln!(s, "const {name}: u32 = {v}u;").unwrap();
@@ -127,11 +128,11 @@ mod tests {
     fn repr_c_structs_match_their_wgsl_twins() {
         let collide = validate(Stage::Collide).unwrap();
         let sample = validate(Stage::Sample).unwrap();
-        let run = rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor, first_trajectory);
+        let run = rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor, first_trajectory, eta_t, spin, inertia);
         assert_eq!(wgsl_layout(&collide, "RunParams"), run, "RunParams");
-        let step = rust_layout!(StepParams; step, growth_m1, drift, flags);
+        let step = rust_layout!(StepParams; step, growth_m1, drift, flags, kick_sd, kick_block);
         assert_eq!(wgsl_layout(&collide, "StepParams"), step, "StepParams");
-        let layer = rust_layout!(LayerSample; momentum, kinetic, w4, count);
+        let layer = rust_layout!(LayerSample; momentum, kinetic, w4, count, s2, s4, w2s2);
         assert_eq!(wgsl_layout(&sample, "LayerSample"), layer, "LayerSample");
     }
 }

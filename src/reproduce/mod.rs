@@ -186,7 +186,12 @@ impl SweepSpec {
             version: Some(crate::scene::FORMAT_VERSION),
             name: Some(format!("alpha-{alpha:.3}-r-{r:.3}{}", if homogeneous_n.is_some() { "-reference" } else { "" })),
             description: None,
-            system: System { alpha, initial_temperature: 0.5, initial_distribution: InitialDistribution::Maxwellian },
+            system: System {
+                alpha,
+                initial_temperature: 0.5,
+                initial_distribution: InitialDistribution::Maxwellian,
+                roughness: None,
+            },
             geometry,
             // The steady representation, Strang splitting, recentre every 10, f64.
             dynamics: Dynamics { time_step: self.time_step, ..Dynamics::default() },

@@ -102,6 +102,62 @@ pub struct System {
     /// speeds equal, isotropic directions; a2 = −2/5), for relaxation tests.
     #[serde(default)]
     pub initial_distribution: InitialDistribution,
+    /// Rough spheres: `roughness = { beta = 0.0, inertia = 0.4 }`
+    /// (docs/method.md §8). Default: none, smooth spheres (as does β = −1),
+    /// which store no angular velocities and run today's collision rule.
+    #[serde(default)]
+    pub roughness: Option<Roughness>,
+}
+
+/// Rough inelastic hard spheres: a collision reverses the tangential
+/// relative velocity of the contact points by β as α does the normal one,
+/// and couples translation to rotation.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Roughness {
+    /// Tangential restitution β ∈ [−1, 1]: −1 smooth (the tangential
+    /// contact velocity is kept), 0 it is stopped, 1 perfectly rough (it is
+    /// reversed). Required.
+    pub beta: f64,
+    /// Reduced moment of inertia κ = 4I/(mσ²) ∈ (0, 2/3]: 2/5 (default) for
+    /// uniform spheres, 2/3 for thin shells.
+    #[serde(default = "default_inertia")]
+    pub inertia: f64,
+    /// Temperature T_rot = κ⟨s²⟩/3 of the initial spins (Maxwellian).
+    /// Default: `system.initial_temperature` (equipartition).
+    #[serde(default)]
+    pub initial_rotational_temperature: Option<f64>,
+}
+
+fn default_inertia() -> f64 {
+    0.4
+}
+
+impl Roughness {
+    /// Its kinetic theory with restitution α ([`crate::theory::Rough`]).
+    pub fn theory(&self, alpha: f64) -> crate::theory::Rough {
+        crate::theory::Rough { alpha, beta: self.beta, inertia: self.inertia }
+    }
+}
+
+/// `dynamics.thermostat = { kind = "white-noise", strength = 0.2 }`
+/// (docs/method.md §9).
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Thermostat {
+    /// "white-noise": every step each velocity component gets an independent
+    /// Gaussian kick, then the centre-of-mass velocity is removed. Required.
+    pub kind: ThermostatKind,
+    /// ξ²: the kicks have variance ξ² Δs per component and step, so the gas
+    /// is heated at dT/dt = ξ² (1 − 1/N) whatever Δs is, in v_h²/(ℓ0/v_h).
+    /// Required; `granwgpu theory` gives the steady temperature it makes.
+    pub strength: f64,
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ThermostatKind {
+    WhiteNoise,
 }
 
 fn default_half() -> f64 {
@@ -171,6 +227,11 @@ pub struct Dynamics {
     /// many steps (0 disables it, for tests only). Default 10.
     #[serde(default = "default_recentre")]
     pub recentre_every: u64,
+    /// A stochastic thermostat that keeps a driven steady state in real time
+    /// (representation = "cooling" only). Default: none, a freely cooling
+    /// gas (or the steady representation's growth).
+    #[serde(default)]
+    pub thermostat: Option<Thermostat>,
     /// Particle arithmetic of the CPU engine: "f64" (default, the reference)
     /// or "f32" (the GPU's precision). The GPU engine always computes in f32.
     /// Totals are accumulated in f64 either way.
@@ -201,6 +262,7 @@ impl Default for Dynamics {
             splitting: Splitting::default(),
             zeta0: None,
             recentre_every: default_recentre(),
+            thermostat: None,
             precision: Precision::default(),
         }
     }
@@ -368,6 +430,11 @@ pub struct Setup {
     pub alpha: f64,
     pub initial_temperature: f64,
     pub initial_distribution: InitialDistribution,
+    /// Rough spheres (None: smooth, also for β = −1): angular velocities
+    /// are stored and the rough collision rule runs only when this is set.
+    pub roughness: Option<Roughness>,
+    /// The white-noise thermostat (cooling representation only).
+    pub thermostat: Option<Thermostat>,
     /// Particles per trajectory N.
     pub particles: u32,
     /// Number of layers M: 1 for the homogeneous cell (no positions at all);
@@ -385,7 +452,7 @@ pub struct Setup {
     pub precision: Precision,
     /// γ = ζ0/2 (0 in the cooling representation).
     pub gamma: f64,
-    /// Steps between centre-of-mass removals (0 = never).
+    /// Steps between centre-of-mass removals (0 = never; 1 with a thermostat).
     pub recentre_every: u64,
     /// Trajectories this run advances: all of the ensemble's, or one shard's.
     pub trajectories: u32,
@@ -500,6 +567,24 @@ impl Setup {
 
     pub fn is_layered(&self) -> bool {
         self.layers > 1 || self.length > 0.0
+    }
+    /// A stationary state: the steady representation, or a thermostat.
+    pub fn is_stationary(&self) -> bool {
+        self.representation == Representation::Steady || self.thermostat.is_some()
+    }
+    /// The kinetic theory of the rough spheres, if they are rough.
+    pub fn rough(&self) -> Option<crate::theory::Rough> {
+        self.roughness.map(|r| r.theory(self.alpha))
+    }
+    /// The reduced cooling rate of the theory for this scene's particles and
+    /// driving: first-Sonine ζ*(α) of smooth spheres, the white-noise one
+    /// with a thermostat, the Maxwellian rough-sphere ζ*_tr when rough.
+    pub fn zeta_star_theory(&self) -> f64 {
+        match (self.rough(), self.thermostat) {
+            (Some(r), _) => r.zeta_star(),
+            (None, Some(_)) => crate::theory::zeta_star_white_noise(self.alpha),
+            (None, None) => crate::theory::zeta_star(self.alpha),
+        }
     }
     pub fn total_steps(&self) -> u64 {
         self.equilibrate_steps + self.sample_steps
@@ -616,7 +701,7 @@ mod tests {
     #[test]
     fn haff_collision_time_inverts() {
         // c(t) = (2ν0/ζ0) ln(1 + ζ0 t / 2)
-        let t = time_for_collisions(50.0, 0.9, 0.5, 0.0);
+        let t = time_for_collisions(50.0, theory::collision_frequency(0.9), theory::zeta_star(0.9), 0.5, 0.0);
         let nu0 = theory::collision_frequency(0.9);
         let z0 = theory::zeta_star(0.9);
         let c = 2.0 * nu0 / z0 * (1.0 + z0 * t / 2.0).ln();

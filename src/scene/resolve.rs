@@ -21,12 +21,13 @@ impl Scene {
     /// Validates the scene and computes the run's [`Setup`], section by section.
     pub fn resolve(&self) -> Result<Setup, SceneError> {
         let mut warnings = Vec::new();
-        let (alpha, t0) = self.resolve_system()?;
+        let (alpha, t0, roughness) = self.resolve_system()?;
         let geo = self.resolve_geometry(alpha, &mut warnings)?;
         let Cell { particles, layers, layer_width, length } = geo;
         let mean_per_cell = particles as f64 / layers as f64;
-        let (dt, gamma) = self.resolve_dynamics(alpha, t0, &geo, &mut warnings)?;
-        let (equilibrate_steps, sample_steps) = self.resolve_run(alpha, t0, dt, gamma, &mut warnings)?;
+        let rates = Rates::new(alpha, roughness, self.dynamics.thermostat, particles);
+        let (dt, gamma) = self.resolve_dynamics(alpha, t0, &geo, &rates, &mut warnings)?;
+        let (equilibrate_steps, sample_steps) = self.resolve_run(t0, dt, gamma, &rates, &mut warnings)?;
         let (reference_temperature, reference_temperature_stderr, reference_source) =
             self.resolve_observe(alpha, dt, &geo, equilibrate_steps, sample_steps, &mut warnings)?;
         let (d, r, o) = (&self.dynamics, &self.run, &self.observe);
@@ -35,6 +36,8 @@ impl Scene {
             alpha,
             initial_temperature: t0,
             initial_distribution: self.system.initial_distribution,
+            roughness,
+            thermostat: d.thermostat,
             particles: particles as u32,
             layers: layers as u32,
             layer_width,
@@ -45,7 +48,13 @@ impl Scene {
             splitting: d.splitting,
             precision: d.precision,
             gamma,
-            recentre_every: if d.representation == Representation::Steady { d.recentre_every } else { 0 },
+            // The thermostat's kicks are followed by the removal of their
+            // centre-of-mass velocity, every step.
+            recentre_every: match (d.representation, d.thermostat) {
+                (Representation::Steady, _) => d.recentre_every,
+                (Representation::Cooling, Some(_)) => 1,
+                (Representation::Cooling, None) => 0,
+            },
             trajectories: r.trajectories,
             ensemble_trajectories: r.trajectories,
             shard: None,
@@ -67,8 +76,8 @@ impl Scene {
         })
     }
 
-    /// `system`: α ∈ (0, 1] and T0 > 0.
-    fn resolve_system(&self) -> Result<(f64, f64), SceneError> {
+    /// `system`: α ∈ (0, 1], T0 > 0, and the roughness (None when smooth).
+    fn resolve_system(&self) -> Result<(f64, f64, Option<Roughness>), SceneError> {
         let alpha = self.system.alpha;
         if !(alpha > 0.0 && alpha <= 1.0) {
             return Err(invalid(
@@ -87,7 +96,41 @@ impl Scene {
                 "use 0.5 (the HCS temperature T_h in these units)",
             ));
         }
-        Ok((alpha, t0))
+        let roughness = match self.system.roughness {
+            None => None,
+            Some(r) => {
+                if !(-1.0..=1.0).contains(&r.beta) {
+                    return Err(invalid(
+                        "system.roughness.beta",
+                        r.beta,
+                        "the tangential restitution must lie in [-1, 1]",
+                        "use -1 (smooth) to 1 (perfectly rough), e.g. beta = 0",
+                    ));
+                }
+                if !(r.inertia > 0.0 && r.inertia <= 2.0 / 3.0) {
+                    return Err(invalid(
+                        "system.roughness.inertia",
+                        r.inertia,
+                        "kappa = 4I/(m sigma^2) of a sphere lies in (0, 2/3] (2/3 is a thin shell)",
+                        "use 0.4 (a uniform sphere)",
+                    ));
+                }
+                if let Some(t) = r.initial_rotational_temperature
+                    && !(t > 0.0 && t.is_finite())
+                {
+                    return Err(invalid(
+                        "system.roughness.initial_rotational_temperature",
+                        t,
+                        "must be a positive finite number",
+                        "leave it out to start at system.initial_temperature",
+                    ));
+                }
+                // β = −1 keeps the tangential contact velocity: smooth spheres,
+                // whose spins never change; run them as such.
+                (r.beta > -1.0).then_some(r)
+            }
+        };
+        Ok((alpha, t0, roughness))
     }
 
     /// `geometry`: N, M, Δx and L_x of the homogeneous cell or the layers.
@@ -201,6 +244,7 @@ impl Scene {
         alpha: f64,
         t0: f64,
         geo: &Cell,
+        rates: &Rates,
         warnings: &mut Vec<String>,
     ) -> Result<(f64, f64), SceneError> {
         let Cell { particles, layers, layer_width, .. } = *geo;
@@ -210,8 +254,35 @@ impl Scene {
         if !(dt > 0.0 && dt.is_finite()) {
             return Err(invalid("dynamics.time_step", dt, "must be positive", "use 0.01"));
         }
-        // Collisions per particle per step at the initial temperature.
-        let nu0 = theory::collision_frequency(alpha) * (2.0 * t0).sqrt();
+        if let Some(th) = d.thermostat {
+            if d.representation == Representation::Steady {
+                return Err(SceneError::Format(
+                    "dynamics.thermostat needs representation = \"cooling\": the steady representation already injects the energy the collisions remove (by the velocity growth e^{γs}), and with the kicks as well the energy would be injected twice, with no steady state of either; set dynamics.representation = \"cooling\" (the thermostat keeps the gas steady in real time)".into(),
+                ));
+            }
+            if !(th.strength > 0.0 && th.strength.is_finite()) {
+                return Err(invalid(
+                    "dynamics.thermostat.strength",
+                    th.strength,
+                    "the kick variance per unit time must be a positive finite number",
+                    format!(
+                        "use strength = {:.4} for a steady temperature of 0.5 (granwgpu theory gives T for others)",
+                        theory::white_noise_strength(alpha, 0.5, particles as f64)
+                    ),
+                ));
+            }
+            if alpha == 1.0 && self.system.roughness.is_none_or(|r| r.beta == -1.0 || r.beta == 1.0) {
+                return Err(invalid(
+                    "dynamics.thermostat",
+                    "white-noise",
+                    "an elastic gas does not cool, so the kicks would heat it without bound",
+                    "use alpha < 1 with the thermostat",
+                ));
+            }
+        }
+        // Collisions per particle per step at the larger of the initial and
+        // the steady temperature.
+        let nu0 = theory::collision_frequency(alpha) * (2.0 * t0.max(rates.steady_temperature(0.0))).sqrt();
         let per_step = nu0 * dt;
         if per_step > 0.3 {
             return Err(invalid(
@@ -232,7 +303,8 @@ impl Scene {
         if g.kind == GeometryKind::Layers {
             // Fraction of particles with |v_x| Δs > Δx for a Maxwellian at T0:
             // libm::erfc(Δx / (Δs √(2T0))).
-            let frac = libm::erfc(layer_width / (dt * (2.0 * t0).sqrt()));
+            let t_max = t0.max(rates.steady_temperature(0.0));
+            let frac = libm::erfc(layer_width / (dt * (2.0 * t_max).sqrt()));
             if frac > 1e-3 {
                 return Err(invalid(
                     "dynamics.time_step",
@@ -241,7 +313,7 @@ impl Scene {
                         "a fraction {frac:.1e} of the particles would cross more than one layer per step (layer_width = {layer_width})"
                     ),
                     // libm::erfc(3.5) = 7.4e-7: below the warning's 1e-6 as well.
-                    format!("use time_step <= {:.4} or wider layers", layer_width / (3.5 * (2.0 * t0).sqrt())),
+                    format!("use time_step <= {:.4} or wider layers", layer_width / (3.5 * (2.0 * t_max).sqrt())),
                 ));
             }
             if frac > 1e-6 {
@@ -250,7 +322,7 @@ impl Scene {
         }
         let gamma = match d.representation {
             Representation::Steady => {
-                let z0 = d.zeta0.unwrap_or_else(|| theory::zeta_star(alpha));
+                let z0 = d.zeta0.unwrap_or(rates.zeta_star);
                 if !(z0 >= 0.0 && z0.is_finite()) {
                     return Err(invalid("dynamics.zeta0", z0, "must be >= 0", "leave it out to use ζ*(α)"));
                 }
@@ -274,17 +346,18 @@ impl Scene {
             }
         };
 
-        check_candidate_budget(particles, layers, g.kind == GeometryKind::Layers, dt, t0, gamma, alpha)?;
+        let t_max = t0.max(rates.steady_temperature(gamma));
+        check_candidate_budget(particles, layers, g.kind == GeometryKind::Layers, dt, t_max)?;
         Ok((dt, gamma))
     }
 
     /// `run`: trajectories, checkpoints, durations in steps, the accuracy target.
     fn resolve_run(
         &self,
-        alpha: f64,
         t0: f64,
         dt: f64,
         gamma: f64,
+        rates: &Rates,
         warnings: &mut Vec<String>,
     ) -> Result<(u64, u64), SceneError> {
         let d = &self.dynamics;
@@ -300,8 +373,8 @@ impl Scene {
         if r.trajectories == 0 {
             return Err(invalid("run.trajectories", 0, "at least one trajectory is needed", "use 1 or more"));
         }
-        let equilibrate_steps = self.duration_steps("run.equilibrate", &r.equilibrate, dt, t0, gamma, alpha)?;
-        let sample_steps = self.duration_steps("run.sample", &r.sample, dt, t0, gamma, alpha)?;
+        let equilibrate_steps = self.duration_steps("run.equilibrate", &r.equilibrate, dt, t0, gamma, rates)?;
+        let sample_steps = self.duration_steps("run.sample", &r.sample, dt, t0, gamma, rates)?;
         if sample_steps == 0 {
             return Err(invalid("run.sample", "0 steps", "nothing would be sampled", "sample for at least one step"));
         }
@@ -381,9 +454,9 @@ impl Scene {
                     .into(),
             ));
         }
-        if o.energy_pdf && d.representation == Representation::Cooling {
+        if o.energy_pdf && d.representation == Representation::Cooling && d.thermostat.is_none() {
             return Err(SceneError::Format(
-                "observe.energy_pdf needs a steady state: a cooling gas's energy decays, it has no stationary distribution; use dynamics.representation = \"steady\""
+                "observe.energy_pdf needs a steady state: a cooling gas's energy decays, it has no stationary distribution; use dynamics.representation = \"steady\" (or a thermostat)"
                     .into(),
             ));
         }
@@ -441,7 +514,7 @@ impl Scene {
         dt: f64,
         t0: f64,
         gamma: f64,
-        alpha: f64,
+        rates: &Rates,
     ) -> Result<u64, SceneError> {
         let given = [d.time.is_some(), d.collisions_per_particle.is_some(), d.steps.is_some()];
         if given.iter().filter(|g| **g).count() != 1 {
@@ -456,7 +529,7 @@ impl Scene {
             (t, t)
         } else {
             let c = d.collisions_per_particle.unwrap();
-            (c, time_for_collisions(c, alpha, t0, gamma))
+            (c, rates.time_for_collisions(c, t0, gamma))
         };
         if !(value >= 0.0 && value.is_finite()) {
             return Err(invalid(field, value, "a duration must be a finite number >= 0", "use e.g. 100"));
@@ -469,19 +542,63 @@ impl Scene {
     }
 }
 
-/// Time for `c` collisions per particle (first-Sonine rates). Steady: the
-/// temperature sits at T_st ≈ T0 only once equilibrated; we use ν*(α)·√(2·T_st)
-/// with T_st = (ζ0/ζ*)²/2. Cooling: Haff's law gives
+/// The theory's rates for a scene: collision frequency ν* and reduced
+/// cooling rate ζ* ([`Setup::zeta_star_theory`]), and the thermostat's
+/// steady temperature, for the checks and the conversions of durations.
+pub(super) struct Rates {
+    nu_star: f64,
+    zeta_star: f64,
+    /// The white-noise steady temperature (the smooth-sphere theory's, also
+    /// for rough spheres, where it is an estimate).
+    white_noise: Option<f64>,
+}
+
+impl Rates {
+    fn new(alpha: f64, roughness: Option<Roughness>, thermostat: Option<Thermostat>, particles: u64) -> Rates {
+        let zeta_star = match (roughness, thermostat) {
+            (Some(r), _) => r.theory(alpha).zeta_star(),
+            (None, Some(_)) => theory::zeta_star_white_noise(alpha),
+            (None, None) => theory::zeta_star(alpha),
+        };
+        Rates {
+            nu_star: theory::collision_frequency(alpha),
+            zeta_star,
+            white_noise: thermostat.map(|t| theory::white_noise_temperature(alpha, t.strength, particles as f64)),
+        }
+    }
+
+    /// The temperature the run settles at: the thermostat's, or the steady
+    /// representation's T_st = (ζ0/ζ*)²/2 for γ = ζ0/2 > 0; 0 for free cooling.
+    fn steady_temperature(&self, gamma: f64) -> f64 {
+        match self.white_noise {
+            Some(t) => t,
+            None if gamma > 0.0 && self.zeta_star > 0.0 => (2.0 * gamma / self.zeta_star).powi(2) / 2.0,
+            None => 0.0,
+        }
+    }
+
+    /// Time for `c` collisions per particle, see [`time_for_collisions`]; with
+    /// a thermostat at its steady temperature.
+    fn time_for_collisions(&self, c: f64, t0: f64, gamma: f64) -> f64 {
+        match self.white_noise {
+            Some(t) => c / (self.nu_star * (2.0 * t).sqrt()),
+            None => time_for_collisions(c, self.nu_star, self.zeta_star, t0, gamma),
+        }
+    }
+}
+
+/// Time for `c` collisions per particle, given the theory's ν* and ζ*.
+/// Steady: the temperature sits at T_st ≈ T0 only once equilibrated; we use
+/// ν*·√(2·T_st) with T_st = (ζ0/ζ*)²/2. Cooling: Haff's law gives
 /// c(t) = (2ν0/ζ0) ln(1 + ζ0 t/2), so t = (2/ζ0)(e^{c ζ0/(2ν0)} − 1).
-pub fn time_for_collisions(c: f64, alpha: f64, t0: f64, gamma: f64) -> f64 {
-    let nu_star = theory::collision_frequency(alpha);
+pub fn time_for_collisions(c: f64, nu_star: f64, zeta_star: f64, t0: f64, gamma: f64) -> f64 {
     if gamma > 0.0 {
-        let t_st = (2.0 * gamma / theory::zeta_star(alpha)).powi(2) / 2.0;
+        let t_st = (2.0 * gamma / zeta_star).powi(2) / 2.0;
         return c / (nu_star * (2.0 * t_st).sqrt());
     }
     let v0 = (2.0 * t0).sqrt();
     let nu0 = nu_star * v0;
-    let zeta0 = theory::zeta_star(alpha) * v0;
+    let zeta0 = zeta_star * v0;
     if zeta0 == 0.0 { c / nu0 } else { (2.0 / zeta0) * ((c * zeta0 / (2.0 * nu0)).exp() - 1.0) }
 }
 
@@ -500,22 +617,18 @@ const CANDIDATE_MARGIN: f64 = 2.0;
 /// (2 N̄_c), must stay below [`rng::MAX_CANDIDATES`] (the random-number
 /// blocks of its sequences); a layer beyond it stops the run as diverged.
 /// Checked for the fullest layer (N̄_c + 5√N̄_c of a Poisson occupancy; all N
-/// in the homogeneous cell) at the larger of T0 and the steady temperature,
-/// with a margin of [`CANDIDATE_MARGIN`] for g_max raises.
+/// in the homogeneous cell) at `temperature`, the larger of T0 and the
+/// steady temperature, with a margin of [`CANDIDATE_MARGIN`] for g_max raises.
 fn check_candidate_budget(
     particles: u64,
     layers: u64,
     layered: bool,
     dt: f64,
-    t0: f64,
-    gamma: f64,
-    alpha: f64,
+    temperature: f64,
 ) -> Result<(), SceneError> {
     let mean = particles as f64 / layers as f64;
     let fullest = if layered { (mean + 5.0 * mean.sqrt()).min(particles as f64) } else { mean };
-    // The steady temperature scales as (ζ0/ζ*)² around T_h = 1/2.
-    let t_steady = if gamma > 0.0 { 0.5 * (2.0 * gamma / theory::zeta_star(alpha)).powi(2) } else { 0.0 };
-    let gmax = initial_gmax(t0.max(t_steady));
+    let gmax = initial_gmax(temperature);
     let expected = fullest * (fullest - 1.0) * gmax * std::f64::consts::PI * dt / (2.0 * mean);
     let budget = rng::MAX_CANDIDATES as f64 / CANDIDATE_MARGIN;
     if expected > budget {
