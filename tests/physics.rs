@@ -248,7 +248,7 @@ fn elastic_rough_spheres_relax_to_equipartition() {
 /// both temperatures cool at one rate (ζ_rot/ζ_tr = 1 within 4 errors, an
 /// identity of a steady state), T_rot/T_tr lies within 10 % of the
 /// Maxwellian theory (the DSMC deviation at this roughness is measured in
-/// the README, −4.6 ± 0.2 %, and must stay below the band), and the
+/// the README, −4.62 ± 0.07 %, and must stay below the band), and the
 /// rotational distribution is clearly non-Maxwellian (a2_rot > 10 errors).
 #[test]
 fn rough_hcs_against_the_maxwellian_theory() {
@@ -283,9 +283,10 @@ fn smooth_roughness_is_the_smooth_engine_bitwise() {
 /// The white-noise steady state (α = 0.5): the temperature balances the
 /// heating ξ²(1 − 1/N) against ζ*_wn √(2T) T, and a2 takes the van
 /// Noije–Ernst heated value, within 4 of the run's errors, and differs from
-/// the free HCS value (twice as large) by far more than that. (Near the sign
-/// change of a2, α = 0.8–0.9, the first-Sonine value is off by about 10⁻³,
-/// several errors of a long run: measured in the README.)
+/// the free HCS value (twice as large) by far more than that. (The
+/// first-Sonine a2 is itself off by 0.6–1.0 × 10⁻³ at α = 0.5–0.9, 2.6–4.8
+/// errors of a run 8 times longer: measured in the README; this run's 4σ
+/// band, about 2.4 × 10⁻³, is its own error bar, not widened for that.)
 #[test]
 fn white_noise_steady_state() {
     let alpha = 0.5;
