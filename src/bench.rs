@@ -173,13 +173,21 @@ pub struct BenchResult {
 /// stream reads and writes a vec4 (32 B), bin reads it twice and writes it
 /// once with a layer index each way (56 B), collide reads and writes the
 /// layer's velocities (32 B); recentre (32 B) every `recentre_every` steps.
+/// Rough spheres add their spin vec4 to a growing stream (32 B) and to bin
+/// (32 B); collide touches only the spins of the pairs that collide (a few
+/// per cent of the particles per step), not counted. The thermostat's kicks
+/// are arithmetic on the stream's own read and write.
 pub fn bytes_per_particle_step(plan: &Plan) -> f64 {
     let mut b = 0.0;
+    let spins = plan.sample.spins;
     if plan.runs(Stage::Stream) {
         b += 32.0;
+        if spins && plan.stream.is_some_and(|m| m.grows) {
+            b += 32.0;
+        }
     }
     if plan.runs(Stage::Bin) {
-        b += 56.0;
+        b += if spins { 88.0 } else { 56.0 };
     }
     b += 32.0;
     if plan.recentre_every > 0 {
@@ -359,6 +367,9 @@ mod tests {
         assert_eq!(layered, 32.0 + 56.0 + 32.0 + 32.0 / every);
         let h = setup(Workload::Homogeneous);
         assert!(bytes_per_particle_step(&Plan::new(&h)) < layered - 50.0);
+        // Rough spheres' spins are grown in the stream stage.
+        let r = bytes_per_particle_step(&Plan::new(&setup(Workload::Rough)));
+        assert_eq!(r, bytes_per_particle_step(&Plan::new(&h)) + 32.0);
         assert_eq!(known_peak_bandwidth("NVIDIA H100 80GB HBM3"), Some(3.35e12));
         assert_eq!(known_peak_bandwidth("llvmpipe (LLVM 15.0.6, 256 bits)"), None);
     }

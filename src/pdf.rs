@@ -87,6 +87,14 @@ impl Bhp {
         let g = psi2 / trigamma(self.a).powf(1.5);
         if self.mirrored { -g } else { g }
     }
+
+    /// Excess kurtosis of Π (the same mirrored or not): that of ln u is
+    /// ψ‴(a)/ψ′(a)²; ψ‴ by a second central difference of ψ′.
+    pub fn excess_kurtosis(&self) -> f64 {
+        let h = 1e-3;
+        let psi3 = (trigamma(self.a + h) - 2.0 * trigamma(self.a) + trigamma(self.a - h)) / (h * h);
+        psi3 / trigamma(self.a).powi(2)
+    }
 }
 
 impl Default for Bhp {
@@ -269,6 +277,8 @@ mod tests {
         assert!((moment(f, 2) - 1.0).abs() < 1e-9, "variance {}", moment(f, 2));
         let skew = moment(f, 3);
         assert!((skew - p.skewness()).abs() < 1e-6, "{skew} vs {}", p.skewness());
+        let kurt = moment(f, 4) - 3.0;
+        assert!((kurt - p.excess_kurtosis()).abs() < 1e-5, "{kurt} vs {}", p.excess_kurtosis());
         // Bramwell, Holdsworth & Pinton's published constants, to their digits.
         assert!((p.b - 0.938).abs() < 5e-4 && (p.s - 0.374).abs() < 5e-4 && (p.k - 2.14).abs() < 5e-3, "{p:?}");
         assert!((moment(|y| Bhp::mirrored().density(y), 3) + skew).abs() < 1e-9);

@@ -14,8 +14,8 @@ pub struct Figure<'a> {
     pub used: Vec<(f64, f64, f64)>,
     /// (x, y, σ_y) of the points outside the fit (drawn hollow).
     pub other: Vec<(f64, f64, f64)>,
-    /// y = a + b x.
-    pub line: Option<(f64, f64)>,
+    /// y = a + b x, with its legend text.
+    pub line: Option<(f64, f64, &'a str)>,
     /// A vertical marker (e.g. the theory L_c) with its legend text.
     pub marker: Option<(f64, &'a str)>,
 }
@@ -32,7 +32,7 @@ where
         xs.push(x);
     }
     let (mut x0, mut x1) = xs.iter().fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(*x), b.max(*x)));
-    if let Some((a, b)) = f.line
+    if let Some((a, b, _)) = f.line
         && b != 0.0
     {
         x1 = x1.max(-a / b);
@@ -41,7 +41,7 @@ where
     x0 -= pad;
     x1 += pad;
     let mut ys: Vec<f64> = all.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2]).collect();
-    if let Some((a, b)) = f.line {
+    if let Some((a, b, _)) = f.line {
         ys.extend([a + b * x0, a + b * x1]);
     }
     ys.push(0.0);
@@ -57,11 +57,11 @@ where
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(err)?;
     chart.configure_mesh().x_desc(f.x_label).y_desc(f.y_label).draw().map_err(err)?;
-    if let Some((a, b)) = f.line {
+    if let Some((a, b, label)) = f.line {
         chart
             .draw_series(LineSeries::new([(x0, a + b * x0), (x1, a + b * x1)], RED.stroke_width(2)))
             .map_err(err)?
-            .label("linear fit")
+            .label(label)
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
     }
     if let Some((x, label)) = f.marker {
@@ -84,9 +84,19 @@ where
                 .legend(move |(x, y)| Circle::new((x + 10, y), 4, style));
         }
     }
-    chart.configure_series_labels().border_style(BLACK).background_style(WHITE.mix(0.9)).draw().map_err(err)?;
+    // Both of the paper's quantities fall towards L_c: the upper right is
+    // where the data are not.
+    legend(&mut chart, SeriesLabelPosition::UpperRight).map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
+}
+
+/// The legend box of every figure, at `position`.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart.configure_series_labels().position(position).border_style(BLACK).background_style(WHITE.mix(0.9)).draw()
 }
 
 /// Writes `stem.svg` and `stem.png`.
@@ -128,7 +138,7 @@ where
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
         chart.draw_series(series.iter().map(|p| Circle::new(*p, 4, color.filled()))).map_err(err)?;
     }
-    chart.configure_series_labels().border_style(BLACK).background_style(WHITE.mix(0.9)).draw().map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight).map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -196,7 +206,7 @@ where
         .map_err(err)?
         .label(h.curve.0)
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
-    chart.configure_series_labels().border_style(BLACK).background_style(WHITE.mix(0.9)).draw().map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight).map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -242,7 +252,7 @@ where
         .map_err(err)?;
     chart.configure_mesh().x_desc(d.x_label).y_desc(d.y_label).draw().map_err(err)?;
     for (i, (name, c)) in d.curves.iter().enumerate() {
-        let color = if i == 0 { BLACK.to_rgba() } else { RGBColor(120, 120, 120).to_rgba() };
+        let color = [BLACK.to_rgba(), RGBColor(170, 0, 0).to_rgba(), RGBColor(120, 120, 120).to_rgba()][i % 3];
         let line: Vec<(f64, f64)> =
             c.iter().copied().filter(|p| p.1 > d.floor && p.0 >= x0 - 0.5 && p.0 <= x1 + 0.5).collect();
         let style = color.stroke_width(2);
@@ -267,13 +277,7 @@ where
             .label(name)
             .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerMiddle)
-        .border_style(BLACK)
-        .background_style(WHITE.mix(0.9))
-        .draw()
-        .map_err(err)?;
+    legend(&mut chart, SeriesLabelPosition::LowerMiddle).map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
 }
@@ -284,6 +288,76 @@ pub fn write_densities(stem: &Path, d: &Densities) -> anyhow::Result<()> {
         return Ok(());
     }
     write_svg_png(stem, d)
+}
+
+/// Named series of points with error bars against a linear x axis, and
+/// labelled horizontal reference lines (e.g. a distribution's moments
+/// against the values of candidate forms).
+pub struct Points<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub series: Vec<(String, Vec<PointWithError>)>,
+    /// (label, y) of each reference line.
+    pub lines: Vec<(String, f64)>,
+}
+
+fn draw_points<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &Points) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("plot {}: {e:?}", p.title);
+    let pts: Vec<&PointWithError> = p.series.iter().flat_map(|s| &s.1).collect();
+    let (mut x0, mut x1) = pts.iter().fold((f64::MAX, f64::MIN), |(a, b), q| (a.min(q.0), b.max(q.0)));
+    let pad = 0.06 * (x1 - x0).max(1e-3);
+    (x0, x1) = (x0 - pad, x1 + pad);
+    let ys = pts.iter().flat_map(|q| [q.1 - q.2, q.1 + q.2]).chain(p.lines.iter().map(|l| l.1));
+    let (mut y0, mut y1) = ys.fold((f64::MAX, f64::MIN), |(a, b), y| (a.min(y), b.max(y)));
+    let ypad = 0.08 * (y1 - y0).max(1e-6);
+    // Room above the data for the legend.
+    (y0, y1) = (y0 - ypad, y1 + 4.0 * ypad);
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(p.title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc(p.x_label).y_desc(p.y_label).draw().map_err(err)?;
+    for (i, (label, y)) in p.lines.iter().enumerate() {
+        let style = [BLACK.to_rgba(), RGBColor(170, 0, 0).to_rgba(), RGBColor(120, 120, 120).to_rgba()][i % 3];
+        let style = style.stroke_width(if i < 3 { 2 } else { 1 });
+        chart
+            .draw_series(DashedLineSeries::new([(x0, *y), (x1, *y)], 8, 5, style))
+            .map_err(err)?
+            .label(label.as_str())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+    }
+    for (i, (name, s)) in p.series.iter().enumerate() {
+        let color = Palette99::pick(i + 1).to_rgba();
+        chart
+            .draw_series(
+                s.iter().map(|q| ErrorBar::new_vertical(q.0, q.1 - q.2, q.1, q.1 + q.2, color.stroke_width(1), 6)),
+            )
+            .map_err(err)?;
+        chart
+            .draw_series(s.iter().map(|q| Circle::new((q.0, q.1), 4, color.filled())))
+            .map_err(err)?
+            .label(name.as_str())
+            .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+    }
+    legend(&mut chart, SeriesLabelPosition::UpperLeft).map_err(err)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Writes `stem.svg` and `stem.png` of `p`; nothing when it has no points.
+pub fn write_points(stem: &Path, p: &Points) -> anyhow::Result<()> {
+    if p.series.iter().all(|s| s.1.is_empty()) {
+        return Ok(());
+    }
+    write_svg_png(stem, p)
 }
 
 /// A figure that draws itself on any plotters backend.
@@ -325,6 +399,15 @@ impl Draw for Histogram<'_> {
         DB::ErrorType: 'static,
     {
         draw_histogram(root, self)
+    }
+}
+
+impl Draw for Points<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_points(root, self)
     }
 }
 

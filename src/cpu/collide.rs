@@ -219,11 +219,7 @@ pub fn collide_layer<R: Real>(
             }
         }
         let s = scatter.block(k);
-        match &prm.rough {
-            None => c.loss += collide_pair_g(&mut v, i, j, g, g2, prm.alpha, rng::u01(s[0]), rng::u01(s[1])),
-            Some(r) => collide_rough(&mut v, i, j, g, g2, prm.alpha, r, rng::u01(s[0]), rng::u01(s[1]), c),
-        }
-        c.collisions += 1;
+        collide_pair(&mut v, i, j, g, g2, prm, rng::u01(s[0]), rng::u01(s[1]), c);
         let mut e = 0;
         while owed > 0.0 && e < MAX_OWED {
             let w = owed_stream.block(MAX_OWED * k + e);
@@ -232,12 +228,7 @@ pub fn collide_layer<R: Real>(
             }
             let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
             let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-            let (u, uprime) = (rng::u01(w[1]), rng::u01(w[2]));
-            match &prm.rough {
-                None => c.loss += collide_pair_g(&mut v, i, j, g, g2, prm.alpha, u, uprime),
-                Some(r) => collide_rough(&mut v, i, j, g, g2, prm.alpha, r, u, uprime, c),
-            }
-            c.collisions += 1;
+            collide_pair(&mut v, i, j, g, g2, prm, rng::u01(w[1]), rng::u01(w[2]), c);
             owed -= 1.0;
             e += 1;
         }
@@ -246,8 +237,30 @@ pub fn collide_layer<R: Real>(
     Ok(())
 }
 
-/// The inelastic collision of smooth particles i and j with impact
-/// direction drawn from (u, u′), given g = v_i − v_j and |g|²; returns the
+/// The collision of particles i and j with impact direction drawn from
+/// (u, u′), given g = v_i − v_j and |g|², by the smooth or the rough rule;
+/// counts it and the energy lost in `c`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn collide_pair<R: Real>(
+    v: &mut LayerVelocities<'_, R>,
+    i: usize,
+    j: usize,
+    g: [R; 3],
+    g2: R,
+    prm: &CollideParams,
+    u: f64,
+    uprime: f64,
+    c: &mut Counters,
+) {
+    match &prm.rough {
+        None => c.loss += collide_pair_g(v, i, j, g, g2, prm.alpha, u, uprime),
+        Some(r) => collide_rough(v, i, j, g, g2, prm.alpha, r, u, uprime, c),
+    }
+    c.collisions += 1;
+}
+
+/// The inelastic collision of smooth particles i and j; returns the
 /// kinetic energy lost.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]

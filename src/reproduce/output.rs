@@ -15,13 +15,16 @@ use std::path::Path;
 fn figures(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
     let lc_label = format!("first-Sonine L_c = {:.2} ℓ₀", a.theory_critical_length);
     let used_e: Vec<f64> = a.energy_fit.as_ref().map(|f| f.used.clone()).unwrap_or_default();
+    // The fit's legend gives the L_c it measures (the line's zero).
+    let fit_label = |lc: Estimate| format!("linear fit: L_c = {:.3} ± {:.3} ℓ₀", lc.mean, lc.stderr);
+    let e_label = a.energy_fit.as_ref().map(|f| fit_label(f.critical_length)).unwrap_or_default();
     let mut fig = Figure {
         title: &format!("⟨ε⟩⁻¹ against L_x, α = {}", a.alpha),
         x_label: "L_x / ℓ₀",
         y_label: "1/⟨ε⟩",
         used: Vec::new(),
         other: Vec::new(),
-        line: a.energy_fit.as_ref().map(|f| (f.line.a, f.line.b)),
+        line: a.energy_fit.as_ref().map(|f| (f.line.a, f.line.b, e_label.as_str())),
         marker: Some((a.theory_critical_length, &lc_label)),
     };
     for (l, e) in &a.epsilon {
@@ -35,13 +38,14 @@ fn figures(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
     plot::write(&dir.join("fig-epsilon"), &fig)?;
     if let Some(ff) = &a.fluctuation_fit {
         let stable: Vec<&SizeResult> = a.sizes.iter().filter(|s| !s.unstable && s.stationary).collect();
+        let psi_label = fit_label(ff.critical_length);
         let mut fig = Figure {
             title: &format!("ψ against L_x, α = {}", a.alpha),
             x_label: "L_x / ℓ₀",
             y_label: "ψ = [N_x L_c σ_E²/(Nσ_E²)_h − 1]^(−1/2)",
             used: Vec::new(),
             other: Vec::new(),
-            line: Some((ff.line.a, ff.line.b)),
+            line: Some((ff.line.a, ff.line.b, psi_label.as_str())),
             marker: Some((a.theory_critical_length, &lc_label)),
         };
         for (s, p) in stable.iter().zip(&ff.psi) {
@@ -164,6 +168,7 @@ pub fn write_alpha(dir: &Path, out: &Path, a: &AlphaResult) -> anyhow::Result<()
         )
         .collect();
     figure5(&dir.join("figure5"), &format!("Scaled energy distribution near L_c, α = {}", a.alpha), &near)?;
+    figure5_moments(&dir.join("figure5-moments"), a)?;
     figures(dir, a)?;
     for (alpha_fig, eps_name, psi_name) in [(0.9, "figure1", "figure3"), (0.8, "figure2", "figure4")] {
         if (a.alpha - alpha_fig).abs() < 1e-9 {
@@ -257,8 +262,36 @@ fn write_energy_pdf(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
     crate::files::write_csv_records(&dir.join("energy-moments.csv"), &header, &rows)
 }
 
+/// The panel of Figure 5: skewness and excess kurtosis of the stable sizes'
+/// scaled energy distributions against L_x/L_c, beside the Gaussian's (0)
+/// and the BHP form's (skewness ∓0.89, excess kurtosis 1.18).
+fn figure5_moments(stem: &Path, a: &AlphaResult) -> anyhow::Result<()> {
+    use crate::pdf::Bhp;
+    let sizes = stable_pdfs(a);
+    let series = |f: fn(&crate::pdf::EnergyPdf) -> Estimate| -> Vec<plot::PointWithError> {
+        sizes.iter().map(|(s, p)| (s.ratio, f(p).mean, f(p).stderr)).collect()
+    };
+    let bhp = Bhp::new();
+    let fig = plot::Points {
+        title: &format!("Shape of the scaled energy distribution, α = {}", a.alpha),
+        x_label: "L_x/L_c",
+        y_label: "skewness, excess kurtosis",
+        series: vec![
+            ("skewness".to_string(), series(|p| p.skewness)),
+            ("excess kurtosis".to_string(), series(|p| p.excess_kurtosis)),
+        ],
+        lines: vec![
+            (format!("BHP skewness {:.2}", bhp.skewness()), bhp.skewness()),
+            (format!("mirrored BHP skewness +{:.2}", -bhp.skewness()), -bhp.skewness()),
+            ("Gaussian: 0".to_string(), 0.0),
+            (format!("BHP excess kurtosis {:.2}", bhp.excess_kurtosis()), bhp.excess_kurtosis()),
+        ],
+    };
+    plot::write_points(stem, &fig)
+}
+
 /// Figure 5 of `sizes`: the scaled energy distributions (as (label, pdf)),
-/// with the BHP curve and the Gaussian, on a logarithmic axis.
+/// with the BHP curve, its mirror image and the Gaussian, on a logarithmic axis.
 fn figure5(stem: &Path, title: &str, sizes: &[(String, &crate::pdf::EnergyPdf)]) -> anyhow::Result<()> {
     use crate::pdf;
     let fine: Vec<f64> = (0..=400).map(|i| -pdf::PDF_RANGE + i as f64 * 2.0 * pdf::PDF_RANGE / 400.0).collect();
@@ -273,6 +306,7 @@ fn figure5(stem: &Path, title: &str, sizes: &[(String, &crate::pdf::EnergyPdf)])
             .collect(),
         curves: vec![
             ("BHP, a = π/2".to_string(), fine.iter().map(|y| (*y, bhp.density(*y))).collect()),
+            ("BHP mirrored, y → −y".to_string(), fine.iter().map(|y| (*y, bhp.density(-*y))).collect()),
             ("Gaussian".to_string(), fine.iter().map(|y| (*y, pdf::gaussian(*y))).collect()),
         ],
         floor: 1e-5,
@@ -295,6 +329,7 @@ struct Table1Row<'a> {
     pdf_nearest_ratio: Option<f64>,
     pdf_skewness: Option<Estimate>,
     pdf_chi2_bhp: Option<f64>,
+    pdf_chi2_bhp_mirrored: Option<f64>,
     pdf_chi2_gaussian: Option<f64>,
     paper: Option<&'a PaperRow>,
 }
@@ -325,6 +360,7 @@ pub fn write_table1(out: &Path, results: &[AlphaResult]) -> anyhow::Result<()> {
                 pdf_nearest_ratio: near.map(|(s, _)| s.ratio),
                 pdf_skewness: near.map(|(_, p)| p.skewness),
                 pdf_chi2_bhp: near.map(|(_, p)| p.bhp.chi2_per_dof),
+                pdf_chi2_bhp_mirrored: near.map(|(_, p)| p.bhp_mirrored.chi2_per_dof),
                 pdf_chi2_gaussian: near.map(|(_, p)| p.gaussian.chi2_per_dof),
                 paper: paper_row(a.alpha),
             }
