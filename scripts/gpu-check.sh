@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The prepared device check (issues 3 and 7): the GPU parity tests on the real
-# adapter, then throughput of the paper's scene at several trajectory counts,
-# of each kernel variant, of the other workloads, and of the CPU, with the
+# The prepared device check (issues 3, 7 and 16): the GPU parity tests on the
+# real adapter, then throughput of the paper's scene at several trajectory
+# counts, of each kernel variant, of the other workloads (rough spheres and
+# the white-noise thermostat among them), and of the CPU, with the
 # per-stage split, effective bandwidth and busy share.
 #
 # The lent device machines have no Rust toolchain and no network, so the
@@ -100,6 +101,9 @@ for v in serial run sorted; do
     done
 done
 bench --backend "$backend" --workload column --workload homogeneous --steps $((5 * steps)) --repeats 5
+# The effects (issue 16) against the smooth homogeneous workload, 64 trajectories.
+bench --backend "$backend" --workload homogeneous --workload rough --workload white-noise --trajectories 64 \
+    --steps "$steps" --repeats 3
 bench --backend cpu --workload paper1000 --repeats 3
 {
     echo "["

@@ -321,6 +321,7 @@ fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Theory { alpha, beta, inertia, strength, particles, json } => {
             let alpha = alpha_or_paper(&alpha)?;
+            check_effects_args(&beta, inertia, strength)?;
             let effects = !beta.is_empty() || strength.is_some();
             // One JSON document: the smooth table alone, or an object with the effects too.
             if !(json && effects) {
@@ -519,16 +520,8 @@ fn alpha_or_paper(alphas: &[f64]) -> anyhow::Result<Vec<f64>> {
     Ok(if alphas.is_empty() { vec![0.95, 0.90, 0.85, 0.80, 0.75] } else { alphas.to_vec() })
 }
 
-/// The effects' theory: rough spheres (Maxwellian, docs/method.md §8) for
-/// each α and β, and the white-noise steady temperature (§9).
-fn effects_theory(
-    alphas: &[f64],
-    betas: &[f64],
-    inertia: f64,
-    strength: Option<f64>,
-    particles: u64,
-    json: bool,
-) -> anyhow::Result<()> {
+/// Checks `theory`'s effect arguments (before anything is printed).
+fn check_effects_args(betas: &[f64], inertia: f64, strength: Option<f64>) -> anyhow::Result<()> {
     for b in betas {
         if !(-1.0..=1.0).contains(b) {
             anyhow::bail!("--beta {b}: the tangential restitution must lie in [-1, 1]");
@@ -542,6 +535,19 @@ fn effects_theory(
     {
         anyhow::bail!("--strength {x}: must be positive");
     }
+    Ok(())
+}
+
+/// The effects' theory: rough spheres (Maxwellian, docs/method.md §8) for
+/// each α and β, and the white-noise steady temperature (§9).
+fn effects_theory(
+    alphas: &[f64],
+    betas: &[f64],
+    inertia: f64,
+    strength: Option<f64>,
+    particles: u64,
+    json: bool,
+) -> anyhow::Result<()> {
     #[derive(serde::Serialize)]
     struct RoughRow {
         alpha: f64,

@@ -27,7 +27,7 @@ pub struct Particles<R: Real = f64> {
 }
 
 impl<R: Real> Particles<R> {
-    /// N particles at rest, with spins when `rough`.
+    /// N particles at rest, without spins (smooth spheres).
     pub fn zeros(n: usize) -> Self {
         Particles {
             x: vec![R::ZERO; n],

@@ -21,6 +21,24 @@ fn theory_command_reproduces_table1() {
     assert!((v[0]["critical_length"].as_f64().unwrap() - 5.70).abs() < 0.005);
 }
 
+/// `granwgpu theory --beta … --strength …` adds the rough-sphere ratio and
+/// the white-noise temperature (one JSON document with --json); a β out of
+/// range is an error before anything is printed.
+#[test]
+fn theory_command_gives_the_effects() {
+    let out = bin().args(["theory", "--alpha", "0.9", "--beta", "0", "--beta", "1", "--strength", "0.15848"]).output();
+    let text = String::from_utf8(out.unwrap().stdout).unwrap();
+    assert!(text.contains("0.573792") && text.contains("1.123124"), "{text}");
+    assert!(text.contains("T = 0.499997"), "{text}");
+    let out = bin().args(["theory", "--alpha", "0.9", "--beta", "-0.5", "--json"]).output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((v["rough"][0]["temperature_ratio"].as_f64().unwrap() - 0.342627).abs() < 1e-6);
+    assert!((v["smooth"][0]["a2_white_noise"].as_f64().unwrap() + 0.011791).abs() < 1e-6);
+    let out = bin().args(["theory", "--beta", "2"]).output().unwrap();
+    assert!(!out.status.success() && out.stdout.is_empty());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--beta 2: the tangential restitution must lie in [-1, 1]"));
+}
+
 /// `granwgpu bench --json-out FILE` prints the human summary and writes the
 /// same results as JSON; `--repeats 0` is an error that says why.
 #[test]

@@ -576,16 +576,6 @@ impl Setup {
     pub fn rough(&self) -> Option<crate::theory::Rough> {
         self.roughness.map(|r| r.theory(self.alpha))
     }
-    /// The reduced cooling rate of the theory for this scene's particles and
-    /// driving: first-Sonine ζ*(α) of smooth spheres, the white-noise one
-    /// with a thermostat, the Maxwellian rough-sphere ζ*_tr when rough.
-    pub fn zeta_star_theory(&self) -> f64 {
-        match (self.rough(), self.thermostat) {
-            (Some(r), _) => r.zeta_star(),
-            (None, Some(_)) => crate::theory::zeta_star_white_noise(self.alpha),
-            (None, None) => crate::theory::zeta_star(self.alpha),
-        }
-    }
     pub fn total_steps(&self) -> u64 {
         self.equilibrate_steps + self.sample_steps
     }

@@ -207,6 +207,11 @@ impl Scene {
                         if !(r > 0.0 && r.is_finite()) {
                             return Err(invalid("geometry.length_over_lc", r, "must be positive", "e.g. 0.9"));
                         }
+                        if self.system.roughness.is_some_and(|r| r.beta > -1.0) {
+                            warnings.push(
+                                "geometry.length_over_lc is in units of the smooth-sphere first-Sonine L_c(alpha); rough spheres cool and shear otherwise, and their L_c is not that one".into(),
+                            );
+                        }
                         (r * theory::critical_length(alpha) / dx).round().max(1.0)
                     }
                 };
@@ -543,8 +548,10 @@ impl Scene {
 }
 
 /// The theory's rates for a scene: collision frequency ν* and reduced
-/// cooling rate ζ* ([`Setup::zeta_star_theory`]), and the thermostat's
-/// steady temperature, for the checks and the conversions of durations.
+/// cooling rate ζ* (first-Sonine ζ*(α) of smooth spheres, the white-noise
+/// one with a thermostat, the Maxwellian rough-sphere ζ*_tr when rough),
+/// and the thermostat's steady temperature, for the checks and the
+/// conversions of durations.
 pub(super) struct Rates {
     nu_star: f64,
     zeta_star: f64,
