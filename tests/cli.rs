@@ -90,3 +90,36 @@ fn stop_at_step_then_resume_equals_the_whole_run() {
     assert_eq!(b["resumed_from_step"], 310);
     assert_eq!(a["results"], b["results"]);
 }
+
+/// The shipped scenes of the effects run with the README's run command
+/// (shortened), and their printed summaries give the theory beside the
+/// measurement; the stage list shows the thermostat's stream stage and no
+/// other new work.
+#[test]
+fn shipped_effect_scenes_run() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("effect-scenes");
+    let _ = std::fs::remove_dir_all(&dir);
+    let short =
+        ["--set", "run.equilibrate.collisions_per_particle=5", "--set", "run.sample.collisions_per_particle=10"];
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for (scene, expect) in [("rough-hcs", "temperature_ratio"), ("white-noise", "temperature ")] {
+        let out = bin()
+            .args(["run", "--quiet", "--out"])
+            .arg(dir.join(scene))
+            .arg(root.join(format!("scenes/{scene}.toml")))
+            .args(short)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{scene}: {}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8(out.stdout).unwrap();
+        let line = text.lines().find(|l| l.trim_start().starts_with(expect)).unwrap_or_else(|| panic!("{text}"));
+        assert!(line.contains("(theory "), "{scene}: {line}");
+        let stages: Vec<&str> = text.lines().filter_map(|l| l.trim_start().strip_prefix("stage ")).collect();
+        let names: Vec<&str> = stages.iter().map(|l| l.split_whitespace().next().unwrap()).collect();
+        // (A freely cooling cell would run collide and sample only.)
+        assert_eq!(names, ["stream", "collide", "recentre", "sample"], "{scene}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(scene).join("summary.json")).unwrap()).unwrap();
+        assert!(summary["results"]["theory"].is_object(), "{scene}");
+    }
+}
