@@ -6,7 +6,7 @@
 # the distance from 0 in errors) and chi2/dof against the Gaussian, BHP and
 # mirrored BHP, with the bound 1 + 3 sqrt(2/dof) a good fit stays under.
 #   scripts/pdf-significance.sh [SIZES] [TRAJECTORIES]   # default 0.94,0.96 and "8 16 32"
-# About 10 minutes on 2 cores with the defaults.
+# About 25 minutes on 2 cores with the defaults.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sizes="${1:-0.94,0.96}"
