@@ -61,6 +61,8 @@ fn smoke_reproduction_finds_the_critical_length() {
         "alpha-0.900/figure5.png",
         "alpha-0.900/energy-pdf.csv",
         "alpha-0.900/energy-moments.csv",
+        "alpha-0.900/figure5-moments.png",
+        "alpha-0.900/figure5-moments.svg",
     ] {
         assert!(out.join(f).metadata().is_ok_and(|m| m.len() > 0), "missing {f}");
     }
