@@ -92,17 +92,19 @@ fn normal_pair(a: u32, b: u32) -> (f64, f64) {
 /// Σ ((w + δ)² − w²)/2.
 pub fn kick<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
     let sd = R::of(k.sd);
+    let n = p.vx.len();
+    let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..n]);
     let mut added = 0.0;
-    for i in 0..p.vx.len() {
+    for i in 0..n {
         let r = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, i as u32).block(k.block);
         let (a, b) = normal_pair(r[0], r[1]);
         let (c, _) = normal_pair(r[2], r[3]);
-        let before = [p.vx[i].f64(), p.vy[i].f64(), p.vz[i].f64()];
-        p.vx[i] += sd * R::of(a);
-        p.vy[i] += sd * R::of(b);
-        p.vz[i] += sd * R::of(c);
-        let after = [p.vx[i].f64(), p.vy[i].f64(), p.vz[i].f64()];
-        added += (0..3).map(|d| 0.5 * (after[d] * after[d] - before[d] * before[d])).sum::<f64>();
+        let w = [vx[i], vy[i], vz[i]];
+        let d = [sd * R::of(a), sd * R::of(b), sd * R::of(c)];
+        let after = [w[0] + d[0], w[1] + d[1], w[2] + d[2]];
+        (vx[i], vy[i], vz[i]) = (after[0], after[1], after[2]);
+        // ((w + δ)² − w²)/2 of the stored values, in f64.
+        added += (0..3).map(|q| 0.5 * (after[q].f64() - w[q].f64()) * (after[q].f64() + w[q].f64())).sum::<f64>();
     }
     added
 }
