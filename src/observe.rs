@@ -213,6 +213,9 @@ pub struct TrajectoryRecord {
     halves: [Half; 2],
     /// Its counters summed over the run.
     pub totals: Counters,
+    /// Rough spheres: T_rot/T_tr at each sample, beside `points` (empty for
+    /// smooth ones, which store nothing more).
+    pub temperature_ratios: Vec<f64>,
 }
 
 /// Which part of the run a sample belongs to.
@@ -240,6 +243,8 @@ pub struct SeriesRow {
     pub mode1_power: f64,
     /// Largest |P|/(N v_T) over the trajectories.
     pub max_momentum: f64,
+    /// Rough spheres: T_rot/T_tr over the trajectories (NaN for smooth ones).
+    pub temperature_ratio: Estimate,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -411,6 +416,7 @@ impl Observer {
                 blocks: vec![block.clone(); batches],
                 halves: [Half::default(); 2],
                 totals: Counters::default(),
+                temperature_ratios: Vec::new(),
             })
             .collect();
         Observer {
@@ -498,6 +504,9 @@ impl Observer {
                 collisions: t.counters.collisions,
             });
             rec.totals.add(&t.counters);
+            if let Some(r) = s.roughness {
+                rec.temperature_ratios.push(r.inertia * t.spin.s2 / (3.0 * n) / temp);
+            }
             if phase == Phase::Sample {
                 let h = &mut rec.halves[half];
                 h.samples += 1.0;
@@ -579,6 +588,15 @@ impl Observer {
             }
             let energy = spread(se, se2);
             let cpp = 2.0 * cumulative.iter().sum::<u64>() as f64 / (n * nt);
+            let ratio = if self.s.roughness.is_some() {
+                let (s1, s2) = self.records.iter().fold((0.0, 0.0), |(a, b), r| {
+                    let x = r.temperature_ratios[k];
+                    (a + x, b + x * x)
+                });
+                spread(s1, s2)
+            } else {
+                Estimate::new(f64::NAN, f64::NAN)
+            };
             rows.push(SeriesRow {
                 step,
                 time: step as f64 * self.s.time_step,
@@ -590,6 +608,7 @@ impl Observer {
                 a2: if self.s.moments { 0.6 * c4 * nt / (c2 * c2) - 1.0 } else { f64::NAN },
                 mode1_power: if self.s.modes > 0 { w1 / nt } else { f64::NAN },
                 max_momentum: pmax,
+                temperature_ratio: ratio,
             });
         }
         rows

@@ -40,6 +40,18 @@ struct TimeRow {
     max_momentum: f64,
 }
 
+/// One row of rotation.csv (rough spheres): T_rot/T_tr of the ensemble at
+/// one sample time.
+#[derive(Serialize)]
+struct RotationRow {
+    step: u64,
+    time: f64,
+    phase: Phase,
+    collisions_per_particle: f64,
+    temperature_ratio: f64,
+    temperature_ratio_stderr: f64,
+}
+
 /// One row of profiles.csv: one layer's time-averaged density, flow and temperature.
 #[derive(Serialize)]
 struct ProfileCsvRow {
@@ -57,7 +69,8 @@ struct ProfileCsvRow {
     temperature_stderr: f64,
 }
 
-/// Writes summary.json, timeseries.csv and (if sampled) profiles.csv to `dir`.
+/// Writes summary.json, timeseries.csv, (if sampled) profiles.csv and (for
+/// rough spheres) rotation.csv to `dir`.
 pub fn write(
     dir: &Path,
     scene: &Scene,
@@ -88,6 +101,17 @@ pub fn write(
         max_momentum: r.max_momentum,
     });
     write_csv(&dir.join("timeseries.csv"), rows)?;
+    if setup.roughness.is_some() {
+        let rows = series.iter().map(|r| RotationRow {
+            step: r.step,
+            time: r.time,
+            phase: r.phase,
+            collisions_per_particle: r.collisions_per_particle,
+            temperature_ratio: r.temperature_ratio.mean,
+            temperature_ratio_stderr: r.temperature_ratio.stderr,
+        });
+        write_csv(&dir.join("rotation.csv"), rows)?;
+    }
 
     let prof = &outcome.results.profiles;
     if !prof.is_empty() {

@@ -121,5 +121,15 @@ fn shipped_effect_scenes_run() {
         let summary: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join(scene).join("summary.json")).unwrap()).unwrap();
         assert!(summary["results"]["theory"].is_object(), "{scene}");
+        // Rough spheres' T_rot/T_tr over time; nothing of the sort for smooth ones.
+        let rotation = dir.join(scene).join("rotation.csv");
+        assert_eq!(rotation.exists(), scene == "rough-hcs", "{scene}");
+        if scene == "rough-hcs" {
+            let text = std::fs::read_to_string(rotation).unwrap();
+            assert!(text.starts_with("step,time,phase,collisions_per_particle,temperature_ratio,"), "{text}");
+            let first: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+            // The run starts at equipartition.
+            assert!((first[4].parse::<f64>().unwrap() - 1.0).abs() < 0.05, "{first:?}");
+        }
     }
 }

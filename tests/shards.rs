@@ -83,6 +83,17 @@ fn cpu_shards_merged_are_the_whole_run_bitwise() {
         &["dynamics.representation=cooling", "dynamics.precision=f32", "observe.profiles=false", "observe.modes=0"],
     );
     sharded_equals_whole(&cooling, Backend::Cpu, 3);
+    // Both effects: rough spheres (their records carry T_rot/T_tr) kicked
+    // by the thermostat (whose random numbers are keyed by the ensemble index).
+    let effects = scene(
+        LAYERED,
+        &[
+            "system.roughness={ beta = 0.3 }",
+            "dynamics.representation=cooling",
+            "dynamics.thermostat={ kind = \"white-noise\", strength = 0.3 }",
+        ],
+    );
+    sharded_equals_whole(&effects, Backend::Cpu, 3);
 }
 
 #[test]
