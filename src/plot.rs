@@ -5,6 +5,21 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
+/// Tick labels and axis titles large enough to read when an 800 × 600
+/// figure is printed a column wide (about 8.5 cm).
+const TICK_FONT: (&str, u32) = ("sans-serif", 16);
+const AXIS_FONT: (&str, u32) = ("sans-serif", 19);
+const LEGEND_FONT: (&str, u32) = ("sans-serif", 15);
+
+/// Colours of the measured series: Okabe and Ito's palette, told apart by
+/// colour-blind readers and in grey print (plotters' default has a yellow).
+fn series_color(i: usize) -> RGBAColor {
+    const OKABE_ITO: [(u8, u8, u8); 7] =
+        [(0, 114, 178), (0, 158, 115), (213, 94, 0), (204, 121, 167), (230, 159, 0), (86, 180, 233), (0, 0, 0)];
+    let (r, g, b) = OKABE_ITO[i % OKABE_ITO.len()];
+    RGBColor(r, g, b).to_rgba()
+}
+
 /// One figure: points used by the fit, points left out, and the fitted line.
 pub struct Figure<'a> {
     pub title: &'a str,
@@ -52,11 +67,18 @@ where
     let mut chart = ChartBuilder::on(&root)
         .caption(f.title, ("sans-serif", 22))
         .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
+        .x_label_area_size(55)
+        .y_label_area_size(85)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(err)?;
-    chart.configure_mesh().x_desc(f.x_label).y_desc(f.y_label).draw().map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(f.x_label)
+        .y_desc(f.y_label)
+        .label_style(TICK_FONT)
+        .axis_desc_style(AXIS_FONT)
+        .draw()
+        .map_err(err)?;
     if let Some((a, b, label)) = f.line {
         chart
             .draw_series(LineSeries::new([(x0, a + b * x0), (x1, a + b * x1)], RED.stroke_width(2)))
@@ -96,7 +118,13 @@ fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
     position: SeriesLabelPosition,
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
-    chart.configure_series_labels().position(position).border_style(BLACK).background_style(WHITE.mix(0.9)).draw()
+    chart
+        .configure_series_labels()
+        .position(position)
+        .label_font(LEGEND_FONT)
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.9))
+        .draw()
 }
 
 /// Writes `stem.svg` and `stem.png`.
@@ -124,13 +152,20 @@ where
     let mut chart = ChartBuilder::on(&root)
         .caption(c.title, ("sans-serif", 22))
         .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
+        .x_label_area_size(55)
+        .y_label_area_size(85)
         .build_cartesian_2d((x0 * 0.8..x1 * 1.25).log_scale(), (y0 * 0.8..y1 * 1.25).log_scale())
         .map_err(err)?;
-    chart.configure_mesh().x_desc(c.x_label).y_desc(c.y_label).draw().map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(c.x_label)
+        .y_desc(c.y_label)
+        .label_style(TICK_FONT)
+        .axis_desc_style(AXIS_FONT)
+        .draw()
+        .map_err(err)?;
     for (i, (name, series)) in c.series.iter().enumerate() {
-        let color = Palette99::pick(i).to_rgba();
+        let color = series_color(i);
         chart
             .draw_series(LineSeries::new(series.clone(), color.stroke_width(2)))
             .map_err(err)?
@@ -185,11 +220,18 @@ where
     let mut chart = ChartBuilder::on(&root)
         .caption(h.title, ("sans-serif", 22))
         .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
+        .x_label_area_size(55)
+        .y_label_area_size(85)
         .build_cartesian_2d(a..b, 0.0..top)
         .map_err(err)?;
-    chart.configure_mesh().x_desc(h.x_label).y_desc(h.y_label).draw().map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(h.x_label)
+        .y_desc(h.y_label)
+        .label_style(TICK_FONT)
+        .axis_desc_style(AXIS_FONT)
+        .draw()
+        .map_err(err)?;
     let label = format!("{} values", h.values.len());
     chart
         .draw_series(density.iter().enumerate().map(|(k, d)| {
@@ -246,11 +288,18 @@ where
     let mut chart = ChartBuilder::on(&root)
         .caption(d.title, ("sans-serif", 22))
         .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
+        .x_label_area_size(55)
+        .y_label_area_size(85)
         .build_cartesian_2d(x0 - 0.5..x1 + 0.5, (d.floor..y1 * 2.0).log_scale())
         .map_err(err)?;
-    chart.configure_mesh().x_desc(d.x_label).y_desc(d.y_label).draw().map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(d.x_label)
+        .y_desc(d.y_label)
+        .label_style(TICK_FONT)
+        .axis_desc_style(AXIS_FONT)
+        .draw()
+        .map_err(err)?;
     for (i, (name, c)) in d.curves.iter().enumerate() {
         let color = [BLACK.to_rgba(), RGBColor(170, 0, 0).to_rgba(), RGBColor(120, 120, 120).to_rgba()][i % 3];
         let line: Vec<(f64, f64)> =
@@ -263,7 +312,7 @@ where
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
     }
     for (i, (name, s)) in d.measured.iter().enumerate() {
-        let color = Palette99::pick(i + 1).to_rgba();
+        let color = series_color(i);
         let shown: Vec<(f64, f64, f64)> = s.iter().copied().filter(|p| p.1 > d.floor).collect();
         chart
             .draw_series(shown.iter().map(|p| {
@@ -320,11 +369,18 @@ where
     let mut chart = ChartBuilder::on(&root)
         .caption(p.title, ("sans-serif", 22))
         .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
+        .x_label_area_size(55)
+        .y_label_area_size(85)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(err)?;
-    chart.configure_mesh().x_desc(p.x_label).y_desc(p.y_label).draw().map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(p.x_label)
+        .y_desc(p.y_label)
+        .label_style(TICK_FONT)
+        .axis_desc_style(AXIS_FONT)
+        .draw()
+        .map_err(err)?;
     for (i, (label, y)) in p.lines.iter().enumerate() {
         let style = [BLACK.to_rgba(), RGBColor(170, 0, 0).to_rgba(), RGBColor(120, 120, 120).to_rgba()][i % 3];
         let style = style.stroke_width(if i < 3 { 2 } else { 1 });
@@ -334,8 +390,12 @@ where
             .label(label.as_str())
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
     }
+    let series = p.series.len() as f64;
     for (i, (name, s)) in p.series.iter().enumerate() {
-        let color = Palette99::pick(i + 1).to_rgba();
+        let color = series_color(i);
+        // Series sharing their x are set side by side, a little apart.
+        let dodge = (i as f64 - 0.5 * (series - 1.0)) * 0.006 * (x1 - x0);
+        let s: Vec<PointWithError> = s.iter().map(|q| (q.0 + dodge, q.1, q.2)).collect();
         chart
             .draw_series(
                 s.iter().map(|q| ErrorBar::new_vertical(q.0, q.1 - q.2, q.1, q.1 + q.2, color.stroke_width(1), 6)),

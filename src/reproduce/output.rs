@@ -281,7 +281,7 @@ fn figure5_moments(stem: &Path, a: &AlphaResult) -> anyhow::Result<()> {
             ("excess kurtosis".to_string(), series(|p| p.excess_kurtosis)),
         ],
         lines: vec![
-            (format!("BHP skewness {:.2}", bhp.skewness()), bhp.skewness()),
+            (format!("BHP skewness −{:.2}", -bhp.skewness()), bhp.skewness()),
             (format!("mirrored BHP skewness +{:.2}", -bhp.skewness()), -bhp.skewness()),
             ("Gaussian: 0".to_string(), 0.0),
             (format!("BHP excess kurtosis {:.2}", bhp.excess_kurtosis()), bhp.excess_kurtosis()),
