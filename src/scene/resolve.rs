@@ -331,7 +331,9 @@ impl Scene {
                 if !(z0 >= 0.0 && z0.is_finite()) {
                     return Err(invalid("dynamics.zeta0", z0, "must be >= 0", "leave it out to use ζ*(α)"));
                 }
-                if alpha == 1.0 && z0 > 0.0 {
+                // Elastic smooth (or perfectly rough) spheres do not cool;
+                // elastic spheres of 0 < |β| < 1 do, through their spins.
+                if alpha == 1.0 && rates.zeta_star == 0.0 && z0 > 0.0 {
                     return Err(invalid(
                         "dynamics.zeta0",
                         z0,
