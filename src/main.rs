@@ -321,7 +321,7 @@ fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Theory { alpha, beta, inertia, strength, particles, json } => {
             let alpha = alpha_or_paper(&alpha)?;
-            check_effects_args(&beta, inertia, strength)?;
+            check_effects_args(&beta, inertia, strength, particles)?;
             let effects = !beta.is_empty() || strength.is_some();
             // One JSON document: the smooth table alone, or an object with the effects too.
             if !(json && effects) {
@@ -521,7 +521,10 @@ fn alpha_or_paper(alphas: &[f64]) -> anyhow::Result<Vec<f64>> {
 }
 
 /// Checks `theory`'s effect arguments (before anything is printed).
-fn check_effects_args(betas: &[f64], inertia: f64, strength: Option<f64>) -> anyhow::Result<()> {
+fn check_effects_args(betas: &[f64], inertia: f64, strength: Option<f64>, particles: u64) -> anyhow::Result<()> {
+    if particles < 2 {
+        anyhow::bail!("--particles {particles}: at least 2 particles are needed");
+    }
     for b in betas {
         if !(-1.0..=1.0).contains(b) {
             anyhow::bail!("--beta {b}: the tangential restitution must lie in [-1, 1]");
