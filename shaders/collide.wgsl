@@ -7,7 +7,9 @@
 //   cos_sin_turn on the CPU; they agree to f32 round-off),
 //   v_i −= ((1 + α)/2)(g·σ̂) σ̂,  v_j += ((1 + α)/2)(g·σ̂) σ̂,
 //   loss += (1 − α²)(g·σ̂)²/4.
-// Rough spheres (run.eta_t > 0; spins s in their own buffer, in storage):
+// Rough spheres (run.eta_t > 0; spins s in their own buffer, cached in
+// workgroup memory for layers of up to MAX_LOCAL_SPIN particles, which keeps
+// the kernel within WebGPU's default 16 KiB):
 //   t = g − σ̂ × (s_i + s_j) − (g·σ̂) σ̂,  Δ = ((1 + α)/2)(g·σ̂) σ̂ + η_t t,
 //   v_i −= Δ, v_j += Δ, s_i, s_j −= (η_t/κ) σ̂ × t;
 //   loss += Δ·g − Δ² (translational), rot_loss −= κ (Δs·S + Δs²),
@@ -46,6 +48,8 @@ const MAX_LOCAL: u32 = 512u;
 // MAX_CANDIDATES and MAX_OWED are generated from the Rust constants.
 
 var<workgroup> lv: array<vec3<f32>, MAX_LOCAL>;
+const MAX_LOCAL_SPIN: u32 = 256u;
+var<workgroup> ls: array<vec3<f32>, MAX_LOCAL_SPIN>;
 var<workgroup> sel: array<vec4<u32>, CW>;
 // (u, u′) of each candidate's impact direction.
 var<workgroup> geo: array<vec4<f32>, CW>;
@@ -56,6 +60,21 @@ fn load_v(local: bool, a: u32, k: u32) -> vec3<f32> {
         return lv[k];
     }
     return particles[a + k].yzw;
+}
+
+fn load_s(local: bool, a: u32, k: u32) -> vec3<f32> {
+    if (local) {
+        return ls[k];
+    }
+    return spins[a + k].xyz;
+}
+
+fn store_s(local: bool, a: u32, k: u32, v: vec3<f32>) {
+    if (local) {
+        ls[k] = v;
+    } else {
+        spins[a + k] = vec4<f32>(v, 0.0);
+    }
 }
 
 fn store_v(local: bool, a: u32, k: u32, v: vec3<f32>) {
@@ -69,7 +88,7 @@ fn store_v(local: bool, a: u32, k: u32, v: vec3<f32>) {
 // Collides particles i and j of the layer with impact direction
 // cos θ = √u, φ = 2πu′ about their ĝ; returns the (translational,
 // rotational) energy lost.
-fn collide_pair(local: bool, a: u32, i: u32, j: u32, u: f32, uprime: f32) -> vec2<f32> {
+fn collide_pair(local: bool, slocal: bool, a: u32, i: u32, j: u32, u: f32, uprime: f32) -> vec2<f32> {
     let vi = load_v(local, a, i);
     let vj = load_v(local, a, j);
     let g = vi - vj;
@@ -86,16 +105,16 @@ fn collide_pair(local: bool, a: u32, i: u32, j: u32, u: f32, uprime: f32) -> vec
     let sigma = q.x * gh + q.y * (q.z * e1 + q.w * e2);
     let gs = dot(g, sigma);
     if (run.eta_t > 0.0) {
-        let si = spins[a + i].xyz;
-        let sj = spins[a + j].xyz;
+        let si = load_s(slocal, a, i);
+        let sj = load_s(slocal, a, j);
         let sum = si + sj;
         let tng = g - cross(sigma, sum) - gs * sigma;
         let d = 0.5 * (1.0 + run.alpha) * gs * sigma + run.eta_t * tng;
         let ds = -run.spin * cross(sigma, tng);
         store_v(local, a, i, vi - d);
         store_v(local, a, j, vj + d);
-        spins[a + i] = vec4<f32>(si + ds, 0.0);
-        spins[a + j] = vec4<f32>(sj + ds, 0.0);
+        store_s(slocal, a, i, si + ds);
+        store_s(slocal, a, j, sj + ds);
         return vec2<f32>(dot(d, g) - dot(d, d), -run.inertia * (dot(ds, sum) + dot(ds, ds)));
     }
     let d = 0.5 * (1.0 + run.alpha) * gs * sigma;
@@ -116,6 +135,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
     let a = t * run.n + offsets[t * (m + 1u) + l];
     let n = offsets[t * (m + 1u) + l + 1u] - offsets[t * (m + 1u) + l];
     let local = n <= MAX_LOCAL;
+    let slocal = run.eta_t > 0.0 && n <= MAX_LOCAL_SPIN;
 
     var rem = remainder[cell];
     // Set by invocation 0 only (see the header).
@@ -137,6 +157,11 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
     if (local) {
         for (var k = lid; k < n; k = k + CW) {
             lv[k] = particles[a + k].yzw;
+        }
+    }
+    if (slocal) {
+        for (var k = lid; k < n; k = k + CW) {
+            ls[k] = spins[a + k].xyz;
         }
     }
     var g_max = gmax[cell];
@@ -183,14 +208,14 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                 } else if (u01(w.z) * g_max >= gn) {
                     continue;
                 }
-                lost = lost + collide_pair(local, a, i, j, geo[k].x, geo[k].y);
+                lost = lost + collide_pair(local, slocal, a, i, j, geo[k].x, geo[k].y);
                 ncoll = ncoll + 1u;
                 for (var e = 0u; e < MAX_OWED && owed > 0.0; e = e + 1u) {
                     let x = rng_block(PURPOSE_COLLIDE_OWED, stp.step, key, l, MAX_OWED * (r + k) + e);
                     if (owed < 1.0 && u01(x.x) >= owed) {
                         break;
                     }
-                    lost = lost + collide_pair(local, a, i, j, u01(x.y), u01(x.z));
+                    lost = lost + collide_pair(local, slocal, a, i, j, u01(x.y), u01(x.z));
                     ncoll = ncoll + 1u;
                     owed = owed - 1.0;
                 }
@@ -203,6 +228,11 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
     if (local) {
         for (var k = lid; k < n; k = k + CW) {
             particles[a + k] = vec4<f32>(particles[a + k].x, lv[k]);
+        }
+    }
+    if (slocal) {
+        for (var k = lid; k < n; k = k + CW) {
+            spins[a + k] = vec4<f32>(ls[k], 0.0);
         }
     }
     if (lid == 0u) {

@@ -374,6 +374,10 @@ fn rough_stages_match_cpu() {
     assert!(total > 20, "{total} collisions");
     let (_, raises) = collide_parity_of(&text, a.clone(), Some(1.2), 2, GpuTuning::default());
     assert!(raises > 10, "{raises} raises");
+    // Layers beyond the kernel's spin cache (256): spins updated in storage.
+    let big = text.replace("particles_per_cell = 50", "particles_per_cell = 300");
+    let (total, _) = collide_parity_of(&big, a.clone(), None, 4, GpuTuning::default());
+    assert!(total > 200, "{total} collisions");
     // sample
     let (trajs, mut g) = twins(&s, a.clone());
     let spec = Plan::new(&s).sample;
