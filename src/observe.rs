@@ -978,7 +978,12 @@ fn haff_fit(series: &[Vec<(f64, f64)>]) -> Option<HaffFit> {
     let t: Vec<f64> = (0..len).map(|i| series[0][i].0).collect();
     let mean_t: Vec<f64> = (0..len).map(|i| series.iter().map(|v| v[i].1).sum::<f64>() / nt).collect();
     let y: Vec<f64> = mean_t.iter().map(|v| v.powf(-0.5)).collect();
-    let Line { a, b, .. } = Line::fit(&t, &y, &vec![1.0; t.len()])?;
+    // The relative error of T is about the same at every time, so that of
+    // y = T^{-1/2} grows as y: weighted so, the law is fitted to the whole
+    // window, not to its noisy cold end (which, unweighted, tilts the line
+    // and puts a spurious deviation of several per cent at the start).
+    let sigma: Vec<f64> = y.clone();
+    let Line { a, b, .. } = Line::fit(&t, &y, &sigma)?;
     let dev = t
         .iter()
         .zip(&mean_t)

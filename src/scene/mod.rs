@@ -33,7 +33,7 @@
 mod reference;
 mod resolve;
 
-pub use resolve::{initial_gmax, time_for_collisions};
+pub use resolve::{collisions_in, initial_gmax, time_for_collisions};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -363,8 +363,9 @@ pub struct Duration {
     /// In time units ℓ0/v_h (of the representation's own clock).
     pub time: Option<f64>,
     /// In expected collisions per particle (2 × collisions / N), converted to
-    /// steps with the first-Sonine collision frequency; the report gives the
-    /// number actually counted.
+    /// steps with the first-Sonine collision frequency (for a cooling gas by
+    /// Haff's law, a sampling window counted from the end of the
+    /// equilibration); the report gives the number actually counted.
     pub collisions_per_particle: Option<f64>,
     /// In steps.
     pub steps: Option<u64>,
@@ -686,6 +687,25 @@ mod tests {
         .unwrap();
         assert_eq!(sc.run.trajectories, 16);
         assert_eq!(sc.dynamics.splitting, Splitting::Lie);
+    }
+
+    /// A cooling run's sampling window of c collisions per particle starts
+    /// where the equilibration ends: it has c collisions by Haff's law, not
+    /// the c of a gas still at T0.
+    #[test]
+    fn cooling_sample_counts_from_the_end_of_equilibration() {
+        let s = Scene::parse(
+            "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n[dynamics]\nrepresentation = \"cooling\"\n[run]\nequilibrate = { collisions_per_particle = 50 }\nsample = { collisions_per_particle = 100 }\n",
+            Path::new("t"),
+            &[],
+        )
+        .unwrap()
+        .resolve()
+        .unwrap();
+        let (nu, z) = (theory::collision_frequency(0.9), theory::zeta_star(0.9));
+        let at = |steps: u64| collisions_in(steps as f64 * s.time_step, nu, z, 0.5);
+        assert!((at(s.equilibrate_steps) - 50.0).abs() < 0.01);
+        assert!((at(s.total_steps()) - 150.0).abs() < 0.01, "{}", at(s.total_steps()));
     }
 
     #[test]

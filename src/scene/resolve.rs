@@ -380,8 +380,11 @@ impl Scene {
         if r.trajectories == 0 {
             return Err(invalid("run.trajectories", 0, "at least one trajectory is needed", "use 1 or more"));
         }
-        let equilibrate_steps = self.duration_steps("run.equilibrate", &r.equilibrate, dt, t0, gamma, rates)?;
-        let sample_steps = self.duration_steps("run.sample", &r.sample, dt, t0, gamma, rates)?;
+        let equilibrate_steps = self.duration_steps("run.equilibrate", &r.equilibrate, dt, t0, gamma, rates, 0.0)?;
+        // The sampling window starts where the equilibration ends: a cooling
+        // gas collides more slowly by then.
+        let start = equilibrate_steps as f64 * dt;
+        let sample_steps = self.duration_steps("run.sample", &r.sample, dt, t0, gamma, rates, start)?;
         if sample_steps == 0 {
             return Err(invalid("run.sample", "0 steps", "nothing would be sampled", "sample for at least one step"));
         }
@@ -514,6 +517,9 @@ impl Scene {
         Ok((reference_temperature, reference_temperature_stderr, reference_source))
     }
 
+    /// The steps of duration `d` of a run that has gone on for a time
+    /// `start` before it begins.
+    #[allow(clippy::too_many_arguments)]
     fn duration_steps(
         &self,
         field: &'static str,
@@ -522,6 +528,7 @@ impl Scene {
         t0: f64,
         gamma: f64,
         rates: &Rates,
+        start: f64,
     ) -> Result<u64, SceneError> {
         let given = [d.time.is_some(), d.collisions_per_particle.is_some(), d.steps.is_some()];
         if given.iter().filter(|g| **g).count() != 1 {
@@ -536,7 +543,7 @@ impl Scene {
             (t, t)
         } else {
             let c = d.collisions_per_particle.unwrap();
-            (c, rates.time_for_collisions(c, t0, gamma))
+            (c, rates.time_for_collisions(c, t0, gamma, start))
         };
         if !(value >= 0.0 && value.is_finite()) {
             return Err(invalid(field, value, "a duration must be a finite number >= 0", "use e.g. 100"));
@@ -586,12 +593,18 @@ impl Rates {
         }
     }
 
-    /// Time for `c` collisions per particle, see [`time_for_collisions`]; with
-    /// a thermostat at its steady temperature.
-    fn time_for_collisions(&self, c: f64, t0: f64, gamma: f64) -> f64 {
+    /// Time for `c` collisions per particle from a time `start` into the
+    /// run, see [`time_for_collisions`]; with a thermostat at its steady
+    /// temperature. A freely cooling gas has made c(start) collisions by
+    /// then, so the time is t(c(start) + c) − start.
+    fn time_for_collisions(&self, c: f64, t0: f64, gamma: f64, start: f64) -> f64 {
         match self.white_noise {
             Some(t) => c / (self.nu_star * (2.0 * t).sqrt()),
-            None => time_for_collisions(c, self.nu_star, self.zeta_star, t0, gamma),
+            None if gamma > 0.0 || start == 0.0 => time_for_collisions(c, self.nu_star, self.zeta_star, t0, gamma),
+            None => {
+                let before = collisions_in(start, self.nu_star, self.zeta_star, t0);
+                time_for_collisions(before + c, self.nu_star, self.zeta_star, t0, gamma) - start
+            }
         }
     }
 }
@@ -609,6 +622,15 @@ pub fn time_for_collisions(c: f64, nu_star: f64, zeta_star: f64, t0: f64, gamma:
     let nu0 = nu_star * v0;
     let zeta0 = zeta_star * v0;
     if zeta0 == 0.0 { c / nu0 } else { (2.0 / zeta0) * ((c * zeta0 / (2.0 * nu0)).exp() - 1.0) }
+}
+
+/// Collisions per particle of a freely cooling gas in its first time `t`
+/// (Haff's law, the inverse of [`time_for_collisions`]):
+/// c(t) = (2ν0/ζ0) ln(1 + ζ0 t/2), ν0 t when ζ0 = 0.
+pub fn collisions_in(t: f64, nu_star: f64, zeta_star: f64, t0: f64) -> f64 {
+    let v0 = (2.0 * t0).sqrt();
+    let (nu0, zeta0) = (nu_star * v0, zeta_star * v0);
+    if zeta0 == 0.0 { nu0 * t } else { (2.0 * nu0 / zeta0) * (0.5 * zeta0 * t).ln_1p() }
 }
 
 /// Initial |g|_max of a layer: 5 √(4T). Each component of g = v_i − v_j has
