@@ -12,7 +12,9 @@
 // the kernel within WebGPU's default 16 KiB):
 //   t = g − σ̂ × (s_i + s_j) − (g·σ̂) σ̂,  Δ = ((1 + α)/2)(g·σ̂) σ̂ + η_t t,
 //   v_i −= Δ, v_j += Δ, s_i, s_j −= (η_t/κ) σ̂ × t;
-//   loss += Δ·g − Δ² (translational), rot_loss −= κ (Δs·S + Δs²),
+//   loss += Δ·g − Δ² (translational), rot_loss −= κ (Δs·S + Δs²)
+//   (the CPU twin takes the change of the sums of squares in f64: the same
+//   in exact arithmetic, within f32 round-off here),
 // the rotational loss kept in the second half of the loss buffer (T M on).
 // A pair with |g| > g_max raises g_max and collides, then makes up the
 // d = |g|/g_max − 1 collisions it is owed: ⌊d⌋ more, and one with probability

@@ -504,8 +504,10 @@ impl Observer {
                 collisions: t.counters.collisions,
             });
             rec.totals.add(&t.counters);
-            if let Some(r) = s.roughness {
-                rec.temperature_ratios.push(r.inertia * t.spin.s2 / (3.0 * n) / temp);
+            // Rough spheres: T_rot = κ⟨s²⟩/3.
+            let t_rot = s.roughness.map(|r| r.inertia * t.spin.s2 / (3.0 * n));
+            if let Some(t_rot) = t_rot {
+                rec.temperature_ratios.push(t_rot / temp);
             }
             if phase == Phase::Sample {
                 let h = &mut rec.halves[half];
@@ -538,9 +540,8 @@ impl Observer {
                     }
                     q.kinetic += ls.kinetic;
                 }
-                if let Some(r) = s.roughness {
-                    // T_rot = κ⟨s²⟩/3; a cooling run's spin moments in units of T_rot/κ.
-                    let t_rot = r.inertia * t.spin.s2 / (3.0 * n);
+                if let (Some(r), Some(t_rot)) = (s.roughness, t_rot) {
+                    // A cooling run's spin moments in units of T_rot/κ.
                     let rs = if self.cooling { r.inertia / t_rot } else { 1.0 };
                     b.rot_temperature += t_rot;
                     b.temperature_ratio += t_rot / temp;

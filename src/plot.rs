@@ -435,50 +435,21 @@ fn write_svg_png(stem: &Path, fig: &impl Draw) -> anyhow::Result<()> {
     fig.draw_on(BitMapBackend::new(&png, (800, 600)).into_drawing_area())
 }
 
-impl Draw for Figure<'_> {
-    fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        draw(root, self)
-    }
+/// Each figure type draws itself with its `draw_*` function.
+macro_rules! impl_draw {
+    ($($t:ident => $f:ident),* $(,)?) => {$(
+        impl Draw for $t<'_> {
+            fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
+            where
+                DB::ErrorType: 'static,
+            {
+                $f(root, self)
+            }
+        }
+    )*};
 }
 
-impl Draw for Curves<'_> {
-    fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        draw_curves(root, self)
-    }
-}
-
-impl Draw for Histogram<'_> {
-    fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        draw_histogram(root, self)
-    }
-}
-
-impl Draw for Points<'_> {
-    fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        draw_points(root, self)
-    }
-}
-
-impl Draw for Densities<'_> {
-    fn draw_on<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> anyhow::Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        draw_densities(root, self)
-    }
-}
+impl_draw!(Figure => draw, Curves => draw_curves, Histogram => draw_histogram, Points => draw_points, Densities => draw_densities);
 
 #[cfg(test)]
 mod tests {

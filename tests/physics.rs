@@ -246,17 +246,19 @@ fn elastic_rough_spheres_relax_to_equipartition() {
 
 /// The HCS of rough spheres in the steady representation (α = 0.9, β = 0):
 /// both temperatures cool at one rate (ζ_rot/ζ_tr = 1 within 4 errors, an
-/// identity of a steady state), T_rot/T_tr lies within 10 % of the
-/// Maxwellian theory (the DSMC deviation at this roughness is measured in
-/// the README, −4.62 ± 0.07 %, and must stay below the band), and the
-/// rotational distribution is clearly non-Maxwellian (a2_rot > 10 errors).
+/// identity of a steady state), T_rot/T_tr deviates from the Maxwellian
+/// theory by the README's measured −4.62 ± 0.07 % (a run 9 times longer)
+/// within 4 of the two runs' combined errors, and the rotational
+/// distribution is clearly non-Maxwellian (a2_rot > 10 errors).
 #[test]
 fn rough_hcs_against_the_maxwellian_theory() {
     let (sim, o) = run(&rough(0.9, 0.0, ""));
     let th = sim.setup.rough().unwrap().temperature_ratio();
     let ratio = obs(&o, "temperature_ratio");
-    assert!(((ratio.mean - th) / th).abs() < 0.10, "T_rot/T_tr = {ratio}, theory {th}");
-    assert!(ratio.mean < th, "the DSMC ratio lies below the Maxwellian one at beta = 0: {ratio} vs {th}");
+    let (measured, measured_err) = (-0.0462, 0.0007);
+    let (dev, dev_err) = (ratio.mean / th - 1.0, ratio.stderr / th);
+    let band = 4.0 * (dev_err.powi(2) + measured_err * measured_err).sqrt();
+    assert!((dev - measured).abs() < band, "T_rot/T_tr = {ratio}: {dev:+.4} from theory {th}, measured {measured}");
     let z = obs(&o, "zeta_ratio");
     assert!((z.mean - 1.0).abs() < 4.0 * z.stderr, "zeta_rot/zeta_tr = {z}");
     let a2r = obs(&o, "a2_rot");
