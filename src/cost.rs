@@ -25,14 +25,16 @@ use crate::fit::Line;
 use crate::scene::{Scene, Setup, Splitting};
 use crate::simulation::{Backend, Outcome, RunOptions, Simulation};
 use crate::stats::Estimate;
-use crate::theory;
+
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 
 /// What the biases are measured against.
 pub enum Reference {
-    /// First-Sonine values of a2, ζ*, ν* and T_h = 1/2.
+    /// The scene's theory (`observe::theory_references`): first-Sonine a2,
+    /// ζ*, ν* and T_h = 1/2 for a smooth undriven gas, the rough-sphere or
+    /// white-noise values for a scene with one of those effects.
     Theory,
     /// The scene run with these `--set` overrides (a converged run).
     Run(Vec<String>),
@@ -59,13 +61,7 @@ fn setup_with(scene: &Scene, sets: &[String]) -> anyhow::Result<Setup> {
 }
 
 fn theory_values(s: &Setup) -> BTreeMap<String, Estimate> {
-    let n = s.particles as f64;
-    let mut m = BTreeMap::new();
-    m.insert("a2".into(), Estimate::new(theory::a2(s.alpha), 0.0));
-    m.insert("zeta_star".into(), Estimate::new(theory::zeta_star(s.alpha), 0.0));
-    m.insert("collision_frequency".into(), Estimate::new(theory::collision_frequency(s.alpha) * (n - 1.0) / n, 0.0));
-    m.insert("temperature".into(), Estimate::new(0.5, 0.0));
-    m
+    crate::observe::theory_references(s).into_iter().map(|(k, v)| (k, Estimate::new(v, 0.0))).collect()
 }
 
 /// Runs `s`; returns the outcome and its particle-steps.
@@ -381,6 +377,31 @@ pub fn human(rows: &[CostRow], observable: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use crate::theory;
+
+    fn shipped(name: &str) -> Setup {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name);
+        Scene::load(&path, &[]).unwrap().resolve().unwrap()
+    }
+
+    /// `cost --reference theory` measures each scene against its own theory:
+    /// the white-noise a2 and T for a driven gas, the rough-sphere ratio for
+    /// rough spheres, never the free smooth HCS values.
+    #[test]
+    fn theory_reference_follows_the_scene_effects() {
+        let wn = shipped("white-noise.toml");
+        let t = theory_values(&wn);
+        assert_eq!(t["a2"].mean, theory::a2_white_noise(wn.alpha));
+        assert_ne!(t["a2"].mean, theory::a2(wn.alpha));
+        assert!(t.contains_key("temperature") && !t.contains_key("zeta_star"), "{t:?}");
+        let rough = shipped("rough-hcs.toml");
+        let t = theory_values(&rough);
+        assert_eq!(t["temperature_ratio"].mean, rough.rough().unwrap().temperature_ratio());
+        assert!(!t.contains_key("a2") && !t.contains_key("zeta_star"), "{t:?}");
+        let smooth = shipped("homogeneous.toml");
+        assert_eq!(theory_values(&smooth)["a2"].mean, theory::a2(smooth.alpha));
+    }
 
     fn row(knob: &str, h: f64, mean: f64) -> CostRow {
         CostRow {

@@ -1,21 +1,24 @@
-//! The paper's fits (docs/method.md §5, §6), with errors propagated from the points.
+//! The sweep fits of Table 1 (docs/method.md §6), and the weighted line
+//! they and other modules use.
 //!
-//! - Energy: 1/⟨ε⟩ = b + m Λ_x, weighted by the errors of 1/⟨ε⟩, gives
-//!   L_c = −b/m, A_ε = 1/b and L_c N_x A_ε = −N_x/m.
-//! - Fluctuations: ψ = [N_x L_c σ_E²/(Nσ_E²)_h − 1]^{−1/2} = p + q L_x gives
-//!   L_c = −p/q and (A_σ N_x L_c)² = −(Nσ_E²)_h N_x/(p q). L_c enters ψ, so
-//!   the fit is iterated from a starting L_c until L_c stops changing (as the
-//!   paper does).
+//! Near L_c the theory (§5) gives ⟨ε⟩ = A_ε/δL and
+//! σ_E² − (Nσ_E²)_h/N = A_σ²/δL², δL = (L_c − L_x)/L_c. Both are a pole of
+//! order n at L_c,
 //!
-//! Only points in the linear (critical) region belong in a fit: starting from
-//! all of them, the point farthest from L_c is dropped while the fit's
-//! χ²/dof exceeds [`MAX_CHI2_PER_DOF`] and more than three points remain.
+//!   y(L) = K [N_x (L_c − L)]^{−n},
+//!
+//! with n = 1, y = ⟨ε⟩, K = L_c N_x A_ε, and n = 2, y = σ_E² − (Nσ_E²)_h/N,
+//! K = (A_σ N_x L_c)² (2 for both in the theory). [`pole_fit`] fits L_c and
+//! K by weighted least squares: at a fixed L_c the model is linear in K, so K
+//! and the χ² follow in closed form, and the χ² is profiled in L_c, a
+//! one-dimensional minimisation over L_c above the largest size. There is no
+//! fixed-point iteration that could cycle; a minimum that runs off to
+//! L_c → ∞ (the data show no pole), onto the largest size, or to K ≤ 0 is a
+//! [`FitFailure`], never a result.
 
 use crate::stats::Estimate;
 use serde::Serialize;
-
-/// Largest acceptable reduced χ² of a linear region.
-pub const MAX_CHI2_PER_DOF: f64 = 2.0;
+use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 /// A weighted straight line y = a + b x.
 #[derive(Clone, Copy, Debug, Serialize)]
@@ -68,124 +71,142 @@ impl Line {
     }
 }
 
-/// One size of a sweep, as the fits need it.
-#[derive(Clone, Debug, Serialize)]
-pub struct Point {
-    /// Λ_x = L_x/ℓ0.
-    pub length: f64,
-    /// ⟨ε⟩_st against the homogeneous reference.
-    pub epsilon: Estimate,
-    /// σ_E².
-    pub sigma_e2: Estimate,
+/// What is subtracted from each point before the pole is fitted.
+#[derive(Clone, Debug)]
+pub enum Background {
+    /// Nothing (the energy fit).
+    None,
+    /// (Nσ_E²)_h/N for each point's own N (the exact form).
+    PerPoint(Vec<f64>),
+    /// (Nσ_E²)_h/(N_x L_c) for every point: the paper's approximation
+    /// N ≈ N_x L_c inside ψ; the value is (Nσ_E²)_h/N_x.
+    AtCriticalLength(f64),
 }
 
-/// Result of the energy fit.
-#[derive(Clone, Debug, Serialize)]
-pub struct EnergyFit {
-    pub line: Line,
-    pub critical_length: Estimate,
-    pub a_epsilon: Estimate,
-    /// L_c N_x A_ε = −N_x/m (2 in the theory).
-    pub lc_nx_a_epsilon: Estimate,
-    /// Lengths of the points used.
-    pub used: Vec<f64>,
-}
-
-/// Result of the fluctuation fit.
-#[derive(Clone, Debug, Serialize)]
-pub struct FluctuationFit {
-    pub line: Line,
-    pub critical_length: Estimate,
-    /// (A_σ N_x L_c)² = −(Nσ_E²)_h N_x/(p q) (2 in the theory).
-    pub a_sigma_nx_lc_squared: Estimate,
-    /// ψ per point at the final L_c (None where σ_E² is below the background).
-    pub psi: Vec<Option<Estimate>>,
-    pub used: Vec<f64>,
-    pub iterations: usize,
-}
-
-/// Fits y(x) over the points nearest the critical end, dropping the farthest
-/// point while the χ² is poor. `pts` are (x, y, σ) sorted by x ascending.
-fn linear_region(pts: &[(f64, f64, f64)]) -> Option<(Line, Vec<f64>)> {
-    let mut start = 0;
-    loop {
-        let sub = &pts[start..];
-        let x: Vec<f64> = sub.iter().map(|p| p.0).collect();
-        let y: Vec<f64> = sub.iter().map(|p| p.1).collect();
-        let e: Vec<f64> = sub.iter().map(|p| p.2).collect();
-        let line = Line::fit(&x, &y, &e)?;
-        if line.chi2_per_dof() <= MAX_CHI2_PER_DOF || sub.len() <= 3 {
-            return Some((line, x));
+impl Background {
+    fn at(&self, i: usize, lc: f64) -> f64 {
+        match self {
+            Background::None => 0.0,
+            Background::PerPoint(b) => b[i],
+            Background::AtCriticalLength(b) => b / lc,
         }
-        start += 1;
     }
 }
 
-/// The energy fit of Figures 1–2. Points with ⟨ε⟩ not significantly positive
-/// (< 2σ) carry no information on 1/⟨ε⟩ and are left out.
-pub fn energy_fit(points: &[Point], nx: f64) -> Option<EnergyFit> {
-    let mut pts: Vec<(f64, f64, f64)> = points
-        .iter()
-        .filter(|p| p.epsilon.mean > 2.0 * p.epsilon.stderr)
-        .map(|p| {
-            let inv = 1.0 / p.epsilon.mean;
-            // σ(1/ε) = σ_ε/ε².
-            (p.length, inv, p.epsilon.stderr * inv * inv)
+/// Why a pole fit gave no result.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FitFailure {
+    /// Fewer than three points: two parameters leave no degree of freedom.
+    TooFewPoints,
+    /// The χ² falls all the way to L_c → ∞: the points show no pole.
+    NoPole,
+    /// The χ² falls onto the largest size: the pole sits on a point.
+    AtLargestSize,
+    /// The best amplitude is not positive.
+    NegativeAmplitude,
+}
+
+impl std::fmt::Display for FitFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            FitFailure::TooFewPoints => "fewer than 3 sizes in the fit window",
+            FitFailure::NoPole => "no pole: the best fit has L_c at infinity",
+            FitFailure::AtLargestSize => "the best fit puts L_c on the largest size",
+            FitFailure::NegativeAmplitude => "the best amplitude is not positive",
         })
-        .collect();
-    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (line, used) = linear_region(&pts)?;
-    let a_eps = Estimate::new(1.0 / line.a, line.var_a.sqrt() / (line.a * line.a));
-    let amp = Estimate::new(-nx / line.b, nx * line.var_b.sqrt() / (line.b * line.b));
-    Some(EnergyFit { critical_length: line.root(), a_epsilon: a_eps, lc_nx_a_epsilon: amp, line, used })
+    }
 }
 
-/// ψ and its error at a given L_c; `background` = (Nσ_E²)_h.
-pub fn psi(p: &Point, nx: f64, lc: f64, background: Estimate) -> Option<Estimate> {
-    let r = nx * lc * p.sigma_e2.mean / background.mean;
-    let u = r - 1.0;
-    if u.is_nan() || u <= 0.0 {
-        return None;
-    }
-    let val = u.powf(-0.5);
-    // dψ/du = −u^{−3/2}/2; du/dσ² = r/σ², du/d(Nσ²)_h = −r/(Nσ²)_h.
-    let du = r * ((p.sigma_e2.stderr / p.sigma_e2.mean).powi(2) + (background.stderr / background.mean).powi(2)).sqrt();
-    Some(Estimate::new(val, 0.5 * u.powf(-1.5) * du))
+/// A fitted pole y = K [N_x (L_c − L)]^{−n}.
+#[derive(Clone, Debug, Serialize)]
+pub struct PoleFit {
+    pub order: i32,
+    pub critical_length: f64,
+    pub amplitude: f64,
+    pub chi2: f64,
+    pub dof: usize,
+    /// P(χ² ≥ chi2) for `dof` degrees of freedom.
+    pub p_value: f64,
 }
 
-/// The fluctuation fit of Figures 3–4, iterated on L_c from `lc0`.
-pub fn fluctuation_fit(points: &[Point], nx: f64, background: Estimate, lc0: f64) -> Option<FluctuationFit> {
-    let mut lc = lc0;
-    let mut sorted: Vec<&Point> = points.iter().collect();
-    sorted.sort_by(|a, b| a.length.total_cmp(&b.length));
-    for it in 1..=100 {
-        let pts: Vec<(f64, f64, f64)> =
-            sorted.iter().filter_map(|p| psi(p, nx, lc, background).map(|e| (p.length, e.mean, e.stderr))).collect();
-        let (line, used) = linear_region(&pts)?;
-        let root = line.root();
-        let converged = (root.mean - lc).abs() < 1e-9 * lc;
-        if !(root.mean.is_finite() && root.mean > 0.0) {
-            return None;
+/// The smallest and largest L_c − L_max the profile searches, in units of
+/// L_max, and its grid.
+const SEARCH_FROM: f64 = 1e-5;
+const SEARCH_TO: f64 = 20.0;
+const SEARCH_GRID: usize = 300;
+
+/// Fits y = K [N_x (L_c − L)]^{−n} to `points` (L, y, σ) after subtracting
+/// `background` (module docs).
+pub fn pole_fit(
+    points: &[(f64, f64, f64)],
+    nx: f64,
+    order: i32,
+    background: &Background,
+) -> Result<PoleFit, FitFailure> {
+    if points.len() < 3 {
+        return Err(FitFailure::TooFewPoints);
+    }
+    let lmax = points.iter().map(|p| p.0).fold(f64::MIN, f64::max);
+    // (χ², K) at L_c: K = Σ w y g / Σ w g², g = [N_x (L_c − L)]^{−n}.
+    let profile = |lc: f64| -> (f64, f64) {
+        let (mut syg, mut sgg) = (0.0, 0.0);
+        for (i, &(l, v, e)) in points.iter().enumerate() {
+            let g = (nx * (lc - l)).powi(-order);
+            let w = 1.0 / (e * e);
+            syg += w * (v - background.at(i, lc)) * g;
+            sgg += w * g * g;
         }
-        lc = root.mean;
-        if converged || it == 100 {
-            let pq = line.a * line.b;
-            let val = -background.mean * nx / pq;
-            // Relative error: (Nσ²)_h and p q (with the p–q covariance).
-            let rel_pq2 =
-                line.var_a / (line.a * line.a) + line.var_b / (line.b * line.b) + 2.0 * line.cov_ab / (line.a * line.b);
-            let rel = ((background.stderr / background.mean).powi(2) + rel_pq2.max(0.0)).sqrt();
-            return Some(FluctuationFit {
-                line,
-                critical_length: root,
-                a_sigma_nx_lc_squared: Estimate::new(val, val.abs() * rel),
-                psi: sorted.iter().map(|p| psi(p, nx, lc, background)).collect(),
-                used,
-                iterations: it,
-            });
+        let k = syg / sgg;
+        let chi2 = points
+            .iter()
+            .enumerate()
+            .map(|(i, &(l, v, e))| ((v - background.at(i, lc) - k * (nx * (lc - l)).powi(-order)) / e).powi(2))
+            .sum();
+        (chi2, k)
+    };
+    let t_at = |j: usize| lmax * SEARCH_FROM * (SEARCH_TO / SEARCH_FROM).powf(j as f64 / (SEARCH_GRID - 1) as f64);
+    let chi2_at = |t: f64| profile(lmax + t).0;
+    let best = (0..SEARCH_GRID).map(|j| (j, chi2_at(t_at(j)))).min_by(|a, b| a.1.total_cmp(&b.1)).unwrap().0;
+    if best == SEARCH_GRID - 1 {
+        return Err(FitFailure::NoPole);
+    }
+    if best == 0 {
+        return Err(FitFailure::AtLargestSize);
+    }
+    // Golden section on ln t within the grid cell on either side.
+    let (mut lo, mut hi) = (t_at(best - 1).ln(), t_at(best + 1).ln());
+    let r = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut x1, mut x2) = (hi - r * (hi - lo), lo + r * (hi - lo));
+    let (mut f1, mut f2) = (chi2_at(x1.exp()), chi2_at(x2.exp()));
+    while hi - lo > 1e-12 {
+        if f1 < f2 {
+            hi = x2;
+            (x2, f2) = (x1, f1);
+            x1 = hi - r * (hi - lo);
+            f1 = chi2_at(x1.exp());
+        } else {
+            lo = x1;
+            (x1, f1) = (x2, f2);
+            x2 = lo + r * (hi - lo);
+            f2 = chi2_at(x2.exp());
         }
     }
-    None
+    let lc = lmax + (0.5 * (lo + hi)).exp();
+    let (chi2, k) = profile(lc);
+    if k.is_nan() || k <= 0.0 {
+        return Err(FitFailure::NegativeAmplitude);
+    }
+    let dof = points.len() - 2;
+    let p_value = ChiSquared::new(dof as f64).map_or(f64::NAN, |d| d.sf(chi2));
+    Ok(PoleFit { order, critical_length: lc, amplitude: k, chi2, dof, p_value })
+}
+
+impl PoleFit {
+    /// The model at L (background not included).
+    pub fn value(&self, nx: f64, l: f64) -> f64 {
+        self.amplitude * (nx * (self.critical_length - l)).powi(-self.order)
+    }
 }
 
 #[cfg(test)]
@@ -209,51 +230,69 @@ mod tests {
         assert!((l.var_b - 0.001).abs() < 1e-12);
     }
 
-    /// Synthetic sweep with known L_c and A_ε, noise, and a point beyond L_c
-    /// (which has ε < 0 in this model and must be left out).
+    /// Exact points of either order give back L_c and K to round-off, with
+    /// χ² = 0; with the paper's background the same.
     #[test]
-    fn energy_fit_on_synthetic_data() {
-        let (lc, nx, amp): (f64, f64, f64) = (5.7, 2500.0, 2.7);
-        let a_eps = amp / (nx * lc);
-        let mut pts = Vec::new();
-        for (k, r) in [0.80, 0.84, 0.88, 0.91, 0.94, 0.96, 0.98, 1.03].iter().enumerate() {
-            let l = r * lc;
-            let eps = a_eps / ((lc - l) / lc);
-            let err = 0.03 * eps.abs();
-            pts.push(Point {
-                length: l,
-                epsilon: Estimate::new(eps + err * gauss(k as u64), err),
-                sigma_e2: Estimate::new(1e-4, 1e-6),
-            });
+    fn pole_fit_recovers_exact_poles() {
+        let (lc, nx): (f64, f64) = (5.7, 2500.0);
+        for (order, k) in [(1, 2.7), (2, 2.4)] {
+            for bg in [0.0, 0.3] {
+                let pts: Vec<(f64, f64, f64)> = [0.90, 0.93, 0.95, 0.97, 0.98]
+                    .iter()
+                    .map(|r| {
+                        let l = r * lc;
+                        let y = k * (nx * (lc - l)).powi(-order);
+                        (l, y + bg / (nx * l), 0.03 * y)
+                    })
+                    .collect();
+                let per = Background::PerPoint(pts.iter().map(|p| bg / (nx * p.0)).collect());
+                let f = pole_fit(&pts, nx, order, &per).unwrap();
+                assert!((f.critical_length - lc).abs() < 1e-7 * lc, "{f:?}");
+                assert!((f.amplitude - k).abs() < 1e-5 * k, "{f:?}");
+                assert!(f.chi2 < 1e-10 && f.dof == 3 && f.p_value > 0.999);
+                // The paper's form subtracts bg/(N_x L_c): a different model,
+                // exact only when the background vanishes.
+                let paper = pole_fit(&pts, nx, order, &Background::AtCriticalLength(bg / nx)).unwrap();
+                if bg == 0.0 {
+                    assert!((paper.critical_length - lc).abs() < 1e-7 * lc);
+                } else if order == 2 {
+                    assert!(paper.chi2 > 1.0, "the paper's form fits a per-size background exactly: {paper:?}");
+                }
+            }
         }
-        let f = energy_fit(&pts, nx).unwrap();
-        assert!(f.used.iter().all(|l| *l < lc), "used a point beyond L_c: {:?}", f.used);
-        assert!(f.critical_length.z(lc) < 3.0, "L_c = {} vs {lc}", f.critical_length);
-        assert!(f.critical_length.stderr < 0.02 * lc);
-        assert!(f.lc_nx_a_epsilon.z(amp) < 3.0, "amplitude {} vs {amp}", f.lc_nx_a_epsilon);
     }
 
-    /// Synthetic σ_E² = (Nσ²)_h/N + A_σ²/δL² with N = N_x L_c exactly (the
-    /// paper's approximation), noise, and an unstable point excluded upstream.
+    /// Noisy points: L_c and K within 3 of the errors the χ² curvature
+    /// implies (checked crudely: 3 % of L_c, 50 % of K at these errors).
     #[test]
-    fn fluctuation_fit_on_synthetic_data() {
-        let (lc, nx, bg, amp2): (f64, f64, f64, f64) = (5.7, 2500.0, 0.25, 2.8);
-        let a_sigma = amp2.sqrt() / (nx * lc);
-        let mut pts = Vec::new();
-        for (k, r) in [0.90, 0.92, 0.94, 0.96, 0.97, 0.98].iter().enumerate() {
-            let l = r * lc;
-            let dl = (lc - l) / lc;
-            let s2 = bg / (nx * lc) + (a_sigma / dl).powi(2);
-            let err = 0.02 * s2;
-            pts.push(Point {
-                length: l,
-                epsilon: Estimate::new(1e-3, 1e-4),
-                sigma_e2: Estimate::new(s2 + err * gauss(100 + k as u64), err),
-            });
-        }
-        let f = fluctuation_fit(&pts, nx, Estimate::new(bg, 0.001), 0.9 * lc).unwrap();
-        assert!(f.iterations > 1);
-        assert!(f.critical_length.z(lc) < 3.0, "L_c = {} vs {lc}", f.critical_length);
-        assert!(f.a_sigma_nx_lc_squared.z(amp2) < 3.0, "amplitude {} vs {amp2}", f.a_sigma_nx_lc_squared);
+    fn pole_fit_on_noisy_points() {
+        let (lc, nx, k): (f64, f64, f64) = (4.2, 2500.0, 2.8);
+        let pts: Vec<(f64, f64, f64)> = [0.90, 0.92, 0.94, 0.96, 0.97, 0.98]
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let l = r * lc;
+                let y = k * (nx * (lc - l)).powi(-2);
+                (l, y * (1.0 + 0.05 * gauss(i as u64)), 0.05 * y)
+            })
+            .collect();
+        let f = pole_fit(&pts, nx, 2, &Background::None).unwrap();
+        assert!((f.critical_length - lc).abs() < 0.03 * lc && (f.amplitude - k).abs() < 0.5 * k, "{f:?}");
+        assert!(f.p_value > 0.01);
+    }
+
+    /// What a fit cannot say it says as a failure: too few points, no pole
+    /// (flat data), a pole with a negative amplitude (falling data).
+    #[test]
+    fn pole_fit_failures_are_named() {
+        let nx = 2500.0;
+        let two = [(4.0, 1e-3, 1e-5), (4.1, 2e-3, 1e-5)];
+        assert_eq!(pole_fit(&two, nx, 1, &Background::None).unwrap_err(), FitFailure::TooFewPoints);
+        let flat: Vec<(f64, f64, f64)> = (0..5).map(|i| (4.0 + 0.05 * i as f64, 1e-3, 1e-5)).collect();
+        assert_eq!(pole_fit(&flat, nx, 1, &Background::None).unwrap_err(), FitFailure::NoPole);
+        let falling: Vec<(f64, f64, f64)> =
+            (0..5).map(|i| (4.0 + 0.05 * i as f64, 1e-3 * (1.0 - 0.3 * i as f64), 1e-5)).collect();
+        let e = pole_fit(&falling, nx, 1, &Background::None).unwrap_err();
+        assert!(matches!(e, FitFailure::NegativeAmplitude | FitFailure::NoPole), "{e:?}");
     }
 }

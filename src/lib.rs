@@ -26,6 +26,7 @@ pub mod real;
 pub mod report;
 pub mod reproduce;
 pub mod rng;
+pub mod run_folder;
 pub mod scene;
 pub mod shard;
 pub mod simulation;

@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 use granwgpu::bench::Workload;
 use granwgpu::reproduce::slurm::{SlurmOptions, Submit};
 use granwgpu::reproduce::{Preset, SweepSpec};
+use granwgpu::run_folder::RunFolder;
 use granwgpu::theory::TheoryRow;
 use granwgpu::{Backend, RunOptions, Scene, Simulation, report};
 use std::path::PathBuf;
@@ -84,7 +85,28 @@ enum SweepStep {
         shards: u32,
     },
     /// Table 1 and the figures from the finished sizes.
-    Table { out: PathBuf },
+    Table {
+        out: PathBuf,
+        /// Refit with this fit window (L_x/L_c(theory) of the smallest
+        /// size fitted), saved in OUT/sweep.json.
+        #[arg(long, value_name = "RATIO")]
+        fit_from: Option<f64>,
+    },
+    /// Bias and coverage of the Table 1 fits on synthetic sweeps with the
+    /// finished sweep's sizes, measured errors and fitted parameters
+    /// (writes alpha-*/fit-coverage.json).
+    FitCoverage {
+        out: PathBuf,
+        /// The α to study; default: every α of the sweep.
+        #[arg(long = "alpha")]
+        alpha: Vec<f64>,
+        /// Synthetic sweeps.
+        #[arg(long, default_value_t = 200)]
+        sweeps: u32,
+        /// Bootstrap redraws per synthetic sweep.
+        #[arg(long, default_value_t = 200)]
+        replicates: u32,
+    },
 }
 
 #[derive(Subcommand)]
@@ -275,6 +297,26 @@ enum Command {
         sizes: Vec<f64>,
         #[arg(long)]
         seed: Option<u64>,
+        /// ALPHA=L_C: compute the relaxation time τ_E, and so each size's
+        /// equilibration and sampling, from this measured critical length
+        /// (repeatable; default: the first-Sonine L_c). The sizes stay
+        /// multiples of the theory's L_c.
+        #[arg(long = "tau-critical-length", value_name = "ALPHA=L_C", value_parser = parse_alpha_length)]
+        tau_critical_length: Vec<(f64, f64)>,
+        /// Equilibrate each size for this many τ_E (default: the preset's, 4).
+        #[arg(long, value_name = "TAUS")]
+        equilibrate_tau: Option<f64>,
+        /// Sample each size for this many τ_E (default: the preset's, 10).
+        #[arg(long, value_name = "TAUS")]
+        sample_tau: Option<f64>,
+        /// Sampling time of each size's homogeneous reference, in ℓ₀/v_h
+        /// (default: the preset's, 400).
+        #[arg(long, value_name = "TIME")]
+        reference_sample: Option<f64>,
+        /// The fit window: Table 1's fits use the stable sizes with
+        /// L_x/L_c(theory) ≥ this (default: 0.9; smoke 0.8).
+        #[arg(long, value_name = "RATIO")]
+        fit_from: Option<f64>,
         /// No progress bars.
         #[arg(long)]
         quiet: bool,
@@ -298,6 +340,25 @@ enum Command {
         #[command(subcommand)]
         step: SweepStep,
     },
+}
+
+/// A fit window's lower end, L_x/L_c in (0, 1).
+fn check_fit_from(f: f64) -> anyhow::Result<f64> {
+    if !(f > 0.0 && f < 1.0) {
+        anyhow::bail!("--fit-from {f}: give L_x/L_c of the smallest size to fit, between 0 and 1 (e.g. 0.9)");
+    }
+    Ok(f)
+}
+
+/// `ALPHA=L_C`, both positive.
+fn parse_alpha_length(text: &str) -> Result<(f64, f64), String> {
+    let bad = || format!("expected ALPHA=L_C with 0 < ALPHA <= 1 and L_C > 0 (e.g. 0.8=4.19), got {text:?}");
+    let (a, l) = text.split_once('=').ok_or_else(bad)?;
+    let (a, l): (f64, f64) = (a.trim().parse().map_err(|_| bad())?, l.trim().parse().map_err(|_| bad())?);
+    if !(a > 0.0 && a <= 1.0 && l > 0.0 && l.is_finite()) {
+        return Err(bad());
+    }
+    Ok((a, l))
 }
 
 /// A clap parser for one of the library's named enums ([`granwgpu::named`]):
@@ -341,6 +402,11 @@ fn real_main() -> anyhow::Result<()> {
             trajectories,
             sizes,
             seed,
+            tau_critical_length,
+            equilibrate_tau,
+            sample_tau,
+            reference_sample,
+            fit_from,
             quiet,
             estimate_only,
             shards,
@@ -359,6 +425,28 @@ fn real_main() -> anyhow::Result<()> {
             }
             if let Some(s) = seed {
                 spec.seed = s;
+            }
+            if let Some((a, _)) = tau_critical_length.iter().find(|(a, _)| !spec.alphas.contains(a)) {
+                anyhow::bail!(
+                    "--tau-critical-length {a}=…: α = {a} is not in the sweep ({:?}); give it with --alpha {a}",
+                    spec.alphas
+                );
+            }
+            spec.tau_critical_lengths = tau_critical_length;
+            if let Some(f) = fit_from {
+                spec.fit_from = check_fit_from(f)?;
+            }
+            for (name, given, field) in [
+                ("--equilibrate-tau", equilibrate_tau, &mut spec.eq_tau),
+                ("--sample-tau", sample_tau, &mut spec.sample_tau),
+                ("--reference-sample", reference_sample, &mut spec.ref_sample),
+            ] {
+                if let Some(v) = given {
+                    if !(v.is_finite() && v > 0.0) {
+                        anyhow::bail!("{name} {v}: must be a positive number");
+                    }
+                    *field = v;
+                }
             }
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/reproduce-{preset:?}").to_lowercase()));
             let run = Reproduce { engine, out, quiet, estimate_only, shards, threads, slurm };
@@ -468,7 +556,7 @@ fn real_main() -> anyhow::Result<()> {
             Ok(())
         }
         Command::Merge { out, shards, allow_mixed } => {
-            check_out(&out)?;
+            let _folder = RunFolder::new_run(&out)?;
             let t = std::time::Instant::now();
             let m = granwgpu::shard::merge(&shards, allow_mixed)?;
             report::write(&out, &m.scene, &m.setup, &m.outcome, &m.series, &m.notes)?;
@@ -645,35 +733,9 @@ enum Start {
     Resume(PathBuf, granwgpu::checkpoint::Which),
 }
 
-/// Refuses to start a new run in a folder that holds results: finished ones
-/// are never overwritten, and an interrupted one is continued with --resume.
-fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
-    if granwgpu::checkpoint::path(out).exists() || granwgpu::checkpoint::previous_path(out).exists() {
-        anyhow::bail!(
-            "{} holds an unfinished run (checkpoint.bin): continue it with `granwgpu run --resume {}`, or choose another --out",
-            out.display(),
-            out.display()
-        );
-    }
-    if granwgpu::shard::path(out).exists() {
-        anyhow::bail!("{} already holds a finished shard: choose another --out, or remove it", out.display());
-    }
-    if out.join("summary.json").exists() {
-        anyhow::bail!("{} already holds the results of a run: choose another --out, or remove them", out.display());
-    }
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("cannot create the output folder {}: choose another --out", out.display()))?;
-    // Fail now, not after hours, if the output folder cannot be written.
-    let probe = out.join(".granwgpu-write-test");
-    std::fs::write(&probe, b"")
-        .with_context(|| format!("the output folder {} is not writable: choose another --out", out.display()))?;
-    let _ = std::fs::remove_file(&probe);
-    Ok(())
-}
-
 fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>) -> anyhow::Result<()> {
     let EngineArgs { backend, adapter } = engine;
-    let (scene, mut sim, out) = match start {
+    let (scene, mut sim, folder) = match start {
         Start::Scene(path, set, out, shard) => {
             let scene = Scene::load(&path, &set)?;
             let mut setup = scene.resolve()?;
@@ -685,16 +747,23 @@ fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>)
                 None => setup.name.clone(),
             };
             let out = out.unwrap_or_else(|| PathBuf::from("out").join(default_out));
-            check_out(&out)?;
-            (scene, Simulation::with_adapter(setup, backend, adapter.as_deref())?, out)
+            let folder = RunFolder::new_run(&out)?;
+            (scene, Simulation::with_adapter(setup, backend, adapter.as_deref())?, folder)
         }
         Start::Resume(dir, which) => {
+            // A missing folder is the checkpoint reader's error to report.
+            if !dir.is_dir() {
+                granwgpu::checkpoint::read(&dir, which)?;
+            }
+            let folder = RunFolder::resume(&dir)?;
             let c = granwgpu::checkpoint::read(&dir, which)?;
             eprintln!("resuming {} from step {} of {}", c.setup.name, c.step, c.setup.total_steps());
             let scene = c.scene.clone();
-            (scene, Simulation::resume(c, backend, adapter.as_deref())?, dir)
+            (scene, Simulation::resume(c, backend, adapter.as_deref())?, folder)
         }
     };
+    // The folder stays locked until this function returns.
+    let out = folder.path().to_path_buf();
     for n in &sim.notes {
         eprintln!("{n}");
     }
@@ -777,11 +846,49 @@ fn sweep(step: SweepStep) -> anyhow::Result<()> {
             println!("alpha {alpha}: merged {} sizes", a.sizes.len());
             Ok(())
         }
-        SweepStep::Table { out } => {
-            let spec = granwgpu::reproduce::load_spec(&out)?;
+        SweepStep::Table { out, fit_from } => {
+            let mut spec = granwgpu::reproduce::load_spec(&out)?;
+            if let Some(f) = fit_from {
+                spec.fit_from = check_fit_from(f)?;
+                granwgpu::reproduce::save_spec(&spec, &out)?;
+            }
             let results = granwgpu::reproduce::sweep_table(&spec, &out)?;
             print!("{}", granwgpu::reproduce::table_markdown(&results));
             println!("wrote {}", out.join("table1.md").display());
+            Ok(())
+        }
+        SweepStep::FitCoverage { out, alpha, sweeps, replicates } => {
+            let spec = granwgpu::reproduce::load_spec(&out)?;
+            if sweeps < 20 || replicates < 20 {
+                anyhow::bail!("--sweeps {sweeps} --replicates {replicates}: use at least 20 of each for a coverage");
+            }
+            let alphas = if alpha.is_empty() { spec.alphas.clone() } else { alpha };
+            for a in alphas {
+                if !spec.alphas.contains(&a) {
+                    anyhow::bail!("--alpha {a}: the sweep in {} has alpha {:?}", out.display(), spec.alphas);
+                }
+                let c = granwgpu::reproduce::sweep_fit_coverage(&spec, a, &out, sweeps, replicates)?;
+                println!("alpha {a}: {sweeps} synthetic sweeps, {replicates} bootstrap redraws each");
+                println!(
+                    "| quantity | truth | mean | bias/spread | spread | rms error | rms pull | within 1σ | within 2σ |"
+                );
+                println!("|---|---|---|---|---|---|---|---|---|");
+                for q in &c.quantities {
+                    println!(
+                        "| {} | {:.4} | {:.4} | {:+.2} | {:.4} | {:.4} | {:.2} | {:.2} | {:.2} |",
+                        q.name,
+                        q.truth,
+                        q.mean_estimate,
+                        q.bias_over_spread,
+                        q.spread,
+                        q.rms_error,
+                        q.rms_pull,
+                        q.within_one,
+                        q.within_two
+                    );
+                }
+                println!("errors {}", if c.covers() { "cover" } else { "DO NOT cover" });
+            }
             Ok(())
         }
     }

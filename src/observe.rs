@@ -276,6 +276,27 @@ pub struct HaffFit {
     pub max_relative_deviation: f64,
 }
 
+impl Results {
+    /// The observable `name`, or an error that names it and lists those there are.
+    pub fn observable(&self, name: &str) -> Result<Estimate, UnknownObservable> {
+        self.observables.get(name).copied().ok_or_else(|| UnknownObservable {
+            name: name.to_string(),
+            known: self.observables.keys().cloned().collect::<Vec<_>>().join(", "),
+        })
+    }
+}
+
+/// An observable asked of results that do not have it (a misspelt name, or
+/// one the scene does not sample).
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "no observable {name:?} in these results (it is misspelt, or the scene does not sample it); they have: {known}"
+)]
+pub struct UnknownObservable {
+    pub name: String,
+    pub known: String,
+}
+
 /// Everything a finished (or interrupted) run reports.
 #[derive(Clone, Debug, Serialize)]
 pub struct Results {
@@ -667,7 +688,13 @@ impl Observer {
         let t_refs: Vec<&[f64]> = t_series.iter().map(|v| v.as_slice()).collect();
         let tau = stats::integrated_autocorrelation(&t_refs);
         let ensemble = s.ensemble_trajectories > 1;
-        if blocks.len() < 5 && ensemble {
+        if blocks.is_empty() {
+            let first = (s.equilibrate_steps + s.sample_every).min(s.total_steps());
+            warnings.push(format!(
+                "nothing sampled yet: the sampling window starts after step {} and its first sample comes at step {first}; run (or resume) past it for results",
+                s.equilibrate_steps
+            ));
+        } else if blocks.len() < 5 && ensemble {
             warnings.push(format!(
                 "only {} trajectories: their spread makes a poor error bar (the error of the error is about 1/sqrt(2(n-1)) = {:.0} %); use 8 or more",
                 blocks.len(),
@@ -863,23 +890,7 @@ impl Observer {
     /// steady cooling only); for the white-noise thermostat (smooth spheres)
     /// the steady temperature and the first-Sonine a2.
     pub fn theory(&self) -> BTreeMap<String, f64> {
-        let s = &self.s;
-        let mut t = BTreeMap::new();
-        match (s.rough(), s.thermostat) {
-            (Some(r), None) => {
-                t.insert("temperature_ratio".into(), r.temperature_ratio());
-                t.insert("zeta_ratio".into(), 1.0);
-            }
-            (None, Some(th)) => {
-                t.insert(
-                    "temperature".into(),
-                    theory::white_noise_temperature(s.alpha, th.strength, s.particles as f64),
-                );
-                t.insert("a2".into(), theory::a2_white_noise(s.alpha));
-            }
-            _ => {}
-        }
-        t
+        effect_theory(&self.s)
     }
 
     /// The energies per particle of the sampling window in independent
@@ -997,4 +1008,43 @@ fn haff_fit(series: &[Vec<(f64, f64)>]) -> Option<HaffFit> {
         zeta_star: Estimate::new(m * std::f64::consts::SQRT_2, se * std::f64::consts::SQRT_2),
         max_relative_deviation: dev,
     })
+}
+
+/// The theory the effects of a scene are compared with (docs/method.md §8,
+/// §9): rough spheres' Maxwellian T_rot/T_tr and ζ_rot/ζ_tr = 1; the
+/// white-noise steady T and a2. Empty for a smooth undriven gas (its
+/// first-Sonine values are in [`theory_references`]) and for a rough,
+/// driven one (no theory here).
+pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
+    let mut t = BTreeMap::new();
+    match (s.rough(), s.thermostat) {
+        (Some(r), None) => {
+            t.insert("temperature_ratio".into(), r.temperature_ratio());
+            t.insert("zeta_ratio".into(), 1.0);
+        }
+        (None, Some(th)) => {
+            t.insert("temperature".into(), theory::white_noise_temperature(s.alpha, th.strength, s.particles as f64));
+            t.insert("a2".into(), theory::a2_white_noise(s.alpha));
+        }
+        _ => {}
+    }
+    t
+}
+
+/// Every theory value a scene's observables can be compared with: those of
+/// its effects ([`effect_theory`]) or, for a smooth undriven gas, the
+/// first-Sonine a2, ζ*, ν* (times (N − 1)/N, the pairs of N particles) and
+/// T_h = 1/2 (docs/method.md §5). A rough or driven gas gets none of the
+/// smooth HCS values: they are not its theory.
+pub fn theory_references(s: &Setup) -> BTreeMap<String, f64> {
+    if s.rough().is_some() || s.thermostat.is_some() {
+        return effect_theory(s);
+    }
+    let n = s.particles as f64;
+    BTreeMap::from([
+        ("a2".to_string(), theory::a2(s.alpha)),
+        ("zeta_star".to_string(), theory::zeta_star(s.alpha)),
+        ("collision_frequency".to_string(), theory::collision_frequency(s.alpha) * (n - 1.0) / n),
+        ("temperature".to_string(), 0.5),
+    ])
 }

@@ -40,10 +40,14 @@ pub enum Purpose {
     Kick = 7,
     /// Initial spins of rough spheres, keyed by particle.
     InitSpin = 8,
+    /// The parametric bootstrap of the sweep fits and its synthetic sweeps
+    /// (host only): step = replicate, trajectory = synthetic sweep, index =
+    /// size, block = measured quantity.
+    Bootstrap = 9,
 }
 
 impl Purpose {
-    pub const ALL: [Purpose; 7] = [
+    pub const ALL: [Purpose; 8] = [
         Purpose::InitVelocity,
         Purpose::InitPosition,
         Purpose::CollideSelect,
@@ -51,6 +55,7 @@ impl Purpose {
         Purpose::CollideOwed,
         Purpose::Kick,
         Purpose::InitSpin,
+        Purpose::Bootstrap,
     ];
 
     /// The name of its constant in the generated WGSL prefix (`src/gpu/shaders.rs`).
@@ -63,6 +68,7 @@ impl Purpose {
             Purpose::CollideOwed => "PURPOSE_COLLIDE_OWED",
             Purpose::Kick => "PURPOSE_KICK",
             Purpose::InitSpin => "PURPOSE_INIT_SPIN",
+            Purpose::Bootstrap => "PURPOSE_BOOTSTRAP",
         }
     }
 }

@@ -102,6 +102,31 @@ fn rough_kicked_run_resumes_bitwise() {
     assert!(o.results.observables.contains_key("temperature_ratio"));
 }
 
+/// A run stopped before its first sample says that nothing has been sampled
+/// and when the first sample comes, not that its few trajectories make a poor
+/// error bar.
+#[test]
+fn a_run_stopped_before_its_first_sample_says_so() {
+    let scene = Scene::parse(SCENE, Path::new("ck-no-sample"), &[]).unwrap();
+    let opts = RunOptions { stop_at_step: Some(1), ..RunOptions::default() };
+    let o = Simulation::new(&scene, Backend::Cpu).unwrap().run(&opts).unwrap();
+    assert!(o.interrupted && o.results.samples == 0);
+    let w = o.results.warnings.join("\n");
+    assert!(w.contains("nothing sampled yet") && w.contains("first sample comes at step 510"), "{w}");
+    assert!(!w.contains("trajectories: their spread"), "{w}");
+}
+
+/// An observable asked by a misspelt name is an error that names it and the
+/// ones there are, not 0 ± 0.
+#[test]
+fn a_misspelt_observable_is_an_error() {
+    let scene = Scene::parse(SCENE, Path::new("ck-names"), &["run.sample={ steps = 200 }".into()]).unwrap();
+    let o = Simulation::new(&scene, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap();
+    assert!(o.results.observable("sigma_e2").unwrap().mean > 0.0);
+    let e = o.results.observable("sigma_e").unwrap_err().to_string();
+    assert!(e.contains("\"sigma_e\"") && e.contains("sigma_e2") && e.contains("misspelt"), "{e}");
+}
+
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_granwgpu"))
 }
@@ -128,9 +153,17 @@ fn killed_process_resumes_from_its_last_checkpoint() {
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_millis(150));
+    // While it runs, the folder is its own: a second run there is refused
+    // at once, with the owner's pid.
+    let second = bin().args(["run", "--quiet", "--out"]).arg(&b).arg(&scene).output().unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success() && err.contains("in use by another granwgpu process"), "{err}");
+    assert!(err.contains(&format!("pid {}", child.id())), "{err}");
     child.kill().unwrap();
     let _ = child.wait();
     assert!(!b.join("summary.json").exists() || checkpoint::path(&b).exists());
+    // The killed process left its lock file, which blocks nothing.
+    assert!(b.join(granwgpu::run_folder::LOCK_FILE).exists());
 
     // A new run may not start over the unfinished one.
     let refused = bin().args(["run", "--quiet", "--out"]).arg(&b).arg(&scene).output().unwrap();
@@ -185,7 +218,8 @@ fn interrupted_folder(name: &str) -> (PathBuf, PathBuf) {
     (run, scene_path)
 }
 
-/// Every file of a folder with its contents, to show that nothing changed.
+/// Every file of a folder with its contents, to show that nothing changed
+/// (but the lock file, which holds the pid of whoever last owned it).
 fn contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut v: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
@@ -193,6 +227,7 @@ fn contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
             let p = e.unwrap().path();
             (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap())
         })
+        .filter(|(name, _)| name != granwgpu::run_folder::LOCK_FILE)
         .collect();
     v.sort();
     v

@@ -30,21 +30,21 @@ fn smoke_reproduction_finds_the_critical_length() {
     assert!(last.ratio > 1.0 && last.unstable, "the size beyond L_c was not flagged: {last:?}");
     assert!(a.sizes[..a.sizes.len() - 1].iter().all(|s| s.stationary && !s.unstable));
 
-    let ef = a.energy_fit.as_ref().expect("no energy fit");
-    assert!(ef.used.iter().all(|l| *l < lc), "the fit used a supercritical size: {:?}", ef.used);
-    let d = (ef.critical_length.mean - lc).abs();
-    assert!(d <= ef.critical_length.stderr.max(0.1 * lc), "L_c from <eps> = {} vs theory {lc:.3}", ef.critical_length);
-    // The same for the fit of ψ: L_c within 3 of its error bars or 10 % of
-    // theory (the smoke preset's N̄_c = 20 and short runs allow no less).
-    let ff = a.fluctuation_fit.as_ref().expect("no fluctuation fit");
-    eprintln!("L_c from <eps> {}, from sigma_E {}, theory {lc:.3}", ef.critical_length, ff.critical_length);
-    assert!(ff.used.iter().all(|l| *l < lc), "the fit used a supercritical size: {:?}", ff.used);
-    let d = (ff.critical_length.mean - lc).abs();
-    assert!(
-        ff.critical_length.stderr > 0.0 && d <= (3.0 * ff.critical_length.stderr).max(0.1 * lc),
-        "L_c from sigma_E = {} vs theory {lc:.3}",
-        ff.critical_length
-    );
+    let ef = &a.energy_fit;
+    let lc_e = ef.critical_length.expect("no energy fit");
+    assert!(ef.ratios.iter().all(|r| *r < 1.0), "the fit used a supercritical size: {:?}", ef.ratios);
+    assert_eq!(ef.ratios, vec![0.80, 0.88, 0.94], "the smoke window holds its three stable sizes");
+    let d = (lc_e.mean - lc).abs();
+    assert!(d <= lc_e.stderr.max(0.1 * lc), "L_c from <eps> = {lc_e} vs theory {lc:.3}");
+    // The same for the fit of σ_E²: L_c within 3 of its error bars or 10 %
+    // of theory (the smoke preset's N̄_c = 20 and short runs allow no less).
+    let ff = &a.fluctuation_fit;
+    let lc_f = ff.critical_length.expect("no fluctuation fit");
+    eprintln!("L_c from <eps> {lc_e}, from sigma_E {lc_f}, theory {lc:.3}");
+    let d = (lc_f.mean - lc).abs();
+    assert!(lc_f.stderr > 0.0 && d <= (3.0 * lc_f.stderr).max(0.1 * lc), "L_c from sigma_E = {lc_f} vs theory {lc:.3}");
+    let boot = ff.bootstrap.as_ref().unwrap();
+    assert_eq!(boot.replicates, spec.bootstrap_replicates);
 
     for f in [
         "table1.md",
@@ -67,17 +67,17 @@ fn smoke_reproduction_finds_the_critical_length() {
         assert!(out.join(f).metadata().is_ok_and(|m| m.len() > 0), "missing {f}");
     }
     let table = std::fs::read_to_string(out.join("table1.md")).unwrap();
-    assert!(table.contains("| 0.9 | 5.70 |") && table.contains("(5.71)"), "{table}");
+    assert!(table.contains("| 0.9 | 5.70 |") && table.contains("(5.71) [3 sizes"), "{table}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("table1.json")).unwrap()).unwrap();
+    assert_eq!(json[0]["critical_length_energy"]["sizes"], serde_json::json!([0.8, 0.88, 0.94]));
+    assert!(json[0]["a_sigma_nx_lc_squared"]["flagged"].is_boolean());
 
     // Resume: everything is reused, and the analysis is the same.
     let t = std::time::Instant::now();
     let again = reproduce::reproduce(&spec, &opts).unwrap();
     assert!(t.elapsed().as_secs_f64() < 5.0, "resuming re-ran sizes");
-    assert_eq!(
-        again[0].energy_fit.as_ref().unwrap().critical_length.mean,
-        ef.critical_length.mean,
-        "resumed analysis differs"
-    );
+    assert_eq!(again[0].energy_fit.critical_length.unwrap().mean, lc_e.mean, "resumed analysis differs");
 
     // A damaged size file is an error that names it, and is left as it is.
     let size = reproduce::size_path(&out, 0.9, a.sizes[0].ratio);

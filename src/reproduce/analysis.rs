@@ -1,53 +1,96 @@
-//! The per-α analysis of the finished sizes: the reference fit E_h(N), ε of
-//! each size, and the paper's fits of ⟨ε⟩⁻¹ and ψ.
+//! The per-α analysis of the finished sizes (docs/method.md §6): the
+//! reference fit E_h(N), ε of each size, the background (Nσ_E²)_h, the pole
+//! fits of ⟨ε⟩ and of σ_E² over the sizes of the fit window, and their errors
+//! from a parametric bootstrap through this whole procedure.
+//!
+//! The window (L_x ≥ `fit_from` L_c of the theory, stable and stationary
+//! sizes only) is fixed before anything is fitted, so the points a fit uses
+//! cannot flip with its parameters. The bootstrap redraws every measured
+//! number of every size (energies, σ_E², the references' energies and Nσ_E²)
+//! from a normal distribution with its measured error and repeats the whole
+//! analysis: the shared E_h(N) fit and background, and so their
+//! correlations across sizes, are inside it. The spread of the replicates is
+//! the error of L_c and of the amplitudes; failures of replicate fits are
+//! counted and flag the fit.
 
 use super::SweepSpec;
 use super::size::SizeResult;
-use crate::fit::{self, EnergyFit, FluctuationFit, Point};
+use crate::fit::{self, Background, FitFailure, PoleFit};
+use crate::rng::{Purpose, Sequence, normal_pair};
 use crate::stats::Estimate;
 use crate::theory;
 use serde::Serialize;
 
-/// Per-α analysis of the finished sizes.
-#[derive(Clone, Debug, Serialize)]
-pub struct AlphaResult {
-    pub alpha: f64,
-    pub theory_critical_length: f64,
-    /// (Nσ_E²)_h from the references.
-    pub background: Estimate,
-    /// ⟨ε⟩ per size (None for sizes left out).
-    pub epsilon: Vec<(f64, Option<Estimate>)>,
-    pub energy_fit: Option<EnergyFit>,
-    pub fluctuation_fit: Option<FluctuationFit>,
-    pub sizes: Vec<SizeResult>,
+/// Replicates whose fit fails, above which a fit is flagged unstable.
+pub const MAX_FAILED_FRACTION: f64 = 0.05;
+/// A fit whose χ² has a smaller p-value is flagged poor.
+pub const MIN_P_VALUE: f64 = 0.01;
+
+/// What the analysis reads of one finished size.
+#[derive(Clone, Debug)]
+pub struct Measured {
+    pub ratio: f64,
+    pub length: f64,
+    pub particles: f64,
+    /// Stable and stationary: its ⟨ε⟩ and σ_E² mean something.
+    pub usable: bool,
+    /// Its reference enters E_h(N) and (Nσ_E²)_h.
+    pub reference: bool,
+    pub energy: Estimate,
+    pub sigma_e2: Estimate,
+    pub reference_energy: Estimate,
+    pub reference_n_sigma_e2: Estimate,
 }
 
-/// Fits and ε for one α from its finished sizes.
-pub fn analyse(spec: &SweepSpec, alpha: f64, sizes: Vec<SizeResult>) -> AlphaResult {
-    let nx = spec.nx();
-    let lc_th = theory::critical_length(alpha);
-    let refs: Vec<&SizeResult> =
-        sizes.iter().filter(|s| !s.unstable && s.reference_energy_per_particle.stderr > 0.0).collect();
+impl Measured {
+    pub fn of(s: &SizeResult) -> Measured {
+        Measured {
+            ratio: s.ratio,
+            length: s.length,
+            particles: s.particles as f64,
+            usable: !s.unstable && s.stationary,
+            reference: !s.unstable && s.reference_energy_per_particle.stderr > 0.0,
+            energy: s.energy_per_particle,
+            sigma_e2: s.sigma_e2,
+            reference_energy: s.reference_energy_per_particle,
+            reference_n_sigma_e2: s.reference_n_sigma_e2,
+        }
+    }
+}
+
+/// The point estimates of one set of measurements.
+struct Core {
+    background: Estimate,
+    epsilon: Vec<Option<Estimate>>,
+    energy: Result<PoleFit, FitFailure>,
+    fluctuations: Result<PoleFit, FitFailure>,
+    fluctuations_paper: Result<PoleFit, FitFailure>,
+}
+
+/// The analysis of `m` without errors of the fits: E_h(N), ε, (Nσ_E²)_h and
+/// the three pole fits over the sizes with ratio ≥ `fit_from`.
+fn core(m: &[Measured], nx: f64, fit_from: f64) -> Core {
+    let refs: Vec<&Measured> = m.iter().filter(|s| s.reference).collect();
     // E_h(N) = E∞ + c/N over the references (weighted), or each size's own.
-    let x: Vec<f64> = refs.iter().map(|s| 1.0 / s.particles as f64).collect();
-    let y: Vec<f64> = refs.iter().map(|s| s.reference_energy_per_particle.mean).collect();
-    let e: Vec<f64> = refs.iter().map(|s| s.reference_energy_per_particle.stderr).collect();
+    let x: Vec<f64> = refs.iter().map(|s| 1.0 / s.particles).collect();
+    let y: Vec<f64> = refs.iter().map(|s| s.reference_energy.mean).collect();
+    let e: Vec<f64> = refs.iter().map(|s| s.reference_energy.stderr).collect();
     let distinct = {
         let mut v = x.clone();
         v.dedup();
         v.len()
     };
     let eh_fit = (distinct >= 3).then(|| fit::Line::fit(&x, &y, &e)).flatten();
-    let eh = |s: &SizeResult| -> Estimate {
+    let eh = |s: &Measured| -> Estimate {
         match &eh_fit {
             Some(l) => {
-                let u = 1.0 / s.particles as f64;
+                let u = 1.0 / s.particles;
                 Estimate::new(l.a + l.b * u, (l.var_a + u * u * l.var_b + 2.0 * u * l.cov_ab).max(0.0).sqrt())
             }
-            None => s.reference_energy_per_particle,
+            None => s.reference_energy,
         }
     };
-    let bg = {
+    let background = {
         let (mut sw, mut swx) = (0.0, 0.0);
         for s in &refs {
             let w = 1.0 / s.reference_n_sigma_e2.stderr.powi(2);
@@ -56,31 +99,565 @@ pub fn analyse(spec: &SweepSpec, alpha: f64, sizes: Vec<SizeResult>) -> AlphaRes
         }
         if sw > 0.0 { Estimate::new(swx / sw, sw.powf(-0.5)) } else { Estimate::new(f64::NAN, f64::NAN) }
     };
-    let mut points = Vec::new();
-    let mut eps_list = Vec::new();
-    for s in &sizes {
-        if s.unstable || !s.stationary {
-            eps_list.push((s.length, None));
-            continue;
+    let epsilon: Vec<Option<Estimate>> = m
+        .iter()
+        .map(|s| {
+            s.usable.then(|| {
+                let h = eh(s);
+                let eps = s.energy.mean / h.mean - 1.0;
+                let err =
+                    (1.0 + eps) * ((s.energy.stderr / s.energy.mean).powi(2) + (h.stderr / h.mean).powi(2)).sqrt();
+                Estimate::new(eps, err)
+            })
+        })
+        .collect();
+    let window: Vec<usize> = (0..m.len()).filter(|&i| m[i].usable && m[i].ratio >= fit_from).collect();
+    let energy_points: Vec<(f64, f64, f64)> =
+        window.iter().filter_map(|&i| epsilon[i].map(|e| (m[i].length, e.mean, e.stderr))).collect();
+    let energy = fit::pole_fit(&energy_points, nx, 1, &Background::None);
+    let sigma_points: Vec<(f64, f64, f64)> =
+        window.iter().map(|&i| (m[i].length, m[i].sigma_e2.mean, m[i].sigma_e2.stderr)).collect();
+    let (fluctuations, fluctuations_paper) = if background.mean.is_finite() {
+        let own = Background::PerPoint(window.iter().map(|&i| background.mean / m[i].particles).collect());
+        (
+            fit::pole_fit(&sigma_points, nx, 2, &own),
+            fit::pole_fit(&sigma_points, nx, 2, &Background::AtCriticalLength(background.mean / nx)),
+        )
+    } else {
+        (Err(FitFailure::TooFewPoints), Err(FitFailure::TooFewPoints))
+    };
+    Core { background, epsilon, energy, fluctuations, fluctuations_paper }
+}
+
+/// Mean, standard deviation and the 16th, 50th and 84th percentiles.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Spread {
+    pub mean: f64,
+    pub std: f64,
+    pub p16: f64,
+    pub p50: f64,
+    pub p84: f64,
+}
+
+impl Spread {
+    fn of(mut v: Vec<f64>) -> Spread {
+        if v.is_empty() {
+            return Spread { mean: f64::NAN, std: f64::NAN, p16: f64::NAN, p50: f64::NAN, p84: f64::NAN };
         }
-        let h = eh(s);
-        let e_l = s.energy_per_particle;
-        let eps = e_l.mean / h.mean - 1.0;
-        let err = (1.0 + eps) * ((e_l.stderr / e_l.mean).powi(2) + (h.stderr / h.mean).powi(2)).sqrt();
-        let eps = Estimate::new(eps, err);
-        eps_list.push((s.length, Some(eps)));
-        points.push(Point { length: s.length, epsilon: eps, sigma_e2: s.sigma_e2 });
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+        Spread {
+            mean: crate::stats::mean(&v),
+            std: crate::stats::sample_variance(&v).sqrt(),
+            p16: q(0.16),
+            p50: q(0.5),
+            p84: q(0.84),
+        }
     }
-    let energy_fit = fit::energy_fit(&points, nx);
-    let lc0 = energy_fit.as_ref().map_or(lc_th, |f| f.critical_length.mean);
-    let fluctuation_fit = if bg.mean.is_finite() { fit::fluctuation_fit(&points, nx, bg, lc0) } else { None };
+}
+
+/// The bootstrap of one fit.
+#[derive(Clone, Debug, Serialize)]
+pub struct Bootstrap {
+    pub replicates: u32,
+    /// Replicates whose fit failed, by reason.
+    pub failed: Vec<(FitFailure, u32)>,
+    pub critical_length: Spread,
+    pub amplitude: Spread,
+}
+
+impl Bootstrap {
+    pub fn failed_fraction(&self) -> f64 {
+        self.failed.iter().map(|f| f.1).sum::<u32>() as f64 / self.replicates.max(1) as f64
+    }
+}
+
+/// One of the sweep's fits: the sizes it used, its result or why there is
+/// none, the bootstrap and the flags a reader must see.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepFit {
+    /// L_x/L_c(theory) of the sizes in the fit window.
+    pub ratios: Vec<f64>,
+    /// Their L_x.
+    pub lengths: Vec<f64>,
+    /// The fit to the measured points.
+    pub fit: Option<PoleFit>,
+    pub failure: Option<FitFailure>,
+    /// L_c: the fit's value ± the bootstrap's standard deviation.
+    pub critical_length: Option<Estimate>,
+    /// The amplitude (L_c N_x A_ε or (A_σ N_x L_c)²), likewise.
+    pub amplitude: Option<Estimate>,
+    pub bootstrap: Option<Bootstrap>,
+    /// Why the result should not be trusted (empty: nothing known).
+    pub flags: Vec<String>,
+}
+
+impl SweepFit {
+    fn new(ratios: Vec<f64>, lengths: Vec<f64>, fit: Result<PoleFit, FitFailure>, boot: Bootstrap) -> SweepFit {
+        let mut flags = Vec::new();
+        let (fit, failure) = match fit {
+            Ok(f) => (Some(f), None),
+            Err(e) => {
+                flags.push(format!("no fit: {e}"));
+                (None, Some(e))
+            }
+        };
+        let failed = boot.failed_fraction();
+        if fit.is_some() && failed > MAX_FAILED_FRACTION {
+            let why: Vec<String> = boot.failed.iter().map(|(f, n)| format!("{n} {f}")).collect();
+            flags.push(format!(
+                "unstable: {:.0} % of {} bootstrap fits fail ({})",
+                100.0 * failed,
+                boot.replicates,
+                why.join("; ")
+            ));
+        }
+        if let Some(f) = &fit
+            && f.p_value < MIN_P_VALUE
+        {
+            flags.push(format!(
+                "poor fit: chi2/dof = {:.2} over {} sizes (p = {:.1e})",
+                f.chi2 / f.dof as f64,
+                f.dof + 2,
+                f.p_value
+            ));
+        }
+        SweepFit {
+            critical_length: fit.as_ref().map(|f| Estimate::new(f.critical_length, boot.critical_length.std)),
+            amplitude: fit.as_ref().map(|f| Estimate::new(f.amplitude, boot.amplitude.std)),
+            ratios,
+            lengths,
+            fit,
+            failure,
+            bootstrap: Some(boot),
+            flags,
+        }
+    }
+
+    pub fn flagged(&self) -> bool {
+        !self.flags.is_empty()
+    }
+}
+
+/// Per-α analysis of the finished sizes.
+#[derive(Clone, Debug, Serialize)]
+pub struct AlphaResult {
+    pub alpha: f64,
+    pub theory_critical_length: f64,
+    /// N_x = N̄_c/Δx, particles per unit length.
+    pub nx: f64,
+    /// The fit window: sizes with L_x/L_c(theory) ≥ this.
+    pub fit_from: f64,
+    /// (Nσ_E²)_h from the references.
+    pub background: Estimate,
+    /// ⟨ε⟩ per size (None for sizes left out).
+    pub epsilon: Vec<(f64, Option<Estimate>)>,
+    /// ⟨ε⟩ = K/[N_x (L_c − L_x)], K = L_c N_x A_ε.
+    pub energy_fit: SweepFit,
+    /// σ_E² − (Nσ_E²)_h/N = K/[N_x (L_c − L_x)]², K = (A_σ N_x L_c)², each
+    /// size's own N in the background.
+    pub fluctuation_fit: SweepFit,
+    /// The same with the paper's N ≈ N_x L_c in the background.
+    pub fluctuation_fit_paper: SweepFit,
+    /// ψ = [N_x L_c (σ_E² − (Nσ_E²)_h/N)/(Nσ_E²)_h]^(−1/2) per size at the
+    /// fitted L_c (None where σ_E² is not above the background).
+    pub psi: Vec<(f64, Option<Estimate>)>,
+    pub sizes: Vec<SizeResult>,
+}
+
+/// `m` with every measured mean redrawn from N(mean, stderr²), keyed by
+/// (seed, replicate, sweep, size).
+fn redraw(m: &[Measured], seed: u64, replicate: u32, sweep: u32) -> Vec<Measured> {
+    m.iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let q = Sequence::new(seed, Purpose::Bootstrap, replicate, sweep, i as u32);
+            let (a, b) = (q.block(0), q.block(1));
+            let (z0, z1) = normal_pair(a[0], a[1]);
+            let (z2, z3) = normal_pair(b[0], b[1]);
+            let d = |e: Estimate, z: f64| Estimate::new(e.mean + z * e.stderr, e.stderr);
+            Measured {
+                energy: d(s.energy, z0),
+                sigma_e2: d(s.sigma_e2, z1),
+                reference_energy: d(s.reference_energy, z2),
+                reference_n_sigma_e2: d(s.reference_n_sigma_e2, z3),
+                ..s.clone()
+            }
+        })
+        .collect()
+}
+
+/// The three fits of `m` with their bootstrap (`replicates` redraws; sweep
+/// index `sweep` in the counter, 0 for real data).
+struct Analysed {
+    core: Core,
+    energy: SweepFit,
+    fluctuations: SweepFit,
+    fluctuations_paper: SweepFit,
+}
+
+fn analyse_measured(m: &[Measured], nx: f64, fit_from: f64, replicates: u32, seed: u64, sweep: u32) -> Analysed {
+    let core0 = core(m, nx, fit_from);
+    type Pick = fn(&Core) -> &Result<PoleFit, FitFailure>;
+    let picks: [Pick; 3] = [|c| &c.energy, |c| &c.fluctuations, |c| &c.fluctuations_paper];
+    // Per fit: the replicates' L_c and amplitudes, and their failures.
+    type Replicates = (Vec<f64>, Vec<f64>, Vec<(FitFailure, u32)>);
+    let mut samples: [Replicates; 3] = Default::default();
+    for r in 0..replicates {
+        let c = core(&redraw(m, seed, r + 1, sweep), nx, fit_from);
+        for (k, pick) in picks.iter().enumerate() {
+            match pick(&c) {
+                Ok(f) => {
+                    samples[k].0.push(f.critical_length);
+                    samples[k].1.push(f.amplitude);
+                }
+                Err(e) => match samples[k].2.iter_mut().find(|x| x.0 == *e) {
+                    Some(x) => x.1 += 1,
+                    None => samples[k].2.push((*e, 1)),
+                },
+            }
+        }
+    }
+    let window: Vec<&Measured> = m.iter().filter(|s| s.usable && s.ratio >= fit_from).collect();
+    let ratios: Vec<f64> = window.iter().map(|s| s.ratio).collect();
+    let lengths: Vec<f64> = window.iter().map(|s| s.length).collect();
+    let [e, f, p] = samples.map(|(lc, amp, failed)| Bootstrap {
+        replicates,
+        failed,
+        critical_length: Spread::of(lc),
+        amplitude: Spread::of(amp),
+    });
+    let fit = |k: usize, b: Bootstrap| SweepFit::new(ratios.clone(), lengths.clone(), picks[k](&core0).clone(), b);
+    Analysed { energy: fit(0, e), fluctuations: fit(1, f), fluctuations_paper: fit(2, p), core: core0 }
+}
+
+/// ψ of every size at the fitted L_c (for Figures 3–4).
+fn psi(m: &[Measured], nx: f64, background: Estimate, fit: &SweepFit) -> Vec<(f64, Option<Estimate>)> {
+    let lc = fit.fit.as_ref().map_or(f64::NAN, |f| f.critical_length);
+    m.iter()
+        .map(|s| {
+            let p = (s.usable && lc.is_finite()).then_some(()).and_then(|_| {
+                let u = nx * lc * (s.sigma_e2.mean - background.mean / s.particles) / background.mean;
+                (u > 0.0).then(|| {
+                    // dψ/du = −u^{−3/2}/2, σ_u = N_x L_c σ(σ_E²)/(Nσ_E²)_h.
+                    let du = nx * lc * s.sigma_e2.stderr / background.mean;
+                    Estimate::new(u.powf(-0.5), 0.5 * u.powf(-1.5) * du)
+                })
+            });
+            (s.length, p)
+        })
+        .collect()
+}
+
+/// Fits and ε for one α from its finished sizes.
+pub fn analyse(spec: &SweepSpec, alpha: f64, sizes: Vec<SizeResult>) -> AlphaResult {
+    let nx = spec.nx();
+    let m: Vec<Measured> = sizes.iter().map(Measured::of).collect();
+    let a = analyse_measured(&m, nx, spec.fit_from, spec.bootstrap_replicates, spec.seed, 0);
     AlphaResult {
         alpha,
-        theory_critical_length: lc_th,
-        background: bg,
-        epsilon: eps_list,
-        energy_fit,
-        fluctuation_fit,
+        theory_critical_length: theory::critical_length(alpha),
+        nx,
+        fit_from: spec.fit_from,
+        background: a.core.background,
+        epsilon: m.iter().zip(&a.core.epsilon).map(|(s, e)| (s.length, *e)).collect(),
+        psi: psi(&m, nx, a.core.background, &a.fluctuations),
+        energy_fit: a.energy,
+        fluctuation_fit: a.fluctuations,
+        fluctuation_fit_paper: a.fluctuations_paper,
         sizes,
+    }
+}
+
+/// The true parameters of synthetic sweeps.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Truth {
+    pub critical_length: f64,
+    /// L_c N_x A_ε.
+    pub energy_amplitude: f64,
+    /// (A_σ N_x L_c)².
+    pub fluctuation_amplitude: f64,
+    /// (Nσ_E²)_h.
+    pub background: f64,
+    /// E_h(N) = e_inf + e_n/N per particle.
+    pub e_inf: f64,
+    pub e_n: f64,
+}
+
+impl Truth {
+    /// The parameters a finished α measured, as the truth of its synthetic
+    /// sweeps: L_c and L_c N_x A_ε from the energy fit, (A_σ N_x L_c)² from
+    /// the fluctuation fit, the background and E_h(N) from the references.
+    pub fn measured(a: &AlphaResult) -> Option<Truth> {
+        let m: Vec<Measured> = a.sizes.iter().map(Measured::of).collect();
+        let refs: Vec<&Measured> = m.iter().filter(|s| s.reference).collect();
+        let x: Vec<f64> = refs.iter().map(|s| 1.0 / s.particles).collect();
+        let y: Vec<f64> = refs.iter().map(|s| s.reference_energy.mean).collect();
+        let e: Vec<f64> = refs.iter().map(|s| s.reference_energy.stderr).collect();
+        let line = fit::Line::fit(&x, &y, &e)?;
+        Some(Truth {
+            critical_length: a.energy_fit.fit.as_ref()?.critical_length,
+            energy_amplitude: a.energy_fit.fit.as_ref()?.amplitude,
+            fluctuation_amplitude: a.fluctuation_fit.fit.as_ref()?.amplitude,
+            background: a.background.mean,
+            e_inf: line.a,
+            e_n: line.b,
+        })
+    }
+}
+
+/// A synthetic sweep: the sizes, particle counts, flags and errors of
+/// `template` (σ_E²'s relative error kept), its means from `truth` plus
+/// noise of those errors; sweep `k` (≥ 1) of `seed`.
+pub fn synthetic(template: &[Measured], truth: &Truth, nx: f64, seed: u64, k: u32) -> Vec<Measured> {
+    let t = truth;
+    let exact: Vec<Measured> = template
+        .iter()
+        .map(|s| {
+            let eh = t.e_inf + t.e_n / s.particles;
+            let d = nx * (t.critical_length - s.length);
+            let eps = t.energy_amplitude / d;
+            let s2 = t.background / s.particles + t.fluctuation_amplitude / (d * d);
+            Measured {
+                // A size at or beyond the true L_c has no value here.
+                usable: s.usable && d > 0.0,
+                energy: Estimate::new(eh * (1.0 + eps), s.energy.stderr),
+                sigma_e2: Estimate::new(s2, s2 * s.sigma_e2.stderr / s.sigma_e2.mean),
+                reference_energy: Estimate::new(eh, s.reference_energy.stderr),
+                reference_n_sigma_e2: Estimate::new(t.background, s.reference_n_sigma_e2.stderr),
+                ..s.clone()
+            }
+        })
+        .collect();
+    // Replicate 0 of sweep k is the sweep's own noise; its bootstrap uses 1….
+    redraw(&exact, seed, 0, k)
+}
+
+/// Bias and coverage of one fitted quantity over synthetic sweeps.
+#[derive(Clone, Debug, Serialize)]
+pub struct QuantityCoverage {
+    pub name: &'static str,
+    pub truth: f64,
+    /// Sweeps whose fit gave a value.
+    pub fitted: u32,
+    pub mean_estimate: f64,
+    /// (mean − truth)/truth.
+    pub relative_bias: f64,
+    /// (mean − truth)/(standard deviation of the estimates).
+    pub bias_over_spread: f64,
+    /// Standard deviation of the estimates over the sweeps.
+    pub spread: f64,
+    /// Root mean square of the bootstrap errors.
+    pub rms_error: f64,
+    /// √⟨((x − truth)/σ)²⟩: 1 for errors that are right.
+    pub rms_pull: f64,
+    /// Fractions of sweeps with |x − truth| < σ and < 2σ (0.683, 0.954).
+    pub within_one: f64,
+    pub within_two: f64,
+}
+
+/// The fits' bias and coverage on synthetic sweeps.
+#[derive(Clone, Debug, Serialize)]
+pub struct FitCoverage {
+    pub sweeps: u32,
+    pub replicates: u32,
+    pub truth: Truth,
+    /// Bootstrap errors multiplied by this before the pulls are taken (1:
+    /// as the analysis reports them; the tests use 0.5 and 2).
+    pub error_scale: f64,
+    pub quantities: Vec<QuantityCoverage>,
+    /// Per quantity, the sweeps' (value, bootstrap error).
+    #[serde(skip)]
+    samples: Vec<Vec<Estimate>>,
+}
+
+/// The quantities a coverage study follows: (name, fit, L_c or amplitude).
+const COVERED: [(&str, usize, bool); 6] = [
+    ("critical_length_energy", 0, true),
+    ("lc_nx_a_epsilon", 0, false),
+    ("critical_length_fluctuations", 1, true),
+    ("a_sigma_nx_lc_squared", 1, false),
+    ("critical_length_fluctuations_paper_form", 2, true),
+    ("a_sigma_nx_lc_squared_paper_form", 2, false),
+];
+
+impl FitCoverage {
+    /// Errors cover: the rms pull of every quantity of the exact form within
+    /// [0.8, 1.25] and its 1σ coverage within [0.55, 0.80] (the paper's form
+    /// is followed for its bias, not held to this).
+    pub fn covers(&self) -> bool {
+        self.quantities
+            .iter()
+            .filter(|q| !q.name.ends_with("paper_form"))
+            .all(|q| (0.8..=1.25).contains(&q.rms_pull) && (0.55..=0.80).contains(&q.within_one))
+    }
+
+    /// The same study with every bootstrap error multiplied by `scale`.
+    pub fn with_error_scale(&self, scale: f64) -> FitCoverage {
+        let truths: Vec<f64> = self.quantities.iter().map(|q| q.truth).collect();
+        let mut c = FitCoverage {
+            error_scale: scale,
+            quantities: Vec::new(),
+            samples: self
+                .samples
+                .iter()
+                .map(|v| v.iter().map(|e| Estimate::new(e.mean, e.stderr * scale)).collect())
+                .collect(),
+            ..*self
+        };
+        c.quantities =
+            COVERED.iter().zip(&c.samples).zip(truths).map(|((q, v), t)| QuantityCoverage::of(q.0, t, v)).collect();
+        c
+    }
+}
+
+impl QuantityCoverage {
+    fn of(name: &'static str, truth: f64, v: &[Estimate]) -> QuantityCoverage {
+        let n = v.len().max(1) as f64;
+        let xs: Vec<f64> = v.iter().map(|e| e.mean).collect();
+        let mean = crate::stats::mean(&xs);
+        let spread = crate::stats::sample_variance(&xs).sqrt();
+        let pulls: Vec<f64> = v.iter().map(|e| (e.mean - truth) / e.stderr).collect();
+        QuantityCoverage {
+            name,
+            truth,
+            fitted: v.len() as u32,
+            mean_estimate: mean,
+            relative_bias: (mean - truth) / truth,
+            bias_over_spread: (mean - truth) / spread,
+            spread,
+            rms_error: (v.iter().map(|e| e.stderr * e.stderr).sum::<f64>() / n).sqrt(),
+            rms_pull: (pulls.iter().map(|p| p * p).sum::<f64>() / n).sqrt(),
+            within_one: pulls.iter().filter(|p| p.abs() < 1.0).count() as f64 / n,
+            within_two: pulls.iter().filter(|p| p.abs() < 2.0).count() as f64 / n,
+        }
+    }
+}
+
+/// `sweeps` synthetic sweeps like `template` with parameters `truth`, each
+/// analysed with `replicates` bootstrap redraws.
+pub fn fit_coverage(
+    template: &[Measured],
+    truth: &Truth,
+    nx: f64,
+    fit_from: f64,
+    sweeps: u32,
+    replicates: u32,
+    seed: u64,
+) -> FitCoverage {
+    let mut samples: Vec<Vec<Estimate>> = vec![Vec::new(); COVERED.len()];
+    for k in 1..=sweeps {
+        let m = synthetic(template, truth, nx, seed, k);
+        let a = analyse_measured(&m, nx, fit_from, replicates, seed, k);
+        let fits = [&a.energy, &a.fluctuations, &a.fluctuations_paper];
+        for (j, &(_, f, lc)) in COVERED.iter().enumerate() {
+            let x = if lc { fits[f].critical_length } else { fits[f].amplitude };
+            if let Some(x) = x
+                && x.stderr > 0.0
+            {
+                samples[j].push(x);
+            }
+        }
+    }
+    let truths = [truth.critical_length, truth.energy_amplitude, truth.critical_length, truth.fluctuation_amplitude];
+    let quantities = COVERED
+        .iter()
+        .zip(&samples)
+        .map(|(q, v)| {
+            QuantityCoverage::of(q.0, truths[[0, 1, 2, 3, 2, 3][COVERED.iter().position(|c| c.0 == q.0).unwrap()]], v)
+        })
+        .collect();
+    FitCoverage { sweeps, replicates, truth: *truth, error_scale: 1.0, quantities, samples }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// α = 0.8-like sweep at 64 trajectories: the sizes of the docs' run and
+    /// errors as measured there (energy per particle 1.8 × 10⁻⁴ at
+    /// 0.8 L_c, growing with σ_E; σ_E² 3.5 %; references 1.6 × 10⁻⁴ and
+    /// 0.0145 of (Nσ_E²)_h = 0.41).
+    fn template(truth: &Truth, nx: f64) -> Vec<Measured> {
+        let lc_theory = theory::critical_length(0.8);
+        [0.80, 0.88, 0.91, 0.94, 0.96, 0.97, 0.975, 0.98, 0.985]
+            .iter()
+            .map(|&r| {
+                let length = (r * lc_theory / 0.04f64).round() * 0.04;
+                let particles = (nx * length).round();
+                let d = nx * (truth.critical_length - length);
+                let s2 = truth.background / particles + truth.fluctuation_amplitude / (d * d);
+                Measured {
+                    ratio: r,
+                    length,
+                    particles,
+                    usable: true,
+                    reference: true,
+                    energy: Estimate::new(0.75, 0.75 * s2.sqrt() / 29.0),
+                    sigma_e2: Estimate::new(s2, 0.035 * s2),
+                    reference_energy: Estimate::new(0.75, 1.6e-4),
+                    reference_n_sigma_e2: Estimate::new(truth.background, 0.0145),
+                }
+            })
+            .collect()
+    }
+
+    const TRUTH: Truth = Truth {
+        critical_length: 4.19,
+        energy_amplitude: 2.85,
+        fluctuation_amplitude: 2.68,
+        background: 0.41,
+        e_inf: 0.7504,
+        e_n: 0.0,
+    };
+
+    #[test]
+    fn bootstrap_errors_cover_on_synthetic_sweeps() {
+        let nx = 2500.0;
+        let m = template(&TRUTH, nx);
+        let c = fit_coverage(&m, &TRUTH, nx, 0.9, 300, 200, 7);
+        for q in &c.quantities {
+            eprintln!("{q:?}");
+        }
+        assert!(c.covers(), "the bootstrap errors do not cover");
+        // The check can fail: errors off by 2 either way are caught.
+        assert!(!c.with_error_scale(2.0).covers(), "errors twice too large pass");
+        assert!(!c.with_error_scale(0.5).covers(), "errors half too small pass");
+        // Bias: under a fifth of the spread for the exact form.
+        for q in c.quantities.iter().filter(|q| !q.name.ends_with("paper_form")) {
+            assert!(q.bias_over_spread.abs() < 0.2, "{q:?}");
+            assert_eq!(q.fitted, 300, "{q:?}");
+        }
+    }
+
+    /// A fit that cannot be made says why, in its flags, and gives no value;
+    /// a bootstrap whose redraws often fail flags the fit it keeps.
+    #[test]
+    fn failed_and_unstable_fits_are_flagged() {
+        let nx = 2500.0;
+        let m = synthetic(&template(&TRUTH, nx), &TRUTH, nx, 3, 1);
+        // Window from 0.98: two sizes, no fit.
+        let a = analyse_measured(&m, nx, 0.98, 50, 3, 0);
+        assert!(a.energy.critical_length.is_none() && a.energy.failure == Some(FitFailure::TooFewPoints));
+        assert!(a.energy.flags[0].contains("fewer than 3 sizes"), "{:?}", a.energy.flags);
+        // σ_E² at the background alone: no pole to find.
+        let flat: Vec<Measured> = m
+            .iter()
+            .map(|s| Measured {
+                sigma_e2: Estimate::new(TRUTH.background / s.particles, 0.035 * TRUTH.background / s.particles),
+                ..s.clone()
+            })
+            .collect();
+        let a = analyse_measured(&flat, nx, 0.9, 200, 3, 0);
+        let f = &a.fluctuations;
+        assert!(f.flagged(), "{f:?}");
+        assert!(
+            f.critical_length.is_none() || f.flags.iter().any(|x| x.starts_with("unstable")),
+            "a fit of pure background passed unflagged: {f:?}"
+        );
+        // The sweep itself is not flagged.
+        let a = analyse_measured(&m, nx, 0.9, 200, 3, 0);
+        assert!(!a.energy.flagged() && !a.fluctuations.flagged(), "{:?} {:?}", a.energy.flags, a.fluctuations.flags);
+        assert_eq!(a.energy.ratios, vec![0.91, 0.94, 0.96, 0.97, 0.975, 0.98, 0.985]);
     }
 }

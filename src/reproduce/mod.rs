@@ -23,7 +23,7 @@ mod paper;
 mod size;
 pub mod slurm;
 
-pub use analysis::{AlphaResult, analyse};
+pub use analysis::{AlphaResult, FitCoverage, Measured, SweepFit, Truth, analyse, fit_coverage};
 pub use output::table_markdown;
 pub use paper::{PAPER_TABLE1, PaperRow, paper_row};
 pub use size::{
@@ -75,7 +75,34 @@ pub struct SweepSpec {
     /// Homogeneous references: equilibration and sampling time.
     pub ref_equilibrate: f64,
     pub ref_sample: f64,
+    /// (α, L_c): the critical length τ_E is computed from for that α, where
+    /// a measured one is known (the first-Sonine L_c otherwise). Near L_c,
+    /// τ_E ∝ 1/δL is set by the true distance from L_c, and at α = 0.8 the
+    /// theory's L_c is 1 % above the measured one: at 0.985 of the theory's,
+    /// its τ_E is 2.7 times too short.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tau_critical_lengths: Vec<(f64, f64)>,
+    /// The fit window: the fits of Table 1 use the stable sizes with
+    /// L_x/L_c(theory) ≥ this (docs/method.md §6).
+    #[serde(default = "default_fit_from")]
+    pub fit_from: f64,
+    /// Redraws of the parametric bootstrap that gives the fits' errors.
+    #[serde(default = "default_bootstrap_replicates")]
+    pub bootstrap_replicates: u32,
 }
+
+fn default_fit_from() -> f64 {
+    FIT_FROM
+}
+
+fn default_bootstrap_replicates() -> u32 {
+    BOOTSTRAP_REPLICATES
+}
+
+/// The quick and paper presets' fit window (docs/method.md §6).
+pub const FIT_FROM: f64 = 0.9;
+/// Bootstrap redraws of every preset.
+pub const BOOTSTRAP_REPLICATES: u32 = 1000;
 
 impl SweepSpec {
     pub fn preset(p: Preset) -> Self {
@@ -96,6 +123,9 @@ impl SweepSpec {
                 sample_cap: f64::MAX,
                 ref_equilibrate: 10.0,
                 ref_sample: 400.0,
+                tau_critical_lengths: Vec::new(),
+                fit_from: 0.8,
+                bootstrap_replicates: BOOTSTRAP_REPLICATES,
             },
             Preset::Quick => SweepSpec {
                 alphas: vec![0.9],
@@ -113,6 +143,9 @@ impl SweepSpec {
                 sample_cap: f64::MAX,
                 ref_equilibrate: 20.0,
                 ref_sample: 400.0,
+                tau_critical_lengths: Vec::new(),
+                fit_from: FIT_FROM,
+                bootstrap_replicates: BOOTSTRAP_REPLICATES,
             },
             Preset::Paper => SweepSpec {
                 alphas: vec![0.95, 0.90, 0.85, 0.80, 0.75],
@@ -132,6 +165,9 @@ impl SweepSpec {
                 sample_cap: 400.0,
                 ref_equilibrate: 20.0,
                 ref_sample: 400.0,
+                tau_critical_lengths: Vec::new(),
+                fit_from: FIT_FROM,
+                bootstrap_replicates: BOOTSTRAP_REPLICATES,
             },
         }
     }
@@ -145,9 +181,13 @@ impl SweepSpec {
     /// by the growth time 1/λ⊥(k_min) of the unstable mode.
     pub fn durations(&self, alpha: f64, r: f64) -> (f64, f64) {
         let lc = theory::critical_length(alpha);
-        let tau = match theory::energy_relaxation_time(alpha, r * lc) {
-            Some(t) => t,
-            None => 1.0 / theory::lambda_perp(alpha, std::f64::consts::TAU / (r * lc)).max(1e-3),
+        let tau_lc = self.tau_critical_lengths.iter().find(|(a, _)| *a == alpha).map_or(lc, |(_, l)| *l);
+        // τ_E = 1/(2ζ* δL), δL = (L_c − L_x)/L_c (docs/method.md §5).
+        let dl = (tau_lc - r * lc) / tau_lc;
+        let tau = if dl > 0.0 && r < 1.0 {
+            1.0 / (2.0 * theory::zeta_star(alpha) * dl)
+        } else {
+            1.0 / theory::lambda_perp(alpha, std::f64::consts::TAU / (r * lc)).max(1e-3)
         };
         if r >= 1.0 {
             let sample = (self.sample_tau * tau).clamp(self.sample_floor, 20.0 * self.sample_floor);
@@ -372,8 +412,47 @@ pub fn sweep_table(spec: &SweepSpec, out: &Path) -> anyhow::Result<Vec<AlphaResu
     Ok(results)
 }
 
+/// The fits' bias and coverage for one α of a finished sweep: `sweeps`
+/// synthetic sweeps with its sizes and measured errors and its fitted
+/// parameters as the truth, each analysed with `replicates` bootstrap
+/// redraws (docs/method.md §6); also written to `alpha-*/fit-coverage.json`.
+pub fn sweep_fit_coverage(
+    spec: &SweepSpec,
+    alpha: f64,
+    out: &Path,
+    sweeps: u32,
+    replicates: u32,
+) -> anyhow::Result<FitCoverage> {
+    let sizes = finished_sizes(spec, alpha, out)?;
+    if sizes.is_empty() {
+        anyhow::bail!(
+            "no finished sizes of alpha = {alpha} in {}: run `granwgpu reproduce --alpha {alpha} --out {}` first",
+            out.display(),
+            out.display()
+        );
+    }
+    let a = analyse(spec, alpha, sizes);
+    let truth = Truth::measured(&a).ok_or_else(|| {
+        let flags: Vec<&String> = a.energy_fit.flags.iter().chain(&a.fluctuation_fit.flags).collect();
+        anyhow::anyhow!(
+            "alpha = {alpha}: the sweep's fits give no parameters to take as the truth of synthetic sweeps ({flags:?}); \
+             it needs an energy fit, a fluctuation fit and at least three references"
+        )
+    })?;
+    let m: Vec<Measured> = a.sizes.iter().map(Measured::of).collect();
+    let c = fit_coverage(&m, &truth, a.nx, spec.fit_from, sweeps, replicates, spec.seed);
+    let dir = alpha_dir(out, alpha);
+    write_atomic(&dir.join("fit-coverage.json"), serde_json::to_string_pretty(&c)?.as_bytes())?;
+    Ok(c)
+}
+
 /// The whole sweep. Returns the per-α results of the finished sizes.
 pub fn reproduce(spec: &SweepSpec, opts: &Options) -> anyhow::Result<Vec<AlphaResult>> {
+    std::fs::create_dir_all(&opts.out).map_err(|e| {
+        anyhow::anyhow!("cannot create the output folder {}: {e}; choose another --out", opts.out.display())
+    })?;
+    // One local sweep per folder at a time.
+    let _folder = crate::run_folder::RunFolder::lock(&opts.out)?;
     save_spec(spec, &opts.out)?;
     let mut results = Vec::new();
     let mut interrupted = false;

@@ -2,29 +2,37 @@
 //! sweep Table 1 (Markdown and JSON) and Figures 1–4.
 
 use super::analysis::AlphaResult;
+use super::analysis::SweepFit;
 use super::paper::{PaperRow, paper_row};
 use super::size::SizeResult;
 use crate::files::{write_atomic, write_csv};
-use crate::fit::{EnergyFit, FluctuationFit};
 use crate::plot::{self, Figure};
 use crate::stats::Estimate;
 use serde::Serialize;
 use std::path::Path;
 
-/// The figures of one α: ⟨ε⟩⁻¹ and ψ against L_x.
+/// The figures of one α: ⟨ε⟩⁻¹ and ψ against L_x, each with the line its
+/// pole fit implies (1/⟨ε⟩ = N_x (L_c − L)/K; ψ = (L_c − L)[N_x (Nσ_E²)_h/(L_c K)]^{1/2}).
 fn figures(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
+    let nx = a.nx;
     let lc_label = format!("first-Sonine L_c = {:.2} ℓ₀", a.theory_critical_length);
-    let used_e: Vec<f64> = a.energy_fit.as_ref().map(|f| f.used.clone()).unwrap_or_default();
     // The fit's legend gives the L_c it measures (the line's zero).
-    let fit_label = |lc: Estimate| format!("linear fit: L_c = {:.3} ± {:.3} ℓ₀", lc.mean, lc.stderr);
-    let e_label = a.energy_fit.as_ref().map(|f| fit_label(f.critical_length)).unwrap_or_default();
+    let fit_label = |f: &SweepFit| match f.critical_length {
+        Some(lc) => format!("pole fit: L_c = {:.3} ± {:.3} ℓ₀", lc.mean, lc.stderr),
+        None => String::new(),
+    };
+    let e_label = fit_label(&a.energy_fit);
     let mut fig = Figure {
         title: &format!("⟨ε⟩⁻¹ against L_x, α = {}", a.alpha),
         x_label: "L_x / ℓ₀",
         y_label: "1/⟨ε⟩",
         used: Vec::new(),
         other: Vec::new(),
-        line: a.energy_fit.as_ref().map(|f| (f.line.a, f.line.b, e_label.as_str())),
+        line: a
+            .energy_fit
+            .fit
+            .as_ref()
+            .map(|f| (nx * f.critical_length / f.amplitude, -nx / f.amplitude, e_label.as_str())),
         marker: Some((a.theory_critical_length, &lc_label)),
     };
     for (l, e) in &a.epsilon {
@@ -32,26 +40,26 @@ fn figures(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
             && e.mean > 0.0
         {
             let p = (*l, 1.0 / e.mean, e.stderr / (e.mean * e.mean));
-            if used_e.contains(l) { fig.used.push(p) } else { fig.other.push(p) }
+            if a.energy_fit.lengths.contains(l) { fig.used.push(p) } else { fig.other.push(p) }
         }
     }
     plot::write(&dir.join("fig-epsilon"), &fig)?;
-    if let Some(ff) = &a.fluctuation_fit {
-        let stable: Vec<&SizeResult> = a.sizes.iter().filter(|s| !s.unstable && s.stationary).collect();
-        let psi_label = fit_label(ff.critical_length);
+    if let Some(f) = &a.fluctuation_fit.fit {
+        let psi_label = fit_label(&a.fluctuation_fit);
+        let slope = (nx * a.background.mean / (f.critical_length * f.amplitude)).sqrt();
         let mut fig = Figure {
             title: &format!("ψ against L_x, α = {}", a.alpha),
             x_label: "L_x / ℓ₀",
-            y_label: "ψ = [N_x L_c σ_E²/(Nσ_E²)_h − 1]^(−1/2)",
+            y_label: "ψ = [N_x L_c (σ_E² − (Nσ_E²)_h/N)/(Nσ_E²)_h]^(−1/2)",
             used: Vec::new(),
             other: Vec::new(),
-            line: Some((ff.line.a, ff.line.b, psi_label.as_str())),
+            line: Some((slope * f.critical_length, -slope, psi_label.as_str())),
             marker: Some((a.theory_critical_length, &lc_label)),
         };
-        for (s, p) in stable.iter().zip(&ff.psi) {
+        for (l, p) in &a.psi {
             if let Some(p) = p {
-                let pt = (s.length, p.mean, p.stderr);
-                if ff.used.contains(&s.length) { fig.used.push(pt) } else { fig.other.push(pt) }
+                let pt = (*l, p.mean, p.stderr);
+                if a.fluctuation_fit.lengths.contains(l) { fig.used.push(pt) } else { fig.other.push(pt) }
             }
         }
         plot::write(&dir.join("fig-psi"), &fig)?;
@@ -66,31 +74,51 @@ fn fmt(e: Option<Estimate>) -> String {
     }
 }
 
-/// table1.md.
+/// A fitted column's cell: value ± bootstrap error (paper) [sizes, flag].
+fn cell(value: Option<Estimate>, paper: String, f: &SweepFit) -> String {
+    let flag = if f.flagged() { "; ⚠ flagged" } else { "" };
+    format!("{} ({paper}) [{} sizes{flag}]", fmt(value), f.ratios.len())
+}
+
+/// table1.md: per α the fitted columns with the paper's value in
+/// parentheses and, in brackets, the number of sizes each fit used and a
+/// mark where it is flagged; the flags are spelled out below the table.
 pub fn table_markdown(results: &[AlphaResult]) -> String {
     let mut s = String::from(
         "| α | L_c theory | L_c from ⟨ε⟩ (paper) | L_c from σ_E (paper) | L_c N_x A_ε (paper) | (A_σ N_x L_c)² (paper) |\n|---|---|---|---|---|---|\n",
     );
+    let mut notes = Vec::new();
     for a in results {
         let paper = paper_row(a.alpha);
         let pp = |f: fn(&PaperRow) -> f64| paper.map_or("—".into(), |p| format!("{:.2}", f(p)));
-        let ef = a.energy_fit.as_ref();
-        let ff = a.fluctuation_fit.as_ref();
+        let (ef, ff) = (&a.energy_fit, &a.fluctuation_fit);
         s.push_str(&format!(
-            "| {} | {:.2} | {} ({}) | {} ({}) | {} ({}) | {} ({}) |\n",
+            "| {} | {:.2} | {} | {} | {} | {} |\n",
             a.alpha,
             a.theory_critical_length,
-            fmt(ef.map(|f| f.critical_length)),
-            pp(|p| p.critical_length_energy),
-            fmt(ff.map(|f| f.critical_length)),
-            pp(|p| p.critical_length_fluctuations),
-            fmt(ef.map(|f| f.lc_nx_a_epsilon)),
-            pp(|p| p.lc_nx_a_epsilon),
-            fmt(ff.map(|f| f.a_sigma_nx_lc_squared)),
-            pp(|p| p.a_sigma_nx_lc_squared),
+            cell(ef.critical_length, pp(|p| p.critical_length_energy), ef),
+            cell(ff.critical_length, pp(|p| p.critical_length_fluctuations), ff),
+            cell(ef.amplitude, pp(|p| p.lc_nx_a_epsilon), ef),
+            cell(ff.amplitude, pp(|p| p.a_sigma_nx_lc_squared), ff),
         ));
+        for (name, f) in [("energy fit", ef), ("fluctuation fit", ff)] {
+            for flag in &f.flags {
+                notes.push(format!("- α = {}, {name}: {flag}", a.alpha));
+            }
+        }
     }
-    s.push_str("\nTheory predicts 2 for both amplitude columns.\n");
+    s.push_str(
+        "\nErrors: standard deviation of a parametric bootstrap through the whole analysis. \
+         Fits use the stable sizes with L_x/L_c(theory) ≥ the fit window (analysis.json: fit_from). \
+         Theory predicts 2 for both amplitude columns.\n",
+    );
+    if !notes.is_empty() {
+        s.push_str("\nFlagged fits:\n");
+        for n in notes {
+            s.push_str(&n);
+            s.push('\n');
+        }
+    }
     s
 }
 
@@ -314,15 +342,36 @@ fn figure5(stem: &Path, title: &str, sizes: &[(String, &crate::pdf::EnergyPdf)])
     plot::write_densities(stem, &fig)
 }
 
+/// One fitted column of table1.json: the value, the sizes its fit used
+/// and its flags.
+#[derive(Serialize)]
+struct Column {
+    value: Option<Estimate>,
+    /// L_x/L_c(theory) of the sizes the fit used.
+    sizes: Vec<f64>,
+    flagged: bool,
+    flags: Vec<String>,
+}
+
+impl Column {
+    fn of(value: Option<Estimate>, f: &SweepFit) -> Column {
+        Column { value, sizes: f.ratios.clone(), flagged: f.flagged(), flags: f.flags.clone() }
+    }
+}
+
 /// One row of table1.json: our fits beside the paper's.
 #[derive(Serialize)]
 struct Table1Row<'a> {
     alpha: f64,
     theory_critical_length: f64,
-    critical_length_energy: Option<Estimate>,
-    critical_length_fluctuations: Option<Estimate>,
-    lc_nx_a_epsilon: Option<Estimate>,
-    a_sigma_nx_lc_squared: Option<Estimate>,
+    fit_from: f64,
+    critical_length_energy: Column,
+    critical_length_fluctuations: Column,
+    lc_nx_a_epsilon: Column,
+    a_sigma_nx_lc_squared: Column,
+    /// (A_σ N_x L_c)² and L_c with the paper's N ≈ N_x L_c in the background.
+    a_sigma_nx_lc_squared_paper_form: Column,
+    critical_length_fluctuations_paper_form: Column,
     background_n_sigma_e2: Estimate,
     /// The scaled energy distribution of the stable size nearest L_c: its
     /// L_x/L_c, skewness, and χ²/dof against BHP and the Gaussian.
@@ -346,16 +395,18 @@ pub fn write_table1(out: &Path, results: &[AlphaResult]) -> anyhow::Result<()> {
     let rows: Vec<Table1Row> = results
         .iter()
         .map(|a| {
-            let (ef, ff): (Option<&EnergyFit>, Option<&FluctuationFit>) =
-                (a.energy_fit.as_ref(), a.fluctuation_fit.as_ref());
+            let (ef, ff, fp) = (&a.energy_fit, &a.fluctuation_fit, &a.fluctuation_fit_paper);
             let near = stable_pdfs(a).last().copied();
             Table1Row {
                 alpha: a.alpha,
                 theory_critical_length: a.theory_critical_length,
-                critical_length_energy: ef.map(|f| f.critical_length),
-                critical_length_fluctuations: ff.map(|f| f.critical_length),
-                lc_nx_a_epsilon: ef.map(|f| f.lc_nx_a_epsilon),
-                a_sigma_nx_lc_squared: ff.map(|f| f.a_sigma_nx_lc_squared),
+                fit_from: a.fit_from,
+                critical_length_energy: Column::of(ef.critical_length, ef),
+                critical_length_fluctuations: Column::of(ff.critical_length, ff),
+                lc_nx_a_epsilon: Column::of(ef.amplitude, ef),
+                a_sigma_nx_lc_squared: Column::of(ff.amplitude, ff),
+                a_sigma_nx_lc_squared_paper_form: Column::of(fp.amplitude, fp),
+                critical_length_fluctuations_paper_form: Column::of(fp.critical_length, fp),
                 background_n_sigma_e2: a.background,
                 pdf_nearest_ratio: near.map(|(s, _)| s.ratio),
                 pdf_skewness: near.map(|(_, p)| p.skewness),

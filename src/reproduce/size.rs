@@ -296,19 +296,22 @@ fn size_result(
     let (ratio, growth_z) = (st.mode_growth_ratio.unwrap_or(f64::NAN), st.mode_growth_z.unwrap_or(f64::NAN));
     let series: Vec<(f64, f64, f64)> =
         rows.iter().step_by(10).map(|r| (r.time, r.energy_per_particle.mean, r.mode1_power)).collect();
-    let obs = |o: &Outcome, name: &str| -> Estimate { o.results.observables.get(name).copied().unwrap_or_default() };
-    let ref_obs = |name: &str| reference.map(|ro| obs(ro, name)).unwrap_or_default();
+    // A name missing from the results is an error, never 0 ± 0.
+    let obs = |o: &Outcome, name: &str| o.results.observable(name);
+    let ref_obs = |name: &str| -> anyhow::Result<Estimate> {
+        Ok(reference.map(|ro| obs(ro, name)).transpose()?.unwrap_or_default())
+    };
     Ok(SizeResult {
         alpha: setup.alpha,
         ratio: r,
         length: setup.length,
         particles: setup.particles,
         trajectories: setup.trajectories,
-        energy_per_particle: obs(o, "energy_per_particle"),
-        sigma_e2: obs(o, "sigma_e2"),
+        energy_per_particle: obs(o, "energy_per_particle")?,
+        sigma_e2: obs(o, "sigma_e2")?,
         mode1_power: o.results.modes.first().map(|m| m.power).unwrap_or_default(),
-        reference_energy_per_particle: ref_obs("energy_per_particle"),
-        reference_n_sigma_e2: ref_obs("n_sigma_e2"),
+        reference_energy_per_particle: ref_obs("energy_per_particle")?,
+        reference_n_sigma_e2: ref_obs("n_sigma_e2")?,
         stationary,
         unstable,
         energy_drift_z: drift_z,
