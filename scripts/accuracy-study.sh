@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The accuracy study of README "What accuracy costs" (layered scene at 0.9 L_c,
+# The accuracy study of docs/accuracy.md (layered scene at 0.9 L_c,
 # alpha = 0.9, N = 12 800 fixed): about 35 minutes on 2 cores.
 #   1. the homogeneous reference T_h(N) at dt = 0.01 (the paper's <eps> is
 #      measured against it);

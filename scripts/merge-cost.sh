@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The cost of `granwgpu merge`: 1000 trajectories in 100 shards (README
-# "Running on a cluster"). The shards are small (N = 50, homogeneous) since
+# The cost of `granwgpu merge`: 1000 trajectories in 100 shards
+# (docs/cluster.md). The shards are small (N = 50, homogeneous) since
 # merge time and memory depend on trajectories x samples, not on N.
 #   scripts/merge-cost.sh [SAMPLES]   # default 2000 samples per trajectory
 set -euo pipefail

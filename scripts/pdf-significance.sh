@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # How many trajectories the scaled energy distribution needs before it can
-# tell a Gaussian from a skewed (BHP-like) form (README "Figure 5"): the
+# tell a Gaussian from a skewed (BHP-like) form (docs/reproduce.md, Figure 5): the
 # quick preset's sizes nearest L_c (alpha = 0.9) with 8, 16 and 32
 # trajectories, each row the size's skewness (with its jackknife error, and
 # the distance from 0 in errors) and chi2/dof against the Gaussian, BHP and

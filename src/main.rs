@@ -35,7 +35,7 @@ struct EngineArgs {
 #[derive(clap::Args)]
 struct SlurmArgs {
     /// Write the batch scripts (OUT/slurm/) and submit them with sbatch
-    /// (`slurm`), or only write them (`print`); see README "Running on a cluster".
+    /// (`slurm`), or only write them (`print`); see docs/cluster.md.
     #[arg(long, value_parser = choice::<Submit>(Submit::NAMES, Submit::HELP))]
     submit: Option<Submit>,
     /// Slurm partition of every job.

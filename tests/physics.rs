@@ -247,7 +247,7 @@ fn elastic_rough_spheres_relax_to_equipartition() {
 /// The HCS of rough spheres in the steady representation (α = 0.9, β = 0):
 /// both temperatures cool at one rate (ζ_rot/ζ_tr = 1 within 4 errors, an
 /// identity of a steady state), T_rot/T_tr deviates from the Maxwellian
-/// theory by the README's measured −4.62 ± 0.07 % (a run 9 times longer)
+/// theory by the measured (docs/effects.md) −4.62 ± 0.07 % (a run 9 times longer)
 /// within 4 of the two runs' combined errors, and the rotational
 /// distribution is clearly non-Maxwellian (a2_rot > 10 errors).
 #[test]
@@ -287,7 +287,7 @@ fn smooth_roughness_is_the_smooth_engine_bitwise() {
 /// Noije–Ernst heated value, within 4 of the run's errors, and differs from
 /// the free HCS value (twice as large) by far more than that. (The
 /// first-Sonine a2 is itself off by 0.6–1.0 × 10⁻³ at α = 0.5–0.9, 2.6–4.8
-/// errors of a run 8 times longer: measured in the README; this run's 4σ
+/// errors of a run 8 times longer: measured in docs/effects.md; this run's 4σ
 /// band, about 2.4 × 10⁻³, is its own error bar, not widened for that.)
 #[test]
 fn white_noise_steady_state() {

@@ -44,7 +44,7 @@ crate::named_enum! {
     pub enum Preset {
         /// Seconds on the CPU: N̄_c = 20, three stable sizes and one beyond L_c (tests).
         Smoke => "smoke",
-        /// α = 0.9 on the CPU in about ten minutes on two cores.
+        /// α = 0.9 on the CPU in about five minutes on two cores (250–290 s measured).
         Quick => "quick",
         /// The paper: five α, sizes up to 0.997 L_c, 1000 trajectories (a GPU job).
         Paper => "paper",
