@@ -43,12 +43,31 @@ fn bad_scenes_fail_with_their_expected_message() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
+/// Every shipped and good scene resolves, and survives a round trip through
+/// TOML unchanged (`cost` re-parses a scene it has serialised): the
+/// resolved setup of the re-read scene is the original's.
 #[test]
-fn shipped_and_good_scenes_resolve() {
+fn shipped_and_good_scenes_round_trip() {
     for p in files("scenes").into_iter().chain(files("tests/scenes/good")) {
-        let s = load_and_resolve(&p).unwrap_or_else(|e| panic!("{}: {e:#}", p.display()));
-        assert!(s.particles >= 2 && s.sample_steps > 0, "{}", p.display());
+        let scene = Scene::load(&p, &[]).unwrap_or_else(|e| panic!("{}: {e:#}", p.display()));
+        let s = scene.resolve().unwrap_or_else(|e| panic!("{}: {e:#}", p.display()));
+        let text = toml::to_string(&scene).unwrap();
+        let again = Scene::parse(&text, &p, &[]).unwrap_or_else(|e| panic!("{} re-read: {e:#}\n{text}", p.display()));
+        assert_eq!(format!("{:?}", again.resolve().unwrap()), format!("{s:?}"), "{}", p.display());
     }
+}
+
+/// The paper's scene is the paper's geometry: N_x = N̄_c/Δx = 2500 ℓ0⁻¹,
+/// L_x a whole number of 0.04 ℓ0 layers within one layer of 0.9 L_c(0.9).
+#[test]
+fn paper_scene_has_the_paper_geometry() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper-layers.toml");
+    let s = load_and_resolve(&p).unwrap();
+    let lc = granwgpu::theory::critical_length(0.9);
+    assert!((s.layer_width - 0.04).abs() < 1e-12);
+    assert!((s.length - s.layers as f64 * s.layer_width).abs() < 1e-9);
+    assert!((s.length - 0.9 * lc).abs() <= 0.5 * s.layer_width + 1e-9, "L_x = {} vs {}", s.length, 0.9 * lc);
+    assert_eq!(s.particles, 100 * s.layers, "N = N̄_c M");
 }
 
 #[test]

@@ -254,7 +254,7 @@ fn collide_pair<R: Real>(
     c: &mut Counters,
 ) {
     match &prm.rough {
-        None => c.loss += collide_pair_g(v, i, j, g, g2, prm.alpha, u, uprime),
+        None => c.loss += collide_smooth(v, i, j, g, g2, prm.alpha, u, uprime),
         Some(r) => collide_rough(v, i, j, g, g2, prm.alpha, r, u, uprime, c),
     }
     c.collisions += 1;
@@ -264,7 +264,7 @@ fn collide_pair<R: Real>(
 /// kinetic energy lost.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn collide_pair_g<R: Real>(
+fn collide_smooth<R: Real>(
     v: &mut LayerVelocities<'_, R>,
     i: usize,
     j: usize,
@@ -443,23 +443,41 @@ mod tests {
         }
     }
 
+    /// One smooth collision through the collision rule itself (v_i = g,
+    /// v_j = 0): the normal part of the relative velocity is reversed and
+    /// scaled by α, the tangential part kept, momentum conserved, and the
+    /// energy the rule reports lost is the change of the kinetic energy and
+    /// (1 − α²)(g·σ̂)²/4.
     #[test]
-    fn single_collision_energy_loss_formula() {
+    fn single_collision_follows_the_smooth_rule() {
         let alpha = 0.7;
         let g: [f64; 3] = [1.0, -0.5, 0.25];
+        let (u, uprime) = (0.37, 0.81);
         let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-        let s = impact_direction(g, gn, 0.37, 0.81);
-        let norm = s.iter().map(|x| x * x).sum::<f64>();
-        assert!((norm - 1.0).abs() < 1e-14);
+        let s = impact_direction(g, gn, u, uprime);
+        assert!((s.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-14);
         let gs: f64 = (0..3).map(|k| g[k] * s[k]).sum();
-        assert!((gs - gn * 0.37f64.sqrt()).abs() < 1e-14);
-        // Two particles, v1 = g, v2 = 0.
-        let d = 0.5 * (1.0 + alpha) * gs;
-        let v1: Vec<f64> = (0..3).map(|k| g[k] - d * s[k]).collect();
-        let v2: Vec<f64> = (0..3).map(|k| d * s[k]).collect();
-        let e0 = 0.5 * gn * gn;
-        let e1 = 0.5 * (v1.iter().map(|x| x * x).sum::<f64>() + v2.iter().map(|x| x * x).sum::<f64>());
-        assert!((e0 - e1 - (1.0 - alpha * alpha) * gs * gs / 4.0).abs() < 1e-14);
+        // cos θ = √u about ĝ.
+        assert!((gs - gn * u.sqrt()).abs() < 1e-14);
+        let (mut vx, mut vy, mut vz) = (vec![g[0], 0.0], vec![g[1], 0.0], vec![g[2], 0.0]);
+        let mut layer =
+            LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
+        let prm = CollideParams { seed: 3, step: 1, traj: 0, alpha, candidate_factor: 1.0, rough: None };
+        let mut c = Counters::default();
+        collide_pair(&mut layer, 0, 1, g, gn * gn, &prm, u, uprime, &mut c);
+        assert_eq!(c.collisions, 1);
+        let v1 = [vx[0], vy[0], vz[0]];
+        let v2 = [vx[1], vy[1], vz[1]];
+        let g1: Vec<f64> = (0..3).map(|k| v1[k] - v2[k]).collect();
+        let gs1: f64 = (0..3).map(|k| g1[k] * s[k]).sum();
+        assert!((gs1 + alpha * gs).abs() < 1e-14, "normal part {gs1}, expected {}", -alpha * gs);
+        for k in 0..3 {
+            assert!(((g1[k] - gs1 * s[k]) - (g[k] - gs * s[k])).abs() < 1e-14, "tangential part changed");
+            assert!((v1[k] + v2[k] - g[k]).abs() < 1e-15, "momentum");
+        }
+        let e1 = 0.5 * (0..3).map(|k| v1[k] * v1[k] + v2[k] * v2[k]).sum::<f64>();
+        assert!((0.5 * gn * gn - e1 - c.loss).abs() < 1e-14, "reported loss {} against {}", c.loss, 0.5 * gn * gn - e1);
+        assert!((c.loss - (1.0 - alpha * alpha) * gs * gs / 4.0).abs() < 1e-14);
     }
 
     #[test]
