@@ -170,9 +170,53 @@ pub fn normal_pair(a: u32, b: u32) -> (f64, f64) {
     (r * phi.cos(), r * phi.sin())
 }
 
+/// (cos 2πu, sin 2πu) for u ∈ [0, 1), to within 1e-15 of libm and inlined
+/// (libm's `sin_cos` was a tenth of a column step). With q = round(4u) and
+/// a = (4u − q) π/2 ∈ [−π/4, π/4], 2πu = qπ/2 + a: the Taylor series of
+/// sin a and cos a to a¹⁵ and a¹⁶ (next terms < 5e-17), then q quarter turns.
+#[inline(always)]
+pub fn cos_sin_turn(u: f64) -> (f64, f64) {
+    let t = 4.0 * u;
+    let q = (t + 0.5) as i64; // t ≥ 0: round to nearest without a libm call
+    let a = (t - q as f64) * std::f64::consts::FRAC_PI_2;
+    let z = a * a;
+    let s = a
+        * (1.0
+            + z * (-1.0 / 6.0
+                + z * (1.0 / 120.0
+                    + z * (-1.0 / 5040.0
+                        + z * (1.0 / 362_880.0
+                            + z * (-1.0 / 39_916_800.0
+                                + z * (1.0 / 6_227_020_800.0 + z * (-1.0 / 1_307_674_368_000.0))))))));
+    let c = 1.0
+        + z * (-0.5
+            + z * (1.0 / 24.0
+                + z * (-1.0 / 720.0
+                    + z * (1.0 / 40_320.0
+                        + z * (-1.0 / 3_628_800.0
+                            + z * (1.0 / 479_001_600.0
+                                + z * (-1.0 / 87_178_291_200.0 + z * (1.0 / 20_922_789_888_000.0))))))));
+    // Rotate (c, s) by q quarter turns, without a branch on q.
+    let k = (q & 3) as usize;
+    ([c, -s, -c, s][k], [s, c, -s, -c][k])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cos_sin_turn_matches_libm() {
+        // Every 24-bit u the engine can draw, in steps of 7 (and the ends).
+        let mut worst = 0.0f64;
+        for k in (0..1u32 << 24).step_by(7).chain([(1 << 24) - 1]) {
+            let u = k as f64 / 16_777_216.0;
+            let (c, s) = cos_sin_turn(u);
+            let (s0, c0) = (std::f64::consts::TAU * u).sin_cos();
+            worst = worst.max((c - c0).abs()).max((s - s0).abs());
+        }
+        assert!(worst < 1e-15, "worst error {worst:e}");
+    }
 
     /// Known-answer vectors of Random123 (kat_vectors, philox4x32 10 rounds).
     #[test]

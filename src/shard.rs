@@ -35,6 +35,7 @@ use crate::files::{Seal, write_atomic};
 use crate::observe::{Observer, SeriesRow};
 use crate::plan::Stage;
 use crate::scene::{Precision, Scene, Setup, Shard};
+pub use crate::simulation::ShardOrigin;
 use crate::simulation::{Outcome, Simulation, StageCost};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -68,19 +69,6 @@ pub struct ShardFile {
     pub notes: Vec<String>,
     /// The per-trajectory records of its trajectories.
     pub observer: Observer,
-}
-
-/// Where one shard of a merged run came from (in `summary.json`).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct ShardOrigin {
-    /// "K/N".
-    pub shard: String,
-    /// First and last trajectory (ensemble indices).
-    pub trajectories: [u32; 2],
-    pub engine: String,
-    pub precision: Precision,
-    pub folder: PathBuf,
-    pub wall_seconds: f64,
 }
 
 /// The shard's identity, for people (`shard.json`).

@@ -11,7 +11,7 @@ use crate::gpu::{self, GpuBackend, GpuEngine};
 use crate::observe::{Observer, Phase, Results};
 use crate::plan::Plan;
 use crate::scene::{Precision, Scene, Setup};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -97,8 +97,22 @@ pub struct Outcome {
     pub collisions_per_second: f64,
     /// The shards a merged run was made of ([`crate::shard::merge`]); empty otherwise.
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub shards: Vec<crate::shard::ShardOrigin>,
+    pub shards: Vec<ShardOrigin>,
     pub results: Results,
+}
+
+/// Where one shard of a merged run came from (in `summary.json`; made by
+/// [`crate::shard::merge`]).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ShardOrigin {
+    /// "K/N".
+    pub shard: String,
+    /// First and last trajectory (ensemble indices).
+    pub trajectories: [u32; 2],
+    pub engine: String,
+    pub precision: Precision,
+    pub folder: PathBuf,
+    pub wall_seconds: f64,
 }
 
 pub struct Simulation {

@@ -42,10 +42,10 @@
 //! owed collision e block 4c + e of (CollideOwed, s, t, l).
 
 use super::{Particles, Real};
-use crate::rng::{self, MAX_CANDIDATES, MAX_OWED, Purpose, Sequence};
+use crate::rng::{self, MAX_CANDIDATES, MAX_OWED, Purpose, Sequence, cos_sin_turn};
 use crate::scene::Setup;
 use crate::state::Counters;
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::PI;
 
 /// The constants of one step's collide stage.
 #[derive(Clone, Copy, Debug)]
@@ -370,41 +370,9 @@ pub fn impact_direction<R: Real>(g: [R; 3], gnorm: R, u: R, uprime: R) -> [R; 3]
     ]
 }
 
-/// (cos 2πu, sin 2πu) for u ∈ [0, 1), to within 1e-15 of libm and inlined
-/// (libm's `sin_cos` was a tenth of a column step). With q = round(4u) and
-/// a = (4u − q) π/2 ∈ [−π/4, π/4], 2πu = qπ/2 + a: the Taylor series of
-/// sin a and cos a to a¹⁵ and a¹⁶ (next terms < 5e-17), then q quarter turns.
-#[inline(always)]
-pub fn cos_sin_turn(u: f64) -> (f64, f64) {
-    let t = 4.0 * u;
-    let q = (t + 0.5) as i64; // t ≥ 0: round to nearest without a libm call
-    let a = (t - q as f64) * FRAC_PI_2;
-    let z = a * a;
-    let s = a
-        * (1.0
-            + z * (-1.0 / 6.0
-                + z * (1.0 / 120.0
-                    + z * (-1.0 / 5040.0
-                        + z * (1.0 / 362_880.0
-                            + z * (-1.0 / 39_916_800.0
-                                + z * (1.0 / 6_227_020_800.0 + z * (-1.0 / 1_307_674_368_000.0))))))));
-    let c = 1.0
-        + z * (-0.5
-            + z * (1.0 / 24.0
-                + z * (-1.0 / 720.0
-                    + z * (1.0 / 40_320.0
-                        + z * (-1.0 / 3_628_800.0
-                            + z * (1.0 / 479_001_600.0
-                                + z * (-1.0 / 87_178_291_200.0 + z * (1.0 / 20_922_789_888_000.0))))))));
-    // Rotate (c, s) by q quarter turns, without a branch on q.
-    let k = (q & 3) as usize;
-    ([c, -s, -c, s][k], [s, c, -s, -c][k])
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::f64::consts::TAU;
 
     /// Per-collision invariants: momentum to round-off, energy loss
     /// (1 − α²)(g·σ̂)²/4, elastic collisions conserve energy.
@@ -478,19 +446,6 @@ mod tests {
         let e1 = 0.5 * (0..3).map(|k| v1[k] * v1[k] + v2[k] * v2[k]).sum::<f64>();
         assert!((0.5 * gn * gn - e1 - c.loss).abs() < 1e-14, "reported loss {} against {}", c.loss, 0.5 * gn * gn - e1);
         assert!((c.loss - (1.0 - alpha * alpha) * gs * gs / 4.0).abs() < 1e-14);
-    }
-
-    #[test]
-    fn cos_sin_turn_matches_libm() {
-        // Every 24-bit u the engine can draw, in steps of 7 (and the ends).
-        let mut worst = 0.0f64;
-        for k in (0..1u32 << 24).step_by(7).chain([(1 << 24) - 1]) {
-            let u = k as f64 / 16_777_216.0;
-            let (c, s) = cos_sin_turn(u);
-            let (s0, c0) = (TAU * u).sin_cos();
-            worst = worst.max((c - c0).abs()).max((s - s0).abs());
-        }
-        assert!(worst < 1e-15, "worst error {worst:e}");
     }
 
     #[test]

@@ -16,10 +16,9 @@
 //! normals, so that the Strang schedule of the stream times applies to the
 //! heating as well (half kicks around the collisions).
 
-use super::collide::cos_sin_turn;
 use super::{Particles, Real};
 use crate::plan::StreamMode;
-use crate::rng::{self, Purpose, Sequence};
+use crate::rng::{self, Purpose, Sequence, cos_sin_turn};
 
 /// Advances all particles of one trajectory by τ and returns the factor by
 /// which the kinetic energy was multiplied (e^{2γτ}).
