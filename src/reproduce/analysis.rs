@@ -580,7 +580,7 @@ mod tests {
     /// 0.0145 of (Nσ_E²)_h = 0.41).
     fn template(truth: &Truth, nx: f64) -> Vec<Measured> {
         let lc_theory = theory::critical_length(0.8);
-        [0.80, 0.88, 0.91, 0.94, 0.96, 0.97, 0.975, 0.98, 0.985]
+        [0.80, 0.88, 0.91, 0.94, 0.96, 0.97, 0.985]
             .iter()
             .map(|&r| {
                 let length = (r * lc_theory / 0.04f64).round() * 0.04;
@@ -658,6 +658,6 @@ mod tests {
         // The sweep itself is not flagged.
         let a = analyse_measured(&m, nx, 0.9, 200, 3, 0);
         assert!(!a.energy.flagged() && !a.fluctuations.flagged(), "{:?} {:?}", a.energy.flags, a.fluctuations.flags);
-        assert_eq!(a.energy.ratios, vec![0.91, 0.94, 0.96, 0.97, 0.975, 0.98, 0.985]);
+        assert_eq!(a.energy.ratios, vec![0.91, 0.94, 0.96, 0.97, 0.985]);
     }
 }

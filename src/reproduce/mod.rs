@@ -302,7 +302,7 @@ pub fn estimate(spec: &SweepSpec, opts: &Options) -> anyhow::Result<(f64, f64, f
     let mut todo = 0.0;
     let mut biggest: Option<(f64, f64)> = None;
     for &alpha in &spec.alphas {
-        for &r in &spec.ratios {
+        for r in spec.sizes(alpha)?.0 {
             let done = load_size(&size_path(&opts.out, alpha, r), &key(spec, alpha, r))?.is_some();
             if !done {
                 todo += size_cost(spec, alpha, r)?;
@@ -333,6 +333,27 @@ pub fn load_spec(out: &Path) -> anyhow::Result<SweepSpec> {
         anyhow::anyhow!("cannot read {}: {e}; is {} the --out of `granwgpu reproduce`?", p.display(), out.display())
     })?;
     serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} does not decode: {e}", p.display()))
+}
+
+impl SweepSpec {
+    /// The ratios of α's sizes, less those that give the same system as an
+    /// earlier one, with those dropped. L_x is a whole number of layers, so
+    /// near L_c ratios a few thousandths apart round to the same L_x (at
+    /// α = 0.8 with Δx = 0.04, 0.97 and 0.975 L_c are both 4.12 ℓ0); such a
+    /// size would rerun the same trajectories (the same seed), only longer,
+    /// as a second, correlated point of the fits.
+    pub fn sizes(&self, alpha: f64) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
+        let (mut kept, mut dropped): (Vec<(f64, f64)>, Vec<f64>) = (Vec::new(), Vec::new());
+        for &r in &self.ratios {
+            let l = self.scene(alpha, r, None).resolve()?.length;
+            if kept.iter().any(|(_, l0)| (l0 - l).abs() < 1e-9) {
+                dropped.push(r);
+            } else {
+                kept.push((r, l));
+            }
+        }
+        Ok((kept.into_iter().map(|k| k.0).collect(), dropped))
+    }
 }
 
 /// Creates the sweep folder and saves the sweep, or checks it against the
@@ -367,7 +388,7 @@ pub fn sweep_task(
 /// analysis and figures.
 pub fn sweep_merge(spec: &SweepSpec, alpha: f64, out: &Path, shards: u32) -> anyhow::Result<AlphaResult> {
     let mut sizes = Vec::new();
-    for &r in &spec.ratios {
+    for r in spec.sizes(alpha)?.0 {
         let s = merge_size(spec, alpha, r, out, shards)?;
         let stop = s.unstable;
         sizes.push(s);
@@ -386,7 +407,7 @@ pub fn sweep_merge(spec: &SweepSpec, alpha: f64, out: &Path, shards: u32) -> any
 /// or the first missing one.
 fn finished_sizes(spec: &SweepSpec, alpha: f64, out: &Path) -> anyhow::Result<Vec<SizeResult>> {
     let mut sizes = Vec::new();
-    for &r in &spec.ratios {
+    for r in spec.sizes(alpha)?.0 {
         let Some(s) = load_size(&size_path(out, alpha, r), &key(spec, alpha, r))? else { break };
         let stop = s.unstable;
         sizes.push(s);
@@ -458,7 +479,11 @@ pub fn reproduce(spec: &SweepSpec, opts: &Options) -> anyhow::Result<Vec<AlphaRe
     let mut interrupted = false;
     'alphas: for &alpha in &spec.alphas {
         let mut sizes = Vec::new();
-        for &r in &spec.ratios {
+        let (ratios, dropped) = spec.sizes(alpha)?;
+        for r in dropped {
+            eprintln!("alpha {alpha}: L_x/L_c = {r} gives the L_x of a smaller ratio (whole layers); it is run once");
+        }
+        for r in ratios {
             if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) {
                 interrupted = true;
             }
@@ -494,4 +519,26 @@ pub fn reproduce(spec: &SweepSpec, opts: &Options) -> anyhow::Result<Vec<AlphaRe
         eprintln!("interrupted: the table covers the finished sizes; run the same command again to resume");
     }
     Ok(results)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Ratios that round to the same whole number of layers are one size.
+    #[test]
+    fn ratios_of_the_same_length_are_run_once() {
+        let spec = SweepSpec {
+            alphas: vec![0.8],
+            ratios: vec![0.96, 0.97, 0.975, 0.98, 0.985],
+            ..SweepSpec::preset(Preset::Quick)
+        };
+        let (kept, dropped) = spec.sizes(0.8).unwrap();
+        assert_eq!(kept, vec![0.96, 0.97, 0.98]);
+        assert_eq!(dropped, vec![0.975, 0.985]);
+        for p in [Preset::Smoke, Preset::Quick] {
+            let s = SweepSpec::preset(p);
+            assert!(s.sizes(s.alphas[0]).unwrap().1.is_empty(), "{p:?} has sizes of equal length");
+        }
+    }
 }

@@ -116,7 +116,7 @@ pub fn submit(spec: &SweepSpec, opts: &Options, slurm: &SlurmOptions, rate: f64)
         let mut list = String::new();
         let mut longest: f64 = 0.0;
         let mut count = 0;
-        for &r in &spec.ratios {
+        for r in spec.sizes(alpha)?.0 {
             if super::load_size(&size_path(&out, alpha, r), &super::key(spec, alpha, r))?.is_some() {
                 continue;
             }
