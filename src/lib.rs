@@ -10,6 +10,7 @@
 
 pub mod bench;
 pub mod checkpoint;
+pub mod collision;
 pub mod cost;
 pub mod coverage;
 pub mod cpu;

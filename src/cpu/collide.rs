@@ -42,10 +42,10 @@
 //! owed collision e block 4c + e of (CollideOwed, s, t, l).
 
 use super::{Particles, Real};
+use crate::collision::{CollisionModel, RoughRule};
 use crate::rng::{self, MAX_CANDIDATES, MAX_OWED, Purpose, Sequence, cos_sin_turn};
 use crate::scene::Setup;
 use crate::state::Counters;
-use std::f64::consts::PI;
 
 /// The constants of one step's collide stage.
 #[derive(Clone, Copy, Debug)]
@@ -53,41 +53,15 @@ pub struct CollideParams {
     pub seed: u64,
     pub step: u32,
     pub traj: u32,
-    pub alpha: f64,
     /// π Δs / (2 N̄_c): candidates = N_c (N_c − 1) g_max × this.
     pub candidate_factor: f64,
-    /// The rough collision rule, for rough spheres.
-    pub rough: Option<RoughRule>,
-}
-
-/// The coefficients of the rough collision rule.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RoughRule {
-    /// η_t = (1 + β)κ/(2(1 + κ)).
-    pub eta_t: f64,
-    /// η_t/κ: the spin change per unit of σ̂ × t.
-    pub spin: f64,
-    /// κ, to count the rotational energy κ s²/2.
-    pub inertia: f64,
-}
-
-impl RoughRule {
-    pub fn new(r: &crate::theory::Rough) -> Self {
-        RoughRule { eta_t: r.eta_t(), spin: r.eta_t() / r.inertia, inertia: r.inertia }
-    }
+    pub model: CollisionModel,
 }
 
 impl CollideParams {
     /// The collide stage of step `step` of trajectory `traj` (its ensemble index).
     pub fn new(s: &Setup, step: u32, traj: u32) -> Self {
-        CollideParams {
-            seed: s.seed,
-            step,
-            traj,
-            alpha: s.alpha,
-            candidate_factor: PI * s.time_step / (2.0 * s.mean_per_cell),
-            rough: s.rough().map(|r| RoughRule::new(&r)),
-        }
+        CollideParams { seed: s.seed, step, traj, candidate_factor: s.candidate_factor(), model: CollisionModel::of(s) }
     }
 }
 
@@ -253,9 +227,9 @@ fn collide_pair<R: Real>(
     uprime: f64,
     c: &mut Counters,
 ) {
-    match &prm.rough {
-        None => c.loss += collide_smooth(v, i, j, g, g2, prm.alpha, u, uprime),
-        Some(r) => collide_rough(v, i, j, g, g2, prm.alpha, r, u, uprime, c),
+    match &prm.model {
+        CollisionModel::Smooth { alpha } => c.loss += collide_smooth(v, i, j, g, g2, *alpha, u, uprime),
+        CollisionModel::Rough { alpha, rule } => collide_rough(v, i, j, g, g2, *alpha, rule, u, uprime, c),
     }
     c.collisions += 1;
 }
@@ -390,7 +364,13 @@ mod tests {
             let mut gmax = 10.0;
             let mut rem = 0.0;
             // Many candidates in one call: 4·3·10·factor with factor = 1.
-            let prm = CollideParams { seed: 3, step: 1, traj: 0, alpha, candidate_factor: 1.0, rough: None };
+            let prm = CollideParams {
+                seed: 3,
+                step: 1,
+                traj: 0,
+                candidate_factor: 1.0,
+                model: CollisionModel::Smooth { alpha },
+            };
             let mut c = Counters::default();
             let layer =
                 LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
@@ -430,7 +410,8 @@ mod tests {
         let (mut vx, mut vy, mut vz) = (vec![g[0], 0.0], vec![g[1], 0.0], vec![g[2], 0.0]);
         let mut layer =
             LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
-        let prm = CollideParams { seed: 3, step: 1, traj: 0, alpha, candidate_factor: 1.0, rough: None };
+        let prm =
+            CollideParams { seed: 3, step: 1, traj: 0, candidate_factor: 1.0, model: CollisionModel::Smooth { alpha } };
         let mut c = Counters::default();
         collide_pair(&mut layer, 0, 1, g, gn * gn, &prm, u, uprime, &mut c);
         assert_eq!(c.collisions, 1);

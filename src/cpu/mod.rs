@@ -17,7 +17,7 @@ mod stream;
 pub use crate::real::Real;
 pub use crate::state::{Counters, Particles, TrajectoryState};
 pub use bin::{bin, counts_len, layer_of};
-pub use collide::{CollideParams, Diverged, LayerVelocities, RoughRule, collide, collide_layer, impact_direction};
+pub use collide::{CollideParams, Diverged, LayerVelocities, collide, collide_layer, impact_direction};
 pub use recentre::recentre;
 pub use sample::sample;
 pub use stream::{Kick, kick, stream};
@@ -150,7 +150,7 @@ impl<R: Real> Trajectory<R> {
                 let (after, tally) = collide_tally(w.energy, c.loss, s.time_step, s.particles);
                 w.energy = after;
                 let mut rot_energy_time = 0.0;
-                if prm.rough.is_some() {
+                if prm.model.is_rough() {
                     (w.rot_energy, rot_energy_time) = rot_tally(w.rot_energy, c.rot_loss, s.time_step);
                 }
                 w.counters.add(&Counters {

@@ -142,20 +142,22 @@ impl GpuEngine {
         // Initial state: the CPU engine's, in f32.
         let trajs = crate::cpu::initial_states(setup);
 
+        let model = crate::collision::CollisionModel::of(setup);
+        let rough = model.kernel_coefficients();
         let run = RunParams {
             n: setup.particles,
             m: setup.layers,
             trajectories: setup.trajectories,
             seed_lo: setup.seed as u32,
             seed_hi: (setup.seed >> 32) as u32,
-            alpha: setup.alpha as f32,
+            alpha: model.alpha() as f32,
             inv_dx: if setup.layer_width > 0.0 { (1.0 / setup.layer_width) as f32 } else { 0.0 },
             length: setup.length as f32,
-            candidate_factor: (std::f64::consts::PI * setup.time_step / (2.0 * setup.mean_per_cell)) as f32,
+            candidate_factor: setup.candidate_factor() as f32,
             first_trajectory: setup.first_trajectory(),
-            eta_t: setup.rough().map_or(0.0, |r| r.eta_t() as f32),
-            spin: setup.rough().map_or(0.0, |r| (r.eta_t() / r.inertia) as f32),
-            inertia: setup.rough().map_or(0.0, |r| r.inertia as f32),
+            eta_t: rough[0],
+            spin: rough[1],
+            inertia: rough[2],
             _pad: [0; 3],
         };
         let buf = Buffers::new(&device, setup);

@@ -566,6 +566,13 @@ impl Setup {
         [first, first + self.trajectories - 1]
     }
 
+    /// The NTC candidate factor π Δs/(2 N̄_c): a cell of N_c particles draws
+    /// N_c (N_c − 1) g_max times this many candidate pairs per step
+    /// (docs/method.md §2). Both engines take it from here.
+    pub fn candidate_factor(&self) -> f64 {
+        std::f64::consts::PI * self.time_step / (2.0 * self.mean_per_cell)
+    }
+
     pub fn is_layered(&self) -> bool {
         self.layers > 1 || self.length > 0.0
     }
