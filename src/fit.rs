@@ -202,6 +202,41 @@ pub fn pole_fit(
     Ok(PoleFit { order, critical_length: lc, amplitude: k, chi2, dof, p_value })
 }
 
+/// The amplitude of the pole y = K [N_x (L_c − L)]^{−n} at a given L_c (one
+/// parameter, so `dof` = points − 1), e.g. σ_E²'s at the L_c of ⟨ε⟩.
+pub fn pole_amplitude_at(
+    points: &[(f64, f64, f64)],
+    nx: f64,
+    order: i32,
+    background: &Background,
+    lc: f64,
+) -> Result<PoleFit, FitFailure> {
+    if points.len() < 2 {
+        return Err(FitFailure::TooFewPoints);
+    }
+    if points.iter().any(|p| p.0 >= lc) {
+        return Err(FitFailure::AtLargestSize);
+    }
+    let (mut syg, mut sgg) = (0.0, 0.0);
+    for (i, &(l, v, e)) in points.iter().enumerate() {
+        let g = (nx * (lc - l)).powi(-order);
+        syg += (v - background.at(i, lc)) * g / (e * e);
+        sgg += g * g / (e * e);
+    }
+    let k = syg / sgg;
+    if k.is_nan() || k <= 0.0 {
+        return Err(FitFailure::NegativeAmplitude);
+    }
+    let chi2: f64 = points
+        .iter()
+        .enumerate()
+        .map(|(i, &(l, v, e))| ((v - background.at(i, lc) - k * (nx * (lc - l)).powi(-order)) / e).powi(2))
+        .sum();
+    let dof = points.len() - 1;
+    let p_value = ChiSquared::new(dof as f64).map_or(f64::NAN, |d| d.sf(chi2));
+    Ok(PoleFit { order, critical_length: lc, amplitude: k, chi2, dof, p_value })
+}
+
 impl PoleFit {
     /// The model at L (background not included).
     pub fn value(&self, nx: f64, l: f64) -> f64 {

@@ -65,6 +65,8 @@ struct Core {
     energy: Result<PoleFit, FitFailure>,
     fluctuations: Result<PoleFit, FitFailure>,
     fluctuations_paper: Result<PoleFit, FitFailure>,
+    /// σ_E²'s amplitude at the L_c of the energy fit.
+    fluctuations_common: Result<PoleFit, FitFailure>,
 }
 
 /// The analysis of `m` without errors of the fits: E_h(N), ε, (Nσ_E²)_h and
@@ -117,16 +119,21 @@ fn core(m: &[Measured], nx: f64, fit_from: f64) -> Core {
     let energy = fit::pole_fit(&energy_points, nx, 1, &Background::None);
     let sigma_points: Vec<(f64, f64, f64)> =
         window.iter().map(|&i| (m[i].length, m[i].sigma_e2.mean, m[i].sigma_e2.stderr)).collect();
-    let (fluctuations, fluctuations_paper) = if background.mean.is_finite() {
+    let (fluctuations, fluctuations_paper, fluctuations_common) = if background.mean.is_finite() {
         let own = Background::PerPoint(window.iter().map(|&i| background.mean / m[i].particles).collect());
+        let common = match &energy {
+            Ok(e) => fit::pole_amplitude_at(&sigma_points, nx, 2, &own, e.critical_length),
+            Err(e) => Err(*e),
+        };
         (
             fit::pole_fit(&sigma_points, nx, 2, &own),
             fit::pole_fit(&sigma_points, nx, 2, &Background::AtCriticalLength(background.mean / nx)),
+            common,
         )
     } else {
-        (Err(FitFailure::TooFewPoints), Err(FitFailure::TooFewPoints))
+        (Err(FitFailure::TooFewPoints), Err(FitFailure::TooFewPoints), Err(FitFailure::TooFewPoints))
     };
-    Core { background, epsilon, energy, fluctuations, fluctuations_paper }
+    Core { background, epsilon, energy, fluctuations, fluctuations_paper, fluctuations_common }
 }
 
 /// Mean, standard deviation and the 16th, 50th and 84th percentiles.
@@ -259,6 +266,9 @@ pub struct AlphaResult {
     pub fluctuation_fit: SweepFit,
     /// The same with the paper's N ≈ N_x L_c in the background.
     pub fluctuation_fit_paper: SweepFit,
+    /// σ_E²'s amplitude at the L_c of the energy fit (one L_c for both, as
+    /// in the theory; its χ² tests that they share it).
+    pub fluctuation_fit_common: SweepFit,
     /// ψ = [N_x L_c (σ_E² − (Nσ_E²)_h/N)/(Nσ_E²)_h]^(−1/2) per size at the
     /// fitted L_c (None where σ_E² is not above the background).
     pub psi: Vec<(f64, Option<Estimate>)>,
@@ -294,15 +304,16 @@ struct Analysed {
     energy: SweepFit,
     fluctuations: SweepFit,
     fluctuations_paper: SweepFit,
+    fluctuations_common: SweepFit,
 }
 
 fn analyse_measured(m: &[Measured], nx: f64, fit_from: f64, replicates: u32, seed: u64, sweep: u32) -> Analysed {
     let core0 = core(m, nx, fit_from);
     type Pick = fn(&Core) -> &Result<PoleFit, FitFailure>;
-    let picks: [Pick; 3] = [|c| &c.energy, |c| &c.fluctuations, |c| &c.fluctuations_paper];
+    let picks: [Pick; 4] = [|c| &c.energy, |c| &c.fluctuations, |c| &c.fluctuations_paper, |c| &c.fluctuations_common];
     // Per fit: the replicates' L_c and amplitudes, and their failures.
     type Replicates = (Vec<f64>, Vec<f64>, Vec<(FitFailure, u32)>);
-    let mut samples: [Replicates; 3] = Default::default();
+    let mut samples: [Replicates; 4] = Default::default();
     for r in 0..replicates {
         let c = core(&redraw(m, seed, r + 1, sweep), nx, fit_from);
         for (k, pick) in picks.iter().enumerate() {
@@ -321,14 +332,20 @@ fn analyse_measured(m: &[Measured], nx: f64, fit_from: f64, replicates: u32, see
     let window: Vec<&Measured> = m.iter().filter(|s| s.usable && s.ratio >= fit_from).collect();
     let ratios: Vec<f64> = window.iter().map(|s| s.ratio).collect();
     let lengths: Vec<f64> = window.iter().map(|s| s.length).collect();
-    let [e, f, p] = samples.map(|(lc, amp, failed)| Bootstrap {
+    let [e, f, p, c] = samples.map(|(lc, amp, failed)| Bootstrap {
         replicates,
         failed,
         critical_length: Spread::of(lc),
         amplitude: Spread::of(amp),
     });
     let fit = |k: usize, b: Bootstrap| SweepFit::new(ratios.clone(), lengths.clone(), picks[k](&core0).clone(), b);
-    Analysed { energy: fit(0, e), fluctuations: fit(1, f), fluctuations_paper: fit(2, p), core: core0 }
+    Analysed {
+        energy: fit(0, e),
+        fluctuations: fit(1, f),
+        fluctuations_paper: fit(2, p),
+        fluctuations_common: fit(3, c),
+        core: core0,
+    }
 }
 
 /// ψ of every size at the fitted L_c (for Figures 3–4).
@@ -365,6 +382,7 @@ pub fn analyse(spec: &SweepSpec, alpha: f64, sizes: Vec<SizeResult>) -> AlphaRes
         energy_fit: a.energy,
         fluctuation_fit: a.fluctuations,
         fluctuation_fit_paper: a.fluctuations_paper,
+        fluctuation_fit_common: a.fluctuations_common,
         sizes,
     }
 }
@@ -385,6 +403,16 @@ pub struct Truth {
 }
 
 impl Truth {
+    /// The true value of fit `f`'s L_c (`lc`) or amplitude (0: the energy
+    /// fit; 1–3: the fluctuation fits).
+    fn of(&self, f: usize, lc: bool) -> f64 {
+        match (lc, f) {
+            (true, _) => self.critical_length,
+            (false, 0) => self.energy_amplitude,
+            (false, _) => self.fluctuation_amplitude,
+        }
+    }
+
     /// The parameters a finished α measured, as the truth of its synthetic
     /// sweeps: L_c and L_c N_x A_ε from the energy fit, (A_σ N_x L_c)² from
     /// the fluctuation fit, the background and E_h(N) from the references.
@@ -472,13 +500,14 @@ pub struct FitCoverage {
 }
 
 /// The quantities a coverage study follows: (name, fit, L_c or amplitude).
-const COVERED: [(&str, usize, bool); 6] = [
+const COVERED: [(&str, usize, bool); 7] = [
     ("critical_length_energy", 0, true),
     ("lc_nx_a_epsilon", 0, false),
     ("critical_length_fluctuations", 1, true),
     ("a_sigma_nx_lc_squared", 1, false),
     ("critical_length_fluctuations_paper_form", 2, true),
     ("a_sigma_nx_lc_squared_paper_form", 2, false),
+    ("a_sigma_nx_lc_squared_at_energy_lc", 3, false),
 ];
 
 impl FitCoverage {
@@ -549,7 +578,7 @@ pub fn fit_coverage(
     for k in 1..=sweeps {
         let m = synthetic(template, truth, nx, seed, k);
         let a = analyse_measured(&m, nx, fit_from, replicates, seed, k);
-        let fits = [&a.energy, &a.fluctuations, &a.fluctuations_paper];
+        let fits = [&a.energy, &a.fluctuations, &a.fluctuations_paper, &a.fluctuations_common];
         for (j, &(_, f, lc)) in COVERED.iter().enumerate() {
             let x = if lc { fits[f].critical_length } else { fits[f].amplitude };
             if let Some(x) = x
@@ -559,13 +588,10 @@ pub fn fit_coverage(
             }
         }
     }
-    let truths = [truth.critical_length, truth.energy_amplitude, truth.critical_length, truth.fluctuation_amplitude];
     let quantities = COVERED
         .iter()
         .zip(&samples)
-        .map(|(q, v)| {
-            QuantityCoverage::of(q.0, truths[[0, 1, 2, 3, 2, 3][COVERED.iter().position(|c| c.0 == q.0).unwrap()]], v)
-        })
+        .map(|(&(name, f, lc), v)| QuantityCoverage::of(name, truth.of(f, lc), v))
         .collect();
     FitCoverage { sweeps, replicates, truth: *truth, error_scale: 1.0, quantities, samples }
 }
@@ -574,32 +600,39 @@ pub fn fit_coverage(
 mod tests {
     use super::*;
 
-    /// α = 0.8-like sweep at 64 trajectories: the sizes of the docs' run and
-    /// errors as measured there (energy per particle 1.8 × 10⁻⁴ at
-    /// 0.8 L_c, growing with σ_E; σ_E² 3.5 %; references 1.6 × 10⁻⁴ and
-    /// 0.0145 of (Nσ_E²)_h = 0.41).
+    /// The α = 0.8 sweep of docs/reproduce.md (64 trajectories): its sizes
+    /// and, per size, the errors it measured (energy per particle, the
+    /// relative error of σ_E², the reference's energy; (Nσ_E²)_h ± 0.0137).
     fn template(truth: &Truth, nx: f64) -> Vec<Measured> {
         let lc_theory = theory::critical_length(0.8);
-        [0.80, 0.88, 0.91, 0.94, 0.96, 0.97, 0.985]
-            .iter()
-            .map(|&r| {
-                let length = (r * lc_theory / 0.04f64).round() * 0.04;
-                let particles = (nx * length).round();
-                let d = nx * (truth.critical_length - length);
-                let s2 = truth.background / particles + truth.fluctuation_amplitude / (d * d);
-                Measured {
-                    ratio: r,
-                    length,
-                    particles,
-                    usable: true,
-                    reference: true,
-                    energy: Estimate::new(0.75, 0.75 * s2.sqrt() / 29.0),
-                    sigma_e2: Estimate::new(s2, 0.035 * s2),
-                    reference_energy: Estimate::new(0.75, 1.6e-4),
-                    reference_n_sigma_e2: Estimate::new(truth.background, 0.0145),
-                }
-            })
-            .collect()
+        [
+            (0.80, 1.8e-4, 0.032, 1.6e-4),
+            (0.88, 1.5e-4, 0.031, 1.5e-4),
+            (0.91, 1.7e-4, 0.034, 1.5e-4),
+            (0.94, 1.7e-4, 0.038, 1.4e-4),
+            (0.96, 4.1e-4, 0.078, 1.6e-4),
+            (0.97, 4.8e-4, 0.065, 1.5e-4),
+            (0.985, 6.0e-4, 0.040, 1.5e-4),
+        ]
+        .iter()
+        .map(|&(r, e_err, s_rel, ref_err)| {
+            let length = (r * lc_theory / 0.04f64).round() * 0.04;
+            let particles = (nx * length).round();
+            let d = nx * (truth.critical_length - length);
+            let s2 = truth.background / particles + truth.fluctuation_amplitude / (d * d);
+            Measured {
+                ratio: r,
+                length,
+                particles,
+                usable: true,
+                reference: true,
+                energy: Estimate::new(0.75, e_err),
+                sigma_e2: Estimate::new(s2, s_rel * s2),
+                reference_energy: Estimate::new(0.75, ref_err),
+                reference_n_sigma_e2: Estimate::new(truth.background, 0.0137),
+            }
+        })
+        .collect()
     }
 
     const TRUTH: Truth = Truth {

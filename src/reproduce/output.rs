@@ -87,7 +87,7 @@ pub fn table_markdown(results: &[AlphaResult]) -> String {
     let mut s = String::from(
         "| α | L_c theory | L_c from ⟨ε⟩ (paper) | L_c from σ_E (paper) | L_c N_x A_ε (paper) | (A_σ N_x L_c)² (paper) |\n|---|---|---|---|---|---|\n",
     );
-    let mut notes = Vec::new();
+    let (mut notes, mut checks) = (Vec::new(), Vec::new());
     for a in results {
         let paper = paper_row(a.alpha);
         let pp = |f: fn(&PaperRow) -> f64| paper.map_or("—".into(), |p| format!("{:.2}", f(p)));
@@ -106,12 +106,27 @@ pub fn table_markdown(results: &[AlphaResult]) -> String {
                 notes.push(format!("- α = {}, {name}: {flag}", a.alpha));
             }
         }
+        let (fc, fp) = (&a.fluctuation_fit_common, &a.fluctuation_fit_paper);
+        let p = |f: &SweepFit| f.fit.as_ref().map_or("—".into(), |x| format!("{:.2}", x.p_value));
+        checks.push(format!(
+            "- α = {}: (A_σ N_x L_c)² at the L_c of ⟨ε⟩ {} (χ² p = {}); with the paper's N ≈ N_x L_c in the background {}, L_c {}",
+            a.alpha,
+            fmt(fc.amplitude),
+            p(fc),
+            fmt(fp.amplitude),
+            fmt(fp.critical_length)
+        ));
     }
     s.push_str(
         "\nErrors: standard deviation of a parametric bootstrap through the whole analysis. \
          Fits use the stable sizes with L_x/L_c(theory) ≥ the fit window (analysis.json: fit_from). \
          Theory predicts 2 for both amplitude columns.\n",
     );
+    s.push_str("\nCross-checks:\n");
+    for c in checks {
+        s.push_str(&c);
+        s.push('\n');
+    }
     if !notes.is_empty() {
         s.push_str("\nFlagged fits:\n");
         for n in notes {
@@ -372,6 +387,8 @@ struct Table1Row<'a> {
     /// (A_σ N_x L_c)² and L_c with the paper's N ≈ N_x L_c in the background.
     a_sigma_nx_lc_squared_paper_form: Column,
     critical_length_fluctuations_paper_form: Column,
+    /// (A_σ N_x L_c)² at the L_c of the energy fit.
+    a_sigma_nx_lc_squared_at_energy_lc: Column,
     background_n_sigma_e2: Estimate,
     /// The scaled energy distribution of the stable size nearest L_c: its
     /// L_x/L_c, skewness, and χ²/dof against BHP and the Gaussian.
@@ -407,6 +424,10 @@ pub fn write_table1(out: &Path, results: &[AlphaResult]) -> anyhow::Result<()> {
                 a_sigma_nx_lc_squared: Column::of(ff.amplitude, ff),
                 a_sigma_nx_lc_squared_paper_form: Column::of(fp.amplitude, fp),
                 critical_length_fluctuations_paper_form: Column::of(fp.critical_length, fp),
+                a_sigma_nx_lc_squared_at_energy_lc: Column::of(
+                    a.fluctuation_fit_common.amplitude,
+                    &a.fluctuation_fit_common,
+                ),
                 background_n_sigma_e2: a.background,
                 pdf_nearest_ratio: near.map(|(s, _)| s.ratio),
                 pdf_skewness: near.map(|(_, p)| p.skewness),
