@@ -225,7 +225,7 @@ impl SweepFit {
             flags.push(format!(
                 "poor fit: chi2/dof = {:.2} over {} sizes (p = {:.1e})",
                 f.chi2 / f.dof as f64,
-                f.dof + 2,
+                ratios.len(),
                 f.p_value
             ));
         }
