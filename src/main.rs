@@ -1011,5 +1011,9 @@ fn reproduce(spec: SweepSpec, how: Reproduce) -> anyhow::Result<()> {
     let results = granwgpu::reproduce::reproduce(&spec, &opts)?;
     print!("{}", granwgpu::reproduce::table_markdown(&results));
     println!("wall time {:.1} s; wrote {}", t.elapsed().as_secs_f64(), out.join("table1.md").display());
+    // An interrupted sweep exits as an interrupted run does.
+    if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) {
+        std::process::exit(130);
+    }
     Ok(())
 }

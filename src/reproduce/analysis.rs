@@ -297,7 +297,7 @@ fn redraw(m: &[Measured], seed: u64, replicate: u32, sweep: u32) -> Vec<Measured
         .collect()
 }
 
-/// The three fits of `m` with their bootstrap (`replicates` redraws; sweep
+/// The four fits of `m` with their bootstrap (`replicates` redraws; sweep
 /// index `sweep` in the counter, 0 for real data).
 struct Analysed {
     core: Core,
@@ -644,6 +644,11 @@ mod tests {
         e_n: 0.0,
     };
 
+    /// 300 synthetic sweeps with 200 redraws each: an rms pull is then known
+    /// to about 1/√(2 · 300) = 4 %, so `covers`' band [0.8, 1.25] is five
+    /// such errors wide on either side, and errors off by 2 (pulls of 0.5 or
+    /// 2) fall far outside it. The bias bound, 0.2 of the spread, is 3.5
+    /// times the 1/√300 precision of a mean over the sweeps.
     #[test]
     fn bootstrap_errors_cover_on_synthetic_sweeps() {
         let nx = 2500.0;

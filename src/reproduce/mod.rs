@@ -1,6 +1,7 @@
-//! `granwgpu reproduce`: the paper's size sweeps, fits, Table 1 and Figures 1–4.
+//! `granwgpu reproduce`: the paper's size sweeps, fits, Table 1 and Figures 1–5.
 //!
-//! For each α, sizes L_x = r L_c(α) are run in increasing order. Each size is a
+//! For each α, sizes L_x = r L_c(α), rounded to whole layers (a ratio that
+//! rounds to an earlier one's L_x is run once), are run in increasing order. Each size is a
 //! layered steady-state run plus its homogeneous reference: one cell with the
 //! SAME N, Δs, splitting and collision normalisation (docs/method.md §4). A size is
 //!
@@ -14,8 +15,9 @@
 //! (docs/method.md §5), with floors. The reference energies E_h(N) of all sizes are fitted
 //! together as E_h(N) = E_∞ + c/N (the finite-N correction of a single cell is
 //! O(1/N)); each size's ⟨ε⟩ uses the fit at its own N. (Nσ_E²)_h is the
-//! weighted mean of N σ_E² over the references. Each finished size is saved
-//! at once, so an interrupted sweep resumes from the finished sizes.
+//! weighted mean of N σ_E² over the references. The fits and their
+//! bootstrap errors are in [`analysis`]. Each finished size is saved at
+//! once, so an interrupted sweep resumes from the finished sizes.
 
 mod analysis;
 mod output;
