@@ -303,14 +303,14 @@ enum Command {
         /// multiples of the theory's L_c.
         #[arg(long = "tau-critical-length", value_name = "ALPHA=L_C", value_parser = parse_alpha_length)]
         tau_critical_length: Vec<(f64, f64)>,
-        /// Equilibrate each size for this many τ_E (default: the preset's, 4).
+        /// Equilibrate each size for this many τ_E (default: the preset's; 4 for quick and paper).
         #[arg(long, value_name = "TAUS")]
         equilibrate_tau: Option<f64>,
-        /// Sample each size for this many τ_E (default: the preset's, 10).
+        /// Sample each size for this many τ_E (default: the preset's; 10 for quick and paper).
         #[arg(long, value_name = "TAUS")]
         sample_tau: Option<f64>,
         /// Sampling time of each size's homogeneous reference, in ℓ₀/v_h
-        /// (default: the preset's, 400).
+        /// (default: the preset's; 400 for every preset).
         #[arg(long, value_name = "TIME")]
         reference_sample: Option<f64>,
         /// The fit window: Table 1's fits use the stable sizes with
@@ -428,7 +428,7 @@ fn real_main() -> anyhow::Result<()> {
             }
             if let Some((a, _)) = tau_critical_length.iter().find(|(a, _)| !spec.alphas.contains(a)) {
                 anyhow::bail!(
-                    "--tau-critical-length {a}=…: α = {a} is not in the sweep ({:?}); give it with --alpha {a}",
+                    "--tau-critical-length {a}=...: alpha = {a} is not in the sweep ({:?}); give it with --alpha {a}",
                     spec.alphas
                 );
             }
