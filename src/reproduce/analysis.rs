@@ -58,6 +58,17 @@ impl Measured {
     }
 }
 
+/// The weighted line E_h = E∞ + c/N through the references' energies, when
+/// they have at least `distinct` different N.
+fn reference_line(refs: &[&Measured], distinct: usize) -> Option<fit::Line> {
+    let x: Vec<f64> = refs.iter().map(|s| 1.0 / s.particles).collect();
+    let y: Vec<f64> = refs.iter().map(|s| s.reference_energy.mean).collect();
+    let e: Vec<f64> = refs.iter().map(|s| s.reference_energy.stderr).collect();
+    let mut v = x.clone();
+    v.dedup();
+    (v.len() >= distinct).then(|| fit::Line::fit(&x, &y, &e)).flatten()
+}
+
 /// The point estimates of one set of measurements.
 struct Core {
     background: Estimate,
@@ -74,15 +85,7 @@ struct Core {
 fn core(m: &[Measured], nx: f64, fit_from: f64) -> Core {
     let refs: Vec<&Measured> = m.iter().filter(|s| s.reference).collect();
     // E_h(N) = E∞ + c/N over the references (weighted), or each size's own.
-    let x: Vec<f64> = refs.iter().map(|s| 1.0 / s.particles).collect();
-    let y: Vec<f64> = refs.iter().map(|s| s.reference_energy.mean).collect();
-    let e: Vec<f64> = refs.iter().map(|s| s.reference_energy.stderr).collect();
-    let distinct = {
-        let mut v = x.clone();
-        v.dedup();
-        v.len()
-    };
-    let eh_fit = (distinct >= 3).then(|| fit::Line::fit(&x, &y, &e)).flatten();
+    let eh_fit = reference_line(&refs, 3);
     let eh = |s: &Measured| -> Estimate {
         match &eh_fit {
             Some(l) => {
@@ -419,10 +422,7 @@ impl Truth {
     pub fn measured(a: &AlphaResult) -> Option<Truth> {
         let m: Vec<Measured> = a.sizes.iter().map(Measured::of).collect();
         let refs: Vec<&Measured> = m.iter().filter(|s| s.reference).collect();
-        let x: Vec<f64> = refs.iter().map(|s| 1.0 / s.particles).collect();
-        let y: Vec<f64> = refs.iter().map(|s| s.reference_energy.mean).collect();
-        let e: Vec<f64> = refs.iter().map(|s| s.reference_energy.stderr).collect();
-        let line = fit::Line::fit(&x, &y, &e)?;
+        let line = reference_line(&refs, 2)?;
         Some(Truth {
             critical_length: a.energy_fit.fit.as_ref()?.critical_length,
             energy_amplitude: a.energy_fit.fit.as_ref()?.amplitude,
