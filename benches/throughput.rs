@@ -9,7 +9,7 @@
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use granwgpu::bench::Workload;
-use granwgpu::cpu::{self, CollideParams, CpuEngine, Particles, Trajectory};
+use granwgpu::cpu::{self, CollideParams, CpuEngine, Trajectory};
 use granwgpu::engine::Engine;
 use granwgpu::gpu::{self, GpuBackend, GpuEngine};
 use granwgpu::plan::{Plan, Stage, StreamMode};
@@ -20,22 +20,24 @@ fn cpu_stages(c: &mut Criterion) {
     let plan = Plan::new(&s);
     let mut t = Trajectory::new(&s, 0);
     let n = t.state.particles.len();
-    let mut scratch = Particles::zeros(n);
-    let mut counts = vec![0; cpu::counts_len(s.layers as usize)];
+    let mut scratch = t.state.particles.same_shape();
+    let mut counts = vec![0; cpu::counts_len(s.domain.cells() as usize)];
     let mut layer = vec![0; n];
-    let inv_dx = 1.0 / s.layer_width;
+    let slabs = *s.domain.slabs().unwrap();
     c.bench_function("cpu::stream", |b| {
-        b.iter(|| cpu::stream(&mut t.state.particles, StreamMode::MOVE_AND_GROW, black_box(0.0), s.gamma, s.length))
+        b.iter(|| {
+            cpu::stream(&mut t.state.particles, StreamMode::MOVE_AND_GROW, black_box(0.0), s.dynamics.gamma, &s.domain)
+        })
     });
     // One step's worth of motion, re-binned from the same state each time.
     let mut moved = t.state.particles.clone();
-    cpu::stream(&mut moved, StreamMode::MOVE_ONLY, s.time_step, 0.0, s.length);
+    cpu::stream(&mut moved, StreamMode::MOVE_ONLY, s.dynamics.time_step, 0.0, &s.domain);
     let offsets = t.state.offsets.clone();
     c.bench_function("cpu::bin", |b| {
         b.iter_batched(
             || (moved.clone(), offsets.clone()),
             |(mut p, mut o)| {
-                cpu::bin(&mut p, &mut scratch, &mut o, &mut counts, &mut layer, inv_dx);
+                cpu::bin(&mut p, &mut scratch, &mut o, &mut counts, &mut layer, &slabs);
                 (p, o)
             },
             BatchSize::SmallInput,
@@ -65,11 +67,11 @@ fn cpu_stages(c: &mut Criterion) {
     });
     let kicked = Workload::WhiteNoise.scene(1, None).resolve().unwrap();
     let mut tk = Trajectory::new(&kicked, 0);
-    let sd = (kicked.thermostat.unwrap().strength * kicked.time_step).sqrt();
+    let sd = (kicked.physics.thermostat.unwrap().strength * kicked.dynamics.time_step).sqrt();
     c.bench_function("cpu::stream/kick", |b| {
         b.iter(|| {
             step += 1;
-            cpu::kick(&mut tk.state.particles, &cpu::Kick { seed: kicked.seed, step, traj: 0, block: 0, sd })
+            cpu::kick(&mut tk.state.particles, &cpu::Kick { seed: kicked.execution.seed, step, traj: 0, block: 0, sd })
         })
     });
     let mut spec = plan.sample;
@@ -90,7 +92,7 @@ fn gpu_stages(c: &mut Criterion) {
         c.bench_function(&format!("gpu::{}", stage.name()), |b| {
             b.iter(|| {
                 step += 1;
-                g.run_stage(stage, step, s.time_step).unwrap()
+                g.run_stage(stage, step, s.dynamics.time_step).unwrap()
             })
         });
     }
@@ -105,7 +107,7 @@ fn whole_steps(c: &mut Criterion) {
     for w in Workload::ALL {
         let s = w.scene(0, None).resolve().unwrap();
         let plan = Plan::new(&s);
-        let per_step = s.particles as u64 * s.trajectories as u64;
+        let per_step = s.physics.particles as u64 * s.execution.trajectories as u64;
         let mut e = CpuEngine::<f64>::new(&s, &plan).unwrap();
         group.throughput(Throughput::Elements(per_step));
         group.bench_function(format!("cpu/{}", w.name()), |b| b.iter(|| e.advance(1).unwrap()));

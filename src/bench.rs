@@ -237,7 +237,7 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
     for n in notes {
         eprintln!("{n}");
     }
-    let ps_per_step = setup.particles as f64 * setup.trajectories as f64;
+    let ps_per_step = setup.physics.particles as f64 * setup.execution.trajectories as f64;
     // About 0.3 s of work per repeat at 10⁸ particle-steps/s, at least 10 steps.
     let k = steps.unwrap_or(((3e7 / ps_per_step) as u64).clamp(10, 2000));
     engine.advance(k.div_ceil(2).max(5))?; // warm-up
@@ -271,8 +271,8 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
         workload: w.name(),
         backend: name.clone(),
         threads,
-        particles: setup.particles,
-        trajectories: setup.trajectories,
+        particles: setup.physics.particles,
+        trajectories: setup.execution.trajectories,
         steps_per_repeat: k,
         repeats,
         particle_steps_per_second: rate,

@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 
 /// The seal of checkpoint files; the format is bumped whenever the layout
 /// changes, and other formats are refused.
-pub const SEAL: Seal = Seal { kind: "checkpoint", format: 4 };
+pub const SEAL: Seal = Seal { kind: "checkpoint", format: 5 };
 
 #[derive(Serialize, Deserialize)]
 pub struct Checkpoint {
@@ -116,8 +116,12 @@ impl Checkpoint {
     /// Every trajectory is present, in order, and is a state the engines can continue.
     pub fn validate(&self) -> Result<(), String> {
         let s = &self.setup;
-        if self.trajectories.len() != s.trajectories as usize {
-            return Err(format!("{} trajectories, the scene has {}", self.trajectories.len(), s.trajectories));
+        if self.trajectories.len() != s.execution.trajectories as usize {
+            return Err(format!(
+                "{} trajectories, the scene has {}",
+                self.trajectories.len(),
+                s.execution.trajectories
+            ));
         }
         if self.step > s.total_steps() {
             return Err(format!("step {} is past the run's {} steps", self.step, s.total_steps()));

@@ -14,8 +14,6 @@
 //! which takes the smooth rule where η_t = 0. A new model is a variant here,
 //! its CPU rule and its WGSL twin.
 
-use crate::scene::Setup;
-
 /// How particles collide.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum CollisionModel {
@@ -43,11 +41,12 @@ impl RoughRule {
 }
 
 impl CollisionModel {
-    /// The model of a scene: rough where its spheres are (β > −1).
-    pub fn of(s: &Setup) -> Self {
-        match s.rough() {
-            Some(r) => CollisionModel::Rough { alpha: s.alpha, rule: RoughRule::new(&r) },
-            None => CollisionModel::Smooth { alpha: s.alpha },
+    /// Restitution α, rough where the spheres have a rough theory (β > −1;
+    /// [`crate::scene::Setup::collision_model`] is the scene's).
+    pub fn new(alpha: f64, rough: Option<&crate::theory::Rough>) -> Self {
+        match rough {
+            Some(r) => CollisionModel::Rough { alpha, rule: RoughRule::new(r) },
+            None => CollisionModel::Smooth { alpha },
         }
     }
 

@@ -66,7 +66,7 @@ fn theory_values(s: &Setup) -> BTreeMap<String, Estimate> {
 
 /// Runs `s`; returns the outcome and its particle-steps.
 fn run_one(s: Setup, backend: Backend, adapter: Option<&str>) -> anyhow::Result<(Outcome, f64)> {
-    let ps = s.particles as f64 * s.trajectories as f64;
+    let ps = s.physics.particles as f64 * s.execution.trajectories as f64;
     let mut sim = Simulation::with_adapter(s, backend, adapter)?;
     let o = sim.run(&RunOptions::default())?;
     let steps = o.steps_done as f64;
@@ -392,15 +392,15 @@ mod tests {
     fn theory_reference_follows_the_scene_effects() {
         let wn = shipped("white-noise.toml");
         let t = theory_values(&wn);
-        assert_eq!(t["a2"].mean, theory::a2_white_noise(wn.alpha));
-        assert_ne!(t["a2"].mean, theory::a2(wn.alpha));
+        assert_eq!(t["a2"].mean, theory::a2_white_noise(wn.physics.alpha));
+        assert_ne!(t["a2"].mean, theory::a2(wn.physics.alpha));
         assert!(t.contains_key("temperature") && !t.contains_key("zeta_star"), "{t:?}");
         let rough = shipped("rough-hcs.toml");
         let t = theory_values(&rough);
         assert_eq!(t["temperature_ratio"].mean, rough.rough().unwrap().temperature_ratio());
         assert!(!t.contains_key("a2") && !t.contains_key("zeta_star"), "{t:?}");
         let smooth = shipped("homogeneous.toml");
-        assert_eq!(theory_values(&smooth)["a2"].mean, theory::a2(smooth.alpha));
+        assert_eq!(theory_values(&smooth)["a2"].mean, theory::a2(smooth.physics.alpha));
     }
 
     fn row(knob: &str, h: f64, mean: f64) -> CostRow {

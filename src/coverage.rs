@@ -122,7 +122,8 @@ pub fn run(study: &Study) -> anyhow::Result<Vec<RunValues>> {
     let mut out = Vec::new();
     for k in 0..study.seeds {
         let seed = study.first_seed + k;
-        let setup = crate::Setup { seed, ..base.clone() };
+        let mut setup = base.clone();
+        setup.execution.seed = seed;
         if study.progress {
             eprintln!("coverage: seed {seed} ({} of {})", k + 1, study.seeds);
         }

@@ -14,6 +14,7 @@ pub mod collision;
 pub mod cost;
 pub mod coverage;
 pub mod cpu;
+pub mod domain;
 pub mod engine;
 pub mod files;
 pub mod fit;

@@ -498,7 +498,7 @@ fn real_main() -> anyhow::Result<()> {
             let rows = granwgpu::cost::sweep(&sc, &knobs, &reference, engine.backend, engine.adapter.as_deref())?;
             let fits: Vec<_> = observable
                 .iter()
-                .flat_map(|o| granwgpu::cost::convergence(&rows, o, setup.splitting, tolerance))
+                .flat_map(|o| granwgpu::cost::convergence(&rows, o, setup.dynamics.splitting, tolerance))
                 .collect();
             granwgpu::cost::write(&out, &rows, &fits, &observable[0])?;
             print!("{}", granwgpu::cost::human(&rows, &observable[0]));
@@ -772,10 +772,10 @@ fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>)
     }
     let flag = interrupt_flag()?;
     let s = &sim.setup;
-    let part = match s.shard {
+    let part = match s.execution.shard {
         Some(k) => {
             let [first, last] = s.trajectory_span();
-            format!(" (shard {k}: trajectories {first}-{last} of {})", s.ensemble_trajectories)
+            format!(" (shard {k}: trajectories {first}-{last} of {})", s.execution.ensemble_trajectories)
         }
         None => String::new(),
     };
@@ -784,9 +784,9 @@ fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>)
         s.name,
         backend,
         s.total_steps(),
-        s.equilibrate_steps,
-        s.trajectories,
-        s.particles
+        s.schedule.equilibrate_steps,
+        s.execution.trajectories,
+        s.physics.particles
     );
     let opts = RunOptions {
         progress: !quiet,
@@ -795,7 +795,7 @@ fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>)
         stop_at_step,
     };
     let outcome = sim.run(&opts)?;
-    if sim.setup.shard.is_some() {
+    if sim.setup.execution.shard.is_some() {
         // A shard writes no report of its own: its records are merged.
         if outcome.interrupted {
             println!(

@@ -391,7 +391,7 @@ pub struct Observer {
 
 /// |ω_k⊥|² of each sampled mode of one trajectory's sample.
 fn mode_powers(s: &Setup, phases: &[Vec<(f64, f64)>], t: &TrajSample) -> Vec<f64> {
-    let scale = s.length / s.particles as f64;
+    let scale = s.domain.length() / s.physics.particles as f64;
     phases
         .iter()
         .map(|ph| {
@@ -412,25 +412,29 @@ impl Observer {
     pub fn new(s: &Setup) -> Self {
         // Batch means for a lone trajectory; decided by the ensemble, so that
         // a shard's blocks are those of the whole run.
-        let batches = if s.ensemble_trajectories == 1 { SINGLE_TRAJECTORY_BATCHES } else { 1 };
+        let batches = if s.execution.ensemble_trajectories == 1 { SINGLE_TRAJECTORY_BATCHES } else { 1 };
         let block = BlockSums {
             blocks: 1.0,
-            modes: vec![0.0; s.modes as usize],
-            layers: if s.profiles { vec![LayerSums::default(); s.layers as usize] } else { Vec::new() },
+            modes: vec![0.0; s.observation.modes as usize],
+            layers: if s.observation.profiles {
+                vec![LayerSums::default(); s.domain.cells() as usize]
+            } else {
+                Vec::new()
+            },
             ..BlockSums::default()
         };
-        let phases = (1..=s.modes)
-            .map(|n| {
-                let k = std::f64::consts::TAU * n as f64 / s.length;
-                (0..s.layers)
-                    .map(|l| {
-                        let x = (l as f64 + 0.5) * s.layer_width;
-                        ((k * x).cos(), (k * x).sin())
+        let phases = (s.domain.wave_vectors(s.observation.modes).iter())
+            .map(|k| {
+                (0..s.domain.cells())
+                    .map(|c| {
+                        let x = s.domain.cell_centre(c);
+                        let kx = k[0] * x[0] + k[1] * x[1] + k[2] * x[2];
+                        (kx.cos(), kx.sin())
                     })
                     .collect()
             })
             .collect();
-        let records = (0..s.trajectories)
+        let records = (0..s.execution.trajectories)
             .map(|j| TrajectoryRecord {
                 index: s.first_trajectory() + j,
                 points: Vec::new(),
@@ -444,7 +448,7 @@ impl Observer {
             s: s.clone(),
             cooling: !s.is_stationary(),
             batches,
-            expected_samples: (s.sample_steps / s.sample_every).max(1),
+            expected_samples: (s.schedule.sample_steps / s.schedule.sample_every).max(1),
             sample_index: 0,
             times: Vec::new(),
             records,
@@ -476,7 +480,7 @@ impl Observer {
         let Some(first) = parts.first() else { return Err("no shards to merge".into()) };
         all.times = first.times.clone();
         all.sample_index = first.sample_index;
-        let mut records = Vec::with_capacity(ensemble.trajectories as usize);
+        let mut records = Vec::with_capacity(ensemble.execution.trajectories as usize);
         for p in parts {
             if p.times != all.times || p.sample_index != all.sample_index {
                 return Err(format!(
@@ -493,8 +497,12 @@ impl Observer {
                 return Err(format!("trajectory {k} is missing (found trajectory {} in its place)", r.index));
             }
         }
-        if records.len() != ensemble.trajectories as usize {
-            return Err(format!("{} trajectories, the ensemble has {}", records.len(), ensemble.trajectories));
+        if records.len() != ensemble.execution.trajectories as usize {
+            return Err(format!(
+                "{} trajectories, the ensemble has {}",
+                records.len(),
+                ensemble.execution.trajectories
+            ));
         }
         all.records = records;
         Ok(all)
@@ -504,7 +512,7 @@ impl Observer {
     pub fn record(&mut self, step: u64, phase: Phase, samples: &[TrajSample]) {
         assert_eq!(samples.len(), self.records.len(), "one sample per trajectory");
         let s = &self.s;
-        let n = s.particles as f64;
+        let n = s.physics.particles as f64;
         let batch =
             ((self.sample_index as usize * self.batches) / self.expected_samples as usize).min(self.batches - 1);
         let half = ((2 * self.sample_index) / self.expected_samples).min(1) as usize;
@@ -513,7 +521,7 @@ impl Observer {
             let p2 = t.momentum.iter().map(|p| p * p).sum::<f64>();
             let temp = (2.0 / 3.0) * (t.energy - p2 / (2.0 * n)) / n;
             let vt = (2.0 * temp).sqrt();
-            let modes = if s.modes > 0 { mode_powers(s, &self.phases, t) } else { Vec::new() };
+            let modes = if s.observation.modes > 0 { mode_powers(s, &self.phases, t) } else { Vec::new() };
             let mode1 = modes.first().copied().unwrap_or(0.0);
             rec.points.push(Point {
                 energy: e,
@@ -526,7 +534,7 @@ impl Observer {
             });
             rec.totals.add(&t.counters);
             // Rough spheres: T_rot = κ⟨s²⟩/3.
-            let t_rot = s.roughness.map(|r| r.inertia * t.spin.s2 / (3.0 * n));
+            let t_rot = s.physics.roughness.map(|r| r.inertia * t.spin.s2 / (3.0 * n));
             if let Some(t_rot) = t_rot {
                 rec.temperature_ratios.push(t_rot / temp);
             }
@@ -561,7 +569,7 @@ impl Observer {
                     }
                     q.kinetic += ls.kinetic;
                 }
-                if let (Some(r), Some(t_rot)) = (s.roughness, t_rot) {
+                if let (Some(r), Some(t_rot)) = (s.physics.roughness, t_rot) {
                     // A cooling run's spin moments in units of T_rot/κ.
                     let rs = if self.cooling { r.inertia / t_rot } else { 1.0 };
                     b.rot_temperature += t_rot;
@@ -583,8 +591,8 @@ impl Observer {
     /// The time series: ensemble statistics at each sample time, summed over
     /// the trajectories in ensemble order.
     pub fn rows(&self) -> Vec<SeriesRow> {
-        let n = self.s.particles as f64;
-        let e_h = 1.5 * self.s.reference_temperature;
+        let n = self.s.physics.particles as f64;
+        let e_h = 1.5 * self.s.observation.reference.temperature;
         let nt = self.records.len() as f64;
         let spread = |s: f64, s2: f64| -> Estimate {
             let m = s / nt;
@@ -610,7 +618,7 @@ impl Observer {
             }
             let energy = spread(se, se2);
             let cpp = 2.0 * cumulative.iter().sum::<u64>() as f64 / (n * nt);
-            let ratio = if self.s.roughness.is_some() {
+            let ratio = if self.s.physics.roughness.is_some() {
                 let (s1, s2) = self.records.iter().fold((0.0, 0.0), |(a, b), r| {
                     let x = r.temperature_ratios[k];
                     (a + x, b + x * x)
@@ -621,14 +629,14 @@ impl Observer {
             };
             rows.push(SeriesRow {
                 step,
-                time: step as f64 * self.s.time_step,
+                time: step as f64 * self.s.dynamics.time_step,
                 phase,
                 collisions_per_particle: cpp,
                 energy_per_particle: energy,
                 temperature: spread(st, st2),
                 epsilon: Estimate::new(energy.mean / e_h - 1.0, energy.stderr / e_h),
-                a2: if self.s.moments { 0.6 * c4 * nt / (c2 * c2) - 1.0 } else { f64::NAN },
-                mode1_power: if self.s.modes > 0 { w1 / nt } else { f64::NAN },
+                a2: if self.s.observation.moments { 0.6 * c4 * nt / (c2 * c2) - 1.0 } else { f64::NAN },
+                mode1_power: if self.s.observation.modes > 0 { w1 / nt } else { f64::NAN },
                 max_momentum: pmax,
                 temperature_ratio: ratio,
             });
@@ -657,8 +665,8 @@ impl Observer {
 
     fn tau_theory(&self) -> Option<f64> {
         let s = &self.s;
-        (s.is_layered() && !self.cooling && s.alpha < 1.0)
-            .then(|| theory::energy_relaxation_time(s.alpha, s.length))
+        (s.domain.has_positions() && !self.cooling && s.physics.alpha < 1.0)
+            .then(|| theory::energy_relaxation_time(s.physics.alpha, s.domain.length()))
             .flatten()
     }
 
@@ -670,7 +678,7 @@ impl Observer {
     /// The steady-state results from the samples recorded so far.
     pub fn results(&self) -> Results {
         let s = &self.s;
-        let n = s.particles as f64;
+        let n = s.physics.particles as f64;
         let mut warnings = Vec::new();
         let blocks: Vec<BlockSums> =
             self.records.iter().flat_map(|r| &r.blocks).filter(|b| b.samples > 0.0).cloned().collect();
@@ -687,12 +695,12 @@ impl Observer {
             self.records.iter().take(64).map(|r| self.window(r).map(|(_, p)| p.temperature).collect()).collect();
         let t_refs: Vec<&[f64]> = t_series.iter().map(|v| v.as_slice()).collect();
         let tau = stats::integrated_autocorrelation(&t_refs);
-        let ensemble = s.ensemble_trajectories > 1;
+        let ensemble = s.execution.ensemble_trajectories > 1;
         if blocks.is_empty() {
-            let first = (s.equilibrate_steps + s.sample_every).min(s.total_steps());
+            let first = (s.schedule.equilibrate_steps + s.schedule.sample_every).min(s.total_steps());
             warnings.push(format!(
                 "nothing sampled yet: the sampling window starts after step {} and its first sample comes at step {first}; run (or resume) past it for results",
-                s.equilibrate_steps
+                s.schedule.equilibrate_steps
             ));
         } else if blocks.len() < 5 && ensemble {
             warnings.push(format!(
@@ -742,7 +750,7 @@ impl Observer {
         if !self.cooling {
             self.put_energy_observables(&blocks, &mut put);
         }
-        if s.moments {
+        if s.observation.moments {
             if !self.cooling {
                 put("c2", stats::jackknife(&blocks, |b| b.c2 / b.samples));
             }
@@ -754,11 +762,11 @@ impl Observer {
             put("zeta", stats::jackknife(&blocks, |b| b.loss / b.energy_time));
         }
         put("zeta_star", stats::jackknife(&blocks, |b| b.loss / b.energy_speed_time));
-        if s.roughness.is_some() {
+        if s.physics.roughness.is_some() {
             self.put_rough_observables(&blocks, &mut put);
         }
         put("collision_frequency", stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.speed_time)));
-        let per_traj = s.trajectories as f64;
+        let per_traj = s.execution.trajectories as f64;
         // Collisions per particle and trajectory: the mean per block times
         // the blocks per trajectory. (The jackknife of the plain sum over
         // blocks underestimated its error by (B − 1)/B: the sum without a
@@ -769,26 +777,26 @@ impl Observer {
             stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.blocks) * per_block),
         );
 
-        let modes = (0..s.modes as usize)
+        let modes = (0..s.observation.modes as usize)
             .map(|k| {
-                let kn = std::f64::consts::TAU * (k + 1) as f64 / s.length;
+                let kn = std::f64::consts::TAU * (k + 1) as f64 / s.domain.length();
                 ModeResult {
                     n: k as u32 + 1,
                     k: kn,
                     power: stats::jackknife(&blocks, |b| b.modes[k] / b.samples),
-                    theory: if s.alpha < 1.0 {
-                        theory::transverse_mode_power(s.alpha, s.length, n, kn)
+                    theory: if s.physics.alpha < 1.0 {
+                        theory::transverse_mode_power(s.physics.alpha, s.domain.length(), n, kn)
                     } else {
-                        Some(s.length * s.length / n * 2.0 * s.reference_temperature)
+                        Some(s.domain.length() * s.domain.length() / n * 2.0 * s.observation.reference.temperature)
                     },
                 }
             })
             .collect();
 
         let mut profiles = Vec::new();
-        if s.profiles {
-            for l in 0..s.layers as usize {
-                let density = stats::jackknife(&blocks, |b| b.layers[l].count / b.samples / s.mean_per_cell);
+        if s.observation.profiles {
+            for l in 0..s.domain.cells() as usize {
+                let density = stats::jackknife(&blocks, |b| b.layers[l].count / b.samples / s.mean_per_cell());
                 let flow =
                     [0, 1, 2].map(|c| stats::jackknife(&blocks, |b| b.layers[l].momentum[c] / b.layers[l].count));
                 let temperature = stats::jackknife(&blocks, |b| {
@@ -799,7 +807,7 @@ impl Observer {
                 });
                 profiles.push(ProfileRow {
                     layer: l as u32,
-                    x: (l as f64 + 0.5) * s.layer_width,
+                    x: s.domain.cell_centre(l as u32)[0],
                     density,
                     flow,
                     temperature,
@@ -811,7 +819,7 @@ impl Observer {
             .cooling
             .then(|| {
                 let series: Vec<Vec<(f64, f64)>> = (self.records.iter())
-                    .map(|r| self.window(r).map(|(k, p)| (k as f64 * s.time_step, p.temperature)).collect())
+                    .map(|r| self.window(r).map(|(k, p)| (k as f64 * s.dynamics.time_step, p.temperature)).collect())
                     .collect();
                 haff_fit(&series)
             })
@@ -834,7 +842,7 @@ impl Observer {
         let stationarity = (!self.cooling).then(|| self.stationarity()).flatten();
         // Only when asked: the histogram is the one piece of work it costs
         // (E is reduced at every sample anyway).
-        let energy_pdf = (s.energy_pdf && !self.cooling).then(|| self.energy_pdf()).flatten();
+        let energy_pdf = (s.observation.energy_pdf && !self.cooling).then(|| self.energy_pdf()).flatten();
         if let Some(st) = &stationarity {
             if st.unstable {
                 warnings.push(format!(
@@ -857,7 +865,7 @@ impl Observer {
             haff,
             stationarity,
             energy_correlation_samples: tau,
-            energy_correlation_time: tau.map(|t| t * (self.s.sample_every as f64) * self.s.time_step),
+            energy_correlation_time: tau.map(|t| t * (self.s.schedule.sample_every as f64) * self.s.dynamics.time_step),
             energy_relaxation_time_theory: self.tau_theory(),
             error_method,
             blocks: blocks.len(),
@@ -878,7 +886,7 @@ impl Observer {
         }
         put("temperature_ratio", stats::jackknife(blocks, |b| b.temperature_ratio / b.samples));
         put("a2_rot", stats::jackknife(blocks, |b| 0.6 * b.s4 * b.samples / (b.s2 * b.s2) - 1.0));
-        if self.s.moments {
+        if self.s.observation.moments {
             put("spin_velocity_correlation", stats::jackknife(blocks, |b| b.c2s2 * b.samples / (b.c2 * b.s2) - 1.0));
         }
         put("zeta_rot", stats::jackknife(blocks, |b| b.rot_loss / b.rot_energy_time));
@@ -898,7 +906,7 @@ impl Observer {
     /// scaled distribution.
     fn energy_pdf(&self) -> Option<crate::pdf::EnergyPdf> {
         let window = |r: &TrajectoryRecord| -> Vec<f64> { self.window(r).map(|(_, p)| p.energy).collect() };
-        let blocks: Vec<Vec<f64>> = if self.s.ensemble_trajectories > 1 {
+        let blocks: Vec<Vec<f64>> = if self.s.execution.ensemble_trajectories > 1 {
             self.records.iter().map(window).collect()
         } else {
             let all = window(self.records.first()?);
@@ -910,7 +918,10 @@ impl Observer {
 
     /// Compares the two halves of the sampling window.
     fn stationarity(&self) -> Option<Stationarity> {
-        let (e1, e2, m1, m2, paired): (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, bool) = if self.s.ensemble_trajectories
+        let (e1, e2, m1, m2, paired): (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, bool) = if self
+            .s
+            .execution
+            .ensemble_trajectories
             > 1
         {
             let ok: Vec<&[Half; 2]> =
@@ -922,7 +933,7 @@ impl Observer {
             let b: Vec<&BlockSums> = self.records.iter().flat_map(|r| &r.blocks).filter(|b| b.samples > 0.0).collect();
             let h = b.len() / 2;
             let energy = |b: &BlockSums| b.energy;
-            let mode1 = |b: &BlockSums| if self.s.modes > 0 { b.modes[0] } else { b.energy };
+            let mode1 = |b: &BlockSums| if self.s.observation.modes > 0 { b.modes[0] } else { b.energy };
             let f = |r: &[&BlockSums], x: &dyn Fn(&BlockSums) -> f64| {
                 r.iter().map(|b| x(b) / b.samples).collect::<Vec<f64>>()
             };
@@ -932,7 +943,7 @@ impl Observer {
             return None;
         }
         let (_, ez) = half_difference(&e1, &e2, paired);
-        let (ratio, mz) = if self.s.modes > 0 {
+        let (ratio, mz) = if self.s.observation.modes > 0 {
             let (_, z) = half_difference(&m1, &m2, paired);
             (Some(stats::mean(&m2) / stats::mean(&m1)), Some(z))
         } else {
@@ -951,14 +962,14 @@ impl Observer {
     /// ⟨e⟩, T, ε (with the reference's error), σ_E² and N σ_E².
     fn put_energy_observables(&self, blocks: &[BlockSums], put: &mut impl FnMut(&str, Estimate)) {
         let s = &self.s;
-        let n = s.particles as f64;
+        let n = s.physics.particles as f64;
         let e = stats::jackknife(blocks, |b| b.energy / b.samples);
         put("energy_per_particle", e);
         put("temperature", stats::jackknife(blocks, |b| b.temperature / b.samples));
-        let th = s.reference_temperature;
+        let th = s.observation.reference.temperature;
         let eps = e.mean / (1.5 * th) - 1.0;
         let eps_err =
-            ((e.stderr / (1.5 * th)).powi(2) + ((1.0 + eps) * s.reference_temperature_stderr / th).powi(2)).sqrt();
+            ((e.stderr / (1.5 * th)).powi(2) + ((1.0 + eps) * s.observation.reference.stderr / th).powi(2)).sqrt();
         put("epsilon", Estimate::new(eps, eps_err));
         let sigma = stats::jackknife(blocks, |b| {
             let m = b.energy / b.samples;
@@ -1017,14 +1028,17 @@ fn haff_fit(series: &[Vec<(f64, f64)>]) -> Option<HaffFit> {
 /// driven one (no theory here).
 pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
     let mut t = BTreeMap::new();
-    match (s.rough(), s.thermostat) {
+    match (s.rough(), s.physics.thermostat) {
         (Some(r), None) => {
             t.insert("temperature_ratio".into(), r.temperature_ratio());
             t.insert("zeta_ratio".into(), 1.0);
         }
         (None, Some(th)) => {
-            t.insert("temperature".into(), theory::white_noise_temperature(s.alpha, th.strength, s.particles as f64));
-            t.insert("a2".into(), theory::a2_white_noise(s.alpha));
+            t.insert(
+                "temperature".into(),
+                theory::white_noise_temperature(s.physics.alpha, th.strength, s.physics.particles as f64),
+            );
+            t.insert("a2".into(), theory::a2_white_noise(s.physics.alpha));
         }
         _ => {}
     }
@@ -1037,14 +1051,14 @@ pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
 /// T_h = 1/2 (docs/method.md §5). A rough or driven gas gets none of the
 /// smooth HCS values: they are not its theory.
 pub fn theory_references(s: &Setup) -> BTreeMap<String, f64> {
-    if s.rough().is_some() || s.thermostat.is_some() {
+    if s.rough().is_some() || s.physics.thermostat.is_some() {
         return effect_theory(s);
     }
-    let n = s.particles as f64;
+    let n = s.physics.particles as f64;
     BTreeMap::from([
-        ("a2".to_string(), theory::a2(s.alpha)),
-        ("zeta_star".to_string(), theory::zeta_star(s.alpha)),
-        ("collision_frequency".to_string(), theory::collision_frequency(s.alpha) * (n - 1.0) / n),
+        ("a2".to_string(), theory::a2(s.physics.alpha)),
+        ("zeta_star".to_string(), theory::zeta_star(s.physics.alpha)),
+        ("collision_frequency".to_string(), theory::collision_frequency(s.physics.alpha) * (n - 1.0) / n),
         ("temperature".to_string(), 0.5),
     ])
 }

@@ -142,9 +142,9 @@ impl std::ops::Deref for StepOps {
 
 impl Plan {
     pub fn new(s: &Setup) -> Plan {
-        let layered = s.is_layered();
-        let steady = s.representation == Representation::Steady && s.gamma > 0.0;
-        let kicks = s.thermostat.is_some();
+        let layered = s.domain.has_positions();
+        let steady = s.dynamics.representation == Representation::Steady && s.dynamics.gamma > 0.0;
+        let kicks = s.physics.thermostat.is_some();
         let mode = StreamMode { moves: layered, grows: steady, kicks };
         let stream = (layered || steady || kicks).then_some(mode);
         let mut stages = Vec::new();
@@ -157,7 +157,7 @@ impl Plan {
         stages.push(Stage::Collide);
         // Momentum is amplified only by the velocity growth (γ > 0); the
         // kicks add some every step.
-        let recentre_every = if steady || kicks { s.recentre_every } else { 0 };
+        let recentre_every = if steady || kicks { s.dynamics.recentre_every } else { 0 };
         if recentre_every > 0 {
             stages.push(Stage::Recentre);
         }
@@ -165,13 +165,13 @@ impl Plan {
         Plan {
             stages,
             stream,
-            splitting: s.splitting,
-            time_step: s.time_step,
+            splitting: s.dynamics.splitting,
+            time_step: s.dynamics.time_step,
             recentre_every,
             sample: SampleSpec {
-                moments: s.moments,
-                layer_sums: s.profiles || s.modes > 0,
-                spins: s.roughness.is_some(),
+                moments: s.observation.moments,
+                layer_sums: s.observation.profiles || s.observation.modes > 0,
+                spins: s.physics.roughness.is_some(),
             },
         }
     }

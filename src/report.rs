@@ -81,8 +81,14 @@ pub fn write(
 ) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create the output folder {}: choose another --out", dir.display()))?;
-    let summary =
-        Summary { granwgpu_version: env!("CARGO_PKG_VERSION"), scene, setup, seed: setup.seed, outcome, notes };
+    let summary = Summary {
+        granwgpu_version: env!("CARGO_PKG_VERSION"),
+        scene,
+        setup,
+        seed: setup.execution.seed,
+        outcome,
+        notes,
+    };
     write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
 
     let rows = series.iter().map(|r| TimeRow {
@@ -101,7 +107,7 @@ pub fn write(
         max_momentum: r.max_momentum,
     });
     write_csv(&dir.join("timeseries.csv"), rows)?;
-    if setup.roughness.is_some() {
+    if setup.physics.roughness.is_some() {
         let rows = series.iter().map(|r| RotationRow {
             step: r.step,
             time: r.time,
@@ -142,19 +148,19 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
         s,
         "{}: alpha = {}, N = {} x {} trajectories, {} layer(s), L_x = {:.4}, dt = {}, {:?} {:?}",
         setup.name,
-        setup.alpha,
-        setup.particles,
-        setup.trajectories,
-        setup.layers,
-        setup.length,
-        setup.time_step,
-        setup.representation,
-        setup.splitting
+        setup.physics.alpha,
+        setup.physics.particles,
+        setup.execution.trajectories,
+        setup.domain.cells(),
+        setup.domain.length(),
+        setup.dynamics.time_step,
+        setup.dynamics.representation,
+        setup.dynamics.splitting
     );
-    if let Some(r) = setup.roughness {
+    if let Some(r) = setup.physics.roughness {
         let _ = writeln!(s, "rough spheres: beta = {}, kappa = {}", r.beta, r.inertia);
     }
-    if let Some(t) = setup.thermostat {
+    if let Some(t) = setup.physics.thermostat {
         let _ = writeln!(s, "white-noise thermostat: strength xi^2 = {}", t.strength);
     }
     if o.interrupted {

@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The seal of `shard.bin`.
-pub const SEAL: Seal = Seal { kind: "shard", format: 2 };
+pub const SEAL: Seal = Seal { kind: "shard", format: 3 };
 
 /// The shard file of a shard folder.
 pub fn path(dir: &Path) -> PathBuf {
@@ -111,7 +111,7 @@ impl ShardFile {
     }
 
     pub fn shard(&self) -> Shard {
-        self.setup.shard.expect("a shard file holds a shard's setup")
+        self.setup.execution.shard.expect("a shard file holds a shard's setup")
     }
 
     fn origin(&self, folder: &Path) -> ShardOrigin {
@@ -120,7 +120,7 @@ impl ShardFile {
             shard: self.shard().to_string(),
             trajectories: s.trajectory_span(),
             engine: self.engine.clone(),
-            precision: s.precision,
+            precision: s.dynamics.precision,
             folder: folder.to_path_buf(),
             wall_seconds: self.wall_seconds,
         }
@@ -141,8 +141,8 @@ impl ShardFile {
         let id = Identity {
             granwgpu_version: &self.granwgpu_version,
             scene: &s.name,
-            seed: s.seed,
-            ensemble_trajectories: s.ensemble_trajectories,
+            seed: s.execution.seed,
+            ensemble_trajectories: s.execution.ensemble_trajectories,
             steps: self.steps,
             origin: self.origin(dir),
         };
@@ -185,20 +185,20 @@ impl ShardFile {
             format!("{} passed its checksum but does not decode: it was written by another granwgpu build", p.display())
         })?;
         let s = &f.setup;
-        let Some(shard) = s.shard else {
+        let Some(shard) = s.execution.shard else {
             anyhow::bail!("{} holds a run that is not a shard", p.display());
         };
         if f.steps != s.total_steps() {
             anyhow::bail!("{} is damaged: it stopped at step {} of {}", p.display(), f.steps, s.total_steps());
         }
-        if shard.range(s.ensemble_trajectories) != (s.first_trajectory(), s.trajectories)
-            || f.observer.records().len() != s.trajectories as usize
+        if shard.range(s.execution.ensemble_trajectories) != (s.first_trajectory(), s.execution.trajectories)
+            || f.observer.records().len() != s.execution.trajectories as usize
             || (f.observer.records().iter().enumerate()).any(|(k, r)| r.index != s.first_trajectory() + k as u32)
         {
             anyhow::bail!(
                 "{} is damaged: its trajectories are not those of shard {shard} of {}",
                 p.display(),
-                s.ensemble_trajectories
+                s.execution.ensemble_trajectories
             );
         }
         Ok(f)
@@ -218,7 +218,8 @@ pub struct Merged {
 /// everything but the shard itself, the threads, checkpointing, the
 /// precision (checked with the engine) and the name.
 fn comparable(s: &Setup) -> serde_json::Map<String, serde_json::Value> {
-    let e = Setup { threads: 0, checkpoint_seconds: 0.0, precision: Precision::F64, ..s.ensemble() };
+    let mut e = s.ensemble();
+    (e.execution.threads, e.execution.checkpoint_seconds, e.dynamics.precision) = (0, 0.0, Precision::F64);
     let serde_json::Value::Object(mut m) = serde_json::to_value(&e).expect("a setup serialises") else {
         unreachable!("a setup is a JSON object")
     };
@@ -229,7 +230,9 @@ fn comparable(s: &Setup) -> serde_json::Map<String, serde_json::Value> {
 /// Whether two setups are shards (or runs) of the same run: equal but for
 /// threads, checkpointing and the shard; the same precision.
 pub fn same_run(a: &Setup, b: &Setup) -> bool {
-    comparable(a) == comparable(b) && a.precision == b.precision && a.shard == b.shard
+    comparable(a) == comparable(b)
+        && a.dynamics.precision == b.dynamics.precision
+        && a.execution.shard == b.execution.shard
 }
 
 /// Merges shard folders into the run they are the parts of. `allow_mixed`
@@ -245,7 +248,7 @@ pub fn merge(dirs: &[PathBuf], allow_mixed: bool) -> anyhow::Result<Merged> {
         shards.push((d.clone(), ShardFile::read(d)?));
     }
     let (d0, f0) = &shards[0];
-    let (n, m) = (f0.shard().count, f0.setup.ensemble_trajectories);
+    let (n, m) = (f0.shard().count, f0.setup.execution.ensemble_trajectories);
     let reference = comparable(&f0.setup);
     for (d, f) in &shards[1..] {
         if f.granwgpu_version != f0.granwgpu_version {
@@ -257,12 +260,12 @@ pub fn merge(dirs: &[PathBuf], allow_mixed: bool) -> anyhow::Result<Merged> {
                 f0.granwgpu_version
             );
         }
-        if f.shard().count != n || f.setup.ensemble_trajectories != m {
+        if f.shard().count != n || f.setup.execution.ensemble_trajectories != m {
             anyhow::bail!(
                 "{} is shard {} of {} trajectories, {} shard {} of {m}: they are not shards of one split",
                 d.display(),
                 f.shard(),
-                f.setup.ensemble_trajectories,
+                f.setup.execution.ensemble_trajectories,
                 d0.display(),
                 f0.shard()
             );
@@ -276,15 +279,15 @@ pub fn merge(dirs: &[PathBuf], allow_mixed: bool) -> anyhow::Result<Merged> {
                 d0.display()
             );
         }
-        if !allow_mixed && (f.engine != f0.engine || f.setup.precision != f0.setup.precision) {
+        if !allow_mixed && (f.engine != f0.engine || f.setup.dynamics.precision != f0.setup.dynamics.precision) {
             anyhow::bail!(
                 "{} ran on {} ({:?}), {} on {} ({:?}): shards of different engines or precisions are different runs; merge them anyway with --allow-mixed (the summary says which trajectories came from where)",
                 d.display(),
                 f.engine,
-                f.setup.precision,
+                f.setup.dynamics.precision,
                 d0.display(),
                 f0.engine,
-                f0.setup.precision
+                f0.setup.dynamics.precision
             );
         }
     }
@@ -367,7 +370,7 @@ pub fn merge(dirs: &[PathBuf], allow_mixed: bool) -> anyhow::Result<Merged> {
             "merged from {n} shards of {m} trajectories; wall_seconds is the shards' total (their time on one machine)"
         ),
     );
-    let ps = ensemble.particles as f64 * m as f64 * steps as f64;
+    let ps = ensemble.physics.particles as f64 * m as f64 * steps as f64;
     let outcome = Outcome {
         backend: engines.join(" + "),
         threads,

@@ -177,7 +177,7 @@ impl Simulation {
     /// The next step at which a sample is due after `step`.
     fn next_sample(&self, step: u64) -> u64 {
         let s = &self.setup;
-        let (eq, total, every) = (s.equilibrate_steps, s.total_steps(), s.sample_every);
+        let (eq, total, every) = (s.schedule.equilibrate_steps, s.total_steps(), s.schedule.sample_every);
         let candidate =
             if step < eq { ((step / every + 1) * every).min(eq) } else { eq + ((step - eq) / every + 1) * every };
         candidate.min(total)
@@ -186,7 +186,7 @@ impl Simulation {
     /// Runs the scene to the end (or until interrupted) and returns the report.
     pub fn run(&mut self, opts: &RunOptions) -> anyhow::Result<Outcome> {
         let total = self.setup.total_steps();
-        let eq = self.setup.equilibrate_steps;
+        let eq = self.setup.schedule.equilibrate_steps;
         let start = Instant::now();
         let bar = opts.progress.then(|| {
             let b = indicatif::ProgressBar::new(total);
@@ -206,13 +206,13 @@ impl Simulation {
             self.observer.record(0, Phase::Equilibrate, &samples);
         }
         let collisions_before = self.observer.total_collisions();
-        let checkpoint_every = self.setup.checkpoint_seconds;
+        let checkpoint_every = self.setup.execution.checkpoint_seconds;
         let mut last_checkpoint = Instant::now();
         let mut checkpoints = 0;
         let mut interrupted = false;
         let mut target = None;
         // Check the target about 50 times over the window, after 20 samples.
-        let check_every = (self.setup.sample_steps / self.setup.sample_every / 50).max(5);
+        let check_every = (self.setup.schedule.sample_steps / self.setup.schedule.sample_every / 50).max(5);
         let mut step = first;
         while step < total {
             if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst))
@@ -235,10 +235,10 @@ impl Simulation {
                 b.set_position(step);
                 b.set_message(if step <= eq { "equilibrate" } else { "sample" });
             }
-            if let Some(t) = &self.setup.target
+            if let Some(t) = &self.setup.schedule.target
                 && step > eq
             {
-                let k = (step - eq) / self.setup.sample_every;
+                let k = (step - eq) / self.setup.schedule.sample_every;
                 if k >= 20 && k.is_multiple_of(check_every) || step >= total {
                     let r = self.observer.results();
                     if let Some(e) = r.observables.get(&t.observable).copied() {
@@ -250,7 +250,7 @@ impl Simulation {
                             reached: e,
                             met,
                             sample_steps: step - eq,
-                            max_sample_steps: self.setup.sample_steps,
+                            max_sample_steps: self.setup.schedule.sample_steps,
                         });
                         if met {
                             break;
@@ -277,7 +277,7 @@ impl Simulation {
             .map(|(s, seconds, fraction)| StageCost { stage: s.name(), seconds, fraction })
             .collect();
         let done = step - first;
-        let ps = self.setup.particles as f64 * self.setup.trajectories as f64 * done as f64;
+        let ps = self.setup.physics.particles as f64 * self.setup.execution.trajectories as f64 * done as f64;
         Ok(Outcome {
             backend: self.engine.name(),
             threads: self.threads,
@@ -346,7 +346,7 @@ pub fn make_engine(
     };
     Ok(match gpu {
         Some(a) => (Box::new(GpuEngine::new(setup, plan, a)?), 0, notes),
-        None => match setup.precision {
+        None => match setup.dynamics.precision {
             Precision::F64 => {
                 let cpu = CpuEngine::<f64>::new(setup, plan)?;
                 let threads = cpu.threads();

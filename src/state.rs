@@ -1,16 +1,18 @@
-//! The plain state of a run: the particles of one trajectory, the per-layer
+//! The plain state of a run: the particles of one trajectory, the per-cell
 //! NTC bookkeeping that carries from step to step, and the tallies the
 //! observers read between samples. Both engines hold it (the CPU engine in
 //! these structs, the GPU engine in buffers it converts from and to them),
-//! and checkpoints store it. It depends on nothing but [`Real`], so engine,
-//! GPU and checkpoint code can all name it without depending on each other.
+//! and checkpoints store it. It names only [`Real`] and the [`Setup`] it is
+//! validated against, so engine, GPU and checkpoint code can all use it
+//! without depending on each other.
 
 use crate::real::Real;
 use crate::scene::Setup;
 use serde::{Deserialize, Serialize};
 
-/// Particle coordinates of one trajectory, structure of arrays. Only x is
-/// stored: the layers are normal to x (and x is unused in a homogeneous cell).
+/// Particle coordinates of one trajectory, structure of arrays. Positions
+/// are stored for the dimensions the domain has ([`crate::domain::Domain::dimensions`]): x
+/// for slabs (normal to x), none in a single homogeneous cell (empty `x`).
 /// Rough spheres also carry their spin velocity s = (σ/2) ω (the velocity
 /// of a point of the equator relative to the centre; rotational energy
 /// κ s²/2, docs/method.md §8); smooth ones store none (empty vectors).
@@ -27,19 +29,27 @@ pub struct Particles<R: Real = f64> {
 }
 
 impl<R: Real> Particles<R> {
-    /// N particles at rest, without spins (smooth spheres).
-    pub fn zeros(n: usize) -> Self {
+    /// N particles at rest at the origin, with `dimensions` position
+    /// components (0 or 1) and, for rough spheres, spins (all zero).
+    pub fn at_rest(n: usize, dimensions: usize, rough: bool) -> Self {
+        let z = |on: bool| if on { vec![R::ZERO; n] } else { Vec::new() };
         Particles {
-            x: vec![R::ZERO; n],
-            vx: vec![R::ZERO; n],
-            vy: vec![R::ZERO; n],
-            vz: vec![R::ZERO; n],
-            ..Default::default()
+            x: z(dimensions > 0),
+            vx: z(true),
+            vy: z(true),
+            vz: z(true),
+            sx: z(rough),
+            sy: z(rough),
+            sz: z(rough),
         }
     }
-    /// The same with spins (all zero) as well.
-    pub fn zeros_rough(n: usize) -> Self {
-        Particles { sx: vec![R::ZERO; n], sy: vec![R::ZERO; n], sz: vec![R::ZERO; n], ..Self::zeros(n) }
+    /// An array of the same shape (positions, spins), at rest.
+    pub fn same_shape(&self) -> Self {
+        Self::at_rest(self.len(), self.dimensions(), self.is_rough())
+    }
+    /// The position components stored (0 or 1).
+    pub fn dimensions(&self) -> usize {
+        usize::from(!self.x.is_empty())
     }
     /// Whether spins are stored (rough spheres).
     pub fn is_rough(&self) -> bool {
@@ -175,14 +185,22 @@ impl<R: Real> TrajectoryState<R> {
     /// offsets that partition the particles in order, sane NTC bookkeeping,
     /// and a tracked energy that matches the velocities. Returns what is wrong.
     pub fn validate(&self, s: &Setup) -> Result<(), String> {
-        let (n, m) = (s.particles as usize, s.layers as usize);
+        let (n, m) = (s.physics.particles as usize, s.domain.cells() as usize);
         let p = &self.particles;
-        for (name, len) in [("x", p.x.len()), ("vx", p.vx.len()), ("vy", p.vy.len()), ("vz", p.vz.len())] {
+        for (name, len) in [("vx", p.vx.len()), ("vy", p.vy.len()), ("vz", p.vz.len())] {
             if len != n {
                 return Err(format!("{len} values of {name}, the scene has {n} particles"));
             }
         }
-        let spins = if s.roughness.is_some() { n } else { 0 };
+        let positions = if s.domain.has_positions() { n } else { 0 };
+        if p.x.len() != positions {
+            return Err(format!(
+                "{} positions x for {positions} (the scene's domain stores {})",
+                p.x.len(),
+                s.domain.dimensions()
+            ));
+        }
+        let spins = if s.physics.roughness.is_some() { n } else { 0 };
         for (name, len) in [("sx", p.sx.len()), ("sy", p.sy.len()), ("sz", p.sz.len())] {
             if len != spins {
                 return Err(format!(
@@ -215,10 +233,8 @@ impl<R: Real> TrajectoryState<R> {
         // Positions inside the box. (The layer a particle is stored in is
         // that of the last bin stage; it may have streamed out of it since,
         // and the next bin stage sorts it again from x.)
-        if s.is_layered()
-            && let Some(i) = p.x.iter().position(|x| !(0.0..s.length).contains(&x.f64()))
-        {
-            return Err(format!("particle {i} is at x = {}, outside [0, {})", p.x[i].f64(), s.length));
+        if let Some(i) = p.x.iter().position(|x| !s.domain.contains(&[x.f64()])) {
+            return Err(format!("particle {i} is at x = {}, outside [0, {})", p.x[i].f64(), s.domain.length()));
         }
         for l in 0..m {
             let (g, r) = (self.gmax[l].f64(), self.remainder[l].f64());
@@ -230,7 +246,7 @@ impl<R: Real> TrajectoryState<R> {
         if !(self.energy.is_finite() && (self.energy - e).abs() <= 1e-4 * e.max(1e-300)) {
             return Err(format!("its recorded energy {} does not match its velocities' {e}", self.energy));
         }
-        if let Some(r) = s.roughness {
+        if let Some(r) = s.physics.roughness {
             let e = 0.5 * r.inertia * p.spin_square();
             if !(self.rot_energy.is_finite() && (self.rot_energy - e).abs() <= 1e-4 * e.max(1e-300)) {
                 return Err(format!(

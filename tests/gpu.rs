@@ -66,7 +66,7 @@ fn twins_with_gmax(s: &Setup, a: wgpu::Adapter, gmax: Option<f64>) -> (Vec<Traje
 /// The same, with given kernel variants.
 fn twins_tuned(s: &Setup, a: wgpu::Adapter, gmax: Option<f64>, tuning: GpuTuning) -> (Vec<Trajectory>, GpuEngine) {
     let plan = Plan::new(s);
-    let mut trajs: Vec<Trajectory> = (0..s.trajectories).map(|i| Trajectory::new(s, i)).collect();
+    let mut trajs: Vec<Trajectory> = (0..s.execution.trajectories).map(|i| Trajectory::new(s, i)).collect();
     for t in &mut trajs {
         f32_round(&mut t.state.particles);
         t.state.gmax.iter_mut().for_each(|g| *g = gmax.unwrap_or(*g) as f32 as f64);
@@ -96,7 +96,7 @@ fn stream_matches_cpu() {
     g.run_stage(Stage::Stream, 0, tau).unwrap();
     let st = g.state().unwrap();
     for (t, gp) in trajs.iter_mut().zip(&st.particles) {
-        cpu::stream(&mut t.state.particles, StreamMode::MOVE_AND_GROW, tau, s.gamma, s.length);
+        cpu::stream(&mut t.state.particles, StreamMode::MOVE_AND_GROW, tau, s.dynamics.gamma, &s.domain);
         assert_velocities_close(&t.state.particles, gp, 1e-6, "stream");
         // Positions agree up to the periodic wrap.
         let d = t
@@ -107,7 +107,7 @@ fn stream_matches_cpu() {
             .zip(&gp.x)
             .map(|(c, g)| {
                 let d = (c - g).abs();
-                d.min(s.length - d)
+                d.min(s.domain.length() - d)
             })
             .fold(0.0, f64::max);
         assert!(d < 1e-6, "stream: max |Δx| = {d:e}");
@@ -128,7 +128,7 @@ fn bin_matches_cpu_exactly() {
                 let (mut trajs, _) = twins(&s, a.clone());
                 // Move the particles (on the CPU, in f32) so that binning has work to do.
                 for t in &mut trajs {
-                    cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, tau, 0.0, s.length);
+                    cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, tau, 0.0, &s.domain);
                     f32_round(&mut t.state.particles);
                 }
                 let mut g = GpuEngine::with_tuning(&s, &Plan::new(&s), a.clone(), tuning).unwrap();
@@ -137,8 +137,8 @@ fn bin_matches_cpu_exactly() {
                 let st = g.state().unwrap();
                 for (k, t) in trajs.iter_mut().enumerate() {
                     let n = t.state.particles.len();
-                    let mut scratch = Particles::zeros(n);
-                    let mut counts = vec![0; cpu::counts_len(s.layers as usize)];
+                    let mut scratch = t.state.particles.same_shape();
+                    let mut counts = vec![0; cpu::counts_len(s.domain.cells() as usize)];
                     let mut layer = vec![0; n];
                     cpu::bin(
                         &mut t.state.particles,
@@ -146,7 +146,7 @@ fn bin_matches_cpu_exactly() {
                         &mut t.state.offsets,
                         &mut counts,
                         &mut layer,
-                        1.0 / s.layer_width,
+                        s.domain.slabs().unwrap(),
                     );
                     let what = format!("trajectory {k}, flight {tau}, {tuning:?}");
                     assert_eq!(t.state.offsets, st.offsets[k], "layer offsets of {what}");
@@ -180,14 +180,14 @@ fn collide_parity_of(text: &str, a: wgpu::Adapter, gmax: Option<f64>, step: u64,
     for (k, t) in trajs.iter_mut().enumerate() {
         let prm = CollideParams::new(&s, step as u32, k as u32);
         let p = &mut t.state.particles;
-        for l in 0..s.layers as usize {
+        for l in 0..s.domain.cells() as usize {
             let (lo, hi) = (t.state.offsets[l] as usize, t.state.offsets[l + 1] as usize);
             let mut c = granwgpu::state::Counters::default();
             let layer = p.layer(lo, hi);
             cpu::collide_layer(layer, l as u32, &mut t.state.gmax[l], &mut t.state.remainder[l], &prm, &mut c).unwrap();
             assert_eq!(c.collisions, st.collisions[k][l] as u64, "collisions in trajectory {k}, layer {l}");
             assert!((c.loss - st.loss[k][l] as f64).abs() < 1e-5, "loss in trajectory {k}, layer {l}");
-            if s.roughness.is_some() {
+            if s.physics.roughness.is_some() {
                 let d = (c.rot_loss - st.rot_loss[k][l] as f64).abs();
                 assert!(
                     d < 1e-5,
@@ -339,20 +339,20 @@ fn rough_stages_match_cpu() {
     let Some(a) = adapter() else { return };
     let text = rough_layered();
     let s = setup(&text);
-    assert!(s.roughness.is_some());
+    assert!(s.physics.roughness.is_some());
     // stream
     let (mut trajs, mut g) = twins(&s, a.clone());
     g.run_stage(Stage::Stream, 0, 0.03).unwrap();
     let st = g.state().unwrap();
     for (t, gp) in trajs.iter_mut().zip(&st.particles) {
-        cpu::stream(&mut t.state.particles, Plan::new(&s).stream.unwrap(), 0.03, s.gamma, s.length);
+        cpu::stream(&mut t.state.particles, Plan::new(&s).stream.unwrap(), 0.03, s.dynamics.gamma, &s.domain);
         assert_velocities_close(&t.state.particles, gp, 1e-6, "rough stream");
         assert_spins_close(&t.state.particles, gp, 1e-6, "rough stream");
     }
     // bin, after a flight on the CPU
     let (mut trajs, _) = twins(&s, a.clone());
     for t in &mut trajs {
-        cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, 0.2, 0.0, s.length);
+        cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, 0.2, 0.0, &s.domain);
         f32_round(&mut t.state.particles);
     }
     let mut g = GpuEngine::new(&s, &Plan::new(&s), a.clone()).unwrap();
@@ -362,9 +362,9 @@ fn rough_stages_match_cpu() {
     for (k, t) in trajs.iter_mut().enumerate() {
         let n = t.state.particles.len();
         let (mut scratch, mut counts, mut layer) =
-            (Particles::zeros_rough(n), vec![0; cpu::counts_len(s.layers as usize)], vec![0; n]);
+            (t.state.particles.same_shape(), vec![0; cpu::counts_len(s.domain.cells() as usize)], vec![0; n]);
         let st_off = &mut t.state.offsets;
-        cpu::bin(&mut t.state.particles, &mut scratch, st_off, &mut counts, &mut layer, 1.0 / s.layer_width);
+        cpu::bin(&mut t.state.particles, &mut scratch, st_off, &mut counts, &mut layer, s.domain.slabs().unwrap());
         assert_eq!(t.state.offsets, st.offsets[k]);
         assert_eq!(t.state.particles.sx, st.particles[k].sx, "spins out of order after bin, trajectory {k}");
         assert_eq!(t.state.particles.sz, st.particles[k].sz);
@@ -418,8 +418,8 @@ fn kicked_stream_matches_cpu() {
     let st = g.state().unwrap();
     for (k, (t, gp)) in trajs.iter_mut().zip(&st.particles).enumerate() {
         let p = &mut t.state.particles;
-        cpu::stream(p, plan.stream.unwrap(), tau, 0.0, s.length);
-        let kick = cpu::Kick { seed: s.seed, step: 9, traj: k as u32, block: 0, sd: (0.2f64 * tau).sqrt() };
+        cpu::stream(p, plan.stream.unwrap(), tau, 0.0, &s.domain);
+        let kick = cpu::Kick { seed: s.execution.seed, step: 9, traj: k as u32, block: 0, sd: (0.2f64 * tau).sqrt() };
         let added = cpu::kick(p, &kick);
         assert!(added.abs() > 0.0);
         assert_velocities_close(p, gp, 2e-6, "kicked stream");
@@ -621,7 +621,7 @@ every = 50
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     // Interrupted a third of the way through the sampling window.
-    let stop = s.equilibrate_steps + (s.sample_steps / 3).next_multiple_of(s.sample_every);
+    let stop = s.schedule.equilibrate_steps + (s.schedule.sample_steps / 3).next_multiple_of(s.schedule.sample_every);
     let scene = Scene::parse(text, Path::new("gpu-resume"), &[]).unwrap();
     let mut first = Simulation::with_adapter(s, Backend::Auto, Some(&name)).unwrap();
     let opts = RunOptions { checkpoint: Some((dir.clone(), scene)), stop_at_step: Some(stop), ..RunOptions::default() };
@@ -658,7 +658,7 @@ particles_per_cell = 100
 trajectories = {traj}
 "
     ));
-    if (s.particles as u64) * traj * 16 <= limit {
+    if (s.physics.particles as u64) * traj * 16 <= limit {
         eprintln!("adapter limit too large to exceed in a test");
         return;
     }

@@ -1,7 +1,8 @@
 //! Hard cases that must stay numerically stable (CPU engine; the GPU versions
 //! are in tests/gpu.rs). Each prints what it measured, for the record.
 
-use granwgpu::cpu::{CpuEngine, layer_of};
+use granwgpu::cpu::CpuEngine;
+use granwgpu::domain::Slabs;
 use granwgpu::engine::Engine;
 use granwgpu::plan::Plan;
 use granwgpu::simulation::Outcome;
@@ -46,8 +47,9 @@ every = 100
         // (2/Δs) tanh(γΔs), up to the energy change across the window,
         // (E_0 − E_end)/(2γ T_window ⟨E⟩) per trajectory, whose spread
         // √2 σ_E/(2γ T_window) two trajectories cannot measure: it enters the band.
-        let balance = 2.0 / s.time_step * (s.gamma * s.time_step).tanh();
-        let (gamma, window, m) = (s.gamma, s.sample_steps as f64 * s.time_step, s.trajectories as f64);
+        let balance = 2.0 / s.dynamics.time_step * (s.dynamics.gamma * s.dynamics.time_step).tanh();
+        let (gamma, window, m) =
+            (s.dynamics.gamma, s.schedule.sample_steps as f64 * s.dynamics.time_step, s.execution.trajectories as f64);
         let o = run(s);
         let t = o.results.observables["temperature"];
         let zeta = o.results.observables["zeta"];
@@ -119,7 +121,7 @@ equilibrate = {{ time = 5.0 }}
 sample = {{ time = 60.0 }}
 "
         ));
-        let n = s.particles as f64;
+        let n = s.physics.particles as f64;
         let o = run(s);
         let nu = o.results.observables["collision_frequency"];
         let th = theory::collision_frequency(0.9) * (n - 1.0) / n;
@@ -153,8 +155,8 @@ equilibrate = { time = 5.0 }
 sample = { time = 40.0 }
 ",
     );
-    assert_eq!(s.layers, 1);
-    let n = s.particles as f64;
+    assert_eq!(s.domain.cells(), 1);
+    let n = s.physics.particles as f64;
     let o = run(s);
     let nu = o.results.observables["collision_frequency"];
     let th = theory::collision_frequency(0.9) * (n - 1.0) / n;
@@ -187,9 +189,13 @@ sample = { steps = 10 }
     e.trajectories[0].state.energy = c;
     e.advance(3).unwrap();
     let t = &e.trajectories[0];
-    for l in 0..s.layers as usize {
+    for l in 0..s.domain.cells() as usize {
         for i in t.state.offsets[l] as usize..t.state.offsets[l + 1] as usize {
-            assert_eq!(layer_of(t.state.particles.x[i], 1.0 / s.layer_width, s.layers) as usize, l);
+            assert_eq!(
+                Slabs::cell_of(t.state.particles.x[i], s.domain.slabs().unwrap().inv_width(), s.domain.cells())
+                    as usize,
+                l
+            );
         }
     }
     let samples = e.sample().unwrap();
@@ -222,11 +228,11 @@ sample = { steps = 20 }
     }
     e.advance(20).unwrap();
     let samples = e.sample().unwrap();
-    let n = s.particles as f64;
+    let n = s.physics.particles as f64;
     let coll: f64 = samples.iter().map(|x| x.counters.collisions as f64).sum();
     let raises: u64 = samples.iter().map(|x| x.counters.gmax_raises).sum();
     // Expected N ν t / 2 per trajectory, ν = 2√(2π)(N−1)/N at T = 1/2.
-    let expected = s.trajectories as f64 * n * theory::collision_frequency(1.0) * (n - 1.0) / n * 0.2 / 2.0;
+    let expected = s.execution.trajectories as f64 * n * theory::collision_frequency(1.0) * (n - 1.0) / n * 0.2 / 2.0;
     let sigma = expected.sqrt() * 1.5; // Poisson, inflated for pair correlations
     eprintln!("collisions {coll} vs {expected:.0} ± {sigma:.0}, {raises} raises");
     assert!(raises > 32, "g_max was never raised: the test exercises nothing");
@@ -252,7 +258,7 @@ equilibrate = {{ time = {eq} }}
 sample = {{ time = 1500.0 }}
 "
         ));
-        let tau = theory::energy_relaxation_time(0.9, s.length).unwrap();
+        let tau = theory::energy_relaxation_time(0.9, s.domain.length()).unwrap();
         assert_eq!(
             s.warnings.iter().any(|w| w.contains("3 tau_E")),
             warned,

@@ -64,10 +64,11 @@ fn paper_scene_has_the_paper_geometry() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper-layers.toml");
     let s = load_and_resolve(&p).unwrap();
     let lc = granwgpu::theory::critical_length(0.9);
-    assert!((s.layer_width - 0.04).abs() < 1e-12);
-    assert!((s.length - s.layers as f64 * s.layer_width).abs() < 1e-9);
-    assert!((s.length - 0.9 * lc).abs() <= 0.5 * s.layer_width + 1e-9, "L_x = {} vs {}", s.length, 0.9 * lc);
-    assert_eq!(s.particles, 100 * s.layers, "N = N̄_c M");
+    let slabs = s.domain.slabs().expect("the paper's scene is layered");
+    assert!((slabs.width - 0.04).abs() < 1e-12);
+    assert!((slabs.length - slabs.cells as f64 * slabs.width).abs() < 1e-9);
+    assert!((slabs.length - 0.9 * lc).abs() <= 0.5 * slabs.width + 1e-9, "L_x = {} vs {}", slabs.length, 0.9 * lc);
+    assert_eq!(s.physics.particles, 100 * s.domain.cells(), "N = N̄_c M");
 }
 
 #[test]
@@ -87,9 +88,9 @@ fn set_overrides_reach_the_setup() {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/homogeneous.toml");
     let over = ["run.trajectories=3".to_string(), "system.alpha=0.7".into(), "dynamics.splitting=lie".into()];
     let s = Scene::load(&p, &over).unwrap().resolve().unwrap();
-    assert_eq!(s.trajectories, 3);
-    assert_eq!(s.alpha, 0.7);
-    assert_eq!(s.splitting, granwgpu::scene::Splitting::Lie);
+    assert_eq!(s.execution.trajectories, 3);
+    assert_eq!(s.physics.alpha, 0.7);
+    assert_eq!(s.dynamics.splitting, granwgpu::scene::Splitting::Lie);
     let err = Scene::load(&p, &["system.alpha".to_string()]).unwrap_err().to_string();
     assert!(err.contains("expected KEY=VALUE"), "{err}");
 }
@@ -134,8 +135,8 @@ reference = \"{}\"
         )
     };
     let s = Scene::parse(&layers(400), Path::new("layers"), &[]).unwrap().resolve().unwrap();
-    assert_eq!(s.reference_temperature, measured.mean);
-    assert_eq!(s.reference_temperature_stderr, measured.stderr);
+    assert_eq!(s.observation.reference.temperature, measured.mean);
+    assert_eq!(s.observation.reference.stderr, measured.stderr);
     let err = Scene::parse(&layers(500), Path::new("layers"), &[]).unwrap().resolve().unwrap_err().to_string();
     assert!(err.contains("the reference has N = 400"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();

@@ -1,12 +1,14 @@
-//! Stage `bin`: sort the particles of one trajectory by layer (docs/method.md §2).
+//! Stage `bin`: sort the particles of one trajectory by cell (docs/method.md §2).
 //!
-//! Layer index l = floor(x/Δx) ∈ [0, M). A counting sort (count, exclusive
+//! The domain says which cell a position is in ([`Slabs::cell_of`]: for
+//! slabs, the layer l = floor(x/Δx) ∈ [0, M)). A counting sort (count, exclusive
 //! scan, stable scatter) keeps the particles of a layer contiguous, in their
 //! previous relative order, so layer l holds particles offsets[l]..offsets[l+1].
 //! Stability makes the result independent of how the sort is parallelised,
 //! which a GPU counting sort must reproduce.
 
 use super::{Particles, Real};
+use crate::domain::Slabs;
 
 /// Sub-histograms of the count: particle i is counted in histogram i mod
 /// SUB. Consecutive particles mostly share a layer (the input is sorted), and
@@ -18,13 +20,6 @@ pub const SUB: usize = 4;
 /// the SUB sub-histograms.
 pub const fn counts_len(m: usize) -> usize {
     (SUB + 1) * m
-}
-
-/// Layer of position x (clamped: x < L_x holds after the stream wrap, but
-/// x/Δx may round up to M).
-#[inline(always)]
-pub fn layer_of<R: Real>(x: R, inv_dx: R, m: u32) -> u32 {
-    ((x * inv_dx).f64() as u32).min(m - 1)
 }
 
 /// Re-bins `p` into `scratch` and swaps them. `offsets` (length M+1) holds the
@@ -43,8 +38,9 @@ pub fn bin<R: Real>(
     offsets: &mut [u32],
     counts: &mut [u32],
     layer: &mut [u32],
-    inv_dx: R,
+    slabs: &Slabs,
 ) -> u64 {
+    let inv_dx = slabs.inv_width::<R>();
     let m = offsets.len() - 1;
     let n = p.x.len();
     let (counts, sub) = counts[..counts_len(m)].split_at_mut(m);
@@ -57,7 +53,7 @@ pub fn bin<R: Real>(
     for old in 0..mu {
         let (a, b) = (offsets[old as usize] as usize, offsets[old as usize + 1] as usize);
         for (i, (x, li)) in p.x[a..b].iter().zip(&mut layer[a..b]).enumerate() {
-            let l = layer_of(*x, inv_dx, mu);
+            let l = Slabs::cell_of(*x, inv_dx, mu);
             *li = l;
             sub[((a + i) % SUB) * m + l as usize] += 1;
             let mut w = l + mu + 1 - old;
@@ -119,6 +115,8 @@ pub fn bin<R: Real>(
 mod tests {
     use super::*;
 
+    const SLABS: Slabs = Slabs { cells: 4, width: 1.0, length: 4.0 };
+
     #[test]
     fn counting_sort_is_stable_and_counts_jumps() {
         // 4 layers of width 1; all particles start binned in layer 0.
@@ -130,11 +128,11 @@ mod tests {
             x,
             ..Default::default()
         };
-        let mut s = Particles::zeros(6);
+        let mut s = Particles::at_rest(6, 1, false);
         let mut off = vec![0, 6, 6, 6, 6];
         let mut cnt = vec![0; counts_len(4)];
         let mut lay = vec![0; 6];
-        let jumps = bin(&mut p, &mut s, &mut off, &mut cnt, &mut lay, 1.0);
+        let jumps = bin(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &SLABS);
         assert_eq!(off, vec![0, 2, 3, 4, 6]);
         // Stable: original indices in order within each layer.
         assert_eq!(p.vx, vec![1.0, 3.0, 5.0, 2.0, 0.0, 4.0]);
@@ -146,13 +144,13 @@ mod tests {
     #[test]
     fn spins_follow_their_particles() {
         let x = vec![3.5, 0.2, 2.1, 0.9, 3.9, 1.5];
-        let mut p: Particles = Particles { x, ..Particles::zeros_rough(6) };
+        let mut p: Particles = Particles { x, ..Particles::at_rest(6, 1, true) };
         for i in 0..6 {
             (p.vx[i], p.sx[i], p.sy[i], p.sz[i]) = (i as f64, 10.0 + i as f64, 20.0 + i as f64, -(i as f64));
         }
-        let mut s = Particles::zeros_rough(6);
+        let mut s = Particles::at_rest(6, 1, true);
         let (mut off, mut cnt, mut lay) = (vec![0, 6, 6, 6, 6], vec![0; counts_len(4)], vec![0; 6]);
-        bin(&mut p, &mut s, &mut off, &mut cnt, &mut lay, 1.0);
+        bin(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &SLABS);
         for i in 0..6 {
             let k = p.vx[i];
             assert_eq!((p.sx[i], p.sy[i], p.sz[i]), (10.0 + k, 20.0 + k, -k));

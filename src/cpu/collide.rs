@@ -61,7 +61,13 @@ pub struct CollideParams {
 impl CollideParams {
     /// The collide stage of step `step` of trajectory `traj` (its ensemble index).
     pub fn new(s: &Setup, step: u32, traj: u32) -> Self {
-        CollideParams { seed: s.seed, step, traj, candidate_factor: s.candidate_factor(), model: CollisionModel::of(s) }
+        CollideParams {
+            seed: s.execution.seed,
+            step,
+            traj,
+            candidate_factor: s.candidate_factor(),
+            model: s.collision_model(),
+        }
     }
 }
 

@@ -16,7 +16,7 @@ mod stream;
 
 pub use crate::real::Real;
 pub use crate::state::{Counters, Particles, TrajectoryState};
-pub use bin::{bin, counts_len, layer_of};
+pub use bin::{bin, counts_len};
 pub use collide::{CollideParams, Diverged, LayerVelocities, collide, collide_layer, impact_direction};
 pub use recentre::recentre;
 pub use sample::sample;
@@ -46,20 +46,20 @@ pub struct Trajectory<R: Real = f64> {
 /// at T_rot (`initial_rotational_temperature`, default T0; each component of
 /// variance T_rot/κ). The GPU engine uploads the same state (rounded to f32).
 pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
-    let n = s.particles as usize;
-    let m = s.layers as usize;
-    let mut p = if s.roughness.is_some() { Particles::zeros_rough(n) } else { Particles::zeros(n) };
-    let sd = s.initial_temperature.sqrt();
+    let n = s.physics.particles as usize;
+    let m = s.domain.cells() as usize;
+    let mut p = Particles::at_rest(n, s.domain.dimensions(), s.physics.roughness.is_some());
+    let sd = s.physics.initial_temperature.sqrt();
     for i in 0..n {
-        let r = Sequence::new(s.seed, Purpose::InitVelocity, 0, index, i as u32).block(0);
-        let v = match s.initial_distribution {
+        let r = Sequence::new(s.execution.seed, Purpose::InitVelocity, 0, index, i as u32).block(0);
+        let v = match s.physics.initial_distribution {
             InitialDistribution::Maxwellian => {
                 let (a, b) = rng::normal_pair(r[0], r[1]);
                 let (c, _) = rng::normal_pair(r[2], r[3]);
                 [a * sd, b * sd, c * sd]
             }
             InitialDistribution::Shell => {
-                let speed = (3.0 * s.initial_temperature).sqrt();
+                let speed = (3.0 * s.physics.initial_temperature).sqrt();
                 let ct = 2.0 * rng::u01(r[0]) - 1.0;
                 let st = (1.0 - ct * ct).sqrt();
                 let (sp, cp) = (std::f64::consts::TAU * rng::u01(r[1])).sin_cos();
@@ -69,13 +69,13 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
         p.vx[i] = v[0];
         p.vy[i] = v[1];
         p.vz[i] = v[2];
-        if s.is_layered() {
-            let u = Sequence::new(s.seed, Purpose::InitPosition, 0, index, i as u32).block(0);
-            p.x[i] = rng::u01(u[0]) * s.length;
+        if s.domain.has_positions() {
+            let u = Sequence::new(s.execution.seed, Purpose::InitPosition, 0, index, i as u32).block(0);
+            p.x[i] = rng::u01(u[0]) * s.domain.length();
         }
-        if let Some(r) = s.roughness {
-            let sd = (r.initial_rotational_temperature.unwrap_or(s.initial_temperature) / r.inertia).sqrt();
-            let q = Sequence::new(s.seed, Purpose::InitSpin, 0, index, i as u32).block(0);
+        if let Some(r) = s.physics.roughness {
+            let sd = (r.initial_rotational_temperature.unwrap_or(s.physics.initial_temperature) / r.inertia).sqrt();
+            let q = Sequence::new(s.execution.seed, Purpose::InitSpin, 0, index, i as u32).block(0);
             let (a, b) = rng::normal_pair(q[0], q[1]);
             let (c, _) = rng::normal_pair(q[2], q[3]);
             (p.sx[i], p.sy[i], p.sz[i]) = (a * sd, b * sd, c * sd);
@@ -85,21 +85,21 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
     let mut offsets = vec![n as u32; m + 1];
     offsets[0] = 0;
     let energy = p.kinetic_energy();
-    let rot_energy = s.roughness.map_or(0.0, |r| 0.5 * r.inertia * p.spin_square());
+    let rot_energy = s.physics.roughness.map_or(0.0, |r| 0.5 * r.inertia * p.spin_square());
     let mut t = Trajectory::from_state(TrajectoryState {
         index,
         particles: p,
         offsets,
-        gmax: vec![crate::scene::initial_gmax(s.initial_temperature); m],
+        gmax: vec![crate::scene::initial_gmax(s.physics.initial_temperature); m],
         remainder: vec![0.0; m],
         energy,
         rot_energy,
         pending_half: false,
         counters: Counters::default(),
     });
-    if s.is_layered() {
+    if let Some(slabs) = s.domain.slabs() {
         let w = &mut t.state;
-        bin(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, 1.0 / s.layer_width);
+        bin(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, slabs);
     }
     t.state
 }
@@ -108,7 +108,7 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
 /// `first_trajectory()` onwards), built in parallel on the current rayon pool.
 pub fn initial_states(s: &Setup) -> Vec<TrajectoryState> {
     let first = s.first_trajectory();
-    (0..s.trajectories).into_par_iter().map(|j| initial_state(s, first + j)).collect()
+    (0..s.execution.trajectories).into_par_iter().map(|j| initial_state(s, first + j)).collect()
 }
 
 impl Trajectory<f64> {
@@ -124,7 +124,7 @@ impl<R: Real> Trajectory<R> {
     pub fn from_state(state: TrajectoryState<R>) -> Self {
         let n = state.particles.len();
         Trajectory {
-            scratch: if state.particles.is_rough() { Particles::zeros_rough(n) } else { Particles::zeros(n) },
+            scratch: state.particles.same_shape(),
             counts: vec![0; counts_len(state.gmax.len())],
             layer: vec![0; n],
             times: StageTimes::default(),
@@ -140,18 +140,25 @@ impl<R: Real> Trajectory<R> {
         match op {
             Op::Stream { tau } => Self::stream(w, plan, s, tau, step, 0),
             Op::Bin => {
-                let inv_dx = R::of(1.0 / s.layer_width);
-                w.counters.multi_layer_crossings +=
-                    bin(&mut w.particles, &mut self.scratch, &mut w.offsets, &mut self.counts, &mut self.layer, inv_dx);
+                if let Some(slabs) = s.domain.slabs() {
+                    w.counters.multi_layer_crossings += bin(
+                        &mut w.particles,
+                        &mut self.scratch,
+                        &mut w.offsets,
+                        &mut self.counts,
+                        &mut self.layer,
+                        slabs,
+                    );
+                }
             }
             Op::Collide => {
                 let prm = CollideParams::new(s, step as u32, w.index);
                 let c = collide(&mut w.particles, &w.offsets, &mut w.gmax, &mut w.remainder, &prm)?;
-                let (after, tally) = collide_tally(w.energy, c.loss, s.time_step, s.particles);
+                let (after, tally) = collide_tally(w.energy, c.loss, s.dynamics.time_step, s.physics.particles);
                 w.energy = after;
                 let mut rot_energy_time = 0.0;
                 if prm.model.is_rough() {
-                    (w.rot_energy, rot_energy_time) = rot_tally(w.rot_energy, c.rot_loss, s.time_step);
+                    (w.rot_energy, rot_energy_time) = rot_tally(w.rot_energy, c.rot_loss, s.dynamics.time_step);
                 }
                 w.counters.add(&Counters {
                     collisions: c.collisions,
@@ -173,11 +180,17 @@ impl<R: Real> Trajectory<R> {
     #[inline]
     fn stream(w: &mut TrajectoryState<R>, plan: &Plan, s: &Setup, tau: f64, step: u64, block: u32) {
         if let Some(mode) = plan.stream {
-            let f = stream(&mut w.particles, mode, tau, s.gamma, s.length);
+            let f = stream(&mut w.particles, mode, tau, s.dynamics.gamma, &s.domain);
             w.energy *= f;
             w.rot_energy *= f;
-            if let (true, Some(th)) = (mode.kicks, s.thermostat) {
-                let k = Kick { seed: s.seed, step: step as u32, traj: w.index, block, sd: (th.strength * tau).sqrt() };
+            if let (true, Some(th)) = (mode.kicks, s.physics.thermostat) {
+                let k = Kick {
+                    seed: s.execution.seed,
+                    step: step as u32,
+                    traj: w.index,
+                    block,
+                    sd: (th.strength * tau).sqrt(),
+                };
                 w.energy += kick(&mut w.particles, &k);
             }
         }
@@ -208,7 +221,7 @@ impl<R: Real> Trajectory<R> {
         let w = &mut self.state;
         let mut out = sample(&w.particles, &w.offsets, &plan.sample);
         w.energy = out.energy;
-        if let Some(r) = s.roughness {
+        if let Some(r) = s.physics.roughness {
             w.rot_energy = 0.5 * r.inertia * out.spin.s2;
         }
         out.counters = std::mem::take(&mut w.counters);
@@ -229,7 +242,7 @@ pub struct CpuEngine<R: Real = f64> {
 impl<R: Real> CpuEngine<R> {
     /// The initial state is the f64 one (same seed, same numbers), rounded to R.
     pub fn new(setup: &Setup, plan: &Plan) -> anyhow::Result<Self> {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(setup.threads).build()?;
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(setup.execution.threads).build()?;
         let trajectories = pool.install(|| {
             initial_states(setup).into_par_iter().map(|t| Trajectory::from_state(t.convert::<R>())).collect()
         });

@@ -5,9 +5,10 @@
 //!
 //!   w ← w e^{γτ},   x ← x + w (e^{γτ} − 1)/γ,
 //!
-//! followed by the periodic wrap x ∈ [0, L_x). In f32 the growth is applied
-//! as w + w(e^{γτ} − 1) ([`Real::grow`]), as in the kernel. In the cooling representation
-//! γ = 0 and x ← x + w τ. Only x is kept: the layers are normal to x.
+//! followed by the domain's periodic wrap ([`Slabs::moved`]: x ∈ [0, L_x)).
+//! In f32 the growth is applied as w + w(e^{γτ} − 1) ([`Real::grow`]), as in
+//! the kernel. In the cooling representation γ = 0 and x ← x + w τ. Only the
+//! positions the domain stores move (x for slabs, none in a single cell).
 //! Rough spheres' spins s grow with the velocities (both temperatures of the
 //! HCS decay at one rate, docs/method.md §8).
 //!
@@ -17,18 +18,19 @@
 //! heating as well (half kicks around the collisions).
 
 use super::{Particles, Real};
+use crate::domain::{Domain, Slabs};
 use crate::plan::StreamMode;
 use crate::rng::{self, Purpose, Sequence, cos_sin_turn};
 
 /// Advances all particles of one trajectory by τ and returns the factor by
 /// which the kinetic energy was multiplied (e^{2γτ}).
-pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: f64, length: f64) -> f64 {
+pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: f64, domain: &Domain) -> f64 {
     let growth64 = (gamma * tau).exp();
     let delta = R::of((gamma * tau).exp_m1());
     // (e^{γτ} − 1)/γ, → τ as γ → 0 (expm1 keeps it accurate for small γτ).
     let drift = R::of(if gamma > 0.0 { (gamma * tau).exp_m1() / gamma } else { tau });
-    let (growth, length) = (R::of(growth64), R::of(length));
-    match (mode.moves, mode.grows) {
+    let (growth, length) = (R::of(growth64), R::of(domain.length()));
+    match (mode.moves && domain.has_positions(), mode.grows) {
         (false, true) => {
             for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
                 v.iter_mut().for_each(|w| *w = w.grow(growth, delta));
@@ -36,13 +38,13 @@ pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: 
         }
         (true, false) => {
             for (x, &w) in p.x.iter_mut().zip(&p.vx) {
-                *x = move_x(*x, w, drift, length);
+                *x = Slabs::moved(*x, w, drift, length);
             }
         }
         (true, true) => {
             // One pass over (x, w_x): the move uses w_x before it grows.
             for (x, w) in p.x.iter_mut().zip(&mut p.vx) {
-                *x = move_x(*x, *w, drift, length);
+                *x = Slabs::moved(*x, *w, drift, length);
                 *w = w.grow(growth, delta);
             }
             for v in [&mut p.vy, &mut p.vz] {
@@ -108,24 +110,13 @@ pub fn kick<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
     added
 }
 
-/// x + w·drift wrapped into [0, L).
-#[inline(always)]
-fn move_x<R: Real>(x: R, w: R, drift: R, length: R) -> R {
-    let mut y = x + w * drift;
-    // Periodic wrap, exact for any displacement, one compare in the usual
-    // case |w drift| < L (the same formula as shaders/stream.wgsl).
-    if y < R::ZERO || y >= length {
-        y = y - (y / length).floor() * length;
-        if y >= length || y < R::ZERO {
-            y = R::ZERO;
-        }
-    }
-    y
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn slabs(length: f64) -> Domain {
+        Domain::Slabs(Slabs { cells: 1, width: length, length })
+    }
 
     #[test]
     fn exact_flight_matches_integration() {
@@ -137,7 +128,7 @@ mod tests {
             ..Default::default()
         };
         let (g, tau, l) = (0.3, 0.1, 5.0);
-        let f = stream(&mut p, StreamMode::MOVE_AND_GROW, tau, g, l);
+        let f = stream(&mut p, StreamMode::MOVE_AND_GROW, tau, g, &slabs(l));
         assert!((f - (2.0 * g * tau).exp()).abs() < 1e-15);
         // ∫0^τ w0 e^{γs} ds = w0 (e^{γτ} − 1)/γ
         let d = ((g * tau).exp() - 1.0) / g;
@@ -150,7 +141,7 @@ mod tests {
     fn wrap_handles_many_periods() {
         let mut p: Particles =
             Particles { x: vec![0.1], vx: vec![-23.0], vy: vec![0.0], vz: vec![0.0], ..Default::default() };
-        stream(&mut p, StreamMode::MOVE_ONLY, 1.0, 0.0, 1.0);
+        stream(&mut p, StreamMode::MOVE_ONLY, 1.0, 0.0, &slabs(1.0));
         assert!((p.x[0] - 0.1).abs() < 1e-12 && (0.0..1.0).contains(&p.x[0]));
     }
 
@@ -167,7 +158,7 @@ mod tests {
         let (g, tau) = (0.158_319_716_147_514_28, 0.01);
         let mut factor = 1.0;
         for _ in 0..1000 {
-            factor *= stream(&mut p, StreamMode::GROW_ONLY, tau, g, 1.0);
+            factor *= stream(&mut p, StreamMode::GROW_ONLY, tau, g, &Domain::Single);
         }
         let want = (2.0 * g * tau * 1000.0).exp();
         let got = p.kinetic_energy() / e0;
@@ -180,7 +171,7 @@ mod tests {
     #[test]
     fn kicks_have_the_requested_variance() {
         let n = 20_000;
-        let mut p: Particles = Particles::zeros(n);
+        let mut p: Particles = Particles::at_rest(n, 0, false);
         let k = Kick { seed: 5, step: 3, traj: 1, block: 0, sd: 0.3 };
         let added = kick(&mut p, &k);
         assert!((added - p.kinetic_energy()).abs() < 1e-9);
@@ -193,7 +184,7 @@ mod tests {
         let cov = (0..n).map(|i| p.vx[i] * p.vy[i]).sum::<f64>() / n as f64;
         assert!(cov.abs() < 5.0 * 0.09 / (n as f64).sqrt());
         // Another block draws other numbers.
-        let mut q: Particles = Particles::zeros(n);
+        let mut q: Particles = Particles::at_rest(n, 0, false);
         kick(&mut q, &Kick { block: 1, ..k });
         assert_ne!(p.vx[0], q.vx[0]);
     }

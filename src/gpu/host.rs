@@ -45,11 +45,11 @@ pub fn interval_tally(energy: f64, taus: &[f64], total_loss: f64, heat: f64, s: 
     let mut e = energy;
     for tau in taus {
         // The stream multiplies the energy by e^{2γτ} (and the kicks add some).
-        e *= (2.0 * s.gamma * tau).exp();
+        e *= (2.0 * s.dynamics.gamma * tau).exp();
         if heat_rate != 0.0 {
             e += heat_rate * tau;
         }
-        let (after, t) = collide_tally(e, per, s.time_step, s.particles);
+        let (after, t) = collide_tally(e, per, s.dynamics.time_step, s.physics.particles);
         c.energy_time += t.energy_time;
         c.energy_speed_time += t.energy_speed_time;
         c.speed_time += t.speed_time;
@@ -65,8 +65,8 @@ pub fn interval_rot_tally(rot_energy: f64, taus: &[f64], total_rot_loss: f64, s:
     let per = total_rot_loss / taus.len().max(1) as f64;
     let (mut e, mut sum) = (rot_energy, 0.0);
     for tau in taus {
-        e *= (2.0 * s.gamma * tau).exp();
-        let (after, t) = rot_tally(e, per, s.time_step);
+        e *= (2.0 * s.dynamics.gamma * tau).exp();
+        let (after, t) = rot_tally(e, per, s.dynamics.time_step);
         sum += t;
         e = after;
     }
@@ -92,7 +92,7 @@ pub fn trajectory_samples(
     last: Energies,
     taus: &[f64],
 ) -> anyhow::Result<Vec<TrajSample>> {
-    let (n, m, t) = (s.particles as f64, s.layers as usize, s.trajectories as usize);
+    let (n, m, t) = (s.physics.particles as f64, s.domain.cells() as usize, s.execution.trajectories as usize);
     let mut out = Vec::with_capacity(t);
     for (j, e_last) in last.energy.iter_mut().enumerate().take(t) {
         let cells = j * m..(j + 1) * m;
@@ -140,7 +140,7 @@ pub fn trajectory_samples(
         let heat = if plan.stream.is_some_and(|m| m.kicks) { ts.energy - *e_last + total_loss } else { 0.0 };
         let time = interval_tally(*e_last, taus, total_loss, heat, s);
         let (mut rot_loss, mut rot_energy_time) = (0.0, 0.0);
-        if let Some(rough) = s.roughness {
+        if let Some(rough) = s.physics.roughness {
             rot_loss = r.rot_loss[cells.clone()].iter().map(|x| *x as f64).sum();
             rot_energy_time = interval_rot_tally(last.rot_energy[j], taus, rot_loss, s);
             last.rot_energy[j] = 0.5 * rough.inertia * ts.spin.s2;
@@ -178,16 +178,16 @@ mod tests {
     #[test]
     fn interval_tally_rebuilds_the_midpoint_energies_of_an_even_split() {
         let s = setup("");
-        let taus = [s.time_step, s.time_step, s.time_step];
+        let taus = [s.dynamics.time_step, s.dynamics.time_step, s.dynamics.time_step];
         let (e0, loss) = (7.0, 0.3);
         let c = interval_tally(e0, &taus, loss, 0.0, &s);
-        let f = (2.0 * s.gamma * s.time_step).exp();
+        let f = (2.0 * s.dynamics.gamma * s.dynamics.time_step).exp();
         let mid1 = e0 * f - 0.05;
         let mid2 = (e0 * f - 0.1) * f - 0.05;
         let mid3 = ((e0 * f - 0.1) * f - 0.1) * f - 0.05;
-        let dt = s.time_step;
+        let dt = s.dynamics.time_step;
         assert!((c.energy_time - (mid1 + mid2 + mid3) * dt).abs() < 1e-14, "{c:?}");
-        let vt = |e: f64| (4.0 * e / (3.0 * s.particles as f64)).sqrt();
+        let vt = |e: f64| (4.0 * e / (3.0 * s.physics.particles as f64)).sqrt();
         assert!((c.speed_time - (vt(mid1) + vt(mid2) + vt(mid3)) * dt).abs() < 1e-14);
         let evt = mid1 * vt(mid1) + mid2 * vt(mid2) + mid3 * vt(mid3);
         assert!((c.energy_speed_time - evt * dt).abs() < 1e-13);
@@ -195,9 +195,9 @@ mod tests {
         // Without loss and growth the integrals are E0 K Δs and v_T K Δs.
         let cooling = setup("[dynamics]\nrepresentation = \"cooling\"\n");
         let c = interval_tally(e0, &taus, 0.0, 0.0, &cooling);
-        let vt = (4.0 * e0 / (3.0 * cooling.particles as f64)).sqrt();
-        assert!((c.energy_time - 3.0 * e0 * cooling.time_step).abs() < 1e-15);
-        assert!((c.speed_time - 3.0 * vt * cooling.time_step).abs() < 1e-15);
+        let vt = (4.0 * e0 / (3.0 * cooling.physics.particles as f64)).sqrt();
+        assert!((c.energy_time - 3.0 * e0 * cooling.dynamics.time_step).abs() < 1e-15);
+        assert!((c.speed_time - 3.0 * vt * cooling.dynamics.time_step).abs() < 1e-15);
         assert_eq!(interval_tally(e0, &[], loss, 0.0, &s), Counters::default());
     }
 
@@ -219,7 +219,7 @@ mod tests {
     fn samples_add_the_layers_of_each_trajectory_in_f64() {
         let s = setup("[observe]\nprofiles = true\n");
         let plan = Plan::new(&s);
-        let (m, t) = (s.layers as usize, s.trajectories as usize);
+        let (m, t) = (s.domain.cells() as usize, s.execution.trajectories as usize);
         assert_eq!((m, t), (2, 2));
         let sums = sums(&[1.0, 2.0, 3.0, 4.5]);
         let r = Readback {
@@ -232,18 +232,18 @@ mod tests {
         };
         let mut energy = vec![3.2, 7.6];
         let last = Energies { energy: &mut energy, rot_energy: &mut [] };
-        let out = trajectory_samples(&s, &plan, 10, &r, last, &[s.time_step]).unwrap();
+        let out = trajectory_samples(&s, &plan, 10, &r, last, &[s.dynamics.time_step]).unwrap();
         assert_eq!(energy, vec![3.0, 7.5]);
         assert_eq!((out[0].energy, out[1].energy), (3.0, 7.5));
         assert_eq!(out[1].momentum, [1.0, -0.5, 5.0]);
         // Σc² = 2E − |P|²/N.
         let p2 = 1.0 + 0.25 + 25.0;
-        assert_eq!(out[1].c2, 2.0 * 7.5 - p2 / s.particles as f64);
+        assert_eq!(out[1].c2, 2.0 * 7.5 - p2 / s.physics.particles as f64);
         assert_eq!(out[1].c4, 15.0);
         assert_eq!((out[0].counters.collisions, out[1].counters.collisions), (3, 7));
         assert_eq!((out[0].counters.gmax_raises, out[1].counters.multi_layer_crossings), (1, 5));
         assert_eq!(out[0].counters.loss, 0.5);
-        assert_eq!(out[0].counters.energy_time, interval_tally(3.2, &[s.time_step], 0.5, 0.0, &s).energy_time);
+        assert_eq!(out[0].counters.energy_time, interval_tally(3.2, &[s.dynamics.time_step], 0.5, 0.0, &s).energy_time);
         assert_eq!(out[1].layers.len(), 2);
         assert_eq!(out[1].layers[1].kinetic, 4.5);
     }

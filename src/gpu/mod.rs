@@ -75,7 +75,8 @@ impl GpuEngine {
     pub fn with_tuning(setup: &Setup, plan: &Plan, adapter: wgpu::Adapter, tuning: GpuTuning) -> anyhow::Result<Self> {
         let info = adapter.get_info();
         let lim = adapter.limits();
-        let (n, m, t) = (setup.particles as u64, setup.layers as u64, setup.trajectories as u64);
+        let (n, m, t) =
+            (setup.physics.particles as u64, setup.domain.cells() as u64, setup.execution.trajectories as u64);
         let name = &info.name;
         let max_wg = lim.max_compute_workgroups_per_dimension as u64;
         for (what, v) in [
@@ -142,17 +143,17 @@ impl GpuEngine {
         // Initial state: the CPU engine's, in f32.
         let trajs = crate::cpu::initial_states(setup);
 
-        let model = crate::collision::CollisionModel::of(setup);
+        let model = setup.collision_model();
         let rough = model.kernel_coefficients();
         let run = RunParams {
-            n: setup.particles,
-            m: setup.layers,
-            trajectories: setup.trajectories,
-            seed_lo: setup.seed as u32,
-            seed_hi: (setup.seed >> 32) as u32,
+            n: setup.physics.particles,
+            m: setup.domain.cells(),
+            trajectories: setup.execution.trajectories,
+            seed_lo: setup.execution.seed as u32,
+            seed_hi: (setup.execution.seed >> 32) as u32,
             alpha: model.alpha() as f32,
-            inv_dx: if setup.layer_width > 0.0 { (1.0 / setup.layer_width) as f32 } else { 0.0 },
-            length: setup.length as f32,
+            inv_dx: setup.domain.slabs().map_or(0.0, |d| (1.0 / d.width) as f32),
+            length: setup.domain.length() as f32,
             candidate_factor: setup.candidate_factor() as f32,
             first_trajectory: setup.first_trajectory(),
             eta_t: rough[0],
@@ -237,7 +238,7 @@ impl GpuEngine {
     /// Uploads trajectory states (rounded to f32) and zeroes the tallies.
     pub fn load(&mut self, trajs: &[TrajectoryState]) -> anyhow::Result<()> {
         let s = &self.setup;
-        let (n, m) = (s.particles as usize, s.layers as usize);
+        let (n, m) = (s.physics.particles as usize, s.domain.cells() as usize);
         let mut p = Vec::with_capacity(trajs.len() * n * 4);
         let mut spins = Vec::new();
         let mut layers = Vec::with_capacity(trajs.len() * n);
@@ -245,10 +246,12 @@ impl GpuEngine {
         let (mut gmax, mut rem) = (Vec::new(), Vec::new());
         for t in trajs {
             let q = &t.particles;
+            // (x, w) per particle; x = 0 where the domain stores no positions.
             for i in 0..n {
-                p.extend_from_slice(&[q.x[i] as f32, q.vx[i] as f32, q.vy[i] as f32, q.vz[i] as f32]);
+                let x = q.x.get(i).map_or(0.0, |x| *x as f32);
+                p.extend_from_slice(&[x, q.vx[i] as f32, q.vy[i] as f32, q.vz[i] as f32]);
             }
-            if s.roughness.is_some() {
+            if s.physics.roughness.is_some() {
                 for i in 0..n {
                     spins.extend_from_slice(&[q.sx[i] as f32, q.sy[i] as f32, q.sz[i] as f32, 0.0]);
                 }
@@ -274,7 +277,7 @@ impl GpuEngine {
         }
         self.queue.submit([enc.finish()]);
         self.energy = trajs.iter().map(|t| t.particles.kinetic_energy()).collect();
-        let kappa = s.roughness.map_or(0.0, |r| r.inertia);
+        let kappa = s.physics.roughness.map_or(0.0, |r| r.inertia);
         self.rot_energy = trajs.iter().map(|t| 0.5 * kappa * t.particles.spin_square()).collect();
         self.check()
     }
@@ -288,7 +291,7 @@ impl GpuEngine {
 
     /// The stream's parameters over τ at `step`; `kick_block` as in [`crate::cpu::Kick`].
     fn stream_params(&self, step: u64, tau: f64, kick_block: u32) -> StepParams {
-        let g = self.setup.gamma;
+        let g = self.setup.dynamics.gamma;
         let flags = self.plan.stream.map_or(0, |m| {
             (if m.moves { STREAM_MOVE } else { 0 })
                 | (if m.grows { STREAM_GROW } else { 0 })
@@ -299,7 +302,7 @@ impl GpuEngine {
             growth_m1: (g * tau).exp_m1() as f32,
             drift: if g > 0.0 { ((g * tau).exp_m1() / g) as f32 } else { tau as f32 },
             flags,
-            kick_sd: self.setup.thermostat.map_or(0.0, |t| (t.strength * tau).sqrt() as f32),
+            kick_sd: self.setup.physics.thermostat.map_or(0.0, |t| (t.strength * tau).sqrt() as f32),
             kick_block,
             _pad: [0; 2],
         }
@@ -308,7 +311,7 @@ impl GpuEngine {
     /// Encodes one stage as its own compute pass (with timestamps at `ts`).
     fn encode(&mut self, enc: &mut wgpu::CommandEncoder, stage: Stage, slot: usize, ts: Option<u32>) {
         let s = &self.setup;
-        let (n, m, t) = (s.particles, s.layers, s.trajectories);
+        let (n, m, t) = (s.physics.particles, s.domain.cells(), s.execution.trajectories);
         let tw = match (&self.timestamps, ts) {
             (Some(q), Some(i)) => Some(wgpu::ComputePassTimestampWrites {
                 query_set: &q.set,
@@ -408,7 +411,7 @@ impl Engine for GpuEngine {
     }
 
     fn sample(&mut self) -> anyhow::Result<Vec<TrajSample>> {
-        let (m, t) = (self.setup.layers as u64, self.setup.trajectories as u64);
+        let (m, t) = (self.setup.domain.cells() as u64, self.setup.execution.trajectories as u64);
         let mut enc = self.device.create_command_encoder(&Default::default());
         let mut timed = Vec::new();
         let mut ts = |stage: Stage| {
@@ -425,7 +428,7 @@ impl Engine for GpuEngine {
         self.encode(&mut enc, Stage::Sample, 0, t_sample);
         self.queue.submit([enc.finish()]);
         let tm = t * m;
-        let losses = if self.setup.roughness.is_some() { 2 } else { 1 };
+        let losses = if self.setup.physics.roughness.is_some() { 2 } else { 1 };
         let parts = self.read_many(&[
             (&self.buf.samples, tm * std::mem::size_of::<LayerSample>() as u64),
             (&self.buf.collisions, tm * 4),
@@ -460,7 +463,7 @@ impl Engine for GpuEngine {
 
     fn snapshot(&self) -> anyhow::Result<Vec<TrajectoryState>> {
         let st = self.state()?;
-        Ok((0..self.setup.trajectories as usize)
+        Ok((0..self.setup.execution.trajectories as usize)
             .map(|j| TrajectoryState {
                 index: self.setup.first_trajectory() + j as u32,
                 particles: st.particles[j].clone(),

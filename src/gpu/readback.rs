@@ -107,9 +107,9 @@ impl GpuEngine {
     /// The device state, converted for comparison with the CPU (one readback).
     pub fn state(&self) -> anyhow::Result<GpuState> {
         let s = &self.setup;
-        let (n, m, t) = (s.particles as usize, s.layers as usize, s.trajectories as usize);
+        let (n, m, t) = (s.physics.particles as usize, s.domain.cells() as usize, s.execution.trajectories as usize);
         let tm = (t * m * 4) as u64;
-        let rough = s.roughness.is_some();
+        let rough = s.physics.roughness.is_some();
         let spin_bytes = if rough { (t * n * 16) as u64 } else { 4 };
         let mut parts = self
             .read_many(&[
@@ -127,10 +127,11 @@ impl GpuEngine {
             bytemuck::cast_slice::<u32, T>(&words).chunks(k).map(|c| c.to_vec()).collect()
         }
         let comp = |c: &[f32], k: usize| c.iter().skip(k).step_by(4).map(|v| *v as f64).collect();
+        let positions = s.domain.has_positions();
         let mut particles: Vec<Particles> = split::<f32>(next(), n * 4)
             .into_iter()
             .map(|c| Particles {
-                x: comp(&c, 0),
+                x: if positions { comp(&c, 0) } else { Vec::new() },
                 vx: comp(&c, 1),
                 vy: comp(&c, 2),
                 vz: comp(&c, 3),

@@ -140,18 +140,18 @@ fn uniform(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
 impl Buffers {
     /// Bytes of one particle buffer.
     pub fn particle_bytes(s: &Setup) -> u64 {
-        s.trajectories as u64 * s.particles as u64 * 16
+        s.execution.trajectories as u64 * s.physics.particles as u64 * 16
     }
 
     /// Bytes of one spin buffer (0 for smooth spheres).
     pub fn spin_bytes(s: &Setup) -> u64 {
-        if s.roughness.is_some() { Self::particle_bytes(s) } else { 0 }
+        if s.physics.roughness.is_some() { Self::particle_bytes(s) } else { 0 }
     }
 
     pub fn new(device: &wgpu::Device, s: &Setup) -> Self {
-        let (n, m, t) = (s.particles as u64, s.layers as u64, s.trajectories as u64);
+        let (n, m, t) = (s.physics.particles as u64, s.domain.cells() as u64, s.execution.trajectories as u64);
         let (tm, pb, sb) = (t * m, Self::particle_bytes(s), Self::spin_bytes(s));
-        let losses = if s.roughness.is_some() { 2 } else { 1 };
+        let losses = if s.physics.roughness.is_some() { 2 } else { 1 };
         Buffers {
             run: uniform(device, "granwgpu.run", size_of::<RunParams>() as u64),
             step: uniform(device, "granwgpu.step", SLOT * STEPS_PER_SUBMIT as u64),

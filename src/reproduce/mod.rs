@@ -294,8 +294,8 @@ fn alpha_dir(out: &Path, alpha: f64) -> PathBuf {
 /// Particle-steps of one size (layered run plus reference).
 pub fn size_cost(spec: &SweepSpec, alpha: f64, r: f64) -> anyhow::Result<f64> {
     let s = spec.scene(alpha, r, None).resolve()?;
-    let rs = spec.scene(alpha, r, Some(s.particles as u64)).resolve()?;
-    Ok(s.particles as f64 * s.trajectories as f64 * (s.total_steps() + rs.total_steps()) as f64)
+    let rs = spec.scene(alpha, r, Some(s.physics.particles as u64)).resolve()?;
+    Ok(s.physics.particles as f64 * s.execution.trajectories as f64 * (s.total_steps() + rs.total_steps()) as f64)
 }
 
 /// Particle-steps still to run, and the throughput measured on a few steps of
@@ -323,7 +323,7 @@ pub fn estimate(spec: &SweepSpec, opts: &Options) -> anyhow::Result<(f64, f64, f
     let t = std::time::Instant::now();
     sim.step(30)?;
     let s = &sim.setup;
-    let rate = s.particles as f64 * s.trajectories as f64 * 30.0 / t.elapsed().as_secs_f64();
+    let rate = s.physics.particles as f64 * s.execution.trajectories as f64 * 30.0 / t.elapsed().as_secs_f64();
     let collisions = todo * theory::collision_frequency(alpha) * spec.time_step / 2.0;
     Ok((todo, collisions, rate))
 }
@@ -347,7 +347,7 @@ impl SweepSpec {
     pub fn sizes(&self, alpha: f64) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
         let (mut kept, mut dropped): (Vec<(f64, f64)>, Vec<f64>) = (Vec::new(), Vec::new());
         for &r in &self.ratios {
-            let l = self.scene(alpha, r, None).resolve()?.length;
+            let l = self.scene(alpha, r, None).resolve()?.domain.length();
             if kept.iter().any(|(_, l0)| (l0 - l).abs() < 1e-9) {
                 dropped.push(r);
             } else {

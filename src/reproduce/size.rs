@@ -76,7 +76,7 @@ pub fn part_scene(spec: &SweepSpec, alpha: f64, r: f64, part: Part) -> anyhow::R
         Part::Layered => spec.scene(alpha, r, None),
         Part::Reference => {
             let layered = spec.scene(alpha, r, None).resolve()?;
-            spec.scene(alpha, r, Some(layered.particles as u64))
+            spec.scene(alpha, r, Some(layered.physics.particles as u64))
         }
     })
 }
@@ -241,12 +241,12 @@ pub fn run_size(spec: &SweepSpec, alpha: f64, r: f64, opts: &Options) -> anyhow:
     let setup = spec.scene(alpha, r, None).resolve()?;
     eprintln!(
         "alpha {alpha}, L_x/L_c = {r}: L_x = {:.2}, N = {}, {} trajectories{}, equilibrate {:.0} + sample {:.0} time units",
-        setup.length,
-        setup.particles,
-        setup.trajectories,
+        setup.domain.length(),
+        setup.physics.particles,
+        setup.execution.trajectories,
         if opts.shards > 1 { format!(" in {} shards", opts.shards) } else { String::new() },
-        setup.equilibrate_steps as f64 * setup.time_step,
-        setup.sample_steps as f64 * setup.time_step
+        setup.schedule.equilibrate_steps as f64 * setup.dynamics.time_step,
+        setup.schedule.sample_steps as f64 * setup.dynamics.time_step
     );
     let Some((o, rows)) = run_part(spec, alpha, r, Part::Layered, opts)? else { return Ok(None) };
     let unstable = o.results.stationarity.as_ref().is_some_and(|s| s.unstable);
@@ -302,11 +302,11 @@ fn size_result(
         Ok(reference.map(|ro| obs(ro, name)).transpose()?.unwrap_or_default())
     };
     Ok(SizeResult {
-        alpha: setup.alpha,
+        alpha: setup.physics.alpha,
         ratio: r,
-        length: setup.length,
-        particles: setup.particles,
-        trajectories: setup.trajectories,
+        length: setup.domain.length(),
+        particles: setup.physics.particles,
+        trajectories: setup.execution.trajectories,
         energy_per_particle: obs(o, "energy_per_particle")?,
         sigma_e2: obs(o, "sigma_e2")?,
         mode1_power: o.results.modes.first().map(|m| m.power).unwrap_or_default(),
@@ -317,12 +317,12 @@ fn size_result(
         energy_drift_z: drift_z,
         mode_growth_ratio: ratio,
         mode_growth_z: growth_z,
-        equilibrate_time: setup.equilibrate_steps as f64 * setup.time_step,
-        sample_time: setup.sample_steps as f64 * setup.time_step,
+        equilibrate_time: setup.schedule.equilibrate_steps as f64 * setup.dynamics.time_step,
+        sample_time: setup.schedule.sample_steps as f64 * setup.dynamics.time_step,
         collisions_per_particle: o.results.collisions_per_particle,
         // The reference has the same N and trajectories.
-        particle_steps: setup.particles as f64
-            * setup.trajectories as f64
+        particle_steps: setup.physics.particles as f64
+            * setup.execution.trajectories as f64
             * (o.steps_done + reference.map_or(0, |ro| ro.steps_done)) as f64,
         wall_seconds: o.wall_seconds + reference.map_or(0.0, |ro| ro.wall_seconds),
         backend: o.backend.clone(),

@@ -32,9 +32,11 @@
 
 mod reference;
 mod resolve;
+mod setup;
 
 pub use resolve::{collisions_in, initial_gmax, time_for_collisions};
 use serde::{Deserialize, Serialize};
+pub use setup::{Execution, Observation, Physics, ReferenceTemperature, Schedule, Setup, Shard, TimeStepping};
 use std::path::{Path, PathBuf};
 
 /// The only scene format version this build reads.
@@ -424,171 +426,6 @@ impl Default for Observe {
     }
 }
 
-/// Everything a run needs, validated and in the engine's terms.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct Setup {
-    pub name: String,
-    pub alpha: f64,
-    pub initial_temperature: f64,
-    pub initial_distribution: InitialDistribution,
-    /// Rough spheres (None: smooth, also for β = −1): angular velocities
-    /// are stored and the rough collision rule runs only when this is set.
-    pub roughness: Option<Roughness>,
-    /// The white-noise thermostat (cooling representation only).
-    pub thermostat: Option<Thermostat>,
-    /// Particles per trajectory N.
-    pub particles: u32,
-    /// Number of layers M: 1 for the homogeneous cell (no positions at all);
-    /// a layered scene may also have a single layer ([`Setup::is_layered`]).
-    pub layers: u32,
-    /// Layer width Δx (= L_x; 0 for the homogeneous cell).
-    pub layer_width: f64,
-    /// L_x (0 for the homogeneous cell).
-    pub length: f64,
-    /// N̄_c = N/M, the constant of the NTC normalisation.
-    pub mean_per_cell: f64,
-    pub representation: Representation,
-    pub time_step: f64,
-    pub splitting: Splitting,
-    pub precision: Precision,
-    /// γ = ζ0/2 (0 in the cooling representation).
-    pub gamma: f64,
-    /// Steps between centre-of-mass removals (0 = never; 1 with a thermostat).
-    pub recentre_every: u64,
-    /// Trajectories this run advances: all of the ensemble's, or one shard's.
-    pub trajectories: u32,
-    /// The ensemble's trajectories M (`run.trajectories`); equal to
-    /// `trajectories` unless this run is a shard.
-    pub ensemble_trajectories: u32,
-    /// The shard this run is, if it is one ([`Setup::shard`]).
-    pub shard: Option<Shard>,
-    pub seed: u64,
-    pub threads: usize,
-    pub checkpoint_seconds: f64,
-    pub equilibrate_steps: u64,
-    pub sample_steps: u64,
-    pub target: Option<Target>,
-    pub sample_every: u64,
-    pub moments: bool,
-    pub profiles: bool,
-    pub modes: u32,
-    pub energy_pdf: bool,
-    /// T_h of the ε reference and its standard error (0 for theory).
-    pub reference_temperature: f64,
-    pub reference_temperature_stderr: f64,
-    /// Where T_h came from: "theory", "scene" or a path.
-    pub reference_source: String,
-    /// Non-fatal remarks the run report repeats.
-    pub warnings: Vec<String>,
-}
-
-/// Shard K of N of an ensemble of M trajectories: trajectories
-/// ⌊K M/N⌋ … ⌊(K+1) M/N⌋ − 1.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Shard {
-    pub index: u32,
-    pub count: u32,
-}
-
-impl Shard {
-    /// (first trajectory, trajectories) of this shard of an ensemble of `m`.
-    pub fn range(&self, m: u32) -> (u32, u32) {
-        let edge = |k: u32| (k as u64 * m as u64 / self.count as u64) as u32;
-        (edge(self.index), edge(self.index + 1) - edge(self.index))
-    }
-}
-
-impl std::fmt::Display for Shard {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}/{}", self.index, self.count)
-    }
-}
-
-impl std::str::FromStr for Shard {
-    type Err = String;
-    /// "K/N", 0 ≤ K < N.
-    fn from_str(text: &str) -> Result<Self, String> {
-        let bad = || format!("--shard {text}: give K/N with 0 <= K < N, e.g. --shard 0/4 for the first of four shards");
-        let (k, n) = text.split_once('/').ok_or_else(bad)?;
-        let (index, count) = (k.trim().parse::<u32>().map_err(|_| bad())?, n.trim().parse::<u32>().map_err(|_| bad())?);
-        if count == 0 || index >= count {
-            return Err(bad());
-        }
-        Ok(Shard { index, count })
-    }
-}
-
-impl Setup {
-    /// This setup restricted to one shard of its ensemble. A lone trajectory
-    /// cannot be split (its error bars come from batches of its own
-    /// window), nor can a run with an accuracy target (it stops on the
-    /// ensemble's error), nor more shards than trajectories.
-    pub fn shard(&self, shard: Shard) -> anyhow::Result<Setup> {
-        let m = self.ensemble_trajectories;
-        if self.shard.is_some() {
-            anyhow::bail!("{} is already a shard; shard the whole scene", self.name);
-        }
-        if m < 2 {
-            anyhow::bail!(
-                "--shard {shard}: the scene has one trajectory, whose error bars come from batches of its own run; it cannot be split: set run.trajectories to 2 or more, or run it unsharded"
-            );
-        }
-        if shard.count > m {
-            anyhow::bail!(
-                "--shard {shard}: {} shards of {m} trajectories would leave some empty: use at most {m} shards",
-                shard.count
-            );
-        }
-        if self.target.is_some() {
-            anyhow::bail!(
-                "--shard {shard}: run.target stops the run when the ensemble's error bar is small enough, which no shard can see: remove the target (fix run.sample) or run unsharded"
-            );
-        }
-        let (_, count) = shard.range(m);
-        Ok(Setup { trajectories: count, shard: Some(shard), ..self.clone() })
-    }
-
-    /// The whole ensemble this setup is a part of (itself when not a shard).
-    pub fn ensemble(&self) -> Setup {
-        Setup { trajectories: self.ensemble_trajectories, shard: None, ..self.clone() }
-    }
-
-    /// The ensemble index of this run's first trajectory (0 unless a shard):
-    /// trajectory j here is trajectory `first_trajectory() + j` of the
-    /// ensemble, with that trajectory's random numbers.
-    pub fn first_trajectory(&self) -> u32 {
-        self.shard.map_or(0, |k| k.range(self.ensemble_trajectories).0)
-    }
-
-    /// The ensemble indices of this run's first and last trajectories.
-    pub fn trajectory_span(&self) -> [u32; 2] {
-        let first = self.first_trajectory();
-        [first, first + self.trajectories - 1]
-    }
-
-    /// The NTC candidate factor π Δs/(2 N̄_c): a cell of N_c particles draws
-    /// N_c (N_c − 1) g_max times this many candidate pairs per step
-    /// (docs/method.md §2). Both engines take it from here.
-    pub fn candidate_factor(&self) -> f64 {
-        std::f64::consts::PI * self.time_step / (2.0 * self.mean_per_cell)
-    }
-
-    pub fn is_layered(&self) -> bool {
-        self.layers > 1 || self.length > 0.0
-    }
-    /// A stationary state: the steady representation, or a thermostat.
-    pub fn is_stationary(&self) -> bool {
-        self.representation == Representation::Steady || self.thermostat.is_some()
-    }
-    /// The kinetic theory of the rough spheres, if they are rough.
-    pub fn rough(&self) -> Option<crate::theory::Rough> {
-        self.roughness.map(|r| r.theory(self.alpha))
-    }
-    pub fn total_steps(&self) -> u64 {
-        self.equilibrate_steps + self.sample_steps
-    }
-}
-
 impl Scene {
     /// Reads a scene file and applies `--set key=value` overrides.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
@@ -677,10 +514,10 @@ mod tests {
         let s =
             parse("version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"layers\"\nlength_over_lc = 0.9\n").unwrap();
         let m = (0.9 * theory::critical_length(0.9) / 0.04).round();
-        assert_eq!(s.layers as f64, m);
-        assert_eq!(s.particles as f64, 100.0 * m);
-        assert!((s.length - m * 0.04).abs() < 1e-12);
-        assert_eq!(s.mean_per_cell, 100.0);
+        assert_eq!(s.domain.cells() as f64, m);
+        assert_eq!(s.physics.particles as f64, 100.0 * m);
+        assert!((s.domain.length() - m * 0.04).abs() < 1e-12);
+        assert_eq!(s.mean_per_cell(), 100.0);
     }
 
     #[test]
@@ -710,8 +547,8 @@ mod tests {
         .resolve()
         .unwrap();
         let (nu, z) = (theory::collision_frequency(0.9), theory::zeta_star(0.9));
-        let at = |steps: u64| collisions_in(steps as f64 * s.time_step, nu, z, 0.5);
-        assert!((at(s.equilibrate_steps) - 50.0).abs() < 0.01);
+        let at = |steps: u64| collisions_in(steps as f64 * s.dynamics.time_step, nu, z, 0.5);
+        assert!((at(s.schedule.equilibrate_steps) - 50.0).abs() < 0.01);
         assert!((at(s.total_steps()) - 150.0).abs() < 0.01, "{}", at(s.total_steps()));
     }
 

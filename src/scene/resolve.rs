@@ -5,26 +5,36 @@
 //! given in time or collisions per particle into steps.
 
 use super::*;
+use crate::domain::{Domain, Slabs};
 use crate::{rng, theory};
 
-/// The resolved geometry.
+/// The resolved geometry: N, and M, Δx, L_x (1, 0, 0 for the homogeneous cell).
 #[derive(Clone, Copy)]
-struct Cell {
+struct ResolvedGeometry {
     particles: u64,
     layers: u64,
     layer_width: f64,
     length: f64,
+    layered: bool,
+}
+
+impl ResolvedGeometry {
+    fn domain(&self) -> Domain {
+        if self.layered {
+            Domain::Slabs(Slabs { cells: self.layers as u32, width: self.layer_width, length: self.length })
+        } else {
+            Domain::Single
+        }
+    }
 }
 
 impl Scene {
-    /// Validates the scene and computes the run's [`Setup`].
     /// Validates the scene and computes the run's [`Setup`], section by section.
     pub fn resolve(&self) -> Result<Setup, SceneError> {
         let mut warnings = Vec::new();
         let (alpha, t0, roughness) = self.resolve_system()?;
         let geo = self.resolve_geometry(alpha, &mut warnings)?;
-        let Cell { particles, layers, layer_width, length } = geo;
-        let mean_per_cell = particles as f64 / layers as f64;
+        let particles = geo.particles;
         let rates = Rates::new(alpha, roughness, self.dynamics.thermostat, particles);
         let (dt, gamma) = self.resolve_dynamics(alpha, t0, &geo, &rates, &mut warnings)?;
         let (equilibrate_steps, sample_steps) = self.resolve_run(t0, dt, gamma, &rates, &mut warnings)?;
@@ -33,45 +43,49 @@ impl Scene {
         let (d, r, o) = (&self.dynamics, &self.run, &self.observe);
         Ok(Setup {
             name: self.name.clone().unwrap_or_else(|| "scene".into()),
-            alpha,
-            initial_temperature: t0,
-            initial_distribution: self.system.initial_distribution,
-            roughness,
-            thermostat: d.thermostat,
-            particles: particles as u32,
-            layers: layers as u32,
-            layer_width,
-            length,
-            mean_per_cell,
-            representation: d.representation,
-            time_step: dt,
-            splitting: d.splitting,
-            precision: d.precision,
-            gamma,
-            // The thermostat's kicks are followed by the removal of their
-            // centre-of-mass velocity, every step.
-            recentre_every: match (d.representation, d.thermostat) {
-                (Representation::Steady, _) => d.recentre_every,
-                (Representation::Cooling, Some(_)) => 1,
-                (Representation::Cooling, None) => 0,
+            physics: Physics {
+                alpha,
+                roughness,
+                thermostat: d.thermostat,
+                particles: particles as u32,
+                initial_temperature: t0,
+                initial_distribution: self.system.initial_distribution,
             },
-            trajectories: r.trajectories,
-            ensemble_trajectories: r.trajectories,
-            shard: None,
-            seed: r.seed,
-            threads: r.threads,
-            checkpoint_seconds: r.checkpoint_seconds,
-            equilibrate_steps,
-            sample_steps,
-            target: r.target.clone(),
-            sample_every: o.every,
-            moments: o.moments,
-            profiles: o.profiles,
-            modes: o.modes,
-            energy_pdf: o.energy_pdf,
-            reference_temperature,
-            reference_temperature_stderr,
-            reference_source,
+            domain: geo.domain(),
+            dynamics: TimeStepping {
+                representation: d.representation,
+                time_step: dt,
+                splitting: d.splitting,
+                precision: d.precision,
+                gamma,
+                // The thermostat's kicks are followed by the removal of their
+                // centre-of-mass velocity, every step.
+                recentre_every: match (d.representation, d.thermostat) {
+                    (Representation::Steady, _) => d.recentre_every,
+                    (Representation::Cooling, Some(_)) => 1,
+                    (Representation::Cooling, None) => 0,
+                },
+            },
+            schedule: Schedule { equilibrate_steps, sample_steps, target: r.target.clone(), sample_every: o.every },
+            observation: Observation {
+                moments: o.moments,
+                profiles: o.profiles,
+                modes: o.modes,
+                energy_pdf: o.energy_pdf,
+                reference: ReferenceTemperature {
+                    temperature: reference_temperature,
+                    stderr: reference_temperature_stderr,
+                    source: reference_source,
+                },
+            },
+            execution: Execution {
+                trajectories: r.trajectories,
+                ensemble_trajectories: r.trajectories,
+                shard: None,
+                seed: r.seed,
+                threads: r.threads,
+                checkpoint_seconds: r.checkpoint_seconds,
+            },
             warnings,
         })
     }
@@ -134,7 +148,7 @@ impl Scene {
     }
 
     /// `geometry`: N, M, Δx and L_x of the homogeneous cell or the layers.
-    fn resolve_geometry(&self, alpha: f64, warnings: &mut Vec<String>) -> Result<Cell, SceneError> {
+    fn resolve_geometry(&self, alpha: f64, warnings: &mut Vec<String>) -> Result<ResolvedGeometry, SceneError> {
         let g = &self.geometry;
         let (particles, layers, layer_width, length) = match g.kind {
             GeometryKind::Homogeneous => {
@@ -239,7 +253,7 @@ impl Scene {
                 (n, m as u64, dx, m * dx)
             }
         };
-        Ok(Cell { particles, layers, layer_width, length })
+        Ok(ResolvedGeometry { particles, layers, layer_width, length, layered: g.kind == GeometryKind::Layers })
     }
 
     /// `dynamics`: Δs (checked against the mean free time, the layer width
@@ -248,11 +262,11 @@ impl Scene {
         &self,
         alpha: f64,
         t0: f64,
-        geo: &Cell,
+        geo: &ResolvedGeometry,
         rates: &Rates,
         warnings: &mut Vec<String>,
     ) -> Result<(f64, f64), SceneError> {
-        let Cell { particles, layers, layer_width, .. } = *geo;
+        let ResolvedGeometry { particles, layers, layer_width, .. } = *geo;
         let g = &self.geometry;
         let d = &self.dynamics;
         let dt = d.time_step;
@@ -441,12 +455,12 @@ impl Scene {
         &self,
         alpha: f64,
         dt: f64,
-        geo: &Cell,
+        geo: &ResolvedGeometry,
         equilibrate_steps: u64,
         sample_steps: u64,
         warnings: &mut Vec<String>,
     ) -> Result<(f64, f64, String), SceneError> {
-        let Cell { particles, layers, length, .. } = *geo;
+        let ResolvedGeometry { particles, layers, length, .. } = *geo;
         let (g, d) = (&self.geometry, &self.dynamics);
         let o = &self.observe;
         if o.every == 0 {
