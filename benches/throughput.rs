@@ -75,7 +75,7 @@ fn cpu_stages(c: &mut Criterion) {
         })
     });
     let mut spec = plan.sample;
-    spec.layer_sums = true;
+    spec.cell_sums = true;
     c.bench_function("cpu::sample", |b| b.iter(|| cpu::sample(&t.state.particles, &t.state.offsets, &spec)));
 }
 

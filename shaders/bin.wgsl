@@ -24,7 +24,7 @@
 @group(0) @binding(3) var<storage, read_write> dst: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> offsets: array<u32>;
 // Layer of each particle in the current order (old on entry, new on exit).
-@group(0) @binding(5) var<storage, read_write> layers: array<u32>;
+@group(0) @binding(5) var<storage, read_write> cell_index: array<u32>;
 // Per trajectory: particles that moved by more than one layer (accumulated).
 @group(0) @binding(6) var<storage, read_write> jumps: array<atomic<u32>>;
 // Rough spheres' spins, scattered with their particles (unused when smooth).
@@ -32,14 +32,14 @@
 @group(0) @binding(8) var<storage, read_write> spin_dst: array<vec4<f32>>;
 
 const WG: u32 = 256u;
-// MAX_LAYERS, the largest M this kernel handles (workgroup memory), is
-// generated from `granwgpu::gpu::MAX_LAYERS` and checked on the host.
+// MAX_CELLS, the largest M this kernel handles (workgroup memory), is
+// generated from `granwgpu::gpu::MAX_CELLS` and checked on the host.
 // The sorted variant's keys are (l << 8) | i for particle i of a chunk
 // (WG = 256: eight bits of index); an empty slot's key sorts after them all.
 const NO_KEY: u32 = 0xffffffffu;
 override SCATTER: u32 = 0u;
 
-var<workgroup> cursor: array<atomic<u32>, MAX_LAYERS>;
+var<workgroup> cursor: array<atomic<u32>, MAX_CELLS>;
 var<workgroup> chunk_layer: array<u32, WG>;
 var<workgroup> chunk_dst: array<u32, WG>;
 var<workgroup> partial: array<u32, WG>;
@@ -139,7 +139,7 @@ fn bin(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3
     var my_jumps = 0u;
     for (var i = lid; i < n; i = i + WG) {
         let l = layer_of(src[base + i].x);
-        let old = layers[base + i];
+        let old = cell_index[base + i];
         let d = select(old - l, l - old, l >= old);
         if (d > 1u && m - d > 1u) {
             my_jumps = my_jumps + 1u;
@@ -205,7 +205,7 @@ fn bin(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3
         if (valid) {
             let j = chunk_dst[lid];
             dst[base + j] = p;
-            layers[base + j] = l;
+            cell_index[base + j] = l;
             if (run.eta_t > 0.0) {
                 spin_dst[base + j] = spin_src[base + i];
             }

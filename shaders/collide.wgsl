@@ -1,5 +1,5 @@
 // Stage `collide` (CPU twin: src/cpu/collide.rs): no-time-counter collisions
-// in one layer per workgroup; workgroup grid (M, trajectories).
+// in one cell per workgroup; workgroup grid (M, trajectories).
 //
 //   candidates = N_c (N_c − 1) g_max π Δs / (2 N̄_c) + remainder (carried),
 //   accept with |g|/g_max (|g| > g_max raises g_max and accepts),
@@ -8,7 +8,7 @@
 //   v_i −= ((1 + α)/2)(g·σ̂) σ̂,  v_j += ((1 + α)/2)(g·σ̂) σ̂,
 //   loss += (1 − α²)(g·σ̂)²/4.
 // Rough spheres (run.eta_t > 0; spins s in their own buffer, cached in
-// workgroup memory for layers of up to MAX_LOCAL_SPIN particles, which keeps
+// workgroup memory for cells of up to MAX_LOCAL_SPIN particles, which keeps
 // the kernel within WebGPU's default 16 KiB):
 //   t = g − σ̂ × (s_i + s_j) − (g·σ̂) σ̂,  Δ = ((1 + α)/2)(g·σ̂) σ̂ + η_t t,
 //   v_i −= Δ, v_j += Δ, s_i, s_j −= (η_t/κ) σ̂ × t;
@@ -21,14 +21,14 @@
 // d − ⌊d⌋ (at most MAX_OWED), with random words from (CollideOwed, 4c + e);
 // the step's remaining candidates (and remainder) are scaled by g_new/g_old.
 //
-// A layer whose candidate count is absurd (NaN, or beyond MAX_CANDIDATES,
+// A cell whose candidate count is absurd (NaN, or beyond MAX_CANDIDATES,
 // before or after a raise) has diverged; where the CPU twin
-// returns `Diverged`, this kernel stops the layer and writes NaN into its
+// returns `Diverged`, this kernel stops the cell and writes NaN into its
 // first velocity, so that the host's check of the sampled energy reports the
-// step, trajectory and layer instead of going on with a wrong count.
+// step, trajectory and cell instead of going on with a wrong count.
 //
-// The layer's velocities live in workgroup memory (up to MAX_LOCAL particles;
-// larger layers are updated in place in storage). The 32 invocations draw the
+// The cell's velocities live in workgroup memory (up to MAX_LOCAL particles;
+// larger cells are updated in place in storage). The 32 invocations draw the
 // random numbers of 32 candidates at once; invocation 0 then applies them in
 // candidate order, exactly as the CPU loop does.
 // Uses shared/params.wgsl and shared/rng.wgsl.
@@ -39,7 +39,7 @@
 @group(0) @binding(3) var<storage, read> offsets: array<u32>;
 @group(0) @binding(4) var<storage, read_write> gmax: array<f32>;
 @group(0) @binding(5) var<storage, read_write> remainder: array<f32>;
-// Per (trajectory, layer), accumulated until the host reads and clears them.
+// Per (trajectory, cell), accumulated until the host reads and clears them.
 @group(0) @binding(6) var<storage, read_write> collisions: array<u32>;
 @group(0) @binding(7) var<storage, read_write> loss: array<f32>;
 @group(0) @binding(8) var<storage, read_write> raises: array<u32>;
@@ -87,7 +87,7 @@ fn store_v(local: bool, a: u32, k: u32, v: vec3<f32>) {
     }
 }
 
-// Collides particles i and j of the layer with impact direction
+// Collides particles i and j of the cell with impact direction
 // cos θ = √u, φ = 2πu′ about their ĝ; returns the (translational,
 // rotational) energy lost.
 fn collide_pair(local: bool, slocal: bool, a: u32, i: u32, j: u32, u: f32, uprime: f32) -> vec2<f32> {

@@ -1,11 +1,11 @@
-// Stage `sample` (CPU twin: src/cpu/sample.rs): per (trajectory, layer) sums
+// Stage `sample` (CPU twin: src/cpu/sample.rs): per (trajectory, cell) sums
 // in f32, which the host adds up in f64: count, Σ w, Σ w²/2, Σ |w|⁴, and
 // for rough spheres Σ s², Σ s⁴, Σ |w|² s².
-// One workgroup of 64 per layer; grid (M, trajectories).
+// One workgroup of 64 per cell; grid (M, trajectories).
 // Uses shared/params.wgsl.
 
-// Twin of `granwgpu::gpu::params::LayerSample`.
-struct LayerSample {
+// Twin of `granwgpu::gpu::params::CellSample`.
+struct CellSample {
     momentum: vec3<f32>,
     kinetic: f32,
     w4: f32,
@@ -21,7 +21,7 @@ struct LayerSample {
 @group(0) @binding(0) var<uniform> run: RunParams;
 @group(0) @binding(2) var<storage, read> particles: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> offsets: array<u32>;
-@group(0) @binding(4) var<storage, read_write> out: array<LayerSample>;
+@group(0) @binding(4) var<storage, read_write> out: array<CellSample>;
 @group(0) @binding(5) var<storage, read> spins: array<vec4<f32>>;
 
 const WG: u32 = 64u;
@@ -67,6 +67,6 @@ fn sample(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) l
     }
     if (lid == 0u) {
         let q = parts[0];
-        out[t * run.m + l] = LayerSample(part[0].xyz, part[0].w, part4[0], n, q.x, q.y, q.z, 0u, 0u, 0u);
+        out[t * run.m + l] = CellSample(part[0].xyz, part[0].w, part4[0], n, q.x, q.y, q.z, 0u, 0u, 0u);
     }
 }

@@ -11,9 +11,9 @@ use crate::plan::StageTimes;
 use crate::state::{Counters, TrajectoryState};
 use serde::{Deserialize, Serialize};
 
-/// Sums over one layer's particles.
+/// Sums over one cell's particles.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct LayerSums {
+pub struct CellSums {
     pub count: f64,
     /// Σ w (three components).
     pub momentum: [f64; 3],
@@ -43,8 +43,8 @@ pub struct TrajSample {
     /// moments are not sampled.
     pub c2: f64,
     pub c4: f64,
-    /// Per-layer sums when profiles or modes are sampled, else empty.
-    pub layers: Vec<LayerSums>,
+    /// Per-cell sums when profiles or modes are sampled, else empty.
+    pub cells: Vec<CellSums>,
     /// Spin sums of rough spheres (zero for smooth ones).
     pub spin: SpinSums,
     /// Tallies since the previous sample.
@@ -52,12 +52,12 @@ pub struct TrajSample {
 }
 
 /// The error of a trajectory whose energy is no longer finite, as both
-/// engines report it; `layer` is the first layer found with a non-finite
+/// engines report it; `cell` is the first cell found with a non-finite
 /// value, `on` says where (e.g. " on the GPU").
-pub fn diverged(step: u64, trajectory: usize, layer: Option<usize>, energy: f64, on: &str) -> anyhow::Error {
+pub fn diverged(step: u64, trajectory: usize, cell: Option<usize>, energy: f64, on: &str) -> anyhow::Error {
     anyhow::anyhow!(
-        "step {step}, trajectory {trajectory}, layer {}: the kinetic energy is {energy}{on} (NaN or Inf); the run diverged: use a smaller dynamics.time_step, or check system.alpha",
-        layer.map_or("?".into(), |l| l.to_string()),
+        "step {step}, trajectory {trajectory}, cell {}: the kinetic energy is {energy}{on} (NaN or Inf); the run diverged: use a smaller dynamics.time_step, or check system.alpha",
+        cell.map_or("?".into(), |l| l.to_string()),
     )
 }
 

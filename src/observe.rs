@@ -29,7 +29,7 @@
 //! energy observables; a freely cooling gas gets its moments in units of
 //! each sample's own temperature and Haff's law.
 
-use crate::engine::{LayerSums, TrajSample};
+use crate::engine::{CellSums, TrajSample};
 use crate::fit::Line;
 use crate::scene::Setup;
 use crate::state::Counters;
@@ -69,7 +69,7 @@ pub struct BlockSums {
     /// Σ |ω_k⊥|² per sampled mode k = 2πn/L_x, n = 1, 2, …
     pub modes: Vec<f64>,
     /// Per layer when profiles are sampled: Σ count, Σ momentum, Σ kinetic energy.
-    pub layers: Vec<LayerSums>,
+    pub cells: Vec<CellSums>,
     /// Rough spheres (0 for smooth ones): Σ T_rot, Σ T_rot/T_tr, Σ (Σs²)/N,
     /// Σ (Σs⁴)/N, Σ (Σc²s²)/N (the moments of a cooling run in units of each
     /// sample's own temperatures), and the sums of the rotational counters.
@@ -132,11 +132,11 @@ impl BlockSums {
     }
 }
 
-fn layer_values(l: &LayerSums) -> [f64; 5] {
+fn layer_values(l: &CellSums) -> [f64; 5] {
     [l.count, l.momentum[0], l.momentum[1], l.momentum[2], l.kinetic]
 }
 
-fn layer_values_mut(l: &mut LayerSums) -> [&mut f64; 5] {
+fn layer_values_mut(l: &mut CellSums) -> [&mut f64; 5] {
     let [a, b, c] = &mut l.momentum;
     [&mut l.count, a, b, c, &mut l.kinetic]
 }
@@ -147,7 +147,7 @@ impl stats::Sums for BlockSums {
             *t += x;
         }
         self.modes.add(&o.modes);
-        for (t, x) in self.layers.iter_mut().zip(&o.layers) {
+        for (t, x) in self.cells.iter_mut().zip(&o.cells) {
             for (t, x) in layer_values_mut(t).into_iter().zip(layer_values(x)) {
                 *t += x;
             }
@@ -159,7 +159,7 @@ impl stats::Sums for BlockSums {
             *l = t - x;
         }
         self.modes.set_difference(&a.modes, &b.modes);
-        for ((l, t), x) in self.layers.iter_mut().zip(&a.layers).zip(&b.layers) {
+        for ((l, t), x) in self.cells.iter_mut().zip(&a.cells).zip(&b.cells) {
             for ((l, t), x) in layer_values_mut(l).into_iter().zip(layer_values(t)).zip(layer_values(x)) {
                 *l = t - x;
             }
@@ -396,7 +396,7 @@ fn mode_powers(s: &Setup, phases: &[Vec<(f64, f64)>], t: &TrajSample) -> Vec<f64
         .iter()
         .map(|ph| {
             let (mut yr, mut yi, mut zr, mut zi) = (0.0, 0.0, 0.0, 0.0);
-            for (ls, (c, s)) in t.layers.iter().zip(ph) {
+            for (ls, (c, s)) in t.cells.iter().zip(ph) {
                 // e^{−ikx} = cos − i sin
                 yr += ls.momentum[1] * c;
                 yi -= ls.momentum[1] * s;
@@ -416,8 +416,8 @@ impl Observer {
         let block = BlockSums {
             blocks: 1.0,
             modes: vec![0.0; s.observation.modes as usize],
-            layers: if s.observation.profiles {
-                vec![LayerSums::default(); s.domain.cells() as usize]
+            cells: if s.observation.profiles {
+                vec![CellSums::default(); s.domain.cells() as usize]
             } else {
                 Vec::new()
             },
@@ -562,7 +562,7 @@ impl Observer {
                 for (q, m) in b.modes.iter_mut().zip(&modes) {
                     *q += m;
                 }
-                for (q, ls) in b.layers.iter_mut().zip(&t.layers) {
+                for (q, ls) in b.cells.iter_mut().zip(&t.cells) {
                     q.count += ls.count;
                     for k in 0..3 {
                         q.momentum[k] += ls.momentum[k];
@@ -796,11 +796,10 @@ impl Observer {
         let mut profiles = Vec::new();
         if s.observation.profiles {
             for l in 0..s.domain.cells() as usize {
-                let density = stats::jackknife(&blocks, |b| b.layers[l].count / b.samples / s.mean_per_cell());
-                let flow =
-                    [0, 1, 2].map(|c| stats::jackknife(&blocks, |b| b.layers[l].momentum[c] / b.layers[l].count));
+                let density = stats::jackknife(&blocks, |b| b.cells[l].count / b.samples / s.mean_per_cell());
+                let flow = [0, 1, 2].map(|c| stats::jackknife(&blocks, |b| b.cells[l].momentum[c] / b.cells[l].count));
                 let temperature = stats::jackknife(&blocks, |b| {
-                    let q = &b.layers[l];
+                    let q = &b.cells[l];
                     let p = q.momentum;
                     let p2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
                     (2.0 / 3.0) * (q.kinetic - p2 / (2.0 * q.count)) / q.count

@@ -83,7 +83,7 @@ pub struct SampleSpec {
     pub moments: bool,
     /// Per-layer sums (count, momentum, kinetic energy): needed for profiles
     /// and for the transverse modes.
-    pub layer_sums: bool,
+    pub cell_sums: bool,
     /// Spin moments Σs², Σs⁴, Σc²s² (rough spheres).
     pub spins: bool,
 }
@@ -170,7 +170,7 @@ impl Plan {
             recentre_every,
             sample: SampleSpec {
                 moments: s.observation.moments,
-                layer_sums: s.observation.profiles || s.observation.modes > 0,
+                cell_sums: s.observation.profiles || s.observation.modes > 0,
                 spins: s.physics.roughness.is_some(),
             },
         }
@@ -298,7 +298,7 @@ mod tests {
         let p = plan("version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n");
         assert_eq!(p.stages, vec![Stage::Stream, Stage::Collide, Stage::Recentre, Stage::Sample]);
         assert_eq!(p.stream, Some(StreamMode::GROW_ONLY));
-        assert!(!p.sample.layer_sums);
+        assert!(!p.sample.cell_sums);
     }
 
     #[test]
@@ -356,7 +356,7 @@ mod tests {
         );
         assert_eq!(p.stages, Stage::ALL.to_vec());
         assert_eq!(p.stream, Some(StreamMode::MOVE_AND_GROW));
-        assert!(p.sample.layer_sums);
+        assert!(p.sample.cell_sums);
     }
 
     /// The effects add work only when called for: a thermostat makes the

@@ -12,7 +12,7 @@
 //! |------|----------------------------------------------------------|
 //! | c0   | step number (0 for initial conditions)                   |
 //! | c1   | trajectory index                                         |
-//! | c2   | cell (layer) or particle index, by purpose               |
+//! | c2   | cell (cell) or particle index, by purpose               |
 //! | c3   | `purpose << 24 \| block` (block < 2^24 within a stream)   |
 //!
 //! All purposes are listed in [`Purpose`], so two stages can never read the same
@@ -26,13 +26,13 @@ pub enum Purpose {
     InitVelocity = 1,
     /// Initial positions, keyed by particle.
     InitPosition = 2,
-    /// NTC candidate selection (pair indices and acceptance), keyed by layer;
+    /// NTC candidate selection (pair indices and acceptance), keyed by cell;
     /// block = candidate number.
     CollideSelect = 3,
-    /// Collision geometry (the impact direction), keyed by layer;
+    /// Collision geometry (the impact direction), keyed by cell;
     /// block = candidate number.
     CollideScatter = 4,
-    /// Owed collisions of a pair whose |g| exceeded g_max, keyed by layer;
+    /// Owed collisions of a pair whose |g| exceeded g_max, keyed by cell;
     /// block = MAX_OWED × candidate + owed collision number.
     CollideOwed = 6,
     /// The white-noise thermostat's kicks, keyed by particle (storage
@@ -79,9 +79,9 @@ pub const MAX_BLOCK: u32 = (1 << 24) - 1;
 /// Most owed collisions the collide stage makes up for one candidate.
 pub const MAX_OWED: u32 = 4;
 
-/// Most NTC candidates one layer may draw in one step: candidate c reads
+/// Most NTC candidates one cell may draw in one step: candidate c reads
 /// block c of its collide sequences and its owed collisions blocks
-/// MAX_OWED c + e, which must stay within [`MAX_BLOCK`]. A layer asking for
+/// MAX_OWED c + e, which must stay within [`MAX_BLOCK`]. A cell asking for
 /// more has diverged (`cpu::Diverged`); a scene whose expected count comes
 /// near it is refused when it is resolved (the candidate budget, `scene.rs`).
 pub const MAX_CANDIDATES: u32 = (MAX_BLOCK + 1) / MAX_OWED;

@@ -122,9 +122,9 @@ pub struct Counters {
     pub energy_speed_time: f64,
     /// Σ v_T Δs.
     pub speed_time: f64,
-    /// Candidates whose |g| exceeded the layer's running g_max (which was raised).
+    /// Candidates whose |g| exceeded the cell's running g_max (which was raised).
     pub gmax_raises: u64,
-    /// Particles that moved by more than one layer in one step.
+    /// Particles that moved by more than one cell in one step.
     pub multi_layer_crossings: u64,
 }
 
@@ -148,12 +148,12 @@ impl Counters {
 #[serde(bound = "R: Real")]
 pub struct TrajectoryState<R: Real = f64> {
     pub index: u32,
-    /// Sorted by layer: layer l holds particles offsets[l]..offsets[l+1].
+    /// Sorted by cell: cell l holds particles offsets[l]..offsets[l+1].
     pub particles: Particles<R>,
     pub offsets: Vec<u32>,
-    /// Running upper bound of |g| per layer.
+    /// Running upper bound of |g| per cell.
     pub gmax: Vec<R>,
-    /// Fractional NTC candidates carried to the next step, per layer.
+    /// Fractional NTC candidates carried to the next step, per cell.
     pub remainder: Vec<R>,
     /// Kinetic energy, tracked through the step (exact at each sample).
     pub energy: f64,
@@ -181,7 +181,7 @@ impl<R: Real> TrajectoryState<R> {
     }
 
     /// Checks that this is a state the engines can continue from: the sizes
-    /// of the setup, finite velocities, positions inside the box, layer
+    /// of the setup, finite velocities, positions inside the box, cell
     /// offsets that partition the particles in order, sane NTC bookkeeping,
     /// and a tracked energy that matches the velocities. Returns what is wrong.
     pub fn validate(&self, s: &Setup) -> Result<(), String> {
@@ -230,7 +230,7 @@ impl<R: Real> TrajectoryState<R> {
                 return Err(format!("particle {i} has a non-finite velocity"));
             }
         }
-        // Positions inside the box. (The layer a particle is stored in is
+        // Positions inside the box. (The cell a particle is stored in is
         // that of the last bin stage; it may have streamed out of it since,
         // and the next bin stage sorts it again from x.)
         if let Some(i) = p.x.iter().position(|x| !s.domain.contains(&[x.f64()])) {

@@ -183,8 +183,8 @@ fn collide_parity_of(text: &str, a: wgpu::Adapter, gmax: Option<f64>, step: u64,
         for l in 0..s.domain.cells() as usize {
             let (lo, hi) = (t.state.offsets[l] as usize, t.state.offsets[l + 1] as usize);
             let mut c = granwgpu::state::Counters::default();
-            let layer = p.layer(lo, hi);
-            cpu::collide_layer(layer, l as u32, &mut t.state.gmax[l], &mut t.state.remainder[l], &prm, &mut c).unwrap();
+            let layer = p.cell(lo, hi);
+            cpu::collide_cell(layer, l as u32, &mut t.state.gmax[l], &mut t.state.remainder[l], &prm, &mut c).unwrap();
             assert_eq!(c.collisions, st.collisions[k][l] as u64, "collisions in trajectory {k}, layer {l}");
             assert!((c.loss - st.loss[k][l] as f64).abs() < 1e-5, "loss in trajectory {k}, layer {l}");
             if s.physics.roughness.is_some() {
@@ -254,8 +254,8 @@ fn diverged_layer_is_an_error_on_both_engines() {
     let t = &mut trajs[0];
     let cpu = cpu::collide(&mut t.state.particles, &t.state.offsets, &mut t.state.gmax, &mut t.state.remainder, &prm);
     let c = cpu.unwrap_err().to_string();
-    assert!(c.contains("diverged") && c.contains("trajectory 0, layer 0"), "{c}");
-    assert!(e.contains("diverged") && e.contains("trajectory 0, layer 0"), "{e}");
+    assert!(c.contains("diverged") && c.contains("trajectory 0, cell 0"), "{c}");
+    assert!(e.contains("diverged") && e.contains("trajectory 0, cell 0"), "{e}");
 }
 
 #[test]
@@ -279,7 +279,7 @@ fn recentre_and_sample_match_cpu() {
         assert!(p.abs() / (gp.len() as f64) < 1e-6, "GPU momentum after recentre: {p:e}");
     }
     let mut spec = plan.sample;
-    spec.layer_sums = true;
+    spec.cell_sums = true;
     let gs = g.sample().unwrap();
     for (t, gsm) in trajs.iter().zip(&gs) {
         let c = cpu::sample(&t.state.particles, &t.state.offsets, &spec);
@@ -287,7 +287,7 @@ fn recentre_and_sample_match_cpu() {
         assert!(rel(c.energy, gsm.energy) < 1e-5, "energy {} vs {}", c.energy, gsm.energy);
         assert!(rel(c.c2, gsm.c2) < 1e-5, "c2 {} vs {}", c.c2, gsm.c2);
         assert!(rel(c.c4, gsm.c4) < 1e-5, "c4 {} vs {}", c.c4, gsm.c4);
-        for (lc, lg) in c.layers.iter().zip(&gsm.layers) {
+        for (lc, lg) in c.cells.iter().zip(&gsm.cells) {
             assert_eq!(lc.count, lg.count);
             assert!(rel(lc.kinetic, lg.kinetic) < 1e-5);
             assert!(max_diff(&lc.momentum, &lg.momentum) < 1e-4);

@@ -1,13 +1,13 @@
-//! Stage `collide`: no-time-counter (NTC) collisions in every layer (docs/method.md §2).
+//! Stage `collide`: no-time-counter (NTC) collisions in every cell (docs/method.md §2).
 //!
-//! In a layer holding N_c particles, with N̄_c = N/M the MEAN occupancy (a
+//! In a cell holding N_c particles, with N̄_c = N/M the MEAN occupancy (a
 //! constant of the run, Bird's F_N), a pair collides in Δs with probability
 //! P_ij = π |g_ij| Δs / N̄_c. NTC draws
 //!
 //!   N_c (N_c − 1) π g_max Δs / (2 N̄_c) + remainder
 //!
 //! candidate pairs (the fractional part is carried to the next step), each
-//! accepted with probability |g|/g_max, where g_max is the layer's running upper
+//! accepted with probability |g|/g_max, where g_max is the cell's running upper
 //! bound of |g| (raised when a larger |g| is seen). An accepted pair gets an
 //! impact direction σ̂ with density ∝ ĝ·σ̂ on the hemisphere ĝ·σ̂ > 0
 //! (cos θ = √U, φ = 2πU′) and
@@ -37,7 +37,7 @@
 //! fractional remainder) is scaled by g_new/g_old. Together these keep the
 //! collision rate unbiased however low g_max started.
 //!
-//! Random numbers: candidate c of layer l at step s in trajectory t reads
+//! Random numbers: candidate c of cell l at step s in trajectory t reads
 //! block c of the streams (CollideSelect | CollideScatter, s, t, l), and its
 //! owed collision e block 4c + e of (CollideOwed, s, t, l).
 
@@ -72,8 +72,8 @@ impl CollideParams {
 }
 
 /// Velocities (and, for rough spheres, spins) of the particles of one
-/// layer: contiguous slices; the spins are empty for smooth spheres.
-pub struct LayerVelocities<'a, R: Real = f64> {
+/// cell: contiguous slices; the spins are empty for smooth spheres.
+pub struct CellVelocities<'a, R: Real = f64> {
     pub vx: &'a mut [R],
     pub vy: &'a mut [R],
     pub vz: &'a mut [R],
@@ -84,9 +84,9 @@ pub struct LayerVelocities<'a, R: Real = f64> {
 
 impl<R: Real> Particles<R> {
     /// The velocities (and spins) of particles a..b.
-    pub fn layer(&mut self, a: usize, b: usize) -> LayerVelocities<'_, R> {
+    pub fn cell(&mut self, a: usize, b: usize) -> CellVelocities<'_, R> {
         let spins = if self.is_rough() { a..b } else { 0..0 };
-        LayerVelocities {
+        CellVelocities {
             vx: &mut self.vx[a..b],
             vy: &mut self.vy[a..b],
             vz: &mut self.vz[a..b],
@@ -97,22 +97,22 @@ impl<R: Real> Particles<R> {
     }
 }
 
-/// A layer whose candidate count is not a sane finite number: the velocities
+/// A cell whose candidate count is not a sane finite number: the velocities
 /// have diverged (NaN, Inf, or a blown-up g_max).
 #[derive(Clone, Debug, thiserror::Error)]
 #[error(
-    "step {step}, trajectory {traj}, layer {layer}: {candidates:e} collision candidates in one step (g_max = {gmax:e}, {n} particles); the velocities have diverged: check time_step, alpha and recentre_every"
+    "step {step}, trajectory {traj}, cell {cell}: {candidates:e} collision candidates in one step (g_max = {gmax:e}, {n} particles); the velocities have diverged: check time_step, alpha and recentre_every"
 )]
 pub struct Diverged {
     pub step: u32,
     pub traj: u32,
-    pub layer: u32,
+    pub cell: u32,
     pub candidates: f64,
     pub gmax: f64,
     pub n: u32,
 }
 
-/// Collisions in every layer of one trajectory. `offsets` delimits the layers.
+/// Collisions in every cell of one trajectory. `offsets` delimits the cells.
 pub fn collide<R: Real>(
     p: &mut Particles<R>,
     offsets: &[u32],
@@ -122,16 +122,16 @@ pub fn collide<R: Real>(
 ) -> Result<Counters, Diverged> {
     let mut c = Counters::default();
     for l in 0..gmax.len() {
-        let layer = p.layer(offsets[l] as usize, offsets[l + 1] as usize);
-        collide_layer(layer, l as u32, &mut gmax[l], &mut remainder[l], prm, &mut c)?;
+        let cell = p.cell(offsets[l] as usize, offsets[l + 1] as usize);
+        collide_cell(cell, l as u32, &mut gmax[l], &mut remainder[l], prm, &mut c)?;
     }
     Ok(c)
 }
 
-/// NTC in one layer; adds collisions, energy loss and g_max raises to `c`.
-pub fn collide_layer<R: Real>(
-    mut v: LayerVelocities<'_, R>,
-    layer: u32,
+/// NTC in one cell; adds collisions, energy loss and g_max raises to `c`.
+pub fn collide_cell<R: Real>(
+    mut v: CellVelocities<'_, R>,
+    cell: u32,
     gmax: &mut R,
     remainder: &mut R,
     prm: &CollideParams,
@@ -144,14 +144,14 @@ pub fn collide_layer<R: Real>(
     let expected = R::of(n as f64) * R::of((n - 1) as f64) * *gmax * R::of(prm.candidate_factor) + *remainder;
     let e64 = expected.f64();
     if e64.is_nan() || e64 > MAX_CANDIDATES as f64 {
-        return Err(Diverged { step: prm.step, traj: prm.traj, layer, candidates: e64, gmax: gmax.f64(), n });
+        return Err(Diverged { step: prm.step, traj: prm.traj, cell, candidates: e64, gmax: gmax.f64(), n });
     }
     // e64 ≥ 0: truncation is the floor (and needs no libm call).
     let mut candidates = e64 as u32;
     *remainder = expected - R::of(candidates as f64);
-    let select = Sequence::new(prm.seed, Purpose::CollideSelect, prm.step, prm.traj, layer);
-    let scatter = Sequence::new(prm.seed, Purpose::CollideScatter, prm.step, prm.traj, layer);
-    let owed_stream = Sequence::new(prm.seed, Purpose::CollideOwed, prm.step, prm.traj, layer);
+    let select = Sequence::new(prm.seed, Purpose::CollideSelect, prm.step, prm.traj, cell);
+    let scatter = Sequence::new(prm.seed, Purpose::CollideScatter, prm.step, prm.traj, cell);
+    let owed_stream = Sequence::new(prm.seed, Purpose::CollideOwed, prm.step, prm.traj, cell);
     let mut k = 0;
     // The next candidate's block is drawn before this one's accept/reject
     // branch (whose outcome is a coin toss to the branch predictor), so that
@@ -186,7 +186,7 @@ pub fn collide_layer<R: Real>(
                     return Err(Diverged {
                         step: prm.step,
                         traj: prm.traj,
-                        layer,
+                        cell,
                         candidates: rest.f64(),
                         gmax: gnorm.f64(),
                         n,
@@ -223,7 +223,7 @@ pub fn collide_layer<R: Real>(
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn collide_pair<R: Real>(
-    v: &mut LayerVelocities<'_, R>,
+    v: &mut CellVelocities<'_, R>,
     i: usize,
     j: usize,
     g: [R; 3],
@@ -245,7 +245,7 @@ fn collide_pair<R: Real>(
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn collide_smooth<R: Real>(
-    v: &mut LayerVelocities<'_, R>,
+    v: &mut CellVelocities<'_, R>,
     i: usize,
     j: usize,
     g: [R; 3],
@@ -272,7 +272,7 @@ fn collide_smooth<R: Real>(
 #[inline]
 #[allow(clippy::too_many_arguments)]
 fn collide_rough<R: Real>(
-    v: &mut LayerVelocities<'_, R>,
+    v: &mut CellVelocities<'_, R>,
     i: usize,
     j: usize,
     g: [R; 3],
@@ -378,9 +378,8 @@ mod tests {
                 model: CollisionModel::Smooth { alpha },
             };
             let mut c = Counters::default();
-            let layer =
-                LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
-            collide_layer(layer, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
+            let cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
+            collide_cell(cell, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
             assert!(c.collisions > 5);
             let p1: [f64; 3] = [vx.iter().sum(), vy.iter().sum(), vz.iter().sum()];
             for k in 0..3 {
@@ -414,12 +413,11 @@ mod tests {
         // cos θ = √u about ĝ.
         assert!((gs - gn * u.sqrt()).abs() < 1e-14);
         let (mut vx, mut vy, mut vz) = (vec![g[0], 0.0], vec![g[1], 0.0], vec![g[2], 0.0]);
-        let mut layer =
-            LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
+        let mut cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
         let prm =
             CollideParams { seed: 3, step: 1, traj: 0, candidate_factor: 1.0, model: CollisionModel::Smooth { alpha } };
         let mut c = Counters::default();
-        collide_pair(&mut layer, 0, 1, g, gn * gn, &prm, u, uprime, &mut c);
+        collide_pair(&mut cell, 0, 1, g, gn * gn, &prm, u, uprime, &mut c);
         assert_eq!(c.collisions, 1);
         let v1 = [vx[0], vy[0], vz[0]];
         let v2 = [vx[1], vy[1], vz[1]];
@@ -482,7 +480,7 @@ mod tests {
             let mut c = Counters::default();
             {
                 let mut v =
-                    LayerVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut sx, sy: &mut sy, sz: &mut sz };
+                    CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut sx, sy: &mut sy, sz: &mut sz };
                 collide_rough(&mut v, 0, 1, g, g2, alpha, &r, u, up, &mut c);
             }
             let gc1 = contact(&vx, &vy, &vz, &sx, &sy, &sz);

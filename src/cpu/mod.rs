@@ -1,11 +1,11 @@
 //! The CPU reference engine: f64, threads over trajectories.
 //!
 //! Each trajectory is an independent DSMC system of N particles stored as a
-//! structure of arrays sorted by layer. A step runs the operations the
+//! structure of arrays sorted by cell. A step runs the operations the
 //! [`Plan`] hands it ([`Plan::step_ops`]: stage order, stream times under the
 //! splitting, recentre cadence), each with its CPU stage function; the energy
 //! tallies follow [`collide_tally`]. All random numbers come from
-//! [`crate::rng`] keyed by (seed, purpose, step, trajectory, layer or
+//! [`crate::rng`] keyed by (seed, purpose, step, trajectory, cell or
 //! particle), so the result does not depend on the number of threads.
 
 mod bin;
@@ -17,7 +17,7 @@ mod stream;
 pub use crate::real::Real;
 pub use crate::state::{Counters, Particles, TrajectoryState};
 pub use bin::{bin, counts_len};
-pub use collide::{CollideParams, Diverged, LayerVelocities, collide, collide_layer, impact_direction};
+pub use collide::{CellVelocities, CollideParams, Diverged, collide, collide_cell, impact_direction};
 pub use recentre::recentre;
 pub use sample::sample;
 pub use stream::{Kick, kick, stream};
@@ -42,7 +42,7 @@ pub struct Trajectory<R: Real = f64> {
 
 /// The initial state of trajectory `index`: velocities from the scene's
 /// distribution at T0 with the centre-of-mass velocity removed, positions
-/// uniform on [0, L_x), sorted into layers; rough spheres' spins Maxwellian
+/// uniform on [0, L_x), sorted into cells; rough spheres' spins Maxwellian
 /// at T_rot (`initial_rotational_temperature`, default T0; each component of
 /// variance T_rot/κ). The GPU engine uploads the same state (rounded to f32).
 pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
@@ -120,7 +120,7 @@ impl Trajectory<f64> {
 
 impl<R: Real> Trajectory<R> {
     /// A trajectory continuing from `state`, with fresh working buffers (N
-    /// long whatever the geometry: a layered scene may have a single layer).
+    /// long whatever the geometry: a layered scene may have a single cell).
     pub fn from_state(state: TrajectoryState<R>) -> Self {
         let n = state.particles.len();
         Trajectory {

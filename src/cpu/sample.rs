@@ -3,12 +3,12 @@
 //!
 //! - E = Σ w²/2 and P = Σ w, always;
 //! - Σ c², Σ c⁴ with c = w − P/N, when moments are sampled;
-//! - per layer: count, Σ w, Σ w²/2, when profiles or modes are sampled (the
-//!   layer assignment is that of the last binning);
+//! - per cell: count, Σ w, Σ w²/2, when profiles or modes are sampled (the
+//!   cell assignment is that of the last binning);
 //! - Σ s², Σ s⁴ and Σ c² s² of rough spheres' spins s.
 
 use super::{Particles, Real};
-use crate::engine::{LayerSums, TrajSample};
+use crate::engine::{CellSums, TrajSample};
 use crate::plan::SampleSpec;
 
 pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
@@ -41,11 +41,11 @@ pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> 
             s.spin.c2s2 += (a * a + b * b + c * c) * s2;
         }
     }
-    if spec.layer_sums {
+    if spec.cell_sums {
         let m = offsets.len() - 1;
-        s.layers = (0..m)
+        s.cells = (0..m)
             .map(|l| {
-                let mut ls = LayerSums::default();
+                let mut ls = CellSums::default();
                 for i in offsets[l] as usize..offsets[l + 1] as usize {
                     let (a, b, c) = (p.vx[i].f64(), p.vy[i].f64(), p.vz[i].f64());
                     ls.count += 1.0;

@@ -1,10 +1,10 @@
 //! What the GPU engine's host computes from the numbers it reads back at a
-//! sample: per-trajectory [`TrajSample`]s from the per-layer f32 sums of the
+//! sample: per-trajectory [`TrajSample`]s from the per-cell f32 sums of the
 //! `sample` kernel and the tallies of `collide` and `bin`, added up in f64.
 //! Pure functions of the read-back data, so they are tested without an
 //! adapter.
 //!
-//! Between samples the device accumulates only the energy lost per layer,
+//! Between samples the device accumulates only the energy lost per cell,
 //! not its split over the steps; [`interval_tally`] rebuilds the energy at
 //! each collide stage (for ζ*, ν*) assuming an even split, an
 //! O((ζ K Δs)²) approximation for K steps between samples, with the same
@@ -13,8 +13,8 @@
 //! of the interval leaves (E_now − E_last + loss), split in proportion to
 //! the stream times. Rough spheres' rotational energy is rebuilt likewise.
 
-use super::params::LayerSample;
-use crate::engine::{LayerSums, TrajSample, diverged};
+use super::params::CellSample;
+use crate::engine::{CellSums, TrajSample, diverged};
 use crate::plan::{Plan, collide_tally, rot_tally};
 use crate::scene::Setup;
 use crate::state::Counters;
@@ -22,7 +22,7 @@ use crate::state::Counters;
 /// The buffers read back at a sample, trajectory-major (M entries per
 /// trajectory, one for `jumps`).
 pub struct Readback<'a> {
-    pub sums: &'a [LayerSample],
+    pub sums: &'a [CellSample],
     pub collisions: &'a [u32],
     pub loss: &'a [f32],
     /// Rough spheres' rotational loss (empty for smooth ones).
@@ -83,7 +83,7 @@ pub struct Energies<'a> {
 /// One [`TrajSample`] per trajectory at step `step`. `last` holds each
 /// trajectory's energies at the last sample and is updated to this one's;
 /// `taus` are the stream times since then. A non-finite energy is the
-/// divergence error, naming the first layer whose sum is not finite.
+/// divergence error, naming the first cell whose sum is not finite.
 pub fn trajectory_samples(
     s: &Setup,
     plan: &Plan,
@@ -124,10 +124,10 @@ pub fn trajectory_samples(
         } else {
             ts.c4 = 0.0;
         }
-        if plan.sample.layer_sums {
-            ts.layers = layer
+        if plan.sample.cell_sums {
+            ts.cells = layer
                 .iter()
-                .map(|ls| LayerSums {
+                .map(|ls| CellSums {
                     count: ls.count as f64,
                     momentum: ls.momentum.map(|x| x as f64),
                     kinetic: ls.kinetic as f64,
@@ -201,16 +201,16 @@ mod tests {
         assert_eq!(interval_tally(e0, &[], loss, 0.0, &s), Counters::default());
     }
 
-    fn sums(kinetic: &[f32]) -> Vec<LayerSample> {
+    fn sums(kinetic: &[f32]) -> Vec<CellSample> {
         kinetic
             .iter()
             .enumerate()
-            .map(|(k, &e)| LayerSample {
+            .map(|(k, &e)| CellSample {
                 momentum: [0.5, -0.25, k as f32],
                 kinetic: e,
                 w4: 2.0 * e,
                 count: 3,
-                ..LayerSample::default()
+                ..CellSample::default()
             })
             .collect()
     }
@@ -244,8 +244,8 @@ mod tests {
         assert_eq!((out[0].counters.gmax_raises, out[1].counters.multi_layer_crossings), (1, 5));
         assert_eq!(out[0].counters.loss, 0.5);
         assert_eq!(out[0].counters.energy_time, interval_tally(3.2, &[s.dynamics.time_step], 0.5, 0.0, &s).energy_time);
-        assert_eq!(out[1].layers.len(), 2);
-        assert_eq!(out[1].layers[1].kinetic, 4.5);
+        assert_eq!(out[1].cells.len(), 2);
+        assert_eq!(out[1].cells[1].kinetic, 4.5);
     }
 
     #[test]
@@ -263,6 +263,6 @@ mod tests {
         };
         let last = Energies { energy: &mut [1.0, 1.0], rot_energy: &mut [] };
         let e = trajectory_samples(&s, &plan, 42, &r, last, &[]).unwrap_err().to_string();
-        assert!(e.starts_with("step 42, trajectory 1, layer 0: the kinetic energy is NaN on the GPU"), "{e}");
+        assert!(e.starts_with("step 42, trajectory 1, cell 0: the kinetic energy is NaN on the GPU"), "{e}");
     }
 }

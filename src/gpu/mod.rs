@@ -8,11 +8,11 @@
 //! sample's moments assume a centre-of-mass velocity W ≈ 0).
 //! Both engines run the same operations in the same order: those of
 //! [`Plan::step_ops`] and [`Plan::sync_op`]. The GPU holds the particles of all trajectories
-//! (trajectory-major, one `vec4<f32>` (x, w) per particle), the layer
-//! offsets, g_max and candidate remainders, and per-layer tallies
+//! (trajectory-major, one `vec4<f32>` (x, w) per particle), the cell
+//! offsets, g_max and candidate remainders, and per-cell tallies
 //! (collisions, energy lost, g_max raises). The host computes the stream
 //! factors e^{γτ} − 1 of every step, writes them once per submission, and reads
-//! back only when a sample is due: per-layer f32 sums that it adds up in f64
+//! back only when a sample is due: per-cell f32 sums that it adds up in f64
 //! ([`host`], pure functions of the read-back data).
 
 mod adapter;
@@ -28,15 +28,15 @@ use crate::plan::{Op, Plan, Stage, StageTimes};
 use crate::scene::Setup;
 use crate::state::{Counters, TrajectoryState};
 pub use adapter::{GpuBackend, adapters, describe_adapters, pick_adapter};
-use params::{LayerSample, RunParams, STREAM_GROW, STREAM_KICK, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
+use params::{CellSample, RunParams, STREAM_GROW, STREAM_KICK, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
 pub use readback::GpuState;
 use readback::Timestamps;
 use resources::{Buffers, SLOT, STEPS_PER_SUBMIT};
 use std::sync::{Arc, Mutex};
 pub use tuning::{BinScatter, GpuTuning};
 
-/// Largest number of layers the bin kernel handles (its workgroup memory).
-pub const MAX_LAYERS: u32 = 2048;
+/// Largest number of cells the bin kernel handles (its workgroup memory).
+pub const MAX_CELLS: u32 = 2048;
 
 pub struct GpuEngine {
     setup: Setup,
@@ -90,9 +90,9 @@ impl GpuEngine {
                 );
             }
         }
-        if m > MAX_LAYERS as u64 {
+        if m > MAX_CELLS as u64 {
             anyhow::bail!(
-                "{m} layers exceed the GPU bin kernel's limit of {MAX_LAYERS}: use wider layers or --backend cpu"
+                "{m} layers exceed the GPU bin kernel's limit of {MAX_CELLS}: use wider layers or --backend cpu"
             );
         }
         let particle_bytes = Buffers::particle_bytes(setup);
@@ -267,7 +267,7 @@ impl GpuEngine {
         if !spins.is_empty() {
             self.queue.write_buffer(&self.buf.spins[self.cur], 0, bytemuck::cast_slice(&spins));
         }
-        self.queue.write_buffer(&self.buf.layers, 0, bytemuck::cast_slice(&layers));
+        self.queue.write_buffer(&self.buf.cell_index, 0, bytemuck::cast_slice(&layers));
         self.queue.write_buffer(&self.buf.offsets, 0, bytemuck::cast_slice(&offsets));
         self.queue.write_buffer(&self.buf.gmax, 0, bytemuck::cast_slice(&gmax));
         self.queue.write_buffer(&self.buf.remainder, 0, bytemuck::cast_slice(&rem));
@@ -430,7 +430,7 @@ impl Engine for GpuEngine {
         let tm = t * m;
         let losses = if self.setup.physics.roughness.is_some() { 2 } else { 1 };
         let parts = self.read_many(&[
-            (&self.buf.samples, tm * std::mem::size_of::<LayerSample>() as u64),
+            (&self.buf.samples, tm * std::mem::size_of::<CellSample>() as u64),
             (&self.buf.collisions, tm * 4),
             (&self.buf.loss, losses * tm * 4),
             (&self.buf.raises, tm * 4),

@@ -60,11 +60,11 @@ pub const STREAM_GROW: u32 = 2;
 /// `StepParams::flags`: kick velocities (the white-noise thermostat).
 pub const STREAM_KICK: u32 = 4;
 
-/// Per (trajectory, layer) sums of the sample kernel. Twin of `LayerSample`
+/// Per (trajectory, layer) sums of the sample kernel. Twin of `CellSample`
 /// in `shaders/sample.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
-pub struct LayerSample {
+pub struct CellSample {
     pub momentum: [f32; 3],
     pub kinetic: f32,
     pub w4: f32,

@@ -17,7 +17,7 @@ pub struct GpuState {
     pub remainder: Vec<Vec<f32>>,
     pub collisions: Vec<Vec<u32>>,
     pub loss: Vec<Vec<f32>>,
-    /// Rough spheres: the rotational energy lost per layer (else empty).
+    /// Rough spheres: the rotational energy lost per cell (else empty).
     pub rot_loss: Vec<Vec<f32>>,
 }
 

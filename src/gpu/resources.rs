@@ -3,7 +3,7 @@
 //! and the bind groups, and that a test holds to the `@group(0)
 //! @binding(n)` declarations of each WGSL kernel as naga reads them.
 
-use super::params::{LayerSample, RunParams, StepParams};
+use super::params::{CellSample, RunParams, StepParams};
 use crate::plan::Stage;
 use crate::scene::Setup;
 
@@ -38,7 +38,7 @@ pub enum Res {
     /// The other spin buffer (what the bin stage writes).
     SpinsOut,
     Offsets,
-    Layers,
+    CellIndex,
     Jumps,
     Gmax,
     Remainder,
@@ -63,7 +63,7 @@ pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
             (2, Read, Res::Particles),
             (3, ReadWrite, Res::ParticlesOut),
             (4, ReadWrite, Res::Offsets),
-            (5, ReadWrite, Res::Layers),
+            (5, ReadWrite, Res::CellIndex),
             (6, ReadWrite, Res::Jumps),
             (7, Read, Res::Spins),
             (8, ReadWrite, Res::SpinsOut),
@@ -91,7 +91,7 @@ pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
     }
 }
 
-/// The device buffers of a batch of T trajectories of N particles in M layers.
+/// The device buffers of a batch of T trajectories of N particles in M cells.
 pub struct Buffers {
     pub run: wgpu::Buffer,
     pub step: wgpu::Buffer,
@@ -101,11 +101,11 @@ pub struct Buffers {
     /// Two spin buffers, one `vec4<f32>` (s, 0) per particle, swapped with
     /// the particle buffers (rough spheres; 16 bytes each when smooth).
     pub spins: [wgpu::Buffer; 2],
-    /// T (M + 1) layer offsets.
+    /// T (M + 1) cell offsets.
     pub offsets: wgpu::Buffer,
-    /// T N layer indices in the current order.
-    pub layers: wgpu::Buffer,
-    /// T multi-layer crossing counts.
+    /// T N cell indices in the current order.
+    pub cell_index: wgpu::Buffer,
+    /// T multi-cell crossing counts.
     pub jumps: wgpu::Buffer,
     /// T M each: g_max, candidate remainder, collisions, energy lost, g_max
     /// raises; for rough spheres the energy lost is 2 T M long, the
@@ -115,7 +115,7 @@ pub struct Buffers {
     pub collisions: wgpu::Buffer,
     pub loss: wgpu::Buffer,
     pub raises: wgpu::Buffer,
-    /// T M [`LayerSample`]s.
+    /// T M [`CellSample`]s.
     pub samples: wgpu::Buffer,
 }
 
@@ -158,14 +158,14 @@ impl Buffers {
             particles: [storage(device, "granwgpu.particles.0", pb), storage(device, "granwgpu.particles.1", pb)],
             spins: [storage(device, "granwgpu.spins.0", sb), storage(device, "granwgpu.spins.1", sb)],
             offsets: storage(device, "granwgpu.offsets", t * (m + 1) * 4),
-            layers: storage(device, "granwgpu.layers", t * n * 4),
+            cell_index: storage(device, "granwgpu.cell_index", t * n * 4),
             jumps: storage(device, "granwgpu.jumps", t * 4),
             gmax: storage(device, "granwgpu.gmax", tm * 4),
             remainder: storage(device, "granwgpu.remainder", tm * 4),
             collisions: storage(device, "granwgpu.collisions", tm * 4),
             loss: storage(device, "granwgpu.loss", losses * tm * 4),
             raises: storage(device, "granwgpu.raises", tm * 4),
-            samples: storage(device, "granwgpu.samples", tm * size_of::<LayerSample>() as u64),
+            samples: storage(device, "granwgpu.samples", tm * size_of::<CellSample>() as u64),
         }
     }
 
@@ -179,7 +179,7 @@ impl Buffers {
             Res::Spins => &self.spins[cur],
             Res::SpinsOut => &self.spins[1 - cur],
             Res::Offsets => &self.offsets,
-            Res::Layers => &self.layers,
+            Res::CellIndex => &self.cell_index,
             Res::Jumps => &self.jumps,
             Res::Gmax => &self.gmax,
             Res::Remainder => &self.remainder,

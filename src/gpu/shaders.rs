@@ -28,7 +28,7 @@ pub fn constants() -> String {
     let u32s = [
         ("MAX_OWED", MAX_OWED),
         ("MAX_CANDIDATES", MAX_CANDIDATES),
-        ("MAX_LAYERS", super::MAX_LAYERS),
+        ("MAX_CELLS", super::MAX_CELLS),
         ("STREAM_WORKGROUP", super::params::STREAM_WORKGROUP),
         ("STREAM_MOVE", super::params::STREAM_MOVE),
         ("STREAM_GROW", super::params::STREAM_GROW),
@@ -65,7 +65,7 @@ pub fn validate(stage: Stage) -> Result<naga::Module, String> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::params::{LayerSample, RunParams, StepParams};
+    use super::super::params::{CellSample, RunParams, StepParams};
     use super::*;
     use std::mem::{offset_of, size_of};
 
@@ -132,7 +132,7 @@ mod tests {
         assert_eq!(wgsl_layout(&collide, "RunParams"), run, "RunParams");
         let step = rust_layout!(StepParams; step, growth_m1, drift, flags, kick_sd, kick_block);
         assert_eq!(wgsl_layout(&collide, "StepParams"), step, "StepParams");
-        let layer = rust_layout!(LayerSample; momentum, kinetic, w4, count, s2, s4, w2s2);
-        assert_eq!(wgsl_layout(&sample, "LayerSample"), layer, "LayerSample");
+        let layer = rust_layout!(CellSample; momentum, kinetic, w4, count, s2, s4, w2s2);
+        assert_eq!(wgsl_layout(&sample, "CellSample"), layer, "CellSample");
     }
 }

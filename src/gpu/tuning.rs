@@ -7,7 +7,7 @@
 //! `tests/gpu.rs` holds each to the CPU engine.
 //!
 //! - `GRANWGPU_BIN_SCATTER` = `serial` (default) | `run` | `sorted`: how `bin`
-//!   ranks the particles of a chunk within their layers (the WGSL pipeline
+//!   ranks the particles of a chunk within their cells (the WGSL pipeline
 //!   constant `SCATTER` in `shaders/bin.wgsl`, which describes each).
 //! - `GRANWGPU_ZERO_WORKGROUP_MEMORY` = `1` (default) | `0`: whether wgpu
 //!   zero-fills workgroup memory when each workgroup starts, as WebGPU
@@ -15,15 +15,15 @@
 //!   `0` only skips work (collide starts ~10⁵ workgroups per step of the
 //!   paper's scene with 1000 trajectories, each with 9 KiB of workgroup memory).
 
-/// How `bin` ranks the particles of a chunk within their layers.
+/// How `bin` ranks the particles of a chunk within their cells.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum BinScatter {
     /// Invocation 0 walks the chunk; a workgroup-memory cursor load and store per particle.
     #[default]
     Serial,
-    /// The same walk with the cursor of a run of equal layers in a register.
+    /// The same walk with the cursor of a run of equal cells in a register.
     Run,
-    /// A bitonic sort of (layer, index) keys by all invocations, then ranks by binary search.
+    /// A bitonic sort of (cell, index) keys by all invocations, then ranks by binary search.
     Sorted,
 }
 
