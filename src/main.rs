@@ -4,11 +4,13 @@ use anyhow::Context;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::{Parser, Subcommand};
 use granwgpu::bench::Workload;
+use granwgpu::observe::Phase;
 use granwgpu::reproduce::slurm::{SlurmOptions, Submit};
 use granwgpu::reproduce::{Preset, SweepSpec};
-use granwgpu::run_folder::RunFolder;
-use granwgpu::theory::TheoryRow;
-use granwgpu::{Backend, RunOptions, Scene, Simulation, report};
+use granwgpu::run_folder::{Ending, FolderRun, RunFolder, Start};
+use granwgpu::simulation::{Progress, Watch};
+use granwgpu::theory::{EffectsTable, TheoryRow};
+use granwgpu::{Backend, Scene, report};
 use std::path::PathBuf;
 use std::str::FromStr;
 use std::sync::Arc;
@@ -342,14 +344,6 @@ enum Command {
     },
 }
 
-/// A fit window's lower end, L_x/L_c in (0, 1).
-fn check_fit_from(f: f64) -> anyhow::Result<f64> {
-    if !(f > 0.0 && f < 1.0) {
-        anyhow::bail!("--fit-from {f}: give L_x/L_c of the smallest size to fit, between 0 and 1 (e.g. 0.9)");
-    }
-    Ok(f)
-}
-
 /// `ALPHA=L_C`, both positive.
 fn parse_alpha_length(text: &str) -> Result<(f64, f64), String> {
     let bad = || format!("expected ALPHA=L_C with 0 < ALPHA <= 1 and L_C > 0 (e.g. 0.8=4.19), got {text:?}");
@@ -381,15 +375,14 @@ fn main() {
 fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Theory { alpha, beta, inertia, strength, particles, json } => {
-            let alpha = alpha_or_paper(&alpha)?;
-            check_effects_args(&beta, inertia, strength, particles)?;
+            let table = EffectsTable::new(alpha, &beta, inertia, strength, particles)?;
             let effects = !beta.is_empty() || strength.is_some();
             // One JSON document: the smooth table alone, or an object with the effects too.
             if !(json && effects) {
-                theory(&alpha, json)?;
+                theory(&table.alphas, json)?;
             }
             if effects {
-                effects_theory(&alpha, &beta, inertia, strength, particles, json)?;
+                effects_theory(&table, json)?;
             }
             Ok(())
         }
@@ -426,25 +419,16 @@ fn real_main() -> anyhow::Result<()> {
             if let Some(s) = seed {
                 spec.seed = s;
             }
-            if let Some((a, _)) = tau_critical_length.iter().find(|(a, _)| !spec.alphas.contains(a)) {
-                anyhow::bail!(
-                    "--tau-critical-length {a}=...: alpha = {a} is not in the sweep ({:?}); give it with --alpha {a}",
-                    spec.alphas
-                );
-            }
             spec.tau_critical_lengths = tau_critical_length;
             if let Some(f) = fit_from {
-                spec.fit_from = check_fit_from(f)?;
+                spec.fit_from = f;
             }
-            for (name, given, field) in [
-                ("--equilibrate-tau", equilibrate_tau, &mut spec.eq_tau),
-                ("--sample-tau", sample_tau, &mut spec.sample_tau),
-                ("--reference-sample", reference_sample, &mut spec.ref_sample),
+            for (given, field) in [
+                (equilibrate_tau, &mut spec.eq_tau),
+                (sample_tau, &mut spec.sample_tau),
+                (reference_sample, &mut spec.ref_sample),
             ] {
                 if let Some(v) = given {
-                    if !(v.is_finite() && v > 0.0) {
-                        anyhow::bail!("{name} {v}: must be a positive number");
-                    }
                     *field = v;
                 }
             }
@@ -588,9 +572,9 @@ fn real_main() -> anyhow::Result<()> {
                     } else {
                         granwgpu::checkpoint::Which::Latest
                     };
-                    Start::Resume(dir, which)
+                    Start::Resume { dir, which }
                 }
-                (Some(path), None) => Start::Scene(path, set, out, shard),
+                (Some(path), None) => Start::New { scene: Box::new(Scene::load(&path, &set)?), shard, out },
                 (None, None) => unreachable!("clap requires SCENE or --resume"),
             };
             run(start, engine, quiet, stop_at_step)
@@ -598,100 +582,29 @@ fn real_main() -> anyhow::Result<()> {
     }
 }
 
-/// The α of `granwgpu theory` (default: the paper's five), each in (0, 1].
-fn alpha_or_paper(alphas: &[f64]) -> anyhow::Result<Vec<f64>> {
-    for a in alphas {
-        if !(*a > 0.0 && *a <= 1.0) {
-            anyhow::bail!("--alpha {a}: the coefficient of restitution must lie in (0, 1]");
-        }
-    }
-    Ok(if alphas.is_empty() { vec![0.95, 0.90, 0.85, 0.80, 0.75] } else { alphas.to_vec() })
-}
-
-/// Checks `theory`'s effect arguments (before anything is printed).
-fn check_effects_args(betas: &[f64], inertia: f64, strength: Option<f64>, particles: u64) -> anyhow::Result<()> {
-    if particles < 2 {
-        anyhow::bail!("--particles {particles}: at least 2 particles are needed");
-    }
-    for b in betas {
-        if !(-1.0..=1.0).contains(b) {
-            anyhow::bail!("--beta {b}: the tangential restitution must lie in [-1, 1]");
-        }
-    }
-    if !(inertia > 0.0 && inertia <= 2.0 / 3.0) {
-        anyhow::bail!("--inertia {inertia}: kappa = 4I/(m sigma^2) lies in (0, 2/3]");
-    }
-    if let Some(x) = strength
-        && !(x > 0.0 && x.is_finite())
-    {
-        anyhow::bail!("--strength {x}: must be positive");
-    }
-    Ok(())
-}
-
-/// The effects' theory: rough spheres (Maxwellian, docs/method.md §8) for
-/// each α and β, and the white-noise steady temperature (§9).
-fn effects_theory(
-    alphas: &[f64],
-    betas: &[f64],
-    inertia: f64,
-    strength: Option<f64>,
-    particles: u64,
-    json: bool,
-) -> anyhow::Result<()> {
-    #[derive(serde::Serialize)]
-    struct RoughRow {
-        alpha: f64,
-        beta: f64,
-        inertia: f64,
-        eta_t: f64,
-        temperature_ratio: f64,
-        zeta_star_tr: f64,
-    }
-    let rows: Vec<RoughRow> = alphas
-        .iter()
-        .flat_map(|&alpha| betas.iter().map(move |&beta| (alpha, beta)))
-        .map(|(alpha, beta)| {
-            let r = granwgpu::theory::Rough { alpha, beta, inertia };
-            RoughRow {
-                alpha,
-                beta,
-                inertia,
-                eta_t: r.eta_t(),
-                temperature_ratio: r.temperature_ratio(),
-                zeta_star_tr: r.zeta_star(),
-            }
-        })
-        .collect();
-    let wn: Vec<(f64, f64)> = strength
-        .map(|x| {
-            alphas.iter().map(|&a| (a, granwgpu::theory::white_noise_temperature(a, x, particles as f64))).collect()
-        })
-        .unwrap_or_default();
+/// The effects' theory table (rough spheres for each α and β, the
+/// white-noise steady temperature), as text or JSON.
+fn effects_theory(t: &EffectsTable, json: bool) -> anyhow::Result<()> {
     if json {
-        let smooth: Vec<TheoryRow> = alphas.iter().map(|a| TheoryRow::new(*a)).collect();
-        let white_noise: Vec<_> = wn
-            .iter()
-            .map(|(a, t)| serde_json::json!({"alpha": a, "strength": strength, "particles": particles, "temperature": t}))
-            .collect();
-        let all = serde_json::json!({"smooth": smooth, "rough": rows, "white_noise": white_noise});
+        let smooth: Vec<TheoryRow> = t.alphas.iter().map(|a| TheoryRow::new(*a)).collect();
+        let all = serde_json::json!({"smooth": smooth, "rough": t.rough, "white_noise": t.white_noise});
         println!("{}", serde_json::to_string_pretty(&all)?);
         return Ok(());
     }
-    if !rows.is_empty() {
-        println!("rough spheres, Maxwellian approximation (docs/method.md §8), kappa = {inertia}");
+    if !t.rough.is_empty() {
+        println!("rough spheres, Maxwellian approximation (docs/method.md §8), kappa = {}", t.inertia);
         println!("{:>6} {:>6} {:>9} {:>12} {:>10}", "alpha", "beta", "eta_t", "T_rot/T_tr", "zeta*_tr");
-        for r in &rows {
+        for r in &t.rough {
             println!(
                 "{:>6} {:>6} {:>9.6} {:>12.6} {:>10.6}",
                 r.alpha, r.beta, r.eta_t, r.temperature_ratio, r.zeta_star_tr
             );
         }
     }
-    if let Some(x) = strength {
-        println!("white-noise steady temperature (docs/method.md §9), strength {x}, N = {particles}");
-        for (a, t) in &wn {
-            println!("  alpha = {a}: T = {t:.6}");
+    if let Some(w) = t.white_noise.first() {
+        println!("white-noise steady temperature (docs/method.md §9), strength {}, N = {}", w.strength, w.particles);
+        for w in &t.white_noise {
+            println!("  alpha = {}: T = {:.6}", w.alpha, w.temperature);
         }
     }
     Ok(())
@@ -728,96 +641,84 @@ fn theory(alphas: &[f64], json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-enum Start {
-    Scene(PathBuf, Vec<String>, Option<PathBuf>, Option<granwgpu::scene::Shard>),
-    Resume(PathBuf, granwgpu::checkpoint::Which),
+/// The CLI's progress bar: drawn on standard error from the library's
+/// [`Watch`] calls (the library draws nothing).
+struct Bar {
+    bar: std::sync::Mutex<Option<indicatif::ProgressBar>>,
+}
+
+impl Bar {
+    fn shared() -> Arc<dyn Watch> {
+        Arc::new(Bar { bar: std::sync::Mutex::new(None) })
+    }
+}
+
+impl Watch for Bar {
+    fn sampled(&self, p: &Progress) {
+        let Ok(mut bar) = self.bar.lock() else { return };
+        let b = bar.get_or_insert_with(|| {
+            let b = indicatif::ProgressBar::new(p.total);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{msg:12} [{elapsed_precise}] {wide_bar} {pos}/{len} steps (eta {eta})",
+            ) {
+                b.set_style(style);
+            }
+            b
+        });
+        b.set_length(p.total);
+        b.set_position(p.step);
+        b.set_message(match p.phase {
+            Phase::Equilibrate => "equilibrate",
+            Phase::Sample => "sample",
+        });
+    }
+    fn finished(&self) {
+        if let Ok(mut bar) = self.bar.lock()
+            && let Some(b) = bar.take()
+        {
+            b.finish_and_clear();
+        }
+    }
 }
 
 fn run(start: Start, engine: EngineArgs, quiet: bool, stop_at_step: Option<u64>) -> anyhow::Result<()> {
     let EngineArgs { backend, adapter } = engine;
-    let (scene, mut sim, folder) = match start {
-        Start::Scene(path, set, out, shard) => {
-            let scene = Scene::load(&path, &set)?;
-            let mut setup = scene.resolve()?;
-            let default_out = match shard {
-                Some(k) => {
-                    setup = setup.shard(k)?;
-                    format!("{}-shard-{}-of-{}", setup.name, k.index, k.count)
-                }
-                None => setup.name.clone(),
-            };
-            let out = out.unwrap_or_else(|| PathBuf::from("out").join(default_out));
-            let folder = RunFolder::new_run(&out)?;
-            (scene, Simulation::with_adapter(setup, backend, adapter.as_deref())?, folder)
-        }
-        Start::Resume(dir, which) => {
-            // A missing folder is the checkpoint reader's error to report.
-            if !dir.is_dir() {
-                granwgpu::checkpoint::read(&dir, which)?;
-            }
-            let folder = RunFolder::resume(&dir)?;
-            let c = granwgpu::checkpoint::read(&dir, which)?;
-            eprintln!("resuming {} from step {} of {}", c.setup.name, c.step, c.setup.total_steps());
-            let scene = c.scene.clone();
-            (scene, Simulation::resume(c, backend, adapter.as_deref())?, folder)
-        }
-    };
-    // The folder stays locked until this function returns.
-    let out = folder.path().to_path_buf();
-    for n in &sim.notes {
+    // The folder stays locked while `run` lives.
+    let mut run = FolderRun::start(start, backend, adapter.as_deref())?;
+    let sim = run.simulation();
+    if let Some(step) = run.resumed_from() {
+        eprintln!("resuming {} from step {step} of {}", sim.setup().name, sim.setup().total_steps());
+    }
+    for n in sim.notes() {
         eprintln!("{n}");
     }
-    for w in &sim.setup.warnings {
+    for w in &sim.setup().warnings {
         eprintln!("warning: {w}");
     }
-    let flag = interrupt_flag()?;
-    let s = &sim.setup;
-    let part = match s.execution.shard {
-        Some(k) => {
-            let [first, last] = s.trajectory_span();
-            format!(" (shard {k}: trajectories {first}-{last} of {})", s.execution.ensemble_trajectories)
-        }
-        None => String::new(),
-    };
-    eprintln!(
-        "running {} on {}: {} steps ({} to equilibrate) x {} trajectories{part} x {} particles",
-        s.name,
-        backend,
-        s.total_steps(),
-        s.schedule.equilibrate_steps,
-        s.execution.trajectories,
-        s.physics.particles
-    );
-    let opts = RunOptions {
-        progress: !quiet,
-        interrupt: Some(flag),
-        checkpoint: Some((out.clone(), scene.clone())),
-        stop_at_step,
-    };
-    let outcome = sim.run(&opts)?;
-    if sim.setup.execution.shard.is_some() {
-        // A shard writes no report of its own: its records are merged.
-        if outcome.interrupted {
+    eprintln!("{}", run.describe(backend));
+    let out = run.out().to_path_buf();
+    let watch = (!quiet).then(Bar::shared);
+    let ending = run.execute(watch, Some(interrupt_flag()?), stop_at_step)?;
+    let sim = run.simulation();
+    match ending {
+        Ending::Shard(..) => println!("wrote shard {}", granwgpu::shard::path(&out).display()),
+        Ending::Interrupted(o) if sim.setup().execution.shard.is_some() => {
             println!(
                 "shard interrupted at step {}; continue with: granwgpu run --resume {}",
-                outcome.steps_done,
+                o.steps_done,
                 out.display()
             );
             std::process::exit(130);
         }
-        granwgpu::shard::ShardFile::finish(&out, &scene, &sim, &outcome)?;
-        println!("wrote shard {}", granwgpu::shard::path(&out).display());
-        return Ok(());
+        Ending::Report(o) | Ending::Interrupted(o) => {
+            print!("{}", report::human(sim.setup(), &o));
+            println!("wrote {}", out.join("summary.json").display());
+            if o.interrupted {
+                println!("continue with: granwgpu run --resume {}", out.display());
+                std::process::exit(130);
+            }
+        }
     }
-    report::write(&out, &scene, &sim.setup, &outcome, &sim.series(), &sim.notes)?;
-    print!("{}", report::human(&sim.setup, &outcome));
-    println!("wrote {}", out.join("summary.json").display());
-    if outcome.interrupted {
-        println!("continue with: granwgpu run --resume {}", out.display());
-        std::process::exit(130);
-    }
-    // Finished: the checkpoints are no longer needed.
-    granwgpu::checkpoint::remove(&out)?;
     Ok(())
 }
 
@@ -829,7 +730,7 @@ fn sweep(step: SweepStep) -> anyhow::Result<()> {
                 backend: engine.backend,
                 adapter: engine.adapter,
                 out: out.clone(),
-                progress: false,
+                watch: None,
                 interrupt: Some(interrupt_flag()?),
                 shards: shard.count,
                 threads,
@@ -849,7 +750,7 @@ fn sweep(step: SweepStep) -> anyhow::Result<()> {
         SweepStep::Table { out, fit_from } => {
             let mut spec = granwgpu::reproduce::load_spec(&out)?;
             if let Some(f) = fit_from {
-                spec.fit_from = check_fit_from(f)?;
+                spec.fit_from = granwgpu::reproduce::check_fit_from(f)?;
                 granwgpu::reproduce::save_spec(&spec, &out)?;
             }
             let results = granwgpu::reproduce::sweep_table(&spec, &out)?;
@@ -922,32 +823,12 @@ struct Reproduce {
 fn reproduce(spec: SweepSpec, how: Reproduce) -> anyhow::Result<()> {
     let Reproduce { engine, out, quiet, estimate_only, shards, threads, slurm } = how;
     let EngineArgs { backend, adapter } = engine;
-    for a in &spec.alphas {
-        if !(*a > 0.0 && *a < 1.0) {
-            anyhow::bail!("--alpha {a}: the clustering instability needs 0 < alpha < 1");
-        }
-    }
-    if spec.trajectories == 0 {
-        anyhow::bail!("--trajectories 0: at least one trajectory is needed");
-    }
-    if spec.ratios.windows(2).any(|w| w[0] >= w[1]) || spec.ratios.iter().any(|r| r.is_nan() || *r <= 0.0) {
-        anyhow::bail!("--sizes: give positive L_x/L_c values in ascending order, e.g. 0.8,0.9,0.95");
-    }
-    if shards == 0 {
-        anyhow::bail!("--shards 0: use 1 (unsharded) or more");
-    }
-    if shards > spec.trajectories {
-        anyhow::bail!(
-            "--shards {shards}: more shards than the {} trajectories per size would leave some empty; use at most {}",
-            spec.trajectories,
-            spec.trajectories
-        );
-    }
+    spec.check(shards)?;
     let opts = granwgpu::reproduce::Options {
         backend,
         adapter,
         out: out.clone(),
-        progress: !quiet,
+        watch: (!quiet).then(Bar::shared),
         interrupt: Some(interrupt_flag()?),
         shards,
         threads,

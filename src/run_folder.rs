@@ -1,4 +1,8 @@
-//! The output folder of a run: what may start in it, and who owns it.
+//! The output folder of a run: what may start in it, who owns it, and the
+//! run's life cycle in it ([`FolderRun`]: new, resumed from the latest or
+//! the previous checkpoint, a shard; ended by a report or a shard file, or
+//! interrupted with a checkpoint to resume from). The CLI and `reproduce`
+//! both run through it.
 //!
 //! Finished results are never overwritten: a new run refuses a folder that
 //! holds a report, a finished shard or an unfinished run's checkpoint (that
@@ -9,9 +13,16 @@
 //! behind never blocks a resume; the file keeps the owner's pid for the
 //! message a second process gets.
 
+use crate::checkpoint::{self, Which};
+use crate::report;
+use crate::scene::{Scene, Setup, Shard};
+use crate::shard::{self, ShardFile};
+use crate::simulation::{Backend, Outcome, RunOptions, Simulation, Watch};
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 /// The lock file's name inside an output folder.
 pub const LOCK_FILE: &str = ".granwgpu.lock";
@@ -96,6 +107,184 @@ impl RunFolder {
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+}
+
+/// How a run in a folder starts.
+pub enum Start {
+    /// A new run of a scene (or of one shard of it) in `out`, by default
+    /// `out/NAME` (`out/NAME-shard-K-of-N` for a shard).
+    New { scene: Box<Scene>, shard: Option<Shard>, out: Option<PathBuf> },
+    /// An interrupted run continued from its folder's latest or previous checkpoint.
+    Resume { dir: PathBuf, which: Which },
+}
+
+/// How a run in its folder ended.
+pub enum Ending {
+    /// Finished: the report is written and the checkpoints removed.
+    Report(Outcome),
+    /// A finished shard: `shard.bin` is written and the checkpoints removed.
+    Shard(Box<ShardFile>, Outcome),
+    /// Stopped early: a checkpoint is in the folder (and, unless the run is
+    /// a shard, the report of what was sampled).
+    Interrupted(Outcome),
+}
+
+/// What a shard's folder holds when a sweep comes to it.
+pub enum ShardStart {
+    /// The shard is finished already (with the same settings).
+    Finished(Box<ShardFile>),
+    /// It is to run: fresh, or resumed from its checkpoint.
+    Run(Box<FolderRun>),
+}
+
+/// A simulation and the output folder it owns (locked while this lives).
+pub struct FolderRun {
+    folder: RunFolder,
+    scene: Scene,
+    sim: Simulation,
+    resumed_from: Option<u64>,
+}
+
+impl FolderRun {
+    /// Starts a new run or resumes one (see [`Start`]).
+    pub fn start(start: Start, backend: Backend, adapter: Option<&str>) -> anyhow::Result<FolderRun> {
+        match start {
+            Start::New { scene, shard, out } => {
+                let mut setup = scene.resolve()?;
+                let default_out = match shard {
+                    Some(k) => {
+                        setup = setup.shard(k)?;
+                        format!("{}-shard-{}-of-{}", setup.name, k.index, k.count)
+                    }
+                    None => setup.name.clone(),
+                };
+                let out = out.unwrap_or_else(|| PathBuf::from("out").join(default_out));
+                let folder = RunFolder::new_run(&out)?;
+                let sim = Simulation::with_adapter(setup, backend, adapter)?;
+                Ok(FolderRun { folder, scene: *scene, sim, resumed_from: None })
+            }
+            Start::Resume { dir, which } => {
+                // A missing folder is the checkpoint reader's error to report.
+                if !dir.is_dir() {
+                    checkpoint::read(&dir, which)?;
+                }
+                let folder = RunFolder::resume(&dir)?;
+                let c = checkpoint::read(&dir, which)?;
+                let (scene, step) = (c.scene.clone(), c.step);
+                let sim = Simulation::resume(c, backend, adapter)?;
+                Ok(FolderRun { folder, scene, sim, resumed_from: Some(step) })
+            }
+        }
+    }
+
+    /// Shard `setup` of `scene` in its folder `dir` (a sweep's): reused when
+    /// it is finished with the same settings, resumed from a checkpoint of
+    /// the same run, else started afresh (a checkpoint of other settings is
+    /// removed).
+    pub fn shard(
+        dir: &Path,
+        scene: &Scene,
+        setup: Setup,
+        backend: Backend,
+        adapter: Option<&str>,
+    ) -> anyhow::Result<ShardStart> {
+        std::fs::create_dir_all(dir).map_err(|source| FolderError::Io { path: dir.to_path_buf(), source })?;
+        let folder = RunFolder::lock(dir)?;
+        if shard::path(dir).exists() {
+            let f = ShardFile::read(dir)?;
+            if shard::same_run(&f.setup, &setup) {
+                return Ok(ShardStart::Finished(Box::new(f)));
+            }
+        }
+        let c = match checkpoint::path(dir).exists() {
+            true => Some(checkpoint::read(dir, Which::Latest)?),
+            false => None,
+        };
+        let (sim, resumed_from) = match c {
+            Some(c) if shard::same_run(&c.setup, &setup) => {
+                let step = c.step;
+                (Simulation::resume(c, backend, adapter)?, Some(step))
+            }
+            _ => {
+                checkpoint::remove(dir)?;
+                (Simulation::with_adapter(setup, backend, adapter)?, None)
+            }
+        };
+        Ok(ShardStart::Run(Box::new(FolderRun { folder, scene: scene.clone(), sim, resumed_from })))
+    }
+
+    pub fn simulation(&self) -> &Simulation {
+        &self.sim
+    }
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The output folder.
+    pub fn out(&self) -> &Path {
+        self.folder.path()
+    }
+
+    /// The step a resumed run continues from.
+    pub fn resumed_from(&self) -> Option<u64> {
+        self.resumed_from
+    }
+
+    /// One line saying what runs: the scene, steps, trajectories (and which
+    /// of the ensemble's for a shard), particles.
+    pub fn describe(&self, backend: Backend) -> String {
+        let s = self.sim.setup();
+        let part = match s.execution.shard {
+            Some(k) => {
+                let [first, last] = s.trajectory_span();
+                format!(" (shard {k}: trajectories {first}-{last} of {})", s.execution.ensemble_trajectories)
+            }
+            None => String::new(),
+        };
+        format!(
+            "running {} on {}: {} steps ({} to equilibrate) x {} trajectories{part} x {} particles",
+            s.name,
+            backend,
+            s.total_steps(),
+            s.schedule.equilibrate_steps,
+            s.execution.trajectories,
+            s.physics.particles
+        )
+    }
+
+    /// Runs to the end, checkpointing into the folder, and ends it: a
+    /// finished run writes its report (a shard its shard file) and removes
+    /// its checkpoints; an interrupted one keeps a checkpoint (and, unless a
+    /// shard, writes the report of what was sampled).
+    pub fn execute(
+        &mut self,
+        watch: Option<Arc<dyn Watch>>,
+        interrupt: Option<Arc<AtomicBool>>,
+        stop_at_step: Option<u64>,
+    ) -> anyhow::Result<Ending> {
+        let out = self.folder.path().to_path_buf();
+        let opts = RunOptions { watch, interrupt, checkpoint: Some((out.clone(), self.scene.clone())), stop_at_step };
+        let outcome = self.sim.run(&opts)?;
+        let sim = &self.sim;
+        if sim.setup().execution.shard.is_some() {
+            // A shard writes no report of its own: its records are merged.
+            if outcome.interrupted {
+                return Ok(Ending::Interrupted(outcome));
+            }
+            let f = ShardFile::new(&self.scene, sim.setup(), sim.observer(), &outcome, sim.notes());
+            f.write(&out)?;
+            checkpoint::remove(&out)?;
+            return Ok(Ending::Shard(Box::new(f), outcome));
+        }
+        report::write(&out, &self.scene, sim.setup(), &outcome, &sim.series(), sim.notes())?;
+        if outcome.interrupted {
+            return Ok(Ending::Interrupted(outcome));
+        }
+        // Finished: the checkpoints are no longer needed.
+        checkpoint::remove(&out)?;
+        Ok(Ending::Report(outcome))
     }
 }
 

@@ -36,7 +36,7 @@ use crate::observe::{Observer, SeriesRow};
 use crate::plan::Stage;
 use crate::scene::{Precision, Scene, Setup, Shard};
 pub use crate::simulation::ShardOrigin;
-use crate::simulation::{Outcome, Simulation, StageCost};
+use crate::simulation::{Outcome, StageCost};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -124,15 +124,6 @@ impl ShardFile {
             folder: folder.to_path_buf(),
             wall_seconds: self.wall_seconds,
         }
-    }
-
-    /// Saves the shard of a finished run into its folder `dir` (its
-    /// checkpoint folder too) and removes the checkpoints it no longer needs.
-    pub fn finish(dir: &Path, scene: &Scene, sim: &Simulation, o: &Outcome) -> anyhow::Result<ShardFile> {
-        let f = ShardFile::new(scene, &sim.setup, sim.observer(), o, &sim.notes);
-        f.write(dir)?;
-        crate::checkpoint::remove(dir)?;
-        Ok(f)
     }
 
     /// Writes `shard.bin` and `shard.json` into `dir`.

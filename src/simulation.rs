@@ -1,4 +1,5 @@
-//! The one entry point: `Simulation::new(&scene, backend)`, then `step` or `run`.
+//! The one entry point: `Simulation::new(&scene, backend)`, then `run` (to
+//! the end) or `advance` (sample by sample).
 //!
 //! A run equilibrates for `run.equilibrate`, then samples every
 //! `observe.every` steps for `run.sample`. The state is sampled at the end of
@@ -35,11 +36,30 @@ crate::named_enum! {
     }
 }
 
+/// Where a run is, as a [`Watch`] sees it after each sample.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    /// Steps done (the sample is at this step).
+    pub step: u64,
+    /// Steps the run plans (it may end earlier on an accuracy target).
+    pub total: u64,
+    pub phase: Phase,
+}
+
+/// Something that follows a run sample by sample: a progress bar, a log, a
+/// notebook widget. The library draws nothing itself.
+pub trait Watch: Send + Sync {
+    /// After each sample.
+    fn sampled(&self, progress: &Progress);
+    /// When the run returns (finished, interrupted or stopped by its target).
+    fn finished(&self) {}
+}
+
 /// How a run reports progress and stops early.
 #[derive(Clone, Default)]
 pub struct RunOptions {
-    /// Show a progress bar on standard error.
-    pub progress: bool,
+    /// Told of every sample (e.g. the CLI's progress bar).
+    pub watch: Option<Arc<dyn Watch>>,
     /// Set (e.g. by Ctrl-C) to stop after the current chunk; what was sampled is kept.
     pub interrupt: Option<Arc<AtomicBool>>,
     /// Write checkpoints of this scene into this folder, every
@@ -115,14 +135,34 @@ pub struct ShardOrigin {
     pub wall_seconds: f64,
 }
 
+/// A batch of trajectories of one scene on one engine, with its observers.
+///
+/// Drive it with [`Simulation::run`] (to the end, with checkpoints and
+/// interruption), or sample by sample with [`Simulation::advance`] and read
+/// [`Simulation::latest`], [`Simulation::particles`] and
+/// [`Simulation::outcome`] in between.
 pub struct Simulation {
-    pub setup: Setup,
-    pub plan: Plan,
+    setup: Setup,
+    plan: Plan,
     engine: Box<dyn Engine>,
     threads: usize,
     observer: Observer,
-    /// Messages for the user (e.g. a backend fallback).
-    pub notes: Vec<String>,
+    notes: Vec<String>,
+    session: Session,
+}
+
+/// This process's share of a run: where it started and what it has done.
+#[derive(Default)]
+struct Session {
+    /// When the first advance began (the wall clock of the outcome).
+    started: Option<Instant>,
+    first_step: u64,
+    collisions_before: u64,
+    checkpoints: u64,
+    target: Option<TargetOutcome>,
+    /// The accuracy target was met: the run is over.
+    target_met: bool,
+    interrupted: bool,
 }
 
 impl Simulation {
@@ -144,7 +184,8 @@ impl Simulation {
     pub fn with_adapter(setup: Setup, backend: Backend, adapter: Option<&str>) -> anyhow::Result<Self> {
         let plan = Plan::new(&setup);
         let (engine, threads, notes) = make_engine(&setup, &plan, backend, adapter)?;
-        Ok(Simulation { observer: Observer::new(&setup), setup, plan, engine, threads, notes })
+        let observer = Observer::new(&setup);
+        Ok(Simulation { observer, setup, plan, engine, threads, notes, session: Session::default() })
     }
 
     /// Continues a run from its checkpoint (on any backend).
@@ -155,7 +196,29 @@ impl Simulation {
         Ok(sim)
     }
 
-    fn write_checkpoint(&self, dir: &std::path::Path, scene: &Scene) -> anyhow::Result<()> {
+    /// The validated setup this simulation runs.
+    pub fn setup(&self) -> &Setup {
+        &self.setup
+    }
+
+    /// The stages it runs.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+
+    /// Messages for the user (e.g. a backend fallback).
+    pub fn notes(&self) -> &[String] {
+        &self.notes
+    }
+
+    /// Steps done so far (all sessions).
+    pub fn step_count(&self) -> u64 {
+        self.engine.step_count()
+    }
+
+    /// Writes a checkpoint of this simulation into `dir` (the scene is kept
+    /// in it, for the report of the resumed run).
+    pub fn checkpoint(&self, dir: &std::path::Path, scene: &Scene) -> anyhow::Result<()> {
         checkpoint::write(
             dir,
             &CheckpointRef {
@@ -169,7 +232,8 @@ impl Simulation {
         )
     }
 
-    /// Advances all trajectories by `n` steps without sampling.
+    /// Advances all trajectories by `n` steps without sampling (the
+    /// observers do not see them; for benchmarks and engine tests).
     pub fn step(&mut self, n: u64) -> anyhow::Result<()> {
         self.engine.advance(n)
     }
@@ -183,117 +247,170 @@ impl Simulation {
         candidate.min(total)
     }
 
+    /// Whether the run is over: every planned step done, or the accuracy
+    /// target met.
+    pub fn is_finished(&self) -> bool {
+        self.session.target_met || self.engine.step_count() >= self.setup.total_steps()
+    }
+
+    /// Starts this process's session on first use: its clock, and the
+    /// sample at step 0 unless a checkpoint (even one written at step 0)
+    /// holds it already.
+    fn begin(&mut self) -> anyhow::Result<()> {
+        if self.session.started.is_none() {
+            self.session.started = Some(Instant::now());
+            self.session.first_step = self.engine.step_count();
+            if self.observer.times().is_empty() {
+                let samples = self.engine.sample()?;
+                self.observer.record(0, Phase::Equilibrate, &samples);
+            }
+            self.session.collisions_before = self.observer.total_collisions();
+        }
+        Ok(())
+    }
+
+    /// Takes up to `samples` more samples (advancing to each), stopping
+    /// early when the run is finished; returns the progress after the last.
+    pub fn advance(&mut self, samples: u64) -> anyhow::Result<Progress> {
+        self.advance_checked(samples, &None)
+    }
+
+    fn advance_checked(&mut self, samples: u64, ck: &Option<(PathBuf, Scene)>) -> anyhow::Result<Progress> {
+        self.begin()?;
+        for _ in 0..samples {
+            if self.is_finished() {
+                break;
+            }
+            let step = self.engine.step_count();
+            let next = self.next_sample(step);
+            self.engine.advance(next - step).map_err(|e| self.with_last_checkpoint(e, ck))?;
+            let samples = self.engine.sample().map_err(|e| self.with_last_checkpoint(e, ck))?;
+            let eq = self.setup.schedule.equilibrate_steps;
+            let phase = if next <= eq { Phase::Equilibrate } else { Phase::Sample };
+            self.observer.record(next, phase, &samples);
+            self.check_target(next);
+        }
+        Ok(self.progress())
+    }
+
+    /// Where the run is now.
+    pub fn progress(&self) -> Progress {
+        let step = self.engine.step_count();
+        let phase = if step <= self.setup.schedule.equilibrate_steps { Phase::Equilibrate } else { Phase::Sample };
+        Progress { step, total: self.setup.total_steps(), phase }
+    }
+
+    /// The accuracy target, about 50 times over the window after 20 samples
+    /// (and at the end): records how it stands, and ends the run once met.
+    fn check_target(&mut self, step: u64) {
+        let s = &self.setup;
+        let (eq, total, every) = (s.schedule.equilibrate_steps, s.total_steps(), s.schedule.sample_every);
+        let Some(t) = &s.schedule.target else { return };
+        if step <= eq {
+            return;
+        }
+        let check_every = (s.schedule.sample_steps / every / 50).max(5);
+        let k = (step - eq) / every;
+        if k >= 20 && k.is_multiple_of(check_every) || step >= total {
+            let r = self.observer.results();
+            if let Some(e) = r.observables.get(&t.observable).copied() {
+                let goal = t.abs_error.unwrap_or_else(|| t.rel_error.unwrap_or(0.0) * e.mean.abs());
+                let met = e.stderr.is_finite() && e.stderr <= goal;
+                self.session.target = Some(TargetOutcome {
+                    observable: t.observable.clone(),
+                    goal,
+                    reached: e,
+                    met,
+                    sample_steps: step - eq,
+                    max_sample_steps: s.schedule.sample_steps,
+                });
+                self.session.target_met = met;
+            }
+        }
+    }
+
     /// Runs the scene to the end (or until interrupted) and returns the report.
     pub fn run(&mut self, opts: &RunOptions) -> anyhow::Result<Outcome> {
-        let total = self.setup.total_steps();
-        let eq = self.setup.schedule.equilibrate_steps;
-        let start = Instant::now();
-        let bar = opts.progress.then(|| {
-            let b = indicatif::ProgressBar::new(total);
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{msg:12} [{elapsed_precise}] {wide_bar} {pos}/{len} steps (eta {eta})",
-                )
-                .unwrap(),
-            );
-            b
-        });
-        let first = self.engine.step_count();
-        // The sample at step 0, unless a checkpoint (even one written at
-        // step 0) holds it already.
-        if self.observer.times().is_empty() {
-            let samples = self.engine.sample()?;
-            self.observer.record(0, Phase::Equilibrate, &samples);
+        let result = self.run_loop(opts);
+        if let Some(w) = &opts.watch {
+            w.finished();
         }
-        let collisions_before = self.observer.total_collisions();
+        result?;
+        Ok(self.outcome())
+    }
+
+    fn run_loop(&mut self, opts: &RunOptions) -> anyhow::Result<()> {
+        self.begin()?;
+        self.session.interrupted = false;
         let checkpoint_every = self.setup.execution.checkpoint_seconds;
         let mut last_checkpoint = Instant::now();
-        let mut checkpoints = 0;
-        let mut interrupted = false;
-        let mut target = None;
-        // Check the target about 50 times over the window, after 20 samples.
-        let check_every = (self.setup.schedule.sample_steps / self.setup.schedule.sample_every / 50).max(5);
-        let mut step = first;
-        while step < total {
+        while !self.is_finished() {
+            let step = self.engine.step_count();
             if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst))
                 || opts.stop_at_step.is_some_and(|s| step >= s)
             {
-                interrupted = true;
+                self.session.interrupted = true;
                 if let Some((dir, scene)) = &opts.checkpoint {
-                    self.write_checkpoint(dir, scene)?;
-                    checkpoints += 1;
+                    self.checkpoint(dir, scene)?;
+                    self.session.checkpoints += 1;
                 }
                 break;
             }
-            let next = self.next_sample(step);
-            self.engine.advance(next - step).map_err(|e| self.with_last_checkpoint(e, &opts.checkpoint))?;
-            step = next;
-            let samples = self.engine.sample().map_err(|e| self.with_last_checkpoint(e, &opts.checkpoint))?;
-            let phase = if step <= eq { Phase::Equilibrate } else { Phase::Sample };
-            self.observer.record(step, phase, &samples);
-            if let Some(b) = &bar {
-                b.set_position(step);
-                b.set_message(if step <= eq { "equilibrate" } else { "sample" });
-            }
-            if let Some(t) = &self.setup.schedule.target
-                && step > eq
-            {
-                let k = (step - eq) / self.setup.schedule.sample_every;
-                if k >= 20 && k.is_multiple_of(check_every) || step >= total {
-                    let r = self.observer.results();
-                    if let Some(e) = r.observables.get(&t.observable).copied() {
-                        let goal = t.abs_error.unwrap_or_else(|| t.rel_error.unwrap_or(0.0) * e.mean.abs());
-                        let met = e.stderr.is_finite() && e.stderr <= goal;
-                        target = Some(TargetOutcome {
-                            observable: t.observable.clone(),
-                            goal,
-                            reached: e,
-                            met,
-                            sample_steps: step - eq,
-                            max_sample_steps: self.setup.schedule.sample_steps,
-                        });
-                        if met {
-                            break;
-                        }
-                    }
-                }
+            let progress = self.advance_checked(1, &opts.checkpoint)?;
+            if let Some(w) = &opts.watch {
+                w.sampled(&progress);
             }
             if let Some((dir, scene)) = &opts.checkpoint
                 && checkpoint_every > 0.0
-                && step < total
+                && !self.is_finished()
                 && last_checkpoint.elapsed().as_secs_f64() >= checkpoint_every
             {
-                self.write_checkpoint(dir, scene)?;
-                checkpoints += 1;
+                self.checkpoint(dir, scene)?;
+                self.session.checkpoints += 1;
                 last_checkpoint = Instant::now();
             }
         }
-        if let Some(b) = bar {
-            b.finish_and_clear();
-        }
-        let wall = start.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The report of what this session has done so far: results from every
+    /// sample taken (all sessions), costs and rates of this one.
+    pub fn outcome(&self) -> Outcome {
+        let wall = self.session.started.map_or(0.0, |t| t.elapsed().as_secs_f64());
         let results = self.observer.results();
         let stages = (self.engine.stage_times().shares(&self.plan.stages).into_iter())
             .map(|(s, seconds, fraction)| StageCost { stage: s.name(), seconds, fraction })
             .collect();
-        let done = step - first;
-        let ps = self.setup.physics.particles as f64 * self.setup.execution.trajectories as f64 * done as f64;
-        Ok(Outcome {
+        let (step, first) = (self.engine.step_count(), self.session.first_step);
+        let ps = self.setup.physics.particles as f64 * self.setup.execution.trajectories as f64 * (step - first) as f64;
+        Outcome {
             backend: self.engine.name(),
             threads: self.threads,
             resumed_from_step: first,
-            checkpoints_written: checkpoints,
-            target,
+            checkpoints_written: self.session.checkpoints,
+            target: self.session.target.clone(),
             steps_done: step,
-            steps_planned: total,
-            interrupted,
+            steps_planned: self.setup.total_steps(),
+            interrupted: self.session.interrupted,
             wall_seconds: wall,
             stages,
             particle_steps_per_second: ps / wall,
-            collisions_per_second: (results.totals.collisions - collisions_before) as f64 / wall,
+            collisions_per_second: (results.totals.collisions - self.session.collisions_before) as f64 / wall,
             shards: Vec::new(),
             results,
-        })
+        }
+    }
+
+    /// The latest sample: its step and the ensemble's time-series row.
+    pub fn latest(&self) -> Option<crate::observe::SeriesRow> {
+        self.observer.rows().pop()
+    }
+
+    /// The particles of every trajectory as they are now (copies; positions
+    /// for the domains that have them, synchronised to a whole step only
+    /// right after a sample).
+    pub fn particles(&self) -> anyhow::Result<Vec<crate::state::Particles>> {
+        Ok(self.engine.snapshot()?.into_iter().map(|t| t.particles).collect())
     }
 
     /// An engine error, with where the last checkpoint is (if any).

@@ -312,3 +312,111 @@ mod tests {
         assert!((xi2 * (1.0 - 1.0 / n) - zeta_star_white_noise(0.8) * (2.0 * t).sqrt() * t).abs() < 1e-14);
     }
 }
+
+/// The α of `granwgpu theory` when none is given: the paper's five.
+pub const PAPER_ALPHAS: [f64; 5] = [0.95, 0.90, 0.85, 0.80, 0.75];
+
+/// A parameter the theory tables cannot take.
+#[derive(Debug, thiserror::Error)]
+pub enum TheoryError {
+    #[error("--alpha {0}: the coefficient of restitution must lie in (0, 1]")]
+    Alpha(f64),
+    #[error("--beta {0}: the tangential restitution must lie in [-1, 1]")]
+    Beta(f64),
+    #[error("--inertia {0}: kappa = 4I/(m sigma^2) lies in (0, 2/3]")]
+    Inertia(f64),
+    #[error("--strength {0}: must be positive")]
+    Strength(f64),
+    #[error("--particles {0}: at least 2 particles are needed")]
+    Particles(u64),
+}
+
+/// One row of the rough-sphere table (Maxwellian approximation,
+/// docs/method.md §8).
+#[derive(Clone, Debug, Serialize)]
+pub struct RoughRow {
+    pub alpha: f64,
+    pub beta: f64,
+    pub inertia: f64,
+    pub eta_t: f64,
+    pub temperature_ratio: f64,
+    pub zeta_star_tr: f64,
+}
+
+/// The white-noise steady temperature of N particles (docs/method.md §9).
+#[derive(Clone, Debug, Serialize)]
+pub struct WhiteNoiseRow {
+    pub alpha: f64,
+    pub strength: f64,
+    pub particles: u64,
+    pub temperature: f64,
+}
+
+/// What `granwgpu theory` tabulates beyond the smooth gas: rough spheres for
+/// each α and β, and the white-noise temperature for each α when a
+/// strength is given.
+#[derive(Clone, Debug, Serialize)]
+pub struct EffectsTable {
+    /// The α of the table (the paper's five when none is given).
+    pub alphas: Vec<f64>,
+    pub inertia: f64,
+    pub rough: Vec<RoughRow>,
+    pub white_noise: Vec<WhiteNoiseRow>,
+}
+
+impl EffectsTable {
+    /// Checks every parameter before anything is computed.
+    pub fn new(
+        alphas: Vec<f64>,
+        betas: &[f64],
+        inertia: f64,
+        strength: Option<f64>,
+        particles: u64,
+    ) -> Result<EffectsTable, TheoryError> {
+        if let Some(a) = alphas.iter().find(|a| !(**a > 0.0 && **a <= 1.0)) {
+            return Err(TheoryError::Alpha(*a));
+        }
+        let alphas = if alphas.is_empty() { PAPER_ALPHAS.to_vec() } else { alphas };
+        if particles < 2 {
+            return Err(TheoryError::Particles(particles));
+        }
+        if let Some(b) = betas.iter().find(|b| !(-1.0..=1.0).contains(*b)) {
+            return Err(TheoryError::Beta(*b));
+        }
+        if !(inertia > 0.0 && inertia <= 2.0 / 3.0) {
+            return Err(TheoryError::Inertia(inertia));
+        }
+        if let Some(x) = strength
+            && !(x > 0.0 && x.is_finite())
+        {
+            return Err(TheoryError::Strength(x));
+        }
+        let rough = (alphas.iter())
+            .flat_map(|&alpha| betas.iter().map(move |&beta| (alpha, beta)))
+            .map(|(alpha, beta)| {
+                let r = Rough { alpha, beta, inertia };
+                RoughRow {
+                    alpha,
+                    beta,
+                    inertia,
+                    eta_t: r.eta_t(),
+                    temperature_ratio: r.temperature_ratio(),
+                    zeta_star_tr: r.zeta_star(),
+                }
+            })
+            .collect();
+        let white_noise = strength
+            .map(|x| {
+                (alphas.iter())
+                    .map(|&alpha| WhiteNoiseRow {
+                        alpha,
+                        strength: x,
+                        particles,
+                        temperature: white_noise_temperature(alpha, x, particles as f64),
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        Ok(EffectsTable { alphas, inertia, rough, white_noise })
+    }
+}

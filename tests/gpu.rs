@@ -448,7 +448,7 @@ fn run_both(text: &str) -> (Outcome, Outcome) {
     let c = cpu.run(&RunOptions::default()).unwrap();
     let name = a.get_info().name;
     let mut gpu = Simulation::with_adapter(s, Backend::Auto, Some(&name)).unwrap();
-    assert!(gpu.notes.is_empty(), "{:?}", gpu.notes);
+    assert!(gpu.notes().is_empty(), "{:?}", gpu.notes());
     let g = gpu.run(&RunOptions::default()).unwrap();
     (c, g)
 }
@@ -561,10 +561,10 @@ fn backend_selection_errors_and_fallback() {
     let sim = Simulation::from_setup(s, Backend::Auto).unwrap();
     let hardware = gpu::pick_adapter(GpuBackend::Any, None, true).is_ok();
     if hardware {
-        assert!(sim.notes.is_empty(), "{:?}", sim.notes);
+        assert!(sim.notes().is_empty(), "{:?}", sim.notes());
     } else {
-        assert_eq!(sim.notes.len(), 1);
-        assert!(sim.notes[0].contains("running on the CPU"), "{:?}", sim.notes);
+        assert_eq!(sim.notes().len(), 1);
+        assert!(sim.notes()[0].contains("running on the CPU"), "{:?}", sim.notes());
     }
 }
 

@@ -111,7 +111,7 @@ fn steady_state_at_alpha_08() {
     let alpha = 0.8;
     let n = 4000;
     let (sim, o) = run(&homogeneous_steady(alpha, n, 500.0));
-    let gamma = sim.setup.dynamics.gamma;
+    let gamma = sim.setup().dynamics.gamma;
     let zeta = obs(&o, "zeta");
     assert!(zeta.z(2.0 * gamma) < 3.0, "zeta = {zeta}, 2 gamma = {}", 2.0 * gamma);
     // Stationarity: the two halves of the sampling window agree.
@@ -253,7 +253,7 @@ fn elastic_rough_spheres_relax_to_equipartition() {
 #[test]
 fn rough_hcs_against_the_maxwellian_theory() {
     let (sim, o) = run(&rough(0.9, 0.0, ""));
-    let th = sim.setup.rough().unwrap().temperature_ratio();
+    let th = sim.setup().rough().unwrap().temperature_ratio();
     let ratio = obs(&o, "temperature_ratio");
     let (measured, measured_err) = (-0.0462, 0.0007);
     let (dev, dev_err) = (ratio.mean / th - 1.0, ratio.stderr / th);
@@ -273,13 +273,13 @@ fn smooth_roughness_is_the_smooth_engine_bitwise() {
     let base = homogeneous_steady(0.9, 500, 30.0);
     let (s1, a) = run(&base);
     let (s2, b) = run(&base.replace("alpha = 0.9\n", "alpha = 0.9\nroughness = { beta = -1.0 }\n"));
-    assert!(s2.setup.physics.roughness.is_none());
+    assert!(s2.setup().physics.roughness.is_none());
     assert_eq!(
         serde_json::to_string(&a.results).unwrap(),
         serde_json::to_string(&b.results).unwrap(),
         "beta = -1 changed the results"
     );
-    assert_eq!(s1.plan.stages, s2.plan.stages);
+    assert_eq!(s1.plan().stages, s2.plan().stages);
 }
 
 /// The white-noise steady state (α = 0.5): the temperature balances the

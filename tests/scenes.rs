@@ -78,7 +78,7 @@ fn good_test_scenes_run() {
         let mut sim = Simulation::new(&scene, Backend::Cpu).unwrap();
         let o = sim.run(&RunOptions::default()).unwrap();
         assert!(!o.interrupted);
-        assert_eq!(o.steps_done, sim.setup.total_steps());
+        assert_eq!(o.steps_done, sim.setup().total_steps());
         assert!(o.results.samples > 0, "{}", p.display());
     }
 }
@@ -116,7 +116,7 @@ sample = { collisions_per_particle = 20 }
     let scene = Scene::parse(hom, Path::new("reference"), &[]).unwrap();
     let mut sim = Simulation::new(&scene, Backend::Cpu).unwrap();
     let o = sim.run(&RunOptions::default()).unwrap();
-    granwgpu::report::write(&dir, &scene, &sim.setup, &o, &sim.series(), &sim.notes).unwrap();
+    granwgpu::report::write(&dir, &scene, sim.setup(), &o, &sim.series(), sim.notes()).unwrap();
     let measured = o.results.observables["temperature"];
     let summary = dir.join("summary.json");
     let layers = |n: u32| {

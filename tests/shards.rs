@@ -44,7 +44,7 @@ fn run_shard(sc: &Scene, k: u32, n: u32, backend: Backend, dir: &Path) {
     let mut sim = Simulation::from_setup(setup, backend).unwrap();
     let o = sim.run(&RunOptions::default()).unwrap();
     assert!(!o.interrupted);
-    ShardFile::new(sc, &sim.setup, sim.observer(), &o, &sim.notes).write(dir).unwrap();
+    ShardFile::new(sc, sim.setup(), sim.observer(), &o, sim.notes()).write(dir).unwrap();
 }
 
 fn shard_dirs(root: &Path, n: u32) -> Vec<PathBuf> {
@@ -66,7 +66,7 @@ fn sharded_equals_whole(sc: &Scene, backend: Backend, n: u32) {
     given.reverse();
     let m = shard::merge(&given, false).unwrap();
     assert_eq!(fingerprint(&m.outcome, &m.series), expected, "{n} shards on {backend}");
-    assert_eq!(serde_json::to_value(&m.setup).unwrap(), serde_json::to_value(whole.setup.ensemble()).unwrap());
+    assert_eq!(serde_json::to_value(&m.setup).unwrap(), serde_json::to_value(whole.setup().ensemble()).unwrap());
     assert_eq!(m.outcome.shards.len(), n as usize);
     assert_eq!(m.outcome.shards[n as usize - 1].trajectories[1], sc.run.trajectories - 1);
 }

@@ -34,7 +34,7 @@ pub use size::{
 
 use crate::files::write_atomic;
 use crate::scene::{Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Run, Scene, System};
-use crate::simulation::{Backend, Simulation};
+use crate::simulation::{Backend, Simulation, Watch};
 use crate::theory;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -264,7 +264,8 @@ pub struct Options {
     pub backend: Backend,
     pub adapter: Option<String>,
     pub out: PathBuf,
-    pub progress: bool,
+    /// Told of every sample of every run (e.g. a progress bar).
+    pub watch: Option<Arc<dyn Watch>>,
     pub interrupt: Option<Arc<AtomicBool>>,
     /// Shards per run (1: unsharded). Sharded runs merge bitwise to the
     /// unsharded ones, so the size files are the same either way.
@@ -322,7 +323,7 @@ pub fn estimate(spec: &SweepSpec, opts: &Options) -> anyhow::Result<(f64, f64, f
     sim.step(10)?; // warm-up
     let t = std::time::Instant::now();
     sim.step(30)?;
-    let s = &sim.setup;
+    let s = sim.setup();
     let rate = s.physics.particles as f64 * s.execution.trajectories as f64 * 30.0 / t.elapsed().as_secs_f64();
     let collisions = todo * theory::collision_frequency(alpha) * spec.time_step / 2.0;
     Ok((todo, collisions, rate))
@@ -337,7 +338,60 @@ pub fn load_spec(out: &Path) -> anyhow::Result<SweepSpec> {
     serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{} does not decode: {e}", p.display()))
 }
 
+/// A fit window's lower end, L_x/L_c in (0, 1).
+pub fn check_fit_from(f: f64) -> anyhow::Result<f64> {
+    if !(f > 0.0 && f < 1.0) {
+        anyhow::bail!("--fit-from {f}: give L_x/L_c of the smallest size to fit, between 0 and 1 (e.g. 0.9)");
+    }
+    Ok(f)
+}
+
 impl SweepSpec {
+    /// Checks a sweep before anything runs (errors name the `reproduce`
+    /// option that sets each value): 0 < α < 1, trajectories, sizes
+    /// ascending, positive durations, a fit window in (0, 1), τ_E's L_c
+    /// only for α of the sweep, and 1 to `trajectories` shards.
+    pub fn check(&self, shards: u32) -> anyhow::Result<()> {
+        for a in &self.alphas {
+            if !(*a > 0.0 && *a < 1.0) {
+                anyhow::bail!("--alpha {a}: the clustering instability needs 0 < alpha < 1");
+            }
+        }
+        if let Some((a, _)) = self.tau_critical_lengths.iter().find(|(a, _)| !self.alphas.contains(a)) {
+            anyhow::bail!(
+                "--tau-critical-length {a}=...: alpha = {a} is not in the sweep ({:?}); give it with --alpha {a}",
+                self.alphas
+            );
+        }
+        check_fit_from(self.fit_from)?;
+        for (name, v) in [
+            ("--equilibrate-tau", self.eq_tau),
+            ("--sample-tau", self.sample_tau),
+            ("--reference-sample", self.ref_sample),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                anyhow::bail!("{name} {v}: must be a positive number");
+            }
+        }
+        if self.trajectories == 0 {
+            anyhow::bail!("--trajectories 0: at least one trajectory is needed");
+        }
+        if self.ratios.windows(2).any(|w| w[0] >= w[1]) || self.ratios.iter().any(|r| r.is_nan() || *r <= 0.0) {
+            anyhow::bail!("--sizes: give positive L_x/L_c values in ascending order, e.g. 0.8,0.9,0.95");
+        }
+        if shards == 0 {
+            anyhow::bail!("--shards 0: use 1 (unsharded) or more");
+        }
+        if shards > self.trajectories {
+            anyhow::bail!(
+                "--shards {shards}: more shards than the {} trajectories per size would leave some empty; use at most {}",
+                self.trajectories,
+                self.trajectories
+            );
+        }
+        Ok(())
+    }
+
     /// The ratios of α's sizes, less those that give the same system as an
     /// earlier one, with those dropped. L_x is a whole number of layers, so
     /// near L_c ratios a few thousandths apart round to the same L_x (at
@@ -471,6 +525,7 @@ pub fn sweep_fit_coverage(
 
 /// The whole sweep. Returns the per-α results of the finished sizes.
 pub fn reproduce(spec: &SweepSpec, opts: &Options) -> anyhow::Result<Vec<AlphaResult>> {
+    spec.check(opts.shards)?;
     std::fs::create_dir_all(&opts.out).map_err(|e| {
         anyhow::anyhow!("cannot create the output folder {}: {e}; choose another --out", opts.out.display())
     })?;

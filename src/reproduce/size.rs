@@ -5,6 +5,7 @@
 use super::{Options, SweepSpec, alpha_dir, key};
 use crate::files::Seal;
 use crate::observe::SeriesRow;
+use crate::run_folder::{Ending, FolderRun, ShardStart};
 use crate::scene::{Scene, Setup, Shard};
 use crate::shard::{self, ShardFile};
 use crate::simulation::{Outcome, RunOptions, Simulation};
@@ -89,15 +90,6 @@ pub fn shard_dir(out: &Path, alpha: f64, r: f64, part: Part, k: Shard) -> PathBu
         .join(format!("shard-{}-of-{}", k.index, k.count))
 }
 
-/// Whether `dir` holds shard `k` of `setup`, finished.
-fn finished_shard(dir: &Path, setup: &Setup) -> anyhow::Result<Option<ShardFile>> {
-    if !shard::path(dir).exists() {
-        return Ok(None);
-    }
-    let f = ShardFile::read(dir)?;
-    Ok(shard::same_run(&f.setup, setup).then_some(f))
-}
-
 /// Whether shard `k` of both parts of size r is finished, from the front
 /// of its shard files (a submission asks this of every shard; the task and
 /// the merge read them whole and check them).
@@ -130,34 +122,18 @@ pub fn run_shard(
     scene.run.threads = opts.threads;
     let setup = scene.resolve()?.shard(k)?;
     let dir = shard_dir(&opts.out, alpha, r, part, k);
-    if let Some(f) = finished_shard(&dir, &setup)? {
-        return Ok(Some(f));
-    }
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let checkpoint = match crate::checkpoint::path(&dir).exists() {
-        true => Some(crate::checkpoint::read(&dir, crate::checkpoint::Which::Latest)?),
-        false => None,
+    let mut run = match FolderRun::shard(&dir, &scene, setup, opts.backend, opts.adapter.as_deref())? {
+        ShardStart::Finished(f) => return Ok(Some(*f)),
+        ShardStart::Run(run) => run,
     };
-    let mut sim = match checkpoint {
-        Some(c) if shard::same_run(&c.setup, &setup) => {
-            eprintln!("  {} shard {k}: resuming from step {}", part.name(), c.step);
-            Simulation::resume(c, opts.backend, opts.adapter.as_deref())?
-        }
-        _ => {
-            crate::checkpoint::remove(&dir)?;
-            Simulation::with_adapter(setup, opts.backend, opts.adapter.as_deref())?
-        }
-    };
-    let o = sim.run(&RunOptions {
-        progress: opts.progress,
-        interrupt: opts.interrupt.clone(),
-        checkpoint: Some((dir.clone(), scene.clone())),
-        ..RunOptions::default()
-    })?;
-    if o.interrupted {
-        return Ok(None);
+    if let Some(step) = run.resumed_from() {
+        eprintln!("  {} shard {k}: resuming from step {step}", part.name());
     }
-    Ok(Some(ShardFile::finish(&dir, &scene, &sim, &o)?))
+    match run.execute(opts.watch.clone(), opts.interrupt.clone(), None)? {
+        Ending::Shard(f, _) => Ok(Some(*f)),
+        Ending::Interrupted(_) => Ok(None),
+        Ending::Report(_) => anyhow::bail!("{}: a shard ended with a report instead of its shard file", dir.display()),
+    }
 }
 
 /// The shard folders of a part, all of which must be finished.
@@ -197,11 +173,11 @@ fn run_part(
     let mut scene = part_scene(spec, alpha, r, part)?;
     scene.run.threads = opts.threads;
     let mut sim = Simulation::with_adapter(scene.resolve()?, opts.backend, opts.adapter.as_deref())?;
-    for n in &sim.notes {
+    for n in sim.notes() {
         eprintln!("{n}");
     }
     let o =
-        sim.run(&RunOptions { progress: opts.progress, interrupt: opts.interrupt.clone(), ..RunOptions::default() })?;
+        sim.run(&RunOptions { watch: opts.watch.clone(), interrupt: opts.interrupt.clone(), ..RunOptions::default() })?;
     Ok((!o.interrupted).then(|| (o, sim.series())))
 }
 
