@@ -20,6 +20,7 @@ pub mod files;
 pub mod fit;
 pub mod gpu;
 pub mod named;
+pub mod observable;
 pub mod observe;
 pub mod pdf;
 pub mod plan;

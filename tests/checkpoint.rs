@@ -125,6 +125,9 @@ fn a_misspelt_observable_is_an_error() {
     assert!(o.results.observable("sigma_e2").unwrap().mean > 0.0);
     let e = o.results.observable("sigma_e").unwrap_err().to_string();
     assert!(e.contains("\"sigma_e\"") && e.contains("sigma_e2") && e.contains("misspelt"), "{e}");
+    // A real name this steady run does not sample (the Haff fit of free cooling).
+    let e = o.results.observable("haff_zeta_star").unwrap_err().to_string();
+    assert!(e.contains("does not sample it") && e.contains("epsilon"), "{e}");
 }
 
 fn bin() -> Command {

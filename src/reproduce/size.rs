@@ -4,7 +4,7 @@
 
 use super::{Options, SweepSpec, alpha_dir, key};
 use crate::files::Seal;
-use crate::observe::SeriesRow;
+use crate::observe::{Observable, SeriesRow};
 use crate::run_folder::{Ending, FolderRun, ShardStart};
 use crate::scene::{Scene, Setup, Shard};
 use crate::shard::{self, ShardFile};
@@ -273,8 +273,8 @@ fn size_result(
     let series: Vec<(f64, f64, f64)> =
         rows.iter().step_by(10).map(|r| (r.time, r.energy_per_particle.mean, r.mode1_power)).collect();
     // A name missing from the results is an error, never 0 ± 0.
-    let obs = |o: &Outcome, name: &str| o.results.observable(name);
-    let ref_obs = |name: &str| -> anyhow::Result<Estimate> {
+    let obs = |o: &Outcome, name: Observable| o.results.get(name);
+    let ref_obs = |name: Observable| -> anyhow::Result<Estimate> {
         Ok(reference.map(|ro| obs(ro, name)).transpose()?.unwrap_or_default())
     };
     Ok(SizeResult {
@@ -283,11 +283,11 @@ fn size_result(
         length: setup.domain.length(),
         particles: setup.physics.particles,
         trajectories: setup.execution.trajectories,
-        energy_per_particle: obs(o, "energy_per_particle")?,
-        sigma_e2: obs(o, "sigma_e2")?,
+        energy_per_particle: obs(o, Observable::EnergyPerParticle)?,
+        sigma_e2: obs(o, Observable::SigmaE2)?,
         mode1_power: o.results.modes.first().map(|m| m.power).unwrap_or_default(),
-        reference_energy_per_particle: ref_obs("energy_per_particle")?,
-        reference_n_sigma_e2: ref_obs("n_sigma_e2")?,
+        reference_energy_per_particle: ref_obs(Observable::EnergyPerParticle)?,
+        reference_n_sigma_e2: ref_obs(Observable::NSigmaE2)?,
         stationary,
         unstable,
         energy_drift_z: drift_z,

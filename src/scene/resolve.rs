@@ -6,6 +6,7 @@
 
 use super::*;
 use crate::domain::{Domain, Slabs};
+use crate::observable::Observable;
 use crate::{rng, theory};
 
 /// The resolved geometry: N, and M, Δx, L_x (1, 0, 0 for the homogeneous cell).
@@ -404,22 +405,12 @@ impl Scene {
         }
 
         if let Some(t) = &r.target {
-            const KNOWN: [&str; 9] = [
-                "epsilon",
-                "temperature",
-                "energy_per_particle",
-                "sigma_e2",
-                "n_sigma_e2",
-                "a2",
-                "zeta_star",
-                "zeta",
-                "collision_frequency",
-            ];
-            if !KNOWN.contains(&t.observable.as_str()) {
+            let known = Observable::TARGETS.map(|o| o.name());
+            if !known.contains(&t.observable.as_str()) {
                 return Err(invalid(
                     "run.target.observable",
                     &t.observable,
-                    format!("not an observable a target can follow (one of {})", KNOWN.join(", ")),
+                    format!("not an observable a target can follow (one of {})", known.join(", ")),
                     "e.g. target = { observable = \"epsilon\", rel_error = 0.05 }",
                 ));
             }

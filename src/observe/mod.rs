@@ -15,10 +15,7 @@
 //! - σ_E² = ⟨(E − ⟨E⟩)²⟩/⟨E⟩² over times and trajectories (docs/method.md §4: ⟨E⟩², not ⟨E⟩);
 //! - a2 = (3/5)⟨c⁴⟩/⟨c²⟩² − 1 from ensemble-averaged moments;
 //! - ζ* = Σ loss / Σ E v_T Δs, ν* = 2 Σ collisions / (N Σ v_T Δs) (see [`Counters`]);
-//! - ω_k⊥ = (L_x/N) Σ_l (P_y,l, P_z,l) e^{−i k x_l}, x_l the layer centre, so that
-//!   an elastic gas has ⟨|ω_k⊥|²⟩ = Λ_x²/N and the paper's Eq. (2.17) applies;
-//! - profiles per layer: density n_l/N̄_c, flow u_l = ⟨P_l⟩/⟨n_l⟩, temperature
-//!   (2/3)(⟨K_l⟩ − |⟨P_l⟩|²/2⟨n_l⟩)/⟨n_l⟩ from time-averaged sums;
+//! - the transverse modes ω_k⊥ and the per-cell profiles: [`fields`];
 //! - rough spheres (spins s, docs/method.md §8): T_rot = κ Σs²/(3N),
 //!   T_rot/T_tr averaged over samples, a2_rot = (3/5)⟨s⁴⟩/⟨s²⟩² − 1, the
 //!   correlation ⟨c²s²⟩/(⟨c²⟩⟨s²⟩) − 1, the rotational cooling rate
@@ -29,8 +26,15 @@
 //! energy observables; a freely cooling gas gets its moments in units of
 //! each sample's own temperature and Haff's law.
 
-use crate::engine::{CellSums, TrajSample};
+mod block;
+mod fields;
+
+pub use block::BlockSums;
+pub use fields::{ModeResult, Modes, ProfileRow};
+
+use crate::engine::TrajSample;
 use crate::fit::Line;
+pub use crate::observable::Observable;
 use crate::scene::Setup;
 use crate::state::Counters;
 use crate::stats::{self, Estimate};
@@ -40,132 +44,6 @@ use std::collections::BTreeMap;
 
 /// Batches of a single trajectory's sampling window.
 pub const SINGLE_TRAJECTORY_BATCHES: usize = 20;
-
-/// The sums of one block over its samples in the sampling window: what
-/// every steady-state observable is a function of (e = E/N per particle).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct BlockSums {
-    /// Blocks summed (1 in each block): turns a sum over the blocks into a
-    /// mean per block, which is what the jackknife can be applied to.
-    pub blocks: f64,
-    /// Samples.
-    pub samples: f64,
-    /// Σ e and Σ e².
-    pub energy: f64,
-    pub energy2: f64,
-    /// Σ (Σc²)/N and Σ (Σc⁴)/N; in a cooling run in units of each sample's
-    /// own v_T² = 2T (a cooling gas is not stationary).
-    pub c2: f64,
-    pub c4: f64,
-    /// Σ T.
-    pub temperature: f64,
-    /// The sums of the [`Counters`]: energy lost, Σ E Δs, Σ E v_T Δs,
-    /// collisions, Σ v_T Δs.
-    pub loss: f64,
-    pub energy_time: f64,
-    pub energy_speed_time: f64,
-    pub collisions: f64,
-    pub speed_time: f64,
-    /// Σ |ω_k⊥|² per sampled mode k = 2πn/L_x, n = 1, 2, …
-    pub modes: Vec<f64>,
-    /// Per layer when profiles are sampled: Σ count, Σ momentum, Σ kinetic energy.
-    pub cells: Vec<CellSums>,
-    /// Rough spheres (0 for smooth ones): Σ T_rot, Σ T_rot/T_tr, Σ (Σs²)/N,
-    /// Σ (Σs⁴)/N, Σ (Σc²s²)/N (the moments of a cooling run in units of each
-    /// sample's own temperatures), and the sums of the rotational counters.
-    pub rot_temperature: f64,
-    pub temperature_ratio: f64,
-    pub s2: f64,
-    pub s4: f64,
-    pub c2s2: f64,
-    pub rot_loss: f64,
-    pub rot_energy_time: f64,
-}
-
-impl BlockSums {
-    fn fields(&self) -> [f64; 19] {
-        [
-            self.blocks,
-            self.samples,
-            self.energy,
-            self.energy2,
-            self.c2,
-            self.c4,
-            self.temperature,
-            self.loss,
-            self.energy_time,
-            self.energy_speed_time,
-            self.collisions,
-            self.speed_time,
-            self.rot_temperature,
-            self.temperature_ratio,
-            self.s2,
-            self.s4,
-            self.c2s2,
-            self.rot_loss,
-            self.rot_energy_time,
-        ]
-    }
-
-    fn fields_mut(&mut self) -> [&mut f64; 19] {
-        [
-            &mut self.blocks,
-            &mut self.samples,
-            &mut self.energy,
-            &mut self.energy2,
-            &mut self.c2,
-            &mut self.c4,
-            &mut self.temperature,
-            &mut self.loss,
-            &mut self.energy_time,
-            &mut self.energy_speed_time,
-            &mut self.collisions,
-            &mut self.speed_time,
-            &mut self.rot_temperature,
-            &mut self.temperature_ratio,
-            &mut self.s2,
-            &mut self.s4,
-            &mut self.c2s2,
-            &mut self.rot_loss,
-            &mut self.rot_energy_time,
-        ]
-    }
-}
-
-fn layer_values(l: &CellSums) -> [f64; 5] {
-    [l.count, l.momentum[0], l.momentum[1], l.momentum[2], l.kinetic]
-}
-
-fn layer_values_mut(l: &mut CellSums) -> [&mut f64; 5] {
-    let [a, b, c] = &mut l.momentum;
-    [&mut l.count, a, b, c, &mut l.kinetic]
-}
-
-impl stats::Sums for BlockSums {
-    fn add(&mut self, o: &Self) {
-        for (t, x) in self.fields_mut().into_iter().zip(o.fields()) {
-            *t += x;
-        }
-        self.modes.add(&o.modes);
-        for (t, x) in self.cells.iter_mut().zip(&o.cells) {
-            for (t, x) in layer_values_mut(t).into_iter().zip(layer_values(x)) {
-                *t += x;
-            }
-        }
-    }
-
-    fn set_difference(&mut self, a: &Self, b: &Self) {
-        for ((l, t), x) in self.fields_mut().into_iter().zip(a.fields()).zip(b.fields()) {
-            *l = t - x;
-        }
-        self.modes.set_difference(&a.modes, &b.modes);
-        for ((l, t), x) in self.cells.iter_mut().zip(&a.cells).zip(&b.cells) {
-            for ((l, t), x) in layer_values_mut(l).into_iter().zip(layer_values(t)).zip(layer_values(x)) {
-                *l = t - x;
-            }
-        }
-    }
-}
 
 /// One trajectory's sums over one half of the sampling window, for the
 /// stationarity test.
@@ -247,25 +125,6 @@ pub struct SeriesRow {
     pub temperature_ratio: Estimate,
 }
 
-#[derive(Clone, Debug, Serialize)]
-pub struct ModeResult {
-    pub n: u32,
-    pub k: f64,
-    /// ⟨|ω_k⊥|²⟩, both transverse components.
-    pub power: Estimate,
-    /// Eq. (2.17) of the paper with first-Sonine η*, ζ*; None if unstable.
-    pub theory: Option<f64>,
-}
-
-#[derive(Clone, Debug, Serialize)]
-pub struct ProfileRow {
-    pub layer: u32,
-    pub x: f64,
-    pub density: Estimate,
-    pub flow: [Estimate; 3],
-    pub temperature: Estimate,
-}
-
 /// Haff's law fit of a cooling run: T(t)^{-1/2} = T(0)^{-1/2} (1 + ζ(0) t/2),
 /// whose slope is ζ*/√2 in the paper's units.
 #[derive(Clone, Debug, Serialize)]
@@ -277,24 +136,32 @@ pub struct HaffFit {
 }
 
 impl Results {
-    /// The observable `name`, or an error that names it and lists those there are.
-    pub fn observable(&self, name: &str) -> Result<Estimate, UnknownObservable> {
-        self.observables.get(name).copied().ok_or_else(|| UnknownObservable {
-            name: name.to_string(),
+    /// The estimate of observable `o`, or an error if this run did not
+    /// sample it (listing those it did).
+    pub fn get(&self, o: Observable) -> Result<Estimate, UnknownObservable> {
+        self.observables.get(o.name()).copied().ok_or_else(|| UnknownObservable::NotSampled {
+            name: o.name().to_string(),
             known: self.observables.keys().cloned().collect::<Vec<_>>().join(", "),
         })
     }
+
+    /// The observable called `name`: an error if no observable has that
+    /// name (listing the names there are) or this run did not sample it.
+    pub fn observable(&self, name: &str) -> Result<Estimate, UnknownObservable> {
+        let o = name
+            .parse::<Observable>()
+            .map_err(|_| UnknownObservable::Misspelt { name: name.to_string(), known: Observable::NAMES.join(", ") })?;
+        self.get(o)
+    }
 }
 
-/// An observable asked of results that do not have it (a misspelt name, or
-/// one the scene does not sample).
+/// An observable asked of results that do not have it.
 #[derive(Debug, thiserror::Error)]
-#[error(
-    "no observable {name:?} in these results (it is misspelt, or the scene does not sample it); they have: {known}"
-)]
-pub struct UnknownObservable {
-    pub name: String,
-    pub known: String,
+pub enum UnknownObservable {
+    #[error("no observable is called {name:?} (misspelt?); the observables are: {known}")]
+    Misspelt { name: String, known: String },
+    #[error("no observable {name:?} in these results (the scene does not sample it); they have: {known}")]
+    NotSampled { name: String, known: String },
 }
 
 /// Everything a finished (or interrupted) run reports.
@@ -385,27 +252,8 @@ pub struct Observer {
     times: Vec<(u64, Phase)>,
     /// One per trajectory of this run, in ensemble order.
     records: Vec<TrajectoryRecord>,
-    /// cos and sin of k_n x_l per mode n and layer l.
-    phases: Vec<Vec<(f64, f64)>>,
-}
-
-/// |ω_k⊥|² of each sampled mode of one trajectory's sample.
-fn mode_powers(s: &Setup, phases: &[Vec<(f64, f64)>], t: &TrajSample) -> Vec<f64> {
-    let scale = s.domain.length() / s.physics.particles as f64;
-    phases
-        .iter()
-        .map(|ph| {
-            let (mut yr, mut yi, mut zr, mut zi) = (0.0, 0.0, 0.0, 0.0);
-            for (ls, (c, s)) in t.cells.iter().zip(ph) {
-                // e^{−ikx} = cos − i sin
-                yr += ls.momentum[1] * c;
-                yi -= ls.momentum[1] * s;
-                zr += ls.momentum[2] * c;
-                zi -= ls.momentum[2] * s;
-            }
-            scale * scale * (yr * yr + yi * yi + zr * zr + zi * zi)
-        })
-        .collect()
+    /// The sampled transverse modes of the domain.
+    modes: Modes,
 }
 
 impl Observer {
@@ -417,23 +265,12 @@ impl Observer {
             blocks: 1.0,
             modes: vec![0.0; s.observation.modes as usize],
             cells: if s.observation.profiles {
-                vec![CellSums::default(); s.domain.cells() as usize]
+                vec![crate::engine::CellSums::default(); s.domain.cells() as usize]
             } else {
                 Vec::new()
             },
             ..BlockSums::default()
         };
-        let phases = (s.domain.wave_vectors(s.observation.modes).iter())
-            .map(|k| {
-                (0..s.domain.cells())
-                    .map(|c| {
-                        let x = s.domain.cell_centre(c);
-                        let kx = k[0] * x[0] + k[1] * x[1] + k[2] * x[2];
-                        (kx.cos(), kx.sin())
-                    })
-                    .collect()
-            })
-            .collect();
         let records = (0..s.execution.trajectories)
             .map(|j| TrajectoryRecord {
                 index: s.first_trajectory() + j,
@@ -452,7 +289,7 @@ impl Observer {
             sample_index: 0,
             times: Vec::new(),
             records,
-            phases,
+            modes: Modes::new(s),
         }
     }
 
@@ -521,7 +358,7 @@ impl Observer {
             let p2 = t.momentum.iter().map(|p| p * p).sum::<f64>();
             let temp = (2.0 / 3.0) * (t.energy - p2 / (2.0 * n)) / n;
             let vt = (2.0 * temp).sqrt();
-            let modes = if s.observation.modes > 0 { mode_powers(s, &self.phases, t) } else { Vec::new() };
+            let modes = if s.observation.modes > 0 { self.modes.powers(t) } else { Vec::new() };
             let mode1 = modes.first().copied().unwrap_or(0.0);
             rec.points.push(Point {
                 energy: e,
@@ -562,13 +399,7 @@ impl Observer {
                 for (q, m) in b.modes.iter_mut().zip(&modes) {
                     *q += m;
                 }
-                for (q, ls) in b.cells.iter_mut().zip(&t.cells) {
-                    q.count += ls.count;
-                    for k in 0..3 {
-                        q.momentum[k] += ls.momentum[k];
-                    }
-                    q.kinetic += ls.kinetic;
-                }
+                b.add_cells(&t.cells);
                 if let (Some(r), Some(t_rot)) = (s.physics.roughness, t_rot) {
                     // A cooling run's spin moments in units of T_rot/κ.
                     let rs = if self.cooling { r.inertia / t_rot } else { 1.0 };
@@ -685,8 +516,8 @@ impl Observer {
         let totals = self.totals();
         let max_momentum = self.max_momentum();
         let mut obs = BTreeMap::new();
-        let mut put = |name: &str, e: Estimate| {
-            obs.insert(name.to_string(), e);
+        let mut put = |name: Observable, e: Estimate| {
+            obs.insert(name.name().to_string(), e);
         };
         let samples = blocks.iter().map(|b| b.samples).sum::<f64>() as u64;
         // The temperature series carries the energy's correlations (T = 2E/3N
@@ -752,20 +583,20 @@ impl Observer {
         }
         if s.observation.moments {
             if !self.cooling {
-                put("c2", stats::jackknife(&blocks, |b| b.c2 / b.samples));
+                put(Observable::C2, stats::jackknife(&blocks, |b| b.c2 / b.samples));
             }
-            put("a2", stats::jackknife(&blocks, |b| 0.6 * b.c4 * b.samples / (b.c2 * b.c2) - 1.0));
+            put(Observable::A2, stats::jackknife(&blocks, |b| 0.6 * b.c4 * b.samples / (b.c2 * b.c2) - 1.0));
         }
 
         if !self.cooling {
             // Steady state: collisional loss balances the injection, ζ = 2γ.
-            put("zeta", stats::jackknife(&blocks, |b| b.loss / b.energy_time));
+            put(Observable::Zeta, stats::jackknife(&blocks, |b| b.loss / b.energy_time));
         }
-        put("zeta_star", stats::jackknife(&blocks, |b| b.loss / b.energy_speed_time));
+        put(Observable::ZetaStar, stats::jackknife(&blocks, |b| b.loss / b.energy_speed_time));
         if s.physics.roughness.is_some() {
             self.put_rough_observables(&blocks, &mut put);
         }
-        put("collision_frequency", stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.speed_time)));
+        put(Observable::CollisionFrequency, stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.speed_time)));
         let per_traj = s.execution.trajectories as f64;
         // Collisions per particle and trajectory: the mean per block times
         // the blocks per trajectory. (The jackknife of the plain sum over
@@ -773,46 +604,12 @@ impl Observer {
         // block is smaller, not just different.)
         let per_block = blocks.len() as f64 / per_traj;
         put(
-            "collisions_per_particle_sampled",
+            Observable::CollisionsPerParticleSampled,
             stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.blocks) * per_block),
         );
 
-        let modes = (0..s.observation.modes as usize)
-            .map(|k| {
-                let kn = std::f64::consts::TAU * (k + 1) as f64 / s.domain.length();
-                ModeResult {
-                    n: k as u32 + 1,
-                    k: kn,
-                    power: stats::jackknife(&blocks, |b| b.modes[k] / b.samples),
-                    theory: if s.physics.alpha < 1.0 {
-                        theory::transverse_mode_power(s.physics.alpha, s.domain.length(), n, kn)
-                    } else {
-                        Some(s.domain.length() * s.domain.length() / n * 2.0 * s.observation.reference.temperature)
-                    },
-                }
-            })
-            .collect();
-
-        let mut profiles = Vec::new();
-        if s.observation.profiles {
-            for l in 0..s.domain.cells() as usize {
-                let density = stats::jackknife(&blocks, |b| b.cells[l].count / b.samples / s.mean_per_cell());
-                let flow = [0, 1, 2].map(|c| stats::jackknife(&blocks, |b| b.cells[l].momentum[c] / b.cells[l].count));
-                let temperature = stats::jackknife(&blocks, |b| {
-                    let q = &b.cells[l];
-                    let p = q.momentum;
-                    let p2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
-                    (2.0 / 3.0) * (q.kinetic - p2 / (2.0 * q.count)) / q.count
-                });
-                profiles.push(ProfileRow {
-                    layer: l as u32,
-                    x: s.domain.cell_centre(l as u32)[0],
-                    density,
-                    flow,
-                    temperature,
-                });
-            }
-        }
+        let modes = self.modes.results(s, &blocks);
+        let profiles = if s.observation.profiles { fields::profiles(s, &blocks) } else { Vec::new() };
 
         let haff = self
             .cooling
@@ -824,7 +621,7 @@ impl Observer {
             })
             .flatten();
         if let Some(h) = &haff {
-            put("haff_zeta_star", h.zeta_star);
+            put(Observable::HaffZetaStar, h.zeta_star);
         }
         if totals.gmax_raises > 0 {
             warnings.push(format!(
@@ -879,17 +676,23 @@ impl Observer {
 
     /// Rough spheres: T_rot, T_rot/T_tr, a2_rot, the spin–velocity
     /// correlation, ζ_rot and ζ_rot/ζ_tr.
-    fn put_rough_observables(&self, blocks: &[BlockSums], put: &mut impl FnMut(&str, Estimate)) {
+    fn put_rough_observables(&self, blocks: &[BlockSums], put: &mut impl FnMut(Observable, Estimate)) {
         if !self.cooling {
-            put("rotational_temperature", stats::jackknife(blocks, |b| b.rot_temperature / b.samples));
+            put(Observable::RotationalTemperature, stats::jackknife(blocks, |b| b.rot_temperature / b.samples));
         }
-        put("temperature_ratio", stats::jackknife(blocks, |b| b.temperature_ratio / b.samples));
-        put("a2_rot", stats::jackknife(blocks, |b| 0.6 * b.s4 * b.samples / (b.s2 * b.s2) - 1.0));
+        put(Observable::TemperatureRatio, stats::jackknife(blocks, |b| b.temperature_ratio / b.samples));
+        put(Observable::A2Rot, stats::jackknife(blocks, |b| 0.6 * b.s4 * b.samples / (b.s2 * b.s2) - 1.0));
         if self.s.observation.moments {
-            put("spin_velocity_correlation", stats::jackknife(blocks, |b| b.c2s2 * b.samples / (b.c2 * b.s2) - 1.0));
+            put(
+                Observable::SpinVelocityCorrelation,
+                stats::jackknife(blocks, |b| b.c2s2 * b.samples / (b.c2 * b.s2) - 1.0),
+            );
         }
-        put("zeta_rot", stats::jackknife(blocks, |b| b.rot_loss / b.rot_energy_time));
-        put("zeta_ratio", stats::jackknife(blocks, |b| (b.rot_loss / b.rot_energy_time) / (b.loss / b.energy_time)));
+        put(Observable::ZetaRot, stats::jackknife(blocks, |b| b.rot_loss / b.rot_energy_time));
+        put(
+            Observable::ZetaRatio,
+            stats::jackknife(blocks, |b| (b.rot_loss / b.rot_energy_time) / (b.loss / b.energy_time)),
+        );
     }
 
     /// The theory's values of the effects' observables: for rough spheres
@@ -959,23 +762,23 @@ impl Observer {
     }
 
     /// ⟨e⟩, T, ε (with the reference's error), σ_E² and N σ_E².
-    fn put_energy_observables(&self, blocks: &[BlockSums], put: &mut impl FnMut(&str, Estimate)) {
+    fn put_energy_observables(&self, blocks: &[BlockSums], put: &mut impl FnMut(Observable, Estimate)) {
         let s = &self.s;
         let n = s.physics.particles as f64;
         let e = stats::jackknife(blocks, |b| b.energy / b.samples);
-        put("energy_per_particle", e);
-        put("temperature", stats::jackknife(blocks, |b| b.temperature / b.samples));
+        put(Observable::EnergyPerParticle, e);
+        put(Observable::Temperature, stats::jackknife(blocks, |b| b.temperature / b.samples));
         let th = s.observation.reference.temperature;
         let eps = e.mean / (1.5 * th) - 1.0;
         let eps_err =
             ((e.stderr / (1.5 * th)).powi(2) + ((1.0 + eps) * s.observation.reference.stderr / th).powi(2)).sqrt();
-        put("epsilon", Estimate::new(eps, eps_err));
+        put(Observable::Epsilon, Estimate::new(eps, eps_err));
         let sigma = stats::jackknife(blocks, |b| {
             let m = b.energy / b.samples;
             (b.energy2 / b.samples - m * m) / (m * m)
         });
-        put("sigma_e2", sigma);
-        put("n_sigma_e2", Estimate::new(n * sigma.mean, n * sigma.stderr));
+        put(Observable::SigmaE2, sigma);
+        put(Observable::NSigmaE2, Estimate::new(n * sigma.mean, n * sigma.stderr));
     }
 }
 
@@ -1029,15 +832,15 @@ pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
     let mut t = BTreeMap::new();
     match (s.rough(), s.physics.thermostat) {
         (Some(r), None) => {
-            t.insert("temperature_ratio".into(), r.temperature_ratio());
-            t.insert("zeta_ratio".into(), 1.0);
+            t.insert(Observable::TemperatureRatio.name().into(), r.temperature_ratio());
+            t.insert(Observable::ZetaRatio.name().into(), 1.0);
         }
         (None, Some(th)) => {
             t.insert(
                 "temperature".into(),
                 theory::white_noise_temperature(s.physics.alpha, th.strength, s.physics.particles as f64),
             );
-            t.insert("a2".into(), theory::a2_white_noise(s.physics.alpha));
+            t.insert(Observable::A2.name().into(), theory::a2_white_noise(s.physics.alpha));
         }
         _ => {}
     }
@@ -1054,10 +857,13 @@ pub fn theory_references(s: &Setup) -> BTreeMap<String, f64> {
         return effect_theory(s);
     }
     let n = s.physics.particles as f64;
-    BTreeMap::from([
-        ("a2".to_string(), theory::a2(s.physics.alpha)),
-        ("zeta_star".to_string(), theory::zeta_star(s.physics.alpha)),
-        ("collision_frequency".to_string(), theory::collision_frequency(s.physics.alpha) * (n - 1.0) / n),
-        ("temperature".to_string(), 0.5),
-    ])
+    [
+        (Observable::A2, theory::a2(s.physics.alpha)),
+        (Observable::ZetaStar, theory::zeta_star(s.physics.alpha)),
+        (Observable::CollisionFrequency, theory::collision_frequency(s.physics.alpha) * (n - 1.0) / n),
+        (Observable::Temperature, 0.5),
+    ]
+    .into_iter()
+    .map(|(o, v)| (o.name().to_string(), v))
+    .collect()
 }

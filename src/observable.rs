@@ -1,0 +1,61 @@
+//! The names of the observables a run reports (docs/method.md §4), one
+//! variant each: the observer stores its estimates under these names only,
+//! and a name asked for by a scene or a caller is parsed into one, so that a
+//! misspelt name is an error that lists the real ones.
+
+crate::named_enum! {
+    /// An observable of [`crate::observe::Results::observables`].
+    pub enum Observable {
+        /// ⟨e⟩ = ⟨E⟩/N (stationary states).
+        EnergyPerParticle => "energy_per_particle",
+        /// T = (2/3)(E − |P|²/2N)/N.
+        Temperature => "temperature",
+        /// ε = ⟨E⟩/E_h − 1, with the reference's error.
+        Epsilon => "epsilon",
+        /// σ_E² = ⟨(E − ⟨E⟩)²⟩/⟨E⟩².
+        SigmaE2 => "sigma_e2",
+        /// N σ_E².
+        NSigmaE2 => "n_sigma_e2",
+        /// ⟨c²⟩ per particle (stationary states).
+        C2 => "c2",
+        /// a2 = (3/5)⟨c⁴⟩/⟨c²⟩² − 1.
+        A2 => "a2",
+        /// ζ = Σ loss / Σ E Δs (stationary states).
+        Zeta => "zeta",
+        /// ζ* = Σ loss / Σ E v_T Δs.
+        ZetaStar => "zeta_star",
+        /// ν* = 2 Σ collisions / (N Σ v_T Δs).
+        CollisionFrequency => "collision_frequency",
+        /// Collisions per particle and trajectory in the sampling window.
+        CollisionsPerParticleSampled => "collisions_per_particle_sampled",
+        /// ζ* of the Haff-law fit (free cooling).
+        HaffZetaStar => "haff_zeta_star",
+        /// Rough spheres: T_rot = κ⟨s²⟩/3 (stationary states).
+        RotationalTemperature => "rotational_temperature",
+        /// Rough spheres: T_rot/T_tr.
+        TemperatureRatio => "temperature_ratio",
+        /// Rough spheres: a2 of the spins.
+        A2Rot => "a2_rot",
+        /// Rough spheres: ⟨c²s²⟩/(⟨c²⟩⟨s²⟩) − 1.
+        SpinVelocityCorrelation => "spin_velocity_correlation",
+        /// Rough spheres: ζ_rot = Σ rot_loss / Σ E_rot Δs.
+        ZetaRot => "zeta_rot",
+        /// Rough spheres: ζ_rot/ζ_tr.
+        ZetaRatio => "zeta_ratio",
+    }
+}
+
+impl Observable {
+    /// The observables an accuracy target (`run.target`) can follow.
+    pub const TARGETS: [Observable; 9] = [
+        Observable::Epsilon,
+        Observable::Temperature,
+        Observable::EnergyPerParticle,
+        Observable::SigmaE2,
+        Observable::NSigmaE2,
+        Observable::A2,
+        Observable::ZetaStar,
+        Observable::Zeta,
+        Observable::CollisionFrequency,
+    ];
+}
