@@ -16,7 +16,6 @@
 //! L_c → ∞ (the data show no pole), onto the largest size, or to K ≤ 0 is a
 //! [`FitFailure`], never a result.
 
-use crate::stats::Estimate;
 use serde::Serialize;
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
@@ -55,19 +54,6 @@ impl Line {
         let b = (s * sxy - sx * sy) / d;
         let chi2 = x.iter().zip(y).zip(sigma).map(|((x, y), e)| ((y - a - b * x) / e).powi(2)).sum();
         Some(Line { a, b, var_a: sxx / d, var_b: s / d, cov_ab: -sx / d, chi2, dof: x.len() - 2 })
-    }
-
-    /// The zero crossing x0 = −a/b with its error.
-    pub fn root(&self) -> Estimate {
-        let x0 = -self.a / self.b;
-        // ∂x0/∂a = −1/b, ∂x0/∂b = a/b².
-        let (da, db) = (-1.0 / self.b, self.a / (self.b * self.b));
-        let var = da * da * self.var_a + db * db * self.var_b + 2.0 * da * db * self.cov_ab;
-        Estimate::new(x0, var.max(0.0).sqrt())
-    }
-
-    pub fn chi2_per_dof(&self) -> f64 {
-        if self.dof == 0 { 0.0 } else { self.chi2 / self.dof as f64 }
     }
 }
 
@@ -260,7 +246,6 @@ mod tests {
         let y: Vec<f64> = x.iter().map(|x| 2.0 - 0.5 * x).collect();
         let l = Line::fit(&x, &y, &[0.1; 5]).unwrap();
         assert!((l.a - 2.0).abs() < 1e-12 && (l.b + 0.5).abs() < 1e-12);
-        assert!((l.root().mean - 4.0).abs() < 1e-12);
         // var(b) = σ²/Σ(x − x̄)² = 0.01/10.
         assert!((l.var_b - 0.001).abs() < 1e-12);
     }

@@ -1,41 +1,71 @@
-//! granwgpu: Direct Simulation Monte Carlo of dilute granular gases of smooth
-//! inelastic hard spheres, in the homogeneous cooling state and near its
-//! clustering (shear) instability; a reproduction of Brey and Ruiz-Montero,
-//! "Average energy and fluctuations of a granular gas in the threshold of the
-//! clustering instability".
+//! granwgpu: Direct Simulation Monte Carlo of dilute granular gases of
+//! inelastic hard spheres (smooth or rough, freely cooling, in the steady
+//! representation or driven by a white-noise thermostat), in the
+//! homogeneous cooling state and near its clustering (shear) instability,
+//! on a CPU reference engine and a WGSL engine through wgpu.
 //!
-//! Entry point: [`Simulation::new`] from a [`Scene`], then
-//! [`Simulation::run`]. Physics and units: `docs/method.md` (lengths in
-//! ℓ0 = 1/(nσ²), velocities in v_h = (2T_h/m)^{1/2}, m = 1, T_h = 1/2).
+//! Entry point: a [`Scene`] (TOML), [`Scene::resolve`] into a [`Setup`],
+//! then [`Simulation::new`] and [`Simulation::run`] (to the end) or
+//! [`Simulation::advance`] (sample by sample); a run in an output folder,
+//! with checkpoints, resume and shards, is a [`run_folder::FolderRun`].
+//! Physics and units: `docs/method.md` (lengths in ℓ0 = 1/(nσ²), velocities
+//! in v_h = (2T_h/m)^{1/2}, m = 1, T_h = 1/2).
+//!
+//! # The surface
+//! The modules below the line `internals` are public for the parity tests,
+//! the benchmarks and the command line's studies only: they are hidden from
+//! the documentation and carry no stability promise.
 
-pub mod bench;
-pub mod checkpoint;
+// ---- The surface: what the command line, Python and users program against.
 pub mod collision;
-pub mod cost;
-pub mod coverage;
-pub mod cpu;
 pub mod domain;
-pub mod engine;
-pub mod files;
-pub mod fit;
-pub mod gpu;
-pub mod named;
 pub mod observable;
 pub mod observe;
-pub mod pdf;
-pub mod plan;
-pub mod plot;
-pub mod real;
-pub mod report;
-pub mod reproduce;
-pub mod rng;
 pub mod run_folder;
 pub mod scene;
-pub mod shard;
 pub mod simulation;
-pub mod state;
-pub mod stats;
 pub mod theory;
 
-pub use scene::{Scene, Setup};
-pub use simulation::{Backend, RunOptions, Simulation};
+pub use observable::Observable;
+pub use observe::Results;
+pub use scene::{Scene, SceneError, Setup};
+pub use shard::merge;
+pub use simulation::{Backend, Outcome, Progress, RunOptions, Simulation, Watch};
+
+// ---- The studies the command line runs (and Python may): sweeps, costs,
+// coverage, benchmarks, and the files they read and write.
+pub mod bench;
+pub mod checkpoint;
+pub mod cost;
+pub mod coverage;
+pub mod report;
+pub mod reproduce;
+pub mod shard;
+pub mod stats;
+
+// ---- Internals: public only for the tests, benchmarks and the binary.
+#[doc(hidden)]
+pub mod cpu;
+#[doc(hidden)]
+pub mod engine;
+#[doc(hidden)]
+pub mod files;
+#[doc(hidden)]
+pub mod gpu;
+#[doc(hidden)]
+pub mod named;
+#[doc(hidden)]
+pub mod pdf;
+#[doc(hidden)]
+pub mod plan;
+#[doc(hidden)]
+pub mod rng;
+#[doc(hidden)]
+pub mod state;
+
+// ---- Private to the crate.
+mod fit;
+mod plot;
+mod real;
+
+pub use real::Real;

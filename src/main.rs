@@ -344,6 +344,17 @@ enum Command {
     },
 }
 
+/// The command line's advice for a library error that has one.
+fn advice(e: &anyhow::Error) -> Option<String> {
+    e.chain().find_map(|c| {
+        if let Some(f) = c.downcast_ref::<granwgpu::run_folder::FolderError>() {
+            Some(f.advice())
+        } else {
+            c.downcast_ref::<granwgpu::gpu::NoAdapter>().map(|a| a.advice().to_string())
+        }
+    })
+}
+
 /// `ALPHA=L_C`, both positive.
 fn parse_alpha_length(text: &str) -> Result<(f64, f64), String> {
     let bad = || format!("expected ALPHA=L_C with 0 < ALPHA <= 1 and L_C > 0 (e.g. 0.8=4.19), got {text:?}");
@@ -367,7 +378,10 @@ where
 
 fn main() {
     if let Err(e) = real_main() {
-        eprintln!("error: {e:#}");
+        match advice(&e) {
+            Some(a) => eprintln!("error: {e:#}: {a}"),
+            None => eprintln!("error: {e:#}"),
+        }
         std::process::exit(1);
     }
 }

@@ -27,19 +27,37 @@ use std::sync::atomic::AtomicBool;
 /// The lock file's name inside an output folder.
 pub const LOCK_FILE: &str = ".granwgpu.lock";
 
-/// Why a folder cannot be used.
+/// Why a folder cannot be used. The messages say what is wrong in the
+/// library's terms; the command line adds which option fixes it
+/// ([`FolderError::advice`]).
 #[derive(Debug, thiserror::Error)]
 pub enum FolderError {
-    #[error("{} is in use by another granwgpu process (pid {pid}): wait for it to end, or choose another --out", .path.display())]
+    #[error("{} is in use by another granwgpu process (pid {pid})", .path.display())]
     Busy { path: PathBuf, pid: String },
-    #[error("{} holds an unfinished run (checkpoint.bin): continue it with `granwgpu run --resume {}`, or choose another --out", .path.display(), .path.display())]
+    #[error("{} holds an unfinished run (checkpoint.bin)", .path.display())]
     Unfinished { path: PathBuf },
-    #[error("{} already holds a finished shard: choose another --out, or remove it", .path.display())]
+    #[error("{} already holds a finished shard", .path.display())]
     FinishedShard { path: PathBuf },
-    #[error("{} already holds the results of a run: choose another --out, or remove them", .path.display())]
+    #[error("{} already holds the results of a run", .path.display())]
     FinishedRun { path: PathBuf },
-    #[error("cannot use the output folder {}: {source}; choose another --out", .path.display())]
+    #[error("cannot use the output folder {}: {source}", .path.display())]
     Io { path: PathBuf, source: std::io::Error },
+}
+
+impl FolderError {
+    /// What a user of the command line does about it.
+    pub fn advice(&self) -> String {
+        match self {
+            FolderError::Busy { .. } => "wait for it to end, or choose another --out".into(),
+            FolderError::Unfinished { path } => {
+                format!("continue it with `granwgpu run --resume {}`, or choose another --out", path.display())
+            }
+            FolderError::FinishedShard { .. } | FolderError::FinishedRun { .. } => {
+                "choose another --out, or remove them".into()
+            }
+            FolderError::Io { .. } => "choose another --out".into(),
+        }
+    }
 }
 
 /// An output folder this process owns while the value lives.

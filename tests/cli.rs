@@ -133,3 +133,20 @@ fn shipped_effect_scenes_run() {
         }
     }
 }
+
+/// Library errors say what is wrong; the command line adds the option that
+/// fixes it: a backend without an adapter, and a folder holding results.
+#[test]
+fn the_command_line_adds_its_advice_to_library_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/homogeneous.toml");
+    // Linux has no Metal: the typed NoAdapter error, with the CLI's advice.
+    let out = bin().arg("run").arg(&scene).args(["--backend", "metal", "--quiet", "--out"]).arg(dir.path()).output();
+    let err = String::from_utf8(out.unwrap().stderr).unwrap();
+    assert!(err.contains("no usable GPU adapter on Metal") && err.ends_with(": use --backend cpu\n"), "{err}");
+    std::fs::write(dir.path().join("summary.json"), "{}").unwrap();
+    let out = bin().arg("run").arg(&scene).args(["--quiet", "--out"]).arg(dir.path()).output().unwrap();
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("already holds the results of a run: choose another --out"), "{err}");
+}

@@ -553,11 +553,13 @@ sample = { collisions_per_particle = 100 }
 fn backend_selection_errors_and_fallback() {
     let s = setup(LAYERED);
     if gpu::adapters(GpuBackend::Metal).is_empty() {
-        let err = Simulation::from_setup(s.clone(), Backend::Metal).err().unwrap().to_string();
-        assert!(err.contains("no usable GPU adapter on Metal") && err.contains("--backend cpu"), "{err}");
+        let err = Simulation::from_setup(s.clone(), Backend::Metal).err().unwrap();
+        let typed = err.downcast_ref::<gpu::NoAdapter>().expect("a typed NoAdapter error");
+        assert!(err.to_string().contains("no usable GPU adapter on Metal"), "{err}");
+        assert_eq!(typed.advice(), "use --backend cpu");
     }
     let err = Simulation::with_adapter(s.clone(), Backend::Vulkan, Some("no-such-card")).err().unwrap().to_string();
-    assert!(err.contains("no GPU adapter matches"), "{err}");
+    assert!(err.contains("no GPU adapter matches the name \"no-such-card\""), "{err}");
     let sim = Simulation::from_setup(s, Backend::Auto).unwrap();
     let hardware = gpu::pick_adapter(GpuBackend::Any, None, true).is_ok();
     if hardware {

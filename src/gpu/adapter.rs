@@ -60,13 +60,34 @@ pub fn pick_adapter(b: GpuBackend, name: Option<&str>, hardware_only: bool) -> a
     cands.sort_by_key(|a| rank(a.get_info().device_type));
     cands.into_iter().next().ok_or_else(|| {
         let seen = if names.is_empty() { "none".to_string() } else { names.join(", ") };
+        let backend = format!("{b:?}");
         match name {
-            Some(n) => anyhow::anyhow!("no GPU adapter matches --adapter {n:?} on {b:?} (adapters found: {seen})"),
-            None => anyhow::anyhow!(
-                "no usable GPU adapter on {b:?} (adapters found: {seen}); install a driver (on Linux without a GPU: `apt-get install mesa-vulkan-drivers libvulkan1` for lavapipe) or use --backend cpu"
-            ),
+            Some(n) => NoAdapter::NoMatch { name: n.to_string(), backend, seen }.into(),
+            None => NoAdapter::None { backend, seen }.into(),
         }
     })
+}
+
+/// No GPU adapter to run on. The command line adds which option fixes it
+/// ([`NoAdapter::advice`]).
+#[derive(Debug, thiserror::Error)]
+pub enum NoAdapter {
+    #[error("no GPU adapter matches the name {name:?} on {backend} (adapters found: {seen})")]
+    NoMatch { name: String, backend: String, seen: String },
+    #[error(
+        "no usable GPU adapter on {backend} (adapters found: {seen}); install a driver (on Linux without a GPU: `apt-get install mesa-vulkan-drivers libvulkan1` for lavapipe) or run on the CPU"
+    )]
+    None { backend: String, seen: String },
+}
+
+impl NoAdapter {
+    /// What a user of the command line does about it.
+    pub fn advice(&self) -> &'static str {
+        match self {
+            NoAdapter::NoMatch { .. } => "pick another with --adapter (`granwgpu devices` lists them)",
+            NoAdapter::None { .. } => "use --backend cpu",
+        }
+    }
 }
 
 /// One line per adapter with the limits that bound a scene.

@@ -27,7 +27,7 @@ use crate::engine::{Engine, TrajSample};
 use crate::plan::{Op, Plan, Stage, StageTimes};
 use crate::scene::Setup;
 use crate::state::{Counters, TrajectoryState};
-pub use adapter::{GpuBackend, adapters, describe_adapters, pick_adapter};
+pub use adapter::{GpuBackend, NoAdapter, adapters, describe_adapters, pick_adapter};
 use params::{CellSample, RunParams, STREAM_GROW, STREAM_KICK, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
 pub use readback::GpuState;
 use readback::Timestamps;
