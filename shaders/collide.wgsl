@@ -54,7 +54,7 @@ const MAX_LOCAL_SPIN: u32 = 256u;
 var<workgroup> ls: array<vec3<f32>, MAX_LOCAL_SPIN>;
 var<workgroup> sel: array<vec4<u32>, CW>;
 // (u, u′) of each candidate's impact direction.
-var<workgroup> geo: array<vec4<f32>, CW>;
+var<workgroup> impact_u: array<vec4<f32>, CW>;
 var<workgroup> wg_cand: u32;
 
 fn load_v(local: bool, a: u32, k: u32) -> vec3<f32> {
@@ -181,7 +181,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
         let c = r + lid;
         sel[lid] = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, c);
         let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, key, l, c);
-        geo[lid] = vec4<f32>(u01(s.x), u01(s.y), 0.0, 0.0);
+        impact_u[lid] = vec4<f32>(u01(s.x), u01(s.y), 0.0, 0.0);
         workgroupBarrier();
         if (lid == 0u) {
             var total = cand;
@@ -210,7 +210,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                 } else if (u01(w.z) * g_max >= gn) {
                     continue;
                 }
-                lost = lost + collide_pair(local, slocal, a, i, j, geo[k].x, geo[k].y);
+                lost = lost + collide_pair(local, slocal, a, i, j, impact_u[k].x, impact_u[k].y);
                 ncoll = ncoll + 1u;
                 for (var e = 0u; e < MAX_OWED && owed > 0.0; e = e + 1u) {
                     let x = rng_block(PURPOSE_COLLIDE_OWED, stp.step, key, l, MAX_OWED * (r + k) + e);

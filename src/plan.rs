@@ -76,6 +76,27 @@ impl StreamMode {
     pub const MOVE_AND_GROW: StreamMode = StreamMode { moves: true, grows: true, kicks: false };
 }
 
+/// The free flight over τ in the steady representation's growth rate γ
+/// (docs/method.md §2; γ = 0 in the cooling representation):
+/// w ← w e^{γτ}, x ← x + w (e^{γτ} − 1)/γ. Both engines take their
+/// coefficients from here.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Flight {
+    /// e^{γτ}.
+    pub growth: f64,
+    /// e^{γτ} − 1 (by expm1: accurate for small γτ).
+    pub growth_m1: f64,
+    /// (e^{γτ} − 1)/γ, → τ as γ → 0.
+    pub drift: f64,
+}
+
+impl Flight {
+    pub fn new(gamma: f64, tau: f64) -> Flight {
+        let growth_m1 = (gamma * tau).exp_m1();
+        Flight { growth: (gamma * tau).exp(), growth_m1, drift: if gamma > 0.0 { growth_m1 / gamma } else { tau } }
+    }
+}
+
 /// What the sample stage reduces.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct SampleSpec {

@@ -211,11 +211,26 @@ pub struct Merged {
 fn comparable(s: &Setup) -> serde_json::Map<String, serde_json::Value> {
     let mut e = s.ensemble();
     (e.execution.threads, e.execution.checkpoint_seconds, e.dynamics.precision) = (0, 0.0, Precision::F64);
-    let serde_json::Value::Object(mut m) = serde_json::to_value(&e).expect("a setup serialises") else {
-        unreachable!("a setup is a JSON object")
-    };
+    let mut m = serde_json::Map::new();
+    flatten("", serde_json::to_value(&e).unwrap_or_default(), &mut m);
     m.remove("name");
     m
+}
+
+/// The leaves of a JSON value under dotted keys (`execution.seed`), so that a
+/// difference names the field.
+fn flatten(prefix: &str, v: serde_json::Value, out: &mut serde_json::Map<String, serde_json::Value>) {
+    match v {
+        serde_json::Value::Object(m) if !m.is_empty() => {
+            for (k, v) in m {
+                let key = if prefix.is_empty() { k } else { format!("{prefix}.{k}") };
+                flatten(&key, v, out);
+            }
+        }
+        leaf => {
+            out.insert(prefix.to_string(), leaf);
+        }
+    }
 }
 
 /// Whether two setups are shards (or runs) of the same run: equal but for

@@ -247,7 +247,7 @@ impl<R: Real> TrajectoryState<R> {
             return Err(format!("its recorded energy {} does not match its velocities' {e}", self.energy));
         }
         if let Some(r) = s.physics.roughness {
-            let e = 0.5 * r.inertia * p.spin_square();
+            let e = r.rotational_energy(p.spin_square());
             if !(self.rot_energy.is_finite() && (self.rot_energy - e).abs() <= 1e-4 * e.max(1e-300)) {
                 return Err(format!(
                     "its recorded rotational energy {} does not match its spins' {e}",

@@ -140,7 +140,7 @@ fn bad_shard_sets_are_refused_by_name() {
     let other = root.path().join("other");
     run_shard(&scene(LAYERED, &[short[0], short[1], "run.seed=6"]), 2, 3, Backend::Cpu, &other);
     let e = err(&[dirs[0].clone(), dirs[1].clone(), other.clone()], false);
-    assert!(e.contains("is a shard of another run: its setup has seed = 6") && e.contains("other"), "{e}");
+    assert!(e.contains("is a shard of another run: its setup has execution.seed = 6") && e.contains("other"), "{e}");
     // Another split of the same run.
     let half = root.path().join("half");
     run_shard(&sc, 1, 2, Backend::Cpu, &half);

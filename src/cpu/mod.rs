@@ -1,4 +1,5 @@
-//! The CPU reference engine: f64, threads over trajectories.
+//! The CPU reference engine: f64 (or f32, `dynamics.precision`), threads
+//! over trajectories.
 //!
 //! Each trajectory is an independent DSMC system of N particles stored as a
 //! structure of arrays sorted by cell. A step runs the operations the
@@ -85,7 +86,7 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
     let mut offsets = vec![n as u32; m + 1];
     offsets[0] = 0;
     let energy = p.kinetic_energy();
-    let rot_energy = s.physics.roughness.map_or(0.0, |r| 0.5 * r.inertia * p.spin_square());
+    let rot_energy = s.physics.roughness.map_or(0.0, |r| r.rotational_energy(p.spin_square()));
     let mut t = Trajectory::from_state(TrajectoryState {
         index,
         particles: p,
@@ -184,13 +185,7 @@ impl<R: Real> Trajectory<R> {
             w.energy *= f;
             w.rot_energy *= f;
             if let (true, Some(th)) = (mode.kicks, s.physics.thermostat) {
-                let k = Kick {
-                    seed: s.execution.seed,
-                    step: step as u32,
-                    traj: w.index,
-                    block,
-                    sd: (th.strength * tau).sqrt(),
-                };
+                let k = Kick { seed: s.execution.seed, step: step as u32, traj: w.index, block, sd: th.kick_sd(tau) };
                 w.energy += kick(&mut w.particles, &k);
             }
         }
@@ -222,7 +217,7 @@ impl<R: Real> Trajectory<R> {
         let mut out = sample(&w.particles, &w.offsets, &plan.sample);
         w.energy = out.energy;
         if let Some(r) = s.physics.roughness {
-            w.rot_energy = 0.5 * r.inertia * out.spin.s2;
+            w.rot_energy = r.rotational_energy(out.spin.s2);
         }
         out.counters = std::mem::take(&mut w.counters);
         self.times.add(Stage::Sample, t.elapsed());

@@ -19,16 +19,14 @@
 
 use super::{Particles, Real};
 use crate::domain::{Domain, Slabs};
-use crate::plan::StreamMode;
+use crate::plan::{Flight, StreamMode};
 use crate::rng::{self, Purpose, Sequence, cos_sin_turn};
 
 /// Advances all particles of one trajectory by τ and returns the factor by
 /// which the kinetic energy was multiplied (e^{2γτ}).
 pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: f64, domain: &Domain) -> f64 {
-    let growth64 = (gamma * tau).exp();
-    let delta = R::of((gamma * tau).exp_m1());
-    // (e^{γτ} − 1)/γ, → τ as γ → 0 (expm1 keeps it accurate for small γτ).
-    let drift = R::of(if gamma > 0.0 { (gamma * tau).exp_m1() / gamma } else { tau });
+    let f = Flight::new(gamma, tau);
+    let (growth64, delta, drift) = (f.growth, R::of(f.growth_m1), R::of(f.drift));
     let (growth, length) = (R::of(growth64), R::of(domain.length()));
     match (mode.moves && domain.has_positions(), mode.grows) {
         (false, true) => {

@@ -143,7 +143,7 @@ pub fn trajectory_samples(
         if let Some(rough) = s.physics.roughness {
             rot_loss = r.rot_loss[cells.clone()].iter().map(|x| *x as f64).sum();
             rot_energy_time = interval_rot_tally(last.rot_energy[j], taus, rot_loss, s);
-            last.rot_energy[j] = 0.5 * rough.inertia * ts.spin.s2;
+            last.rot_energy[j] = rough.rotational_energy(ts.spin.s2);
         }
         ts.counters = Counters {
             collisions: r.collisions[cells.clone()].iter().map(|x| *x as u64).sum(),

@@ -24,7 +24,7 @@ pub mod shaders;
 pub mod tuning;
 
 use crate::engine::{Engine, TrajSample};
-use crate::plan::{Op, Plan, Stage, StageTimes};
+use crate::plan::{Flight, Op, Plan, Stage, StageTimes};
 use crate::scene::Setup;
 use crate::state::{Counters, TrajectoryState};
 pub use adapter::{GpuBackend, NoAdapter, adapters, describe_adapters, pick_adapter};
@@ -291,7 +291,7 @@ impl GpuEngine {
 
     /// The stream's parameters over τ at `step`; `kick_block` as in [`crate::cpu::Kick`].
     fn stream_params(&self, step: u64, tau: f64, kick_block: u32) -> StepParams {
-        let g = self.setup.dynamics.gamma;
+        let flight = Flight::new(self.setup.dynamics.gamma, tau);
         let flags = self.plan.stream.map_or(0, |m| {
             (if m.moves { STREAM_MOVE } else { 0 })
                 | (if m.grows { STREAM_GROW } else { 0 })
@@ -299,10 +299,10 @@ impl GpuEngine {
         });
         StepParams {
             step: step as u32,
-            growth_m1: (g * tau).exp_m1() as f32,
-            drift: if g > 0.0 { ((g * tau).exp_m1() / g) as f32 } else { tau as f32 },
+            growth_m1: flight.growth_m1 as f32,
+            drift: flight.drift as f32,
             flags,
-            kick_sd: self.setup.physics.thermostat.map_or(0.0, |t| (t.strength * tau).sqrt() as f32),
+            kick_sd: self.setup.physics.thermostat.map_or(0.0, |t| t.kick_sd(tau) as f32),
             kick_block,
             _pad: [0; 2],
         }

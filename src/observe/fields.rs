@@ -82,12 +82,12 @@ impl Modes {
         (self.phases.iter())
             .map(|ph| {
                 let (mut yr, mut yi, mut zr, mut zi) = (0.0, 0.0, 0.0, 0.0);
-                for (ls, (c, s)) in t.cells.iter().zip(ph) {
+                for (ls, (cos, sin)) in t.cells.iter().zip(ph) {
                     // e^{−ikx} = cos − i sin
-                    yr += ls.momentum[1] * c;
-                    yi -= ls.momentum[1] * s;
-                    zr += ls.momentum[2] * c;
-                    zi -= ls.momentum[2] * s;
+                    yr += ls.momentum[1] * cos;
+                    yi -= ls.momentum[1] * sin;
+                    zr += ls.momentum[2] * cos;
+                    zi -= ls.momentum[2] * sin;
                 }
                 scale * scale * (yr * yr + yi * yi + zr * zr + zi * zi)
             })

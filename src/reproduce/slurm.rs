@@ -82,7 +82,7 @@ fn header(name: &str, log: &Path, time: &str, cpus: u32, gpu: bool, o: &SlurmOpt
 }
 
 /// What was written (and submitted).
-pub struct Plan {
+pub struct Submission {
     pub dir: PathBuf,
     /// Tasks per α.
     pub tasks: Vec<(f64, usize)>,
@@ -93,7 +93,7 @@ pub struct Plan {
 /// Writes the batch scripts of the unfinished part of the sweep and, for
 /// `Submit::Slurm`, submits them. `rate` is the measured particle-steps per
 /// second of one task (for the time limits).
-pub fn submit(spec: &SweepSpec, opts: &Options, slurm: &SlurmOptions, rate: f64) -> anyhow::Result<Plan> {
+pub fn submit(spec: &SweepSpec, opts: &Options, slurm: &SlurmOptions, rate: f64) -> anyhow::Result<Submission> {
     let out = std::path::absolute(&opts.out)?;
     let dir = out.join("slurm");
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -198,7 +198,7 @@ pub fn submit(spec: &SweepSpec, opts: &Options, slurm: &SlurmOptions, rate: f64)
         // Lines "job NAME ID", the table job last.
         jobs = text.lines().filter_map(|l| l.strip_prefix("job ")).map(|l| l.to_string()).collect();
     }
-    Ok(Plan { dir, tasks, jobs })
+    Ok(Submission { dir, tasks, jobs })
 }
 
 #[cfg(test)]

@@ -140,6 +140,12 @@ impl Roughness {
     pub fn theory(&self, alpha: f64) -> crate::theory::Rough {
         crate::theory::Rough { alpha, beta: self.beta, inertia: self.inertia }
     }
+
+    /// The rotational energy κ Σs²/2 of spins whose Σs² is `spin_square`
+    /// (s = σω/2; docs/method.md §8).
+    pub fn rotational_energy(&self, spin_square: f64) -> f64 {
+        0.5 * self.inertia * spin_square
+    }
 }
 
 /// `dynamics.thermostat = { kind = "white-noise", strength = 0.2 }`
@@ -154,6 +160,14 @@ pub struct Thermostat {
     /// is heated at dT/dt = ξ² (1 − 1/N) whatever Δs is, in v_h²/(ℓ0/v_h).
     /// Required; `granwgpu theory` gives the steady temperature it makes.
     pub strength: f64,
+}
+
+impl Thermostat {
+    /// √(ξ² τ): the standard deviation of each velocity component's kick in
+    /// a stream over τ (both engines take it from here).
+    pub fn kick_sd(&self, tau: f64) -> f64 {
+        (self.strength * tau).sqrt()
+    }
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]

@@ -17,13 +17,39 @@ struct Summary {
     results: ReferenceResults,
 }
 
+/// The setup fields a reference needs: (cells, N, α, Δs, splitting).
 #[derive(Deserialize)]
-struct ReferenceSetup {
-    layers: u32,
+#[serde(untagged)]
+enum ReferenceSetup {
+    /// The typed setup (its physics, domain and dynamics).
+    Typed { physics: RefPhysics, domain: crate::domain::Domain, dynamics: RefDynamics },
+    /// A summary.json written before the setup was typed (flat fields).
+    Flat { layers: u32, particles: u64, alpha: f64, time_step: f64, splitting: Splitting },
+}
+
+#[derive(Deserialize)]
+struct RefPhysics {
     particles: u64,
     alpha: f64,
+}
+
+#[derive(Deserialize)]
+struct RefDynamics {
     time_step: f64,
     splitting: Splitting,
+}
+
+impl ReferenceSetup {
+    fn fields(&self) -> (u32, u64, f64, f64, Splitting) {
+        match self {
+            ReferenceSetup::Typed { physics: p, domain, dynamics: d } => {
+                (domain.cells(), p.particles, p.alpha, d.time_step, d.splitting)
+            }
+            ReferenceSetup::Flat { layers, particles, alpha, time_step, splitting } => {
+                (*layers, *particles, *alpha, *time_step, *splitting)
+            }
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -44,27 +70,51 @@ pub(super) fn read(path: &Path, n: u64, alpha: f64, dt: f64, split: Splitting) -
     };
     let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read it ({e})")))?;
     let v: Summary = serde_json::from_str(&text).map_err(|e| bad(format!("not a granwgpu summary.json ({e})")))?;
-    let s = &v.setup;
-    if s.layers != 1 {
-        return Err(bad(format!("the reference must be a homogeneous run (it has {} layers)", s.layers)));
+    let (layers, particles, ref_alpha, time_step, splitting) = v.setup.fields();
+    if layers != 1 {
+        return Err(bad(format!("the reference must be a homogeneous run (it has {layers} layers)")));
     }
-    if s.particles != n {
+    if particles != n {
         return Err(bad(format!(
-            "the reference has N = {}, this scene N = {n}; the 1/N terms of the collision rate differ",
-            s.particles
+            "the reference has N = {particles}, this scene N = {n}; the 1/N terms of the collision rate differ"
         )));
     }
-    if s.alpha != alpha || s.time_step != dt {
+    if ref_alpha != alpha || time_step != dt {
         return Err(bad(format!(
-            "alpha = {} and time_step = {} there, {alpha} and {dt} here; they must be equal",
-            s.alpha, s.time_step
+            "alpha = {ref_alpha} and time_step = {time_step} there, {alpha} and {dt} here; they must be equal"
         )));
     }
-    if s.splitting != split {
-        return Err(bad(format!("its splitting is {:?}, this scene's {split:?}", s.splitting)));
+    if splitting != split {
+        return Err(bad(format!("its splitting is {splitting:?}, this scene's {split:?}")));
     }
     match v.results.observables.get("temperature") {
         Some(t) if t.mean > 0.0 && t.mean.is_finite() => Ok((t.mean, t.stderr)),
         _ => Err(bad("it has no measured temperature".into())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Both layouts of summary.json are read: the typed setup, and the flat
+    /// one of runs made before it (their results are as good).
+    #[test]
+    fn typed_and_flat_summaries_are_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let results = r#""results": {"observables": {"temperature": {"mean": 0.49, "stderr": 0.001}}}"#;
+        let typed = format!(
+            r#"{{"setup": {{"physics": {{"particles": 400, "alpha": 0.9}}, "domain": "single", "dynamics": {{"time_step": 0.01, "splitting": "strang"}}}}, {results}}}"#
+        );
+        let flat = format!(
+            r#"{{"setup": {{"layers": 1, "particles": 400, "alpha": 0.9, "time_step": 0.01, "splitting": "strang"}}, {results}}}"#
+        );
+        for (name, text) in [("typed", typed), ("flat", flat)] {
+            let p = dir.path().join(format!("{name}.json"));
+            std::fs::write(&p, text).unwrap();
+            assert_eq!(read(&p, 400, 0.9, 0.01, Splitting::Strang).unwrap(), (0.49, 0.001), "{name}");
+            let e = read(&p, 500, 0.9, 0.01, Splitting::Strang).unwrap_err().to_string();
+            assert!(e.contains("N = 400"), "{name}: {e}");
+        }
     }
 }
