@@ -23,7 +23,10 @@ use crate::plan::{Flight, StreamMode};
 use crate::rng::{self, Purpose, Sequence, cos_sin_turn};
 
 /// Advances all particles of one trajectory by τ and returns the factor by
-/// which the kinetic energy was multiplied (e^{2γτ}).
+/// which the kinetic energy was multiplied (e^{2γτ}). (Not inlined: its
+/// loops then compile the same wherever it is called; inlined into the
+/// step, the column's stream stage took 20 % longer, measured.)
+#[inline(never)]
 pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: f64, domain: &Domain) -> f64 {
     let f = Flight::new(gamma, tau);
     let (growth64, delta, drift) = (f.growth, R::of(f.growth_m1), R::of(f.drift));
