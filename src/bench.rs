@@ -55,6 +55,9 @@ impl Workload {
                     length: None,
                     length_over_lc: None,
                     particles_per_cell: None,
+                    cells: None,
+                    lengths: None,
+                    lengths_over_lc: None,
                 },
                 0.01,
                 1,
@@ -68,6 +71,9 @@ impl Workload {
                     length: None,
                     length_over_lc: Some(0.9),
                     particles_per_cell: Some(100),
+                    cells: None,
+                    lengths: None,
+                    lengths_over_lc: None,
                 },
                 0.01,
                 if self == Workload::Paper1 { 1 } else { 1000 },
@@ -81,6 +87,9 @@ impl Workload {
                     length: Some(14.0),
                     length_over_lc: None,
                     particles_per_cell: Some(100),
+                    cells: None,
+                    lengths: None,
+                    lengths_over_lc: None,
                 },
                 // 0.1 mean free times of an elastic gas at T_h: 0.1/(2√(2π)).
                 0.1 / theory::collision_frequency(1.0),
@@ -91,7 +100,7 @@ impl Workload {
         if let Some(n) = size {
             match geometry.kind {
                 GeometryKind::Homogeneous => geometry.particles = Some(n),
-                GeometryKind::Layers => geometry.particles_per_cell = Some(n),
+                GeometryKind::Layers | GeometryKind::Box => geometry.particles_per_cell = Some(n),
             }
         }
         let roughness = (self == Workload::Rough).then_some(Roughness {

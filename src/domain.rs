@@ -8,6 +8,9 @@
 //! - [`Domain::Slabs`]: the periodic interval [0, L_x) cut into M slabs
 //!   ("layers") of width Δx = L_x/M normal to x. Only x is stored: the gas is
 //!   homogeneous across a slab, and the modes are k_n = 2πn/L_x along x.
+//! - [`Domain::Box`]: the periodic box L_x × L_y × L_z cut into
+//!   n_x × n_y × n_z cells; positions (x, y, z). A box one cell across
+//!   (n_y = n_z = 1) is the column of slabs; n_z = 1 is a quasi-2D sheet.
 //!
 //! Particles store the position components [`Domain::dimensions`] says (none
 //! or x), so a domain with more dimensions adds position arrays and touches
@@ -25,6 +28,50 @@ pub enum Domain {
     Single,
     /// M periodic slabs normal to x.
     Slabs(Slabs),
+    /// A periodic box of n_x × n_y × n_z cells.
+    Box(BoxGrid),
+}
+
+/// The periodic box [0, L_x) × [0, L_y) × [0, L_z) in n_x × n_y × n_z equal
+/// cells; cell (i, j, k) has index i + n_x (j + n_y k).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BoxGrid {
+    /// (n_x, n_y, n_z), each 1 or more.
+    pub cells: [u32; 3],
+    /// (L_x, L_y, L_z).
+    pub length: [f64; 3],
+    /// The cell's sides L/n.
+    pub width: [f64; 3],
+}
+
+impl BoxGrid {
+    pub fn new(cells: [u32; 3], length: [f64; 3]) -> BoxGrid {
+        BoxGrid { cells, length, width: [0, 1, 2].map(|a| length[a] / cells[a] as f64) }
+    }
+
+    /// The number of cells n_x n_y n_z.
+    pub fn count(&self) -> u32 {
+        self.cells.iter().product()
+    }
+
+    /// 1/width per axis in precision R.
+    pub fn inv_width<R: Real>(&self) -> [R; 3] {
+        self.width.map(|w| R::of(1.0 / w))
+    }
+
+    /// The cell of a position: ⌊x/Δx⌋ + n_x (⌊y/Δy⌋ + n_y ⌊z/Δz⌋), each
+    /// clamped as [`Slabs::cell_of`].
+    #[inline(always)]
+    pub fn cell_of<R: Real>(&self, p: [R; 3], inv_width: [R; 3]) -> u32 {
+        let c = [0, 1, 2].map(|a| Slabs::cell_of(p[a], inv_width[a], self.cells[a]));
+        c[0] + self.cells[0] * (c[1] + self.cells[1] * c[2])
+    }
+
+    /// The (i, j, k) of a cell index.
+    pub fn coordinates(&self, cell: u32) -> [u32; 3] {
+        let [nx, ny, _] = self.cells;
+        [cell % nx, (cell / nx) % ny, cell / (nx * ny)]
+    }
 }
 
 /// M slabs of width Δx over the periodic interval [0, L_x), L_x = M Δx.
@@ -74,6 +121,7 @@ impl Domain {
         match self {
             Domain::Single => 1,
             Domain::Slabs(s) => s.cells,
+            Domain::Box(b) => b.count(),
         }
     }
 
@@ -82,6 +130,7 @@ impl Domain {
         match self {
             Domain::Single => 0,
             Domain::Slabs(_) => 1,
+            Domain::Box(_) => 3,
         }
     }
 
@@ -93,14 +142,26 @@ impl Domain {
     /// The slabs, if this domain is one.
     pub fn slabs(&self) -> Option<&Slabs> {
         match self {
-            Domain::Single => None,
             Domain::Slabs(s) => Some(s),
+            _ => None,
         }
     }
 
-    /// L_x of slabs; 0 for a single cell (which has no extent).
+    /// The box, if this domain is one.
+    pub fn grid(&self) -> Option<&BoxGrid> {
+        match self {
+            Domain::Box(b) => Some(b),
+            _ => None,
+        }
+    }
+
+    /// L_x of slabs or a box; 0 for a single cell (which has no extent).
     pub fn length(&self) -> f64 {
-        self.slabs().map_or(0.0, |s| s.length)
+        match self {
+            Domain::Single => 0.0,
+            Domain::Slabs(s) => s.length,
+            Domain::Box(b) => b.length[0],
+        }
     }
 
     /// The fraction of the domain's volume that cell `c` is (all cells are
@@ -115,14 +176,20 @@ impl Domain {
         match self {
             Domain::Single => [0.0; 3],
             Domain::Slabs(s) => [(c as f64 + 0.5) * s.width, 0.0, 0.0],
+            Domain::Box(b) => {
+                let ijk = b.coordinates(c);
+                [0, 1, 2].map(|a| (ijk[a] as f64 + 0.5) * b.width[a])
+            }
         }
     }
 
-    /// The `count` smallest wave vectors of the domain's modes: k_n = 2πn/L_x
-    /// x̂, n = 1 … count, for slabs; none for a single cell.
+    /// The `count` smallest wave vectors of the domain's modes along x:
+    /// k_n = 2πn/L_x x̂, n = 1 … count, for slabs and boxes; none for a
+    /// single cell.
     pub fn wave_vectors(&self, count: u32) -> Vec<[f64; 3]> {
         match self {
             Domain::Single => Vec::new(),
+            Domain::Box(b) => (1..=count).map(|n| [std::f64::consts::TAU * n as f64 / b.length[0], 0.0, 0.0]).collect(),
             Domain::Slabs(s) => (1..=count).map(|n| [std::f64::consts::TAU * n as f64 / s.length, 0.0, 0.0]).collect(),
         }
     }
@@ -133,6 +200,7 @@ impl Domain {
         match self {
             Domain::Single => position.is_empty(),
             Domain::Slabs(s) => position.len() == 1 && (0.0..s.length).contains(&position[0]),
+            Domain::Box(b) => position.len() == 3 && (0..3).all(|a| (0.0..b.length[a]).contains(&position[a])),
         }
     }
 }
@@ -156,6 +224,19 @@ mod tests {
         let single = Domain::Single;
         assert_eq!((single.cells(), single.dimensions(), single.has_positions()), (1, 0, false));
         assert!(single.wave_vectors(3).is_empty() && single.contains(&[]));
+    }
+
+    #[test]
+    fn a_box_indexes_its_cells_x_fastest() {
+        let b = BoxGrid::new([4, 3, 2], [2.0, 1.5, 1.0]);
+        let d = Domain::Box(b);
+        assert_eq!((d.cells(), d.dimensions()), (24, 3));
+        let inv = b.inv_width::<f64>();
+        assert_eq!(b.cell_of([0.1, 0.1, 0.1], inv), 0);
+        assert_eq!(b.cell_of([1.9, 0.6, 0.9], inv), 3 + 4 * (1 + 3));
+        assert_eq!(b.coordinates(3 + 4 * (1 + 3)), [3, 1, 1]);
+        assert_eq!(d.cell_centre(3 + 4 * (1 + 3)), [1.75, 0.75, 0.75]);
+        assert!(d.contains(&[1.0, 1.0, 0.5]) && !d.contains(&[1.0, 1.5, 0.5]));
     }
 
     #[test]

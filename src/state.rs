@@ -11,8 +11,9 @@ use crate::scene::Setup;
 use serde::{Deserialize, Serialize};
 
 /// Particle coordinates of one trajectory, structure of arrays. Positions
-/// are stored for the dimensions the domain has ([`crate::domain::Domain::dimensions`]): x
-/// for slabs (normal to x), none in a single homogeneous cell (empty `x`).
+/// are stored for the dimensions the domain has
+/// ([`crate::domain::Domain::dimensions`]): x, y, z in a box, x for slabs
+/// (normal to x), none in a single homogeneous cell (the others empty).
 /// Rough spheres also carry their spin velocity s = (σ/2) ω (the velocity
 /// of a point of the equator relative to the centre; rotational energy
 /// κ s²/2, docs/method.md §8); smooth ones store none (empty vectors).
@@ -20,6 +21,8 @@ use serde::{Deserialize, Serialize};
 #[serde(bound = "R: Real")]
 pub struct Particles<R: Real = f64> {
     pub x: Vec<R>,
+    pub y: Vec<R>,
+    pub z: Vec<R>,
     pub vx: Vec<R>,
     pub vy: Vec<R>,
     pub vz: Vec<R>,
@@ -30,11 +33,13 @@ pub struct Particles<R: Real = f64> {
 
 impl<R: Real> Particles<R> {
     /// N particles at rest at the origin, with `dimensions` position
-    /// components (0 or 1) and, for rough spheres, spins (all zero).
+    /// components (0, 1 or 3) and, for rough spheres, spins (all zero).
     pub fn at_rest(n: usize, dimensions: usize, rough: bool) -> Self {
         let z = |on: bool| if on { vec![R::ZERO; n] } else { Vec::new() };
         Particles {
             x: z(dimensions > 0),
+            y: z(dimensions > 1),
+            z: z(dimensions > 2),
             vx: z(true),
             vy: z(true),
             vz: z(true),
@@ -47,9 +52,9 @@ impl<R: Real> Particles<R> {
     pub fn same_shape(&self) -> Self {
         Self::at_rest(self.len(), self.dimensions(), self.is_rough())
     }
-    /// The position components stored (0 or 1).
+    /// The position components stored (0, 1 or 3).
     pub fn dimensions(&self) -> usize {
-        usize::from(!self.x.is_empty())
+        [&self.x, &self.y, &self.z].iter().filter(|v| !v.is_empty()).count()
     }
     /// Whether spins are stored (rough spheres).
     pub fn is_rough(&self) -> bool {
@@ -84,6 +89,8 @@ impl<R: Real> Particles<R> {
         let c = |v: &Vec<R>| v.iter().map(|x| S::of(x.f64())).collect();
         Particles {
             x: c(&self.x),
+            y: c(&self.y),
+            z: c(&self.z),
             vx: c(&self.vx),
             vy: c(&self.vy),
             vz: c(&self.vz),
@@ -192,13 +199,15 @@ impl<R: Real> TrajectoryState<R> {
                 return Err(format!("{len} values of {name}, the scene has {n} particles"));
             }
         }
-        let positions = if s.domain.has_positions() { n } else { 0 };
-        if p.x.len() != positions {
-            return Err(format!(
-                "{} positions x for {positions} (the scene's domain stores {})",
-                p.x.len(),
-                s.domain.dimensions()
-            ));
+        let dims = s.domain.dimensions();
+        for (a, (name, v)) in [("x", &p.x), ("y", &p.y), ("z", &p.z)].into_iter().enumerate() {
+            let want = if a < dims { n } else { 0 };
+            if v.len() != want {
+                return Err(format!(
+                    "{} positions {name} for {want} (the scene's domain stores {dims} coordinates)",
+                    v.len()
+                ));
+            }
         }
         let spins = if s.physics.roughness.is_some() { n } else { 0 };
         for (name, len) in [("sx", p.sx.len()), ("sy", p.sy.len()), ("sz", p.sz.len())] {
@@ -233,8 +242,10 @@ impl<R: Real> TrajectoryState<R> {
         // Positions inside the box. (The cell a particle is stored in is
         // that of the last bin stage; it may have streamed out of it since,
         // and the next bin stage sorts it again from x.)
-        if let Some(i) = p.x.iter().position(|x| !s.domain.contains(&[x.f64()])) {
-            return Err(format!("particle {i} is at x = {}, outside [0, {})", p.x[i].f64(), s.domain.length()));
+        let at =
+            |i: usize| -> Vec<f64> { [&p.x, &p.y, &p.z].iter().filter_map(|v| v.get(i)).map(|x| x.f64()).collect() };
+        if let Some(i) = (0..p.x.len()).find(|&i| !s.domain.contains(&at(i))) {
+            return Err(format!("particle {i} is at {:?}, outside the domain", at(i)));
         }
         for l in 0..m {
             let (g, r) = (self.gmax[l].f64(), self.remainder[l].f64());

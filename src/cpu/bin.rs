@@ -8,7 +8,7 @@
 //! which a GPU counting sort must reproduce.
 
 use super::{Particles, Real};
-use crate::domain::Slabs;
+use crate::domain::{BoxGrid, Slabs};
 
 /// Sub-histograms of the count: particle i is counted in histogram i mod
 /// SUB. Consecutive particles mostly share a layer (the input is sorted), and
@@ -111,9 +111,74 @@ pub fn bin<R: Real>(
     jumps
 }
 
+/// The same for a box: particle i's cell from (x, y, z)
+/// ([`BoxGrid::cell_of`]), the same scan and stable scatter, positions,
+/// velocities and spins each in their own pass. Returns the moves by more
+/// than one cell along any axis (periodic distance, as for slabs; an axis of
+/// 3 or fewer cells has none).
+#[allow(clippy::needless_range_loop)]
+#[inline(never)]
+pub fn bin_box<R: Real>(
+    p: &mut Particles<R>,
+    scratch: &mut Particles<R>,
+    offsets: &mut [u32],
+    counts: &mut [u32],
+    cell: &mut [u32],
+    grid: &BoxGrid,
+) -> u64 {
+    let m = offsets.len() - 1;
+    let n = p.x.len();
+    let inv = grid.inv_width::<R>();
+    let (counts, sub) = counts[..counts_len(m)].split_at_mut(m);
+    sub.iter_mut().for_each(|c| *c = 0);
+    let mut jumps = 0u64;
+    for old in 0..m as u32 {
+        let (a, b) = (offsets[old as usize] as usize, offsets[old as usize + 1] as usize);
+        let was = grid.coordinates(old);
+        for i in a..b {
+            let l = grid.cell_of([p.x[i], p.y[i], p.z[i]], inv);
+            cell[i] = l;
+            sub[(i % SUB) * m + l as usize] += 1;
+            let now = grid.coordinates(l);
+            jumps += (0..3).any(|k| {
+                let nk = grid.cells[k];
+                let d = (now[k] + nk - was[k]) % nk;
+                nk > 3 && d > 1 && d < nk - 1
+            }) as u64;
+        }
+    }
+    let mut acc = 0u32;
+    for l in 0..m {
+        offsets[l] = acc;
+        acc += (0..SUB).map(|q| sub[q * m + l]).sum::<u32>();
+    }
+    offsets[m] = acc;
+    debug_assert_eq!(acc as usize, n);
+    let offsets = &*offsets;
+    let cell = &*cell;
+    let mut scatter = |from: [&[R]; 3], to: [&mut [R]; 3]| {
+        counts[..m].copy_from_slice(&offsets[..m]);
+        let ([f0, f1, f2], [t0, t1, t2]) = (from, to);
+        for i in 0..n {
+            let l = cell[i] as usize;
+            let j = counts[l] as usize;
+            counts[l] += 1;
+            (t0[j], t1[j], t2[j]) = (f0[i], f1[i], f2[i]);
+        }
+    };
+    scatter([&p.x, &p.y, &p.z], [&mut scratch.x, &mut scratch.y, &mut scratch.z]);
+    scatter([&p.vx, &p.vy, &p.vz], [&mut scratch.vx, &mut scratch.vy, &mut scratch.vz]);
+    if p.is_rough() {
+        scatter([&p.sx, &p.sy, &p.sz], [&mut scratch.sx, &mut scratch.sy, &mut scratch.sz]);
+    }
+    std::mem::swap(p, scratch);
+    jumps
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::domain::Domain;
 
     const SLABS: Slabs = Slabs { cells: 4, width: 1.0, length: 4.0 };
 
@@ -155,5 +220,34 @@ mod tests {
             let k = p.vx[i];
             assert_eq!((p.sx[i], p.sy[i], p.sz[i]), (10.0 + k, 20.0 + k, -k));
         }
+    }
+
+    /// A box one cell across bins exactly as the slabs of its x cells; a
+    /// full box sorts by cell (x fastest, then y, then z), stably.
+    #[test]
+    fn a_box_bins_like_slabs_and_sorts_by_cell() {
+        let x = vec![3.5, 0.2, 2.1, 0.9, 3.9, 1.5];
+        let mk = |y: Vec<f64>| {
+            let mut p: Particles = Particles::at_rest(6, 3, false);
+            (p.x, p.y, p.z) = (x.clone(), y, vec![0.5; 6]);
+            p.vx = (0..6).map(|i| i as f64).collect();
+            p
+        };
+        let (mut p, mut s) = (mk(vec![0.5; 6]), Particles::at_rest(6, 3, false));
+        let (mut off, mut cnt, mut lay) = (vec![0, 6, 6, 6, 6], vec![0; counts_len(4)], vec![0; 6]);
+        let grid = BoxGrid::new([4, 1, 1], [4.0, 1.0, 1.0]);
+        let jumps = bin_box(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &grid);
+        assert_eq!(off, vec![0, 2, 3, 4, 6]);
+        assert_eq!(p.vx, vec![1.0, 3.0, 5.0, 2.0, 0.0, 4.0]);
+        assert_eq!(jumps, 1);
+        assert_eq!(Domain::Box(grid).cells(), 4);
+        // 2 × 2 × 1: y splits each half in x; cell i + 2j.
+        let mut p = mk(vec![0.1, 0.9, 0.9, 0.1, 0.1, 0.1]);
+        let grid = BoxGrid::new([2, 2, 1], [4.0, 1.0, 1.0]);
+        let (mut off, mut cnt) = (vec![0, 6, 6, 6, 6], vec![0; counts_len(4)]);
+        bin_box(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &grid);
+        assert_eq!(off, vec![0, 2, 4, 5, 6]);
+        assert_eq!(p.vx, vec![3.0, 5.0, 0.0, 4.0, 1.0, 2.0]);
+        assert_eq!(p.y, vec![0.1, 0.1, 0.1, 0.1, 0.9, 0.9]);
     }
 }

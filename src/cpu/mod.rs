@@ -17,12 +17,13 @@ mod stream;
 
 pub use crate::real::Real;
 pub use crate::state::{Counters, Particles, TrajectoryState};
-pub use bin::{bin, counts_len};
+pub use bin::{bin, bin_box, counts_len};
 pub use collide::{CellVelocities, CollideParams, Diverged, collide, collide_cell, impact_direction};
 pub use recentre::recentre;
 pub use sample::sample;
 pub use stream::{Kick, kick, stream};
 
+use crate::domain::Domain;
 use crate::engine::{Engine, TrajSample, diverged};
 use crate::plan::{Op, Plan, Stage, StageTimes, collide_tally, rot_tally};
 use crate::rng::{self, Purpose, Sequence};
@@ -73,6 +74,9 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
         if s.domain.has_positions() {
             let u = Sequence::new(s.execution.seed, Purpose::InitPosition, 0, index, i as u32).block(0);
             p.x[i] = rng::u01(u[0]) * s.domain.length();
+            if let Some(b) = s.domain.grid() {
+                (p.y[i], p.z[i]) = (rng::u01(u[1]) * b.length[1], rng::u01(u[2]) * b.length[2]);
+            }
         }
         if let Some(r) = s.physics.roughness {
             let sd = (r.initial_rotational_temperature.unwrap_or(s.physics.initial_temperature) / r.inertia).sqrt();
@@ -98,9 +102,15 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
         pending_half: false,
         counters: Counters::default(),
     });
-    if let Some(slabs) = s.domain.slabs() {
-        let w = &mut t.state;
-        bin(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, slabs);
+    let w = &mut t.state;
+    match &s.domain {
+        Domain::Slabs(slabs) => {
+            bin(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, slabs);
+        }
+        Domain::Box(grid) => {
+            bin_box(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, grid);
+        }
+        Domain::Single => {}
     }
     t.state
 }
@@ -141,16 +151,13 @@ impl<R: Real> Trajectory<R> {
         match op {
             Op::Stream { tau } => Self::stream(w, plan, s, tau, step, 0),
             Op::Bin => {
-                if let Some(slabs) = s.domain.slabs() {
-                    w.counters.multi_layer_crossings += bin(
-                        &mut w.particles,
-                        &mut self.scratch,
-                        &mut w.offsets,
-                        &mut self.counts,
-                        &mut self.layer,
-                        slabs,
-                    );
-                }
+                let (p, sc, o, c, l) =
+                    (&mut w.particles, &mut self.scratch, &mut w.offsets, &mut self.counts, &mut self.layer);
+                w.counters.multi_layer_crossings += match &s.domain {
+                    Domain::Slabs(slabs) => bin(p, sc, o, c, l, slabs),
+                    Domain::Box(grid) => bin_box(p, sc, o, c, l, grid),
+                    Domain::Single => 0,
+                };
             }
             Op::Collide => {
                 let prm = CollideParams::new(s, step as u32, w.index);

@@ -5,7 +5,8 @@
 //!
 //!   w ← w e^{γτ},   x ← x + w (e^{γτ} − 1)/γ,
 //!
-//! followed by the domain's periodic wrap ([`Slabs::moved`]: x ∈ [0, L_x)).
+//! followed by the domain's periodic wrap ([`Slabs::moved`]: x ∈ [0, L_x),
+//! and y, z likewise in a box).
 //! In f32 the growth is applied as w + w(e^{γτ} − 1) ([`Real::grow`]), as in
 //! the kernel. In the cooling representation γ = 0 and x ← x + w τ. Only the
 //! positions the domain stores move (x for slabs, none in a single cell).
@@ -18,7 +19,7 @@
 //! heating as well (half kicks around the collisions).
 
 use super::{Particles, Real};
-use crate::domain::{Domain, Slabs};
+use crate::domain::{BoxGrid, Domain, Slabs};
 use crate::plan::{Flight, StreamMode};
 use crate::rng::{self, Purpose, Sequence, cos_sin_turn};
 
@@ -31,6 +32,11 @@ pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: 
     let f = Flight::new(gamma, tau);
     let (growth64, delta, drift) = (f.growth, R::of(f.growth_m1), R::of(f.drift));
     let (growth, length) = (R::of(growth64), R::of(domain.length()));
+    // A box's y and z move first, with the velocities before they grow
+    // (x moves below, in its own pass with w_x).
+    if let (true, Some(b)) = (mode.moves, domain.grid()) {
+        move_yz(p, drift, b);
+    }
     match (mode.moves && domain.has_positions(), mode.grows) {
         (false, true) => {
             for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
@@ -61,6 +67,18 @@ pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: 
         R::energy_growth(growth, delta)
     } else {
         1.0
+    }
+}
+
+/// y and z of a box moved by w·drift and wrapped (out of line: the slabs'
+/// stream stays as it was).
+#[inline(never)]
+fn move_yz<R: Real>(p: &mut Particles<R>, drift: R, b: &BoxGrid) {
+    for (pos, w, l) in [(&mut p.y, &p.vy, b.length[1]), (&mut p.z, &p.vz, b.length[2])] {
+        let l = R::of(l);
+        for (y, &w) in pos.iter_mut().zip(w) {
+            *y = Slabs::moved(*y, w, drift, l);
+        }
     }
 }
 

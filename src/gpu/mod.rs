@@ -73,6 +73,11 @@ impl GpuEngine {
 
     /// The same with given kernel variants.
     pub fn with_tuning(setup: &Setup, plan: &Plan, adapter: wgpu::Adapter, tuning: GpuTuning) -> anyhow::Result<Self> {
+        if setup.domain.grid().is_some() {
+            anyhow::bail!(
+                "geometry.kind = \"box\" runs on the CPU engine only so far (the GPU grid kernels are not written yet): use --backend cpu"
+            );
+        }
         let info = adapter.get_info();
         let lim = adapter.limits();
         let (n, m, t) =

@@ -214,6 +214,9 @@ impl SweepSpec {
                 length: None,
                 length_over_lc: None,
                 particles_per_cell: None,
+                cells: None,
+                lengths: None,
+                lengths_over_lc: None,
             },
             None => Geometry {
                 kind: GeometryKind::Layers,
@@ -222,6 +225,9 @@ impl SweepSpec {
                 length: None,
                 length_over_lc: Some(r),
                 particles_per_cell: Some(self.particles_per_cell),
+                cells: None,
+                lengths: None,
+                lengths_over_lc: None,
             },
         };
         Scene {

@@ -191,8 +191,9 @@ pub enum InitialDistribution {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Geometry {
-    /// "homogeneous" (one cell, no positions) or "layers" (M parallel layers
-    /// of width Δx along x, periodic over L_x). Required.
+    /// "homogeneous" (one cell, no positions), "layers" (M parallel layers
+    /// of width Δx along x, periodic over L_x) or "box" (n_x × n_y × n_z
+    /// cells, periodic in x, y and z). Required.
     pub kind: GeometryKind,
     /// Particles per trajectory N. Required for a homogeneous cell; for
     /// layers, give this or `particles_per_cell` (not both): then N̄_c = N/M
@@ -207,9 +208,19 @@ pub struct Geometry {
     /// Layers only: L_x as a fraction of the first-Sonine L_c(α); rounded to the
     /// nearest whole number of layers (the report gives the L_x actually used).
     pub length_over_lc: Option<f64>,
-    /// Layers only: mean particles per layer N̄_c, so N = N̄_c M. Default 100
-    /// (the paper's) when `particles` is not given either.
+    /// Layers and boxes: mean particles per cell N̄_c, so N = N̄_c M. Default
+    /// 100 (the paper's) when `particles` is not given either.
     pub particles_per_cell: Option<u64>,
+    /// Box only: the cells (n_x, n_y, n_z), each 1 or more (n_y = n_z = 1 is
+    /// a column of slabs, n_z = 1 a quasi-2D sheet). Required for a box.
+    #[serde(default)]
+    pub cells: Option<[u32; 3]>,
+    /// Box only: (L_x, L_y, L_z) in ℓ0. Give this or `lengths_over_lc`.
+    #[serde(default)]
+    pub lengths: Option<[f64; 3]>,
+    /// Box only: the sides as fractions of the first-Sonine L_c(α).
+    #[serde(default)]
+    pub lengths_over_lc: Option<[f64; 3]>,
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
@@ -217,6 +228,8 @@ pub struct Geometry {
 pub enum GeometryKind {
     Homogeneous,
     Layers,
+    /// A periodic box of n_x × n_y × n_z cells (CPU engine).
+    Box,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]

@@ -5,7 +5,7 @@
 //! given in time or collisions per particle into steps.
 
 use super::*;
-use crate::domain::{Domain, Slabs};
+use crate::domain::{BoxGrid, Domain, Slabs};
 use crate::observable::Observable;
 use crate::{rng, theory};
 
@@ -17,11 +17,16 @@ struct ResolvedGeometry {
     layer_width: f64,
     length: f64,
     layered: bool,
+    /// A box's grid (then `layers` is its cell count, `layer_width` its
+    /// narrowest cell side and `length` L_x).
+    grid: Option<BoxGrid>,
 }
 
 impl ResolvedGeometry {
     fn domain(&self) -> Domain {
-        if self.layered {
+        if let Some(b) = self.grid {
+            Domain::Box(b)
+        } else if self.layered {
             Domain::Slabs(Slabs { cells: self.layers as u32, width: self.layer_width, length: self.length })
         } else {
             Domain::Single
@@ -151,7 +156,113 @@ impl Scene {
     /// `geometry`: N, M, Δx and L_x of the homogeneous cell or the layers.
     fn resolve_geometry(&self, alpha: f64, warnings: &mut Vec<String>) -> Result<ResolvedGeometry, SceneError> {
         let g = &self.geometry;
+        let boxed = g.kind == GeometryKind::Box;
+        for (set, name) in [
+            (g.cells.is_some(), "geometry.cells"),
+            (g.lengths.is_some(), "geometry.lengths"),
+            (g.lengths_over_lc.is_some(), "geometry.lengths_over_lc"),
+        ] {
+            if set && !boxed {
+                return Err(SceneError::Format(format!("{name} is for kind = \"box\"")));
+            }
+        }
+        let mut grid = None;
         let (particles, layers, layer_width, length) = match g.kind {
+            GeometryKind::Box => {
+                for (set, name) in [
+                    (g.layer_width.is_some(), "geometry.layer_width"),
+                    (g.length.is_some(), "geometry.length"),
+                    (g.length_over_lc.is_some(), "geometry.length_over_lc"),
+                ] {
+                    if set {
+                        return Err(SceneError::Format(format!(
+                            "{name} is for kind = \"layers\"; a box takes cells and lengths (or lengths_over_lc)"
+                        )));
+                    }
+                }
+                let cells = g.cells.ok_or_else(|| {
+                    SceneError::Format(
+                        "geometry.cells is required for kind = \"box\" (e.g. cells = [20, 20, 1])".into(),
+                    )
+                })?;
+                if let Some(c) = cells.iter().find(|c| **c == 0) {
+                    return Err(invalid(
+                        "geometry.cells",
+                        c,
+                        "every axis needs at least one cell",
+                        "e.g. cells = [20, 20, 1]",
+                    ));
+                }
+                let lengths = match (g.lengths, g.lengths_over_lc) {
+                    (Some(l), None) => l,
+                    (None, Some(r)) => {
+                        if alpha >= 1.0 {
+                            return Err(invalid(
+                                "geometry.lengths_over_lc",
+                                format!("{r:?}"),
+                                "an elastic gas (alpha = 1) has no critical length",
+                                "give geometry.lengths instead",
+                            ));
+                        }
+                        r.map(|r| r * theory::critical_length(alpha))
+                    }
+                    _ => {
+                        return Err(SceneError::Format(
+                            "give exactly one of geometry.lengths and geometry.lengths_over_lc for a box".into(),
+                        ));
+                    }
+                };
+                if let Some(l) = lengths.iter().find(|l| !(**l > 0.0 && l.is_finite())) {
+                    return Err(invalid(
+                        "geometry.lengths",
+                        l,
+                        "every side must be positive",
+                        "e.g. lengths = [8.0, 8.0, 0.4]",
+                    ));
+                }
+                let m = cells.iter().map(|c| *c as u64).product::<u64>();
+                if m > u32::MAX as u64 / 2 {
+                    return Err(invalid(
+                        "geometry.cells",
+                        format!("{cells:?}"),
+                        "too many cells",
+                        "use fewer, larger cells",
+                    ));
+                }
+                let b = BoxGrid::new(cells, lengths);
+                // An axis one cell across is homogeneous by assumption (as a
+                // slab is across y and z): only the others resolve a gradient.
+                let widest = (0..3).filter(|&a| cells[a] > 1).map(|a| b.width[a]).fold(0.0, f64::max);
+                if widest > MEAN_FREE_PATH {
+                    warnings.push(format!(
+                        "box cells up to {widest:.4} wide exceed the mean free path {MEAN_FREE_PATH:.4}: collisions between particles that far apart bias transport (docs/accuracy.md); use more cells"
+                    ));
+                }
+                let (n, nbar) = match g.particles {
+                    Some(n) => (n, n as f64 / m as f64),
+                    None => {
+                        let nbar = g.particles_per_cell.unwrap_or(100);
+                        (nbar * m, nbar as f64)
+                    }
+                };
+                if nbar < 2.0 {
+                    return Err(invalid(
+                        "geometry.particles_per_cell",
+                        nbar,
+                        format!(
+                            "a DSMC cell needs at least 2 particles on average to have collision pairs (N/M = {nbar})"
+                        ),
+                        "use 20 or more per cell",
+                    ));
+                }
+                if nbar < 10.0 {
+                    warnings.push(format!("{nbar} particles per cell is small: DSMC correlations grow as 1/N̄_c"));
+                }
+                check_particles("geometry.particles", n)?;
+                grid = Some(b);
+                let narrowest = (0..3).filter(|&a| cells[a] > 1).map(|a| b.width[a]).fold(f64::INFINITY, f64::min);
+                (n, m, if narrowest.is_finite() { narrowest } else { b.width[0] }, lengths[0])
+            }
             GeometryKind::Homogeneous => {
                 for (set, name) in [
                     (g.layer_width.is_some(), "geometry.layer_width"),
@@ -254,7 +365,8 @@ impl Scene {
                 (n, m as u64, dx, m * dx)
             }
         };
-        Ok(ResolvedGeometry { particles, layers, layer_width, length, layered: g.kind == GeometryKind::Layers })
+        let layered = g.kind != GeometryKind::Homogeneous;
+        Ok(ResolvedGeometry { particles, layers, layer_width, length, layered, grid })
     }
 
     /// `dynamics`: Δs (checked against the mean free time, the layer width
@@ -320,7 +432,7 @@ impl Scene {
                 "dynamics.time_step = {dt}: {per_step:.2} collisions per particle per step, large for DSMC"
             ));
         }
-        if g.kind == GeometryKind::Layers {
+        if g.kind != GeometryKind::Homogeneous {
             // Fraction of particles with |v_x| Δs > Δx for a Maxwellian at T0:
             // libm::erfc(Δx / (Δs √(2T0))).
             let t_max = t0.max(rates.steady_temperature(0.0));
@@ -369,7 +481,7 @@ impl Scene {
         };
 
         let t_max = t0.max(rates.steady_temperature(gamma));
-        check_candidate_budget(particles, layers, g.kind == GeometryKind::Layers, dt, t_max)?;
+        check_candidate_budget(particles, layers, g.kind != GeometryKind::Homogeneous, dt, t_max)?;
         Ok((dt, gamma))
     }
 
@@ -461,6 +573,12 @@ impl Scene {
             warnings.push(format!(
                 "run.sample is {sample_steps} steps, shorter than observe.every = {}: one sample at the end",
                 o.every
+            ));
+        }
+        if g.kind == GeometryKind::Box && (o.profiles || o.modes > 0) {
+            return Err(SceneError::Format(
+                "observe.profiles and observe.modes are not yet sampled in a box (its cell fields and modes come next); set them to false and 0, or use geometry.kind = \"layers\""
+                    .into(),
             ));
         }
         if g.kind == GeometryKind::Homogeneous && (o.profiles || o.modes > 0) {

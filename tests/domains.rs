@@ -1,0 +1,91 @@
+//! The spatial domains: a box one cell across is the column of slabs (the
+//! same cells, the same random numbers: bitwise the same observables), a
+//! full box runs with positions in three dimensions, and its bad input is
+//! refused by name.
+
+use granwgpu::{Backend, RunOptions, Scene, Simulation};
+use std::path::Path;
+
+const COMMON: &str = "[run]
+trajectories = 3
+seed = 11
+equilibrate = { steps = 300 }
+sample = { steps = 1500 }
+";
+
+fn run(geometry: &str) -> granwgpu::Outcome {
+    let text = format!("version = 1\n[system]\nalpha = 0.9\n[geometry]\n{geometry}\n{COMMON}");
+    let scene = Scene::parse(&text, Path::new("domains"), &[]).unwrap();
+    Simulation::new(&scene, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap()
+}
+
+#[test]
+fn a_box_one_cell_across_is_the_column_of_slabs() {
+    let slabs = run("kind = \"layers\"\nlayer_width = 0.25\nlength = 2.0\nparticles_per_cell = 40");
+    let column = run("kind = \"box\"\ncells = [8, 1, 1]\nlengths = [2.0, 0.7, 0.3]\nparticles_per_cell = 40");
+    assert!(slabs.results.observables.contains_key("sigma_e2"));
+    assert_eq!(
+        serde_json::to_string(&slabs.results.observables).unwrap(),
+        serde_json::to_string(&column.results.observables).unwrap()
+    );
+}
+
+/// A 4 × 4 × 2 box keeps its particles inside, bins them into its 32 cells,
+/// and gets the HCS energy within its errors (T_h = 1/2 up to the 1/N and
+/// time-step terms, a few per mille here).
+#[test]
+fn a_full_box_runs_in_three_dimensions() {
+    let scene = Scene::parse(
+        &format!(
+            "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [4, 4, 2]\nlengths = [0.8, 0.8, 0.4]\nparticles_per_cell = 30\n{COMMON}"
+        ),
+        Path::new("box"),
+        &[],
+    )
+    .unwrap();
+    let mut sim = Simulation::new(&scene, Backend::Cpu).unwrap();
+    assert_eq!(sim.setup().domain.cells(), 32);
+    let o = sim.run(&RunOptions::default()).unwrap();
+    let p = &sim.particles().unwrap()[0];
+    assert_eq!((p.x.len(), p.y.len(), p.z.len()), (960, 960, 960));
+    assert!(p.y.iter().all(|y| (0.0..0.8).contains(y)) && p.z.iter().all(|z| (0.0..0.4).contains(z)));
+    assert!(p.y.iter().any(|y| *y > 0.4), "particles spread over y");
+    let t = o.results.observables["temperature"];
+    assert!((t.mean - 0.5).abs() < 5.0 * t.stderr + 0.01, "T = {t:?}");
+}
+
+#[test]
+fn bad_boxes_are_refused_by_name() {
+    let err = |g: &str| {
+        let text = format!("version = 1\n[system]\nalpha = 0.9\n[geometry]\n{g}\n");
+        Scene::parse(&text, Path::new("bad"), &[]).unwrap().resolve().unwrap_err().to_string()
+    };
+    assert!(err("kind = \"box\"\nlengths = [1.0, 1.0, 1.0]").contains("geometry.cells is required"));
+    assert!(err("kind = \"box\"\ncells = [4, 0, 1]\nlengths = [1.0, 1.0, 1.0]").contains("geometry.cells"));
+    assert!(err("kind = \"box\"\ncells = [4, 4, 1]").contains("exactly one of geometry.lengths"));
+    assert!(
+        err("kind = \"box\"\ncells = [4, 4, 1]\nlengths = [1.0, -1.0, 1.0]").contains("every side must be positive")
+    );
+    assert!(
+        err("kind = \"box\"\ncells = [4, 4, 1]\nlengths = [1.0, 1.0, 1.0]\nparticles = 20")
+            .contains("at least 2 particles")
+    );
+    assert!(err("kind = \"layers\"\nlength = 1.0\ncells = [4, 4, 1]").contains("geometry.cells is for kind = \"box\""));
+    let e = err("kind = \"box\"\ncells = [4, 4, 1]\nlengths = [1.0, 1.0, 1.0]\n[observe]\nmodes = 1");
+    assert!(e.contains("not yet sampled in a box"), "{e}");
+}
+
+/// The GPU engine has no grid kernels yet: a box on it is refused, saying so.
+#[test]
+fn a_box_on_the_gpu_is_refused_until_its_kernels_exist() {
+    use granwgpu::gpu::{self, GpuBackend};
+    if gpu::adapters(GpuBackend::Vulkan).is_empty() {
+        return; // no adapter: the NoAdapter error (tests/gpu.rs) comes first
+    }
+    let text = format!(
+        "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [4, 4, 1]\nlengths = [0.8, 0.8, 0.2]\nparticles_per_cell = 20\n{COMMON}"
+    );
+    let scene = Scene::parse(&text, Path::new("box"), &[]).unwrap();
+    let e = Simulation::new(&scene, Backend::Vulkan).err().unwrap().to_string();
+    assert!(e.contains("CPU engine only") && e.contains("--backend cpu"), "{e}");
+}
