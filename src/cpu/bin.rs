@@ -82,10 +82,11 @@ pub fn bin<R: Real>(
     // per particle, and the compiler keeps the pointers in registers.
     let (layer, x, vx, vy, vz) = (&layer[..n], &p.x[..n], &p.vx[..n], &p.vy[..n], &p.vz[..n]);
     let (sx, svx, svy, svz) = (&mut scratch.x[..n], &mut scratch.vx[..n], &mut scratch.vy[..n], &mut scratch.vz[..n]);
-    for i in 0..n {
-        let l = layer[i] as usize;
-        let j = counts[l] as usize;
-        counts[l] += 1;
+    let counts = &mut counts[..m];
+    for (i, &l) in layer.iter().enumerate() {
+        let c = &mut counts[l as usize];
+        let j = *c as usize;
+        *c += 1;
         assert!(j < n);
         sx[j] = x[i];
         svx[j] = vx[i];
