@@ -44,7 +44,7 @@ pub struct Trajectory<R: Real = f64> {
 
 /// The initial state of trajectory `index`: velocities from the scene's
 /// distribution at T0 with the centre-of-mass velocity removed, positions
-/// uniform on [0, L_x), sorted into cells; rough spheres' spins Maxwellian
+/// uniform in the domain, sorted into cells; rough spheres' spins Maxwellian
 /// at T_rot (`initial_rotational_temperature`, default T0; each component of
 /// variance T_rot/κ). The GPU engine uploads the same state (rounded to f32).
 pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
