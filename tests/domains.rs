@@ -89,3 +89,42 @@ fn a_box_on_the_gpu_is_refused_until_its_kernels_exist() {
     let e = Simulation::new(&scene, Backend::Vulkan).err().unwrap().to_string();
     assert!(e.contains("CPU engine only") && e.contains("--backend cpu"), "{e}");
 }
+
+fn box_scene() -> Scene {
+    let text = format!(
+        "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [4, 3, 2]\nlengths = [0.8, 0.6, 0.4]\nparticles_per_cell = 20\n{COMMON}checkpoint_seconds = 0\n"
+    );
+    Scene::parse(&text, Path::new("box"), &[]).unwrap()
+}
+
+/// A box run stopped at a checkpoint and resumed, and one run in three
+/// shards and merged, give bitwise the run done in one go.
+#[test]
+fn box_runs_resume_and_merge_exactly() {
+    use granwgpu::scene::Shard;
+    use granwgpu::shard::ShardFile;
+    let sc = box_scene();
+    let whole = Simulation::new(&sc, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap();
+    let want = serde_json::to_string(&whole.results.observables).unwrap();
+
+    let dir = tempfile::tempdir().unwrap();
+    let ck = dir.path().join("ck");
+    std::fs::create_dir_all(&ck).unwrap();
+    let mut first = Simulation::new(&sc, Backend::Cpu).unwrap();
+    let stop =
+        RunOptions { checkpoint: Some((ck.clone(), sc.clone())), stop_at_step: Some(700), ..RunOptions::default() };
+    assert!(first.run(&stop).unwrap().interrupted);
+    let c = granwgpu::checkpoint::read(&ck, granwgpu::checkpoint::Which::Latest).unwrap();
+    let resumed = Simulation::resume(c, Backend::Cpu, None).unwrap().run(&RunOptions::default()).unwrap();
+    assert_eq!(serde_json::to_string(&resumed.results.observables).unwrap(), want, "resumed");
+
+    let dirs: Vec<_> = (0..3).map(|k| dir.path().join(format!("s{k}"))).collect();
+    for (k, d) in dirs.iter().enumerate() {
+        let setup = sc.resolve().unwrap().shard(Shard { index: k as u32, count: 3 }).unwrap();
+        let mut sim = Simulation::from_setup(setup, Backend::Cpu).unwrap();
+        let o = sim.run(&RunOptions::default()).unwrap();
+        ShardFile::new(&sc, sim.setup(), sim.observer(), &o, sim.notes()).write(d).unwrap();
+    }
+    let m = granwgpu::merge(&dirs, false).unwrap();
+    assert_eq!(serde_json::to_string(&m.outcome.results.observables).unwrap(), want, "merged");
+}
