@@ -31,8 +31,8 @@ fn a_box_one_cell_across_is_the_column_of_slabs() {
 }
 
 /// A 4 × 4 × 2 box keeps its particles inside, bins them into its 32 cells,
-/// and gets the HCS energy within its errors (T_h = 1/2 up to the 1/N and
-/// time-step terms, a few per mille here).
+/// and its steady temperature is that of one homogeneous cell of the same N
+/// (side 0.8, below L_c: no gradients), within 5 combined standard errors.
 #[test]
 fn a_full_box_runs_in_three_dimensions() {
     let scene = Scene::parse(
@@ -51,7 +51,9 @@ fn a_full_box_runs_in_three_dimensions() {
     assert!(p.y.iter().all(|y| (0.0..0.8).contains(y)) && p.z.iter().all(|z| (0.0..0.4).contains(z)));
     assert!(p.y.iter().any(|y| *y > 0.4), "particles spread over y");
     let t = o.results.observables["temperature"];
-    assert!((t.mean - 0.5).abs() < 5.0 * t.stderr + 0.01, "T = {t:?}");
+    let h = run("kind = \"homogeneous\"\nparticles = 960").results.observables["temperature"];
+    let band = 5.0 * (t.stderr.powi(2) + h.stderr.powi(2)).sqrt();
+    assert!((t.mean - h.mean).abs() < band, "box T = {t:?}, one cell {h:?}, band {band}");
 }
 
 #[test]
@@ -70,6 +72,9 @@ fn bad_boxes_are_refused_by_name() {
         err("kind = \"box\"\ncells = [4, 4, 1]\nlengths = [1.0, 1.0, 1.0]\nparticles = 20")
             .contains("at least 2 particles")
     );
+    let both =
+        "kind = \"box\"\ncells = [4, 4, 1]\nlengths = [1.0, 1.0, 1.0]\nparticles = 2000\nparticles_per_cell = 100";
+    assert!(err(both).contains("not both"));
     assert!(err("kind = \"layers\"\nlength = 1.0\ncells = [4, 4, 1]").contains("geometry.cells is for kind = \"box\""));
     let e = err("kind = \"box\"\ncells = [4, 4, 1]\nlengths = [1.0, 1.0, 1.0]\n[observe]\nmodes = 1");
     assert!(e.contains("not yet sampled in a box"), "{e}");

@@ -22,6 +22,22 @@ pub const fn counts_len(m: usize) -> usize {
     (SUB + 1) * m
 }
 
+/// The exclusive scan of the summed sub-histograms `sub` (SUB of M
+/// counts): the offsets of the M cells (and the total N at `offsets[M]`),
+/// and each cell's write cursor at its offset.
+#[inline(always)]
+fn scan(offsets: &mut [u32], cursors: &mut [u32], sub: &[u32], n: usize) {
+    let m = cursors.len();
+    let mut acc = 0u32;
+    for l in 0..m {
+        offsets[l] = acc;
+        cursors[l] = acc;
+        acc += (0..SUB).map(|q| sub[q * m + l]).sum::<u32>();
+    }
+    offsets[m] = acc;
+    debug_assert_eq!(acc as usize, n);
+}
+
 /// Re-bins `p` into `scratch` and swaps them. `offsets` (length M+1) holds the
 /// previous binning on entry and the new one on exit; `counts` (length
 /// [`counts_len`]`(M)`) and `layer` (length N) are scratch. Returns the
@@ -70,14 +86,7 @@ pub fn bin<R: Real>(
         jumps = 0;
     }
     // Exclusive scan of the summed sub-histograms.
-    let mut acc = 0u32;
-    for l in 0..m {
-        offsets[l] = acc;
-        counts[l] = acc; // the write cursor of layer l
-        acc += (0..SUB).map(|q| sub[q * m + l]).sum::<u32>();
-    }
-    offsets[m] = acc;
-    debug_assert_eq!(acc as usize, n);
+    scan(offsets, counts, sub, n);
     // Stable scatter. Every array re-sliced to length n: one bounds check
     // per particle, and the compiler keeps the pointers in registers.
     let (layer, x, vx, vy, vz) = (&layer[..n], &p.x[..n], &p.vx[..n], &p.vy[..n], &p.vz[..n]);
@@ -148,13 +157,7 @@ pub fn bin_box<R: Real>(
             }) as u64;
         }
     }
-    let mut acc = 0u32;
-    for l in 0..m {
-        offsets[l] = acc;
-        acc += (0..SUB).map(|q| sub[q * m + l]).sum::<u32>();
-    }
-    offsets[m] = acc;
-    debug_assert_eq!(acc as usize, n);
+    scan(offsets, counts, sub, n);
     let offsets = &*offsets;
     let cell = &*cell;
     let mut scatter = |from: [&[R]; 3], to: [&mut [R]; 3]| {

@@ -67,15 +67,6 @@ impl Modes {
         Modes { phases, wave_numbers, scale: s.domain.length() / s.physics.particles as f64 }
     }
 
-    /// The number of modes sampled.
-    pub fn len(&self) -> usize {
-        self.phases.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.phases.is_empty()
-    }
-
     /// |ω_k⊥|² of each mode in one trajectory's sample.
     pub fn powers(&self, t: &TrajSample) -> Vec<f64> {
         let scale = self.scale;

@@ -166,6 +166,11 @@ impl Scene {
                 return Err(SceneError::Format(format!("{name} is for kind = \"box\"")));
             }
         }
+        if g.particles.is_some() && g.particles_per_cell.is_some() && g.kind != GeometryKind::Homogeneous {
+            return Err(SceneError::Format(
+                "give geometry.particles (N) or geometry.particles_per_cell (N̄_c), not both".into(),
+            ));
+        }
         let mut grid = None;
         let (particles, layers, layer_width, length) = match g.kind {
             GeometryKind::Box => {
@@ -238,27 +243,7 @@ impl Scene {
                         "box cells up to {widest:.4} wide exceed the mean free path {MEAN_FREE_PATH:.4}: collisions between particles that far apart bias transport (docs/accuracy.md); use more cells"
                     ));
                 }
-                let (n, nbar) = match g.particles {
-                    Some(n) => (n, n as f64 / m as f64),
-                    None => {
-                        let nbar = g.particles_per_cell.unwrap_or(100);
-                        (nbar * m, nbar as f64)
-                    }
-                };
-                if nbar < 2.0 {
-                    return Err(invalid(
-                        "geometry.particles_per_cell",
-                        nbar,
-                        format!(
-                            "a DSMC cell needs at least 2 particles on average to have collision pairs (N/M = {nbar})"
-                        ),
-                        "use 20 or more per cell",
-                    ));
-                }
-                if nbar < 10.0 {
-                    warnings.push(format!("{nbar} particles per cell is small: DSMC correlations grow as 1/N̄_c"));
-                }
-                check_particles("geometry.particles", n)?;
+                let n = particles_in_cells(g, m as f64, "cell", warnings)?;
                 grid = Some(b);
                 let narrowest = (0..3).filter(|&a| cells[a] > 1).map(|a| b.width[a]).fold(f64::INFINITY, f64::min);
                 (n, m, if narrowest.is_finite() { narrowest } else { b.width[0] }, lengths[0])
@@ -285,11 +270,6 @@ impl Scene {
                 (n, 1u64, 0.0, 0.0)
             }
             GeometryKind::Layers => {
-                if g.particles.is_some() && g.particles_per_cell.is_some() {
-                    return Err(SceneError::Format(
-                        "give geometry.particles (N) or geometry.particles_per_cell (N̄_c), not both".into(),
-                    ));
-                }
                 let dx = g.layer_width.unwrap_or(0.04);
                 if !(dx > 0.0 && dx.is_finite()) {
                     return Err(invalid("geometry.layer_width", dx, "must be positive", "use 0.04 (the paper's)"));
@@ -341,27 +321,7 @@ impl Scene {
                         (r * theory::critical_length(alpha) / dx).round().max(1.0)
                     }
                 };
-                let (n, nbar, field) = match g.particles {
-                    Some(n) => (n, n as f64 / m, "geometry.particles"),
-                    None => {
-                        let nbar = g.particles_per_cell.unwrap_or(100);
-                        (nbar * m as u64, nbar as f64, "geometry.particles_per_cell")
-                    }
-                };
-                if nbar < 2.0 {
-                    return Err(invalid(
-                        field,
-                        if g.particles.is_some() { n } else { nbar as u64 },
-                        format!(
-                            "a DSMC cell needs at least 2 particles on average to have collision pairs (N/M = {nbar})"
-                        ),
-                        "use 20 or more per layer (the paper uses 100)",
-                    ));
-                }
-                if nbar < 10.0 {
-                    warnings.push(format!("{nbar} particles per layer is small: DSMC correlations grow as 1/N̄_c"));
-                }
-                check_particles(field, n)?;
+                let n = particles_in_cells(g, m, "layer", warnings)?;
                 (n, m as u64, dx, m * dx)
             }
         };
@@ -773,6 +733,32 @@ const CANDIDATE_MARGIN: f64 = 2.0;
 /// Checked for the fullest layer (N̄_c + 5√N̄_c of a Poisson occupancy; all N
 /// in the homogeneous cell) at `temperature`, the larger of T0 and the
 /// steady temperature, with a margin of [`CANDIDATE_MARGIN`] for g_max raises.
+/// N of `m` cells (layers or a box's): `geometry.particles`, or
+/// `particles_per_cell` (default 100) times m; refused below 2 per cell on
+/// average, a warning below 10.
+fn particles_in_cells(g: &Geometry, m: f64, cell: &str, warnings: &mut Vec<String>) -> Result<u64, SceneError> {
+    let (n, nbar, field) = match g.particles {
+        Some(n) => (n, n as f64 / m, "geometry.particles"),
+        None => {
+            let nbar = g.particles_per_cell.unwrap_or(100);
+            (nbar * m as u64, nbar as f64, "geometry.particles_per_cell")
+        }
+    };
+    if nbar < 2.0 {
+        return Err(invalid(
+            field,
+            if g.particles.is_some() { n } else { nbar as u64 },
+            format!("a DSMC cell needs at least 2 particles on average to have collision pairs (N/M = {nbar})"),
+            format!("use 20 or more per {cell} (the paper uses 100)"),
+        ));
+    }
+    if nbar < 10.0 {
+        warnings.push(format!("{nbar} particles per {cell} is small: DSMC correlations grow as 1/N̄_c"));
+    }
+    check_particles(field, n)?;
+    Ok(n)
+}
+
 fn check_candidate_budget(
     particles: u64,
     layers: u64,
