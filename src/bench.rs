@@ -34,6 +34,9 @@ crate::named_enum! {
         Rough => "rough",
         /// The homogeneous workload in real time, driven by the white-noise thermostat (T = 1/2).
         WhiteNoise => "white-noise",
+        /// Elastic periodic box for the SPARTA comparison: 20 × 20 × 25 cubic cells of side λ/2, 100
+        /// per cell (10⁶ particles), Δs = 0.1 mean free times (SPARTA's `run.sh box3d`).
+        Box3d => "box3d",
     }
 }
 
@@ -95,6 +98,25 @@ impl Workload {
                 0.1 / theory::collision_frequency(1.0),
                 1,
             ),
+            Workload::Box3d => {
+                let cells = [20, 20, 25];
+                (
+                    1.0,
+                    Geometry {
+                        kind: GeometryKind::Box,
+                        particles: None,
+                        layer_width: None,
+                        length: None,
+                        length_over_lc: None,
+                        particles_per_cell: Some(100),
+                        lengths: Some(cells.map(|n| n as f64 * 0.5 * crate::scene::MEAN_FREE_PATH)),
+                        cells: Some(cells),
+                        lengths_over_lc: None,
+                    },
+                    0.1 / theory::collision_frequency(1.0),
+                    1,
+                )
+            }
         };
         let mut geometry = geometry;
         if let Some(n) = size {

@@ -67,6 +67,19 @@ impl BoxGrid {
         c[0] + self.cells[0] * (c[1] + self.cells[1] * c[2])
     }
 
+    /// The cell of a position, as [`BoxGrid::cell_of`], and whether it lies
+    /// more than one cell (periodic distance) from the cell (i, j, k) `from`
+    /// along some axis of more than 3 cells.
+    #[inline(always)]
+    pub fn cell_and_jump<R: Real>(&self, p: [R; 3], from: [u32; 3], inv_width: [R; 3]) -> (u32, bool) {
+        let c = [0, 1, 2].map(|a| Slabs::cell_of(p[a], inv_width[a], self.cells[a]));
+        let jump = (0..3).any(|a| {
+            let (n, d) = (self.cells[a], c[a].wrapping_sub(from[a]));
+            n > 3 && d.wrapping_add(1) > 2 && d != n - 1 && d != 1u32.wrapping_sub(n)
+        });
+        (c[0] + self.cells[0] * (c[1] + self.cells[1] * c[2]), jump)
+    }
+
     /// The (i, j, k) of a cell index.
     pub fn coordinates(&self, cell: u32) -> [u32; 3] {
         let [nx, ny, _] = self.cells;

@@ -22,6 +22,22 @@ pub const fn counts_len(m: usize) -> usize {
     (SUB + 1) * m
 }
 
+/// ⌊v⌋ clamped to [0, top] (`top` a whole number below 2³¹), as
+/// [`Slabs::cell_of`] computes it (`(v as u32).min(top)`, NaN to 0), in
+/// three instructions: the clamp in floating point, then a truncation that
+/// needs no range or NaN handling.
+#[inline(always)]
+fn floor_within(v: f64, top: f64) -> i32 {
+    let c = v.max(0.0).min(top);
+    // SAFETY: c is finite (f64::max returns 0 for a NaN v) and in [0, top],
+    // which i32 represents.
+    unsafe { c.to_int_unchecked::<i32>() }
+}
+
+/// The parts of a box's count ([`bin_box`]), each with its histogram (at
+/// most SUB + 1: the box uses the slabs' `counts`).
+pub const BOX_PARTS: usize = 2;
+
 /// The exclusive scan of the summed sub-histograms `sub` (SUB of M
 /// counts): the offsets of the M cells (and the total N at `offsets[M]`),
 /// and each cell's write cursor at its offset.
@@ -122,11 +138,20 @@ pub fn bin<R: Real>(
 }
 
 /// The same for a box: particle i's cell from (x, y, z)
-/// ([`BoxGrid::cell_of`]), the same scan and stable scatter, positions,
-/// velocities and spins each in their own pass. Returns the moves by more
-/// than one cell along any axis (periodic distance, as for slabs; an axis of
-/// 3 or fewer cells has none).
-#[allow(clippy::needless_range_loop)]
+/// ([`BoxGrid::cell_of`]), the same exclusive scan and stable order. Returns
+/// the moves by more than one cell along any axis (periodic distance, as for
+/// slabs; an axis of 3 or fewer cells has none).
+///
+/// A box has many cells (10⁴ in the SPARTA deck), so the scatter is split
+/// for the caches: the count (in [`BOX_PARTS`] runs of whole cells, each
+/// with its histogram) stores each particle's cell in `cell`, the cursors
+/// then turn it into the particle's destination, and each array is
+/// permuted on its own (one write stream per cell, where moving three
+/// arrays at once keeps three per cell in flight: 1.8 against 1.0 ms per
+/// array of 10⁶, measured). With `parallel` the parts and the arrays are
+/// spread over the current rayon pool; the result does not depend on it.
+/// (The closures take their captures by value: by reference, the count
+/// reloaded them after every histogram store and took 2.7 times as long.)
 #[inline(never)]
 pub fn bin_box<R: Real>(
     p: &mut Particles<R>,
@@ -135,45 +160,112 @@ pub fn bin_box<R: Real>(
     counts: &mut [u32],
     cell: &mut [u32],
     grid: &BoxGrid,
+    parallel: bool,
 ) -> u64 {
     let m = offsets.len() - 1;
     let n = p.x.len();
+    let hist = &mut counts[..BOX_PARTS * m];
+    hist.iter_mut().for_each(|c| *c = 0);
     let inv = grid.inv_width::<R>();
-    let (counts, sub) = counts[..counts_len(m)].split_at_mut(m);
-    sub.iter_mut().for_each(|c| *c = 0);
-    let mut jumps = 0u64;
-    for old in 0..m as u32 {
-        let (a, b) = (offsets[old as usize] as usize, offsets[old as usize + 1] as usize);
-        let was = grid.coordinates(old);
-        for i in a..b {
-            let l = grid.cell_of([p.x[i], p.y[i], p.z[i]], inv);
-            cell[i] = l;
-            sub[(i % SUB) * m + l as usize] += 1;
-            let now = grid.coordinates(l);
-            jumps += (0..3).any(|k| {
-                let nk = grid.cells[k];
-                let d = (now[k] + nk - was[k]) % nk;
-                nk > 3 && d > 1 && d < nk - 1
-            }) as u64;
+    let old = &*offsets;
+    let (x, y, z) = (&p.x[..n], &p.y[..n], &p.z[..n]);
+    // The parts: runs of whole cells with about n/BOX_PARTS particles each.
+    let mut bounds = [0usize; BOX_PARTS + 1];
+    for (q, b) in bounds.iter_mut().enumerate().skip(1) {
+        *b = if q == BOX_PARTS { m } else { old.partition_point(|&o| (o as usize) < q * n / BOX_PARTS).min(m) };
+    }
+    let lens: [usize; BOX_PARTS] = std::array::from_fn(|q| (old[bounds[q + 1]] - old[bounds[q]]) as usize);
+    let mut parts = Vec::with_capacity(BOX_PARTS);
+    let (mut rest, mut hists) = (&mut cell[..n], &mut *hist);
+    for (q, &len) in lens.iter().enumerate() {
+        let (mine, r) = rest.split_at_mut(len);
+        let (h, hr) = hists.split_at_mut(m);
+        parts.push((bounds[q]..bounds[q + 1], mine, h));
+        (rest, hists) = (r, hr);
+    }
+    let [nx, ny, _] = grid.cells.map(|c| c as i32);
+    let top = grid.cells.map(|c| (c - 1) as f64);
+    // |d| ≥ 2 and |d| ≤ n − 2 for the change d of a coordinate on an axis of n cells.
+    let (span, width) = (grid.cells.map(|c| c as i32 - 2), grid.cells.map(|c| (2 * c as i32 - 4) as u32));
+    let far = move |d: i32, a: usize| ((d + 1) as u32 > 2) & ((d + span[a]) as u32 <= width[a]);
+    // Count: the part's cells, its histogram and its multi-cell moves.
+    let count = move |(cells, buf, hist): &mut (std::ops::Range<usize>, &mut [u32], &mut [u32])| -> u64 {
+        let base = old[cells.start] as usize;
+        let mut jumps = 0u64;
+        for was in cells.clone() {
+            let [fx, fy, fz] = grid.coordinates(was as u32).map(|c| c as i32);
+            let (a, b) = (old[was] as usize, old[was + 1] as usize);
+            let out = &mut buf[a - base..b - base];
+            for (((o, x), y), z) in out.iter_mut().zip(&x[a..b]).zip(&y[a..b]).zip(&z[a..b]) {
+                let c = [*x, *y, *z];
+                let [i, j, k] = [0, 1, 2].map(|a| floor_within((c[a] * inv[a]).f64(), top[a]));
+                let l = (i + nx * (j + ny * k)) as u32;
+                *o = l;
+                hist[l as usize] += 1;
+                jumps += (far(i - fx, 0) | far(j - fy, 1) | far(k - fz, 2)) as u64;
+            }
+        }
+        jumps
+    };
+    let jumps: u64 = if parallel {
+        use rayon::prelude::*;
+        parts.par_iter_mut().map(count).sum()
+    } else {
+        parts.iter_mut().map(count).sum()
+    };
+    // Offsets, and each part's cursor in each cell (over its histogram).
+    let mut acc = 0u32;
+    for l in 0..m {
+        offsets[l] = acc;
+        for q in 0..BOX_PARTS {
+            let c = hist[q * m + l];
+            hist[q * m + l] = acc;
+            acc += c;
         }
     }
-    scan(offsets, counts, sub, n);
-    let offsets = &*offsets;
-    let cell = &*cell;
-    let mut scatter = |from: [&[R]; 3], to: [&mut [R]; 3]| {
-        counts[..m].copy_from_slice(&offsets[..m]);
-        let ([f0, f1, f2], [t0, t1, t2]) = (from, to);
-        for i in 0..n {
-            let l = cell[i] as usize;
-            let j = counts[l] as usize;
-            counts[l] += 1;
-            (t0[j], t1[j], t2[j]) = (f0[i], f1[i], f2[i]);
+    offsets[m] = acc;
+    debug_assert_eq!(acc as usize, n);
+    // Each particle's destination (stable: parts in order, each in order).
+    let dest = |(cells, cur): (&mut [u32], &mut [u32])| {
+        for c in cells.iter_mut() {
+            let l = *c as usize;
+            *c = cur[l];
+            cur[l] += 1;
         }
     };
-    scatter([&p.x, &p.y, &p.z], [&mut scratch.x, &mut scratch.y, &mut scratch.z]);
-    scatter([&p.vx, &p.vy, &p.vz], [&mut scratch.vx, &mut scratch.vy, &mut scratch.vz]);
-    if p.is_rough() {
-        scatter([&p.sx, &p.sy, &p.sz], [&mut scratch.sx, &mut scratch.sy, &mut scratch.sz]);
+    let mut parts = Vec::with_capacity(BOX_PARTS);
+    let (mut rest, mut hists) = (&mut cell[..n], &mut *hist);
+    for len in lens {
+        let (mine, r) = rest.split_at_mut(len);
+        let (h, hr) = hists.split_at_mut(m);
+        parts.push((mine, h));
+        (rest, hists) = (r, hr);
+    }
+    if parallel {
+        use rayon::prelude::*;
+        parts.into_par_iter().for_each(dest);
+    } else {
+        parts.into_iter().for_each(dest);
+    }
+    // Every array permuted on its own.
+    let dest = &cell[..n];
+    let permute = |(from, to): (&Vec<R>, &mut Vec<R>)| {
+        let to = &mut to[..n];
+        for (&j, &v) in dest.iter().zip(&from[..n]) {
+            to[j as usize] = v;
+        }
+    };
+    let Particles { x, y, z, vx, vy, vz, sx, sy, sz } = &*p;
+    let t = &mut *scratch;
+    let mut arrays = vec![(x, &mut t.x), (y, &mut t.y), (z, &mut t.z), (vx, &mut t.vx), (vy, &mut t.vy), (vz, &mut t.vz)];
+    if !sx.is_empty() {
+        arrays.extend([(sx, &mut t.sx), (sy, &mut t.sy), (sz, &mut t.sz)]);
+    }
+    if parallel {
+        use rayon::prelude::*;
+        arrays.into_par_iter().for_each(permute);
+    } else {
+        arrays.into_iter().for_each(permute);
     }
     std::mem::swap(p, scratch);
     jumps
@@ -240,7 +332,7 @@ mod tests {
         let (mut p, mut s) = (mk(vec![0.5; 6]), Particles::at_rest(6, 3, false));
         let (mut off, mut cnt, mut lay) = (vec![0, 6, 6, 6, 6], vec![0; counts_len(4)], vec![0; 6]);
         let grid = BoxGrid::new([4, 1, 1], [4.0, 1.0, 1.0]);
-        let jumps = bin_box(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &grid);
+        let jumps = bin_box(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &grid, false);
         assert_eq!(off, vec![0, 2, 3, 4, 6]);
         assert_eq!(p.vx, vec![1.0, 3.0, 5.0, 2.0, 0.0, 4.0]);
         assert_eq!(jumps, 1);
@@ -249,7 +341,7 @@ mod tests {
         let mut p = mk(vec![0.1, 0.9, 0.9, 0.1, 0.1, 0.1]);
         let grid = BoxGrid::new([2, 2, 1], [4.0, 1.0, 1.0]);
         let (mut off, mut cnt) = (vec![0, 6, 6, 6, 6], vec![0; counts_len(4)]);
-        bin_box(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &grid);
+        bin_box(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &grid, false);
         assert_eq!(off, vec![0, 2, 4, 5, 6]);
         assert_eq!(p.vx, vec![3.0, 5.0, 0.0, 4.0, 1.0, 2.0]);
         assert_eq!(p.y, vec![0.1, 0.1, 0.1, 0.1, 0.9, 0.9]);

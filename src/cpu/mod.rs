@@ -108,7 +108,7 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
             bin(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, slabs);
         }
         Domain::Box(grid) => {
-            bin_box(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, grid);
+            bin_box(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, grid, false);
         }
         Domain::Single => {}
     }
@@ -155,7 +155,7 @@ impl<R: Real> Trajectory<R> {
                     (&mut w.particles, &mut self.scratch, &mut w.offsets, &mut self.counts, &mut self.layer);
                 w.counters.multi_layer_crossings += match &s.domain {
                     Domain::Slabs(slabs) => bin(p, sc, o, c, l, slabs),
-                    Domain::Box(grid) => bin_box(p, sc, o, c, l, grid),
+                    Domain::Box(grid) => bin_box(p, sc, o, c, l, grid, false),
                     Domain::Single => 0,
                 };
             }
