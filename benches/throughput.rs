@@ -48,8 +48,15 @@ fn cpu_stages(c: &mut Criterion) {
         b.iter(|| {
             step += 1;
             let prm = CollideParams::new(&s, step, 0);
-            cpu::collide(&mut t.state.particles, &t.state.offsets, &mut t.state.gmax, &mut t.state.remainder, &prm)
-                .unwrap()
+            cpu::collide(
+                &mut t.state.particles,
+                &t.state.offsets,
+                &mut t.state.gmax,
+                &mut t.state.remainder,
+                &prm,
+                false,
+            )
+            .unwrap()
         })
     });
     c.bench_function("cpu::recentre", |b| b.iter(|| cpu::recentre(&mut t.state.particles)));
@@ -62,7 +69,7 @@ fn cpu_stages(c: &mut Criterion) {
             step += 1;
             let prm = CollideParams::new(&rough, step, 0);
             let w = &mut tr.state;
-            cpu::collide(&mut w.particles, &w.offsets, &mut w.gmax, &mut w.remainder, &prm).unwrap()
+            cpu::collide(&mut w.particles, &w.offsets, &mut w.gmax, &mut w.remainder, &prm, false).unwrap()
         })
     });
     let kicked = Workload::WhiteNoise.scene(1, None).resolve().unwrap();

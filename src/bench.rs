@@ -198,6 +198,8 @@ pub struct BenchResult {
     /// repeats; the rest is the host's share (encoding, submission, the
     /// sample's readback) and the gaps between passes.
     pub device_busy_fraction: Option<f64>,
+    /// The engine's state and working buffers per particle (all trajectories).
+    pub bytes_per_particle: f64,
 }
 
 /// Modelled device-memory traffic per particle-step of a layered step:
@@ -313,6 +315,7 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
         effective_bandwidth: is_gpu.then(|| rate * bytes_per_particle_step(&plan)),
         peak_bandwidth: if is_gpu { known_peak_bandwidth(&name) } else { None },
         device_busy_fraction: (is_gpu && busy > 0.0).then(|| busy / wall),
+        bytes_per_particle: engine.memory_bytes() as f64 / ps_per_step,
     })
 }
 
@@ -334,6 +337,7 @@ pub fn human(r: &BenchResult) -> String {
     for st in &r.stages {
         s.push_str(&format!("    {:9} {:10.3e} s/step {:5.1} %\n", st.stage, st.seconds_per_step, 100.0 * st.fraction));
     }
+    s.push_str(&format!("    memory {:.1} bytes per particle (state and working buffers)\n", r.bytes_per_particle));
     if let Some(bw) = r.effective_bandwidth {
         let peak = r
             .peak_bandwidth

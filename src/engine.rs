@@ -77,4 +77,7 @@ pub trait Engine {
     fn snapshot(&self) -> anyhow::Result<Vec<TrajectoryState>>;
     /// Replaces the state with a snapshot taken at step `step`.
     fn restore(&mut self, step: u64, trajectories: Vec<TrajectoryState>) -> anyhow::Result<()>;
+    /// Bytes the engine holds for the run's state and working buffers (host
+    /// memory on the CPU, device buffers on a GPU).
+    fn memory_bytes(&self) -> u64;
 }

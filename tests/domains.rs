@@ -133,3 +133,32 @@ fn box_runs_resume_and_merge_exactly() {
     let m = granwgpu::merge(&dirs, false).unwrap();
     assert_eq!(serde_json::to_string(&m.outcome.results.observables).unwrap(), want, "merged");
 }
+
+/// A big box with fewer trajectories than threads spreads its stream, bin
+/// and collide stages over the threads (2048 cells: two collide tiles); the
+/// observables and the final particles are bitwise those of one thread.
+/// Smooth and rough spheres, steady representation (velocities growing).
+#[test]
+fn threads_within_a_box_give_the_one_thread_result() {
+    use granwgpu::cpu::{CpuEngine, WITHIN_MIN_PARTICLES};
+    for rough in ["", "[system.roughness]\nbeta = 0.0\ninertia = 0.4\n"] {
+        let text = |threads: usize| {
+            format!(
+                "version = 1\n[system]\nalpha = 0.8\n{rough}[geometry]\nkind = \"box\"\ncells = [16, 16, 8]\nlengths = [3.2, 3.2, 1.6]\nparticles_per_cell = 40\n[run]\ntrajectories = 1\nthreads = {threads}\nseed = 4\nequilibrate = {{ steps = 20 }}\nsample = {{ steps = 60 }}\n[observe]\nevery = 10\n"
+            )
+        };
+        let go = |threads: usize| {
+            let scene = Scene::parse(&text(threads), Path::new("big-box"), &[]).unwrap();
+            let mut sim = Simulation::new(&scene, Backend::Cpu).unwrap();
+            let s = sim.setup().clone();
+            assert!(s.physics.particles >= WITHIN_MIN_PARTICLES);
+            assert_eq!(CpuEngine::<f64>::within(&s, threads), threads > 1);
+            let o = sim.run(&RunOptions::default()).unwrap();
+            (serde_json::to_string(&o.results.observables).unwrap(), sim.particles().unwrap())
+        };
+        let (one, p1) = go(1);
+        let (two, p2) = go(2);
+        assert_eq!(one, two, "observables, rough = {}", !rough.is_empty());
+        assert!(p1 == p2, "particles differ");
+    }
+}

@@ -252,7 +252,8 @@ fn diverged_layer_is_an_error_on_both_engines() {
     let e = g.sample().unwrap_err().to_string();
     let prm = CollideParams::new(&s, 0, 0);
     let t = &mut trajs[0];
-    let cpu = cpu::collide(&mut t.state.particles, &t.state.offsets, &mut t.state.gmax, &mut t.state.remainder, &prm);
+    let cpu =
+        cpu::collide(&mut t.state.particles, &t.state.offsets, &mut t.state.gmax, &mut t.state.remainder, &prm, false);
     let c = cpu.unwrap_err().to_string();
     assert!(c.contains("diverged") && c.contains("trajectory 0, cell 0"), "{c}");
     assert!(e.contains("diverged") && e.contains("trajectory 0, cell 0"), "{e}");
@@ -310,7 +311,7 @@ fn a_few_steps_match_cpu() {
         let st = g.state().unwrap();
         for (t, gp) in trajs.iter_mut().zip(&st.particles) {
             for k in 0..steps {
-                t.step(&plan, &s, k).unwrap();
+                t.step(&plan, &s, k, false).unwrap();
             }
             assert_velocities_close(&t.state.particles, gp, 1e-4, &format!("four steps, {tuning:?}"));
         }
@@ -396,7 +397,7 @@ fn rough_stages_match_cpu() {
     let st = g.state().unwrap();
     for (t, gp) in trajs.iter_mut().zip(&st.particles) {
         for k in 0..4 {
-            t.step(&plan, &s, k).unwrap();
+            t.step(&plan, &s, k, false).unwrap();
         }
         assert_velocities_close(&t.state.particles, gp, 1e-4, "four rough steps");
         assert_spins_close(&t.state.particles, gp, 1e-4, "four rough steps");
@@ -433,7 +434,7 @@ fn kicked_stream_matches_cpu() {
     let st = g.state().unwrap();
     for ((t, gp), gsm) in trajs.iter_mut().zip(&st.particles).zip(&gs) {
         for k in 0..3 {
-            t.step(&plan, &s, k).unwrap();
+            t.step(&plan, &s, k, false).unwrap();
         }
         let c = t.sample(&plan, &s, 3);
         assert_velocities_close(&t.state.particles, gp, 1e-4, "three kicked steps and a sample");

@@ -257,7 +257,8 @@ pub fn bin_box<R: Real>(
     };
     let Particles { x, y, z, vx, vy, vz, sx, sy, sz } = &*p;
     let t = &mut *scratch;
-    let mut arrays = vec![(x, &mut t.x), (y, &mut t.y), (z, &mut t.z), (vx, &mut t.vx), (vy, &mut t.vy), (vz, &mut t.vz)];
+    let mut arrays =
+        vec![(x, &mut t.x), (y, &mut t.y), (z, &mut t.z), (vx, &mut t.vx), (vy, &mut t.vy), (vz, &mut t.vz)];
     if !sx.is_empty() {
         arrays.extend([(sx, &mut t.sx), (sy, &mut t.sy), (sz, &mut t.sz)]);
     }

@@ -97,6 +97,33 @@ impl<R: Real> Particles<R> {
     }
 }
 
+impl<'a, R: Real> CellVelocities<'a, R> {
+    /// Particles a..b of these (reborrowed).
+    pub fn range(&mut self, a: usize, b: usize) -> CellVelocities<'_, R> {
+        let spins = if self.sx.is_empty() { 0..0 } else { a..b };
+        CellVelocities {
+            vx: &mut self.vx[a..b],
+            vy: &mut self.vy[a..b],
+            vz: &mut self.vz[a..b],
+            sx: &mut self.sx[spins.clone()],
+            sy: &mut self.sy[spins.clone()],
+            sz: &mut self.sz[spins],
+        }
+    }
+
+    /// The first k particles and the rest.
+    pub fn split_at(self, k: usize) -> (CellVelocities<'a, R>, CellVelocities<'a, R>) {
+        let spins = if self.sx.is_empty() { 0 } else { k };
+        let (vx, wx) = self.vx.split_at_mut(k);
+        let (vy, wy) = self.vy.split_at_mut(k);
+        let (vz, wz) = self.vz.split_at_mut(k);
+        let (sx, tx) = self.sx.split_at_mut(spins);
+        let (sy, ty) = self.sy.split_at_mut(spins);
+        let (sz, tz) = self.sz.split_at_mut(spins);
+        (CellVelocities { vx, vy, vz, sx, sy, sz }, CellVelocities { vx: wx, vy: wy, vz: wz, sx: tx, sy: ty, sz: tz })
+    }
+}
+
 /// A cell whose candidate count is not a sane finite number: the velocities
 /// have diverged (NaN, Inf, or a blown-up g_max).
 #[derive(Clone, Debug, thiserror::Error)]
@@ -112,6 +139,14 @@ pub struct Diverged {
     pub n: u32,
 }
 
+/// Cells per tile of the collide stage: a trajectory's cells are taken in
+/// tiles of this many, each tallying its own [`Counters`], which are added
+/// in tile order. Tiles are independent (each cell draws from its own
+/// random streams), so `parallel` spreads them over the current rayon pool
+/// with the same result; a domain of up to `TILE` cells is one tile, added
+/// collision by collision as before tiles existed.
+pub const TILE: usize = 1024;
+
 /// Collisions in every cell of one trajectory. `offsets` delimits the cells.
 pub fn collide<R: Real>(
     p: &mut Particles<R>,
@@ -119,16 +154,60 @@ pub fn collide<R: Real>(
     gmax: &mut [R],
     remainder: &mut [R],
     prm: &CollideParams,
+    parallel: bool,
+) -> Result<Counters, Diverged> {
+    let m = gmax.len();
+    if m <= TILE {
+        return collide_tile(p.cell(0, p.len()), 0, offsets, gmax, remainder, prm);
+    }
+    let mut tiles = Vec::with_capacity(m.div_ceil(TILE));
+    let (mut v, mut g, mut r) = (p.cell(0, p.len()), gmax, remainder);
+    for first in (0..m).step_by(TILE) {
+        let last = (first + TILE).min(m);
+        let (head, rest) = v.split_at((offsets[last] - offsets[first]) as usize);
+        let ((gh, gr), (rh, rr)) = (g.split_at_mut(last - first), r.split_at_mut(last - first));
+        tiles.push((head, first, gh, rh));
+        (v, g, r) = (rest, gr, rr);
+    }
+    let one = |(v, first, g, r): (CellVelocities<'_, R>, usize, &mut [R], &mut [R])| {
+        collide_tile(v, first, offsets, g, r, prm)
+    };
+    let tallies: Vec<Result<Counters, Diverged>> = if parallel {
+        use rayon::prelude::*;
+        tiles.into_par_iter().map(one).collect()
+    } else {
+        tiles.into_iter().map(one).collect()
+    };
+    let mut c = Counters::default();
+    for t in tallies {
+        c.add(&t?);
+    }
+    Ok(c)
+}
+
+/// The cells `first`.. of one tile, whose particles `v` holds (from
+/// `offsets[first]` on).
+fn collide_tile<R: Real>(
+    mut v: CellVelocities<'_, R>,
+    first: usize,
+    offsets: &[u32],
+    gmax: &mut [R],
+    remainder: &mut [R],
+    prm: &CollideParams,
 ) -> Result<Counters, Diverged> {
     let mut c = Counters::default();
+    let base = offsets[first];
     for l in 0..gmax.len() {
-        let cell = p.cell(offsets[l] as usize, offsets[l + 1] as usize);
-        collide_cell(cell, l as u32, &mut gmax[l], &mut remainder[l], prm, &mut c)?;
+        let (a, b) = ((offsets[first + l] - base) as usize, (offsets[first + l + 1] - base) as usize);
+        collide_cell(v.range(a, b), (first + l) as u32, &mut gmax[l], &mut remainder[l], prm, &mut c)?;
     }
     Ok(c)
 }
 
 /// NTC in one cell; adds collisions, energy loss and g_max raises to `c`.
+/// (Inlined into both paths of [`collide`]: left to the compiler, the
+/// column's stage took 10–35 % longer, measured.)
+#[inline(always)]
 pub fn collide_cell<R: Real>(
     mut v: CellVelocities<'_, R>,
     cell: u32,

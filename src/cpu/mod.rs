@@ -21,7 +21,7 @@ pub use bin::{bin, bin_box, counts_len};
 pub use collide::{CellVelocities, CollideParams, Diverged, collide, collide_cell, impact_direction};
 pub use recentre::recentre;
 pub use sample::sample;
-pub use stream::{Kick, kick, stream};
+pub use stream::{Kick, kick, stream, stream_parallel};
 
 use crate::domain::Domain;
 use crate::engine::{Engine, TrajSample, diverged};
@@ -30,6 +30,11 @@ use crate::rng::{self, Purpose, Sequence};
 use crate::scene::{InitialDistribution, Setup};
 use rayon::prelude::*;
 use std::time::Instant;
+
+/// The smallest box whose stages are spread over threads within a
+/// trajectory ([`CpuEngine::within`]): below it a step is too short for the
+/// hand-offs to pay.
+pub const WITHIN_MIN_PARTICLES: u32 = 1 << 16;
 
 /// One trajectory as the CPU engine holds it: the plain state and the
 /// engine's working buffers (not saved: rebuilt from the state).
@@ -143,25 +148,42 @@ impl<R: Real> Trajectory<R> {
         }
     }
 
-    /// Runs one operation of the plan (timed as its stage).
+    /// The bytes of the state and the working buffers (their capacities).
+    pub fn bytes(&self) -> u64 {
+        let real = std::mem::size_of::<R>();
+        let arrays = |p: &Particles<R>| {
+            [&p.x, &p.y, &p.z, &p.vx, &p.vy, &p.vz, &p.sx, &p.sy, &p.sz]
+                .iter()
+                .map(|v| v.capacity() * real)
+                .sum::<usize>()
+        };
+        let w = &self.state;
+        let words = w.offsets.capacity() + self.counts.capacity() + self.layer.capacity();
+        (arrays(&w.particles) + arrays(&self.scratch) + 4 * words + real * (w.gmax.capacity() + w.remainder.capacity()))
+            as u64
+    }
+
+    /// Runs one operation of the plan (timed as its stage), its work spread
+    /// over the current rayon pool where `parallel` (a box's stream, bin
+    /// and collide stages; the result is the same).
     #[inline]
-    fn run(&mut self, op: Op, plan: &Plan, s: &Setup, step: u64) -> Result<(), Diverged> {
+    fn run(&mut self, op: Op, plan: &Plan, s: &Setup, step: u64, parallel: bool) -> Result<(), Diverged> {
         let t = Instant::now();
         let w = &mut self.state;
         match op {
-            Op::Stream { tau } => Self::stream(w, plan, s, tau, step, 0),
+            Op::Stream { tau } => Self::stream(w, plan, s, tau, step, 0, parallel),
             Op::Bin => {
                 let (p, sc, o, c, l) =
                     (&mut w.particles, &mut self.scratch, &mut w.offsets, &mut self.counts, &mut self.layer);
                 w.counters.multi_layer_crossings += match &s.domain {
                     Domain::Slabs(slabs) => bin(p, sc, o, c, l, slabs),
-                    Domain::Box(grid) => bin_box(p, sc, o, c, l, grid, false),
+                    Domain::Box(grid) => bin_box(p, sc, o, c, l, grid, parallel),
                     Domain::Single => 0,
                 };
             }
             Op::Collide => {
                 let prm = CollideParams::new(s, step as u32, w.index);
-                let c = collide(&mut w.particles, &w.offsets, &mut w.gmax, &mut w.remainder, &prm)?;
+                let c = collide(&mut w.particles, &w.offsets, &mut w.gmax, &mut w.remainder, &prm, parallel)?;
                 let (after, tally) = collide_tally(w.energy, c.loss, s.dynamics.time_step, s.physics.particles);
                 w.energy = after;
                 let mut rot_energy_time = 0.0;
@@ -186,9 +208,12 @@ impl<R: Real> Trajectory<R> {
     /// The stream stage over τ, with the energy it multiplies (and, with the
     /// thermostat, adds: kicks keyed by `step` and `block`, see [`Kick`]).
     #[inline]
-    fn stream(w: &mut TrajectoryState<R>, plan: &Plan, s: &Setup, tau: f64, step: u64, block: u32) {
+    fn stream(w: &mut TrajectoryState<R>, plan: &Plan, s: &Setup, tau: f64, step: u64, block: u32, parallel: bool) {
         if let Some(mode) = plan.stream {
-            let f = stream(&mut w.particles, mode, tau, s.dynamics.gamma, &s.domain);
+            let f = match (parallel, s.domain.grid()) {
+                (true, Some(grid)) => stream_parallel(&mut w.particles, mode, tau, s.dynamics.gamma, grid),
+                _ => stream(&mut w.particles, mode, tau, s.dynamics.gamma, &s.domain),
+            };
             w.energy *= f;
             w.rot_energy *= f;
             if let (true, Some(th)) = (mode.kicks, s.physics.thermostat) {
@@ -203,15 +228,16 @@ impl<R: Real> Trajectory<R> {
     pub fn synchronise(&mut self, plan: &Plan, s: &Setup, step: u64) {
         if let Some(Op::Stream { tau }) = plan.sync_op(&mut self.state.pending_half) {
             let t = Instant::now();
-            Self::stream(&mut self.state, plan, s, tau, step, 1);
+            Self::stream(&mut self.state, plan, s, tau, step, 1, false);
             self.times.add(Stage::Stream, t.elapsed());
         }
     }
 
-    /// Step number `step` (0-based) of this trajectory: the plan's operations in order.
-    pub fn step(&mut self, plan: &Plan, s: &Setup, step: u64) -> Result<(), Diverged> {
+    /// Step number `step` (0-based) of this trajectory: the plan's
+    /// operations in order (spread over the rayon pool where `parallel`).
+    pub fn step(&mut self, plan: &Plan, s: &Setup, step: u64, parallel: bool) -> Result<(), Diverged> {
         for &op in plan.step_ops(step, &mut self.state.pending_half).iter() {
-            self.run(op, plan, s, step)?;
+            self.run(op, plan, s, step, parallel)?;
         }
         Ok(())
     }
@@ -239,6 +265,8 @@ pub struct CpuEngine<R: Real = f64> {
     pub trajectories: Vec<Trajectory<R>>,
     pub step: u64,
     pool: rayon::ThreadPool,
+    /// Whether the threads work inside each trajectory ([`Self::within`]).
+    within: bool,
 }
 
 impl<R: Real> CpuEngine<R> {
@@ -248,7 +276,21 @@ impl<R: Real> CpuEngine<R> {
         let trajectories = pool.install(|| {
             initial_states(setup).into_par_iter().map(|t| Trajectory::from_state(t.convert::<R>())).collect()
         });
-        Ok(CpuEngine { setup: setup.clone(), plan: plan.clone(), trajectories, step: 0, pool })
+        let within = Self::within(setup, pool.current_num_threads());
+        Ok(CpuEngine { setup: setup.clone(), plan: plan.clone(), trajectories, step: 0, pool, within })
+    }
+
+    /// Threads over trajectories keep every thread busy when there are as
+    /// many trajectories as threads. With fewer, a box of at least
+    /// [`WITHIN_MIN_PARTICLES`] particles spreads its stream, bin and
+    /// collide stages over the threads instead, one trajectory at a time
+    /// (the same numbers: the stages' parallel forms give the sequential
+    /// results).
+    pub fn within(setup: &Setup, threads: usize) -> bool {
+        threads > 1
+            && (setup.execution.trajectories as usize) < threads
+            && setup.domain.grid().is_some()
+            && setup.physics.particles >= WITHIN_MIN_PARTICLES
     }
 
     /// Worker threads in use.
@@ -268,10 +310,17 @@ impl<R: Real> Engine for CpuEngine<R> {
 
     fn advance(&mut self, steps: u64) -> anyhow::Result<()> {
         let (plan, s, first) = (&self.plan, &self.setup, self.step);
+        let within = self.within;
         self.pool.install(|| {
-            self.trajectories
-                .par_iter_mut()
-                .try_for_each(|t| (first..first + steps).try_for_each(|k| t.step(plan, s, k)))
+            if within {
+                self.trajectories
+                    .iter_mut()
+                    .try_for_each(|t| (first..first + steps).try_for_each(|k| t.step(plan, s, k, true)))
+            } else {
+                self.trajectories
+                    .par_iter_mut()
+                    .try_for_each(|t| (first..first + steps).try_for_each(|k| t.step(plan, s, k, false)))
+            }
         })?;
         self.step += steps;
         Ok(())
@@ -300,6 +349,10 @@ impl<R: Real> Engine for CpuEngine<R> {
         self.trajectories = trajectories.iter().map(|t| Trajectory::from_state(t.convert::<R>())).collect();
         self.step = step;
         Ok(())
+    }
+
+    fn memory_bytes(&self) -> u64 {
+        self.trajectories.iter().map(Trajectory::bytes).sum()
     }
 
     fn stage_times(&self) -> StageTimes {

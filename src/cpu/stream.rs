@@ -70,6 +70,41 @@ pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: 
     }
 }
 
+/// The stream stage of a box spread over the current rayon pool: the same
+/// arithmetic per particle as [`stream`] (each coordinate moved with its
+/// velocity before the velocity grows), on chunks of each axis.
+pub fn stream_parallel<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: f64, grid: &BoxGrid) -> f64 {
+    use rayon::prelude::*;
+    const CHUNK: usize = 1 << 14;
+    let f = Flight::new(gamma, tau);
+    let (growth, delta, drift) = (R::of(f.growth), R::of(f.growth_m1), R::of(f.drift));
+    let axes = [
+        (&mut p.x, &mut p.vx, grid.length[0]),
+        (&mut p.y, &mut p.vy, grid.length[1]),
+        (&mut p.z, &mut p.vz, grid.length[2]),
+    ];
+    for (pos, vel, length) in axes {
+        let length = R::of(length);
+        pos.par_chunks_mut(CHUNK).zip(vel.par_chunks_mut(CHUNK)).for_each(|(pos, vel)| {
+            for (x, w) in pos.iter_mut().zip(vel) {
+                if mode.moves {
+                    *x = Slabs::moved(*x, *w, drift, length);
+                }
+                if mode.grows {
+                    *w = w.grow(growth, delta);
+                }
+            }
+        });
+    }
+    if !mode.grows {
+        return 1.0;
+    }
+    for v in [&mut p.sx, &mut p.sy, &mut p.sz] {
+        v.par_chunks_mut(CHUNK).for_each(|v| v.iter_mut().for_each(|w| *w = w.grow(growth, delta)));
+    }
+    R::energy_growth(growth, delta)
+}
+
 /// y and z of a box moved by w·drift and wrapped (out of line: the slabs'
 /// stream stays as it was).
 #[inline(never)]

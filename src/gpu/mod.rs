@@ -483,6 +483,10 @@ impl Engine for GpuEngine {
             .collect())
     }
 
+    fn memory_bytes(&self) -> u64 {
+        self.buf.bytes()
+    }
+
     fn restore(&mut self, step: u64, trajectories: Vec<TrajectoryState>) -> anyhow::Result<()> {
         let energy: Vec<f64> = trajectories.iter().map(|t| t.energy).collect();
         let rot_energy: Vec<f64> = trajectories.iter().map(|t| t.rot_energy).collect();

@@ -119,6 +119,20 @@ pub struct Buffers {
     pub samples: wgpu::Buffer,
 }
 
+impl Buffers {
+    /// The bytes of all the buffers.
+    pub fn bytes(&self) -> u64 {
+        let b = self;
+        [&b.run, &b.step, &b.offsets, &b.cell_index, &b.jumps, &b.gmax, &b.remainder, &b.collisions, &b.loss]
+            .into_iter()
+            .chain([&b.raises, &b.samples])
+            .chain(&b.particles)
+            .chain(&b.spins)
+            .map(|x| x.size())
+            .sum()
+    }
+}
+
 fn storage(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
