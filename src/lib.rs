@@ -24,6 +24,7 @@ pub mod observe;
 pub mod run_folder;
 pub mod scene;
 pub mod simulation;
+pub mod snapshot;
 pub mod theory;
 
 pub use observable::Observable;

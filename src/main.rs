@@ -129,9 +129,19 @@ enum Command {
         /// White-noise strength ξ²: print the steady temperature it makes.
         #[arg(long)]
         strength: Option<f64>,
-        /// Particles N for the white-noise temperature (its 1/N correction).
-        #[arg(long, default_value_t = 2000)]
-        particles: u64,
+        /// Particles N for the white-noise temperature (its 1/N correction;
+        /// default 2000) and for a box's ⟨ε⟩ (default 20 per cell).
+        #[arg(long)]
+        particles: Option<u64>,
+        /// A periodic box L_x,L_y,L_z: its shear and heat critical lengths,
+        /// its smallest modes' growth rates and the shear modes' ⟨ε⟩ and
+        /// variance (docs/method.md §10).
+        #[arg(long = "box", value_name = "LX,LY,LZ", value_delimiter = ',')]
+        box_lengths: Vec<f64>,
+        /// The box's cells n_x,n_y,n_z (default: cells of about 0.2, under
+        /// the mean free path; an axis of one cell resolves no mode).
+        #[arg(long, value_name = "NX,NY,NZ", value_delimiter = ',', requires = "box_lengths")]
+        cells: Vec<u32>,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -388,8 +398,11 @@ fn main() {
 
 fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
-        Command::Theory { alpha, beta, inertia, strength, particles, json } => {
-            let table = EffectsTable::new(alpha, &beta, inertia, strength, particles)?;
+        Command::Theory { alpha, beta, inertia, strength, particles, box_lengths, cells, json } => {
+            if !box_lengths.is_empty() {
+                return box_theory(&alpha, &box_lengths, &cells, particles, json);
+            }
+            let table = EffectsTable::new(alpha, &beta, inertia, strength, particles.unwrap_or(2000))?;
             let effects = !beta.is_empty() || strength.is_some();
             // One JSON document: the smooth table alone, or an object with the effects too.
             if !(json && effects) {
@@ -557,7 +570,7 @@ fn real_main() -> anyhow::Result<()> {
             let _folder = RunFolder::new_run(&out)?;
             let t = std::time::Instant::now();
             let m = granwgpu::shard::merge(&shards, allow_mixed)?;
-            report::write(&out, &m.scene, &m.setup, &m.outcome, &m.series, &m.notes)?;
+            report::write(&out, &m.scene, &m.setup, &m.outcome, &m.series, m.grid.as_ref(), &m.notes)?;
             print!("{}", report::human(&m.setup, &m.outcome));
             println!(
                 "merged {} shards in {:.2} s; wrote {}",
@@ -594,6 +607,73 @@ fn real_main() -> anyhow::Result<()> {
             run(start, engine, quiet, stop_at_step)
         }
     }
+}
+
+/// `theory --box`: per α, the box's critical lengths, its smallest modes'
+/// growth rates and the shear modes' ⟨ε⟩ and variance.
+fn box_theory(
+    alphas: &[f64],
+    lengths: &[f64],
+    cells: &[u32],
+    particles: Option<u64>,
+    json: bool,
+) -> anyhow::Result<()> {
+    use granwgpu::theory::BoxTheory;
+    if lengths.len() != 3 || !(cells.is_empty() || cells.len() == 3) {
+        anyhow::bail!(
+            "--box takes three lengths L_x,L_y,L_z and --cells three counts n_x,n_y,n_z (e.g. --box 8.5,8.5,0.2 --cells 40,40,1)"
+        );
+    }
+    let l = [lengths[0], lengths[1], lengths[2]];
+    if let Some(a) = l.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+        anyhow::bail!(
+            "--box: side {} is {}; give three positive lengths L_x,L_y,L_z (in l0)",
+            "xyz".as_bytes()[a] as char,
+            l[a]
+        );
+    }
+    let c: [u32; 3] =
+        if cells.is_empty() { l.map(|x| (x / 0.2).ceil().max(1.0) as u32) } else { [cells[0], cells[1], cells[2]] };
+    if c.contains(&0) {
+        anyhow::bail!("--cells: every axis needs at least one cell");
+    }
+    let n = particles.map_or(20.0 * c.iter().map(|&x| x as f64).product::<f64>(), |p| p as f64);
+    let alphas = if alphas.is_empty() { vec![0.95, 0.9, 0.85, 0.8, 0.75] } else { alphas.to_vec() };
+    if let Some(a) = alphas.iter().find(|a| !(**a > 0.0 && **a < 1.0)) {
+        anyhow::bail!("--alpha {a}: a box's instabilities need an inelastic gas, 0 < alpha < 1");
+    }
+    let rows: Vec<BoxTheory> = alphas.iter().map(|&a| BoxTheory::new(a, l, c, n)).collect();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!(
+        "box {} x {} x {} in {} x {} x {} cells, N = {n}; linear hydrodynamics, steady representation (docs/method.md §10)",
+        l[0], l[1], l[2], c[0], c[1], c[2]
+    );
+    println!("power growth rates: shear zeta*(1 - (k/k_c)^2), heat 2 max Re lambda(k); negative: the mode decays");
+    for r in &rows {
+        let pred = match (r.epsilon, r.sigma2) {
+            (Some(e), Some(v)) => format!("<eps> = {e:.4e}, var(eps) = {v:.4e} from the shear modes"),
+            _ => format!("{} shear mode(s) unstable: no stationary state", r.unstable_shear_modes),
+        };
+        println!(
+            "alpha = {}: L_c (shear) = {:.4}, L_h (heat) = {:.4}; {pred}",
+            r.alpha, r.critical_length, r.heat_critical_length
+        );
+        for a in &r.axes {
+            println!(
+                "  k_min along {}: k = {:.4}, L/L_c = {:.3}, L/L_h = {:.3}, shear rate {:+.4}, heat rate {:+.4}",
+                ["x", "y", "z"][a.axis],
+                a.k,
+                a.length_over_lc,
+                a.length_over_lh,
+                a.shear_power_rate,
+                a.heat_power_rate
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The effects' theory table (rough spheres for each α and β, the

@@ -42,6 +42,14 @@ crate::named_enum! {
         ZetaRot => "zeta_rot",
         /// Rough spheres: ζ_rot/ζ_tr.
         ZetaRatio => "zeta_ratio",
+        /// A box: the flow's share of the kinetic energy, Σ_c |P_c|²/(2n_c) / E.
+        FlowEnergyFraction => "flow_energy_fraction",
+        /// A box: ½⟨|∇ × u|²⟩ over the cells.
+        Enstrophy => "enstrophy",
+        /// A box: ⟨(n_c/N̄_c − 1)²⟩ over the cells.
+        DensityVariance => "density_variance",
+        /// A box: the share of the cells in the largest face-connected set with n_c > 2N̄_c.
+        LargestCluster => "largest_cluster",
     }
 }
 

@@ -102,8 +102,8 @@ impl Flight {
 pub struct SampleSpec {
     /// Peculiar-velocity moments Σc², Σc⁴.
     pub moments: bool,
-    /// Per-layer sums (count, momentum, kinetic energy): needed for profiles
-    /// and for the transverse modes.
+    /// Per-cell sums (count, momentum, kinetic energy): needed for profiles,
+    /// for the transverse modes and for a box's grid observables.
     pub cell_sums: bool,
     /// Spin moments Σs², Σs⁴, Σc²s² (rough spheres).
     pub spins: bool,
@@ -191,7 +191,8 @@ impl Plan {
             recentre_every,
             sample: SampleSpec {
                 moments: s.observation.moments,
-                cell_sums: s.observation.profiles || s.observation.modes > 0,
+                // A box's grid observables come from its cell sums.
+                cell_sums: s.observation.profiles || s.observation.modes > 0 || s.domain.grid().is_some(),
                 spins: s.physics.roughness.is_some(),
             },
         }

@@ -2,8 +2,9 @@
 //! short human summary. Files are written to a temporary name and renamed, so
 //! a failed write never leaves a half file in place of a finished result.
 
+use crate::files::write_csv_records;
 use crate::files::{write_atomic, write_csv};
-use crate::observe::{Phase, SeriesRow};
+use crate::observe::{GridSeries, Phase, SeriesRow};
 use crate::scene::{Scene, Setup};
 use crate::simulation::Outcome;
 use anyhow::Context;
@@ -69,14 +70,16 @@ struct ProfileCsvRow {
     temperature_stderr: f64,
 }
 
-/// Writes summary.json, timeseries.csv, (if sampled) profiles.csv and (for
-/// rough spheres) rotation.csv to `dir`.
+/// Writes summary.json, timeseries.csv, (if sampled) profiles.csv, (for
+/// rough spheres) rotation.csv and, for a box, grid.csv, the mode figure
+/// modes.png/svg and the field snapshots in fields/ ([`crate::snapshot`]).
 pub fn write(
     dir: &Path,
     scene: &Scene,
     setup: &Setup,
     outcome: &Outcome,
     series: &[SeriesRow],
+    grid: Option<&GridSeries>,
     notes: &[String],
 ) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)
@@ -137,6 +140,11 @@ pub fn write(
         });
         write_csv(&dir.join("profiles.csv"), rows)?;
     }
+    if let (Some(g), Some(b)) = (grid, setup.domain.grid()) {
+        write_csv_records(&dir.join("grid.csv"), &g.header, &g.rows)?;
+        crate::snapshot::write_mode_figure(&dir.join("modes"), g, &outcome.results.grid_modes)?;
+        crate::snapshot::write(&dir.join("fields"), b, &g.snapshots)?;
+    }
     Ok(())
 }
 
@@ -185,6 +193,18 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
     for m in &r.modes {
         let th = m.theory.map_or("unstable".to_string(), |t| format!("{t:.4e}"));
         let _ = writeln!(s, "  mode n={} k={:.4}: <|w_k|^2> = {}  (theory {th})", m.n, m.k, m.power);
+    }
+    if !r.grid_modes.is_empty() {
+        let _ = writeln!(s, "  grid modes (S = |sum_c f_c e^(-ik.x_c)|^2 / N; rates d ln S/ds):");
+    }
+    for m in &r.grid_modes {
+        let th = m.theory_power.map_or(String::new(), |t| format!(" (theory {t:.4})"));
+        let rate = m.theory_growth_rate.map_or(String::new(), |t| format!(" (theory {t:+.4})"));
+        let _ = writeln!(
+            s,
+            "    {:3} k={:.4} {:7} {:12}: S = {}{th}, rate {}{rate}",
+            m.mode, m.k, m.field, m.kind, m.power, m.growth_rate
+        );
     }
     if let Some(h) = &r.haff {
         let _ = writeln!(s, "  Haff's law: max relative deviation {:.2e}", h.max_relative_deviation);

@@ -296,7 +296,8 @@ impl FolderRun {
             checkpoint::remove(&out)?;
             return Ok(Ending::Shard(Box::new(f), outcome));
         }
-        report::write(&out, &self.scene, sim.setup(), &outcome, &sim.series(), sim.notes())?;
+        let grid = sim.observer().grid_rows();
+        report::write(&out, &self.scene, sim.setup(), &outcome, &sim.series(), grid.as_ref(), sim.notes())?;
         if outcome.interrupted {
             return Ok(Ending::Interrupted(outcome));
         }

@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The seal of `shard.bin`.
-pub const SEAL: Seal = Seal { kind: "shard", format: 3 };
+pub const SEAL: Seal = Seal { kind: "shard", format: 4 };
 
 /// The shard file of a shard folder.
 pub fn path(dir: &Path) -> PathBuf {
@@ -202,6 +202,8 @@ pub struct Merged {
     pub setup: Setup,
     pub outcome: Outcome,
     pub series: Vec<SeriesRow>,
+    /// A box's grid time series.
+    pub grid: Option<crate::observe::GridSeries>,
     pub notes: Vec<String>,
 }
 
@@ -359,6 +361,7 @@ pub fn merge(dirs: &[PathBuf], allow_mixed: bool) -> anyhow::Result<Merged> {
         Observer::merge(&ensemble, parts).map_err(|e| anyhow::anyhow!("the shards do not fit together: {e}"))?;
     let results = observer.results();
     let series = observer.rows();
+    let grid = observer.grid_rows();
     let plan = crate::plan::Plan::new(&ensemble);
     let total: f64 = stage_seconds.iter().sum::<f64>().max(1e-300);
     let stages = plan
@@ -393,5 +396,5 @@ pub fn merge(dirs: &[PathBuf], allow_mixed: bool) -> anyhow::Result<Merged> {
         shards: origins,
         results,
     };
-    Ok(Merged { scene, setup: ensemble, outcome, series, notes })
+    Ok(Merged { scene, setup: ensemble, outcome, series, grid, notes })
 }

@@ -183,6 +183,193 @@ impl Rough {
     }
 }
 
+/// κ0/(n ℓ0 v_h) = (15/4) η0/(m n ℓ0 v_h): the elastic Boltzmann thermal
+/// conductivity in these units (κ0 = (15/4) η0/m for hard spheres, k_B = 1).
+const KAPPA0: f64 = 3.75 * 5.0 / (16.0 * SQRT_2PI);
+
+/// ν_κ of the first Sonine approximation (BDKS 1998, d = 3, in units of the
+/// elastic ν0 of η0): ν_κ = ((1 + α)/3)[1 + 33(1 − α)/16 + (19 − 3α) a2/512].
+fn nu_kappa(alpha: f64) -> f64 {
+    (1.0 + alpha) / 3.0 * (1.0 + 33.0 * (1.0 - alpha) / 16.0 + (19.0 - 3.0 * alpha) * a2(alpha) / 512.0)
+}
+
+/// The reduced cooling rate in the units of ν0 that BDKS use: ζ̂ = (5/12)(1 − α²)(1 + 3a2/16).
+fn zeta_hat(alpha: f64) -> f64 {
+    (5.0 / 12.0) * (1.0 - alpha * alpha) * (1.0 + 3.0 * a2(alpha) / 16.0)
+}
+
+/// Reduced thermal conductivity κ* = κ/(n ℓ0 v_h), first Sonine (BDKS
+/// 1998): κ/κ0 = (2/3)(1 + 2a2)/(ν_κ − 2ζ̂).
+pub fn kappa_star(alpha: f64) -> f64 {
+    KAPPA0 * (2.0 / 3.0) * (1.0 + 2.0 * a2(alpha)) / (nu_kappa(alpha) - 2.0 * zeta_hat(alpha))
+}
+
+/// Reduced coefficient of the heat flux along the density gradient
+/// (q = −κ∇T − μ∇n), μ* = μ/(T ℓ0 v_h), first Sonine (BDKS 1998):
+/// μn/(Tκ0) = 2ζ̂ (κ/κ0 + a2/(3ζ̂)) / (2ν_κ − 3ζ̂). Zero for elastic spheres.
+pub fn mu_star(alpha: f64) -> f64 {
+    let zh = zeta_hat(alpha);
+    if zh == 0.0 {
+        return 0.0;
+    }
+    let k = kappa_star(alpha) / KAPPA0;
+    KAPPA0 * 2.0 * zh * (k + a2(alpha) / (3.0 * zh)) / (2.0 * nu_kappa(alpha) - 3.0 * zh)
+}
+
+/// The linearised hydrodynamics of the HCS for the longitudinal fields of
+/// wave number k, in the steady representation (docs/method.md §10): the
+/// density ρ_k, the temperature θ_k and the longitudinal velocity (written
+/// i v_k, which makes the matrix real) evolve as d(ρ, θ, v)/ds = M (ρ, θ, v),
+///
+///   M = [[0, 0, k],
+///        [−(ζ* + ⅔μ*k²), −(ζ*/2 + ⅔κ*k²), ⅔k],
+///        [−k/2, −k/2, ζ*/2 − (4/3)η*k²]].
+pub fn longitudinal_matrix(alpha: f64, k: f64) -> [[f64; 3]; 3] {
+    let (z, e, kap, mu) = (zeta_star(alpha), eta_star(alpha), kappa_star(alpha), mu_star(alpha));
+    let k2 = k * k;
+    [
+        [0.0, 0.0, k],
+        [-(z + 2.0 / 3.0 * mu * k2), -(z / 2.0 + 2.0 / 3.0 * kap * k2), 2.0 / 3.0 * k],
+        [-k / 2.0, -k / 2.0, z / 2.0 - 4.0 / 3.0 * e * k2],
+    ]
+}
+
+/// The largest real part among the eigenvalues of [`longitudinal_matrix`]:
+/// the amplitude growth rate of the fastest longitudinal mode (the heat
+/// mode, positive for k < k_h).
+pub fn longitudinal_growth(alpha: f64, k: f64) -> f64 {
+    let m = longitudinal_matrix(alpha, k);
+    // λ³ − tr λ² + c λ − det = 0.
+    let tr = m[0][0] + m[1][1] + m[2][2];
+    let c = m[0][0] * m[1][1] - m[0][1] * m[1][0] + m[0][0] * m[2][2] - m[0][2] * m[2][0] + m[1][1] * m[2][2]
+        - m[1][2] * m[2][1];
+    let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    let p = |l: f64| ((l - tr) * l + c) * l - det;
+    // A real root by bisection on a bracket that holds every root (Cauchy's bound).
+    let bound = 1.0 + tr.abs().max(c.abs()).max(det.abs());
+    let (mut lo, mut hi) = (-bound, bound);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if (p(lo) < 0.0) == (p(mid) < 0.0) { lo = mid } else { hi = mid }
+    }
+    let r = 0.5 * (lo + hi);
+    // The other two: λ² − (tr − r) λ + det/r… from the deflated quadratic
+    // λ² + b λ + q with b = r − tr, q = c + r b.
+    let b = r - tr;
+    let q = c + r * b;
+    let disc = b * b - 4.0 * q;
+    let other = if disc >= 0.0 { (-b + disc.sqrt()) / 2.0 } else { -b / 2.0 };
+    r.max(other)
+}
+
+/// Critical wave number of the heat mode: det M(k) = (k²/2)[ζ*/2 − ⅔(κ* − μ*)k²]
+/// vanishes at k_h² = 3ζ*/(4(κ* − μ*)).
+pub fn heat_critical_wavenumber(alpha: f64) -> f64 {
+    (3.0 * zeta_star(alpha) / (4.0 * (kappa_star(alpha) - mu_star(alpha)))).sqrt()
+}
+
+/// L_h = 2π/k_h: a box longer than this along an axis has an unstable heat
+/// (clustering) mode along it. Infinite for α = 1.
+pub fn heat_critical_length(alpha: f64) -> f64 {
+    2.0 * PI / heat_critical_wavenumber(alpha)
+}
+
+/// What linear fluctuating hydrodynamics predicts for a periodic box of
+/// sides `lengths` in `cells` cells with N particles (docs/method.md §10).
+#[derive(Clone, Debug, Serialize)]
+pub struct BoxTheory {
+    pub alpha: f64,
+    pub lengths: [f64; 3],
+    pub cells: [u32; 3],
+    pub particles: f64,
+    pub critical_length: f64,
+    pub heat_critical_length: f64,
+    /// The smallest wave vector of each axis the grid resolves.
+    pub axes: Vec<AxisTheory>,
+    /// Shear modes below k_c: the box is unstable, the predictions below are None.
+    pub unstable_shear_modes: u32,
+    /// ⟨ε⟩ = (2/N) Σ_c (S_c/T_h − 1) over the complex shear modes c of the
+    /// box's lattice (a pair ±k and a polarisation ⊥ k), S_c/T_h = 1/(1 − (k_c/k)²).
+    pub epsilon: Option<f64>,
+    /// The shear modes' excess variance of ε: (4/N²) Σ_c [(S_c/T_h)² − 1].
+    pub sigma2: Option<f64>,
+}
+
+/// One axis's k_min = 2π/L_a.
+#[derive(Clone, Debug, Serialize)]
+pub struct AxisTheory {
+    pub axis: usize,
+    pub k: f64,
+    pub length_over_lc: f64,
+    pub length_over_lh: f64,
+    /// The shear power's growth rate ζ*(1 − (k/k_c)²) (negative: decays).
+    pub shear_power_rate: f64,
+    /// The heat mode power's growth rate 2 max Re λ(k) of [`longitudinal_matrix`].
+    pub heat_power_rate: f64,
+}
+
+impl BoxTheory {
+    pub fn new(alpha: f64, lengths: [f64; 3], cells: [u32; 3], particles: f64) -> Self {
+        let kc = critical_wavenumber(alpha);
+        let axes = (0..3)
+            .filter(|&a| cells[a] > 1)
+            .map(|a| {
+                let k = 2.0 * PI / lengths[a];
+                AxisTheory {
+                    axis: a,
+                    k,
+                    length_over_lc: lengths[a] / critical_length(alpha),
+                    length_over_lh: lengths[a] / heat_critical_length(alpha),
+                    shear_power_rate: zeta_star(alpha) * (1.0 - (k / kc).powi(2)),
+                    heat_power_rate: 2.0 * longitudinal_growth(alpha, k),
+                }
+            })
+            .collect();
+        // The lattice's half space: m ≠ 0, the first nonzero m_a positive;
+        // |m_a| ≤ n_a/2 (the grid's resolution), m_a = 0 on an axis of one cell.
+        let range = |a: usize| -> std::ops::RangeInclusive<i64> {
+            let h = (cells[a] / 2) as i64;
+            if cells[a] > 1 { -h..=h } else { 0..=0 }
+        };
+        let (mut eps, mut var, mut unstable) = (0.0, 0.0, 0u32);
+        for mx in range(0) {
+            for my in range(1) {
+                for mz in range(2) {
+                    let m = [mx, my, mz];
+                    let first = m.iter().find(|&&v| v != 0);
+                    if first.is_none_or(|&v| v < 0) {
+                        continue;
+                    }
+                    let k2: f64 = (0..3).map(|a| (2.0 * PI * m[a] as f64 / lengths[a]).powi(2)).sum();
+                    let r = kc * kc / k2;
+                    if r >= 1.0 {
+                        unstable += 2;
+                        continue;
+                    }
+                    let s = 1.0 / (1.0 - r);
+                    // Two transverse polarisations.
+                    eps += 2.0 * (s - 1.0);
+                    var += 2.0 * (s * s - 1.0);
+                }
+            }
+        }
+        let ok = unstable == 0 && alpha < 1.0;
+        BoxTheory {
+            alpha,
+            lengths,
+            cells,
+            particles,
+            critical_length: critical_length(alpha),
+            heat_critical_length: heat_critical_length(alpha),
+            axes,
+            unstable_shear_modes: unstable,
+            epsilon: ok.then(|| 2.0 * eps / particles),
+            sigma2: ok.then(|| 4.0 * var / (particles * particles)),
+        }
+    }
+}
+
 /// Everything `granwgpu theory` prints for one α.
 #[derive(Clone, Debug, Serialize)]
 pub struct TheoryRow {
@@ -226,6 +413,48 @@ impl TheoryRow {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The heat mode: elastic values, the determinant's root is where the
+    /// fastest longitudinal mode is marginal, it grows below k_h and decays
+    /// above; at k → 0 the longitudinal velocity grows at ζ*/2 (as the shear
+    /// modes do). The heat mode goes unstable at a longer length than the
+    /// shear mode (L_h ≈ 1.5 L_c at α = 0.9).
+    #[test]
+    fn heat_mode_is_marginal_at_its_critical_wavenumber() {
+        let e0 = 5.0 / (16.0 * SQRT_2PI);
+        assert!((kappa_star(1.0) - 3.75 * e0).abs() < 1e-15 && mu_star(1.0) == 0.0);
+        for a in [0.95, 0.9, 0.8] {
+            let kh = heat_critical_wavenumber(a);
+            assert!(longitudinal_growth(a, kh).abs() < 1e-9, "alpha {a}: {}", longitudinal_growth(a, kh));
+            assert!(longitudinal_growth(a, 0.9 * kh) > 0.0 && longitudinal_growth(a, 1.1 * kh) < 0.0);
+            assert!((longitudinal_growth(a, 1e-6) - zeta_star(a) / 2.0).abs() < 1e-9);
+            assert!(heat_critical_length(a) > critical_length(a));
+        }
+        let r = heat_critical_length(0.9) / critical_length(0.9);
+        assert!((1.4..1.6).contains(&r), "L_h/L_c = {r}");
+    }
+
+    /// The box prediction of a column one cell across reduces, near L_c, to
+    /// the paper's poles: ⟨ε⟩ → 2/(N δL) and the variance → 2/(N δL)²; a
+    /// cube of the same side has three times the critical modes (and more
+    /// of the others: 3.12 times the column's ⟨ε⟩ at δL = 0.001).
+    #[test]
+    fn box_theory_of_a_column_has_the_papers_poles() {
+        let (a, n) = (0.9, 20_000.0);
+        let lc = critical_length(a);
+        let l = 0.999 * lc;
+        let dl = (lc - l) / lc;
+        let column = BoxTheory::new(a, [l, 1.0, 1.0], [64, 1, 1], n);
+        let (eps, var) = (column.epsilon.unwrap(), column.sigma2.unwrap());
+        assert!((eps * n * dl / 2.0 - 1.0).abs() < 0.01, "eps N dL = {}", eps * n * dl);
+        assert!((var * (n * dl).powi(2) / 2.0 - 1.0).abs() < 0.01, "var (N dL)^2 = {}", var * (n * dl).powi(2));
+        let cube = BoxTheory::new(a, [l; 3], [16; 3], n);
+        let ratio = cube.epsilon.unwrap() / eps;
+        assert!((3.0..3.2).contains(&ratio), "cube/column = {ratio}");
+        let beyond = BoxTheory::new(a, [1.01 * lc, 1.0, 1.0], [64, 1, 1], n);
+        assert_eq!((beyond.unstable_shear_modes, beyond.epsilon), (2, None));
+        assert!(beyond.axes[0].shear_power_rate > 0.0 && column.axes[0].shear_power_rate < 0.0);
+    }
 
     /// Theory column of the paper's Table 1, to the printed digits.
     #[test]

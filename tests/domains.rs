@@ -24,10 +24,11 @@ fn a_box_one_cell_across_is_the_column_of_slabs() {
     let slabs = run("kind = \"layers\"\nlayer_width = 0.25\nlength = 2.0\nparticles_per_cell = 40");
     let column = run("kind = \"box\"\ncells = [8, 1, 1]\nlengths = [2.0, 0.7, 0.3]\nparticles_per_cell = 40");
     assert!(slabs.results.observables.contains_key("sigma_e2"));
-    assert_eq!(
-        serde_json::to_string(&slabs.results.observables).unwrap(),
-        serde_json::to_string(&column.results.observables).unwrap()
-    );
+    // The box adds its grid observables to the slabs' own.
+    let mut common = column.results.observables.clone();
+    common.retain(|k, _| slabs.results.observables.contains_key(k));
+    assert_eq!(common.len() + 4, column.results.observables.len());
+    assert_eq!(serde_json::to_string(&slabs.results.observables).unwrap(), serde_json::to_string(&common).unwrap());
 }
 
 /// A 4 × 4 × 2 box keeps its particles inside, bins them into its 32 cells,
@@ -76,8 +77,8 @@ fn bad_boxes_are_refused_by_name() {
         "kind = \"box\"\ncells = [4, 4, 1]\nlengths = [1.0, 1.0, 1.0]\nparticles = 2000\nparticles_per_cell = 100";
     assert!(err(both).contains("not both"));
     assert!(err("kind = \"layers\"\nlength = 1.0\ncells = [4, 4, 1]").contains("geometry.cells is for kind = \"box\""));
-    let e = err("kind = \"box\"\ncells = [4, 4, 1]\nlengths = [1.0, 1.0, 1.0]\n[observe]\nmodes = 1");
-    assert!(e.contains("not yet sampled in a box"), "{e}");
+    let e = err("kind = \"box\"\ncells = [4, 4, 1]\nlengths = [1.0, 1.0, 1.0]\n[observe]\nprofiles = true");
+    assert!(e.contains("observe.profiles is not sampled in a box"), "{e}");
 }
 
 /// The GPU engine has no grid kernels yet: a box on it is refused, saying so.
@@ -97,20 +98,25 @@ fn a_box_on_the_gpu_is_refused_until_its_kernels_exist() {
 
 fn box_scene() -> Scene {
     let text = format!(
-        "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [4, 3, 2]\nlengths = [0.8, 0.6, 0.4]\nparticles_per_cell = 20\n{COMMON}checkpoint_seconds = 0\n"
+        "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [4, 3, 2]\nlengths = [0.8, 0.6, 0.4]\nparticles_per_cell = 20\n{COMMON}checkpoint_seconds = 0\n[observe]\nmodes = 1\nfields_every = 40\n"
     );
     Scene::parse(&text, Path::new("box"), &[]).unwrap()
 }
 
 /// A box run stopped at a checkpoint and resumed, and one run in three
-/// shards and merged, give bitwise the run done in one go.
+/// shards and merged, give bitwise the run done in one go: its observables,
+/// its grid modes, its grid time series and its field snapshots.
 #[test]
 fn box_runs_resume_and_merge_exactly() {
     use granwgpu::scene::Shard;
     use granwgpu::shard::ShardFile;
     let sc = box_scene();
-    let whole = Simulation::new(&sc, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap();
-    let want = serde_json::to_string(&whole.results.observables).unwrap();
+    let mut one = Simulation::new(&sc, Backend::Cpu).unwrap();
+    let whole = one.run(&RunOptions::default()).unwrap();
+    let grid = one.observer().grid_rows().unwrap();
+    assert_eq!(grid.snapshots.len(), 5, "samples 0, 40, .., 160 of 181");
+    let want = serde_json::to_string(&(&whole.results.observables, &whole.results.grid_modes)).unwrap();
+    assert!(want.contains("flow_energy_fraction") && want.contains("\"x1\""));
 
     let dir = tempfile::tempdir().unwrap();
     let ck = dir.path().join("ck");
@@ -120,8 +126,11 @@ fn box_runs_resume_and_merge_exactly() {
         RunOptions { checkpoint: Some((ck.clone(), sc.clone())), stop_at_step: Some(700), ..RunOptions::default() };
     assert!(first.run(&stop).unwrap().interrupted);
     let c = granwgpu::checkpoint::read(&ck, granwgpu::checkpoint::Which::Latest).unwrap();
-    let resumed = Simulation::resume(c, Backend::Cpu, None).unwrap().run(&RunOptions::default()).unwrap();
-    assert_eq!(serde_json::to_string(&resumed.results.observables).unwrap(), want, "resumed");
+    let mut again = Simulation::resume(c, Backend::Cpu, None).unwrap();
+    let resumed = again.run(&RunOptions::default()).unwrap();
+    let got = serde_json::to_string(&(&resumed.results.observables, &resumed.results.grid_modes)).unwrap();
+    assert_eq!(got, want, "resumed");
+    assert!(again.observer().grid_rows().unwrap() == grid, "resumed grid series");
 
     let dirs: Vec<_> = (0..3).map(|k| dir.path().join(format!("s{k}"))).collect();
     for (k, d) in dirs.iter().enumerate() {
@@ -131,7 +140,9 @@ fn box_runs_resume_and_merge_exactly() {
         ShardFile::new(&sc, sim.setup(), sim.observer(), &o, sim.notes()).write(d).unwrap();
     }
     let m = granwgpu::merge(&dirs, false).unwrap();
-    assert_eq!(serde_json::to_string(&m.outcome.results.observables).unwrap(), want, "merged");
+    let got = serde_json::to_string(&(&m.outcome.results.observables, &m.outcome.results.grid_modes)).unwrap();
+    assert_eq!(got, want, "merged");
+    assert!(m.grid.unwrap() == grid, "merged grid series");
 }
 
 /// A big box with fewer trajectories than threads spreads its stream, bin
@@ -161,4 +172,24 @@ fn threads_within_a_box_give_the_one_thread_result() {
         assert_eq!(one, two, "observables, rough = {}", !rough.is_empty());
         assert!(p1 == p2, "particles differ");
     }
+}
+
+/// The CPU engine holds what its memory estimate says (to the last cell
+/// offset), and a box that would not fit in this machine's memory is
+/// refused before any work, with the memory it needs and the fixes.
+#[test]
+fn a_box_too_big_for_memory_is_refused_before_any_work() {
+    use granwgpu::cpu::{CpuEngine, memory_needed};
+    use granwgpu::engine::Engine;
+    let setup = box_scene().resolve().unwrap();
+    let engine = CpuEngine::<f64>::new(&setup, &granwgpu::plan::Plan::new(&setup)).unwrap();
+    let (steady, peak) = memory_needed::<f64>(&setup);
+    assert!(engine.memory_bytes().abs_diff(steady) <= 4 * setup.execution.trajectories as u64);
+    assert!(peak > steady);
+    let huge = "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [400, 400, 250]\nlengths = [80.0, 80.0, 50.0]\nparticles_per_cell = 100\n[run]\ntrajectories = 1\n";
+    let started = std::time::Instant::now();
+    let e =
+        Simulation::new(&Scene::parse(huge, Path::new("huge"), &[]).unwrap(), Backend::Cpu).err().unwrap().to_string();
+    assert!(e.contains("GiB") && e.contains("this machine has") && e.contains("run --shard"), "{e}");
+    assert!(started.elapsed().as_secs_f64() < 5.0, "refused only after {:?}", started.elapsed());
 }

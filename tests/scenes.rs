@@ -116,7 +116,7 @@ sample = { collisions_per_particle = 20 }
     let scene = Scene::parse(hom, Path::new("reference"), &[]).unwrap();
     let mut sim = Simulation::new(&scene, Backend::Cpu).unwrap();
     let o = sim.run(&RunOptions::default()).unwrap();
-    granwgpu::report::write(&dir, &scene, sim.setup(), &o, &sim.series(), sim.notes()).unwrap();
+    granwgpu::report::write(&dir, &scene, sim.setup(), &o, &sim.series(), None, sim.notes()).unwrap();
     let measured = o.results.observables["temperature"];
     let summary = dir.join("summary.json");
     let layers = |n: u32| {

@@ -31,6 +31,35 @@ use crate::scene::{InitialDistribution, Setup};
 use rayon::prelude::*;
 use std::time::Instant;
 
+const GIB: f64 = (1u64 << 30) as f64;
+
+/// The bytes the CPU engine holds for a run (its state and working buffers,
+/// as [`Trajectory::bytes`] counts them), and a bound on the most it holds
+/// while it starts: each thread's initial state is built in f64 and
+/// converted, so it briefly holds one f64 state more (a bound: the scratch
+/// copies are not touched until the first bin; a box of 10⁸ particles
+/// peaked at 9.4 GiB resident against its 9.3 GiB, docs/performance.md).
+pub fn memory_needed<R: Real>(s: &Setup) -> (u64, u64) {
+    let (n, m, t) = (s.physics.particles as u64, s.domain.cells() as u64, s.execution.trajectories as u64);
+    let real = std::mem::size_of::<R>() as u64;
+    let arrays = (s.domain.dimensions() + 3 + if s.physics.roughness.is_some() { 3 } else { 0 }) as u64;
+    let per_particle = 2 * arrays * real + 4;
+    let per_cell = 4 * (1 + bin::counts_len(1) as u64) + 2 * real;
+    let steady = t * (n * per_particle + m * per_cell);
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let threads = (if s.execution.threads == 0 { cores } else { s.execution.threads } as u64).clamp(1, t.max(1));
+    (steady, steady + threads * n * arrays * 8)
+}
+
+/// MemAvailable of /proc/meminfo (None where there is none: the check is
+/// then skipped).
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
 /// The smallest box whose stages are spread over threads within a
 /// trajectory ([`CpuEngine::within`]): below it a step is too short for the
 /// hand-offs to pay.
@@ -271,10 +300,32 @@ pub struct CpuEngine<R: Real = f64> {
 
 impl<R: Real> CpuEngine<R> {
     /// The initial state is the f64 one (same seed, same numbers), rounded to R.
+    /// Refused before any work when its state would not fit in the memory
+    /// available ([`memory_needed`]).
     pub fn new(setup: &Setup, plan: &Plan) -> anyhow::Result<Self> {
+        if let Some(free) = available_memory() {
+            let (steady, _) = memory_needed::<R>(setup);
+            if steady > free {
+                anyhow::bail!(
+                    "the run needs about {:.1} GiB ({} trajectories of {} particles at {:.0} bytes each, {}), and this machine has {:.1} GiB available; use fewer trajectories or particles per cell, shards on several machines (run --shard), or dynamics.precision = \"f32\"",
+                    steady as f64 / GIB,
+                    setup.execution.trajectories,
+                    setup.physics.particles,
+                    steady as f64 / (setup.execution.trajectories as f64 * setup.physics.particles as f64),
+                    R::NAME,
+                    free as f64 / GIB
+                );
+            }
+        }
         let pool = rayon::ThreadPoolBuilder::new().num_threads(setup.execution.threads).build()?;
+        // Built one by one, so that only one f64 initial state per thread is
+        // alive beside the engine's own.
+        let first = setup.first_trajectory();
         let trajectories = pool.install(|| {
-            initial_states(setup).into_par_iter().map(|t| Trajectory::from_state(t.convert::<R>())).collect()
+            (0..setup.execution.trajectories)
+                .into_par_iter()
+                .map(|j| Trajectory::from_state(initial_state(setup, first + j).convert::<R>()))
+                .collect()
         });
         let within = Self::within(setup, pool.current_num_threads());
         Ok(CpuEngine { setup: setup.clone(), plan: plan.clone(), trajectories, step: 0, pool, within })

@@ -84,8 +84,18 @@ block_sums! {
         rot_loss,
         /// Σ E_rot Δs.
         rot_energy_time,
+        /// A box's grid observables ([`super::grid`]; 0 elsewhere): Σ of
+        /// the flow's share of the kinetic energy.
+        flow_fraction,
+        /// Σ enstrophy.
+        enstrophy,
+        /// Σ variance of the cell density.
+        density_variance,
+        /// Σ share of the cells in the largest dense cluster.
+        largest_cluster,
         ;
-        /// Σ |ω_k⊥|² per sampled mode (the domain's wave vectors, in order).
+        /// Σ |ω_k⊥|² per sampled mode (the domain's wave vectors, in order);
+        /// in a box, the four powers of each grid mode ([`super::grid::FIELDS`]).
         modes: Vec<f64>,
         /// Per cell when profiles are sampled: Σ count, Σ momentum, Σ kinetic energy.
         cells: Vec<CellSums>,
@@ -153,6 +163,6 @@ mod tests {
         let mut d = BlockSums::default();
         d.set_difference(&sum, &a);
         assert_eq!(d, a);
-        assert_eq!(BlockSums::SCALARS, 19);
+        assert_eq!(BlockSums::SCALARS, 23);
     }
 }

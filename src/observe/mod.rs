@@ -28,9 +28,11 @@
 
 mod block;
 mod fields;
+mod grid;
 
 pub use block::BlockSums;
 pub use fields::{ModeResult, Modes, ProfileRow};
+pub use grid::{FIELDS, FieldSnapshot, Grid, GridMode, GridModeResult, GridPoint, flow, vorticity};
 
 use crate::engine::TrajSample;
 use crate::fit::Line;
@@ -94,6 +96,9 @@ pub struct TrajectoryRecord {
     /// Rough spheres: T_rot/T_tr at each sample, beside `points` (empty for
     /// smooth ones, which store nothing more).
     pub temperature_ratios: Vec<f64>,
+    /// A box: its grid observables at each sample, beside `points` (empty
+    /// for other domains).
+    pub grid: Vec<GridPoint>,
 }
 
 /// Which part of the run a sample belongs to.
@@ -123,6 +128,15 @@ pub struct SeriesRow {
     pub max_momentum: f64,
     /// Rough spheres: T_rot/T_tr over the trajectories (NaN for smooth ones).
     pub temperature_ratio: Estimate,
+}
+
+/// A box's grid time series, as grid.csv holds it (its columns depend on
+/// the modes sampled), and its field snapshots.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridSeries {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<String>>,
+    pub snapshots: Vec<FieldSnapshot>,
 }
 
 /// Haff's law fit of a cooling run: T(t)^{-1/2} = T(0)^{-1/2} (1 + ζ(0) t/2),
@@ -170,6 +184,9 @@ pub struct Results {
     pub samples: u64,
     pub observables: BTreeMap<String, Estimate>,
     pub modes: Vec<ModeResult>,
+    /// A box: the powers and growth rates of its grid modes.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub grid_modes: Vec<GridModeResult>,
     #[serde(skip)]
     pub profiles: Vec<ProfileRow>,
     pub haff: Option<HaffFit>,
@@ -254,6 +271,11 @@ pub struct Observer {
     records: Vec<TrajectoryRecord>,
     /// The sampled transverse modes of the domain.
     modes: Modes,
+    /// A box's grid observables.
+    grid: Grid,
+    /// The first trajectory's cell sums every `observe.fields_every` samples
+    /// (kept by the observer that has trajectory 0).
+    snapshots: Vec<FieldSnapshot>,
 }
 
 impl Observer {
@@ -261,9 +283,10 @@ impl Observer {
         // Batch means for a lone trajectory; decided by the ensemble, so that
         // a shard's blocks are those of the whole run.
         let batches = if s.execution.ensemble_trajectories == 1 { SINGLE_TRAJECTORY_BATCHES } else { 1 };
+        let grid = Grid::new(s);
         let block = BlockSums {
             blocks: 1.0,
-            modes: vec![0.0; s.observation.modes as usize],
+            modes: vec![0.0; if grid.is_on() { 4 * grid.modes.len() } else { s.observation.modes as usize }],
             cells: if s.observation.profiles {
                 vec![crate::engine::CellSums::default(); s.domain.cells() as usize]
             } else {
@@ -279,6 +302,7 @@ impl Observer {
                 halves: [Half::default(); 2],
                 totals: Counters::default(),
                 temperature_ratios: Vec::new(),
+                grid: Vec::new(),
             })
             .collect();
         Observer {
@@ -289,7 +313,9 @@ impl Observer {
             sample_index: 0,
             times: Vec::new(),
             records,
-            modes: Modes::new(s),
+            modes: if grid.is_on() { Modes::default() } else { Modes::new(s) },
+            grid,
+            snapshots: Vec::new(),
         }
     }
 
@@ -315,6 +341,7 @@ impl Observer {
     pub fn merge(ensemble: &Setup, parts: Vec<Observer>) -> Result<Observer, String> {
         let mut all = Observer::new(ensemble);
         let Some(first) = parts.first() else { return Err("no shards to merge".into()) };
+        let first_snapshots = first.snapshots.clone();
         all.times = first.times.clone();
         all.sample_index = first.sample_index;
         let mut records = Vec::with_capacity(ensemble.execution.trajectories as usize);
@@ -342,12 +369,21 @@ impl Observer {
             ));
         }
         all.records = records;
+        all.snapshots = first_snapshots;
         Ok(all)
     }
 
     /// Records one sample of every trajectory, taken at `step`.
     pub fn record(&mut self, step: u64, phase: Phase, samples: &[TrajSample]) {
         assert_eq!(samples.len(), self.records.len(), "one sample per trajectory");
+        let every = self.s.observation.fields_every;
+        if every > 0 && (self.times.len() as u64).is_multiple_of(every) && self.records[0].index == 0 {
+            self.snapshots.push(FieldSnapshot {
+                step,
+                time: step as f64 * self.s.dynamics.time_step,
+                cells: samples[0].cells.clone(),
+            });
+        }
         let s = &self.s;
         let n = s.physics.particles as f64;
         let batch =
@@ -358,8 +394,17 @@ impl Observer {
             let p2 = t.momentum.iter().map(|p| p * p).sum::<f64>();
             let temp = (2.0 / 3.0) * (t.energy - p2 / (2.0 * n)) / n;
             let vt = (2.0 * temp).sqrt();
-            let modes = if s.observation.modes > 0 { self.modes.powers(t) } else { Vec::new() };
-            let mode1 = modes.first().copied().unwrap_or(0.0);
+            let grid = self.grid.is_on().then(|| self.grid.point(t, t.energy));
+            let modes = if s.observation.modes > 0 && grid.is_none() { self.modes.powers(t) } else { Vec::new() };
+            // In a box, the k_min mode is the first grid mode's shear power
+            // (both transverse components).
+            let mode1 = match &grid {
+                Some(g) if !g.powers.is_empty() => {
+                    let a = self.grid.modes[0].axis;
+                    (1..4).filter(|&f| f != a + 1).map(|f| g.powers[f]).sum()
+                }
+                _ => modes.first().copied().unwrap_or(0.0),
+            };
             rec.points.push(Point {
                 energy: e,
                 temperature: temp,
@@ -400,6 +445,9 @@ impl Observer {
                     *q += m;
                 }
                 b.add_cells(&t.cells);
+                if let Some(g) = &grid {
+                    Grid::add(b, g);
+                }
                 if let (Some(r), Some(t_rot)) = (s.physics.roughness, t_rot) {
                     // A cooling run's spin moments in units of T_rot/κ.
                     let rs = if self.cooling { r.inertia / t_rot } else { 1.0 };
@@ -411,6 +459,9 @@ impl Observer {
                     b.rot_loss += c.rot_loss;
                     b.rot_energy_time += c.rot_energy_time;
                 }
+            }
+            if let Some(g) = grid {
+                rec.grid.push(g);
             }
         }
         self.times.push((step, phase));
@@ -473,6 +524,45 @@ impl Observer {
             });
         }
         rows
+    }
+
+    /// A box's grid time series (grid.csv): a header and, per sample, the
+    /// ensemble means of the cluster statistics and of every mode power.
+    /// None for other domains.
+    pub fn grid_rows(&self) -> Option<GridSeries> {
+        if !self.grid.is_on() {
+            return None;
+        }
+        let mut header: Vec<String> =
+            ["step", "time", "phase", "flow_fraction", "enstrophy", "density_variance", "largest_cluster"]
+                .map(String::from)
+                .to_vec();
+        for m in &self.grid.modes {
+            header.extend(FIELDS.iter().map(|f| format!("{}_{f}", m.name())));
+        }
+        let nt = self.records.len() as f64;
+        let rows = (self.times.iter().enumerate())
+            .map(|(k, &(step, phase))| {
+                let mean = |f: &dyn Fn(&GridPoint) -> f64| self.records.iter().map(|r| f(&r.grid[k])).sum::<f64>() / nt;
+                let mut row = vec![
+                    step.to_string(),
+                    (step as f64 * self.s.dynamics.time_step).to_string(),
+                    format!("{phase:?}").to_lowercase(),
+                ];
+                row.extend(
+                    [
+                        mean(&|g| g.flow_fraction),
+                        mean(&|g| g.enstrophy),
+                        mean(&|g| g.density_variance),
+                        mean(&|g| g.largest_cluster),
+                    ]
+                    .map(|x| x.to_string()),
+                );
+                row.extend((0..4 * self.grid.modes.len()).map(|q| mean(&|g| g.powers[q]).to_string()));
+                row
+            })
+            .collect();
+        Some(GridSeries { header, rows, snapshots: self.snapshots.clone() })
     }
 
     /// A trajectory's points in the sampling window, with their steps.
@@ -560,6 +650,7 @@ impl Observer {
                 samples: 0,
                 observables: obs,
                 modes: Vec::new(),
+                grid_modes: Vec::new(),
                 profiles: Vec::new(),
                 haff: None,
                 energy_correlation_samples: tau,
@@ -608,8 +699,26 @@ impl Observer {
             stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.blocks) * per_block),
         );
 
-        let modes = self.modes.results(s, &blocks);
+        let modes = if self.grid.is_on() { Vec::new() } else { self.modes.results(s, &blocks) };
         let profiles = if s.observation.profiles { fields::profiles(s, &blocks) } else { Vec::new() };
+        let grid_modes = if self.grid.is_on() {
+            put(Observable::FlowEnergyFraction, stats::jackknife(&blocks, |b| b.flow_fraction / b.samples));
+            put(Observable::Enstrophy, stats::jackknife(&blocks, |b| b.enstrophy / b.samples));
+            put(Observable::DensityVariance, stats::jackknife(&blocks, |b| b.density_variance / b.samples));
+            put(Observable::LargestCluster, stats::jackknife(&blocks, |b| b.largest_cluster / b.samples));
+            let dt = s.dynamics.time_step;
+            let series: Vec<Vec<(f64, &GridPoint)>> = (self.records.iter())
+                .map(|r| {
+                    (self.times.iter().zip(&r.grid))
+                        .filter(|(t, _)| t.1 == Phase::Sample)
+                        .map(|(t, g)| (t.0 as f64 * dt, g))
+                        .collect()
+                })
+                .collect();
+            self.grid.results(s, &blocks, &series)
+        } else {
+            Vec::new()
+        };
 
         let haff = self
             .cooling
@@ -657,6 +766,7 @@ impl Observer {
             samples,
             observables: obs,
             modes,
+            grid_modes,
             profiles,
             haff,
             stationarity,

@@ -259,6 +259,7 @@ impl SweepSpec {
                 profiles: false,
                 modes: if homogeneous_n.is_some() { 0 } else { 1 },
                 energy_pdf: true,
+                fields_every: 0,
                 reference_temperature: 0.5,
                 reference: None,
             },

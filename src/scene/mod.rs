@@ -421,6 +421,12 @@ pub struct Observe {
     /// form ([`crate::pdf`]); steady runs only. Default false.
     #[serde(default)]
     pub energy_pdf: bool,
+    /// A box: keep the first trajectory's cell fields every this many
+    /// samples (equilibration included, from the first), and write them as
+    /// VTK image data with density and vorticity maps and a GIF
+    /// (docs/running.md). Default 0 (none).
+    #[serde(default)]
+    pub fields_every: u64,
     /// Reference temperature T_h of ε = E/E_h − 1, E_h = (3/2) N T_h, used when
     /// no `reference` run is given. Default 0.5 (first-Sonine T_h, which
     /// differs from the DSMC one by the Sonine error: use `reference` for ⟨ε⟩).
@@ -447,6 +453,7 @@ impl Default for Observe {
             profiles: false,
             modes: 0,
             energy_pdf: false,
+            fields_every: 0,
             reference_temperature: default_half(),
             reference: None,
         }

@@ -78,6 +78,7 @@ impl Scene {
                 profiles: o.profiles,
                 modes: o.modes,
                 energy_pdf: o.energy_pdf,
+                fields_every: o.fields_every,
                 reference: ReferenceTemperature {
                     temperature: reference_temperature,
                     stderr: reference_temperature_stderr,
@@ -535,9 +536,15 @@ impl Scene {
                 o.every
             ));
         }
-        if g.kind == GeometryKind::Box && (o.profiles || o.modes > 0) {
+        if g.kind != GeometryKind::Box && o.fields_every > 0 {
             return Err(SceneError::Format(
-                "observe.profiles and observe.modes are not yet sampled in a box (its cell fields and modes come next); set them to false and 0, or use geometry.kind = \"layers\""
+                "observe.fields_every keeps a box's cell fields; this geometry has none: remove it, or use geometry.kind = \"box\""
+                    .into(),
+            ));
+        }
+        if g.kind == GeometryKind::Box && o.profiles {
+            return Err(SceneError::Format(
+                "observe.profiles is not sampled in a box (its modes and cluster statistics are: observe.modes); set it to false, or use geometry.kind = \"layers\""
                     .into(),
             ));
         }
@@ -553,7 +560,18 @@ impl Scene {
                     .into(),
             ));
         }
-        if o.modes as u64 > layers / 2 {
+        if let Some(b) = geo.grid {
+            let widest = b.cells.iter().max().copied().unwrap_or(1);
+            let most = widest / 2;
+            if o.modes > most {
+                return Err(invalid(
+                    "observe.modes",
+                    o.modes,
+                    format!("the box's longest axis has {widest} cells, which resolve {most} modes"),
+                    format!("use modes <= {most}"),
+                ));
+            }
+        } else if o.modes as u64 > layers / 2 {
             return Err(invalid(
                 "observe.modes",
                 o.modes,
@@ -794,11 +812,13 @@ fn check_particles(field: &'static str, n: u64) -> Result<(), SceneError> {
     if n < 2 {
         return Err(invalid(field, n, "at least 2 particles are needed for a collision", "use 1000 or more"));
     }
-    if n > 50_000_000 {
+    // Particle indices (and the random streams' particle keys) are 32 bits;
+    // whether the run fits in memory is the engine's check.
+    if n > u32::MAX as u64 {
         return Err(invalid(
             field,
             n,
-            "more than 5 × 10^7 particles per trajectory",
+            "more than 2^32 - 1 particles per trajectory (particles are numbered in 32 bits)",
             "use fewer particles and more trajectories",
         ));
     }

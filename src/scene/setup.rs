@@ -79,6 +79,11 @@ pub struct Observation {
     /// The number of transverse modes sampled.
     pub modes: u32,
     pub energy_pdf: bool,
+    /// A box: snapshots of the first trajectory's cell fields every this
+    /// many samples (0: none). (Absent from summary.json files written
+    /// before it existed, which `observe.reference` still reads.)
+    #[serde(default)]
+    pub fields_every: u64,
     /// T_h of the ε reference.
     pub reference: ReferenceTemperature,
 }
