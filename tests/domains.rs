@@ -183,9 +183,8 @@ fn a_box_too_big_for_memory_is_refused_before_any_work() {
     use granwgpu::engine::Engine;
     let setup = box_scene().resolve().unwrap();
     let engine = CpuEngine::<f64>::new(&setup, &granwgpu::plan::Plan::new(&setup)).unwrap();
-    let (steady, peak) = memory_needed::<f64>(&setup);
+    let steady = memory_needed::<f64>(&setup);
     assert!(engine.memory_bytes().abs_diff(steady) <= 4 * setup.execution.trajectories as u64);
-    assert!(peak > steady);
     let huge = "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [400, 400, 250]\nlengths = [80.0, 80.0, 50.0]\nparticles_per_cell = 100\n[run]\ntrajectories = 1\n";
     let started = std::time::Instant::now();
     let e =

@@ -33,22 +33,18 @@ use std::time::Instant;
 
 const GIB: f64 = (1u64 << 30) as f64;
 
-/// The bytes the CPU engine holds for a run (its state and working buffers,
-/// as [`Trajectory::bytes`] counts them), and a bound on the most it holds
-/// while it starts: each thread's initial state is built in f64 and
-/// converted, so it briefly holds one f64 state more (a bound: the scratch
-/// copies are not touched until the first bin; a box of 10⁸ particles
-/// peaked at 9.4 GiB resident against its 9.3 GiB, docs/performance.md).
-pub fn memory_needed<R: Real>(s: &Setup) -> (u64, u64) {
+/// The bytes the CPU engine holds for a run: its state and working
+/// buffers, as [`Trajectory::bytes`] counts them. (While it starts, each
+/// thread also holds an f64 initial state until it is converted, but the
+/// scratch copies are not touched before the first bin: a box of 10⁸
+/// particles peaked at 9.4 GiB resident against these 9.3 GiB.)
+pub fn memory_needed<R: Real>(s: &Setup) -> u64 {
     let (n, m, t) = (s.physics.particles as u64, s.domain.cells() as u64, s.execution.trajectories as u64);
     let real = std::mem::size_of::<R>() as u64;
     let arrays = (s.domain.dimensions() + 3 + if s.physics.roughness.is_some() { 3 } else { 0 }) as u64;
     let per_particle = 2 * arrays * real + 4;
     let per_cell = 4 * (1 + bin::counts_len(1) as u64) + 2 * real;
-    let steady = t * (n * per_particle + m * per_cell);
-    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
-    let threads = (if s.execution.threads == 0 { cores } else { s.execution.threads } as u64).clamp(1, t.max(1));
-    (steady, steady + threads * n * arrays * 8)
+    t * (n * per_particle + m * per_cell)
 }
 
 /// MemAvailable of /proc/meminfo (None where there is none: the check is
@@ -86,7 +82,8 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
     let m = s.domain.cells() as usize;
     let mut p = Particles::at_rest(n, s.domain.dimensions(), s.physics.roughness.is_some());
     let sd = s.physics.initial_temperature.sqrt();
-    for i in 0..n {
+    // Particle i's velocity, position and spin, each from its own counter.
+    let particle = |i: usize| -> ([f64; 3], [f64; 3], [f64; 3]) {
         let r = Sequence::new(s.execution.seed, Purpose::InitVelocity, 0, index, i as u32).block(0);
         let v = match s.physics.initial_distribution {
             InitialDistribution::Maxwellian => {
@@ -102,24 +99,58 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
                 [speed * st * cp, speed * st * sp, speed * ct]
             }
         };
-        p.vx[i] = v[0];
-        p.vy[i] = v[1];
-        p.vz[i] = v[2];
+        let mut x = [0.0; 3];
         if s.domain.has_positions() {
             let u = Sequence::new(s.execution.seed, Purpose::InitPosition, 0, index, i as u32).block(0);
-            p.x[i] = rng::u01(u[0]) * s.domain.length();
+            x[0] = rng::u01(u[0]) * s.domain.length();
             if let Some(b) = s.domain.grid() {
-                (p.y[i], p.z[i]) = (rng::u01(u[1]) * b.length[1], rng::u01(u[2]) * b.length[2]);
+                (x[1], x[2]) = (rng::u01(u[1]) * b.length[1], rng::u01(u[2]) * b.length[2]);
             }
         }
+        let mut w = [0.0; 3];
         if let Some(r) = s.physics.roughness {
             let sd = (r.initial_rotational_temperature.unwrap_or(s.physics.initial_temperature) / r.inertia).sqrt();
             let q = Sequence::new(s.execution.seed, Purpose::InitSpin, 0, index, i as u32).block(0);
             let (a, b) = rng::normal_pair(q[0], q[1]);
             let (c, _) = rng::normal_pair(q[2], q[3]);
-            (p.sx[i], p.sy[i], p.sz[i]) = (a * sd, b * sd, c * sd);
+            w = [a * sd, b * sd, c * sd];
+        }
+        (v, x, w)
+    };
+    // In chunks over the rayon pool (the same numbers: each particle has
+    // its own counters); a box of 10⁸ particles took 40 s on one thread.
+    const CHUNK: usize = 1 << 14;
+    let dims = s.domain.dimensions();
+    let rough = s.physics.roughness.is_some();
+    let mut chunks = Vec::with_capacity(n.div_ceil(CHUNK));
+    {
+        let Particles { x, y, z, vx, vy, vz, sx, sy, sz } = &mut p;
+        let mut arrays: [&mut [f64]; 9] = [vx, vy, vz, x, y, z, sx, sy, sz];
+        for start in (0..n).step_by(CHUNK) {
+            let len = CHUNK.min(n - start);
+            let mut part: [&mut [f64]; 9] = Default::default();
+            for (k, a) in arrays.iter_mut().enumerate() {
+                let take = if a.is_empty() { 0 } else { len };
+                let (head, tail) = std::mem::take(a).split_at_mut(take);
+                (part[k], *a) = (head, tail);
+            }
+            chunks.push((start, part));
         }
     }
+    chunks.into_par_iter().for_each(|(start, part)| {
+        for j in 0..part[0].len() {
+            let (v, x, w) = particle(start + j);
+            for q in 0..3 {
+                part[q][j] = v[q];
+                if q < dims {
+                    part[3 + q][j] = x[q];
+                }
+                if rough {
+                    part[6 + q][j] = w[q];
+                }
+            }
+        }
+    });
     recentre(&mut p);
     let mut offsets = vec![n as u32; m + 1];
     offsets[0] = 0;
@@ -142,7 +173,8 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
             bin(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, slabs);
         }
         Domain::Box(grid) => {
-            bin_box(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, grid, false);
+            let big = n >= WITHIN_MIN_PARTICLES as usize;
+            bin_box(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, grid, big);
         }
         Domain::Single => {}
     }
@@ -304,7 +336,7 @@ impl<R: Real> CpuEngine<R> {
     /// available ([`memory_needed`]).
     pub fn new(setup: &Setup, plan: &Plan) -> anyhow::Result<Self> {
         if let Some(free) = available_memory() {
-            let (steady, _) = memory_needed::<R>(setup);
+            let steady = memory_needed::<R>(setup);
             if steady > free {
                 anyhow::bail!(
                     "the run needs about {:.1} GiB ({} trajectories of {} particles at {:.0} bytes each, {}), and this machine has {:.1} GiB available; use fewer trajectories or particles per cell, shards on several machines (run --shard), or dynamics.precision = \"f32\"",
