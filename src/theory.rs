@@ -289,12 +289,22 @@ pub struct BoxTheory {
     pub axes: Vec<AxisTheory>,
     /// Shear modes below k_c: the box is unstable, the predictions below are None.
     pub unstable_shear_modes: u32,
-    /// ⟨ε⟩ = (2/N) Σ_c (S_c/T_h − 1) over the complex shear modes c of the
-    /// box's lattice (a pair ±k and a polarisation ⊥ k), S_c/T_h = 1/(1 − (k_c/k)²).
+    /// The pole: ⟨ε⟩ = (2/N) Σ_c (S_c/T_h − 1) over the complex shear modes c
+    /// (a pair ±k and a polarisation ⊥ k) of the k_min of each axis,
+    /// S_c/T_h = 1/(1 − (k_c/k)²): the paper's 2/(NδL) for the column.
+    pub epsilon_critical: Option<f64>,
+    /// Their excess variance of ε, (4/N²) Σ_c [(S_c/T_h)² − 1].
+    pub sigma2_critical: Option<f64>,
+    /// The same sums over every shear mode of the box's lattice with
+    /// kλ ≤ 1 (beyond it the hydrodynamic form does not hold; the modes
+    /// above the cut, which the grid still resolves, add to a measured ⟨ε⟩).
     pub epsilon: Option<f64>,
-    /// The shear modes' excess variance of ε: (4/N²) Σ_c [(S_c/T_h)² − 1].
     pub sigma2: Option<f64>,
 }
+
+/// The mean free path λ = 1/(√2 π n σ²) = 1/(√2 π) ℓ0 (the scene's checks
+/// and the hydrodynamic cut of [`BoxTheory`]).
+pub const MEAN_FREE_PATH: f64 = 0.225_079_079_039_276_7;
 
 /// One axis's k_min = 2π/L_a.
 #[derive(Clone, Debug, Serialize)]
@@ -333,6 +343,7 @@ impl BoxTheory {
             if cells[a] > 1 { -h..=h } else { 0..=0 }
         };
         let (mut eps, mut var, mut unstable) = (0.0, 0.0, 0u32);
+        let (mut eps_c, mut var_c) = (0.0, 0.0);
         for mx in range(0) {
             for my in range(1) {
                 for mz in range(2) {
@@ -349,8 +360,14 @@ impl BoxTheory {
                     }
                     let s = 1.0 / (1.0 - r);
                     // Two transverse polarisations.
-                    eps += 2.0 * (s - 1.0);
-                    var += 2.0 * (s * s - 1.0);
+                    if m.iter().map(|v| v.abs()).sum::<i64>() == 1 {
+                        eps_c += 2.0 * (s - 1.0);
+                        var_c += 2.0 * (s * s - 1.0);
+                    }
+                    if k2 * MEAN_FREE_PATH * MEAN_FREE_PATH <= 1.0 {
+                        eps += 2.0 * (s - 1.0);
+                        var += 2.0 * (s * s - 1.0);
+                    }
                 }
             }
         }
@@ -364,6 +381,8 @@ impl BoxTheory {
             heat_critical_length: heat_critical_length(alpha),
             axes,
             unstable_shear_modes: unstable,
+            epsilon_critical: ok.then(|| 2.0 * eps_c / particles),
+            sigma2_critical: ok.then(|| 4.0 * var_c / (particles * particles)),
             epsilon: ok.then(|| 2.0 * eps / particles),
             sigma2: ok.then(|| 4.0 * var / (particles * particles)),
         }
@@ -437,7 +456,7 @@ mod tests {
     /// The box prediction of a column one cell across reduces, near L_c, to
     /// the paper's poles: ⟨ε⟩ → 2/(N δL) and the variance → 2/(N δL)²; a
     /// cube of the same side has three times the critical modes (and more
-    /// of the others: 3.12 times the column's ⟨ε⟩ at δL = 0.001).
+    /// of the others below the cut).
     #[test]
     fn box_theory_of_a_column_has_the_papers_poles() {
         let (a, n) = (0.9, 20_000.0);
@@ -445,12 +464,15 @@ mod tests {
         let l = 0.999 * lc;
         let dl = (lc - l) / lc;
         let column = BoxTheory::new(a, [l, 1.0, 1.0], [64, 1, 1], n);
-        let (eps, var) = (column.epsilon.unwrap(), column.sigma2.unwrap());
+        let (eps, var) = (column.epsilon_critical.unwrap(), column.sigma2_critical.unwrap());
         assert!((eps * n * dl / 2.0 - 1.0).abs() < 0.01, "eps N dL = {}", eps * n * dl);
         assert!((var * (n * dl).powi(2) / 2.0 - 1.0).abs() < 0.01, "var (N dL)^2 = {}", var * (n * dl).powi(2));
+        assert!(column.epsilon.unwrap() > eps && column.epsilon.unwrap() < 1.01 * eps, "the pole dominates");
         let cube = BoxTheory::new(a, [l; 3], [16; 3], n);
-        let ratio = cube.epsilon.unwrap() / eps;
+        assert!((cube.epsilon_critical.unwrap() / eps - 3.0).abs() < 1e-12);
+        let ratio = cube.epsilon.unwrap() / column.epsilon.unwrap();
         assert!((3.0..3.2).contains(&ratio), "cube/column = {ratio}");
+        assert!((MEAN_FREE_PATH - 1.0 / (2f64.sqrt() * PI)).abs() < 1e-15);
         let beyond = BoxTheory::new(a, [1.01 * lc, 1.0, 1.0], [64, 1, 1], n);
         assert_eq!((beyond.unstable_shear_modes, beyond.epsilon), (2, None));
         assert!(beyond.axes[0].shear_power_rate > 0.0 && column.axes[0].shear_power_rate < 0.0);

@@ -39,6 +39,41 @@ fn theory_command_gives_the_effects() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--beta 2: the tangential restitution must lie in [-1, 1]"));
 }
 
+/// `granwgpu theory --box` gives a box's critical lengths, its k_min modes'
+/// rates (the sheet at 1.5 L_c: shear unstable, heat marginal) and, for a
+/// stable box, the shear modes' ⟨ε⟩; bad boxes are errors.
+#[test]
+fn theory_command_describes_a_box() {
+    let out =
+        bin().args(["theory", "--alpha", "0.9", "--box", "8.54,8.54,0.2", "--cells", "42,42,1"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("L_h (heat) = 8.5712") && text.contains("shear mode(s) unstable"), "{text}");
+    assert!(text.contains("k_min along x") && text.contains("k_min along y") && !text.contains("along z"), "{text}");
+    let args =
+        ["theory", "--alpha", "0.9", "--box", "5.1,5.1,5.1", "--cells", "26,26,26", "--particles", "87880", "--json"];
+    let out = bin().args(args).output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let b = &v[0];
+    assert_eq!(b["axes"].as_array().unwrap().len(), 3);
+    assert!(b["axes"][0]["shear_power_rate"].as_f64().unwrap() < 0.0);
+    assert!(b["epsilon_critical"].as_f64().unwrap() > 0.0);
+    assert!(b["epsilon"].as_f64().unwrap() > b["epsilon_critical"].as_f64().unwrap());
+    for (bad, says) in [
+        (&["--box", "1,2"][..], "three lengths"),
+        (&["--box", "1,-2,3"][..], "side y"),
+        (&["--box", "1,1,1", "--alpha", "1"][..], "inelastic"),
+    ] {
+        let out = bin().arg("theory").args(bad).output().unwrap();
+        assert!(!out.status.success());
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(says),
+            "{bad:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
 /// `granwgpu bench --json-out FILE` prints the human summary and writes the
 /// same results as JSON; `--repeats 0` is an error that says why.
 #[test]

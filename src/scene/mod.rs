@@ -43,7 +43,7 @@ use std::path::{Path, PathBuf};
 pub const FORMAT_VERSION: u32 = 1;
 
 /// Mean free path λ = 1/(√2 π n σ²) in units of ℓ0.
-pub const MEAN_FREE_PATH: f64 = 0.225_079_079_039_276_7;
+pub const MEAN_FREE_PATH: f64 = crate::theory::MEAN_FREE_PATH;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
