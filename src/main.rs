@@ -653,9 +653,9 @@ fn box_theory(
     );
     println!("power growth rates: shear zeta*(1 - (k/k_c)^2), heat 2 max Re lambda(k); negative: the mode decays");
     for r in &rows {
-        let pred = match (r.epsilon_critical, r.sigma2_critical, r.epsilon, r.sigma2) {
-            (Some(ec), Some(vc), Some(e), Some(v)) => format!(
-                "shear modes: <eps> = {ec:.4e}, var(eps) = {vc:.4e} at k_min ({e:.4e}, {v:.4e} with every mode of k lambda <= 1)"
+        let pred = match (r.epsilon_critical, r.sigma2_critical, r.epsilon, r.epsilon_lattice) {
+            (Some(ec), Some(vc), Some(e), Some(el)) => format!(
+                "shear modes: <eps> = {ec:.4e}, var(eps) = {vc:.4e} at k_min; <eps> = {e:.4e} with every mode of k lambda <= 1, {el:.4e} with every mode the grid resolves"
             ),
             _ => format!("{} shear mode(s) unstable: no stationary state", r.unstable_shear_modes),
         };

@@ -300,6 +300,11 @@ pub struct BoxTheory {
     /// above the cut, which the grid still resolves, add to a measured ⟨ε⟩).
     pub epsilon: Option<f64>,
     pub sigma2: Option<f64>,
+    /// The same sums over every mode the grid resolves (|m_a| ≤ n_a/2),
+    /// the hydrodynamic form taken beyond its validity: what a cube's
+    /// measured ⟨ε⟩ came close to (docs/method.md §10).
+    pub epsilon_lattice: Option<f64>,
+    pub sigma2_lattice: Option<f64>,
 }
 
 /// The mean free path λ = 1/(√2 π n σ²) = 1/(√2 π) ℓ0 (the scene's checks
@@ -343,7 +348,7 @@ impl BoxTheory {
             if cells[a] > 1 { -h..=h } else { 0..=0 }
         };
         let (mut eps, mut var, mut unstable) = (0.0, 0.0, 0u32);
-        let (mut eps_c, mut var_c) = (0.0, 0.0);
+        let (mut eps_c, mut var_c, mut eps_l, mut var_l) = (0.0, 0.0, 0.0, 0.0);
         for mx in range(0) {
             for my in range(1) {
                 for mz in range(2) {
@@ -368,6 +373,8 @@ impl BoxTheory {
                         eps += 2.0 * (s - 1.0);
                         var += 2.0 * (s * s - 1.0);
                     }
+                    eps_l += 2.0 * (s - 1.0);
+                    var_l += 2.0 * (s * s - 1.0);
                 }
             }
         }
@@ -385,6 +392,8 @@ impl BoxTheory {
             sigma2_critical: ok.then(|| 4.0 * var_c / (particles * particles)),
             epsilon: ok.then(|| 2.0 * eps / particles),
             sigma2: ok.then(|| 4.0 * var / (particles * particles)),
+            epsilon_lattice: ok.then(|| 2.0 * eps_l / particles),
+            sigma2_lattice: ok.then(|| 4.0 * var_l / (particles * particles)),
         }
     }
 }
@@ -472,6 +481,7 @@ mod tests {
         assert!((cube.epsilon_critical.unwrap() / eps - 3.0).abs() < 1e-12);
         let ratio = cube.epsilon.unwrap() / column.epsilon.unwrap();
         assert!((3.0..3.2).contains(&ratio), "cube/column = {ratio}");
+        assert!(cube.epsilon_lattice.unwrap() >= cube.epsilon.unwrap());
         assert!((MEAN_FREE_PATH - 1.0 / (2f64.sqrt() * PI)).abs() < 1e-15);
         let beyond = BoxTheory::new(a, [1.01 * lc, 1.0, 1.0], [64, 1, 1], n);
         assert_eq!((beyond.unstable_shear_modes, beyond.epsilon), (2, None));

@@ -59,6 +59,7 @@ fn theory_command_describes_a_box() {
     assert!(b["axes"][0]["shear_power_rate"].as_f64().unwrap() < 0.0);
     assert!(b["epsilon_critical"].as_f64().unwrap() > 0.0);
     assert!(b["epsilon"].as_f64().unwrap() > b["epsilon_critical"].as_f64().unwrap());
+    assert!(b["epsilon_lattice"].as_f64().unwrap() > b["epsilon"].as_f64().unwrap());
     for (bad, says) in [
         (&["--box", "1,2"][..], "three lengths"),
         (&["--box", "1,-2,3"][..], "side y"),
