@@ -34,6 +34,24 @@ fn floor_within(v: f64, top: f64) -> i32 {
     unsafe { c.to_int_unchecked::<i32>() }
 }
 
+/// `cell` cut into runs of the `lens` given and `hist` into as many runs of
+/// `m`: each part of [`bin_box`] with its own histogram.
+fn split_parts<'a>(
+    mut cell: &'a mut [u32],
+    mut hist: &'a mut [u32],
+    lens: &[usize],
+    m: usize,
+) -> Vec<(&'a mut [u32], &'a mut [u32])> {
+    let mut parts = Vec::with_capacity(lens.len());
+    for &len in lens {
+        let (mine, rest) = std::mem::take(&mut cell).split_at_mut(len);
+        let (h, hr) = std::mem::take(&mut hist).split_at_mut(m);
+        parts.push((mine, h));
+        (cell, hist) = (rest, hr);
+    }
+    parts
+}
+
 /// The parts of a box's count ([`bin_box`]), each with its histogram (at
 /// most SUB + 1: the box uses the slabs' `counts`).
 pub const BOX_PARTS: usize = 2;
@@ -175,14 +193,11 @@ pub fn bin_box<R: Real>(
         *b = if q == BOX_PARTS { m } else { old.partition_point(|&o| (o as usize) < q * n / BOX_PARTS).min(m) };
     }
     let lens: [usize; BOX_PARTS] = std::array::from_fn(|q| (old[bounds[q + 1]] - old[bounds[q]]) as usize);
-    let mut parts = Vec::with_capacity(BOX_PARTS);
-    let (mut rest, mut hists) = (&mut cell[..n], &mut *hist);
-    for (q, &len) in lens.iter().enumerate() {
-        let (mine, r) = rest.split_at_mut(len);
-        let (h, hr) = hists.split_at_mut(m);
-        parts.push((bounds[q]..bounds[q + 1], mine, h));
-        (rest, hists) = (r, hr);
-    }
+    let mut parts: Vec<_> = split_parts(&mut cell[..n], hist, &lens, m)
+        .into_iter()
+        .enumerate()
+        .map(|(q, (c, h))| (bounds[q]..bounds[q + 1], c, h))
+        .collect();
     let [nx, ny, _] = grid.cells.map(|c| c as i32);
     let top = grid.cells.map(|c| (c - 1) as f64);
     // |d| ≥ 2 and |d| ≤ n − 2 for the change d of a coordinate on an axis of n cells.
@@ -233,14 +248,7 @@ pub fn bin_box<R: Real>(
             cur[l] += 1;
         }
     };
-    let mut parts = Vec::with_capacity(BOX_PARTS);
-    let (mut rest, mut hists) = (&mut cell[..n], &mut *hist);
-    for len in lens {
-        let (mine, r) = rest.split_at_mut(len);
-        let (h, hr) = hists.split_at_mut(m);
-        parts.push((mine, h));
-        (rest, hists) = (r, hr);
-    }
+    let parts = split_parts(&mut cell[..n], hist, &lens, m);
     if parallel {
         use rayon::prelude::*;
         parts.into_par_iter().for_each(dest);
