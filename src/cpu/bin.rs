@@ -166,8 +166,9 @@ pub fn bin<R: Real>(
 /// then turn it into the particle's destination, and each array is
 /// permuted on its own (one write stream per cell, where moving three
 /// arrays at once keeps three per cell in flight: 1.8 against 1.0 ms per
-/// array of 10⁶ in a microbenchmark, docs/performance.md). With `parallel` the parts and the arrays are
-/// spread over the current rayon pool; the result does not depend on it.
+/// array of 10⁶ in a microbenchmark, docs/performance.md). With `parallel`
+/// the parts and the arrays are spread over the current rayon pool; the
+/// result does not depend on it.
 /// (The closures take their captures by value: by reference, the count
 /// reloaded them after every histogram store and took 2.7 times as long.)
 #[inline(never)]
