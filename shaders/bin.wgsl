@@ -1,4 +1,5 @@
-// Stage `bin` (CPU twin: src/cpu/bin.rs): layer l = min(⌊x/Δx⌋, M − 1),
+// Stage `bin` (CPU twin: src/cpu/bin.rs): layer l = min(⌊x/Δx⌋, M − 1)
+// (in a box the cell i + n_x (j + n_y k) of the three clamped ⌊x_a/Δx_a⌋),
 // count, exclusive scan, stable scatter, so that layer l of trajectory t holds
 // dst[t N + offsets[t(M+1) + l] ..]. One workgroup of 256 per trajectory; the
 // scatter walks the particles in chunks of 256 in their previous order and
@@ -17,6 +18,16 @@
 //     bitonic network (36 barrier-separated rounds), then each finds its rank
 //     as its sorted position minus the first position of its layer (a binary
 //     search), and the last of each layer advances the cursor.
+// A trajectory of at most BIN_CHUNKS chunks in at most MAX_CELLS cells is
+// binned in one dispatch (part BIN_ALL), its counts and cursors in
+// workgroup memory. A larger one (the pipeline constant GLOBAL_CURSORS)
+// keeps them in global memory, one run of M per trajectory in `gcursor`,
+// and is binned in several dispatches, each a `BinPart` of the host's
+// (`gpu::resources::bin_parts`): counts of BIN_CHUNKS chunks each
+// (BIN_COUNT), the scan (BIN_SCAN), scatters of BIN_CHUNKS chunks each in
+// order (BIN_SCATTER). The same counting sort, the same result; no
+// invocation loops more than ~2¹⁵ times per dispatch (lavapipe ends every
+// invocation's loops after 65 535 iterations in all).
 // Uses shared/params.wgsl.
 
 @group(0) @binding(0) var<uniform> run: RunParams;
@@ -30,6 +41,13 @@
 // Rough spheres' spins, scattered with their particles (unused when smooth).
 @group(0) @binding(7) var<storage, read> spin_src: array<vec4<f32>>;
 @group(0) @binding(8) var<storage, read_write> spin_dst: array<vec4<f32>>;
+// A box's (y, z), scattered with their particles (stand-ins otherwise).
+@group(0) @binding(9) var<storage, read> yz_src: array<vec2<f32>>;
+@group(0) @binding(10) var<storage, read_write> yz_dst: array<vec2<f32>>;
+// The cursors of every trajectory when GLOBAL_CURSORS (a stand-in otherwise).
+@group(0) @binding(11) var<storage, read_write> gcursor: array<atomic<u32>>;
+// This dispatch's part of the stage (one slot per dispatch).
+@group(0) @binding(12) var<uniform> part: BinPart;
 
 const WG: u32 = 256u;
 // MAX_CELLS, the largest M this kernel handles (workgroup memory), is
@@ -38,8 +56,42 @@ const WG: u32 = 256u;
 // (WG = 256: eight bits of index); an empty slot's key sorts after them all.
 const NO_KEY: u32 = 0xffffffffu;
 override SCATTER: u32 = 0u;
+override GLOBAL_CURSORS: bool = false;
 
 var<workgroup> cursor: array<atomic<u32>, MAX_CELLS>;
+// This trajectory's first cursor in gcursor (t M).
+var<private> cbase: u32;
+
+fn cursor_load(l: u32) -> u32 {
+    if (GLOBAL_CURSORS) {
+        return atomicLoad(&gcursor[cbase + l]);
+    }
+    return atomicLoad(&cursor[l]);
+}
+
+fn cursor_store(l: u32, v: u32) {
+    if (GLOBAL_CURSORS) {
+        atomicStore(&gcursor[cbase + l], v);
+    } else {
+        atomicStore(&cursor[l], v);
+    }
+}
+
+fn cursor_add(l: u32, v: u32) {
+    if (GLOBAL_CURSORS) {
+        atomicAdd(&gcursor[cbase + l], v);
+    } else {
+        atomicAdd(&cursor[l], v);
+    }
+}
+
+// A workgroup barrier that also orders the global cursors' accesses.
+fn cursor_barrier() {
+    workgroupBarrier();
+    if (GLOBAL_CURSORS) {
+        storageBarrier();
+    }
+}
 var<workgroup> chunk_layer: array<u32, WG>;
 var<workgroup> chunk_dst: array<u32, WG>;
 var<workgroup> partial: array<u32, WG>;
@@ -48,30 +100,65 @@ fn layer_of(x: f32) -> u32 {
     return min(u32(x * run.inv_dx), run.m - 1u);
 }
 
+// A box's cell coordinates (i, j, k) of a position (x, y, z): `BoxGrid::cell_of`.
+fn box_coordinates(x: f32, q: vec2<f32>) -> vec3<u32> {
+    return vec3<u32>(
+        min(u32(x * run.inv_dx), run.nx - 1u),
+        min(u32(q.x * run.inv_dy), run.ny - 1u),
+        min(u32(q.y * run.inv_dz), run.nz - 1u),
+    );
+}
+
+fn box_index(c: vec3<u32>) -> u32 {
+    return c.x + run.nx * (c.y + run.ny * c.z);
+}
+
+// Whether a coordinate moved by more than one cell (periodic distance) on
+// an axis of n cells.
+fn far(a: u32, b: u32, n: u32) -> bool {
+    let d = select(b - a, a - b, a >= b);
+    return d > 1u && n - d > 1u;
+}
+
+// The cell of particle `i` (index into src) and whether it jumped from its
+// old cell `old` by more than one cell along some axis.
+fn cell_and_jump(p: vec4<f32>, i: u32, old: u32) -> vec2<u32> {
+    if (run.dims == 3u) {
+        let c = box_coordinates(p.x, yz_src[i]);
+        let nxy = run.nx * run.ny;
+        let o = vec3<u32>(old % run.nx, (old / run.nx) % run.ny, old / nxy);
+        let jump = far(c.x, o.x, run.nx) || far(c.y, o.y, run.ny) || far(c.z, o.z, run.nz);
+        return vec2<u32>(box_index(c), select(0u, 1u, jump));
+    }
+    let l = layer_of(p.x);
+    let d = select(old - l, l - old, l >= old);
+    return vec2<u32>(l, select(0u, 1u, d > 1u && run.m - d > 1u));
+}
+
 // SCATTER 0 and 1, run by invocation 0 over the `count` particles of a chunk.
 fn rank_serial(count: u32) {
     if (SCATTER == 0u) {
         for (var k = 0u; k < count; k = k + 1u) {
             let lk = chunk_layer[k];
-            let j = atomicLoad(&cursor[lk]);
+            let j = cursor_load(lk);
             chunk_dst[k] = j;
-            atomicStore(&cursor[lk], j + 1u);
+            cursor_store(lk, j + 1u);
         }
         return;
     }
     var run_l = chunk_layer[0];
-    var j = atomicLoad(&cursor[run_l]);
+    var j = cursor_load(run_l);
     for (var k = 0u; k < count; k = k + 1u) {
         let lk = chunk_layer[k];
         if (lk != run_l) {
-            atomicStore(&cursor[run_l], j);
+            cursor_store(run_l, j);
             run_l = lk;
-            j = atomicLoad(&cursor[lk]);
+            j = cursor_load(lk);
         }
         chunk_dst[k] = j;
         j = j + 1u;
     }
-    atomicStore(&cursor[run_l], j);
+    cursor_store(run_l, j);
 }
 
 // SCATTER 2, run by every invocation; ends with chunk_dst complete and the
@@ -109,56 +196,55 @@ fn rank_sorted(lid: u32, valid: bool, l: u32) {
                 hi = mid;
             }
         }
-        let j = atomicLoad(&cursor[lk]) + lid - lo;
+        let j = cursor_load(lk) + lid - lo;
         chunk_dst[key & 0xffu] = j;
         // NO_KEY >> 8 is no layer, so the last key of a layer is seen here.
         last = lid + 1u == WG || (chunk_layer[lid + 1u] >> 8u) != lk;
         next = j + 1u;
     }
-    workgroupBarrier();
+    cursor_barrier();
     if (last) {
-        atomicStore(&cursor[key >> 8u], next);
+        cursor_store(key >> 8u, next);
     }
-    workgroupBarrier();
+    cursor_barrier();
 }
 
-@compute @workgroup_size(256)
-fn bin(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3: vec3<u32>) {
-    let t = wid.x;
-    let lid = lid3.x;
+// Zeroes the cursors (when `zero`), then counts the particles of chunks
+// [c0, c1) into their cells' cursors and adds up the multi-cell jumps.
+fn count_chunks(t: u32, lid: u32, c0: u32, c1: u32, zero: bool) {
     let n = run.n;
-    let m = run.m;
     let base = t * n;
-    let obase = t * (m + 1u);
-
-    // Count.
-    for (var l = lid; l < m; l = l + WG) {
-        atomicStore(&cursor[l], 0u);
-    }
-    workgroupBarrier();
-    var my_jumps = 0u;
-    for (var i = lid; i < n; i = i + WG) {
-        let l = layer_of(src[base + i].x);
-        let old = cell_index[base + i];
-        let d = select(old - l, l - old, l >= old);
-        if (d > 1u && m - d > 1u) {
-            my_jumps = my_jumps + 1u;
+    if (zero) {
+        for (var l = lid; l < run.m; l = l + WG) {
+            cursor_store(l, 0u);
         }
-        atomicAdd(&cursor[l], 1u);
+    }
+    cursor_barrier();
+    var my_jumps = 0u;
+    let end = min(c1 * WG, n);
+    for (var i = c0 * WG + lid; i < end; i = i + WG) {
+        let lj = cell_and_jump(src[base + i], base + i, cell_index[base + i]);
+        my_jumps = my_jumps + lj.y;
+        cursor_add(lj.x, 1u);
     }
     if (my_jumps > 0u) {
         atomicAdd(&jumps[t], my_jumps);
     }
     workgroupBarrier();
     storageBarrier();
+}
 
-    // Exclusive scan: each invocation sums a contiguous segment of layers.
+// Exclusive scan of the counts into the offsets and the write cursors:
+// each invocation sums a contiguous segment of cells.
+fn scan(t: u32, lid: u32) {
+    let m = run.m;
+    let obase = t * (m + 1u);
     let seg = (m + WG - 1u) / WG;
     let l0 = min(lid * seg, m);
     let l1 = min(l0 + seg, m);
     var s = 0u;
     for (var l = l0; l < l1; l = l + 1u) {
-        s = s + atomicLoad(&cursor[l]);
+        s = s + cursor_load(l);
     }
     partial[lid] = s;
     workgroupBarrier();
@@ -174,23 +260,32 @@ fn bin(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3
     workgroupBarrier();
     var run_sum = partial[lid];
     for (var l = l0; l < l1; l = l + 1u) {
-        let c = atomicLoad(&cursor[l]);
+        let c = cursor_load(l);
         offsets[obase + l] = run_sum;
-        atomicStore(&cursor[l], run_sum);
+        cursor_store(l, run_sum);
         run_sum = run_sum + c;
     }
-    workgroupBarrier();
+    cursor_barrier();
+}
 
-    // Stable scatter, one chunk of WG particles at a time.
-    let chunks = (n + WG - 1u) / WG;
-    for (var c = 0u; c < chunks; c = c + 1u) {
+// Stable scatter of chunks [c0, c1), one chunk of WG particles at a time.
+fn scatter_chunks(t: u32, lid: u32, c0: u32, c1: u32) {
+    let n = run.n;
+    let base = t * n;
+    for (var c = c0; c < c1; c = c + 1u) {
         let i = c * WG + lid;
         let valid = i < n;
         var p = vec4<f32>(0.0);
+        var q = vec2<f32>(0.0);
         var l = 0xffffffffu;
         if (valid) {
             p = src[base + i];
-            l = layer_of(p.x);
+            if (run.dims == 3u) {
+                q = yz_src[base + i];
+                l = box_index(box_coordinates(p.x, q));
+            } else {
+                l = layer_of(p.x);
+            }
         }
         if (SCATTER == 2u) {
             rank_sorted(lid, valid, l);
@@ -200,7 +295,7 @@ fn bin(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3
             if (lid == 0u) {
                 rank_serial(min(WG, n - c * WG));
             }
-            workgroupBarrier();
+            cursor_barrier();
         }
         if (valid) {
             let j = chunk_dst[lid];
@@ -209,7 +304,34 @@ fn bin(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3
             if (run.eta_t > 0.0) {
                 spin_dst[base + j] = spin_src[base + i];
             }
+            if (run.dims == 3u) {
+                yz_dst[base + j] = q;
+            }
         }
         workgroupBarrier();
+    }
+}
+
+@compute @workgroup_size(256)
+fn bin(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3: vec3<u32>) {
+    let t = wid.x;
+    let lid = lid3.x;
+    cbase = t * run.m;
+    let chunks = (run.n + WG - 1u) / WG;
+    switch (part.phase) {
+        case BIN_ALL: {
+            count_chunks(t, lid, 0u, chunks, true);
+            scan(t, lid);
+            scatter_chunks(t, lid, 0u, chunks);
+        }
+        case BIN_COUNT: {
+            count_chunks(t, lid, part.first, part.end, part.first == 0u);
+        }
+        case BIN_SCAN: {
+            scan(t, lid);
+        }
+        default: {
+            scatter_chunks(t, lid, part.first, part.end);
+        }
     }
 }

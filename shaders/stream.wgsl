@@ -1,6 +1,7 @@
 // Stage `stream` (CPU twin: src/cpu/stream.rs): exact free flight over τ,
 //   w ← w e^{γτ} (as w + w (e^{γτ} − 1)),  x ← x + w_x (e^{γτ} − 1)/γ,
-//   x wrapped into [0, L_x); rough spheres' spins grow with w;
+//   x wrapped into [0, L_x) (in a box y and z likewise, each moved with its
+//   velocity before it grows); rough spheres' spins grow with w;
 // and, with the white-noise thermostat, the kicks
 //   w ← w + √(ξ²τ) (n1, n2, n3),  n from block kick_block of (Kick, step, t, i).
 // One invocation per particle; workgroup grid (⌈N/STREAM_WORKGROUP⌉,
@@ -12,6 +13,20 @@
 @group(0) @binding(1) var<uniform> stp: StepParams;
 @group(0) @binding(2) var<storage, read_write> particles: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> spins: array<vec4<f32>>;
+// A box's (y, z) (a stand-in otherwise).
+@group(0) @binding(4) var<storage, read_write> yz: array<vec2<f32>>;
+
+// x + w·drift wrapped into [0, length): `Slabs::moved`.
+fn moved(x0: f32, w: f32, drift: f32, length: f32) -> f32 {
+    var x = x0 + w * drift;
+    if (x < 0.0 || x >= length) {
+        x = x - floor(x / length) * length;
+        if (x >= length || x < 0.0) {
+            x = 0.0;
+        }
+    }
+    return x;
+}
 
 @compute @workgroup_size(STREAM_WORKGROUP)
 fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -23,14 +38,11 @@ fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
     let idx = t * run.n + i;
     var p = particles[idx];
     if ((stp.flags & STREAM_MOVE) != 0u) {
-        var x = p.x + p.y * stp.drift;
-        if (x < 0.0 || x >= run.length) {
-            x = x - floor(x / run.length) * run.length;
-            if (x >= run.length || x < 0.0) {
-                x = 0.0;
-            }
+        p.x = moved(p.x, p.y, stp.drift, run.length);
+        if (run.dims == 3u) {
+            let q = yz[idx];
+            yz[idx] = vec2<f32>(moved(q.x, p.z, stp.drift, run.length_y), moved(q.y, p.w, stp.drift, run.length_z));
         }
-        p.x = x;
     }
     if ((stp.flags & STREAM_GROW) != 0u) {
         p = vec4<f32>(p.x, p.yzw + p.yzw * stp.growth_m1);

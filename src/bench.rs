@@ -9,6 +9,7 @@
 //! device busy (the stage times come from the timestamped first submission of
 //! each `advance`, scaled to its steps, so the share is an estimate).
 
+use crate::domain::Domain;
 use crate::plan::{Plan, Stage};
 use crate::scene::{
     Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Representation, Roughness, Run, Scene,
@@ -210,17 +211,32 @@ pub struct BenchResult {
 /// (32 B); collide touches only the spins of the pairs that collide (a few
 /// per cent of the particles per step), not counted. The thermostat's kicks
 /// are arithmetic on the stream's own read and write.
-pub fn bytes_per_particle_step(plan: &Plan) -> f64 {
+/// A box adds its (y, z) `vec2`: read and written by stream (16 B), read
+/// twice and written once by bin (24 B); with more cells than the bin
+/// kernel's workgroup memory holds, bin's cursors are in global memory: an
+/// atomic add per particle in the count and a load and store in the
+/// scatter (16 B).
+pub fn bytes_per_particle_step(plan: &Plan, domain: &Domain) -> f64 {
     let mut b = 0.0;
     let spins = plan.sample.spins;
+    let in_box = domain.grid().is_some();
     if plan.runs(Stage::Stream) {
         b += 32.0;
         if spins && plan.stream.is_some_and(|m| m.grows) {
             b += 32.0;
         }
+        if in_box && plan.stream.is_some_and(|m| m.moves) {
+            b += 16.0;
+        }
     }
     if plan.runs(Stage::Bin) {
         b += if spins { 88.0 } else { 56.0 };
+        if in_box {
+            b += 24.0;
+        }
+        if domain.cells() > crate::gpu::MAX_CELLS {
+            b += 16.0;
+        }
     }
     b += 32.0;
     if plan.recentre_every > 0 {
@@ -312,7 +328,7 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
         collisions_per_second: median(&coll_rates),
         particle_steps_per_second_all: rates,
         stages,
-        effective_bandwidth: is_gpu.then(|| rate * bytes_per_particle_step(&plan)),
+        effective_bandwidth: is_gpu.then(|| rate * bytes_per_particle_step(&plan, &setup.domain)),
         peak_bandwidth: if is_gpu { known_peak_bandwidth(&name) } else { None },
         device_busy_fraction: (is_gpu && busy > 0.0).then(|| busy / wall),
         bytes_per_particle: engine.memory_bytes() as f64 / ps_per_step,
@@ -397,14 +413,21 @@ mod tests {
     fn traffic_model_counts_the_stages_that_run() {
         let setup = |w: Workload| w.scene_sized(1, Some(1), Some(20)).resolve().unwrap();
         let p = setup(Workload::Paper1);
-        let layered = bytes_per_particle_step(&Plan::new(&p));
+        let layered = bytes_per_particle_step(&Plan::new(&p), &p.domain);
         let every = Plan::new(&p).recentre_every as f64;
         assert_eq!(layered, 32.0 + 56.0 + 32.0 + 32.0 / every);
         let h = setup(Workload::Homogeneous);
-        assert!(bytes_per_particle_step(&Plan::new(&h)) < layered - 50.0);
+        let hb = bytes_per_particle_step(&Plan::new(&h), &h.domain);
+        assert!(hb < layered - 50.0);
         // Rough spheres' spins are grown in the stream stage.
-        let r = bytes_per_particle_step(&Plan::new(&setup(Workload::Rough)));
-        assert_eq!(r, bytes_per_particle_step(&Plan::new(&h)) + 32.0);
+        let r = setup(Workload::Rough);
+        assert_eq!(bytes_per_particle_step(&Plan::new(&r), &r.domain), hb + 32.0);
+        // A box moves and sorts (y, z) too; 10⁴ cells keep bin's cursors in global memory.
+        let b = Workload::Box3d.scene_sized(1, None, None).resolve().unwrap();
+        assert!(b.domain.cells() > crate::gpu::MAX_CELLS);
+        let bp = Plan::new(&b);
+        let recentre = if bp.recentre_every > 0 { 32.0 / bp.recentre_every as f64 } else { 0.0 };
+        assert_eq!(bytes_per_particle_step(&bp, &b.domain), (32.0 + 16.0) + (56.0 + 24.0 + 16.0) + 32.0 + recentre);
         assert_eq!(known_peak_bandwidth("NVIDIA H100 80GB HBM3"), Some(3.35e12));
         assert_eq!(known_peak_bandwidth("llvmpipe (LLVM 15.0.6, 256 bits)"), None);
     }

@@ -129,6 +129,20 @@ impl Slabs {
 }
 
 impl Domain {
+    /// The domain in a few words, for reports: "one cell", "25 layer(s),
+    /// L_x = 1.0000", "box 10 x 10 x 10 cells, L = 2.0000 x 2.0000 x 2.0000".
+    pub fn describe(&self) -> String {
+        match self {
+            Domain::Single => "one cell".into(),
+            Domain::Slabs(s) => format!("{} layer(s), L_x = {:.4}", s.cells, s.length),
+            Domain::Box(b) => {
+                let [nx, ny, nz] = b.cells;
+                let [lx, ly, lz] = b.length;
+                format!("box {nx} x {ny} x {nz} cells, L = {lx:.4} x {ly:.4} x {lz:.4}")
+            }
+        }
+    }
+
     /// The number of cells.
     pub fn cells(&self) -> u32 {
         match self {
@@ -226,6 +240,7 @@ mod tests {
     fn slabs_own_cells_centres_and_modes() {
         let d = Domain::Slabs(Slabs { cells: 4, width: 0.5, length: 2.0 });
         assert_eq!((d.cells(), d.dimensions(), d.length()), (4, 1, 2.0));
+        assert_eq!(d.describe(), "4 layer(s), L_x = 2.0000");
         assert_eq!(d.cell_centre(1), [0.75, 0.0, 0.0]);
         assert_eq!(d.cell_volume_fraction(3), 0.25);
         let k = d.wave_vectors(2);
@@ -243,6 +258,7 @@ mod tests {
     fn a_box_indexes_its_cells_x_fastest() {
         let b = BoxGrid::new([4, 3, 2], [2.0, 1.5, 1.0]);
         let d = Domain::Box(b);
+        assert_eq!(d.describe(), "box 4 x 3 x 2 cells, L = 2.0000 x 1.5000 x 1.0000");
         assert_eq!((d.cells(), d.dimensions()), (24, 3));
         let inv = b.inv_width::<f64>();
         assert_eq!(b.cell_of([0.1, 0.1, 0.1], inv), 0);

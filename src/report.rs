@@ -154,13 +154,12 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
     let r = &o.results;
     let _ = writeln!(
         s,
-        "{}: alpha = {}, N = {} x {} trajectories, {} layer(s), L_x = {:.4}, dt = {}, {:?} {:?}",
+        "{}: alpha = {}, N = {} x {} trajectories, {}, dt = {}, {:?} {:?}",
         setup.name,
         setup.physics.alpha,
         setup.physics.particles,
         setup.execution.trajectories,
-        setup.domain.cells(),
-        setup.domain.length(),
+        setup.domain.describe(),
         setup.dynamics.time_step,
         setup.dynamics.representation,
         setup.dynamics.splitting

@@ -81,21 +81,6 @@ fn bad_boxes_are_refused_by_name() {
     assert!(e.contains("observe.profiles is not sampled in a box"), "{e}");
 }
 
-/// The GPU engine has no grid kernels yet: a box on it is refused, saying so.
-#[test]
-fn a_box_on_the_gpu_is_refused_until_its_kernels_exist() {
-    use granwgpu::gpu::{self, GpuBackend};
-    if gpu::adapters(GpuBackend::Vulkan).is_empty() {
-        return; // no adapter: the NoAdapter error (tests/gpu.rs) comes first
-    }
-    let text = format!(
-        "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [4, 4, 1]\nlengths = [0.8, 0.8, 0.2]\nparticles_per_cell = 20\n{COMMON}"
-    );
-    let scene = Scene::parse(&text, Path::new("box"), &[]).unwrap();
-    let e = Simulation::new(&scene, Backend::Vulkan).err().unwrap().to_string();
-    assert!(e.contains("CPU engine only") && e.contains("--backend cpu"), "{e}");
-}
-
 fn box_scene() -> Scene {
     let text = format!(
         "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [4, 3, 2]\nlengths = [0.8, 0.6, 0.4]\nparticles_per_cell = 20\n{COMMON}checkpoint_seconds = 0\n[observe]\nmodes = 1\nfields_every = 40\n"

@@ -48,7 +48,7 @@ seed = 21
 ";
 
 fn f32_round(p: &mut Particles) {
-    for v in [&mut p.x, &mut p.vx, &mut p.vy, &mut p.vz, &mut p.sx, &mut p.sy, &mut p.sz] {
+    for v in [&mut p.x, &mut p.y, &mut p.z, &mut p.vx, &mut p.vy, &mut p.vz, &mut p.sx, &mut p.sy, &mut p.sz] {
         v.iter_mut().for_each(|x| *x = *x as f32 as f64);
     }
 }
@@ -442,6 +442,169 @@ fn kicked_stream_matches_cpu() {
     }
 }
 
+/// A small box (5 × 4 × 3 cells of 0.2): its bin cursors fit workgroup memory.
+const BOX: &str = "version = 1
+[system]
+alpha = 0.8
+[geometry]
+kind = \"box\"
+cells = [5, 4, 3]
+lengths = [1.0, 0.8, 0.6]
+particles_per_cell = 30
+[dynamics]
+splitting = \"lie\"
+[run]
+trajectories = 2
+seed = 23
+";
+
+/// A box of 16 × 16 × 9 = 2304 cells, more than the bin kernel's
+/// workgroup memory holds ([`gpu::MAX_CELLS`]): cursors in global memory.
+fn big_box() -> String {
+    BOX.replace("cells = [5, 4, 3]", "cells = [16, 16, 9]")
+        .replace("lengths = [1.0, 0.8, 0.6]", "lengths = [3.2, 3.2, 1.8]")
+        .replace("particles_per_cell = 30", "particles_per_cell = 8")
+}
+
+/// The largest periodic distance between the positions of two particle arrays.
+fn max_position_diff(c: &Particles, g: &Particles, lengths: [f64; 3]) -> f64 {
+    [(&c.x, &g.x, lengths[0]), (&c.y, &g.y, lengths[1]), (&c.z, &g.z, lengths[2])]
+        .into_iter()
+        .flat_map(|(a, b, l)| {
+            assert_eq!(a.len(), b.len(), "position arrays of different lengths");
+            a.iter().zip(b).map(move |(x, y)| {
+                let d = (x - y).abs();
+                d.min(l - d)
+            })
+        })
+        .fold(0.0, f64::max)
+}
+
+/// A box stage by stage, in workgroup-memory and global-memory bin cursors:
+/// the stream moves x, y and z as the CPU twin does; bin gives the CPU's
+/// offsets and order exactly (every scatter variant, a short and a long
+/// flight); collide's counts are the CPU's exactly; the sample's cell sums
+/// and a few whole steps agree to f32 round-off.
+#[test]
+fn box_stages_match_cpu() {
+    let Some(a) = adapter() else { return };
+    for text in [BOX.to_string(), big_box()] {
+        let s = setup(&text);
+        let grid = *s.domain.grid().unwrap();
+        let m = s.domain.cells() as usize;
+        assert_eq!(m > gpu::MAX_CELLS as usize, text.contains("[16, 16, 9]"));
+        // stream
+        let (mut trajs, mut g) = twins(&s, a.clone());
+        g.run_stage(Stage::Stream, 0, 0.03).unwrap();
+        let st = g.state().unwrap();
+        for (t, gp) in trajs.iter_mut().zip(&st.particles) {
+            cpu::stream(&mut t.state.particles, StreamMode::MOVE_AND_GROW, 0.03, s.dynamics.gamma, &s.domain);
+            assert_velocities_close(&t.state.particles, gp, 1e-6, "box stream");
+            let d = max_position_diff(&t.state.particles, gp, grid.length);
+            assert!(d < 1e-6, "box stream ({m} cells): max |Δposition| = {d:e}");
+        }
+        // bin, after a flight on the CPU, through every scatter variant
+        for tau in [0.05, 3.0] {
+            for bin_scatter in BinScatter::ALL {
+                let tuning = GpuTuning { bin_scatter, ..GpuTuning::default() };
+                let (mut trajs, _) = twins(&s, a.clone());
+                for t in &mut trajs {
+                    cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, tau, 0.0, &s.domain);
+                    f32_round(&mut t.state.particles);
+                }
+                let mut g = GpuEngine::with_tuning(&s, &Plan::new(&s), a.clone(), tuning).unwrap();
+                g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
+                g.run_stage(Stage::Bin, 0, 0.0).unwrap();
+                let st = g.state().unwrap();
+                for (k, t) in trajs.iter_mut().enumerate() {
+                    let n = t.state.particles.len();
+                    let (mut scratch, mut counts, mut cell) =
+                        (t.state.particles.same_shape(), vec![0; cpu::counts_len(m)], vec![0; n]);
+                    let p = &mut t.state.particles;
+                    cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, &grid, false);
+                    let what = format!("trajectory {k} of a box of {m} cells, flight {tau}, {tuning:?}");
+                    assert_eq!(t.state.offsets, st.offsets[k], "cell offsets of {what}");
+                    let (c, g) = (&t.state.particles, &st.particles[k]);
+                    let wrong =
+                        (0..n).filter(|&i| (c.x[i], c.y[i], c.z[i], c.vx[i]) != (g.x[i], g.y[i], g.z[i], g.vx[i]));
+                    assert_eq!(wrong.count(), 0, "particles out of the CPU order in {what}");
+                }
+            }
+        }
+        // collide, with and without g_max raises
+        let (total, _) = collide_parity_of(&text, a.clone(), None, 7, GpuTuning::default());
+        assert!(total > 30, "{total} collisions in a box of {m} cells");
+        // (denser, so that a low g_max still draws candidates)
+        let ppc = |t: &str| {
+            t.replace("particles_per_cell = 30", "particles_per_cell = 120")
+                .replace("particles_per_cell = 8", "particles_per_cell = 32")
+        };
+        let (_, raises) = collide_parity_of(&ppc(&text), a.clone(), Some(1.0), 3, GpuTuning::default());
+        assert!(raises > 10, "{raises} g_max raises in a box of {m} cells");
+        // sample: the cell sums the grid observables are made of
+        let (trajs, mut g) = twins(&s, a.clone());
+        let mut spec = Plan::new(&s).sample;
+        spec.cell_sums = true;
+        for (t, gsm) in trajs.iter().zip(&g.sample().unwrap()) {
+            let c = cpu::sample(&t.state.particles, &t.state.offsets, &spec);
+            assert_eq!(c.cells.len(), gsm.cells.len());
+            for (lc, lg) in c.cells.iter().zip(&gsm.cells) {
+                assert_eq!(lc.count, lg.count);
+                assert!((lc.kinetic - lg.kinetic).abs() < 1e-5 * lc.kinetic.max(1.0));
+                assert!(max_diff(&lc.momentum, &lg.momentum) < 1e-4);
+            }
+        }
+        // a few whole steps
+        let plan = Plan::new(&s);
+        let (mut trajs, mut g) = twins(&s, a.clone());
+        g.advance(4).unwrap();
+        let st = g.state().unwrap();
+        for (t, gp) in trajs.iter_mut().zip(&st.particles) {
+            for k in 0..4 {
+                t.step(&plan, &s, k, false).unwrap();
+            }
+            assert_velocities_close(&t.state.particles, gp, 1e-4, &format!("four steps in a box of {m} cells"));
+            let d = max_position_diff(&t.state.particles, gp, grid.length);
+            assert!(d < 1e-5, "four steps in a box of {m} cells: max |Δposition| = {d:e}");
+        }
+    }
+}
+
+/// Rough spheres in a box: spins follow their particles through the
+/// global-cursor bin, and a few whole steps agree.
+#[test]
+fn rough_box_steps_match_cpu() {
+    let Some(a) = adapter() else { return };
+    let text = big_box().replace("alpha = 0.8\n", "alpha = 0.8\nroughness = { beta = 0.3, inertia = 0.4 }\n");
+    let s = setup(&text);
+    let plan = Plan::new(&s);
+    let (mut trajs, mut g) = twins(&s, a);
+    g.advance(3).unwrap();
+    let st = g.state().unwrap();
+    for (t, gp) in trajs.iter_mut().zip(&st.particles) {
+        for k in 0..3 {
+            t.step(&plan, &s, k, false).unwrap();
+        }
+        assert_velocities_close(&t.state.particles, gp, 1e-4, "three rough steps in a box");
+        assert_spins_close(&t.state.particles, gp, 1e-4, "three rough steps in a box");
+    }
+}
+
+/// A box whose cells exceed the adapter's workgroups per dimension (one
+/// collide workgroup per cell) is refused before any work, naming the fix.
+#[test]
+fn a_box_beyond_the_dispatch_limit_is_a_clear_error() {
+    let Some(a) = adapter() else { return };
+    let side = (a.limits().max_compute_workgroups_per_dimension as f64).sqrt().ceil() as u32 + 1;
+    let text = BOX
+        .replace("cells = [5, 4, 3]", &format!("cells = [{side}, {side}, 1]"))
+        .replace("lengths = [1.0, 0.8, 0.6]", &format!("lengths = [{0}, {0}, 0.2]", 0.2 * side as f64))
+        .replace("particles_per_cell = 30", "particles_per_cell = 5");
+    let s = setup(&text);
+    let e = GpuEngine::new(&s, &Plan::new(&s), a).err().unwrap().to_string();
+    assert!(e.contains("cells =") && e.contains("workgroups per dimension") && e.contains("geometry.cells"), "{e}");
+}
+
 fn run_both(text: &str) -> (Outcome, Outcome) {
     let a = adapter().unwrap();
     let s = setup(text);
@@ -513,6 +676,46 @@ modes = 1
     assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
     let (a, b) = (c.results.modes[0].power, g.results.modes[0].power);
     assert!((a.mean - b.mean).abs() < 3.5 * (a.stderr.powi(2) + b.stderr.powi(2)).sqrt(), "mode: {a} vs {b}");
+}
+
+/// A box over whole runs (the box-hcs cube, smaller): the GPU's
+/// observables, grid statistics and shear-mode power agree with the CPU's
+/// within errors.
+#[test]
+fn whole_runs_agree_in_a_box() {
+    if adapter().is_none() {
+        return;
+    }
+    let (c, g) = run_both(
+        "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"box\"
+cells = [6, 6, 6]
+lengths = [1.2, 1.2, 1.2]
+particles_per_cell = 20
+[run]
+trajectories = 4
+seed = 8
+equilibrate = { collisions_per_particle = 20 }
+sample = { collisions_per_particle = 80 }
+[observe]
+modes = 1
+",
+    );
+    for o in
+        ["energy_per_particle", "a2", "zeta_star", "collision_frequency", "flow_energy_fraction", "density_variance"]
+    {
+        agree(&c, &g, o);
+    }
+    assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
+    for (a, b) in c.results.grid_modes.iter().zip(&g.results.grid_modes) {
+        let (x, y) = (a.power, b.power);
+        let z = (x.mean - y.mean).abs() / (x.stderr.powi(2) + y.stderr.powi(2)).sqrt();
+        assert!(z < 4.0, "{} {}: cpu {x} vs gpu {y} ({z:.1} sigma)", a.mode, a.field);
+    }
+    assert!(!g.results.grid_modes.is_empty());
 }
 
 /// Rough spheres and the thermostat over whole runs: the GPU's
@@ -642,6 +845,52 @@ every = 50
     assert!(g.results.stationarity.as_ref().unwrap().stationary);
 }
 
+/// A box on the GPU stopped at a checkpoint and resumed is bitwise the run
+/// done in one go (the device state goes through the checkpoint exactly:
+/// f32 → f64 → f32), observables and grid modes.
+#[test]
+fn a_gpu_box_run_resumed_is_bitwise_the_run_in_one_go() {
+    let Some(a) = adapter() else { return };
+    let name = a.get_info().name;
+    let text = "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"box\"
+cells = [4, 4, 4]
+lengths = [0.8, 0.8, 0.8]
+particles_per_cell = 20
+[run]
+trajectories = 2
+seed = 12
+equilibrate = { collisions_per_particle = 5 }
+sample = { collisions_per_particle = 30 }
+[observe]
+modes = 1
+";
+    let s = setup(text);
+    let whole = Simulation::with_adapter(s.clone(), Backend::Auto, Some(&name)).unwrap().run(&RunOptions::default());
+    let whole = whole.unwrap();
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("gpu-box-resume");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let stop = s.schedule.equilibrate_steps + (s.schedule.sample_steps / 2).next_multiple_of(s.schedule.sample_every);
+    let scene = Scene::parse(text, Path::new("gpu-box-resume"), &[]).unwrap();
+    let opts = RunOptions { checkpoint: Some((dir.clone(), scene)), stop_at_step: Some(stop), ..RunOptions::default() };
+    let first = Simulation::with_adapter(s, Backend::Auto, Some(&name)).unwrap().run(&opts).unwrap();
+    assert!(first.interrupted && first.steps_done == stop);
+    let ck = granwgpu::checkpoint::read(&dir, granwgpu::checkpoint::Which::Latest).unwrap();
+    let resumed = Simulation::resume(ck, Backend::Auto, Some(&name)).unwrap().run(&RunOptions::default()).unwrap();
+    assert_eq!(resumed.resumed_from_step, stop);
+    let (w, r) = (&whole.results, &resumed.results);
+    assert!(!w.observables.is_empty());
+    for (k, v) in &w.observables {
+        assert_eq!(v, &r.observables[k], "{k} differs after the resume");
+    }
+    let power = |x: &granwgpu::simulation::Outcome| x.results.grid_modes.iter().map(|m| m.power).collect::<Vec<_>>();
+    assert_eq!(power(&whole), power(&resumed));
+}
+
 /// A scene too large for the adapter's storage bindings gets an error that
 /// names the limit and the fix.
 #[test]
@@ -705,5 +954,58 @@ fn bench_on_the_gpu_reports_stages_bandwidth_and_busy_share() {
         assert!(r.stages.iter().all(|s| s.seconds_per_step > 0.0), "{:?}", r.stages);
         let busy = r.device_busy_fraction.unwrap();
         assert!(busy > 0.0 && busy < 1.5, "busy share {busy}");
+    }
+}
+
+/// Trajectories of more than 2¹⁵ particles are binned in several
+/// dispatches (counts, scan, scatters; cursors in global memory), with the
+/// CPU's offsets and order exactly: a column of 10⁵ particles through every
+/// scatter variant (one dispatch of it would also exceed lavapipe's 65 535
+/// loop iterations per invocation, which once left a third of the
+/// particles unwritten), and a box of 10⁴ cells.
+#[test]
+fn large_trajectories_bin_exactly_in_parts() {
+    let Some(a) = adapter() else { return };
+    let column = LAYERED
+        .replace("particles_per_cell = 50", "particles_per_cell = 4000")
+        .replace("trajectories = 3", "trajectories = 1");
+    let boxed = big_box()
+        .replace("cells = [16, 16, 9]", "cells = [20, 20, 25]")
+        .replace("lengths = [3.2, 3.2, 1.8]", "lengths = [4.0, 4.0, 5.0]")
+        .replace("trajectories = 2", "trajectories = 1");
+    let cases: Vec<(&str, BinScatter)> = BinScatter::ALL
+        .iter()
+        .map(|&b| (column.as_str(), b))
+        .chain([(boxed.as_str(), BinScatter::default())])
+        .collect();
+    for (text, bin_scatter) in cases {
+        let s = setup(text);
+        let m = s.domain.cells() as usize;
+        assert!(gpu::resources::bin_parts(&s).len() > 3, "{} particles in one bin dispatch", s.physics.particles);
+        let (mut trajs, _) = twins(&s, a.clone());
+        for t in &mut trajs {
+            cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, 0.05, 0.0, &s.domain);
+            f32_round(&mut t.state.particles);
+        }
+        let tuning = GpuTuning { bin_scatter, ..GpuTuning::default() };
+        let mut g = GpuEngine::with_tuning(&s, &Plan::new(&s), a.clone(), tuning).unwrap();
+        g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
+        g.run_stage(Stage::Bin, 0, 0.0).unwrap();
+        let st = g.state().unwrap();
+        let t = &mut trajs[0];
+        let n = t.state.particles.len();
+        let (mut scratch, mut counts, mut cell) =
+            (t.state.particles.same_shape(), vec![0; cpu::counts_len(m)], vec![0; n]);
+        let p = &mut t.state.particles;
+        match s.domain.grid() {
+            Some(grid) => cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, grid, false),
+            None => cpu::bin(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, s.domain.slabs().unwrap()),
+        };
+        let what = format!("{n} particles in {m} cells, {tuning:?}");
+        assert_eq!(t.state.offsets, st.offsets[0], "cell offsets of {what}");
+        let (c, g) = (&t.state.particles, &st.particles[0]);
+        let same =
+            |i: usize| (c.x[i], c.vx[i]) == (g.x[i], g.vx[i]) && c.y.get(i) == g.y.get(i) && c.z.get(i) == g.z.get(i);
+        assert_eq!((0..n).filter(|&i| !same(i)).count(), 0, "particles out of the CPU order: {what}");
     }
 }

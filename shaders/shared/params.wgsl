@@ -28,6 +28,18 @@ struct RunParams {
     eta_t: f32,
     spin: f32,
     inertia: f32,
+    // Position components stored: 0, 1 (x) or 3 (a box: x with w, y and z
+    // in the `yz` buffers).
+    dims: u32,
+    // A box's cells per axis; (M, 1, 1) otherwise.
+    nx: u32,
+    ny: u32,
+    nz: u32,
+    // A box's L_y, L_z, 1/Δy, 1/Δz (0 otherwise).
+    length_y: f32,
+    length_z: f32,
+    inv_dy: f32,
+    inv_dz: f32,
     _pad0: u32,
     _pad1: u32,
     _pad2: u32,
@@ -53,7 +65,18 @@ struct StepParams {
     _pad4: u32,
 }
 
-// A particle: (x, w_x, w_y, w_z).
-// Twin of the CPU structure of arrays `granwgpu::cpu::Particles`.
+// One dispatch's part of the bin stage. Twin of `granwgpu::gpu::params::BinPart`.
+struct BinPart {
+    // BIN_ALL, BIN_COUNT, BIN_SCAN or BIN_SCATTER.
+    phase: u32,
+    // The chunks [first, end) of WG particles it counts or scatters.
+    first: u32,
+    end: u32,
+    _pad5: u32,
+}
+
+// A particle: (x, w_x, w_y, w_z); in a box its (y, z) in a parallel
+// `vec2<f32>` buffer. Twins of the CPU structure of arrays
+// `granwgpu::cpu::Particles`.
 // A rough sphere's spin s = (σ/2) ω in the xyz of a vec4 (w unused), in
 // buffers parallel to the particles. Twin of `Particles::{sx, sy, sz}`.

@@ -7,10 +7,11 @@
 //! (bin scatters in chunks, collide applies candidates from one invocation,
 //! sample's moments assume a centre-of-mass velocity W ≈ 0).
 //! Both engines run the same operations in the same order: those of
-//! [`Plan::step_ops`] and [`Plan::sync_op`]. The GPU holds the particles of all trajectories
-//! (trajectory-major, one `vec4<f32>` (x, w) per particle), the cell
-//! offsets, g_max and candidate remainders, and per-cell tallies
-//! (collisions, energy lost, g_max raises). The host computes the stream
+//! [`Plan::step_ops`] and [`Plan::sync_op`]. The GPU holds the particles of
+//! all trajectories (trajectory-major, one `vec4<f32>` (x, w) per particle,
+//! and a box's (y, z) as a `vec2<f32>` beside it), the cell offsets, g_max
+//! and candidate remainders, and per-cell tallies (collisions, energy lost,
+//! g_max raises). The host computes the stream
 //! factors e^{γτ} − 1 of every step, writes them once per submission, and reads
 //! back only when a sample is due: per-cell f32 sums that it adds up in f64
 //! ([`host`], pure functions of the read-back data).
@@ -23,20 +24,25 @@ pub mod resources;
 pub mod shaders;
 pub mod tuning;
 
+use crate::domain::Domain;
 use crate::engine::{Engine, TrajSample};
 use crate::plan::{Flight, Op, Plan, Stage, StageTimes};
 use crate::scene::Setup;
 use crate::state::{Counters, TrajectoryState};
 pub use adapter::{GpuBackend, NoAdapter, adapters, describe_adapters, pick_adapter};
-use params::{CellSample, RunParams, STREAM_GROW, STREAM_KICK, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
+use params::{BinPart, CellSample, RunParams, STREAM_GROW, STREAM_KICK, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
 pub use readback::GpuState;
 use readback::Timestamps;
 use resources::{Buffers, SLOT, STEPS_PER_SUBMIT};
 use std::sync::{Arc, Mutex};
 pub use tuning::{BinScatter, GpuTuning};
 
-/// Largest number of cells the bin kernel handles (its workgroup memory).
+/// Largest number of cells whose bin cursors fit the bin kernel's
+/// workgroup memory; more cells keep them in global memory.
 pub const MAX_CELLS: u32 = 2048;
+/// Cells per trajectory the GPU engine refuses from: the bin kernel's
+/// sorted variant keys a particle by (cell << 8 | index) in 32 bits.
+pub const MAX_GRID_CELLS: u32 = (1 << 24) - 1;
 
 pub struct GpuEngine {
     setup: Setup,
@@ -51,6 +57,8 @@ pub struct GpuEngine {
     cur: usize,
     step: u64,
     pending_half: bool,
+    /// Dispatches of the bin stage ([`resources::bin_parts`]).
+    bin_parts: u32,
     /// Per trajectory: energy at the last sample.
     energy: Vec<f64>,
     /// Per trajectory: rotational energy at the last sample (rough spheres).
@@ -73,11 +81,6 @@ impl GpuEngine {
 
     /// The same with given kernel variants.
     pub fn with_tuning(setup: &Setup, plan: &Plan, adapter: wgpu::Adapter, tuning: GpuTuning) -> anyhow::Result<Self> {
-        if setup.domain.grid().is_some() {
-            anyhow::bail!(
-                "geometry.kind = \"box\" runs on the CPU engine only so far (the GPU grid kernels are not written yet): use --backend cpu"
-            );
-        }
         let info = adapter.get_info();
         let lim = adapter.limits();
         let (n, m, t) =
@@ -86,18 +89,30 @@ impl GpuEngine {
         let max_wg = lim.max_compute_workgroups_per_dimension as u64;
         for (what, v) in [
             ("trajectories", t),
-            ("layers", m),
+            ("cells", m),
             ("particles per trajectory / STREAM_WORKGROUP", n.div_ceil(STREAM_WORKGROUP as u64)),
         ] {
             if v > max_wg {
                 anyhow::bail!(
-                    "{what} = {v} exceeds the adapter's {max_wg} workgroups per dimension ({name}): split the run into several with fewer trajectories, or use --backend cpu"
+                    "{what} = {v} exceeds the adapter's {max_wg} workgroups per dimension ({name}): {}",
+                    if what == "cells" {
+                        "use fewer, larger cells (geometry.cells), or --backend cpu"
+                    } else {
+                        "split the run into several with fewer trajectories, or use --backend cpu"
+                    }
                 );
             }
         }
-        if m > MAX_CELLS as u64 {
+        if m >= MAX_GRID_CELLS as u64 {
             anyhow::bail!(
-                "{m} layers exceed the GPU bin kernel's limit of {MAX_CELLS}: use wider layers or --backend cpu"
+                "{m} cells exceed the GPU bin kernel's limit of {MAX_GRID_CELLS}: use fewer, larger cells or --backend cpu"
+            );
+        }
+        let storage_needed = resources::storage_bindings_needed();
+        if lim.max_storage_buffers_per_shader_stage < storage_needed {
+            anyhow::bail!(
+                "{name} allows {} storage buffers per shader stage; the bin kernel binds {storage_needed}: use --backend cpu",
+                lim.max_storage_buffers_per_shader_stage
             );
         }
         let particle_bytes = Buffers::particle_bytes(setup);
@@ -150,6 +165,7 @@ impl GpuEngine {
 
         let model = setup.collision_model();
         let rough = model.kernel_coefficients();
+        let grid = setup.domain.grid();
         let run = RunParams {
             n: setup.physics.particles,
             m: setup.domain.cells(),
@@ -157,19 +173,39 @@ impl GpuEngine {
             seed_lo: setup.execution.seed as u32,
             seed_hi: (setup.execution.seed >> 32) as u32,
             alpha: model.alpha() as f32,
-            inv_dx: setup.domain.slabs().map_or(0.0, |d| (1.0 / d.width) as f32),
+            inv_dx: match setup.domain {
+                Domain::Slabs(d) => (1.0 / d.width) as f32,
+                Domain::Box(b) => b.inv_width::<f32>()[0],
+                Domain::Single => 0.0,
+            },
             length: setup.domain.length() as f32,
             candidate_factor: setup.candidate_factor() as f32,
             first_trajectory: setup.first_trajectory(),
             eta_t: rough[0],
             spin: rough[1],
             inertia: rough[2],
+            dims: setup.domain.dimensions() as u32,
+            nx: grid.map_or(setup.domain.cells(), |b| b.cells[0]),
+            ny: grid.map_or(1, |b| b.cells[1]),
+            nz: grid.map_or(1, |b| b.cells[2]),
+            length_y: grid.map_or(0.0, |b| b.length[1] as f32),
+            length_z: grid.map_or(0.0, |b| b.length[2] as f32),
+            inv_dy: grid.map_or(0.0, |b| b.inv_width::<f32>()[1]),
+            inv_dz: grid.map_or(0.0, |b| b.inv_width::<f32>()[2]),
             _pad: [0; 3],
         };
         let buf = Buffers::new(&device, setup);
         queue.write_buffer(&buf.run, 0, bytemuck::bytes_of(&run));
+        let parts = resources::bin_parts(setup);
+        let mut slots = vec![0u8; parts.len() * SLOT as usize];
+        for (k, part) in parts.iter().enumerate() {
+            let at = k * SLOT as usize;
+            slots[at..at + size_of::<BinPart>()].copy_from_slice(bytemuck::bytes_of(part));
+        }
+        queue.write_buffer(&buf.bin_parts, 0, &slots);
 
-        let bin_constants = [("SCATTER", tuning.bin_scatter.constant())];
+        let global = if Buffers::global_cursors(setup) { 1.0 } else { 0.0 };
+        let bin_constants = [("SCATTER", tuning.bin_scatter.constant()), ("GLOBAL_CURSORS", global)];
         let mut pipelines = Vec::new();
         let mut groups = Vec::new();
         for stage in Stage::ALL {
@@ -212,6 +248,7 @@ impl GpuEngine {
             cur: 0,
             step: 0,
             pending_half: false,
+            bin_parts: parts.len() as u32,
             energy: Vec::new(),
             rot_energy: Vec::new(),
             interval_taus: Vec::new(),
@@ -246,6 +283,7 @@ impl GpuEngine {
         let (n, m) = (s.physics.particles as usize, s.domain.cells() as usize);
         let mut p = Vec::with_capacity(trajs.len() * n * 4);
         let mut spins = Vec::new();
+        let mut yz = Vec::new();
         let mut layers = Vec::with_capacity(trajs.len() * n);
         let mut offsets = Vec::with_capacity(trajs.len() * (m + 1));
         let (mut gmax, mut rem) = (Vec::new(), Vec::new());
@@ -261,6 +299,11 @@ impl GpuEngine {
                     spins.extend_from_slice(&[q.sx[i] as f32, q.sy[i] as f32, q.sz[i] as f32, 0.0]);
                 }
             }
+            if s.domain.grid().is_some() {
+                for i in 0..n {
+                    yz.extend_from_slice(&[q.y[i] as f32, q.z[i] as f32]);
+                }
+            }
             for l in 0..m {
                 layers.extend(std::iter::repeat_n(l as u32, (t.offsets[l + 1] - t.offsets[l]) as usize));
             }
@@ -271,6 +314,9 @@ impl GpuEngine {
         self.queue.write_buffer(&self.buf.particles[self.cur], 0, bytemuck::cast_slice(&p));
         if !spins.is_empty() {
             self.queue.write_buffer(&self.buf.spins[self.cur], 0, bytemuck::cast_slice(&spins));
+        }
+        if !yz.is_empty() {
+            self.queue.write_buffer(&self.buf.yz[self.cur], 0, bytemuck::cast_slice(&yz));
         }
         self.queue.write_buffer(&self.buf.cell_index, 0, bytemuck::cast_slice(&layers));
         self.queue.write_buffer(&self.buf.offsets, 0, bytemuck::cast_slice(&offsets));
@@ -332,11 +378,26 @@ impl GpuEngine {
             pass.set_pipeline(self.pipeline(stage));
             let dynamic = [(slot as u64 * SLOT) as u32];
             let offs: &[u32] = if matches!(stage, Stage::Stream | Stage::Collide) { &dynamic } else { &[] };
-            pass.set_bind_group(0, self.group(stage), offs);
             match stage {
-                Stage::Stream => pass.dispatch_workgroups(n.div_ceil(STREAM_WORKGROUP), t, 1),
-                Stage::Bin | Stage::Recentre => pass.dispatch_workgroups(t, 1, 1),
-                Stage::Collide | Stage::Sample => pass.dispatch_workgroups(m, t, 1),
+                Stage::Stream => {
+                    pass.set_bind_group(0, self.group(stage), offs);
+                    pass.dispatch_workgroups(n.div_ceil(STREAM_WORKGROUP), t, 1)
+                }
+                Stage::Bin => {
+                    // Its parts in order, each a dispatch with its own slot.
+                    for k in 0..self.bin_parts {
+                        pass.set_bind_group(0, self.group(stage), &[(k as u64 * SLOT) as u32]);
+                        pass.dispatch_workgroups(t, 1, 1);
+                    }
+                }
+                Stage::Recentre => {
+                    pass.set_bind_group(0, self.group(stage), offs);
+                    pass.dispatch_workgroups(t, 1, 1)
+                }
+                Stage::Collide | Stage::Sample => {
+                    pass.set_bind_group(0, self.group(stage), offs);
+                    pass.dispatch_workgroups(m, t, 1)
+                }
             }
         }
         if stage == Stage::Bin {

@@ -29,6 +29,18 @@ pub struct RunParams {
     pub spin: f32,
     /// κ.
     pub inertia: f32,
+    /// The position components stored: 0 (one cell), 1 (slabs: x) or 3 (a
+    /// box: x here, y and z in their own buffer).
+    pub dims: u32,
+    /// A box's cells per axis (n_x, n_y, n_z); (M, 1, 1) otherwise.
+    pub nx: u32,
+    pub ny: u32,
+    pub nz: u32,
+    /// A box's L_y, L_z and 1/Δy, 1/Δz (0 otherwise).
+    pub length_y: f32,
+    pub length_z: f32,
+    pub inv_dy: f32,
+    pub inv_dz: f32,
     pub _pad: [u32; 3],
 }
 
@@ -49,6 +61,32 @@ pub struct StepParams {
     pub kick_block: u32,
     pub _pad: [u32; 2],
 }
+
+/// One dispatch's part of the bin stage. Twin of `BinPart` in
+/// `shaders/shared/params.wgsl`; stored at [`super::resources::SLOT`]
+/// strides, one slot per dispatch of the stage.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct BinPart {
+    /// [`BIN_ALL`], [`BIN_COUNT`], [`BIN_SCAN`] or [`BIN_SCATTER`].
+    pub phase: u32,
+    /// Chunks [first, end) of 256 particles.
+    pub first: u32,
+    pub end: u32,
+    pub _pad: u32,
+}
+
+/// `BinPart::phase`: count, scan and scatter in one dispatch.
+pub const BIN_ALL: u32 = 0;
+/// `BinPart::phase`: count chunks [first, end) (the first part zeroes the cursors).
+pub const BIN_COUNT: u32 = 1;
+/// `BinPart::phase`: the exclusive scan.
+pub const BIN_SCAN: u32 = 2;
+/// `BinPart::phase`: scatter chunks [first, end).
+pub const BIN_SCATTER: u32 = 3;
+/// Chunks of 256 particles one bin dispatch counts or scatters (so that
+/// no invocation loops more than ~2¹⁵ times in a dispatch).
+pub const BIN_CHUNKS: u32 = 128;
 
 /// Invocations per workgroup of the stream kernel (one per particle).
 pub const STREAM_WORKGROUP: u32 = 256;

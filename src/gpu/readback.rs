@@ -111,10 +111,13 @@ impl GpuEngine {
         let tm = (t * m * 4) as u64;
         let rough = s.physics.roughness.is_some();
         let spin_bytes = if rough { (t * n * 16) as u64 } else { 4 };
+        let in_box = s.domain.grid().is_some();
+        let yz_bytes = if in_box { (t * n * 8) as u64 } else { 4 };
         let mut parts = self
             .read_many(&[
                 (&self.buf.particles[self.cur], (t * n * 16) as u64),
                 (&self.buf.spins[self.cur], spin_bytes),
+                (&self.buf.yz[self.cur], yz_bytes),
                 (&self.buf.offsets, (t * (m + 1) * 4) as u64),
                 (&self.buf.gmax, tm),
                 (&self.buf.remainder, tm),
@@ -142,6 +145,13 @@ impl GpuEngine {
         if rough {
             for (p, c) in particles.iter_mut().zip(split::<f32>(spins, n * 4)) {
                 (p.sx, p.sy, p.sz) = (comp(&c, 0), comp(&c, 1), comp(&c, 2));
+            }
+        }
+        let yz = next();
+        if in_box {
+            let pair = |c: &[f32], k: usize| c.iter().skip(k).step_by(2).map(|v| *v as f64).collect();
+            for (p, c) in particles.iter_mut().zip(split::<f32>(yz, n * 2)) {
+                (p.y, p.z) = (pair(&c, 0), pair(&c, 1));
             }
         }
         let (offsets, gmax, remainder, collisions) =

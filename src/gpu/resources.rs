@@ -3,7 +3,9 @@
 //! and the bind groups, and that a test holds to the `@group(0)
 //! @binding(n)` declarations of each WGSL kernel as naga reads them.
 
-use super::params::{CellSample, RunParams, StepParams};
+use super::params::{
+    BIN_ALL, BIN_CHUNKS, BIN_COUNT, BIN_SCAN, BIN_SCATTER, BinPart, CellSample, RunParams, StepParams,
+};
 use crate::plan::Stage;
 use crate::scene::Setup;
 
@@ -29,6 +31,8 @@ pub enum Res {
     Run,
     /// [`StepParams`] slots.
     Step,
+    /// [`BinPart`] slots, one per dispatch of the bin stage.
+    BinParts,
     /// The current particle buffer (the one the last bin stage wrote).
     Particles,
     /// The other particle buffer (what the bin stage writes).
@@ -37,6 +41,13 @@ pub enum Res {
     Spins,
     /// The other spin buffer (what the bin stage writes).
     SpinsOut,
+    /// The current (y, z) buffer (a box; a 16-byte stand-in otherwise).
+    Yz,
+    /// The other (y, z) buffer (what the bin stage writes).
+    YzOut,
+    /// The bin stage's global cursors (more cells than workgroup memory
+    /// holds; a 16-byte stand-in otherwise).
+    Cursors,
     Offsets,
     CellIndex,
     Jumps,
@@ -57,6 +68,7 @@ pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
             (1, UniformDynamic, Res::Step),
             (2, ReadWrite, Res::Particles),
             (3, ReadWrite, Res::Spins),
+            (4, ReadWrite, Res::Yz),
         ],
         Stage::Bin => &[
             (0, Uniform, Res::Run),
@@ -67,6 +79,10 @@ pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
             (6, ReadWrite, Res::Jumps),
             (7, Read, Res::Spins),
             (8, ReadWrite, Res::SpinsOut),
+            (9, Read, Res::Yz),
+            (10, ReadWrite, Res::YzOut),
+            (11, ReadWrite, Res::Cursors),
+            (12, UniformDynamic, Res::BinParts),
         ],
         Stage::Collide => &[
             (0, Uniform, Res::Run),
@@ -91,16 +107,51 @@ pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
     }
 }
 
+/// The dispatches of the bin stage: one [`BIN_ALL`] where the cursors fit
+/// workgroup memory (at most MAX_CELLS cells and BIN_CHUNKS chunks of 256
+/// particles); otherwise counts of BIN_CHUNKS chunks each, the scan, and
+/// scatters of BIN_CHUNKS chunks each, in order.
+pub fn bin_parts(s: &Setup) -> Vec<BinPart> {
+    let part = |phase, first, end| BinPart { phase, first, end, _pad: 0 };
+    if !Buffers::global_cursors(s) {
+        return vec![part(BIN_ALL, 0, 0)];
+    }
+    let chunks = s.physics.particles.div_ceil(256);
+    let ranges: Vec<(u32, u32)> =
+        (0..chunks.div_ceil(BIN_CHUNKS)).map(|r| (r * BIN_CHUNKS, ((r + 1) * BIN_CHUNKS).min(chunks))).collect();
+    let mut parts: Vec<BinPart> = ranges.iter().map(|&(a, b)| part(BIN_COUNT, a, b)).collect();
+    parts.push(part(BIN_SCAN, 0, 0));
+    parts.extend(ranges.iter().map(|&(a, b)| part(BIN_SCATTER, a, b)));
+    parts
+}
+
+/// The most storage buffers one stage binds (the bin stage's).
+pub fn storage_bindings_needed() -> u32 {
+    Stage::ALL
+        .iter()
+        .map(|&s| bindings(s).iter().filter(|b| matches!(b.1, Access::Read | Access::ReadWrite)).count() as u32)
+        .max()
+        .unwrap_or(0)
+}
+
 /// The device buffers of a batch of T trajectories of N particles in M cells.
 pub struct Buffers {
     pub run: wgpu::Buffer,
     pub step: wgpu::Buffer,
+    /// The bin stage's parts ([`bin_parts`]), one [`SLOT`] each.
+    pub bin_parts: wgpu::Buffer,
     /// Two particle buffers, one `vec4<f32>` (x, w) per particle: the bin
     /// stage reads one and writes the other.
     pub particles: [wgpu::Buffer; 2],
     /// Two spin buffers, one `vec4<f32>` (s, 0) per particle, swapped with
     /// the particle buffers (rough spheres; 16 bytes each when smooth).
     pub spins: [wgpu::Buffer; 2],
+    /// Two (y, z) buffers of a box, one `vec2<f32>` per particle, swapped
+    /// with the particle buffers (16 bytes each for other domains).
+    pub yz: [wgpu::Buffer; 2],
+    /// T M bin cursors in global memory when M > [`super::MAX_CELLS`]
+    /// (16 bytes otherwise).
+    pub cursors: wgpu::Buffer,
     /// T (M + 1) cell offsets.
     pub offsets: wgpu::Buffer,
     /// T N cell indices in the current order.
@@ -123,13 +174,26 @@ impl Buffers {
     /// The bytes of all the buffers.
     pub fn bytes(&self) -> u64 {
         let b = self;
-        [&b.run, &b.step, &b.offsets, &b.cell_index, &b.jumps, &b.gmax, &b.remainder, &b.collisions, &b.loss]
-            .into_iter()
-            .chain([&b.raises, &b.samples])
-            .chain(&b.particles)
-            .chain(&b.spins)
-            .map(|x| x.size())
-            .sum()
+        [
+            &b.run,
+            &b.step,
+            &b.bin_parts,
+            &b.offsets,
+            &b.cell_index,
+            &b.jumps,
+            &b.gmax,
+            &b.remainder,
+            &b.collisions,
+            &b.loss,
+        ]
+        .into_iter()
+        .chain([&b.raises, &b.samples])
+        .chain(&b.particles)
+        .chain(&b.spins)
+        .chain(&b.yz)
+        .chain([&b.cursors])
+        .map(|x| x.size())
+        .sum()
     }
 }
 
@@ -162,15 +226,31 @@ impl Buffers {
         if s.physics.roughness.is_some() { Self::particle_bytes(s) } else { 0 }
     }
 
+    /// Bytes of one (y, z) buffer (0 outside a box).
+    pub fn yz_bytes(s: &Setup) -> u64 {
+        if s.domain.grid().is_some() { Self::particle_bytes(s) / 2 } else { 0 }
+    }
+
+    /// Whether the bin stage keeps its cursors in global memory (and runs
+    /// in several dispatches, [`bin_parts`]).
+    pub fn global_cursors(s: &Setup) -> bool {
+        s.domain.cells() > super::MAX_CELLS || s.physics.particles.div_ceil(256) > BIN_CHUNKS
+    }
+
     pub fn new(device: &wgpu::Device, s: &Setup) -> Self {
         let (n, m, t) = (s.physics.particles as u64, s.domain.cells() as u64, s.execution.trajectories as u64);
         let (tm, pb, sb) = (t * m, Self::particle_bytes(s), Self::spin_bytes(s));
+        let yb = Self::yz_bytes(s);
+        let cb = if Self::global_cursors(s) { tm * 4 } else { 0 };
         let losses = if s.physics.roughness.is_some() { 2 } else { 1 };
         Buffers {
             run: uniform(device, "granwgpu.run", size_of::<RunParams>() as u64),
             step: uniform(device, "granwgpu.step", SLOT * STEPS_PER_SUBMIT as u64),
+            bin_parts: uniform(device, "granwgpu.bin_parts", SLOT * bin_parts(s).len() as u64),
             particles: [storage(device, "granwgpu.particles.0", pb), storage(device, "granwgpu.particles.1", pb)],
             spins: [storage(device, "granwgpu.spins.0", sb), storage(device, "granwgpu.spins.1", sb)],
+            yz: [storage(device, "granwgpu.yz.0", yb), storage(device, "granwgpu.yz.1", yb)],
+            cursors: storage(device, "granwgpu.cursors", cb),
             offsets: storage(device, "granwgpu.offsets", t * (m + 1) * 4),
             cell_index: storage(device, "granwgpu.cell_index", t * n * 4),
             jumps: storage(device, "granwgpu.jumps", t * 4),
@@ -188,10 +268,14 @@ impl Buffers {
         match res {
             Res::Run => &self.run,
             Res::Step => &self.step,
+            Res::BinParts => &self.bin_parts,
             Res::Particles => &self.particles[cur],
             Res::ParticlesOut => &self.particles[1 - cur],
             Res::Spins => &self.spins[cur],
             Res::SpinsOut => &self.spins[1 - cur],
+            Res::Yz => &self.yz[cur],
+            Res::YzOut => &self.yz[1 - cur],
+            Res::Cursors => &self.cursors,
             Res::Offsets => &self.offsets,
             Res::CellIndex => &self.cell_index,
             Res::Jumps => &self.jumps,
@@ -247,11 +331,12 @@ pub fn bind_group(
         .map(|&(binding, access, res)| wgpu::BindGroupEntry {
             binding,
             resource: if access == Access::UniformDynamic {
-                // One slot at a time, at the step's dynamic offset.
+                // One slot at a time, at the step's (or part's) dynamic offset.
+                let size = if res == Res::BinParts { size_of::<BinPart>() } else { size_of::<StepParams>() };
                 wgpu::BindingResource::Buffer(wgpu::BufferBinding {
                     buffer: buf.get(res, cur),
                     offset: 0,
-                    size: std::num::NonZeroU64::new(size_of::<StepParams>() as u64),
+                    size: std::num::NonZeroU64::new(size as u64),
                 })
             } else {
                 buf.get(res, cur).as_entire_binding()

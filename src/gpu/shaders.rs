@@ -21,8 +21,9 @@ pub const KERNELS: [(Stage, &str); 5] = [
 ];
 
 /// The WGSL constants that must equal Rust ones, written from them: the
-/// collide stage's candidate budget, the bin kernel's layer limit, the
-/// stream kernel's workgroup size and flag bits, and the RNG purpose ids.
+/// collide stage's candidate budget, the bin kernel's cell limit and
+/// part phases, the stream kernel's workgroup size and flag bits, and the
+/// RNG purpose ids.
 pub fn constants() -> String {
     let mut s = String::from("// Generated from the Rust constants by src/gpu/shaders.rs.\n");
     let u32s = [
@@ -33,6 +34,10 @@ pub fn constants() -> String {
         ("STREAM_MOVE", super::params::STREAM_MOVE),
         ("STREAM_GROW", super::params::STREAM_GROW),
         ("STREAM_KICK", super::params::STREAM_KICK),
+        ("BIN_ALL", super::params::BIN_ALL),
+        ("BIN_COUNT", super::params::BIN_COUNT),
+        ("BIN_SCAN", super::params::BIN_SCAN),
+        ("BIN_SCATTER", super::params::BIN_SCATTER),
     ];
     for (name, v) in u32s.into_iter().chain(Purpose::ALL.map(|p| (p.wgsl_name(), p as u32))) {
         writeln!(s, "const {name}: u32 = {v}u;").unwrap();
@@ -65,7 +70,7 @@ pub fn validate(stage: Stage) -> Result<naga::Module, String> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::params::{CellSample, RunParams, StepParams};
+    use super::super::params::{BinPart, CellSample, RunParams, StepParams};
     use super::*;
     use std::mem::{offset_of, size_of};
 
@@ -128,11 +133,13 @@ mod tests {
     fn repr_c_structs_match_their_wgsl_twins() {
         let collide = validate(Stage::Collide).unwrap();
         let sample = validate(Stage::Sample).unwrap();
-        let run = rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor, first_trajectory, eta_t, spin, inertia);
+        let run = rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor, first_trajectory, eta_t, spin, inertia, dims, nx, ny, nz, length_y, length_z, inv_dy, inv_dz);
         assert_eq!(wgsl_layout(&collide, "RunParams"), run, "RunParams");
         let step = rust_layout!(StepParams; step, growth_m1, drift, flags, kick_sd, kick_block);
         assert_eq!(wgsl_layout(&collide, "StepParams"), step, "StepParams");
         let layer = rust_layout!(CellSample; momentum, kinetic, w4, count, s2, s4, w2s2);
         assert_eq!(wgsl_layout(&sample, "CellSample"), layer, "CellSample");
+        let part = rust_layout!(BinPart; phase, first, end);
+        assert_eq!(wgsl_layout(&validate(Stage::Bin).unwrap(), "BinPart"), part, "BinPart");
     }
 }
