@@ -891,6 +891,24 @@ modes = 1
     assert_eq!(power(&whole), power(&resumed));
 }
 
+/// On a CPU Vulkan driver (lavapipe), whose loops end silently after 65 535
+/// iterations per invocation, a cell that would loop longer in collide is
+/// refused by name rather than run with missing collisions.
+#[test]
+fn a_cell_beyond_the_cpu_drivers_loop_limit_is_refused() {
+    let Some(a) = adapter() else { return };
+    if a.get_info().device_type != wgpu::DeviceType::Cpu {
+        eprintln!("not a CPU driver: no loop limit to test");
+        return;
+    }
+    let text = "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 300000\n[run]\ntrajectories = 1\n";
+    let s = setup(text);
+    let e = GpuEngine::new(&s, &Plan::new(&s), a.clone()).err().unwrap().to_string();
+    assert!(e.contains("CPU Vulkan driver") && e.contains("65535") && e.contains("--backend cpu"), "{e}");
+    let ok = setup(&text.replace("300000", "100000"));
+    assert!(GpuEngine::new(&ok, &Plan::new(&ok), a).is_ok());
+}
+
 /// A scene too large for the adapter's storage bindings gets an error that
 /// names the limit and the fix.
 #[test]

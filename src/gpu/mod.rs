@@ -71,6 +71,56 @@ pub struct GpuEngine {
     tuning: GpuTuning,
 }
 
+/// Loop iterations a CPU Vulkan driver (lavapipe) allows one shader
+/// invocation in all: it ends every loop after 65 535, silently.
+pub const CPU_DRIVER_LOOP_LIMIT: f64 = 65_535.0;
+/// The driver's loop iterations per collision candidate of the collide
+/// kernel, measured on lavapipe (LLVM 15): one homogeneous cell of
+/// 3 × 10⁵ particles (≈ 3.3 × 10⁴ candidates per step) lost collisions,
+/// one of 2.5 × 10⁵ (≈ 2.8 × 10⁴) did not.
+pub const CPU_DRIVER_ITERATIONS_PER_CANDIDATE: f64 = 2.0;
+
+/// Refuses, on a CPU Vulkan driver, a scene whose collide kernel would
+/// loop more often than [`CPU_DRIVER_LOOP_LIMIT`] in one invocation:
+/// invocation 0 of a cell's workgroup applies every NTC candidate, about
+/// N_c (N_c − 1) g_max π Δs / (2 N̄_c) per step for the fullest cell (its
+/// occupancy + 5√ of it), at [`CPU_DRIVER_ITERATIONS_PER_CANDIDATE`] each,
+/// with a margin of 1.25 for g_max raises. (The bin stage is split into
+/// dispatches that stay far below the limit; recentre loops N/256 times
+/// per invocation.)
+fn check_cpu_driver_loops(setup: &Setup, trajs: &[TrajectoryState], name: &str) -> anyhow::Result<()> {
+    let factor = setup.candidate_factor();
+    let mut worst = (0.0f64, 0.0f64);
+    for t in trajs.iter().take(1) {
+        for (c, g) in t.gmax.iter().enumerate() {
+            let n = (t.offsets[c + 1] - t.offsets[c]) as f64;
+            let full = (n + 5.0 * n.sqrt()).min(setup.physics.particles as f64);
+            let e = 1.25 * CPU_DRIVER_ITERATIONS_PER_CANDIDATE * full * (full - 1.0).max(0.0) * g * factor;
+            if e > worst.0 {
+                worst = (e, full);
+            }
+        }
+    }
+    let recentre = setup.physics.particles as f64 / 256.0;
+    if worst.0 > CPU_DRIVER_LOOP_LIMIT || recentre > CPU_DRIVER_LOOP_LIMIT {
+        anyhow::bail!(
+            "{name} is a CPU Vulkan driver, which ends each shader invocation's loops after {CPU_DRIVER_LOOP_LIMIT} iterations in all; {}: use --backend cpu (or, on a real GPU, this scene as it is), a smaller dynamics.time_step, or more cells",
+            if worst.0 > CPU_DRIVER_LOOP_LIMIT {
+                format!(
+                    "a cell of up to {:.0} particles would loop about {:.0} times per step over its collision candidates",
+                    worst.1, worst.0
+                )
+            } else {
+                format!(
+                    "{} particles per trajectory are {recentre:.0} iterations of the recentre stage",
+                    setup.physics.particles
+                )
+            }
+        );
+    }
+    Ok(())
+}
+
 impl GpuEngine {
     /// Builds the engine on an adapter and uploads the initial state, which
     /// is the CPU engine's (same seed, same numbers), rounded to f32; the
@@ -162,6 +212,9 @@ impl GpuEngine {
 
         // Initial state: the CPU engine's, in f32.
         let trajs = crate::cpu::initial_states(setup);
+        if info.device_type == wgpu::DeviceType::Cpu {
+            check_cpu_driver_loops(setup, &trajs, name)?;
+        }
 
         let model = setup.collision_model();
         let rough = model.kernel_coefficients();
