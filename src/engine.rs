@@ -62,7 +62,7 @@ pub fn diverged(step: u64, trajectory: usize, cell: Option<usize>, energy: f64, 
 }
 
 /// An engine advancing a batch of trajectories.
-pub trait Engine {
+pub trait Engine: Send {
     /// "cpu", or the GPU adapter's name.
     fn name(&self) -> String;
     /// Steps done so far.

@@ -70,3 +70,20 @@ mod plot;
 mod real;
 
 pub use real::Real;
+
+/// An error as the command line prints it (after `error: `) and the Python
+/// package raises it: its chain, then the advice of a typed error that has
+/// one (a folder in use, no GPU adapter).
+pub fn error_message(e: &anyhow::Error) -> String {
+    let advice = e.chain().find_map(|c| {
+        if let Some(f) = c.downcast_ref::<run_folder::FolderError>() {
+            Some(f.advice())
+        } else {
+            c.downcast_ref::<gpu::NoAdapter>().map(|a| a.advice().to_string())
+        }
+    });
+    match advice {
+        Some(a) => format!("{e:#}: {a}"),
+        None => format!("{e:#}"),
+    }
+}

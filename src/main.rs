@@ -355,16 +355,6 @@ enum Command {
 }
 
 /// The command line's advice for a library error that has one.
-fn advice(e: &anyhow::Error) -> Option<String> {
-    e.chain().find_map(|c| {
-        if let Some(f) = c.downcast_ref::<granwgpu::run_folder::FolderError>() {
-            Some(f.advice())
-        } else {
-            c.downcast_ref::<granwgpu::gpu::NoAdapter>().map(|a| a.advice().to_string())
-        }
-    })
-}
-
 /// `ALPHA=L_C`, both positive.
 fn parse_alpha_length(text: &str) -> Result<(f64, f64), String> {
     let bad = || format!("expected ALPHA=L_C with 0 < ALPHA <= 1 and L_C > 0 (e.g. 0.8=4.19), got {text:?}");
@@ -388,10 +378,7 @@ where
 
 fn main() {
     if let Err(e) = real_main() {
-        match advice(&e) {
-            Some(a) => eprintln!("error: {e:#}: {a}"),
-            None => eprintln!("error: {e:#}"),
-        }
+        eprintln!("error: {}", granwgpu::error_message(&e));
         std::process::exit(1);
     }
 }
@@ -404,12 +391,14 @@ fn real_main() -> anyhow::Result<()> {
             }
             let table = EffectsTable::new(alpha, &beta, inertia, strength, particles.unwrap_or(2000))?;
             let effects = !beta.is_empty() || strength.is_some();
-            // One JSON document: the smooth table alone, or an object with the effects too.
-            if !(json && effects) {
-                theory(&table.alphas, json)?;
+            if json {
+                // One JSON document: the smooth table alone, or an object with the effects too.
+                println!("{}", table.json(effects)?);
+                return Ok(());
             }
+            theory(&table.alphas);
             if effects {
-                effects_theory(&table, json)?;
+                effects_theory(&table);
             }
             Ok(())
         }
@@ -680,13 +669,7 @@ fn box_theory(
 
 /// The effects' theory table (rough spheres for each α and β, the
 /// white-noise steady temperature), as text or JSON.
-fn effects_theory(t: &EffectsTable, json: bool) -> anyhow::Result<()> {
-    if json {
-        let smooth: Vec<TheoryRow> = t.alphas.iter().map(|a| TheoryRow::new(*a)).collect();
-        let all = serde_json::json!({"smooth": smooth, "rough": t.rough, "white_noise": t.white_noise});
-        println!("{}", serde_json::to_string_pretty(&all)?);
-        return Ok(());
-    }
+fn effects_theory(t: &EffectsTable) {
     if !t.rough.is_empty() {
         println!("rough spheres, Maxwellian approximation (docs/method.md §8), kappa = {}", t.inertia);
         println!("{:>6} {:>6} {:>9} {:>12} {:>10}", "alpha", "beta", "eta_t", "T_rot/T_tr", "zeta*_tr");
@@ -703,15 +686,10 @@ fn effects_theory(t: &EffectsTable, json: bool) -> anyhow::Result<()> {
             println!("  alpha = {}: T = {:.6}", w.alpha, w.temperature);
         }
     }
-    Ok(())
 }
 
-fn theory(alphas: &[f64], json: bool) -> anyhow::Result<()> {
+fn theory(alphas: &[f64]) {
     let rows: Vec<TheoryRow> = alphas.iter().map(|a| TheoryRow::new(*a)).collect();
-    if json {
-        println!("{}", serde_json::to_string_pretty(&rows)?);
-        return Ok(());
-    }
     println!("first-Sonine theory, units l0 = 1/(n sigma^2), v_h = (2 T_h/m)^(1/2); A_eps, A_sigma for N_x = 2500");
     println!(
         "{:>6} {:>10} {:>9} {:>9} {:>9} {:>7} {:>7} {:>10} {:>10} {:>10} {:>9}",
@@ -734,7 +712,6 @@ fn theory(alphas: &[f64], json: bool) -> anyhow::Result<()> {
         );
     }
     println!("a2_wn, zeta*_wn: the white-noise thermostat's steady state (docs/method.md §9)");
-    Ok(())
 }
 
 /// The CLI's progress bar: drawn on standard error from the library's

@@ -626,6 +626,19 @@ pub struct EffectsTable {
 }
 
 impl EffectsTable {
+    /// What `granwgpu theory --json` prints (and the Python package reads):
+    /// the smooth rows of every α, alone, or with `effects` an object
+    /// {"smooth", "rough", "white_noise"}, pretty-printed.
+    pub fn json(&self, effects: bool) -> serde_json::Result<String> {
+        let smooth: Vec<TheoryRow> = self.alphas.iter().map(|a| TheoryRow::new(*a)).collect();
+        if effects {
+            let all = serde_json::json!({"smooth": smooth, "rough": self.rough, "white_noise": self.white_noise});
+            serde_json::to_string_pretty(&all)
+        } else {
+            serde_json::to_string_pretty(&smooth)
+        }
+    }
+
     /// Checks every parameter before anything is computed.
     pub fn new(
         alphas: Vec<f64>,

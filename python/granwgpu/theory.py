@@ -1,0 +1,115 @@
+"""First-Sonine theory of the homogeneous cooling state and its clustering
+instability (docs/method.md §5, §8, §9): the numbers ``granwgpu theory
+--json`` prints, from the same Rust functions, vectorised over numpy arrays
+of the restitution α.
+
+>>> from granwgpu import theory
+>>> theory.a2([0.8, 0.9])
+array([-0.0125772 , -0.0145604 ])
+>>> theory.critical_length(0.9)
+5.69509796201652
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Dict
+
+import numpy as np
+
+from . import _granwgpu
+
+__all__ = [
+    "table",
+    "a2",
+    "zeta_star",
+    "nu_star",
+    "eta_star",
+    "critical_length",
+    "critical_wavenumber",
+    "a_epsilon",
+    "a_sigma",
+    "rough",
+    "white_noise",
+]
+
+
+def _flat(alpha: Any) -> "tuple[np.ndarray, tuple[int, ...]]":
+    a = np.asarray(alpha, dtype=float)
+    return a.ravel(), a.shape
+
+
+def table(alpha: Any) -> Dict[str, np.ndarray]:
+    """Every smooth-sphere value of ``granwgpu theory`` for each α, as
+    {name: array of α's shape}: a2, zeta_star, collision_frequency (ν*),
+    eta_star, critical_length (L_c), critical_wavenumber, a_epsilon and
+    a_sigma (for N_x = 2500), a2_white_noise, zeta_star_white_noise, …"""
+    flat, shape = _flat(alpha)
+    if flat.size == 0:
+        return {}
+    rows = json.loads(_granwgpu.theory_json([float(a) for a in flat]))
+    return {k: np.array([r[k] for r in rows]).reshape(shape) for k in rows[0]}
+
+
+def _column(name: str, alpha: Any) -> Any:
+    out = table(alpha)[name]
+    return out.item() if out.ndim == 0 else out
+
+
+def a2(alpha: Any) -> Any:
+    """The HCS's fourth-cumulant coefficient a2(α)."""
+    return _column("a2", alpha)
+
+
+def zeta_star(alpha: Any) -> Any:
+    """The reduced cooling rate ζ*(α)."""
+    return _column("zeta_star", alpha)
+
+
+def nu_star(alpha: Any) -> Any:
+    """The reduced collision frequency ν*(α)."""
+    return _column("collision_frequency", alpha)
+
+
+def eta_star(alpha: Any) -> Any:
+    """The reduced shear viscosity η*(α)."""
+    return _column("eta_star", alpha)
+
+
+def critical_length(alpha: Any) -> Any:
+    """The shear critical length L_c(α) in mean free paths ℓ0 = 1/(nσ²)."""
+    return _column("critical_length", alpha)
+
+
+def critical_wavenumber(alpha: Any) -> Any:
+    """k_c = 2π/L_c."""
+    return _column("critical_wavenumber", alpha)
+
+
+def a_epsilon(alpha: Any) -> Any:
+    """The amplitude A_ε of ⟨ε⟩ = A_ε/δL near L_c (N_x = 2500)."""
+    return _column("a_epsilon", alpha)
+
+
+def a_sigma(alpha: Any) -> Any:
+    """The amplitude A_σ of the energy fluctuations near L_c (N_x = 2500)."""
+    return _column("a_sigma", alpha)
+
+
+def rough(alpha: Any, beta: Any, inertia: float = 0.4) -> Dict[str, np.ndarray]:
+    """Rough spheres (Maxwellian approximation, docs/method.md §8) for every
+    pair (α, β): {alpha, beta, eta_t, temperature_ratio, zeta_star_tr, …}."""
+    a, _ = _flat(alpha)
+    b, _ = _flat(beta)
+    doc = json.loads(_granwgpu.theory_json([float(x) for x in a], [float(x) for x in b], inertia))
+    rows = doc["rough"]
+    return {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
+
+
+def white_noise(alpha: Any, strength: float, particles: int = 2000) -> Dict[str, np.ndarray]:
+    """The white-noise thermostat's steady temperature of each α at strength
+    ξ² for N particles (docs/method.md §9): {alpha, strength, particles, temperature, …}."""
+    a, _ = _flat(alpha)
+    doc = json.loads(_granwgpu.theory_json([float(x) for x in a], [], 0.4, float(strength), int(particles)))
+    rows = doc["white_noise"]
+    return {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}

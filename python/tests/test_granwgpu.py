@@ -1,0 +1,207 @@
+"""The Python package against the command line it shares its library with.
+
+The command line binary is the repository's release build
+(``target/release/granwgpu``, built by ``cargo test --release``), or
+``$GRANWGPU_BIN``. Runs are small and seeded, so that Python and the command
+line can be compared bit for bit.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import granwgpu
+from granwgpu import theory
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = os.environ.get("GRANWGPU_BIN", str(ROOT / "target" / "release" / "granwgpu"))
+HOMOGENEOUS = ROOT / "scenes" / "homogeneous.toml"
+
+LAYERED = """version = 1
+name = "py-layered"
+[system]
+alpha = 0.9
+[geometry]
+kind = "layers"
+length = 2.0
+particles_per_cell = 20
+[run]
+trajectories = 3
+seed = 7
+equilibrate = { collisions_per_particle = 5 }
+sample = { collisions_per_particle = 20 }
+[observe]
+modes = 1
+"""
+
+
+def cli(*args, check=True):
+    return subprocess.run([BIN, *map(str, args)], capture_output=True, text=True, check=check)
+
+
+def small_homogeneous():
+    return granwgpu.Scene.load(HOMOGENEOUS).set("run.trajectories", 4)
+
+
+def test_the_command_line_binary_is_there():
+    assert Path(BIN).exists(), f"{BIN}: build it with cargo build --release (or set GRANWGPU_BIN)"
+
+
+def test_scene_set_and_to_toml_round_trip():
+    s = small_homogeneous().set("system.alpha", 0.8).set("dynamics.splitting", "lie")
+    s.set("run.sample", {"collisions_per_particle": 50})
+    text = s.to_toml()
+    assert "alpha = 0.8" in text and 'splitting = "lie"' in text and "trajectories = 4" in text
+    again = granwgpu.Scene.from_toml(text)
+    assert again.to_toml() == text
+    assert again.setup()["physics"]["alpha"] == 0.8
+    assert s.name == "homogeneous"
+
+
+def test_bad_scenes_raise_value_error_with_the_command_lines_message(tmp_path):
+    bad = sorted((ROOT / "tests" / "scenes" / "bad").glob("*.toml"))
+    assert len(bad) > 20
+    for path in bad:
+        c = cli("run", path, "--out", tmp_path / path.stem, "--quiet", check=False)
+        assert c.returncode != 0, path
+        lines = [x for x in c.stderr.splitlines() if "XDG_RUNTIME_DIR" not in x]
+        k = next(i for i, x in enumerate(lines) if x.startswith("error: "))
+        message = "\n".join(lines[k:]).removeprefix("error: ").strip()
+        with pytest.raises(ValueError) as e:
+            granwgpu.Scene.load(path).check()
+        assert str(e.value) == message, path
+    with pytest.raises(ValueError, match="unknown field `trajectoriez`"):
+        small_homogeneous().set("run.trajectoriez", 3)
+    with pytest.raises(TypeError):
+        small_homogeneous().set("run.trajectories", object())
+
+
+def test_a_run_from_python_is_bitwise_the_command_lines(tmp_path):
+    s = small_homogeneous()
+    py = granwgpu.run(s, out=tmp_path / "py", progress=False)
+    cli("run", HOMOGENEOUS, "--set", "run.trajectories=4", "--out", tmp_path / "cli", "--quiet")
+    cl = granwgpu.Results.load(tmp_path / "cli")
+    assert py.observables and py.observables == cl.observables
+    assert (tmp_path / "py" / "timeseries.csv").read_bytes() == (tmp_path / "cli" / "timeseries.csv").read_bytes()
+    mean, err = py.observables["a2"]
+    assert np.isfinite(mean) and err > 0
+    assert py.timeseries["a2"].shape == py.timeseries["step"].shape and len(py.timeseries["step"]) > 10
+    # Without `out`, the same numbers through a temporary folder.
+    assert granwgpu.run(s, progress=False).observables == py.observables
+
+
+def test_modes_and_profiles_are_numpy_arrays(tmp_path):
+    s = granwgpu.Scene.from_toml(LAYERED).set("observe.profiles", True)
+    r = granwgpu.run(s, out=tmp_path / "r", progress=False)
+    assert r.modes["power"].shape == (1,) and r.modes["power_stderr"][0] > 0
+    assert r.profiles["density"].shape == (50,)
+    assert abs(r.profiles["density"].mean() - 1.0) < 0.05
+    assert r.setup["domain"]["slabs"]["cells"] == 50
+
+
+def test_ctrl_c_stops_a_run_and_keeps_what_was_sampled(tmp_path):
+    s = small_homogeneous().set("run.sample", {"collisions_per_particle": 200000})
+    timer = threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(granwgpu.Interrupted) as e:
+            granwgpu.run(s, out=tmp_path / "r", progress=False)
+    finally:
+        timer.cancel()
+    r = e.value.results
+    assert isinstance(e.value, KeyboardInterrupt)
+    assert r.interrupted and len(r.timeseries["step"]) > 0
+    # The folder keeps a checkpoint to continue from.
+    sim = granwgpu.Simulation.resume(tmp_path / "r")
+    assert sim.step == r.summary["steps_done"]
+
+
+def test_theory_agrees_with_the_command_line():
+    alphas = [0.8, 0.9, 0.95]
+    rows = json.loads(cli("theory", *sum((["--alpha", a] for a in alphas), []), "--json").stdout)
+    t = theory.table(np.array(alphas))
+    for k in ["a2", "zeta_star", "collision_frequency", "eta_star", "critical_length", "a_epsilon", "a_sigma"]:
+        assert list(t[k]) == [r[k] for r in rows], k
+    assert theory.a2(0.9) == rows[1]["a2"]
+    assert theory.critical_length(np.array([[0.8], [0.9]])).shape == (2, 1)
+    doc = json.loads(cli("theory", "--alpha", 0.9, "--beta", 0.5, "--strength", 0.2, "--json").stdout)
+    assert list(theory.rough(0.9, 0.5)["temperature_ratio"]) == [r["temperature_ratio"] for r in doc["rough"]]
+    assert list(theory.white_noise(0.9, 0.2)["temperature"]) == [r["temperature"] for r in doc["white_noise"]]
+    with pytest.raises(ValueError):
+        theory.a2(1.5)
+
+
+def test_a_simulation_advanced_and_resumed_is_bitwise_the_run(tmp_path):
+    whole = granwgpu.Simulation(granwgpu.Scene.from_toml(LAYERED))
+    assert whole.latest() is None
+    while not whole.finished:
+        whole.advance(7)
+    p = whole.particles()
+    assert p["velocities"].shape == (3, 1000, 3) and p["positions"].shape == (3, 1000, 1)
+    assert "spins" not in p
+    assert np.all((p["positions"] >= 0) & (p["positions"] < 2.0))
+    part = granwgpu.Simulation(granwgpu.Scene.from_toml(LAYERED)).advance(5)
+    assert part.latest()["step"] == part.step
+    part.checkpoint(tmp_path / "ck")
+    resumed = granwgpu.Simulation.resume(tmp_path / "ck")
+    assert resumed.step == part.step
+    while not resumed.finished:
+        resumed.advance(100)
+    ran = granwgpu.run(granwgpu.Scene.from_toml(LAYERED), progress=False)
+    assert whole.results().observables == resumed.results().observables == ran.observables
+
+
+def test_merged_shards_are_bitwise_the_unsharded_run(tmp_path):
+    for k in range(2):
+        cli("run", HOMOGENEOUS, "--set", "run.trajectories=4", "--shard", f"{k}/2", "--out", tmp_path / f"s{k}", "--quiet")
+    merged = granwgpu.merge(tmp_path / "merged", [tmp_path / "s0", tmp_path / "s1"])
+    assert merged.observables == granwgpu.run(small_homogeneous(), progress=False).observables
+
+
+def test_devices_and_a_missing_gpu():
+    ds = granwgpu.devices()
+    assert isinstance(ds, list) and all(isinstance(d, str) for d in ds)
+    if not any("Metal" in d for d in ds):
+        with pytest.raises(RuntimeError, match="--backend cpu"):
+            granwgpu.run(small_homogeneous(), backend="metal", progress=False)
+    with pytest.raises(ValueError, match="cpu"):
+        granwgpu.run(small_homogeneous(), backend="quantum", progress=False)
+
+
+def test_results_of_a_folder_without_a_run():
+    with pytest.raises(ValueError, match="no summary.json"):
+        granwgpu.Results.load(ROOT / "docs")
+
+
+def test_to_pandas(tmp_path):
+    pytest.importorskip("pandas")
+    r = granwgpu.run(small_homogeneous(), out=tmp_path / "r", progress=False)
+    frames = r.to_pandas()
+    assert frames["observables"].loc["a2", "mean"] == r.observables["a2"][0]
+    assert len(frames["timeseries"]) == len(r.timeseries["step"])
+
+
+def test_the_quickstart_example_and_notebook_run(tmp_path):
+    c = subprocess.run([sys.executable, str(ROOT / "examples" / "quickstart.py")], capture_output=True, text=True, cwd=tmp_path)
+    assert c.returncode == 0, c.stderr
+    assert "first-Sonine theory" in c.stdout
+    # The notebook's code cells, run in order from the repository root.
+    nb = json.loads((ROOT / "examples" / "quickstart.ipynb").read_text())
+    code = [("".join(cell["source"])) for cell in nb["cells"] if cell["cell_type"] == "code"]
+    assert len(code) >= 3
+    here = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        env: dict = {}
+        for block in code:
+            exec(compile(block, "quickstart.ipynb", "exec"), env)
+    finally:
+        os.chdir(here)
+    assert env["results"].observables["a2"] == granwgpu.run(small_homogeneous().set("run.trajectories", 8), progress=False).observables["a2"]
