@@ -205,3 +205,33 @@ def test_the_quickstart_example_and_notebook_run(tmp_path):
     finally:
         os.chdir(here)
     assert env["results"].observables["a2"] == granwgpu.run(small_homogeneous().set("run.trajectories", 8), progress=False).observables["a2"]
+
+
+def test_a_box_gives_positions_and_grid_tables():
+    s = granwgpu.Scene.from_toml(
+        """version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = "box"
+cells = [4, 4, 1]
+lengths = [0.8, 0.8, 0.2]
+particles_per_cell = 20
+[run]
+trajectories = 2
+seed = 3
+equilibrate = { collisions_per_particle = 2 }
+sample = { collisions_per_particle = 10 }
+[observe]
+modes = 1
+"""
+    )
+    sim = granwgpu.Simulation(s).advance(3)
+    p = sim.particles()
+    assert p["positions"].shape == (2, 320, 3)
+    assert np.all(p["positions"][:, :, 2] < 0.2)
+    while not sim.finished:
+        sim.advance(50)
+    r = sim.results()
+    assert "flow_energy_fraction" in r.observables and len(r.grid["step"]) > 0
+    assert set(r.grid_modes["kind"]) == {"density", "longitudinal", "transverse"}
