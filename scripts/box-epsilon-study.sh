@@ -4,6 +4,8 @@
 # about 0.2, 5 particles per cell in the cube, 8 trajectories, 60 time
 # units sampled), beside the box theory's three sums (docs/method.md §10).
 #   scripts/box-epsilon-study.sh OUT [L/L_c ...]     (default 0.70 0.80 0.88; ~10 min on 2 cores)
+# and, with the Python package and matplotlib, the figure OUT/epsilon.png
+# (scripts/box-epsilon-figure.py).
 set -euo pipefail
 out=$1; shift
 sizes=${*:-0.70 0.80 0.88}
@@ -48,3 +50,7 @@ for f in sys.argv[3:]:
         print(f"{geo:6} L/L_c = {f}, N = {N}: eps = {eps:.2e} +- {err:.1e} (theory: pole {th['epsilon_critical']:.2e}, k lambda <= 1 {th['epsilon']:.2e}, lattice {th['epsilon_lattice']:.2e}); "
               f"N sigma_E^2 = {ns['mean']:.3f} +- {ns['stderr']:.3f} (homogeneous {hs['mean']:.3f} +- {hs['stderr']:.3f})")
 PY
+# The figure, where the Python package and matplotlib are installed.
+if python3 -c "import granwgpu, matplotlib" 2>/dev/null; then
+  GRANWGPU="$bin" python3 "$(dirname "$0")/box-epsilon-figure.py" "$out" > /dev/null && echo "wrote $out/epsilon.png"
+fi

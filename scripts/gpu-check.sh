@@ -104,6 +104,12 @@ bench --backend "$backend" --workload column --workload homogeneous --steps $((5
 # The effects (issue 16) against the smooth homogeneous workload, 64 trajectories.
 bench --backend "$backend" --workload homogeneous --workload rough --workload white-noise --trajectories 64 \
     --steps "$steps" --repeats 3
+# A box (issue 23): SPARTA's deck, one trajectory of 10^6 particles in 10^4
+# cells (bin in parts, cursors in global memory), and 16 of them; the CPU
+# engine on the same machine's cores beside it.
+bench --backend "$backend" --workload box3d --steps 20 --repeats 3
+bench --backend "$backend" --workload box3d --trajectories 16 --steps 10 --repeats 3
+bench --backend cpu --workload box3d --steps 10 --repeats 3
 bench --backend cpu --workload paper1000 --repeats 3
 {
     echo "["
