@@ -932,8 +932,16 @@ trajectories = {traj}
         eprintln!("adapter limit too large to exceed in a test");
         return;
     }
-    let err = GpuEngine::new(&s, &Plan::new(&s), a).err().unwrap().to_string();
+    let err = GpuEngine::new(&s, &Plan::new(&s), a.clone()).err().unwrap().to_string();
     assert!(err.contains("allows") && err.contains("use at most"), "{err}");
+    // A box of many cells: its per-cell sample buffer is the largest.
+    let per = 60_000 * 48;
+    let traj = (limit / per + 1).min(65_000);
+    let s = setup(&format!(
+        "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [300, 200, 1]\nlengths = [60.0, 40.0, 0.2]\nparticles_per_cell = 2\n[run]\ntrajectories = {traj}\n"
+    ));
+    let err = GpuEngine::new(&s, &Plan::new(&s), a).err().unwrap().to_string();
+    assert!(err.contains("cell samples") && err.contains("use at most"), "{err}");
 }
 
 /// `granwgpu bench` on the GPU: the plan's stages each timed by timestamp

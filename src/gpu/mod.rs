@@ -165,14 +165,14 @@ impl GpuEngine {
                 lim.max_storage_buffers_per_shader_stage
             );
         }
-        let particle_bytes = Buffers::particle_bytes(setup);
         let limit = lim.max_storage_buffer_binding_size.min(lim.max_buffer_size);
-        if particle_bytes > limit {
+        let (what, per_trajectory) = Buffers::largest_per_trajectory(setup);
+        if per_trajectory * t > limit {
             anyhow::bail!(
-                "the particles of {t} trajectories x {n} need a {} MiB buffer; {name} allows {} MiB per storage binding: use at most {} trajectories per run",
-                particle_bytes >> 20,
+                "the {what} of {t} trajectories ({n} particles in {m} cells each) need a {} MiB buffer; {name} allows {} MiB per storage binding: use at most {} trajectories per run",
+                (per_trajectory * t) >> 20,
                 limit >> 20,
-                (limit / (n * 16)).max(1)
+                (limit / per_trajectory).max(1)
             );
         }
         let timestamps_ok = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);

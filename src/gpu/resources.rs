@@ -226,6 +226,22 @@ impl Buffers {
         if s.physics.roughness.is_some() { Self::particle_bytes(s) } else { 0 }
     }
 
+    /// The largest storage buffer per trajectory: what it holds and its
+    /// bytes (the particles, or for a grid of many cells the cell samples).
+    pub fn largest_per_trajectory(s: &Setup) -> (&'static str, u64) {
+        let (n, m) = (s.physics.particles as u64, s.domain.cells() as u64);
+        let losses = if s.physics.roughness.is_some() { 2 } else { 1 };
+        [
+            ("particles", n * 16),
+            ("cell samples", m * size_of::<CellSample>() as u64),
+            ("cell losses", losses * m * 4),
+            ("cell offsets", (m + 1) * 4),
+        ]
+        .into_iter()
+        .max_by_key(|x| x.1)
+        .unwrap()
+    }
+
     /// Bytes of one (y, z) buffer (0 outside a box).
     pub fn yz_bytes(s: &Setup) -> u64 {
         if s.domain.grid().is_some() { Self::particle_bytes(s) / 2 } else { 0 }
