@@ -11,21 +11,45 @@
 #
 #   bash scripts/gpu-prepare.sh                       # here, once per commit
 #   bash scripts/gpu-check.sh                         # there (carry .gpu-kit)
-#   BACKEND=vulkan TRAJECTORIES="2 8" VARIANT_TRAJECTORIES=8 bash scripts/gpu-check.sh
-#                                                     # dry run on lavapipe
+#   REQUIRE_NVIDIA=0 KEY_TRAJECTORIES=8 TRAJECTORIES="2 8" VARIANT_TRAJECTORIES=8 \
+#     EFFECT_TRAJECTORIES=4 BOX_TRAJECTORIES=1 STEPS=20 STEP_TIMEOUT=400 \
+#     bash scripts/gpu-check.sh                      # dry run on lavapipe (~8 min here)
 #
-# Writes $OUT (or ./gpu-check)/log.txt and bench.json (two files: the device
-# tool returns at most eight). Runs on to the end when one step fails, and
-# exits non-zero if any did.
+# Order: the key number first (a 1000-trajectory paper-scene bench, so that
+# it exists even if what follows is slow), then the parity tests, then the
+# rest. Every step runs under its own `timeout` (STEP_TIMEOUT seconds,
+# default 150), so one hang cannot use up the call. Vulkan is forced
+# (--backend vulkan, WGPU_BACKEND=vulkan: `auto` and the tests' any-backend
+# choice could pick GL), and the check stops early, with the adapter list,
+# when `devices` shows no NVIDIA Vulkan adapter (REQUIRE_NVIDIA=0 skips that).
+# A background nvidia-smi log (clocks, power, throttling) goes to smi.csv.
+#
+# Which parity tests compare bits and which statistics: stage tests compare
+# integer outputs (offsets, order, collision counts) exactly and floats to
+# f32 round-off; on NVIDIA, fused multiply-add and inexact sqrt/sin may move
+# a particle across a cell boundary or flip one acceptance, which shows as
+# one layer's count off by one in bin_matches_cpu_exactly, box_stages or
+# collide_matches_cpu — report such a flip as what it is. Whole runs
+# (whole_runs_agree_*) and resumes compare statistics within errors;
+# a_gpu_box_run_resumed_is_bitwise and gpu_runs_are_reproducible compare the
+# GPU with itself, bit for bit.
+#
+# Writes $OUT (or ./gpu-check)/log.txt, bench.json and smi.csv (the device
+# tool returns at most eight files). Runs on to the end when one step fails,
+# and exits non-zero if any did.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out="${OUT:-gpu-check}"
 mkdir -p "$out"
 log="$out/log.txt"
 : >"$log"
-backend="${BACKEND:-auto}"
-trajectories="${TRAJECTORIES:-100 1000 4000}"
+backend="${BACKEND:-vulkan}"
+export WGPU_BACKEND="${WGPU_BACKEND:-vulkan}"
+trajectories="${TRAJECTORIES:-100 1000 1056 1100 4000}"
+key_trajectories="${KEY_TRAJECTORIES:-1000}"
+box_trajectories="${BOX_TRAJECTORIES:-1 16}"
 steps="${STEPS:-100}"
+step_timeout="${STEP_TIMEOUT:-150}"
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp}"
 failed=0
 say() { echo "== $*" | tee -a "$log"; }
@@ -33,7 +57,7 @@ step() { # step NAME CMD...: run, log, remember a failure
     local name=$1
     shift
     say "$name: $*"
-    "$@" 2>&1 | tee -a "$log"
+    timeout -k 10 "$step_timeout" "$@" 2>&1 | tee -a "$log"
     local rc=${PIPESTATUS[0]}
     if [ "$rc" -ne 0 ]; then
         say "$name FAILED (exit $rc)"
@@ -59,9 +83,9 @@ else
     tests=(cargo test --release --test gpu --)
 fi
 
-# The Vulkan loader, when the machine lacks one; the NVIDIA ICD, when the
-# loader does not find it by itself.
-if ! ldconfig -p | grep 'libvulkan\.so\.1' >/dev/null; then
+# The Vulkan loader and libGLdispatch, when the machine lacks them; the
+# NVIDIA ICD, when the loader does not find it by itself.
+if ! ldconfig -p | grep 'libvulkan\.so\.1' >/dev/null || ! ldconfig -p | grep 'libGLdispatch\.so\.0' >/dev/null; then
     for f in "$kit"/gl/*.deb; do
         [ -f "$f" ] && dpkg -x "$f" /
     done
@@ -72,12 +96,19 @@ if [ -z "${VK_DRIVER_FILES:-}" ] && [ -f "$nv_icd" ] &&
     ! ls /usr/share/vulkan/icd.d /etc/vulkan/icd.d 2>/dev/null | grep -i nvidia >/dev/null; then
     export VK_DRIVER_FILES="$nv_icd"
 fi
-command -v nvidia-smi >/dev/null &&
+smi_pid=
+if command -v nvidia-smi >/dev/null; then
     step gpu nvidia-smi --query-gpu=name,driver_version,clocks.sm,clocks.max.sm,clocks.mem,memory.total --format=csv
+    nvidia-smi --query-gpu=timestamp,clocks.sm,clocks.mem,power.draw,temperature.gpu,utilization.gpu,clocks_throttle_reasons.active \
+        --format=csv -l 1 >"$out/smi.csv" 2>&1 &
+    smi_pid=$!
+fi
 step devices "$bin" devices
-
-# Parity with the CPU twins on the adapter that `auto` picks (hardware first).
-GRANWGPU_REQUIRE_GPU=1 step tests "${tests[@]}"
+if [ "${REQUIRE_NVIDIA:-1}" = 1 ] && ! "$bin" devices 2>/dev/null | grep -i nvidia | grep -q Vulkan; then
+    say "no NVIDIA Vulkan adapter among the adapters above: check the driver's ICD (VK_DRIVER_FILES) and libGLdispatch (libglvnd0); stopping"
+    [ -n "$smi_pid" ] && kill "$smi_pid"
+    exit 3
+fi
 
 # Throughput: the paper's scene (alpha = 0.9, L_x = 0.9 L_c, 100 per layer) at
 # several trajectory counts (occupancy), then the other workloads, then the CPU.
@@ -88,6 +119,17 @@ bench() { # bench ARGS...: the human summary to the log, the JSON to $tmp
     n=$((n + 1))
     step bench "$bin" bench "$@" --json-out "$tmp/$n.json"
 }
+# The key number first: 1000 trajectories at a sample every 10 steps (as the
+# runs sample) and once per 100.
+bench --backend "$backend" --workload paper1000 --trajectories "$key_trajectories" --steps "$steps" --repeats 3
+bench --backend "$backend" --workload paper1000 --trajectories "$key_trajectories" --steps "$steps" --repeats 3 \
+    --sample-every 10
+
+# Parity with the CPU twins on the Vulkan adapter.
+GRANWGPU_REQUIRE_GPU=1 step tests "${tests[@]}"
+
+# 1000, 1056 and 1100 trajectories straddle one wave of the
+# one-workgroup-per-trajectory bin pass.
 for t in $trajectories; do
     bench --backend "$backend" --workload paper1000 --trajectories "$t" --steps "$steps" --repeats 5
 done
@@ -102,15 +144,17 @@ for v in serial run sorted; do
 done
 bench --backend "$backend" --workload column --workload homogeneous --steps $((5 * steps)) --repeats 5
 # The effects (issue 16) against the smooth homogeneous workload, 64 trajectories.
-bench --backend "$backend" --workload homogeneous --workload rough --workload white-noise --trajectories 64 \
+bench --backend "$backend" --workload homogeneous --workload rough --workload white-noise --trajectories "${EFFECT_TRAJECTORIES:-64}" \
     --steps "$steps" --repeats 3
 # A box (issue 23): SPARTA's deck, one trajectory of 10^6 particles in 10^4
 # cells (bin in parts, cursors in global memory), and 16 of them; the CPU
 # engine on the same machine's cores beside it.
-bench --backend "$backend" --workload box3d --steps 20 --repeats 3
-bench --backend "$backend" --workload box3d --trajectories 16 --steps 10 --repeats 3
+for t in $box_trajectories; do
+    bench --backend "$backend" --workload box3d --trajectories "$t" --steps 10 --repeats 3
+done
 bench --backend cpu --workload box3d --steps 10 --repeats 3
 bench --backend cpu --workload paper1000 --repeats 3
+[ -n "$smi_pid" ] && kill "$smi_pid"
 {
     echo "["
     sep=""

@@ -17,12 +17,13 @@ test_bin=$(cargo test --release --test gpu --no-run --message-format=json 2>/dev
     tail -1)
 [ -x "$test_bin" ] || { echo "gpu-prepare: no test binary for tests/gpu.rs" >&2; exit 1; }
 cp "$test_bin" "$kit/gpu-tests"
-# The Vulkan loader (libvulkan.so.1) for amd64; the GPU driver brings its own ICD.
+# The Vulkan loader (libvulkan.so.1) for amd64, and libGLdispatch (libglvnd0),
+# which the NVIDIA driver's Vulkan library needs; the driver brings its ICD.
 lists=/tmp/gpu-kit-apt
 mkdir -p "$lists/partial"
 o=(-oAPT::Architecture=amd64 -oAPT::Architectures=amd64 -oDir::State::Lists="$lists")
 apt-get "${o[@]}" update >/dev/null
-(cd "$kit/gl" && apt-get "${o[@]}" download libvulkan1 >/dev/null)
+(cd "$kit/gl" && apt-get "${o[@]}" download libvulkan1 libglvnd0 >/dev/null)
 git describe --always --dirty >"$kit/commit"
 du -sh "$kit"
 ls -l "$kit" "$kit/gl"

@@ -185,6 +185,8 @@ pub struct BenchResult {
     pub particles: u32,
     pub trajectories: u32,
     pub steps_per_repeat: u64,
+    /// Steps between the samples of a repetition.
+    pub sample_every: u64,
     pub repeats: usize,
     /// Median over repeats.
     pub particle_steps_per_second: f64,
@@ -275,6 +277,9 @@ pub struct BenchOptions {
     /// Steps per repetition (default: about 3·10⁷ particle-steps).
     pub steps: Option<u64>,
     pub repeats: usize,
+    /// Sample every this many steps within a repetition, as a run does
+    /// (`observe.every`); None: once, at its end.
+    pub sample_every: Option<u64>,
 }
 
 /// Times one workload.
@@ -295,13 +300,18 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
     let mut rates = Vec::new();
     let mut coll_rates = Vec::new();
     let mut wall = 0.0;
+    let every = o.sample_every.unwrap_or(k).clamp(1, k);
     for _ in 0..repeats {
         let t = Instant::now();
-        engine.advance(k)?;
-        let s = engine.sample()?;
+        let (mut done, mut coll) = (0, 0u64);
+        while done < k {
+            let n = every.min(k - done);
+            engine.advance(n)?;
+            coll += engine.sample()?.iter().map(|x| x.counters.collisions).sum::<u64>();
+            done += n;
+        }
         let dt = t.elapsed().as_secs_f64();
         wall += dt;
-        let coll: u64 = s.iter().map(|x| x.counters.collisions).sum();
         rates.push(ps_per_step * k as f64 / dt);
         coll_rates.push(coll as f64 / dt);
     }
@@ -323,6 +333,7 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
         particles: setup.physics.particles,
         trajectories: setup.execution.trajectories,
         steps_per_repeat: k,
+        sample_every: every,
         repeats,
         particle_steps_per_second: rate,
         collisions_per_second: median(&coll_rates),
@@ -339,7 +350,7 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
 pub fn human(r: &BenchResult) -> String {
     let threads = if r.threads > 0 { format!(" ({} thread(s))", r.threads) } else { String::new() };
     let mut s = format!(
-        "{:12} {}{}: N = {} x {} trajectories, {:.3e} particle-steps/s, {:.3e} collisions/s (median of {} x {} steps)\n",
+        "{:12} {}{}: N = {} x {} trajectories, {:.3e} particle-steps/s, {:.3e} collisions/s (median of {} x {} steps{})\n",
         r.workload,
         r.backend,
         threads,
@@ -348,7 +359,12 @@ pub fn human(r: &BenchResult) -> String {
         r.particle_steps_per_second,
         r.collisions_per_second,
         r.repeats,
-        r.steps_per_repeat
+        r.steps_per_repeat,
+        if r.sample_every < r.steps_per_repeat {
+            format!(", a sample every {}", r.sample_every)
+        } else {
+            String::new()
+        }
     );
     for st in &r.stages {
         s.push_str(&format!("    {:9} {:10.3e} s/step {:5.1} %\n", st.stage, st.seconds_per_step, 100.0 * st.fraction));
@@ -382,6 +398,7 @@ mod tests {
             size: Some(20),
             steps: Some(10),
             repeats: 3,
+            sample_every: None,
         }
     }
 
@@ -407,6 +424,13 @@ mod tests {
         // A homogeneous cell has no positions, so no bin.
         let h = run(Workload::Homogeneous, &BenchOptions { size: Some(500), ..small(Backend::Cpu) }).unwrap();
         assert!(h.stages.iter().all(|s| s.stage != "bin"), "{:?}", h.stages);
+        assert_eq!(r.sample_every, 10);
+
+        // Sampled as a run samples: four samples per repetition of 10 steps
+        // (3 + 3 + 3 + 1).
+        let every = run(Workload::Paper1000, &BenchOptions { sample_every: Some(3), ..small(Backend::Cpu) }).unwrap();
+        assert_eq!((every.sample_every, every.steps_per_repeat), (3, 10));
+        assert!(every.collisions_per_second > 0.0 && every.particle_steps_per_second > 0.0);
     }
 
     #[test]

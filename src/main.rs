@@ -282,6 +282,10 @@ enum Command {
         steps: Option<u64>,
         #[arg(long, default_value_t = 5)]
         repeats: usize,
+        /// Sample every K steps within a repetition, as runs do (`observe.every`,
+        /// 10 in the shipped scenes); default: once per repetition.
+        #[arg(long, value_name = "K")]
+        sample_every: Option<u64>,
         /// Print JSON instead of the human summary.
         #[arg(long)]
         json: bool,
@@ -452,13 +456,36 @@ fn real_main() -> anyhow::Result<()> {
             let run = Reproduce { engine, out, quiet, estimate_only, shards, threads, slurm };
             reproduce(spec, run)
         }
-        Command::Bench { engine, workload, threads, trajectories, size, steps, repeats, json, json_out } => {
+        Command::Bench {
+            engine,
+            workload,
+            threads,
+            trajectories,
+            size,
+            steps,
+            repeats,
+            sample_every,
+            json,
+            json_out,
+        } => {
             let list = if workload.is_empty() { granwgpu::bench::Workload::ALL.to_vec() } else { workload };
             if repeats == 0 {
                 anyhow::bail!("--repeats 0: at least one repetition is needed");
             }
             let EngineArgs { backend, adapter } = engine;
-            let opts = granwgpu::bench::BenchOptions { backend, adapter, threads, trajectories, size, steps, repeats };
+            if sample_every == Some(0) {
+                anyhow::bail!("--sample-every 0: give a number of steps of 1 or more");
+            }
+            let opts = granwgpu::bench::BenchOptions {
+                backend,
+                adapter,
+                threads,
+                trajectories,
+                size,
+                steps,
+                repeats,
+                sample_every,
+            };
             let mut all = Vec::new();
             for w in list {
                 let r = granwgpu::bench::run(w, &opts)?;

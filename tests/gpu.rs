@@ -961,6 +961,7 @@ fn bench_on_the_gpu_reports_stages_bandwidth_and_busy_share() {
         size: Some(20),
         steps: Some(10),
         repeats: 3,
+        sample_every: None,
     };
     let r = granwgpu::bench::run(granwgpu::bench::Workload::Paper1000, &opts).unwrap();
     assert!(r.backend.starts_with(&name), "{} is not {name}", r.backend);

@@ -98,7 +98,7 @@ pub fn describe_adapters(b: GpuBackend) -> Vec<String> {
             let i = a.get_info();
             let l = a.limits();
             format!(
-                "{} | {:?} | {:?} | driver {} {} | max storage binding {} MiB, max buffer {} MiB, max workgroups/dim {}, workgroup memory {} KiB{}",
+                "{} | {:?} | {:?} | driver {} {} | max storage binding {} MiB, max buffer {} MiB, max workgroups/dim {}, workgroup memory {} KiB, storage buffers/stage {}{}",
                 i.name,
                 i.backend,
                 i.device_type,
@@ -108,7 +108,16 @@ pub fn describe_adapters(b: GpuBackend) -> Vec<String> {
                 l.max_buffer_size >> 20,
                 l.max_compute_workgroups_per_dimension,
                 l.max_compute_workgroup_storage_size >> 10,
-                if a.features().contains(wgpu::Features::TIMESTAMP_QUERY) { ", timestamps" } else { "" }
+                l.max_storage_buffers_per_shader_stage,
+                [
+                    (wgpu::Features::TIMESTAMP_QUERY, ", timestamps"),
+                    (wgpu::Features::SUBGROUP, ", subgroups"),
+                    (wgpu::Features::SHADER_INT64, ", shader-int64"),
+                ]
+                .iter()
+                .filter(|(f, _)| a.features().contains(*f))
+                .map(|(_, name)| *name)
+                .collect::<String>()
             )
         })
         .collect()
