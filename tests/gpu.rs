@@ -87,6 +87,30 @@ fn assert_velocities_close(cpu: &Particles, gpu: &Particles, tol: f64, what: &st
     }
 }
 
+/// `steps` whole steps on both engines from the same snapshot; their
+/// velocities (and spins) agree to f32 round-off. Returns the CPU
+/// trajectories and the GPU's particles, for more checks.
+fn steps_agree(
+    s: &Setup,
+    a: wgpu::Adapter,
+    tuning: GpuTuning,
+    steps: u64,
+    what: &str,
+) -> (Vec<Trajectory>, Vec<Particles>) {
+    let plan = Plan::new(s);
+    let (mut trajs, mut g) = twins_tuned(s, a, None, tuning);
+    g.advance(steps).unwrap();
+    let st = g.state().unwrap();
+    for (t, gp) in trajs.iter_mut().zip(&st.particles) {
+        for k in 0..steps {
+            t.step(&plan, s, k, false).unwrap();
+        }
+        assert_velocities_close(&t.state.particles, gp, 1e-4, what);
+        assert_spins_close(&t.state.particles, gp, 1e-4, what);
+    }
+    (trajs, st.particles)
+}
+
 #[test]
 fn stream_matches_cpu() {
     let Some(a) = adapter() else { return };
@@ -302,19 +326,9 @@ fn recentre_and_sample_match_cpu() {
 fn a_few_steps_match_cpu() {
     let Some(a) = adapter() else { return };
     let s = setup(LAYERED);
-    let plan = Plan::new(&s);
     let variants = [GpuTuning::default(), GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false }];
     for tuning in variants {
-        let (mut trajs, mut g) = twins_tuned(&s, a.clone(), None, tuning);
-        let steps = 4;
-        g.advance(steps).unwrap();
-        let st = g.state().unwrap();
-        for (t, gp) in trajs.iter_mut().zip(&st.particles) {
-            for k in 0..steps {
-                t.step(&plan, &s, k, false).unwrap();
-            }
-            assert_velocities_close(&t.state.particles, gp, 1e-4, &format!("four steps, {tuning:?}"));
-        }
+        steps_agree(&s, a.clone(), tuning, 4, &format!("four steps, {tuning:?}"));
     }
 }
 
@@ -391,17 +405,7 @@ fn rough_stages_match_cpu() {
         assert!(rel(c.spin.c2s2, gsm.spin.c2s2) < 1e-4, "c2s2 {} vs {}", c.spin.c2s2, gsm.spin.c2s2);
     }
     // and a few whole steps
-    let plan = Plan::new(&s);
-    let (mut trajs, mut g) = twins(&s, a);
-    g.advance(4).unwrap();
-    let st = g.state().unwrap();
-    for (t, gp) in trajs.iter_mut().zip(&st.particles) {
-        for k in 0..4 {
-            t.step(&plan, &s, k, false).unwrap();
-        }
-        assert_velocities_close(&t.state.particles, gp, 1e-4, "four rough steps");
-        assert_spins_close(&t.state.particles, gp, 1e-4, "four rough steps");
-    }
+    steps_agree(&s, a, GpuTuning::default(), 4, "four rough steps");
 }
 
 /// The kicked stream: the thermostat's kicks are the CPU twin's (same
@@ -555,15 +559,9 @@ fn box_stages_match_cpu() {
             }
         }
         // a few whole steps
-        let plan = Plan::new(&s);
-        let (mut trajs, mut g) = twins(&s, a.clone());
-        g.advance(4).unwrap();
-        let st = g.state().unwrap();
-        for (t, gp) in trajs.iter_mut().zip(&st.particles) {
-            for k in 0..4 {
-                t.step(&plan, &s, k, false).unwrap();
-            }
-            assert_velocities_close(&t.state.particles, gp, 1e-4, &format!("four steps in a box of {m} cells"));
+        let what = format!("four steps in a box of {m} cells");
+        let (trajs, gpu) = steps_agree(&s, a.clone(), GpuTuning::default(), 4, &what);
+        for (t, gp) in trajs.iter().zip(&gpu) {
             let d = max_position_diff(&t.state.particles, gp, grid.length);
             assert!(d < 1e-5, "four steps in a box of {m} cells: max |Δposition| = {d:e}");
         }
@@ -576,18 +574,7 @@ fn box_stages_match_cpu() {
 fn rough_box_steps_match_cpu() {
     let Some(a) = adapter() else { return };
     let text = big_box().replace("alpha = 0.8\n", "alpha = 0.8\nroughness = { beta = 0.3, inertia = 0.4 }\n");
-    let s = setup(&text);
-    let plan = Plan::new(&s);
-    let (mut trajs, mut g) = twins(&s, a);
-    g.advance(3).unwrap();
-    let st = g.state().unwrap();
-    for (t, gp) in trajs.iter_mut().zip(&st.particles) {
-        for k in 0..3 {
-            t.step(&plan, &s, k, false).unwrap();
-        }
-        assert_velocities_close(&t.state.particles, gp, 1e-4, "three rough steps in a box");
-        assert_spins_close(&t.state.particles, gp, 1e-4, "three rough steps in a box");
-    }
+    steps_agree(&setup(&text), a, GpuTuning::default(), 3, "three rough steps in a box");
 }
 
 /// A box whose cells exceed the adapter's workgroups per dimension (one
