@@ -2,8 +2,8 @@
 cube and of the column of the same N against L/L_c, each against its
 homogeneous reference, beside the box theory's sums (docs/method.md §10:
 the pole over the k_min shear modes, every mode with k lambda <= 1, every
-mode the grid resolves), computed for the study's N(L) by `granwgpu theory
---box`.
+mode the grid resolves), computed for the study's N(L) by
+`granwgpu.theory.box` (what `granwgpu theory --box` prints).
 
     python scripts/box-epsilon-figure.py OUT [FIGURE]     (FIGURE default OUT/epsilon)
 
@@ -11,27 +11,22 @@ Needs the granwgpu package (pip install ./python) and matplotlib; writes
 FIGURE.png and FIGURE.svg and prints the table it plots.
 """
 
-import json
 import math
-import os
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
 import granwgpu
+from granwgpu import theory
 
 out = Path(sys.argv[1])
 stem = Path(sys.argv[2]) if len(sys.argv) > 2 else out / "epsilon"
-binary = os.environ.get("GRANWGPU", "target/release/granwgpu")
 LC = 5.695097962016520  # first-Sonine L_c at alpha = 0.9 (granwgpu theory)
 
 
 def box_theory(lengths, cells, particles):
-    args = ["theory", "--alpha", "0.9", "--box", ",".join(map(str, lengths)), "--cells", ",".join(map(str, cells))]
-    args += ["--particles", str(particles), "--json"]
-    return json.loads(subprocess.run([binary, *args], capture_output=True, text=True, check=True).stdout)[0]
+    return theory.box(lengths, cells=cells, particles=particles, alpha=0.9)[0]
 
 
 def study_geometry(f):

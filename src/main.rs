@@ -634,31 +634,8 @@ fn box_theory(
     particles: Option<u64>,
     json: bool,
 ) -> anyhow::Result<()> {
-    use granwgpu::theory::BoxTheory;
-    if lengths.len() != 3 || !(cells.is_empty() || cells.len() == 3) {
-        anyhow::bail!(
-            "--box takes three lengths L_x,L_y,L_z and --cells three counts n_x,n_y,n_z (e.g. --box 8.5,8.5,0.2 --cells 40,40,1)"
-        );
-    }
-    let l = [lengths[0], lengths[1], lengths[2]];
-    if let Some(a) = l.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
-        anyhow::bail!(
-            "--box: side {} is {}; give three positive lengths L_x,L_y,L_z (in l0)",
-            "xyz".as_bytes()[a] as char,
-            l[a]
-        );
-    }
-    let c: [u32; 3] =
-        if cells.is_empty() { l.map(|x| (x / 0.2).ceil().max(1.0) as u32) } else { [cells[0], cells[1], cells[2]] };
-    if c.contains(&0) {
-        anyhow::bail!("--cells: every axis needs at least one cell");
-    }
-    let n = particles.map_or(20.0 * c.iter().map(|&x| x as f64).product::<f64>(), |p| p as f64);
-    let alphas = if alphas.is_empty() { vec![0.95, 0.9, 0.85, 0.8, 0.75] } else { alphas.to_vec() };
-    if let Some(a) = alphas.iter().find(|a| !(**a > 0.0 && **a < 1.0)) {
-        anyhow::bail!("--alpha {a}: a box's instabilities need an inelastic gas, 0 < alpha < 1");
-    }
-    let rows: Vec<BoxTheory> = alphas.iter().map(|&a| BoxTheory::new(a, l, c, n)).collect();
+    let rows = granwgpu::theory::BoxTheory::table(alphas, lengths, cells, particles)?;
+    let (l, c, n) = (rows[0].lengths, rows[0].cells, rows[0].particles);
     if json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());

@@ -275,6 +275,44 @@ pub fn heat_critical_length(alpha: f64) -> f64 {
     2.0 * PI / heat_critical_wavenumber(alpha)
 }
 
+impl BoxTheory {
+    /// `granwgpu theory --box` (and the Python package's `theory.box`): one
+    /// row per α (default: the paper's five) for the box of three `lengths`
+    /// in `cells` (default: cells of about 0.2) with `particles` (default 20
+    /// per cell); every argument checked, the error naming the option.
+    pub fn table(
+        alphas: &[f64],
+        lengths: &[f64],
+        cells: &[u32],
+        particles: Option<u64>,
+    ) -> anyhow::Result<Vec<BoxTheory>> {
+        if lengths.len() != 3 || !(cells.is_empty() || cells.len() == 3) {
+            anyhow::bail!(
+                "--box takes three lengths L_x,L_y,L_z and --cells three counts n_x,n_y,n_z (e.g. --box 8.5,8.5,0.2 --cells 40,40,1)"
+            );
+        }
+        let l = [lengths[0], lengths[1], lengths[2]];
+        if let Some(a) = l.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+            anyhow::bail!(
+                "--box: side {} is {}; give three positive lengths L_x,L_y,L_z (in l0)",
+                "xyz".as_bytes()[a] as char,
+                l[a]
+            );
+        }
+        let c: [u32; 3] =
+            if cells.is_empty() { l.map(|x| (x / 0.2).ceil().max(1.0) as u32) } else { [cells[0], cells[1], cells[2]] };
+        if c.contains(&0) {
+            anyhow::bail!("--cells: every axis needs at least one cell");
+        }
+        let n = particles.map_or(20.0 * c.iter().map(|&x| x as f64).product::<f64>(), |p| p as f64);
+        let alphas = if alphas.is_empty() { PAPER_ALPHAS.to_vec() } else { alphas.to_vec() };
+        if let Some(a) = alphas.iter().find(|a| !(**a > 0.0 && **a < 1.0)) {
+            anyhow::bail!("--alpha {a}: a box's instabilities need an inelastic gas, 0 < alpha < 1");
+        }
+        Ok(alphas.iter().map(|&a| BoxTheory::new(a, l, c, n)).collect())
+    }
+}
+
 /// What linear fluctuating hydrodynamics predicts for a periodic box of
 /// sides `lengths` in `cells` cells with N particles (docs/method.md §10).
 #[derive(Clone, Debug, Serialize)]

@@ -13,7 +13,7 @@ array([-0.0125772 , -0.0145604 ])
 from __future__ import annotations
 
 import json
-from typing import Any, Dict
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
@@ -31,6 +31,7 @@ __all__ = [
     "a_sigma",
     "rough",
     "white_noise",
+    "box",
 ]
 
 
@@ -113,3 +114,24 @@ def white_noise(alpha: Any, strength: float, particles: int = 2000) -> Dict[str,
     doc = json.loads(_granwgpu.theory_json([float(x) for x in a], [], 0.4, float(strength), int(particles)))
     rows = doc["white_noise"]
     return {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
+
+
+def box(
+    lengths: Sequence[float],
+    cells: Optional[Sequence[int]] = None,
+    particles: Optional[int] = None,
+    alpha: Any = 0.9,
+) -> List[Dict[str, Any]]:
+    """A periodic box L_x × L_y × L_z (docs/method.md §10), one dict per α:
+    its shear and heat critical lengths, per axis the smallest mode's
+    L/L_c, L/L_h and power growth rates, and the shear modes' ⟨ε⟩ and
+    excess variance (the pole, every mode with kλ ≤ 1, every mode the grid
+    resolves; None where a shear mode is unstable). ``cells`` defaults to
+    cells of about 0.2, ``particles`` to 20 per cell: ``granwgpu theory
+    --box`` exactly."""
+    flat, _ = _flat(alpha)
+    text = _granwgpu.theory_box_json(
+        [float(a) for a in flat], [float(x) for x in lengths], [int(c) for c in (cells or [])], particles
+    )
+    return json.loads(text)
+

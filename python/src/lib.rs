@@ -215,6 +215,16 @@ fn theory_json(
     table.json(effects).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
+/// `granwgpu theory --box … --json`: a periodic box's critical lengths, its
+/// smallest modes' growth rates and the shear modes' ⟨ε⟩, per α.
+#[pyfunction]
+#[pyo3(signature = (alphas, lengths, cells = Vec::new(), particles = None))]
+fn theory_box_json(alphas: Vec<f64>, lengths: Vec<f64>, cells: Vec<u32>, particles: Option<u64>) -> PyResult<String> {
+    let rows = granwgpu::theory::BoxTheory::table(&alphas, &lengths, &cells, particles)
+        .map_err(|e| PyValueError::new_err(granwgpu::error_message(&e)))?;
+    serde_json::to_string_pretty(&rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
 /// A scene on an engine, advanced sample by sample.
 #[pyclass(module = "granwgpu._granwgpu", name = "Simulation", unsendable)]
 struct PySimulation {
@@ -378,6 +388,7 @@ fn _granwgpu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(merge, m)?)?;
     m.add_function(wrap_pyfunction!(devices, m)?)?;
     m.add_function(wrap_pyfunction!(theory_json, m)?)?;
+    m.add_function(wrap_pyfunction!(theory_box_json, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -235,3 +235,12 @@ modes = 1
     r = sim.results()
     assert "flow_energy_fraction" in r.observables and len(r.grid["step"]) > 0
     assert set(r.grid_modes["kind"]) == {"density", "longitudinal", "transverse"}
+
+
+def test_box_theory_agrees_with_the_command_line():
+    rows = json.loads(cli("theory", "--alpha", 0.9, "--box", "8.54,8.54,0.2", "--cells", "42,42,1", "--json").stdout)
+    assert theory.box([8.54, 8.54, 0.2], cells=[42, 42, 1], alpha=0.9) == rows
+    cube = theory.box([2.0, 2.0, 2.0], particles=20000, alpha=[0.8, 0.9])
+    assert [r["alpha"] for r in cube] == [0.8, 0.9] and cube[1]["cells"] == [10, 10, 10]
+    with pytest.raises(ValueError, match="positive lengths"):
+        theory.box([1.0, -2.0, 3.0])
