@@ -133,14 +133,20 @@ fn box_runs_resume_and_merge_exactly() {
 /// A big box with fewer trajectories than threads spreads its stream, bin
 /// and collide stages over the threads (2048 cells: two collide tiles); the
 /// observables and the final particles are bitwise those of one thread.
-/// Smooth and rough spheres, steady representation (velocities growing).
+/// Smooth and rough spheres in the steady representation (velocities
+/// growing), and an elastic gas in real time (the stream only moves).
 #[test]
 fn threads_within_a_box_give_the_one_thread_result() {
     use granwgpu::cpu::{CpuEngine, WITHIN_MIN_PARTICLES};
-    for rough in ["", "[system.roughness]\nbeta = 0.0\ninertia = 0.4\n"] {
+    let cases = [
+        ("alpha = 0.8\n", ""),
+        ("alpha = 0.8\n[system.roughness]\nbeta = 0.0\ninertia = 0.4\n", ""),
+        ("alpha = 1.0\n", "[dynamics]\nrepresentation = \"cooling\"\n"),
+    ];
+    for (system, dynamics) in cases {
         let text = |threads: usize| {
             format!(
-                "version = 1\n[system]\nalpha = 0.8\n{rough}[geometry]\nkind = \"box\"\ncells = [16, 16, 8]\nlengths = [3.2, 3.2, 1.6]\nparticles_per_cell = 40\n[run]\ntrajectories = 1\nthreads = {threads}\nseed = 4\nequilibrate = {{ steps = 20 }}\nsample = {{ steps = 60 }}\n[observe]\nevery = 10\n"
+                "version = 1\n[system]\n{system}[geometry]\nkind = \"box\"\ncells = [16, 16, 8]\nlengths = [3.2, 3.2, 1.6]\nparticles_per_cell = 40\n{dynamics}[run]\ntrajectories = 1\nthreads = {threads}\nseed = 4\nequilibrate = {{ steps = 20 }}\nsample = {{ steps = 60 }}\n[observe]\nevery = 10\n"
             )
         };
         let go = |threads: usize| {
@@ -154,7 +160,7 @@ fn threads_within_a_box_give_the_one_thread_result() {
         };
         let (one, p1) = go(1);
         let (two, p2) = go(2);
-        assert_eq!(one, two, "observables, rough = {}", !rough.is_empty());
+        assert_eq!(one, two, "observables, {system}{dynamics}");
         assert!(p1 == p2, "particles differ");
     }
 }

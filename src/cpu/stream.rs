@@ -85,16 +85,26 @@ pub fn stream_parallel<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64
     ];
     for (pos, vel, length) in axes {
         let length = R::of(length);
-        pos.par_chunks_mut(CHUNK).zip(vel.par_chunks_mut(CHUNK)).for_each(|(pos, vel)| {
-            for (x, w) in pos.iter_mut().zip(vel) {
-                if mode.moves {
+        // The three cases as their own loops (a flag tested per particle
+        // kept the loop from being compiled as tightly as the serial one).
+        match (mode.moves, mode.grows) {
+            (true, false) => pos
+                .par_chunks_mut(CHUNK)
+                .zip(vel.par_chunks(CHUNK))
+                .for_each(|(pos, vel)| move_all(pos, vel, drift, length)),
+            (true, true) => pos.par_chunks_mut(CHUNK).zip(vel.par_chunks_mut(CHUNK)).for_each(|(pos, vel)| {
+                for (x, w) in pos.iter_mut().zip(vel) {
                     *x = Slabs::moved(*x, *w, drift, length);
-                }
-                if mode.grows {
                     *w = w.grow(growth, delta);
                 }
-            }
-        });
+            }),
+            (false, true) => vel.par_chunks_mut(CHUNK).for_each(|vel| {
+                for w in vel {
+                    *w = w.grow(growth, delta);
+                }
+            }),
+            (false, false) => {}
+        }
     }
     if !mode.grows {
         return 1.0;
@@ -110,10 +120,37 @@ pub fn stream_parallel<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64
 #[inline(never)]
 fn move_yz<R: Real>(p: &mut Particles<R>, drift: R, b: &BoxGrid) {
     for (pos, w, l) in [(&mut p.y, &p.vy, b.length[1]), (&mut p.z, &p.vz, b.length[2])] {
-        let l = R::of(l);
-        for (y, &w) in pos.iter_mut().zip(w) {
-            *y = Slabs::moved(*y, w, drift, l);
+        move_all(pos, w, drift, R::of(l));
+    }
+}
+
+/// `pos[i] = Slabs::moved(pos[i], vel[i], drift, length)` for every i, in
+/// blocks of 8: a block whose moves all stay inside [0, L) (nearly all) is
+/// written without a branch per particle, which the compiler vectorises; a
+/// block with a wrap (or a NaN) takes [`Slabs::moved`] particle by
+/// particle. The same arithmetic either way, so the same bits.
+#[inline(always)]
+fn move_all<R: Real>(pos: &mut [R], vel: &[R], drift: R, length: R) {
+    const B: usize = 8;
+    let mut ps = pos.chunks_exact_mut(B);
+    let mut vs = vel.chunks_exact(B);
+    for (p, v) in (&mut ps).zip(&mut vs) {
+        let mut y = [R::ZERO; B];
+        let mut inside = true;
+        for k in 0..B {
+            y[k] = p[k] + v[k] * drift;
+            inside &= (y[k] >= R::ZERO) & (y[k] < length);
         }
+        if inside {
+            p.copy_from_slice(&y);
+        } else {
+            for k in 0..B {
+                p[k] = Slabs::moved(p[k], v[k], drift, length);
+            }
+        }
+    }
+    for (x, &w) in ps.into_remainder().iter_mut().zip(vs.remainder()) {
+        *x = Slabs::moved(*x, w, drift, length);
     }
 }
 
