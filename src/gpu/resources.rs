@@ -149,8 +149,8 @@ pub struct Buffers {
     /// Two (y, z) buffers of a box, one `vec2<f32>` per particle, swapped
     /// with the particle buffers (16 bytes each for other domains).
     pub yz: [wgpu::Buffer; 2],
-    /// T M bin cursors in global memory when M > [`super::MAX_CELLS`]
-    /// (16 bytes otherwise).
+    /// T M bin cursors in global memory when the bin stage runs in parts
+    /// ([`Buffers::global_cursors`]; 16 bytes otherwise).
     pub cursors: wgpu::Buffer,
     /// T (M + 1) cell offsets.
     pub offsets: wgpu::Buffer,
