@@ -203,7 +203,8 @@ class Results:
 
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C stopped a run between chunks; ``results`` holds what was sampled
-    (and its folder a checkpoint: ``Simulation.resume(folder)``)."""
+    and, when the run was given ``out``, that folder a checkpoint to
+    continue from (``Simulation.resume(out)``; a temporary folder is removed)."""
 
     def __init__(self, results: Results) -> None:
         super().__init__("run interrupted; what was sampled is in .results")
