@@ -142,6 +142,10 @@ for v in serial run sorted; do
             --steps "$steps" --repeats 5
     done
 done
+# The kernels without wgpu's runtime checks (bounds, loop bounding, guarded
+# division), default variants otherwise.
+GRANWGPU_SHADER_CHECKS=0 bench --backend "$backend" --workload paper1000 \
+    --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 bench --backend "$backend" --workload column --workload homogeneous --steps $((5 * steps)) --repeats 5
 # The effects (issue 16) against the smooth homogeneous workload, 64 trajectories.
 bench --backend "$backend" --workload homogeneous --workload rough --workload white-noise --trajectories "${EFFECT_TRAJECTORIES:-64}" \

@@ -148,7 +148,7 @@ fn bin_matches_cpu_exactly() {
     for tau in [0.05, 3.0] {
         for bin_scatter in BinScatter::ALL {
             for zero_workgroup_memory in [true, false] {
-                let tuning = GpuTuning { bin_scatter, zero_workgroup_memory };
+                let tuning = GpuTuning { bin_scatter, zero_workgroup_memory, ..GpuTuning::default() };
                 let (mut trajs, _) = twins(&s, a.clone());
                 // Move the particles (on the CPU, in f32) so that binning has work to do.
                 for t in &mut trajs {
@@ -326,7 +326,11 @@ fn recentre_and_sample_match_cpu() {
 fn a_few_steps_match_cpu() {
     let Some(a) = adapter() else { return };
     let s = setup(LAYERED);
-    let variants = [GpuTuning::default(), GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false }];
+    let variants = [
+        GpuTuning::default(),
+        GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false, shader_checks: true },
+        GpuTuning { shader_checks: false, ..GpuTuning::default() },
+    ];
     for tuning in variants {
         steps_agree(&s, a.clone(), tuning, 4, &format!("four steps, {tuning:?}"));
     }
@@ -560,6 +564,8 @@ fn box_stages_match_cpu() {
         }
         // a few whole steps
         let what = format!("four steps in a box of {m} cells");
+        let unchecked = GpuTuning { shader_checks: false, ..GpuTuning::default() };
+        steps_agree(&s, a.clone(), unchecked, 4, &format!("{what}, shader runtime checks off"));
         let (trajs, gpu) = steps_agree(&s, a.clone(), GpuTuning::default(), 4, &what);
         for (t, gp) in trajs.iter().zip(&gpu) {
             let d = max_position_diff(&t.state.particles, gp, grid.length);

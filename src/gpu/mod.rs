@@ -263,10 +263,18 @@ impl GpuEngine {
         let mut groups = Vec::new();
         for stage in Stage::ALL {
             let label = format!("granwgpu.{}", stage.name());
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            let desc = wgpu::ShaderModuleDescriptor {
                 label: Some(&label),
                 source: wgpu::ShaderSource::Wgsl(shaders::source(stage).into()),
-            });
+            };
+            let module = if tuning.shader_checks {
+                device.create_shader_module(desc)
+            } else {
+                // SAFETY: the kernels index only within their buffers, every
+                // loop is bounded and every divisor is at least 1 (see
+                // `tuning`); the parity tests hold this variant to the CPU.
+                unsafe { device.create_shader_module_trusted(desc, wgpu::ShaderRuntimeChecks::unchecked()) }
+            };
             let bgl = resources::layout(&device, stage);
             let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some(&label),

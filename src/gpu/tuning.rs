@@ -14,6 +14,14 @@
 //!   requires. Every kernel writes its workgroup memory before it reads it, so
 //!   `0` only skips work (collide starts ~10⁵ workgroups per step of the
 //!   paper's scene with 1000 trajectories, each with 9 KiB of workgroup memory).
+//! - `GRANWGPU_SHADER_CHECKS` = `1` (default) | `0`: whether wgpu adds its
+//!   runtime checks to the kernels (bounds checks where the driver has none,
+//!   loop bounding, guarded integer division). `0` trusts the kernels: every
+//!   index they form is within its buffer (the parity tests run with the
+//!   checks on, where an out-of-range access would be clamped and show as a
+//!   difference), every loop ends (bounded by N, M or the candidate budget),
+//!   and every divisor is a cell count of at least 1. A bet on speed, for
+//!   the device run to measure.
 
 /// How `bin` ranks the particles of a chunk within their cells.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -55,11 +63,13 @@ pub struct GpuTuning {
     pub bin_scatter: BinScatter,
     /// Default true; `GRANWGPU_ZERO_WORKGROUP_MEMORY`.
     pub zero_workgroup_memory: bool,
+    /// Default true; `GRANWGPU_SHADER_CHECKS`.
+    pub shader_checks: bool,
 }
 
 impl Default for GpuTuning {
     fn default() -> Self {
-        GpuTuning { bin_scatter: BinScatter::Serial, zero_workgroup_memory: true }
+        GpuTuning { bin_scatter: BinScatter::Serial, zero_workgroup_memory: true, shader_checks: true }
     }
 }
 
@@ -67,10 +77,12 @@ impl GpuTuning {
     /// The variants the environment asks for; an unknown value is an error
     /// that lists the valid ones.
     pub fn from_env() -> anyhow::Result<Self> {
-        Self::from_vars(
+        let mut t = Self::from_vars(
             std::env::var("GRANWGPU_BIN_SCATTER").ok().as_deref(),
             std::env::var("GRANWGPU_ZERO_WORKGROUP_MEMORY").ok().as_deref(),
-        )
+        )?;
+        t.shader_checks = flag("GRANWGPU_SHADER_CHECKS", std::env::var("GRANWGPU_SHADER_CHECKS").ok().as_deref())?;
+        Ok(t)
     }
 
     /// [`Self::from_env`] on given values (`None`: unset).
@@ -81,13 +93,7 @@ impl GpuTuning {
                 anyhow::anyhow!("GRANWGPU_BIN_SCATTER={v:?} is not a bin variant: use serial, run or sorted")
             })?;
         }
-        if let Some(v) = zero.map(str::trim).filter(|v| !v.is_empty()) {
-            t.zero_workgroup_memory = match v {
-                "1" | "true" => true,
-                "0" | "false" => false,
-                _ => anyhow::bail!("GRANWGPU_ZERO_WORKGROUP_MEMORY={v:?}: use 1 (zero-fill, the default) or 0"),
-            };
-        }
+        t.zero_workgroup_memory = flag("GRANWGPU_ZERO_WORKGROUP_MEMORY", zero)?;
         Ok(t)
     }
 
@@ -100,7 +106,19 @@ impl GpuTuning {
         if !self.zero_workgroup_memory {
             parts.push("workgroup memory not zero-filled".to_string());
         }
+        if !self.shader_checks {
+            parts.push("shader runtime checks off".to_string());
+        }
         (!parts.is_empty()).then(|| parts.join(", "))
+    }
+}
+
+/// A 1/0 variable (unset or empty: 1, the default).
+fn flag(name: &str, value: Option<&str>) -> anyhow::Result<bool> {
+    match value.map(str::trim).filter(|v| !v.is_empty()) {
+        None | Some("1") | Some("true") => Ok(true),
+        Some("0") | Some("false") => Ok(false),
+        Some(v) => anyhow::bail!("{name}={v:?}: use 1 (the default) or 0"),
     }
 }
 
@@ -113,12 +131,17 @@ mod tests {
         assert_eq!(GpuTuning::from_vars(None, None).unwrap(), GpuTuning::default());
         assert_eq!(GpuTuning::default().describe(), None);
         let t = GpuTuning::from_vars(Some("sorted"), Some("0")).unwrap();
-        assert_eq!(t, GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false });
+        assert_eq!(t, GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false, shader_checks: true });
         assert_eq!(t.describe().unwrap(), "bin scatter sorted, workgroup memory not zero-filled");
         assert_eq!(GpuTuning::from_vars(Some(" run "), Some("")).unwrap().bin_scatter, BinScatter::Run);
         let e = GpuTuning::from_vars(Some("bitonic"), None).unwrap_err().to_string();
         assert!(e.contains("GRANWGPU_BIN_SCATTER") && e.contains("serial, run or sorted"), "{e}");
         let e = GpuTuning::from_vars(None, Some("yes")).unwrap_err().to_string();
         assert!(e.contains("GRANWGPU_ZERO_WORKGROUP_MEMORY"), "{e}");
+        assert!(!flag("GRANWGPU_SHADER_CHECKS", Some("0")).unwrap());
+        let e = flag("GRANWGPU_SHADER_CHECKS", Some("off")).unwrap_err().to_string();
+        assert!(e.contains("GRANWGPU_SHADER_CHECKS=\"off\""), "{e}");
+        let off = GpuTuning { shader_checks: false, ..GpuTuning::default() };
+        assert_eq!(off.describe().unwrap(), "shader runtime checks off");
     }
 }
