@@ -121,35 +121,33 @@ pub fn bin<R: Real>(
     }
     // Exclusive scan of the summed sub-histograms.
     scan(offsets, counts, sub, n);
-    // Stable scatter. Every array re-sliced to length n: one bounds check
-    // per particle, and the compiler keeps the pointers in registers.
-    let (layer, x, vx, vy, vz) = (&layer[..n], &p.x[..n], &p.vx[..n], &p.vy[..n], &p.vz[..n]);
-    let (sx, svx, svy, svz) = (&mut scratch.x[..n], &mut scratch.vx[..n], &mut scratch.vy[..n], &mut scratch.vz[..n]);
+    // Stable scatter: each particle's destination from its layer's cursor
+    // (stored over its layer index), then every array permuted on its own.
+    // (One loop moving all four arrays kept ten pointers live and reloaded
+    // one from the stack every particle: a quarter of the stage, by perf.)
     let counts = &mut counts[..m];
-    for (i, &l) in layer.iter().enumerate() {
-        let c = &mut counts[l as usize];
-        let j = *c as usize;
+    for l in layer[..n].iter_mut() {
+        let c = &mut counts[*l as usize];
+        let j = *c;
         *c += 1;
-        assert!(j < n);
-        sx[j] = x[i];
-        svx[j] = vx[i];
-        svy[j] = vy[i];
-        svz[j] = vz[i];
+        *l = j;
     }
-    if p.is_rough() {
-        // The spins follow their particles: the same stable scatter again
-        // (a second pass keeps the smooth loop as it was).
-        counts[..m].copy_from_slice(&offsets[..m]);
-        let (ox, oy, oz) = (&p.sx[..n], &p.sy[..n], &p.sz[..n]);
-        let (dx, dy, dz) = (&mut scratch.sx[..n], &mut scratch.sy[..n], &mut scratch.sz[..n]);
-        for i in 0..n {
-            let l = layer[i] as usize;
-            let j = counts[l] as usize;
-            counts[l] += 1;
-            dx[j] = ox[i];
-            dy[j] = oy[i];
-            dz[j] = oz[i];
+    let dest = &layer[..n];
+    let permute = |from: &[R], to: &mut [R]| {
+        let to = &mut to[..n];
+        for (&j, &v) in dest.iter().zip(&from[..n]) {
+            to[j as usize] = v;
         }
+    };
+    permute(&p.x, &mut scratch.x);
+    permute(&p.vx, &mut scratch.vx);
+    permute(&p.vy, &mut scratch.vy);
+    permute(&p.vz, &mut scratch.vz);
+    if p.is_rough() {
+        // The spins follow their particles.
+        permute(&p.sx, &mut scratch.sx);
+        permute(&p.sy, &mut scratch.sy);
+        permute(&p.sz, &mut scratch.sz);
     }
     std::mem::swap(p, scratch);
     jumps
