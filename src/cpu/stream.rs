@@ -43,11 +43,7 @@ pub fn stream<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64, gamma: 
                 v.iter_mut().for_each(|w| *w = w.grow(growth, delta));
             }
         }
-        (true, false) => {
-            for (x, &w) in p.x.iter_mut().zip(&p.vx) {
-                *x = Slabs::moved(*x, w, drift, length);
-            }
-        }
+        (true, false) => move_all(&mut p.x, &p.vx, drift, length),
         (true, true) => {
             // One pass over (x, w_x): the move uses w_x before it grows.
             for (x, w) in p.x.iter_mut().zip(&mut p.vx) {
