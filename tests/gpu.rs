@@ -138,6 +138,21 @@ fn stream_matches_cpu() {
     }
 }
 
+/// A flight of `tau` on the CPU (in f32) so that binning has work to do,
+/// then the GPU's bin stage on that snapshot: the CPU trajectories (still to
+/// be binned) and the GPU's state after its bin.
+fn gpu_bin_after_flight(s: &Setup, a: wgpu::Adapter, tau: f64, tuning: GpuTuning) -> (Vec<Trajectory>, gpu::GpuState) {
+    let (mut trajs, _) = twins(s, a.clone());
+    for t in &mut trajs {
+        cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, tau, 0.0, &s.domain);
+        f32_round(&mut t.state.particles);
+    }
+    let mut g = GpuEngine::with_tuning(s, &Plan::new(s), a, tuning).unwrap();
+    g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
+    g.run_stage(Stage::Bin, 0, 0.0).unwrap();
+    (trajs, g.state().unwrap())
+}
+
 #[test]
 fn bin_matches_cpu_exactly() {
     let Some(a) = adapter() else { return };
@@ -149,16 +164,7 @@ fn bin_matches_cpu_exactly() {
         for bin_scatter in BinScatter::ALL {
             for zero_workgroup_memory in [true, false] {
                 let tuning = GpuTuning { bin_scatter, zero_workgroup_memory, ..GpuTuning::default() };
-                let (mut trajs, _) = twins(&s, a.clone());
-                // Move the particles (on the CPU, in f32) so that binning has work to do.
-                for t in &mut trajs {
-                    cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, tau, 0.0, &s.domain);
-                    f32_round(&mut t.state.particles);
-                }
-                let mut g = GpuEngine::with_tuning(&s, &Plan::new(&s), a.clone(), tuning).unwrap();
-                g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
-                g.run_stage(Stage::Bin, 0, 0.0).unwrap();
-                let st = g.state().unwrap();
+                let (mut trajs, st) = gpu_bin_after_flight(&s, a.clone(), tau, tuning);
                 for (k, t) in trajs.iter_mut().enumerate() {
                     let n = t.state.particles.len();
                     let mut scratch = t.state.particles.same_shape();
@@ -369,15 +375,7 @@ fn rough_stages_match_cpu() {
         assert_spins_close(&t.state.particles, gp, 1e-6, "rough stream");
     }
     // bin, after a flight on the CPU
-    let (mut trajs, _) = twins(&s, a.clone());
-    for t in &mut trajs {
-        cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, 0.2, 0.0, &s.domain);
-        f32_round(&mut t.state.particles);
-    }
-    let mut g = GpuEngine::new(&s, &Plan::new(&s), a.clone()).unwrap();
-    g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
-    g.run_stage(Stage::Bin, 0, 0.0).unwrap();
-    let st = g.state().unwrap();
+    let (mut trajs, st) = gpu_bin_after_flight(&s, a.clone(), 0.2, GpuTuning::default());
     for (k, t) in trajs.iter_mut().enumerate() {
         let n = t.state.particles.len();
         let (mut scratch, mut counts, mut layer) =
@@ -515,15 +513,7 @@ fn box_stages_match_cpu() {
         for tau in [0.05, 3.0] {
             for bin_scatter in BinScatter::ALL {
                 let tuning = GpuTuning { bin_scatter, ..GpuTuning::default() };
-                let (mut trajs, _) = twins(&s, a.clone());
-                for t in &mut trajs {
-                    cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, tau, 0.0, &s.domain);
-                    f32_round(&mut t.state.particles);
-                }
-                let mut g = GpuEngine::with_tuning(&s, &Plan::new(&s), a.clone(), tuning).unwrap();
-                g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
-                g.run_stage(Stage::Bin, 0, 0.0).unwrap();
-                let st = g.state().unwrap();
+                let (mut trajs, st) = gpu_bin_after_flight(&s, a.clone(), tau, tuning);
                 for (k, t) in trajs.iter_mut().enumerate() {
                     let n = t.state.particles.len();
                     let (mut scratch, mut counts, mut cell) =
@@ -1002,16 +992,8 @@ fn large_trajectories_bin_exactly_in_parts() {
         let s = setup(text);
         let m = s.domain.cells() as usize;
         assert!(gpu::resources::bin_parts(&s).len() > 3, "{} particles in one bin dispatch", s.physics.particles);
-        let (mut trajs, _) = twins(&s, a.clone());
-        for t in &mut trajs {
-            cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, 0.05, 0.0, &s.domain);
-            f32_round(&mut t.state.particles);
-        }
         let tuning = GpuTuning { bin_scatter, ..GpuTuning::default() };
-        let mut g = GpuEngine::with_tuning(&s, &Plan::new(&s), a.clone(), tuning).unwrap();
-        g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
-        g.run_stage(Stage::Bin, 0, 0.0).unwrap();
-        let st = g.state().unwrap();
+        let (mut trajs, st) = gpu_bin_after_flight(&s, a.clone(), 0.05, tuning);
         let t = &mut trajs[0];
         let n = t.state.particles.len();
         let (mut scratch, mut counts, mut cell) =

@@ -40,6 +40,11 @@ def _flat(alpha: Any) -> "tuple[np.ndarray, tuple[int, ...]]":
     return a.ravel(), a.shape
 
 
+def _columns(rows: List[Dict[str, Any]]) -> Dict[str, np.ndarray]:
+    """Records as {field: array}."""
+    return {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
+
+
 def table(alpha: Any) -> Dict[str, np.ndarray]:
     """Every smooth-sphere value of ``granwgpu theory`` for each α, as
     {name: array of α's shape}: a2, zeta_star, collision_frequency (ν*),
@@ -103,8 +108,7 @@ def rough(alpha: Any, beta: Any, inertia: float = 0.4) -> Dict[str, np.ndarray]:
     a, _ = _flat(alpha)
     b, _ = _flat(beta)
     doc = json.loads(_granwgpu.theory_json([float(x) for x in a], [float(x) for x in b], inertia))
-    rows = doc["rough"]
-    return {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
+    return _columns(doc["rough"])
 
 
 def white_noise(alpha: Any, strength: float, particles: int = 2000) -> Dict[str, np.ndarray]:
@@ -112,8 +116,7 @@ def white_noise(alpha: Any, strength: float, particles: int = 2000) -> Dict[str,
     ξ² for N particles (docs/method.md §9): {alpha, strength, particles, temperature, …}."""
     a, _ = _flat(alpha)
     doc = json.loads(_granwgpu.theory_json([float(x) for x in a], [], 0.4, float(strength), int(particles)))
-    rows = doc["white_noise"]
-    return {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
+    return _columns(doc["white_noise"])
 
 
 def box(
