@@ -78,7 +78,10 @@ fn cpu_stages(c: &mut Criterion) {
     c.bench_function("cpu::stream/kick", |b| {
         b.iter(|| {
             step += 1;
-            cpu::kick(&mut tk.state.particles, &cpu::Kick { seed: kicked.execution.seed, step, traj: 0, block: 0, sd })
+            cpu::kick(
+                &mut tk.state.particles,
+                &cpu::Kick { seed: kicked.execution.seed, step, traj: 0, block: 0, sd, normals: Default::default() },
+            )
         })
     });
     let mut spec = plan.sample;

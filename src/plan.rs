@@ -17,6 +17,7 @@
 //!   observed: a pending half stream is applied before a sample
 //!   ([`Plan::sync_op`]).
 
+use crate::rng::Normals;
 use crate::scene::{Representation, Setup, Splitting};
 use crate::state::Counters;
 use serde::Serialize;
@@ -121,6 +122,9 @@ pub struct Plan {
     pub time_step: f64,
     /// Recentre after every this many steps (0: never).
     pub recentre_every: u64,
+    /// How the thermostat's kicks draw their normals: the ziggurat on the
+    /// CPU, Box–Muller in the GPU kernel (the GPU engine's plan says so).
+    pub kick_normals: Normals,
     pub sample: SampleSpec,
 }
 
@@ -189,6 +193,7 @@ impl Plan {
             splitting: s.dynamics.splitting,
             time_step: s.dynamics.time_step,
             recentre_every,
+            kick_normals: Normals::Ziggurat,
             sample: SampleSpec {
                 moments: s.observation.moments,
                 // A box's grid observables come from its cell sums.

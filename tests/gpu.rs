@@ -11,6 +11,7 @@ use granwgpu::cpu::{self, CollideParams, Particles, Trajectory};
 use granwgpu::engine::Engine;
 use granwgpu::gpu::{self, BinScatter, GpuBackend, GpuEngine, GpuTuning};
 use granwgpu::plan::{Plan, Stage, StreamMode};
+use granwgpu::rng::Normals;
 use granwgpu::simulation::Outcome;
 use granwgpu::{Backend, RunOptions, Scene, Setup, Simulation};
 use std::path::Path;
@@ -410,9 +411,10 @@ fn rough_stages_match_cpu() {
     steps_agree(&s, a, GpuTuning::default(), 4, "four rough steps");
 }
 
-/// The kicked stream: the thermostat's kicks are the CPU twin's (same
-/// Philox words, Box–Muller in f32 against f64), for a step's stream
-/// (block 0) and through a sample's half stream (block 1).
+/// The kicked stream: the thermostat's kicks are the CPU mirror's
+/// (`Normals::BoxMuller`: same Philox words, Box–Muller in f32 against
+/// f64), for a step's stream (block 0) and through a sample's half stream
+/// (block 1).
 #[test]
 fn kicked_stream_matches_cpu() {
     let Some(a) = adapter() else { return };
@@ -426,14 +428,21 @@ fn kicked_stream_matches_cpu() {
     for (k, (t, gp)) in trajs.iter_mut().zip(&st.particles).enumerate() {
         let p = &mut t.state.particles;
         cpu::stream(p, plan.stream.unwrap(), tau, 0.0, &s.domain);
-        let kick = cpu::Kick { seed: s.execution.seed, step: 9, traj: k as u32, block: 0, sd: (0.2f64 * tau).sqrt() };
+        let kick = cpu::Kick {
+            seed: s.execution.seed,
+            step: 9,
+            traj: k as u32,
+            block: 0,
+            sd: (0.2f64 * tau).sqrt(),
+            normals: Normals::BoxMuller,
+        };
         let added = cpu::kick(p, &kick);
         assert!(added.abs() > 0.0);
         assert_velocities_close(p, gp, 2e-6, "kicked stream");
     }
     // Whole steps with Strang half kicks and the sample's synchronising one.
     let s = setup(&kicked_layered().replace("splitting = \"lie\"\n", ""));
-    let plan = Plan::new(&s);
+    let plan = Plan { kick_normals: Normals::BoxMuller, ..Plan::new(&s) };
     let (mut trajs, mut g) = twins(&s, a);
     g.advance(3).unwrap();
     let gs = g.sample().unwrap();

@@ -278,7 +278,14 @@ impl<R: Real> Trajectory<R> {
             w.energy *= f;
             w.rot_energy *= f;
             if let (true, Some(th)) = (mode.kicks, s.physics.thermostat) {
-                let k = Kick { seed: s.execution.seed, step: step as u32, traj: w.index, block, sd: th.kick_sd(tau) };
+                let k = Kick {
+                    seed: s.execution.seed,
+                    step: step as u32,
+                    traj: w.index,
+                    block,
+                    sd: th.kick_sd(tau),
+                    normals: plan.kick_normals,
+                };
                 w.energy += kick(&mut w.particles, &k);
             }
         }

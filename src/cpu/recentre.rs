@@ -10,13 +10,23 @@ use super::{Particles, Real};
 
 /// Removes the centre-of-mass velocity; returns the kinetic energy removed.
 pub fn recentre<R: Real>(p: &mut Particles<R>) -> f64 {
-    let n = p.vx.len() as f64;
+    let n = p.vx.len();
+    let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..n]);
+    // The three sums in one pass: three independent chains of additions,
+    // each in particle order (the bits of three separate sums, a third of
+    // their latency-bound time).
+    let mut sum = [-0.0f64; 3];
+    for i in 0..n {
+        sum[0] += vx[i].f64();
+        sum[1] += vy[i].f64();
+        sum[2] += vz[i].f64();
+    }
     let mut removed = 0.0;
-    for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
-        let w = v.iter().map(|x| x.f64()).sum::<f64>() / n;
+    for (v, s) in [vx, vy, vz].into_iter().zip(sum) {
+        let w = s / n as f64;
         let wr = R::of(w);
         v.iter_mut().for_each(|x| *x -= wr);
-        removed += 0.5 * n * w * w;
+        removed += 0.5 * n as f64 * w * w;
     }
     removed
 }

@@ -21,7 +21,8 @@
 use super::{Particles, Real};
 use crate::domain::{BoxGrid, Domain, Slabs};
 use crate::plan::{Flight, StreamMode};
-use crate::rng::{self, Purpose, Sequence, cos_sin_turn};
+use crate::rng::ziggurat::{Extra, ZIGGURAT, Ziggurat};
+use crate::rng::{self, Normals, Purpose, Sequence, cos_sin_turn};
 
 /// Advances all particles of one trajectory by τ and returns the factor by
 /// which the kinetic energy was multiplied (e^{2γτ}). (Not inlined: its
@@ -162,11 +163,12 @@ pub struct Kick {
     pub block: u32,
     /// √(ξ² τ): the standard deviation of each component's kick.
     pub sd: f64,
+    /// How the normals are drawn ([`Normals`]).
+    pub normals: Normals,
 }
 
 /// Box–Muller as [`rng::normal_pair`], with the inlined cos and sin of the
-/// collide stage ([`cos_sin_turn`], within 1e-15 of libm): the kicks draw
-/// 3N normals every step, and libm's sin and cos were half their cost.
+/// collide stage ([`cos_sin_turn`], within 1e-15 of libm).
 #[inline(always)]
 fn normal_pair(a: u32, b: u32) -> (f64, f64) {
     let r = (-2.0 * rng::u01_open0(a).ln()).sqrt();
@@ -175,10 +177,40 @@ fn normal_pair(a: u32, b: u32) -> (f64, f64) {
 }
 
 /// Kicks every velocity of one trajectory: particle i (in its storage
-/// order) draws block `block` of (Kick, step, traj, i), two Box–Muller
-/// pairs of which three normals are used. Returns the kinetic energy added,
-/// Σ ((w + δ)² − w²)/2.
+/// order) draws block `block` of (Kick, step, traj, i), whose first three
+/// words are its three normals by the ziggurat ([`Ziggurat::normal`]; the
+/// fourth word and blocks block + 2, block + 4, … feed the rare slow path,
+/// [`Extra`]). Returns the kinetic energy added, Σ ((w + δ)² − w²)/2.
+/// Where the CPU has AVX2, the blocks of 8 particles are made at once
+/// ([`Sequence::block_x8`]): the same words, so the same bits.
 pub fn kick<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
+    if k.normals == Normals::BoxMuller {
+        return kick_box_muller(p, k);
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { kick_avx2(p, k) };
+    }
+    let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
+    kick_with(p, k, |first| std::array::from_fn(|l| seq.with_index(first + l as u32).block(k.block)))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn kick_avx2<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
+    let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
+    kick_with(p, k, |first| {
+        // SAFETY: this function runs only where the CPU has AVX2.
+        let w = unsafe { seq.block_x8(first, k.block) };
+        std::array::from_fn(|l| [w[0][l], w[1][l], w[2][l], w[3][l]])
+    })
+}
+
+/// The GPU kernel's kicks in f64 (its CPU mirror, [`Normals::BoxMuller`]):
+/// block `block` of (Kick, step, traj, i), two Box–Muller pairs of which
+/// three normals are used.
+fn kick_box_muller<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
     let sd = R::of(k.sd);
     let n = p.vx.len();
     let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..n]);
@@ -188,11 +220,38 @@ pub fn kick<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
         let (a, b) = normal_pair(r[0], r[1]);
         let (c, _) = normal_pair(r[2], r[3]);
         let w = [vx[i], vy[i], vz[i]];
-        let d = [sd * R::of(a), sd * R::of(b), sd * R::of(c)];
-        let after = [w[0] + d[0], w[1] + d[1], w[2] + d[2]];
+        let after = [w[0] + sd * R::of(a), w[1] + sd * R::of(b), w[2] + sd * R::of(c)];
         (vx[i], vy[i], vz[i]) = (after[0], after[1], after[2]);
-        // ((w + δ)² − w²)/2 of the stored values, in f64.
         added += (0..3).map(|q| 0.5 * (after[q].f64() - w[q].f64()) * (after[q].f64() + w[q].f64())).sum::<f64>();
+    }
+    added
+}
+
+/// [`kick`]'s loop, 8 particles at a time: `blocks(first)` gives the kick
+/// blocks of particles first, …, first + 7.
+#[inline(always)]
+fn kick_with<R: Real>(p: &mut Particles<R>, k: &Kick, blocks: impl Fn(u32) -> [[u32; 4]; 8]) -> f64 {
+    let z: &Ziggurat = &ZIGGURAT;
+    let sd = R::of(k.sd);
+    let n = p.vx.len();
+    let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..n]);
+    let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
+    let mut added = 0.0;
+    for first in (0..n).step_by(8) {
+        let r = blocks(first as u32);
+        for (l, r) in r.iter().enumerate().take(n - first) {
+            let i = first + l;
+            let mut extra = Extra::new(seq.with_index(i as u32), k.block, r[3]);
+            let mut more = || extra.word();
+            let w = [vx[i], vy[i], vz[i]];
+            let mut after = [R::ZERO; 3];
+            for q in 0..3 {
+                after[q] = w[q] + sd * R::of(z.normal(r[q], &mut more));
+            }
+            (vx[i], vy[i], vz[i]) = (after[0], after[1], after[2]);
+            // ((w + δ)² − w²)/2 of the stored values, in f64.
+            added += (0..3).map(|q| 0.5 * (after[q].f64() - w[q].f64()) * (after[q].f64() + w[q].f64())).sum::<f64>();
+        }
     }
     added
 }
@@ -257,9 +316,9 @@ mod tests {
     /// between components, and the energy they report is the energy added.
     #[test]
     fn kicks_have_the_requested_variance() {
-        let n = 20_000;
+        let n = 20_003;
         let mut p: Particles = Particles::at_rest(n, 0, false);
-        let k = Kick { seed: 5, step: 3, traj: 1, block: 0, sd: 0.3 };
+        let k = Kick { seed: 5, step: 3, traj: 1, block: 0, sd: 0.3, normals: Normals::Ziggurat };
         let added = kick(&mut p, &k);
         assert!((added - p.kinetic_energy()).abs() < 1e-9);
         let var = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>() / n as f64;
@@ -270,6 +329,12 @@ mod tests {
         }
         let cov = (0..n).map(|i| p.vx[i] * p.vy[i]).sum::<f64>() / n as f64;
         assert!(cov.abs() < 5.0 * 0.09 / (n as f64).sqrt());
+        // The portable loop gives the bits of the one `kick` runs (AVX2 here).
+        let mut r: Particles = Particles::at_rest(n, 0, false);
+        let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
+        let added_portable =
+            kick_with(&mut r, &k, |first| std::array::from_fn(|l| seq.with_index(first + l as u32).block(k.block)));
+        assert_eq!((added.to_bits(), &r.vx, &r.vz), (added_portable.to_bits(), &p.vx, &p.vz));
         // Another block draws other numbers.
         let mut q: Particles = Particles::at_rest(n, 0, false);
         kick(&mut q, &Kick { block: 1, ..k });

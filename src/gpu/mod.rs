@@ -27,6 +27,7 @@ pub mod tuning;
 use crate::domain::Domain;
 use crate::engine::{Engine, TrajSample};
 use crate::plan::{Flight, Op, Plan, Stage, StageTimes};
+use crate::rng::Normals;
 use crate::scene::Setup;
 use crate::state::{Counters, TrajectoryState};
 pub use adapter::{GpuBackend, NoAdapter, adapters, describe_adapters, pick_adapter};
@@ -299,7 +300,8 @@ impl GpuEngine {
         let timestamps = timestamps_ok.then(|| Timestamps::new(&device, &queue));
         let mut eng = GpuEngine {
             setup: setup.clone(),
-            plan: plan.clone(),
+            // The kernel's kicks are Box–Muller (shaders/shared/rng.wgsl).
+            plan: Plan { kick_normals: Normals::BoxMuller, ..plan.clone() },
             device,
             queue,
             info,

@@ -16,7 +16,9 @@
 //! | c3   | `purpose << 24 \| block` (block < 2^24 within a stream)   |
 //!
 //! All purposes are listed in [`Purpose`], so two stages can never read the same
-//! stream by accident.
+//! stream by accident. Normal numbers come from [`ziggurat`].
+
+pub mod ziggurat;
 
 /// Why a random number is drawn. The discriminant is part of the counter.
 #[repr(u32)]
@@ -36,7 +38,8 @@ pub enum Purpose {
     /// block = MAX_OWED × candidate + owed collision number.
     CollideOwed = 6,
     /// The white-noise thermostat's kicks, keyed by particle (storage
-    /// position); block 0 for a step's stream, 1 for a sample's half stream.
+    /// position); block 0 for a step's stream, 1 for a sample's half
+    /// stream, and blocks 2, 4, … (3, 5, …) for their ziggurat's slow path.
     Kick = 7,
     /// Initial spins of rough spheres, keyed by particle.
     InitSpin = 8,
@@ -73,6 +76,18 @@ impl Purpose {
     }
 }
 
+/// How the white-noise kicks draw a particle's three normals from its block.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Normals {
+    /// The ziggurat ([`ziggurat`]): the CPU engine's, one word per normal.
+    #[default]
+    Ziggurat,
+    /// Box–Muller ([`normal_pair`]) on two pairs of words: the GPU
+    /// kernel's (in f32; its CPU mirror in f64).
+    BoxMuller,
+}
+
 /// Largest block number a single sequence may use (the low 24 bits of c3).
 pub const MAX_BLOCK: u32 = (1 << 24) - 1;
 
@@ -98,7 +113,7 @@ fn mulhilo(a: u32, b: u32) -> (u32, u32) {
 }
 
 /// One Philox4x32 bijection with 10 rounds. Mirrored in `shaders/shared/rng.wgsl`.
-#[inline]
+#[inline(always)]
 pub fn philox4x32_10(ctr: [u32; 4], key: [u32; 2]) -> [u32; 4] {
     let mut c = ctr;
     let mut k = key;
@@ -112,6 +127,54 @@ pub fn philox4x32_10(ctr: [u32; 4], key: [u32; 2]) -> [u32; 4] {
         c = [hi1 ^ c[1] ^ k[0], lo1, hi0 ^ c[3] ^ k[1], lo0];
     }
     c
+}
+
+/// [`philox4x32_10`] of 8 counters at once in AVX2 registers (`ctr[w]` is
+/// word w of the 8 lanes): the same bits per lane. Each 32 × 32 → 64
+/// multiply is two `vpmuludq`, of the even lanes and of the odd ones
+/// shifted down, whose high and low halves are blended back into lanes.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub unsafe fn philox4x32_10_x8(ctr: [[u32; 8]; 4], key: [u32; 2]) -> [[u32; 8]; 4] {
+    use std::arch::x86_64::*;
+    // SAFETY: [u32; 8] and __m256i have the same size; loadu/storeu take
+    // unaligned pointers.
+    let load = |w: &[u32; 8]| unsafe { _mm256_loadu_si256(w.as_ptr().cast()) };
+    let mut c = [load(&ctr[0]), load(&ctr[1]), load(&ctr[2]), load(&ctr[3])];
+    let (m0, m1) = (_mm256_set1_epi32(M0 as i32), _mm256_set1_epi32(M1 as i32));
+    let (mut k0, mut k1) = (_mm256_set1_epi32(key[0] as i32), _mm256_set1_epi32(key[1] as i32));
+    let (w0, w1) = (_mm256_set1_epi32(W0 as i32), _mm256_set1_epi32(W1 as i32));
+    // (high, low) words of m·a per lane.
+    let mulhilo = |m: __m256i, a: __m256i| {
+        let even = _mm256_mul_epu32(m, a);
+        let odd = _mm256_mul_epu32(m, _mm256_srli_epi64::<32>(a));
+        let hi = _mm256_blend_epi32::<0b1010_1010>(_mm256_srli_epi64::<32>(even), odd);
+        let lo = _mm256_blend_epi32::<0b1010_1010>(even, _mm256_slli_epi64::<32>(odd));
+        (hi, lo)
+    };
+    for r in 0..10 {
+        if r > 0 {
+            k0 = _mm256_add_epi32(k0, w0);
+            k1 = _mm256_add_epi32(k1, w1);
+        }
+        let (hi0, lo0) = mulhilo(m0, c[0]);
+        let (hi1, lo1) = mulhilo(m1, c[2]);
+        c = [
+            _mm256_xor_si256(_mm256_xor_si256(hi1, c[1]), k0),
+            lo1,
+            _mm256_xor_si256(_mm256_xor_si256(hi0, c[3]), k1),
+            lo0,
+        ];
+    }
+    let mut out = [[0u32; 8]; 4];
+    for (o, v) in out.iter_mut().zip(c) {
+        // SAFETY: as the loads.
+        unsafe { _mm256_storeu_si256(o.as_mut_ptr().cast(), v) };
+    }
+    out
 }
 
 /// A keyed sequence of blocks: everything but the block number is fixed.
@@ -130,6 +193,26 @@ impl Sequence {
     #[inline]
     pub fn new(seed: u64, purpose: Purpose, step: u32, traj: u32, index: u32) -> Self {
         Sequence { key: [seed as u32, (seed >> 32) as u32], c0: step, c1: traj, c2: index, c3: (purpose as u32) << 24 }
+    }
+
+    /// Block `block` of the sequences of indices index, …, index + 7
+    /// (otherwise this one's): `[w][l]` is word w of index + l.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn block_x8(&self, index: u32, block: u32) -> [[u32; 8]; 4] {
+        debug_assert!(block <= MAX_BLOCK);
+        let c2 = std::array::from_fn(|l| index.wrapping_add(l as u32));
+        // SAFETY: the caller's.
+        unsafe { philox4x32_10_x8([[self.c0; 8], [self.c1; 8], c2, [self.c3 | block; 8]], self.key) }
+    }
+
+    /// This sequence with another index.
+    #[inline(always)]
+    pub fn with_index(&self, index: u32) -> Self {
+        Sequence { c2: index, ..*self }
     }
 
     /// Four independent 32-bit words of block `block` (≤ [`MAX_BLOCK`]: a
@@ -227,6 +310,21 @@ mod tests {
             philox4x32_10([0x243f_6a88, 0x85a3_08d3, 0x1319_8a2e, 0x0370_7344], [0xa409_3822, 0x299f_31d0]),
             [0xd16c_fe09, 0x94fd_cceb, 0x5001_e420, 0x2412_6ea1]
         );
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn eight_lanes_are_eight_blocks() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let s = Sequence::new(0x1234_5678_9abc, Purpose::Kick, 17, 3, 0);
+        // SAFETY: the CPU has AVX2.
+        let lanes = unsafe { s.block_x8(u32::MAX - 3, 5) };
+        for l in 0..8u32 {
+            let one = s.with_index((u32::MAX - 3).wrapping_add(l)).block(5);
+            assert_eq!(one, std::array::from_fn(|w| lanes[w][l as usize]));
+        }
     }
 
     #[test]
