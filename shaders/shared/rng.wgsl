@@ -1,4 +1,4 @@
-// Philox4x32-10, the counter-based generator of src/rng.rs (its twin):
+// Philox4x32-10, the counter-based generator of src/rng/mod.rs (its twin):
 // the same (seed, purpose, step, trajectory, index, block) gives the same
 // four words on the CPU and here.
 
@@ -34,7 +34,7 @@ fn philox4x32_10(ctr: vec4<u32>, key: vec2<u32>) -> vec4<u32> {
     return c;
 }
 
-// Block `block` of the stream (purpose, step, traj, index); see src/rng.rs.
+// Block `block` of the stream (purpose, step, traj, index); see src/rng/mod.rs.
 fn rng_block(purpose: u32, step: u32, traj: u32, index: u32, block: u32) -> vec4<u32> {
     return philox4x32_10(vec4<u32>(step, traj, index, (purpose << 24u) | block), vec2<u32>(run.seed_lo, run.seed_hi));
 }
