@@ -148,7 +148,7 @@ GRANWGPU_SHADER_CHECKS=0 bench --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 bench --backend "$backend" --workload column --workload homogeneous --steps $((5 * steps)) --repeats 5
 # The effects (issue 16) against the smooth homogeneous workload, 64 trajectories.
-bench --backend "$backend" --workload homogeneous --workload rough --workload white-noise --trajectories "${EFFECT_TRAJECTORIES:-64}" \
+bench --backend "$backend" --workload homogeneous --workload rough --workload white-noise --workload white-noise-k5 --trajectories "${EFFECT_TRAJECTORIES:-64}" \
     --steps "$steps" --repeats 3
 # A box (issue 23): SPARTA's deck, one trajectory of 10^6 particles in 10^4
 # cells (bin in parts, cursors in global memory), and 16 of them; the CPU

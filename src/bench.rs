@@ -35,6 +35,9 @@ crate::named_enum! {
         Rough => "rough",
         /// The homogeneous workload in real time, driven by the white-noise thermostat (T = 1/2).
         WhiteNoise => "white-noise",
+        /// The same with the kicks every 5 steps (`kick_every = 5`, their splitting error unresolved:
+        /// docs/effects.md).
+        WhiteNoiseK5 => "white-noise-k5",
         /// Elastic periodic box for the SPARTA comparison: 20 × 20 × 25 cubic cells of side λ/2, 100
         /// per cell (10⁶ particles), Δs = 0.1 mean free times (SPARTA's `run.sh box3d`).
         Box3d => "box3d",
@@ -50,7 +53,7 @@ impl Workload {
     /// The same, with `size` overriding N (homogeneous) or N̄_c (layers).
     pub fn scene_sized(self, threads: usize, trajectories: Option<u32>, size: Option<u64>) -> Scene {
         let (alpha, geometry, dt, traj) = match self {
-            Workload::Homogeneous | Workload::Rough | Workload::WhiteNoise => (
+            Workload::Homogeneous | Workload::Rough | Workload::WhiteNoise | Workload::WhiteNoiseK5 => (
                 0.9,
                 Geometry {
                     kind: GeometryKind::Homogeneous,
@@ -133,12 +136,13 @@ impl Workload {
         });
         let n = geometry.particles.unwrap_or(1) as f64;
         let dynamics = match self {
-            Workload::WhiteNoise => Dynamics {
+            Workload::WhiteNoise | Workload::WhiteNoiseK5 => Dynamics {
                 time_step: dt,
                 representation: Representation::Cooling,
                 thermostat: Some(Thermostat {
                     kind: ThermostatKind::WhiteNoise,
                     strength: theory::white_noise_strength(alpha, 0.5, n),
+                    kick_every: if self == Workload::WhiteNoiseK5 { 5 } else { 1 },
                 }),
                 ..Dynamics::default()
             },

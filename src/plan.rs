@@ -16,6 +16,13 @@
 //!   so the two splittings cost the same and differ in where the state is
 //!   observed: a pending half stream is applied before a sample
 //!   ([`Plan::sync_op`]).
+//!
+//! The thermostat's kicks ride on the stream stage with their own clock:
+//! with `kick_every` = K they come at the streams of steps 0, K, 2K, …,
+//! each worth K of that stream's time (Strang: K Δs/2 first and before a
+//! sample, K Δs between), so the kicks are the same splitting on a K times
+//! longer step. Samples fall on multiples of K (the scene's resolve sees to
+//! it), where the kicks are whole.
 
 use crate::rng::Normals;
 use crate::scene::{Representation, Setup, Splitting};
@@ -122,6 +129,9 @@ pub struct Plan {
     pub time_step: f64,
     /// Recentre after every this many steps (0: never).
     pub recentre_every: u64,
+    /// The kicks come at the streams of steps that are multiples of this
+    /// (1 without a thermostat).
+    pub kick_every: u64,
     /// How the thermostat's kicks draw their normals: the ziggurat on the
     /// CPU, Box–Muller in the GPU kernel (the GPU engine's plan says so).
     pub kick_normals: Normals,
@@ -131,9 +141,11 @@ pub struct Plan {
 /// One stage of one step, with what it needs to run.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Op {
-    /// Free flight over τ.
+    /// Free flight over τ, and the thermostat's kicks worth a heating time
+    /// `kick` (variance ξ² kick per component; 0: none this step).
     Stream {
         tau: f64,
+        kick: f64,
     },
     Bin,
     Collide,
@@ -193,6 +205,7 @@ impl Plan {
             splitting: s.dynamics.splitting,
             time_step: s.dynamics.time_step,
             recentre_every,
+            kick_every: s.physics.thermostat.map_or(1, |t| t.kick_every),
             kick_normals: Normals::Ziggurat,
             sample: SampleSpec {
                 moments: s.observation.moments,
@@ -215,12 +228,13 @@ impl Plan {
         let mut out = StepOps { ops: [Op::Collide; 4], len: 0 };
         for &stage in &self.stages {
             let op = match stage {
-                Stage::Stream => Op::Stream {
-                    tau: match (self.splitting, *pending_half) {
+                Stage::Stream => {
+                    let tau = match (self.splitting, *pending_half) {
                         (Splitting::Lie, _) | (Splitting::Strang, true) => dt,
                         (Splitting::Strang, false) => 0.5 * dt,
-                    },
-                },
+                    };
+                    Op::Stream { tau, kick: self.kick_time(step, tau) }
+                }
                 Stage::Bin => Op::Bin,
                 Stage::Collide => Op::Collide,
                 Stage::Recentre if (step + 1).is_multiple_of(self.recentre_every) => Op::Recentre,
@@ -233,12 +247,27 @@ impl Plan {
         out
     }
 
-    /// What must run before a sample so that the state is at a whole step:
-    /// the pending Strang half stream, if any (and it is no longer pending).
-    pub fn sync_op(&self, pending_half: &mut bool) -> Option<Op> {
-        let op = (*pending_half && self.runs(Stage::Stream)).then_some(Op::Stream { tau: 0.5 * self.time_step });
+    /// What must run before a sample after `step` steps so that the state
+    /// is at a whole step: the pending Strang half stream, if any (and it is
+    /// no longer pending), with the pending half of the kicks where `step`
+    /// is on their clock (off it, as only a benchmark's samples may be, the
+    /// kicks stay owed).
+    pub fn sync_op(&self, step: u64, pending_half: &mut bool) -> Option<Op> {
+        let tau = 0.5 * self.time_step;
+        let op =
+            (*pending_half && self.runs(Stage::Stream)).then(|| Op::Stream { tau, kick: self.kick_time(step, tau) });
         *pending_half = false;
         op
+    }
+
+    /// The heating time of the kicks in a stream over τ at `step`: K τ on
+    /// the kick clock's steps, 0 between them and without a thermostat.
+    #[inline]
+    fn kick_time(&self, step: u64, tau: f64) -> f64 {
+        match self.stream {
+            Some(m) if m.kicks && step.is_multiple_of(self.kick_every) => self.kick_every as f64 * tau,
+            _ => 0.0,
+        }
     }
 }
 
@@ -346,17 +375,23 @@ mod tests {
         let p = plan(base);
         let mut pending = false;
         let first = p.step_ops(0, &mut pending);
-        assert_eq!(&first[..], &[Op::Stream { tau: 0.005 }, Op::Bin, Op::Collide]);
+        assert_eq!(&first[..], &[Op::Stream { tau: 0.005, kick: 0.0 }, Op::Bin, Op::Collide]);
         assert!(pending);
-        assert_eq!(&p.step_ops(1, &mut pending)[..], &[Op::Stream { tau: 0.01 }, Op::Bin, Op::Collide]);
-        assert_eq!(&p.step_ops(2, &mut pending)[..], &[Op::Stream { tau: 0.01 }, Op::Bin, Op::Collide, Op::Recentre]);
-        assert_eq!(p.sync_op(&mut pending), Some(Op::Stream { tau: 0.005 }));
-        assert!(!pending && p.sync_op(&mut pending).is_none());
+        assert_eq!(&p.step_ops(1, &mut pending)[..], &[Op::Stream { tau: 0.01, kick: 0.0 }, Op::Bin, Op::Collide]);
+        assert_eq!(
+            &p.step_ops(2, &mut pending)[..],
+            &[Op::Stream { tau: 0.01, kick: 0.0 }, Op::Bin, Op::Collide, Op::Recentre]
+        );
+        assert_eq!(p.sync_op(3, &mut pending), Some(Op::Stream { tau: 0.005, kick: 0.0 }));
+        assert!(!pending && p.sync_op(3, &mut pending).is_none());
 
         let lie = plan(&format!("{base}splitting = \"lie\"\n"));
         let mut pending = false;
-        assert_eq!(&lie.step_ops(5, &mut pending)[..], &[Op::Stream { tau: 0.01 }, Op::Bin, Op::Collide, Op::Recentre]);
-        assert!(!pending && lie.sync_op(&mut pending).is_none());
+        assert_eq!(
+            &lie.step_ops(5, &mut pending)[..],
+            &[Op::Stream { tau: 0.01, kick: 0.0 }, Op::Bin, Op::Collide, Op::Recentre]
+        );
+        assert!(!pending && lie.sync_op(6, &mut pending).is_none());
 
         // Nothing streams in homogeneous cooling: Strang leaves nothing to sync.
         let cool = plan(
@@ -364,7 +399,38 @@ mod tests {
         );
         let mut pending = false;
         assert_eq!(&cool.step_ops(0, &mut pending)[..], &[Op::Collide]);
-        assert!(cool.sync_op(&mut pending).is_none());
+        assert!(cool.sync_op(1, &mut pending).is_none());
+    }
+
+    /// Kicks every 3 steps: at the streams of steps 0, 3, 6, … worth 3 of
+    /// that stream's time (Strang: half first and before a sample), none
+    /// between; the recentre follows on the same clock. At a sample on the
+    /// clock the heating time given is exactly the time run.
+    #[test]
+    fn kicks_keep_their_own_clock() {
+        let cool = "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n[dynamics]\nrepresentation = \"cooling\"\ntime_step = 0.01\nthermostat = { kind = \"white-noise\", strength = 0.2, kick_every = 3 }\n[observe]\nevery = 6\n";
+        for (splitting, first) in [("strang", 0.015), ("lie", 0.03)] {
+            let p = plan(&cool.replace("time_step", &format!("splitting = \"{splitting}\"\ntime_step")));
+            assert_eq!((p.kick_every, p.recentre_every), (3, 3));
+            let mut pending = false;
+            let mut heated = 0.0;
+            for step in 0..6u64 {
+                let ops = p.step_ops(step, &mut pending);
+                let Op::Stream { kick, .. } = ops[0] else { panic!("{ops:?}") };
+                let want = match step {
+                    0 => first,
+                    3 => 0.03,
+                    _ => 0.0,
+                };
+                assert!((kick - want).abs() < 1e-15, "{splitting}, step {step}: kick {kick}, want {want}");
+                assert_eq!(ops.contains(&Op::Recentre), step % 3 == 2);
+                heated += kick;
+            }
+            if let Some(Op::Stream { kick, .. }) = p.sync_op(6, &mut pending) {
+                heated += kick;
+            }
+            assert!((heated - 0.06).abs() < 1e-15, "{splitting}: heated for {heated} in 0.06");
+        }
     }
 
     #[test]

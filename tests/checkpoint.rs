@@ -73,33 +73,40 @@ fn interrupted_and_resumed_run_is_bitwise_identical() {
 }
 
 /// The effects' state survives a checkpoint: rough spheres kicked by the
-/// thermostat (spins, rotational energy, the kicks' keys), stopped mid-run
-/// and resumed, give the results of the run done in one go, bit for bit.
+/// thermostat (spins, rotational energy, the kicks' keys and clock, every
+/// step and every 5), stopped mid-run and resumed, give the results of the
+/// run done in one go, bit for bit.
 #[test]
 fn rough_kicked_run_resumes_bitwise() {
-    let text = SCENE.replace("alpha = 0.85\n", "alpha = 0.85\nroughness = { beta = 0.2 }\n").replace(
-        "[run]\n",
-        "[dynamics]\nrepresentation = \"cooling\"\nthermostat = { kind = \"white-noise\", strength = 0.2 }\n[run]\n",
-    );
-    let text = text.replace("sample = { steps = 12000 }", "sample = { steps = 1500 }");
-    let scene = Scene::parse(&text, Path::new("ck-effects"), &[]).unwrap();
-    let reference = results_json(&Simulation::new(&scene, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap());
-    let dir = tmp("checkpoint-effects");
-    std::fs::create_dir_all(&dir).unwrap();
-    let mut first = Simulation::new(&scene, Backend::Cpu).unwrap();
-    let stop = 1200;
-    let opts = RunOptions {
-        checkpoint: Some((dir.clone(), scene.clone())),
-        stop_at_step: Some(stop),
-        ..RunOptions::default()
-    };
-    assert!(first.run(&opts).unwrap().interrupted);
-    let c = checkpoint::read(&dir, checkpoint::Which::Latest).unwrap();
-    assert_eq!(c.step, stop);
-    assert!(c.trajectories[0].particles.is_rough() && c.trajectories[0].rot_energy > 0.0);
-    let o = Simulation::resume(c, Backend::Cpu, None).unwrap().run(&RunOptions::default()).unwrap();
-    assert_eq!(results_json(&o), reference, "resumed from step {stop}: results differ");
-    assert!(o.results.observables.contains_key("temperature_ratio"));
+    for k in [1, 5] {
+        let text = SCENE.replace("alpha = 0.85\n", "alpha = 0.85\nroughness = { beta = 0.2 }\n").replace(
+            "[run]\n",
+            &format!(
+                "[dynamics]\nrepresentation = \"cooling\"\nthermostat = {{ kind = \"white-noise\", strength = 0.2, kick_every = {k} }}\n[run]\n"
+            ),
+        );
+        let text = text.replace("sample = { steps = 12000 }", "sample = { steps = 1500 }");
+        let scene = Scene::parse(&text, Path::new("ck-effects"), &[]).unwrap();
+        let reference =
+            results_json(&Simulation::new(&scene, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap());
+        let dir = tmp(&format!("checkpoint-effects-{k}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut first = Simulation::new(&scene, Backend::Cpu).unwrap();
+        assert_eq!(first.plan().kick_every, k);
+        let stop = 1200;
+        let opts = RunOptions {
+            checkpoint: Some((dir.clone(), scene.clone())),
+            stop_at_step: Some(stop),
+            ..RunOptions::default()
+        };
+        assert!(first.run(&opts).unwrap().interrupted);
+        let c = checkpoint::read(&dir, checkpoint::Which::Latest).unwrap();
+        assert_eq!(c.step, stop);
+        assert!(c.trajectories[0].particles.is_rough() && c.trajectories[0].rot_energy > 0.0);
+        let o = Simulation::resume(c, Backend::Cpu, None).unwrap().run(&RunOptions::default()).unwrap();
+        assert_eq!(results_json(&o), reference, "kicks every {k}: resumed from step {stop}: results differ");
+        assert!(o.results.observables.contains_key("temperature_ratio"));
+    }
 }
 
 /// A run stopped before its first sample says that nothing has been sampled

@@ -291,10 +291,23 @@ fn smooth_roughness_is_the_smooth_engine_bitwise() {
 /// band, about 2.4 × 10⁻³, is its own error bar, not widened for that.)
 #[test]
 fn white_noise_steady_state() {
+    white_noise_steady_state_kicked_every(1);
+}
+
+/// The same with the kicks every 5 steps (5 Δs = 0.05, each with five
+/// steps' variance): their splitting error is not resolved at this length
+/// (docs/effects.md measures it: at 10 steps a2 moves by −6 × 10⁻⁴), so the
+/// same 4σ bands hold.
+#[test]
+fn white_noise_steady_state_with_kicks_every_five_steps() {
+    white_noise_steady_state_kicked_every(5);
+}
+
+fn white_noise_steady_state_kicked_every(k: u64) {
     let alpha = 0.5;
     let n = 2000.0;
     let strength = theory::white_noise_strength(alpha, 0.5, n);
-    let (_, o) = run(&format!(
+    let (s, o) = run(&format!(
         "version = 1
 [system]
 alpha = {alpha}
@@ -303,7 +316,7 @@ kind = \"homogeneous\"
 particles = {n}
 [dynamics]
 representation = \"cooling\"
-thermostat = {{ kind = \"white-noise\", strength = {strength} }}
+thermostat = {{ kind = \"white-noise\", strength = {strength}, kick_every = {k} }}
 [run]
 trajectories = 8
 seed = 13
@@ -320,4 +333,5 @@ sample = {{ collisions_per_particle = 400 }}
     assert!((a2.mean - wn).abs() < 4.0 * a2.stderr, "a2 = {a2}, white-noise theory {wn}");
     assert!((a2.mean - hcs).abs() > 4.0 * a2.stderr, "a2 = {a2} cannot tell the HCS value {hcs}");
     assert!(o.results.stationarity.as_ref().unwrap().stationary);
+    assert_eq!(s.plan().kick_every, k);
 }

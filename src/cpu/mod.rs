@@ -232,7 +232,7 @@ impl<R: Real> Trajectory<R> {
         let t = Instant::now();
         let w = &mut self.state;
         match op {
-            Op::Stream { tau } => Self::stream(w, plan, s, tau, step, 0, parallel),
+            Op::Stream { tau, kick } => Self::stream(w, plan, s, (tau, kick), step, 0, parallel),
             Op::Bin => {
                 let (p, sc, o, c, l) =
                     (&mut w.particles, &mut self.scratch, &mut w.offsets, &mut self.counts, &mut self.layer);
@@ -267,9 +267,18 @@ impl<R: Real> Trajectory<R> {
     }
 
     /// The stream stage over τ, with the energy it multiplies (and, with the
-    /// thermostat, adds: kicks keyed by `step` and `block`, see [`Kick`]).
+    /// thermostat, the kicks worth a heating time `kick` add: keyed by
+    /// `step` and `block`, see [`Kick`]).
     #[inline]
-    fn stream(w: &mut TrajectoryState<R>, plan: &Plan, s: &Setup, tau: f64, step: u64, block: u32, parallel: bool) {
+    fn stream(
+        w: &mut TrajectoryState<R>,
+        plan: &Plan,
+        s: &Setup,
+        (tau, kick): (f64, f64),
+        step: u64,
+        block: u32,
+        parallel: bool,
+    ) {
         if let Some(mode) = plan.stream {
             let f = match (parallel, s.domain.grid()) {
                 (true, Some(grid)) => stream_parallel(&mut w.particles, mode, tau, s.dynamics.gamma, grid),
@@ -277,16 +286,16 @@ impl<R: Real> Trajectory<R> {
             };
             w.energy *= f;
             w.rot_energy *= f;
-            if let (true, Some(th)) = (mode.kicks, s.physics.thermostat) {
+            if let (true, Some(th)) = (kick > 0.0, s.physics.thermostat) {
                 let k = Kick {
                     seed: s.execution.seed,
                     step: step as u32,
                     traj: w.index,
                     block,
-                    sd: th.kick_sd(tau),
+                    sd: th.kick_sd(kick),
                     normals: plan.kick_normals,
                 };
-                w.energy += kick(&mut w.particles, &k);
+                w.energy += self::kick(&mut w.particles, &k);
             }
         }
     }
@@ -294,9 +303,9 @@ impl<R: Real> Trajectory<R> {
     /// Applies a pending Strang half stream, so the state is at a whole step
     /// (`step` steps done; its kicks are block 1 of that step's counters).
     pub fn synchronise(&mut self, plan: &Plan, s: &Setup, step: u64) {
-        if let Some(Op::Stream { tau }) = plan.sync_op(&mut self.state.pending_half) {
+        if let Some(Op::Stream { tau, kick }) = plan.sync_op(step, &mut self.state.pending_half) {
             let t = Instant::now();
-            Self::stream(&mut self.state, plan, s, tau, step, 1, false);
+            Self::stream(&mut self.state, plan, s, (tau, kick), step, 1, false);
             self.times.add(Stage::Stream, t.elapsed());
         }
     }

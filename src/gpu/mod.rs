@@ -403,20 +403,21 @@ impl GpuEngine {
         &self.groups.iter().find(|(x, _)| *x == s).unwrap().1[self.cur]
     }
 
-    /// The stream's parameters over τ at `step`; `kick_block` as in [`crate::cpu::Kick`].
-    fn stream_params(&self, step: u64, tau: f64, kick_block: u32) -> StepParams {
+    /// The stream's parameters over τ at `step`, with kicks worth a heating
+    /// time `kick` (none if 0); `kick_block` as in [`crate::cpu::Kick`].
+    fn stream_params(&self, step: u64, (tau, kick): (f64, f64), kick_block: u32) -> StepParams {
         let flight = Flight::new(self.setup.dynamics.gamma, tau);
         let flags = self.plan.stream.map_or(0, |m| {
             (if m.moves { STREAM_MOVE } else { 0 })
                 | (if m.grows { STREAM_GROW } else { 0 })
-                | (if m.kicks { STREAM_KICK } else { 0 })
+                | (if m.kicks && kick > 0.0 { STREAM_KICK } else { 0 })
         });
         StepParams {
             step: step as u32,
             growth_m1: flight.growth_m1 as f32,
             drift: flight.drift as f32,
             flags,
-            kick_sd: self.setup.physics.thermostat.map_or(0.0, |t| t.kick_sd(tau) as f32),
+            kick_sd: self.setup.physics.thermostat.map_or(0.0, |t| t.kick_sd(kick) as f32),
             kick_block,
             _pad: [0; 2],
         }
@@ -470,9 +471,9 @@ impl GpuEngine {
 
     /// Runs one stage alone on the device (for stage-by-stage parity tests):
     /// `step` keys the RNG, `tau` is the stream time of `stream` (whose
-    /// kicks, if any, are those of a step: block 0).
+    /// kicks, if any, are those of a step worth τ: block 0).
     pub fn run_stage(&mut self, stage: Stage, step: u64, tau: f64) -> anyhow::Result<()> {
-        let p = self.stream_params(step, tau, 0);
+        let p = self.stream_params(step, (tau, tau), 0);
         self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
         let mut enc = self.device.create_command_encoder(&Default::default());
         self.encode(&mut enc, stage, 0, None);
@@ -501,9 +502,11 @@ impl Engine for GpuEngine {
             for j in 0..k {
                 let global = self.step + done + j as u64;
                 let ops = self.plan.step_ops(global, &mut self.pending_half);
-                let tau = ops.iter().find_map(|op| if let Op::Stream { tau } = op { Some(*tau) } else { None });
-                let tau = tau.unwrap_or(0.0);
-                let p = self.stream_params(global, tau, 0);
+                let times = ops
+                    .iter()
+                    .find_map(|op| if let Op::Stream { tau, kick } = op { Some((*tau, *kick)) } else { None });
+                let (tau, kick) = times.unwrap_or((0.0, 0.0));
+                let p = self.stream_params(global, (tau, kick), 0);
                 let at = j * SLOT as usize;
                 slots[at..at + size_of::<StepParams>()].copy_from_slice(bytemuck::bytes_of(&p));
                 self.interval_taus.push(tau);
@@ -547,10 +550,10 @@ impl Engine for GpuEngine {
             timed.push(stage);
             self.timestamps.is_some().then(|| 2 * (timed.len() as u32 - 1))
         };
-        let sync = self.plan.sync_op(&mut self.pending_half);
+        let sync = self.plan.sync_op(self.step, &mut self.pending_half);
         let (t_sync, t_sample) = (sync.and_then(|op| ts(op.stage())), ts(Stage::Sample));
-        if let Some(Op::Stream { tau }) = sync {
-            let p = self.stream_params(self.step, tau, 1);
+        if let Some(Op::Stream { tau, kick }) = sync {
+            let p = self.stream_params(self.step, (tau, kick), 1);
             self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
             self.encode(&mut enc, Stage::Stream, 0, t_sync);
         }

@@ -160,6 +160,17 @@ pub struct Thermostat {
     /// is heated at dT/dt = ξ² (1 − 1/N) whatever Δs is, in v_h²/(ℓ0/v_h).
     /// Required; `granwgpu theory` gives the steady temperature it makes.
     pub strength: f64,
+    /// Kick every this many steps, with the variance of that many (the kicks'
+    /// own Strang splitting on a step K times as long: a cheaper thermostat
+    /// whose splitting error docs/effects.md measures). Samples then fall on
+    /// multiples of it: `observe.every` must be one, and the equilibration
+    /// and sampling are rounded up to whole multiples. Default 1.
+    #[serde(default = "default_kick_every")]
+    pub kick_every: u64,
+}
+
+fn default_kick_every() -> u64 {
+    1
 }
 
 impl Thermostat {

@@ -65,10 +65,10 @@ impl Scene {
                 precision: d.precision,
                 gamma,
                 // The thermostat's kicks are followed by the removal of their
-                // centre-of-mass velocity, every step.
+                // centre-of-mass velocity, on the kicks' clock.
                 recentre_every: match (d.representation, d.thermostat) {
                     (Representation::Steady, _) => d.recentre_every,
-                    (Representation::Cooling, Some(_)) => 1,
+                    (Representation::Cooling, Some(t)) => t.kick_every,
                     (Representation::Cooling, None) => 0,
                 },
             },
@@ -364,6 +364,25 @@ impl Scene {
                     ),
                 ));
             }
+            if th.kick_every == 0 {
+                return Err(invalid(
+                    "dynamics.thermostat.kick_every",
+                    0,
+                    "the kicks' period is in steps and must be >= 1",
+                    "use 1 (kicks every step) or e.g. 10",
+                ));
+            }
+            if th.kick_every > 1 && !self.observe.every.is_multiple_of(th.kick_every) {
+                return Err(invalid(
+                    "dynamics.thermostat.kick_every",
+                    th.kick_every,
+                    format!(
+                        "observe.every = {} is not a multiple of it: a sample between two kicks would see them unfinished",
+                        self.observe.every
+                    ),
+                    format!("set observe.every to a multiple of {} (or kick_every to a divisor of it)", th.kick_every),
+                ));
+            }
             if alpha == 1.0 && self.system.roughness.is_none_or(|r| r.beta == -1.0 || r.beta == 1.0) {
                 return Err(invalid(
                     "dynamics.thermostat",
@@ -473,6 +492,11 @@ impl Scene {
         // gas collides more slowly by then.
         let start = equilibrate_steps as f64 * dt;
         let sample_steps = self.duration_steps("run.sample", &r.sample, dt, t0, gamma, rates, start)?;
+        // With kicks every K steps, samples (at the ends of both windows
+        // too) fall on multiples of K: both are rounded up to whole ones.
+        let k = d.thermostat.map_or(1, |t| t.kick_every.max(1));
+        let (equilibrate_steps, sample_steps) =
+            (equilibrate_steps.next_multiple_of(k), sample_steps.next_multiple_of(k));
         if sample_steps == 0 {
             return Err(invalid("run.sample", "0 steps", "nothing would be sampled", "sample for at least one step"));
         }
