@@ -207,6 +207,24 @@ fn kick_avx2<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
     })
 }
 
+/// One particle's kick from the words `r` of its block (word q for
+/// component q, the fourth and further blocks for the slow path, [`Extra`]);
+/// returns the energy it adds, Σ ((w + δ)² − w²)/2 in f64.
+#[inline(always)]
+fn kick_particle<R: Real>(z: &Ziggurat, seq: Sequence, block: u32, r: [u32; 4], sd: R, v: [&mut R; 3]) -> f64 {
+    let mut extra = Extra::new(seq, block, r[3]);
+    let mut more = || extra.word();
+    let w = [*v[0], *v[1], *v[2]];
+    let mut after = [R::ZERO; 3];
+    for q in 0..3 {
+        after[q] = w[q] + sd * R::of(z.normal(r[q], &mut more));
+    }
+    for (v, a) in v.into_iter().zip(after) {
+        *v = a;
+    }
+    (0..3).map(|q| 0.5 * (after[q].f64() - w[q].f64()) * (after[q].f64() + w[q].f64())).sum::<f64>()
+}
+
 /// The GPU kernel's kicks in f64 (its CPU mirror, [`Normals::BoxMuller`]):
 /// block `block` of (Kick, step, traj, i), two Box–Muller pairs of which
 /// three normals are used.
@@ -241,16 +259,7 @@ fn kick_with<R: Real>(p: &mut Particles<R>, k: &Kick, blocks: impl Fn(u32) -> [[
         let r = blocks(first as u32);
         for (l, r) in r.iter().enumerate().take(n - first) {
             let i = first + l;
-            let mut extra = Extra::new(seq.with_index(i as u32), k.block, r[3]);
-            let mut more = || extra.word();
-            let w = [vx[i], vy[i], vz[i]];
-            let mut after = [R::ZERO; 3];
-            for q in 0..3 {
-                after[q] = w[q] + sd * R::of(z.normal(r[q], &mut more));
-            }
-            (vx[i], vy[i], vz[i]) = (after[0], after[1], after[2]);
-            // ((w + δ)² − w²)/2 of the stored values, in f64.
-            added += (0..3).map(|q| 0.5 * (after[q].f64() - w[q].f64()) * (after[q].f64() + w[q].f64())).sum::<f64>();
+            added += kick_particle(z, seq.with_index(i as u32), k.block, *r, sd, [&mut vx[i], &mut vy[i], &mut vz[i]]);
         }
     }
     added
