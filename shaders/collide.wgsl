@@ -50,7 +50,11 @@ const MAX_LOCAL: u32 = 512u;
 // MAX_CANDIDATES and MAX_OWED are generated from the Rust constants.
 
 var<workgroup> lv: array<vec3<f32>, MAX_LOCAL>;
-const MAX_LOCAL_SPIN: u32 = 256u;
+// ROUGH: the pipeline for rough spheres (set by the host). The smooth one
+// compiles the spin code out and keeps a one-entry spin cache: 9 KiB of
+// workgroup memory per workgroup instead of 13.
+override ROUGH: bool = true;
+override MAX_LOCAL_SPIN: u32 = select(1u, 256u, ROUGH);
 var<workgroup> ls: array<vec3<f32>, MAX_LOCAL_SPIN>;
 var<workgroup> sel: array<vec4<u32>, CW>;
 // (u, u′) of each candidate's impact direction.
@@ -106,7 +110,7 @@ fn collide_pair(local: bool, slocal: bool, a: u32, i: u32, j: u32, u: f32, uprim
     }
     let sigma = q.x * gh + q.y * (q.z * e1 + q.w * e2);
     let gs = dot(g, sigma);
-    if (run.eta_t > 0.0) {
+    if (ROUGH && run.eta_t > 0.0) {
         let si = load_s(slocal, a, i);
         let sj = load_s(slocal, a, j);
         let sum = si + sj;
@@ -137,7 +141,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
     let a = t * run.n + offsets[t * (m + 1u) + l];
     let n = offsets[t * (m + 1u) + l + 1u] - offsets[t * (m + 1u) + l];
     let local = n <= MAX_LOCAL;
-    let slocal = run.eta_t > 0.0 && n <= MAX_LOCAL_SPIN;
+    let slocal = ROUGH && run.eta_t > 0.0 && n <= MAX_LOCAL_SPIN;
 
     var rem = remainder[cell];
     // Set by invocation 0 only (see the header).
@@ -246,7 +250,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
         collisions[cell] = collisions[cell] + ncoll;
         raises[cell] = raises[cell] + nraise;
         loss[cell] = loss[cell] + lost.x;
-        if (run.eta_t > 0.0) {
+        if (ROUGH && run.eta_t > 0.0) {
             let rc = run.trajectories * m + cell;
             loss[rc] = loss[rc] + lost.y;
         }

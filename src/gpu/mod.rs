@@ -260,6 +260,8 @@ impl GpuEngine {
 
         let global = if Buffers::global_cursors(setup) { 1.0 } else { 0.0 };
         let bin_constants = [("SCATTER", tuning.bin_scatter.constant()), ("GLOBAL_CURSORS", global)];
+        // Smooth spheres get the collide pipeline without the spin code and cache.
+        let collide_constants = [("ROUGH", if setup.physics.roughness.is_some() { 1.0 } else { 0.0 })];
         let mut pipelines = Vec::new();
         let mut groups = Vec::new();
         for stage in Stage::ALL {
@@ -288,7 +290,11 @@ impl GpuEngine {
                 module: &module,
                 entry_point: Some(stage.name()),
                 compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: if stage == Stage::Bin { &bin_constants } else { &[] },
+                    constants: match stage {
+                        Stage::Bin => &bin_constants,
+                        Stage::Collide => &collide_constants,
+                        _ => &[],
+                    },
                     zero_initialize_workgroup_memory: tuning.zero_workgroup_memory,
                 },
                 cache: None,
