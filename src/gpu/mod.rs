@@ -31,10 +31,10 @@ use crate::rng::Normals;
 use crate::scene::Setup;
 use crate::state::{Counters, TrajectoryState};
 pub use adapter::{GpuBackend, NoAdapter, adapters, describe_adapters, pick_adapter};
-use params::{BinPart, CellSample, RunParams, STREAM_GROW, STREAM_KICK, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
+use params::{BinPart, RunParams, STREAM_GROW, STREAM_KICK, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
 pub use readback::GpuState;
 use readback::Timestamps;
-use resources::{Buffers, SLOT, STEPS_PER_SUBMIT};
+use resources::{Buffers, SLOT, STEPS_PER_SUBMIT, sample_reads};
 use std::sync::{Arc, Mutex};
 pub use tuning::{BinScatter, GpuTuning};
 
@@ -68,6 +68,9 @@ pub struct GpuEngine {
     interval_taus: Vec<f64>,
     times: StageTimes,
     timestamps: Option<Timestamps>,
+    /// The staging buffer of a sample's read-back (its sums and tallies),
+    /// made once.
+    sample_staging: wgpu::Buffer,
     error: Arc<Mutex<Option<String>>>,
     tuning: GpuTuning,
 }
@@ -304,6 +307,12 @@ impl GpuEngine {
             pipelines.push((stage, pipeline));
         }
         let timestamps = timestamps_ok.then(|| Timestamps::new(&device, &queue));
+        let sample_staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("granwgpu.sample.readback"),
+            size: sample_reads(setup).iter().map(|r| r.1.next_multiple_of(8)).sum::<u64>().max(16),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let mut eng = GpuEngine {
             setup: setup.clone(),
             // The kernel's kicks are Box–Muller (shaders/shared/rng.wgsl).
@@ -323,6 +332,7 @@ impl GpuEngine {
             interval_taus: Vec::new(),
             times: StageTimes::default(),
             timestamps,
+            sample_staging,
             error,
             tuning,
         };
@@ -564,22 +574,23 @@ impl Engine for GpuEngine {
             self.encode(&mut enc, Stage::Stream, 0, t_sync);
         }
         self.encode(&mut enc, Stage::Sample, 0, t_sample);
-        self.queue.submit([enc.finish()]);
-        let tm = t * m;
-        let losses = if self.setup.physics.roughness.is_some() { 2 } else { 1 };
-        let parts = self.read_many(&[
-            (&self.buf.samples, tm * std::mem::size_of::<CellSample>() as u64),
-            (&self.buf.collisions, tm * 4),
-            (&self.buf.loss, losses * tm * 4),
-            (&self.buf.raises, tm * 4),
-            (&self.buf.jumps, t * 4),
-        ])?;
-        let mut enc = self.device.create_command_encoder(&Default::default());
+        // In the same submission: the sums and tallies copied to the staging
+        // buffer, the tallies cleared, the timestamps resolved; then one wait.
+        let reads = sample_reads(&self.setup);
+        let sizes: Vec<u64> = reads.iter().map(|r| r.1).collect();
+        let mut at = 0;
+        for (res, bytes) in reads {
+            enc.copy_buffer_to_buffer(self.buf.get(res, self.cur), 0, &self.sample_staging, at, bytes);
+            at += bytes.next_multiple_of(8);
+        }
         for b in self.buf.tallies() {
             enc.clear_buffer(b, 0, None);
         }
+        let stamps = self.resolve_timestamps(&mut enc, timed.len());
         self.queue.submit([enc.finish()]);
-        self.read_timestamps(&timed)?;
+        let parts = self.map_sample(&sizes, at.max(16), stamps)?;
+        self.add_timestamps(&timed, &parts.1);
+        let (parts, tm) = (parts.0, t * m);
         let (loss, rot_loss) = bytemuck::cast_slice::<u32, f32>(&parts[2]).split_at(tm as usize);
         let r = host::Readback {
             sums: bytemuck::cast_slice(&parts[0]),

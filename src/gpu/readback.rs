@@ -169,11 +169,78 @@ impl GpuEngine {
         enc.copy_buffer_to_buffer(&q.resolve, 0, &q.read, 0, count as u64 * 8);
         self.queue.submit([enc.finish()]);
         let ticks: Vec<u64> = self.map_and_read(&q.read, count as u64 * 8)?;
-        let period = q.period_ns;
+        self.add_timestamps(passes, &ticks);
+        Ok(())
+    }
+
+    /// Adds each pass's time from its (begin, end) ticks to the stage times.
+    pub(super) fn add_timestamps(&mut self, passes: &[Stage], ticks: &[u64]) {
+        let Some(q) = &self.timestamps else { return };
         for (k, stage) in passes.iter().enumerate() {
-            let dt = ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * period;
+            let dt = ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * q.period_ns;
             self.times.add(*stage, Duration::from_nanos(dt as u64));
         }
-        Ok(())
+    }
+
+    /// Encodes the resolve of the first `passes` passes' timestamps and
+    /// their copy to the mappable buffer; whether there are any.
+    pub(super) fn resolve_timestamps(&self, enc: &mut wgpu::CommandEncoder, passes: usize) -> bool {
+        let Some(q) = self.timestamps.as_ref().filter(|_| passes > 0) else { return false };
+        let count = 2 * passes as u32;
+        enc.resolve_query_set(&q.set, 0..count, &q.resolve, 0);
+        enc.copy_buffer_to_buffer(&q.resolve, 0, &q.read, 0, count as u64 * 8);
+        true
+    }
+
+    /// Maps the sample's staging buffer (`total` bytes, parts of `sizes`
+    /// bytes at multiples of 8) and, with `stamps`, the timestamps, after one
+    /// wait for the device: the parts as words, and the ticks.
+    pub(super) fn map_sample(
+        &self,
+        sizes: &[u64],
+        total: u64,
+        stamps: bool,
+    ) -> anyhow::Result<(Vec<Vec<u32>>, Vec<u64>)> {
+        let staging = &self.sample_staging;
+        let stamp_buf = self.timestamps.as_ref().filter(|_| stamps).map(|q| &q.read);
+        let (tx, rx) = std::sync::mpsc::channel();
+        for b in std::iter::once(staging).chain(stamp_buf) {
+            let tx = tx.clone();
+            b.map_async(wgpu::MapMode::Read, .., move |r| {
+                let _ = tx.send(r);
+            });
+        }
+        drop(tx);
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
+        self.check()?;
+        for r in rx {
+            r.map_err(|e| anyhow::anyhow!("cannot map a readback buffer: {e}"))?;
+        }
+        let words: Vec<u32> = {
+            let view = staging.get_mapped_range(0..total).map_err(|e| anyhow::anyhow!("{e}"))?;
+            bytemuck::cast_slice(&view[..]).to_vec()
+        };
+        staging.unmap();
+        let ticks: Vec<u64> = match stamp_buf {
+            Some(b) => {
+                let t = {
+                    let view = b.get_mapped_range(..).map_err(|e| anyhow::anyhow!("{e}"))?;
+                    bytemuck::cast_slice(&view[..]).to_vec()
+                };
+                b.unmap();
+                t
+            }
+            None => Vec::new(),
+        };
+        let mut at = 0usize;
+        let parts = sizes
+            .iter()
+            .map(|bytes| {
+                let part = words[at..at + *bytes as usize / 4].to_vec();
+                at += bytes.next_multiple_of(8) as usize / 4;
+                part
+            })
+            .collect();
+        Ok((parts, ticks))
     }
 }

@@ -125,6 +125,21 @@ pub fn bin_parts(s: &Setup) -> Vec<BinPart> {
     parts
 }
 
+/// What a sample reads back, in order, with the bytes of each: the cell
+/// sums, the collisions, the losses (translational, then rotational for
+/// rough spheres), the g_max raises and the multi-cell jumps.
+pub fn sample_reads(s: &Setup) -> [(Res, u64); 5] {
+    let (m, t) = (s.domain.cells() as u64, s.execution.trajectories as u64);
+    let losses = if s.physics.roughness.is_some() { 2 } else { 1 };
+    [
+        (Res::Samples, t * m * size_of::<CellSample>() as u64),
+        (Res::Collisions, t * m * 4),
+        (Res::Loss, losses * t * m * 4),
+        (Res::Raises, t * m * 4),
+        (Res::Jumps, t * 4),
+    ]
+}
+
 /// The most storage buffers one stage binds (the bin stage's).
 pub fn storage_bindings_needed() -> u32 {
     Stage::ALL
@@ -280,7 +295,7 @@ impl Buffers {
     }
 
     /// The buffer of `res` when particle buffer `cur` is the current one.
-    fn get(&self, res: Res, cur: usize) -> &wgpu::Buffer {
+    pub(super) fn get(&self, res: Res, cur: usize) -> &wgpu::Buffer {
         match res {
             Res::Run => &self.run,
             Res::Step => &self.step,
