@@ -16,10 +16,10 @@ use crate::domain::{BoxGrid, Slabs};
 /// cell, waiting on store forwarding each time; SUB of them do not.
 pub const SUB: usize = 4;
 
-/// Length of the `counts` scratch of [`bin`] for M layers: the cursors and
-/// the SUB sub-histograms.
+/// Length of the `counts` scratch of [`bin`] for M layers: the cursors of
+/// the particle array's two halves and SUB sub-histograms for each half.
 pub const fn counts_len(m: usize) -> usize {
-    (SUB + 1) * m
+    (2 * SUB + 2) * m
 }
 
 /// ⌊v⌋ clamped to [0, top] (`top` a whole number below 2³¹), as
@@ -56,17 +56,20 @@ fn split_parts<'a>(
 /// most SUB + 1: the box uses the slabs' `counts`).
 pub const BOX_PARTS: usize = 2;
 
-/// The exclusive scan of the summed sub-histograms `sub` (SUB of M
-/// counts): the offsets of the M cells (and the total N at `offsets[M]`),
-/// and each cell's write cursor at its offset.
+/// The exclusive scan of the summed sub-histograms `sub` (SUB of M counts
+/// for each half of the particles): the offsets of the M cells (and the
+/// total N at `offsets[M]`), and each cell's write cursors for the first
+/// half's particles (at its offset) and the second's (after the first's).
 #[inline(always)]
 fn scan(offsets: &mut [u32], cursors: &mut [u32], sub: &[u32], n: usize) {
-    let m = cursors.len();
+    let m = cursors.len() / 2;
     let mut acc = 0u32;
     for l in 0..m {
         offsets[l] = acc;
         cursors[l] = acc;
         acc += (0..SUB).map(|q| sub[q * m + l]).sum::<u32>();
+        cursors[m + l] = acc;
+        acc += (SUB..2 * SUB).map(|q| sub[q * m + l]).sum::<u32>();
     }
     offsets[m] = acc;
     debug_assert_eq!(acc as usize, n);
@@ -93,8 +96,9 @@ pub fn bin<R: Real>(
     let inv_dx = slabs.inv_width::<R>();
     let m = offsets.len() - 1;
     let n = p.x.len();
-    let (counts, sub) = counts[..counts_len(m)].split_at_mut(m);
+    let (counts, sub) = counts[..counts_len(m)].split_at_mut(2 * m);
     sub.iter_mut().for_each(|c| *c = 0);
+    let half = n / 2;
     let mut jumps = 0u64;
     // Count, and compare with the old layer (known from the old offsets).
     // A move by more than one layer (periodic distance d > 1) is one with
@@ -105,7 +109,8 @@ pub fn bin<R: Real>(
         for (i, (x, li)) in p.x[a..b].iter().zip(&mut layer[a..b]).enumerate() {
             let l = Slabs::cell_of(*x, inv_dx, mu);
             *li = l;
-            sub[((a + i) % SUB) * m + l as usize] += 1;
+            let h = ((a + i) >= half) as usize;
+            sub[(h * SUB + (a + i) % SUB) * m + l as usize] += 1;
             let mut w = l + mu + 1 - old;
             if w >= mu {
                 w -= mu;
@@ -125,12 +130,23 @@ pub fn bin<R: Real>(
     // (stored over its layer index), then every array permuted on its own.
     // (One loop moving all four arrays kept ten pointers live and reloaded
     // one from the stack every particle: a quarter of the stage, by perf.)
-    let counts = &mut counts[..m];
-    for l in layer[..n].iter_mut() {
-        let c = &mut counts[*l as usize];
-        let j = *c;
-        *c += 1;
-        *l = j;
+    // The two halves of the particles have their own cursors, the second's
+    // after the first's in each layer (the same stable order), and are walked
+    // together: consecutive particles share a layer, so one cursor chained
+    // every increment through store forwarding.
+    let (c0, c1) = counts.split_at_mut(m);
+    let (lo, hi) = layer[..n].split_at_mut(half);
+    let next = |c: &mut [u32], l: &mut u32| {
+        let cur = &mut c[*l as usize];
+        *l = *cur;
+        *cur += 1;
+    };
+    for (l0, l1) in lo.iter_mut().zip(hi.iter_mut()) {
+        next(c0, l0);
+        next(c1, l1);
+    }
+    if let Some(last) = hi.get_mut(half..).and_then(|r| r.first_mut()) {
+        next(c1, last);
     }
     let dest = &layer[..n];
     let permute = |from: &[R], to: &mut [R]| {
