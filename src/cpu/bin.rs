@@ -53,7 +53,7 @@ fn split_parts<'a>(
 }
 
 /// The parts of a box's count ([`bin_box`]), each with its histogram (at
-/// most SUB + 1: the box uses the slabs' `counts`).
+/// most 2 SUB + 2: the box uses the slabs' `counts`).
 pub const BOX_PARTS: usize = 2;
 
 /// The exclusive scan of the summed sub-histograms `sub` (SUB of M counts
