@@ -577,7 +577,6 @@ impl Engine for GpuEngine {
         // In the same submission: the sums and tallies copied to the staging
         // buffer, the tallies cleared, the timestamps resolved; then one wait.
         let reads = sample_reads(&self.setup);
-        let sizes: Vec<u64> = reads.iter().map(|r| r.1).collect();
         let mut at = 0;
         for (res, bytes) in reads {
             enc.copy_buffer_to_buffer(self.buf.get(res, self.cur), 0, &self.sample_staging, at, bytes);
@@ -588,9 +587,13 @@ impl Engine for GpuEngine {
         }
         let stamps = self.resolve_timestamps(&mut enc, timed.len());
         self.queue.submit([enc.finish()]);
-        let parts = self.map_sample(&sizes, at.max(16), stamps)?;
-        self.add_timestamps(&timed, &parts.1);
-        let (parts, tm) = (parts.0, t * m);
+        let mapped =
+            self.map_words(&[(&self.sample_staging, at.max(16))].into_iter().chain(stamps).collect::<Vec<_>>())?;
+        let parts = readback::split_parts(&mapped[0], reads.iter().map(|r| r.1));
+        if let Some(ticks) = mapped.get(1) {
+            self.add_timestamps(&timed, ticks);
+        }
+        let tm = t * m;
         let (loss, rot_loss) = bytemuck::cast_slice::<u32, f32>(&parts[2]).split_at(tm as usize);
         let r = host::Readback {
             sums: bytemuck::cast_slice(&parts[0]),

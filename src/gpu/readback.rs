@@ -76,32 +76,36 @@ impl GpuEngine {
             at += bytes.next_multiple_of(8);
         }
         self.queue.submit([enc.finish()]);
-        let all: Vec<u32> = self.map_and_read(&staging, total.max(16))?;
-        let mut at = 0usize;
-        Ok(srcs
-            .iter()
-            .map(|(_, bytes)| {
-                let part = all[at..at + *bytes as usize / 4].to_vec();
-                at += bytes.next_multiple_of(8) as usize / 4;
-                part
-            })
-            .collect())
+        let all = self.map_words(&[(&staging, total.max(16))])?;
+        Ok(split_parts(&all[0], srcs.iter().map(|s| s.1)))
     }
 
-    pub(super) fn map_and_read<T: bytemuck::Pod>(&self, staging: &wgpu::Buffer, bytes: u64) -> anyhow::Result<Vec<T>> {
+    /// Maps the first `bytes` of each buffer after one wait for the device
+    /// and returns their contents as 32-bit words (then unmaps them).
+    pub(super) fn map_words(&self, bufs: &[(&wgpu::Buffer, u64)]) -> anyhow::Result<Vec<Vec<u32>>> {
         let (tx, rx) = std::sync::mpsc::channel();
-        staging.map_async(wgpu::MapMode::Read, 0..bytes, move |r| {
-            let _ = tx.send(r);
-        });
+        for (b, bytes) in bufs {
+            let tx = tx.clone();
+            b.map_async(wgpu::MapMode::Read, 0..*bytes, move |r| {
+                let _ = tx.send(r);
+            });
+        }
+        drop(tx);
         self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
         self.check()?;
-        rx.recv()?.map_err(|e| anyhow::anyhow!("cannot map a readback buffer: {e}"))?;
-        let out = {
-            let view = staging.get_mapped_range(0..bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
-            bytemuck::cast_slice(&view[..]).to_vec()
-        };
-        staging.unmap();
-        Ok(out)
+        for r in rx {
+            r.map_err(|e| anyhow::anyhow!("cannot map a readback buffer: {e}"))?;
+        }
+        bufs.iter()
+            .map(|(b, bytes)| {
+                let out = {
+                    let view = b.get_mapped_range(0..*bytes).map_err(|e| anyhow::anyhow!("{e}"))?;
+                    bytemuck::cast_slice(&view[..]).to_vec()
+                };
+                b.unmap();
+                Ok(out)
+            })
+            .collect()
     }
 
     /// The device state, converted for comparison with the CPU (one readback).
@@ -162,85 +166,50 @@ impl GpuEngine {
     }
 
     pub(super) fn read_timestamps(&mut self, passes: &[Stage]) -> anyhow::Result<()> {
-        let Some(q) = &self.timestamps else { return Ok(()) };
-        let count = 2 * passes.len() as u32;
         let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.resolve_query_set(&q.set, 0..count, &q.resolve, 0);
-        enc.copy_buffer_to_buffer(&q.resolve, 0, &q.read, 0, count as u64 * 8);
+        let Some(read) = self.resolve_timestamps(&mut enc, passes.len()) else { return Ok(()) };
         self.queue.submit([enc.finish()]);
-        let ticks: Vec<u64> = self.map_and_read(&q.read, count as u64 * 8)?;
-        self.add_timestamps(passes, &ticks);
+        let words = self.map_words(&[read])?;
+        self.add_timestamps(passes, &words[0]);
         Ok(())
     }
 
-    /// Adds each pass's time from its (begin, end) ticks to the stage times.
-    pub(super) fn add_timestamps(&mut self, passes: &[Stage], ticks: &[u64]) {
+    /// Adds each pass's time from its (begin, end) ticks, as the 32-bit
+    /// words of the mapped query results, to the stage times.
+    pub(super) fn add_timestamps(&mut self, passes: &[Stage], words: &[u32]) {
         let Some(q) = &self.timestamps else { return };
+        let tick = |k: usize| words[2 * k] as u64 | (words[2 * k + 1] as u64) << 32;
         for (k, stage) in passes.iter().enumerate() {
-            let dt = ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * q.period_ns;
+            let dt = tick(2 * k + 1).saturating_sub(tick(2 * k)) as f64 * q.period_ns;
             self.times.add(*stage, Duration::from_nanos(dt as u64));
         }
     }
 
     /// Encodes the resolve of the first `passes` passes' timestamps and
-    /// their copy to the mappable buffer; whether there are any.
-    pub(super) fn resolve_timestamps(&self, enc: &mut wgpu::CommandEncoder, passes: usize) -> bool {
-        let Some(q) = self.timestamps.as_ref().filter(|_| passes > 0) else { return false };
+    /// their copy to the mappable buffer; that buffer and the bytes to map,
+    /// if there are any.
+    pub(super) fn resolve_timestamps(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        passes: usize,
+    ) -> Option<(&wgpu::Buffer, u64)> {
+        let q = self.timestamps.as_ref().filter(|_| passes > 0)?;
         let count = 2 * passes as u32;
         enc.resolve_query_set(&q.set, 0..count, &q.resolve, 0);
         enc.copy_buffer_to_buffer(&q.resolve, 0, &q.read, 0, count as u64 * 8);
-        true
+        Some((&q.read, count as u64 * 8))
     }
+}
 
-    /// Maps the sample's staging buffer (`total` bytes, parts of `sizes`
-    /// bytes at multiples of 8) and, with `stamps`, the timestamps, after one
-    /// wait for the device: the parts as words, and the ticks.
-    pub(super) fn map_sample(
-        &self,
-        sizes: &[u64],
-        total: u64,
-        stamps: bool,
-    ) -> anyhow::Result<(Vec<Vec<u32>>, Vec<u64>)> {
-        let staging = &self.sample_staging;
-        let stamp_buf = self.timestamps.as_ref().filter(|_| stamps).map(|q| &q.read);
-        let (tx, rx) = std::sync::mpsc::channel();
-        for b in std::iter::once(staging).chain(stamp_buf) {
-            let tx = tx.clone();
-            b.map_async(wgpu::MapMode::Read, .., move |r| {
-                let _ = tx.send(r);
-            });
-        }
-        drop(tx);
-        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
-        self.check()?;
-        for r in rx {
-            r.map_err(|e| anyhow::anyhow!("cannot map a readback buffer: {e}"))?;
-        }
-        let words: Vec<u32> = {
-            let view = staging.get_mapped_range(0..total).map_err(|e| anyhow::anyhow!("{e}"))?;
-            bytemuck::cast_slice(&view[..]).to_vec()
-        };
-        staging.unmap();
-        let ticks: Vec<u64> = match stamp_buf {
-            Some(b) => {
-                let t = {
-                    let view = b.get_mapped_range(..).map_err(|e| anyhow::anyhow!("{e}"))?;
-                    bytemuck::cast_slice(&view[..]).to_vec()
-                };
-                b.unmap();
-                t
-            }
-            None => Vec::new(),
-        };
-        let mut at = 0usize;
-        let parts = sizes
-            .iter()
-            .map(|bytes| {
-                let part = words[at..at + *bytes as usize / 4].to_vec();
-                at += bytes.next_multiple_of(8) as usize / 4;
-                part
-            })
-            .collect();
-        Ok((parts, ticks))
-    }
+/// The parts of `sizes` bytes that a staging buffer holds at multiples of 8
+/// bytes, as 32-bit words.
+pub(super) fn split_parts(all: &[u32], sizes: impl Iterator<Item = u64>) -> Vec<Vec<u32>> {
+    let mut at = 0usize;
+    sizes
+        .map(|bytes| {
+            let part = all[at..at + bytes as usize / 4].to_vec();
+            at += bytes.next_multiple_of(8) as usize / 4;
+            part
+        })
+        .collect()
 }
