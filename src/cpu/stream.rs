@@ -193,14 +193,20 @@ pub fn kick<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
         return unsafe { kick_avx2(p, k) };
     }
     let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
-    kick_with(p, k, |first| std::array::from_fn(|l| seq.with_index(first + l as u32).block(k.block)))
+    kick_with(p, k, seq, |first| blocks_one_by_one(&seq, first, k.block))
+}
+
+/// Block `block` of particles first, …, first + 7, one Philox call each.
+#[inline(always)]
+fn blocks_one_by_one(seq: &Sequence, first: u32, block: u32) -> [[u32; 4]; 8] {
+    std::array::from_fn(|l| seq.with_index(first + l as u32).block(block))
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn kick_avx2<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
     let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
-    kick_with(p, k, |first| {
+    kick_with(p, k, seq, |first| {
         // SAFETY: this function runs only where the CPU has AVX2.
         let w = unsafe { seq.block_x8(first, k.block) };
         std::array::from_fn(|l| [w[0][l], w[1][l], w[2][l], w[3][l]])
@@ -222,6 +228,13 @@ fn kick_particle<R: Real>(z: &Ziggurat, seq: Sequence, block: u32, r: [u32; 4], 
     for (v, a) in v.into_iter().zip(after) {
         *v = a;
     }
+    energy_added(w, after)
+}
+
+/// Σ ((w + δ)² − w²)/2 of the stored values before (`w`) and after a kick,
+/// in f64.
+#[inline(always)]
+fn energy_added<R: Real>(w: [R; 3], after: [R; 3]) -> f64 {
     (0..3).map(|q| 0.5 * (after[q].f64() - w[q].f64()) * (after[q].f64() + w[q].f64())).sum::<f64>()
 }
 
@@ -240,20 +253,19 @@ fn kick_box_muller<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
         let w = [vx[i], vy[i], vz[i]];
         let after = [w[0] + sd * R::of(a), w[1] + sd * R::of(b), w[2] + sd * R::of(c)];
         (vx[i], vy[i], vz[i]) = (after[0], after[1], after[2]);
-        added += (0..3).map(|q| 0.5 * (after[q].f64() - w[q].f64()) * (after[q].f64() + w[q].f64())).sum::<f64>();
+        added += energy_added(w, after);
     }
     added
 }
 
 /// [`kick`]'s loop, 8 particles at a time: `blocks(first)` gives the kick
-/// blocks of particles first, …, first + 7.
+/// blocks of particles first, …, first + 7 of `seq`.
 #[inline(always)]
-fn kick_with<R: Real>(p: &mut Particles<R>, k: &Kick, blocks: impl Fn(u32) -> [[u32; 4]; 8]) -> f64 {
+fn kick_with<R: Real>(p: &mut Particles<R>, k: &Kick, seq: Sequence, blocks: impl Fn(u32) -> [[u32; 4]; 8]) -> f64 {
     let z: &Ziggurat = &ZIGGURAT;
     let sd = R::of(k.sd);
     let n = p.vx.len();
     let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..n]);
-    let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
     let mut added = 0.0;
     for first in (0..n).step_by(8) {
         let r = blocks(first as u32);
@@ -341,8 +353,7 @@ mod tests {
         // The portable loop gives the bits of the one `kick` runs (AVX2 here).
         let mut r: Particles = Particles::at_rest(n, 0, false);
         let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
-        let added_portable =
-            kick_with(&mut r, &k, |first| std::array::from_fn(|l| seq.with_index(first + l as u32).block(k.block)));
+        let added_portable = kick_with(&mut r, &k, seq, |first| blocks_one_by_one(&seq, first, k.block));
         assert_eq!((added.to_bits(), &r.vx, &r.vz), (added_portable.to_bits(), &p.vx, &p.vz));
         // Another block draws other numbers.
         let mut q: Particles = Particles::at_rest(n, 0, false);
