@@ -369,10 +369,10 @@ impl Scene {
                     "dynamics.thermostat.kick_every",
                     0,
                     "the kicks' period is in steps and must be >= 1",
-                    "use 1 (kicks every step) or e.g. 10",
+                    "use 1 (kicks every step) or e.g. 5",
                 ));
             }
-            if th.kick_every > 1 && !self.observe.every.is_multiple_of(th.kick_every) {
+            if !self.observe.every.is_multiple_of(th.kick_every) {
                 return Err(invalid(
                     "dynamics.thermostat.kick_every",
                     th.kick_every,
