@@ -9,17 +9,12 @@
 
 use super::{Particles, Real};
 use crate::domain::{BoxGrid, Slabs};
+use std::hint::select_unpredictable;
 
-/// Sub-histograms of the count: particle i is counted in histogram i mod
-/// SUB. Consecutive particles mostly share a layer (the input is sorted), and
-/// one histogram would chain every `count[l] += 1` through the same memory
-/// cell, waiting on store forwarding each time; SUB of them do not.
-pub const SUB: usize = 4;
-
-/// Length of the `counts` scratch of [`bin`] for M layers: the cursors of
-/// the particle array's two halves and SUB sub-histograms for each half.
+/// Length of the `counts` scratch of [`bin`] and [`bin_box`] for M cells
+/// (the box's histograms; the slabs use M of them).
 pub const fn counts_len(m: usize) -> usize {
-    (2 * SUB + 2) * m
+    BOX_PARTS * m
 }
 
 /// ⌊v⌋ clamped to [0, top] (`top` a whole number below 2³¹), as
@@ -52,39 +47,196 @@ fn split_parts<'a>(
     parts
 }
 
-/// The parts of a box's count ([`bin_box`]), each with its histogram (at
-/// most 2 SUB + 2: the box uses the slabs' `counts`).
+/// The parts of a box's count ([`bin_box`]), each with its histogram in
+/// `counts` ([`counts_len`]).
 pub const BOX_PARTS: usize = 2;
 
-/// The exclusive scan of the summed sub-histograms `sub` (SUB of M counts
-/// for each half of the particles): the offsets of the M cells (and the
-/// total N at `offsets[M]`), and each cell's write cursors for the first
-/// half's particles (at its offset) and the second's (after the first's).
+/// A move from old layer `old` to layer l (of M) as its class
+/// w = (l − old + 1) mod M: 0, 1, 2 for the layer below, the same and the
+/// one above (periodic), more for a move by more than one layer (for M ≥ 3).
 #[inline(always)]
-fn scan(offsets: &mut [u32], cursors: &mut [u32], sub: &[u32], n: usize) {
-    let m = cursors.len() / 2;
-    let mut acc = 0u32;
-    for l in 0..m {
-        offsets[l] = acc;
-        cursors[l] = acc;
-        acc += (0..SUB).map(|q| sub[q * m + l]).sum::<u32>();
-        cursors[m + l] = acc;
-        acc += (SUB..2 * SUB).map(|q| sub[q * m + l]).sum::<u32>();
+fn class(l: u32, old: u32, mu: u32) -> u32 {
+    // l + M + 1 − old ∈ [2, 2M]: two conditional subtractions of M.
+    let w = l + mu + 1 - old;
+    let w = w.min(w.wrapping_sub(mu));
+    w.min(w.wrapping_sub(mu))
+}
+
+/// Each particle's layer into `layer`, and for each old layer o the number
+/// of its particles in each near class (below, same, above: [`class`]),
+/// added to the counts of layers o − 1, o, o + 1; returns how many moved
+/// farther, which it leaves to the caller to count. The counts of one old
+/// layer are kept in registers, so the loop has no scattered increments
+/// and is vectorised (floor_within gives [`Slabs::cell_of`]'s layer).
+#[inline(always)]
+fn layers_and_near_counts<R: Real>(x: &[R], layer: &mut [u32], offsets: &[u32], count: &mut [u32], inv_dx: R) -> u64 {
+    let mu = count.len() as u32;
+    let top = (mu - 1) as f64;
+    let mut far = 0u64;
+    for o in 0..mu {
+        let (a, b) = (offsets[o as usize] as usize, offsets[o as usize + 1] as usize);
+        let mut near = [0u32; 3];
+        for (x, li) in x[a..b].iter().zip(&mut layer[a..b]) {
+            let l = floor_within((*x * inv_dx).f64(), top) as u32;
+            *li = l;
+            let w = class(l, o, mu);
+            for (k, c) in near.iter_mut().enumerate() {
+                *c += (w == k as u32) as u32;
+            }
+        }
+        let [below, same, above] = near;
+        count[((o + mu - 1) % mu) as usize] += below;
+        count[o as usize] += same;
+        count[((o + 1) % mu) as usize] += above;
+        far += (b - a) as u64 - (below + same + above) as u64;
     }
-    offsets[m] = acc;
-    debug_assert_eq!(acc as usize, n);
+    far
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn layers_and_near_counts_avx2<R: Real>(
+    x: &[R],
+    layer: &mut [u32],
+    offsets: &[u32],
+    count: &mut [u32],
+    inv_dx: R,
+) -> u64 {
+    layers_and_near_counts(x, layer, offsets, count, inv_dx)
+}
+
+/// Each particle's destination, over its layer in `layer`: the cursor
+/// (`count`, at each layer's new offset on entry, at its end on exit) of
+/// its layer, walked in the old order (`offsets`, the old binning). Within
+/// old layer o (0 < o < M − 1) the cursors of o − 1, o and o + 1 are kept
+/// in registers, the other moves (and the end layers' particles) take the
+/// cursors in memory: one counter in memory for all chained every
+/// increment through store forwarding (docs/performance.md). With AVX2,
+/// 8 particles at a time ([`near_destinations_avx2`]); the same values.
+fn destinations(layer: &mut [u32], offsets: &[u32], count: &mut [u32]) {
+    let mu = count.len() as u32;
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = std::arch::is_x86_feature_detected!("avx2");
+    for o in 0..mu {
+        let seg = &mut layer[offsets[o as usize] as usize..offsets[o as usize + 1] as usize];
+        if o == 0 || o + 1 >= mu {
+            for li in seg.iter_mut() {
+                let cur = &mut count[*li as usize];
+                *li = *cur;
+                *cur += 1;
+            }
+            continue;
+        }
+        let o = o as usize;
+        let mut near = [count[o - 1], count[o], count[o + 1]];
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: the CPU has AVX2.
+            unsafe { near_destinations_avx2(seg, o as u32, &mut near, count) };
+            [count[o - 1], count[o], count[o + 1]] = near;
+            continue;
+        }
+        near_destinations(seg, o as u32, &mut near, count);
+        [count[o - 1], count[o], count[o + 1]] = near;
+    }
+}
+
+/// The destinations of particles of old layer o (0 < o < M − 1; their
+/// layers in `seg`): from `near`, the cursors of layers o − 1, o, o + 1,
+/// or for a farther move from `count`. (Three scalars and selects: indexed
+/// as an array, they lived on the stack, and every load waited on the last
+/// store.)
+#[inline(always)]
+fn near_destinations(seg: &mut [u32], o: u32, near: &mut [u32; 3], count: &mut [u32]) {
+    let [mut below, mut same, mut above] = *near;
+    for li in seg.iter_mut() {
+        let d = li.wrapping_sub(o - 1);
+        if d > 2 {
+            let cur = &mut count[*li as usize];
+            *li = *cur;
+            *cur += 1;
+        } else {
+            let other = select_unpredictable(d == 0, below, above);
+            *li = select_unpredictable(d == 1, same, other);
+            below += (d == 0) as u32;
+            same += (d == 1) as u32;
+            above += (d == 2) as u32;
+        }
+    }
+    *near = [below, same, above];
+}
+
+/// [`near_destinations`] 8 particles at a time in AVX2 registers: lane i
+/// of a group with class d_i = l_i − o + 1 ∈ {0, 1, 2} gets cursor d_i plus
+/// the number of lanes before it of the same class, read from an exclusive
+/// prefix sum of 1 << 10 d_i (three 10-bit counts in one word; a group adds
+/// at most 8 to each). A group with a farther move goes through the scalar
+/// loop, as does the segment's tail.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn near_destinations_avx2(seg: &mut [u32], o: u32, near: &mut [u32; 3], count: &mut [u32]) {
+    use std::arch::x86_64::*;
+    let mut groups = seg.chunks_exact_mut(8);
+    let first = _mm256_set1_epi32((o - 1) as i32);
+    let two = _mm256_set1_epi32(2);
+    let field = _mm256_set1_epi32(1023);
+    let widths = _mm256_setr_epi32(0, 10, 20, 0, 0, 0, 0, 0);
+    let high_half = _mm256_setr_epi32(0, 0, 0, 0, -1, -1, -1, -1);
+    let first3 = _mm256_setr_epi32(-1, -1, -1, 0, 0, 0, 0, 0);
+    let mut cursors = _mm256_setr_epi32(near[0] as i32, near[1] as i32, near[2] as i32, 0, 0, 0, 0, 0);
+    let out = |c: __m256i| {
+        let mut w = [0u32; 8];
+        // SAFETY: w holds 8 words; storeu takes an unaligned pointer.
+        unsafe { _mm256_storeu_si256(w.as_mut_ptr().cast(), c) };
+        [w[0], w[1], w[2]]
+    };
+    for g in &mut groups {
+        // SAFETY: g holds 8 words; loadu/storeu take unaligned pointers.
+        let l = unsafe { _mm256_loadu_si256(g.as_ptr().cast()) };
+        let d = _mm256_sub_epi32(l, first);
+        let is_near = _mm256_cmpeq_epi32(_mm256_min_epu32(d, two), d);
+        if _mm256_movemask_ps(_mm256_castsi256_ps(is_near)) != 0xff {
+            let mut n = out(cursors);
+            near_destinations(g, o, &mut n, count);
+            cursors = _mm256_setr_epi32(n[0] as i32, n[1] as i32, n[2] as i32, 0, 0, 0, 0, 0);
+            continue;
+        }
+        let shift = _mm256_permutevar8x32_epi32(widths, d);
+        let one = _mm256_sllv_epi32(_mm256_set1_epi32(1), shift);
+        // Inclusive prefix sum: within each half, then the low half's total on the high half.
+        let mut x = _mm256_add_epi32(one, _mm256_slli_si256::<4>(one));
+        x = _mm256_add_epi32(x, _mm256_slli_si256::<8>(x));
+        x = _mm256_add_epi32(x, _mm256_and_si256(_mm256_permutevar8x32_epi32(x, _mm256_set1_epi32(3)), high_half));
+        let before = _mm256_and_si256(_mm256_srlv_epi32(_mm256_sub_epi32(x, one), shift), field);
+        let dest = _mm256_add_epi32(_mm256_permutevar8x32_epi32(cursors, d), before);
+        // SAFETY: as the load.
+        unsafe { _mm256_storeu_si256(g.as_mut_ptr().cast(), dest) };
+        let total = _mm256_permutevar8x32_epi32(x, _mm256_set1_epi32(7));
+        let per_class = _mm256_and_si256(_mm256_and_si256(_mm256_srlv_epi32(total, widths), field), first3);
+        cursors = _mm256_add_epi32(cursors, per_class);
+    }
+    let mut n = out(cursors);
+    near_destinations(groups.into_remainder(), o, &mut n, count);
+    *near = n;
 }
 
 /// Re-bins `p` into `scratch` and swaps them. `offsets` (length M+1) holds the
 /// previous binning on entry and the new one on exit; `counts` (length
 /// [`counts_len`]`(M)`) and `layer` (length N) are scratch. Returns the
 /// number of particles that moved by more than one layer since the previous
-/// binning (periodic distance).
+/// binning (periodic distance; none for M ≤ 3).
 ///
-/// The same three phases as `shaders/bin.wgsl` (count, exclusive scan, stable
-/// scatter in the previous order); the count's sub-histograms play the part
-/// of the kernel's atomic counters.
-#[allow(clippy::needless_range_loop)]
+/// The same three phases as `shaders/bin.wgsl` (count, exclusive scan,
+/// stable scatter in the previous order). The input is sorted by old layer
+/// and a particle of old layer o mostly lands in o − 1, o or o + 1, so the
+/// count ([`layers_and_near_counts`], with M ≥ 3; with fewer layers those
+/// three are not distinct and every particle is counted on its own) and
+/// the destinations ([`destinations`]) keep those three layers' counters
+/// in registers while they walk layer o; only the longer moves go through
+/// the counters in memory.
 pub fn bin<R: Real>(
     p: &mut Particles<R>,
     scratch: &mut Particles<R>,
@@ -96,58 +248,51 @@ pub fn bin<R: Real>(
     let inv_dx = slabs.inv_width::<R>();
     let m = offsets.len() - 1;
     let n = p.x.len();
-    let (counts, sub) = counts[..counts_len(m)].split_at_mut(2 * m);
-    sub.iter_mut().for_each(|c| *c = 0);
-    let half = n / 2;
-    let mut jumps = 0u64;
-    // Count, and compare with the old layer (known from the old offsets).
-    // A move by more than one layer (periodic distance d > 1) is one with
-    // w = (l − old + 1) mod M > 2; M ≤ 3 has no such moves.
     let mu = m as u32;
-    for old in 0..mu {
-        let (a, b) = (offsets[old as usize] as usize, offsets[old as usize + 1] as usize);
-        for (i, (x, li)) in p.x[a..b].iter().zip(&mut layer[a..b]).enumerate() {
-            let l = Slabs::cell_of(*x, inv_dx, mu);
-            *li = l;
-            let h = ((a + i) >= half) as usize;
-            sub[(h * SUB + (a + i) % SUB) * m + l as usize] += 1;
-            let mut w = l + mu + 1 - old;
-            if w >= mu {
-                w -= mu;
+    let count = &mut counts[..m];
+    count.fill(0);
+    let near = m >= 3;
+    #[cfg(target_arch = "x86_64")]
+    let far = if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        unsafe { layers_and_near_counts_avx2(&p.x, layer, offsets, count, inv_dx) }
+    } else {
+        layers_and_near_counts(&p.x, layer, offsets, count, inv_dx)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let far = layers_and_near_counts(&p.x, layer, offsets, count, inv_dx);
+    // The moves the near counts do not hold: the farther ones, or all of
+    // them with M < 3.
+    if near {
+        if far > 0 {
+            for o in 0..mu {
+                let (a, b) = (offsets[o as usize] as usize, offsets[o as usize + 1] as usize);
+                for &l in &layer[a..b] {
+                    count[l as usize] += (class(l, o, mu) > 2) as u32;
+                }
             }
-            if w >= mu {
-                w -= mu;
-            }
-            jumps += (w > 2) as u64;
+        }
+    } else {
+        count.fill(0);
+        for &l in &layer[..n] {
+            count[l as usize] += 1;
         }
     }
-    if m <= 3 {
-        jumps = 0;
+    // Exclusive scan: each layer's write cursor, over its count.
+    let mut acc = 0u32;
+    for c in count.iter_mut() {
+        (*c, acc) = (acc, acc + *c);
     }
-    // Exclusive scan of the summed sub-histograms.
-    scan(offsets, counts, sub, n);
+    debug_assert_eq!(acc as usize, n);
     // Stable scatter: each particle's destination from its layer's cursor
-    // (stored over its layer index), then every array permuted on its own.
-    // (One loop moving all four arrays kept ten pointers live and reloaded
-    // one from the stack every particle: a quarter of the stage, by perf.)
-    // The two halves of the particles have their own cursors, the second's
-    // after the first's in each layer (the same stable order), and are walked
-    // together: consecutive particles share a layer, so one cursor chained
-    // every increment through store forwarding.
-    let (c0, c1) = counts.split_at_mut(m);
-    let (lo, hi) = layer[..n].split_at_mut(half);
-    let next = |c: &mut [u32], l: &mut u32| {
-        let cur = &mut c[*l as usize];
-        *l = *cur;
-        *cur += 1;
-    };
-    for (l0, l1) in lo.iter_mut().zip(hi.iter_mut()) {
-        next(c0, l0);
-        next(c1, l1);
-    }
-    if let Some(last) = hi.get_mut(half..).and_then(|r| r.first_mut()) {
-        next(c1, last);
-    }
+    // (stored over its layer index), walking the old layers in order.
+    destinations(layer, offsets, count);
+    // The cursors end at their layers' ends: the new offsets.
+    offsets[0] = 0;
+    offsets[1..].copy_from_slice(count);
+    // Every array permuted on its own. (One loop moving all four arrays
+    // kept ten pointers live and reloaded one from the stack every
+    // particle: a quarter of the stage, by perf.)
     let dest = &layer[..n];
     debug_assert!(dest.iter().all(|&j| (j as usize) < n));
     let permute = |from: &[R], to: &mut [R]| {
@@ -170,7 +315,7 @@ pub fn bin<R: Real>(
         permute(&p.sz, &mut scratch.sz);
     }
     std::mem::swap(p, scratch);
-    jumps
+    if near { far } else { 0 }
 }
 
 /// The same for a box: particle i's cell from (x, y, z)
@@ -327,6 +472,80 @@ mod tests {
         assert_eq!(p.vx, vec![1.0, 3.0, 5.0, 2.0, 0.0, 4.0]);
         // From layer 0: to 2 is a jump; to 3 is a periodic neighbour.
         assert_eq!(jumps, 1);
+    }
+
+    /// Against a plain stable sort by layer, for M = 1 … 9 (fewer than three
+    /// layers take the memory counters only), with near and far moves from
+    /// every layer and positions on and past the ends.
+    #[test]
+    fn matches_a_stable_sort_for_any_layer_count() {
+        for m in 1..=9u32 {
+            let slabs = Slabs { cells: m, width: 0.5, length: 0.5 * m as f64 };
+            let n = 300usize;
+            // Binned into layers by old position; each particle then moves.
+            let old: Vec<u32> = (0..n).map(|i| (i * m as usize / n) as u32).collect();
+            let mut offsets = vec![0u32; m as usize + 1];
+            for &o in &old {
+                offsets[o as usize + 1] += 1;
+            }
+            for l in 0..m as usize {
+                offsets[l + 1] += offsets[l];
+            }
+            let x: Vec<f64> = (0..n)
+                .map(|i| {
+                    let step = [0.0, 0.5, -0.5, 0.0, 1.5, 0.0, -1.0, 0.0, 0.1][i % 9];
+                    let x = (old[i] as f64 + 0.5) * 0.5 + step;
+                    let x = x.rem_euclid(slabs.length);
+                    if i == 7 { slabs.length } else { x }
+                })
+                .collect();
+            let mut p: Particles =
+                Particles { x: x.clone(), vx: (0..n).map(|i| i as f64).collect(), ..Particles::at_rest(n, 1, false) };
+            let mut s = Particles::at_rest(n, 1, false);
+            let (mut cnt, mut lay) = (vec![0; counts_len(m as usize)], vec![0; n]);
+            let jumps = bin(&mut p, &mut s, &mut offsets, &mut cnt, &mut lay, &slabs);
+            let layer_of = |x: f64| Slabs::cell_of(x, 1.0 / slabs.width, m);
+            let mut want: Vec<usize> = (0..n).collect();
+            want.sort_by_key(|&i| layer_of(x[i]));
+            assert_eq!(p.vx, want.iter().map(|&i| i as f64).collect::<Vec<_>>(), "M = {m}");
+            for (l, &o) in offsets.iter().enumerate() {
+                let k = want.iter().filter(|&&i| (layer_of(x[i]) as usize) < l).count();
+                assert_eq!(o as usize, k, "M = {m}, offset {l}");
+            }
+            let far = (0..n)
+                .filter(|&i| {
+                    let d = layer_of(x[i]).abs_diff(old[i]);
+                    d.min(m - d) > 1
+                })
+                .count();
+            assert_eq!(jumps as usize, if m > 3 { far } else { 0 }, "M = {m}");
+            if m > 4 {
+                assert!(far > 0, "M = {m}: the test moves some particles far");
+            }
+        }
+    }
+
+    /// The AVX2 destinations are the scalar ones: groups all near, with
+    /// farther moves, and a tail, from an interior old layer.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_destinations_are_the_scalar_ones() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let (o, m) = (5u32, 12usize);
+        // Mostly near (4, 5, 6); every 29th particle far; 203 = 25 groups and a tail.
+        let seg: Vec<u32> =
+            (0..203u32).map(|i| if i % 29 == 3 { (i * 7) % m as u32 } else { 4 + (i * i + i / 3) % 3 }).collect();
+        let count: Vec<u32> = (0..m as u32).map(|l| 1000 * l).collect();
+        let (mut a, mut b) = (seg.clone(), seg.clone());
+        let (mut na, mut nb) = ([4000, 5000, 6000], [4000, 5000, 6000]);
+        let (mut ca, mut cb) = (count.clone(), count.clone());
+        near_destinations(&mut a, o, &mut na, &mut ca);
+        // SAFETY: the CPU has AVX2.
+        unsafe { near_destinations_avx2(&mut b, o, &mut nb, &mut cb) };
+        assert_eq!((a, na, ca), (b, nb, cb));
+        assert!(seg.iter().any(|&l| !(4..=6).contains(&l)), "the test has farther moves");
     }
 
     /// Rough spheres: the spins are permuted with their particles.
