@@ -135,7 +135,7 @@ for t in $trajectories; do
 done
 # Kernel variants (src/gpu/tuning.rs) at 1000 trajectories; the default
 # (serial, zero-filled) runs again first, for the spread of one version.
-for v in serial run sorted; do
+for v in serial run sorted scan; do
     for z in 1 0; do
         GRANWGPU_BIN_SCATTER=$v GRANWGPU_ZERO_WORKGROUP_MEMORY=$z \
             bench --backend "$backend" --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" \

@@ -17,7 +17,14 @@
 //   2 `sorted`: all invocations sort the chunk's keys (layer, index) with a
 //     bitonic network (36 barrier-separated rounds), then each finds its rank
 //     as its sorted position minus the first position of its layer (a binary
-//     search), and the last of each layer advances the cursor.
+//     search), and the last of each layer advances the cursor;
+//   3 `scan`: all invocations take an inclusive prefix sum (Hillis–Steele,
+//     8 rounds of two barriers) of one-hot class words: with c the cell's
+//     offset from the chunk's least cell (c < SCAN_CLASSES = 12), word c / 3
+//     of a vec4 holds 1 << 10 (c mod 3) (three 10-bit counts per word; a
+//     chunk adds at most 256 to each), so the exclusive sum's field c is the
+//     rank; lane c then advances cursor c by the chunk's total. A chunk
+//     spanning more cells (a box's, or long moves) takes the `run` walk.
 // A trajectory of at most BIN_CHUNKS chunks in at most MAX_CELLS cells is
 // binned in one dispatch (part BIN_ALL), its counts and cursors in
 // workgroup memory. A larger one (the pipeline constant GLOBAL_CURSORS)
@@ -95,6 +102,14 @@ fn cursor_barrier() {
 var<workgroup> chunk_layer: array<u32, WG>;
 var<workgroup> chunk_dst: array<u32, WG>;
 var<workgroup> partial: array<u32, WG>;
+// The scan variant's class words (one buffer: 4 KiB, which keeps the kernel
+// within WebGPU's default 16 KiB of workgroup memory), its chunk's least and
+// greatest cell, and the least one for all (NO_KEY: the chunk spans too many).
+const SCAN_CLASSES: u32 = 12u;
+var<workgroup> class_sum: array<vec4<u32>, WG>;
+var<workgroup> chunk_lo: atomic<u32>;
+var<workgroup> chunk_hi: atomic<u32>;
+var<workgroup> chunk_base: u32;
 
 fn layer_of(x: f32) -> u32 {
     return min(u32(x * run.inv_dx), run.m - 1u);
@@ -209,6 +224,66 @@ fn rank_sorted(lid: u32, valid: bool, l: u32) {
     cursor_barrier();
 }
 
+// SCATTER 3, run by every invocation (`count` particles in the chunk);
+// ends with chunk_dst complete and the cursors advanced (behind a barrier).
+fn rank_scan(lid: u32, valid: bool, l: u32, count: u32) {
+    if (lid == 0u) {
+        atomicStore(&chunk_lo, NO_KEY);
+        atomicStore(&chunk_hi, 0u);
+    }
+    workgroupBarrier();
+    if (valid) {
+        atomicMin(&chunk_lo, l);
+        atomicMax(&chunk_hi, l);
+    }
+    workgroupBarrier();
+    if (lid == 0u) {
+        let lo = atomicLoad(&chunk_lo);
+        chunk_base = select(NO_KEY, lo, atomicLoad(&chunk_hi) - lo < SCAN_CLASSES);
+    }
+    let base = workgroupUniformLoad(&chunk_base);
+    if (base == NO_KEY) {
+        chunk_layer[lid] = l;
+        workgroupBarrier();
+        if (lid == 0u) {
+            rank_serial(count);
+        }
+        cursor_barrier();
+        return;
+    }
+    let c = l - base;
+    var one = vec4<u32>(0u);
+    if (valid) {
+        one[c / 3u] = 1u << (10u * (c % 3u));
+    }
+    var v = one;
+    class_sum[lid] = v;
+    workgroupBarrier();
+    for (var h = 1u; h < WG; h = h << 1u) {
+        var add = vec4<u32>(0u);
+        if (lid >= h) {
+            add = class_sum[lid - h];
+        }
+        workgroupBarrier();
+        v = v + add;
+        class_sum[lid] = v;
+        workgroupBarrier();
+    }
+    if (valid) {
+        let before = v - one;
+        chunk_dst[lid] = cursor_load(l) + ((before[c / 3u] >> (10u * (c % 3u))) & 1023u);
+    }
+    cursor_barrier();
+    // The last entry holds the chunk's totals.
+    if (lid < SCAN_CLASSES) {
+        let total = (class_sum[WG - 1u][lid / 3u] >> (10u * (lid % 3u))) & 1023u;
+        if (total > 0u) {
+            cursor_add(base + lid, total);
+        }
+    }
+    cursor_barrier();
+}
+
 // Zeroes the cursors (when `zero`), then counts the particles of chunks
 // [c0, c1) into their cells' cursors and adds up the multi-cell jumps.
 fn count_chunks(t: u32, lid: u32, c0: u32, c1: u32, zero: bool) {
@@ -289,6 +364,8 @@ fn scatter_chunks(t: u32, lid: u32, c0: u32, c1: u32) {
         }
         if (SCATTER == 2u) {
             rank_sorted(lid, valid, l);
+        } else if (SCATTER == 3u) {
+            rank_scan(lid, valid, l, min(WG, n - c * WG));
         } else {
             chunk_layer[lid] = l;
             workgroupBarrier();

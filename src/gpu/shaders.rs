@@ -87,30 +87,44 @@ mod tests {
         }
     }
 
+    /// Bytes of workgroup memory of a stage's kernel with the given pipeline constants.
+    fn workgroup_bytes(stage: Stage, constants: &[(&str, f64)]) -> u32 {
+        let module = validate(stage).unwrap();
+        let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+            .validate(&module)
+            .unwrap();
+        let mut c = naga::back::PipelineConstants::default();
+        for &(k, v) in constants {
+            c.insert(k.to_string(), v);
+        }
+        let (m, _) = naga::back::pipeline_constants::process_overrides(&module, &info, None, &c).unwrap();
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(m.to_ctx()).unwrap();
+        m.global_variables
+            .iter()
+            .filter(|(_, g)| g.space == naga::AddressSpace::WorkGroup)
+            .map(|(_, g)| layouter[g.ty].size)
+            .sum::<u32>()
+    }
+
     /// The collide pipeline for smooth spheres (`ROUGH` = false, the host's
     /// choice without roughness) keeps 4 KiB less workgroup memory than the
     /// rough one, which stays within WebGPU's default 16 KiB.
     #[test]
     fn smooth_collide_pipeline_drops_the_spin_cache() {
-        let module = validate(Stage::Collide).unwrap();
-        let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
-            .validate(&module)
-            .unwrap();
-        let bytes = |rough: f64| {
-            let mut c = naga::back::PipelineConstants::default();
-            c.insert("ROUGH".to_string(), rough);
-            let (m, _) = naga::back::pipeline_constants::process_overrides(&module, &info, None, &c).unwrap();
-            let mut layouter = naga::proc::Layouter::default();
-            layouter.update(m.to_ctx()).unwrap();
-            m.global_variables
-                .iter()
-                .filter(|(_, g)| g.space == naga::AddressSpace::WorkGroup)
-                .map(|(_, g)| layouter[g.ty].size)
-                .sum::<u32>()
-        };
-        let (smooth, rough) = (bytes(0.0), bytes(1.0));
+        let (smooth, rough) =
+            (workgroup_bytes(Stage::Collide, &[("ROUGH", 0.0)]), workgroup_bytes(Stage::Collide, &[("ROUGH", 1.0)]));
         assert!(rough <= 16384, "rough collide: {rough} bytes of workgroup memory");
         assert_eq!(rough - smooth, 255 * 16, "smooth {smooth}, rough {rough}");
+    }
+
+    /// Every bin variant stays within WebGPU's default 16 KiB of workgroup memory.
+    #[test]
+    fn bin_fits_the_default_workgroup_memory() {
+        for v in crate::gpu::BinScatter::ALL {
+            let bytes = workgroup_bytes(Stage::Bin, &[("SCATTER", v.constant())]);
+            assert!(bytes <= 16384, "bin {}: {bytes} bytes of workgroup memory", v.name());
+        }
     }
 
     /// The shader files define none of the generated constants themselves

@@ -6,7 +6,7 @@
 //! real hardware. Every variant gives the same particles in the same order:
 //! `tests/gpu.rs` holds each to the CPU engine.
 //!
-//! - `GRANWGPU_BIN_SCATTER` = `serial` (default) | `run` | `sorted`: how `bin`
+//! - `GRANWGPU_BIN_SCATTER` = `serial` (default) | `run` | `sorted` | `scan`: how `bin`
 //!   ranks the particles of a chunk within their cells (the WGSL pipeline
 //!   constant `SCATTER` in `shaders/bin.wgsl`, which describes each).
 //! - `GRANWGPU_ZERO_WORKGROUP_MEMORY` = `1` (default) | `0`: whether wgpu
@@ -33,16 +33,19 @@ pub enum BinScatter {
     Run,
     /// A bitonic sort of (cell, index) keys by all invocations, then ranks by binary search.
     Sorted,
+    /// A prefix sum of packed one-hot cell classes by all invocations (chunks within 12 cells).
+    Scan,
 }
 
 impl BinScatter {
-    pub const ALL: [BinScatter; 3] = [BinScatter::Serial, BinScatter::Run, BinScatter::Sorted];
+    pub const ALL: [BinScatter; 4] = [BinScatter::Serial, BinScatter::Run, BinScatter::Sorted, BinScatter::Scan];
 
     pub fn name(self) -> &'static str {
         match self {
             BinScatter::Serial => "serial",
             BinScatter::Run => "run",
             BinScatter::Sorted => "sorted",
+            BinScatter::Scan => "scan",
         }
     }
 
@@ -52,6 +55,7 @@ impl BinScatter {
             BinScatter::Serial => 0.0,
             BinScatter::Run => 1.0,
             BinScatter::Sorted => 2.0,
+            BinScatter::Scan => 3.0,
         }
     }
 }
@@ -90,7 +94,7 @@ impl GpuTuning {
         let mut t = GpuTuning::default();
         if let Some(v) = bin_scatter.map(str::trim).filter(|v| !v.is_empty()) {
             t.bin_scatter = *BinScatter::ALL.iter().find(|b| b.name() == v).ok_or_else(|| {
-                anyhow::anyhow!("GRANWGPU_BIN_SCATTER={v:?} is not a bin variant: use serial, run or sorted")
+                anyhow::anyhow!("GRANWGPU_BIN_SCATTER={v:?} is not a bin variant: use serial, run, sorted or scan")
             })?;
         }
         t.zero_workgroup_memory = flag("GRANWGPU_ZERO_WORKGROUP_MEMORY", zero)?;
@@ -135,7 +139,7 @@ mod tests {
         assert_eq!(t.describe().unwrap(), "bin scatter sorted, workgroup memory not zero-filled");
         assert_eq!(GpuTuning::from_vars(Some(" run "), Some("")).unwrap().bin_scatter, BinScatter::Run);
         let e = GpuTuning::from_vars(Some("bitonic"), None).unwrap_err().to_string();
-        assert!(e.contains("GRANWGPU_BIN_SCATTER") && e.contains("serial, run or sorted"), "{e}");
+        assert!(e.contains("GRANWGPU_BIN_SCATTER") && e.contains("serial, run, sorted or scan"), "{e}");
         let e = GpuTuning::from_vars(None, Some("yes")).unwrap_err().to_string();
         assert!(e.contains("GRANWGPU_ZERO_WORKGROUP_MEMORY"), "{e}");
         assert!(!flag("GRANWGPU_SHADER_CHECKS", Some("0")).unwrap());
