@@ -29,8 +29,10 @@
 //
 // The cell's velocities live in workgroup memory (up to MAX_LOCAL particles;
 // larger cells are updated in place in storage). The 32 invocations draw the
-// random numbers of 32 candidates at once; invocation 0 then applies them in
-// candidate order, exactly as the CPU loop does.
+// random numbers of up to 32 candidates at once (only those of the count at
+// the round's start; invocation 0 draws any that a g_max raise adds), and
+// invocation 0 then applies them in candidate order, exactly as the CPU
+// loop does.
 // Uses shared/params.wgsl and shared/rng.wgsl.
 
 @group(0) @binding(0) var<uniform> run: RunParams;
@@ -181,16 +183,23 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
         if (r >= cand) {
             break;
         }
-        // All 32 slots: a g_max raise in this round may extend the count.
+        // The slots of this round's candidates; one that a g_max raise
+        // adds during the round is drawn by invocation 0 when it gets there.
         let c = r + lid;
-        sel[lid] = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, c);
-        let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, key, l, c);
-        impact_u[lid] = vec4<f32>(u01(s.x), u01(s.y), 0.0, 0.0);
+        if (c < cand) {
+            sel[lid] = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, c);
+            let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, key, l, c);
+            impact_u[lid] = vec4<f32>(u01(s.x), u01(s.y), 0.0, 0.0);
+        }
         workgroupBarrier();
         if (lid == 0u) {
             var total = cand;
             for (var k = 0u; k < min(CW, total - r); k = k + 1u) {
-                let w = sel[k];
+                let drawn = r + k < cand;
+                var w = sel[k];
+                if (!drawn) {
+                    w = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, r + k);
+                }
                 let i = rng_index(w.x, n);
                 var j = rng_index(w.y, n - 1u);
                 if (j >= i) {
@@ -214,7 +223,12 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                 } else if (u01(w.z) * g_max >= gn) {
                     continue;
                 }
-                lost = lost + collide_pair(local, slocal, a, i, j, impact_u[k].x, impact_u[k].y);
+                var u = impact_u[k].xy;
+                if (!drawn) {
+                    let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, key, l, r + k);
+                    u = vec2<f32>(u01(s.x), u01(s.y));
+                }
+                lost = lost + collide_pair(local, slocal, a, i, j, u.x, u.y);
                 ncoll = ncoll + 1u;
                 for (var e = 0u; e < MAX_OWED && owed > 0.0; e = e + 1u) {
                     let x = rng_block(PURPOSE_COLLIDE_OWED, stp.step, key, l, MAX_OWED * (r + k) + e);
