@@ -146,6 +146,14 @@ done
 # division), default variants otherwise.
 GRANWGPU_SHADER_CHECKS=0 bench --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+# Philox by 64-bit multiplies (shader-int64), on the paper scene and on the
+# kicks of the white-noise workload, whose stream draws a block per particle.
+GRANWGPU_PHILOX=int64 bench --backend "$backend" --workload paper1000 \
+    --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+for v in limbs int64; do
+    GRANWGPU_PHILOX=$v bench --backend "$backend" --workload white-noise \
+        --trajectories "${EFFECT_TRAJECTORIES:-64}" --steps "$steps" --repeats 5
+done
 bench --backend "$backend" --workload column --workload homogeneous --steps $((5 * steps)) --repeats 5
 # The effects (issue 16) against the smooth homogeneous workload, 64 trajectories.
 bench --backend "$backend" --workload homogeneous --workload rough --workload white-noise --workload white-noise-k5 --trajectories "${EFFECT_TRAJECTORIES:-64}" \

@@ -9,7 +9,7 @@
 
 use granwgpu::cpu::{self, CollideParams, Particles, Trajectory};
 use granwgpu::engine::Engine;
-use granwgpu::gpu::{self, BinScatter, GpuBackend, GpuEngine, GpuTuning};
+use granwgpu::gpu::{self, BinScatter, GpuBackend, GpuEngine, GpuTuning, PhiloxMultiply};
 use granwgpu::plan::{Plan, Stage, StreamMode};
 use granwgpu::rng::Normals;
 use granwgpu::simulation::Outcome;
@@ -335,11 +335,42 @@ fn a_few_steps_match_cpu() {
     let s = setup(LAYERED);
     let variants = [
         GpuTuning::default(),
-        GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false, shader_checks: true },
+        GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false, ..GpuTuning::default() },
+        GpuTuning { bin_scatter: BinScatter::Scan, ..GpuTuning::default() },
         GpuTuning { shader_checks: false, ..GpuTuning::default() },
     ];
     for tuning in variants {
         steps_agree(&s, a.clone(), tuning, 4, &format!("four steps, {tuning:?}"));
+    }
+}
+
+/// The Philox rounds by a 64-bit multiply give the very bits of the 16-bit
+/// limbs: ten whole steps of the layered scene (with g_max raises, owed
+/// collisions, and rough spheres' spins) are the same particles, bit for
+/// bit. An adapter without shader-int64 refuses the variant by name.
+#[test]
+fn int64_philox_gives_the_same_bits() {
+    let Some(a) = adapter() else { return };
+    let int64 = GpuTuning { philox: PhiloxMultiply::Int64, ..GpuTuning::default() };
+    if !a.features().contains(wgpu::Features::SHADER_INT64) {
+        let s = setup(LAYERED);
+        let e = GpuEngine::with_tuning(&s, &Plan::new(&s), a, int64).err().expect("refused");
+        assert!(e.to_string().contains("shader-int64"), "{e}");
+        return;
+    }
+    for text in [LAYERED.to_string(), rough_layered()] {
+        let s = setup(&text);
+        let run = |tuning: GpuTuning| {
+            let (_, mut g) = twins_tuned(&s, a.clone(), Some(1.5), tuning);
+            g.advance(10).unwrap();
+            g.state().unwrap()
+        };
+        let (limbs, wide) = (run(GpuTuning::default()), run(int64));
+        for (p, q) in limbs.particles.iter().zip(&wide.particles) {
+            assert_eq!((&p.x, &p.vx, &p.vy, &p.vz, &p.sx), (&q.x, &q.vx, &q.vy, &q.vz, &q.sx));
+        }
+        assert_eq!(limbs.collisions, wide.collisions);
+        assert!(limbs.collisions.iter().flatten().sum::<u32>() > 100);
     }
 }
 

@@ -5,20 +5,9 @@
 // The PURPOSE_* ids come from the generated constants (src/gpu/shaders.rs,
 // from `granwgpu::rng::Purpose`).
 
-// (high, low) words of the 64-bit product a·b, from 16-bit limbs.
-fn mulhilo(a: u32, b: u32) -> vec2<u32> {
-    let a_lo = a & 0xffffu;
-    let a_hi = a >> 16u;
-    let b_lo = b & 0xffffu;
-    let b_hi = b >> 16u;
-    let ll = a_lo * b_lo;
-    let lh = a_lo * b_hi;
-    let hl = a_hi * b_lo;
-    let hh = a_hi * b_hi;
-    let mid = (ll >> 16u) + (lh & 0xffffu) + (hl & 0xffffu);
-    let hi = hh + (lh >> 16u) + (hl >> 16u) + (mid >> 16u);
-    return vec2<u32>(hi, a * b);
-}
+// mulhilo(a, b), the (high, low) words of the 64-bit product a·b, comes
+// from shared/mulhilo.wgsl (16-bit limbs) or shared/mulhilo_int64.wgsl
+// (a 64-bit multiply), by the GPU engine's Philox variant.
 
 fn philox4x32_10(ctr: vec4<u32>, key: vec2<u32>) -> vec4<u32> {
     var c = ctr;

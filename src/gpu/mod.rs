@@ -36,7 +36,7 @@ pub use readback::GpuState;
 use readback::Timestamps;
 use resources::{Buffers, SLOT, STEPS_PER_SUBMIT, sample_reads};
 use std::sync::{Arc, Mutex};
-pub use tuning::{BinScatter, GpuTuning};
+pub use tuning::{BinScatter, GpuTuning, PhiloxMultiply};
 
 /// Largest number of cells whose bin cursors fit the bin kernel's
 /// workgroup memory; more cells keep them in global memory.
@@ -180,6 +180,19 @@ impl GpuEngine {
             );
         }
         let timestamps_ok = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let int64 = tuning.philox == PhiloxMultiply::Int64;
+        if int64 && !adapter.features().contains(wgpu::Features::SHADER_INT64) {
+            anyhow::bail!(
+                "GRANWGPU_PHILOX=int64 needs the shader-int64 feature, which {name} lacks (`granwgpu devices` lists the features): unset GRANWGPU_PHILOX"
+            );
+        }
+        let mut required_features = wgpu::Features::empty();
+        if timestamps_ok {
+            required_features |= wgpu::Features::TIMESTAMP_QUERY;
+        }
+        if int64 {
+            required_features |= wgpu::Features::SHADER_INT64;
+        }
         let mut required_limits = wgpu::Limits::downlevel_defaults().using_resolution(lim.clone());
         required_limits.max_storage_buffer_binding_size = lim.max_storage_buffer_binding_size;
         required_limits.max_buffer_size = lim.max_buffer_size;
@@ -191,7 +204,7 @@ impl GpuEngine {
         required_limits.max_dynamic_uniform_buffers_per_pipeline_layout = 1;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("granwgpu"),
-            required_features: if timestamps_ok { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() },
+            required_features,
             required_limits,
             ..Default::default()
         }))
@@ -271,7 +284,7 @@ impl GpuEngine {
             let label = format!("granwgpu.{}", stage.name());
             let desc = wgpu::ShaderModuleDescriptor {
                 label: Some(&label),
-                source: wgpu::ShaderSource::Wgsl(shaders::source(stage).into()),
+                source: wgpu::ShaderSource::Wgsl(shaders::source(stage, tuning.philox).into()),
             };
             let module = if tuning.shader_checks {
                 device.create_shader_module(desc)

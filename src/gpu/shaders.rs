@@ -4,12 +4,15 @@
 //! also compare every `#[repr(C)]` struct of [`super::params`] with naga's
 //! layout of its WGSL twin.
 
+use super::PhiloxMultiply;
 use crate::plan::Stage;
 use crate::rng::{MAX_CANDIDATES, MAX_OWED, Purpose};
 use std::fmt::Write as _;
 
 const PARAMS: &str = include_str!("../../shaders/shared/params.wgsl");
 const RNG: &str = include_str!("../../shaders/shared/rng.wgsl");
+const MULHILO: &str = include_str!("../../shaders/shared/mulhilo.wgsl");
+const MULHILO_INT64: &str = include_str!("../../shaders/shared/mulhilo_int64.wgsl");
 
 /// The kernels: stage, entry point (= stage name), source file contents.
 pub const KERNELS: [(Stage, &str); 5] = [
@@ -45,24 +48,40 @@ pub fn constants() -> String {
     s
 }
 
-/// The complete WGSL module of a stage.
-pub fn source(stage: Stage) -> String {
+/// The complete WGSL module of a stage, with the Philox rounds' multiply
+/// of the variant `philox`.
+pub fn source(stage: Stage, philox: PhiloxMultiply) -> String {
     let body = KERNELS.iter().find(|(s, _)| *s == stage).unwrap().1;
     let mut src = constants();
     src.push_str(PARAMS);
     if body.contains("rng_block") {
+        src.push_str(match philox {
+            PhiloxMultiply::Limbs => MULHILO,
+            PhiloxMultiply::Int64 => MULHILO_INT64,
+        });
         src.push_str(RNG);
     }
     src.push_str(body);
     src
 }
 
-/// Parses and validates a module with naga; the error names the stage.
+/// Parses and validates a stage's module (default variants) with naga; the
+/// error names the stage.
 pub fn validate(stage: Stage) -> Result<naga::Module, String> {
-    let src = source(stage);
+    validate_with(stage, PhiloxMultiply::Limbs)
+}
+
+/// The same with the Philox variant `philox` (int64 validated with the
+/// shader-int64 capability).
+pub fn validate_with(stage: Stage, philox: PhiloxMultiply) -> Result<naga::Module, String> {
+    let src = source(stage, philox);
     let module =
         naga::front::wgsl::parse_str(&src).map_err(|e| format!("{}.wgsl: {}", stage.name(), e.emit_to_string(&src)))?;
-    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+    let caps = match philox {
+        PhiloxMultiply::Limbs => naga::valid::Capabilities::empty(),
+        PhiloxMultiply::Int64 => naga::valid::Capabilities::SHADER_INT64,
+    };
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), caps)
         .validate(&module)
         .map_err(|e| format!("{}.wgsl: {}", stage.name(), e.emit_to_string(&src)))?;
     Ok(module)
@@ -76,8 +95,8 @@ mod tests {
 
     #[test]
     fn every_shader_validates_with_naga() {
-        for (stage, _) in KERNELS {
-            let module = validate(stage).unwrap_or_else(|e| panic!("{e}"));
+        for (stage, philox) in KERNELS.iter().flat_map(|&(s, _)| PhiloxMultiply::ALL.map(|p| (s, p))) {
+            let module = validate_with(stage, philox).unwrap_or_else(|e| panic!("{philox:?}: {e}"));
             assert!(
                 module.entry_points.iter().any(|e| e.name == stage.name()),
                 "{}.wgsl has no entry point `{}`",

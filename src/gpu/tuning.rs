@@ -14,6 +14,12 @@
 //!   requires. Every kernel writes its workgroup memory before it reads it, so
 //!   `0` only skips work (collide starts ~10⁵ workgroups per step of the
 //!   paper's scene with 1000 trajectories, each with 9 KiB of workgroup memory).
+//! - `GRANWGPU_PHILOX` = `limbs` (default) | `int64`: how the Philox
+//!   rounds form their 32 × 32 → 64-bit products: from 16-bit limbs (four
+//!   multiplies and the carries, in any WGSL) or by one 64-bit multiply (the
+//!   adapter's shader-int64 feature, which `granwgpu devices` lists; asked
+//!   for without it, the engine refuses to start and says so). The same
+//!   words either way, so the same results bit for bit.
 //! - `GRANWGPU_SHADER_CHECKS` = `1` (default) | `0`: whether wgpu adds its
 //!   runtime checks to the kernels (bounds checks where the driver has none,
 //!   loop bounding, guarded integer division). `0` trusts the kernels: every
@@ -60,6 +66,27 @@ impl BinScatter {
     }
 }
 
+/// How the Philox rounds multiply (`shaders/shared/mulhilo*.wgsl`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PhiloxMultiply {
+    /// 16-bit limbs: four 32-bit multiplies and the carries.
+    #[default]
+    Limbs,
+    /// One 64-bit multiply (needs the adapter's shader-int64 feature).
+    Int64,
+}
+
+impl PhiloxMultiply {
+    pub const ALL: [PhiloxMultiply; 2] = [PhiloxMultiply::Limbs, PhiloxMultiply::Int64];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            PhiloxMultiply::Limbs => "limbs",
+            PhiloxMultiply::Int64 => "int64",
+        }
+    }
+}
+
 /// The GPU engine's kernel variants (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GpuTuning {
@@ -69,11 +96,18 @@ pub struct GpuTuning {
     pub zero_workgroup_memory: bool,
     /// Default true; `GRANWGPU_SHADER_CHECKS`.
     pub shader_checks: bool,
+    /// Default [`PhiloxMultiply::Limbs`]; `GRANWGPU_PHILOX`.
+    pub philox: PhiloxMultiply,
 }
 
 impl Default for GpuTuning {
     fn default() -> Self {
-        GpuTuning { bin_scatter: BinScatter::Serial, zero_workgroup_memory: true, shader_checks: true }
+        GpuTuning {
+            bin_scatter: BinScatter::Serial,
+            zero_workgroup_memory: true,
+            shader_checks: true,
+            philox: PhiloxMultiply::Limbs,
+        }
     }
 }
 
@@ -86,6 +120,7 @@ impl GpuTuning {
             std::env::var("GRANWGPU_ZERO_WORKGROUP_MEMORY").ok().as_deref(),
         )?;
         t.shader_checks = flag("GRANWGPU_SHADER_CHECKS", std::env::var("GRANWGPU_SHADER_CHECKS").ok().as_deref())?;
+        t.philox = philox(std::env::var("GRANWGPU_PHILOX").ok().as_deref())?;
         Ok(t)
     }
 
@@ -113,7 +148,21 @@ impl GpuTuning {
         if !self.shader_checks {
             parts.push("shader runtime checks off".to_string());
         }
+        if self.philox != PhiloxMultiply::Limbs {
+            parts.push(format!("philox {}", self.philox.name()));
+        }
         (!parts.is_empty()).then(|| parts.join(", "))
+    }
+}
+
+/// `GRANWGPU_PHILOX` (unset or empty: limbs, the default).
+fn philox(value: Option<&str>) -> anyhow::Result<PhiloxMultiply> {
+    match value.map(str::trim).filter(|v| !v.is_empty()) {
+        None => Ok(PhiloxMultiply::default()),
+        Some(v) => PhiloxMultiply::ALL
+            .into_iter()
+            .find(|p| p.name() == v)
+            .ok_or_else(|| anyhow::anyhow!("GRANWGPU_PHILOX={v:?} is not a Philox variant: use limbs or int64")),
     }
 }
 
@@ -135,7 +184,10 @@ mod tests {
         assert_eq!(GpuTuning::from_vars(None, None).unwrap(), GpuTuning::default());
         assert_eq!(GpuTuning::default().describe(), None);
         let t = GpuTuning::from_vars(Some("sorted"), Some("0")).unwrap();
-        assert_eq!(t, GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false, shader_checks: true });
+        assert_eq!(
+            t,
+            GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false, ..GpuTuning::default() }
+        );
         assert_eq!(t.describe().unwrap(), "bin scatter sorted, workgroup memory not zero-filled");
         assert_eq!(GpuTuning::from_vars(Some(" run "), Some("")).unwrap().bin_scatter, BinScatter::Run);
         let e = GpuTuning::from_vars(Some("bitonic"), None).unwrap_err().to_string();
@@ -147,5 +199,11 @@ mod tests {
         assert!(e.contains("GRANWGPU_SHADER_CHECKS=\"off\""), "{e}");
         let off = GpuTuning { shader_checks: false, ..GpuTuning::default() };
         assert_eq!(off.describe().unwrap(), "shader runtime checks off");
+        assert_eq!(philox(Some(" int64")).unwrap(), PhiloxMultiply::Int64);
+        assert_eq!(philox(Some("")).unwrap(), PhiloxMultiply::Limbs);
+        let e = philox(Some("u64")).unwrap_err().to_string();
+        assert!(e.contains("GRANWGPU_PHILOX=\"u64\"") && e.contains("limbs or int64"), "{e}");
+        let i = GpuTuning { philox: PhiloxMultiply::Int64, ..GpuTuning::default() };
+        assert_eq!(i.describe().unwrap(), "philox int64");
     }
 }
