@@ -146,6 +146,11 @@ done
 # division), default variants otherwise.
 GRANWGPU_SHADER_CHECKS=0 bench --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+# The stream fused into bin (the traffic model's 120 -> 88 bytes a particle-step).
+GRANWGPU_FUSE_STREAM=1 bench --backend "$backend" --workload paper1000 \
+    --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+GRANWGPU_FUSE_STREAM=1 GRANWGPU_BIN_SCATTER=scan GRANWGPU_PHILOX=int64 bench --backend "$backend" \
+    --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 # Philox by 64-bit multiplies (shader-int64), on the paper scene and on the
 # kicks of the white-noise workload, whose stream draws a block per particle.
 GRANWGPU_PHILOX=int64 bench --backend "$backend" --workload paper1000 \

@@ -35,9 +35,12 @@
 // order (BIN_SCATTER). The same counting sort, the same result; no
 // invocation loops more than ~2¹⁵ times per dispatch (lavapipe ends every
 // invocation's loops after 65 535 iterations in all).
-// Uses shared/params.wgsl.
+// Uses shared/params.wgsl and shared/flight.wgsl.
 
 @group(0) @binding(0) var<uniform> run: RunParams;
+// The step's parameters: with STREAM_FUSED in its flags, bin applies the
+// step's flight to each particle as it reads it (no stream pass ran).
+@group(0) @binding(1) var<uniform> stp: StepParams;
 @group(0) @binding(2) var<storage, read> src: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> dst: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> offsets: array<u32>;
@@ -110,6 +113,17 @@ var<workgroup> class_sum: array<vec4<u32>, WG>;
 var<workgroup> chunk_lo: atomic<u32>;
 var<workgroup> chunk_hi: atomic<u32>;
 var<workgroup> chunk_base: u32;
+
+// Particle k of src as this step's bin sees it: flown (shared/flight.wgsl)
+// when the stream is fused into bin, as read otherwise. The count and the
+// scatter each compute it, with the same arithmetic, so they agree.
+fn particle(k: u32) -> vec4<f32> {
+    let p = src[k];
+    if ((stp.flags & STREAM_FUSED) != 0u) {
+        return flown(p);
+    }
+    return p;
+}
 
 fn layer_of(x: f32) -> u32 {
     return min(u32(x * run.inv_dx), run.m - 1u);
@@ -298,7 +312,7 @@ fn count_chunks(t: u32, lid: u32, c0: u32, c1: u32, zero: bool) {
     var my_jumps = 0u;
     let end = min(c1 * WG, n);
     for (var i = c0 * WG + lid; i < end; i = i + WG) {
-        let lj = cell_and_jump(src[base + i], base + i, cell_index[base + i]);
+        let lj = cell_and_jump(particle(base + i), base + i, cell_index[base + i]);
         my_jumps = my_jumps + lj.y;
         cursor_add(lj.x, 1u);
     }
@@ -354,7 +368,7 @@ fn scatter_chunks(t: u32, lid: u32, c0: u32, c1: u32) {
         var q = vec2<f32>(0.0);
         var l = 0xffffffffu;
         if (valid) {
-            p = src[base + i];
+            p = particle(base + i);
             if (run.dims == 3u) {
                 q = yz_src[base + i];
                 l = box_index(box_coordinates(p.x, q));

@@ -7,7 +7,7 @@
 // One invocation per particle; workgroup grid (⌈N/STREAM_WORKGROUP⌉,
 // trajectories). STREAM_MOVE, STREAM_GROW and STREAM_KICK are the generated
 // flag bits.
-// Uses shared/params.wgsl and shared/rng.wgsl.
+// Uses shared/params.wgsl, shared/flight.wgsl and shared/rng.wgsl.
 
 @group(0) @binding(0) var<uniform> run: RunParams;
 @group(0) @binding(1) var<uniform> stp: StepParams;
@@ -15,18 +15,6 @@
 @group(0) @binding(3) var<storage, read_write> spins: array<vec4<f32>>;
 // A box's (y, z) (a stand-in otherwise).
 @group(0) @binding(4) var<storage, read_write> yz: array<vec2<f32>>;
-
-// x + w·drift wrapped into [0, length): `Slabs::moved`.
-fn moved(x0: f32, w: f32, drift: f32, length: f32) -> f32 {
-    var x = x0 + w * drift;
-    if (x < 0.0 || x >= length) {
-        x = x - floor(x / length) * length;
-        if (x >= length || x < 0.0) {
-            x = 0.0;
-        }
-    }
-    return x;
-}
 
 @compute @workgroup_size(STREAM_WORKGROUP)
 fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -36,16 +24,14 @@ fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let idx = t * run.n + i;
-    var p = particles[idx];
-    if ((stp.flags & STREAM_MOVE) != 0u) {
-        p.x = moved(p.x, p.y, stp.drift, run.length);
-        if (run.dims == 3u) {
-            let q = yz[idx];
-            yz[idx] = vec2<f32>(moved(q.x, p.z, stp.drift, run.length_y), moved(q.y, p.w, stp.drift, run.length_z));
-        }
+    let p0 = particles[idx];
+    var p = flown(p0);
+    if ((stp.flags & STREAM_MOVE) != 0u && run.dims == 3u) {
+        // y and z move with the velocities from before they grow.
+        let q = yz[idx];
+        yz[idx] = vec2<f32>(moved(q.x, p0.z, stp.drift, run.length_y), moved(q.y, p0.w, stp.drift, run.length_z));
     }
     if ((stp.flags & STREAM_GROW) != 0u) {
-        p = vec4<f32>(p.x, p.yzw + p.yzw * stp.growth_m1);
         if (run.eta_t > 0.0) {
             let s = spins[idx];
             spins[idx] = vec4<f32>(s.xyz + s.xyz * stp.growth_m1, 0.0);

@@ -217,17 +217,26 @@ pub struct BenchResult {
 /// (32 B); collide touches only the spins of the pairs that collide (a few
 /// per cent of the particles per step), not counted. The thermostat's kicks
 /// are arithmetic on the stream's own read and write.
+/// With the stream fused into bin (`gpu::fuses_stream`), the stream pass
+/// is left only on the steps that kick (one in `kick_every` with a
+/// thermostat, none without): bin reads what it read anyway.
 /// A box adds its (y, z) `vec2`: read and written by stream (16 B), read
 /// twice and written once by bin (24 B); with more cells than the bin
 /// kernel's workgroup memory holds, bin's cursors are in global memory: an
 /// atomic add per particle in the count and a load and store in the
 /// scatter (16 B).
-pub fn bytes_per_particle_step(plan: &Plan, domain: &Domain) -> f64 {
+pub fn bytes_per_particle_step(plan: &Plan, domain: &Domain, fused_stream: bool) -> f64 {
     let mut b = 0.0;
     let spins = plan.sample.spins;
     let in_box = domain.grid().is_some();
     if plan.runs(Stage::Stream) {
-        b += 32.0;
+        let kicks = plan.stream.is_some_and(|m| m.kicks);
+        let passes = match (fused_stream && plan.runs(Stage::Bin), kicks) {
+            (false, _) => 1.0,
+            (true, true) => 1.0 / plan.kick_every as f64,
+            (true, false) => 0.0,
+        };
+        b += 32.0 * passes;
         if spins && plan.stream.is_some_and(|m| m.grows) {
             b += 32.0;
         }
@@ -343,7 +352,10 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
         collisions_per_second: median(&coll_rates),
         particle_steps_per_second_all: rates,
         stages,
-        effective_bandwidth: is_gpu.then(|| rate * bytes_per_particle_step(&plan, &setup.domain)),
+        effective_bandwidth: is_gpu.then(|| {
+            let fused = crate::gpu::GpuTuning::from_env().is_ok_and(|t| crate::gpu::fuses_stream(&t, &setup));
+            rate * bytes_per_particle_step(&plan, &setup.domain, fused)
+        }),
         peak_bandwidth: if is_gpu { known_peak_bandwidth(&name) } else { None },
         device_busy_fraction: (is_gpu && busy > 0.0).then(|| busy / wall),
         bytes_per_particle: engine.memory_bytes() as f64 / ps_per_step,
@@ -441,21 +453,26 @@ mod tests {
     fn traffic_model_counts_the_stages_that_run() {
         let setup = |w: Workload| w.scene_sized(1, Some(1), Some(20)).resolve().unwrap();
         let p = setup(Workload::Paper1);
-        let layered = bytes_per_particle_step(&Plan::new(&p), &p.domain);
+        let layered = bytes_per_particle_step(&Plan::new(&p), &p.domain, false);
         let every = Plan::new(&p).recentre_every as f64;
         assert_eq!(layered, 32.0 + 56.0 + 32.0 + 32.0 / every);
+        // The stream fused into bin: its pass gone.
+        assert_eq!(bytes_per_particle_step(&Plan::new(&p), &p.domain, true), layered - 32.0);
         let h = setup(Workload::Homogeneous);
-        let hb = bytes_per_particle_step(&Plan::new(&h), &h.domain);
+        let hb = bytes_per_particle_step(&Plan::new(&h), &h.domain, false);
         assert!(hb < layered - 50.0);
         // Rough spheres' spins are grown in the stream stage.
         let r = setup(Workload::Rough);
-        assert_eq!(bytes_per_particle_step(&Plan::new(&r), &r.domain), hb + 32.0);
+        assert_eq!(bytes_per_particle_step(&Plan::new(&r), &r.domain, false), hb + 32.0);
         // A box moves and sorts (y, z) too; 10⁴ cells keep bin's cursors in global memory.
         let b = Workload::Box3d.scene_sized(1, None, None).resolve().unwrap();
         assert!(b.domain.cells() > crate::gpu::MAX_CELLS);
         let bp = Plan::new(&b);
         let recentre = if bp.recentre_every > 0 { 32.0 / bp.recentre_every as f64 } else { 0.0 };
-        assert_eq!(bytes_per_particle_step(&bp, &b.domain), (32.0 + 16.0) + (56.0 + 24.0 + 16.0) + 32.0 + recentre);
+        assert_eq!(
+            bytes_per_particle_step(&bp, &b.domain, false),
+            (32.0 + 16.0) + (56.0 + 24.0 + 16.0) + 32.0 + recentre
+        );
         assert_eq!(known_peak_bandwidth("NVIDIA H100 80GB HBM3"), Some(3.35e12));
         assert_eq!(known_peak_bandwidth("llvmpipe (LLVM 15.0.6, 256 bits)"), None);
     }

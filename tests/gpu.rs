@@ -338,6 +338,7 @@ fn a_few_steps_match_cpu() {
         GpuTuning { bin_scatter: BinScatter::Sorted, zero_workgroup_memory: false, ..GpuTuning::default() },
         GpuTuning { bin_scatter: BinScatter::Scan, ..GpuTuning::default() },
         GpuTuning { shader_checks: false, ..GpuTuning::default() },
+        GpuTuning { fuse_stream: true, ..GpuTuning::default() },
     ];
     for tuning in variants {
         steps_agree(&s, a.clone(), tuning, 4, &format!("four steps, {tuning:?}"));
@@ -371,6 +372,34 @@ fn int64_philox_gives_the_same_bits() {
         }
         assert_eq!(limbs.collisions, wide.collisions);
         assert!(limbs.collisions.iter().flatten().sum::<u32>() > 100);
+    }
+}
+
+/// The stream fused into bin (GRANWGPU_FUSE_STREAM) moves and grows the
+/// particles with the stream kernel's own code: ten steps, Lie and Strang
+/// (whose half streams before a sample stay a stream pass), give the
+/// particles, layers and counts of the stream pass bit for bit on lavapipe
+/// (a GPU that contracted the flight's multiply-add differently in the two
+/// kernels could move a particle across a layer edge: a flip, not a bug).
+#[test]
+fn fused_stream_gives_the_bits_of_the_stream_pass() {
+    let Some(a) = adapter() else { return };
+    let strang = LAYERED.replace("splitting = \"lie\"", "splitting = \"strang\"");
+    for text in [LAYERED, strang.as_str()] {
+        let s = setup(text);
+        let run = |tuning: GpuTuning| {
+            let (_, mut g) = twins_tuned(&s, a.clone(), None, tuning);
+            g.advance(6).unwrap();
+            g.sample().unwrap();
+            g.advance(4).unwrap();
+            g.state().unwrap()
+        };
+        let (pass, fused) = (run(GpuTuning::default()), run(GpuTuning { fuse_stream: true, ..GpuTuning::default() }));
+        for (p, q) in pass.particles.iter().zip(&fused.particles) {
+            assert_eq!((&p.x, &p.vx, &p.vy, &p.vz), (&q.x, &q.vx, &q.vy, &q.vz));
+        }
+        assert_eq!((&pass.offsets, &pass.collisions), (&fused.offsets, &fused.collisions));
+        assert!(pass.collisions.iter().flatten().sum::<u32>() > 50);
     }
 }
 

@@ -31,7 +31,7 @@ use crate::rng::Normals;
 use crate::scene::Setup;
 use crate::state::{Counters, TrajectoryState};
 pub use adapter::{GpuBackend, NoAdapter, adapters, describe_adapters, pick_adapter};
-use params::{BinPart, RunParams, STREAM_GROW, STREAM_KICK, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
+use params::{BinPart, RunParams, STREAM_FUSED, STREAM_GROW, STREAM_KICK, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
 pub use readback::GpuState;
 use readback::Timestamps;
 use resources::{Buffers, SLOT, STEPS_PER_SUBMIT, sample_reads};
@@ -73,6 +73,17 @@ pub struct GpuEngine {
     sample_staging: wgpu::Buffer,
     error: Arc<Mutex<Option<String>>>,
     tuning: GpuTuning,
+    /// The variant `fuse_stream`, where it applies: slabs of smooth spheres
+    /// (a box's y and z and the spins are the stream kernel's alone).
+    fuse_stream: bool,
+}
+
+/// Whether the engine with these variants runs the stream inside bin
+/// ([`GpuTuning::fuse_stream`]): only on slabs of smooth spheres (a box's
+/// y and z and the spins are the stream kernel's alone), and there on the
+/// steps without kicks.
+pub fn fuses_stream(tuning: &GpuTuning, setup: &Setup) -> bool {
+    tuning.fuse_stream && matches!(setup.domain, Domain::Slabs(_)) && setup.physics.roughness.is_none()
 }
 
 /// Loop iterations a CPU Vulkan driver (lavapipe) allows one shader
@@ -201,7 +212,7 @@ impl GpuEngine {
         required_limits.max_compute_invocations_per_workgroup = 256;
         required_limits.max_compute_workgroup_size_x = 256;
         required_limits.max_compute_workgroups_per_dimension = lim.max_compute_workgroups_per_dimension;
-        required_limits.max_dynamic_uniform_buffers_per_pipeline_layout = 1;
+        required_limits.max_dynamic_uniform_buffers_per_pipeline_layout = 2;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("granwgpu"),
             required_features,
@@ -348,6 +359,7 @@ impl GpuEngine {
             sample_staging,
             error,
             tuning,
+            fuse_stream: fuses_stream(&tuning, setup),
         };
         eng.load(&trajs)?;
         Ok(eng)
@@ -477,9 +489,10 @@ impl GpuEngine {
                     pass.dispatch_workgroups(n.div_ceil(STREAM_WORKGROUP), t, 1)
                 }
                 Stage::Bin => {
-                    // Its parts in order, each a dispatch with its own slot.
+                    // Its parts in order, each a dispatch with its own part
+                    // slot (binding 12), all with the step's slot (binding 1).
                     for k in 0..self.bin_parts {
-                        pass.set_bind_group(0, self.group(stage), &[(k as u64 * SLOT) as u32]);
+                        pass.set_bind_group(0, self.group(stage), &[dynamic[0], (k as u64 * SLOT) as u32]);
                         pass.dispatch_workgroups(t, 1, 1);
                     }
                 }
@@ -528,6 +541,7 @@ impl Engine for GpuEngine {
             // The plan's operations of each step; one parameter slot per step.
             let mut slots = vec![0u8; k * SLOT as usize];
             let mut all_ops = Vec::with_capacity(k);
+            let mut fused = Vec::with_capacity(k);
             for j in 0..k {
                 let global = self.step + done + j as u64;
                 let ops = self.plan.step_ops(global, &mut self.pending_half);
@@ -535,7 +549,15 @@ impl Engine for GpuEngine {
                     .iter()
                     .find_map(|op| if let Op::Stream { tau, kick } = op { Some((*tau, *kick)) } else { None });
                 let (tau, kick) = times.unwrap_or((0.0, 0.0));
-                let p = self.stream_params(global, (tau, kick), 0);
+                let mut p = self.stream_params(global, (tau, kick), 0);
+                // The fused variant: a stream right before bin, without kicks, runs inside bin.
+                let fuse = self.fuse_stream
+                    && p.flags & STREAM_KICK == 0
+                    && ops.windows(2).any(|w| matches!(w, [Op::Stream { .. }, Op::Bin]));
+                if fuse {
+                    p.flags |= STREAM_FUSED;
+                }
+                fused.push(fuse);
                 let at = j * SLOT as usize;
                 slots[at..at + size_of::<StepParams>()].copy_from_slice(bytemuck::bytes_of(&p));
                 self.interval_taus.push(tau);
@@ -545,7 +567,7 @@ impl Engine for GpuEngine {
             let mut enc = self.device.create_command_encoder(&Default::default());
             let mut timed = Vec::new();
             for (j, ops) in all_ops.iter().enumerate() {
-                for op in ops.iter() {
+                for op in ops.iter().filter(|op| !(fused[j] && matches!(op, Op::Stream { .. }))) {
                     let ts = (self.timestamps.is_some() && done == 0).then(|| 2 * timed.len() as u32);
                     if ts.is_some() {
                         timed.push(op.stage());

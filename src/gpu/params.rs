@@ -97,6 +97,10 @@ pub const STREAM_MOVE: u32 = 1;
 pub const STREAM_GROW: u32 = 2;
 /// `StepParams::flags`: kick velocities (the white-noise thermostat).
 pub const STREAM_KICK: u32 = 4;
+/// `StepParams::flags`: this step's stream is fused into its bin (the
+/// variant `GRANWGPU_FUSE_STREAM`): bin applies the flight (STREAM_MOVE,
+/// STREAM_GROW) to each particle as it reads it, and no stream pass runs.
+pub const STREAM_FUSED: u32 = 8;
 
 /// Per (trajectory, layer) sums of the sample kernel. Twin of `CellSample`
 /// in `shaders/sample.wgsl`.

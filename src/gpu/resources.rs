@@ -72,6 +72,7 @@ pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
         ],
         Stage::Bin => &[
             (0, Uniform, Res::Run),
+            (1, UniformDynamic, Res::Step),
             (2, Read, Res::Particles),
             (3, ReadWrite, Res::ParticlesOut),
             (4, ReadWrite, Res::Offsets),

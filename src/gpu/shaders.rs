@@ -13,6 +13,7 @@ const PARAMS: &str = include_str!("../../shaders/shared/params.wgsl");
 const RNG: &str = include_str!("../../shaders/shared/rng.wgsl");
 const MULHILO: &str = include_str!("../../shaders/shared/mulhilo.wgsl");
 const MULHILO_INT64: &str = include_str!("../../shaders/shared/mulhilo_int64.wgsl");
+const FLIGHT: &str = include_str!("../../shaders/shared/flight.wgsl");
 
 /// The kernels: stage, entry point (= stage name), source file contents.
 pub const KERNELS: [(Stage, &str); 5] = [
@@ -37,6 +38,7 @@ pub fn constants() -> String {
         ("STREAM_MOVE", super::params::STREAM_MOVE),
         ("STREAM_GROW", super::params::STREAM_GROW),
         ("STREAM_KICK", super::params::STREAM_KICK),
+        ("STREAM_FUSED", super::params::STREAM_FUSED),
         ("BIN_ALL", super::params::BIN_ALL),
         ("BIN_COUNT", super::params::BIN_COUNT),
         ("BIN_SCAN", super::params::BIN_SCAN),
@@ -54,6 +56,9 @@ pub fn source(stage: Stage, philox: PhiloxMultiply) -> String {
     let body = KERNELS.iter().find(|(s, _)| *s == stage).unwrap().1;
     let mut src = constants();
     src.push_str(PARAMS);
+    if body.contains("flown(") {
+        src.push_str(FLIGHT);
+    }
     if body.contains("rng_block") {
         src.push_str(match philox {
             PhiloxMultiply::Limbs => MULHILO,

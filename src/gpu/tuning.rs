@@ -20,6 +20,12 @@
 //!   adapter's shader-int64 feature, which `granwgpu devices` lists; asked
 //!   for without it, the engine refuses to start and says so). The same
 //!   words either way, so the same results bit for bit.
+//! - `GRANWGPU_FUSE_STREAM` = `0` (default) | `1`: whether a step's stream
+//!   runs inside its bin (slabs of smooth spheres, steps without kicks):
+//!   bin's count and scatter each apply the flight to the particle they
+//!   read (`shaders/shared/flight.wgsl`, the stream kernel's own code), so
+//!   the stream pass, 32 bytes a particle-step of the traffic model's ~120,
+//!   and its dispatch are gone, for some arithmetic done twice.
 //! - `GRANWGPU_SHADER_CHECKS` = `1` (default) | `0`: whether wgpu adds its
 //!   runtime checks to the kernels (bounds checks where the driver has none,
 //!   loop bounding, guarded integer division). `0` trusts the kernels: every
@@ -98,6 +104,8 @@ pub struct GpuTuning {
     pub shader_checks: bool,
     /// Default [`PhiloxMultiply::Limbs`]; `GRANWGPU_PHILOX`.
     pub philox: PhiloxMultiply,
+    /// Default false; `GRANWGPU_FUSE_STREAM`.
+    pub fuse_stream: bool,
 }
 
 impl Default for GpuTuning {
@@ -107,6 +115,7 @@ impl Default for GpuTuning {
             zero_workgroup_memory: true,
             shader_checks: true,
             philox: PhiloxMultiply::Limbs,
+            fuse_stream: false,
         }
     }
 }
@@ -121,6 +130,7 @@ impl GpuTuning {
         )?;
         t.shader_checks = flag("GRANWGPU_SHADER_CHECKS", std::env::var("GRANWGPU_SHADER_CHECKS").ok().as_deref())?;
         t.philox = philox(std::env::var("GRANWGPU_PHILOX").ok().as_deref())?;
+        t.fuse_stream = !flag_off("GRANWGPU_FUSE_STREAM", std::env::var("GRANWGPU_FUSE_STREAM").ok().as_deref())?;
         Ok(t)
     }
 
@@ -151,6 +161,9 @@ impl GpuTuning {
         if self.philox != PhiloxMultiply::Limbs {
             parts.push(format!("philox {}", self.philox.name()));
         }
+        if self.fuse_stream {
+            parts.push("stream fused into bin".to_string());
+        }
         (!parts.is_empty()).then(|| parts.join(", "))
     }
 }
@@ -163,6 +176,15 @@ fn philox(value: Option<&str>) -> anyhow::Result<PhiloxMultiply> {
             .into_iter()
             .find(|p| p.name() == v)
             .ok_or_else(|| anyhow::anyhow!("GRANWGPU_PHILOX={v:?} is not a Philox variant: use limbs or int64")),
+    }
+}
+
+/// A 0/1 variable whose default is 0: whether it is off (unset, empty or 0).
+fn flag_off(name: &str, value: Option<&str>) -> anyhow::Result<bool> {
+    match value.map(str::trim).filter(|v| !v.is_empty()) {
+        None | Some("0") | Some("false") => Ok(true),
+        Some("1") | Some("true") => Ok(false),
+        Some(v) => anyhow::bail!("{name}={v:?}: use 0 (the default) or 1"),
     }
 }
 
@@ -205,5 +227,11 @@ mod tests {
         assert!(e.contains("GRANWGPU_PHILOX=\"u64\"") && e.contains("limbs or int64"), "{e}");
         let i = GpuTuning { philox: PhiloxMultiply::Int64, ..GpuTuning::default() };
         assert_eq!(i.describe().unwrap(), "philox int64");
+        assert!(!flag_off("GRANWGPU_FUSE_STREAM", Some("1")).unwrap());
+        assert!(flag_off("GRANWGPU_FUSE_STREAM", None).unwrap());
+        let e = flag_off("GRANWGPU_FUSE_STREAM", Some("yes")).unwrap_err().to_string();
+        assert!(e.contains("GRANWGPU_FUSE_STREAM=\"yes\"") && e.contains("0 (the default) or 1"), "{e}");
+        let f = GpuTuning { fuse_stream: true, ..GpuTuning::default() };
+        assert_eq!(f.describe().unwrap(), "stream fused into bin");
     }
 }
