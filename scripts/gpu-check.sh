@@ -151,6 +151,11 @@ GRANWGPU_FUSE_STREAM=1 bench --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 GRANWGPU_FUSE_STREAM=1 GRANWGPU_BIN_SCATTER=scan GRANWGPU_PHILOX=int64 bench --backend "$backend" \
     --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+# Fewer particles held in collide's workgroup memory (more workgroups resident).
+for c in 256 128; do
+    GRANWGPU_COLLIDE_LOCAL=$c bench --backend "$backend" --workload paper1000 \
+        --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+done
 # Philox by 64-bit multiplies (shader-int64), on the paper scene and on the
 # kicks of the white-noise workload, whose stream draws a block per particle.
 GRANWGPU_PHILOX=int64 bench --backend "$backend" --workload paper1000 \

@@ -48,7 +48,11 @@
 @group(0) @binding(9) var<storage, read_write> spins: array<vec4<f32>>;
 
 const CW: u32 = 32u;
-const MAX_LOCAL: u32 = 512u;
+// The most particles whose velocities a workgroup holds (a larger cell is
+// updated in storage): the host's variant GRANWGPU_COLLIDE_LOCAL, 512 by
+// default (8 KiB of the smooth pipeline's 9); less memory, more workgroups
+// resident.
+override MAX_LOCAL: u32 = 512u;
 // MAX_CANDIDATES and MAX_OWED are generated from the Rust constants.
 
 var<workgroup> lv: array<vec3<f32>, MAX_LOCAL>;

@@ -256,6 +256,22 @@ fn collide_matches_cpu() {
     }
 }
 
+/// Fewer particles held in workgroup memory (GRANWGPU_COLLIDE_LOCAL): cells
+/// within it and cells beyond it (updated in storage) collide as the CPU
+/// does, counts exactly.
+#[test]
+fn collide_local_variants_match_cpu() {
+    let Some(a) = adapter() else { return };
+    let crowded = LAYERED.replace("particles_per_cell = 50", "particles_per_cell = 200");
+    for collide_local in gpu::COLLIDE_LOCAL {
+        let tuning = GpuTuning { collide_local, ..GpuTuning::default() };
+        for text in [LAYERED, crowded.as_str()] {
+            let (total, _) = collide_parity_of(text, a.clone(), Some(1.2), 5, tuning);
+            assert!(total > 20, "too few collisions ({total})");
+        }
+    }
+}
+
 /// A g_max far too low: raises, owed collisions and the rescaled candidate
 /// count match the CPU exactly in count.
 #[test]

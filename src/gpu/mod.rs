@@ -36,7 +36,7 @@ pub use readback::GpuState;
 use readback::Timestamps;
 use resources::{Buffers, SLOT, STEPS_PER_SUBMIT, sample_reads};
 use std::sync::{Arc, Mutex};
-pub use tuning::{BinScatter, GpuTuning, PhiloxMultiply};
+pub use tuning::{BinScatter, COLLIDE_LOCAL, GpuTuning, PhiloxMultiply};
 
 /// Largest number of cells whose bin cursors fit the bin kernel's
 /// workgroup memory; more cells keep them in global memory.
@@ -288,7 +288,10 @@ impl GpuEngine {
         let global = if Buffers::global_cursors(setup) { 1.0 } else { 0.0 };
         let bin_constants = [("SCATTER", tuning.bin_scatter.constant()), ("GLOBAL_CURSORS", global)];
         // Smooth spheres get the collide pipeline without the spin code and cache.
-        let collide_constants = [("ROUGH", if setup.physics.roughness.is_some() { 1.0 } else { 0.0 })];
+        let collide_constants = [
+            ("ROUGH", if setup.physics.roughness.is_some() { 1.0 } else { 0.0 }),
+            ("MAX_LOCAL", tuning.collide_local as f64),
+        ];
         let mut pipelines = Vec::new();
         let mut groups = Vec::new();
         for stage in Stage::ALL {
@@ -368,7 +371,8 @@ impl GpuEngine {
     /// Adapter name and backend, and the kernel variants where they are not the defaults.
     pub fn adapter(&self) -> String {
         let base = format!("{} ({:?})", self.info.name, self.info.backend);
-        match self.tuning.describe() {
+        // The fused stream is named only where it applies.
+        match (GpuTuning { fuse_stream: self.fuse_stream, ..self.tuning }).describe() {
             Some(t) => format!("{base} [{t}]"),
             None => base,
         }

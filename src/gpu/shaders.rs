@@ -140,6 +140,11 @@ mod tests {
             (workgroup_bytes(Stage::Collide, &[("ROUGH", 0.0)]), workgroup_bytes(Stage::Collide, &[("ROUGH", 1.0)]));
         assert!(rough <= 16384, "rough collide: {rough} bytes of workgroup memory");
         assert_eq!(rough - smooth, 255 * 16, "smooth {smooth}, rough {rough}");
+        // GRANWGPU_COLLIDE_LOCAL: 16 bytes (a vec3's stride) less per particle not held.
+        for local in crate::gpu::COLLIDE_LOCAL {
+            let bytes = workgroup_bytes(Stage::Collide, &[("ROUGH", 0.0), ("MAX_LOCAL", local as f64)]);
+            assert_eq!(smooth - bytes, (512 - local) * 16, "MAX_LOCAL = {local}");
+        }
     }
 
     /// Every bin variant stays within WebGPU's default 16 KiB of workgroup memory.

@@ -26,6 +26,12 @@
 //!   read (`shaders/shared/flight.wgsl`, the stream kernel's own code), so
 //!   the stream pass, 32 bytes a particle-step of the traffic model's ~120,
 //!   and its dispatch are gone, for some arithmetic done twice.
+//! - `GRANWGPU_COLLIDE_LOCAL` = `512` (default) | `256` | `128`: the most
+//!   particles of a cell whose velocities collide holds in workgroup memory
+//!   (a larger cell is updated in storage, slower but the same): 9 KiB of
+//!   workgroup memory per smooth workgroup at 512, 5 at 256, 3 at 128, so
+//!   more workgroups resident on a GPU where memory limits them (the paper
+//!   scene's cells hold 100 on average).
 //! - `GRANWGPU_SHADER_CHECKS` = `1` (default) | `0`: whether wgpu adds its
 //!   runtime checks to the kernels (bounds checks where the driver has none,
 //!   loop bounding, guarded integer division). `0` trusts the kernels: every
@@ -106,7 +112,12 @@ pub struct GpuTuning {
     pub philox: PhiloxMultiply,
     /// Default false; `GRANWGPU_FUSE_STREAM`.
     pub fuse_stream: bool,
+    /// Default 512; `GRANWGPU_COLLIDE_LOCAL` (one of [`COLLIDE_LOCAL`]).
+    pub collide_local: u32,
 }
+
+/// The values `GRANWGPU_COLLIDE_LOCAL` may take.
+pub const COLLIDE_LOCAL: [u32; 3] = [512, 256, 128];
 
 impl Default for GpuTuning {
     fn default() -> Self {
@@ -116,6 +127,7 @@ impl Default for GpuTuning {
             shader_checks: true,
             philox: PhiloxMultiply::Limbs,
             fuse_stream: false,
+            collide_local: 512,
         }
     }
 }
@@ -131,6 +143,7 @@ impl GpuTuning {
         t.shader_checks = flag("GRANWGPU_SHADER_CHECKS", std::env::var("GRANWGPU_SHADER_CHECKS").ok().as_deref())?;
         t.philox = philox(std::env::var("GRANWGPU_PHILOX").ok().as_deref())?;
         t.fuse_stream = !flag_off("GRANWGPU_FUSE_STREAM", std::env::var("GRANWGPU_FUSE_STREAM").ok().as_deref())?;
+        t.collide_local = collide_local(std::env::var("GRANWGPU_COLLIDE_LOCAL").ok().as_deref())?;
         Ok(t)
     }
 
@@ -164,6 +177,9 @@ impl GpuTuning {
         if self.fuse_stream {
             parts.push("stream fused into bin".to_string());
         }
+        if self.collide_local != 512 {
+            parts.push(format!("collide local {}", self.collide_local));
+        }
         (!parts.is_empty()).then(|| parts.join(", "))
     }
 }
@@ -176,6 +192,16 @@ fn philox(value: Option<&str>) -> anyhow::Result<PhiloxMultiply> {
             .into_iter()
             .find(|p| p.name() == v)
             .ok_or_else(|| anyhow::anyhow!("GRANWGPU_PHILOX={v:?} is not a Philox variant: use limbs or int64")),
+    }
+}
+
+/// `GRANWGPU_COLLIDE_LOCAL` (unset or empty: 512, the default).
+fn collide_local(value: Option<&str>) -> anyhow::Result<u32> {
+    match value.map(str::trim).filter(|v| !v.is_empty()) {
+        None => Ok(512),
+        Some(v) => v.parse().ok().filter(|n| COLLIDE_LOCAL.contains(n)).ok_or_else(|| {
+            anyhow::anyhow!("GRANWGPU_COLLIDE_LOCAL={v:?} is not a collide variant: use 512 (the default), 256 or 128")
+        }),
     }
 }
 
@@ -233,5 +259,11 @@ mod tests {
         assert!(e.contains("GRANWGPU_FUSE_STREAM=\"yes\"") && e.contains("0 (the default) or 1"), "{e}");
         let f = GpuTuning { fuse_stream: true, ..GpuTuning::default() };
         assert_eq!(f.describe().unwrap(), "stream fused into bin");
+        assert_eq!(collide_local(Some("256")).unwrap(), 256);
+        assert_eq!(collide_local(None).unwrap(), 512);
+        let e = collide_local(Some("300")).unwrap_err().to_string();
+        assert!(e.contains("GRANWGPU_COLLIDE_LOCAL=\"300\"") && e.contains("256 or 128"), "{e}");
+        let c = GpuTuning { collide_local: 128, ..GpuTuning::default() };
+        assert_eq!(c.describe().unwrap(), "collide local 128");
     }
 }
