@@ -73,6 +73,10 @@ pub struct GpuEngine {
     sample_staging: wgpu::Buffer,
     error: Arc<Mutex<Option<String>>>,
     tuning: GpuTuning,
+    /// The passes whose timestamps the last advance left to read (at
+    /// queries 0, 1, …), each with the scale from its submission to the
+    /// whole advance: read with the next sample's wait.
+    pending_stamps: Vec<(Stage, f64)>,
     /// The variant `fuse_stream`, where it applies: slabs of smooth spheres
     /// (a box's y and z and the spins are the stream kernel's alone).
     fuse_stream: bool,
@@ -362,6 +366,7 @@ impl GpuEngine {
             sample_staging,
             error,
             tuning,
+            pending_stamps: Vec::new(),
             fuse_stream: fuses_stream(&tuning, setup),
         };
         eng.load(&trajs)?;
@@ -539,6 +544,10 @@ impl Engine for GpuEngine {
     }
 
     fn advance(&mut self, steps: u64) -> anyhow::Result<()> {
+        if !self.pending_stamps.is_empty() {
+            // Two advances without a sample between: the first one's now.
+            self.read_pending_timestamps()?;
+        }
         let mut done = 0u64;
         while done < steps {
             let k = ((steps - done) as usize).min(STEPS_PER_SUBMIT);
@@ -582,14 +591,9 @@ impl Engine for GpuEngine {
             self.queue.submit([enc.finish()]);
             if !timed.is_empty() {
                 // Timestamps of the first submission of each advance, scaled
-                // to all its steps below.
-                let before = self.times;
-                self.read_timestamps(&timed)?;
+                // to all its steps; read with the next sample's wait.
                 let scale = steps as f64 / k as f64;
-                for s in Stage::ALL {
-                    let d = self.times.get(s) - before.get(s);
-                    self.times.0[s.index()] = before.get(s) + d.mul_f64(scale);
-                }
+                self.pending_stamps = timed.into_iter().map(|s| (s, scale)).collect();
             }
             done += k as u64;
         }
@@ -600,10 +604,13 @@ impl Engine for GpuEngine {
     fn sample(&mut self) -> anyhow::Result<Vec<TrajSample>> {
         let (m, t) = (self.setup.domain.cells() as u64, self.setup.execution.trajectories as u64);
         let mut enc = self.device.create_command_encoder(&Default::default());
-        let mut timed = Vec::new();
+        // The advance's pending passes first, then this submission's (after
+        // them in the query set), all read after the one wait below.
+        let mut timed = std::mem::take(&mut self.pending_stamps);
+        let has_stamps = self.timestamps.is_some();
         let mut ts = |stage: Stage| {
-            timed.push(stage);
-            self.timestamps.is_some().then(|| 2 * (timed.len() as u32 - 1))
+            timed.push((stage, 1.0));
+            has_stamps.then(|| 2 * (timed.len() as u32 - 1))
         };
         let sync = self.plan.sync_op(self.step, &mut self.pending_half);
         let (t_sync, t_sample) = (sync.and_then(|op| ts(op.stage())), ts(Stage::Sample));

@@ -30,9 +30,11 @@ pub(super) struct Timestamps {
 }
 
 impl Timestamps {
-    /// Queries for every pass of one submission (two per pass).
+    /// Queries for every pass of one submission (two per pass) and of the
+    /// sample after it (its synchronising stream and the sample pass),
+    /// whose wait reads both.
     pub(super) fn new(device: &wgpu::Device, queue: &wgpu::Queue) -> Self {
-        let count = 2 * (4 * STEPS_PER_SUBMIT as u32);
+        let count = 2 * (4 * STEPS_PER_SUBMIT as u32 + 2);
         Timestamps {
             set: device.create_query_set(&wgpu::QuerySetDescriptor {
                 label: Some("granwgpu.timestamps"),
@@ -165,22 +167,26 @@ impl GpuEngine {
         Ok(GpuState { particles, offsets, gmax, remainder, collisions, loss: split(loss, m), rot_loss })
     }
 
-    pub(super) fn read_timestamps(&mut self, passes: &[Stage]) -> anyhow::Result<()> {
+    /// Reads the timestamps an advance left pending (with a wait of its
+    /// own: for an advance that follows another without a sample between).
+    pub(super) fn read_pending_timestamps(&mut self) -> anyhow::Result<()> {
+        let passes = std::mem::take(&mut self.pending_stamps);
         let mut enc = self.device.create_command_encoder(&Default::default());
         let Some(read) = self.resolve_timestamps(&mut enc, passes.len()) else { return Ok(()) };
         self.queue.submit([enc.finish()]);
         let words = self.map_words(&[read])?;
-        self.add_timestamps(passes, &words[0]);
+        self.add_timestamps(&passes, &words[0]);
         Ok(())
     }
 
-    /// Adds each pass's time from its (begin, end) ticks, as the 32-bit
-    /// words of the mapped query results, to the stage times.
-    pub(super) fn add_timestamps(&mut self, passes: &[Stage], words: &[u32]) {
+    /// Adds each pass's time, from its (begin, end) ticks (the 32-bit words
+    /// of the mapped query results, pass k at queries 2k and 2k + 1) times
+    /// its scale, to the stage times.
+    pub(super) fn add_timestamps(&mut self, passes: &[(Stage, f64)], words: &[u32]) {
         let Some(q) = &self.timestamps else { return };
         let tick = |k: usize| words[2 * k] as u64 | (words[2 * k + 1] as u64) << 32;
-        for (k, stage) in passes.iter().enumerate() {
-            let dt = tick(2 * k + 1).saturating_sub(tick(2 * k)) as f64 * q.period_ns;
+        for (k, (stage, scale)) in passes.iter().enumerate() {
+            let dt = tick(2 * k + 1).saturating_sub(tick(2 * k)) as f64 * q.period_ns * scale;
             self.times.add(*stage, Duration::from_nanos(dt as u64));
         }
     }
