@@ -13,7 +13,7 @@
 #   bash scripts/gpu-check.sh                         # there (carry .gpu-kit)
 #   REQUIRE_NVIDIA=0 KEY_TRAJECTORIES=8 TRAJECTORIES="2 8" VARIANT_TRAJECTORIES=8 \
 #     EFFECT_TRAJECTORIES=4 BOX_TRAJECTORIES=1 STEPS=20 STEP_TIMEOUT=400 \
-#     bash scripts/gpu-check.sh                      # dry run on lavapipe (~8 min here)
+#     bash scripts/gpu-check.sh                      # dry run on lavapipe (~7 min here)
 #
 # Order: the key number first (a 1000-trajectory paper-scene bench, so that
 # it exists even if what follows is slow), then the parity tests, then the
@@ -32,7 +32,12 @@
 # collide_matches_cpu — report such a flip as what it is. Whole runs
 # (whole_runs_agree_*) and resumes compare statistics within errors;
 # a_gpu_box_run_resumed_is_bitwise and gpu_runs_are_reproducible compare the
-# GPU with itself, bit for bit.
+# GPU with itself, bit for bit, as do int64_philox_gives_the_same_bits
+# (integer arithmetic: any difference is a bug) and
+# fused_stream_gives_the_bits_of_the_stream_pass (the flight computed in bin
+# and in stream: a driver that contracts x + w·drift into an FMA in one
+# kernel and not the other may move a particle across a layer edge — a
+# flip, not a bug; the variant's speed is still measured).
 #
 # Writes $OUT (or ./gpu-check)/log.txt, bench.json and smi.csv (the device
 # tool returns at most eight files). Runs on to the end when one step fails,
