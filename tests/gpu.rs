@@ -384,7 +384,8 @@ fn int64_philox_gives_the_same_bits() {
         };
         let (limbs, wide) = (run(GpuTuning::default()), run(int64));
         for (p, q) in limbs.particles.iter().zip(&wide.particles) {
-            assert_eq!((&p.x, &p.vx, &p.vy, &p.vz, &p.sx), (&q.x, &q.vx, &q.vy, &q.vz, &q.sx));
+            assert_eq!((&p.x, &p.vx, &p.vy, &p.vz), (&q.x, &q.vx, &q.vy, &q.vz));
+            assert_eq!((&p.sx, &p.sy, &p.sz), (&q.sx, &q.sy, &q.sz));
         }
         assert_eq!(limbs.collisions, wide.collisions);
         assert!(limbs.collisions.iter().flatten().sum::<u32>() > 100);
