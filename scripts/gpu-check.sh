@@ -156,9 +156,14 @@ GRANWGPU_FUSE_STREAM=1 bench --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 GRANWGPU_FUSE_STREAM=1 GRANWGPU_BIN_SCATTER=scan GRANWGPU_PHILOX=int64 bench --backend "$backend" \
     --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
-# Fewer particles held in collide's workgroup memory (more workgroups resident).
+# Fewer particles held in collide's workgroup memory (more workgroups
+# resident), and two or four cells per collide workgroup with 128 held.
 for c in 256 128; do
     GRANWGPU_COLLIDE_LOCAL=$c bench --backend "$backend" --workload paper1000 \
+        --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+done
+for k in 2 4; do
+    GRANWGPU_COLLIDE_CELLS=$k GRANWGPU_COLLIDE_LOCAL=128 bench --backend "$backend" --workload paper1000 \
         --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 done
 # Philox by 64-bit multiplies (shader-int64), on the paper scene and on the

@@ -1,5 +1,6 @@
 // Stage `collide` (CPU twin: src/cpu/collide.rs): no-time-counter collisions
-// in one cell per workgroup; workgroup grid (M, trajectories).
+// in one cell per 32 invocations (CELLS cells per workgroup); workgroup grid
+// (⌈M/CELLS⌉, trajectories).
 //
 //   candidates = N_c (N_c − 1) g_max π Δs / (2 N̄_c) + remainder (carried),
 //   accept with |g|/g_max (|g| > g_max raises g_max and accepts),
@@ -55,35 +56,46 @@ const CW: u32 = 32u;
 override MAX_LOCAL: u32 = 512u;
 // MAX_CANDIDATES and MAX_OWED are generated from the Rust constants.
 
-var<workgroup> lv: array<vec3<f32>, MAX_LOCAL>;
+// CELLS: cells per workgroup (the host's variant GRANWGPU_COLLIDE_CELLS),
+// each with its own 32 invocations and its own slice of the arrays below.
+override CELLS: u32 = 1u;
+// The sizes below as overrides of their own (naga sizes arrays by a named
+// override, not by an expression).
+override GROUP: u32 = CW * CELLS;
+override LV_LEN: u32 = MAX_LOCAL * CELLS;
+var<workgroup> lv: array<vec3<f32>, LV_LEN>;
 // ROUGH: the pipeline for rough spheres (set by the host). The smooth one
 // compiles the spin code out and keeps a one-entry spin cache: 9 KiB of
 // workgroup memory per workgroup instead of 13.
 override ROUGH: bool = true;
 override MAX_LOCAL_SPIN: u32 = select(1u, 256u, ROUGH);
-var<workgroup> ls: array<vec3<f32>, MAX_LOCAL_SPIN>;
-var<workgroup> sel: array<vec4<u32>, CW>;
+override LS_LEN: u32 = MAX_LOCAL_SPIN * CELLS;
+var<workgroup> ls: array<vec3<f32>, LS_LEN>;
+var<workgroup> sel: array<vec4<u32>, GROUP>;
 // (u, u′) of each candidate's impact direction.
-var<workgroup> impact_u: array<vec4<f32>, CW>;
-var<workgroup> wg_cand: u32;
+var<workgroup> impact_u: array<vec4<f32>, GROUP>;
+var<workgroup> wg_cand: array<u32, CELLS>;
+// This invocation's cell's first entries of lv and ls.
+var<private> lbase: u32;
+var<private> sbase: u32;
 
 fn load_v(local: bool, a: u32, k: u32) -> vec3<f32> {
     if (local) {
-        return lv[k];
+        return lv[lbase + k];
     }
     return particles[a + k].yzw;
 }
 
 fn load_s(local: bool, a: u32, k: u32) -> vec3<f32> {
     if (local) {
-        return ls[k];
+        return ls[sbase + k];
     }
     return spins[a + k].xyz;
 }
 
 fn store_s(local: bool, a: u32, k: u32, v: vec3<f32>) {
     if (local) {
-        ls[k] = v;
+        ls[sbase + k] = v;
     } else {
         spins[a + k] = vec4<f32>(v, 0.0);
     }
@@ -91,7 +103,7 @@ fn store_s(local: bool, a: u32, k: u32, v: vec3<f32>) {
 
 fn store_v(local: bool, a: u32, k: u32, v: vec3<f32>) {
     if (local) {
-        lv[k] = v;
+        lv[lbase + k] = v;
     } else {
         particles[a + k] = vec4<f32>(particles[a + k].x, v);
     }
@@ -135,17 +147,24 @@ fn collide_pair(local: bool, slocal: bool, a: u32, i: u32, j: u32, u: f32, uprim
     return vec2<f32>(0.25 * (1.0 - run.alpha * run.alpha) * gs * gs, 0.0);
 }
 
-@compute @workgroup_size(32)
+@compute @workgroup_size(GROUP)
 fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3: vec3<u32>) {
-    let l = wid.x;
+    // Invocation `lid` of cell h of this workgroup's CELLS (the last
+    // workgroup's spare ones, past M, do nothing but meet the barriers).
+    let h = lid3.x / CW;
+    let lid = lid3.x % CW;
+    let l = wid.x * CELLS + h;
+    let m = run.m;
+    let here = l < m;
+    let lc = min(l, m - 1u);
+    lbase = h * MAX_LOCAL;
+    sbase = h * MAX_LOCAL_SPIN;
     let t = wid.y;
     // The trajectory's ensemble index: the RNG key (a shard's batch starts at run.first_trajectory).
     let key = run.first_trajectory + t;
-    let lid = lid3.x;
-    let m = run.m;
-    let cell = t * m + l;
-    let a = t * run.n + offsets[t * (m + 1u) + l];
-    let n = offsets[t * (m + 1u) + l + 1u] - offsets[t * (m + 1u) + l];
+    let cell = t * m + lc;
+    let a = t * run.n + offsets[t * (m + 1u) + lc];
+    let n = select(0u, offsets[t * (m + 1u) + lc + 1u] - offsets[t * (m + 1u) + lc], here);
     let local = n <= MAX_LOCAL;
     let slocal = ROUGH && run.eta_t > 0.0 && n <= MAX_LOCAL_SPIN;
 
@@ -164,16 +183,16 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                 diverged = true;
             }
         }
-        wg_cand = cand;
+        wg_cand[h] = cand;
     }
     if (local) {
         for (var k = lid; k < n; k = k + CW) {
-            lv[k] = particles[a + k].yzw;
+            lv[lbase + k] = particles[a + k].yzw;
         }
     }
     if (slocal) {
         for (var k = lid; k < n; k = k + CW) {
-            ls[k] = spins[a + k].xyz;
+            ls[sbase + k] = spins[a + k].xyz;
         }
     }
     var g_max = gmax[cell];
@@ -182,25 +201,30 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
     var lost = vec2<f32>(0.0);
     var r = 0u;
     loop {
-        // Thread 0 may have raised the count (a g_max raise rescales it).
-        let cand = workgroupUniformLoad(&wg_cand);
-        if (r >= cand) {
+        // Invocation 0 of each cell may have raised its count (a g_max
+        // raise rescales it); the rounds go on while any cell has some.
+        var most = 0u;
+        for (var q = 0u; q < CELLS; q = q + 1u) {
+            most = max(most, workgroupUniformLoad(&wg_cand[q]));
+        }
+        if (r >= most) {
             break;
         }
+        let cand = wg_cand[h];
         // The slots of this round's candidates; one that a g_max raise
         // adds during the round is drawn by invocation 0 when it gets there.
         let c = r + lid;
         if (c < cand) {
-            sel[lid] = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, c);
+            sel[h * CW + lid] = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, c);
             let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, key, l, c);
-            impact_u[lid] = vec4<f32>(u01(s.x), u01(s.y), 0.0, 0.0);
+            impact_u[h * CW + lid] = vec4<f32>(u01(s.x), u01(s.y), 0.0, 0.0);
         }
         workgroupBarrier();
-        if (lid == 0u) {
+        if (lid == 0u && r < cand) {
             var total = cand;
             for (var k = 0u; k < min(CW, total - r); k = k + 1u) {
                 let drawn = r + k < cand;
-                var w = sel[k];
+                var w = sel[h * CW + k];
                 if (!drawn) {
                     w = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, r + k);
                 }
@@ -227,7 +251,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                 } else if (u01(w.z) * g_max >= gn) {
                     continue;
                 }
-                var u = impact_u[k].xy;
+                var u = impact_u[h * CW + k].xy;
                 if (!drawn) {
                     let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, key, l, r + k);
                     u = vec2<f32>(u01(s.x), u01(s.y));
@@ -244,22 +268,22 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                     owed = owed - 1.0;
                 }
             }
-            wg_cand = total;
+            wg_cand[h] = total;
         }
         workgroupBarrier();
         r = r + CW;
     }
     if (local) {
         for (var k = lid; k < n; k = k + CW) {
-            particles[a + k] = vec4<f32>(particles[a + k].x, lv[k]);
+            particles[a + k] = vec4<f32>(particles[a + k].x, lv[lbase + k]);
         }
     }
     if (slocal) {
         for (var k = lid; k < n; k = k + CW) {
-            spins[a + k] = vec4<f32>(ls[k], 0.0);
+            spins[a + k] = vec4<f32>(ls[sbase + k], 0.0);
         }
     }
-    if (lid == 0u) {
+    if (lid == 0u && here) {
         if (diverged) {
             particles[a] = vec4<f32>(particles[a].x, vec3<f32>(bitcast<f32>(0x7fc00000u)));
         }

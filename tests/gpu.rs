@@ -256,18 +256,32 @@ fn collide_matches_cpu() {
     }
 }
 
-/// Fewer particles held in workgroup memory (GRANWGPU_COLLIDE_LOCAL): cells
-/// within it and cells beyond it (updated in storage) collide as the CPU
-/// does, counts exactly.
+/// Fewer particles held in workgroup memory (GRANWGPU_COLLIDE_LOCAL) and
+/// several cells per workgroup (GRANWGPU_COLLIDE_CELLS; 25 layers, so the
+/// last workgroup has spare cells): cells within the local size and beyond
+/// it (updated in storage), smooth and rough, collide as the CPU does,
+/// counts exactly. A combination beyond the adapter's workgroup memory is
+/// refused by name.
 #[test]
-fn collide_local_variants_match_cpu() {
+fn collide_local_and_cells_variants_match_cpu() {
     let Some(a) = adapter() else { return };
     let crowded = LAYERED.replace("particles_per_cell = 50", "particles_per_cell = 200");
+    let rough = rough_layered();
+    let limit = a.limits().max_compute_workgroup_storage_size;
     for collide_local in gpu::COLLIDE_LOCAL {
-        let tuning = GpuTuning { collide_local, ..GpuTuning::default() };
-        for text in [LAYERED, crowded.as_str()] {
-            let (total, _) = collide_parity_of(text, a.clone(), Some(1.2), 5, tuning);
-            assert!(total > 20, "too few collisions ({total})");
+        for collide_cells in gpu::COLLIDE_CELLS {
+            let tuning = GpuTuning { collide_local, collide_cells, ..GpuTuning::default() };
+            for text in [LAYERED, crowded.as_str(), rough.as_str()] {
+                let s = setup(text);
+                let bytes = gpu::collide_workgroup_bytes(collide_local, collide_cells, s.physics.roughness.is_some());
+                if bytes > limit {
+                    let e = GpuEngine::with_tuning(&s, &Plan::new(&s), a.clone(), tuning).err().expect("refused");
+                    assert!(e.to_string().contains("GRANWGPU_COLLIDE_CELLS"), "{e}");
+                    continue;
+                }
+                let (total, _) = collide_parity_of(text, a.clone(), Some(1.2), 5, tuning);
+                assert!(total > 20, "too few collisions ({total})");
+            }
         }
     }
 }
@@ -355,6 +369,7 @@ fn a_few_steps_match_cpu() {
         GpuTuning { bin_scatter: BinScatter::Scan, ..GpuTuning::default() },
         GpuTuning { shader_checks: false, ..GpuTuning::default() },
         GpuTuning { fuse_stream: true, ..GpuTuning::default() },
+        GpuTuning { collide_cells: 2, collide_local: 128, ..GpuTuning::default() },
     ];
     for tuning in variants {
         steps_agree(&s, a.clone(), tuning, 4, &format!("four steps, {tuning:?}"));

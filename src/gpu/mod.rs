@@ -35,8 +35,9 @@ use params::{BinPart, RunParams, STREAM_FUSED, STREAM_GROW, STREAM_KICK, STREAM_
 pub use readback::GpuState;
 use readback::Timestamps;
 use resources::{Buffers, SLOT, STEPS_PER_SUBMIT, sample_reads};
+pub use shaders::collide_workgroup_bytes;
 use std::sync::{Arc, Mutex};
-pub use tuning::{BinScatter, COLLIDE_LOCAL, GpuTuning, PhiloxMultiply};
+pub use tuning::{BinScatter, COLLIDE_CELLS, COLLIDE_LOCAL, GpuTuning, PhiloxMultiply};
 
 /// Largest number of cells whose bin cursors fit the bin kernel's
 /// workgroup memory; more cells keep them in global memory.
@@ -201,6 +202,19 @@ impl GpuEngine {
                 "GRANWGPU_PHILOX=int64 needs the shader-int64 feature, which {name} lacks (`granwgpu devices` lists the features): unset GRANWGPU_PHILOX"
             );
         }
+        let wg_bytes = shaders::collide_workgroup_bytes(
+            tuning.collide_local,
+            tuning.collide_cells,
+            setup.physics.roughness.is_some(),
+        );
+        if wg_bytes > lim.max_compute_workgroup_storage_size {
+            anyhow::bail!(
+                "GRANWGPU_COLLIDE_CELLS={} with GRANWGPU_COLLIDE_LOCAL={} needs {wg_bytes} bytes of workgroup memory; {name} allows {}: use fewer cells or GRANWGPU_COLLIDE_LOCAL=128",
+                tuning.collide_cells,
+                tuning.collide_local,
+                lim.max_compute_workgroup_storage_size
+            );
+        }
         let mut required_features = wgpu::Features::empty();
         if timestamps_ok {
             required_features |= wgpu::Features::TIMESTAMP_QUERY;
@@ -295,6 +309,7 @@ impl GpuEngine {
         let collide_constants = [
             ("ROUGH", if setup.physics.roughness.is_some() { 1.0 } else { 0.0 }),
             ("MAX_LOCAL", tuning.collide_local as f64),
+            ("CELLS", tuning.collide_cells as f64),
         ];
         let mut pipelines = Vec::new();
         let mut groups = Vec::new();
@@ -509,7 +524,11 @@ impl GpuEngine {
                     pass.set_bind_group(0, self.group(stage), offs);
                     pass.dispatch_workgroups(t, 1, 1)
                 }
-                Stage::Collide | Stage::Sample => {
+                Stage::Collide => {
+                    pass.set_bind_group(0, self.group(stage), offs);
+                    pass.dispatch_workgroups(m.div_ceil(self.tuning.collide_cells), t, 1)
+                }
+                Stage::Sample => {
                     pass.set_bind_group(0, self.group(stage), offs);
                     pass.dispatch_workgroups(m, t, 1)
                 }

@@ -50,6 +50,14 @@ pub fn constants() -> String {
     s
 }
 
+/// Bytes of workgroup memory of the collide kernel with `local` particles
+/// held per cell, `cells` cells per workgroup, rough or smooth (its arrays
+/// in `shaders/collide.wgsl`; a test holds this to naga's layout).
+pub fn collide_workgroup_bytes(local: u32, cells: u32, rough: bool) -> u32 {
+    let spin = if rough { 256 } else { 1 };
+    cells * (16 * local + 16 * spin + 2 * 16 * 32 + 4)
+}
+
 /// The complete WGSL module of a stage, with the Philox rounds' multiply
 /// of the variant `philox`.
 pub fn source(stage: Stage, philox: PhiloxMultiply) -> String {
@@ -140,10 +148,17 @@ mod tests {
             (workgroup_bytes(Stage::Collide, &[("ROUGH", 0.0)]), workgroup_bytes(Stage::Collide, &[("ROUGH", 1.0)]));
         assert!(rough <= 16384, "rough collide: {rough} bytes of workgroup memory");
         assert_eq!(rough - smooth, 255 * 16, "smooth {smooth}, rough {rough}");
-        // GRANWGPU_COLLIDE_LOCAL: 16 bytes (a vec3's stride) less per particle not held.
+        // GRANWGPU_COLLIDE_LOCAL: 16 bytes (a vec3's stride) less per particle
+        // not held; GRANWGPU_COLLIDE_CELLS: that many times the arrays.
         for local in crate::gpu::COLLIDE_LOCAL {
             let bytes = workgroup_bytes(Stage::Collide, &[("ROUGH", 0.0), ("MAX_LOCAL", local as f64)]);
             assert_eq!(smooth - bytes, (512 - local) * 16, "MAX_LOCAL = {local}");
+            for cells in crate::gpu::COLLIDE_CELLS {
+                for rough in [false, true] {
+                    let c = [("ROUGH", rough as u8 as f64), ("MAX_LOCAL", local as f64), ("CELLS", cells as f64)];
+                    assert_eq!(workgroup_bytes(Stage::Collide, &c), collide_workgroup_bytes(local, cells, rough));
+                }
+            }
         }
     }
 

@@ -32,6 +32,12 @@
 //!   workgroup memory per smooth workgroup at 512, 5 at 256, 3 at 128, so
 //!   more workgroups resident on a GPU where memory limits them (the paper
 //!   scene's cells hold 100 on average).
+//! - `GRANWGPU_COLLIDE_CELLS` = `1` (default) | `2` | `4`: cells per
+//!   collide workgroup, each with its own 32 invocations and its slice of
+//!   the workgroup memory (so that many times the memory: with
+//!   `GRANWGPU_COLLIDE_LOCAL=128`, 2 cells take 6 KiB). A GPU that caps
+//!   resident workgroups per multiprocessor (32 on an H100) holds only 32 ×
+//!   32 invocations of one-cell workgroups, half its threads.
 //! - `GRANWGPU_SHADER_CHECKS` = `1` (default) | `0`: whether wgpu adds its
 //!   runtime checks to the kernels (bounds checks where the driver has none,
 //!   loop bounding, guarded integer division). `0` trusts the kernels: every
@@ -114,7 +120,12 @@ pub struct GpuTuning {
     pub fuse_stream: bool,
     /// Default 512; `GRANWGPU_COLLIDE_LOCAL` (one of [`COLLIDE_LOCAL`]).
     pub collide_local: u32,
+    /// Default 1; `GRANWGPU_COLLIDE_CELLS` (one of [`COLLIDE_CELLS`]).
+    pub collide_cells: u32,
 }
+
+/// The values `GRANWGPU_COLLIDE_CELLS` may take.
+pub const COLLIDE_CELLS: [u32; 3] = [1, 2, 4];
 
 /// The values `GRANWGPU_COLLIDE_LOCAL` may take.
 pub const COLLIDE_LOCAL: [u32; 3] = [512, 256, 128];
@@ -128,6 +139,7 @@ impl Default for GpuTuning {
             philox: PhiloxMultiply::Limbs,
             fuse_stream: false,
             collide_local: 512,
+            collide_cells: 1,
         }
     }
 }
@@ -144,6 +156,8 @@ impl GpuTuning {
         t.philox = philox(std::env::var("GRANWGPU_PHILOX").ok().as_deref())?;
         t.fuse_stream = !flag_off("GRANWGPU_FUSE_STREAM", std::env::var("GRANWGPU_FUSE_STREAM").ok().as_deref())?;
         t.collide_local = collide_local(std::env::var("GRANWGPU_COLLIDE_LOCAL").ok().as_deref())?;
+        t.collide_cells =
+            one_of("GRANWGPU_COLLIDE_CELLS", std::env::var("GRANWGPU_COLLIDE_CELLS").ok().as_deref(), &COLLIDE_CELLS)?;
         Ok(t)
     }
 
@@ -180,6 +194,9 @@ impl GpuTuning {
         if self.collide_local != 512 {
             parts.push(format!("collide local {}", self.collide_local));
         }
+        if self.collide_cells != 1 {
+            parts.push(format!("collide cells {}", self.collide_cells));
+        }
         (!parts.is_empty()).then(|| parts.join(", "))
     }
 }
@@ -197,10 +214,20 @@ fn philox(value: Option<&str>) -> anyhow::Result<PhiloxMultiply> {
 
 /// `GRANWGPU_COLLIDE_LOCAL` (unset or empty: 512, the default).
 fn collide_local(value: Option<&str>) -> anyhow::Result<u32> {
+    one_of("GRANWGPU_COLLIDE_LOCAL", value, &COLLIDE_LOCAL)
+}
+
+/// A variable that takes one of `values` (unset or empty: the first, the default).
+fn one_of(name: &str, value: Option<&str>, values: &[u32]) -> anyhow::Result<u32> {
     match value.map(str::trim).filter(|v| !v.is_empty()) {
-        None => Ok(512),
-        Some(v) => v.parse().ok().filter(|n| COLLIDE_LOCAL.contains(n)).ok_or_else(|| {
-            anyhow::anyhow!("GRANWGPU_COLLIDE_LOCAL={v:?} is not a collide variant: use 512 (the default), 256 or 128")
+        None => Ok(values[0]),
+        Some(v) => v.parse().ok().filter(|n| values.contains(n)).ok_or_else(|| {
+            let list: Vec<String> = values.iter().map(|n| n.to_string()).collect();
+            anyhow::anyhow!(
+                "{name}={v:?} is not a collide variant: use {} (the default), {}",
+                list[0],
+                list[1..].join(", ")
+            )
         }),
     }
 }
@@ -262,7 +289,12 @@ mod tests {
         assert_eq!(collide_local(Some("256")).unwrap(), 256);
         assert_eq!(collide_local(None).unwrap(), 512);
         let e = collide_local(Some("300")).unwrap_err().to_string();
-        assert!(e.contains("GRANWGPU_COLLIDE_LOCAL=\"300\"") && e.contains("256 or 128"), "{e}");
+        assert!(e.contains("GRANWGPU_COLLIDE_LOCAL=\"300\"") && e.contains("512 (the default), 256, 128"), "{e}");
+        let e = one_of("GRANWGPU_COLLIDE_CELLS", Some("3"), &COLLIDE_CELLS).unwrap_err().to_string();
+        assert!(e.contains("GRANWGPU_COLLIDE_CELLS=\"3\"") && e.contains("1 (the default), 2, 4"), "{e}");
+        assert_eq!(one_of("GRANWGPU_COLLIDE_CELLS", Some("2"), &COLLIDE_CELLS).unwrap(), 2);
+        let c2 = GpuTuning { collide_cells: 2, ..GpuTuning::default() };
+        assert_eq!(c2.describe().unwrap(), "collide cells 2");
         let c = GpuTuning { collide_local: 128, ..GpuTuning::default() };
         assert_eq!(c.describe().unwrap(), "collide local 128");
     }
