@@ -152,10 +152,12 @@ impl GpuTuning {
             std::env::var("GRANWGPU_BIN_SCATTER").ok().as_deref(),
             std::env::var("GRANWGPU_ZERO_WORKGROUP_MEMORY").ok().as_deref(),
         )?;
-        t.shader_checks = flag("GRANWGPU_SHADER_CHECKS", std::env::var("GRANWGPU_SHADER_CHECKS").ok().as_deref())?;
+        t.shader_checks =
+            switch("GRANWGPU_SHADER_CHECKS", std::env::var("GRANWGPU_SHADER_CHECKS").ok().as_deref(), true)?;
         t.philox = philox(std::env::var("GRANWGPU_PHILOX").ok().as_deref())?;
-        t.fuse_stream = !flag_off("GRANWGPU_FUSE_STREAM", std::env::var("GRANWGPU_FUSE_STREAM").ok().as_deref())?;
-        t.collide_local = collide_local(std::env::var("GRANWGPU_COLLIDE_LOCAL").ok().as_deref())?;
+        t.fuse_stream = switch("GRANWGPU_FUSE_STREAM", std::env::var("GRANWGPU_FUSE_STREAM").ok().as_deref(), false)?;
+        t.collide_local =
+            one_of("GRANWGPU_COLLIDE_LOCAL", std::env::var("GRANWGPU_COLLIDE_LOCAL").ok().as_deref(), &COLLIDE_LOCAL)?;
         t.collide_cells =
             one_of("GRANWGPU_COLLIDE_CELLS", std::env::var("GRANWGPU_COLLIDE_CELLS").ok().as_deref(), &COLLIDE_CELLS)?;
         Ok(t)
@@ -169,7 +171,7 @@ impl GpuTuning {
                 anyhow::anyhow!("GRANWGPU_BIN_SCATTER={v:?} is not a bin variant: use serial, run, sorted or scan")
             })?;
         }
-        t.zero_workgroup_memory = flag("GRANWGPU_ZERO_WORKGROUP_MEMORY", zero)?;
+        t.zero_workgroup_memory = switch("GRANWGPU_ZERO_WORKGROUP_MEMORY", zero, true)?;
         Ok(t)
     }
 
@@ -212,11 +214,6 @@ fn philox(value: Option<&str>) -> anyhow::Result<PhiloxMultiply> {
     }
 }
 
-/// `GRANWGPU_COLLIDE_LOCAL` (unset or empty: 512, the default).
-fn collide_local(value: Option<&str>) -> anyhow::Result<u32> {
-    one_of("GRANWGPU_COLLIDE_LOCAL", value, &COLLIDE_LOCAL)
-}
-
 /// A variable that takes one of `values` (unset or empty: the first, the default).
 fn one_of(name: &str, value: Option<&str>, values: &[u32]) -> anyhow::Result<u32> {
     match value.map(str::trim).filter(|v| !v.is_empty()) {
@@ -232,21 +229,14 @@ fn one_of(name: &str, value: Option<&str>, values: &[u32]) -> anyhow::Result<u32
     }
 }
 
-/// A 0/1 variable whose default is 0: whether it is off (unset, empty or 0).
-fn flag_off(name: &str, value: Option<&str>) -> anyhow::Result<bool> {
+/// A 1/0 variable (unset or empty: `default`).
+fn switch(name: &str, value: Option<&str>, default: bool) -> anyhow::Result<bool> {
     match value.map(str::trim).filter(|v| !v.is_empty()) {
-        None | Some("0") | Some("false") => Ok(true),
-        Some("1") | Some("true") => Ok(false),
-        Some(v) => anyhow::bail!("{name}={v:?}: use 0 (the default) or 1"),
-    }
-}
-
-/// A 1/0 variable (unset or empty: 1, the default).
-fn flag(name: &str, value: Option<&str>) -> anyhow::Result<bool> {
-    match value.map(str::trim).filter(|v| !v.is_empty()) {
-        None | Some("1") | Some("true") => Ok(true),
+        None => Ok(default),
+        Some("1") | Some("true") => Ok(true),
         Some("0") | Some("false") => Ok(false),
-        Some(v) => anyhow::bail!("{name}={v:?}: use 1 (the default) or 0"),
+        Some(v) if default => anyhow::bail!("{name}={v:?}: use 1 (the default) or 0"),
+        Some(v) => anyhow::bail!("{name}={v:?}: use 0 (the default) or 1"),
     }
 }
 
@@ -269,8 +259,8 @@ mod tests {
         assert!(e.contains("GRANWGPU_BIN_SCATTER") && e.contains("serial, run, sorted or scan"), "{e}");
         let e = GpuTuning::from_vars(None, Some("yes")).unwrap_err().to_string();
         assert!(e.contains("GRANWGPU_ZERO_WORKGROUP_MEMORY"), "{e}");
-        assert!(!flag("GRANWGPU_SHADER_CHECKS", Some("0")).unwrap());
-        let e = flag("GRANWGPU_SHADER_CHECKS", Some("off")).unwrap_err().to_string();
+        assert!(!switch("GRANWGPU_SHADER_CHECKS", Some("0"), true).unwrap());
+        let e = switch("GRANWGPU_SHADER_CHECKS", Some("off"), true).unwrap_err().to_string();
         assert!(e.contains("GRANWGPU_SHADER_CHECKS=\"off\""), "{e}");
         let off = GpuTuning { shader_checks: false, ..GpuTuning::default() };
         assert_eq!(off.describe().unwrap(), "shader runtime checks off");
@@ -280,15 +270,15 @@ mod tests {
         assert!(e.contains("GRANWGPU_PHILOX=\"u64\"") && e.contains("limbs or int64"), "{e}");
         let i = GpuTuning { philox: PhiloxMultiply::Int64, ..GpuTuning::default() };
         assert_eq!(i.describe().unwrap(), "philox int64");
-        assert!(!flag_off("GRANWGPU_FUSE_STREAM", Some("1")).unwrap());
-        assert!(flag_off("GRANWGPU_FUSE_STREAM", None).unwrap());
-        let e = flag_off("GRANWGPU_FUSE_STREAM", Some("yes")).unwrap_err().to_string();
+        assert!(switch("GRANWGPU_FUSE_STREAM", Some("1"), false).unwrap());
+        assert!(!switch("GRANWGPU_FUSE_STREAM", None, false).unwrap());
+        let e = switch("GRANWGPU_FUSE_STREAM", Some("yes"), false).unwrap_err().to_string();
         assert!(e.contains("GRANWGPU_FUSE_STREAM=\"yes\"") && e.contains("0 (the default) or 1"), "{e}");
         let f = GpuTuning { fuse_stream: true, ..GpuTuning::default() };
         assert_eq!(f.describe().unwrap(), "stream fused into bin");
-        assert_eq!(collide_local(Some("256")).unwrap(), 256);
-        assert_eq!(collide_local(None).unwrap(), 512);
-        let e = collide_local(Some("300")).unwrap_err().to_string();
+        assert_eq!(one_of("GRANWGPU_COLLIDE_LOCAL", Some("256"), &COLLIDE_LOCAL).unwrap(), 256);
+        assert_eq!(one_of("GRANWGPU_COLLIDE_LOCAL", None, &COLLIDE_LOCAL).unwrap(), 512);
+        let e = one_of("GRANWGPU_COLLIDE_LOCAL", Some("300"), &COLLIDE_LOCAL).unwrap_err().to_string();
         assert!(e.contains("GRANWGPU_COLLIDE_LOCAL=\"300\"") && e.contains("512 (the default), 256, 128"), "{e}");
         let e = one_of("GRANWGPU_COLLIDE_CELLS", Some("3"), &COLLIDE_CELLS).unwrap_err().to_string();
         assert!(e.contains("GRANWGPU_COLLIDE_CELLS=\"3\"") && e.contains("1 (the default), 2, 4"), "{e}");
