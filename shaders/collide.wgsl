@@ -34,6 +34,19 @@
 // the round's start; invocation 0 draws any that a g_max raise adds), and
 // invocation 0 then applies them in candidate order, exactly as the CPU
 // loop does.
+// LANES (the host's variant GRANWGPU_COLLIDE_LANES=1; for cells held in
+// workgroup memory): each invocation also forms its candidate's |g| from the
+// round's starting velocities; invocation 0 classifies the round's
+// candidates in order with a bitmap of the particles touched so far:
+// untouched and rejected (u g_max ≥ |g|): SKIP, which stays a rejection
+// whatever an earlier candidate does (only a raise changes g_max, and it
+// only grows); untouched and accepted before the round's first candidate
+// that is not: PARALLEL; the rest (touched, a raise, or accepted after the
+// first SERIAL one, whose raise could change g_max): SERIAL. The PARALLEL
+// pairs are disjoint and see the velocities they would see in order, so
+// the invocations collide them at once (each keeping its energy lost);
+// invocation 0 then walks the round in order, adding those energies and
+// doing the SERIAL candidates as before: the same numbers bit for bit.
 // Uses shared/params.wgsl and shared/rng.wgsl.
 
 @group(0) @binding(0) var<uniform> run: RunParams;
@@ -75,6 +88,13 @@ var<workgroup> sel: array<vec4<u32>, GROUP>;
 // (u, u′) of each candidate's impact direction.
 var<workgroup> impact_u: array<vec4<f32>, GROUP>;
 var<workgroup> wg_cand: array<u32, CELLS>;
+override LANES: bool = false;
+const SERIAL: u32 = 0u;
+const SKIP: u32 = 1u;
+const PARALLEL: u32 = 2u;
+// Invocation 0's bitmap of the particles a round has touched (a cell of at
+// most MAX_LOCAL ≤ 512 particles).
+var<private> touched: array<u32, 16>;
 // This invocation's cell's first entries of lv and ls.
 var<private> lbase: u32;
 var<private> sbase: u32;
@@ -147,6 +167,52 @@ fn collide_pair(local: bool, slocal: bool, a: u32, i: u32, j: u32, u: f32, uprim
     return vec2<f32>(0.25 * (1.0 - run.alpha * run.alpha) * gs * gs, 0.0);
 }
 
+// The candidate's pair (i, j ≠ i) of a cell of n particles, from its words.
+fn pair(w: vec4<u32>, n: u32) -> vec2<u32> {
+    let i = rng_index(w.x, n);
+    var j = rng_index(w.y, n - 1u);
+    if (j >= i) {
+        j = j + 1u;
+    }
+    return vec2<u32>(i, j);
+}
+
+fn is_touched(i: u32) -> bool {
+    return ((touched[i >> 5u] >> (i & 31u)) & 1u) != 0u;
+}
+
+fn touch(i: u32) {
+    touched[i >> 5u] = touched[i >> 5u] | (1u << (i & 31u));
+}
+
+// LANES: invocation 0 classifies the `count` candidates at sel[base …] (the
+// header), writing SKIP, PARALLEL or SERIAL over the |g| in their fourth word.
+fn classify(base: u32, count: u32, n: u32, g_max: f32) {
+    for (var q = 0u; q < 16u; q = q + 1u) {
+        touched[q] = 0u;
+    }
+    var prefix = true;
+    for (var k = 0u; k < count; k = k + 1u) {
+        let w = sel[base + k];
+        let gn = bitcast<f32>(w.w);
+        let p = pair(w, n);
+        let fresh = !is_touched(p.x) && !is_touched(p.y) && gn <= g_max;
+        var verdict = SERIAL;
+        if (fresh && u01(w.z) * g_max >= gn) {
+            verdict = SKIP;
+        } else if (fresh && prefix) {
+            verdict = PARALLEL;
+        } else {
+            prefix = false;
+        }
+        if (verdict != SKIP) {
+            touch(p.x);
+            touch(p.y);
+        }
+        sel[base + k].w = verdict;
+    }
+}
+
 @compute @workgroup_size(GROUP)
 fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3: vec3<u32>) {
     // Invocation `lid` of cell h of this workgroup's CELLS (the last
@@ -167,6 +233,8 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
     let n = select(0u, offsets[t * (m + 1u) + lc + 1u] - offsets[t * (m + 1u) + lc], here);
     let local = n <= MAX_LOCAL;
     let slocal = ROUGH && run.eta_t > 0.0 && n <= MAX_LOCAL_SPIN;
+    // The lanes decide (LANES) where the cell's velocities, and spins if any, are local.
+    let lanes = LANES && local && (slocal || !(ROUGH && run.eta_t > 0.0));
 
     var rem = remainder[cell];
     // Set by invocation 0 only (see the header).
@@ -215,11 +283,29 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
         // adds during the round is drawn by invocation 0 when it gets there.
         let c = r + lid;
         if (c < cand) {
-            sel[h * CW + lid] = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, c);
+            var w = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, c);
+            if (lanes) {
+                // |g| from the round's starting velocities, in the word the walk does not use.
+                let p = pair(w, n);
+                w.w = bitcast<u32>(length(load_v(local, a, p.x) - load_v(local, a, p.y)));
+            }
+            sel[h * CW + lid] = w;
             let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, key, l, c);
             impact_u[h * CW + lid] = vec4<f32>(u01(s.x), u01(s.y), 0.0, 0.0);
         }
         workgroupBarrier();
+        if (LANES) {
+            if (lid == 0u && lanes && r < cand) {
+                classify(h * CW, min(CW, cand - r), n, g_max);
+            }
+            workgroupBarrier();
+            if (lanes && c < cand && sel[h * CW + lid].w == PARALLEL) {
+                let p = pair(sel[h * CW + lid], n);
+                let u = impact_u[h * CW + lid].xy;
+                impact_u[h * CW + lid] = vec4<f32>(u, collide_pair(local, slocal, a, p.x, p.y, u.x, u.y));
+            }
+            workgroupBarrier();
+        }
         if (lid == 0u && r < cand) {
             var total = cand;
             for (var k = 0u; k < min(CW, total - r); k = k + 1u) {
@@ -228,11 +314,16 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                 if (!drawn) {
                     w = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, r + k);
                 }
-                let i = rng_index(w.x, n);
-                var j = rng_index(w.y, n - 1u);
-                if (j >= i) {
-                    j = j + 1u;
+                if (LANES && lanes && drawn && w.w != SERIAL) {
+                    if (w.w == PARALLEL) {
+                        lost = lost + impact_u[h * CW + k].zw;
+                        ncoll = ncoll + 1u;
+                    }
+                    continue;
                 }
+                let p = pair(w, n);
+                let i = p.x;
+                let j = p.y;
                 let gn = length(load_v(local, a, i) - load_v(local, a, j));
                 var owed = 0.0;
                 if (gn > g_max) {

@@ -316,13 +316,16 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
     let every = o.sample_every.unwrap_or(k).clamp(1, k);
     for _ in 0..repeats {
         let t = Instant::now();
-        let (mut done, mut coll) = (0, 0u64);
+        // Each sample but the last with the next interval begun, as a run takes them.
+        let collisions = |s: Vec<crate::engine::TrajSample>| s.iter().map(|x| x.counters.collisions).sum::<u64>();
+        let (mut done, mut coll) = (every, 0u64);
+        engine.advance(every)?;
         while done < k {
             let n = every.min(k - done);
-            engine.advance(n)?;
-            coll += engine.sample()?.iter().map(|x| x.counters.collisions).sum::<u64>();
+            coll += collisions(engine.sample_then_advance(n)?);
             done += n;
         }
+        coll += collisions(engine.sample()?);
         let dt = t.elapsed().as_secs_f64();
         wall += dt;
         rates.push(ps_per_step * k as f64 / dt);

@@ -71,6 +71,15 @@ pub trait Engine: Send {
     fn advance(&mut self, steps: u64) -> anyhow::Result<()>;
     /// Reduces the current state, one entry per trajectory, and resets the counters.
     fn sample(&mut self) -> anyhow::Result<Vec<TrajSample>>;
+    /// [`Engine::sample`], then [`Engine::advance`] by `steps`: the same
+    /// numbers, but an engine may start the steps before the sample's are
+    /// back (the GPU engine does), so that its device does not wait on the
+    /// host between intervals.
+    fn sample_then_advance(&mut self, steps: u64) -> anyhow::Result<Vec<TrajSample>> {
+        let out = self.sample()?;
+        self.advance(steps)?;
+        Ok(out)
+    }
     /// Time per stage so far.
     fn stage_times(&self) -> StageTimes;
     /// The state of every trajectory, right after a sample (for checkpoints).

@@ -277,41 +277,79 @@ impl Simulation {
 
     fn advance_checked(&mut self, samples: u64, ck: &Option<(PathBuf, Scene)>) -> anyhow::Result<Progress> {
         self.begin()?;
-        for _ in 0..samples {
-            if self.is_finished() {
+        // The step of a sample whose interval the engine has begun (it goes on, surely).
+        let mut ahead = None;
+        for i in 0..samples {
+            if ahead.is_none() && self.is_finished() {
                 break;
             }
-            let step = self.engine.step_count();
-            let next = self.next_sample(step);
-            self.engine.advance(next - step).map_err(|e| self.with_last_checkpoint(e, ck))?;
-            let samples = self.engine.sample().map_err(|e| self.with_last_checkpoint(e, ck))?;
-            let eq = self.setup.schedule.equilibrate_steps;
-            let phase = if next <= eq { Phase::Equilibrate } else { Phase::Sample };
-            self.observer.record(next, phase, &samples);
-            self.check_target(next);
+            let due = self.reach_sample(ahead.take(), ck)?;
+            ahead = self.take_sample(due, i + 1 < samples, ck)?;
         }
         Ok(self.progress())
     }
 
+    /// Advances to the next sample's step, or, where the engine has begun
+    /// that interval already (`ahead`), takes its step; returns the step.
+    fn reach_sample(&mut self, ahead: Option<u64>, ck: &Option<(PathBuf, Scene)>) -> anyhow::Result<u64> {
+        if let Some(due) = ahead {
+            return Ok(due);
+        }
+        let step = self.engine.step_count();
+        let due = self.next_sample(step);
+        self.engine.advance(due - step).map_err(|e| self.with_last_checkpoint(e, ck))?;
+        Ok(due)
+    }
+
+    /// Takes and records the sample due at `due` (the engine is there).
+    /// Where the caller goes on (`more`) and the run surely does (no end, no
+    /// target check at `due`), the engine begins the next interval before
+    /// the sample's numbers are back; returns that interval's sample step.
+    fn take_sample(&mut self, due: u64, more: bool, ck: &Option<(PathBuf, Scene)>) -> anyhow::Result<Option<u64>> {
+        let next =
+            (more && due < self.setup.total_steps() && !self.target_checked_at(due)).then(|| self.next_sample(due));
+        let samples = match next {
+            Some(n) => self.engine.sample_then_advance(n - due),
+            None => self.engine.sample(),
+        }
+        .map_err(|e| self.with_last_checkpoint(e, ck))?;
+        let eq = self.setup.schedule.equilibrate_steps;
+        let phase = if due <= eq { Phase::Equilibrate } else { Phase::Sample };
+        self.observer.record(due, phase, &samples);
+        self.check_target(due);
+        Ok(next)
+    }
+
     /// Where the run is now.
     pub fn progress(&self) -> Progress {
-        let step = self.engine.step_count();
+        self.progress_at(self.engine.step_count())
+    }
+
+    fn progress_at(&self, step: u64) -> Progress {
         let phase = if step <= self.setup.schedule.equilibrate_steps { Phase::Equilibrate } else { Phase::Sample };
         Progress { step, total: self.setup.total_steps(), phase }
+    }
+
+    /// Whether the accuracy target is checked at the sample at `step`.
+    fn target_checked_at(&self, step: u64) -> bool {
+        let s = &self.setup;
+        let (eq, total, every) = (s.schedule.equilibrate_steps, s.total_steps(), s.schedule.sample_every);
+        if s.schedule.target.is_none() || step <= eq {
+            return false;
+        }
+        let check_every = (s.schedule.sample_steps / every / 50).max(5);
+        let k = (step - eq) / every;
+        k >= 20 && k.is_multiple_of(check_every) || step >= total
     }
 
     /// The accuracy target, about 50 times over the window after 20 samples
     /// (and at the end): records how it stands, and ends the run once met.
     fn check_target(&mut self, step: u64) {
-        let s = &self.setup;
-        let (eq, total, every) = (s.schedule.equilibrate_steps, s.total_steps(), s.schedule.sample_every);
-        let Some(t) = &s.schedule.target else { return };
-        if step <= eq {
-            return;
-        }
-        let check_every = (s.schedule.sample_steps / every / 50).max(5);
-        let k = (step - eq) / every;
-        if k >= 20 && k.is_multiple_of(check_every) || step >= total {
+        let eq = self.setup.schedule.equilibrate_steps;
+        if self.target_checked_at(step)
+            && let Some(t) = &self.setup.schedule.target
+        {
+            let s = &self.setup;
             let r = self.observer.results();
             if let Some(e) = r.observables.get(&t.observable).copied() {
                 let goal = t.abs_error.unwrap_or_else(|| t.rel_error.unwrap_or(0.0) * e.mean.abs());
@@ -344,26 +382,38 @@ impl Simulation {
         self.session.interrupted = false;
         let checkpoint_every = self.setup.execution.checkpoint_seconds;
         let mut last_checkpoint = Instant::now();
-        while !self.is_finished() {
-            let step = self.engine.step_count();
-            if opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst))
-                || opts.stop_at_step.is_some_and(|s| step >= s)
-            {
-                self.session.interrupted = true;
-                if let Some((dir, scene)) = &opts.checkpoint {
-                    self.checkpoint(dir, scene)?;
-                    self.session.checkpoints += 1;
+        let interrupted = || opts.interrupt.as_ref().is_some_and(|f| f.load(Ordering::SeqCst));
+        let checkpoint_due = |last: &Instant| {
+            opts.checkpoint.is_some() && checkpoint_every > 0.0 && last.elapsed().as_secs_f64() >= checkpoint_every
+        };
+        // As in `advance_checked`; checkpoints and stops come only between
+        // samples with no interval begun.
+        let mut ahead = None;
+        loop {
+            if ahead.is_none() {
+                if self.is_finished() {
+                    break;
                 }
-                break;
+                let step = self.engine.step_count();
+                if interrupted() || opts.stop_at_step.is_some_and(|s| step >= s) {
+                    self.session.interrupted = true;
+                    if let Some((dir, scene)) = &opts.checkpoint {
+                        self.checkpoint(dir, scene)?;
+                        self.session.checkpoints += 1;
+                    }
+                    break;
+                }
             }
-            let progress = self.advance_checked(1, &opts.checkpoint)?;
+            let due = self.reach_sample(ahead.take(), &opts.checkpoint)?;
+            let more = !interrupted() && opts.stop_at_step.is_none_or(|s| due < s) && !checkpoint_due(&last_checkpoint);
+            ahead = self.take_sample(due, more, &opts.checkpoint)?;
             if let Some(w) = &opts.watch {
-                w.sampled(&progress);
+                w.sampled(&self.progress_at(due));
             }
             if let Some((dir, scene)) = &opts.checkpoint
-                && checkpoint_every > 0.0
+                && ahead.is_none()
                 && !self.is_finished()
-                && last_checkpoint.elapsed().as_secs_f64() >= checkpoint_every
+                && checkpoint_due(&last_checkpoint)
             {
                 self.checkpoint(dir, scene)?;
                 self.session.checkpoints += 1;

@@ -407,6 +407,121 @@ fn int64_philox_gives_the_same_bits() {
     }
 }
 
+/// Collide's lanes deciding accept/reject and colliding the disjoint pairs
+/// at once (GRANWGPU_COLLIDE_LANES) give the bits of the serial walk: one
+/// collide stage with g_max too low (raises, owed collisions) and as it
+/// is, and ten whole steps; smooth and rough; cells within the local size
+/// and beyond it (serial there), one and two cells per workgroup. The
+/// counts match the CPU too.
+#[test]
+fn collide_lanes_give_the_bits_of_the_serial_walk() {
+    let Some(a) = adapter() else { return };
+    let crowded = LAYERED.replace("particles_per_cell = 50", "particles_per_cell = 200");
+    for text in [LAYERED.to_string(), crowded, rough_layered()] {
+        let s = setup(&text);
+        for base in [GpuTuning::default(), GpuTuning { collide_local: 128, collide_cells: 2, ..GpuTuning::default() }] {
+            let lanes = GpuTuning { collide_lanes: true, ..base };
+            for gmax in [Some(1.2), None] {
+                let stage = |tuning: GpuTuning| {
+                    let (_, mut g) = twins_tuned(&s, a.clone(), gmax, tuning);
+                    g.run_stage(Stage::Collide, 7, 0.0).unwrap();
+                    g.state().unwrap()
+                };
+                let (w, l) = (stage(base), stage(lanes));
+                for (p, q) in w.particles.iter().zip(&l.particles) {
+                    assert_eq!((&p.vx, &p.vy, &p.vz, &p.sx, &p.sy), (&q.vx, &q.vy, &q.vz, &q.sx, &q.sy), "{lanes:?}");
+                }
+                assert_eq!((&w.collisions, &w.loss, &w.rot_loss), (&l.collisions, &l.loss, &l.rot_loss));
+                assert_eq!((&w.gmax, &w.remainder), (&l.gmax, &l.remainder));
+                assert!(w.collisions.iter().flatten().sum::<u32>() > 20);
+            }
+            let steps = |tuning: GpuTuning| {
+                let (_, mut g) = twins_tuned(&s, a.clone(), None, tuning);
+                g.advance(10).unwrap();
+                g.state().unwrap()
+            };
+            let (w, l) = (steps(base), steps(lanes));
+            for (p, q) in w.particles.iter().zip(&l.particles) {
+                assert_eq!((&p.x, &p.vx, &p.vy, &p.vz, &p.sz), (&q.x, &q.vx, &q.vy, &q.vz, &q.sz));
+            }
+            assert_eq!((&w.collisions, &w.loss), (&l.collisions, &l.loss));
+        }
+    }
+    let lanes = GpuTuning { collide_lanes: true, ..GpuTuning::default() };
+    let (_, raises) = collide_parity(a.clone(), Some(1.2), 3, lanes);
+    assert!(raises > 10, "too few g_max raises ({raises})");
+    let (total, _) = collide_parity_of(&rough_layered(), a, None, 5, lanes);
+    assert!(total > 20, "too few collisions ({total})");
+}
+
+/// The sample added up per trajectory on the device (GRANWGPU_SAMPLE_REDUCE)
+/// gives the default's samples within f32 round-off, and sums as exact as
+/// f64 ones: its total momentum is the f64 sum of the device's velocities
+/// to 10⁻¹⁰ (the cells' f32 sums are not); the counts are exact. Smooth
+/// (Strang: a half stream before the sample), rough, and one cell; a
+/// scene with profiles keeps the per-cell sums (the variant does not apply).
+#[test]
+fn a_sample_reduced_on_the_device_agrees_and_sums_exactly() {
+    let Some(a) = adapter() else { return };
+    let strang = LAYERED.replace("splitting = \"lie\"", "splitting = \"strang\"");
+    let one_cell = "version = 1\n[system]\nalpha = 0.8\n[geometry]\nkind = \"homogeneous\"\nparticles = 3000\n[run]\ntrajectories = 3\nseed = 4\n";
+    let reduce = GpuTuning { reduce_sample: true, ..GpuTuning::default() };
+    for text in [strang.as_str(), &rough_layered(), one_cell] {
+        let s = setup(text);
+        let run = |tuning: GpuTuning| {
+            let (_, mut g) = twins_tuned(&s, a.clone(), Some(1.5), tuning);
+            g.advance(7).unwrap();
+            let out = g.sample().unwrap();
+            (g.name(), out, g.state().unwrap())
+        };
+        let ((dn, d, _), (rn, r, state)) = (run(GpuTuning::default()), run(reduce));
+        assert!(!dn.contains("reduced") && rn.contains("sample reduced on the device"), "{rn}");
+        for (j, (x, y)) in d.iter().zip(&r).enumerate() {
+            let rel = |p: f64, q: f64| (p - q).abs() / p.abs().max(1e-30);
+            assert!(rel(x.energy, y.energy) < 1e-6, "energy {} vs {}", x.energy, y.energy);
+            assert!(rel(x.c4, y.c4) < 1e-5 && rel(x.c2, y.c2) < 1e-6);
+            assert!(rel(x.counters.loss, y.counters.loss) < 1e-5);
+            assert!(rel(x.counters.energy_time, y.counters.energy_time) < 1e-6);
+            assert_eq!(
+                (x.counters.collisions, x.counters.gmax_raises),
+                (y.counters.collisions, y.counters.gmax_raises)
+            );
+            assert_eq!(x.counters.multi_layer_crossings, y.counters.multi_layer_crossings);
+            assert!(x.counters.collisions > 100 && x.counters.gmax_raises > 0, "{:?}", x.counters);
+            if s.physics.roughness.is_some() {
+                assert!(rel(x.spin.s2, y.spin.s2) < 1e-6 && rel(x.spin.c2s2, y.spin.c2s2) < 1e-5);
+                assert!(rel(x.counters.rot_loss, y.counters.rot_loss) < 1e-5);
+            }
+            let p = &state.particles[j];
+            let exact: [f64; 3] = [p.vx.iter().sum(), p.vy.iter().sum(), p.vz.iter().sum()];
+            for (c, (got, want)) in y.momentum.iter().zip(exact).enumerate() {
+                assert!((got - want).abs() < 1e-10, "reduced P_{c} {got} vs {want}");
+            }
+        }
+        let off = d.iter().zip(&state.particles).any(|(x, p)| (x.momentum[0] - p.vx.iter().sum::<f64>()).abs() > 1e-10);
+        assert!(off, "the cells' f32 sums were exact too: the test tells nothing");
+    }
+    let profiled = setup(&format!("{LAYERED}[observe]\nprofiles = true\n"));
+    let (_, g) = twins_tuned(&profiled, a, None, reduce);
+    assert!(!g.name().contains("reduced"), "{}", g.name());
+}
+
+/// With the sample reduced on the device, a diverged cell is still named:
+/// only cell 3 of trajectory 1 gets an absurd candidate count.
+#[test]
+fn a_diverged_cell_is_named_with_the_sample_reduced() {
+    let Some(a) = adapter() else { return };
+    let s = setup(LAYERED);
+    for tuning in [GpuTuning::default(), GpuTuning { reduce_sample: true, ..GpuTuning::default() }] {
+        let (mut trajs, mut g) = twins_tuned(&s, a.clone(), None, tuning);
+        (trajs[1].state.gmax[3], trajs[1].state.remainder[3]) = (1e-9, 1.5);
+        g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
+        g.run_stage(Stage::Collide, 0, 0.0).unwrap();
+        let e = g.sample().unwrap_err().to_string();
+        assert!(e.contains("diverged") && e.contains("trajectory 1, cell 3"), "{tuning:?}: {e}");
+    }
+}
+
 /// The stream fused into bin (GRANWGPU_FUSE_STREAM) moves and grows the
 /// particles with the stream kernel's own code: ten steps, Lie and Strang
 /// (whose half streams before a sample stay a stream pass), give the
@@ -433,6 +548,83 @@ fn fused_stream_gives_the_bits_of_the_stream_pass() {
         assert_eq!((&pass.offsets, &pass.collisions), (&fused.offsets, &fused.collisions));
         assert!(pass.collisions.iter().flatten().sum::<u32>() > 50);
     }
+}
+
+/// A sample taken with the next interval begun before its numbers are
+/// back (`sample_then_advance`, the default) is bitwise the sample taken
+/// first and the interval after it (GRANWGPU_OVERLAP_SAMPLE=0): its sums,
+/// its tallies and the time integrals of the interval it closes (6 steps
+/// here, not the 4 begun), and the state after both; Lie and Strang (a half
+/// stream before each sample), smooth and rough.
+#[test]
+fn a_sample_overlapped_with_the_next_interval_is_bitwise_the_sample_then_the_interval() {
+    let Some(a) = adapter() else { return };
+    let strang = LAYERED.replace("splitting = \"lie\"", "splitting = \"strang\"");
+    for text in [LAYERED.to_string(), strang, rough_layered()] {
+        let s = setup(&text);
+        let run = |overlap: bool| {
+            let tuning = GpuTuning { overlap_sample: overlap, ..GpuTuning::default() };
+            let (_, mut g) = twins_tuned(&s, a.clone(), None, tuning);
+            g.advance(6).unwrap();
+            let first = g.sample_then_advance(4).unwrap();
+            let second = g.sample_then_advance(3).unwrap();
+            let third = g.sample().unwrap();
+            (format!("{first:?}"), format!("{second:?}"), format!("{third:?}"), g.state().unwrap())
+        };
+        let (o, w) = (run(true), run(false));
+        assert_eq!((&o.0, &o.1, &o.2), (&w.0, &w.1, &w.2));
+        assert!(o.0.contains("collisions: ") && !o.0.contains("collisions: 0,"), "{}", o.0);
+        for (p, q) in o.3.particles.iter().zip(&w.3.particles) {
+            assert_eq!((&p.x, &p.vx, &p.vy, &p.vz, &p.sx), (&q.x, &q.vx, &q.vy, &q.vz, &q.sx));
+        }
+        assert_eq!((&o.3.offsets, &o.3.gmax, &o.3.remainder), (&w.3.offsets, &w.3.gmax, &w.3.remainder));
+    }
+}
+
+/// A GPU run whose samples overlap the next interval: its watch sees every
+/// sample's step in order (not the step the engine has reached), and the
+/// run advanced a few samples at a time (each call's last sample not
+/// overlapped) is bitwise the run done in one go.
+#[test]
+fn an_overlapped_gpu_run_watched_and_advanced_in_pieces_is_the_run_in_one_go() {
+    let Some(a) = adapter() else { return };
+    let name = a.get_info().name;
+    let text = "version = 1
+[system]
+alpha = 0.85
+[geometry]
+kind = \"layers\"
+length = 1.2
+particles_per_cell = 40
+[run]
+trajectories = 2
+seed = 5
+equilibrate = { steps = 100 }
+sample = { steps = 400 }
+[observe]
+every = 20
+profiles = true
+";
+    #[derive(Default)]
+    struct Log(std::sync::Mutex<Vec<u64>>);
+    impl granwgpu::Watch for Log {
+        fn sampled(&self, p: &granwgpu::Progress) {
+            self.0.lock().unwrap().push(p.step);
+        }
+    }
+    let log = std::sync::Arc::new(Log::default());
+    let opts = RunOptions { watch: Some(log.clone()), ..RunOptions::default() };
+    let whole = Simulation::with_adapter(setup(text), Backend::Auto, Some(&name)).unwrap().run(&opts).unwrap();
+    assert_eq!(*log.0.lock().unwrap(), (1..=25).map(|k| 20 * k).collect::<Vec<u64>>());
+    let mut sim = Simulation::with_adapter(setup(text), Backend::Auto, Some(&name)).unwrap();
+    assert_eq!(sim.advance(3).unwrap().step, 60);
+    while !sim.is_finished() {
+        let before = sim.step_count();
+        let p = sim.advance(4).unwrap();
+        assert_eq!((p.step, sim.step_count()), ((before + 80).min(500), (before + 80).min(500)));
+    }
+    let json = |r: &granwgpu::observe::Results| serde_json::to_string(r).unwrap();
+    assert_eq!(json(&sim.outcome().results), json(&whole.results));
 }
 
 /// The layered scene with rough spheres (steady: the stream grows spins).

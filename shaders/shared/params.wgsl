@@ -40,7 +40,9 @@ struct RunParams {
     length_z: f32,
     inv_dy: f32,
     inv_dz: f32,
-    _pad0: u32,
+    // 1.0, which the compiler cannot know: a multiply by it keeps a
+    // compensated sum's error terms from being folded away.
+    one: f32,
     _pad1: u32,
     _pad2: u32,
 }

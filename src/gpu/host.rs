@@ -13,7 +13,7 @@
 //! of the interval leaves (E_now − E_last + loss), split in proportion to
 //! the stream times. Rough spheres' rotational energy is rebuilt likewise.
 
-use super::params::CellSample;
+use super::params::{CellSample, TrajSums};
 use crate::engine::{CellSums, TrajSample, diverged};
 use crate::plan::{Plan, collide_tally, rot_tally};
 use crate::scene::Setup;
@@ -80,6 +80,19 @@ pub struct Energies<'a> {
     pub rot_energy: &'a mut [f64],
 }
 
+/// One trajectory's sums at a sample, however the device gave them.
+struct Sums {
+    /// Energy, momentum, Σ|w|⁴, spins and per-cell sums (where asked for).
+    ts: TrajSample,
+    loss: f64,
+    rot_loss: f64,
+    collisions: u64,
+    raises: u64,
+    jumps: u32,
+    /// The first cell whose kinetic energy is not finite, if known.
+    bad_cell: Option<usize>,
+}
+
 /// One [`TrajSample`] per trajectory at step `step`. `last` holds each
 /// trajectory's energies at the last sample and is updated to this one's;
 /// `taus` are the stream times since then. A non-finite energy is the
@@ -92,9 +105,8 @@ pub fn trajectory_samples(
     last: Energies,
     taus: &[f64],
 ) -> anyhow::Result<Vec<TrajSample>> {
-    let (n, m, t) = (s.physics.particles as f64, s.domain.cells() as usize, s.execution.trajectories as usize);
-    let mut out = Vec::with_capacity(t);
-    for (j, e_last) in last.energy.iter_mut().enumerate().take(t) {
+    let (m, t) = (s.domain.cells() as usize, s.execution.trajectories as usize);
+    let sums = (0..t).map(|j| {
         let cells = j * m..(j + 1) * m;
         let layer = &r.sums[cells.clone()];
         let mut ts = TrajSample::default();
@@ -110,9 +122,80 @@ pub fn trajectory_samples(
                 ts.spin.c2s2 += ls.w2s2 as f64;
             }
         }
+        if plan.sample.cell_sums {
+            ts.cells = layer
+                .iter()
+                .map(|ls| CellSums {
+                    count: ls.count as f64,
+                    momentum: ls.momentum.map(|x| x as f64),
+                    kinetic: ls.kinetic as f64,
+                })
+                .collect();
+        }
+        let rot_loss =
+            if s.physics.roughness.is_some() { r.rot_loss[cells.clone()].iter().map(|x| *x as f64).sum() } else { 0.0 };
+        Sums {
+            bad_cell: layer.iter().position(|ls| !ls.kinetic.is_finite()),
+            ts,
+            loss: r.loss[cells.clone()].iter().map(|x| *x as f64).sum(),
+            rot_loss,
+            collisions: r.collisions[cells.clone()].iter().map(|x| *x as u64).sum(),
+            raises: r.raises[cells].iter().map(|x| *x as u64).sum(),
+            jumps: r.jumps[j],
+        }
+    });
+    finish(s, plan, step, sums, last, taus)
+}
+
+/// [`trajectory_samples`] from the per-trajectory sums of the sample
+/// kernel's variant `REDUCE` (no per-cell sums: the plan must not ask for
+/// them) and the multi-cell jumps.
+pub fn reduced_samples(
+    s: &Setup,
+    plan: &Plan,
+    step: u64,
+    sums: &[TrajSums],
+    jumps: &[u32],
+    last: Energies,
+    taus: &[f64],
+) -> anyhow::Result<Vec<TrajSample>> {
+    debug_assert!(!plan.sample.cell_sums);
+    let sums = sums.iter().zip(jumps).map(|(r, &jumps)| {
+        let f = |k: usize| r.sums[k][0] as f64 + r.sums[k][1] as f64;
+        let count = |c: [u32; 2]| c[0] as u64 | (c[1] as u64) << 32;
+        let mut ts = TrajSample { energy: f(3), momentum: [f(0), f(1), f(2)], c4: f(4), ..TrajSample::default() };
+        if plan.sample.spins {
+            (ts.spin.s2, ts.spin.s4, ts.spin.c2s2) = (f(5), f(6), f(7));
+        }
+        Sums {
+            ts,
+            loss: f(8),
+            rot_loss: if s.physics.roughness.is_some() { f(9) } else { 0.0 },
+            collisions: count(r.collisions),
+            raises: count(r.raises),
+            jumps,
+            bad_cell: (r.bad_cell != u32::MAX).then_some(r.bad_cell as usize),
+        }
+    });
+    finish(s, plan, step, sums, last, taus)
+}
+
+/// The samples from each trajectory's sums: the divergence check, the
+/// moments, the interval's counters and time integrals.
+fn finish(
+    s: &Setup,
+    plan: &Plan,
+    step: u64,
+    sums: impl Iterator<Item = Sums>,
+    last: Energies,
+    taus: &[f64],
+) -> anyhow::Result<Vec<TrajSample>> {
+    let n = s.physics.particles as f64;
+    let mut out = Vec::with_capacity(s.execution.trajectories as usize);
+    for (j, (mut sum, e_last)) in sums.zip(last.energy.iter_mut()).enumerate() {
+        let ts = &mut sum.ts;
         if !ts.energy.is_finite() {
-            let l = layer.iter().position(|ls| !ls.kinetic.is_finite());
-            return Err(diverged(step, s.first_trajectory() as usize + j, l, ts.energy, " on the GPU"));
+            return Err(diverged(step, s.first_trajectory() as usize + j, sum.bad_cell, ts.energy, " on the GPU"));
         }
         let p2: f64 = ts.momentum.iter().map(|p| p * p).sum();
         if plan.sample.moments {
@@ -124,38 +207,26 @@ pub fn trajectory_samples(
         } else {
             ts.c4 = 0.0;
         }
-        if plan.sample.cell_sums {
-            ts.cells = layer
-                .iter()
-                .map(|ls| CellSums {
-                    count: ls.count as f64,
-                    momentum: ls.momentum.map(|x| x as f64),
-                    kinetic: ls.kinetic as f64,
-                })
-                .collect();
-        }
-        let total_loss: f64 = r.loss[cells.clone()].iter().map(|x| *x as f64).sum();
         // The thermostat's heat: what the balance of the interval leaves
         // (the energy was not grown: a thermostat runs in real time).
-        let heat = if plan.stream.is_some_and(|m| m.kicks) { ts.energy - *e_last + total_loss } else { 0.0 };
-        let time = interval_tally(*e_last, taus, total_loss, heat, s);
-        let (mut rot_loss, mut rot_energy_time) = (0.0, 0.0);
+        let heat = if plan.stream.is_some_and(|m| m.kicks) { ts.energy - *e_last + sum.loss } else { 0.0 };
+        let time = interval_tally(*e_last, taus, sum.loss, heat, s);
+        let mut rot_energy_time = 0.0;
         if let Some(rough) = s.physics.roughness {
-            rot_loss = r.rot_loss[cells.clone()].iter().map(|x| *x as f64).sum();
-            rot_energy_time = interval_rot_tally(last.rot_energy[j], taus, rot_loss, s);
+            rot_energy_time = interval_rot_tally(last.rot_energy[j], taus, sum.rot_loss, s);
             last.rot_energy[j] = rough.rotational_energy(ts.spin.s2);
         }
         ts.counters = Counters {
-            collisions: r.collisions[cells.clone()].iter().map(|x| *x as u64).sum(),
-            loss: total_loss,
-            rot_loss,
+            collisions: sum.collisions,
+            loss: sum.loss,
+            rot_loss: sum.rot_loss,
             rot_energy_time,
-            gmax_raises: r.raises[cells].iter().map(|x| *x as u64).sum(),
-            multi_layer_crossings: r.jumps[j] as u64,
+            gmax_raises: sum.raises,
+            multi_layer_crossings: sum.jumps as u64,
             ..time
         };
         *e_last = ts.energy;
-        out.push(ts);
+        out.push(sum.ts);
     }
     Ok(out)
 }
@@ -246,6 +317,33 @@ mod tests {
         assert_eq!(out[0].counters.energy_time, interval_tally(3.2, &[s.dynamics.time_step], 0.5, 0.0, &s).energy_time);
         assert_eq!(out[1].cells.len(), 2);
         assert_eq!(out[1].cells[1].kinetic, 4.5);
+    }
+
+    /// The reduced sums: each hi + lo in f64, the counts as 64-bit words,
+    /// and the kernel's named cell in the divergence error.
+    #[test]
+    fn reduced_samples_add_hi_and_lo_and_name_the_bad_cell() {
+        let s = setup("");
+        let plan = Plan::new(&s);
+        let mut a = TrajSums { bad_cell: u32::MAX, collisions: [5, 1], raises: [7, 0], ..TrajSums::default() };
+        a.sums[3] = [2.5, 1e-9];
+        a.sums[0] = [0.25, -1e-10];
+        a.sums[8] = [0.5, 2e-9];
+        let mut b = TrajSums { bad_cell: 1, ..TrajSums::default() };
+        b.sums[3] = [f32::NAN, 0.0];
+        let mut energy = vec![3.0, 3.0];
+        let last = Energies { energy: &mut energy, rot_energy: &mut [] };
+        let taus = [s.dynamics.time_step];
+        let out = reduced_samples(&s, &plan, 9, &[a, a], &[0, 4], last, &taus).unwrap();
+        assert_eq!(out[0].energy, 2.5 + 1e-9f32 as f64);
+        assert_eq!(out[0].momentum[0], 0.25 + (-1e-10f32) as f64);
+        assert_eq!(out[0].counters.collisions, 5 + (1 << 32));
+        assert_eq!((out[0].counters.gmax_raises, out[1].counters.multi_layer_crossings), (7, 4));
+        assert_eq!(out[0].counters.loss, 0.5 + 2e-9f32 as f64);
+        assert_eq!(energy[0], out[0].energy);
+        let last = Energies { energy: &mut energy, rot_energy: &mut [] };
+        let e = reduced_samples(&s, &plan, 9, &[a, b], &[0, 0], last, &taus).unwrap_err().to_string();
+        assert!(e.starts_with("step 9, trajectory 1, cell 1: the kinetic energy is NaN on the GPU"), "{e}");
     }
 
     #[test]

@@ -81,6 +81,15 @@ pub struct GpuEngine {
     /// The variant `fuse_stream`, where it applies: slabs of smooth spheres
     /// (a box's y and z and the spins are the stream kernel's alone).
     fuse_stream: bool,
+    /// The variant `reduce_sample`, where it applies ([`reduces_sample`]).
+    reduce_sample: bool,
+}
+
+/// Whether the engine with these variants adds up each trajectory's sample
+/// on the device ([`GpuTuning::reduce_sample`]): only where the plan needs
+/// no per-cell sums (no profiles, modes or grid observables).
+pub fn reduces_sample(tuning: &GpuTuning, plan: &Plan) -> bool {
+    tuning.reduce_sample && !plan.sample.cell_sums
 }
 
 /// Whether the engine with these variants runs the stream inside bin
@@ -291,7 +300,8 @@ impl GpuEngine {
             length_z: grid.map_or(0.0, |b| b.length[2] as f32),
             inv_dy: grid.map_or(0.0, |b| b.inv_width::<f32>()[1]),
             inv_dz: grid.map_or(0.0, |b| b.inv_width::<f32>()[2]),
-            _pad: [0; 3],
+            one: 1.0,
+            _pad: [0; 2],
         };
         let buf = Buffers::new(&device, setup);
         queue.write_buffer(&buf.run, 0, bytemuck::bytes_of(&run));
@@ -310,7 +320,10 @@ impl GpuEngine {
             ("ROUGH", if setup.physics.roughness.is_some() { 1.0 } else { 0.0 }),
             ("MAX_LOCAL", tuning.collide_local as f64),
             ("CELLS", tuning.collide_cells as f64),
+            ("LANES", if tuning.collide_lanes { 1.0 } else { 0.0 }),
         ];
+        let reduce_sample = reduces_sample(&tuning, plan);
+        let sample_constants = [("REDUCE", if reduce_sample { 1.0 } else { 0.0 })];
         let mut pipelines = Vec::new();
         let mut groups = Vec::new();
         for stage in Stage::ALL {
@@ -342,6 +355,7 @@ impl GpuEngine {
                     constants: match stage {
                         Stage::Bin => &bin_constants,
                         Stage::Collide => &collide_constants,
+                        Stage::Sample => &sample_constants,
                         _ => &[],
                     },
                     zero_initialize_workgroup_memory: tuning.zero_workgroup_memory,
@@ -355,7 +369,7 @@ impl GpuEngine {
         let timestamps = timestamps_ok.then(|| Timestamps::new(&device, &queue));
         let sample_staging = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("granwgpu.sample.readback"),
-            size: sample_reads(setup).iter().map(|r| r.1.next_multiple_of(8)).sum::<u64>().max(16),
+            size: sample_reads(setup, reduce_sample).iter().map(|r| r.1.next_multiple_of(8)).sum::<u64>().max(16),
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -383,6 +397,7 @@ impl GpuEngine {
             tuning,
             pending_stamps: Vec::new(),
             fuse_stream: fuses_stream(&tuning, setup),
+            reduce_sample,
         };
         eng.load(&trajs)?;
         Ok(eng)
@@ -391,8 +406,9 @@ impl GpuEngine {
     /// Adapter name and backend, and the kernel variants where they are not the defaults.
     pub fn adapter(&self) -> String {
         let base = format!("{} ({:?})", self.info.name, self.info.backend);
-        // The fused stream is named only where it applies.
-        match (GpuTuning { fuse_stream: self.fuse_stream, ..self.tuning }).describe() {
+        // The fused stream and the reduced sample are named only where they apply.
+        let applied = GpuTuning { fuse_stream: self.fuse_stream, reduce_sample: self.reduce_sample, ..self.tuning };
+        match applied.describe() {
             Some(t) => format!("{base} [{t}]"),
             None => base,
         }
@@ -530,7 +546,7 @@ impl GpuEngine {
                 }
                 Stage::Sample => {
                     pass.set_bind_group(0, self.group(stage), offs);
-                    pass.dispatch_workgroups(m, t, 1)
+                    pass.dispatch_workgroups(if self.reduce_sample { 1 } else { m }, t, 1)
                 }
             }
         }
@@ -551,6 +567,92 @@ impl GpuEngine {
         self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
         self.check()
     }
+    /// Encodes and submits a sample: the synchronising half stream if the
+    /// plan has one, the sample pass, the copy of its sums and the tallies
+    /// to the staging buffer, the tallies' clear and the timestamps' resolve.
+    fn submit_sample(&mut self) -> PendingSample {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        // The advance's pending passes first, then this submission's (after
+        // them in the query set), all read after the sample's one wait.
+        let mut timed = std::mem::take(&mut self.pending_stamps);
+        let has_stamps = self.timestamps.is_some();
+        let mut ts = |stage: Stage| {
+            timed.push((stage, 1.0));
+            has_stamps.then(|| 2 * (timed.len() as u32 - 1))
+        };
+        let sync = self.plan.sync_op(self.step, &mut self.pending_half);
+        let (t_sync, t_sample) = (sync.and_then(|op| ts(op.stage())), ts(Stage::Sample));
+        if let Some(Op::Stream { tau, kick }) = sync {
+            let p = self.stream_params(self.step, (tau, kick), 1);
+            self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
+            self.encode(&mut enc, Stage::Stream, 0, t_sync);
+        }
+        self.encode(&mut enc, Stage::Sample, 0, t_sample);
+        let mut at = 0;
+        for (res, bytes) in sample_reads(&self.setup, self.reduce_sample) {
+            enc.copy_buffer_to_buffer(self.buf.get(res, self.cur), 0, &self.sample_staging, at, bytes);
+            at += bytes.next_multiple_of(8);
+        }
+        for b in self.buf.tallies() {
+            enc.clear_buffer(b, 0, None);
+        }
+        let stamps = self.resolve_timestamps(&mut enc, timed.len()).map(|r| r.1);
+        let index = self.queue.submit([enc.finish()]);
+        PendingSample {
+            index,
+            step: self.step,
+            staged: at,
+            stamps,
+            timed,
+            taus: std::mem::take(&mut self.interval_taus),
+        }
+    }
+
+    /// Waits for a submitted sample (only for its submission: later ones
+    /// may still run) and turns its numbers into per-trajectory samples.
+    fn finish_sample(&mut self, p: PendingSample) -> anyhow::Result<Vec<TrajSample>> {
+        let (m, t) = (self.setup.domain.cells() as u64, self.setup.execution.trajectories as u64);
+        let mut bufs = vec![(&self.sample_staging, p.staged.max(16))];
+        if let (Some(q), Some(bytes)) = (&self.timestamps, p.stamps) {
+            bufs.push((q.read_buffer(), bytes));
+        }
+        let mapped = self.map_words_after(&bufs, Some(p.index))?;
+        let reads = sample_reads(&self.setup, self.reduce_sample);
+        let parts = readback::split_parts(&mapped[0], reads.iter().map(|r| r.1));
+        if let Some(ticks) = mapped.get(1) {
+            self.add_timestamps(&p.timed, ticks);
+        }
+        let last = host::Energies { energy: &mut self.energy, rot_energy: &mut self.rot_energy };
+        if self.reduce_sample {
+            let sums: &[params::TrajSums] = bytemuck::cast_slice(&parts[0]);
+            return host::reduced_samples(&self.setup, &self.plan, p.step, sums, &parts[1], last, &p.taus);
+        }
+        let tm = t * m;
+        let (loss, rot_loss) = bytemuck::cast_slice::<u32, f32>(&parts[2]).split_at(tm as usize);
+        let r = host::Readback {
+            sums: bytemuck::cast_slice(&parts[0]),
+            collisions: &parts[1],
+            loss,
+            rot_loss,
+            raises: &parts[3],
+            jumps: &parts[4],
+        };
+        host::trajectory_samples(&self.setup, &self.plan, p.step, &r, last, &p.taus)
+    }
+}
+
+/// A sample submitted to the device and not yet read back.
+struct PendingSample {
+    index: wgpu::SubmissionIndex,
+    step: u64,
+    /// Bytes of the staging buffer it fills.
+    staged: u64,
+    /// Bytes of resolved timestamps it copies to the read buffer, if any.
+    stamps: Option<u64>,
+    /// The passes those timestamps time, in query order, with their scales.
+    timed: Vec<(Stage, f64)>,
+    /// The stream times of the interval it closes.
+    taus: Vec<f64>,
 }
 
 impl Engine for GpuEngine {
@@ -621,57 +723,23 @@ impl Engine for GpuEngine {
     }
 
     fn sample(&mut self) -> anyhow::Result<Vec<TrajSample>> {
-        let (m, t) = (self.setup.domain.cells() as u64, self.setup.execution.trajectories as u64);
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        // The advance's pending passes first, then this submission's (after
-        // them in the query set), all read after the one wait below.
-        let mut timed = std::mem::take(&mut self.pending_stamps);
-        let has_stamps = self.timestamps.is_some();
-        let mut ts = |stage: Stage| {
-            timed.push((stage, 1.0));
-            has_stamps.then(|| 2 * (timed.len() as u32 - 1))
-        };
-        let sync = self.plan.sync_op(self.step, &mut self.pending_half);
-        let (t_sync, t_sample) = (sync.and_then(|op| ts(op.stage())), ts(Stage::Sample));
-        if let Some(Op::Stream { tau, kick }) = sync {
-            let p = self.stream_params(self.step, (tau, kick), 1);
-            self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
-            self.encode(&mut enc, Stage::Stream, 0, t_sync);
+        let pending = self.submit_sample();
+        self.finish_sample(pending)
+    }
+
+    /// The sample's submission first, then the interval's, then the wait
+    /// for the sample alone: the device runs the next interval's steps while
+    /// the host reads and adds up this sample (the same commands in the same
+    /// order as `sample` then `advance`, so the same numbers).
+    fn sample_then_advance(&mut self, steps: u64) -> anyhow::Result<Vec<TrajSample>> {
+        if !self.tuning.overlap_sample {
+            let out = self.sample()?;
+            self.advance(steps)?;
+            return Ok(out);
         }
-        self.encode(&mut enc, Stage::Sample, 0, t_sample);
-        // In the same submission: the sums and tallies copied to the staging
-        // buffer, the tallies cleared, the timestamps resolved; then one wait.
-        let reads = sample_reads(&self.setup);
-        let mut at = 0;
-        for (res, bytes) in reads {
-            enc.copy_buffer_to_buffer(self.buf.get(res, self.cur), 0, &self.sample_staging, at, bytes);
-            at += bytes.next_multiple_of(8);
-        }
-        for b in self.buf.tallies() {
-            enc.clear_buffer(b, 0, None);
-        }
-        let stamps = self.resolve_timestamps(&mut enc, timed.len());
-        self.queue.submit([enc.finish()]);
-        let mapped =
-            self.map_words(&[(&self.sample_staging, at.max(16))].into_iter().chain(stamps).collect::<Vec<_>>())?;
-        let parts = readback::split_parts(&mapped[0], reads.iter().map(|r| r.1));
-        if let Some(ticks) = mapped.get(1) {
-            self.add_timestamps(&timed, ticks);
-        }
-        let tm = t * m;
-        let (loss, rot_loss) = bytemuck::cast_slice::<u32, f32>(&parts[2]).split_at(tm as usize);
-        let r = host::Readback {
-            sums: bytemuck::cast_slice(&parts[0]),
-            collisions: &parts[1],
-            loss,
-            rot_loss,
-            raises: &parts[3],
-            jumps: &parts[4],
-        };
-        let last = host::Energies { energy: &mut self.energy, rot_energy: &mut self.rot_energy };
-        let out = host::trajectory_samples(&self.setup, &self.plan, self.step, &r, last, &self.interval_taus)?;
-        self.interval_taus.clear();
-        Ok(out)
+        let pending = self.submit_sample();
+        self.advance(steps)?;
+        self.finish_sample(pending)
     }
 
     fn stage_times(&self) -> StageTimes {

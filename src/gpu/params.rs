@@ -41,7 +41,11 @@ pub struct RunParams {
     pub length_z: f32,
     pub inv_dy: f32,
     pub inv_dz: f32,
-    pub _pad: [u32; 3],
+    /// 1.0, opaque to the shader compiler: the sample kernel's compensated
+    /// sums multiply by it so that their error terms, (a + x) − a − x in
+    /// exact arithmetic, are not simplified to 0.
+    pub one: f32,
+    pub _pad: [u32; 2],
 }
 
 /// One step's dispatch parameters. Twin of `StepParams` in
@@ -101,6 +105,23 @@ pub const STREAM_KICK: u32 = 4;
 /// variant `GRANWGPU_FUSE_STREAM`): bin applies the flight (STREAM_MOVE,
 /// STREAM_GROW) to each particle as it reads it, and no stream pass runs.
 pub const STREAM_FUSED: u32 = 8;
+
+/// Per trajectory sums of the sample kernel's variant `REDUCE`. Twin of
+/// `TrajSums` in `shaders/sample.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct TrajSums {
+    /// (hi, lo) of Σ w (3 components), Σ w²/2, Σ |w|⁴, Σ s², Σ s⁴,
+    /// Σ |w|² s², the energy lost and the rotational energy lost: each sum
+    /// is hi + lo.
+    pub sums: [[f32; 2]; 10],
+    /// (lo, hi) 32-bit words of the collisions and of the g_max raises.
+    pub collisions: [u32; 2],
+    pub raises: [u32; 2],
+    /// The first cell with a particle whose w² is not finite (u32::MAX: none).
+    pub bad_cell: u32,
+    pub _pad: u32,
+}
 
 /// Per (trajectory, layer) sums of the sample kernel. Twin of `CellSample`
 /// in `shaders/sample.wgsl`.

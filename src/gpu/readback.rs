@@ -56,6 +56,11 @@ impl Timestamps {
             period_ns: queue.get_timestamp_period() as f64,
         }
     }
+
+    /// The mappable buffer the resolved timestamps are copied to.
+    pub(super) fn read_buffer(&self) -> &wgpu::Buffer {
+        &self.read
+    }
 }
 
 impl GpuEngine {
@@ -85,6 +90,16 @@ impl GpuEngine {
     /// Maps the first `bytes` of each buffer after one wait for the device
     /// and returns their contents as 32-bit words (then unmaps them).
     pub(super) fn map_words(&self, bufs: &[(&wgpu::Buffer, u64)]) -> anyhow::Result<Vec<Vec<u32>>> {
+        self.map_words_after(bufs, None)
+    }
+
+    /// [`Self::map_words`], waiting only for submission `index` (and those
+    /// before it) where one is given, else for every submission so far.
+    pub(super) fn map_words_after(
+        &self,
+        bufs: &[(&wgpu::Buffer, u64)],
+        index: Option<wgpu::SubmissionIndex>,
+    ) -> anyhow::Result<Vec<Vec<u32>>> {
         let (tx, rx) = std::sync::mpsc::channel();
         for (b, bytes) in bufs {
             let tx = tx.clone();
@@ -93,7 +108,8 @@ impl GpuEngine {
             });
         }
         drop(tx);
-        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
+        let wait = wgpu::PollType::Wait { submission_index: index, timeout: None };
+        self.device.poll(wait).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
         self.check()?;
         for r in rx {
             r.map_err(|e| anyhow::anyhow!("cannot map a readback buffer: {e}"))?;

@@ -4,7 +4,7 @@
 //! @binding(n)` declarations of each WGSL kernel as naga reads them.
 
 use super::params::{
-    BIN_ALL, BIN_CHUNKS, BIN_COUNT, BIN_SCAN, BIN_SCATTER, BinPart, CellSample, RunParams, StepParams,
+    BIN_ALL, BIN_CHUNKS, BIN_COUNT, BIN_SCAN, BIN_SCATTER, BinPart, CellSample, RunParams, StepParams, TrajSums,
 };
 use crate::plan::Stage;
 use crate::scene::Setup;
@@ -57,6 +57,8 @@ pub enum Res {
     Loss,
     Raises,
     Samples,
+    /// T [`TrajSums`] (the sample kernel's variant `REDUCE`).
+    Reduced,
 }
 
 /// The binding table of a stage: (binding, access, buffer), group 0.
@@ -104,6 +106,10 @@ pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
             (3, Read, Res::Offsets),
             (4, ReadWrite, Res::Samples),
             (5, Read, Res::Spins),
+            (6, ReadWrite, Res::Reduced),
+            (7, Read, Res::Collisions),
+            (8, Read, Res::Loss),
+            (9, Read, Res::Raises),
         ],
     }
 }
@@ -128,11 +134,15 @@ pub fn bin_parts(s: &Setup) -> Vec<BinPart> {
 
 /// What a sample reads back, in order, with the bytes of each: the cell
 /// sums, the collisions, the losses (translational, then rotational for
-/// rough spheres), the g_max raises and the multi-cell jumps.
-pub fn sample_reads(s: &Setup) -> [(Res, u64); 5] {
+/// rough spheres), the g_max raises and the multi-cell jumps; or, where the
+/// sample kernel reduces (`reduce`), the per-trajectory sums and the jumps.
+pub fn sample_reads(s: &Setup, reduce: bool) -> Vec<(Res, u64)> {
     let (m, t) = (s.domain.cells() as u64, s.execution.trajectories as u64);
     let losses = if s.physics.roughness.is_some() { 2 } else { 1 };
-    [
+    if reduce {
+        return vec![(Res::Reduced, t * size_of::<TrajSums>() as u64), (Res::Jumps, t * 4)];
+    }
+    vec![
         (Res::Samples, t * m * size_of::<CellSample>() as u64),
         (Res::Collisions, t * m * 4),
         (Res::Loss, losses * t * m * 4),
@@ -184,6 +194,8 @@ pub struct Buffers {
     pub raises: wgpu::Buffer,
     /// T M [`CellSample`]s.
     pub samples: wgpu::Buffer,
+    /// T [`TrajSums`].
+    pub reduced: wgpu::Buffer,
 }
 
 impl Buffers {
@@ -203,7 +215,7 @@ impl Buffers {
             &b.loss,
         ]
         .into_iter()
-        .chain([&b.raises, &b.samples])
+        .chain([&b.raises, &b.samples, &b.reduced])
         .chain(&b.particles)
         .chain(&b.spins)
         .chain(&b.yz)
@@ -292,6 +304,7 @@ impl Buffers {
             loss: storage(device, "granwgpu.loss", losses * tm * 4),
             raises: storage(device, "granwgpu.raises", tm * 4),
             samples: storage(device, "granwgpu.samples", tm * size_of::<CellSample>() as u64),
+            reduced: storage(device, "granwgpu.reduced", t * size_of::<TrajSums>() as u64),
         }
     }
 
@@ -317,6 +330,7 @@ impl Buffers {
             Res::Loss => &self.loss,
             Res::Raises => &self.raises,
             Res::Samples => &self.samples,
+            Res::Reduced => &self.reduced,
         }
     }
 

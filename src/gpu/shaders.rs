@@ -102,7 +102,7 @@ pub fn validate_with(stage: Stage, philox: PhiloxMultiply) -> Result<naga::Modul
 
 #[cfg(test)]
 mod tests {
-    use super::super::params::{BinPart, CellSample, RunParams, StepParams};
+    use super::super::params::{BinPart, CellSample, RunParams, StepParams, TrajSums};
     use super::*;
     use std::mem::{offset_of, size_of};
 
@@ -217,12 +217,14 @@ mod tests {
     fn repr_c_structs_match_their_wgsl_twins() {
         let collide = validate(Stage::Collide).unwrap();
         let sample = validate(Stage::Sample).unwrap();
-        let run = rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor, first_trajectory, eta_t, spin, inertia, dims, nx, ny, nz, length_y, length_z, inv_dy, inv_dz);
+        let run = rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor, first_trajectory, eta_t, spin, inertia, dims, nx, ny, nz, length_y, length_z, inv_dy, inv_dz, one);
         assert_eq!(wgsl_layout(&collide, "RunParams"), run, "RunParams");
         let step = rust_layout!(StepParams; step, growth_m1, drift, flags, kick_sd, kick_block);
         assert_eq!(wgsl_layout(&collide, "StepParams"), step, "StepParams");
         let layer = rust_layout!(CellSample; momentum, kinetic, w4, count, s2, s4, w2s2);
         assert_eq!(wgsl_layout(&sample, "CellSample"), layer, "CellSample");
+        let traj = rust_layout!(TrajSums; sums, collisions, raises, bad_cell);
+        assert_eq!(wgsl_layout(&sample, "TrajSums"), traj, "TrajSums");
         let part = rust_layout!(BinPart; phase, first, end);
         assert_eq!(wgsl_layout(&validate(Stage::Bin).unwrap(), "BinPart"), part, "BinPart");
     }

@@ -38,6 +38,29 @@
 //!   `GRANWGPU_COLLIDE_LOCAL=128`, 2 cells take 6 KiB). A GPU that caps
 //!   resident workgroups per multiprocessor (32 on an H100) holds only 32 ×
 //!   32 invocations of one-cell workgroups, half its threads.
+//! - `GRANWGPU_COLLIDE_LANES` = `0` (default) | `1`: whether collide's
+//!   32 invocations decide their candidates' accept/reject from the round's
+//!   starting velocities and collide the disjoint accepted pairs at once,
+//!   with invocation 0 redoing in order only the candidates that an earlier
+//!   one may have changed (`LANES` in `shaders/collide.wgsl`, whose header
+//!   says which and why the numbers stay the same); cells beyond
+//!   `GRANWGPU_COLLIDE_LOCAL` stay serial. Four barriers per round of 32
+//!   candidates instead of two.
+//! - `GRANWGPU_SAMPLE_REDUCE` = `0` (default) | `1`: whether a sample
+//!   that needs no per-cell sums (no profiles, modes or grid observables)
+//!   is added up per trajectory on the device (`REDUCE` in
+//!   `shaders/sample.wgsl`, compensated f32 sums as exact as the host's
+//!   f64 ones), so that T records come back instead of T M cells' sums
+//!   and tallies. The sums round differently from the cells' f32 sums
+//!   added in f64 (both within f32 round-off of the exact sums), so not
+//!   bit for bit the default.
+//! - `GRANWGPU_OVERLAP_SAMPLE` = `1` (default) | `0`: whether a run's
+//!   next interval is submitted before the host waits for a sample's
+//!   numbers ([`crate::engine::Engine::sample_then_advance`]), so that the
+//!   device computes while the host reads and adds up the sample; `0`
+//!   waits for the sample first, as every interval did before (the same
+//!   commands in the same order either way: for the device run to measure
+//!   the gap it closes).
 //! - `GRANWGPU_SHADER_CHECKS` = `1` (default) | `0`: whether wgpu adds its
 //!   runtime checks to the kernels (bounds checks where the driver has none,
 //!   loop bounding, guarded integer division). `0` trusts the kernels: every
@@ -122,6 +145,12 @@ pub struct GpuTuning {
     pub collide_local: u32,
     /// Default 1; `GRANWGPU_COLLIDE_CELLS` (one of [`COLLIDE_CELLS`]).
     pub collide_cells: u32,
+    /// Default false; `GRANWGPU_COLLIDE_LANES`.
+    pub collide_lanes: bool,
+    /// Default false; `GRANWGPU_SAMPLE_REDUCE`.
+    pub reduce_sample: bool,
+    /// Default true; `GRANWGPU_OVERLAP_SAMPLE`.
+    pub overlap_sample: bool,
 }
 
 /// The values `GRANWGPU_COLLIDE_CELLS` may take.
@@ -140,6 +169,9 @@ impl Default for GpuTuning {
             fuse_stream: false,
             collide_local: 512,
             collide_cells: 1,
+            collide_lanes: false,
+            reduce_sample: false,
+            overlap_sample: true,
         }
     }
 }
@@ -160,6 +192,12 @@ impl GpuTuning {
             one_of("GRANWGPU_COLLIDE_LOCAL", std::env::var("GRANWGPU_COLLIDE_LOCAL").ok().as_deref(), &COLLIDE_LOCAL)?;
         t.collide_cells =
             one_of("GRANWGPU_COLLIDE_CELLS", std::env::var("GRANWGPU_COLLIDE_CELLS").ok().as_deref(), &COLLIDE_CELLS)?;
+        t.collide_lanes =
+            switch("GRANWGPU_COLLIDE_LANES", std::env::var("GRANWGPU_COLLIDE_LANES").ok().as_deref(), false)?;
+        t.reduce_sample =
+            switch("GRANWGPU_SAMPLE_REDUCE", std::env::var("GRANWGPU_SAMPLE_REDUCE").ok().as_deref(), false)?;
+        t.overlap_sample =
+            switch("GRANWGPU_OVERLAP_SAMPLE", std::env::var("GRANWGPU_OVERLAP_SAMPLE").ok().as_deref(), true)?;
         Ok(t)
     }
 
@@ -198,6 +236,15 @@ impl GpuTuning {
         }
         if self.collide_cells != 1 {
             parts.push(format!("collide cells {}", self.collide_cells));
+        }
+        if self.collide_lanes {
+            parts.push("collide lanes decide".to_string());
+        }
+        if self.reduce_sample {
+            parts.push("sample reduced on the device".to_string());
+        }
+        if !self.overlap_sample {
+            parts.push("sample not overlapped".to_string());
         }
         (!parts.is_empty()).then(|| parts.join(", "))
     }
@@ -287,5 +334,11 @@ mod tests {
         assert_eq!(c2.describe().unwrap(), "collide cells 2");
         let c = GpuTuning { collide_local: 128, ..GpuTuning::default() };
         assert_eq!(c.describe().unwrap(), "collide local 128");
+        let o = GpuTuning { overlap_sample: false, ..GpuTuning::default() };
+        assert_eq!(o.describe().unwrap(), "sample not overlapped");
+        let l = GpuTuning { collide_lanes: true, ..GpuTuning::default() };
+        assert_eq!(l.describe().unwrap(), "collide lanes decide");
+        let r = GpuTuning { reduce_sample: true, ..GpuTuning::default() };
+        assert_eq!(r.describe().unwrap(), "sample reduced on the device");
     }
 }
