@@ -37,7 +37,15 @@
 # fused_stream_gives_the_bits_of_the_stream_pass (the flight computed in bin
 # and in stream: a driver that contracts x + w·drift into an FMA in one
 # kernel and not the other may move a particle across a layer edge — a
-# flip, not a bug; the variant's speed is still measured).
+# flip, not a bug; the variant's speed is still measured),
+# collide_lanes_give_the_bits_of_the_serial_walk (one pair's collision
+# computed by a lane and by invocation 0: a driver contracting it
+# differently at the two sites may flip a bit — report it as such) and
+# a_sample_overlapped_with_the_next_interval_is_bitwise_the_sample_then_the_interval
+# (the same commands in the same order: any difference is a bug).
+# a_sample_reduced_on_the_device_agrees_and_sums_exactly compares within f32
+# round-off, and its momentum with the f64 sum to 1e-10: a failure of that
+# last check means the driver folded the compensated sums' error terms.
 #
 # Writes $OUT (or ./gpu-check)/log.txt, bench.json and smi.csv (the device
 # tool returns at most eight files). Runs on to the end when one step fails,
@@ -166,6 +174,20 @@ for k in 2 4; do
     GRANWGPU_COLLIDE_CELLS=$k GRANWGPU_COLLIDE_LOCAL=128 bench --backend "$backend" --workload paper1000 \
         --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 done
+# Collide's lanes deciding accept/reject and colliding the disjoint pairs at
+# once (invocation 0 redoing only what an earlier candidate may change),
+# alone and with two cells of 128 per workgroup.
+GRANWGPU_COLLIDE_LANES=1 bench --backend "$backend" --workload paper1000 \
+    --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+GRANWGPU_COLLIDE_LANES=1 GRANWGPU_COLLIDE_CELLS=2 GRANWGPU_COLLIDE_LOCAL=128 bench --backend "$backend" \
+    --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+# The host between intervals, at the runs' cadence (a sample every 10
+# steps): the next interval begun before a sample is read (the default) or
+# after it, and the sample added up per trajectory on the device.
+GRANWGPU_OVERLAP_SAMPLE=0 bench --backend "$backend" --workload paper1000 \
+    --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5 --sample-every 10
+GRANWGPU_SAMPLE_REDUCE=1 bench --backend "$backend" --workload paper1000 \
+    --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5 --sample-every 10
 # Philox by 64-bit multiplies (shader-int64), on the paper scene and on the
 # kicks of the white-noise workload, whose stream draws a block per particle.
 GRANWGPU_PHILOX=int64 bench --backend "$backend" --workload paper1000 \
