@@ -297,7 +297,7 @@ impl Simulation {
         }
         let step = self.engine.step_count();
         let due = self.next_sample(step);
-        self.engine.advance(due - step).map_err(|e| self.with_last_checkpoint(e, ck))?;
+        self.engine.advance(due - step).map_err(|e| self.with_last_checkpoint(e, ck, self.engine.step_count()))?;
         Ok(due)
     }
 
@@ -312,7 +312,8 @@ impl Simulation {
             Some(n) => self.engine.sample_then_advance(n - due),
             None => self.engine.sample(),
         }
-        .map_err(|e| self.with_last_checkpoint(e, ck))?;
+        // At the sample's step (the engine may have begun the next interval).
+        .map_err(|e| self.with_last_checkpoint(e, ck, due))?;
         let eq = self.setup.schedule.equilibrate_steps;
         let phase = if due <= eq { Phase::Equilibrate } else { Phase::Sample };
         self.observer.record(due, phase, &samples);
@@ -464,15 +465,14 @@ impl Simulation {
     }
 
     /// An engine error, with where the last checkpoint is (if any).
-    fn with_last_checkpoint(&self, e: anyhow::Error, ck: &Option<(PathBuf, Scene)>) -> anyhow::Error {
+    fn with_last_checkpoint(&self, e: anyhow::Error, ck: &Option<(PathBuf, Scene)>, step: u64) -> anyhow::Error {
         match ck {
             Some((dir, _)) if checkpoint::path(dir).exists() => e.context(format!(
-                "at step {}; the last checkpoint is {} (continue with `granwgpu run --resume {}`)",
-                self.engine.step_count(),
+                "at step {step}; the last checkpoint is {} (continue with `granwgpu run --resume {}`)",
                 checkpoint::path(dir).display(),
                 dir.display()
             )),
-            _ => e.context(format!("at step {} (no checkpoint was written)", self.engine.step_count())),
+            _ => e.context(format!("at step {step} (no checkpoint was written)")),
         }
     }
 
