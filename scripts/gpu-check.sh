@@ -174,6 +174,12 @@ for k in 2 4; do
     GRANWGPU_COLLIDE_CELLS=$k GRANWGPU_COLLIDE_LOCAL=128 bench --backend "$backend" --workload paper1000 \
         --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 done
+# Bin's old cells from the last bin's offsets, no index stored (8 bytes a
+# particle-step less), alone and with the stream fused into bin (80 bytes).
+GRANWGPU_BIN_OLD_CELL=offsets bench --backend "$backend" --workload paper1000 \
+    --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+GRANWGPU_BIN_OLD_CELL=offsets GRANWGPU_FUSE_STREAM=1 bench --backend "$backend" --workload paper1000 \
+    --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 # Collide's lanes deciding accept/reject and colliding the disjoint pairs at
 # once (invocation 0 redoing only what an earlier candidate may change),
 # alone and with two cells of 128 per workgroup.

@@ -44,7 +44,8 @@
 @group(0) @binding(2) var<storage, read> src: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> dst: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> offsets: array<u32>;
-// Layer of each particle in the current order (old on entry, new on exit).
+// Cell of each particle in the current order (old on entry, new on exit),
+// unless OLD_FROM_OFFSETS (a stand-in then).
 @group(0) @binding(5) var<storage, read_write> cell_index: array<u32>;
 // Per trajectory: particles that moved by more than one layer (accumulated).
 @group(0) @binding(6) var<storage, read_write> jumps: array<atomic<u32>>;
@@ -147,6 +148,48 @@ fn box_index(c: vec3<u32>) -> u32 {
 fn far(a: u32, b: u32, n: u32) -> bool {
     let d = select(b - a, a - b, a >= b);
     return d > 1u && n - d > 1u;
+}
+
+// OLD_FROM_OFFSETS (the host's variant GRANWGPU_BIN_OLD_CELL=offsets): a
+// particle's old cell, for the count of multi-cell moves, is found from the
+// last bin's offsets, which the count reads before the scan overwrites them
+// (the particles are stored in that order, so it is the cell the last bin
+// gave them), and no per-particle cell index is stored: 8 bytes a
+// particle-step less, for a few cached loads of the offsets.
+override OLD_FROM_OFFSETS: bool = false;
+
+// The cell that held particle i of trajectory t (an index into its run of
+// src) after the last bin: the c with offsets[c] ≤ i < offsets[c + 1], by
+// bisection (at most log₂ M loads).
+fn old_cell(t: u32, i: u32) -> u32 {
+    let o = t * (run.m + 1u);
+    var lo = 0u;
+    var hi = run.m;
+    while (hi - lo > 1u) {
+        let mid = (lo + hi) / 2u;
+        if (offsets[o + mid] <= i) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    return lo;
+}
+
+// The same from a cell `start` with offsets[start] ≤ i (the cell of an
+// earlier particle): up to 8 cells forward, else by bisection; the count's
+// invocations each walk their own particles in order, a chunk apart, so a
+// step of 256 particles crosses a few cells.
+fn old_cell_after(t: u32, i: u32, start: u32) -> u32 {
+    let o = t * (run.m + 1u);
+    var c = start;
+    for (var k = 0u; k < 8u; k = k + 1u) {
+        if (c + 1u >= run.m || offsets[o + c + 1u] > i) {
+            return c;
+        }
+        c = c + 1u;
+    }
+    return old_cell(t, i);
 }
 
 // The cell of particle `i` (index into src) and whether it jumped from its
@@ -311,8 +354,14 @@ fn count_chunks(t: u32, lid: u32, c0: u32, c1: u32, zero: bool) {
     cursor_barrier();
     var my_jumps = 0u;
     let end = min(c1 * WG, n);
+    var old = 0u;
     for (var i = c0 * WG + lid; i < end; i = i + WG) {
-        let lj = cell_and_jump(particle(base + i), base + i, cell_index[base + i]);
+        if (OLD_FROM_OFFSETS) {
+            old = old_cell_after(t, i, old);
+        } else {
+            old = cell_index[base + i];
+        }
+        let lj = cell_and_jump(particle(base + i), base + i, old);
         my_jumps = my_jumps + lj.y;
         cursor_add(lj.x, 1u);
     }
@@ -391,7 +440,9 @@ fn scatter_chunks(t: u32, lid: u32, c0: u32, c1: u32) {
         if (valid) {
             let j = chunk_dst[lid];
             dst[base + j] = p;
-            cell_index[base + j] = l;
+            if (!OLD_FROM_OFFSETS) {
+                cell_index[base + j] = l;
+            }
             if (run.eta_t > 0.0) {
                 spin_dst[base + j] = spin_src[base + i];
             }

@@ -211,7 +211,9 @@ pub struct BenchResult {
 
 /// Modelled device-memory traffic per particle-step of a layered step:
 /// stream reads and writes a vec4 (32 B), bin reads it twice and writes it
-/// once with a layer index each way (56 B), collide reads and writes the
+/// once with a layer index each way (56 B; 48 without the stored index,
+/// `stored_index` false: the old layer then comes from the cached offsets),
+/// collide reads and writes the
 /// layer's velocities (32 B); recentre (32 B) every `recentre_every` steps.
 /// Rough spheres add their spin vec4 to a growing stream (32 B) and to bin
 /// (32 B); collide touches only the spins of the pairs that collide (a few
@@ -225,7 +227,7 @@ pub struct BenchResult {
 /// kernel's workgroup memory holds, bin's cursors are in global memory: an
 /// atomic add per particle in the count and a load and store in the
 /// scatter (16 B).
-pub fn bytes_per_particle_step(plan: &Plan, domain: &Domain, fused_stream: bool) -> f64 {
+pub fn bytes_per_particle_step(plan: &Plan, domain: &Domain, fused_stream: bool, stored_index: bool) -> f64 {
     let mut b = 0.0;
     let spins = plan.sample.spins;
     let in_box = domain.grid().is_some();
@@ -246,6 +248,9 @@ pub fn bytes_per_particle_step(plan: &Plan, domain: &Domain, fused_stream: bool)
     }
     if plan.runs(Stage::Bin) {
         b += if spins { 88.0 } else { 56.0 };
+        if !stored_index {
+            b -= 8.0;
+        }
         if in_box {
             b += 24.0;
         }
@@ -356,8 +361,9 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
         particle_steps_per_second_all: rates,
         stages,
         effective_bandwidth: is_gpu.then(|| {
-            let fused = crate::gpu::GpuTuning::from_env().is_ok_and(|t| crate::gpu::fuses_stream(&t, &setup));
-            rate * bytes_per_particle_step(&plan, &setup.domain, fused)
+            let t = crate::gpu::GpuTuning::from_env().unwrap_or_default();
+            let fused = crate::gpu::fuses_stream(&t, &setup);
+            rate * bytes_per_particle_step(&plan, &setup.domain, fused, !t.old_cell_from_offsets)
         }),
         peak_bandwidth: if is_gpu { known_peak_bandwidth(&name) } else { None },
         device_busy_fraction: (is_gpu && busy > 0.0).then(|| busy / wall),
@@ -456,24 +462,25 @@ mod tests {
     fn traffic_model_counts_the_stages_that_run() {
         let setup = |w: Workload| w.scene_sized(1, Some(1), Some(20)).resolve().unwrap();
         let p = setup(Workload::Paper1);
-        let layered = bytes_per_particle_step(&Plan::new(&p), &p.domain, false);
+        let layered = bytes_per_particle_step(&Plan::new(&p), &p.domain, false, true);
         let every = Plan::new(&p).recentre_every as f64;
         assert_eq!(layered, 32.0 + 56.0 + 32.0 + 32.0 / every);
-        // The stream fused into bin: its pass gone.
-        assert_eq!(bytes_per_particle_step(&Plan::new(&p), &p.domain, true), layered - 32.0);
+        // The stream fused into bin: its pass gone; the old layers from the offsets: no index.
+        assert_eq!(bytes_per_particle_step(&Plan::new(&p), &p.domain, true, true), layered - 32.0);
+        assert_eq!(bytes_per_particle_step(&Plan::new(&p), &p.domain, true, false), layered - 40.0);
         let h = setup(Workload::Homogeneous);
-        let hb = bytes_per_particle_step(&Plan::new(&h), &h.domain, false);
+        let hb = bytes_per_particle_step(&Plan::new(&h), &h.domain, false, true);
         assert!(hb < layered - 50.0);
         // Rough spheres' spins are grown in the stream stage.
         let r = setup(Workload::Rough);
-        assert_eq!(bytes_per_particle_step(&Plan::new(&r), &r.domain, false), hb + 32.0);
+        assert_eq!(bytes_per_particle_step(&Plan::new(&r), &r.domain, false, true), hb + 32.0);
         // A box moves and sorts (y, z) too; 10⁴ cells keep bin's cursors in global memory.
         let b = Workload::Box3d.scene_sized(1, None, None).resolve().unwrap();
         assert!(b.domain.cells() > crate::gpu::MAX_CELLS);
         let bp = Plan::new(&b);
         let recentre = if bp.recentre_every > 0 { 32.0 / bp.recentre_every as f64 } else { 0.0 };
         assert_eq!(
-            bytes_per_particle_step(&bp, &b.domain, false),
+            bytes_per_particle_step(&bp, &b.domain, false, true),
             (32.0 + 16.0) + (56.0 + 24.0 + 16.0) + 32.0 + recentre
         );
         assert_eq!(known_peak_bandwidth("NVIDIA H100 80GB HBM3"), Some(3.35e12));

@@ -143,6 +143,17 @@ fn stream_matches_cpu() {
 /// then the GPU's bin stage on that snapshot: the CPU trajectories (still to
 /// be binned) and the GPU's state after its bin.
 fn gpu_bin_after_flight(s: &Setup, a: wgpu::Adapter, tau: f64, tuning: GpuTuning) -> (Vec<Trajectory>, gpu::GpuState) {
+    let (trajs, st, _) = gpu_bin_after_flight_with_jumps(s, a, tau, tuning);
+    (trajs, st)
+}
+
+/// The same, and each trajectory's multi-cell jumps as the GPU counted them.
+fn gpu_bin_after_flight_with_jumps(
+    s: &Setup,
+    a: wgpu::Adapter,
+    tau: f64,
+    tuning: GpuTuning,
+) -> (Vec<Trajectory>, gpu::GpuState, Vec<u64>) {
     let (mut trajs, _) = twins(s, a.clone());
     for t in &mut trajs {
         cpu::stream(&mut t.state.particles, StreamMode::MOVE_ONLY, tau, 0.0, &s.domain);
@@ -151,7 +162,9 @@ fn gpu_bin_after_flight(s: &Setup, a: wgpu::Adapter, tau: f64, tuning: GpuTuning
     let mut g = GpuEngine::with_tuning(s, &Plan::new(s), a, tuning).unwrap();
     g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
     g.run_stage(Stage::Bin, 0, 0.0).unwrap();
-    (trajs, g.state().unwrap())
+    let st = g.state().unwrap();
+    let jumps = g.sample().unwrap().iter().map(|x| x.counters.multi_layer_crossings).collect();
+    (trajs, st, jumps)
 }
 
 #[test]
@@ -160,18 +173,21 @@ fn bin_matches_cpu_exactly() {
     let s = setup(LAYERED);
     // A short flight (a tenth of the particles change layer) and a long one
     // (they land anywhere), through every bin variant, with and without
-    // zero-filled workgroup memory.
+    // zero-filled workgroup memory; the old layers from a stored index and
+    // from the offsets (GRANWGPU_BIN_OLD_CELL), which the multi-layer
+    // counts check.
     for tau in [0.05, 3.0] {
-        for bin_scatter in BinScatter::ALL {
+        for (bin_scatter, old_cell_from_offsets) in BinScatter::ALL.iter().flat_map(|&b| [(b, false), (b, true)]) {
             for zero_workgroup_memory in [true, false] {
-                let tuning = GpuTuning { bin_scatter, zero_workgroup_memory, ..GpuTuning::default() };
-                let (mut trajs, st) = gpu_bin_after_flight(&s, a.clone(), tau, tuning);
+                let tuning =
+                    GpuTuning { bin_scatter, zero_workgroup_memory, old_cell_from_offsets, ..GpuTuning::default() };
+                let (mut trajs, st, jumps) = gpu_bin_after_flight_with_jumps(&s, a.clone(), tau, tuning);
                 for (k, t) in trajs.iter_mut().enumerate() {
                     let n = t.state.particles.len();
                     let mut scratch = t.state.particles.same_shape();
                     let mut counts = vec![0; cpu::counts_len(s.domain.cells() as usize)];
                     let mut layer = vec![0; n];
-                    cpu::bin(
+                    let cpu_jumps = cpu::bin(
                         &mut t.state.particles,
                         &mut scratch,
                         &mut t.state.offsets,
@@ -181,6 +197,9 @@ fn bin_matches_cpu_exactly() {
                     );
                     let what = format!("trajectory {k}, flight {tau}, {tuning:?}");
                     assert_eq!(t.state.offsets, st.offsets[k], "layer offsets of {what}");
+                    // The old layer from the last bin's offsets: the CPU's multi-layer count.
+                    assert_eq!(cpu_jumps, jumps[k], "multi-layer moves of {what}");
+                    assert!(tau < 1.0 || cpu_jumps > 100, "{cpu_jumps} multi-layer moves in {what}");
                     // The scatter only moves f32 values: identical order means identical data.
                     let g = &st.particles[k];
                     let wrong = (0..n)
@@ -370,6 +389,7 @@ fn a_few_steps_match_cpu() {
         GpuTuning { shader_checks: false, ..GpuTuning::default() },
         GpuTuning { fuse_stream: true, ..GpuTuning::default() },
         GpuTuning { collide_cells: 2, collide_local: 128, ..GpuTuning::default() },
+        GpuTuning { old_cell_from_offsets: true, fuse_stream: true, ..GpuTuning::default() },
     ];
     for tuning in variants {
         steps_agree(&s, a.clone(), tuning, 4, &format!("four steps, {tuning:?}"));
@@ -804,17 +824,19 @@ fn box_stages_match_cpu() {
         }
         // bin, after a flight on the CPU, through every scatter variant
         for tau in [0.05, 3.0] {
-            for bin_scatter in BinScatter::ALL {
-                let tuning = GpuTuning { bin_scatter, ..GpuTuning::default() };
-                let (mut trajs, st) = gpu_bin_after_flight(&s, a.clone(), tau, tuning);
+            for (bin_scatter, old_cell_from_offsets) in BinScatter::ALL.iter().flat_map(|&b| [(b, false), (b, true)]) {
+                let tuning = GpuTuning { bin_scatter, old_cell_from_offsets, ..GpuTuning::default() };
+                let (mut trajs, st, jumps) = gpu_bin_after_flight_with_jumps(&s, a.clone(), tau, tuning);
                 for (k, t) in trajs.iter_mut().enumerate() {
                     let n = t.state.particles.len();
                     let (mut scratch, mut counts, mut cell) =
                         (t.state.particles.same_shape(), vec![0; cpu::counts_len(m)], vec![0; n]);
                     let p = &mut t.state.particles;
-                    cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, &grid, false);
+                    let cpu_jumps =
+                        cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, &grid, false);
                     let what = format!("trajectory {k} of a box of {m} cells, flight {tau}, {tuning:?}");
                     assert_eq!(t.state.offsets, st.offsets[k], "cell offsets of {what}");
+                    assert_eq!(cpu_jumps, jumps[k], "multi-cell moves of {what}");
                     let (c, g) = (&t.state.particles, &st.particles[k]);
                     let wrong =
                         (0..n).filter(|&i| (c.x[i], c.y[i], c.z[i], c.vx[i]) != (g.x[i], g.y[i], g.z[i], g.vx[i]));
@@ -1276,28 +1298,32 @@ fn large_trajectories_bin_exactly_in_parts() {
         .replace("cells = [16, 16, 9]", "cells = [20, 20, 25]")
         .replace("lengths = [3.2, 3.2, 1.8]", "lengths = [4.0, 4.0, 5.0]")
         .replace("trajectories = 2", "trajectories = 1");
-    let cases: Vec<(&str, BinScatter)> = BinScatter::ALL
+    // Each also with the old cells from the offsets (GRANWGPU_BIN_OLD_CELL),
+    // whose counts of multi-cell moves, over parts, are the CPU's.
+    let cases: Vec<(&str, BinScatter, bool)> = BinScatter::ALL
         .iter()
-        .map(|&b| (column.as_str(), b))
-        .chain([(boxed.as_str(), BinScatter::default())])
+        .map(|&b| (column.as_str(), b, false))
+        .chain([(column.as_str(), BinScatter::default(), true)])
+        .chain([(boxed.as_str(), BinScatter::default(), false), (boxed.as_str(), BinScatter::default(), true)])
         .collect();
-    for (text, bin_scatter) in cases {
+    for (text, bin_scatter, old_cell_from_offsets) in cases {
         let s = setup(text);
         let m = s.domain.cells() as usize;
         assert!(gpu::resources::bin_parts(&s).len() > 3, "{} particles in one bin dispatch", s.physics.particles);
-        let tuning = GpuTuning { bin_scatter, ..GpuTuning::default() };
-        let (mut trajs, st) = gpu_bin_after_flight(&s, a.clone(), 0.05, tuning);
+        let tuning = GpuTuning { bin_scatter, old_cell_from_offsets, ..GpuTuning::default() };
+        let (mut trajs, st, jumps) = gpu_bin_after_flight_with_jumps(&s, a.clone(), 0.05, tuning);
         let t = &mut trajs[0];
         let n = t.state.particles.len();
         let (mut scratch, mut counts, mut cell) =
             (t.state.particles.same_shape(), vec![0; cpu::counts_len(m)], vec![0; n]);
         let p = &mut t.state.particles;
-        match s.domain.grid() {
+        let cpu_jumps = match s.domain.grid() {
             Some(grid) => cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, grid, false),
             None => cpu::bin(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, s.domain.slabs().unwrap()),
         };
         let what = format!("{n} particles in {m} cells, {tuning:?}");
         assert_eq!(t.state.offsets, st.offsets[0], "cell offsets of {what}");
+        assert_eq!(cpu_jumps, jumps[0], "multi-cell moves of {what}");
         let (c, g) = (&t.state.particles, &st.particles[0]);
         let same =
             |i: usize| (c.x[i], c.vx[i]) == (g.x[i], g.vx[i]) && c.y.get(i) == g.y.get(i) && c.z.get(i) == g.z.get(i);

@@ -303,7 +303,7 @@ impl GpuEngine {
             one: 1.0,
             _pad: [0; 2],
         };
-        let buf = Buffers::new(&device, setup);
+        let buf = Buffers::new(&device, setup, !tuning.old_cell_from_offsets);
         queue.write_buffer(&buf.run, 0, bytemuck::bytes_of(&run));
         let parts = resources::bin_parts(setup);
         let mut slots = vec![0u8; parts.len() * SLOT as usize];
@@ -314,7 +314,11 @@ impl GpuEngine {
         queue.write_buffer(&buf.bin_parts, 0, &slots);
 
         let global = if Buffers::global_cursors(setup) { 1.0 } else { 0.0 };
-        let bin_constants = [("SCATTER", tuning.bin_scatter.constant()), ("GLOBAL_CURSORS", global)];
+        let bin_constants = [
+            ("SCATTER", tuning.bin_scatter.constant()),
+            ("GLOBAL_CURSORS", global),
+            ("OLD_FROM_OFFSETS", if tuning.old_cell_from_offsets { 1.0 } else { 0.0 }),
+        ];
         // Smooth spheres get the collide pipeline without the spin code and cache.
         let collide_constants = [
             ("ROUGH", if setup.physics.roughness.is_some() { 1.0 } else { 0.0 }),
@@ -462,7 +466,9 @@ impl GpuEngine {
         if !yz.is_empty() {
             self.queue.write_buffer(&self.buf.yz[self.cur], 0, bytemuck::cast_slice(&yz));
         }
-        self.queue.write_buffer(&self.buf.cell_index, 0, bytemuck::cast_slice(&layers));
+        if !self.tuning.old_cell_from_offsets {
+            self.queue.write_buffer(&self.buf.cell_index, 0, bytemuck::cast_slice(&layers));
+        }
         self.queue.write_buffer(&self.buf.offsets, 0, bytemuck::cast_slice(&offsets));
         self.queue.write_buffer(&self.buf.gmax, 0, bytemuck::cast_slice(&gmax));
         self.queue.write_buffer(&self.buf.remainder, 0, bytemuck::cast_slice(&rem));

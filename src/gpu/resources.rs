@@ -180,7 +180,8 @@ pub struct Buffers {
     pub cursors: wgpu::Buffer,
     /// T (M + 1) cell offsets.
     pub offsets: wgpu::Buffer,
-    /// T N cell indices in the current order.
+    /// T N cell indices in the current order (a stand-in where bin finds
+    /// the old cells from the offsets).
     pub cell_index: wgpu::Buffer,
     /// T multi-cell crossing counts.
     pub jumps: wgpu::Buffer,
@@ -281,7 +282,9 @@ impl Buffers {
         s.domain.cells() > super::MAX_CELLS || s.physics.particles.div_ceil(256) > BIN_CHUNKS
     }
 
-    pub fn new(device: &wgpu::Device, s: &Setup) -> Self {
+    /// `cell_index`: whether bin stores each particle's cell (the variant
+    /// `GRANWGPU_BIN_OLD_CELL=index`; a stand-in otherwise).
+    pub fn new(device: &wgpu::Device, s: &Setup, cell_index: bool) -> Self {
         let (n, m, t) = (s.physics.particles as u64, s.domain.cells() as u64, s.execution.trajectories as u64);
         let (tm, pb, sb) = (t * m, Self::particle_bytes(s), Self::spin_bytes(s));
         let yb = Self::yz_bytes(s);
@@ -296,7 +299,7 @@ impl Buffers {
             yz: [storage(device, "granwgpu.yz.0", yb), storage(device, "granwgpu.yz.1", yb)],
             cursors: storage(device, "granwgpu.cursors", cb),
             offsets: storage(device, "granwgpu.offsets", t * (m + 1) * 4),
-            cell_index: storage(device, "granwgpu.cell_index", t * n * 4),
+            cell_index: storage(device, "granwgpu.cell_index", if cell_index { t * n * 4 } else { 0 }),
             jumps: storage(device, "granwgpu.jumps", t * 4),
             gmax: storage(device, "granwgpu.gmax", tm * 4),
             remainder: storage(device, "granwgpu.remainder", tm * 4),

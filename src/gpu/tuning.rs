@@ -38,6 +38,14 @@
 //!   `GRANWGPU_COLLIDE_LOCAL=128`, 2 cells take 6 KiB). A GPU that caps
 //!   resident workgroups per multiprocessor (32 on an H100) holds only 32 ×
 //!   32 invocations of one-cell workgroups, half its threads.
+//! - `GRANWGPU_BIN_OLD_CELL` = `index` (default) | `offsets`: how `bin`'s
+//!   count knows each particle's old cell, for the count of multi-cell
+//!   moves: from a per-particle cell index that the scatter stores (4
+//!   bytes written, 4 read, per particle-step), or from the last bin's
+//!   offsets, which the count reads before the scan overwrites them (a
+//!   short walk over the cached offsets, bisection beyond 8 cells), with no
+//!   index stored: the traffic model's bytes less by 8, the buffer's 4 bytes
+//!   a particle gone (`OLD_FROM_OFFSETS` in `shaders/bin.wgsl`).
 //! - `GRANWGPU_COLLIDE_LANES` = `0` (default) | `1`: whether collide's
 //!   32 invocations decide their candidates' accept/reject from the round's
 //!   starting velocities and collide the disjoint accepted pairs at once,
@@ -145,6 +153,8 @@ pub struct GpuTuning {
     pub collide_local: u32,
     /// Default 1; `GRANWGPU_COLLIDE_CELLS` (one of [`COLLIDE_CELLS`]).
     pub collide_cells: u32,
+    /// Default false (a stored index); `GRANWGPU_BIN_OLD_CELL=offsets`.
+    pub old_cell_from_offsets: bool,
     /// Default false; `GRANWGPU_COLLIDE_LANES`.
     pub collide_lanes: bool,
     /// Default false; `GRANWGPU_SAMPLE_REDUCE`.
@@ -169,6 +179,7 @@ impl Default for GpuTuning {
             fuse_stream: false,
             collide_local: 512,
             collide_cells: 1,
+            old_cell_from_offsets: false,
             collide_lanes: false,
             reduce_sample: false,
             overlap_sample: true,
@@ -192,6 +203,7 @@ impl GpuTuning {
             one_of("GRANWGPU_COLLIDE_LOCAL", std::env::var("GRANWGPU_COLLIDE_LOCAL").ok().as_deref(), &COLLIDE_LOCAL)?;
         t.collide_cells =
             one_of("GRANWGPU_COLLIDE_CELLS", std::env::var("GRANWGPU_COLLIDE_CELLS").ok().as_deref(), &COLLIDE_CELLS)?;
+        t.old_cell_from_offsets = old_cell(std::env::var("GRANWGPU_BIN_OLD_CELL").ok().as_deref())?;
         t.collide_lanes =
             switch("GRANWGPU_COLLIDE_LANES", std::env::var("GRANWGPU_COLLIDE_LANES").ok().as_deref(), false)?;
         t.reduce_sample =
@@ -237,6 +249,9 @@ impl GpuTuning {
         if self.collide_cells != 1 {
             parts.push(format!("collide cells {}", self.collide_cells));
         }
+        if self.old_cell_from_offsets {
+            parts.push("bin old cell from offsets".to_string());
+        }
         if self.collide_lanes {
             parts.push("collide lanes decide".to_string());
         }
@@ -258,6 +273,18 @@ fn philox(value: Option<&str>) -> anyhow::Result<PhiloxMultiply> {
             .into_iter()
             .find(|p| p.name() == v)
             .ok_or_else(|| anyhow::anyhow!("GRANWGPU_PHILOX={v:?} is not a Philox variant: use limbs or int64")),
+    }
+}
+
+/// `GRANWGPU_BIN_OLD_CELL` (unset or empty: index, the default): whether
+/// the old cell comes from the offsets.
+fn old_cell(value: Option<&str>) -> anyhow::Result<bool> {
+    match value.map(str::trim).filter(|v| !v.is_empty()) {
+        None | Some("index") => Ok(false),
+        Some("offsets") => Ok(true),
+        Some(v) => {
+            anyhow::bail!("GRANWGPU_BIN_OLD_CELL={v:?} is not a bin variant: use index (the default) or offsets")
+        }
     }
 }
 
@@ -338,6 +365,11 @@ mod tests {
         assert_eq!(o.describe().unwrap(), "sample not overlapped");
         let l = GpuTuning { collide_lanes: true, ..GpuTuning::default() };
         assert_eq!(l.describe().unwrap(), "collide lanes decide");
+        assert!(old_cell(Some(" offsets")).unwrap() && !old_cell(None).unwrap() && !old_cell(Some("index")).unwrap());
+        let e = old_cell(Some("bisect")).unwrap_err().to_string();
+        assert!(e.contains("GRANWGPU_BIN_OLD_CELL=\"bisect\"") && e.contains("index (the default) or offsets"), "{e}");
+        let o = GpuTuning { old_cell_from_offsets: true, ..GpuTuning::default() };
+        assert_eq!(o.describe().unwrap(), "bin old cell from offsets");
         let r = GpuTuning { reduce_sample: true, ..GpuTuning::default() };
         assert_eq!(r.describe().unwrap(), "sample reduced on the device");
     }
