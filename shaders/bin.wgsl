@@ -35,7 +35,7 @@
 // order (BIN_SCATTER). The same counting sort, the same result; no
 // invocation loops more than ~2¹⁵ times per dispatch (lavapipe ends every
 // invocation's loops after 65 535 iterations in all).
-// Uses shared/params.wgsl and shared/flight.wgsl.
+// Uses shared/params.wgsl, shared/flight.wgsl and shared/offsets.wgsl.
 
 @group(0) @binding(0) var<uniform> run: RunParams;
 // The step's parameters: with STREAM_FUSED in its flags, bin applies the
@@ -159,25 +159,9 @@ fn far(a: u32, b: u32, n: u32) -> bool {
 override OLD_FROM_OFFSETS: bool = false;
 
 // The cell that held particle i of trajectory t (an index into its run of
-// src) after the last bin: the c with offsets[c] ≤ i < offsets[c + 1], by
-// bisection (at most log₂ M loads).
-fn old_cell(t: u32, i: u32) -> u32 {
-    let o = t * (run.m + 1u);
-    var lo = 0u;
-    var hi = run.m;
-    while (hi - lo > 1u) {
-        let mid = (lo + hi) / 2u;
-        if (offsets[o + mid] <= i) {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    return lo;
-}
-
-// The same from a cell `start` with offsets[start] ≤ i (the cell of an
-// earlier particle): up to 8 cells forward, else by bisection; the count's
+// src) after the last bin, from a cell `start` with offsets[start] ≤ i (the
+// cell of an earlier particle): up to 8 cells forward, else by bisection
+// (shared/offsets.wgsl); the count's
 // invocations each walk their own particles in order, a chunk apart, so a
 // step of 256 particles crosses a few cells.
 fn old_cell_after(t: u32, i: u32, start: u32) -> u32 {
@@ -189,7 +173,7 @@ fn old_cell_after(t: u32, i: u32, start: u32) -> u32 {
         }
         c = c + 1u;
     }
-    return old_cell(t, i);
+    return cell_of_particle(t, i);
 }
 
 // The cell of particle `i` (index into src) and whether it jumped from its

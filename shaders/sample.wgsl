@@ -9,8 +9,9 @@
 // float sum compensated (hi + lo: every addition's rounding error, by
 // TwoSum, kept in lo), so that the host reads T records instead of T M and
 // the sums are as exact as the host's f64 ones. A non-finite w² records the
-// trajectory's first such particle, whose cell the host names in its error.
-// Uses shared/params.wgsl.
+// trajectory's first such particle; its cell, found from the offsets, is
+// what the host's divergence error names.
+// Uses shared/params.wgsl and shared/offsets.wgsl.
 
 // Twin of `granwgpu::gpu::params::CellSample`.
 struct CellSample {
@@ -82,24 +83,12 @@ fn add_counts(a: vec2<u32>, b: vec2<u32>) -> vec2<u32> {
     return vec2<u32>(c.x, c.y + b.y);
 }
 
-// The cell of trajectory t that holds its particle k (0xffffffff: none),
-// by bisection of its offsets: the l with offsets[l] ≤ k < offsets[l + 1].
+// The cell of trajectory t that holds its particle k (0xffffffff: none).
 fn bad_cell(t: u32, k: u32) -> u32 {
     if (k == 0xffffffffu) {
         return k;
     }
-    let o = t * (run.m + 1u);
-    var lo = 0u;
-    var hi = run.m;
-    while (hi - lo > 1u) {
-        let mid = (lo + hi) / 2u;
-        if (offsets[o + mid] <= k) {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    return lo;
+    return cell_of_particle(t, k);
 }
 
 // REDUCE: trajectory t's TrajSums, by the 64 invocations of its workgroup.

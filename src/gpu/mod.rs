@@ -573,6 +573,7 @@ impl GpuEngine {
         self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
         self.check()
     }
+
     /// Encodes and submits a sample: the synchronising half stream if the
     /// plan has one, the sample pass, the copy of its sums and the tallies
     /// to the staging buffer, the tallies' clear and the timestamps' resolve.

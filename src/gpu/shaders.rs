@@ -14,6 +14,7 @@ const RNG: &str = include_str!("../../shaders/shared/rng.wgsl");
 const MULHILO: &str = include_str!("../../shaders/shared/mulhilo.wgsl");
 const MULHILO_INT64: &str = include_str!("../../shaders/shared/mulhilo_int64.wgsl");
 const FLIGHT: &str = include_str!("../../shaders/shared/flight.wgsl");
+const OFFSETS: &str = include_str!("../../shaders/shared/offsets.wgsl");
 
 /// The kernels: stage, entry point (= stage name), source file contents.
 pub const KERNELS: [(Stage, &str); 5] = [
@@ -66,6 +67,9 @@ pub fn source(stage: Stage, philox: PhiloxMultiply) -> String {
     src.push_str(PARAMS);
     if body.contains("flown(") {
         src.push_str(FLIGHT);
+    }
+    if body.contains("cell_of_particle(") {
+        src.push_str(OFFSETS);
     }
     if body.contains("rng_block") {
         src.push_str(match philox {
