@@ -60,7 +60,9 @@ pub trait Watch: Send + Sync {
 pub struct RunOptions {
     /// Told of every sample (e.g. the CLI's progress bar).
     pub watch: Option<Arc<dyn Watch>>,
-    /// Set (e.g. by Ctrl-C) to stop after the current chunk; what was sampled is kept.
+    /// Set (e.g. by Ctrl-C) to stop after the current chunk (on a GPU, a
+    /// sample whose next interval is already running takes that interval's
+    /// sample first); what was sampled is kept.
     pub interrupt: Option<Arc<AtomicBool>>,
     /// Write checkpoints of this scene into this folder, every
     /// `run.checkpoint_seconds` and when interrupted.

@@ -1,10 +1,12 @@
-//! Kernel variants that change the GPU engine's speed, never its results.
+//! Kernel variants that change the GPU engine's speed, not its particles.
 //!
 //! Which variant is fastest depends on the card (workgroup-memory latency,
 //! barrier cost, occupancy), so they are chosen at run time, by environment
 //! variables, for `granwgpu bench` and `scripts/gpu-check.sh` to compare on
 //! real hardware. Every variant gives the same particles in the same order:
-//! `tests/gpu.rs` holds each to the CPU engine.
+//! `tests/gpu.rs` holds each to the CPU engine. One changes the rounding of
+//! what is read back, not the particles: `GRANWGPU_SAMPLE_REDUCE`, whose
+//! per-trajectory sums agree with the default's within f32 round-off.
 //!
 //! - `GRANWGPU_BIN_SCATTER` = `serial` (default) | `run` | `sorted` | `scan`: how `bin`
 //!   ranks the particles of a chunk within their cells (the WGSL pipeline
