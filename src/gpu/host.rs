@@ -134,8 +134,10 @@ pub fn trajectory_samples(
         }
         let rot_loss =
             if s.physics.roughness.is_some() { r.rot_loss[cells.clone()].iter().map(|x| *x as f64).sum() } else { 0.0 };
+        // Looked for only where the sum is not finite (the divergence error).
+        let bad_cell = if ts.energy.is_finite() { None } else { layer.iter().position(|ls| !ls.kinetic.is_finite()) };
         Sums {
-            bad_cell: layer.iter().position(|ls| !ls.kinetic.is_finite()),
+            bad_cell,
             ts,
             loss: r.loss[cells.clone()].iter().map(|x| *x as f64).sum(),
             rot_loss,
