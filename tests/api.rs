@@ -4,9 +4,12 @@
 //! its life cycle in the library.
 
 use granwgpu::run_folder::{Ending, FolderRun, Start};
-use granwgpu::{Backend, Progress, RunOptions, Scene, Simulation, Watch};
+mod common;
+
+use common::Log;
+use granwgpu::{Backend, RunOptions, Scene, Simulation};
 use std::path::Path;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 const SCENE: &str = "version = 1
 [system]
@@ -28,19 +31,6 @@ modes = 2
 
 fn scene() -> Scene {
     Scene::parse(SCENE, Path::new("api"), &[]).unwrap()
-}
-
-/// Records what it is told.
-#[derive(Default)]
-struct Log(Mutex<(Vec<u64>, bool)>);
-
-impl Watch for Log {
-    fn sampled(&self, p: &Progress) {
-        self.0.lock().unwrap().0.push(p.step);
-    }
-    fn finished(&self) {
-        self.0.lock().unwrap().1 = true;
-    }
 }
 
 #[test]

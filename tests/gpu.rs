@@ -7,6 +7,8 @@
 //! floating-point ones to f32 round-off. Whole runs must agree within their
 //! error bars.
 
+mod common;
+
 use granwgpu::cpu::{self, CollideParams, Particles, Trajectory};
 use granwgpu::engine::Engine;
 use granwgpu::gpu::{self, BinScatter, GpuBackend, GpuEngine, GpuTuning, PhiloxMultiply};
@@ -75,6 +77,45 @@ fn twins_tuned(s: &Setup, a: wgpu::Adapter, gmax: Option<f64>, tuning: GpuTuning
     let mut g = GpuEngine::with_tuning(s, &plan, a, tuning).unwrap();
     g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
     (trajs, g)
+}
+
+/// Asserts that two device states are the same bit for bit: every
+/// particle's position, velocity and spin, the cell offsets, g_max, the
+/// remainders and the tallies. A failure names the part and how many
+/// entries differ instead of printing the vectors.
+fn assert_same_state(a: &gpu::GpuState, b: &gpu::GpuState, what: &str) {
+    fn bits(what: &str, name: &str, u: &[f64], v: &[f64]) {
+        assert_eq!(u.len(), v.len(), "{what}: {name} of different lengths");
+        let differ = u.iter().zip(v).filter(|(x, y)| x.to_bits() != y.to_bits()).count();
+        assert_eq!(differ, 0, "{what}: {differ} of {} {name} differ", u.len());
+    }
+    fn floats(what: &str, name: &str, u: &[Vec<f32>], v: &[Vec<f32>]) {
+        let flat = |w: &[Vec<f32>]| w.iter().flatten().map(|x| *x as f64).collect::<Vec<_>>();
+        bits(what, name, &flat(u), &flat(v));
+    }
+    assert_eq!(a.particles.len(), b.particles.len(), "{what}: trajectories");
+    for (k, (p, q)) in a.particles.iter().zip(&b.particles).enumerate() {
+        let fields = [
+            ("x", &p.x, &q.x),
+            ("y", &p.y, &q.y),
+            ("z", &p.z, &q.z),
+            ("vx", &p.vx, &q.vx),
+            ("vy", &p.vy, &q.vy),
+            ("vz", &p.vz, &q.vz),
+            ("sx", &p.sx, &q.sx),
+            ("sy", &p.sy, &q.sy),
+            ("sz", &p.sz, &q.sz),
+        ];
+        for (name, u, v) in fields {
+            bits(what, &format!("trajectory {k}'s {name}"), u, v);
+        }
+    }
+    assert!(a.offsets == b.offsets, "{what}: cell offsets differ");
+    assert!(a.collisions == b.collisions, "{what}: collision counts differ");
+    floats(what, "g_max", &a.gmax, &b.gmax);
+    floats(what, "remainders", &a.remainder, &b.remainder);
+    floats(what, "losses", &a.loss, &b.loss);
+    floats(what, "rotational losses", &a.rot_loss, &b.rot_loss);
 }
 
 fn max_diff(a: &[f64], b: &[f64]) -> f64 {
@@ -418,11 +459,7 @@ fn int64_philox_gives_the_same_bits() {
             g.state().unwrap()
         };
         let (limbs, wide) = (run(GpuTuning::default()), run(int64));
-        for (p, q) in limbs.particles.iter().zip(&wide.particles) {
-            assert_eq!((&p.x, &p.vx, &p.vy, &p.vz), (&q.x, &q.vx, &q.vy, &q.vz));
-            assert_eq!((&p.sx, &p.sy, &p.sz), (&q.sx, &q.sy, &q.sz));
-        }
-        assert_eq!(limbs.collisions, wide.collisions);
+        assert_same_state(&limbs, &wide, "int64 Philox against the limbs");
         assert!(limbs.collisions.iter().flatten().sum::<u32>() > 100);
     }
 }
@@ -448,11 +485,7 @@ fn collide_lanes_give_the_bits_of_the_serial_walk() {
                     g.state().unwrap()
                 };
                 let (w, l) = (stage(base), stage(lanes));
-                for (p, q) in w.particles.iter().zip(&l.particles) {
-                    assert_eq!((&p.vx, &p.vy, &p.vz, &p.sx, &p.sy), (&q.vx, &q.vy, &q.vz, &q.sx, &q.sy), "{lanes:?}");
-                }
-                assert_eq!((&w.collisions, &w.loss, &w.rot_loss), (&l.collisions, &l.loss, &l.rot_loss));
-                assert_eq!((&w.gmax, &w.remainder), (&l.gmax, &l.remainder));
+                assert_same_state(&w, &l, &format!("one collide stage, g_max {gmax:?}, {lanes:?}"));
                 assert!(w.collisions.iter().flatten().sum::<u32>() > 20);
             }
             let steps = |tuning: GpuTuning| {
@@ -460,11 +493,7 @@ fn collide_lanes_give_the_bits_of_the_serial_walk() {
                 g.advance(10).unwrap();
                 g.state().unwrap()
             };
-            let (w, l) = (steps(base), steps(lanes));
-            for (p, q) in w.particles.iter().zip(&l.particles) {
-                assert_eq!((&p.x, &p.vx, &p.vy, &p.vz, &p.sz), (&q.x, &q.vx, &q.vy, &q.vz, &q.sz));
-            }
-            assert_eq!((&w.collisions, &w.loss), (&l.collisions, &l.loss));
+            assert_same_state(&steps(base), &steps(lanes), &format!("ten steps, {lanes:?}"));
         }
     }
     let lanes = GpuTuning { collide_lanes: true, ..GpuTuning::default() };
@@ -496,12 +525,16 @@ fn a_sample_reduced_on_the_device_agrees_and_sums_exactly() {
         };
         let ((dn, d, _), (rn, r, state)) = (run(GpuTuning::default()), run(reduce));
         assert!(!dn.contains("reduced") && rn.contains("sample reduced on the device"), "{rn}");
+        // Tolerances: 5 × the largest relative differences measured on these
+        // three scenes (energy and Σc² 3.7e-8, Σc⁴ 7.6e-8, spins 1.7e-8; the
+        // losses and time integrals came out exact: the cells' f32 losses
+        // add up exactly in either sum).
         for (j, (x, y)) in d.iter().zip(&r).enumerate() {
             let rel = |p: f64, q: f64| (p - q).abs() / p.abs().max(1e-30);
-            assert!(rel(x.energy, y.energy) < 1e-6, "energy {} vs {}", x.energy, y.energy);
-            assert!(rel(x.c4, y.c4) < 1e-5 && rel(x.c2, y.c2) < 1e-6);
-            assert!(rel(x.counters.loss, y.counters.loss) < 1e-5);
-            assert!(rel(x.counters.energy_time, y.counters.energy_time) < 1e-6);
+            assert!(rel(x.energy, y.energy) < 2e-7, "energy {} vs {}", x.energy, y.energy);
+            assert!(rel(x.c4, y.c4) < 4e-7 && rel(x.c2, y.c2) < 2e-7);
+            assert!(rel(x.counters.loss, y.counters.loss) < 1e-12);
+            assert!(rel(x.counters.energy_time, y.counters.energy_time) < 1e-12);
             assert_eq!(
                 (x.counters.collisions, x.counters.gmax_raises),
                 (y.counters.collisions, y.counters.gmax_raises)
@@ -509,8 +542,8 @@ fn a_sample_reduced_on_the_device_agrees_and_sums_exactly() {
             assert_eq!(x.counters.multi_layer_crossings, y.counters.multi_layer_crossings);
             assert!(x.counters.collisions > 100 && x.counters.gmax_raises > 0, "{:?}", x.counters);
             if s.physics.roughness.is_some() {
-                assert!(rel(x.spin.s2, y.spin.s2) < 1e-6 && rel(x.spin.c2s2, y.spin.c2s2) < 1e-5);
-                assert!(rel(x.counters.rot_loss, y.counters.rot_loss) < 1e-5);
+                assert!(rel(x.spin.s2, y.spin.s2) < 1e-7 && rel(x.spin.c2s2, y.spin.c2s2) < 1e-7);
+                assert!(rel(x.counters.rot_loss, y.counters.rot_loss) < 1e-12);
             }
             let p = &state.particles[j];
             let exact: [f64; 3] = [p.vx.iter().sum(), p.vy.iter().sum(), p.vz.iter().sum()];
@@ -562,10 +595,7 @@ fn fused_stream_gives_the_bits_of_the_stream_pass() {
             g.state().unwrap()
         };
         let (pass, fused) = (run(GpuTuning::default()), run(GpuTuning { fuse_stream: true, ..GpuTuning::default() }));
-        for (p, q) in pass.particles.iter().zip(&fused.particles) {
-            assert_eq!((&p.x, &p.vx, &p.vy, &p.vz), (&q.x, &q.vx, &q.vy, &q.vz));
-        }
-        assert_eq!((&pass.offsets, &pass.collisions), (&fused.offsets, &fused.collisions));
+        assert_same_state(&pass, &fused, "the stream fused into bin against its pass");
         assert!(pass.collisions.iter().flatten().sum::<u32>() > 50);
     }
 }
@@ -594,10 +624,7 @@ fn a_sample_overlapped_with_the_next_interval_is_bitwise_the_sample_then_the_int
         let (o, w) = (run(true), run(false));
         assert_eq!((&o.0, &o.1, &o.2), (&w.0, &w.1, &w.2));
         assert!(o.0.contains("collisions: ") && !o.0.contains("collisions: 0,"), "{}", o.0);
-        for (p, q) in o.3.particles.iter().zip(&w.3.particles) {
-            assert_eq!((&p.x, &p.vx, &p.vy, &p.vz, &p.sx), (&q.x, &q.vx, &q.vy, &q.vz, &q.sx));
-        }
-        assert_eq!((&o.3.offsets, &o.3.gmax, &o.3.remainder), (&w.3.offsets, &w.3.gmax, &w.3.remainder));
+        assert_same_state(&o.3, &w.3, "the state after overlapped samples");
     }
 }
 
@@ -625,17 +652,10 @@ sample = { steps = 400 }
 every = 20
 profiles = true
 ";
-    #[derive(Default)]
-    struct Log(std::sync::Mutex<Vec<u64>>);
-    impl granwgpu::Watch for Log {
-        fn sampled(&self, p: &granwgpu::Progress) {
-            self.0.lock().unwrap().push(p.step);
-        }
-    }
-    let log = std::sync::Arc::new(Log::default());
+    let log = std::sync::Arc::new(common::Log::default());
     let opts = RunOptions { watch: Some(log.clone()), ..RunOptions::default() };
     let whole = Simulation::with_adapter(setup(text), Backend::Auto, Some(&name)).unwrap().run(&opts).unwrap();
-    assert_eq!(*log.0.lock().unwrap(), (1..=25).map(|k| 20 * k).collect::<Vec<u64>>());
+    assert_eq!(log.0.lock().unwrap().0, (1..=25).map(|k| 20 * k).collect::<Vec<u64>>());
     let mut sim = Simulation::with_adapter(setup(text), Backend::Auto, Some(&name)).unwrap();
     assert_eq!(sim.advance(3).unwrap().step, 60);
     while !sim.is_finished() {
