@@ -38,6 +38,10 @@
 # and in stream: a driver that contracts x + w·drift into an FMA in one
 # kernel and not the other may move a particle across a layer edge — a
 # flip, not a bug; the variant's speed is still measured),
+# stream_and_count_in_collide_give_the_bits_of_the_stream_pass (the same
+# flight code in collide and in stream or bin; a contraction there moves a
+# particle the same way in the count and the scatter, which read what
+# collide stored, so a flip shows only against the stream pass),
 # collide_lanes_give_the_bits_of_the_serial_walk (one pair's collision
 # computed by a lane and by invocation 0: a driver contracting it
 # differently at the two sites may flip a bit — report it as such) and
@@ -180,6 +184,17 @@ GRANWGPU_BIN_OLD_CELL=offsets bench --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 GRANWGPU_BIN_OLD_CELL=offsets GRANWGPU_FUSE_STREAM=1 bench --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+# The next step's stream and bin count done in this step's collide
+# (GRANWGPU_STREAM_IN_COLLIDE): alone, and the 64-byte path (with the stream
+# fused into bin for the first step of each advance and the old cells from
+# the offsets), at one sample per repeat and at the runs' cadence.
+GRANWGPU_STREAM_IN_COLLIDE=1 bench --backend "$backend" --workload paper1000 \
+    --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
+for every in "$steps" 10; do
+    GRANWGPU_STREAM_IN_COLLIDE=1 GRANWGPU_FUSE_STREAM=1 GRANWGPU_BIN_OLD_CELL=offsets bench --backend "$backend" \
+        --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5 \
+        --sample-every "$every"
+done
 # Collide's lanes deciding accept/reject and colliding the disjoint pairs at
 # once (invocation 0 redoing only what an earlier candidate may change),
 # alone and with two cells of 128 per workgroup.

@@ -35,7 +35,11 @@
 // order (BIN_SCATTER). The same counting sort, the same result; no
 // invocation loops more than ~2¹⁵ times per dispatch (lavapipe ends every
 // invocation's loops after 65 535 iterations in all).
-// Uses shared/params.wgsl, shared/flight.wgsl and shared/offsets.wgsl.
+// BIN_COUNTED in the step's flags: the last step's collide applied this
+// step's flight and counted the cells (its STREAM_NEXT): no count here,
+// only the scan of those counts and the scatter.
+// Uses shared/params.wgsl, shared/flight.wgsl, shared/layer.wgsl and
+// shared/offsets.wgsl.
 
 @group(0) @binding(0) var<uniform> run: RunParams;
 // The step's parameters: with STREAM_FUSED in its flags, bin applies the
@@ -55,7 +59,9 @@
 // A box's (y, z), scattered with their particles (stand-ins otherwise).
 @group(0) @binding(9) var<storage, read> yz_src: array<vec2<f32>>;
 @group(0) @binding(10) var<storage, read_write> yz_dst: array<vec2<f32>>;
-// The cursors of every trajectory when GLOBAL_CURSORS (a stand-in otherwise).
+// The cursors of every trajectory when GLOBAL_CURSORS, and the counts a
+// collide with STREAM_NEXT made for this bin (BIN_COUNTED in its flags; a
+// stand-in where neither is used).
 @group(0) @binding(11) var<storage, read_write> gcursor: array<atomic<u32>>;
 // This dispatch's part of the stage (one slot per dispatch).
 @group(0) @binding(12) var<uniform> part: BinPart;
@@ -124,10 +130,6 @@ fn particle(k: u32) -> vec4<f32> {
         return flown(p);
     }
     return p;
-}
-
-fn layer_of(x: f32) -> u32 {
-    return min(u32(x * run.inv_dx), run.m - 1u);
 }
 
 // A box's cell coordinates (i, j, k) of a position (x, y, z): `BoxGrid::cell_of`.
@@ -356,6 +358,19 @@ fn count_chunks(t: u32, lid: u32, c0: u32, c1: u32, zero: bool) {
     storageBarrier();
 }
 
+// BIN_COUNTED: the last collide counted this bin's cells into gcursor (its
+// STREAM_NEXT); with the cursors in workgroup memory they are copied there
+// (with GLOBAL_CURSORS they are in place, and the host skips the BIN_COUNT
+// parts).
+fn take_counts(lid: u32) {
+    if (!GLOBAL_CURSORS) {
+        for (var l = lid; l < run.m; l = l + WG) {
+            atomicStore(&cursor[l], atomicLoad(&gcursor[cbase + l]));
+        }
+    }
+    cursor_barrier();
+}
+
 // Exclusive scan of the counts into the offsets and the write cursors:
 // each invocation sums a contiguous segment of cells.
 fn scan(t: u32, lid: u32) {
@@ -446,7 +461,11 @@ fn bin(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid3
     let chunks = (run.n + WG - 1u) / WG;
     switch (part.phase) {
         case BIN_ALL: {
-            count_chunks(t, lid, 0u, chunks, true);
+            if ((stp.flags & BIN_COUNTED) != 0u) {
+                take_counts(lid);
+            } else {
+                count_chunks(t, lid, 0u, chunks, true);
+            }
             scan(t, lid);
             scatter_chunks(t, lid, 0u, chunks);
         }

@@ -47,7 +47,17 @@
 // the invocations collide them at once (each keeping its energy lost);
 // invocation 0 then walks the round in order, adding those energies and
 // doing the SERIAL candidates as before: the same numbers bit for bit.
-// Uses shared/params.wgsl and shared/rng.wgsl.
+// STREAM_NEXT in the step's flags (the host's variant
+// GRANWGPU_STREAM_IN_COLLIDE, where the next step's stream, without kicks,
+// comes right after this collide): the write-back applies the next step's
+// flight (shared/flight.wgsl's `flown_next`) to every particle of the cell
+// and counts it into the next bin's cell, layer_of(x′) (shared/layer.wgsl):
+// the cell's own layer and its two neighbours are added up in workgroup
+// memory, a farther one (a multi-layer move, whose count `jumps` takes) by
+// a global atomic. That bin then scatters with these counts: no stream
+// pass, no count pass (BIN_COUNTED).
+// Uses shared/params.wgsl, shared/rng.wgsl, shared/flight.wgsl and
+// shared/layer.wgsl.
 
 @group(0) @binding(0) var<uniform> run: RunParams;
 @group(0) @binding(1) var<uniform> stp: StepParams;
@@ -60,6 +70,10 @@
 @group(0) @binding(7) var<storage, read_write> loss: array<f32>;
 @group(0) @binding(8) var<storage, read_write> raises: array<u32>;
 @group(0) @binding(9) var<storage, read_write> spins: array<vec4<f32>>;
+// STREAM_NEXT: the next bin's T M cell counts (the host clears them before
+// this pass) and the per-trajectory multi-cell moves.
+@group(0) @binding(10) var<storage, read_write> next_counts: array<atomic<u32>>;
+@group(0) @binding(11) var<storage, read_write> jumps: array<atomic<u32>>;
 
 const CW: u32 = 32u;
 // The most particles whose velocities a workgroup holds (a larger cell is
@@ -88,6 +102,9 @@ var<workgroup> sel: array<vec4<u32>, GROUP>;
 // (u, u′) of each candidate's impact direction.
 var<workgroup> impact_u: array<vec4<f32>, GROUP>;
 var<workgroup> wg_cand: array<u32, CELLS>;
+// STREAM_NEXT: each cell's counts into layers l − 1, l, l + 1 (mod M).
+override NEAR_LEN: u32 = 3u * CELLS;
+var<workgroup> near: array<atomic<u32>, NEAR_LEN>;
 override LANES: bool = false;
 const SERIAL: u32 = 0u;
 const SKIP: u32 = 1u;
@@ -236,6 +253,10 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
     // The lanes decide (LANES) where the cell's velocities, and spins if any, are local.
     let lanes = LANES && local && (slocal || !(ROUGH && run.eta_t > 0.0));
 
+    let ahead = (stp.flags & STREAM_NEXT) != 0u;
+    if (ahead && lid < 3u) {
+        atomicStore(&near[3u * h + lid], 0u);
+    }
     var rem = remainder[cell];
     // Set by invocation 0 only (see the header).
     var diverged = false;
@@ -364,7 +385,45 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
         workgroupBarrier();
         r = r + CW;
     }
-    if (local) {
+    if (ahead) {
+        // A cell beyond MAX_LOCAL was collided in storage by invocation 0.
+        storageBarrier();
+        var my_jumps = 0u;
+        let up = select(lc + 1u, 0u, lc + 1u == m);
+        let down = select(lc - 1u, m - 1u, lc == 0u);
+        for (var k = lid; k < n; k = k + CW) {
+            var p = particles[a + k];
+            if (local) {
+                p = vec4<f32>(p.x, lv[lbase + k]);
+            }
+            p = flown_next(p);
+            particles[a + k] = p;
+            let to = layer_of(p.x);
+            if (to == lc) {
+                atomicAdd(&near[3u * h + 1u], 1u);
+            } else if (to == up) {
+                atomicAdd(&near[3u * h + 2u], 1u);
+            } else if (to == down) {
+                atomicAdd(&near[3u * h], 1u);
+            } else {
+                atomicAdd(&next_counts[t * m + to], 1u);
+                my_jumps = my_jumps + 1u;
+            }
+        }
+        if (my_jumps > 0u) {
+            atomicAdd(&jumps[t], my_jumps);
+        }
+        workgroupBarrier();
+        if (lid == 0u && here) {
+            let to = vec3<u32>(down, lc, up);
+            for (var q = 0u; q < 3u; q = q + 1u) {
+                let c = atomicLoad(&near[3u * h + q]);
+                if (c > 0u) {
+                    atomicAdd(&next_counts[t * m + to[q]], c);
+                }
+            }
+        }
+    } else if (local) {
         for (var k = lid; k < n; k = k + CW) {
             particles[a + k] = vec4<f32>(particles[a + k].x, lv[lbase + k]);
         }

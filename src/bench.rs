@@ -222,13 +222,29 @@ pub struct BenchResult {
 /// With the stream fused into bin (`gpu::fuses_stream`), the stream pass
 /// is left only on the steps that kick (one in `kick_every` with a
 /// thermostat, none without): bin reads what it read anyway.
+/// A fraction `in_collide` of the steps whose stream and bin count ran in
+/// the previous step's collide (`GRANWGPU_STREAM_IN_COLLIDE`, smooth slabs
+/// only) have neither a stream pass nor the count's read (16 B, and the
+/// stored index's 4): that collide writes back the flown particles it
+/// wrote anyway, and its counts are a few words per cell.
 /// A box adds its (y, z) `vec2`: read and written by stream (16 B), read
 /// twice and written once by bin (24 B); with more cells than the bin
 /// kernel's workgroup memory holds, bin's cursors are in global memory: an
 /// atomic add per particle in the count and a load and store in the
 /// scatter (16 B).
-pub fn bytes_per_particle_step(plan: &Plan, domain: &Domain, fused_stream: bool, stored_index: bool) -> f64 {
+pub fn bytes_per_particle_step(
+    plan: &Plan,
+    domain: &Domain,
+    fused_stream: bool,
+    stored_index: bool,
+    in_collide: f64,
+) -> f64 {
     let mut b = 0.0;
+    if plan.runs(Stage::Bin) {
+        let stream_pass = if fused_stream { 0.0 } else { 32.0 };
+        let count = if stored_index { 20.0 } else { 16.0 };
+        b -= in_collide * (stream_pass + count);
+    }
     let spins = plan.sample.spins;
     let in_box = domain.grid().is_some();
     if plan.runs(Stage::Stream) {
@@ -314,7 +330,7 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
     let k = steps.unwrap_or(((3e7 / ps_per_step) as u64).clamp(10, 2000));
     engine.advance(k.div_ceil(2).max(5))?; // warm-up
     engine.sample()?;
-    let t0 = engine.stage_times();
+    let (t0, in_collide0) = (engine.stage_times(), engine.steps_streamed_in_collide());
     let mut rates = Vec::new();
     let mut coll_rates = Vec::new();
     let mut wall = 0.0;
@@ -363,7 +379,8 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
         effective_bandwidth: is_gpu.then(|| {
             let t = crate::gpu::GpuTuning::from_env().unwrap_or_default();
             let fused = crate::gpu::fuses_stream(&t, &setup);
-            rate * bytes_per_particle_step(&plan, &setup.domain, fused, !t.old_cell_from_offsets)
+            let in_collide = (engine.steps_streamed_in_collide() - in_collide0) as f64 / total_steps;
+            rate * bytes_per_particle_step(&plan, &setup.domain, fused, !t.old_cell_from_offsets, in_collide)
         }),
         peak_bandwidth: if is_gpu { known_peak_bandwidth(&name) } else { None },
         device_busy_fraction: (is_gpu && busy > 0.0).then(|| busy / wall),
@@ -462,25 +479,33 @@ mod tests {
     fn traffic_model_counts_the_stages_that_run() {
         let setup = |w: Workload| w.scene_sized(1, Some(1), Some(20)).resolve().unwrap();
         let p = setup(Workload::Paper1);
-        let layered = bytes_per_particle_step(&Plan::new(&p), &p.domain, false, true);
+        let layered = bytes_per_particle_step(&Plan::new(&p), &p.domain, false, true, 0.0);
         let every = Plan::new(&p).recentre_every as f64;
         assert_eq!(layered, 32.0 + 56.0 + 32.0 + 32.0 / every);
         // The stream fused into bin: its pass gone; the old layers from the offsets: no index.
-        assert_eq!(bytes_per_particle_step(&Plan::new(&p), &p.domain, true, true), layered - 32.0);
-        assert_eq!(bytes_per_particle_step(&Plan::new(&p), &p.domain, true, false), layered - 40.0);
+        assert_eq!(bytes_per_particle_step(&Plan::new(&p), &p.domain, true, true, 0.0), layered - 32.0);
+        assert_eq!(bytes_per_particle_step(&Plan::new(&p), &p.domain, true, false, 0.0), layered - 40.0);
+        // Every step's stream and count in the previous collide: 64 B and recentre's share.
+        let recentre = 32.0 / every;
+        let close = |a: f64, b: f64| assert!((a - b).abs() < 1e-12, "{a} against {b}");
+        close(bytes_per_particle_step(&Plan::new(&p), &p.domain, true, false, 1.0), 64.0 + recentre);
+        // With the stored index the scatter still writes it (4 B).
+        close(bytes_per_particle_step(&Plan::new(&p), &p.domain, false, true, 1.0), 68.0 + recentre);
+        // Nine steps in ten (a sample every 10 steps, the recentre on the last).
+        close(bytes_per_particle_step(&Plan::new(&p), &p.domain, true, false, 0.9), 64.0 + 1.6 + recentre);
         let h = setup(Workload::Homogeneous);
-        let hb = bytes_per_particle_step(&Plan::new(&h), &h.domain, false, true);
+        let hb = bytes_per_particle_step(&Plan::new(&h), &h.domain, false, true, 0.0);
         assert!(hb < layered - 50.0);
         // Rough spheres' spins are grown in the stream stage.
         let r = setup(Workload::Rough);
-        assert_eq!(bytes_per_particle_step(&Plan::new(&r), &r.domain, false, true), hb + 32.0);
+        assert_eq!(bytes_per_particle_step(&Plan::new(&r), &r.domain, false, true, 0.0), hb + 32.0);
         // A box moves and sorts (y, z) too; 10⁴ cells keep bin's cursors in global memory.
         let b = Workload::Box3d.scene_sized(1, None, None).resolve().unwrap();
         assert!(b.domain.cells() > crate::gpu::MAX_CELLS);
         let bp = Plan::new(&b);
         let recentre = if bp.recentre_every > 0 { 32.0 / bp.recentre_every as f64 } else { 0.0 };
         assert_eq!(
-            bytes_per_particle_step(&bp, &b.domain, false, true),
+            bytes_per_particle_step(&bp, &b.domain, false, true, 0.0),
             (32.0 + 16.0) + (56.0 + 24.0 + 16.0) + 32.0 + recentre
         );
         assert_eq!(known_peak_bandwidth("NVIDIA H100 80GB HBM3"), Some(3.35e12));

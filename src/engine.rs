@@ -89,4 +89,10 @@ pub trait Engine: Send {
     /// Bytes the engine holds for the run's state and working buffers (host
     /// memory on the CPU, device buffers on a GPU).
     fn memory_bytes(&self) -> u64;
+    /// Steps so far whose stream and bin count ran inside the previous
+    /// step's collide (the GPU variant `GRANWGPU_STREAM_IN_COLLIDE`), for
+    /// the traffic model of `bench`; 0 for every other engine.
+    fn steps_streamed_in_collide(&self) -> u64 {
+        0
+    }
 }

@@ -363,12 +363,13 @@ fn collide_with_gmax_raises_matches_cpu() {
 fn diverged_layer_is_an_error_on_both_engines() {
     let Some(a) = adapter() else { return };
     let s = setup(LAYERED);
-    let (mut trajs, mut g) = twins(&s, a);
+    let (mut trajs, mut g) = twins(&s, a.clone());
     for t in &mut trajs {
         t.state.gmax.iter_mut().for_each(|x| *x = 1e-9);
         t.state.remainder.iter_mut().for_each(|x| *x = 1.5);
     }
-    g.load(&trajs.iter().map(|t| t.state.clone()).collect::<Vec<_>>()).unwrap();
+    let start: Vec<_> = trajs.iter().map(|t| t.state.clone()).collect();
+    g.load(&start).unwrap();
     g.run_stage(Stage::Collide, 0, 0.0).unwrap();
     let e = g.sample().unwrap_err().to_string();
     let prm = CollideParams::new(&s, 0, 0);
@@ -378,6 +379,18 @@ fn diverged_layer_is_an_error_on_both_engines() {
     let c = cpu.unwrap_err().to_string();
     assert!(c.contains("diverged") && c.contains("trajectory 0, cell 0"), "{c}");
     assert!(e.contains("diverged") && e.contains("trajectory 0, cell 0"), "{e}");
+    // Whole steps: the same error whether the next stream and count ran in
+    // the diverged collide or not (its poisoned velocity binned as the
+    // scatter bins it).
+    let three_steps = |tuning: GpuTuning| {
+        let (_, mut g) = twins_tuned(&s, a.clone(), None, tuning);
+        g.load(&start).unwrap();
+        g.advance(3).unwrap();
+        g.sample().unwrap_err().to_string()
+    };
+    let passes = three_steps(GpuTuning::default());
+    assert!(passes.contains("diverged"), "{passes}");
+    assert_eq!(passes, three_steps(GpuTuning { stream_in_collide: true, ..GpuTuning::default() }));
 }
 
 #[test]
@@ -598,6 +611,79 @@ fn fused_stream_gives_the_bits_of_the_stream_pass() {
         assert_same_state(&pass, &fused, "the stream fused into bin against its pass");
         assert!(pass.collisions.iter().flatten().sum::<u32>() > 50);
     }
+}
+
+/// GRANWGPU_STREAM_IN_COLLIDE: a step's stream and its bin's count done
+/// in the previous step's collide (STREAM_NEXT, then BIN_COUNTED) give the
+/// bits of the stream pass and the bin's own count: the particles, offsets
+/// and tallies, and every sample (its multi-layer moves, which that collide
+/// counts, included). Lie and Strang (the half stream before a sample stays
+/// a pass), a recentre inside the intervals, beside the fused stream and
+/// the old cells from the offsets (the 64-byte path), a time step long
+/// enough for multi-layer moves, cells beyond collide's local memory (done
+/// in storage), and a trajectory binned in parts (the counts then in the
+/// global cursors themselves).
+#[test]
+fn stream_and_count_in_collide_give_the_bits_of_the_stream_pass() {
+    let Some(a) = adapter() else { return };
+    let strang = LAYERED.replace("splitting = \"lie\"", "splitting = \"strang\"");
+    let recentred = strang.replace("[dynamics]", "[dynamics]\nrecentre_every = 3");
+    let long = LAYERED
+        .replace("[dynamics]", "[dynamics]\ntime_step = 0.004")
+        .replace("layer_width = 0.04", "layer_width = 0.01")
+        .replace("particles_per_cell = 50", "particles_per_cell = 100")
+        .replace("trajectories = 3", "trajectories = 6");
+    let dense = LAYERED.replace("particles_per_cell = 50", "particles_per_cell = 200");
+    let parts = LAYERED
+        .replace("particles_per_cell = 50", "particles_per_cell = 1400")
+        .replace("trajectories = 3", "trajectories = 1");
+    let base = GpuTuning::default();
+    let fused = GpuTuning { fuse_stream: true, old_cell_from_offsets: true, ..base };
+    let storage = GpuTuning { collide_local: 128, ..base };
+    let cases = [
+        (LAYERED, base),
+        (strang.as_str(), base),
+        (recentred.as_str(), fused),
+        (long.as_str(), fused),
+        (dense.as_str(), storage),
+        (parts.as_str(), base),
+    ];
+    for (text, tuning) in cases {
+        let s = setup(text);
+        let run = |tuning: GpuTuning| {
+            let (_, mut g) = twins_tuned(&s, a.clone(), None, tuning);
+            g.advance(6).unwrap();
+            let first = g.sample_then_advance(5).unwrap();
+            let second = g.sample().unwrap();
+            g.advance(4).unwrap();
+            let third = g.sample().unwrap();
+            let all: Vec<_> = [first, second, third].into_iter().flatten().collect();
+            let crossings: u64 = all.iter().map(|x| x.counters.multi_layer_crossings).sum();
+            let samples: Vec<String> = all.iter().map(|x| format!("{x:?}")).collect();
+            (samples, g.state().unwrap(), g.steps_streamed_in_collide(), crossings)
+        };
+        let (old, new) = (run(tuning), run(GpuTuning { stream_in_collide: true, ..tuning }));
+        let what = format!("{} particles per trajectory, {:?}", s.physics.particles, tuning);
+        if let Some(k) = (0..old.0.len()).find(|&k| old.0[k] != new.0[k]) {
+            panic!("sample {k} (of 3 x trajectories) differs, {what}:\n{}\n{}", old.0[k], new.0[k]);
+        }
+        assert_same_state(&old.1, &new.1, &format!("the stream and count in collide against their passes, {what}"));
+        // Every step but the first of each advance and those after a recentre.
+        let r = Plan::new(&s).recentre_every;
+        let expected: usize = [(0, 6), (6, 11), (11, 15)]
+            .iter()
+            .map(|&(a, b)| (a + 1..b).filter(|step| r == 0 || step % r != 0).count())
+            .sum();
+        assert_eq!((old.2, new.2), (0, expected as u64), "steps streamed in collide, {what}");
+        for x in &old.0 {
+            assert!(x.contains("collisions: ") && !x.contains("collisions: 0,"), "{what}: {x}");
+        }
+        if text == long {
+            assert!(old.3 >= 10, "{} multi-layer moves, {what}", old.3);
+        }
+    }
+    let s = setup(&parts);
+    assert!(gpu::resources::bin_parts(&s).len() > 3, "{} particles in one bin dispatch", s.physics.particles);
 }
 
 /// A sample taken with the next interval begun before its numbers are

@@ -1,7 +1,7 @@
 // The free flight of `stream` (CPU twin: src/cpu/stream.rs), shared by
-// stream.wgsl and by bin.wgsl's fused variant (STREAM_FUSED), so that both
-// move a particle with the same arithmetic. Uses the including kernel's
-// `run` and `stp`.
+// stream.wgsl, bin.wgsl's fused variant (STREAM_FUSED) and collide.wgsl's
+// (STREAM_NEXT), so that all move a particle with the same arithmetic.
+// Uses the including kernel's `run` and `stp`.
 
 // x + w·drift wrapped into [0, length): `Slabs::moved`.
 fn moved(x0: f32, w: f32, drift: f32, length: f32) -> f32 {
@@ -15,15 +15,26 @@ fn moved(x0: f32, w: f32, drift: f32, length: f32) -> f32 {
     return x;
 }
 
-// A particle (x, w) after the flight the step's flags ask for: x moved
-// with w, then w grown by e^{γτ} (as w + w (e^{γτ} − 1)).
-fn flown(p0: vec4<f32>) -> vec4<f32> {
+// A particle (x, w) after a flight: x moved with w by `drift` (when
+// `mv`), then w grown by e^{γτ} (as w + w (e^{γτ} − 1), when `grow`).
+fn flight(p0: vec4<f32>, mv: bool, grow: bool, drift: f32, growth_m1: f32) -> vec4<f32> {
     var p = p0;
-    if ((stp.flags & STREAM_MOVE) != 0u) {
-        p.x = moved(p.x, p.y, stp.drift, run.length);
+    if (mv) {
+        p.x = moved(p.x, p.y, drift, run.length);
     }
-    if ((stp.flags & STREAM_GROW) != 0u) {
-        p = vec4<f32>(p.x, p.yzw + p.yzw * stp.growth_m1);
+    if (grow) {
+        p = vec4<f32>(p.x, p.yzw + p.yzw * growth_m1);
     }
     return p;
+}
+
+// The flight the step's flags ask for (STREAM_MOVE, STREAM_GROW).
+fn flown(p: vec4<f32>) -> vec4<f32> {
+    return flight(p, (stp.flags & STREAM_MOVE) != 0u, (stp.flags & STREAM_GROW) != 0u, stp.drift, stp.growth_m1);
+}
+
+// The next step's flight (NEXT_MOVE, NEXT_GROW), which a collide with
+// STREAM_NEXT applies.
+fn flown_next(p: vec4<f32>) -> vec4<f32> {
+    return flight(p, (stp.flags & NEXT_MOVE) != 0u, (stp.flags & NEXT_GROW) != 0u, stp.next_drift, stp.next_growth_m1);
 }

@@ -63,8 +63,10 @@ struct StepParams {
     kick_sd: f32,
     // The kicks' RNG block (0 in a step, 1 in a sample's half stream).
     kick_block: u32,
-    _pad3: u32,
-    _pad4: u32,
+    // With STREAM_NEXT in its flags: the next step's e^{γτ} − 1 and drift,
+    // for the flight this step's collide applies (NEXT_MOVE, NEXT_GROW).
+    next_growth_m1: f32,
+    next_drift: f32,
 }
 
 // One dispatch's part of the bin stage. Twin of `granwgpu::gpu::params::BinPart`.

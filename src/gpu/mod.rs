@@ -26,12 +26,15 @@ pub mod tuning;
 
 use crate::domain::Domain;
 use crate::engine::{Engine, TrajSample};
-use crate::plan::{Flight, Op, Plan, Stage, StageTimes};
+use crate::plan::{Flight, Op, Plan, Stage, StageTimes, StepOps};
 use crate::rng::Normals;
 use crate::scene::Setup;
 use crate::state::{Counters, TrajectoryState};
 pub use adapter::{GpuBackend, NoAdapter, adapters, describe_adapters, pick_adapter};
-use params::{BinPart, RunParams, STREAM_FUSED, STREAM_GROW, STREAM_KICK, STREAM_MOVE, STREAM_WORKGROUP, StepParams};
+use params::{
+    BIN_COUNT, BIN_COUNTED, BinPart, NEXT_GROW, NEXT_MOVE, RunParams, STREAM_FUSED, STREAM_GROW, STREAM_KICK,
+    STREAM_MOVE, STREAM_NEXT, STREAM_WORKGROUP, StepParams,
+};
 pub use readback::GpuState;
 use readback::Timestamps;
 use resources::{Buffers, SLOT, STEPS_PER_SUBMIT, sample_reads};
@@ -59,8 +62,8 @@ pub struct GpuEngine {
     cur: usize,
     step: u64,
     pending_half: bool,
-    /// Dispatches of the bin stage ([`resources::bin_parts`]).
-    bin_parts: u32,
+    /// The dispatches of the bin stage ([`resources::bin_parts`]).
+    bin_parts: Vec<BinPart>,
     /// Per trajectory: energy at the last sample.
     energy: Vec<f64>,
     /// Per trajectory: rotational energy at the last sample (rough spheres).
@@ -81,8 +84,12 @@ pub struct GpuEngine {
     /// The variant `fuse_stream`, where it applies: slabs of smooth spheres
     /// (a box's y and z and the spins are the stream kernel's alone).
     fuse_stream: bool,
+    /// The variant `stream_in_collide`, where it applies ([`streams_in_collide`]).
+    stream_in_collide: bool,
     /// The variant `reduce_sample`, where it applies ([`reduces_sample`]).
     reduce_sample: bool,
+    /// Steps whose stream and bin count ran in the previous step's collide.
+    streamed_in_collide: u64,
 }
 
 /// Whether the engine with these variants adds up each trajectory's sample
@@ -98,6 +105,15 @@ pub fn reduces_sample(tuning: &GpuTuning, plan: &Plan) -> bool {
 /// steps without kicks.
 pub fn fuses_stream(tuning: &GpuTuning, setup: &Setup) -> bool {
     tuning.fuse_stream && matches!(setup.domain, Domain::Slabs(_)) && setup.physics.roughness.is_none()
+}
+
+/// Whether the engine with these variants may run a step's stream, and
+/// its bin's count, in the previous step's collide
+/// ([`GpuTuning::stream_in_collide`]): on slabs of smooth spheres, as the
+/// fused stream; there on the steps that follow another step of the same
+/// submission with no recentre between and stream without kicks.
+pub fn streams_in_collide(tuning: &GpuTuning, setup: &Setup) -> bool {
+    tuning.stream_in_collide && matches!(setup.domain, Domain::Slabs(_)) && setup.physics.roughness.is_none()
 }
 
 /// Loop iterations a CPU Vulkan driver (lavapipe) allows one shader
@@ -303,7 +319,8 @@ impl GpuEngine {
             one: 1.0,
             _pad: [0; 2],
         };
-        let buf = Buffers::new(&device, setup, !tuning.old_cell_from_offsets);
+        let stream_in_collide = streams_in_collide(&tuning, setup);
+        let buf = Buffers::new(&device, setup, !tuning.old_cell_from_offsets, stream_in_collide);
         queue.write_buffer(&buf.run, 0, bytemuck::bytes_of(&run));
         let parts = resources::bin_parts(setup);
         let mut slots = vec![0u8; parts.len() * SLOT as usize];
@@ -390,7 +407,7 @@ impl GpuEngine {
             cur: 0,
             step: 0,
             pending_half: false,
-            bin_parts: parts.len() as u32,
+            bin_parts: parts,
             energy: Vec::new(),
             rot_energy: Vec::new(),
             interval_taus: Vec::new(),
@@ -401,7 +418,9 @@ impl GpuEngine {
             tuning,
             pending_stamps: Vec::new(),
             fuse_stream: fuses_stream(&tuning, setup),
+            stream_in_collide,
             reduce_sample,
+            streamed_in_collide: 0,
         };
         eng.load(&trajs)?;
         Ok(eng)
@@ -410,8 +429,13 @@ impl GpuEngine {
     /// Adapter name and backend, and the kernel variants where they are not the defaults.
     pub fn adapter(&self) -> String {
         let base = format!("{} ({:?})", self.info.name, self.info.backend);
-        // The fused stream and the reduced sample are named only where they apply.
-        let applied = GpuTuning { fuse_stream: self.fuse_stream, reduce_sample: self.reduce_sample, ..self.tuning };
+        // The fused streams and the reduced sample are named only where they apply.
+        let applied = GpuTuning {
+            fuse_stream: self.fuse_stream,
+            stream_in_collide: self.stream_in_collide,
+            reduce_sample: self.reduce_sample,
+            ..self.tuning
+        };
         match applied.describe() {
             Some(t) => format!("{base} [{t}]"),
             None => base,
@@ -506,12 +530,16 @@ impl GpuEngine {
             flags,
             kick_sd: self.setup.physics.thermostat.map_or(0.0, |t| t.kick_sd(kick) as f32),
             kick_block,
-            _pad: [0; 2],
+            next_growth_m1: 0.0,
+            next_drift: 0.0,
         }
     }
 
-    /// Encodes one stage as its own compute pass (with timestamps at `ts`).
-    fn encode(&mut self, enc: &mut wgpu::CommandEncoder, stage: Stage, slot: usize, ts: Option<u32>) {
+    /// Encodes one stage as its own compute pass (with timestamps at `ts`),
+    /// for a step whose parameters (at `slot`) have `flags`: a collide
+    /// with STREAM_NEXT gets the next bin's counts cleared before it, a bin
+    /// with BIN_COUNTED no count parts.
+    fn encode(&mut self, enc: &mut wgpu::CommandEncoder, stage: Stage, slot: usize, flags: u32, ts: Option<u32>) {
         let s = &self.setup;
         let (n, m, t) = (s.physics.particles, s.domain.cells(), s.execution.trajectories);
         let tw = match (&self.timestamps, ts) {
@@ -523,6 +551,9 @@ impl GpuEngine {
             _ => None,
         };
         let label = format!("granwgpu.{}", stage.name());
+        if stage == Stage::Collide && flags & STREAM_NEXT != 0 {
+            enc.clear_buffer(&self.buf.cursors, 0, None);
+        }
         {
             let mut pass =
                 enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(&label), timestamp_writes: tw });
@@ -537,7 +568,10 @@ impl GpuEngine {
                 Stage::Bin => {
                     // Its parts in order, each a dispatch with its own part
                     // slot (binding 12), all with the step's slot (binding 1).
-                    for k in 0..self.bin_parts {
+                    for (k, part) in self.bin_parts.iter().enumerate() {
+                        if flags & BIN_COUNTED != 0 && part.phase == BIN_COUNT {
+                            continue;
+                        }
                         pass.set_bind_group(0, self.group(stage), &[dynamic[0], (k as u64 * SLOT) as u32]);
                         pass.dispatch_workgroups(t, 1, 1);
                     }
@@ -568,7 +602,7 @@ impl GpuEngine {
         let p = self.stream_params(step, (tau, tau), 0);
         self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
         let mut enc = self.device.create_command_encoder(&Default::default());
-        self.encode(&mut enc, stage, 0, None);
+        self.encode(&mut enc, stage, 0, p.flags, None);
         self.queue.submit([enc.finish()]);
         self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow::anyhow!("GPU poll failed: {e}"))?;
         self.check()
@@ -592,9 +626,9 @@ impl GpuEngine {
         if let Some(Op::Stream { tau, kick }) = sync {
             let p = self.stream_params(self.step, (tau, kick), 1);
             self.queue.write_buffer(&self.buf.step, 0, bytemuck::bytes_of(&p));
-            self.encode(&mut enc, Stage::Stream, 0, t_sync);
+            self.encode(&mut enc, Stage::Stream, 0, p.flags, t_sync);
         }
-        self.encode(&mut enc, Stage::Sample, 0, t_sample);
+        self.encode(&mut enc, Stage::Sample, 0, 0, t_sample);
         let mut at = 0;
         for (res, bytes) in sample_reads(&self.setup, self.reduce_sample) {
             enc.copy_buffer_to_buffer(self.buf.get(res, self.cur), 0, &self.sample_staging, at, bytes);
@@ -648,6 +682,42 @@ impl GpuEngine {
     }
 }
 
+/// Whether a step's operations begin with a stream right before bin.
+fn streams_then_bins(ops: &[Op]) -> bool {
+    matches!(ops, [Op::Stream { .. }, Op::Bin, ..])
+}
+
+/// The variant `stream_in_collide` on the steps of one submission: where a
+/// step's last operation is its collide and the next step begins with a
+/// stream (without kicks) and its bin, that collide applies the stream's
+/// flight and counts the bin's cells (STREAM_NEXT with the next step's
+/// flight), and the next step's bin takes those counts (BIN_COUNTED, its
+/// stream neither a pass nor fused). Returns the steps so streamed.
+fn stream_in_collide(ops: &[StepOps], params: &mut [StepParams]) -> u64 {
+    let mut streamed = 0;
+    for j in 1..ops.len() {
+        let next = params[j];
+        if !(matches!(ops[j - 1].last(), Some(Op::Collide))
+            && streams_then_bins(&ops[j])
+            && next.flags & STREAM_KICK == 0)
+        {
+            continue;
+        }
+        let p = &mut params[j - 1];
+        p.flags |= STREAM_NEXT;
+        if next.flags & STREAM_MOVE != 0 {
+            p.flags |= NEXT_MOVE;
+        }
+        if next.flags & STREAM_GROW != 0 {
+            p.flags |= NEXT_GROW;
+        }
+        (p.next_drift, p.next_growth_m1) = (next.drift, next.growth_m1);
+        params[j].flags = (next.flags & !STREAM_FUSED) | BIN_COUNTED;
+        streamed += 1;
+    }
+    streamed
+}
+
 /// A sample submitted to the device and not yet read back.
 struct PendingSample {
     index: wgpu::SubmissionIndex,
@@ -680,9 +750,8 @@ impl Engine for GpuEngine {
         while done < steps {
             let k = ((steps - done) as usize).min(STEPS_PER_SUBMIT);
             // The plan's operations of each step; one parameter slot per step.
-            let mut slots = vec![0u8; k * SLOT as usize];
+            let mut params = Vec::with_capacity(k);
             let mut all_ops = Vec::with_capacity(k);
-            let mut fused = Vec::with_capacity(k);
             for j in 0..k {
                 let global = self.step + done + j as u64;
                 let ops = self.plan.step_ops(global, &mut self.pending_half);
@@ -692,28 +761,33 @@ impl Engine for GpuEngine {
                 let (tau, kick) = times.unwrap_or((0.0, 0.0));
                 let mut p = self.stream_params(global, (tau, kick), 0);
                 // The fused variant: a stream right before bin, without kicks, runs inside bin.
-                let fuse = self.fuse_stream
-                    && p.flags & STREAM_KICK == 0
-                    && ops.windows(2).any(|w| matches!(w, [Op::Stream { .. }, Op::Bin]));
-                if fuse {
+                if self.fuse_stream && p.flags & STREAM_KICK == 0 && streams_then_bins(&ops) {
                     p.flags |= STREAM_FUSED;
                 }
-                fused.push(fuse);
-                let at = j * SLOT as usize;
-                slots[at..at + size_of::<StepParams>()].copy_from_slice(bytemuck::bytes_of(&p));
                 self.interval_taus.push(tau);
+                params.push(p);
                 all_ops.push(ops);
+            }
+            if self.stream_in_collide {
+                self.streamed_in_collide += stream_in_collide(&all_ops, &mut params);
+            }
+            let mut slots = vec![0u8; k * SLOT as usize];
+            for (j, p) in params.iter().enumerate() {
+                let at = j * SLOT as usize;
+                slots[at..at + size_of::<StepParams>()].copy_from_slice(bytemuck::bytes_of(p));
             }
             self.queue.write_buffer(&self.buf.step, 0, &slots);
             let mut enc = self.device.create_command_encoder(&Default::default());
             let mut timed = Vec::new();
             for (j, ops) in all_ops.iter().enumerate() {
-                for op in ops.iter().filter(|op| !(fused[j] && matches!(op, Op::Stream { .. }))) {
+                let flags = params[j].flags;
+                let elsewhere = flags & (STREAM_FUSED | BIN_COUNTED) != 0;
+                for op in ops.iter().filter(|op| !(elsewhere && matches!(op, Op::Stream { .. }))) {
                     let ts = (self.timestamps.is_some() && done == 0).then(|| 2 * timed.len() as u32);
                     if ts.is_some() {
                         timed.push(op.stage());
                     }
-                    self.encode(&mut enc, op.stage(), j, ts);
+                    self.encode(&mut enc, op.stage(), j, flags, ts);
                 }
             }
             self.queue.submit([enc.finish()]);
@@ -772,6 +846,10 @@ impl Engine for GpuEngine {
 
     fn memory_bytes(&self) -> u64 {
         self.buf.bytes()
+    }
+
+    fn steps_streamed_in_collide(&self) -> u64 {
+        self.streamed_in_collide
     }
 
     fn restore(&mut self, step: u64, trajectories: Vec<TrajectoryState>) -> anyhow::Result<()> {

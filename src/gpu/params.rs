@@ -63,7 +63,10 @@ pub struct StepParams {
     pub kick_sd: f32,
     /// The kicks' RNG block: 0 in a step, 1 in a sample's half stream.
     pub kick_block: u32,
-    pub _pad: [u32; 2],
+    /// With [`STREAM_NEXT`]: the next step's e^{γτ} − 1 and drift, for
+    /// the flight that this step's collide applies (NEXT_MOVE, NEXT_GROW).
+    pub next_growth_m1: f32,
+    pub next_drift: f32,
 }
 
 /// One dispatch's part of the bin stage. Twin of `BinPart` in
@@ -105,6 +108,19 @@ pub const STREAM_KICK: u32 = 4;
 /// variant `GRANWGPU_FUSE_STREAM`): bin applies the flight (STREAM_MOVE,
 /// STREAM_GROW) to each particle as it reads it, and no stream pass runs.
 pub const STREAM_FUSED: u32 = 8;
+/// `StepParams::flags`: this step's collide applies the next step's flight
+/// (the variant `GRANWGPU_STREAM_IN_COLLIDE`) to the particles it writes
+/// back, with NEXT_MOVE, NEXT_GROW, `next_drift` and `next_growth_m1`, and
+/// counts them into the next bin's cells (the cursor buffer) and jumps.
+pub const STREAM_NEXT: u32 = 16;
+/// `StepParams::flags` with STREAM_NEXT: the next step's flight moves x.
+pub const NEXT_MOVE: u32 = 32;
+/// `StepParams::flags` with STREAM_NEXT: the next step's flight grows w.
+pub const NEXT_GROW: u32 = 64;
+/// `StepParams::flags`: this step's stream ran in the last step's collide,
+/// which also counted this bin's cells: bin takes those counts (no stream,
+/// no count pass).
+pub const BIN_COUNTED: u32 = 128;
 
 /// Per trajectory sums of the sample kernel's variant `REDUCE`. Twin of
 /// `TrajSums` in `shaders/sample.wgsl`.

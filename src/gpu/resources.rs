@@ -46,7 +46,8 @@ pub enum Res {
     /// The other (y, z) buffer (what the bin stage writes).
     YzOut,
     /// The bin stage's global cursors (more cells than workgroup memory
-    /// holds; a 16-byte stand-in otherwise).
+    /// holds), which also take the counts a collide makes for the next bin
+    /// (`GRANWGPU_STREAM_IN_COLLIDE`); a 16-byte stand-in otherwise.
     Cursors,
     Offsets,
     CellIndex,
@@ -98,6 +99,8 @@ pub fn bindings(stage: Stage) -> &'static [(u32, Access, Res)] {
             (7, ReadWrite, Res::Loss),
             (8, ReadWrite, Res::Raises),
             (9, ReadWrite, Res::Spins),
+            (10, ReadWrite, Res::Cursors),
+            (11, ReadWrite, Res::Jumps),
         ],
         Stage::Recentre => &[(0, Uniform, Res::Run), (2, ReadWrite, Res::Particles)],
         Stage::Sample => &[
@@ -176,7 +179,8 @@ pub struct Buffers {
     /// with the particle buffers (16 bytes each for other domains).
     pub yz: [wgpu::Buffer; 2],
     /// T M bin cursors in global memory when the bin stage runs in parts
-    /// ([`Buffers::global_cursors`]; 16 bytes otherwise).
+    /// ([`Buffers::global_cursors`]) or a collide counts the next bin's
+    /// cells (`counts`; 16 bytes otherwise).
     pub cursors: wgpu::Buffer,
     /// T (M + 1) cell offsets.
     pub offsets: wgpu::Buffer,
@@ -283,12 +287,14 @@ impl Buffers {
     }
 
     /// `cell_index`: whether bin stores each particle's cell (the variant
-    /// `GRANWGPU_BIN_OLD_CELL=index`; a stand-in otherwise).
-    pub fn new(device: &wgpu::Device, s: &Setup, cell_index: bool) -> Self {
+    /// `GRANWGPU_BIN_OLD_CELL=index`; a stand-in otherwise); `counts`:
+    /// whether a collide may count the next bin's cells (the variant
+    /// `GRANWGPU_STREAM_IN_COLLIDE`, where it applies).
+    pub fn new(device: &wgpu::Device, s: &Setup, cell_index: bool, counts: bool) -> Self {
         let (n, m, t) = (s.physics.particles as u64, s.domain.cells() as u64, s.execution.trajectories as u64);
         let (tm, pb, sb) = (t * m, Self::particle_bytes(s), Self::spin_bytes(s));
         let yb = Self::yz_bytes(s);
-        let cb = if Self::global_cursors(s) { tm * 4 } else { 0 };
+        let cb = if Self::global_cursors(s) || counts { tm * 4 } else { 0 };
         let losses = if s.physics.roughness.is_some() { 2 } else { 1 };
         Buffers {
             run: uniform(device, "granwgpu.run", size_of::<RunParams>() as u64),

@@ -15,6 +15,7 @@ const MULHILO: &str = include_str!("../../shaders/shared/mulhilo.wgsl");
 const MULHILO_INT64: &str = include_str!("../../shaders/shared/mulhilo_int64.wgsl");
 const FLIGHT: &str = include_str!("../../shaders/shared/flight.wgsl");
 const OFFSETS: &str = include_str!("../../shaders/shared/offsets.wgsl");
+const LAYER: &str = include_str!("../../shaders/shared/layer.wgsl");
 
 /// The kernels: stage, entry point (= stage name), source file contents.
 pub const KERNELS: [(Stage, &str); 5] = [
@@ -40,6 +41,10 @@ pub fn constants() -> String {
         ("STREAM_GROW", super::params::STREAM_GROW),
         ("STREAM_KICK", super::params::STREAM_KICK),
         ("STREAM_FUSED", super::params::STREAM_FUSED),
+        ("STREAM_NEXT", super::params::STREAM_NEXT),
+        ("NEXT_MOVE", super::params::NEXT_MOVE),
+        ("NEXT_GROW", super::params::NEXT_GROW),
+        ("BIN_COUNTED", super::params::BIN_COUNTED),
         ("BIN_ALL", super::params::BIN_ALL),
         ("BIN_COUNT", super::params::BIN_COUNT),
         ("BIN_SCAN", super::params::BIN_SCAN),
@@ -56,7 +61,7 @@ pub fn constants() -> String {
 /// in `shaders/collide.wgsl`; a test holds this to naga's layout).
 pub fn collide_workgroup_bytes(local: u32, cells: u32, rough: bool) -> u32 {
     let spin = if rough { 256 } else { 1 };
-    cells * (16 * local + 16 * spin + 2 * 16 * 32 + 4)
+    cells * (16 * local + 16 * spin + 2 * 16 * 32 + 4 + 3 * 4)
 }
 
 /// The complete WGSL module of a stage, with the Philox rounds' multiply
@@ -65,8 +70,11 @@ pub fn source(stage: Stage, philox: PhiloxMultiply) -> String {
     let body = KERNELS.iter().find(|(s, _)| *s == stage).unwrap().1;
     let mut src = constants();
     src.push_str(PARAMS);
-    if body.contains("flown(") {
+    if body.contains("flown(") || body.contains("flown_next(") {
         src.push_str(FLIGHT);
+    }
+    if body.contains("layer_of(") {
+        src.push_str(LAYER);
     }
     if body.contains("cell_of_particle(") {
         src.push_str(OFFSETS);
@@ -223,7 +231,8 @@ mod tests {
         let sample = validate(Stage::Sample).unwrap();
         let run = rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor, first_trajectory, eta_t, spin, inertia, dims, nx, ny, nz, length_y, length_z, inv_dy, inv_dz, one);
         assert_eq!(wgsl_layout(&collide, "RunParams"), run, "RunParams");
-        let step = rust_layout!(StepParams; step, growth_m1, drift, flags, kick_sd, kick_block);
+        let step =
+            rust_layout!(StepParams; step, growth_m1, drift, flags, kick_sd, kick_block, next_growth_m1, next_drift);
         assert_eq!(wgsl_layout(&collide, "StepParams"), step, "StepParams");
         let layer = rust_layout!(CellSample; momentum, kinetic, w4, count, s2, s4, w2s2);
         assert_eq!(wgsl_layout(&sample, "CellSample"), layer, "CellSample");

@@ -28,6 +28,17 @@
 //!   read (`shaders/shared/flight.wgsl`, the stream kernel's own code), so
 //!   the stream pass, 32 bytes a particle-step of the traffic model's ~120,
 //!   and its dispatch are gone, for some arithmetic done twice.
+//! - `GRANWGPU_STREAM_IN_COLLIDE` = `0` (default) | `1`: whether a
+//!   step's collide also applies the next step's flight to the particles
+//!   it writes back and counts them into the next bin's cells, where that
+//!   stream comes right after it (slabs of smooth spheres; the two steps in
+//!   one submission of one advance, no recentre or sample between, no
+//!   kicks in that stream). That bin then only scans the counts and
+//!   scatters: the stream pass and bin's count pass (its 16-byte read) are
+//!   gone, and the step moves 64 bytes a particle-step with
+//!   `GRANWGPU_BIN_OLD_CELL=offsets` (`STREAM_NEXT` in
+//!   `shaders/collide.wgsl`). The other steps stream as the variables
+//!   above say (a stream pass, or fused into bin).
 //! - `GRANWGPU_COLLIDE_LOCAL` = `512` (default) | `256` | `128`: the most
 //!   particles of a cell whose velocities collide holds in workgroup memory
 //!   (a larger cell is updated in storage, slower but the same): 9 KiB of
@@ -151,6 +162,8 @@ pub struct GpuTuning {
     pub philox: PhiloxMultiply,
     /// Default false; `GRANWGPU_FUSE_STREAM`.
     pub fuse_stream: bool,
+    /// Default false; `GRANWGPU_STREAM_IN_COLLIDE`.
+    pub stream_in_collide: bool,
     /// Default 512; `GRANWGPU_COLLIDE_LOCAL` (one of [`COLLIDE_LOCAL`]).
     pub collide_local: u32,
     /// Default 1; `GRANWGPU_COLLIDE_CELLS` (one of [`COLLIDE_CELLS`]).
@@ -179,6 +192,7 @@ impl Default for GpuTuning {
             shader_checks: true,
             philox: PhiloxMultiply::Limbs,
             fuse_stream: false,
+            stream_in_collide: false,
             collide_local: 512,
             collide_cells: 1,
             old_cell_from_offsets: false,
@@ -201,6 +215,8 @@ impl GpuTuning {
             switch("GRANWGPU_SHADER_CHECKS", std::env::var("GRANWGPU_SHADER_CHECKS").ok().as_deref(), true)?;
         t.philox = philox(std::env::var("GRANWGPU_PHILOX").ok().as_deref())?;
         t.fuse_stream = switch("GRANWGPU_FUSE_STREAM", std::env::var("GRANWGPU_FUSE_STREAM").ok().as_deref(), false)?;
+        t.stream_in_collide =
+            switch("GRANWGPU_STREAM_IN_COLLIDE", std::env::var("GRANWGPU_STREAM_IN_COLLIDE").ok().as_deref(), false)?;
         t.collide_local =
             one_of("GRANWGPU_COLLIDE_LOCAL", std::env::var("GRANWGPU_COLLIDE_LOCAL").ok().as_deref(), &COLLIDE_LOCAL)?;
         t.collide_cells =
@@ -244,6 +260,9 @@ impl GpuTuning {
         }
         if self.fuse_stream {
             parts.push("stream fused into bin".to_string());
+        }
+        if self.stream_in_collide {
+            parts.push("next stream and count in collide".to_string());
         }
         if self.collide_local != 512 {
             parts.push(format!("collide local {}", self.collide_local));
@@ -352,6 +371,8 @@ mod tests {
         assert!(e.contains("GRANWGPU_FUSE_STREAM=\"yes\"") && e.contains("0 (the default) or 1"), "{e}");
         let f = GpuTuning { fuse_stream: true, ..GpuTuning::default() };
         assert_eq!(f.describe().unwrap(), "stream fused into bin");
+        let n = GpuTuning { stream_in_collide: true, ..f };
+        assert_eq!(n.describe().unwrap(), "stream fused into bin, next stream and count in collide");
         assert_eq!(one_of("GRANWGPU_COLLIDE_LOCAL", Some("256"), &COLLIDE_LOCAL).unwrap(), 256);
         assert_eq!(one_of("GRANWGPU_COLLIDE_LOCAL", None, &COLLIDE_LOCAL).unwrap(), 512);
         let e = one_of("GRANWGPU_COLLIDE_LOCAL", Some("300"), &COLLIDE_LOCAL).unwrap_err().to_string();
