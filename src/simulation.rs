@@ -274,19 +274,32 @@ impl Simulation {
     /// Takes up to `samples` more samples (advancing to each), stopping
     /// early when the run is finished; returns the progress after the last.
     pub fn advance(&mut self, samples: u64) -> anyhow::Result<Progress> {
-        self.advance_checked(samples, &None)
+        self.advance_checked(samples, &None, None)
     }
 
-    fn advance_checked(&mut self, samples: u64, ck: &Option<(PathBuf, Scene)>) -> anyhow::Result<Progress> {
+    /// The same, stopping at the first sample after `stop` is set (from
+    /// another thread: a Ctrl-C handler); the engine is then at that
+    /// sample's step, as after any `advance`.
+    pub fn advance_until(&mut self, samples: u64, stop: &AtomicBool) -> anyhow::Result<Progress> {
+        self.advance_checked(samples, &None, Some(stop))
+    }
+
+    fn advance_checked(
+        &mut self,
+        samples: u64,
+        ck: &Option<(PathBuf, Scene)>,
+        stop: Option<&AtomicBool>,
+    ) -> anyhow::Result<Progress> {
         self.begin()?;
+        let stopped = || stop.is_some_and(|f| f.load(Ordering::SeqCst));
         // The step of a sample whose interval the engine has begun (it goes on, surely).
         let mut ahead = None;
         for i in 0..samples {
-            if ahead.is_none() && self.is_finished() {
+            if ahead.is_none() && (self.is_finished() || stopped()) {
                 break;
             }
             let due = self.reach_sample(ahead.take(), ck)?;
-            ahead = self.take_sample(due, i + 1 < samples, ck)?;
+            ahead = self.take_sample(due, i + 1 < samples && !stopped(), ck)?;
         }
         Ok(self.progress())
     }

@@ -64,6 +64,42 @@ fn advancing_sample_by_sample_is_the_same_run() {
     assert_eq!(o.steps_done, whole.steps_done);
 }
 
+/// `advance_until` stops at the first sample after its flag is set (by
+/// another thread), the engine at that sample's step; set before the call,
+/// nothing is advanced, and the run goes on to the same results.
+#[test]
+fn advance_until_stops_at_a_sample_when_told() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let sc = scene();
+    let mut sim = Simulation::new(&sc, Backend::Cpu).unwrap();
+    sim.advance(2).unwrap();
+    let stop = AtomicBool::new(true);
+    assert_eq!(sim.advance_until(5, &stop).unwrap().step, 40);
+    while !sim.is_finished() {
+        sim.advance(9).unwrap();
+    }
+    let whole = Simulation::new(&sc, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap();
+    assert_eq!(serde_json::to_string(&sim.outcome().results).unwrap(), serde_json::to_string(&whole.results).unwrap());
+
+    // A long run (about 10 s), told to stop after 50 ms.
+    let long = Scene::parse(
+        &SCENE.replace("sample = { steps = 1000 }", "sample = { steps = 1000000 }"),
+        Path::new("api"),
+        &[],
+    );
+    let mut sim = Simulation::new(&long.unwrap(), Backend::Cpu).unwrap();
+    stop.store(false, Ordering::SeqCst);
+    let p = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            stop.store(true, Ordering::SeqCst);
+        });
+        sim.advance_until(u64::MAX, &stop).unwrap()
+    });
+    assert!(p.step > 0 && p.step < p.total / 10, "stopped at step {} of {}", p.step, p.total);
+    assert_eq!((sim.latest().unwrap().step, p.step % 20), (p.step, 0));
+}
+
 #[test]
 fn a_folder_run_writes_its_report_and_keeps_nothing_else() {
     let dir = tempfile::tempdir().unwrap();

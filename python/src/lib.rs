@@ -21,7 +21,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 /// The exception of a library error: `ValueError` when a scene is at
@@ -275,19 +275,44 @@ impl PySimulation {
         Ok(PySimulation { sim, scene })
     }
 
-    /// Advances by `samples` samples (fewer at the end of the run), one at a
-    /// time, checking for Ctrl-C after each (`KeyboardInterrupt`, with the
-    /// samples so far kept).
+    /// Advances by `samples` samples (fewer at the end of the run) in one
+    /// library call on a worker thread (so that a GPU run begins each next
+    /// interval before it reads a sample), while this thread checks for
+    /// Ctrl-C every 50 ms: then the call stops at the next sample and
+    /// raises `KeyboardInterrupt`, the samples so far kept.
     #[pyo3(signature = (samples = 1))]
     fn advance(&mut self, py: Python<'_>, samples: u64) -> PyResult<()> {
-        for _ in 0..samples {
-            if self.sim.is_finished() {
-                break;
+        let stop = AtomicBool::new(false);
+        let finished = (Mutex::new(false), Condvar::new());
+        let sim = &mut self.sim;
+        std::thread::scope(|scope| {
+            let worker = scope.spawn(|| {
+                let r = sim.advance_until(samples, &stop);
+                *finished.0.lock().unwrap_or_else(|e| e.into_inner()) = true;
+                finished.1.notify_all();
+                r
+            });
+            // Whether the worker has finished, waiting up to 50 ms for it.
+            let wait = || {
+                let done = finished.0.lock().unwrap_or_else(|e| e.into_inner());
+                let timeout = Duration::from_millis(50);
+                *finished.1.wait_timeout_while(done, timeout, |d| !*d).unwrap_or_else(|e| e.into_inner()).0
+            };
+            let mut interrupt = None;
+            // (A worker that panicked never says so: is_finished sees it.)
+            while !py.detach(wait) && !worker.is_finished() {
+                if interrupt.is_none()
+                    && let Err(e) = py.check_signals()
+                {
+                    stop.store(true, Ordering::SeqCst);
+                    interrupt = Some(e);
+                }
             }
-            self.detached(py, |s| s.advance(1).map(|_| ()))?;
-            py.check_signals()?;
-        }
-        Ok(())
+            // A panic goes on here, where pyo3 makes it a PanicException.
+            let r = worker.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+            r.map_err(py_err)?;
+            interrupt.map_or(Ok(()), Err)
+        })
     }
 
     /// Whether the run has reached its end.

@@ -123,6 +123,33 @@ def test_ctrl_c_stops_a_run_and_keeps_what_was_sampled(tmp_path):
     assert sim.step == r.summary["steps_done"]
 
 
+def test_ctrl_c_stops_a_simulations_advance_at_a_sample():
+    sim = granwgpu.Simulation(small_homogeneous().set("run.sample", {"collisions_per_particle": 200000}))
+    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            sim.advance(10**9)
+    finally:
+        timer.cancel()
+    # Stopped at a sample (the engine not an interval ahead), and it goes on.
+    step = sim.step
+    assert not sim.finished and step > 0 and sim.latest()["step"] == step
+    sim.advance(2)
+    assert sim.step > step and sim.latest()["step"] == sim.step
+
+
+def test_a_gpu_simulation_advanced_in_pieces_is_bitwise_the_gpu_run():
+    if not any("Vulkan" in d for d in granwgpu.devices()):
+        pytest.skip("no Vulkan adapter")
+    scene = granwgpu.Scene.from_toml(LAYERED)
+    sim = granwgpu.Simulation(scene, backend="vulkan")
+    while not sim.finished:
+        sim.advance(6)
+    ran = granwgpu.run(scene, backend="vulkan", progress=False)
+    assert sim.results().observables == ran.observables
+
+
 def test_theory_agrees_with_the_command_line():
     alphas = [0.8, 0.9, 0.95]
     rows = json.loads(cli("theory", *sum((["--alpha", a] for a in alphas), []), "--json").stdout)
