@@ -10,6 +10,7 @@
 //! each `advance`, scaled to its steps, so the share is an estimate).
 
 use crate::domain::Domain;
+use crate::engine::Engine;
 use crate::plan::{Plan, Stage};
 use crate::scene::{
     Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Representation, Roughness, Run, Scene,
@@ -330,7 +331,8 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
     let k = steps.unwrap_or(((3e7 / ps_per_step) as u64).clamp(10, 2000));
     engine.advance(k.div_ceil(2).max(5))?; // warm-up
     engine.sample()?;
-    let (t0, in_collide0) = (engine.stage_times(), engine.steps_streamed_in_collide());
+    let in_collide = |e: &dyn Engine| e.traffic_paths().map_or(0, |t| t.streamed_in_collide);
+    let (t0, in_collide0) = (engine.stage_times(), in_collide(engine.as_ref()));
     let mut rates = Vec::new();
     let mut coll_rates = Vec::new();
     let mut wall = 0.0;
@@ -376,11 +378,9 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
         collisions_per_second: median(&coll_rates),
         particle_steps_per_second_all: rates,
         stages,
-        effective_bandwidth: is_gpu.then(|| {
-            let t = crate::gpu::GpuTuning::from_env().unwrap_or_default();
-            let fused = crate::gpu::fuses_stream(&t, &setup);
-            let in_collide = (engine.steps_streamed_in_collide() - in_collide0) as f64 / total_steps;
-            rate * bytes_per_particle_step(&plan, &setup.domain, fused, !t.old_cell_from_offsets, in_collide)
+        effective_bandwidth: engine.traffic_paths().map(|t| {
+            let share = (t.streamed_in_collide - in_collide0) as f64 / total_steps;
+            rate * bytes_per_particle_step(&plan, &setup.domain, t.fused_stream, t.stored_index, share)
         }),
         peak_bandwidth: if is_gpu { known_peak_bandwidth(&name) } else { None },
         device_busy_fraction: (is_gpu && busy > 0.0).then(|| busy / wall),

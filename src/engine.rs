@@ -89,10 +89,21 @@ pub trait Engine: Send {
     /// Bytes the engine holds for the run's state and working buffers (host
     /// memory on the CPU, device buffers on a GPU).
     fn memory_bytes(&self) -> u64;
-    /// Steps so far whose stream and bin count ran inside the previous
-    /// step's collide (the GPU variant `GRANWGPU_STREAM_IN_COLLIDE`), for
-    /// the traffic model of `bench`; 0 for every other engine.
-    fn steps_streamed_in_collide(&self) -> u64 {
-        0
+    /// The passes a GPU engine's steps took, for the traffic model of
+    /// `bench` (`bench::bytes_per_particle_step`); `None` for the CPU.
+    fn traffic_paths(&self) -> Option<TrafficPaths> {
+        None
     }
+}
+
+/// Which passes a GPU engine's steps take where its kernel variants
+/// change the device-memory traffic (`gpu::tuning`), as applied to its scene.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TrafficPaths {
+    /// The stream fused into bin on the steps without kicks.
+    pub fused_stream: bool,
+    /// Bin stores each particle's cell index (not the old cell from the offsets).
+    pub stored_index: bool,
+    /// Steps so far whose stream and bin count ran in the previous step's collide.
+    pub streamed_in_collide: u64,
 }

@@ -660,7 +660,7 @@ fn stream_and_count_in_collide_give_the_bits_of_the_stream_pass() {
             let all: Vec<_> = [first, second, third].into_iter().flatten().collect();
             let crossings: u64 = all.iter().map(|x| x.counters.multi_layer_crossings).sum();
             let samples: Vec<String> = all.iter().map(|x| format!("{x:?}")).collect();
-            (samples, g.state().unwrap(), g.steps_streamed_in_collide(), crossings)
+            (samples, g.state().unwrap(), g.traffic_paths().unwrap().streamed_in_collide, crossings)
         };
         let (old, new) = (run(tuning), run(GpuTuning { stream_in_collide: true, ..tuning }));
         let what = format!("{} particles per trajectory, {:?}", s.physics.particles, tuning);

@@ -25,7 +25,7 @@ pub mod shaders;
 pub mod tuning;
 
 use crate::domain::Domain;
-use crate::engine::{Engine, TrajSample};
+use crate::engine::{Engine, TrafficPaths, TrajSample};
 use crate::plan::{Flight, Op, Plan, Stage, StageTimes, StepOps};
 use crate::rng::Normals;
 use crate::scene::Setup;
@@ -848,8 +848,12 @@ impl Engine for GpuEngine {
         self.buf.bytes()
     }
 
-    fn steps_streamed_in_collide(&self) -> u64 {
-        self.streamed_in_collide
+    fn traffic_paths(&self) -> Option<TrafficPaths> {
+        Some(TrafficPaths {
+            fused_stream: self.fuse_stream,
+            stored_index: !self.tuning.old_cell_from_offsets,
+            streamed_in_collide: self.streamed_in_collide,
+        })
     }
 
     fn restore(&mut self, step: u64, trajectories: Vec<TrajectoryState>) -> anyhow::Result<()> {
