@@ -73,8 +73,9 @@ pub struct GpuEngine {
     times: StageTimes,
     timestamps: Option<Timestamps>,
     /// The staging buffer of a sample's read-back (its sums and tallies),
-    /// made once.
+    /// made once, and what a sample copies into it ([`sample_reads`]).
     sample_staging: wgpu::Buffer,
+    sample_reads: Vec<(resources::Res, u64)>,
     error: Arc<Mutex<Option<String>>>,
     tuning: GpuTuning,
     /// The passes whose timestamps the last advance left to read (at
@@ -388,9 +389,10 @@ impl GpuEngine {
             pipelines.push((stage, pipeline));
         }
         let timestamps = timestamps_ok.then(|| Timestamps::new(&device, &queue));
+        let sample_reads = sample_reads(setup, reduce_sample);
         let sample_staging = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("granwgpu.sample.readback"),
-            size: sample_reads(setup, reduce_sample).iter().map(|r| r.1.next_multiple_of(8)).sum::<u64>().max(16),
+            size: sample_reads.iter().map(|r| r.1.next_multiple_of(8)).sum::<u64>().max(16),
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -414,6 +416,7 @@ impl GpuEngine {
             times: StageTimes::default(),
             timestamps,
             sample_staging,
+            sample_reads,
             error,
             tuning,
             pending_stamps: Vec::new(),
@@ -630,7 +633,7 @@ impl GpuEngine {
         }
         self.encode(&mut enc, Stage::Sample, 0, 0, t_sample);
         let mut at = 0;
-        for (res, bytes) in sample_reads(&self.setup, self.reduce_sample) {
+        for &(res, bytes) in &self.sample_reads {
             enc.copy_buffer_to_buffer(self.buf.get(res, self.cur), 0, &self.sample_staging, at, bytes);
             at += bytes.next_multiple_of(8);
         }
@@ -658,8 +661,7 @@ impl GpuEngine {
             bufs.push((q.read_buffer(), bytes));
         }
         let mapped = self.map_words_after(&bufs, Some(p.index))?;
-        let reads = sample_reads(&self.setup, self.reduce_sample);
-        let parts = readback::split_parts(&mapped[0], reads.iter().map(|r| r.1));
+        let parts = readback::split_parts(&mapped[0], self.sample_reads.iter().map(|r| r.1));
         if let Some(ticks) = mapped.get(1) {
             self.add_timestamps(&p.timed, ticks);
         }
