@@ -232,8 +232,8 @@ unsafe fn near_destinations_avx2(seg: &mut [u32], o: u32, near: &mut [u32; 3], c
 /// The same three phases as `shaders/bin.wgsl` (count, exclusive scan,
 /// stable scatter in the previous order). The input is sorted by old layer
 /// and a particle of old layer o mostly lands in o − 1, o or o + 1, so the
-/// count ([`layers_and_near_counts`], with M ≥ 3; with fewer layers those
-/// three are not distinct and every particle is counted on its own) and
+/// count ([`layers_and_near_counts`]; with fewer than 3 layers those
+/// three are not distinct, and each particle still counts once) and
 /// the destinations ([`destinations`]) keep those three layers' counters
 /// in registers while they walk layer o; only the longer moves go through
 /// the counters in memory.
@@ -251,7 +251,6 @@ pub fn bin<R: Real>(
     let mu = m as u32;
     let count = &mut counts[..m];
     count.fill(0);
-    let near = m >= 3;
     #[cfg(target_arch = "x86_64")]
     let far = if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2.
@@ -261,21 +260,15 @@ pub fn bin<R: Real>(
     };
     #[cfg(not(target_arch = "x86_64"))]
     let far = layers_and_near_counts(&p.x, layer, offsets, count, inv_dx);
-    // The moves the near counts do not hold: the farther ones, or all of
-    // them with M < 3.
-    if near {
-        if far > 0 {
-            for o in 0..mu {
-                let (a, b) = (offsets[o as usize] as usize, offsets[o as usize + 1] as usize);
-                for &l in &layer[a..b] {
-                    count[l as usize] += (class(l, o, mu) > 2) as u32;
-                }
+    // The moves the near counts do not hold: the farther ones (none with
+    // M ≤ 3, whose three near layers cover every layer, the same one more
+    // than once with M < 3, each particle in one class).
+    if far > 0 {
+        for o in 0..mu {
+            let (a, b) = (offsets[o as usize] as usize, offsets[o as usize + 1] as usize);
+            for &l in &layer[a..b] {
+                count[l as usize] += (class(l, o, mu) > 2) as u32;
             }
-        }
-    } else {
-        count.fill(0);
-        for &l in &layer[..n] {
-            count[l as usize] += 1;
         }
     }
     // Exclusive scan: each layer's write cursor, over its count.
@@ -315,7 +308,7 @@ pub fn bin<R: Real>(
         permute(&p.sz, &mut scratch.sz);
     }
     std::mem::swap(p, scratch);
-    if near { far } else { 0 }
+    far
 }
 
 /// The same for a box: particle i's cell from (x, y, z)
