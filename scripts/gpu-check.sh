@@ -51,8 +51,9 @@
 # round-off, and its momentum with the f64 sum to 1e-10: a failure of that
 # last check means the driver folded the compensated sums' error terms.
 #
-# Writes $OUT (or ./gpu-check)/log.txt, bench.json and smi.csv (the device
-# tool returns at most eight files). Runs on to the end when one step fails,
+# Writes $OUT (or ./gpu-check)/log.txt, bench.json (the bench calls' JSON
+# in call order), summary.md (its tables, scripts/gpu-summary.py, where
+# python3 is) and smi.csv (the device tool returns at most eight files). Runs on to the end when one step fails,
 # and exits non-zero if any did.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -233,7 +234,8 @@ bench --backend cpu --workload paper1000 --repeats 3
 {
     echo "["
     sep=""
-    for f in "$tmp"/*.json; do
+    for k in $(seq 1 "$n"); do
+        f="$tmp/$k.json"
         [ -f "$f" ] || continue
         printf '%s' "$sep"
         cat "$f"
@@ -242,6 +244,10 @@ bench --backend cpu --workload paper1000 --repeats 3
     echo "]"
 } >"$json"
 rm -rf "$tmp"
+# The same as Markdown tables (scripts/gpu-summary.py), where python3 is.
+if command -v python3 >/dev/null; then
+    python3 scripts/gpu-summary.py "$json" >"$out/summary.md" 2>>"$log" || say "gpu-summary.py failed (bench.json is kept)"
+fi
 # The short table last (the device tool returns the end of the output).
 say "summary"
 grep -E "^[a-z0-9-]+ +.*particle-steps/s|^    (bin|collide) |effective bandwidth|stages busy" "$log" | grep -v '^==' || true
