@@ -105,7 +105,14 @@ pub fn reduces_sample(tuning: &GpuTuning, plan: &Plan) -> bool {
 /// y and z and the spins are the stream kernel's alone), and there on the
 /// steps without kicks.
 pub fn fuses_stream(tuning: &GpuTuning, setup: &Setup) -> bool {
-    tuning.fuse_stream && matches!(setup.domain, Domain::Slabs(_)) && setup.physics.roughness.is_none()
+    tuning.fuse_stream && flight_outside_stream(setup)
+}
+
+/// Whether another kernel may apply a scene's flight (`flown` of
+/// `shaders/shared/flight.wgsl`): on slabs of smooth spheres only, since a
+/// box's y and z and the spins are moved by the stream kernel alone.
+fn flight_outside_stream(setup: &Setup) -> bool {
+    matches!(setup.domain, Domain::Slabs(_)) && setup.physics.roughness.is_none()
 }
 
 /// Whether the engine with these variants may run a step's stream, and
@@ -114,7 +121,7 @@ pub fn fuses_stream(tuning: &GpuTuning, setup: &Setup) -> bool {
 /// fused stream; there on the steps that follow another step of the same
 /// submission with no recentre between and stream without kicks.
 pub fn streams_in_collide(tuning: &GpuTuning, setup: &Setup) -> bool {
-    tuning.stream_in_collide && matches!(setup.domain, Domain::Slabs(_)) && setup.physics.roughness.is_none()
+    tuning.stream_in_collide && flight_outside_stream(setup)
 }
 
 /// Loop iterations a CPU Vulkan driver (lavapipe) allows one shader
