@@ -9,6 +9,7 @@
 //! device busy (the stage times come from the timestamped first submission of
 //! each `advance`, scaled to its steps, so the share is an estimate).
 
+use crate::dimension::Dimension;
 use crate::domain::Domain;
 use crate::engine::Engine;
 use crate::plan::{Plan, Stage};
@@ -32,6 +33,9 @@ crate::named_enum! {
         Paper1000 => "paper1000",
         /// Elastic column for the SPARTA comparison: 140 layers of 100, Δs = 0.1 mean free times.
         Column => "column",
+        /// The column's twin for hard disks (d = 2): 140 layers of 100, Δs = 0.1 mean free times
+        /// of elastic disks, lengths in 1/(nσ).
+        DisksColumn => "disks-column",
         /// The homogeneous workload with rough spheres (β = 0, κ = 2/5): spins, the rough collide rule.
         Rough => "rough",
         /// The homogeneous workload in real time, driven by the white-noise thermostat (T = 1/2).
@@ -46,6 +50,11 @@ crate::named_enum! {
 }
 
 impl Workload {
+    /// Disks or spheres.
+    pub fn dimension(self) -> Dimension {
+        if self == Workload::DisksColumn { Dimension::Two } else { Dimension::Three }
+    }
+
     /// The scene of the workload (with `trajectories` overriding its own count).
     pub fn scene(self, threads: usize, trajectories: Option<u32>) -> Scene {
         self.scene_sized(threads, trajectories, None)
@@ -86,7 +95,7 @@ impl Workload {
                 0.01,
                 if self == Workload::Paper1 { 1 } else { 1000 },
             ),
-            Workload::Column => (
+            Workload::Column | Workload::DisksColumn => (
                 1.0,
                 Geometry {
                     kind: GeometryKind::Layers,
@@ -99,8 +108,9 @@ impl Workload {
                     lengths: None,
                     lengths_over_lc: None,
                 },
-                // 0.1 mean free times of an elastic gas at T_h: 0.1/(2√(2π)).
-                0.1 / theory::collision_frequency(1.0),
+                // 0.1 mean free times of an elastic gas at T_h: 0.1/(2√(2π))
+                // (spheres), 0.1/√(2π) (disks).
+                0.1 / theory::Hcs::new(1.0, self.dimension()).collision_frequency(),
                 1,
             ),
             Workload::Box3d => {
@@ -154,6 +164,7 @@ impl Workload {
             name: Some(self.name().into()),
             description: None,
             system: System {
+                dimension: self.dimension(),
                 alpha,
                 initial_temperature: 0.5,
                 initial_distribution: InitialDistribution::Maxwellian,

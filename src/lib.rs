@@ -18,6 +18,7 @@
 
 // ---- The surface: what the command line, Python and users program against.
 pub mod collision;
+pub mod dimension;
 pub mod domain;
 pub mod observable;
 pub mod observe;
@@ -27,6 +28,7 @@ pub mod simulation;
 pub mod snapshot;
 pub mod theory;
 
+pub use dimension::Dimension;
 pub use observable::Observable;
 pub use observe::Results;
 pub use scene::{Scene, SceneError, Setup};

@@ -120,6 +120,9 @@ enum Command {
         /// Coefficient(s) of restitution; default: the paper's five.
         #[arg(long = "alpha")]
         alpha: Vec<f64>,
+        /// 3: hard spheres; 2: hard disks (lengths in 1/(n sigma)).
+        #[arg(long, default_value = "3", value_parser = parse_dimension)]
+        dimension: granwgpu::Dimension,
         /// Tangential restitution(s) β of rough spheres, in [-1, 1].
         #[arg(long = "beta", allow_negative_numbers = true)]
         beta: Vec<f64>,
@@ -297,6 +300,10 @@ enum Command {
     Reproduce {
         #[arg(long, default_value = "quick", value_parser = choice::<Preset>(Preset::NAMES, Preset::HELP))]
         preset: Preset,
+        /// 3: hard spheres (the paper); 2: the paper's analysis for hard
+        /// disks (a strip of layers; docs/method.md §11).
+        #[arg(long, default_value = "3", value_parser = parse_dimension)]
+        dimension: granwgpu::Dimension,
         /// Restitution coefficient(s); default: the preset's.
         #[arg(long = "alpha")]
         alpha: Vec<f64>,
@@ -389,18 +396,23 @@ fn main() {
 
 fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
-        Command::Theory { alpha, beta, inertia, strength, particles, box_lengths, cells, json } => {
+        Command::Theory { alpha, dimension, beta, inertia, strength, particles, box_lengths, cells, json } => {
             if !box_lengths.is_empty() {
+                if dimension == granwgpu::Dimension::Two {
+                    anyhow::bail!(
+                        "--box with --dimension 2: the box theory is for spheres so far; leave out --dimension"
+                    );
+                }
                 return box_theory(&alpha, &box_lengths, &cells, particles, json);
             }
-            let table = EffectsTable::new(alpha, &beta, inertia, strength, particles.unwrap_or(2000))?;
+            let table = EffectsTable::new(dimension, alpha, &beta, inertia, strength, particles.unwrap_or(2000))?;
             let effects = !beta.is_empty() || strength.is_some();
             if json {
                 // One JSON document: the smooth table alone, or an object with the effects too.
                 println!("{}", table.json(effects)?);
                 return Ok(());
             }
-            theory(&table.alphas);
+            theory(&table.alphas, table.dimension);
             if effects {
                 effects_theory(&table);
             }
@@ -409,6 +421,7 @@ fn real_main() -> anyhow::Result<()> {
         Command::Sweep { step } => sweep(step),
         Command::Reproduce {
             preset,
+            dimension,
             alpha,
             engine,
             out,
@@ -427,6 +440,7 @@ fn real_main() -> anyhow::Result<()> {
             slurm,
         } => {
             let mut spec = SweepSpec::preset(preset);
+            spec.dimension = dimension;
             if !alpha.is_empty() {
                 spec.alphas = alpha;
             }
@@ -692,16 +706,26 @@ fn effects_theory(t: &EffectsTable) {
     }
 }
 
-fn theory(alphas: &[f64]) {
-    let rows: Vec<TheoryRow> = alphas.iter().map(|a| TheoryRow::new(*a)).collect();
-    println!("first-Sonine theory, units l0 = 1/(n sigma^2), v_h = (2 T_h/m)^(1/2); A_eps, A_sigma for N_x = 2500");
+/// `--dimension`: 2 or 3.
+fn parse_dimension(text: &str) -> Result<granwgpu::Dimension, String> {
+    text.trim().parse::<u32>().map_err(|_| format!("{text}: give 2 or 3")).and_then(granwgpu::Dimension::try_from)
+}
+
+fn theory(alphas: &[f64], dimension: granwgpu::Dimension) {
+    let rows: Vec<TheoryRow> = alphas.iter().map(|a| TheoryRow::new(*a, dimension)).collect();
+    let (what, unit) = match dimension {
+        granwgpu::Dimension::Two => ("hard disks", "1/(n sigma)"),
+        granwgpu::Dimension::Three => ("hard spheres", "1/(n sigma^2)"),
+    };
+    println!("first-Sonine theory of {what}, units l0 = {unit}, v_h = (2 T_h/m)^(1/2); A_eps, A_sigma for N_x = 2500");
+    let opt = |x: Option<f64>, w: usize| x.map_or(format!("{:>w$}", "-"), |v| format!("{v:>w$.6}"));
     println!(
         "{:>6} {:>10} {:>9} {:>9} {:>9} {:>7} {:>7} {:>10} {:>10} {:>10} {:>9}",
         "alpha", "a2", "zeta*", "nu*", "eta*", "L_c", "k_c", "A_eps", "A_sigma", "a2_wn", "zeta*_wn"
     );
     for r in rows {
         println!(
-            "{:>6} {:>10.6} {:>9.6} {:>9.6} {:>9.6} {:>7.2} {:>7.4} {:>10.3e} {:>10.3e} {:>10.6} {:>9.6}",
+            "{:>6} {:>10.6} {:>9.6} {:>9.6} {:>9.6} {:>7.2} {:>7.4} {:>10.3e} {:>10.3e} {} {}",
             r.alpha,
             r.a2,
             r.zeta_star,
@@ -711,8 +735,8 @@ fn theory(alphas: &[f64]) {
             r.critical_wavenumber,
             r.a_epsilon,
             r.a_sigma,
-            r.a2_white_noise,
-            r.zeta_star_white_noise
+            opt(r.a2_white_noise, 10),
+            opt(r.zeta_star_white_noise, 9)
         );
     }
     println!("a2_wn, zeta*_wn: the white-noise thermostat's steady state (docs/method.md §9)");

@@ -24,6 +24,7 @@
 //! longer step. Samples fall on multiples of K (the scene's resolve sees to
 //! it), where the kicks are whole.
 
+use crate::dimension::Dimension;
 use crate::rng::Normals;
 use crate::scene::{Representation, Setup, Splitting};
 use crate::state::Counters;
@@ -272,14 +273,14 @@ impl Plan {
 }
 
 /// The tallies of one collide stage that lost `loss` of an energy `energy`
-/// (N particles, time step Δs): the energy after it, and the time integrals
+/// (N particles of dimension d, time step Δs): the energy after it, and the time integrals
 /// of [`Counters`] (the other fields zero). The rates are referred to the
 /// energy at the stage's midpoint, E − loss/2: the gas cools by ζΔs during the
 /// stage, and the energy before it would bias ζ* and ν* by O(ζΔs).
 #[inline]
-pub fn collide_tally(energy: f64, loss: f64, dt: f64, particles: u32) -> (f64, Counters) {
+pub fn collide_tally(energy: f64, loss: f64, dt: f64, particles: u32, d: Dimension) -> (f64, Counters) {
     let e = energy - 0.5 * loss;
-    let vt = (4.0 * e / (3.0 * particles as f64)).sqrt();
+    let vt = d.thermal_speed(e, particles as f64);
     (
         energy - loss,
         Counters { energy_time: e * dt, energy_speed_time: e * vt * dt, speed_time: vt * dt, ..Counters::default() },
@@ -435,7 +436,7 @@ mod tests {
 
     #[test]
     fn collide_tally_uses_the_midpoint_energy() {
-        let (after, c) = collide_tally(10.0, 2.0, 0.01, 5);
+        let (after, c) = collide_tally(10.0, 2.0, 0.01, 5, Dimension::Three);
         assert_eq!(after, 8.0);
         let vt = (4.0 * 9.0 / 15.0f64).sqrt();
         assert_eq!((c.energy_time, c.speed_time, c.energy_speed_time), (0.09, vt * 0.01, 9.0 * vt * 0.01));

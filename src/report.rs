@@ -143,7 +143,7 @@ pub fn write(
     if let (Some(g), Some(b)) = (grid, setup.domain.grid()) {
         write_csv_records(&dir.join("grid.csv"), &g.header, &g.rows)?;
         crate::snapshot::write_mode_figure(&dir.join("modes"), g, &outcome.results.grid_modes)?;
-        crate::snapshot::write(&dir.join("fields"), b, &g.snapshots)?;
+        crate::snapshot::write(&dir.join("fields"), b, setup.physics.dimension, &g.snapshots)?;
     }
     Ok(())
 }

@@ -8,6 +8,7 @@
 //! the flow u_c = P_c/n_c, the temperature (2/3)(K_c − |P_c|²/2n_c)/n_c and
 //! the vorticity ∇ × u ([`crate::observe::vorticity`]).
 
+use crate::dimension::Dimension;
 use crate::domain::BoxGrid;
 use crate::engine::CellSums;
 pub use crate::observe::FieldSnapshot;
@@ -27,7 +28,8 @@ pub struct CellFields {
 }
 
 impl CellFields {
-    pub fn new(grid: &BoxGrid, cells: &[CellSums]) -> Self {
+    /// The fields of particles of dimension `d` from their cell sums.
+    pub fn new(grid: &BoxGrid, cells: &[CellSums], d: Dimension) -> Self {
         let n: f64 = cells.iter().map(|c| c.count).sum();
         let mean = n / cells.len() as f64;
         let flow = observe::flow(cells);
@@ -36,7 +38,7 @@ impl CellFields {
             .map(|c| {
                 if c.count > 0.0 {
                     let p2: f64 = c.momentum.iter().map(|p| p * p).sum();
-                    (2.0 / 3.0) * (c.kinetic - p2 / (2.0 * c.count)) / c.count
+                    d.temperature(c.kinetic, p2, c.count)
                 } else {
                     0.0
                 }
@@ -154,12 +156,12 @@ fn slice(grid: &BoxGrid, v: &[f64]) -> Vec<f64> {
 /// vorticity (ω_z) maps `density_<step>`, `vorticity_<step>` (.png, .svg),
 /// and `density.gif`, the density slice over the run (one frame per
 /// snapshot, on one colour scale).
-pub fn write(dir: &Path, grid: &BoxGrid, snapshots: &[FieldSnapshot]) -> anyhow::Result<()> {
+pub fn write(dir: &Path, grid: &BoxGrid, d: Dimension, snapshots: &[FieldSnapshot]) -> anyhow::Result<()> {
     if snapshots.is_empty() {
         return Ok(());
     }
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let fields: Vec<CellFields> = snapshots.iter().map(|s| CellFields::new(grid, &s.cells)).collect();
+    let fields: Vec<CellFields> = snapshots.iter().map(|s| CellFields::new(grid, &s.cells, d)).collect();
     for (s, f) in snapshots.iter().zip(&fields) {
         crate::files::write_atomic(&dir.join(format!("fields_{:08}.vti", s.step)), vti(grid, f).as_bytes())?;
         let t = s.time;
@@ -284,7 +286,7 @@ mod tests {
             CellSums { count: 3.0, momentum: [3.0, 0.0, 0.0], kinetic: 3.0 },
             CellSums { count: 1.0, momentum: [1.0, 0.0, 0.0], kinetic: 0.5 + 1.5 * 0.2 },
         ];
-        let f = CellFields::new(&g, &cells);
+        let f = CellFields::new(&g, &cells, Dimension::Three);
         assert_eq!(f.density, vec![1.5, 0.5]);
         assert_eq!(f.flow, vec![[1.0, 0.0, 0.0]; 2]);
         assert!((f.temperature[0] - 2.0 / 3.0 * (3.0 - 1.5) / 3.0).abs() < 1e-15);

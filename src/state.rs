@@ -6,6 +6,7 @@
 //! validated against, so engine, GPU and checkpoint code can all use it
 //! without depending on each other.
 
+use crate::dimension::Dimension;
 use crate::real::Real;
 use crate::scene::Setup;
 use serde::{Deserialize, Serialize};
@@ -14,6 +15,8 @@ use serde::{Deserialize, Serialize};
 /// are stored for the dimensions the domain has
 /// ([`crate::domain::Domain::dimensions`]): x, y, z in a box, x for slabs
 /// (normal to x), none in a single homogeneous cell (the others empty).
+/// Velocities have d components: hard disks (d = 2) store no v_z (an empty
+/// `vz`), so their memory and traffic scale with d.
 /// Rough spheres also carry their spin velocity s = (σ/2) ω (the velocity
 /// of a point of the equator relative to the centre; rotational energy
 /// κ s²/2, docs/method.md §8); smooth ones store none (empty vectors).
@@ -32,9 +35,14 @@ pub struct Particles<R: Real = f64> {
 }
 
 impl<R: Real> Particles<R> {
-    /// N particles at rest at the origin, with `dimensions` position
+    /// N spheres at rest at the origin, with `dimensions` position
     /// components (0, 1 or 3) and, for rough spheres, spins (all zero).
     pub fn at_rest(n: usize, dimensions: usize, rough: bool) -> Self {
+        Self::at_rest_in(n, dimensions, Dimension::Three, rough)
+    }
+    /// N particles of dimension d at rest at the origin (d velocity
+    /// components), with `dimensions` position components.
+    pub fn at_rest_in(n: usize, dimensions: usize, d: Dimension, rough: bool) -> Self {
         let z = |on: bool| if on { vec![R::ZERO; n] } else { Vec::new() };
         Particles {
             x: z(dimensions > 0),
@@ -42,7 +50,7 @@ impl<R: Real> Particles<R> {
             z: z(dimensions > 2),
             vx: z(true),
             vy: z(true),
-            vz: z(true),
+            vz: z(d == Dimension::Three),
             sx: z(rough),
             sy: z(rough),
             sz: z(rough),
@@ -50,7 +58,16 @@ impl<R: Real> Particles<R> {
     }
     /// An array of the same shape (positions, spins), at rest.
     pub fn same_shape(&self) -> Self {
-        Self::at_rest(self.len(), self.dimensions(), self.is_rough())
+        Self::at_rest_in(self.len(), self.dimensions(), self.velocity_dimension(), self.is_rough())
+    }
+    /// d: the velocity components stored (disks store no v_z).
+    pub fn velocity_dimension(&self) -> Dimension {
+        if self.vz.len() == self.vx.len() { Dimension::Three } else { Dimension::Two }
+    }
+    /// Particle i's velocity in f64, v_z = 0 for disks.
+    #[inline(always)]
+    pub fn velocity(&self, i: usize) -> [f64; 3] {
+        [self.vx[i].f64(), self.vy[i].f64(), self.vz.get(i).map_or(0.0, |z| z.f64())]
     }
     /// The position components stored (0, 1 or 3).
     pub fn dimensions(&self) -> usize {
@@ -79,7 +96,7 @@ impl<R: Real> Particles<R> {
     pub fn kinetic_energy(&self) -> f64 {
         (0..self.len())
             .map(|i| {
-                let (a, b, c) = (self.vx[i].f64(), self.vy[i].f64(), self.vz[i].f64());
+                let [a, b, c] = self.velocity(i);
                 0.5 * (a * a + b * b + c * c)
             })
             .sum()

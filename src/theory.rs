@@ -1,83 +1,260 @@
 //! First-Sonine kinetic theory of the homogeneous cooling state of smooth
-//! inelastic hard spheres in d = 3 (Brey, Dufty, Kim and Santos, PRE 58, 4638
-//! (1998)), in the units of the paper: lengths in ℓ0 = 1/(n σ²), velocities in
-//! v_h = (2 T_h / m)^{1/2}, times in ℓ0 / v_h (docs/method.md §1, §5).
+//! inelastic hard spheres (d = 3: Brey, Dufty, Kim and Santos, PRE 58, 4638
+//! (1998)) and hard disks (d = 2: the same expansion in d dimensions, van
+//! Noije and Ernst, Granular Matter 1, 57 (1998); Garzó and Dufty, PRE 59,
+//! 5895 (1999); Brey and Cubero, in Granular Gases, LNP 564 (2001)), in the
+//! units of the paper: lengths in ℓ0 = 1/(n σ^{d−1}), velocities in
+//! v_h = (2 T_h / m)^{1/2}, times in ℓ0 / v_h (docs/method.md §1, §5, §11).
+//!
+//! [`Hcs`] holds the formulas for either dimension; the free functions of α
+//! are its values for spheres, which the sphere scenes have always used.
 
+use crate::dimension::Dimension;
 use serde::Serialize;
 use std::f64::consts::PI;
 
 /// √(2π): the elastic collision frequency per particle is 2√(2π) in these units.
-pub const SQRT_2PI: f64 = 2.506_628_274_631_000_7;
+pub const SQRT_2PI: f64 = crate::dimension::SQRT_2PI;
 
-/// Fourth cumulant of the HCS velocity distribution,
-/// a2 = 16 (1 − α)(1 − 2α²) / (81 − 17α + 30 α² (1 − α)).
+/// The first-Sonine HCS of smooth particles of restitution α in d dimensions.
+/// Each formula is written in d; the d-dependent constants come from
+/// [`Dimension`], and for d = 3 every value is bitwise the sphere formula
+/// the engines always used (a test keeps it so).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hcs {
+    pub alpha: f64,
+    pub dimension: Dimension,
+}
+
+impl Hcs {
+    pub fn new(alpha: f64, dimension: Dimension) -> Hcs {
+        Hcs { alpha, dimension }
+    }
+
+    /// Hard spheres.
+    pub fn spheres(alpha: f64) -> Hcs {
+        Hcs::new(alpha, Dimension::Three)
+    }
+
+    fn d(&self) -> f64 {
+        self.dimension.real()
+    }
+
+    /// Fourth cumulant of the HCS velocity distribution (van Noije and Ernst),
+    /// a2 = 16 (1 − α)(1 − 2α²) / (9 + 24d − (41 − 8d)α + 30 α² (1 − α)):
+    /// 81 − 17α + … for spheres, 57 − 25α + … for disks.
+    pub fn a2(&self) -> f64 {
+        let (alpha, d) = (self.alpha, self.d());
+        16.0 * (1.0 - alpha) * (1.0 - 2.0 * alpha * alpha)
+            / ((9.0 + 24.0 * d) - (41.0 - 8.0 * d) * alpha + 30.0 * alpha * alpha * (1.0 - alpha))
+    }
+
+    /// Reduced cooling rate ζ* = ζ ℓ0 / v_h = (√2 π^{(d−1)/2}/(dΓ(d/2)))
+    /// (1 − α²)(1 + 3 a2/16): (2√(2π)/3)(…) for spheres, (√(2π)/2)(…) for disks.
+    pub fn zeta_star(&self) -> f64 {
+        let alpha = self.alpha;
+        self.dimension.cooling_prefactor() * (1.0 - alpha * alpha) * (1.0 + 3.0 * self.a2() / 16.0)
+    }
+
+    /// Reduced collision frequency per particle, ν* = (√2 π^{(d−1)/2}/Γ(d/2))
+    /// (1 − a2/16): 2√(2π)(…) for spheres, √(2π)(…) for disks.
+    pub fn collision_frequency(&self) -> f64 {
+        self.dimension.collision_frequency() * (1.0 - self.a2() / 16.0)
+    }
+
+    /// ζ in the units of the elastic ν0 = p/η0 that the transport theory
+    /// uses: ζ̂ = ((d + 2)/(4d))(1 − α²)(1 + 3a2/16) (5/12 for spheres).
+    fn zeta_hat(&self) -> f64 {
+        let (alpha, d) = (self.alpha, self.d());
+        ((d + 2.0) / (4.0 * d)) * (1.0 - alpha * alpha) * (1.0 + 3.0 * self.a2() / 16.0)
+    }
+
+    /// Shear viscosity relative to the elastic value η0: η/η0 = 1/(ν_η − ζ̂/2),
+    /// ν_η = ((2d + 3 − 3α)/(4d))(1 + α)(1 − a2/32) ((3 − α)(1 + α)(…)/4 for spheres).
+    pub fn eta_over_eta0(&self) -> f64 {
+        let (alpha, d) = (self.alpha, self.d());
+        let nu_eta = ((2.0 * d + 3.0) / d - (3.0 / d) * alpha) * (1.0 + alpha) * (1.0 - self.a2() / 32.0) / 4.0;
+        1.0 / (nu_eta - self.zeta_hat() / 2.0)
+    }
+
+    /// Reduced shear viscosity η* = η/(m n ℓ0 v_h) = (η0/(m n ℓ0 v_h)) η/η0.
+    pub fn eta_star(&self) -> f64 {
+        self.dimension.eta0() * self.eta_over_eta0()
+    }
+
+    /// Critical length of the shear instability, L_c = 2π (2 η*/ζ*)^{1/2} (in ℓ0):
+    /// the transverse velocity's λ⊥(k) = ζ*/2 − η* k² is the same in any d.
+    /// Infinite for α = 1 (no instability).
+    pub fn critical_length(&self) -> f64 {
+        2.0 * PI * (2.0 * self.eta_star() / self.zeta_star()).sqrt()
+    }
+
+    /// Critical wave number k_c = (ζ*/(2η*))^{1/2}.
+    pub fn critical_wavenumber(&self) -> f64 {
+        (self.zeta_star() / (2.0 * self.eta_star())).sqrt()
+    }
+
+    /// Growth rate of the transverse mode k: λ⊥(k) = ζ*/2 − η* k².
+    pub fn lambda_perp(&self, k: f64) -> f64 {
+        self.zeta_star() / 2.0 - self.eta_star() * k * k
+    }
+
+    /// Relaxation time of the energy fluctuations, τ_E = 1/(2 ζ* δL), with
+    /// δL = (L_c − L_x)/L_c; in time units ℓ0/v_h. `None` at or beyond L_c.
+    pub fn energy_relaxation_time(&self, lx: f64) -> Option<f64> {
+        let lc = self.critical_length();
+        let dl = (lc - lx) / lc;
+        (dl > 0.0).then(|| 1.0 / (2.0 * self.zeta_star() * dl))
+    }
+
+    /// ν_κ in units of ν0: ((1 + α)/d)[(d − 1)/2 + 3(d + 8)(1 − α)/16
+    /// + (4 + 5d − 3(4 − d)α) a2/512] (spheres: ((1 + α)/3)[1 + 33(1 − α)/16 + (19 − 3α) a2/512]).
+    fn nu_kappa(&self) -> f64 {
+        let (alpha, d) = (self.alpha, self.d());
+        (1.0 + alpha) / d
+            * ((d - 1.0) / 2.0
+                + 3.0 * (d + 8.0) * (1.0 - alpha) / 16.0
+                + ((4.0 + 5.0 * d) - 3.0 * (4.0 - d) * alpha) * self.a2() / 512.0)
+    }
+
+    /// Reduced thermal conductivity κ* = κ/(n ℓ0 v_h):
+    /// κ/κ0 = ((d − 1)/d)(1 + 2a2)/(ν_κ − 2ζ̂), κ0 = (d(d + 2)/(2(d − 1))) η0.
+    pub fn kappa_star(&self) -> f64 {
+        let d = self.d();
+        self.dimension.kappa0() * ((d - 1.0) / d) * (1.0 + 2.0 * self.a2()) / (self.nu_kappa() - 2.0 * self.zeta_hat())
+    }
+
+    /// Reduced coefficient of the heat flux along the density gradient
+    /// (q = −κ∇T − μ∇n), μ* = μ/(T ℓ0 v_h):
+    /// μn/(Tκ0) = 2ζ̂ (κ/κ0 + (d − 1)a2/(2dζ̂)) / (2ν_κ − 3ζ̂). Zero for elastic particles.
+    pub fn mu_star(&self) -> f64 {
+        let (zh, d) = (self.zeta_hat(), self.d());
+        if zh == 0.0 {
+            return 0.0;
+        }
+        let k0 = self.dimension.kappa0();
+        let k = self.kappa_star() / k0;
+        k0 * 2.0 * zh * (k + (d - 1.0) * self.a2() / (2.0 * d * zh)) / (2.0 * self.nu_kappa() - 3.0 * zh)
+    }
+
+    /// Stationary ⟨|ω_k⊥|²⟩ = −((d − 1)/2) Λ_x² η* k² / (N λ⊥(k)), the d − 1
+    /// transverse components summed; `None` where the mode is unstable (λ⊥ ≥ 0).
+    pub fn transverse_mode_power(&self, lx: f64, n: f64, k: f64) -> Option<f64> {
+        let lam = self.lambda_perp(k);
+        let components = (self.d() - 1.0) / 2.0;
+        (lam < 0.0).then(|| components * (-lx * lx * self.eta_star() * k * k / (n * lam)))
+    }
+
+    /// Critical amplitude of the mean energy, A_ε = 3(d − 1)/(d N_x L_c)
+    /// (2/(N_x L_c) for spheres, 3/(2 N_x L_c) for disks; docs/method.md §10, §11).
+    pub fn a_epsilon(&self, nx: f64) -> f64 {
+        let d = self.d();
+        (3.0 * (d - 1.0) / d) / (nx * self.critical_length())
+    }
+
+    /// Critical amplitude of the energy fluctuations, A_σ = (9(d − 1)/d²)^{1/2}/(N_x L_c)
+    /// (√2/(N_x L_c) for spheres, (3/2)/(N_x L_c) for disks).
+    pub fn a_sigma(&self, nx: f64) -> f64 {
+        let d = self.d();
+        (9.0 * (d - 1.0) / (d * d)).sqrt() / (nx * self.critical_length())
+    }
+
+    /// The linearised hydrodynamics of the HCS for the longitudinal fields of
+    /// wave number k, in the steady representation (docs/method.md §10): the
+    /// density ρ_k, the temperature θ_k and the longitudinal velocity (written
+    /// i v_k, which makes the matrix real) evolve as d(ρ, θ, v)/ds = M (ρ, θ, v),
+    ///
+    ///   M = [[0, 0, k],
+    ///        [−(ζ* + (2/d)μ*k²), −(ζ*/2 + (2/d)κ*k²), (2/d)k],
+    ///        [−k/2, −k/2, ζ*/2 − (2(d − 1)/d)η*k²]].
+    pub fn longitudinal_matrix(&self, k: f64) -> [[f64; 3]; 3] {
+        let (z, e, kap, mu) = (self.zeta_star(), self.eta_star(), self.kappa_star(), self.mu_star());
+        let (k2, d) = (k * k, self.d());
+        let (two_d, visc) = (2.0 / d, 2.0 * (d - 1.0) / d);
+        [
+            [0.0, 0.0, k],
+            [-(z + two_d * mu * k2), -(z / 2.0 + two_d * kap * k2), two_d * k],
+            [-k / 2.0, -k / 2.0, z / 2.0 - visc * e * k2],
+        ]
+    }
+
+    /// The amplitude growth rate of the fastest longitudinal mode (the
+    /// largest real part among the eigenvalues of [`Hcs::longitudinal_matrix`]).
+    pub fn longitudinal_growth(&self, k: f64) -> f64 {
+        largest_real_part(self.longitudinal_matrix(k))
+    }
+
+    /// Critical wave number of the heat mode: det M(k) = (k²/2)[ζ*/2 − (2/d)(κ* − μ*)k²]
+    /// vanishes at k_h² = dζ*/(4(κ* − μ*)).
+    pub fn heat_critical_wavenumber(&self) -> f64 {
+        (self.d() * self.zeta_star() / (4.0 * (self.kappa_star() - self.mu_star()))).sqrt()
+    }
+
+    /// L_h = 2π/k_h: a box longer than this along an axis has an unstable heat
+    /// (clustering) mode along it. Infinite for α = 1.
+    pub fn heat_critical_length(&self) -> f64 {
+        2.0 * PI / self.heat_critical_wavenumber()
+    }
+}
+
+/// a2 of spheres ([`Hcs::a2`]).
 pub fn a2(alpha: f64) -> f64 {
-    16.0 * (1.0 - alpha) * (1.0 - 2.0 * alpha * alpha) / (81.0 - 17.0 * alpha + 30.0 * alpha * alpha * (1.0 - alpha))
+    Hcs::spheres(alpha).a2()
 }
 
-/// Reduced cooling rate ζ* = ζ ℓ0 / v_h = (2√(2π)/3)(1 − α²)(1 + 3 a2/16).
+/// ζ* of spheres ([`Hcs::zeta_star`]).
 pub fn zeta_star(alpha: f64) -> f64 {
-    (2.0 * SQRT_2PI / 3.0) * (1.0 - alpha * alpha) * (1.0 + 3.0 * a2(alpha) / 16.0)
+    Hcs::spheres(alpha).zeta_star()
 }
 
-/// Reduced collision frequency per particle, ν* = 2√(2π)(1 − a2/16).
+/// ν* of spheres ([`Hcs::collision_frequency`]).
 pub fn collision_frequency(alpha: f64) -> f64 {
-    2.0 * SQRT_2PI * (1.0 - a2(alpha) / 16.0)
+    Hcs::spheres(alpha).collision_frequency()
 }
 
-/// Shear viscosity relative to the elastic Boltzmann value η0:
-/// η/η0 = 1 / (ν_η − ζ̂/2), ν_η = (3 − α)(1 + α)(1 − a2/32)/4,
-/// ζ̂ = (5/12)(1 − α²)(1 + 3 a2/16).
+/// η/η0 of spheres ([`Hcs::eta_over_eta0`]).
 pub fn eta_over_eta0(alpha: f64) -> f64 {
-    let a2 = a2(alpha);
-    let nu_eta = (3.0 - alpha) * (1.0 + alpha) * (1.0 - a2 / 32.0) / 4.0;
-    let zeta_hat = (5.0 / 12.0) * (1.0 - alpha * alpha) * (1.0 + 3.0 * a2 / 16.0);
-    1.0 / (nu_eta - zeta_hat / 2.0)
+    Hcs::spheres(alpha).eta_over_eta0()
 }
 
-/// Reduced shear viscosity η* = η/(m n ℓ0 v_h) = (5/(16√(2π))) η/η0.
+/// η* of spheres ([`Hcs::eta_star`]).
 pub fn eta_star(alpha: f64) -> f64 {
-    5.0 / (16.0 * SQRT_2PI) * eta_over_eta0(alpha)
+    Hcs::spheres(alpha).eta_star()
 }
 
-/// Critical length of the shear instability, L_c = 2π (2 η*/ζ*)^{1/2} (in ℓ0).
-/// Infinite for α = 1 (no instability).
+/// L_c of spheres ([`Hcs::critical_length`]).
 pub fn critical_length(alpha: f64) -> f64 {
-    2.0 * PI * (2.0 * eta_star(alpha) / zeta_star(alpha)).sqrt()
+    Hcs::spheres(alpha).critical_length()
 }
 
-/// Critical wave number k_c = (ζ*/(2η*))^{1/2}.
+/// k_c of spheres ([`Hcs::critical_wavenumber`]).
 pub fn critical_wavenumber(alpha: f64) -> f64 {
-    (zeta_star(alpha) / (2.0 * eta_star(alpha))).sqrt()
+    Hcs::spheres(alpha).critical_wavenumber()
 }
 
-/// Growth rate of the transverse mode k: λ⊥(k) = ζ*/2 − η* k².
+/// λ⊥(k) of spheres ([`Hcs::lambda_perp`]).
 pub fn lambda_perp(alpha: f64, k: f64) -> f64 {
-    zeta_star(alpha) / 2.0 - eta_star(alpha) * k * k
+    Hcs::spheres(alpha).lambda_perp(k)
 }
 
-/// Stationary ⟨|ω_k⊥|²⟩ = −Λ_x² η* k² / (N λ⊥(k)), both transverse components
-/// summed; `None` where the mode is unstable (λ⊥ ≥ 0).
+/// The transverse mode power of spheres ([`Hcs::transverse_mode_power`]).
 pub fn transverse_mode_power(alpha: f64, lx: f64, n: f64, k: f64) -> Option<f64> {
-    let lam = lambda_perp(alpha, k);
-    (lam < 0.0).then(|| -lx * lx * eta_star(alpha) * k * k / (n * lam))
+    Hcs::spheres(alpha).transverse_mode_power(lx, n, k)
 }
 
-/// Critical amplitude of the mean energy, A_ε = 2/(N_x L_c).
+/// A_ε = 2/(N_x L_c) of spheres ([`Hcs::a_epsilon`]).
 pub fn a_epsilon(alpha: f64, nx: f64) -> f64 {
-    2.0 / (nx * critical_length(alpha))
+    Hcs::spheres(alpha).a_epsilon(nx)
 }
 
-/// Critical amplitude of the energy fluctuations, A_σ = √2/(N_x L_c).
+/// A_σ = √2/(N_x L_c) of spheres ([`Hcs::a_sigma`]).
 pub fn a_sigma(alpha: f64, nx: f64) -> f64 {
-    2f64.sqrt() / (nx * critical_length(alpha))
+    Hcs::spheres(alpha).a_sigma(nx)
 }
 
-/// Relaxation time of the energy fluctuations, τ_E = 1/(2 ζ* δL), with
-/// δL = (L_c − L_x)/L_c; in time units ℓ0/v_h. `None` at or beyond L_c.
+/// τ_E of spheres ([`Hcs::energy_relaxation_time`]).
 pub fn energy_relaxation_time(alpha: f64, lx: f64) -> Option<f64> {
-    let dl = (critical_length(alpha) - lx) / critical_length(alpha);
-    (dl > 0.0).then(|| 1.0 / (2.0 * zeta_star(alpha) * dl))
+    Hcs::spheres(alpha).energy_relaxation_time(lx)
 }
 
 /// First-Sonine a2 of the steady state driven by a white-noise thermostat
@@ -183,62 +360,30 @@ impl Rough {
     }
 }
 
-/// κ0/(n ℓ0 v_h) = (15/4) η0/(m n ℓ0 v_h): the elastic Boltzmann thermal
-/// conductivity in these units (κ0 = (15/4) η0/m for hard spheres, k_B = 1).
-const KAPPA0: f64 = 3.75 * 5.0 / (16.0 * SQRT_2PI);
-
-/// ν_κ of the first Sonine approximation (BDKS 1998, d = 3, in units of the
-/// elastic ν0 of η0): ν_κ = ((1 + α)/3)[1 + 33(1 − α)/16 + (19 − 3α) a2/512].
-fn nu_kappa(alpha: f64) -> f64 {
-    (1.0 + alpha) / 3.0 * (1.0 + 33.0 * (1.0 - alpha) / 16.0 + (19.0 - 3.0 * alpha) * a2(alpha) / 512.0)
-}
-
-/// The reduced cooling rate in the units of ν0 that BDKS use: ζ̂ = (5/12)(1 − α²)(1 + 3a2/16).
-fn zeta_hat(alpha: f64) -> f64 {
-    (5.0 / 12.0) * (1.0 - alpha * alpha) * (1.0 + 3.0 * a2(alpha) / 16.0)
-}
-
-/// Reduced thermal conductivity κ* = κ/(n ℓ0 v_h), first Sonine (BDKS
-/// 1998): κ/κ0 = (2/3)(1 + 2a2)/(ν_κ − 2ζ̂).
+/// κ* of spheres ([`Hcs::kappa_star`]).
 pub fn kappa_star(alpha: f64) -> f64 {
-    KAPPA0 * (2.0 / 3.0) * (1.0 + 2.0 * a2(alpha)) / (nu_kappa(alpha) - 2.0 * zeta_hat(alpha))
+    Hcs::spheres(alpha).kappa_star()
 }
 
-/// Reduced coefficient of the heat flux along the density gradient
-/// (q = −κ∇T − μ∇n), μ* = μ/(T ℓ0 v_h), first Sonine (BDKS 1998):
-/// μn/(Tκ0) = 2ζ̂ (κ/κ0 + a2/(3ζ̂)) / (2ν_κ − 3ζ̂). Zero for elastic spheres.
+/// μ* of spheres ([`Hcs::mu_star`]).
 pub fn mu_star(alpha: f64) -> f64 {
-    let zh = zeta_hat(alpha);
-    if zh == 0.0 {
-        return 0.0;
-    }
-    let k = kappa_star(alpha) / KAPPA0;
-    KAPPA0 * 2.0 * zh * (k + a2(alpha) / (3.0 * zh)) / (2.0 * nu_kappa(alpha) - 3.0 * zh)
+    Hcs::spheres(alpha).mu_star()
 }
 
-/// The linearised hydrodynamics of the HCS for the longitudinal fields of
-/// wave number k, in the steady representation (docs/method.md §10): the
-/// density ρ_k, the temperature θ_k and the longitudinal velocity (written
-/// i v_k, which makes the matrix real) evolve as d(ρ, θ, v)/ds = M (ρ, θ, v),
-///
-///   M = [[0, 0, k],
-///        [−(ζ* + ⅔μ*k²), −(ζ*/2 + ⅔κ*k²), ⅔k],
-///        [−k/2, −k/2, ζ*/2 − (4/3)η*k²]].
+/// The longitudinal matrix of spheres ([`Hcs::longitudinal_matrix`]).
 pub fn longitudinal_matrix(alpha: f64, k: f64) -> [[f64; 3]; 3] {
-    let (z, e, kap, mu) = (zeta_star(alpha), eta_star(alpha), kappa_star(alpha), mu_star(alpha));
-    let k2 = k * k;
-    [
-        [0.0, 0.0, k],
-        [-(z + 2.0 / 3.0 * mu * k2), -(z / 2.0 + 2.0 / 3.0 * kap * k2), 2.0 / 3.0 * k],
-        [-k / 2.0, -k / 2.0, z / 2.0 - 4.0 / 3.0 * e * k2],
-    ]
+    Hcs::spheres(alpha).longitudinal_matrix(k)
 }
 
 /// The largest real part among the eigenvalues of [`longitudinal_matrix`]:
 /// the amplitude growth rate of the fastest longitudinal mode (the heat
 /// mode, positive for k < k_h).
 pub fn longitudinal_growth(alpha: f64, k: f64) -> f64 {
-    let m = longitudinal_matrix(alpha, k);
+    Hcs::spheres(alpha).longitudinal_growth(k)
+}
+
+/// The largest real part among the eigenvalues of a real 3 × 3 matrix.
+fn largest_real_part(m: [[f64; 3]; 3]) -> f64 {
     // λ³ − tr λ² + c λ − det = 0.
     let tr = m[0][0] + m[1][1] + m[2][2];
     let c = m[0][0] * m[1][1] - m[0][1] * m[1][0] + m[0][0] * m[2][2] - m[0][2] * m[2][0] + m[1][1] * m[2][2]
@@ -263,16 +408,14 @@ pub fn longitudinal_growth(alpha: f64, k: f64) -> f64 {
     r.max(other)
 }
 
-/// Critical wave number of the heat mode: det M(k) = (k²/2)[ζ*/2 − ⅔(κ* − μ*)k²]
-/// vanishes at k_h² = 3ζ*/(4(κ* − μ*)).
+/// k_h of spheres ([`Hcs::heat_critical_wavenumber`]).
 pub fn heat_critical_wavenumber(alpha: f64) -> f64 {
-    (3.0 * zeta_star(alpha) / (4.0 * (kappa_star(alpha) - mu_star(alpha)))).sqrt()
+    Hcs::spheres(alpha).heat_critical_wavenumber()
 }
 
-/// L_h = 2π/k_h: a box longer than this along an axis has an unstable heat
-/// (clustering) mode along it. Infinite for α = 1.
+/// L_h of spheres ([`Hcs::heat_critical_length`]).
 pub fn heat_critical_length(alpha: f64) -> f64 {
-    2.0 * PI / heat_critical_wavenumber(alpha)
+    Hcs::spheres(alpha).heat_critical_length()
 }
 
 impl BoxTheory {
@@ -436,7 +579,8 @@ impl BoxTheory {
     }
 }
 
-/// Everything `granwgpu theory` prints for one α.
+/// Everything `granwgpu theory` prints for one α and dimension (the same
+/// keys for both; a value not derived for disks is null).
 #[derive(Clone, Debug, Serialize)]
 pub struct TheoryRow {
     pub alpha: f64,
@@ -450,28 +594,31 @@ pub struct TheoryRow {
     pub a_epsilon: f64,
     /// A_σ for the paper's N_x = 2500.
     pub a_sigma: f64,
-    /// a2 and ζ* of the white-noise steady state ([`a2_white_noise`]).
-    pub a2_white_noise: f64,
-    pub zeta_star_white_noise: f64,
+    /// a2 and ζ* of the white-noise steady state ([`a2_white_noise`];
+    /// spheres only).
+    pub a2_white_noise: Option<f64>,
+    pub zeta_star_white_noise: Option<f64>,
 }
 
 /// The paper's linear particle density N_x = N/L_x = 2500 ℓ0⁻¹ (Δx = 0.04, N̄_c = 100).
 pub const PAPER_NX: f64 = 2500.0;
 
 impl TheoryRow {
-    pub fn new(alpha: f64) -> Self {
+    pub fn new(alpha: f64, dimension: Dimension) -> Self {
+        let h = Hcs::new(alpha, dimension);
+        let spheres = dimension == Dimension::Three;
         TheoryRow {
             alpha,
-            a2: a2(alpha),
-            zeta_star: zeta_star(alpha),
-            collision_frequency: collision_frequency(alpha),
-            eta_star: eta_star(alpha),
-            critical_length: critical_length(alpha),
-            critical_wavenumber: critical_wavenumber(alpha),
-            a_epsilon: a_epsilon(alpha, PAPER_NX),
-            a_sigma: a_sigma(alpha, PAPER_NX),
-            a2_white_noise: a2_white_noise(alpha),
-            zeta_star_white_noise: zeta_star_white_noise(alpha),
+            a2: h.a2(),
+            zeta_star: h.zeta_star(),
+            collision_frequency: h.collision_frequency(),
+            eta_star: h.eta_star(),
+            critical_length: h.critical_length(),
+            critical_wavenumber: h.critical_wavenumber(),
+            a_epsilon: h.a_epsilon(PAPER_NX),
+            a_sigma: h.a_sigma(PAPER_NX),
+            a2_white_noise: spheres.then(|| a2_white_noise(alpha)),
+            zeta_star_white_noise: spheres.then(|| zeta_star_white_noise(alpha)),
         }
     }
 }
@@ -479,6 +626,66 @@ impl TheoryRow {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The d = 3 values of [`Hcs`] are bitwise those of the sphere formulas
+    /// as they were written before the dimension existed (copied here), so
+    /// no sphere scene's durations, sizes or theory columns move.
+    #[test]
+    fn sphere_values_are_bitwise_the_sphere_formulas() {
+        let old_a2 = |a: f64| 16.0 * (1.0 - a) * (1.0 - 2.0 * a * a) / (81.0 - 17.0 * a + 30.0 * a * a * (1.0 - a));
+        let old_zeta = |a: f64| (2.0 * SQRT_2PI / 3.0) * (1.0 - a * a) * (1.0 + 3.0 * old_a2(a) / 16.0);
+        let old_eta = |a: f64| {
+            let a2 = old_a2(a);
+            let nu_eta = (3.0 - a) * (1.0 + a) * (1.0 - a2 / 32.0) / 4.0;
+            let zeta_hat = (5.0 / 12.0) * (1.0 - a * a) * (1.0 + 3.0 * a2 / 16.0);
+            5.0 / (16.0 * SQRT_2PI) * (1.0 / (nu_eta - zeta_hat / 2.0))
+        };
+        let k0 = 3.75 * 5.0 / (16.0 * SQRT_2PI);
+        let old_nu_kappa =
+            |a: f64| (1.0 + a) / 3.0 * (1.0 + 33.0 * (1.0 - a) / 16.0 + (19.0 - 3.0 * a) * old_a2(a) / 512.0);
+        let old_zh = |a: f64| (5.0 / 12.0) * (1.0 - a * a) * (1.0 + 3.0 * old_a2(a) / 16.0);
+        let old_kappa = |a: f64| k0 * (2.0 / 3.0) * (1.0 + 2.0 * old_a2(a)) / (old_nu_kappa(a) - 2.0 * old_zh(a));
+        let old_mu = |a: f64| {
+            let zh = old_zh(a);
+            k0 * 2.0 * zh * (old_kappa(a) / k0 + old_a2(a) / (3.0 * zh)) / (2.0 * old_nu_kappa(a) - 3.0 * zh)
+        };
+        for i in 1..200 {
+            let a = i as f64 / 200.0;
+            let h = Hcs::spheres(a);
+            assert_eq!(h.a2().to_bits(), old_a2(a).to_bits(), "a2 at {a}");
+            assert_eq!(h.zeta_star().to_bits(), old_zeta(a).to_bits(), "zeta* at {a}");
+            assert_eq!(h.collision_frequency().to_bits(), (2.0 * SQRT_2PI * (1.0 - old_a2(a) / 16.0)).to_bits());
+            assert_eq!(h.eta_star().to_bits(), old_eta(a).to_bits(), "eta* at {a}");
+            let lc = 2.0 * PI * (2.0 * old_eta(a) / old_zeta(a)).sqrt();
+            assert_eq!(h.critical_length().to_bits(), lc.to_bits(), "L_c at {a}");
+            assert_eq!(h.kappa_star().to_bits(), old_kappa(a).to_bits(), "kappa* at {a}");
+            assert_eq!(h.mu_star().to_bits(), old_mu(a).to_bits(), "mu* at {a}");
+        }
+    }
+
+    /// Hard disks: the published d = 2 forms (a2's denominator
+    /// 57 − 25α + 30α²(1 − α); ζ* = (√(2π)/2)(1 − α²)(1 + 3a2/16);
+    /// η0 = (1/(2σ))√(mT/π)), the elastic limits (a2 = 0, ν* = √(2π),
+    /// η* = η0, κ* = 2η0 (κ0 = 4η0 times (d − 1)/d), μ* = 0), and the
+    /// instability's L_c finite and falling as α falls.
+    #[test]
+    fn disk_values_follow_the_two_dimensional_forms() {
+        for a in [0.5, 0.7, 0.8, 0.9, 0.95] {
+            let h = Hcs::new(a, Dimension::Two);
+            let a2 = 16.0 * (1.0 - a) * (1.0 - 2.0 * a * a) / (57.0 - 25.0 * a + 30.0 * a * a * (1.0 - a));
+            assert!((h.a2() - a2).abs() < 1e-15);
+            let z = SQRT_2PI / 2.0 * (1.0 - a * a) * (1.0 + 3.0 * a2 / 16.0);
+            assert!((h.zeta_star() - z).abs() < 1e-15);
+            assert!(h.critical_length().is_finite() && h.critical_length() > 0.0);
+        }
+        let e = Hcs::new(1.0, Dimension::Two);
+        assert_eq!((e.a2(), e.zeta_star(), e.mu_star()), (0.0, 0.0, 0.0));
+        assert_eq!(e.collision_frequency(), SQRT_2PI);
+        assert!((e.eta_star() - 1.0 / (2.0 * SQRT_2PI)).abs() < 1e-15);
+        assert!((e.kappa_star() - 2.0 / SQRT_2PI).abs() < 1e-15);
+        let lc = |a: f64| Hcs::new(a, Dimension::Two).critical_length();
+        assert!(lc(0.5) < lc(0.8) && lc(0.8) < lc(0.95));
+    }
 
     /// The heat mode: elastic values, the determinant's root is where the
     /// fastest longitudinal mode is marginal, it grows below k_h and decays
@@ -628,6 +835,10 @@ pub enum TheoryError {
     Strength(f64),
     #[error("--particles {0}: at least 2 particles are needed")]
     Particles(u64),
+    #[error(
+        "--dimension 2 with {0}: hard disks have no rough or white-noise theory yet; leave out --beta and --strength, or use --dimension 3"
+    )]
+    DisksEffect(&'static str),
 }
 
 /// One row of the rough-sphere table (Maxwellian approximation,
@@ -656,6 +867,8 @@ pub struct WhiteNoiseRow {
 /// strength is given.
 #[derive(Clone, Debug, Serialize)]
 pub struct EffectsTable {
+    /// Spheres or disks.
+    pub dimension: Dimension,
     /// The α of the table (the paper's five when none is given).
     pub alphas: Vec<f64>,
     pub inertia: f64,
@@ -668,7 +881,7 @@ impl EffectsTable {
     /// the smooth rows of every α, alone, or with `effects` an object
     /// {"smooth", "rough", "white_noise"}, pretty-printed.
     pub fn json(&self, effects: bool) -> serde_json::Result<String> {
-        let smooth: Vec<TheoryRow> = self.alphas.iter().map(|a| TheoryRow::new(*a)).collect();
+        let smooth: Vec<TheoryRow> = self.alphas.iter().map(|a| TheoryRow::new(*a, self.dimension)).collect();
         if effects {
             let all = serde_json::json!({"smooth": smooth, "rough": self.rough, "white_noise": self.white_noise});
             serde_json::to_string_pretty(&all)
@@ -679,12 +892,21 @@ impl EffectsTable {
 
     /// Checks every parameter before anything is computed.
     pub fn new(
+        dimension: Dimension,
         alphas: Vec<f64>,
         betas: &[f64],
         inertia: f64,
         strength: Option<f64>,
         particles: u64,
     ) -> Result<EffectsTable, TheoryError> {
+        if dimension == Dimension::Two {
+            if !betas.is_empty() {
+                return Err(TheoryError::DisksEffect("--beta"));
+            }
+            if strength.is_some() {
+                return Err(TheoryError::DisksEffect("--strength"));
+            }
+        }
         if let Some(a) = alphas.iter().find(|a| !(**a > 0.0 && **a <= 1.0)) {
             return Err(TheoryError::Alpha(*a));
         }
@@ -729,6 +951,6 @@ impl EffectsTable {
                     .collect()
             })
             .unwrap_or_default();
-        Ok(EffectsTable { alphas, inertia, rough, white_noise })
+        Ok(EffectsTable { dimension, alphas, inertia, rough, white_noise })
     }
 }

@@ -275,7 +275,8 @@ fn collide_parity_of(text: &str, a: wgpu::Adapter, gmax: Option<f64>, step: u64,
             let (lo, hi) = (t.state.offsets[l] as usize, t.state.offsets[l + 1] as usize);
             let mut c = granwgpu::state::Counters::default();
             let layer = p.cell(lo, hi);
-            cpu::collide_cell(layer, l as u32, &mut t.state.gmax[l], &mut t.state.remainder[l], &prm, &mut c).unwrap();
+            cpu::collide_cell::<_, 3>(layer, l as u32, &mut t.state.gmax[l], &mut t.state.remainder[l], &prm, &mut c)
+                .unwrap();
             assert_eq!(c.collisions, st.collisions[k][l] as u64, "collisions in trajectory {k}, layer {l}");
             assert!((c.loss - st.loss[k][l] as f64).abs() < 1e-5, "loss in trajectory {k}, layer {l}");
             if s.physics.roughness.is_some() {

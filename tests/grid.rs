@@ -77,7 +77,7 @@ fn field_snapshots_are_vtk_image_data_and_pictures() {
     granwgpu::report::write(&out, &sc, sim.setup(), &o, &sim.series(), Some(&g), &[]).unwrap();
     let grid = *sim.setup().domain.grid().unwrap();
     let last = g.snapshots.last().unwrap();
-    let want = CellFields::new(&grid, &last.cells);
+    let want = CellFields::new(&grid, &last.cells, sim.setup().physics.dimension);
     let text = std::fs::read_to_string(out.join(format!("fields/fields_{:08}.vti", last.step))).unwrap();
 
     let mut reader = Reader::from_str(&text);

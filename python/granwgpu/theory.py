@@ -45,61 +45,66 @@ def _columns(rows: List[Dict[str, Any]]) -> Dict[str, np.ndarray]:
     return {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
 
 
-def table(alpha: Any) -> Dict[str, np.ndarray]:
-    """Every smooth-sphere value of ``granwgpu theory`` for each α, as
-    {name: array of α's shape}: a2, zeta_star, collision_frequency (ν*),
+def table(alpha: Any, dimension: int = 3) -> Dict[str, np.ndarray]:
+    """Every smooth value of ``granwgpu theory [--dimension 2]`` for each α,
+    as {name: array of α's shape}: a2, zeta_star, collision_frequency (ν*),
     eta_star, critical_length (L_c), critical_wavenumber, a_epsilon and
-    a_sigma (for N_x = 2500), a2_white_noise, zeta_star_white_noise, …"""
+    a_sigma (for N_x = 2500), a2_white_noise, zeta_star_white_noise, …
+    ``dimension=2`` gives hard disks (lengths in 1/(nσ)); a value not derived
+    for disks is NaN."""
     flat, shape = _flat(alpha)
     if flat.size == 0:
         return {}
-    rows = json.loads(_granwgpu.theory_json([float(a) for a in flat]))
-    return {k: np.array([r[k] for r in rows]).reshape(shape) for k in rows[0]}
+    rows = json.loads(_granwgpu.theory_json([float(a) for a in flat], dimension=int(dimension)))
+    nan = float("nan")
+    return {
+        k: np.array([nan if r[k] is None else r[k] for r in rows], dtype=float).reshape(shape) for k in rows[0]
+    }
 
 
-def _column(name: str, alpha: Any) -> Any:
-    out = table(alpha)[name]
+def _column(name: str, alpha: Any, dimension: int = 3) -> Any:
+    out = table(alpha, dimension)[name]
     return out.item() if out.ndim == 0 else out
 
 
-def a2(alpha: Any) -> Any:
+def a2(alpha: Any, dimension: int = 3) -> Any:
     """The HCS's fourth-cumulant coefficient a2(α)."""
-    return _column("a2", alpha)
+    return _column("a2", alpha, dimension)
 
 
-def zeta_star(alpha: Any) -> Any:
+def zeta_star(alpha: Any, dimension: int = 3) -> Any:
     """The reduced cooling rate ζ*(α)."""
-    return _column("zeta_star", alpha)
+    return _column("zeta_star", alpha, dimension)
 
 
-def nu_star(alpha: Any) -> Any:
+def nu_star(alpha: Any, dimension: int = 3) -> Any:
     """The reduced collision frequency ν*(α)."""
-    return _column("collision_frequency", alpha)
+    return _column("collision_frequency", alpha, dimension)
 
 
-def eta_star(alpha: Any) -> Any:
+def eta_star(alpha: Any, dimension: int = 3) -> Any:
     """The reduced shear viscosity η*(α)."""
-    return _column("eta_star", alpha)
+    return _column("eta_star", alpha, dimension)
 
 
-def critical_length(alpha: Any) -> Any:
+def critical_length(alpha: Any, dimension: int = 3) -> Any:
     """The shear critical length L_c(α) in mean free paths ℓ0 = 1/(nσ²)."""
-    return _column("critical_length", alpha)
+    return _column("critical_length", alpha, dimension)
 
 
-def critical_wavenumber(alpha: Any) -> Any:
+def critical_wavenumber(alpha: Any, dimension: int = 3) -> Any:
     """k_c = 2π/L_c."""
-    return _column("critical_wavenumber", alpha)
+    return _column("critical_wavenumber", alpha, dimension)
 
 
-def a_epsilon(alpha: Any) -> Any:
+def a_epsilon(alpha: Any, dimension: int = 3) -> Any:
     """The amplitude A_ε of ⟨ε⟩ = A_ε/δL near L_c (N_x = 2500)."""
-    return _column("a_epsilon", alpha)
+    return _column("a_epsilon", alpha, dimension)
 
 
-def a_sigma(alpha: Any) -> Any:
+def a_sigma(alpha: Any, dimension: int = 3) -> Any:
     """The amplitude A_σ of the energy fluctuations near L_c (N_x = 2500)."""
-    return _column("a_sigma", alpha)
+    return _column("a_sigma", alpha, dimension)
 
 
 def rough(alpha: Any, beta: Any, inertia: float = 0.4) -> Dict[str, np.ndarray]:

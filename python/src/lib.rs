@@ -201,16 +201,18 @@ fn devices(py: Python<'_>) -> Vec<String> {
 /// `granwgpu theory --json`: the first-Sonine table of each α, and with
 /// `betas` or `strength` the rough-sphere and white-noise values too.
 #[pyfunction]
-#[pyo3(signature = (alphas, betas = Vec::new(), inertia = 0.4, strength = None, particles = 2000))]
+#[pyo3(signature = (alphas, betas = Vec::new(), inertia = 0.4, strength = None, particles = 2000, dimension = 3))]
 fn theory_json(
     alphas: Vec<f64>,
     betas: Vec<f64>,
     inertia: f64,
     strength: Option<f64>,
     particles: u64,
+    dimension: u32,
 ) -> PyResult<String> {
     let effects = !betas.is_empty() || strength.is_some();
-    let table = granwgpu::theory::EffectsTable::new(alphas, &betas, inertia, strength, particles)
+    let d = granwgpu::Dimension::try_from(dimension).map_err(PyValueError::new_err)?;
+    let table = granwgpu::theory::EffectsTable::new(d, alphas, &betas, inertia, strength, particles)
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     table.json(effects).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }

@@ -165,6 +165,17 @@ def test_theory_agrees_with_the_command_line():
         theory.a2(1.5)
 
 
+def test_disk_theory_agrees_with_the_command_line():
+    rows = json.loads(cli("theory", "--alpha", 0.8, "--alpha", 0.9, "--dimension", 2, "--json").stdout)
+    t = theory.table([0.8, 0.9], dimension=2)
+    for k in ["a2", "zeta_star", "collision_frequency", "eta_star", "critical_length", "a_epsilon", "a_sigma"]:
+        assert list(t[k]) == [r[k] for r in rows], k
+    assert theory.zeta_star(0.9, dimension=2) != theory.zeta_star(0.9)
+    assert np.isnan(t["a2_white_noise"]).all()
+    with pytest.raises(ValueError, match="give 2"):
+        theory.a2(0.9, dimension=4)
+
+
 def test_a_simulation_advanced_and_resumed_is_bitwise_the_run(tmp_path):
     whole = granwgpu.Simulation(granwgpu.Scene.from_toml(LAYERED))
     assert whole.latest() is None

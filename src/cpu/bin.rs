@@ -300,7 +300,10 @@ pub fn bin<R: Real>(
     permute(&p.x, &mut scratch.x);
     permute(&p.vx, &mut scratch.vx);
     permute(&p.vy, &mut scratch.vy);
-    permute(&p.vz, &mut scratch.vz);
+    if !p.vz.is_empty() {
+        // Spheres (disks store no v_z).
+        permute(&p.vz, &mut scratch.vz);
+    }
     if p.is_rough() {
         // The spins follow their particles.
         permute(&p.sx, &mut scratch.sx);
@@ -427,6 +430,8 @@ pub fn bin_box<R: Real>(
     if !sx.is_empty() {
         arrays.extend([(sx, &mut t.sx), (sy, &mut t.sy), (sz, &mut t.sz)]);
     }
+    // Disks store no v_z.
+    arrays.retain(|(from, _)| !from.is_empty());
     if parallel {
         use rayon::prelude::*;
         arrays.into_par_iter().for_each(permute);

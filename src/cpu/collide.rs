@@ -10,11 +10,15 @@
 //! accepted with probability |g|/g_max, where g_max is the cell's running upper
 //! bound of |g| (raised when a larger |g| is seen). An accepted pair gets an
 //! impact direction σ̂ with density ∝ ĝ·σ̂ on the hemisphere ĝ·σ̂ > 0
-//! (cos θ = √U, φ = 2πU′) and
+//! (spheres: cos θ = √U, φ = 2πU′; disks, the half circle: sin θ = 2U − 1)
+//! and
 //!
 //!   v_i′ = v_i − ((1 + α)/2)(g·σ̂) σ̂,   v_j′ = v_j + ((1 + α)/2)(g·σ̂) σ̂,
 //!
 //! which conserves momentum and loses (1 − α²)(g·σ̂)²/4 of kinetic energy (m = 1).
+//! Hard disks (d = 2, docs/method.md §11) run the same loop on two velocity
+//! components, with P_ij = 2|g|Δs/N̄_c (the candidate factor's β₁ = 2 in
+//! place of π); the stage is compiled once per dimension (`const D`).
 //!
 //! Rough spheres (docs/method.md §8), spin velocities s = (σ/2)ω: the
 //! contact points' relative velocity g_c = g − σ̂ × (s_i + s_j) has the
@@ -43,6 +47,7 @@
 
 use super::{Particles, Real};
 use crate::collision::{CollisionModel, RoughRule};
+use crate::dimension::Dimension;
 use crate::rng::{self, MAX_CANDIDATES, MAX_OWED, Purpose, Sequence, cos_sin_turn};
 use crate::scene::Setup;
 use crate::state::Counters;
@@ -53,9 +58,11 @@ pub struct CollideParams {
     pub seed: u64,
     pub step: u32,
     pub traj: u32,
-    /// π Δs / (2 N̄_c): candidates = N_c (N_c − 1) g_max × this.
+    /// β₁ Δs / (2 N̄_c): candidates = N_c (N_c − 1) g_max × this.
     pub candidate_factor: f64,
     pub model: CollisionModel,
+    /// Spheres or disks: the velocity components and the impact direction.
+    pub dimension: Dimension,
 }
 
 impl CollideParams {
@@ -67,12 +74,13 @@ impl CollideParams {
             traj,
             candidate_factor: s.candidate_factor(),
             model: s.collision_model(),
+            dimension: s.physics.dimension,
         }
     }
 }
 
 /// Velocities (and, for rough spheres, spins) of the particles of one
-/// cell: contiguous slices; the spins are empty for smooth spheres.
+/// cell: contiguous slices; the spins are empty for smooth spheres, v_z for disks.
 pub struct CellVelocities<'a, R: Real = f64> {
     pub vx: &'a mut [R],
     pub vy: &'a mut [R],
@@ -86,10 +94,11 @@ impl<R: Real> Particles<R> {
     /// The velocities (and spins) of particles a..b.
     pub fn cell(&mut self, a: usize, b: usize) -> CellVelocities<'_, R> {
         let spins = if self.is_rough() { a..b } else { 0..0 };
+        let zs = if self.vz.is_empty() { 0..0 } else { a..b };
         CellVelocities {
             vx: &mut self.vx[a..b],
             vy: &mut self.vy[a..b],
-            vz: &mut self.vz[a..b],
+            vz: &mut self.vz[zs],
             sx: &mut self.sx[spins.clone()],
             sy: &mut self.sy[spins.clone()],
             sz: &mut self.sz[spins],
@@ -101,10 +110,11 @@ impl<'a, R: Real> CellVelocities<'a, R> {
     /// Particles a..b of these (reborrowed).
     pub fn range(&mut self, a: usize, b: usize) -> CellVelocities<'_, R> {
         let spins = if self.sx.is_empty() { 0..0 } else { a..b };
+        let zs = if self.vz.is_empty() { 0..0 } else { a..b };
         CellVelocities {
             vx: &mut self.vx[a..b],
             vy: &mut self.vy[a..b],
-            vz: &mut self.vz[a..b],
+            vz: &mut self.vz[zs],
             sx: &mut self.sx[spins.clone()],
             sy: &mut self.sy[spins.clone()],
             sz: &mut self.sz[spins],
@@ -114,9 +124,10 @@ impl<'a, R: Real> CellVelocities<'a, R> {
     /// The first k particles and the rest.
     pub fn split_at(self, k: usize) -> (CellVelocities<'a, R>, CellVelocities<'a, R>) {
         let spins = if self.sx.is_empty() { 0 } else { k };
+        let kz = if self.vz.is_empty() { 0 } else { k };
         let (vx, wx) = self.vx.split_at_mut(k);
         let (vy, wy) = self.vy.split_at_mut(k);
-        let (vz, wz) = self.vz.split_at_mut(k);
+        let (vz, wz) = self.vz.split_at_mut(kz);
         let (sx, tx) = self.sx.split_at_mut(spins);
         let (sy, ty) = self.sy.split_at_mut(spins);
         let (sz, tz) = self.sz.split_at_mut(spins);
@@ -156,9 +167,24 @@ pub fn collide<R: Real>(
     prm: &CollideParams,
     parallel: bool,
 ) -> Result<Counters, Diverged> {
+    match prm.dimension {
+        Dimension::Three => collide_in::<R, 3>(p, offsets, gmax, remainder, prm, parallel),
+        Dimension::Two => collide_in::<R, 2>(p, offsets, gmax, remainder, prm, parallel),
+    }
+}
+
+/// [`collide`] for particles of D velocity components.
+fn collide_in<R: Real, const D: usize>(
+    p: &mut Particles<R>,
+    offsets: &[u32],
+    gmax: &mut [R],
+    remainder: &mut [R],
+    prm: &CollideParams,
+    parallel: bool,
+) -> Result<Counters, Diverged> {
     let m = gmax.len();
     if m <= TILE {
-        return collide_tile(p.cell(0, p.len()), 0, offsets, gmax, remainder, prm);
+        return collide_tile::<R, D>(p.cell(0, p.len()), 0, offsets, gmax, remainder, prm);
     }
     let mut tiles = Vec::with_capacity(m.div_ceil(TILE));
     let (mut v, mut g, mut r) = (p.cell(0, p.len()), gmax, remainder);
@@ -170,7 +196,7 @@ pub fn collide<R: Real>(
         (v, g, r) = (rest, gr, rr);
     }
     let one = |(v, first, g, r): (CellVelocities<'_, R>, usize, &mut [R], &mut [R])| {
-        collide_tile(v, first, offsets, g, r, prm)
+        collide_tile::<R, D>(v, first, offsets, g, r, prm)
     };
     let tallies: Vec<Result<Counters, Diverged>> = if parallel {
         use rayon::prelude::*;
@@ -187,7 +213,7 @@ pub fn collide<R: Real>(
 
 /// The cells `first`.. of one tile, whose particles `v` holds (from
 /// `offsets[first]` on).
-fn collide_tile<R: Real>(
+fn collide_tile<R: Real, const D: usize>(
     mut v: CellVelocities<'_, R>,
     first: usize,
     offsets: &[u32],
@@ -199,16 +225,17 @@ fn collide_tile<R: Real>(
     let base = offsets[first];
     for l in 0..gmax.len() {
         let (a, b) = ((offsets[first + l] - base) as usize, (offsets[first + l + 1] - base) as usize);
-        collide_cell(v.range(a, b), (first + l) as u32, &mut gmax[l], &mut remainder[l], prm, &mut c)?;
+        collide_cell::<R, D>(v.range(a, b), (first + l) as u32, &mut gmax[l], &mut remainder[l], prm, &mut c)?;
     }
     Ok(c)
 }
 
-/// NTC in one cell; adds collisions, energy loss and g_max raises to `c`.
+/// NTC in one cell of particles with D velocity components; adds
+/// collisions, energy loss and g_max raises to `c`.
 /// (Inlined into both paths of [`collide`]: left to the compiler, the
 /// column's stage took 10–35 % longer, measured.)
 #[inline(always)]
-pub fn collide_cell<R: Real>(
+pub fn collide_cell<R: Real, const D: usize>(
     mut v: CellVelocities<'_, R>,
     cell: u32,
     gmax: &mut R,
@@ -244,8 +271,7 @@ pub fn collide_cell<R: Real>(
         if j >= i {
             j += 1;
         }
-        let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
-        let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+        let (g, g2) = relative::<R, D>(&v, i, j);
         let mut owed = 0.0;
         if g2 <= *gmax * *gmax {
             // Reject on |g|² < (U g_max)²: no square root on this path.
@@ -278,16 +304,15 @@ pub fn collide_cell<R: Real>(
             }
         }
         let s = scatter.block(k);
-        collide_pair(&mut v, i, j, g, g2, prm, rng::u01(s[0]), rng::u01(s[1]), c);
+        collide_pair::<R, D>(&mut v, i, j, g, g2, prm, rng::u01(s[0]), rng::u01(s[1]), c);
         let mut e = 0;
         while owed > 0.0 && e < MAX_OWED {
             let w = owed_stream.block(MAX_OWED * k + e);
             if owed < 1.0 && rng::u01(w[0]) >= owed {
                 break;
             }
-            let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
-            let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-            collide_pair(&mut v, i, j, g, g2, prm, rng::u01(w[1]), rng::u01(w[2]), c);
+            let (g, g2) = relative::<R, D>(&v, i, j);
+            collide_pair::<R, D>(&mut v, i, j, g, g2, prm, rng::u01(w[1]), rng::u01(w[2]), c);
             owed -= 1.0;
             e += 1;
         }
@@ -296,12 +321,24 @@ pub fn collide_cell<R: Real>(
     Ok(())
 }
 
+/// g = v_i − v_j (g_z = 0 for disks) and |g|².
+#[inline(always)]
+fn relative<R: Real, const D: usize>(v: &CellVelocities<'_, R>, i: usize, j: usize) -> ([R; 3], R) {
+    if D == 3 {
+        let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
+        (g, g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
+    } else {
+        let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], R::ZERO];
+        (g, g[0] * g[0] + g[1] * g[1])
+    }
+}
+
 /// The collision of particles i and j with impact direction drawn from
-/// (u, u′), given g = v_i − v_j and |g|², by the smooth or the rough rule;
-/// counts it and the energy lost in `c`.
+/// (u, u′), given g = v_i − v_j and |g|², by the smooth or the rough rule
+/// (rough: spheres only); counts it and the energy lost in `c`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn collide_pair<R: Real>(
+fn collide_pair<R: Real, const D: usize>(
     v: &mut CellVelocities<'_, R>,
     i: usize,
     j: usize,
@@ -313,7 +350,7 @@ fn collide_pair<R: Real>(
     c: &mut Counters,
 ) {
     match &prm.model {
-        CollisionModel::Smooth { alpha } => c.loss += collide_smooth(v, i, j, g, g2, *alpha, u, uprime),
+        CollisionModel::Smooth { alpha } => c.loss += collide_smooth::<R, D>(v, i, j, g, g2, *alpha, u, uprime),
         CollisionModel::Rough { alpha, rule } => collide_rough(v, i, j, g, g2, *alpha, rule, u, uprime, c),
     }
     c.collisions += 1;
@@ -323,7 +360,7 @@ fn collide_pair<R: Real>(
 /// kinetic energy lost.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn collide_smooth<R: Real>(
+fn collide_smooth<R: Real, const D: usize>(
     v: &mut CellVelocities<'_, R>,
     i: usize,
     j: usize,
@@ -333,6 +370,16 @@ fn collide_smooth<R: Real>(
     u: f64,
     uprime: f64,
 ) -> f64 {
+    if D == 2 {
+        let sigma = impact_direction_2d(g, g2.sqrt(), R::of(u));
+        let gs = g[0] * sigma[0] + g[1] * sigma[1];
+        let d = R::of(0.5 * (1.0 + alpha)) * gs;
+        v.vx[i] -= d * sigma[0];
+        v.vy[i] -= d * sigma[1];
+        v.vx[j] += d * sigma[0];
+        v.vy[j] += d * sigma[1];
+        return 0.25 * (1.0 - alpha * alpha) * gs.f64() * gs.f64();
+    }
     let sigma = impact_direction(g, g2.sqrt(), R::of(u), R::of(uprime));
     let gs = g[0] * sigma[0] + g[1] * sigma[1] + g[2] * sigma[2];
     let d = R::of(0.5 * (1.0 + alpha)) * gs;
@@ -401,6 +448,18 @@ fn put3<R: Real>(x: &mut [R], y: &mut [R], z: &mut [R], i: usize, v: [R; 3]) {
     (x[i], y[i], z[i]) = (v[0], v[1], v[2]);
 }
 
+/// The impact direction of disks: the unit vector σ̂ = cos θ ĝ + sin θ ĝ⊥
+/// (ĝ⊥ = (−ĝ_y, ĝ_x)) with sin θ = 2u − 1, so cos θ = 2√(u(1 − u)): density
+/// ∝ ĝ·σ̂ = cos θ on the half circle |θ| < π/2 (its distribution function
+/// is (1 + sin θ)/2). The third component is 0.
+#[inline]
+pub fn impact_direction_2d<R: Real>(g: [R; 3], gnorm: R, u: R) -> [R; 3] {
+    let gh = [g[0] / gnorm, g[1] / gnorm];
+    let sin_t = R::of(2.0) * u - R::ONE;
+    let cos_t = R::of(2.0) * (u * (R::ONE - u)).sqrt();
+    [cos_t * gh[0] - sin_t * gh[1], cos_t * gh[1] + sin_t * gh[0], R::ZERO]
+}
+
 /// Unit vector σ̂ with cos θ = √u (θ measured from ĝ) and azimuth φ = 2πu′:
 /// density ∝ ĝ·σ̂ on the hemisphere ĝ·σ̂ > 0.
 #[inline]
@@ -455,10 +514,11 @@ mod tests {
                 traj: 0,
                 candidate_factor: 1.0,
                 model: CollisionModel::Smooth { alpha },
+                dimension: Dimension::Three,
             };
             let mut c = Counters::default();
             let cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
-            collide_cell(cell, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
+            collide_cell::<f64, 3>(cell, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
             assert!(c.collisions > 5);
             let p1: [f64; 3] = [vx.iter().sum(), vy.iter().sum(), vz.iter().sum()];
             for k in 0..3 {
@@ -493,10 +553,16 @@ mod tests {
         assert!((gs - gn * u.sqrt()).abs() < 1e-14);
         let (mut vx, mut vy, mut vz) = (vec![g[0], 0.0], vec![g[1], 0.0], vec![g[2], 0.0]);
         let mut cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
-        let prm =
-            CollideParams { seed: 3, step: 1, traj: 0, candidate_factor: 1.0, model: CollisionModel::Smooth { alpha } };
+        let prm = CollideParams {
+            seed: 3,
+            step: 1,
+            traj: 0,
+            candidate_factor: 1.0,
+            model: CollisionModel::Smooth { alpha },
+            dimension: Dimension::Three,
+        };
         let mut c = Counters::default();
-        collide_pair(&mut cell, 0, 1, g, gn * gn, &prm, u, uprime, &mut c);
+        collide_pair::<f64, 3>(&mut cell, 0, 1, g, gn * gn, &prm, u, uprime, &mut c);
         assert_eq!(c.collisions, 1);
         let v1 = [vx[0], vy[0], vz[0]];
         let v2 = [vx[1], vy[1], vz[1]];
@@ -510,6 +576,127 @@ mod tests {
         let e1 = 0.5 * (0..3).map(|k| v1[k] * v1[k] + v2[k] * v2[k]).sum::<f64>();
         assert!((0.5 * gn * gn - e1 - c.loss).abs() < 1e-14, "reported loss {} against {}", c.loss, 0.5 * gn * gn - e1);
         assert!((c.loss - (1.0 - alpha * alpha) * gs * gs / 4.0).abs() < 1e-14);
+    }
+
+    /// Disks: one collision through the rule reverses the normal part of
+    /// g by α and keeps the tangential part, in the plane; many in a cell
+    /// conserve momentum and lose what the tallies say.
+    #[test]
+    fn disk_collisions_follow_the_smooth_rule_in_the_plane() {
+        let alpha = 0.6;
+        let g: [f64; 3] = [0.8, -0.3, 0.0];
+        let gn = (g[0] * g[0] + g[1] * g[1]).sqrt();
+        for u in [0.0, 0.2, 0.5, 0.93, 1.0] {
+            let s = impact_direction_2d(g, gn, u);
+            assert!((s[0] * s[0] + s[1] * s[1] - 1.0).abs() < 1e-14 && s[2] == 0.0);
+            // sin θ = 2u − 1 about ĝ, on the forward half circle.
+            let (c, sn) = ((g[0] * s[0] + g[1] * s[1]) / gn, (g[0] * s[1] - g[1] * s[0]) / gn);
+            assert!((sn - (2.0 * u - 1.0)).abs() < 1e-14 && c >= -1e-15, "u = {u}: cos {c}, sin {sn}");
+        }
+        let (mut vx, mut vy) = (vec![g[0], 0.0], vec![g[1], 0.0]);
+        let mut cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut [], sx: &mut [], sy: &mut [], sz: &mut [] };
+        let prm = CollideParams {
+            seed: 3,
+            step: 1,
+            traj: 0,
+            candidate_factor: 1.0,
+            model: CollisionModel::Smooth { alpha },
+            dimension: Dimension::Two,
+        };
+        let mut c = Counters::default();
+        let u = 0.3;
+        collide_pair::<f64, 2>(&mut cell, 0, 1, g, gn * gn, &prm, u, 0.9, &mut c);
+        let s = impact_direction_2d(g, gn, u);
+        let (g1, gs) = ([vx[0] - vx[1], vy[0] - vy[1]], g[0] * s[0] + g[1] * s[1]);
+        let gs1 = g1[0] * s[0] + g1[1] * s[1];
+        assert!((gs1 + alpha * gs).abs() < 1e-14, "normal part {gs1}, expected {}", -alpha * gs);
+        let t = |v: [f64; 2], n: f64| [v[0] - n * s[0], v[1] - n * s[1]];
+        let (t0, t1) = (t([g[0], g[1]], gs), t(g1, gs1));
+        assert!((t0[0] - t1[0]).abs() < 1e-14 && (t0[1] - t1[1]).abs() < 1e-14, "tangential part changed");
+        assert!((vx[0] + vx[1] - g[0]).abs() < 1e-15 && (vy[0] + vy[1] - g[1]).abs() < 1e-15, "momentum");
+        assert!((c.loss - (1.0 - alpha * alpha) * gs * gs / 4.0).abs() < 1e-15);
+
+        let mut vx = vec![0.3, -1.1, 0.7, 2.0, -0.2];
+        let mut vy = vec![-0.4, 0.9, 0.1, -0.5, 0.6];
+        let (p0, e0) =
+            ([vx.iter().sum::<f64>(), vy.iter().sum::<f64>()], 0.5 * vx.iter().chain(&vy).map(|v| v * v).sum::<f64>());
+        let (mut gmax, mut rem, mut c) = (10.0, 0.0, Counters::default());
+        let cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut [], sx: &mut [], sy: &mut [], sz: &mut [] };
+        collide_cell::<f64, 2>(cell, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
+        assert!(c.collisions > 5);
+        let e1 = 0.5 * vx.iter().chain(&vy).map(|v| v * v).sum::<f64>();
+        assert!((vx.iter().sum::<f64>() - p0[0]).abs() < 1e-13 && (vy.iter().sum::<f64>() - p0[1]).abs() < 1e-13);
+        assert!((e0 - e1 - c.loss).abs() < 1e-12 * e0, "{e0} - {e1} != {}", c.loss);
+    }
+
+    /// The collision integral of a Maxwellian by Monte Carlo, with the
+    /// engines' own impact direction: pairs of velocities at T = 1/2
+    /// (v_T = 1), n σ^{d−1} = 1, give the collision frequency
+    /// ν = β₁⟨|g|⟩ and the cooling rate ζ = β₁⟨|g| ΔE⟩/(d T), ΔE =
+    /// (1 − α²)(g·σ̂)²/4 with σ̂ drawn as the collide stage draws it. Both
+    /// within 4 standard errors of the closed forms of [`Dimension`]
+    /// (a2 = 0: [`Dimension::collision_frequency`] and
+    /// [`Dimension::cooling_prefactor`] (1 − α²)).
+    #[test]
+    fn collision_integral_of_a_maxwellian_matches_the_dimension_constants() {
+        use crate::rng::{normal_pair, u01};
+        let alpha = 0.7;
+        let draws = 400_000u32;
+        for d in [Dimension::Two, Dimension::Three] {
+            let sd = 0.5f64.sqrt();
+            let (mut sg, mut sg2, mut sl, mut sl2) = (0.0, 0.0, 0.0, 0.0);
+            for k in 0..draws {
+                let r = Sequence::new(17, Purpose::InitVelocity, 0, d.count() as u32, k);
+                let (a, b) = (r.block(0), r.block(1));
+                let (x1, y1) = normal_pair(a[0], a[1]);
+                let (z1, x2) = normal_pair(a[2], a[3]);
+                let (y2, z2) = normal_pair(b[0], b[1]);
+                let z = if d == Dimension::Three { (z1 - z2) * sd } else { 0.0 };
+                let g = [(x1 - x2) * sd, (y1 - y2) * sd, z];
+                let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+                let s = match d {
+                    Dimension::Two => impact_direction_2d(g, gn, u01(b[2])),
+                    Dimension::Three => impact_direction(g, gn, u01(b[2]), u01(b[3])),
+                };
+                let gs = g[0] * s[0] + g[1] * s[1] + g[2] * s[2];
+                let l = gn * 0.25 * (1.0 - alpha * alpha) * gs * gs;
+                (sg, sg2, sl, sl2) = (sg + gn, sg2 + gn * gn, sl + l, sl2 + l * l);
+            }
+            let n = draws as f64;
+            let (mg, ml) = (sg / n, sl / n);
+            let (eg, el) = (((sg2 / n - mg * mg) / n).sqrt(), ((sl2 / n - ml * ml) / n).sqrt());
+            let b1 = d.cross_section();
+            let nu = d.collision_frequency();
+            assert!((b1 * mg - nu).abs() < 4.0 * b1 * eg, "d = {d}: nu = {} ± {} against {nu}", b1 * mg, b1 * eg);
+            let zeta = d.cooling_prefactor() * (1.0 - alpha * alpha);
+            let (z, ez) = (b1 * ml / (d.real() * 0.5), b1 * el / (d.real() * 0.5));
+            assert!((z - zeta).abs() < 4.0 * ez, "d = {d}: zeta = {z} ± {ez} against {zeta}");
+            assert!(ez < 0.005 * zeta, "d = {d}: the Monte Carlo is too short to test anything ({ez})");
+        }
+    }
+
+    /// The disks' impact angle has density cos θ/2 on (−π/2, π/2): its
+    /// histogram over 20 bins of a million draws against the exact bin
+    /// probabilities (sin θ₂ − sin θ₁)/2, within 5 standard errors each.
+    #[test]
+    fn disk_impact_angle_has_the_cosine_density() {
+        let g = [0.6f64, 0.8, 0.0];
+        let bins = 20usize;
+        let mut h = vec![0u32; bins];
+        let draws = 1_000_000u32;
+        for k in 0..draws {
+            let u = crate::rng::u01(Sequence::new(5, Purpose::CollideScatter, 0, 0, 0).block(k)[0]);
+            let s = impact_direction_2d(g, 1.0, u);
+            let theta = (g[0] * s[1] - g[1] * s[0]).atan2(g[0] * s[0] + g[1] * s[1]);
+            let b = (((theta / std::f64::consts::PI + 0.5) * bins as f64) as usize).min(bins - 1);
+            h[b] += 1;
+        }
+        for (b, &count) in h.iter().enumerate() {
+            let edge = |k: usize| ((k as f64 / bins as f64 - 0.5) * std::f64::consts::PI).sin();
+            let p = (edge(b + 1) - edge(b)) / 2.0;
+            let (want, sd) = (p * draws as f64, (p * (1.0 - p) * draws as f64).sqrt());
+            assert!((count as f64 - want).abs() < 5.0 * sd, "bin {b}: {count} against {want:.0} ± {sd:.0}");
+        }
     }
 
     #[test]

@@ -18,11 +18,14 @@ mod stream;
 pub use crate::real::Real;
 pub use crate::state::{Counters, Particles, TrajectoryState};
 pub use bin::{bin, bin_box, counts_len};
-pub use collide::{CellVelocities, CollideParams, Diverged, collide, collide_cell, impact_direction};
+pub use collide::{
+    CellVelocities, CollideParams, Diverged, collide, collide_cell, impact_direction, impact_direction_2d,
+};
 pub use recentre::recentre;
 pub use sample::sample;
 pub use stream::{Kick, kick, stream, stream_parallel};
 
+use crate::dimension::Dimension;
 use crate::domain::Domain;
 use crate::engine::{Engine, TrajSample, diverged};
 use crate::plan::{Op, Plan, Stage, StageTimes, collide_tally, rot_tally};
@@ -41,7 +44,8 @@ const GIB: f64 = (1u64 << 30) as f64;
 pub fn memory_needed<R: Real>(s: &Setup) -> u64 {
     let (n, m, t) = (s.physics.particles as u64, s.domain.cells() as u64, s.execution.trajectories as u64);
     let real = std::mem::size_of::<R>() as u64;
-    let arrays = (s.domain.dimensions() + 3 + if s.physics.roughness.is_some() { 3 } else { 0 }) as u64;
+    let velocities = s.physics.dimension.count();
+    let arrays = (s.domain.dimensions() + velocities + if s.physics.roughness.is_some() { 3 } else { 0 }) as u64;
     let per_particle = 2 * arrays * real + 4;
     let per_cell = 4 * (1 + bin::counts_len(1) as u64) + 2 * real;
     t * (n * per_particle + m * per_cell)
@@ -72,15 +76,16 @@ pub struct Trajectory<R: Real = f64> {
     times: StageTimes,
 }
 
-/// The initial state of trajectory `index`: velocities from the scene's
-/// distribution at T0 with the centre-of-mass velocity removed, positions
+/// The initial state of trajectory `index`: velocities (d components) from
+/// the scene's distribution at T0 with the centre-of-mass velocity removed, positions
 /// uniform in the domain, sorted into cells; rough spheres' spins Maxwellian
 /// at T_rot (`initial_rotational_temperature`, default T0; each component of
 /// variance T_rot/κ). The GPU engine uploads the same state (rounded to f32).
 pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
     let n = s.physics.particles as usize;
     let m = s.domain.cells() as usize;
-    let mut p = Particles::at_rest(n, s.domain.dimensions(), s.physics.roughness.is_some());
+    let d = s.physics.dimension;
+    let mut p = Particles::at_rest_in(n, s.domain.dimensions(), d, s.physics.roughness.is_some());
     let sd = s.physics.initial_temperature.sqrt();
     // Particle i's velocity, position and spin, each from its own counter.
     let particle = |i: usize| -> ([f64; 3], [f64; 3], [f64; 3]) {
@@ -88,8 +93,14 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
         let v = match s.physics.initial_distribution {
             InitialDistribution::Maxwellian => {
                 let (a, b) = rng::normal_pair(r[0], r[1]);
-                let (c, _) = rng::normal_pair(r[2], r[3]);
+                let (c, _) = if d == Dimension::Three { rng::normal_pair(r[2], r[3]) } else { (0.0, 0.0) };
                 [a * sd, b * sd, c * sd]
+            }
+            // All speeds √(d T0), directions uniform on the sphere (circle).
+            InitialDistribution::Shell if d == Dimension::Two => {
+                let speed = (2.0 * s.physics.initial_temperature).sqrt();
+                let (sp, cp) = (std::f64::consts::TAU * rng::u01(r[1])).sin_cos();
+                [speed * cp, speed * sp, 0.0]
             }
             InitialDistribution::Shell => {
                 let speed = (3.0 * s.physics.initial_temperature).sqrt();
@@ -141,7 +152,9 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
         for j in 0..part[0].len() {
             let (v, x, w) = particle(start + j);
             for q in 0..3 {
-                part[q][j] = v[q];
+                if q < d.count() {
+                    part[q][j] = v[q];
+                }
                 if q < dims {
                     part[3 + q][j] = x[q];
                 }
@@ -245,7 +258,8 @@ impl<R: Real> Trajectory<R> {
             Op::Collide => {
                 let prm = CollideParams::new(s, step as u32, w.index);
                 let c = collide(&mut w.particles, &w.offsets, &mut w.gmax, &mut w.remainder, &prm, parallel)?;
-                let (after, tally) = collide_tally(w.energy, c.loss, s.dynamics.time_step, s.physics.particles);
+                let (after, tally) =
+                    collide_tally(w.energy, c.loss, s.dynamics.time_step, s.physics.particles, s.physics.dimension);
                 w.energy = after;
                 let mut rot_energy_time = 0.0;
                 if prm.model.is_rough() {

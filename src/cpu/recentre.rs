@@ -11,17 +11,26 @@ use super::{Particles, Real};
 /// Removes the centre-of-mass velocity; returns the kinetic energy removed.
 pub fn recentre<R: Real>(p: &mut Particles<R>) -> f64 {
     let n = p.vx.len();
-    let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..n]);
+    let nz = p.vz.len();
+    let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..nz]);
     // The three sums in one pass: three independent chains of additions,
     // each in particle order (the bits of three separate sums, a third of
     // their latency-bound time).
     let mut sum = [-0.0f64; 3];
-    for i in 0..n {
-        sum[0] += vx[i].f64();
-        sum[1] += vy[i].f64();
-        sum[2] += vz[i].f64();
+    if nz == n {
+        for i in 0..n {
+            sum[0] += vx[i].f64();
+            sum[1] += vy[i].f64();
+            sum[2] += vz[i].f64();
+        }
+    } else {
+        for i in 0..n {
+            sum[0] += vx[i].f64();
+            sum[1] += vy[i].f64();
+        }
     }
     let mut removed = 0.0;
+    // Disks: vz is empty, its sum −0 and nothing is subtracted.
     for (v, s) in [vx, vy, vz].into_iter().zip(sum) {
         let w = s / n as f64;
         let wr = R::of(w);

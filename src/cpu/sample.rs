@@ -1,7 +1,7 @@
 //! Stage `sample`: the reductions a scene asks for, over one trajectory
 //! (docs/method.md §4). Totals are accumulated in f64.
 //!
-//! - E = Σ w²/2 and P = Σ w, always;
+//! - E = Σ w²/2 and P = Σ w, always (w_z = 0 for disks);
 //! - Σ c², Σ c⁴ with c = w − P/N, when moments are sampled;
 //! - per cell: count, Σ w, Σ w²/2, when profiles or modes are sampled (the
 //!   cell assignment is that of the last binning);
@@ -15,7 +15,7 @@ pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> 
     let mut s = TrajSample::default();
     let n = p.vx.len();
     for i in 0..n {
-        let (a, b, c) = (p.vx[i].f64(), p.vy[i].f64(), p.vz[i].f64());
+        let [a, b, c] = p.velocity(i);
         s.momentum[0] += a;
         s.momentum[1] += b;
         s.momentum[2] += c;
@@ -24,7 +24,8 @@ pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> 
     if spec.moments {
         let w = s.momentum.map(|q| q / n as f64);
         for i in 0..n {
-            let (a, b, c) = (p.vx[i].f64() - w[0], p.vy[i].f64() - w[1], p.vz[i].f64() - w[2]);
+            let v = p.velocity(i);
+            let (a, b, c) = (v[0] - w[0], v[1] - w[1], v[2] - w[2]);
             let c2 = a * a + b * b + c * c;
             s.c2 += c2;
             s.c4 += c2 * c2;
@@ -47,7 +48,7 @@ pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> 
             .map(|l| {
                 let mut ls = CellSums::default();
                 for i in offsets[l] as usize..offsets[l + 1] as usize {
-                    let (a, b, c) = (p.vx[i].f64(), p.vy[i].f64(), p.vz[i].f64());
+                    let [a, b, c] = p.velocity(i);
                     ls.count += 1.0;
                     ls.momentum[0] += a;
                     ls.momentum[1] += b;

@@ -49,7 +49,7 @@ pub fn interval_tally(energy: f64, taus: &[f64], total_loss: f64, heat: f64, s: 
         if heat_rate != 0.0 {
             e += heat_rate * tau;
         }
-        let (after, t) = collide_tally(e, per, s.dynamics.time_step, s.physics.particles);
+        let (after, t) = collide_tally(e, per, s.dynamics.time_step, s.physics.particles, s.physics.dimension);
         c.energy_time += t.energy_time;
         c.energy_speed_time += t.energy_speed_time;
         c.speed_time += t.speed_time;

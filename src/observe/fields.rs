@@ -13,7 +13,6 @@ use super::block::BlockSums;
 use crate::engine::TrajSample;
 use crate::scene::Setup;
 use crate::stats::{self, Estimate};
-use crate::theory;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, Serialize)]
@@ -94,10 +93,11 @@ impl Modes {
                 n: k as u32 + 1,
                 k: kn,
                 power: stats::jackknife(blocks, |b| b.modes[k] / b.samples),
+                // The d − 1 transverse components summed.
                 theory: if s.physics.alpha < 1.0 {
-                    theory::transverse_mode_power(s.physics.alpha, l, n, kn)
+                    s.hcs().transverse_mode_power(l, n, kn)
                 } else {
-                    Some(l * l / n * 2.0 * s.observation.reference.temperature)
+                    Some(l * l / n * (s.physics.dimension.real() - 1.0) * s.observation.reference.temperature)
                 },
             })
             .collect()
@@ -114,7 +114,7 @@ pub fn profiles(s: &Setup, blocks: &[BlockSums]) -> Vec<ProfileRow> {
                 let q = &b.cells[l];
                 let p = q.momentum;
                 let p2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
-                (2.0 / 3.0) * (q.kinetic - p2 / (2.0 * q.count)) / q.count
+                s.physics.dimension.temperature(q.kinetic, p2, q.count)
             });
             ProfileRow { layer: l as u32, x: s.domain.cell_centre(l as u32)[0], density, flow, temperature }
         })

@@ -392,7 +392,7 @@ impl Observer {
         for (rec, t) in self.records.iter_mut().zip(samples) {
             let e = t.energy / n;
             let p2 = t.momentum.iter().map(|p| p * p).sum::<f64>();
-            let temp = (2.0 / 3.0) * (t.energy - p2 / (2.0 * n)) / n;
+            let temp = s.physics.dimension.temperature(t.energy, p2, n);
             let vt = (2.0 * temp).sqrt();
             let grid = self.grid.is_on().then(|| self.grid.point(t, t.energy));
             let modes = if s.observation.modes > 0 && grid.is_none() { self.modes.powers(t) } else { Vec::new() };
@@ -474,7 +474,8 @@ impl Observer {
     /// the trajectories in ensemble order.
     pub fn rows(&self) -> Vec<SeriesRow> {
         let n = self.s.physics.particles as f64;
-        let e_h = 1.5 * self.s.observation.reference.temperature;
+        let e_h = self.s.physics.dimension.energy_per_temperature() * self.s.observation.reference.temperature;
+        let kurtosis = self.s.physics.dimension.kurtosis_normalisation();
         let nt = self.records.len() as f64;
         let spread = |s: f64, s2: f64| -> Estimate {
             let m = s / nt;
@@ -517,7 +518,7 @@ impl Observer {
                 energy_per_particle: energy,
                 temperature: spread(st, st2),
                 epsilon: Estimate::new(energy.mean / e_h - 1.0, energy.stderr / e_h),
-                a2: if self.s.observation.moments { 0.6 * c4 * nt / (c2 * c2) - 1.0 } else { f64::NAN },
+                a2: if self.s.observation.moments { kurtosis * c4 * nt / (c2 * c2) - 1.0 } else { f64::NAN },
                 mode1_power: if self.s.observation.modes > 0 { w1 / nt } else { f64::NAN },
                 max_momentum: pmax,
                 temperature_ratio: ratio,
@@ -587,7 +588,7 @@ impl Observer {
     fn tau_theory(&self) -> Option<f64> {
         let s = &self.s;
         (s.domain.has_positions() && !self.cooling && s.physics.alpha < 1.0)
-            .then(|| theory::energy_relaxation_time(s.physics.alpha, s.domain.length()))
+            .then(|| s.hcs().energy_relaxation_time(s.domain.length()))
             .flatten()
     }
 
@@ -676,7 +677,8 @@ impl Observer {
             if !self.cooling {
                 put(Observable::C2, stats::jackknife(&blocks, |b| b.c2 / b.samples));
             }
-            put(Observable::A2, stats::jackknife(&blocks, |b| 0.6 * b.c4 * b.samples / (b.c2 * b.c2) - 1.0));
+            let kurtosis = s.physics.dimension.kurtosis_normalisation();
+            put(Observable::A2, stats::jackknife(&blocks, |b| kurtosis * b.c4 * b.samples / (b.c2 * b.c2) - 1.0));
         }
 
         if !self.cooling {
@@ -879,9 +881,9 @@ impl Observer {
         put(Observable::EnergyPerParticle, e);
         put(Observable::Temperature, stats::jackknife(blocks, |b| b.temperature / b.samples));
         let th = s.observation.reference.temperature;
-        let eps = e.mean / (1.5 * th) - 1.0;
-        let eps_err =
-            ((e.stderr / (1.5 * th)).powi(2) + ((1.0 + eps) * s.observation.reference.stderr / th).powi(2)).sqrt();
+        let e_h = s.physics.dimension.energy_per_temperature() * th;
+        let eps = e.mean / e_h - 1.0;
+        let eps_err = ((e.stderr / e_h).powi(2) + ((1.0 + eps) * s.observation.reference.stderr / th).powi(2)).sqrt();
         put(Observable::Epsilon, Estimate::new(eps, eps_err));
         let sigma = stats::jackknife(blocks, |b| {
             let m = b.energy / b.samples;
@@ -966,11 +968,11 @@ pub fn theory_references(s: &Setup) -> BTreeMap<String, f64> {
     if s.rough().is_some() || s.physics.thermostat.is_some() {
         return effect_theory(s);
     }
-    let n = s.physics.particles as f64;
+    let (n, hcs) = (s.physics.particles as f64, s.hcs());
     [
-        (Observable::A2, theory::a2(s.physics.alpha)),
-        (Observable::ZetaStar, theory::zeta_star(s.physics.alpha)),
-        (Observable::CollisionFrequency, theory::collision_frequency(s.physics.alpha) * (n - 1.0) / n),
+        (Observable::A2, hcs.a2()),
+        (Observable::ZetaStar, hcs.zeta_star()),
+        (Observable::CollisionFrequency, hcs.collision_frequency() * (n - 1.0) / n),
         (Observable::Temperature, 0.5),
     ]
     .into_iter()

@@ -15,10 +15,10 @@
 
 use super::SweepSpec;
 use super::size::SizeResult;
+use crate::dimension::Dimension;
 use crate::fit::{self, Background, FitFailure, PoleFit};
 use crate::rng::{Purpose, Sequence, normal_pair};
 use crate::stats::Estimate;
-use crate::theory;
 use serde::Serialize;
 
 /// Replicates whose fit fails, above which a fit is flagged unstable.
@@ -252,6 +252,8 @@ impl SweepFit {
 /// Per-α analysis of the finished sizes.
 #[derive(Clone, Debug, Serialize)]
 pub struct AlphaResult {
+    /// Spheres or disks.
+    pub dimension: Dimension,
     pub alpha: f64,
     pub theory_critical_length: f64,
     /// N_x = N̄_c/Δx, particles per unit length.
@@ -375,8 +377,9 @@ pub fn analyse(spec: &SweepSpec, alpha: f64, sizes: Vec<SizeResult>) -> AlphaRes
     let m: Vec<Measured> = sizes.iter().map(Measured::of).collect();
     let a = analyse_measured(&m, nx, spec.fit_from, spec.bootstrap_replicates, spec.seed, 0);
     AlphaResult {
+        dimension: spec.dimension,
         alpha,
-        theory_critical_length: theory::critical_length(alpha),
+        theory_critical_length: spec.hcs(alpha).critical_length(),
         nx,
         fit_from: spec.fit_from,
         background: a.core.background,
@@ -604,7 +607,7 @@ mod tests {
     /// and, per size, the errors it measured (energy per particle, the
     /// relative error of σ_E², the reference's energy; (Nσ_E²)_h ± 0.0137).
     fn template(truth: &Truth, nx: f64) -> Vec<Measured> {
-        let lc_theory = theory::critical_length(0.8);
+        let lc_theory = crate::theory::critical_length(0.8);
         [
             (0.80, 1.8e-4, 0.032, 1.6e-4),
             (0.88, 1.5e-4, 0.031, 1.5e-4),

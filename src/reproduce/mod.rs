@@ -32,10 +32,11 @@ pub use size::{
     Part, SIZE_SEAL, SizeResult, load_size, merge_size, run_shard, run_size, shard_dir, shard_done, size_path,
 };
 
+use crate::dimension::Dimension;
 use crate::files::write_atomic;
 use crate::scene::{Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Run, Scene, System};
 use crate::simulation::{Backend, Simulation, Watch};
-use crate::theory;
+use crate::theory::Hcs;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -56,6 +57,10 @@ crate::named_enum! {
 /// Everything that defines a sweep.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SweepSpec {
+    /// Spheres (the paper) or disks: the paper's analysis in d = 2
+    /// (`reproduce --dimension 2`). Written to sweep.json only for disks.
+    #[serde(default, skip_serializing_if = "Dimension::is_three")]
+    pub dimension: Dimension,
     pub alphas: Vec<f64>,
     /// L_x/L_c(α), ascending.
     pub ratios: Vec<f64>,
@@ -110,6 +115,7 @@ impl SweepSpec {
     pub fn preset(p: Preset) -> Self {
         match p {
             Preset::Smoke => SweepSpec {
+                dimension: Dimension::Three,
                 alphas: vec![0.9],
                 ratios: vec![0.80, 0.88, 0.94, 1.10],
                 particles_per_cell: 20,
@@ -130,6 +136,7 @@ impl SweepSpec {
                 bootstrap_replicates: BOOTSTRAP_REPLICATES,
             },
             Preset::Quick => SweepSpec {
+                dimension: Dimension::Three,
                 alphas: vec![0.9],
                 ratios: vec![0.80, 0.85, 0.88, 0.91, 0.94, 0.96, 0.98, 1.05],
                 particles_per_cell: 100,
@@ -150,6 +157,7 @@ impl SweepSpec {
                 bootstrap_replicates: BOOTSTRAP_REPLICATES,
             },
             Preset::Paper => SweepSpec {
+                dimension: Dimension::Three,
                 alphas: vec![0.95, 0.90, 0.85, 0.80, 0.75],
                 ratios: vec![
                     0.80, 0.84, 0.88, 0.90, 0.92, 0.94, 0.95, 0.96, 0.97, 0.98, 0.985, 0.99, 0.995, 0.997, 1.01, 1.03,
@@ -179,17 +187,23 @@ impl SweepSpec {
         self.particles_per_cell as f64 / self.layer_width
     }
 
+    /// The first-Sonine HCS of the sweep's particles at α.
+    pub fn hcs(&self, alpha: f64) -> Hcs {
+        Hcs::new(alpha, self.dimension)
+    }
+
     /// (equilibrate, sample) time of size r at α. Beyond L_c, τ_E is replaced
     /// by the growth time 1/λ⊥(k_min) of the unstable mode.
     pub fn durations(&self, alpha: f64, r: f64) -> (f64, f64) {
-        let lc = theory::critical_length(alpha);
+        let h = self.hcs(alpha);
+        let lc = h.critical_length();
         let tau_lc = self.tau_critical_lengths.iter().find(|(a, _)| *a == alpha).map_or(lc, |(_, l)| *l);
         // τ_E = 1/(2ζ* δL), δL = (L_c − L_x)/L_c (docs/method.md §5).
         let dl = (tau_lc - r * lc) / tau_lc;
         let tau = if dl > 0.0 && r < 1.0 {
-            1.0 / (2.0 * theory::zeta_star(alpha) * dl)
+            1.0 / (2.0 * h.zeta_star() * dl)
         } else {
-            1.0 / theory::lambda_perp(alpha, std::f64::consts::TAU / (r * lc)).max(1e-3)
+            1.0 / h.lambda_perp(std::f64::consts::TAU / (r * lc)).max(1e-3)
         };
         if r >= 1.0 {
             let sample = (self.sample_tau * tau).clamp(self.sample_floor, 20.0 * self.sample_floor);
@@ -235,6 +249,7 @@ impl SweepSpec {
             name: Some(format!("alpha-{alpha:.3}-r-{r:.3}{}", if homogeneous_n.is_some() { "-reference" } else { "" })),
             description: None,
             system: System {
+                dimension: self.dimension,
                 alpha,
                 initial_temperature: 0.5,
                 initial_distribution: InitialDistribution::Maxwellian,
@@ -283,8 +298,10 @@ pub struct Options {
 
 fn key(spec: &SweepSpec, alpha: f64, r: f64) -> String {
     let (eq, sa) = spec.durations(alpha, r);
+    // Disks say so; a sphere size keeps the key it always had.
+    let disks = if spec.dimension == Dimension::Two { " d=2" } else { "" };
     format!(
-        "alpha={alpha} r={r} nbar={} dx={} dt={} traj={} seed={} eq={eq:.4} sample={sa:.4} ref={}/{}",
+        "alpha={alpha} r={r} nbar={} dx={} dt={} traj={} seed={} eq={eq:.4} sample={sa:.4} ref={}/{}{disks}",
         spec.particles_per_cell,
         spec.layer_width,
         spec.time_step,
@@ -316,14 +333,15 @@ pub fn estimate(spec: &SweepSpec, opts: &Options) -> anyhow::Result<(f64, f64, f
             let done = load_size(&size_path(&opts.out, alpha, r), &key(spec, alpha, r))?.is_some();
             if !done {
                 todo += size_cost(spec, alpha, r)?;
-                if biggest.is_none_or(|b| r * theory::critical_length(alpha) > b.1) {
-                    biggest = Some((alpha, r * theory::critical_length(alpha)));
+                let l = r * spec.hcs(alpha).critical_length();
+                if biggest.is_none_or(|b| l > b.1) {
+                    biggest = Some((alpha, l));
                 }
             }
         }
     }
     let Some((alpha, l)) = biggest else { return Ok((0.0, 0.0, 1.0)) };
-    let mut scene = spec.scene(alpha, l / theory::critical_length(alpha), None);
+    let mut scene = spec.scene(alpha, l / spec.hcs(alpha).critical_length(), None);
     scene.run.equilibrate = Duration { steps: Some(0), ..Duration::default() };
     scene.run.sample = Duration { steps: Some(40), ..Duration::default() };
     let mut sim = Simulation::with_adapter(scene.resolve()?, opts.backend, opts.adapter.as_deref())?;
@@ -332,7 +350,7 @@ pub fn estimate(spec: &SweepSpec, opts: &Options) -> anyhow::Result<(f64, f64, f
     sim.step(30)?;
     let s = sim.setup();
     let rate = s.physics.particles as f64 * s.execution.trajectories as f64 * 30.0 / t.elapsed().as_secs_f64();
-    let collisions = todo * theory::collision_frequency(alpha) * spec.time_step / 2.0;
+    let collisions = todo * spec.hcs(alpha).collision_frequency() * spec.time_step / 2.0;
     Ok((todo, collisions, rate))
 }
 
@@ -588,6 +606,25 @@ pub fn reproduce(spec: &SweepSpec, opts: &Options) -> anyhow::Result<Vec<AlphaRe
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A disk sweep never reuses a sphere size (its key names d = 2), its
+    /// sizes are fractions of the disks' L_c and its scenes are of disks; a
+    /// sphere sweep's key and sweep.json are what they were before disks.
+    #[test]
+    fn disk_sweeps_are_their_own() {
+        let spheres = SweepSpec::preset(Preset::Quick);
+        let disks = SweepSpec { dimension: Dimension::Two, ..spheres.clone() };
+        let (a, r) = (0.9, 0.9);
+        assert_ne!(key(&disks, a, r), key(&spheres, a, r));
+        assert!(key(&disks, a, r).ends_with(" d=2") && !key(&spheres, a, r).contains(" d="));
+        assert!(!serde_json::to_string(&spheres).unwrap().contains("dimension"));
+        let back: SweepSpec = serde_json::from_str(&serde_json::to_string(&disks).unwrap()).unwrap();
+        assert_eq!(back, disks);
+        let s = disks.scene(a, r, None).resolve().unwrap();
+        assert_eq!(s.physics.dimension, Dimension::Two);
+        let lc = Hcs::new(a, Dimension::Two).critical_length();
+        assert!((s.domain.length() / lc - r).abs() < 0.01, "{} against {lc}", s.domain.length());
+    }
 
     /// Ratios that round to the same whole number of layers are one size.
     #[test]

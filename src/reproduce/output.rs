@@ -5,6 +5,7 @@ use super::analysis::AlphaResult;
 use super::analysis::SweepFit;
 use super::paper::{PaperRow, paper_row};
 use super::size::SizeResult;
+use crate::dimension::Dimension;
 use crate::files::{write_atomic, write_csv};
 use crate::plot::{self, Figure};
 use crate::stats::Estimate;
@@ -80,6 +81,11 @@ fn cell(value: Option<Estimate>, paper: String, f: &SweepFit) -> String {
     format!("{} ({paper}) [{} sizes{flag}]", fmt(value), f.ratios.len())
 }
 
+/// The paper's row for this result: the paper is about spheres.
+fn paper_of(a: &AlphaResult) -> Option<&'static PaperRow> {
+    if a.dimension == Dimension::Three { paper_row(a.alpha) } else { None }
+}
+
 /// table1.md: per α the fitted columns with the paper's value in
 /// parentheses and, in brackets, the number of sizes each fit used and a
 /// mark where it is flagged; the flags are spelled out below the table.
@@ -89,7 +95,7 @@ pub fn table_markdown(results: &[AlphaResult]) -> String {
     );
     let (mut notes, mut checks) = (Vec::new(), Vec::new());
     for a in results {
-        let paper = paper_row(a.alpha);
+        let paper = paper_of(a);
         let pp = |f: fn(&PaperRow) -> f64| paper.map_or("—".into(), |p| format!("{:.2}", f(p)));
         let (ef, ff) = (&a.energy_fit, &a.fluctuation_fit);
         s.push_str(&format!(
@@ -117,11 +123,17 @@ pub fn table_markdown(results: &[AlphaResult]) -> String {
             fmt(fp.critical_length)
         ));
     }
-    s.push_str(
+    let predicts = match results.first().map(|a| a.dimension) {
+        Some(Dimension::Two) => {
+            "The theory of hard disks (docs/method.md §11) predicts 1.5 for L_c N_x A_ε and 2.25 for (A_σ N_x L_c)²; the paper's values are for spheres and are not shown."
+        }
+        _ => "Theory predicts 2 for both amplitude columns.",
+    };
+    s.push_str(&format!(
         "\nErrors: standard deviation of a parametric bootstrap through the whole analysis. \
          Fits use the stable sizes with L_x/L_c(theory) ≥ the fit window (analysis.json: fit_from). \
-         Theory predicts 2 for both amplitude columns.\n",
-    );
+         {predicts}\n"
+    ));
     s.push_str("\nCross-checks:\n");
     for c in checks {
         s.push_str(&c);
@@ -434,7 +446,7 @@ pub fn write_table1(out: &Path, results: &[AlphaResult]) -> anyhow::Result<()> {
                 pdf_chi2_bhp: near.map(|(_, p)| p.bhp.chi2_per_dof),
                 pdf_chi2_bhp_mirrored: near.map(|(_, p)| p.bhp_mirrored.chi2_per_dof),
                 pdf_chi2_gaussian: near.map(|(_, p)| p.gaussian.chi2_per_dof),
-                paper: paper_row(a.alpha),
+                paper: paper_of(a),
             }
         })
         .collect();

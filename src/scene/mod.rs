@@ -95,6 +95,10 @@ pub struct Scene {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct System {
+    /// The dimension d: 3 (hard spheres, the default) or 2 (hard disks;
+    /// docs/method.md §11).
+    #[serde(default)]
+    pub dimension: crate::dimension::Dimension,
     /// Coefficient of normal restitution α, 0 < α ≤ 1. Required.
     pub alpha: f64,
     /// Temperature of the initial state. Default 0.5 (= T_h, so v_h = 1).

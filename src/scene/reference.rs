@@ -29,6 +29,9 @@ enum ReferenceSetup {
 
 #[derive(Deserialize)]
 struct RefPhysics {
+    /// Absent before disks existed: spheres.
+    #[serde(default)]
+    dimension: crate::dimension::Dimension,
     particles: u64,
     alpha: f64,
 }
@@ -50,6 +53,14 @@ impl ReferenceSetup {
             }
         }
     }
+
+    /// Spheres or disks (the flat layout predates disks: spheres).
+    fn dimension(&self) -> crate::dimension::Dimension {
+        match self {
+            ReferenceSetup::Typed { physics, .. } => physics.dimension,
+            ReferenceSetup::Flat { .. } => crate::dimension::Dimension::Three,
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -58,8 +69,15 @@ struct ReferenceResults {
 }
 
 /// T_h and its standard error from the run at `path`, checked against the
-/// scene's N, α, Δs and splitting.
-pub(super) fn read(path: &Path, n: u64, alpha: f64, dt: f64, split: Splitting) -> Result<(f64, f64), SceneError> {
+/// scene's dimension, N, α, Δs and splitting.
+pub(super) fn read(
+    path: &Path,
+    d: crate::dimension::Dimension,
+    n: u64,
+    alpha: f64,
+    dt: f64,
+    split: Splitting,
+) -> Result<(f64, f64), SceneError> {
     let bad = |problem: String| {
         invalid(
             "observe.reference",
@@ -73,6 +91,13 @@ pub(super) fn read(path: &Path, n: u64, alpha: f64, dt: f64, split: Splitting) -
     let (layers, particles, ref_alpha, time_step, splitting) = v.setup.fields();
     if layers != 1 {
         return Err(bad(format!("the reference must be a homogeneous run (it has {layers} layers)")));
+    }
+    if v.setup.dimension() != d {
+        return Err(bad(format!(
+            "the reference is of {}, this scene of {}",
+            v.setup.dimension().particles_name(),
+            d.particles_name()
+        )));
     }
     if particles != n {
         return Err(bad(format!(
@@ -112,9 +137,13 @@ mod tests {
         for (name, text) in [("typed", typed), ("flat", flat)] {
             let p = dir.path().join(format!("{name}.json"));
             std::fs::write(&p, text).unwrap();
-            assert_eq!(read(&p, 400, 0.9, 0.01, Splitting::Strang).unwrap(), (0.49, 0.001), "{name}");
-            let e = read(&p, 500, 0.9, 0.01, Splitting::Strang).unwrap_err().to_string();
+            let spheres = crate::dimension::Dimension::Three;
+            assert_eq!(read(&p, spheres, 400, 0.9, 0.01, Splitting::Strang).unwrap(), (0.49, 0.001), "{name}");
+            let e = read(&p, spheres, 500, 0.9, 0.01, Splitting::Strang).unwrap_err().to_string();
             assert!(e.contains("N = 400"), "{name}: {e}");
+            // Both layouts predate disks: they are spheres.
+            let e = read(&p, crate::dimension::Dimension::Two, 400, 0.9, 0.01, Splitting::Strang).unwrap_err();
+            assert!(e.to_string().contains("the reference is of hard spheres"), "{name}: {e}");
         }
     }
 }

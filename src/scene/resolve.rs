@@ -5,6 +5,7 @@
 //! given in time or collisions per particle into steps.
 
 use super::*;
+use crate::dimension::Dimension;
 use crate::domain::{BoxGrid, Domain, Slabs};
 use crate::observable::Observable;
 use crate::{rng, theory};
@@ -39,9 +40,10 @@ impl Scene {
     pub fn resolve(&self) -> Result<Setup, SceneError> {
         let mut warnings = Vec::new();
         let (alpha, t0, roughness) = self.resolve_system()?;
-        let geo = self.resolve_geometry(alpha, &mut warnings)?;
+        let hcs = theory::Hcs::new(alpha, self.resolve_dimension()?);
+        let geo = self.resolve_geometry(&hcs, &mut warnings)?;
         let particles = geo.particles;
-        let rates = Rates::new(alpha, roughness, self.dynamics.thermostat, particles);
+        let rates = Rates::new(&hcs, roughness, self.dynamics.thermostat, particles);
         let (dt, gamma) = self.resolve_dynamics(alpha, t0, &geo, &rates, &mut warnings)?;
         let (equilibrate_steps, sample_steps) = self.resolve_run(t0, dt, gamma, &rates, &mut warnings)?;
         let (reference_temperature, reference_temperature_stderr, reference_source) =
@@ -50,6 +52,7 @@ impl Scene {
         Ok(Setup {
             name: self.name.clone().unwrap_or_else(|| "scene".into()),
             physics: Physics {
+                dimension: hcs.dimension,
                 alpha,
                 roughness,
                 thermostat: d.thermostat,
@@ -95,6 +98,32 @@ impl Scene {
             },
             warnings,
         })
+    }
+
+    /// `system.dimension`, with what hard disks do not have yet refused by
+    /// name (the GPU engine refuses them in `simulation::make_engine`).
+    fn resolve_dimension(&self) -> Result<Dimension, SceneError> {
+        let d = self.system.dimension;
+        if d == Dimension::Two {
+            let later = |field: &'static str, value: &str, what: &str| {
+                invalid(
+                    field,
+                    value,
+                    format!("hard disks (system.dimension = 2) do not have {what} yet"),
+                    "leave it out, or use system.dimension = 3 (spheres)",
+                )
+            };
+            if self.system.roughness.is_some_and(|r| r.beta != -1.0) {
+                return Err(later("system.roughness", "rough", "a rough collision rule"));
+            }
+            if self.dynamics.thermostat.is_some() {
+                return Err(later("dynamics.thermostat", "white-noise", "the white-noise thermostat"));
+            }
+            if self.geometry.kind == GeometryKind::Box {
+                return Err(later("geometry.kind", "box", "a box (disks run in one cell or in layers)"));
+            }
+        }
+        Ok(d)
     }
 
     /// `system`: α ∈ (0, 1], T0 > 0, and the roughness (None when smooth).
@@ -155,8 +184,8 @@ impl Scene {
     }
 
     /// `geometry`: N, M, Δx and L_x of the homogeneous cell or the layers.
-    fn resolve_geometry(&self, alpha: f64, warnings: &mut Vec<String>) -> Result<ResolvedGeometry, SceneError> {
-        let g = &self.geometry;
+    fn resolve_geometry(&self, hcs: &theory::Hcs, warnings: &mut Vec<String>) -> Result<ResolvedGeometry, SceneError> {
+        let (g, alpha) = (&self.geometry, hcs.alpha);
         let boxed = g.kind == GeometryKind::Box;
         for (set, name) in [
             (g.cells.is_some(), "geometry.cells"),
@@ -210,7 +239,7 @@ impl Scene {
                                 "give geometry.lengths instead",
                             ));
                         }
-                        r.map(|r| r * theory::critical_length(alpha))
+                        r.map(|r| r * hcs.critical_length())
                     }
                     _ => {
                         return Err(SceneError::Format(
@@ -319,7 +348,7 @@ impl Scene {
                                 "geometry.length_over_lc is in units of the smooth-sphere first-Sonine L_c(alpha); rough spheres cool and shear otherwise, and their L_c is not that one".into(),
                             );
                         }
-                        (r * theory::critical_length(alpha) / dx).round().max(1.0)
+                        (r * hcs.critical_length() / dx).round().max(1.0)
                     }
                 };
                 let n = particles_in_cells(g, m, "layer", warnings)?;
@@ -394,7 +423,7 @@ impl Scene {
         }
         // Collisions per particle per step at the larger of the initial and
         // the steady temperature.
-        let nu0 = theory::collision_frequency(alpha) * (2.0 * t0.max(rates.steady_temperature(0.0))).sqrt();
+        let nu0 = rates.nu_star * (2.0 * t0.max(rates.steady_temperature(0.0))).sqrt();
         let per_step = nu0 * dt;
         if per_step > 0.3 {
             return Err(invalid(
@@ -605,7 +634,7 @@ impl Scene {
         }
         let (reference_temperature, reference_temperature_stderr, reference_source) = match &o.reference {
             Some(p) => {
-                let (t, e) = reference::read(p, particles, alpha, dt, d.splitting)?;
+                let (t, e) = reference::read(p, self.system.dimension, particles, alpha, dt, d.splitting)?;
                 (t, e, p.display().to_string())
             }
             None => {
@@ -617,8 +646,9 @@ impl Scene {
             }
         };
         if g.kind == GeometryKind::Layers && d.representation == Representation::Steady && alpha < 1.0 {
-            let lc = theory::critical_length(alpha);
-            match theory::energy_relaxation_time(alpha, length) {
+            let hcs = theory::Hcs::new(alpha, self.system.dimension);
+            let lc = hcs.critical_length();
+            match hcs.energy_relaxation_time(length) {
                 None => warnings.push(format!(
                     "L_x = {length:.3} is beyond the first-Sonine L_c = {lc:.3}: expect velocity vortices (the run reports them)"
                 )),
@@ -695,14 +725,15 @@ pub(super) struct Rates {
 }
 
 impl Rates {
-    fn new(alpha: f64, roughness: Option<Roughness>, thermostat: Option<Thermostat>, particles: u64) -> Rates {
+    fn new(hcs: &theory::Hcs, roughness: Option<Roughness>, thermostat: Option<Thermostat>, particles: u64) -> Rates {
+        let alpha = hcs.alpha;
         let zeta_star = match (roughness, thermostat) {
             (Some(r), _) => r.theory(alpha).zeta_star(),
             (None, Some(_)) => theory::zeta_star_white_noise(alpha),
-            (None, None) => theory::zeta_star(alpha),
+            (None, None) => hcs.zeta_star(),
         };
         Rates {
-            nu_star: theory::collision_frequency(alpha),
+            nu_star: hcs.collision_frequency(),
             zeta_star,
             white_noise: thermostat.map(|t| theory::white_noise_temperature(alpha, t.strength, particles as f64)),
         }

@@ -8,6 +8,7 @@
 
 use super::{InitialDistribution, Precision, Representation, Roughness, Splitting, Target, Thermostat};
 use crate::collision::CollisionModel;
+use crate::dimension::Dimension;
 use crate::domain::Domain;
 use serde::{Deserialize, Serialize};
 
@@ -25,10 +26,15 @@ pub struct Setup {
     pub warnings: Vec<String>,
 }
 
-/// What the particles are: N smooth or rough inelastic hard spheres, their
+/// What the particles are: N smooth or rough inelastic hard spheres (or
+/// smooth hard disks), their
 /// initial state and the thermostat that drives them, if any.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Physics {
+    /// Hard spheres (d = 3) or hard disks (d = 2). (Absent from summary.json
+    /// files written before disks existed: spheres.)
+    #[serde(default)]
+    pub dimension: Dimension,
     /// The normal coefficient of restitution α ∈ (0, 1].
     pub alpha: f64,
     /// Rough spheres (None: smooth, also for β = −1): angular velocities
@@ -208,11 +214,17 @@ impl Setup {
         self.physics.particles as f64 / self.domain.cells() as f64
     }
 
-    /// The NTC candidate factor π Δs/(2 N̄_c): a cell of N_c particles draws
+    /// The NTC candidate factor β₁ Δs/(2 N̄_c) (β₁ = π for spheres, 2 for
+    /// disks: [`Dimension::cross_section`]): a cell of N_c particles draws
     /// N_c (N_c − 1) g_max times this many candidate pairs per step
-    /// (docs/method.md §2). Both engines take it from here.
+    /// (docs/method.md §2, §11). Both engines take it from here.
     pub fn candidate_factor(&self) -> f64 {
-        std::f64::consts::PI * self.dynamics.time_step / (2.0 * self.mean_per_cell())
+        self.physics.dimension.cross_section() * self.dynamics.time_step / (2.0 * self.mean_per_cell())
+    }
+
+    /// The first-Sonine HCS of these particles (smooth, unforced).
+    pub fn hcs(&self) -> crate::theory::Hcs {
+        crate::theory::Hcs::new(self.physics.alpha, self.physics.dimension)
     }
 
     /// How the particles collide: rough where the spheres are (β > −1).
