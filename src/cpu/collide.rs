@@ -107,10 +107,13 @@ impl<R: Real> Particles<R> {
 }
 
 impl<'a, R: Real> CellVelocities<'a, R> {
-    /// Particles a..b of these (reborrowed).
-    pub fn range(&mut self, a: usize, b: usize) -> CellVelocities<'_, R> {
+    /// Particles a..b of these (reborrowed), with D velocity components:
+    /// v_z is sliced as x and y are for spheres (so the compiler sees the
+    /// three lengths equal, as it did before disks), and empty for disks.
+    #[inline(always)]
+    pub fn range<const D: usize>(&mut self, a: usize, b: usize) -> CellVelocities<'_, R> {
         let spins = if self.sx.is_empty() { 0..0 } else { a..b };
-        let zs = if self.vz.is_empty() { 0..0 } else { a..b };
+        let zs = if D == 3 { a..b } else { 0..0 };
         CellVelocities {
             vx: &mut self.vx[a..b],
             vy: &mut self.vy[a..b],
@@ -225,7 +228,7 @@ fn collide_tile<R: Real, const D: usize>(
     let base = offsets[first];
     for l in 0..gmax.len() {
         let (a, b) = ((offsets[first + l] - base) as usize, (offsets[first + l + 1] - base) as usize);
-        collide_cell::<R, D>(v.range(a, b), (first + l) as u32, &mut gmax[l], &mut remainder[l], prm, &mut c)?;
+        collide_cell::<R, D>(v.range::<D>(a, b), (first + l) as u32, &mut gmax[l], &mut remainder[l], prm, &mut c)?;
     }
     Ok(c)
 }
