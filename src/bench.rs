@@ -33,8 +33,8 @@ crate::named_enum! {
         Paper1000 => "paper1000",
         /// Elastic column for the SPARTA comparison: 140 layers of 100, Δs = 0.1 mean free times.
         Column => "column",
-        /// The column's twin for hard disks (d = 2): 140 layers of 100, Δs = 0.1 mean free times
-        /// of elastic disks, lengths in 1/(nσ).
+        /// The column's twin for hard disks (d = 2): 140 layers of 100, each 0.44 mean free
+        /// paths wide as the column's are, Δs = 0.1 mean free times of elastic disks.
         DisksColumn => "disks-column",
         /// The homogeneous workload with rough spheres (β = 0, κ = 2/5): spins, the rough collide rule.
         Rough => "rough",
@@ -62,6 +62,7 @@ impl Workload {
 
     /// The same, with `size` overriding N (homogeneous) or N̄_c (layers).
     pub fn scene_sized(self, threads: usize, trajectories: Option<u32>, size: Option<u64>) -> Scene {
+        let disks_scale = if self.dimension() == Dimension::Two { std::f64::consts::FRAC_PI_2 } else { 1.0 };
         let (alpha, geometry, dt, traj) = match self {
             Workload::Homogeneous | Workload::Rough | Workload::WhiteNoise | Workload::WhiteNoiseK5 => (
                 0.9,
@@ -100,8 +101,10 @@ impl Workload {
                 Geometry {
                     kind: GeometryKind::Layers,
                     particles: None,
-                    layer_width: Some(0.1),
-                    length: Some(14.0),
+                    // The same layers in mean free paths: λ = 1/(√2 π) ℓ0 for
+                    // spheres, 1/(2√2) ℓ0 for disks, π/2 times longer.
+                    layer_width: Some(0.1 * disks_scale),
+                    length: Some(14.0 * disks_scale),
                     length_over_lc: None,
                     particles_per_cell: Some(100),
                     cells: None,
@@ -181,6 +184,7 @@ impl Workload {
                 ..Run::default()
             },
             observe: Observe { moments: false, ..Observe::default() },
+            gpu: Default::default(),
         }
     }
 }
@@ -326,12 +330,17 @@ pub struct BenchOptions {
     /// Sample every this many steps within a repetition, as a run does
     /// (`observe.every`); None: once, at its end.
     pub sample_every: Option<u64>,
+    /// GPU kernel variants for the workload's scene (its `[gpu]` table:
+    /// `scene::GPU_VARIANTS`), as (key, value).
+    pub gpu: Vec<(String, String)>,
 }
 
 /// Times one workload.
 pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
     let (steps, repeats) = (o.steps, o.repeats);
-    let setup: Setup = w.scene_sized(o.threads, o.trajectories, o.size).resolve()?;
+    let mut scene = w.scene_sized(o.threads, o.trajectories, o.size);
+    scene.gpu = o.gpu.iter().map(|(k, v)| (k.clone(), toml::Value::String(v.clone()))).collect();
+    let setup: Setup = scene.resolve()?;
     let plan = Plan::new(&setup);
     let (mut engine, threads, notes) = make_engine(&setup, &plan, o.backend, o.adapter.as_deref())?;
     for n in notes {
@@ -452,6 +461,7 @@ mod tests {
             steps: Some(10),
             repeats: 3,
             sample_every: None,
+            gpu: Vec::new(),
         }
     }
 

@@ -289,6 +289,11 @@ enum Command {
         /// 10 in the shipped scenes); default: once per repetition.
         #[arg(long, value_name = "K")]
         sample_every: Option<u64>,
+        /// A GPU kernel variant, KEY=VALUE (repeatable): the workload scene's
+        /// `[gpu]` table, e.g. --gpu fuse_stream=1 --gpu collide_local=256
+        /// (docs/gpu.md; an environment variable GRANWGPU_KEY overrides it).
+        #[arg(long = "gpu", value_name = "KEY=VALUE", value_parser = parse_key_value)]
+        gpu: Vec<(String, String)>,
         /// Print JSON instead of the human summary.
         #[arg(long)]
         json: bool,
@@ -479,6 +484,7 @@ fn real_main() -> anyhow::Result<()> {
             steps,
             repeats,
             sample_every,
+            gpu,
             json,
             json_out,
         } => {
@@ -499,6 +505,7 @@ fn real_main() -> anyhow::Result<()> {
                 steps,
                 repeats,
                 sample_every,
+                gpu,
             };
             let mut all = Vec::new();
             for w in list {
@@ -704,6 +711,12 @@ fn effects_theory(t: &EffectsTable) {
             println!("  alpha = {}: T = {:.6}", w.alpha, w.temperature);
         }
     }
+}
+
+/// `--gpu KEY=VALUE`.
+fn parse_key_value(text: &str) -> Result<(String, String), String> {
+    let (k, v) = text.split_once('=').ok_or_else(|| format!("{text}: give KEY=VALUE, e.g. fuse_stream=1"))?;
+    Ok((k.trim().to_string(), v.trim().to_string()))
 }
 
 /// `--dimension`: 2 or 3.

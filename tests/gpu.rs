@@ -1367,6 +1367,7 @@ fn bench_on_the_gpu_reports_stages_bandwidth_and_busy_share() {
         steps: Some(10),
         repeats: 3,
         sample_every: None,
+        gpu: Vec::new(),
     };
     let r = granwgpu::bench::run(granwgpu::bench::Workload::Paper1000, &opts).unwrap();
     assert!(r.backend.starts_with(&name), "{} is not {name}", r.backend);
@@ -1436,4 +1437,29 @@ fn large_trajectories_bin_exactly_in_parts() {
             |i: usize| (c.x[i], c.vx[i]) == (g.x[i], g.vx[i]) && c.y.get(i) == g.y.get(i) && c.z.get(i) == g.z.get(i);
         assert_eq!((0..n).filter(|&i| !same(i)).count(), 0, "particles out of the CPU order: {what}");
     }
+}
+
+/// A scene's `[gpu]` table chooses the kernel variants without any
+/// environment variable (the library's and Python's way, `--set gpu.KEY=…`
+/// on the command line): the engine names the fused stream it applies, a
+/// value the variant does not take is refused by the scene's name for it,
+/// and a name that is no variant is refused by the scene. (The environment
+/// variables, where set, override the table: `GpuTuning::from_setup`.)
+#[test]
+fn a_scenes_gpu_table_chooses_the_kernel_variants() {
+    let Some(a) = adapter() else { return };
+    let text = "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"layers\"\nlength_over_lc = 0.5\nparticles_per_cell = 20\n";
+    let s = setup(&format!("{text}[gpu]\nfuse_stream = true\ncollide_local = 256\n"));
+    assert_eq!(s.execution.gpu_variants.get("fuse_stream").map(String::as_str), Some("1"));
+    let plan = Plan::new(&s);
+    if std::env::var_os("GRANWGPU_FUSE_STREAM").is_none() && std::env::var_os("GRANWGPU_COLLIDE_LOCAL").is_none() {
+        let e = GpuEngine::new(&s, &plan, a).unwrap();
+        let name = e.adapter();
+        assert!(name.contains("stream fused into bin") && name.contains("collide local 256"), "{name}");
+    }
+    let bad = setup(&format!("{text}[gpu]\ncollide_local = 300\n"));
+    let e = GpuTuning::from_setup(&bad).unwrap_err().to_string();
+    assert!(e.contains("gpu.collide_local=\"300\"") && e.contains("512 (the default), 256, 128"), "{e}");
+    let e = Scene::parse(&format!("{text}[gpu]\nfused = true\n"), Path::new("gpu-test"), &[]).unwrap().resolve();
+    assert!(e.unwrap_err().to_string().contains("gpu.fused is not a GPU kernel variant"));
 }

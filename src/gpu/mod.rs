@@ -177,9 +177,9 @@ fn check_cpu_driver_loops(setup: &Setup, trajs: &[TrajectoryState], name: &str) 
 impl GpuEngine {
     /// Builds the engine on an adapter and uploads the initial state, which
     /// is the CPU engine's (same seed, same numbers), rounded to f32; the
-    /// kernel variants are the environment's ([`GpuTuning::from_env`]).
+    /// kernel variants are the scene's and the environment's ([`GpuTuning::from_setup`]).
     pub fn new(setup: &Setup, plan: &Plan, adapter: wgpu::Adapter) -> anyhow::Result<Self> {
-        Self::with_tuning(setup, plan, adapter, GpuTuning::from_env()?)
+        Self::with_tuning(setup, plan, adapter, GpuTuning::from_setup(setup)?)
     }
 
     /// The same with given kernel variants.

@@ -207,40 +207,57 @@ impl GpuTuning {
     /// The variants the environment asks for; an unknown value is an error
     /// that lists the valid ones.
     pub fn from_env() -> anyhow::Result<Self> {
-        let mut t = Self::from_vars(
-            std::env::var("GRANWGPU_BIN_SCATTER").ok().as_deref(),
-            std::env::var("GRANWGPU_ZERO_WORKGROUP_MEMORY").ok().as_deref(),
-        )?;
-        t.shader_checks =
-            switch("GRANWGPU_SHADER_CHECKS", std::env::var("GRANWGPU_SHADER_CHECKS").ok().as_deref(), true)?;
-        t.philox = philox(std::env::var("GRANWGPU_PHILOX").ok().as_deref())?;
-        t.fuse_stream = switch("GRANWGPU_FUSE_STREAM", std::env::var("GRANWGPU_FUSE_STREAM").ok().as_deref(), false)?;
-        t.stream_in_collide =
-            switch("GRANWGPU_STREAM_IN_COLLIDE", std::env::var("GRANWGPU_STREAM_IN_COLLIDE").ok().as_deref(), false)?;
-        t.collide_local =
-            one_of("GRANWGPU_COLLIDE_LOCAL", std::env::var("GRANWGPU_COLLIDE_LOCAL").ok().as_deref(), &COLLIDE_LOCAL)?;
-        t.collide_cells =
-            one_of("GRANWGPU_COLLIDE_CELLS", std::env::var("GRANWGPU_COLLIDE_CELLS").ok().as_deref(), &COLLIDE_CELLS)?;
-        t.old_cell_from_offsets = old_cell(std::env::var("GRANWGPU_BIN_OLD_CELL").ok().as_deref())?;
-        t.collide_lanes =
-            switch("GRANWGPU_COLLIDE_LANES", std::env::var("GRANWGPU_COLLIDE_LANES").ok().as_deref(), false)?;
-        t.reduce_sample =
-            switch("GRANWGPU_SAMPLE_REDUCE", std::env::var("GRANWGPU_SAMPLE_REDUCE").ok().as_deref(), false)?;
-        t.overlap_sample =
-            switch("GRANWGPU_OVERLAP_SAMPLE", std::env::var("GRANWGPU_OVERLAP_SAMPLE").ok().as_deref(), true)?;
+        Self::from_lookup(env_variant)
+    }
+
+    /// The variants of a run: the scene's `[gpu]` table
+    /// (`execution.gpu_variants`), each overridden by its environment
+    /// variable where that is set, over the defaults.
+    pub fn from_setup(setup: &crate::scene::Setup) -> anyhow::Result<Self> {
+        let scene = &setup.execution.gpu_variants;
+        Self::from_lookup(|key| env_variant(key).or_else(|| scene.get(key).map(|v| (format!("gpu.{key}"), v.clone()))))
+    }
+
+    /// The variants from `get(key)` = (the name to report, the value), for
+    /// each key of [`crate::scene::GPU_VARIANTS`]; `None`: the default.
+    pub fn from_lookup(get: impl Fn(&'static str) -> Option<(String, String)>) -> anyhow::Result<Self> {
+        let mut t = GpuTuning::default();
+        let flag = |key: &'static str, default: bool| match get(key) {
+            Some((name, v)) => switch(&name, Some(&v), default),
+            None => Ok(default),
+        };
+        let size = |key: &'static str, values: &[u32]| match get(key) {
+            Some((name, v)) => one_of(&name, Some(&v), values),
+            None => Ok(values[0]),
+        };
+        if let Some((name, v)) = get("bin_scatter") {
+            t.bin_scatter = bin_scatter(&name, Some(&v))?;
+        }
+        t.zero_workgroup_memory = flag("zero_workgroup_memory", true)?;
+        t.shader_checks = flag("shader_checks", true)?;
+        if let Some((name, v)) = get("philox") {
+            t.philox = philox_named(&name, Some(&v))?;
+        }
+        t.fuse_stream = flag("fuse_stream", false)?;
+        t.stream_in_collide = flag("stream_in_collide", false)?;
+        t.collide_local = size("collide_local", &COLLIDE_LOCAL)?;
+        t.collide_cells = size("collide_cells", &COLLIDE_CELLS)?;
+        if let Some((name, v)) = get("bin_old_cell") {
+            t.old_cell_from_offsets = old_cell_named(&name, Some(&v))?;
+        }
+        t.collide_lanes = flag("collide_lanes", false)?;
+        t.reduce_sample = flag("sample_reduce", false)?;
+        t.overlap_sample = flag("overlap_sample", true)?;
         Ok(t)
     }
 
-    /// [`Self::from_env`] on given values (`None`: unset).
+    /// [`Self::from_env`] on given values of the first two variables (`None`: unset).
     pub fn from_vars(bin_scatter: Option<&str>, zero: Option<&str>) -> anyhow::Result<Self> {
-        let mut t = GpuTuning::default();
-        if let Some(v) = bin_scatter.map(str::trim).filter(|v| !v.is_empty()) {
-            t.bin_scatter = *BinScatter::ALL.iter().find(|b| b.name() == v).ok_or_else(|| {
-                anyhow::anyhow!("GRANWGPU_BIN_SCATTER={v:?} is not a bin variant: use serial, run, sorted or scan")
-            })?;
-        }
-        t.zero_workgroup_memory = switch("GRANWGPU_ZERO_WORKGROUP_MEMORY", zero, true)?;
-        Ok(t)
+        let values = [("bin_scatter", bin_scatter), ("zero_workgroup_memory", zero)];
+        Self::from_lookup(|key| {
+            let v = values.iter().find(|(k, _)| *k == key).and_then(|(_, v)| *v)?;
+            Some((env_name(key), v.to_string()))
+        })
     }
 
     /// A note for the engine's name, `None` for the defaults.
@@ -286,26 +303,57 @@ impl GpuTuning {
     }
 }
 
+/// The environment variable of a variant: `GRANWGPU_` and its key in capitals.
+pub fn env_name(key: &str) -> String {
+    format!("GRANWGPU_{}", key.to_uppercase())
+}
+
+/// A variant's environment variable, where it is set and not empty: (its name, its value).
+fn env_variant(key: &'static str) -> Option<(String, String)> {
+    let name = env_name(key);
+    std::env::var(&name).ok().filter(|v| !v.trim().is_empty()).map(|v| (name, v))
+}
+
+/// `bin_scatter` (unset or empty: serial, the default).
+fn bin_scatter(name: &str, value: Option<&str>) -> anyhow::Result<BinScatter> {
+    match value.map(str::trim).filter(|v| !v.is_empty()) {
+        None => Ok(BinScatter::default()),
+        Some(v) => BinScatter::ALL
+            .into_iter()
+            .find(|b| b.name() == v)
+            .ok_or_else(|| anyhow::anyhow!("{name}={v:?} is not a bin variant: use serial, run, sorted or scan")),
+    }
+}
+
 /// `GRANWGPU_PHILOX` (unset or empty: limbs, the default).
+#[cfg(test)]
 fn philox(value: Option<&str>) -> anyhow::Result<PhiloxMultiply> {
+    philox_named("GRANWGPU_PHILOX", value)
+}
+
+/// The Philox variant named `name` (unset or empty: limbs, the default).
+fn philox_named(name: &str, value: Option<&str>) -> anyhow::Result<PhiloxMultiply> {
     match value.map(str::trim).filter(|v| !v.is_empty()) {
         None => Ok(PhiloxMultiply::default()),
         Some(v) => PhiloxMultiply::ALL
             .into_iter()
             .find(|p| p.name() == v)
-            .ok_or_else(|| anyhow::anyhow!("GRANWGPU_PHILOX={v:?} is not a Philox variant: use limbs or int64")),
+            .ok_or_else(|| anyhow::anyhow!("{name}={v:?} is not a Philox variant: use limbs or int64")),
     }
 }
 
-/// `GRANWGPU_BIN_OLD_CELL` (unset or empty: index, the default): whether
-/// the old cell comes from the offsets.
+/// `GRANWGPU_BIN_OLD_CELL` (unset or empty: index, the default).
+#[cfg(test)]
 fn old_cell(value: Option<&str>) -> anyhow::Result<bool> {
+    old_cell_named("GRANWGPU_BIN_OLD_CELL", value)
+}
+
+/// Whether the old cell comes from the offsets (unset or empty: index, the default).
+fn old_cell_named(name: &str, value: Option<&str>) -> anyhow::Result<bool> {
     match value.map(str::trim).filter(|v| !v.is_empty()) {
         None | Some("index") => Ok(false),
         Some("offsets") => Ok(true),
-        Some(v) => {
-            anyhow::bail!("GRANWGPU_BIN_OLD_CELL={v:?} is not a bin variant: use index (the default) or offsets")
-        }
+        Some(v) => anyhow::bail!("{name}={v:?} is not a bin variant: use index (the default) or offsets"),
     }
 }
 
@@ -338,6 +386,34 @@ fn switch(name: &str, value: Option<&str>, default: bool) -> anyhow::Result<bool
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The lookup asks for exactly the scene's variant names, and what it
+    /// gives is applied (the scene's `[gpu]` and the environment share it).
+    #[test]
+    fn the_lookup_reads_every_scene_variant() {
+        let asked = std::cell::RefCell::new(Vec::new());
+        let t = GpuTuning::from_lookup(|key| {
+            asked.borrow_mut().push(key);
+            match key {
+                "fuse_stream" => Some(("gpu.fuse_stream".into(), "1".into())),
+                "collide_cells" => Some(("gpu.collide_cells".into(), "2".into())),
+                "bin_scatter" => Some(("gpu.bin_scatter".into(), "scan".into())),
+                _ => None,
+            }
+        })
+        .unwrap();
+        assert_eq!(
+            t,
+            GpuTuning { fuse_stream: true, collide_cells: 2, bin_scatter: BinScatter::Scan, ..GpuTuning::default() }
+        );
+        let mut asked = asked.into_inner();
+        asked.sort();
+        let mut names = crate::scene::GPU_VARIANTS.to_vec();
+        names.sort();
+        assert_eq!(asked, names);
+        let e = GpuTuning::from_lookup(|k| (k == "philox").then(|| ("gpu.philox".into(), "u64".into()))).unwrap_err();
+        assert!(e.to_string().contains("gpu.philox=\"u64\""), "{e}");
+    }
 
     #[test]
     fn tuning_from_the_environment_and_its_errors() {

@@ -278,6 +278,7 @@ impl SweepSpec {
                 reference_temperature: 0.5,
                 reference: None,
             },
+            gpu: Default::default(),
         }
     }
 }

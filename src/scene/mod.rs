@@ -90,7 +90,31 @@ pub struct Scene {
     pub run: Run,
     #[serde(default)]
     pub observe: Observe,
+    /// `[gpu]`: the GPU engine's kernel variants by name ([`GPU_VARIANTS`],
+    /// docs/gpu.md), e.g. `fuse_stream = true`, `collide_local = 256`,
+    /// `bin_scatter = "scan"`; they change its speed, not its particles. Each
+    /// one's environment variable, where set, overrides it. Default: none.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub gpu: std::collections::BTreeMap<String, toml::Value>,
 }
+
+/// The GPU engine's kernel variants a scene's `[gpu]` may choose
+/// (`gpu::tuning` reads them; its module docs say what each does): each
+/// one's environment variable is `GRANWGPU_` and the key in capitals.
+pub const GPU_VARIANTS: [&str; 12] = [
+    "bin_scatter",
+    "zero_workgroup_memory",
+    "shader_checks",
+    "philox",
+    "fuse_stream",
+    "stream_in_collide",
+    "collide_local",
+    "collide_cells",
+    "bin_old_cell",
+    "collide_lanes",
+    "sample_reduce",
+    "overlap_sample",
+];
 
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]

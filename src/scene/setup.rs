@@ -118,6 +118,10 @@ pub struct Execution {
     pub seed: u64,
     pub threads: usize,
     pub checkpoint_seconds: f64,
+    /// The GPU kernel variants the scene chose (`[gpu]`), as text
+    /// (`gpu::GpuTuning::from_setup` reads and checks them). Empty: none.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub gpu_variants: std::collections::BTreeMap<String, String>,
 }
 
 /// Shard K of N of an ensemble of M trajectories: trajectories
