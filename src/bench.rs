@@ -339,7 +339,7 @@ pub struct BenchOptions {
 pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
     let (steps, repeats) = (o.steps, o.repeats);
     let mut scene = w.scene_sized(o.threads, o.trajectories, o.size);
-    scene.gpu = o.gpu.iter().map(|(k, v)| (k.clone(), toml::Value::String(v.clone()))).collect();
+    scene.gpu = o.gpu.iter().map(|(k, v)| (k.clone(), crate::scene::GpuValue(v.clone()))).collect();
     let setup: Setup = scene.resolve()?;
     let plan = Plan::new(&setup);
     let (mut engine, threads, notes) = make_engine(&setup, &plan, o.backend, o.adapter.as_deref())?;

@@ -94,8 +94,42 @@ pub struct Scene {
     /// docs/gpu.md), e.g. `fuse_stream = true`, `collide_local = 256`,
     /// `bin_scatter = "scan"`; they change its speed, not its particles. Each
     /// one's environment variable, where set, overrides it. Default: none.
-    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
-    pub gpu: std::collections::BTreeMap<String, toml::Value>,
+    /// (Always written: checkpoints and shards store the scene by bincode,
+    /// which reads every field.)
+    #[serde(default)]
+    pub gpu: std::collections::BTreeMap<String, GpuValue>,
+}
+
+/// A `[gpu]` value as text: TOML's `true`/`false` read as "1"/"0", a
+/// whole number as its digits, a word as itself; written back as text.
+/// Binary formats (checkpoints, shards) carry it as a string.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+#[serde(transparent)]
+pub struct GpuValue(pub String);
+
+impl<'de> Deserialize<'de> for GpuValue {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Text;
+        impl serde::de::Visitor<'_> for Text {
+            type Value = GpuValue;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("true or false, a whole number or a word (e.g. fuse_stream = true, collide_local = 256, bin_scatter = \"scan\")")
+            }
+            fn visit_bool<E>(self, b: bool) -> Result<GpuValue, E> {
+                Ok(GpuValue((if b { "1" } else { "0" }).into()))
+            }
+            fn visit_i64<E>(self, i: i64) -> Result<GpuValue, E> {
+                Ok(GpuValue(i.to_string()))
+            }
+            fn visit_u64<E>(self, i: u64) -> Result<GpuValue, E> {
+                Ok(GpuValue(i.to_string()))
+            }
+            fn visit_str<E>(self, s: &str) -> Result<GpuValue, E> {
+                Ok(GpuValue(s.into()))
+            }
+        }
+        if d.is_human_readable() { d.deserialize_any(Text) } else { d.deserialize_string(Text) }
+    }
 }
 
 /// The GPU engine's kernel variants a scene's `[gpu]` may choose
@@ -576,6 +610,28 @@ pub fn apply_override(table: &mut toml::Table, o: &str) -> Result<(), SceneError
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A scene's `[gpu]` table survives what checkpoints and shards do to a
+    /// scene (bincode, which reads every field and no self-description) and
+    /// a TOML round trip; TOML's booleans and numbers become the variants'
+    /// text.
+    #[test]
+    fn gpu_table_survives_binary_and_toml_round_trips() {
+        let text = "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"homogeneous\"\nparticles = 100\n[gpu]\nfuse_stream = true\ncollide_local = 256\nbin_scatter = \"scan\"\n";
+        let scene = Scene::parse(text, Path::new("t"), &[]).unwrap();
+        let want: Vec<(&str, &str)> = vec![("bin_scatter", "scan"), ("collide_local", "256"), ("fuse_stream", "1")];
+        let got = |s: &Scene| s.gpu.iter().map(|(k, v)| (k.clone(), v.0.clone())).collect::<Vec<_>>();
+        let as_owned: Vec<(String, String)> = want.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        assert_eq!(got(&scene), as_owned);
+        let back: Scene = bincode::deserialize(&bincode::serialize(&scene).unwrap()).unwrap();
+        assert_eq!(got(&back), as_owned);
+        let again = Scene::parse(&toml::to_string(&scene).unwrap(), Path::new("t"), &[]).unwrap();
+        assert_eq!(got(&again), as_owned);
+        let setup = scene.resolve().unwrap();
+        let back: Setup = bincode::deserialize(&bincode::serialize(&setup).unwrap()).unwrap();
+        assert_eq!(back.execution.gpu_variants, setup.execution.gpu_variants);
+        assert_eq!(setup.execution.gpu_variants["fuse_stream"], "1");
+    }
     use crate::theory;
 
     fn parse(s: &str) -> Result<Setup, SceneError> {

@@ -101,28 +101,18 @@ impl Scene {
         })
     }
 
-    /// `[gpu]`: known variant names, each value a boolean, a whole number or
-    /// a word (the GPU engine checks the value itself when it starts).
+    /// `[gpu]`: known variant names (the GPU engine checks each value itself
+    /// when it starts).
     fn resolve_gpu(&self) -> Result<std::collections::BTreeMap<String, String>, SceneError> {
         let mut out = std::collections::BTreeMap::new();
-        for (key, value) in &self.gpu {
+        for (key, GpuValue(text)) in &self.gpu {
             if !GPU_VARIANTS.contains(&key.as_str()) {
                 return Err(SceneError::Format(format!(
                     "gpu.{key} is not a GPU kernel variant: use one of {} (docs/gpu.md)",
                     GPU_VARIANTS.join(", ")
                 )));
             }
-            let text = match value {
-                toml::Value::Boolean(b) => (if *b { "1" } else { "0" }).to_string(),
-                toml::Value::Integer(i) => i.to_string(),
-                toml::Value::String(s) => s.clone(),
-                other => {
-                    return Err(SceneError::Format(format!(
-                        "gpu.{key} = {other}: give true or false, a whole number or a word (e.g. fuse_stream = true, collide_local = 256, bin_scatter = \"scan\")"
-                    )));
-                }
-            };
-            out.insert(key.clone(), text);
+            out.insert(key.clone(), text.clone());
         }
         Ok(out)
     }

@@ -120,7 +120,7 @@ pub struct Execution {
     pub checkpoint_seconds: f64,
     /// The GPU kernel variants the scene chose (`[gpu]`), as text
     /// (`gpu::GpuTuning::from_setup` reads and checks them). Empty: none.
-    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    #[serde(default)]
     pub gpu_variants: std::collections::BTreeMap<String, String>,
 }
 
