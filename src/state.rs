@@ -211,9 +211,14 @@ impl<R: Real> TrajectoryState<R> {
     pub fn validate(&self, s: &Setup) -> Result<(), String> {
         let (n, m) = (s.physics.particles as usize, s.domain.cells() as usize);
         let p = &self.particles;
-        for (name, len) in [("vx", p.vx.len()), ("vy", p.vy.len()), ("vz", p.vz.len())] {
-            if len != n {
-                return Err(format!("{len} values of {name}, the scene has {n} particles"));
+        // Disks store no v_z.
+        let nz = if s.physics.dimension == crate::dimension::Dimension::Three { n } else { 0 };
+        for (name, len, want) in [("vx", p.vx.len(), n), ("vy", p.vy.len(), n), ("vz", p.vz.len(), nz)] {
+            if len != want {
+                return Err(format!(
+                    "{len} values of {name} for {want} ({n} {} of the scene)",
+                    s.physics.dimension.particles_name()
+                ));
             }
         }
         let dims = s.domain.dimensions();
@@ -251,10 +256,8 @@ impl<R: Real> TrajectoryState<R> {
         if self.offsets[0] != 0 || self.offsets[m] as usize != n || self.offsets.windows(2).any(|w| w[0] > w[1]) {
             return Err("the layer offsets are not an ordered partition of the particles".into());
         }
-        for i in 0..n {
-            if !(p.vx[i].f64().is_finite() && p.vy[i].f64().is_finite() && p.vz[i].f64().is_finite()) {
-                return Err(format!("particle {i} has a non-finite velocity"));
-            }
+        if let Some(i) = (0..n).find(|&i| !p.velocity(i).iter().all(|v| v.is_finite())) {
+            return Err(format!("particle {i} has a non-finite velocity"));
         }
         // Positions inside the box. (The cell a particle is stored in is
         // that of the last bin stage; it may have streamed out of it since,

@@ -109,6 +109,32 @@ fn rough_kicked_run_resumes_bitwise() {
     }
 }
 
+/// A strip of disks (two velocity components, no v_z) stopped mid-run and
+/// resumed from its checkpoint gives the results of the run done in one go,
+/// bit for bit, and its checkpoint holds disks.
+#[test]
+fn a_disk_run_resumes_bitwise() {
+    let text = SCENE.replace("alpha = 0.85\n", "alpha = 0.85\ndimension = 2\n");
+    let text = text.replace("sample = { steps = 12000 }", "sample = { steps = 1500 }");
+    let scene = Scene::parse(&text, Path::new("ck-disks"), &[]).unwrap();
+    let reference = results_json(&Simulation::new(&scene, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap());
+    let dir = tmp("checkpoint-disks");
+    std::fs::create_dir_all(&dir).unwrap();
+    let stop = 900;
+    let opts = RunOptions {
+        checkpoint: Some((dir.clone(), scene.clone())),
+        stop_at_step: Some(stop),
+        ..RunOptions::default()
+    };
+    assert!(Simulation::new(&scene, Backend::Cpu).unwrap().run(&opts).unwrap().interrupted);
+    let c = checkpoint::read(&dir, checkpoint::Which::Latest).unwrap();
+    assert_eq!(c.step, stop);
+    assert_eq!(c.trajectories[0].particles.velocity_dimension(), granwgpu::Dimension::Two);
+    assert!(c.trajectories[0].particles.vz.is_empty());
+    let o = Simulation::resume(c, Backend::Cpu, None).unwrap().run(&RunOptions::default()).unwrap();
+    assert_eq!(results_json(&o), reference, "disks resumed from step {stop}: results differ");
+}
+
 /// A run stopped before its first sample says that nothing has been sampled
 /// and when the first sample comes, not that its few trajectories make a poor
 /// error bar.

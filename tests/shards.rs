@@ -83,6 +83,8 @@ fn cpu_shards_merged_are_the_whole_run_bitwise() {
         &["dynamics.representation=cooling", "dynamics.precision=f32", "observe.profiles=false", "observe.modes=0"],
     );
     sharded_equals_whole(&cooling, Backend::Cpu, 3);
+    // Hard disks: two velocity components, their own collision rule.
+    sharded_equals_whole(&scene(LAYERED, &["system.dimension=2"]), Backend::Cpu, 3);
     // Both effects: rough spheres (their records carry T_rot/T_tr) kicked
     // by the thermostat (whose random numbers are keyed by the ensemble index).
     let effects = scene(

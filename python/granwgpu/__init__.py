@@ -278,7 +278,8 @@ class Simulation:
         return self._inner.latest()
 
     def particles(self) -> Dict[str, np.ndarray]:
-        """Copies of the particles: "velocities" (trajectories, N, 3),
+        """Copies of the particles: "velocities" (trajectories, N, d), d = 3
+        for spheres and 2 for disks,
         "positions" (trajectories, N, d) for domains that store them,
         "spins" (trajectories, N, 3) for rough spheres."""
         return self._inner.particles()

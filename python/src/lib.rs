@@ -374,7 +374,8 @@ impl PySimulation {
         if all.is_empty() {
             return Ok(d);
         }
-        let velocities = stack(&|p| vec![&p.vx, &p.vy, &p.vz]);
+        // d components: disks store no v_z.
+        let velocities = stack(&|p| [&p.vx, &p.vy, &p.vz].into_iter().filter(|v| !v.is_empty()).collect());
         let positions = stack(&|p| [&p.x, &p.y, &p.z].into_iter().filter(|v| !v.is_empty()).collect());
         let spins = stack(&|p| vec![&p.sx, &p.sy, &p.sz]);
         for (k, a) in [("velocities", velocities), ("positions", positions), ("spins", spins)] {

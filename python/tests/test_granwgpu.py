@@ -282,3 +282,16 @@ def test_box_theory_agrees_with_the_command_line():
     assert [r["alpha"] for r in cube] == [0.8, 0.9] and cube[1]["cells"] == [10, 10, 10]
     with pytest.raises(ValueError, match="positive lengths"):
         theory.box([1.0, -2.0, 3.0])
+
+
+def test_a_disk_simulation_from_python():
+    s = granwgpu.Scene.load(ROOT / "scenes" / "disks-hcs.toml").set("run.trajectories", 2)
+    s = s.set("geometry.particles", 300).set("run.sample", {"collisions_per_particle": 20})
+    sim = granwgpu.Simulation(s).advance(2)
+    v = sim.particles()["velocities"]
+    assert v.shape == (2, 300, 2)
+    assert abs(v.sum(axis=1)).max() < 1e-10
+    while not sim.finished:
+        sim.advance(100)
+    mean, err = sim.results().observables["zeta_star"]
+    assert abs(mean - theory.zeta_star(0.9, dimension=2)) < 5 * err + 0.01
