@@ -108,6 +108,15 @@ impl Dimension {
         (4.0 * energy / (self.real() * n)).sqrt()
     }
 
+    /// The mean free path λ = 1/(√2 β₁ n σ^{d−1}) in ℓ0: 1/(√2 π) ≈ 0.2251 for
+    /// spheres, 1/(2√2) ≈ 0.3536 for disks.
+    pub fn mean_free_path(self) -> f64 {
+        match self {
+            Dimension::Two => 1.0 / (2.0 * std::f64::consts::SQRT_2),
+            Dimension::Three => crate::theory::MEAN_FREE_PATH,
+        }
+    }
+
     /// β₁ = π (spheres) or 2 (disks): the collision cross-section per unit
     /// σ^{d−1}, so that a pair in a cell of volume V collides at the rate
     /// β₁ σ^{d−1} |g|/V; the NTC candidate factor is β₁ Δs/(2 N̄_c).
@@ -178,6 +187,7 @@ mod tests {
             assert!(close(d.eta0(), (x + 2.0) * gamma(x / 2.0) / (8.0 * pi.powf((x - 1.0) / 2.0)) / 2f64.sqrt()));
             assert!(close(d.kurtosis_normalisation(), x / (x + 2.0)));
             assert!(close(d.kappa0(), x * (x + 2.0) / (2.0 * (x - 1.0)) * d.eta0()));
+            assert!(close(d.mean_free_path(), 1.0 / (2f64.sqrt() * d.cross_section())));
         }
         // The d = 3 constants are the literals the engines always used.
         let s = Dimension::Three;

@@ -962,9 +962,18 @@ fn reproduce(spec: SweepSpec, how: Reproduce) -> anyhow::Result<()> {
         Err(e) => return Err(e),
     };
     if rate.is_finite() {
+        let minutes = ps / rate / 60.0;
+        let hours = if minutes > 120.0 { format!(" ({:.0} h)", minutes / 60.0) } else { String::new() };
         eprintln!(
-            "estimated cost: {ps:.2e} particle-steps ({coll:.2e} collisions), about {:.1} min at the measured {rate:.2e} particle-steps/s on {backend}",
-            ps / rate / 60.0
+            "estimated cost: {ps:.2e} particle-steps ({coll:.2e} collisions), about {minutes:.1} min{hours} at the measured {rate:.2e} particle-steps/s on {backend}"
+        );
+    }
+    if ps.is_finite() {
+        // A bound, not a rate: no device has run the engine yet (docs/performance.md).
+        let bytes = granwgpu::reproduce::gpu_bytes_per_particle_step(&spec)?;
+        eprintln!(
+            "on one GPU (a prediction, not a measurement): the traffic model's {bytes:.0} bytes per particle-step at the 3.0 TB/s an H100 copies device to device give at least {:.1} h (the memory roofline; what fraction of it the engine reaches is for a device to measure)",
+            ps * bytes / 3.0e12 / 3600.0
         );
     }
     if shards > 1 && rate.is_finite() {

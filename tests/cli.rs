@@ -186,3 +186,22 @@ fn the_command_line_adds_its_advice_to_library_errors() {
     assert!(!out.status.success(), "{err}");
     assert!(err.contains("already holds the results of a run: choose another --out"), "{err}");
 }
+
+/// `reproduce --estimate-only` states the cost on this machine, on N
+/// machines at once with `--shards N`, and a GPU's bound from the traffic
+/// model, marked as a prediction; it runs nothing.
+#[test]
+fn the_paper_preset_states_its_cost_three_ways() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args(["reproduce", "--preset", "paper", "--alpha", "0.9", "--estimate-only", "--shards", "4", "--out"])
+        .arg(dir.path().join("p"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stderr).unwrap();
+    assert!(text.contains("estimated cost:") && text.contains("particle-steps/s on cpu"), "{text}");
+    assert!(text.contains("on one GPU (a prediction, not a measurement)") && text.contains("bytes per particle-step"));
+    assert!(text.contains("in 4 shards per size"), "{text}");
+    assert!(!dir.path().join("p").join("alpha-0.900").exists(), "an estimate runs no size");
+}

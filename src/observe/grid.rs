@@ -26,7 +26,6 @@ use crate::domain::BoxGrid;
 use crate::engine::TrajSample;
 use crate::scene::{Representation, Setup};
 use crate::stats::{self, Estimate};
-use crate::theory;
 use serde::{Deserialize, Serialize};
 
 /// What a mode power is of: the density, or one component of the momentum.
@@ -204,10 +203,10 @@ impl Grid {
                 let (theory_power, theory_growth_rate) = if alpha >= 1.0 {
                     (Some(if f == 0 { 1.0 } else { t_h }), None)
                 } else if steady && kind == "transverse" {
-                    let kc = theory::critical_wavenumber(alpha);
+                    let (h, kc) = (s.hcs(), s.hcs().critical_wavenumber());
                     // A stable mode's power is stationary (its fitted rate
                     // 0): the rate is the theory's only for a growing mode.
-                    let rate = theory::zeta_star(alpha) * (1.0 - (m.k / kc).powi(2));
+                    let rate = h.zeta_star() * (1.0 - (m.k / kc).powi(2));
                     if m.k > kc { (Some(t_h / (1.0 - (kc / m.k).powi(2))), None) } else { (None, Some(rate)) }
                 } else {
                     (None, None)

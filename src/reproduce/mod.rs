@@ -355,6 +355,16 @@ pub fn estimate(spec: &SweepSpec, opts: &Options) -> anyhow::Result<(f64, f64, f
     Ok((todo, collisions, rate))
 }
 
+/// The GPU traffic model's bytes per particle-step (`bench::bytes_per_particle_step`,
+/// the default kernel variants) of the sweep's largest size of its first α:
+/// with a device's memory bandwidth, a lower bound on the sweep's time there.
+pub fn gpu_bytes_per_particle_step(spec: &SweepSpec) -> anyhow::Result<f64> {
+    let (alpha, r) = (spec.alphas[0], *spec.ratios.last().unwrap_or(&1.0));
+    let s = spec.scene(alpha, r, None).resolve()?;
+    let plan = crate::plan::Plan::new(&s);
+    Ok(crate::bench::bytes_per_particle_step(&plan, &s.domain, false, true, 0.0))
+}
+
 /// The sweep of a folder, as `reproduce` saved it in `OUT/sweep.json`.
 pub fn load_spec(out: &Path) -> anyhow::Result<SweepSpec> {
     let p = out.join("sweep.json");

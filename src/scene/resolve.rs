@@ -285,9 +285,10 @@ impl Scene {
                 // An axis one cell across is homogeneous by assumption (as a
                 // slab is across y and z): only the others resolve a gradient.
                 let widest = (0..3).filter(|&a| cells[a] > 1).map(|a| b.width[a]).fold(0.0, f64::max);
-                if widest > MEAN_FREE_PATH {
+                let lambda = hcs.dimension.mean_free_path();
+                if widest > lambda {
                     warnings.push(format!(
-                        "box cells up to {widest:.4} wide exceed the mean free path {MEAN_FREE_PATH:.4}: collisions between particles that far apart bias transport (docs/accuracy.md); use more cells"
+                        "box cells up to {widest:.4} wide exceed the mean free path {lambda:.4}: collisions between particles that far apart bias transport (docs/accuracy.md); use more cells"
                     ));
                 }
                 let n = particles_in_cells(g, m as f64, "cell", warnings)?;
@@ -321,9 +322,10 @@ impl Scene {
                 if !(dx > 0.0 && dx.is_finite()) {
                     return Err(invalid("geometry.layer_width", dx, "must be positive", "use 0.04 (the paper's)"));
                 }
-                if dx > MEAN_FREE_PATH {
+                let lambda = hcs.dimension.mean_free_path();
+                if dx > lambda {
                     warnings.push(format!(
-                        "geometry.layer_width = {dx} exceeds the mean free path {MEAN_FREE_PATH:.4}: DSMC cells should be smaller"
+                        "geometry.layer_width = {dx} exceeds the mean free path {lambda:.4}: DSMC cells should be smaller"
                     ));
                 }
                 let m = match (g.length, g.length_over_lc) {
