@@ -495,6 +495,19 @@ pub fn impact_direction<R: Real>(g: [R; 3], gnorm: R, u: R, uprime: R) -> [R; 3]
 mod tests {
     use super::*;
 
+    /// Smooth collisions of restitution α in d dimensions, a candidate
+    /// factor of 1 (many candidates in one call).
+    fn params(alpha: f64, dimension: Dimension) -> CollideParams {
+        CollideParams {
+            seed: 3,
+            step: 1,
+            traj: 0,
+            candidate_factor: 1.0,
+            model: CollisionModel::Smooth { alpha },
+            dimension,
+        }
+    }
+
     /// Per-collision invariants: momentum to round-off, energy loss
     /// (1 − α²)(g·σ̂)²/4, elastic collisions conserve energy.
     #[test]
@@ -511,14 +524,7 @@ mod tests {
             let mut gmax = 10.0;
             let mut rem = 0.0;
             // Many candidates in one call: 4·3·10·factor with factor = 1.
-            let prm = CollideParams {
-                seed: 3,
-                step: 1,
-                traj: 0,
-                candidate_factor: 1.0,
-                model: CollisionModel::Smooth { alpha },
-                dimension: Dimension::Three,
-            };
+            let prm = params(alpha, Dimension::Three);
             let mut c = Counters::default();
             let cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
             collide_cell::<f64, 3>(cell, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
@@ -556,14 +562,7 @@ mod tests {
         assert!((gs - gn * u.sqrt()).abs() < 1e-14);
         let (mut vx, mut vy, mut vz) = (vec![g[0], 0.0], vec![g[1], 0.0], vec![g[2], 0.0]);
         let mut cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
-        let prm = CollideParams {
-            seed: 3,
-            step: 1,
-            traj: 0,
-            candidate_factor: 1.0,
-            model: CollisionModel::Smooth { alpha },
-            dimension: Dimension::Three,
-        };
+        let prm = params(alpha, Dimension::Three);
         let mut c = Counters::default();
         collide_pair::<f64, 3>(&mut cell, 0, 1, g, gn * gn, &prm, u, uprime, &mut c);
         assert_eq!(c.collisions, 1);
@@ -598,14 +597,7 @@ mod tests {
         }
         let (mut vx, mut vy) = (vec![g[0], 0.0], vec![g[1], 0.0]);
         let mut cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut [], sx: &mut [], sy: &mut [], sz: &mut [] };
-        let prm = CollideParams {
-            seed: 3,
-            step: 1,
-            traj: 0,
-            candidate_factor: 1.0,
-            model: CollisionModel::Smooth { alpha },
-            dimension: Dimension::Two,
-        };
+        let prm = params(alpha, Dimension::Two);
         let mut c = Counters::default();
         let u = 0.3;
         collide_pair::<f64, 2>(&mut cell, 0, 1, g, gn * gn, &prm, u, 0.9, &mut c);

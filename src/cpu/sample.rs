@@ -8,14 +8,30 @@
 //! - Σ s², Σ s⁴ and Σ c² s² of rough spheres' spins s.
 
 use super::{Particles, Real};
+use crate::dimension::Dimension;
 use crate::engine::{CellSums, TrajSample};
 use crate::plan::SampleSpec;
 
 pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
+    match p.velocity_dimension() {
+        Dimension::Three => sample_in::<R, 3>(p, offsets, spec),
+        Dimension::Two => sample_in::<R, 2>(p, offsets, spec),
+    }
+}
+
+/// Particle i's velocity in f64 for D stored components (v_z = 0 for disks),
+/// compiled per D so that spheres read v_z as they always did.
+#[inline(always)]
+fn velocity<R: Real, const D: usize>(p: &Particles<R>, i: usize) -> [f64; 3] {
+    [p.vx[i].f64(), p.vy[i].f64(), if D == 3 { p.vz[i].f64() } else { 0.0 }]
+}
+
+/// [`sample`] for particles of D velocity components.
+fn sample_in<R: Real, const D: usize>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
     let mut s = TrajSample::default();
     let n = p.vx.len();
     for i in 0..n {
-        let [a, b, c] = p.velocity(i);
+        let [a, b, c] = velocity::<R, D>(p, i);
         s.momentum[0] += a;
         s.momentum[1] += b;
         s.momentum[2] += c;
@@ -24,7 +40,7 @@ pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> 
     if spec.moments {
         let w = s.momentum.map(|q| q / n as f64);
         for i in 0..n {
-            let v = p.velocity(i);
+            let v = velocity::<R, D>(p, i);
             let (a, b, c) = (v[0] - w[0], v[1] - w[1], v[2] - w[2]);
             let c2 = a * a + b * b + c * c;
             s.c2 += c2;
@@ -48,7 +64,7 @@ pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> 
             .map(|l| {
                 let mut ls = CellSums::default();
                 for i in offsets[l] as usize..offsets[l + 1] as usize {
-                    let [a, b, c] = p.velocity(i);
+                    let [a, b, c] = velocity::<R, D>(p, i);
                     ls.count += 1.0;
                     ls.momentum[0] += a;
                     ls.momentum[1] += b;

@@ -203,7 +203,8 @@ impl Grid {
                 let (theory_power, theory_growth_rate) = if alpha >= 1.0 {
                     (Some(if f == 0 { 1.0 } else { t_h }), None)
                 } else if steady && kind == "transverse" {
-                    let (h, kc) = (s.hcs(), s.hcs().critical_wavenumber());
+                    let h = s.hcs();
+                    let kc = h.critical_wavenumber();
                     // A stable mode's power is stationary (its fitted rate
                     // 0): the rate is the theory's only for a growing mode.
                     let rate = h.zeta_star() * (1.0 - (m.k / kc).powi(2));
