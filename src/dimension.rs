@@ -22,6 +22,9 @@ use serde::{Deserialize, Serialize};
 /// √(2π).
 pub const SQRT_2PI: f64 = 2.506_628_274_631_000_7;
 
+/// The mean free path of spheres, 1/(√2 π) ℓ0 ([`Dimension::mean_free_path`]).
+pub const SPHERES_MEAN_FREE_PATH: f64 = 0.225_079_079_039_276_7;
+
 /// Hard disks or hard spheres.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(try_from = "u32", into = "u32")]
@@ -113,7 +116,7 @@ impl Dimension {
     pub fn mean_free_path(self) -> f64 {
         match self {
             Dimension::Two => 1.0 / (2.0 * std::f64::consts::SQRT_2),
-            Dimension::Three => crate::theory::MEAN_FREE_PATH,
+            Dimension::Three => SPHERES_MEAN_FREE_PATH,
         }
     }
 

@@ -490,7 +490,7 @@ pub struct BoxTheory {
 
 /// The mean free path λ = 1/(√2 π n σ²) = 1/(√2 π) ℓ0 (the scene's checks
 /// and the hydrodynamic cut of [`BoxTheory`]).
-pub const MEAN_FREE_PATH: f64 = 0.225_079_079_039_276_7;
+pub const MEAN_FREE_PATH: f64 = crate::dimension::SPHERES_MEAN_FREE_PATH;
 
 /// One axis's k_min = 2π/L_a.
 #[derive(Clone, Debug, Serialize)]
