@@ -155,67 +155,66 @@ done
 # (serial, zero-filled) runs again first, for the spread of one version.
 for v in serial run sorted scan; do
     for z in 1 0; do
-        GRANWGPU_BIN_SCATTER=$v GRANWGPU_ZERO_WORKGROUP_MEMORY=$z \
-            bench --backend "$backend" --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" \
+        bench --gpu bin_scatter=$v --gpu zero_workgroup_memory=$z --backend "$backend" --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" \
             --steps "$steps" --repeats 5
     done
 done
 # The kernels without wgpu's runtime checks (bounds, loop bounding, guarded
 # division), default variants otherwise.
-GRANWGPU_SHADER_CHECKS=0 bench --backend "$backend" --workload paper1000 \
+bench --gpu shader_checks=0 --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 # The stream fused into bin (the traffic model's 120 -> 88 bytes a particle-step).
-GRANWGPU_FUSE_STREAM=1 bench --backend "$backend" --workload paper1000 \
+bench --gpu fuse_stream=1 --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
-GRANWGPU_FUSE_STREAM=1 GRANWGPU_BIN_SCATTER=scan GRANWGPU_PHILOX=int64 bench --backend "$backend" \
+bench --gpu fuse_stream=1 --gpu bin_scatter=scan --gpu philox=int64 --backend "$backend" \
     --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 # Fewer particles held in collide's workgroup memory (more workgroups
 # resident), and two or four cells per collide workgroup with 128 held.
 for c in 256 128; do
-    GRANWGPU_COLLIDE_LOCAL=$c bench --backend "$backend" --workload paper1000 \
+    bench --gpu collide_local=$c --backend "$backend" --workload paper1000 \
         --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 done
 for k in 2 4; do
-    GRANWGPU_COLLIDE_CELLS=$k GRANWGPU_COLLIDE_LOCAL=128 bench --backend "$backend" --workload paper1000 \
+    bench --gpu collide_cells=$k --gpu collide_local=128 --backend "$backend" --workload paper1000 \
         --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 done
 # Bin's old cells from the last bin's offsets, no index stored (8 bytes a
 # particle-step less), alone and with the stream fused into bin (80 bytes).
-GRANWGPU_BIN_OLD_CELL=offsets bench --backend "$backend" --workload paper1000 \
+bench --gpu bin_old_cell=offsets --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
-GRANWGPU_BIN_OLD_CELL=offsets GRANWGPU_FUSE_STREAM=1 bench --backend "$backend" --workload paper1000 \
+bench --gpu bin_old_cell=offsets --gpu fuse_stream=1 --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 # The next step's stream and bin count done in this step's collide
-# (GRANWGPU_STREAM_IN_COLLIDE): alone, and the 64-byte path (with the stream
+# (--gpu stream_in_collide=1): alone, and the 64-byte path (with the stream
 # fused into bin for the first step of each advance and the old cells from
 # the offsets), at one sample per repeat and at the runs' cadence.
-GRANWGPU_STREAM_IN_COLLIDE=1 bench --backend "$backend" --workload paper1000 \
+bench --gpu stream_in_collide=1 --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 for every in "$steps" 10; do
-    GRANWGPU_STREAM_IN_COLLIDE=1 GRANWGPU_FUSE_STREAM=1 GRANWGPU_BIN_OLD_CELL=offsets bench --backend "$backend" \
+    bench --gpu stream_in_collide=1 --gpu fuse_stream=1 --gpu bin_old_cell=offsets --backend "$backend" \
         --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5 \
         --sample-every "$every"
 done
 # Collide's lanes deciding accept/reject and colliding the disjoint pairs at
 # once (invocation 0 redoing only what an earlier candidate may change),
 # alone and with two cells of 128 per workgroup.
-GRANWGPU_COLLIDE_LANES=1 bench --backend "$backend" --workload paper1000 \
+bench --gpu collide_lanes=1 --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
-GRANWGPU_COLLIDE_LANES=1 GRANWGPU_COLLIDE_CELLS=2 GRANWGPU_COLLIDE_LOCAL=128 bench --backend "$backend" \
+bench --gpu collide_lanes=1 --gpu collide_cells=2 --gpu collide_local=128 --backend "$backend" \
     --workload paper1000 --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 # The host between intervals, at the runs' cadence (a sample every 10
 # steps): the next interval begun before a sample is read (the default) or
 # after it, and the sample added up per trajectory on the device.
-GRANWGPU_OVERLAP_SAMPLE=0 bench --backend "$backend" --workload paper1000 \
+bench --gpu overlap_sample=0 --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5 --sample-every 10
-GRANWGPU_SAMPLE_REDUCE=1 bench --backend "$backend" --workload paper1000 \
+bench --gpu sample_reduce=1 --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5 --sample-every 10
 # Philox by 64-bit multiplies (shader-int64), on the paper scene and on the
 # kicks of the white-noise workload, whose stream draws a block per particle.
-GRANWGPU_PHILOX=int64 bench --backend "$backend" --workload paper1000 \
+bench --gpu philox=int64 --backend "$backend" --workload paper1000 \
     --trajectories "${VARIANT_TRAJECTORIES:-1000}" --steps "$steps" --repeats 5
 for v in limbs int64; do
-    GRANWGPU_PHILOX=$v bench --backend "$backend" --workload white-noise \
+    bench --gpu philox=$v --backend "$backend" --workload white-noise \
         --trajectories "${EFFECT_TRAJECTORIES:-64}" --steps "$steps" --repeats 5
 done
 bench --backend "$backend" --workload column --workload homogeneous --steps $((5 * steps)) --repeats 5
