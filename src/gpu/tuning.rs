@@ -325,12 +325,6 @@ fn bin_scatter(name: &str, value: Option<&str>) -> anyhow::Result<BinScatter> {
     }
 }
 
-/// `GRANWGPU_PHILOX` (unset or empty: limbs, the default).
-#[cfg(test)]
-fn philox(value: Option<&str>) -> anyhow::Result<PhiloxMultiply> {
-    philox_named("GRANWGPU_PHILOX", value)
-}
-
 /// The Philox variant named `name` (unset or empty: limbs, the default).
 fn philox_named(name: &str, value: Option<&str>) -> anyhow::Result<PhiloxMultiply> {
     match value.map(str::trim).filter(|v| !v.is_empty()) {
@@ -340,12 +334,6 @@ fn philox_named(name: &str, value: Option<&str>) -> anyhow::Result<PhiloxMultipl
             .find(|p| p.name() == v)
             .ok_or_else(|| anyhow::anyhow!("{name}={v:?} is not a Philox variant: use limbs or int64")),
     }
-}
-
-/// `GRANWGPU_BIN_OLD_CELL` (unset or empty: index, the default).
-#[cfg(test)]
-fn old_cell(value: Option<&str>) -> anyhow::Result<bool> {
-    old_cell_named("GRANWGPU_BIN_OLD_CELL", value)
 }
 
 /// Whether the old cell comes from the offsets (unset or empty: index, the default).
@@ -435,9 +423,9 @@ mod tests {
         assert!(e.contains("GRANWGPU_SHADER_CHECKS=\"off\""), "{e}");
         let off = GpuTuning { shader_checks: false, ..GpuTuning::default() };
         assert_eq!(off.describe().unwrap(), "shader runtime checks off");
-        assert_eq!(philox(Some(" int64")).unwrap(), PhiloxMultiply::Int64);
-        assert_eq!(philox(Some("")).unwrap(), PhiloxMultiply::Limbs);
-        let e = philox(Some("u64")).unwrap_err().to_string();
+        assert_eq!(philox_named("GRANWGPU_PHILOX", Some(" int64")).unwrap(), PhiloxMultiply::Int64);
+        assert_eq!(philox_named("GRANWGPU_PHILOX", Some("")).unwrap(), PhiloxMultiply::Limbs);
+        let e = philox_named("GRANWGPU_PHILOX", Some("u64")).unwrap_err().to_string();
         assert!(e.contains("GRANWGPU_PHILOX=\"u64\"") && e.contains("limbs or int64"), "{e}");
         let i = GpuTuning { philox: PhiloxMultiply::Int64, ..GpuTuning::default() };
         assert_eq!(i.describe().unwrap(), "philox int64");
@@ -464,8 +452,12 @@ mod tests {
         assert_eq!(o.describe().unwrap(), "sample not overlapped");
         let l = GpuTuning { collide_lanes: true, ..GpuTuning::default() };
         assert_eq!(l.describe().unwrap(), "collide lanes decide");
-        assert!(old_cell(Some(" offsets")).unwrap() && !old_cell(None).unwrap() && !old_cell(Some("index")).unwrap());
-        let e = old_cell(Some("bisect")).unwrap_err().to_string();
+        assert!(
+            old_cell_named("GRANWGPU_BIN_OLD_CELL", Some(" offsets")).unwrap()
+                && !old_cell_named("GRANWGPU_BIN_OLD_CELL", None).unwrap()
+                && !old_cell_named("GRANWGPU_BIN_OLD_CELL", Some("index")).unwrap()
+        );
+        let e = old_cell_named("GRANWGPU_BIN_OLD_CELL", Some("bisect")).unwrap_err().to_string();
         assert!(e.contains("GRANWGPU_BIN_OLD_CELL=\"bisect\"") && e.contains("index (the default) or offsets"), "{e}");
         let o = GpuTuning { old_cell_from_offsets: true, ..GpuTuning::default() };
         assert_eq!(o.describe().unwrap(), "bin old cell from offsets");
