@@ -146,24 +146,41 @@ fn store_v(local: bool, a: u32, k: u32, v: vec3<f32>) {
     }
 }
 
+// Hard disks (DISKS, set by the host for system.dimension = 2; CPU twin
+// `impact_direction_2d`): the impact direction in the plane at angle θ from
+// ĝ with sin θ = 2u − 1 (density ∝ cos θ on |θ| < π/2), σ̂ = cos θ ĝ + sin θ
+// ĝ⊥, ĝ⊥ = (−ĝ_y, ĝ_x). A disk's v_z is stored as 0 and stays 0.
+override DISKS: bool = false;
+
+fn impact_direction_2d(gh: vec3<f32>, u: f32) -> vec3<f32> {
+    let st = 2.0 * u - 1.0;
+    let ct = 2.0 * sqrt(u * (1.0 - u));
+    return vec3<f32>(ct * gh.x - st * gh.y, ct * gh.y + st * gh.x, 0.0);
+}
+
 // Collides particles i and j of the cell with impact direction
-// cos θ = √u, φ = 2πu′ about their ĝ; returns the (translational,
-// rotational) energy lost.
+// cos θ = √u, φ = 2πu′ about their ĝ (disks: `impact_direction_2d`);
+// returns the (translational, rotational) energy lost.
 fn collide_pair(local: bool, slocal: bool, a: u32, i: u32, j: u32, u: f32, uprime: f32) -> vec2<f32> {
     let vi = load_v(local, a, i);
     let vj = load_v(local, a, j);
     let g = vi - vj;
     let gh = g / length(g);
-    let phi = 6.283185307179586 * uprime;
-    let q = vec4<f32>(sqrt(u), sqrt(1.0 - u), cos(phi), sin(phi));
-    let sp = sqrt(gh.y * gh.y + gh.z * gh.z);
-    var e1 = vec3<f32>(0.0, 1.0, 0.0);
-    var e2 = vec3<f32>(0.0, 0.0, 1.0);
-    if (sp > 1e-8) {
-        e1 = vec3<f32>(0.0, gh.z / sp, -gh.y / sp);
-        e2 = cross(gh, e1);
+    var sigma: vec3<f32>;
+    if (DISKS) {
+        sigma = impact_direction_2d(gh, u);
+    } else {
+        let phi = 6.283185307179586 * uprime;
+        let q = vec4<f32>(sqrt(u), sqrt(1.0 - u), cos(phi), sin(phi));
+        let sp = sqrt(gh.y * gh.y + gh.z * gh.z);
+        var e1 = vec3<f32>(0.0, 1.0, 0.0);
+        var e2 = vec3<f32>(0.0, 0.0, 1.0);
+        if (sp > 1e-8) {
+            e1 = vec3<f32>(0.0, gh.z / sp, -gh.y / sp);
+            e2 = cross(gh, e1);
+        }
+        sigma = q.x * gh + q.y * (q.z * e1 + q.w * e2);
     }
-    let sigma = q.x * gh + q.y * (q.z * e1 + q.w * e2);
     let gs = dot(g, sigma);
     if (ROUGH && run.eta_t > 0.0) {
         let si = load_s(slocal, a, i);

@@ -46,13 +46,16 @@ crate::named_enum! {
         /// Elastic periodic box for the SPARTA comparison: 20 × 20 × 25 cubic cells of side λ/2, 100
         /// per cell (10⁶ particles), Δs = 0.1 mean free times (SPARTA's `run.sh box3d`).
         Box3d => "box3d",
+        /// The box's twin for hard disks: a planar box of 100 × 100 square cells of side λ/2
+        /// (the disks' λ), 100 per cell (10⁶ disks), Δs = 0.1 mean free times of elastic disks.
+        DisksBox => "disks-box",
     }
 }
 
 impl Workload {
     /// Disks or spheres.
     pub fn dimension(self) -> Dimension {
-        if self == Workload::DisksColumn { Dimension::Two } else { Dimension::Three }
+        if matches!(self, Workload::DisksColumn | Workload::DisksBox) { Dimension::Two } else { Dimension::Three }
     }
 
     /// The scene of the workload (with `trajectories` overriding its own count).
@@ -116,8 +119,10 @@ impl Workload {
                 0.1 / theory::Hcs::new(1.0, self.dimension()).collision_frequency(),
                 1,
             ),
-            Workload::Box3d => {
-                let cells = [20, 20, 25];
+            Workload::Box3d | Workload::DisksBox => {
+                let hcs = theory::Hcs::new(1.0, self.dimension());
+                let cells = if self == Workload::Box3d { vec![20, 20, 25] } else { vec![100, 100] };
+                let side = 0.5 * hcs.dimension.mean_free_path();
                 (
                     1.0,
                     Geometry {
@@ -127,11 +132,11 @@ impl Workload {
                         length: None,
                         length_over_lc: None,
                         particles_per_cell: Some(100),
-                        lengths: Some(cells.map(|n| n as f64 * 0.5 * crate::scene::MEAN_FREE_PATH)),
+                        lengths: Some(cells.iter().map(|&n| n as f64 * side).collect()),
                         cells: Some(cells),
                         lengths_over_lc: None,
                     },
-                    0.1 / theory::collision_frequency(1.0),
+                    0.1 / hcs.collision_frequency(),
                     1,
                 )
             }

@@ -10,10 +10,14 @@
 //!   homogeneous across a slab, and the modes are k_n = 2πn/L_x along x.
 //! - [`Domain::Box`]: the periodic box L_x × L_y × L_z cut into
 //!   n_x × n_y × n_z cells; positions (x, y, z). A box one cell across
-//!   (n_y = n_z = 1) is the column of slabs; n_z = 1 is a quasi-2D sheet.
+//!   (n_y = n_z = 1) is the column of slabs; n_z = 1 is a quasi-2D sheet
+//!   (still spheres). A planar box ([`BoxGrid::planar`], hard disks) is
+//!   L_x × L_y in n_x × n_y cells with positions (x, y) only; it is held
+//!   as a box of one cell of unit depth in z, so every per-axis loop and
+//!   the cell index are those of the 3D box.
 //!
-//! Particles store the position components [`Domain::dimensions`] says (none
-//! or x), so a domain with more dimensions adds position arrays and touches
+//! Particles store the position components [`Domain::dimensions`] says (none,
+//! x, (x, y) or (x, y, z)), so a domain with more dimensions adds position arrays and touches
 //! no collision code: the collide stage sees only cells (offsets into the
 //! particles sorted by cell).
 
@@ -36,17 +40,30 @@ pub enum Domain {
 /// cells; cell (i, j, k) has index i + n_x (j + n_y k).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BoxGrid {
-    /// (n_x, n_y, n_z), each 1 or more.
+    /// (n_x, n_y, n_z), each 1 or more (n_z = 1 in a planar box).
     pub cells: [u32; 3],
-    /// (L_x, L_y, L_z).
+    /// (L_x, L_y, L_z) (L_z = 1 in a planar box: cells of unit depth).
     pub length: [f64; 3],
     /// The cell's sides L/n.
     pub width: [f64; 3],
+    /// The axes particles have positions on: 3, or 2 in a planar box.
+    pub axes: usize,
 }
 
 impl BoxGrid {
     pub fn new(cells: [u32; 3], length: [f64; 3]) -> BoxGrid {
-        BoxGrid { cells, length, width: [0, 1, 2].map(|a| length[a] / cells[a] as f64) }
+        BoxGrid { cells, length, width: [0, 1, 2].map(|a| length[a] / cells[a] as f64), axes: 3 }
+    }
+
+    /// The planar box L_x × L_y in n_x × n_y cells (hard disks): positions
+    /// (x, y), one cell of unit depth in z.
+    pub fn planar(cells: [u32; 2], length: [f64; 2]) -> BoxGrid {
+        BoxGrid { axes: 2, ..BoxGrid::new([cells[0], cells[1], 1], [length[0], length[1], 1.0]) }
+    }
+
+    /// Whether the box is planar (positions x, y only).
+    pub fn is_planar(&self) -> bool {
+        self.axes == 2
     }
 
     /// The number of cells n_x n_y n_z.
@@ -135,6 +152,10 @@ impl Domain {
         match self {
             Domain::Single => "one cell".into(),
             Domain::Slabs(s) => format!("{} layer(s), L_x = {:.4}", s.cells, s.length),
+            Domain::Box(b) if b.is_planar() => {
+                let ([nx, ny, _], [lx, ly, _]) = (b.cells, b.length);
+                format!("planar box {nx} x {ny} cells, L = {lx:.4} x {ly:.4}")
+            }
             Domain::Box(b) => {
                 let [nx, ny, nz] = b.cells;
                 let [lx, ly, lz] = b.length;
@@ -152,12 +173,13 @@ impl Domain {
         }
     }
 
-    /// The position components a particle stores (0: none, 1: x).
+    /// The position components a particle stores (0: none, 1: x, 2: x and
+    /// y in a planar box, 3).
     pub fn dimensions(&self) -> usize {
         match self {
             Domain::Single => 0,
             Domain::Slabs(_) => 1,
-            Domain::Box(_) => 3,
+            Domain::Box(b) => b.axes,
         }
     }
 
@@ -227,7 +249,9 @@ impl Domain {
         match self {
             Domain::Single => position.is_empty(),
             Domain::Slabs(s) => position.len() == 1 && (0.0..s.length).contains(&position[0]),
-            Domain::Box(b) => position.len() == 3 && (0..3).all(|a| (0.0..b.length[a]).contains(&position[a])),
+            Domain::Box(b) => {
+                position.len() == b.axes && (0..b.axes).all(|a| (0.0..b.length[a]).contains(&position[a]))
+            }
         }
     }
 }
@@ -266,6 +290,16 @@ mod tests {
         assert_eq!(b.coordinates(3 + 4 * (1 + 3)), [3, 1, 1]);
         assert_eq!(d.cell_centre(3 + 4 * (1 + 3)), [1.75, 0.75, 0.75]);
         assert!(d.contains(&[1.0, 1.0, 0.5]) && !d.contains(&[1.0, 1.5, 0.5]));
+    }
+
+    #[test]
+    fn a_planar_box_stores_two_coordinates_in_one_layer_of_cells() {
+        let b = BoxGrid::planar([4, 3], [2.0, 1.5]);
+        let d = Domain::Box(b);
+        assert_eq!(d.describe(), "planar box 4 x 3 cells, L = 2.0000 x 1.5000");
+        assert_eq!((d.cells(), d.dimensions(), b.cells[2], b.width[2]), (12, 2, 1, 1.0));
+        assert_eq!(d.cell_centre(3 + 4 * 2), [1.75, 1.25, 0.5]);
+        assert!(d.contains(&[1.0, 1.0]) && !d.contains(&[1.0, 1.0, 0.5]) && !d.contains(&[1.0, 1.5]));
     }
 
     #[test]

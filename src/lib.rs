@@ -56,6 +56,8 @@ pub mod files;
 #[doc(hidden)]
 pub mod gpu;
 #[doc(hidden)]
+pub mod initial;
+#[doc(hidden)]
 pub mod named;
 #[doc(hidden)]
 pub mod pdf;

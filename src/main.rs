@@ -403,12 +403,7 @@ fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Theory { alpha, dimension, beta, inertia, strength, particles, box_lengths, cells, json } => {
             if !box_lengths.is_empty() {
-                if dimension == granwgpu::Dimension::Two {
-                    anyhow::bail!(
-                        "--box with --dimension 2: the box theory is for spheres so far; leave out --dimension"
-                    );
-                }
-                return box_theory(&alpha, &box_lengths, &cells, particles, json);
+                return box_theory(&alpha, &box_lengths, &cells, particles, dimension, json);
             }
             let table = EffectsTable::new(dimension, alpha, &beta, inertia, strength, particles.unwrap_or(2000))?;
             let effects = !beta.is_empty() || strength.is_some();
@@ -653,18 +648,26 @@ fn box_theory(
     lengths: &[f64],
     cells: &[u32],
     particles: Option<u64>,
+    dimension: granwgpu::Dimension,
     json: bool,
 ) -> anyhow::Result<()> {
-    let rows = granwgpu::theory::BoxTheory::table(alphas, lengths, cells, particles)?;
+    let rows = granwgpu::theory::BoxTheory::table(alphas, lengths, cells, particles, dimension)?;
     let (l, c, n) = (rows[0].lengths, rows[0].cells, rows[0].particles);
     if json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }
-    println!(
-        "box {} x {} x {} in {} x {} x {} cells, N = {n}; linear hydrodynamics, steady representation (docs/method.md §10)",
-        l[0], l[1], l[2], c[0], c[1], c[2]
-    );
+    if dimension == granwgpu::Dimension::Two {
+        println!(
+            "planar box of disks {} x {} in {} x {} cells, N = {n}; linear hydrodynamics, steady representation (docs/method.md §10, §11)",
+            l[0], l[1], c[0], c[1]
+        );
+    } else {
+        println!(
+            "box {} x {} x {} in {} x {} x {} cells, N = {n}; linear hydrodynamics, steady representation (docs/method.md §10)",
+            l[0], l[1], l[2], c[0], c[1], c[2]
+        );
+    }
     println!("power growth rates: shear zeta*(1 - (k/k_c)^2), heat 2 max Re lambda(k); negative: the mode decays");
     for r in &rows {
         let pred = match (r.epsilon_critical, r.sigma2_critical, r.epsilon, r.epsilon_lattice) {

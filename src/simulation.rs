@@ -512,19 +512,8 @@ pub fn make_engine(
     adapter: Option<&str>,
 ) -> anyhow::Result<(Box<dyn Engine>, usize, Vec<String>)> {
     let mut notes = Vec::new();
-    // The GPU kernels are written for spheres (vec4 particles).
-    let disks = setup.physics.dimension == crate::dimension::Dimension::Two;
-    if disks && !matches!(backend, Backend::Cpu | Backend::Auto) {
-        anyhow::bail!(
-            "hard disks (system.dimension = 2) run on the CPU engine only so far; the GPU kernels are for spheres: use --backend cpu"
-        );
-    }
     let gpu = match backend {
         Backend::Cpu => None,
-        Backend::Auto if disks => {
-            notes.push("backend auto: hard disks run on the CPU engine only so far; running on the CPU".into());
-            None
-        }
         Backend::Auto => match gpu::pick_adapter(GpuBackend::Any, adapter, adapter.is_none()) {
             Ok(a) => Some(a),
             Err(e) => {

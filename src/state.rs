@@ -101,6 +101,44 @@ impl<R: Real> Particles<R> {
             })
             .sum()
     }
+    /// Removes the centre-of-mass velocity W = P/N from every velocity
+    /// (docs/method.md §3; the `recentre` stage and the initial state);
+    /// returns the kinetic energy removed, |P|²/(2N).
+    pub fn recentre(&mut self) -> f64 {
+        match self.velocity_dimension() {
+            Dimension::Three => self.recentre_in::<3>(),
+            Dimension::Two => self.recentre_in::<2>(),
+        }
+    }
+
+    /// [`Particles::recentre`] for D velocity components (compiled per D:
+    /// spheres run the loop they always did).
+    fn recentre_in<const D: usize>(&mut self) -> f64 {
+        let n = self.vx.len();
+        let nz = if D == 3 { n } else { 0 };
+        let (vx, vy, vz) = (&mut self.vx[..n], &mut self.vy[..n], &mut self.vz[..nz]);
+        // The three sums in one pass: three independent chains of additions,
+        // each in particle order (the bits of three separate sums, a third of
+        // their latency-bound time).
+        let mut sum = [-0.0f64; 3];
+        for i in 0..n {
+            sum[0] += vx[i].f64();
+            sum[1] += vy[i].f64();
+            if D == 3 {
+                sum[2] += vz[i].f64();
+            }
+        }
+        let mut removed = 0.0;
+        // Disks: vz is empty, its sum −0 and nothing is subtracted.
+        for (v, s) in [vx, vy, vz].into_iter().zip(sum) {
+            let w = s / n as f64;
+            let wr = R::of(w);
+            v.iter_mut().for_each(|x| *x -= wr);
+            removed += 0.5 * n as f64 * w * w;
+        }
+        removed
+    }
+
     /// The same values in another precision (rounded when narrowing).
     pub fn convert<S: Real>(&self) -> Particles<S> {
         let c = |v: &Vec<R>| v.iter().map(|x| S::of(x.f64())).collect();

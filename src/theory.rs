@@ -420,30 +420,40 @@ pub fn heat_critical_length(alpha: f64) -> f64 {
 
 impl BoxTheory {
     /// `granwgpu theory --box` (and the Python package's `theory.box`): one
-    /// row per α (default: the paper's five) for the box of three `lengths`
-    /// in `cells` (default: cells of about 0.2) with `particles` (default 20
-    /// per cell); every argument checked, the error naming the option.
+    /// row per α (default: the paper's five) for the box of `lengths` in
+    /// `cells` (default: cells of about 0.2) with `particles` (default 20
+    /// per cell): three sides for spheres, two (a planar box) for disks;
+    /// every argument checked, the error naming the option.
     pub fn table(
         alphas: &[f64],
         lengths: &[f64],
         cells: &[u32],
         particles: Option<u64>,
+        dimension: Dimension,
     ) -> anyhow::Result<Vec<BoxTheory>> {
-        if lengths.len() != 3 || !(cells.is_empty() || cells.len() == 3) {
+        let axes = dimension.count();
+        if lengths.len() != axes || !(cells.is_empty() || cells.len() == axes) {
+            if axes == 2 {
+                anyhow::bail!(
+                    "--box takes two lengths L_x,L_y and --cells two counts n_x,n_y for disks (--dimension 2: a planar box, e.g. --box 16,16 --cells 64,64)"
+                );
+            }
             anyhow::bail!(
-                "--box takes three lengths L_x,L_y,L_z and --cells three counts n_x,n_y,n_z (e.g. --box 8.5,8.5,0.2 --cells 40,40,1)"
+                "--box takes three lengths L_x,L_y,L_z and --cells three counts n_x,n_y,n_z (e.g. --box 8.5,8.5,0.2 --cells 40,40,1; two of each with --dimension 2)"
             );
         }
-        let l = [lengths[0], lengths[1], lengths[2]];
-        if let Some(a) = l.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
+        if let Some(a) = lengths.iter().position(|x| !(x.is_finite() && *x > 0.0)) {
             anyhow::bail!(
-                "--box: side {} is {}; give three positive lengths L_x,L_y,L_z (in l0)",
+                "--box: side {} is {}; give {axes} positive lengths (in l0)",
                 "xyz".as_bytes()[a] as char,
-                l[a]
+                lengths[a]
             );
         }
-        let c: [u32; 3] =
-            if cells.is_empty() { l.map(|x| (x / 0.2).ceil().max(1.0) as u32) } else { [cells[0], cells[1], cells[2]] };
+        let c: Vec<u32> = if cells.is_empty() {
+            lengths.iter().map(|x| (x / 0.2).ceil().max(1.0) as u32).collect()
+        } else {
+            cells.to_vec()
+        };
         if c.contains(&0) {
             anyhow::bail!("--cells: every axis needs at least one cell");
         }
@@ -452,7 +462,13 @@ impl BoxTheory {
         if let Some(a) = alphas.iter().find(|a| !(**a > 0.0 && **a < 1.0)) {
             anyhow::bail!("--alpha {a}: a box's instabilities need an inelastic gas, 0 < alpha < 1");
         }
-        Ok(alphas.iter().map(|&a| BoxTheory::new(a, l, c, n)).collect())
+        // A planar box is held with one cell of unit depth in z (domain.rs).
+        let (l, c) = if axes == 2 {
+            ([lengths[0], lengths[1], 1.0], [c[0], c[1], 1])
+        } else {
+            ([lengths[0], lengths[1], lengths[2]], [c[0], c[1], c[2]])
+        };
+        Ok(alphas.iter().map(|&a| BoxTheory::new_in(Hcs::new(a, dimension), l, c, n)).collect())
     }
 }
 
@@ -461,6 +477,8 @@ impl BoxTheory {
 #[derive(Clone, Debug, Serialize)]
 pub struct BoxTheory {
     pub alpha: f64,
+    pub dimension: Dimension,
+    /// (L_x, L_y, L_z); L_z = 1 for a planar box of disks (n_z = 1).
     pub lengths: [f64; 3],
     pub cells: [u32; 3],
     pub particles: f64,
@@ -470,11 +488,12 @@ pub struct BoxTheory {
     pub axes: Vec<AxisTheory>,
     /// Shear modes below k_c: the box is unstable, the predictions below are None.
     pub unstable_shear_modes: u32,
-    /// The pole: ⟨ε⟩ = (2/N) Σ_c (S_c/T_h − 1) over the complex shear modes c
-    /// (a pair ±k and a polarisation ⊥ k) of the k_min of each axis,
+    /// The pole: ⟨ε⟩ = (6/(dN)) Σ_c (S_c/T_h − 1) (2/N for spheres) over
+    /// the complex shear modes c (a pair ±k and one of the d − 1
+    /// polarisations ⊥ k) of the k_min of each axis,
     /// S_c/T_h = 1/(1 − (k_c/k)²): the paper's 2/(NδL) for the column.
     pub epsilon_critical: Option<f64>,
-    /// Their excess variance of ε, (4/N²) Σ_c [(S_c/T_h)² − 1].
+    /// Their excess variance of ε, (6/(dN))² Σ_c [(S_c/T_h)² − 1].
     pub sigma2_critical: Option<f64>,
     /// The same sums over every shear mode of the box's lattice with
     /// kλ ≤ 1 (beyond it the hydrodynamic form does not hold; the modes
@@ -506,8 +525,17 @@ pub struct AxisTheory {
 }
 
 impl BoxTheory {
+    /// A box of spheres.
     pub fn new(alpha: f64, lengths: [f64; 3], cells: [u32; 3], particles: f64) -> Self {
-        let kc = critical_wavenumber(alpha);
+        Self::new_in(Hcs::spheres(alpha), lengths, cells, particles)
+    }
+
+    /// A box in d dimensions (a planar box of disks: n_z = 1, L_z = 1, as
+    /// the domain holds it): d − 1 shear polarisations per wave vector, and
+    /// ⟨ε⟩ = (6/(dN)) Σ_c (S_c/T_h − 1) (docs/method.md §11).
+    pub fn new_in(hcs: Hcs, lengths: [f64; 3], cells: [u32; 3], particles: f64) -> Self {
+        let (alpha, d) = (hcs.alpha, hcs.dimension);
+        let kc = hcs.critical_wavenumber();
         let axes = (0..3)
             .filter(|&a| cells[a] > 1)
             .map(|a| {
@@ -515,13 +543,14 @@ impl BoxTheory {
                 AxisTheory {
                     axis: a,
                     k,
-                    length_over_lc: lengths[a] / critical_length(alpha),
-                    length_over_lh: lengths[a] / heat_critical_length(alpha),
-                    shear_power_rate: zeta_star(alpha) * (1.0 - (k / kc).powi(2)),
-                    heat_power_rate: 2.0 * longitudinal_growth(alpha, k),
+                    length_over_lc: lengths[a] / hcs.critical_length(),
+                    length_over_lh: lengths[a] / hcs.heat_critical_length(),
+                    shear_power_rate: hcs.zeta_star() * (1.0 - (k / kc).powi(2)),
+                    heat_power_rate: 2.0 * hcs.longitudinal_growth(k),
                 }
             })
             .collect();
+        let (polarisations, lambda) = ((d.count() - 1) as f64, d.mean_free_path());
         // The lattice's half space: m ≠ 0, the first nonzero m_a positive;
         // |m_a| ≤ n_a/2 (the grid's resolution), m_a = 0 on an axis of one cell.
         let range = |a: usize| -> std::ops::RangeInclusive<i64> {
@@ -545,36 +574,39 @@ impl BoxTheory {
                         continue;
                     }
                     let s = 1.0 / (1.0 - r);
-                    // Two transverse polarisations.
+                    // The d − 1 transverse polarisations.
                     if m.iter().map(|v| v.abs()).sum::<i64>() == 1 {
-                        eps_c += 2.0 * (s - 1.0);
-                        var_c += 2.0 * (s * s - 1.0);
+                        eps_c += polarisations * (s - 1.0);
+                        var_c += polarisations * (s * s - 1.0);
                     }
-                    if k2 * MEAN_FREE_PATH * MEAN_FREE_PATH <= 1.0 {
-                        eps += 2.0 * (s - 1.0);
-                        var += 2.0 * (s * s - 1.0);
+                    if k2 * lambda * lambda <= 1.0 {
+                        eps += polarisations * (s - 1.0);
+                        var += polarisations * (s * s - 1.0);
                     }
-                    eps_l += 2.0 * (s - 1.0);
-                    var_l += 2.0 * (s * s - 1.0);
+                    eps_l += polarisations * (s - 1.0);
+                    var_l += polarisations * (s * s - 1.0);
                 }
             }
         }
         let ok = unstable == 0 && alpha < 1.0;
+        // 6/d: 2 for spheres (exactly), 3 for disks.
+        let (e, v) = (6.0 / d.count() as f64, 36.0 / (d.count() * d.count()) as f64);
         BoxTheory {
             alpha,
+            dimension: d,
             lengths,
             cells,
             particles,
-            critical_length: critical_length(alpha),
-            heat_critical_length: heat_critical_length(alpha),
+            critical_length: hcs.critical_length(),
+            heat_critical_length: hcs.heat_critical_length(),
             axes,
             unstable_shear_modes: unstable,
-            epsilon_critical: ok.then(|| 2.0 * eps_c / particles),
-            sigma2_critical: ok.then(|| 4.0 * var_c / (particles * particles)),
-            epsilon: ok.then(|| 2.0 * eps / particles),
-            sigma2: ok.then(|| 4.0 * var / (particles * particles)),
-            epsilon_lattice: ok.then(|| 2.0 * eps_l / particles),
-            sigma2_lattice: ok.then(|| 4.0 * var_l / (particles * particles)),
+            epsilon_critical: ok.then(|| e * eps_c / particles),
+            sigma2_critical: ok.then(|| v * var_c / (particles * particles)),
+            epsilon: ok.then(|| e * eps / particles),
+            sigma2: ok.then(|| v * var / (particles * particles)),
+            epsilon_lattice: ok.then(|| e * eps_l / particles),
+            sigma2_lattice: ok.then(|| v * var_l / (particles * particles)),
         }
     }
 }
@@ -731,6 +763,28 @@ mod tests {
         let beyond = BoxTheory::new(a, [1.01 * lc, 1.0, 1.0], [64, 1, 1], n);
         assert_eq!((beyond.unstable_shear_modes, beyond.epsilon), (2, None));
         assert!(beyond.axes[0].shear_power_rate > 0.0 && column.axes[0].shear_power_rate < 0.0);
+    }
+
+    /// A planar column of disks near their L_c: one polarisation, and
+    /// ⟨ε⟩ = (6/(dN)) Σ_c: ⟨ε⟩ N δL → 3/2 and var (N δL)² → 9/4, the
+    /// d = 2 A_ε and A_σ of §11; a square has twice the column's pole.
+    #[test]
+    fn box_theory_of_a_disk_column_has_the_two_dimensional_poles() {
+        let (hcs, n) = (Hcs::new(0.9, Dimension::Two), 20_000.0);
+        let lc = hcs.critical_length();
+        let l = 0.999 * lc;
+        let dl = (lc - l) / lc;
+        let column = BoxTheory::new_in(hcs, [l, 1.0, 1.0], [64, 1, 1], n);
+        let (eps, var) = (column.epsilon_critical.unwrap(), column.sigma2_critical.unwrap());
+        assert!((eps * n * dl / 1.5 - 1.0).abs() < 0.01, "eps N dL = {}", eps * n * dl);
+        assert!((var * (n * dl).powi(2) / 2.25 - 1.0).abs() < 0.01, "var (N dL)^2 = {}", var * (n * dl).powi(2));
+        let square = BoxTheory::new_in(hcs, [l, l, 1.0], [64, 64, 1], n);
+        assert!((square.epsilon_critical.unwrap() / eps - 2.0).abs() < 1e-12);
+        assert_eq!(square.axes.len(), 2);
+        let t = BoxTheory::table(&[0.9], &[l, l], &[64, 64], Some(20_000), Dimension::Two).unwrap();
+        assert_eq!(t[0].epsilon_critical, square.epsilon_critical);
+        assert!(BoxTheory::table(&[0.9], &[l, l, 1.0], &[], None, Dimension::Two).is_err());
+        assert!(BoxTheory::table(&[0.9], &[l, l], &[], None, Dimension::Three).is_err());
     }
 
     /// Theory column of the paper's Table 1, to the printed digits.

@@ -6,9 +6,9 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-/// What `gpu/` may name in `crate::cpu`: the initial state both engines
-/// start from (the GPU uploads the CPU's, rounded to f32).
-const GPU_USES_OF_CPU: &[&str] = &["initial_states"];
+/// What `gpu/` may name in `crate::cpu`: nothing (the initial state both
+/// engines start from lives in `initial.rs`).
+const GPU_USES_OF_CPU: &[&str] = &[];
 
 /// Code of a source file without its comments and its `#[cfg(test)]` tail.
 fn code(path: &Path) -> String {
@@ -105,7 +105,7 @@ fn top_level_modules_have_no_circles() {
 }
 
 #[test]
-fn the_gpu_engine_takes_only_the_shared_initial_state_from_the_cpu_engine() {
+fn the_gpu_engine_takes_nothing_from_the_cpu_engine() {
     let (_, uses) = graph();
     for after in uses {
         let item = after.trim_start_matches("::");

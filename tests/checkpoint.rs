@@ -135,6 +135,46 @@ fn a_disk_run_resumes_bitwise() {
     assert_eq!(results_json(&o), reference, "disks resumed from step {stop}: results differ");
 }
 
+/// The same for a planar box of disks: positions x, y only in the
+/// checkpoint, the grid's sums restored, the resumed run bitwise.
+#[test]
+fn a_planar_disk_box_resumes_bitwise() {
+    let text = "version = 1
+[system]
+dimension = 2
+alpha = 0.8
+[geometry]
+kind = \"box\"
+cells = [10, 8]
+lengths = [3.0, 2.4]
+particles_per_cell = 10
+[run]
+trajectories = 3
+seed = 9
+equilibrate = { steps = 200 }
+sample = { steps = 800 }
+[observe]
+every = 20
+modes = 2
+";
+    let scene = Scene::parse(text, Path::new("ck-disk-box"), &[]).unwrap();
+    let reference = results_json(&Simulation::new(&scene, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap());
+    let dir = tmp("checkpoint-disk-box");
+    std::fs::create_dir_all(&dir).unwrap();
+    let stop = 500;
+    let opts = RunOptions {
+        checkpoint: Some((dir.clone(), scene.clone())),
+        stop_at_step: Some(stop),
+        ..RunOptions::default()
+    };
+    assert!(Simulation::new(&scene, Backend::Cpu).unwrap().run(&opts).unwrap().interrupted);
+    let c = checkpoint::read(&dir, checkpoint::Which::Latest).unwrap();
+    let p = &c.trajectories[0].particles;
+    assert_eq!((p.x.len(), p.y.len(), p.z.len(), p.vz.len()), (800, 800, 0, 0));
+    let o = Simulation::resume(c, Backend::Cpu, None).unwrap().run(&RunOptions::default()).unwrap();
+    assert_eq!(results_json(&o), reference, "the disk box resumed from step {stop}: results differ");
+}
+
 /// A run stopped before its first sample says that nothing has been sampled
 /// and when the first sample comes, not that its few trajectories make a poor
 /// error bar.

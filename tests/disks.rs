@@ -1,8 +1,9 @@
 //! Hard disks (d = 2, docs/method.md §11) on the CPU engine: the HCS
 //! against the first-Sonine theory in two dimensions, Haff's law, the
 //! relaxation of elastic disks to the two-dimensional Maxwellian, a disk
-//! state with two velocity components, and the refusals of what disks do not
-//! have yet. Tolerances as in physics.rs: 0.5 % on rates, 0.005 on a2 (the
+//! state with two velocity components, the strip and the planar box (the
+//! GPU engine's disks are in gpu.rs; what disks do not have yet is refused
+//! by tests/scenes/bad). Tolerances as in physics.rs: 0.5 % on rates, 0.005 on a2 (the
 //! first-Sonine a2 is itself off by about that, docs/method.md §11), or a
 //! multiple of the run's own standard error; seeds fixed.
 
@@ -123,7 +124,7 @@ sample = { collisions_per_particle = 200 }
 #[test]
 fn a_disk_state_has_two_velocity_components() {
     let s = scene(&disks(0.9, 1000, "")).resolve().unwrap();
-    let t = granwgpu::cpu::initial_state(&s, 0);
+    let t = granwgpu::initial::initial_state(&s, 0);
     let p = &t.particles;
     assert_eq!((p.vx.len(), p.vy.len(), p.vz.len()), (1000, 1000, 0));
     assert_eq!(p.velocity_dimension(), Dimension::Two);
@@ -134,18 +135,6 @@ fn a_disk_state_has_two_velocity_components() {
         let spheres = scene(&disks(0.9, 1000, "").replace("dimension = 2\n", "")).resolve().unwrap();
         granwgpu::cpu::memory_needed::<f64>(&spheres) - 2 * 8 * 1000 * 8
     });
-}
-
-/// What disks do not have yet is refused by name before any work: the GPU
-/// engine (auto falls back to the CPU with a note), and (tests/scenes/bad)
-/// boxes, roughness and the thermostat.
-#[test]
-fn disks_are_refused_where_they_are_not_built() {
-    let sc = scene(&disks(0.9, 500, ""));
-    let e = Simulation::new(&sc, Backend::Vulkan).err().expect("the GPU engine refuses disks");
-    assert!(format!("{e:#}").contains("run on the CPU engine only so far"), "{e:#}");
-    let sim = Simulation::new(&sc, Backend::Auto).unwrap();
-    assert!(sim.notes().iter().any(|n| n.contains("hard disks run on the CPU engine")), "{:?}", sim.notes());
 }
 
 /// A strip of disk layers (the paper's geometry in d = 2) below L_c: the
@@ -199,4 +188,95 @@ fn a_disk_scene_refuses_a_sphere_reference() {
     );
     let e = scene(&layered).resolve().unwrap_err();
     assert!(format!("{e}").contains("the reference is of hard spheres, this scene of hard disks"), "{e}");
+}
+
+/// An elastic planar box of disks: positions x, y only, every mode power at
+/// its d = 2 equipartition value (S_ρ = 1, S_ux = S_uy = T = 1/2; no uz
+/// field), the flow holding 1/N̄_c of the energy and the cell density's
+/// variance (1 − 1/M)/N̄_c, each within 5 standard errors; momentum kept
+/// to round-off.
+#[test]
+fn an_elastic_planar_box_of_disks_has_the_equipartition_values() {
+    let (sim, o) = run("version = 1
+[system]
+dimension = 2
+alpha = 1.0
+[geometry]
+kind = \"box\"
+cells = [8, 6]
+lengths = [2.4, 1.8]
+particles_per_cell = 20
+[run]
+trajectories = 8
+seed = 5
+equilibrate = { steps = 100 }
+sample = { steps = 2000 }
+[observe]
+modes = 2
+");
+    let s = sim.setup();
+    assert_eq!((s.domain.dimensions(), s.domain.cells()), (2, 48));
+    let r = &o.results;
+    assert_eq!(r.grid_modes.len(), 2 * 2 * 3, "2 axes x 2 harmonics x (density, ux, uy)");
+    assert!(r.grid_modes.iter().all(|m| m.field != "uz"));
+    for m in &r.grid_modes {
+        let want = m.theory_power.unwrap();
+        assert!(m.power.z(want).abs() < 5.0, "{} {}: {} vs {want}", m.mode, m.field, m.power);
+    }
+    let per = 20.0;
+    let flow = obs(&o, "flow_energy_fraction");
+    assert!(flow.z(1.0 / per).abs() < 5.0, "flow fraction {flow}");
+    let var = obs(&o, "density_variance");
+    assert!(var.z((1.0 - 1.0 / 48.0) / per).abs() < 5.0, "density variance {var}");
+    assert!(r.max_momentum < 1e-13, "|P|/(N v_T) = {:e}", r.max_momentum);
+}
+
+/// A planar box of disks at 1.5 L_c(d = 2) (α = 0.9): both k_min shear
+/// modes grow, more than 5 errors above zero and faster than their
+/// longitudinal and density modes; a box of 0.7 L_c is stationary, its
+/// shear powers at the d = 2 prediction T_h/(1 − (k_c/k)²) within 5σ.
+#[test]
+fn shear_modes_of_a_disk_box_grow_beyond_the_two_dimensional_lc() {
+    let box_of = |ratio: f64, per: u32, eq: u32, sample: u32| {
+        format!(
+            "version = 1
+[system]
+dimension = 2
+alpha = 0.9
+[geometry]
+kind = \"box\"
+cells = [{c}, {c}]
+lengths_over_lc = [{ratio}, {ratio}]
+particles_per_cell = {per}
+[run]
+trajectories = 4
+seed = 3
+equilibrate = {{ steps = {eq} }}
+sample = {{ steps = {sample} }}
+[observe]
+every = 25
+modes = 1
+",
+            c = (ratio * 8.26 / 0.31).round()
+        )
+    };
+    let (_, o) = run(&box_of(1.5, 10, 1000, 2000));
+    let find = |o: &Outcome, mode: &str, field: &str| {
+        o.results.grid_modes.iter().find(|m| m.mode == mode && m.field == field).cloned().unwrap()
+    };
+    for (mode, shear, along) in [("x1", "uy", "ux"), ("y1", "ux", "uy")] {
+        let s = find(&o, mode, shear);
+        assert!(s.theory_growth_rate.unwrap() > 0.1);
+        assert!(s.growth_rate.mean > 5.0 * s.growth_rate.stderr, "{mode} {shear}: {}", s.growth_rate);
+        for f in [along, "density"] {
+            let other = find(&o, mode, f).growth_rate;
+            assert!(other.mean < s.growth_rate.mean, "{mode} {f}: {other} against the shear mode's {}", s.growth_rate);
+        }
+    }
+    let (_, o) = run(&box_of(0.7, 20, 500, 3000));
+    for (mode, shear) in [("x1", "uy"), ("y1", "ux")] {
+        let s = find(&o, mode, shear);
+        let want = s.theory_power.unwrap();
+        assert!(s.power.z(want).abs() < 5.0, "{mode} {shear}: {} vs {want}", s.power);
+    }
 }

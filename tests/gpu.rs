@@ -15,7 +15,7 @@ use granwgpu::gpu::{self, BinScatter, GpuBackend, GpuEngine, GpuTuning, PhiloxMu
 use granwgpu::plan::{Plan, Stage, StreamMode};
 use granwgpu::rng::Normals;
 use granwgpu::simulation::Outcome;
-use granwgpu::{Backend, RunOptions, Scene, Setup, Simulation};
+use granwgpu::{Backend, Dimension, RunOptions, Scene, Setup, Simulation};
 use std::path::Path;
 
 fn adapter() -> Option<wgpu::Adapter> {
@@ -275,8 +275,12 @@ fn collide_parity_of(text: &str, a: wgpu::Adapter, gmax: Option<f64>, step: u64,
             let (lo, hi) = (t.state.offsets[l] as usize, t.state.offsets[l + 1] as usize);
             let mut c = granwgpu::state::Counters::default();
             let layer = p.cell(lo, hi);
-            cpu::collide_cell::<_, 3>(layer, l as u32, &mut t.state.gmax[l], &mut t.state.remainder[l], &prm, &mut c)
-                .unwrap();
+            let (gm, rem) = (&mut t.state.gmax[l], &mut t.state.remainder[l]);
+            match s.physics.dimension {
+                Dimension::Three => cpu::collide_cell::<_, 3>(layer, l as u32, gm, rem, &prm, &mut c),
+                Dimension::Two => cpu::collide_cell::<_, 2>(layer, l as u32, gm, rem, &prm, &mut c),
+            }
+            .unwrap();
             assert_eq!(c.collisions, st.collisions[k][l] as u64, "collisions in trajectory {k}, layer {l}");
             assert!((c.loss - st.loss[k][l] as f64).abs() < 1e-5, "loss in trajectory {k}, layer {l}");
             if s.physics.roughness.is_some() {
@@ -993,6 +997,115 @@ fn rough_box_steps_match_cpu() {
     let Some(a) = adapter() else { return };
     let text = big_box().replace("alpha = 0.8\n", "alpha = 0.8\nroughness = { beta = 0.3, inertia = 0.4 }\n");
     steps_agree(&setup(&text), a, GpuTuning::default(), 3, "three rough steps in a box");
+}
+
+/// A planar box of hard disks (6 × 5 cells of 0.3, positions x, y).
+const DISK_BOX: &str = "version = 1
+[system]
+dimension = 2
+alpha = 0.8
+[geometry]
+kind = \"box\"
+cells = [6, 5]
+lengths = [1.8, 1.5]
+particles_per_cell = 30
+[dynamics]
+splitting = \"lie\"
+[run]
+trajectories = 3
+seed = 21
+";
+
+/// Hard disks on the GPU (the DISKS collide pipeline; w_z uploaded as 0):
+/// in a strip of layers and in a planar box (held one cell deep, z = 0),
+/// one collide stage has the CPU's counts exactly and its velocities to
+/// f32 round-off, with and without g_max raises and with the lanes; the
+/// bin has the CPU's order exactly; a few whole steps agree, positions
+/// too; the state read back stores no v_z (and no z in the box).
+#[test]
+fn disk_stages_match_cpu() {
+    let Some(a) = adapter() else { return };
+    let strip = LAYERED.replace("alpha = 0.8\n", "alpha = 0.8\ndimension = 2\n");
+    for text in [strip, DISK_BOX.to_string()] {
+        let s = setup(&text);
+        assert_eq!(s.physics.dimension, Dimension::Two);
+        let lanes = GpuTuning { collide_lanes: true, ..GpuTuning::default() };
+        for tuning in [GpuTuning::default(), lanes] {
+            let (total, _) = collide_parity_of(&text, a.clone(), None, 7, tuning);
+            assert!(total > 10, "{total} disk collisions: too few to compare");
+            // (denser, so that a low g_max still draws candidates)
+            let dense = text.replace("particles_per_cell = 50", "particles_per_cell = 200");
+            let (_, raises) = collide_parity_of(
+                &dense.replace("particles_per_cell = 30", "particles_per_cell = 200"),
+                a.clone(),
+                Some(0.5),
+                3,
+                tuning,
+            );
+            assert!(raises > 10, "{raises} g_max raises among disks");
+        }
+        if let Some(grid) = s.domain.grid().copied() {
+            let (mut trajs, st) = gpu_bin_after_flight(&s, a.clone(), 0.2, GpuTuning::default());
+            for (k, t) in trajs.iter_mut().enumerate() {
+                let (n, m) = (t.state.particles.len(), s.domain.cells() as usize);
+                let (mut scratch, mut counts, mut cell) =
+                    (t.state.particles.same_shape(), vec![0; cpu::counts_len(m)], vec![0; n]);
+                let p = &mut t.state.particles;
+                cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, &grid, false);
+                assert_eq!(t.state.offsets, st.offsets[k], "cell offsets of disk trajectory {k}");
+                assert_eq!((&p.x, &p.y, &p.vx), (&st.particles[k].x, &st.particles[k].y, &st.particles[k].vx));
+            }
+        }
+        let (trajs, gpu) = steps_agree(&s, a.clone(), GpuTuning::default(), 4, "four disk steps");
+        for (t, gp) in trajs.iter().zip(&gpu) {
+            assert!(gp.vz.is_empty() && gp.z.is_empty() && t.state.particles.vz.is_empty());
+            if let Some(grid) = s.domain.grid() {
+                let d = max_position_diff(&t.state.particles, gp, grid.length);
+                assert!(d < 1e-5, "four disk steps in a planar box: max |Δposition| = {d:e}");
+            }
+        }
+    }
+}
+
+/// Whole runs of disks on both engines agree within their errors: the HCS
+/// in one cell (T, a2, ζ*, ν*) and a planar box (its flow and mode powers).
+#[test]
+fn whole_runs_of_disks_agree() {
+    if adapter().is_none() {
+        return;
+    }
+    let (c, g) = run_both(
+        "version = 1
+[system]
+dimension = 2
+alpha = 0.8
+[geometry]
+kind = \"homogeneous\"
+particles = 1000
+[run]
+trajectories = 8
+seed = 4
+equilibrate = { collisions_per_particle = 20 }
+sample = { collisions_per_particle = 100 }
+",
+    );
+    for o in ["energy_per_particle", "a2", "zeta_star", "collision_frequency"] {
+        agree(&c, &g, o);
+    }
+    let (c, g) = run_both(&DISK_BOX.replace(
+        "seed = 21\n",
+        "seed = 8\nequilibrate = { collisions_per_particle = 20 }\nsample = { collisions_per_particle = 80 }\n[observe]\nmodes = 1\n",
+    ));
+    for o in ["energy_per_particle", "zeta_star", "flow_energy_fraction", "density_variance"] {
+        agree(&c, &g, o);
+    }
+    assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
+    assert_eq!(c.results.grid_modes.len(), g.results.grid_modes.len());
+    for (a, b) in c.results.grid_modes.iter().zip(&g.results.grid_modes) {
+        let (x, y) = (a.power, b.power);
+        let z = (x.mean - y.mean).abs() / (x.stderr.powi(2) + y.stderr.powi(2)).sqrt();
+        assert!(z < 4.0, "{} {}: cpu {x} vs gpu {y} ({z:.1} sigma)", a.mode, a.field);
+    }
 }
 
 /// A box whose cells exceed the adapter's workgroups per dimension (one

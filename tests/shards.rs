@@ -83,8 +83,17 @@ fn cpu_shards_merged_are_the_whole_run_bitwise() {
         &["dynamics.representation=cooling", "dynamics.precision=f32", "observe.profiles=false", "observe.modes=0"],
     );
     sharded_equals_whole(&cooling, Backend::Cpu, 3);
-    // Hard disks: two velocity components, their own collision rule.
+    // Hard disks: two velocity components, their own collision rule; and in
+    // a planar box (positions x, y; the grid's 1 + d mode powers).
     sharded_equals_whole(&scene(LAYERED, &["system.dimension=2"]), Backend::Cpu, 3);
+    let disk_box = LAYERED
+        .replace("alpha = 0.85\n", "alpha = 0.85\ndimension = 2\n")
+        .replace(
+            "kind = \"layers\"\nlayer_width = 0.05\nlength = 0.5\nparticles_per_cell = 40",
+            "kind = \"box\"\ncells = [6, 4]\nlengths = [1.8, 1.2]\nparticles_per_cell = 10",
+        )
+        .replace("profiles = true\n", "fields_every = 4\n");
+    sharded_equals_whole(&scene(&disk_box, &[]), Backend::Cpu, 3);
     // Both effects: rough spheres (their records carry T_rot/T_tr) kicked
     // by the thermostat (whose random numbers are keyed by the ensemble index).
     let effects = scene(

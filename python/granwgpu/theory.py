@@ -129,8 +129,10 @@ def box(
     cells: Optional[Sequence[int]] = None,
     particles: Optional[int] = None,
     alpha: Any = 0.9,
+    dimension: int = 3,
 ) -> List[Dict[str, Any]]:
-    """A periodic box L_x × L_y × L_z (docs/method.md §10), one dict per α:
+    """A periodic box L_x × L_y × L_z (docs/method.md §10), or a planar
+    box L_x × L_y of disks with ``dimension=2`` (two lengths; §11), one dict per α:
     its shear and heat critical lengths, per axis the smallest mode's
     L/L_c, L/L_h and power growth rates, and the shear modes' ⟨ε⟩ and
     excess variance (the pole, every mode with kλ ≤ 1, every mode the grid
@@ -139,7 +141,7 @@ def box(
     --box`` exactly."""
     flat, _ = _flat(alpha)
     text = _granwgpu.theory_box_json(
-        [float(a) for a in flat], [float(x) for x in lengths], [int(c) for c in (cells or [])], particles
+        [float(a) for a in flat], [float(x) for x in lengths], [int(c) for c in (cells or [])], particles, dimension
     )
     return json.loads(text)
 

@@ -220,9 +220,16 @@ fn theory_json(
 /// `granwgpu theory --box … --json`: a periodic box's critical lengths, its
 /// smallest modes' growth rates and the shear modes' ⟨ε⟩, per α.
 #[pyfunction]
-#[pyo3(signature = (alphas, lengths, cells = Vec::new(), particles = None))]
-fn theory_box_json(alphas: Vec<f64>, lengths: Vec<f64>, cells: Vec<u32>, particles: Option<u64>) -> PyResult<String> {
-    let rows = granwgpu::theory::BoxTheory::table(&alphas, &lengths, &cells, particles)
+#[pyo3(signature = (alphas, lengths, cells = Vec::new(), particles = None, dimension = 3))]
+fn theory_box_json(
+    alphas: Vec<f64>,
+    lengths: Vec<f64>,
+    cells: Vec<u32>,
+    particles: Option<u64>,
+    dimension: u32,
+) -> PyResult<String> {
+    let d = granwgpu::Dimension::try_from(dimension).map_err(PyValueError::new_err)?;
+    let rows = granwgpu::theory::BoxTheory::table(&alphas, &lengths, &cells, particles, d)
         .map_err(|e| PyValueError::new_err(granwgpu::error_message(&e)))?;
     serde_json::to_string_pretty(&rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }

@@ -295,3 +295,18 @@ def test_a_disk_simulation_from_python():
         sim.advance(100)
     mean, err = sim.results().observables["zeta_star"]
     assert abs(mean - theory.zeta_star(0.9, dimension=2)) < 5 * err + 0.01
+
+
+def test_a_planar_disk_box_from_python():
+    rows = json.loads(
+        cli("theory", "--dimension", 2, "--alpha", 0.9, "--box", "12.4,12.4", "--cells", "40,40", "--json").stdout
+    )
+    assert theory.box([12.4, 12.4], cells=[40, 40], alpha=0.9, dimension=2) == rows
+    assert rows[0]["dimension"] == 2 and len(rows[0]["axes"]) == 2
+    with pytest.raises(ValueError, match="two lengths"):
+        theory.box([1.0, 1.0, 1.0], dimension=2)
+    s = granwgpu.Scene.load(ROOT / "scenes" / "disks-vortices.toml").set("run.trajectories", 2)
+    s = s.set("geometry.cells", [6, 6]).set("geometry.lengths_over_lc", [0.3, 0.3]).set("run.sample", {"steps": 10})
+    sim = granwgpu.Simulation(s).advance(1)
+    p = sim.particles()
+    assert p["velocities"].shape == (2, 720, 2) and p["positions"].shape == (2, 720, 2)

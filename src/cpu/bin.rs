@@ -314,8 +314,8 @@ pub fn bin<R: Real>(
     far
 }
 
-/// The same for a box: particle i's cell from (x, y, z)
-/// ([`BoxGrid::cell_of`]), the same exclusive scan and stable order. Returns
+/// The same for a box: particle i's cell from (x, y, z), or (x, y) in a
+/// planar box ([`BoxGrid::cell_of`]), the same exclusive scan and stable order. Returns
 /// the moves by more than one cell along any axis (periodic distance, as for
 /// slabs; an axis of 3 or fewer cells has none).
 ///
@@ -346,7 +346,8 @@ pub fn bin_box<R: Real>(
     hist.iter_mut().for_each(|c| *c = 0);
     let inv = grid.inv_width::<R>();
     let old = &*offsets;
-    let (x, y, z) = (&p.x[..n], &p.y[..n], &p.z[..n]);
+    // A planar box stores no z (its one layer of cells: k = 0).
+    let (x, y, z) = (&p.x[..n], &p.y[..n], &p.z[..if grid.is_planar() { 0 } else { n }]);
     // The parts: runs of whole cells with about n/BOX_PARTS particles each.
     let mut bounds = [0usize; BOX_PARTS + 1];
     for (q, b) in bounds.iter_mut().enumerate().skip(1) {
@@ -367,6 +368,21 @@ pub fn bin_box<R: Real>(
     let count = move |(cells, buf, hist): &mut (std::ops::Range<usize>, &mut [u32], &mut [u32])| -> u64 {
         let base = old[cells.start] as usize;
         let mut jumps = 0u64;
+        if z.is_empty() {
+            for was in cells.clone() {
+                let [fx, fy, _] = grid.coordinates(was as u32).map(|c| c as i32);
+                let (a, b) = (old[was] as usize, old[was + 1] as usize);
+                let out = &mut buf[a - base..b - base];
+                for ((o, x), y) in out.iter_mut().zip(&x[a..b]).zip(&y[a..b]) {
+                    let (i, j) = (floor_within((*x * inv[0]).f64(), top[0]), floor_within((*y * inv[1]).f64(), top[1]));
+                    let l = (i + nx * j) as u32;
+                    *o = l;
+                    hist[l as usize] += 1;
+                    jumps += (far(i - fx, 0) | far(j - fy, 1)) as u64;
+                }
+            }
+            return jumps;
+        }
         for was in cells.clone() {
             let [fx, fy, fz] = grid.coordinates(was as u32).map(|c| c as i32);
             let (a, b) = (old[was] as usize, old[was + 1] as usize);
@@ -590,5 +606,39 @@ mod tests {
         assert_eq!(off, vec![0, 2, 4, 5, 6]);
         assert_eq!(p.vx, vec![3.0, 5.0, 0.0, 4.0, 1.0, 2.0]);
         assert_eq!(p.y, vec![0.1, 0.1, 0.1, 0.1, 0.9, 0.9]);
+    }
+
+    /// A planar box of disks (x, y and two velocities stored) bins as the
+    /// box of spheres with the same cells one layer deep: the same offsets,
+    /// order and multi-cell moves.
+    #[test]
+    fn a_planar_box_bins_as_a_box_one_cell_deep() {
+        let n = 400;
+        let u = |i: usize, k: u32| {
+            crate::rng::u01(crate::rng::Sequence::new(7, crate::rng::Purpose::InitPosition, k, 0, i as u32).block(0)[0])
+        };
+        let planar = BoxGrid::planar([6, 5], [3.0, 2.5]);
+        let deep = BoxGrid::new([6, 5, 1], [3.0, 2.5, 1.0]);
+        let mut disks: Particles = Particles::at_rest_in(n, 2, crate::dimension::Dimension::Two, false);
+        let mut spheres: Particles = Particles::at_rest(n, 3, false);
+        for i in 0..n {
+            (disks.x[i], disks.y[i], disks.vx[i], disks.vy[i]) = (3.0 * u(i, 0), 2.5 * u(i, 1), i as f64, -(i as f64));
+            (spheres.x[i], spheres.y[i], spheres.z[i]) = (disks.x[i], disks.y[i], u(i, 2));
+            (spheres.vx[i], spheres.vy[i]) = (disks.vx[i], disks.vy[i]);
+        }
+        // Stored as if all had started in cell 0: many multi-cell moves.
+        let mut start = vec![n as u32; 31];
+        start[0] = 0;
+        let run = |p: &mut Particles, g: &BoxGrid| {
+            let (mut s, mut off) = (p.same_shape(), start.clone());
+            let (mut cnt, mut lay) = (vec![0; counts_len(30)], vec![0; n]);
+            let jumps = bin_box(p, &mut s, &mut off, &mut cnt, &mut lay, g, false);
+            (off, jumps)
+        };
+        let (a, b) = (run(&mut disks, &planar), run(&mut spheres, &deep));
+        assert_eq!(a, b);
+        assert!(a.1 > 0, "the test has multi-cell moves");
+        assert_eq!((disks.vx, disks.vy, disks.x, disks.y), (spheres.vx, spheres.vy, spheres.x, spheres.y));
+        assert!(disks.z.is_empty() && disks.vz.is_empty());
     }
 }

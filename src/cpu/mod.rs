@@ -25,12 +25,10 @@ pub use recentre::recentre;
 pub use sample::sample;
 pub use stream::{Kick, kick, stream, stream_parallel};
 
-use crate::dimension::Dimension;
 use crate::domain::Domain;
 use crate::engine::{Engine, TrajSample, diverged};
 use crate::plan::{Op, Plan, Stage, StageTimes, collide_tally, rot_tally};
-use crate::rng::{self, Purpose, Sequence};
-use crate::scene::{InitialDistribution, Setup};
+use crate::scene::Setup;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -76,135 +74,10 @@ pub struct Trajectory<R: Real = f64> {
     times: StageTimes,
 }
 
-/// The initial state of trajectory `index`: velocities (d components) from
-/// the scene's distribution at T0 with the centre-of-mass velocity removed, positions
-/// uniform in the domain, sorted into cells; rough spheres' spins Maxwellian
-/// at T_rot (`initial_rotational_temperature`, default T0; each component of
-/// variance T_rot/κ). The GPU engine uploads the same state (rounded to f32).
-pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
-    let n = s.physics.particles as usize;
-    let m = s.domain.cells() as usize;
-    let d = s.physics.dimension;
-    let mut p = Particles::at_rest_in(n, s.domain.dimensions(), d, s.physics.roughness.is_some());
-    let sd = s.physics.initial_temperature.sqrt();
-    // Particle i's velocity, position and spin, each from its own counter.
-    let particle = |i: usize| -> ([f64; 3], [f64; 3], [f64; 3]) {
-        let r = Sequence::new(s.execution.seed, Purpose::InitVelocity, 0, index, i as u32).block(0);
-        let v = match s.physics.initial_distribution {
-            InitialDistribution::Maxwellian => {
-                let (a, b) = rng::normal_pair(r[0], r[1]);
-                let (c, _) = if d == Dimension::Three { rng::normal_pair(r[2], r[3]) } else { (0.0, 0.0) };
-                [a * sd, b * sd, c * sd]
-            }
-            // All speeds √(d T0), directions uniform on the sphere (circle).
-            InitialDistribution::Shell if d == Dimension::Two => {
-                let speed = (2.0 * s.physics.initial_temperature).sqrt();
-                let (sp, cp) = (std::f64::consts::TAU * rng::u01(r[1])).sin_cos();
-                [speed * cp, speed * sp, 0.0]
-            }
-            InitialDistribution::Shell => {
-                let speed = (3.0 * s.physics.initial_temperature).sqrt();
-                let ct = 2.0 * rng::u01(r[0]) - 1.0;
-                let st = (1.0 - ct * ct).sqrt();
-                let (sp, cp) = (std::f64::consts::TAU * rng::u01(r[1])).sin_cos();
-                [speed * st * cp, speed * st * sp, speed * ct]
-            }
-        };
-        let mut x = [0.0; 3];
-        if s.domain.has_positions() {
-            let u = Sequence::new(s.execution.seed, Purpose::InitPosition, 0, index, i as u32).block(0);
-            x[0] = rng::u01(u[0]) * s.domain.length();
-            if let Some(b) = s.domain.grid() {
-                (x[1], x[2]) = (rng::u01(u[1]) * b.length[1], rng::u01(u[2]) * b.length[2]);
-            }
-        }
-        let mut w = [0.0; 3];
-        if let Some(r) = s.physics.roughness {
-            let sd = (r.initial_rotational_temperature.unwrap_or(s.physics.initial_temperature) / r.inertia).sqrt();
-            let q = Sequence::new(s.execution.seed, Purpose::InitSpin, 0, index, i as u32).block(0);
-            let (a, b) = rng::normal_pair(q[0], q[1]);
-            let (c, _) = rng::normal_pair(q[2], q[3]);
-            w = [a * sd, b * sd, c * sd];
-        }
-        (v, x, w)
-    };
-    // In chunks over the rayon pool (the same numbers: each particle has
-    // its own counters); a box of 10⁸ particles took 40 s on one thread.
-    const CHUNK: usize = 1 << 14;
-    let dims = s.domain.dimensions();
-    let rough = s.physics.roughness.is_some();
-    let mut chunks = Vec::with_capacity(n.div_ceil(CHUNK));
-    {
-        let Particles { x, y, z, vx, vy, vz, sx, sy, sz } = &mut p;
-        let mut arrays: [&mut [f64]; 9] = [vx, vy, vz, x, y, z, sx, sy, sz];
-        for start in (0..n).step_by(CHUNK) {
-            let len = CHUNK.min(n - start);
-            let mut part: [&mut [f64]; 9] = Default::default();
-            for (k, a) in arrays.iter_mut().enumerate() {
-                let take = if a.is_empty() { 0 } else { len };
-                let (head, tail) = std::mem::take(a).split_at_mut(take);
-                (part[k], *a) = (head, tail);
-            }
-            chunks.push((start, part));
-        }
-    }
-    chunks.into_par_iter().for_each(|(start, part)| {
-        for j in 0..part[0].len() {
-            let (v, x, w) = particle(start + j);
-            for q in 0..3 {
-                if q < d.count() {
-                    part[q][j] = v[q];
-                }
-                if q < dims {
-                    part[3 + q][j] = x[q];
-                }
-                if rough {
-                    part[6 + q][j] = w[q];
-                }
-            }
-        }
-    });
-    recentre(&mut p);
-    let mut offsets = vec![n as u32; m + 1];
-    offsets[0] = 0;
-    let energy = p.kinetic_energy();
-    let rot_energy = s.physics.roughness.map_or(0.0, |r| r.rotational_energy(p.spin_square()));
-    let mut t = Trajectory::from_state(TrajectoryState {
-        index,
-        particles: p,
-        offsets,
-        gmax: vec![crate::scene::initial_gmax(s.physics.initial_temperature); m],
-        remainder: vec![0.0; m],
-        energy,
-        rot_energy,
-        pending_half: false,
-        counters: Counters::default(),
-    });
-    let w = &mut t.state;
-    match &s.domain {
-        Domain::Slabs(slabs) => {
-            bin(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, slabs);
-        }
-        Domain::Box(grid) => {
-            let big = n >= WITHIN_MIN_PARTICLES as usize;
-            bin_box(&mut w.particles, &mut t.scratch, &mut w.offsets, &mut t.counts, &mut t.layer, grid, big);
-        }
-        Domain::Single => {}
-    }
-    t.state
-}
-
-/// The initial states of a run's trajectories (ensemble indices
-/// `first_trajectory()` onwards), built in parallel on the current rayon pool.
-pub fn initial_states(s: &Setup) -> Vec<TrajectoryState> {
-    let first = s.first_trajectory();
-    (0..s.execution.trajectories).into_par_iter().map(|j| initial_state(s, first + j)).collect()
-}
-
 impl Trajectory<f64> {
-    /// Trajectory `index` in its initial state ([`initial_state`]).
+    /// Trajectory `index` in its initial state ([`crate::initial::initial_state`]).
     pub fn new(s: &Setup, index: u32) -> Self {
-        Trajectory::from_state(initial_state(s, index))
+        Trajectory::from_state(crate::initial::initial_state(s, index))
     }
 }
 
@@ -386,7 +259,7 @@ impl<R: Real> CpuEngine<R> {
         let trajectories = pool.install(|| {
             (0..setup.execution.trajectories)
                 .into_par_iter()
-                .map(|j| Trajectory::from_state(initial_state(setup, first + j).convert::<R>()))
+                .map(|j| Trajectory::from_state(crate::initial::initial_state(setup, first + j).convert::<R>()))
                 .collect()
         });
         let within = Self::within(setup, pool.current_num_threads());

@@ -7,42 +7,12 @@
 //! every velocity. The kinetic energy drops by |P|²/(2N).
 
 use super::{Particles, Real};
-use crate::dimension::Dimension;
 
-/// Removes the centre-of-mass velocity; returns the kinetic energy removed.
+/// Removes the centre-of-mass velocity; returns the kinetic energy removed
+/// ([`Particles::recentre`]: the one formula, which the initial state
+/// applies too).
 pub fn recentre<R: Real>(p: &mut Particles<R>) -> f64 {
-    match p.velocity_dimension() {
-        Dimension::Three => recentre_in::<R, 3>(p),
-        Dimension::Two => recentre_in::<R, 2>(p),
-    }
-}
-
-/// [`recentre`] for D velocity components (compiled per D: spheres run the
-/// loop they always did).
-fn recentre_in<R: Real, const D: usize>(p: &mut Particles<R>) -> f64 {
-    let n = p.vx.len();
-    let nz = if D == 3 { n } else { 0 };
-    let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..nz]);
-    // The three sums in one pass: three independent chains of additions,
-    // each in particle order (the bits of three separate sums, a third of
-    // their latency-bound time).
-    let mut sum = [-0.0f64; 3];
-    for i in 0..n {
-        sum[0] += vx[i].f64();
-        sum[1] += vy[i].f64();
-        if D == 3 {
-            sum[2] += vz[i].f64();
-        }
-    }
-    let mut removed = 0.0;
-    // Disks: vz is empty, its sum −0 and nothing is subtracted.
-    for (v, s) in [vx, vy, vz].into_iter().zip(sum) {
-        let w = s / n as f64;
-        let wr = R::of(w);
-        v.iter_mut().for_each(|x| *x -= wr);
-        removed += 0.5 * n as f64 * w * w;
-    }
-    removed
+    p.recentre()
 }
 
 #[cfg(test)]

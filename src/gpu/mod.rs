@@ -24,6 +24,7 @@ pub mod resources;
 pub mod shaders;
 pub mod tuning;
 
+use crate::dimension::Dimension;
 use crate::domain::Domain;
 use crate::engine::{Engine, TrafficPaths, TrajSample};
 use crate::plan::{Flight, Op, Plan, Stage, StageTimes, StepOps};
@@ -289,8 +290,8 @@ impl GpuEngine {
             });
         }
 
-        // Initial state: the CPU engine's, in f32.
-        let trajs = crate::cpu::initial_states(setup);
+        // Initial state: the shared one, in f32.
+        let trajs = crate::initial::initial_states(setup);
         if info.device_type == wgpu::DeviceType::Cpu {
             check_cpu_driver_loops(setup, &trajs, name)?;
         }
@@ -316,7 +317,8 @@ impl GpuEngine {
             eta_t: rough[0],
             spin: rough[1],
             inertia: rough[2],
-            dims: setup.domain.dimensions() as u32,
+            // A planar box (disks) is held as the box one cell deep, z = 0.
+            dims: if grid.is_some() { 3 } else { setup.domain.dimensions() as u32 },
             nx: grid.map_or(setup.domain.cells(), |b| b.cells[0]),
             ny: grid.map_or(1, |b| b.cells[1]),
             nz: grid.map_or(1, |b| b.cells[2]),
@@ -350,6 +352,7 @@ impl GpuEngine {
             ("MAX_LOCAL", tuning.collide_local as f64),
             ("CELLS", tuning.collide_cells as f64),
             ("LANES", if tuning.collide_lanes { 1.0 } else { 0.0 }),
+            ("DISKS", if setup.physics.dimension == Dimension::Two { 1.0 } else { 0.0 }),
         ];
         let reduce_sample = reduces_sample(&tuning, plan);
         let sample_constants = [("REDUCE", if reduce_sample { 1.0 } else { 0.0 })];
@@ -471,10 +474,13 @@ impl GpuEngine {
         let (mut gmax, mut rem) = (Vec::new(), Vec::new());
         for t in trajs {
             let q = &t.particles;
-            // (x, w) per particle; x = 0 where the domain stores no positions.
+            // (x, w) per particle; x = 0 where the domain stores no positions,
+            // w_z = 0 for disks (which store no v_z: a vec3 would take the
+            // vec4's 16 bytes in a WGSL array anyway).
             for i in 0..n {
                 let x = q.x.get(i).map_or(0.0, |x| *x as f32);
-                p.extend_from_slice(&[x, q.vx[i] as f32, q.vy[i] as f32, q.vz[i] as f32]);
+                let vz = q.vz.get(i).map_or(0.0, |v| *v as f32);
+                p.extend_from_slice(&[x, q.vx[i] as f32, q.vy[i] as f32, vz]);
             }
             if s.physics.roughness.is_some() {
                 for i in 0..n {
@@ -482,8 +488,9 @@ impl GpuEngine {
                 }
             }
             if s.domain.grid().is_some() {
+                // z = 0 in a planar box.
                 for i in 0..n {
-                    yz.extend_from_slice(&[q.y[i] as f32, q.z[i] as f32]);
+                    yz.extend_from_slice(&[q.y[i] as f32, q.z.get(i).map_or(0.0, |z| *z as f32)]);
                 }
             }
             for l in 0..m {

@@ -4,6 +4,7 @@
 
 use super::GpuEngine;
 use super::resources::STEPS_PER_SUBMIT;
+use crate::dimension::Dimension;
 use crate::plan::Stage;
 use crate::state::Particles;
 use std::time::Duration;
@@ -153,13 +154,15 @@ impl GpuEngine {
         }
         let comp = |c: &[f32], k: usize| c.iter().skip(k).step_by(4).map(|v| *v as f64).collect();
         let positions = s.domain.has_positions();
+        // Disks' w_z (0) and a planar box's z (0) are not part of the state.
+        let (disks, planar) = (s.physics.dimension == Dimension::Two, s.domain.dimensions() == 2);
         let mut particles: Vec<Particles> = split::<f32>(next(), n * 4)
             .into_iter()
             .map(|c| Particles {
                 x: if positions { comp(&c, 0) } else { Vec::new() },
                 vx: comp(&c, 1),
                 vy: comp(&c, 2),
-                vz: comp(&c, 3),
+                vz: if disks { Vec::new() } else { comp(&c, 3) },
                 ..Default::default()
             })
             .collect();
@@ -173,7 +176,7 @@ impl GpuEngine {
         if in_box {
             let pair = |c: &[f32], k: usize| c.iter().skip(k).step_by(2).map(|v| *v as f64).collect();
             for (p, c) in particles.iter_mut().zip(split::<f32>(yz, n * 2)) {
-                (p.y, p.z) = (pair(&c, 0), pair(&c, 1));
+                (p.y, p.z) = (pair(&c, 0), if planar { Vec::new() } else { pair(&c, 1) });
             }
         }
         let (offsets, gmax, remainder, collisions) =

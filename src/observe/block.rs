@@ -95,7 +95,7 @@ block_sums! {
         largest_cluster,
         ;
         /// Σ |ω_k⊥|² per sampled mode (the domain's wave vectors, in order);
-        /// in a box, the four powers of each grid mode ([`super::grid::FIELDS`]).
+        /// in a box, the 1 + d powers of each grid mode ([`super::grid::FIELDS`]).
         modes: Vec<f64>,
         /// Per cell when profiles are sampled: Σ count, Σ momentum, Σ kinetic energy.
         cells: Vec<CellSums>,

@@ -5,8 +5,9 @@
 //! - mode powers at the wave vectors k = 2πn/L_a ê_a of every axis a the
 //!   grid resolves (n_a > 1 cells; n = 1..`observe.modes`, at most n_a/2):
 //!   the density (heat) mode S_ρ(k) = |Σ_c n_c e^{−ik·x_c}|²/N and the
-//!   velocity modes S_b(k) = |Σ_c P_b,c e^{−ik·x_c}|²/N for b = x, y, z
-//!   (b = a longitudinal, the other two transverse: the shear modes). An
+//!   velocity modes S_b(k) = |Σ_c P_b,c e^{−ik·x_c}|²/N for the d momentum
+//!   components b = x, y (, z) (b = a longitudinal, the other d − 1
+//!   transverse: the shear modes; disks have no z component). An
 //!   elastic gas of independent particles has ⟨S_ρ⟩ = 1 and ⟨S_b⟩ = T;
 //! - the flow's share of the kinetic energy, Σ_c |P_c|²/(2 n_c) / E;
 //! - the enstrophy ½⟨|∇ × u|²⟩ over the cells, u_c = P_c/n_c, by central
@@ -28,7 +29,8 @@ use crate::scene::{Representation, Setup};
 use crate::stats::{self, Estimate};
 use serde::{Deserialize, Serialize};
 
-/// What a mode power is of: the density, or one component of the momentum.
+/// What a mode power is of: the density, or one component of the momentum
+/// (the first 1 + d: disks have no `uz`).
 pub const FIELDS: [&str; 4] = ["density", "ux", "uy", "uz"];
 
 /// One sampled wave vector: 2πn/L_a along axis a.
@@ -69,7 +71,7 @@ pub struct FieldSnapshot {
 /// One trajectory's grid observables at one sample.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GridPoint {
-    /// Per mode, the four powers of [`FIELDS`].
+    /// Per mode, the 1 + d powers of [`FIELDS`].
     pub powers: Vec<f64>,
     pub flow_fraction: f64,
     pub enstrophy: f64,
@@ -107,6 +109,8 @@ pub struct GridModeResult {
 pub struct Grid {
     grid: Option<BoxGrid>,
     pub modes: Vec<GridMode>,
+    /// 1 + d: the powers per mode (density and the d momentum components).
+    pub fields: usize,
     /// cos and sin of k·x_c per mode and cell.
     phases: Vec<Vec<(f64, f64)>>,
 }
@@ -136,7 +140,12 @@ impl Grid {
                     .collect()
             })
             .collect();
-        Grid { grid: Some(g), modes, phases }
+        Grid { grid: Some(g), modes, fields: 1 + s.physics.dimension.count(), phases }
+    }
+
+    /// The names of the powers per mode ([`FIELDS`] up to 1 + d).
+    pub fn field_names(&self) -> &'static [&'static str] {
+        &FIELDS[..self.fields]
     }
 
     /// Whether there is a grid to observe (the domain is a box).
@@ -151,7 +160,8 @@ impl Grid {
         let m = cells.len();
         let n: f64 = cells.iter().map(|c| c.count).sum();
         let mean = n / m as f64;
-        let mut powers = Vec::with_capacity(4 * self.modes.len());
+        let f = self.fields;
+        let mut powers = Vec::with_capacity(f * self.modes.len());
         for ph in &self.phases {
             let mut re = [0.0; 4];
             let mut im = [0.0; 4];
@@ -162,7 +172,7 @@ impl Grid {
                     im[q] -= f[q] * sin;
                 }
             }
-            powers.extend((0..4).map(|q| (re[q] * re[q] + im[q] * im[q]) / n));
+            powers.extend((0..f).map(|q| (re[q] * re[q] + im[q] * im[q]) / n));
         }
         let flow = flow(cells);
         let flow_energy: f64 =
@@ -197,8 +207,8 @@ impl Grid {
         let steady = s.dynamics.representation == Representation::Steady;
         let mut out = Vec::new();
         for (i, m) in self.modes.iter().enumerate() {
-            for (f, &field) in FIELDS.iter().enumerate() {
-                let q = 4 * i + f;
+            for (f, &field) in self.field_names().iter().enumerate() {
+                let q = self.fields * i + f;
                 let kind = m.kind(f);
                 let (theory_power, theory_growth_rate) = if alpha >= 1.0 {
                     (Some(if f == 0 { 1.0 } else { t_h }), None)

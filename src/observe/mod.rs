@@ -286,7 +286,7 @@ impl Observer {
         let grid = Grid::new(s);
         let block = BlockSums {
             blocks: 1.0,
-            modes: vec![0.0; if grid.is_on() { 4 * grid.modes.len() } else { s.observation.modes as usize }],
+            modes: vec![0.0; if grid.is_on() { grid.fields * grid.modes.len() } else { s.observation.modes as usize }],
             cells: if s.observation.profiles {
                 vec![crate::engine::CellSums::default(); s.domain.cells() as usize]
             } else {
@@ -539,7 +539,7 @@ impl Observer {
                 .map(String::from)
                 .to_vec();
         for m in &self.grid.modes {
-            header.extend(FIELDS.iter().map(|f| format!("{}_{f}", m.name())));
+            header.extend(self.grid.field_names().iter().map(|f| format!("{}_{f}", m.name())));
         }
         let nt = self.records.len() as f64;
         let rows = (self.times.iter().enumerate())
@@ -559,7 +559,7 @@ impl Observer {
                     ]
                     .map(|x| x.to_string()),
                 );
-                row.extend((0..4 * self.grid.modes.len()).map(|q| mean(&|g| g.powers[q]).to_string()));
+                row.extend((0..self.grid.fields * self.grid.modes.len()).map(|q| mean(&|g| g.powers[q]).to_string()));
                 row
             })
             .collect();

@@ -284,16 +284,18 @@ pub struct Geometry {
     /// Layers and boxes: mean particles per cell N̄_c, so N = N̄_c M. Default
     /// 100 (the paper's) when `particles` is not given either.
     pub particles_per_cell: Option<u64>,
-    /// Box only: the cells (n_x, n_y, n_z), each 1 or more (n_y = n_z = 1 is
-    /// a column of slabs, n_z = 1 a quasi-2D sheet). Required for a box.
+    /// Box only: the cells per axis, each 1 or more: (n_x, n_y, n_z) for
+    /// spheres (n_y = n_z = 1 is a column of slabs, n_z = 1 a quasi-2D
+    /// sheet), (n_x, n_y) for disks (a planar box). Required for a box.
     #[serde(default)]
-    pub cells: Option<[u32; 3]>,
-    /// Box only: (L_x, L_y, L_z) in ℓ0. Give this or `lengths_over_lc`.
+    pub cells: Option<Vec<u32>>,
+    /// Box only: the sides in ℓ0, one per axis of `cells`. Give this or
+    /// `lengths_over_lc`.
     #[serde(default)]
-    pub lengths: Option<[f64; 3]>,
+    pub lengths: Option<Vec<f64>>,
     /// Box only: the sides as fractions of the first-Sonine L_c(α).
     #[serde(default)]
-    pub lengths_over_lc: Option<[f64; 3]>,
+    pub lengths_over_lc: Option<Vec<f64>>,
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]

@@ -136,9 +136,6 @@ impl Scene {
             if self.dynamics.thermostat.is_some() {
                 return Err(later("dynamics.thermostat", "white-noise", "the white-noise thermostat"));
             }
-            if self.geometry.kind == GeometryKind::Box {
-                return Err(later("geometry.kind", "box", "a box (disks run in one cell or in layers)"));
-            }
         }
         Ok(d)
     }
@@ -232,22 +229,35 @@ impl Scene {
                         )));
                     }
                 }
-                let cells = g.cells.ok_or_else(|| {
-                    SceneError::Format(
-                        "geometry.cells is required for kind = \"box\" (e.g. cells = [20, 20, 1])".into(),
-                    )
+                // One entry per axis: three for spheres, two (a planar
+                // box) for disks.
+                let axes = hcs.dimension.count();
+                let example = if axes == 2 { "e.g. cells = [40, 40]" } else { "e.g. cells = [20, 20, 1]" };
+                let cells = g.cells.clone().ok_or_else(|| {
+                    SceneError::Format(format!("geometry.cells is required for kind = \"box\" ({example})"))
                 })?;
+                let per_axis = |field: &'static str, given: usize| -> Result<(), SceneError> {
+                    if given == axes {
+                        return Ok(());
+                    }
+                    let why = if axes == 2 {
+                        "a box of disks (system.dimension = 2) is planar: one entry per axis x, y"
+                    } else {
+                        "a box of spheres has three axes x, y, z (a planar box is for disks, system.dimension = 2)"
+                    };
+                    Err(invalid(field, format!("{given} entries"), why, format!("give {axes} entries")))
+                };
+                per_axis("geometry.cells", cells.len())?;
                 if let Some(c) = cells.iter().find(|c| **c == 0) {
-                    return Err(invalid(
-                        "geometry.cells",
-                        c,
-                        "every axis needs at least one cell",
-                        "e.g. cells = [20, 20, 1]",
-                    ));
+                    return Err(invalid("geometry.cells", c, "every axis needs at least one cell", example));
                 }
-                let lengths = match (g.lengths, g.lengths_over_lc) {
-                    (Some(l), None) => l,
+                let lengths: Vec<f64> = match (&g.lengths, &g.lengths_over_lc) {
+                    (Some(l), None) => {
+                        per_axis("geometry.lengths", l.len())?;
+                        l.clone()
+                    }
                     (None, Some(r)) => {
+                        per_axis("geometry.lengths_over_lc", r.len())?;
                         if alpha >= 1.0 {
                             return Err(invalid(
                                 "geometry.lengths_over_lc",
@@ -256,7 +266,7 @@ impl Scene {
                                 "give geometry.lengths instead",
                             ));
                         }
-                        r.map(|r| r * hcs.critical_length())
+                        r.iter().map(|r| r * hcs.critical_length()).collect()
                     }
                     _ => {
                         return Err(SceneError::Format(
@@ -269,7 +279,7 @@ impl Scene {
                         "geometry.lengths",
                         l,
                         "every side must be positive",
-                        "e.g. lengths = [8.0, 8.0, 0.4]",
+                        if axes == 2 { "e.g. lengths = [8.0, 8.0]" } else { "e.g. lengths = [8.0, 8.0, 0.4]" },
                     ));
                 }
                 let m = cells.iter().map(|c| *c as u64).product::<u64>();
@@ -281,10 +291,14 @@ impl Scene {
                         "use fewer, larger cells",
                     ));
                 }
-                let b = BoxGrid::new(cells, lengths);
+                let b = if axes == 2 {
+                    BoxGrid::planar([cells[0], cells[1]], [lengths[0], lengths[1]])
+                } else {
+                    BoxGrid::new([cells[0], cells[1], cells[2]], [lengths[0], lengths[1], lengths[2]])
+                };
                 // An axis one cell across is homogeneous by assumption (as a
                 // slab is across y and z): only the others resolve a gradient.
-                let widest = (0..3).filter(|&a| cells[a] > 1).map(|a| b.width[a]).fold(0.0, f64::max);
+                let widest = (0..3).filter(|&a| b.cells[a] > 1).map(|a| b.width[a]).fold(0.0, f64::max);
                 let lambda = hcs.dimension.mean_free_path();
                 if widest > lambda {
                     warnings.push(format!(
@@ -293,7 +307,7 @@ impl Scene {
                 }
                 let n = particles_in_cells(g, m as f64, "cell", warnings)?;
                 grid = Some(b);
-                let narrowest = (0..3).filter(|&a| cells[a] > 1).map(|a| b.width[a]).fold(f64::INFINITY, f64::min);
+                let narrowest = (0..3).filter(|&a| b.cells[a] > 1).map(|a| b.width[a]).fold(f64::INFINITY, f64::min);
                 (n, m, if narrowest.is_finite() { narrowest } else { b.width[0] }, lengths[0])
             }
             GeometryKind::Homogeneous => {
