@@ -109,6 +109,26 @@ fn rough_kicked_run_resumes_bitwise() {
     }
 }
 
+/// Runs `scene` in one go, then stopped at `stop` and resumed from its
+/// checkpoint in `name`: asserts the results are the same bit for bit, and
+/// hands the checkpoint to `check` first.
+fn resumes_bitwise(scene: &Scene, name: &str, stop: u64, check: impl Fn(&checkpoint::Checkpoint)) {
+    let reference = results_json(&Simulation::new(scene, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap());
+    let dir = tmp(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let opts = RunOptions {
+        checkpoint: Some((dir.clone(), scene.clone())),
+        stop_at_step: Some(stop),
+        ..RunOptions::default()
+    };
+    assert!(Simulation::new(scene, Backend::Cpu).unwrap().run(&opts).unwrap().interrupted);
+    let c = checkpoint::read(&dir, checkpoint::Which::Latest).unwrap();
+    assert_eq!(c.step, stop);
+    check(&c);
+    let o = Simulation::resume(c, Backend::Cpu, None).unwrap().run(&RunOptions::default()).unwrap();
+    assert_eq!(results_json(&o), reference, "{name}: resumed from step {stop}: results differ");
+}
+
 /// A strip of disks (two velocity components, no v_z) stopped mid-run and
 /// resumed from its checkpoint gives the results of the run done in one go,
 /// bit for bit, and its checkpoint holds disks.
@@ -117,22 +137,10 @@ fn a_disk_run_resumes_bitwise() {
     let text = SCENE.replace("alpha = 0.85\n", "alpha = 0.85\ndimension = 2\n");
     let text = text.replace("sample = { steps = 12000 }", "sample = { steps = 1500 }");
     let scene = Scene::parse(&text, Path::new("ck-disks"), &[]).unwrap();
-    let reference = results_json(&Simulation::new(&scene, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap());
-    let dir = tmp("checkpoint-disks");
-    std::fs::create_dir_all(&dir).unwrap();
-    let stop = 900;
-    let opts = RunOptions {
-        checkpoint: Some((dir.clone(), scene.clone())),
-        stop_at_step: Some(stop),
-        ..RunOptions::default()
-    };
-    assert!(Simulation::new(&scene, Backend::Cpu).unwrap().run(&opts).unwrap().interrupted);
-    let c = checkpoint::read(&dir, checkpoint::Which::Latest).unwrap();
-    assert_eq!(c.step, stop);
-    assert_eq!(c.trajectories[0].particles.velocity_dimension(), granwgpu::Dimension::Two);
-    assert!(c.trajectories[0].particles.vz.is_empty());
-    let o = Simulation::resume(c, Backend::Cpu, None).unwrap().run(&RunOptions::default()).unwrap();
-    assert_eq!(results_json(&o), reference, "disks resumed from step {stop}: results differ");
+    resumes_bitwise(&scene, "checkpoint-disks", 900, |c| {
+        assert_eq!(c.trajectories[0].particles.velocity_dimension(), granwgpu::Dimension::Two);
+        assert!(c.trajectories[0].particles.vz.is_empty());
+    });
 }
 
 /// The same for a planar box of disks: positions x, y only in the
@@ -158,21 +166,10 @@ every = 20
 modes = 2
 ";
     let scene = Scene::parse(text, Path::new("ck-disk-box"), &[]).unwrap();
-    let reference = results_json(&Simulation::new(&scene, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap());
-    let dir = tmp("checkpoint-disk-box");
-    std::fs::create_dir_all(&dir).unwrap();
-    let stop = 500;
-    let opts = RunOptions {
-        checkpoint: Some((dir.clone(), scene.clone())),
-        stop_at_step: Some(stop),
-        ..RunOptions::default()
-    };
-    assert!(Simulation::new(&scene, Backend::Cpu).unwrap().run(&opts).unwrap().interrupted);
-    let c = checkpoint::read(&dir, checkpoint::Which::Latest).unwrap();
-    let p = &c.trajectories[0].particles;
-    assert_eq!((p.x.len(), p.y.len(), p.z.len(), p.vz.len()), (800, 800, 0, 0));
-    let o = Simulation::resume(c, Backend::Cpu, None).unwrap().run(&RunOptions::default()).unwrap();
-    assert_eq!(results_json(&o), reference, "the disk box resumed from step {stop}: results differ");
+    resumes_bitwise(&scene, "checkpoint-disk-box", 500, |c| {
+        let p = &c.trajectories[0].particles;
+        assert_eq!((p.x.len(), p.y.len(), p.z.len(), p.vz.len()), (800, 800, 0, 0));
+    });
 }
 
 /// A run stopped before its first sample says that nothing has been sampled

@@ -1067,47 +1067,6 @@ fn disk_stages_match_cpu() {
     }
 }
 
-/// Whole runs of disks on both engines agree within their errors: the HCS
-/// in one cell (T, a2, ζ*, ν*) and a planar box (its flow and mode powers).
-#[test]
-fn whole_runs_of_disks_agree() {
-    if adapter().is_none() {
-        return;
-    }
-    let (c, g) = run_both(
-        "version = 1
-[system]
-dimension = 2
-alpha = 0.8
-[geometry]
-kind = \"homogeneous\"
-particles = 1000
-[run]
-trajectories = 8
-seed = 4
-equilibrate = { collisions_per_particle = 20 }
-sample = { collisions_per_particle = 100 }
-",
-    );
-    for o in ["energy_per_particle", "a2", "zeta_star", "collision_frequency"] {
-        agree(&c, &g, o);
-    }
-    let (c, g) = run_both(&DISK_BOX.replace(
-        "seed = 21\n",
-        "seed = 8\nequilibrate = { collisions_per_particle = 20 }\nsample = { collisions_per_particle = 80 }\n[observe]\nmodes = 1\n",
-    ));
-    for o in ["energy_per_particle", "zeta_star", "flow_energy_fraction", "density_variance"] {
-        agree(&c, &g, o);
-    }
-    assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
-    assert_eq!(c.results.grid_modes.len(), g.results.grid_modes.len());
-    for (a, b) in c.results.grid_modes.iter().zip(&g.results.grid_modes) {
-        let (x, y) = (a.power, b.power);
-        let z = (x.mean - y.mean).abs() / (x.stderr.powi(2) + y.stderr.powi(2)).sqrt();
-        assert!(z < 4.0, "{} {}: cpu {x} vs gpu {y} ({z:.1} sigma)", a.mode, a.field);
-    }
-}
-
 /// A box whose cells exceed the adapter's workgroups per dimension (one
 /// collide workgroup per cell) is refused before any work, naming the fix.
 #[test]
@@ -1146,9 +1105,12 @@ fn whole_runs_agree_homogeneous() {
     if adapter().is_none() {
         return;
     }
-    let (c, g) = run_both(
-        "version = 1
+    // Spheres, then disks.
+    for dimension in [3, 2] {
+        let (c, g) = run_both(&format!(
+            "version = 1
 [system]
+dimension = {dimension}
 alpha = 0.8
 [geometry]
 kind = \"homogeneous\"
@@ -1156,14 +1118,15 @@ particles = 1000
 [run]
 trajectories = 8
 seed = 4
-equilibrate = { collisions_per_particle = 20 }
-sample = { collisions_per_particle = 100 }
-",
-    );
-    for o in ["energy_per_particle", "a2", "zeta_star", "collision_frequency"] {
-        agree(&c, &g, o);
+equilibrate = {{ collisions_per_particle = 20 }}
+sample = {{ collisions_per_particle = 100 }}
+"
+        ));
+        for o in ["energy_per_particle", "a2", "zeta_star", "collision_frequency"] {
+            agree(&c, &g, o);
+        }
+        assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
     }
-    assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
 }
 
 #[test]
@@ -1196,44 +1159,49 @@ modes = 1
     assert!((a.mean - b.mean).abs() < 3.5 * (a.stderr.powi(2) + b.stderr.powi(2)).sqrt(), "mode: {a} vs {b}");
 }
 
-/// A box over whole runs (the box-hcs cube, smaller): the GPU's
-/// observables, grid statistics and shear-mode power agree with the CPU's
-/// within errors.
+/// A box over whole runs (the box-hcs cube, smaller, and a planar box of
+/// disks): the GPU's observables, grid statistics and shear-mode power
+/// agree with the CPU's within errors.
 #[test]
 fn whole_runs_agree_in_a_box() {
     if adapter().is_none() {
         return;
     }
-    let (c, g) = run_both(
-        "version = 1
+    // A cube of spheres, then a planar box of disks.
+    let disks = "dimension = 2\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [6, 6]\nlengths = [1.8, 1.8]\n";
+    for geometry in ["alpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [6, 6, 6]\nlengths = [1.2, 1.2, 1.2]\n", disks] {
+        let (c, g) = run_both(&format!(
+            "version = 1
 [system]
-alpha = 0.9
-[geometry]
-kind = \"box\"
-cells = [6, 6, 6]
-lengths = [1.2, 1.2, 1.2]
-particles_per_cell = 20
+{geometry}particles_per_cell = 20
 [run]
 trajectories = 4
 seed = 8
-equilibrate = { collisions_per_particle = 20 }
-sample = { collisions_per_particle = 80 }
+equilibrate = {{ collisions_per_particle = 20 }}
+sample = {{ collisions_per_particle = 80 }}
 [observe]
 modes = 1
-",
-    );
-    for o in
-        ["energy_per_particle", "a2", "zeta_star", "collision_frequency", "flow_energy_fraction", "density_variance"]
-    {
-        agree(&c, &g, o);
+"
+        ));
+        for o in [
+            "energy_per_particle",
+            "a2",
+            "zeta_star",
+            "collision_frequency",
+            "flow_energy_fraction",
+            "density_variance",
+        ] {
+            agree(&c, &g, o);
+        }
+        assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
+        assert_eq!(c.results.grid_modes.len(), g.results.grid_modes.len());
+        for (a, b) in c.results.grid_modes.iter().zip(&g.results.grid_modes) {
+            let (x, y) = (a.power, b.power);
+            let z = (x.mean - y.mean).abs() / (x.stderr.powi(2) + y.stderr.powi(2)).sqrt();
+            assert!(z < 4.0, "{} {}: cpu {x} vs gpu {y} ({z:.1} sigma)", a.mode, a.field);
+        }
+        assert!(!g.results.grid_modes.is_empty());
     }
-    assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
-    for (a, b) in c.results.grid_modes.iter().zip(&g.results.grid_modes) {
-        let (x, y) = (a.power, b.power);
-        let z = (x.mean - y.mean).abs() / (x.stderr.powi(2) + y.stderr.powi(2)).sqrt();
-        assert!(z < 4.0, "{} {}: cpu {x} vs gpu {y} ({z:.1} sigma)", a.mode, a.field);
-    }
-    assert!(!g.results.grid_modes.is_empty());
 }
 
 /// Rough spheres and the thermostat over whole runs: the GPU's
