@@ -125,7 +125,7 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
 /// ⌊x/Δx⌋ per axis, clamped ([`crate::domain::Slabs::cell_of`]).
 fn sorted_by_cell(p: Particles, domain: &Domain) -> (Vec<u32>, Particles) {
     let (n, m) = (p.len(), domain.cells() as usize);
-    let cell: Vec<u32> = match domain {
+    let mut cell: Vec<u32> = match domain {
         Domain::Single => return (vec![0, n as u32], p),
         Domain::Slabs(slabs) => {
             let inv = slabs.inv_width::<f64>();
@@ -144,18 +144,19 @@ fn sorted_by_cell(p: Particles, domain: &Domain) -> (Vec<u32>, Particles) {
     for l in 0..m {
         offsets[l + 1] += offsets[l];
     }
+    // Each particle's cell turned into its destination (a 10⁸-particle box
+    // holds no second index array).
     let mut cursor = offsets.clone();
-    let dest: Vec<usize> = cell
-        .iter()
-        .map(|&c| {
-            cursor[c as usize] += 1;
-            (cursor[c as usize] - 1) as usize
-        })
-        .collect();
+    for c in cell.iter_mut() {
+        let l = *c as usize;
+        *c = cursor[l];
+        cursor[l] += 1;
+    }
+    let dest = &cell;
     let permute = |v: &Vec<f64>| {
         let mut out = vec![0.0; v.len()];
-        for (i, &x) in v.iter().enumerate() {
-            out[dest[i]] = x;
+        for (&j, &x) in dest.iter().zip(v) {
+            out[j as usize] = x;
         }
         out
     };
