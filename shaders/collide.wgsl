@@ -7,7 +7,8 @@
 //   σ̂ with cos θ = √U, φ = 2πU′ about ĝ (cos φ, sin φ: the builtins here,
 //   cos_sin_turn on the CPU; they agree to f32 round-off),
 //   v_i −= ((1 + α)/2)(g·σ̂) σ̂,  v_j += ((1 + α)/2)(g·σ̂) σ̂,
-//   loss += (1 − α²)(g·σ̂)²/4.
+//   loss += (1 − α²)(g·σ̂)²/4;
+// disks (DISKS): sin θ = 2U − 1 in the plane, U from the select block's fourth word.
 // Rough spheres (run.eta_t > 0; spins s in their own buffer, cached in
 // workgroup memory for cells of up to MAX_LOCAL_SPIN particles, which keeps
 // the kernel within WebGPU's default 16 KiB):
@@ -146,41 +147,40 @@ fn store_v(local: bool, a: u32, k: u32, v: vec3<f32>) {
     }
 }
 
-// Hard disks (DISKS, set by the host for system.dimension = 2; CPU twin
-// `impact_direction_2d`): the impact direction in the plane at angle θ from
-// ĝ with sin θ = 2u − 1 (density ∝ cos θ on |θ| < π/2), σ̂ = cos θ ĝ + sin θ
-// ĝ⊥, ĝ⊥ = (−ĝ_y, ĝ_x). A disk's v_z is stored as 0 and stays 0.
+// Hard disks (DISKS, set by the host for system.dimension = 2; CPU twin in
+// `collide_smooth`): the impact direction in the plane at angle θ from ĝ
+// with sin θ = 2u − 1 (density ∝ cos θ on |θ| < π/2), σ̂ = cos θ ĝ + sin θ
+// ĝ⊥, applied without normalising g: (g·σ̂)σ̂ = cos²θ g + cos θ sin θ g⊥,
+// cos²θ = 4u(1 − u), g⊥ = (−g_y, g_x). A disk's v_z is stored as 0 and stays 0.
 override DISKS: bool = false;
 
-fn impact_direction_2d(gh: vec3<f32>, u: f32) -> vec3<f32> {
-    let st = 2.0 * u - 1.0;
-    let ct = 2.0 * sqrt(u * (1.0 - u));
-    return vec3<f32>(ct * gh.x - st * gh.y, ct * gh.y + st * gh.x, 0.0);
-}
-
 // Collides particles i and j of the cell with impact direction
-// cos θ = √u, φ = 2πu′ about their ĝ (disks: `impact_direction_2d`);
+// cos θ = √u, φ = 2πu′ about their ĝ (disks: u alone, above);
 // returns the (translational, rotational) energy lost.
 fn collide_pair(local: bool, slocal: bool, a: u32, i: u32, j: u32, u: f32, uprime: f32) -> vec2<f32> {
     let vi = load_v(local, a, i);
     let vj = load_v(local, a, j);
     let g = vi - vj;
-    let gh = g / length(g);
-    var sigma: vec3<f32>;
     if (DISKS) {
-        sigma = impact_direction_2d(gh, u);
-    } else {
-        let phi = 6.283185307179586 * uprime;
-        let q = vec4<f32>(sqrt(u), sqrt(1.0 - u), cos(phi), sin(phi));
-        let sp = sqrt(gh.y * gh.y + gh.z * gh.z);
-        var e1 = vec3<f32>(0.0, 1.0, 0.0);
-        var e2 = vec3<f32>(0.0, 0.0, 1.0);
-        if (sp > 1e-8) {
-            e1 = vec3<f32>(0.0, gh.z / sp, -gh.y / sp);
-            e2 = cross(gh, e1);
-        }
-        sigma = q.x * gh + q.y * (q.z * e1 + q.w * e2);
+        let q = u * (1.0 - u);
+        let c2 = 4.0 * q;
+        let cs = 2.0 * sqrt(q) * (2.0 * u - 1.0);
+        let d = 0.5 * (1.0 + run.alpha) * vec3<f32>(c2 * g.x - cs * g.y, c2 * g.y + cs * g.x, 0.0);
+        store_v(local, a, i, vi - d);
+        store_v(local, a, j, vj + d);
+        return vec2<f32>(0.25 * (1.0 - run.alpha * run.alpha) * c2 * dot(g, g), 0.0);
     }
+    let gh = g / length(g);
+    let phi = 6.283185307179586 * uprime;
+    let q = vec4<f32>(sqrt(u), sqrt(1.0 - u), cos(phi), sin(phi));
+    let sp = sqrt(gh.y * gh.y + gh.z * gh.z);
+    var e1 = vec3<f32>(0.0, 1.0, 0.0);
+    var e2 = vec3<f32>(0.0, 0.0, 1.0);
+    if (sp > 1e-8) {
+        e1 = vec3<f32>(0.0, gh.z / sp, -gh.y / sp);
+        e2 = cross(gh, e1);
+    }
+    let sigma = q.x * gh + q.y * (q.z * e1 + q.w * e2);
     let gs = dot(g, sigma);
     if (ROUGH && run.eta_t > 0.0) {
         let si = load_s(slocal, a, i);
@@ -199,6 +199,17 @@ fn collide_pair(local: bool, slocal: bool, a: u32, i: u32, j: u32, u: f32, uprim
     store_v(local, a, i, vi - d);
     store_v(local, a, j, vj + d);
     return vec2<f32>(0.25 * (1.0 - run.alpha * run.alpha) * gs * gs, 0.0);
+}
+
+// The impact direction's numbers (u, u′) of candidate c, whose select
+// block is w (trajectory key, cell l): disks take u from w's spare fourth word (read before LANES
+// writes |g| there), spheres draw (CollideScatter, c).
+fn impact_numbers(w: vec4<u32>, key: u32, l: u32, c: u32) -> vec4<f32> {
+    if (DISKS) {
+        return vec4<f32>(u01(w.w), 0.0, 0.0, 0.0);
+    }
+    let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, key, l, c);
+    return vec4<f32>(u01(s.x), u01(s.y), 0.0, 0.0);
 }
 
 // The candidate's pair (i, j ≠ i) of a cell of n particles, from its words.
@@ -322,14 +333,13 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
         let c = r + lid;
         if (c < cand) {
             var w = rng_block(PURPOSE_COLLIDE_SELECT, stp.step, key, l, c);
+            impact_u[h * CW + lid] = impact_numbers(w, key, l, c);
             if (lanes) {
                 // |g| from the round's starting velocities, in the word the walk does not use.
                 let p = pair(w, n);
                 w.w = bitcast<u32>(length(load_v(local, a, p.x) - load_v(local, a, p.y)));
             }
             sel[h * CW + lid] = w;
-            let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, key, l, c);
-            impact_u[h * CW + lid] = vec4<f32>(u01(s.x), u01(s.y), 0.0, 0.0);
         }
         workgroupBarrier();
         if (LANES) {
@@ -382,8 +392,7 @@ fn collide(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) 
                 }
                 var u = impact_u[h * CW + k].xy;
                 if (!drawn) {
-                    let s = rng_block(PURPOSE_COLLIDE_SCATTER, stp.step, key, l, r + k);
-                    u = vec2<f32>(u01(s.x), u01(s.y));
+                    u = impact_numbers(w, key, l, r + k).xy;
                 }
                 lost = lost + collide_pair(local, slocal, a, i, j, u.x, u.y);
                 ncoll = ncoll + 1u;

@@ -235,6 +235,8 @@ modes = 2
 /// modes grow, more than 5 errors above zero and faster than their
 /// longitudinal and density modes; a box of 0.7 L_c is stationary, its
 /// shear powers at the d = 2 prediction T_h/(1 − (k_c/k)²) within 5σ.
+/// 16 trajectories: with 4 the growth rate's error (±0.045 against a rate
+/// of 0.13) let a fair draw fall below 5 errors.
 #[test]
 fn shear_modes_of_a_disk_box_grow_beyond_the_two_dimensional_lc() {
     let box_of = |ratio: f64, per: u32, eq: u32, sample: u32| {
@@ -249,7 +251,7 @@ cells = [{c}, {c}]
 lengths_over_lc = [{ratio}, {ratio}]
 particles_per_cell = {per}
 [run]
-trajectories = 4
+trajectories = 16
 seed = 3
 equilibrate = {{ steps = {eq} }}
 sample = {{ steps = {sample} }}

@@ -43,7 +43,10 @@
 //!
 //! Random numbers: candidate c of cell l at step s in trajectory t reads
 //! block c of the streams (CollideSelect | CollideScatter, s, t, l), and its
-//! owed collision e block 4c + e of (CollideOwed, s, t, l).
+//! owed collision e block 4c + e of (CollideOwed, s, t, l). Disks take their
+//! one impact number from the select block's fourth word instead (words 0–2
+//! pick the pair and the accept test); they apply σ̂ without normalising g,
+//! (g·σ̂)σ̂ = cos²θ g + cos θ sin θ g⊥ (no square root of |g|², no division).
 
 use super::{Particles, Real};
 use crate::collision::{CollisionModel, RoughRule};
@@ -306,8 +309,14 @@ pub fn collide_cell<R: Real, const D: usize>(
                 c.gmax_raises += 1;
             }
         }
-        let s = scatter.block(k);
-        collide_pair::<R, D>(&mut v, i, j, g, g2, prm, rng::u01(s[0]), rng::u01(s[1]), c);
+        // Disks need one number, the select block's spare fourth word.
+        let (u, uprime) = if D == 2 {
+            (rng::u01(r[3]), 0.0)
+        } else {
+            let s = scatter.block(k);
+            (rng::u01(s[0]), rng::u01(s[1]))
+        };
+        collide_pair::<R, D>(&mut v, i, j, g, g2, prm, u, uprime, c);
         let mut e = 0;
         while owed > 0.0 && e < MAX_OWED {
             let w = owed_stream.block(MAX_OWED * k + e);
@@ -374,14 +383,17 @@ fn collide_smooth<R: Real, const D: usize>(
     uprime: f64,
 ) -> f64 {
     if D == 2 {
-        let sigma = impact_direction_2d(g, g2.sqrt(), R::of(u));
-        let gs = g[0] * sigma[0] + g[1] * sigma[1];
-        let d = R::of(0.5 * (1.0 + alpha)) * gs;
-        v.vx[i] -= d * sigma[0];
-        v.vy[i] -= d * sigma[1];
-        v.vx[j] += d * sigma[0];
-        v.vy[j] += d * sigma[1];
-        return 0.25 * (1.0 - alpha * alpha) * gs.f64() * gs.f64();
+        // σ̂ of `impact_direction_2d` without normalising g: (g·σ̂)σ̂ =
+        // cos²θ g + cos θ sin θ g⊥, cos²θ = 4u(1 − u), g⊥ = (−g_y, g_x).
+        let (u, q) = (R::of(u), R::of(u * (1.0 - u)));
+        let (c2, cs) = (R::of(4.0) * q, R::of(2.0) * q.sqrt() * (R::of(2.0) * u - R::ONE));
+        let eta = R::of(0.5 * (1.0 + alpha));
+        let d = [eta * (c2 * g[0] - cs * g[1]), eta * (c2 * g[1] + cs * g[0])];
+        v.vx[i] -= d[0];
+        v.vy[i] -= d[1];
+        v.vx[j] += d[0];
+        v.vy[j] += d[1];
+        return 0.25 * (1.0 - alpha * alpha) * c2.f64() * g2.f64();
     }
     let sigma = impact_direction(g, g2.sqrt(), R::of(u), R::of(uprime));
     let gs = g[0] * sigma[0] + g[1] * sigma[1] + g[2] * sigma[2];
