@@ -173,7 +173,8 @@ impl Workload {
             description: None,
             system: System {
                 dimension: self.dimension(),
-                alpha,
+                alpha: Some(alpha),
+                restitution: None,
                 initial_temperature: 0.5,
                 initial_distribution: InitialDistribution::Maxwellian,
                 roughness,
@@ -190,6 +191,7 @@ impl Workload {
             },
             observe: Observe { moments: false, ..Observe::default() },
             gpu: Default::default(),
+            species: Vec::new(),
         }
     }
 }

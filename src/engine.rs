@@ -32,6 +32,18 @@ pub struct SpinSums {
     pub c2s2: f64,
 }
 
+/// Sums over one species' particles of a mixture (in the stored w = √m v).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SpeciesSums {
+    pub count: f64,
+    /// Σ w (three components).
+    pub w: [f64; 3],
+    /// Σ w².
+    pub w2: f64,
+    /// Σ w⁴.
+    pub w4: f64,
+}
+
 /// One trajectory at one sample time.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct TrajSample {
@@ -47,6 +59,9 @@ pub struct TrajSample {
     pub cells: Vec<CellSums>,
     /// Spin sums of rough spheres (zero for smooth ones).
     pub spin: SpinSums,
+    /// A mixture's sums per species (empty for one component); `energy`,
+    /// `momentum`, `c2` and `c4` are then of the stored w = √m v.
+    pub species: Vec<SpeciesSums>,
     /// Tallies since the previous sample.
     pub counters: Counters,
 }

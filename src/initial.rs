@@ -73,7 +73,7 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
     let rough = s.physics.roughness.is_some();
     let mut chunks = Vec::with_capacity(n.div_ceil(CHUNK));
     {
-        let Particles { x, y, z, vx, vy, vz, sx, sy, sz } = &mut p;
+        let Particles { x, y, z, vx, vy, vz, sx, sy, sz, .. } = &mut p;
         let mut arrays: [&mut [f64]; 9] = [vx, vy, vz, x, y, z, sx, sy, sz];
         for start in (0..n).step_by(CHUNK) {
             let len = CHUNK.min(n - start);
@@ -102,7 +102,19 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
             }
         }
     });
-    p.recentre();
+    // A mixture's velocities are w = √m v: the unit-mass draws at T0 are
+    // each species' Maxwellian at T0.
+    let mut gmax = crate::scene::initial_gmax(s.physics.initial_temperature);
+    match &s.physics.mixture {
+        Some(mix) => {
+            p.species = mix.assignment();
+            p.recentre_mixture(&mix.sqrt_masses());
+            gmax *= mix.gmax_scale(d);
+        }
+        None => {
+            p.recentre();
+        }
+    }
     let (offsets, p) = sorted_by_cell(p, &s.domain);
     let energy = p.kinetic_energy();
     let rot_energy = s.physics.roughness.map_or(0.0, |r| r.rotational_energy(p.spin_square()));
@@ -110,7 +122,7 @@ pub fn initial_state(s: &Setup, index: u32) -> TrajectoryState {
         index,
         particles: p,
         offsets,
-        gmax: vec![crate::scene::initial_gmax(s.physics.initial_temperature); m],
+        gmax: vec![gmax; m],
         remainder: vec![0.0; m],
         energy,
         rot_energy,
@@ -160,7 +172,11 @@ fn sorted_by_cell(p: Particles, domain: &Domain) -> (Vec<u32>, Particles) {
         }
         out
     };
-    let Particles { x, y, z, vx, vy, vz, sx, sy, sz } = &p;
+    let Particles { x, y, z, vx, vy, vz, sx, sy, sz, species } = &p;
+    let mut kinds = vec![0u8; species.len()];
+    for (&j, &k) in dest.iter().zip(species) {
+        kinds[j as usize] = k;
+    }
     let sorted = Particles {
         x: permute(x),
         y: permute(y),
@@ -171,6 +187,7 @@ fn sorted_by_cell(p: Particles, domain: &Domain) -> (Vec<u32>, Particles) {
         sx: permute(sx),
         sy: permute(sy),
         sz: permute(sz),
+        species: kinds,
     };
     (offsets, sorted)
 }

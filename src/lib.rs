@@ -26,6 +26,7 @@ pub mod run_folder;
 pub mod scene;
 pub mod simulation;
 pub mod snapshot;
+pub mod species;
 pub mod theory;
 
 pub use dimension::Dimension;

@@ -145,6 +145,15 @@ enum Command {
         /// the mean free path; an axis of one cell resolves no mode).
         #[arg(long, value_name = "NX,NY,NZ", value_delimiter = ',', requires = "box_lengths")]
         cells: Vec<u32>,
+        /// A mixture's species NAME:MASS:DIAMETER:FRACTION, one per flag (two
+        /// or more): the Maxwellian HCS's temperature ratios, cooling rate and
+        /// tracer limit (docs/method.md §12), with --alpha (one, every pair)
+        /// or --restitution.
+        #[arg(long = "species", value_name = "NAME:MASS:DIAMETER:FRACTION")]
+        species: Vec<String>,
+        /// A mixture's α of one pair, K-L=ALPHA (every pair once).
+        #[arg(long = "restitution", value_name = "K-L=ALPHA", requires = "species")]
+        restitution: Vec<String>,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -401,7 +410,22 @@ fn main() {
 
 fn real_main() -> anyhow::Result<()> {
     match Cli::parse().command {
-        Command::Theory { alpha, dimension, beta, inertia, strength, particles, box_lengths, cells, json } => {
+        Command::Theory {
+            alpha,
+            dimension,
+            beta,
+            inertia,
+            strength,
+            particles,
+            box_lengths,
+            cells,
+            species,
+            restitution,
+            json,
+        } => {
+            if !species.is_empty() {
+                return mixture_theory(&species, &alpha, &restitution, dimension, json);
+            }
             if !box_lengths.is_empty() {
                 return box_theory(&alpha, &box_lengths, &cells, particles, dimension, json);
             }
@@ -693,6 +717,74 @@ fn box_theory(
         }
     }
     Ok(())
+}
+
+/// `theory --species`: a mixture's Maxwellian HCS (infinite gas).
+fn mixture_theory(
+    species: &[String],
+    alpha: &[f64],
+    restitution: &[String],
+    dimension: granwgpu::Dimension,
+    json: bool,
+) -> anyhow::Result<()> {
+    let specs = species.iter().map(|t| parse_species(t)).collect::<anyhow::Result<Vec<_>>>()?;
+    let table = restitution
+        .iter()
+        .map(|t| {
+            let (k, v) =
+                t.split_once('=').ok_or_else(|| anyhow::anyhow!("--restitution {t}: give K-L=ALPHA, e.g. a-b=0.8"))?;
+            let v: f64 = v.trim().parse().map_err(|_| anyhow::anyhow!("--restitution {t}: {v} is not a number"))?;
+            Ok((k.trim().to_string(), v))
+        })
+        .collect::<anyhow::Result<std::collections::BTreeMap<_, _>>>()?;
+    let a = match (alpha, table.is_empty()) {
+        ([a], true) => Some(*a),
+        ([], false) => None,
+        ([], true) => anyhow::bail!("--species: give --alpha A (every pair) or --restitution K-L=ALPHA for each pair"),
+        _ => anyhow::bail!("--species: give one --alpha (every pair) or --restitution, not both"),
+    };
+    let r = granwgpu::scene::mixture_theory(&specs, a, (!table.is_empty()).then_some(&table), dimension)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+        return Ok(());
+    }
+    let names: Vec<&str> = r.species.iter().map(|k| k.name.as_str()).collect();
+    println!("mixture of {}, Maxwellian approximation (docs/method.md §12), d = {}", names.join(", "), r.dimension);
+    println!("{:>10} {:>8} {:>8} {:>8} {:>10} {:>8}", "species", "mass", "sigma", "x", "T_k/T", "nu_k*");
+    for k in &r.species {
+        println!(
+            "{:>10} {:>8} {:>8} {:>8.4} {:>10.6} {:>8.4}",
+            k.name, k.mass, k.diameter, k.fraction, k.temperature_over_mixture, k.collision_frequency
+        );
+    }
+    let pairs: Vec<String> = r.restitution.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    println!("restitution: {}", pairs.join(", "));
+    println!(
+        "T_{0}/T_{1} = {2:.6} (tracer limit x_{0} -> 0: {3:.6}); zeta* = {4:.6}, nu* = {5:.6}{6}",
+        r.species[0].name,
+        r.species[1].name,
+        r.temperature_ratio,
+        r.tracer_temperature_ratio,
+        r.zeta_star,
+        r.collision_frequency,
+        if r.converged { "" } else { " (NOT converged)" }
+    );
+    Ok(())
+}
+
+/// `--species NAME:MASS:DIAMETER:FRACTION`.
+fn parse_species(text: &str) -> anyhow::Result<granwgpu::scene::SpeciesSpec> {
+    let parts: Vec<&str> = text.split(':').collect();
+    let bad = || anyhow::anyhow!("--species {text}: give NAME:MASS:DIAMETER:FRACTION, e.g. heavy:4:1:0.5");
+    let [name, mass, diameter, fraction] = parts[..] else { return Err(bad()) };
+    let num = |v: &str| v.trim().parse::<f64>().map_err(|_| bad());
+    Ok(granwgpu::scene::SpeciesSpec {
+        name: name.trim().to_string(),
+        mass: num(mass)?,
+        diameter: num(diameter)?,
+        fraction: Some(num(fraction)?),
+        particles: None,
+    })
 }
 
 /// The effects' theory table (rough spheres for each α and β, the

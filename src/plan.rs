@@ -116,6 +116,8 @@ pub struct SampleSpec {
     pub cell_sums: bool,
     /// Spin moments Σs², Σs⁴, Σc²s² (rough spheres).
     pub spins: bool,
+    /// A mixture's species K: per-species sums (0 for one component).
+    pub species: usize,
 }
 
 /// The stages a scene needs and their parameters.
@@ -213,6 +215,7 @@ impl Plan {
                 // A box's grid observables come from its cell sums.
                 cell_sums: s.observation.profiles || s.observation.modes > 0 || s.domain.grid().is_some(),
                 spins: s.physics.roughness.is_some(),
+                species: s.physics.mixture.as_ref().map_or(0, |m| m.len()),
             },
         }
     }

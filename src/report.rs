@@ -167,6 +167,14 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
     if let Some(r) = setup.physics.roughness {
         let _ = writeln!(s, "rough spheres: beta = {}, kappa = {}", r.beta, r.inertia);
     }
+    if let Some(m) = &setup.physics.mixture {
+        let k = m.len();
+        let pairs: Vec<String> = (0..k)
+            .flat_map(|a| (a..k).map(move |b| (a, b)))
+            .map(|(a, b)| format!("{}-{} {}", m.species[a].name, m.species[b].name, m.alpha(a, b)))
+            .collect();
+        let _ = writeln!(s, "mixture of {} (alpha shown: the smallest): {}", m.names(), pairs.join(", "));
+    }
     if let Some(t) = setup.physics.thermostat {
         let _ = writeln!(s, "white-noise thermostat: strength xi^2 = {}", t.strength);
     }
@@ -188,6 +196,22 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
             .get(name)
             .map_or(String::new(), |t| format!("  (theory {t:.5}: {:+.1} sigma)", (e.mean - t) / e.stderr.max(1e-300)));
         let _ = writeln!(s, "  {name:32} {e}{th}");
+    }
+    if !r.species.is_empty() {
+        let _ = writeln!(s, "  species (T_k/T of the mixture's T; theory: the Maxwellian HCS):");
+    }
+    for k in &r.species {
+        let _ = writeln!(
+            s,
+            "    {:10} m = {:<6} sigma = {:<5} N = {:<7} T_k/T = {} (theory {:.5}), a2 = {}",
+            k.name,
+            k.mass,
+            k.diameter,
+            k.particles,
+            k.temperature_over_mixture,
+            k.theory_temperature_over_mixture,
+            k.a2
+        );
     }
     for m in &r.modes {
         let th = m.theory.map_or("unstable".to_string(), |t| format!("{t:.4e}"));

@@ -474,9 +474,20 @@ impl Simulation {
 
     /// The particles of every trajectory as they are now (copies; positions
     /// for the domains that have them, synchronised to a whole step only
-    /// right after a sample).
+    /// right after a sample). A mixture's velocities are the physical v
+    /// (the state's w = √m v divided by √m), with their species.
     pub fn particles(&self) -> anyhow::Result<Vec<crate::state::Particles>> {
-        Ok(self.engine.snapshot()?.into_iter().map(|t| t.particles).collect())
+        let mut all: Vec<crate::state::Particles> = self.engine.snapshot()?.into_iter().map(|t| t.particles).collect();
+        if let Some(m) = &self.setup().physics.mixture {
+            let inv = m.inverse_sqrt_masses();
+            for p in &mut all {
+                let kinds = p.species.clone();
+                for v in [&mut p.vx, &mut p.vy, &mut p.vz] {
+                    v.iter_mut().zip(&kinds).for_each(|(x, k)| *x *= inv[*k as usize]);
+                }
+            }
+        }
+        Ok(all)
     }
 
     /// An engine error, with where the last checkpoint is (if any).
@@ -512,8 +523,18 @@ pub fn make_engine(
     adapter: Option<&str>,
 ) -> anyhow::Result<(Box<dyn Engine>, usize, Vec<String>)> {
     let mut notes = Vec::new();
+    let mixture = setup.physics.mixture.is_some();
+    if mixture && !matches!(backend, Backend::Cpu | Backend::Auto) {
+        anyhow::bail!(
+            "--backend {backend:?}: mixtures ([[species]]) run on the CPU engine only so far (the GPU kernels carry no species yet); use --backend cpu",
+        );
+    }
     let gpu = match backend {
         Backend::Cpu => None,
+        Backend::Auto if mixture => {
+            notes.push("backend auto: mixtures run on the CPU engine only so far; running on the CPU".into());
+            None
+        }
         Backend::Auto => match gpu::pick_adapter(GpuBackend::Any, adapter, adapter.is_none()) {
             Ok(a) => Some(a),
             Err(e) => {

@@ -32,6 +32,10 @@ pub struct Particles<R: Real = f64> {
     pub sx: Vec<R>,
     pub sy: Vec<R>,
     pub sz: Vec<R>,
+    /// A mixture's species index per particle (empty for one component).
+    /// A mixture's velocities are stored as w = √m v, so that Σw²/2 is the
+    /// kinetic energy (docs/method.md §12).
+    pub species: Vec<u8>,
 }
 
 impl<R: Real> Particles<R> {
@@ -54,11 +58,14 @@ impl<R: Real> Particles<R> {
             sx: z(rough),
             sy: z(rough),
             sz: z(rough),
+            species: Vec::new(),
         }
     }
     /// An array of the same shape (positions, spins), at rest.
     pub fn same_shape(&self) -> Self {
-        Self::at_rest_in(self.len(), self.dimensions(), self.velocity_dimension(), self.is_rough())
+        let mut p = Self::at_rest_in(self.len(), self.dimensions(), self.velocity_dimension(), self.is_rough());
+        p.species = self.species.clone();
+        p
     }
     /// d: the velocity components stored (disks store no v_z).
     pub fn velocity_dimension(&self) -> Dimension {
@@ -111,6 +118,31 @@ impl<R: Real> Particles<R> {
         }
     }
 
+    /// A mixture's [`Particles::recentre`]: with the stored w = √m v,
+    /// removes V = Σ m v/Σ m from every v (w −= √m_k V, `sqrt_mass[k]` =
+    /// √m_k); returns the kinetic energy removed, |P|²/(2M).
+    pub fn recentre_mixture(&mut self, sqrt_mass: &[f64]) -> f64 {
+        let n = self.len();
+        let d3 = self.velocity_dimension() == Dimension::Three;
+        let (mut p, mut mass) = ([0.0f64; 3], 0.0);
+        for i in 0..n {
+            let r = sqrt_mass[self.species[i] as usize];
+            let v = self.velocity(i);
+            (0..3).for_each(|c| p[c] += r * v[c]);
+            mass += r * r;
+        }
+        let w = p.map(|q| q / mass);
+        for i in 0..n {
+            let r = sqrt_mass[self.species[i] as usize];
+            self.vx[i] -= R::of(r * w[0]);
+            self.vy[i] -= R::of(r * w[1]);
+            if d3 {
+                self.vz[i] -= R::of(r * w[2]);
+            }
+        }
+        0.5 * mass * (w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    }
+
     /// [`Particles::recentre`] for D velocity components (compiled per D:
     /// spheres run the loop they always did).
     fn recentre_in<const D: usize>(&mut self) -> f64 {
@@ -152,6 +184,7 @@ impl<R: Real> Particles<R> {
             sx: c(&self.sx),
             sy: c(&self.sy),
             sz: c(&self.sz),
+            species: self.species.clone(),
         }
     }
 }

@@ -376,3 +376,36 @@ fn damaged_checkpoints_are_refused_and_the_previous_one_resumes() {
     };
     assert_eq!(read(&dir)["results"], read(&whole)["results"]);
 }
+
+/// A binary mixture (species indices and w = √m v in the state, per-species
+/// sums in the blocks) stopped mid-run and resumed gives the results of the
+/// run done in one go, bit for bit.
+#[test]
+fn a_mixture_resumes_bitwise() {
+    let text = "version = 1
+[system]
+restitution = { \"a-a\" = 0.9, \"a-b\" = 0.8, \"b-b\" = 0.7 }
+[[species]]
+name = \"a\"
+mass = 3.0
+diameter = 1.5
+fraction = 0.3
+[[species]]
+name = \"b\"
+fraction = 0.7
+[geometry]
+kind = \"homogeneous\"
+particles = 600
+[run]
+trajectories = 3
+seed = 4
+equilibrate = { steps = 300 }
+sample = { steps = 900 }
+";
+    let scene = Scene::parse(text, Path::new("ck-mixture"), &[]).unwrap();
+    resumes_bitwise(&scene, "checkpoint-mixture", 700, |c| {
+        let p = &c.trajectories[0].particles;
+        assert_eq!(p.species.len(), 600);
+        assert_eq!(p.species.iter().filter(|&&k| k == 0).count(), 180);
+    });
+}

@@ -1,7 +1,7 @@
 """Type stubs of the native module (python/src/lib.rs); use the wrappers in
 `granwgpu` (Scene, run, Simulation, Results, merge, devices, theory)."""
 
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -42,6 +42,12 @@ def merge(out: str, shards: List[str]) -> None: ...
 def devices() -> List[str]: ...
 def theory_box_json(
     alphas: List[float], lengths: List[float], cells: List[int] = ..., particles: Optional[int] = None
+) -> str: ...
+def theory_mixture_json(
+    species: List[Tuple[str, float, float, float]],
+    alpha: Optional[float] = None,
+    restitution: Optional[Dict[str, float]] = None,
+    dimension: int = 3,
 ) -> str: ...
 def theory_json(
     alphas: List[float],

@@ -32,6 +32,7 @@ __all__ = [
     "rough",
     "white_noise",
     "box",
+    "mixture",
 ]
 
 
@@ -145,3 +146,19 @@ def box(
     )
     return json.loads(text)
 
+
+
+def mixture(
+    species: Sequence[Sequence[Any]],
+    alpha: Optional[float] = None,
+    restitution: Optional[Dict[str, float]] = None,
+    dimension: int = 3,
+) -> Dict[str, Any]:
+    """A mixture's homogeneous cooling state in the Maxwellian approximation
+    (docs/method.md §12): ``species`` as (name, mass, diameter, fraction)
+    tuples, ``alpha`` for every pair or ``restitution`` by pair
+    ({"a-b": 0.8, …}, every pair once). Returns ``granwgpu theory --species
+    … --json``: per species T_k/T and ν_k*, T_0/T_1 (``temperature_ratio``),
+    its tracer limit, ζ* and ν*."""
+    rows = [(str(n), float(m), float(d), float(x)) for n, m, d, x in species]
+    return json.loads(_granwgpu.theory_mixture_json(rows, alpha, restitution, int(dimension)))

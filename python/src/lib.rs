@@ -234,6 +234,33 @@ fn theory_box_json(
     serde_json::to_string_pretty(&rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
+/// `granwgpu theory --species … --json`: a mixture's Maxwellian HCS, from
+/// (name, mass, diameter, fraction) per species and α (every pair) or the
+/// restitution table by pair "k-l".
+#[pyfunction]
+#[pyo3(signature = (species, alpha = None, restitution = None, dimension = 3))]
+fn theory_mixture_json(
+    species: Vec<(String, f64, f64, f64)>,
+    alpha: Option<f64>,
+    restitution: Option<std::collections::BTreeMap<String, f64>>,
+    dimension: u32,
+) -> PyResult<String> {
+    let d = granwgpu::Dimension::try_from(dimension).map_err(PyValueError::new_err)?;
+    let specs: Vec<granwgpu::scene::SpeciesSpec> = species
+        .into_iter()
+        .map(|(name, mass, diameter, fraction)| granwgpu::scene::SpeciesSpec {
+            name,
+            mass,
+            diameter,
+            fraction: Some(fraction),
+            particles: None,
+        })
+        .collect();
+    let r = granwgpu::scene::mixture_theory(&specs, alpha, restitution.as_ref(), d)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    serde_json::to_string_pretty(&r).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
 /// A scene on an engine, advanced sample by sample.
 #[pyclass(module = "granwgpu._granwgpu", name = "Simulation", unsendable)]
 struct PySimulation {
@@ -390,6 +417,16 @@ impl PySimulation {
                 d.set_item(k, a.into_pyarray(py))?;
             }
         }
+        // A mixture: each particle's species index (into Setup's species).
+        if !all[0].species.is_empty() {
+            let mut a = numpy::ndarray::Array2::<u8>::zeros((all.len(), n));
+            for (t, p) in all.iter().enumerate() {
+                for (i, k) in p.species.iter().enumerate() {
+                    a[[t, i]] = *k;
+                }
+            }
+            d.set_item("species", a.into_pyarray(py))?;
+        }
         Ok(d)
     }
 
@@ -424,6 +461,7 @@ fn _granwgpu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(devices, m)?)?;
     m.add_function(wrap_pyfunction!(theory_json, m)?)?;
     m.add_function(wrap_pyfunction!(theory_box_json, m)?)?;
+    m.add_function(wrap_pyfunction!(theory_mixture_json, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -310,3 +310,29 @@ def test_a_planar_disk_box_from_python():
     sim = granwgpu.Simulation(s).advance(1)
     p = sim.particles()
     assert p["velocities"].shape == (2, 720, 2) and p["positions"].shape == (2, 720, 2)
+
+
+def test_mixture_theory_agrees_with_the_command_line():
+    doc = json.loads(
+        cli("theory", "--species", "heavy:4:1:0.5", "--species", "light:1:1:0.5", "--alpha", 0.9, "--json").stdout
+    )
+    assert theory.mixture([("heavy", 4, 1, 0.5), ("light", 1, 1, 0.5)], alpha=0.9) == doc
+    assert doc["temperature_ratio"] > 1.1 and doc["converged"]
+    pairs = {"a-a": 0.9, "a-b": 0.8, "b-b": 0.7}
+    disks = theory.mixture([("a", 2, 1.5, 0.3), ("b", 1, 1, 0.7)], restitution=pairs, dimension=2)
+    assert disks["dimension"] == 2 and disks["restitution"] == pairs
+    with pytest.raises(ValueError, match="not 1"):
+        theory.mixture([("a", 1, 1, 0.5), ("b", 1, 1, 0.4)], alpha=0.9)
+
+
+def test_a_mixture_from_python_gives_species_and_physical_velocities():
+    s = granwgpu.Scene.load(ROOT / "scenes" / "mixture-hcs.toml").set("run.trajectories", 2)
+    s = s.set("geometry.particles", 400).set("run.sample", {"steps": 200})
+    sim = granwgpu.Simulation(s).advance(50)
+    p = sim.particles()
+    assert p["species"].shape == (2, 400) and set(p["species"].ravel()) == {0, 1}
+    v = p["velocities"]
+    heavy = p["species"] == 0
+    # m = 4 against 1 at similar temperatures: the heavy ones move about half as fast.
+    ratio = (v[heavy] ** 2).mean() / (v[~heavy] ** 2).mean()
+    assert 0.15 < ratio < 0.4, ratio

@@ -439,7 +439,7 @@ pub fn bin_box<R: Real>(
             to[j as usize] = v;
         }
     };
-    let Particles { x, y, z, vx, vy, vz, sx, sy, sz } = &*p;
+    let Particles { x, y, z, vx, vy, vz, sx, sy, sz, .. } = &*p;
     let t = &mut *scratch;
     let mut arrays =
         vec![(x, &mut t.x), (y, &mut t.y), (z, &mut t.z), (vx, &mut t.vx), (vy, &mut t.vy), (vz, &mut t.vz)];

@@ -53,10 +53,11 @@ use crate::collision::{CollisionModel, RoughRule};
 use crate::dimension::Dimension;
 use crate::rng::{self, MAX_CANDIDATES, MAX_OWED, Purpose, Sequence, cos_sin_turn};
 use crate::scene::Setup;
+use crate::species::PairRule;
 use crate::state::Counters;
 
 /// The constants of one step's collide stage.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct CollideParams {
     pub seed: u64,
     pub step: u32,
@@ -66,6 +67,8 @@ pub struct CollideParams {
     pub model: CollisionModel,
     /// Spheres or disks: the velocity components and the impact direction.
     pub dimension: Dimension,
+    /// A mixture's pair rules (K × K) and 1/√m_k; None for one component.
+    pub mixture: Option<(Vec<PairRule>, Vec<f64>)>,
 }
 
 impl CollideParams {
@@ -78,7 +81,83 @@ impl CollideParams {
             candidate_factor: s.candidate_factor(),
             model: s.collision_model(),
             dimension: s.physics.dimension,
+            mixture: (s.physics.mixture.as_ref()).map(|m| (m.rules(s.physics.dimension), m.inverse_sqrt_masses())),
         }
+    }
+}
+
+/// What the collision rule takes from the particles' species: nothing for
+/// one component (unit masses and diameters: the constants fold away), a
+/// mixture's table otherwise (species module docs). `kinds` is the cell's
+/// species indices.
+trait Pairs<R: Real>: Sync {
+    /// Whether the particles carry species.
+    const MIXED: bool;
+    /// 1/√m of particle i: v = w/√m.
+    fn scale(&self, kinds: &[u8], i: usize) -> R;
+    /// σ_kl^{d−1} of the pair: the selection's weight.
+    fn weight(&self, kinds: &[u8], i: usize, j: usize) -> R;
+    /// (c_kl, c_lk, (μ_kl/2)(1 − α_kl²)): w_i −= c_kl (g·σ̂)σ̂, w_j += c_lk (g·σ̂)σ̂.
+    fn rule(&self, kinds: &[u8], i: usize, j: usize) -> (R, R, f64);
+}
+
+/// One component: every pair collides by (1 + α)/2 and loses (1 − α²)/4.
+struct OneComponent<R> {
+    eta: R,
+    loss: f64,
+}
+
+impl<R: Real> Pairs<R> for OneComponent<R> {
+    const MIXED: bool = false;
+    #[inline(always)]
+    fn scale(&self, _: &[u8], _: usize) -> R {
+        R::ONE
+    }
+    #[inline(always)]
+    fn weight(&self, _: &[u8], _: usize, _: usize) -> R {
+        R::ONE
+    }
+    #[inline(always)]
+    fn rule(&self, _: &[u8], _: usize, _: usize) -> (R, R, f64) {
+        (self.eta, self.eta, self.loss)
+    }
+}
+
+/// A mixture's K × K table in the particles' precision.
+struct MixtureTable<R> {
+    k: usize,
+    inv_sqrt_mass: Vec<R>,
+    weight: Vec<R>,
+    kick: Vec<(R, R)>,
+    loss: Vec<f64>,
+}
+
+impl<R: Real> MixtureTable<R> {
+    fn new(rules: &[PairRule], inv_sqrt_mass: &[f64]) -> Self {
+        MixtureTable {
+            k: inv_sqrt_mass.len(),
+            inv_sqrt_mass: inv_sqrt_mass.iter().map(|&x| R::of(x)).collect(),
+            weight: rules.iter().map(|r| R::of(r.weight)).collect(),
+            kick: rules.iter().map(|r| (R::of(r.kick_first), R::of(r.kick_second))).collect(),
+            loss: rules.iter().map(|r| r.loss).collect(),
+        }
+    }
+}
+
+impl<R: Real> Pairs<R> for MixtureTable<R> {
+    const MIXED: bool = true;
+    #[inline(always)]
+    fn scale(&self, kinds: &[u8], i: usize) -> R {
+        self.inv_sqrt_mass[kinds[i] as usize]
+    }
+    #[inline(always)]
+    fn weight(&self, kinds: &[u8], i: usize, j: usize) -> R {
+        self.weight[kinds[i] as usize * self.k + kinds[j] as usize]
+    }
+    #[inline(always)]
+    fn rule(&self, kinds: &[u8], i: usize, j: usize) -> (R, R, f64) {
+        let q = kinds[i] as usize * self.k + kinds[j] as usize;
+        (self.kick[q].0, self.kick[q].1, self.loss[q])
     }
 }
 
@@ -91,6 +170,8 @@ pub struct CellVelocities<'a, R: Real = f64> {
     pub sx: &'a mut [R],
     pub sy: &'a mut [R],
     pub sz: &'a mut [R],
+    /// A mixture's species indices (empty for one component).
+    pub species: &'a [u8],
 }
 
 impl<R: Real> Particles<R> {
@@ -98,6 +179,7 @@ impl<R: Real> Particles<R> {
     pub fn cell(&mut self, a: usize, b: usize) -> CellVelocities<'_, R> {
         let spins = if self.is_rough() { a..b } else { 0..0 };
         let zs = if self.vz.is_empty() { 0..0 } else { a..b };
+        let kinds = if self.species.is_empty() { 0..0 } else { a..b };
         CellVelocities {
             vx: &mut self.vx[a..b],
             vy: &mut self.vy[a..b],
@@ -105,6 +187,7 @@ impl<R: Real> Particles<R> {
             sx: &mut self.sx[spins.clone()],
             sy: &mut self.sy[spins.clone()],
             sz: &mut self.sz[spins],
+            species: &self.species[kinds],
         }
     }
 }
@@ -112,11 +195,13 @@ impl<R: Real> Particles<R> {
 impl<'a, R: Real> CellVelocities<'a, R> {
     /// Particles a..b of these (reborrowed), with D velocity components:
     /// v_z is sliced as x and y are for spheres (so the compiler sees the
-    /// three lengths equal, as it did before disks), and empty for disks.
+    /// three lengths equal, as it did before disks), and empty for disks;
+    /// the species only for a mixture (`mixed`, a constant where inlined).
     #[inline(always)]
-    pub fn range<const D: usize>(&mut self, a: usize, b: usize) -> CellVelocities<'_, R> {
+    pub fn range<const D: usize>(&mut self, a: usize, b: usize, mixed: bool) -> CellVelocities<'_, R> {
         let spins = if self.sx.is_empty() { 0..0 } else { a..b };
         let zs = if D == 3 { a..b } else { 0..0 };
+        let kinds = if mixed { a..b } else { 0..0 };
         CellVelocities {
             vx: &mut self.vx[a..b],
             vy: &mut self.vy[a..b],
@@ -124,6 +209,7 @@ impl<'a, R: Real> CellVelocities<'a, R> {
             sx: &mut self.sx[spins.clone()],
             sy: &mut self.sy[spins.clone()],
             sz: &mut self.sz[spins],
+            species: &self.species[kinds],
         }
     }
 
@@ -137,7 +223,11 @@ impl<'a, R: Real> CellVelocities<'a, R> {
         let (sx, tx) = self.sx.split_at_mut(spins);
         let (sy, ty) = self.sy.split_at_mut(spins);
         let (sz, tz) = self.sz.split_at_mut(spins);
-        (CellVelocities { vx, vy, vz, sx, sy, sz }, CellVelocities { vx: wx, vy: wy, vz: wz, sx: tx, sy: ty, sz: tz })
+        let (species, rest) = self.species.split_at(if self.species.is_empty() { 0 } else { k });
+        (
+            CellVelocities { vx, vy, vz, sx, sy, sz, species },
+            CellVelocities { vx: wx, vy: wy, vz: wz, sx: tx, sy: ty, sz: tz, species: rest },
+        )
     }
 }
 
@@ -173,24 +263,39 @@ pub fn collide<R: Real>(
     prm: &CollideParams,
     parallel: bool,
 ) -> Result<Counters, Diverged> {
-    match prm.dimension {
-        Dimension::Three => collide_in::<R, 3>(p, offsets, gmax, remainder, prm, parallel),
-        Dimension::Two => collide_in::<R, 2>(p, offsets, gmax, remainder, prm, parallel),
+    match (&prm.mixture, prm.dimension) {
+        (None, d) => {
+            let alpha = prm.model.alpha();
+            let one = OneComponent { eta: R::of(0.5 * (1.0 + alpha)), loss: 0.25 * (1.0 - alpha * alpha) };
+            match d {
+                Dimension::Three => collide_in::<R, 3, _>(p, offsets, gmax, remainder, prm, &one, parallel),
+                Dimension::Two => collide_in::<R, 2, _>(p, offsets, gmax, remainder, prm, &one, parallel),
+            }
+        }
+        (Some((rules, inv)), d) => {
+            let table = MixtureTable::<R>::new(rules, inv);
+            match d {
+                Dimension::Three => collide_in::<R, 3, _>(p, offsets, gmax, remainder, prm, &table, parallel),
+                Dimension::Two => collide_in::<R, 2, _>(p, offsets, gmax, remainder, prm, &table, parallel),
+            }
+        }
     }
 }
 
-/// [`collide`] for particles of D velocity components.
-fn collide_in<R: Real, const D: usize>(
+/// [`collide`] for particles of D velocity components and these species.
+#[allow(clippy::too_many_arguments)]
+fn collide_in<R: Real, const D: usize, P: Pairs<R>>(
     p: &mut Particles<R>,
     offsets: &[u32],
     gmax: &mut [R],
     remainder: &mut [R],
     prm: &CollideParams,
+    pairs: &P,
     parallel: bool,
 ) -> Result<Counters, Diverged> {
     let m = gmax.len();
     if m <= TILE {
-        return collide_tile::<R, D>(p.cell(0, p.len()), 0, offsets, gmax, remainder, prm);
+        return collide_tile::<R, D, P>(p.cell(0, p.len()), 0, offsets, gmax, remainder, prm, pairs);
     }
     let mut tiles = Vec::with_capacity(m.div_ceil(TILE));
     let (mut v, mut g, mut r) = (p.cell(0, p.len()), gmax, remainder);
@@ -202,7 +307,7 @@ fn collide_in<R: Real, const D: usize>(
         (v, g, r) = (rest, gr, rr);
     }
     let one = |(v, first, g, r): (CellVelocities<'_, R>, usize, &mut [R], &mut [R])| {
-        collide_tile::<R, D>(v, first, offsets, g, r, prm)
+        collide_tile::<R, D, P>(v, first, offsets, g, r, prm, pairs)
     };
     let tallies: Vec<Result<Counters, Diverged>> = if parallel {
         use rayon::prelude::*;
@@ -219,19 +324,21 @@ fn collide_in<R: Real, const D: usize>(
 
 /// The cells `first`.. of one tile, whose particles `v` holds (from
 /// `offsets[first]` on).
-fn collide_tile<R: Real, const D: usize>(
+fn collide_tile<R: Real, const D: usize, P: Pairs<R>>(
     mut v: CellVelocities<'_, R>,
     first: usize,
     offsets: &[u32],
     gmax: &mut [R],
     remainder: &mut [R],
     prm: &CollideParams,
+    pairs: &P,
 ) -> Result<Counters, Diverged> {
     let mut c = Counters::default();
     let base = offsets[first];
     for l in 0..gmax.len() {
         let (a, b) = ((offsets[first + l] - base) as usize, (offsets[first + l + 1] - base) as usize);
-        collide_cell::<R, D>(v.range::<D>(a, b), (first + l) as u32, &mut gmax[l], &mut remainder[l], prm, &mut c)?;
+        let cell = v.range::<D>(a, b, P::MIXED);
+        collide_cell_of::<R, D, P>(cell, (first + l) as u32, &mut gmax[l], &mut remainder[l], prm, pairs, &mut c)?;
     }
     Ok(c)
 }
@@ -242,11 +349,29 @@ fn collide_tile<R: Real, const D: usize>(
 /// column's stage took 10–35 % longer, measured.)
 #[inline(always)]
 pub fn collide_cell<R: Real, const D: usize>(
+    v: CellVelocities<'_, R>,
+    cell: u32,
+    gmax: &mut R,
+    remainder: &mut R,
+    prm: &CollideParams,
+    c: &mut Counters,
+) -> Result<(), Diverged> {
+    let alpha = prm.model.alpha();
+    let one = OneComponent { eta: R::of(0.5 * (1.0 + alpha)), loss: 0.25 * (1.0 - alpha * alpha) };
+    collide_cell_of::<R, D, _>(v, cell, gmax, remainder, prm, &one, c)
+}
+
+/// [`collide_cell`] for particles of these species: the candidates are
+/// drawn against g_max of σ_kl^{d−1}|g| and accepted with σ_kl^{d−1}|g|/g_max.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn collide_cell_of<R: Real, const D: usize, P: Pairs<R>>(
     mut v: CellVelocities<'_, R>,
     cell: u32,
     gmax: &mut R,
     remainder: &mut R,
     prm: &CollideParams,
+    pairs: &P,
     c: &mut Counters,
 ) -> Result<(), Diverged> {
     let n = v.vx.len() as u32;
@@ -277,17 +402,20 @@ pub fn collide_cell<R: Real, const D: usize>(
         if j >= i {
             j += 1;
         }
-        let (g, g2) = relative::<R, D>(&v, i, j);
+        let (g, g2) = relative::<R, D, P>(&v, pairs, i, j);
+        // The selection's (σ_kl^{d−1}|g|)²: |g|² for one component.
+        let w = pairs.weight(v.species, i, j);
+        let wg2 = w * w * g2;
         let mut owed = 0.0;
-        if g2 <= *gmax * *gmax {
+        if wg2 <= *gmax * *gmax {
             // Reject on |g|² < (U g_max)²: no square root on this path.
             let ug = R::of(rng::u01(r[2])) * *gmax;
-            if ug * ug >= g2 {
+            if ug * ug >= wg2 {
                 k += 1;
                 continue;
             }
         } else {
-            let gnorm = g2.sqrt();
+            let gnorm = wg2.sqrt();
             if gnorm > *gmax {
                 let ratio = gnorm / *gmax;
                 owed = ratio.f64() - 1.0;
@@ -316,15 +444,16 @@ pub fn collide_cell<R: Real, const D: usize>(
             let s = scatter.block(k);
             (rng::u01(s[0]), rng::u01(s[1]))
         };
-        collide_pair::<R, D>(&mut v, i, j, g, g2, prm, u, uprime, c);
+        let rule = pairs.rule(v.species, i, j);
+        collide_pair::<R, D>(&mut v, i, j, g, g2, prm, rule, u, uprime, c);
         let mut e = 0;
         while owed > 0.0 && e < MAX_OWED {
             let w = owed_stream.block(MAX_OWED * k + e);
             if owed < 1.0 && rng::u01(w[0]) >= owed {
                 break;
             }
-            let (g, g2) = relative::<R, D>(&v, i, j);
-            collide_pair::<R, D>(&mut v, i, j, g, g2, prm, rng::u01(w[1]), rng::u01(w[2]), c);
+            let (g, g2) = relative::<R, D, P>(&v, pairs, i, j);
+            collide_pair::<R, D>(&mut v, i, j, g, g2, prm, rule, rng::u01(w[1]), rng::u01(w[2]), c);
             owed -= 1.0;
             e += 1;
         }
@@ -333,21 +462,28 @@ pub fn collide_cell<R: Real, const D: usize>(
     Ok(())
 }
 
-/// g = v_i − v_j (g_z = 0 for disks) and |g|².
+/// g = v_i − v_j (g_z = 0 for disks; v = w/√m) and |g|².
 #[inline(always)]
-fn relative<R: Real, const D: usize>(v: &CellVelocities<'_, R>, i: usize, j: usize) -> ([R; 3], R) {
+fn relative<R: Real, const D: usize, P: Pairs<R>>(
+    v: &CellVelocities<'_, R>,
+    pairs: &P,
+    i: usize,
+    j: usize,
+) -> ([R; 3], R) {
+    let (a, b) = (pairs.scale(v.species, i), pairs.scale(v.species, j));
     if D == 3 {
-        let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], v.vz[i] - v.vz[j]];
+        let g = [v.vx[i] * a - v.vx[j] * b, v.vy[i] * a - v.vy[j] * b, v.vz[i] * a - v.vz[j] * b];
         (g, g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
     } else {
-        let g = [v.vx[i] - v.vx[j], v.vy[i] - v.vy[j], R::ZERO];
+        let g = [v.vx[i] * a - v.vx[j] * b, v.vy[i] * a - v.vy[j] * b, R::ZERO];
         (g, g[0] * g[0] + g[1] * g[1])
     }
 }
 
 /// The collision of particles i and j with impact direction drawn from
-/// (u, u′), given g = v_i − v_j and |g|², by the smooth or the rough rule
-/// (rough: spheres only); counts it and the energy lost in `c`.
+/// (u, u′), given g = v_i − v_j and |g|², by the smooth rule of the pair
+/// (`rule`: [`Pairs::rule`]) or the rough one (one component of spheres
+/// only); counts it and the energy lost in `c`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn collide_pair<R: Real, const D: usize>(
@@ -357,19 +493,21 @@ fn collide_pair<R: Real, const D: usize>(
     g: [R; 3],
     g2: R,
     prm: &CollideParams,
+    rule: (R, R, f64),
     u: f64,
     uprime: f64,
     c: &mut Counters,
 ) {
     match &prm.model {
-        CollisionModel::Smooth { alpha } => c.loss += collide_smooth::<R, D>(v, i, j, g, g2, *alpha, u, uprime),
+        CollisionModel::Smooth { .. } => c.loss += collide_smooth::<R, D>(v, i, j, g, g2, rule, u, uprime),
         CollisionModel::Rough { alpha, rule } => collide_rough(v, i, j, g, g2, *alpha, rule, u, uprime, c),
     }
     c.collisions += 1;
 }
 
-/// The inelastic collision of smooth particles i and j; returns the
-/// kinetic energy lost.
+/// The inelastic collision of smooth particles i and j by the pair's rule
+/// (c_i, c_j, loss factor): w_i −= c_i (g·σ̂)σ̂, w_j += c_j (g·σ̂)σ̂ ((1 + α)/2
+/// each for one component); returns the kinetic energy lost.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn collide_smooth<R: Real, const D: usize>(
@@ -378,7 +516,7 @@ fn collide_smooth<R: Real, const D: usize>(
     j: usize,
     g: [R; 3],
     g2: R,
-    alpha: f64,
+    (ci, cj, loss): (R, R, f64),
     u: f64,
     uprime: f64,
 ) -> f64 {
@@ -387,24 +525,23 @@ fn collide_smooth<R: Real, const D: usize>(
         // cos²θ g + cos θ sin θ g⊥, cos²θ = 4u(1 − u), g⊥ = (−g_y, g_x).
         let (u, q) = (R::of(u), R::of(u * (1.0 - u)));
         let (c2, cs) = (R::of(4.0) * q, R::of(2.0) * q.sqrt() * (R::of(2.0) * u - R::ONE));
-        let eta = R::of(0.5 * (1.0 + alpha));
-        let d = [eta * (c2 * g[0] - cs * g[1]), eta * (c2 * g[1] + cs * g[0])];
-        v.vx[i] -= d[0];
-        v.vy[i] -= d[1];
-        v.vx[j] += d[0];
-        v.vy[j] += d[1];
-        return 0.25 * (1.0 - alpha * alpha) * c2.f64() * g2.f64();
+        let n = [c2 * g[0] - cs * g[1], c2 * g[1] + cs * g[0]];
+        v.vx[i] -= ci * n[0];
+        v.vy[i] -= ci * n[1];
+        v.vx[j] += cj * n[0];
+        v.vy[j] += cj * n[1];
+        return loss * c2.f64() * g2.f64();
     }
     let sigma = impact_direction(g, g2.sqrt(), R::of(u), R::of(uprime));
     let gs = g[0] * sigma[0] + g[1] * sigma[1] + g[2] * sigma[2];
-    let d = R::of(0.5 * (1.0 + alpha)) * gs;
-    v.vx[i] -= d * sigma[0];
-    v.vy[i] -= d * sigma[1];
-    v.vz[i] -= d * sigma[2];
-    v.vx[j] += d * sigma[0];
-    v.vy[j] += d * sigma[1];
-    v.vz[j] += d * sigma[2];
-    0.25 * (1.0 - alpha * alpha) * gs.f64() * gs.f64()
+    let (di, dj) = (ci * gs, cj * gs);
+    v.vx[i] -= di * sigma[0];
+    v.vy[i] -= di * sigma[1];
+    v.vz[i] -= di * sigma[2];
+    v.vx[j] += dj * sigma[0];
+    v.vy[j] += dj * sigma[1];
+    v.vz[j] += dj * sigma[2];
+    loss * gs.f64() * gs.f64()
 }
 
 /// The collision of rough particles i and j (the rule of the module docs),
@@ -507,6 +644,11 @@ pub fn impact_direction<R: Real>(g: [R; 3], gnorm: R, u: R, uprime: R) -> [R; 3]
 mod tests {
     use super::*;
 
+    /// The one-component rule of restitution α.
+    fn one_rule(alpha: f64) -> (f64, f64, f64) {
+        (0.5 * (1.0 + alpha), 0.5 * (1.0 + alpha), 0.25 * (1.0 - alpha * alpha))
+    }
+
     /// Smooth collisions of restitution α in d dimensions, a candidate
     /// factor of 1 (many candidates in one call).
     fn params(alpha: f64, dimension: Dimension) -> CollideParams {
@@ -517,6 +659,7 @@ mod tests {
             candidate_factor: 1.0,
             model: CollisionModel::Smooth { alpha },
             dimension,
+            mixture: None,
         }
     }
 
@@ -538,7 +681,15 @@ mod tests {
             // Many candidates in one call: 4·3·10·factor with factor = 1.
             let prm = params(alpha, Dimension::Three);
             let mut c = Counters::default();
-            let cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
+            let cell = CellVelocities {
+                vx: &mut vx,
+                vy: &mut vy,
+                vz: &mut vz,
+                sx: &mut [],
+                sy: &mut [],
+                sz: &mut [],
+                species: &[],
+            };
             collide_cell::<f64, 3>(cell, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
             assert!(c.collisions > 5);
             let p1: [f64; 3] = [vx.iter().sum(), vy.iter().sum(), vz.iter().sum()];
@@ -573,10 +724,18 @@ mod tests {
         // cos θ = √u about ĝ.
         assert!((gs - gn * u.sqrt()).abs() < 1e-14);
         let (mut vx, mut vy, mut vz) = (vec![g[0], 0.0], vec![g[1], 0.0], vec![g[2], 0.0]);
-        let mut cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut [], sy: &mut [], sz: &mut [] };
+        let mut cell = CellVelocities {
+            vx: &mut vx,
+            vy: &mut vy,
+            vz: &mut vz,
+            sx: &mut [],
+            sy: &mut [],
+            sz: &mut [],
+            species: &[],
+        };
         let prm = params(alpha, Dimension::Three);
         let mut c = Counters::default();
-        collide_pair::<f64, 3>(&mut cell, 0, 1, g, gn * gn, &prm, u, uprime, &mut c);
+        collide_pair::<f64, 3>(&mut cell, 0, 1, g, gn * gn, &prm, one_rule(alpha), u, uprime, &mut c);
         assert_eq!(c.collisions, 1);
         let v1 = [vx[0], vy[0], vz[0]];
         let v2 = [vx[1], vy[1], vz[1]];
@@ -608,11 +767,19 @@ mod tests {
             assert!((sn - (2.0 * u - 1.0)).abs() < 1e-14 && c >= -1e-15, "u = {u}: cos {c}, sin {sn}");
         }
         let (mut vx, mut vy) = (vec![g[0], 0.0], vec![g[1], 0.0]);
-        let mut cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut [], sx: &mut [], sy: &mut [], sz: &mut [] };
+        let mut cell = CellVelocities {
+            vx: &mut vx,
+            vy: &mut vy,
+            vz: &mut [],
+            sx: &mut [],
+            sy: &mut [],
+            sz: &mut [],
+            species: &[],
+        };
         let prm = params(alpha, Dimension::Two);
         let mut c = Counters::default();
         let u = 0.3;
-        collide_pair::<f64, 2>(&mut cell, 0, 1, g, gn * gn, &prm, u, 0.9, &mut c);
+        collide_pair::<f64, 2>(&mut cell, 0, 1, g, gn * gn, &prm, one_rule(alpha), u, 0.9, &mut c);
         let s = impact_direction_2d(g, gn, u);
         let (g1, gs) = ([vx[0] - vx[1], vy[0] - vy[1]], g[0] * s[0] + g[1] * s[1]);
         let gs1 = g1[0] * s[0] + g1[1] * s[1];
@@ -628,7 +795,15 @@ mod tests {
         let (p0, e0) =
             ([vx.iter().sum::<f64>(), vy.iter().sum::<f64>()], 0.5 * vx.iter().chain(&vy).map(|v| v * v).sum::<f64>());
         let (mut gmax, mut rem, mut c) = (10.0, 0.0, Counters::default());
-        let cell = CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut [], sx: &mut [], sy: &mut [], sz: &mut [] };
+        let cell = CellVelocities {
+            vx: &mut vx,
+            vy: &mut vy,
+            vz: &mut [],
+            sx: &mut [],
+            sy: &mut [],
+            sz: &mut [],
+            species: &[],
+        };
         collide_cell::<f64, 2>(cell, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
         assert!(c.collisions > 5);
         let e1 = 0.5 * vx.iter().chain(&vy).map(|v| v * v).sum::<f64>();
@@ -679,6 +854,130 @@ mod tests {
             let (z, ez) = (b1 * ml / (d.real() * 0.5), b1 * el / (d.real() * 0.5));
             assert!((z - zeta).abs() < 4.0 * ez, "d = {d}: zeta = {z} ± {ez} against {zeta}");
             assert!(ez < 0.005 * zeta, "d = {d}: the Monte Carlo is too short to test anything ({ez})");
+        }
+    }
+
+    /// A binary mixture of unequal masses, sizes and α_kl.
+    fn mixture() -> crate::species::Mixture {
+        use crate::species::{Mixture, Species};
+        let sp = |name: &str, mass, diameter| Species { name: name.into(), mass, diameter, particles: 500 };
+        Mixture { species: vec![sp("a", 3.0, 1.5), sp("b", 1.0, 1.0)], restitution: vec![0.9, 0.7, 0.7, 0.5] }
+    }
+
+    /// A cell of both species conserves the momentum Σ m v = Σ √m w to
+    /// round-off and loses exactly the energy it tallies; its pairs collide
+    /// by the rule of their species.
+    #[test]
+    fn mixture_collisions_conserve_momentum_and_tally_their_loss() {
+        let m = mixture();
+        for d in [Dimension::Two, Dimension::Three] {
+            let table = MixtureTable::<f64>::new(&m.rules(d), &m.inverse_sqrt_masses());
+            let kinds = [0u8, 1, 1, 0, 1, 0, 1];
+            let root = m.sqrt_masses();
+            let mut vx: Vec<f64> = (0..7).map(|i| (i as f64 * 0.7).sin()).collect();
+            let mut vy: Vec<f64> = (0..7).map(|i| (i as f64 * 1.3).cos()).collect();
+            let mut vz: Vec<f64> =
+                if d == Dimension::Three { (0..7).map(|i| 0.3 - 0.1 * i as f64).collect() } else { vec![] };
+            let momentum = |x: &[f64]| -> f64 { x.iter().zip(&kinds).map(|(w, k)| root[*k as usize] * w).sum() };
+            let energy = |vx: &[f64], vy: &[f64], vz: &[f64]| -> f64 {
+                0.5 * vx.iter().chain(vy).chain(vz).map(|w| w * w).sum::<f64>()
+            };
+            let (p0, e0) = ([momentum(&vx), momentum(&vy), momentum(&vz)], energy(&vx, &vy, &vz));
+            let (mut gmax, mut rem, mut c) = (10.0, 0.0, Counters::default());
+            let prm = params(0.9, d);
+            let cell = CellVelocities {
+                vx: &mut vx,
+                vy: &mut vy,
+                vz: &mut vz,
+                sx: &mut [],
+                sy: &mut [],
+                sz: &mut [],
+                species: &kinds,
+            };
+            match d {
+                Dimension::Two => collide_cell_of::<f64, 2, _>(cell, 0, &mut gmax, &mut rem, &prm, &table, &mut c),
+                Dimension::Three => collide_cell_of::<f64, 3, _>(cell, 0, &mut gmax, &mut rem, &prm, &table, &mut c),
+            }
+            .unwrap();
+            assert!(c.collisions > 10, "{} collisions", c.collisions);
+            for (p, q) in p0.iter().zip([momentum(&vx), momentum(&vy), momentum(&vz)]) {
+                assert!((p - q).abs() < 1e-13, "d = {d}: momentum {p} -> {q}");
+            }
+            let e1 = energy(&vx, &vy, &vz);
+            assert!((e0 - e1 - c.loss).abs() < 1e-12 * e0, "d = {d}: {e0} - {e1} != {}", c.loss);
+        }
+    }
+
+    /// The mixture's collision integral by Monte Carlo with the engine's
+    /// pair rule and impact sampler: pairs of species (k, l) drawn from
+    /// Maxwellians at unequal T_k, T_l, weighted by the selection's
+    /// σ_kl^{d−1}|g|, give the energy loss rate of species k, ζ_kl per unit
+    /// partner density, within 4 standard errors of the Maxwellian theory
+    /// (`theory::MixtureTheory`), for every pair and d = 2, 3.
+    #[test]
+    fn mixture_collision_integral_matches_the_maxwellian_cooling_rates() {
+        use crate::rng::{normal_pair, u01};
+        use crate::theory::MixtureTheory;
+        let m = mixture();
+        let temps = [0.7, 0.4];
+        let draws = 1_000_000u32;
+        for d in [Dimension::Two, Dimension::Three] {
+            let table = MixtureTable::<f64>::new(&m.rules(d), &m.inverse_sqrt_masses());
+            // Partner density 1 for every pair: ζ_kl itself.
+            let theory = MixtureTheory::infinite(&m, d);
+            for (k, l) in [(0usize, 1usize), (1, 0), (0, 0), (1, 1)] {
+                let kinds = [k as u8, l as u8];
+                let (mut s, mut s2) = (0.0, 0.0);
+                for q in 0..draws {
+                    let r = Sequence::new(23, Purpose::InitVelocity, k as u32, 2 * l as u32 + d.count() as u32, q);
+                    let (a, b) = (r.block(0), r.block(1));
+                    let (x1, y1) = normal_pair(a[0], a[1]);
+                    let (z1, x2) = normal_pair(a[2], a[3]);
+                    let (y2, z2) = normal_pair(b[0], b[1]);
+                    // w = √m v ~ N(0, T) per component.
+                    let (ti, tj) = (temps[k].sqrt(), temps[l].sqrt());
+                    let mut vx = vec![x1 * ti, x2 * tj];
+                    let mut vy = vec![y1 * ti, y2 * tj];
+                    let mut vz = if d == Dimension::Three { vec![z1 * ti, z2 * tj] } else { vec![] };
+                    let before = 0.5 * (vx[0] * vx[0] + vy[0] * vy[0] + vz.first().map_or(0.0, |z| z * z));
+                    let cell = CellVelocities {
+                        vx: &mut vx,
+                        vy: &mut vy,
+                        vz: &mut vz,
+                        sx: &mut [],
+                        sy: &mut [],
+                        sz: &mut [],
+                        species: &kinds,
+                    };
+                    let (g, g2) = match d {
+                        Dimension::Two => relative::<f64, 2, _>(&cell, &table, 0, 1),
+                        Dimension::Three => relative::<f64, 3, _>(&cell, &table, 0, 1),
+                    };
+                    let weight = table.weight(&kinds, 0, 1) * g2.sqrt();
+                    let rule = table.rule(&kinds, 0, 1);
+                    let mut cell = cell;
+                    match d {
+                        Dimension::Two => collide_smooth::<f64, 2>(&mut cell, 0, 1, g, g2, rule, u01(b[2]), 0.0),
+                        Dimension::Three => {
+                            collide_smooth::<f64, 3>(&mut cell, 0, 1, g, g2, rule, u01(b[2]), u01(b[3]))
+                        }
+                    };
+                    let after = 0.5 * (vx[0] * vx[0] + vy[0] * vy[0] + vz.first().map_or(0.0, |z| z * z));
+                    // −(2/(d T_k)) β₁ σ^{d−1}|g| ΔE_i: this draw's ζ_kl.
+                    let z = -2.0 / (d.real() * temps[k]) * d.cross_section() * weight * (after - before);
+                    (s, s2) = (s + z, s2 + z * z);
+                }
+                let n = draws as f64;
+                let (mean, err) = (s / n, ((s2 / n - (s / n).powi(2)) / n).sqrt());
+                let t = [temps[0], temps[1]];
+                let want = theory.pair_cooling_rate(k, l, &t) / m.fractions()[l];
+                assert!((mean - want).abs() < 4.0 * err, "d = {d}, ({k}, {l}): {mean} ± {err} against {want}");
+                let nu = theory.pair_collision_frequency(k, l, &t) / m.fractions()[l];
+                assert!(
+                    err < 0.005 * nu,
+                    "d = {d}, ({k}, {l}): the Monte Carlo is too short ({err} against nu = {nu})"
+                );
+            }
         }
     }
 
@@ -752,8 +1051,15 @@ mod tests {
             let p0 = [vx[0] + vx[1], vy[0] + vy[1], vz[0] + vz[1]];
             let mut c = Counters::default();
             {
-                let mut v =
-                    CellVelocities { vx: &mut vx, vy: &mut vy, vz: &mut vz, sx: &mut sx, sy: &mut sy, sz: &mut sz };
+                let mut v = CellVelocities {
+                    vx: &mut vx,
+                    vy: &mut vy,
+                    vz: &mut vz,
+                    sx: &mut sx,
+                    sy: &mut sy,
+                    sz: &mut sz,
+                    species: &[],
+                };
                 collide_rough(&mut v, 0, 1, g, g2, alpha, &r, u, up, &mut c);
             }
             let gc1 = contact(&vx, &vy, &vz, &sx, &sy, &sz);

@@ -147,7 +147,12 @@ impl<R: Real> Trajectory<R> {
                     ..tally
                 });
             }
-            Op::Recentre => w.energy -= recentre(&mut w.particles),
+            Op::Recentre => {
+                w.energy -= match &s.physics.mixture {
+                    Some(m) => w.particles.recentre_mixture(&m.sqrt_masses()),
+                    None => recentre(&mut w.particles),
+                }
+            }
         }
         self.times.add(op.stage(), t.elapsed());
         Ok(())

@@ -5,11 +5,12 @@
 //! - Σ c², Σ c⁴ with c = w − P/N, when moments are sampled;
 //! - per cell: count, Σ w, Σ w²/2, when profiles or modes are sampled (the
 //!   cell assignment is that of the last binning);
-//! - Σ s², Σ s⁴ and Σ c² s² of rough spheres' spins s.
+//! - Σ s², Σ s⁴ and Σ c² s² of rough spheres' spins s;
+//! - a mixture's count, Σ w, Σ w², Σ w⁴ per species (w = √m v stored).
 
 use super::{Particles, Real};
 use crate::dimension::Dimension;
-use crate::engine::{CellSums, TrajSample};
+use crate::engine::{CellSums, SpeciesSums, TrajSample};
 use crate::plan::SampleSpec;
 
 pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
@@ -56,6 +57,18 @@ fn sample_in<R: Real, const D: usize>(p: &Particles<R>, offsets: &[u32], spec: &
             s.spin.s4 += s2 * s2;
             let (a, b, c) = (p.vx[i].f64() - w[0], p.vy[i].f64() - w[1], p.vz[i].f64() - w[2]);
             s.spin.c2s2 += (a * a + b * b + c * c) * s2;
+        }
+    }
+    if spec.species > 0 {
+        s.species = vec![SpeciesSums::default(); spec.species];
+        for i in 0..n {
+            let v = velocity::<R, D>(p, i);
+            let q = &mut s.species[p.species[i] as usize];
+            let w2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            q.count += 1.0;
+            (0..3).for_each(|c| q.w[c] += v[c]);
+            q.w2 += w2;
+            q.w4 += w2 * w2;
         }
     }
     if spec.cell_sums {

@@ -99,6 +99,9 @@ block_sums! {
         modes: Vec<f64>,
         /// Per cell when profiles are sampled: Σ count, Σ momentum, Σ kinetic energy.
         cells: Vec<CellSums>,
+        /// A mixture's, three per species k: Σ T_k, Σ ⟨w²⟩_k, Σ ⟨w⁴⟩_k (w =
+        /// √m v; a cooling run's moments in units of each sample's 2T_k, as c2, c4).
+        species: Vec<f64>,
     }
 }
 
@@ -128,6 +131,7 @@ impl stats::Sums for BlockSums {
             *t += x;
         }
         self.modes.add(&o.modes);
+        self.species.add(&o.species);
         self.add_cells(&o.cells);
     }
 
@@ -136,6 +140,7 @@ impl stats::Sums for BlockSums {
             *l = t - x;
         }
         self.modes.set_difference(&a.modes, &b.modes);
+        self.species.set_difference(&a.species, &b.species);
         for ((l, t), x) in self.cells.iter_mut().zip(&a.cells).zip(&b.cells) {
             for ((l, t), x) in cell_values_mut(l).into_iter().zip(cell_values(t)).zip(cell_values(x)) {
                 *l = t - x;

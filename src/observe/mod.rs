@@ -184,6 +184,9 @@ pub struct Results {
     pub samples: u64,
     pub observables: BTreeMap<String, Estimate>,
     pub modes: Vec<ModeResult>,
+    /// A mixture: each species' temperature and a2 beside the Maxwellian HCS.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub species: Vec<SpeciesResult>,
     /// A box: the powers and growth rates of its grid modes.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub grid_modes: Vec<GridModeResult>,
@@ -292,6 +295,7 @@ impl Observer {
             } else {
                 Vec::new()
             },
+            species: vec![0.0; 3 * s.physics.mixture.as_ref().map_or(0, |m| m.len())],
             ..BlockSums::default()
         };
         let records = (0..s.execution.trajectories)
@@ -391,7 +395,13 @@ impl Observer {
         let half = ((2 * self.sample_index) / self.expected_samples).min(1) as usize;
         for (rec, t) in self.records.iter_mut().zip(samples) {
             let e = t.energy / n;
-            let p2 = t.momentum.iter().map(|p| p * p).sum::<f64>();
+            let mix = s.physics.mixture.as_ref().map(|m| mixture_sample(m, s.physics.dimension, t));
+            // |P|² of one component, or a mixture's (Σ m v)² N/M (so that
+            // the temperature's |P|²/2N is |P|²/2M).
+            let p2 = match &mix {
+                Some(m) => m.p2 * n / m.mass,
+                None => t.momentum.iter().map(|p| p * p).sum::<f64>(),
+            };
             let temp = s.physics.dimension.temperature(t.energy, p2, n);
             let vt = (2.0 * temp).sqrt();
             let grid = self.grid.is_on().then(|| self.grid.point(t, t.energy));
@@ -435,6 +445,15 @@ impl Observer {
                 b.c2 += t.c2 / n * scale;
                 b.c4 += t.c4 / n * scale * scale;
                 b.temperature += temp;
+                if let Some(m) = &mix {
+                    for (q, k) in b.species.chunks_exact_mut(3).zip(&m.species) {
+                        // A cooling gas's moments in units of the species' own 2T_k.
+                        let u = if self.cooling { 1.0 / (2.0 * k[0]) } else { 1.0 };
+                        q[0] += k[0];
+                        q[1] += k[1] * u;
+                        q[2] += k[2] * u * u;
+                    }
+                }
                 let c = &t.counters;
                 b.loss += c.loss;
                 b.energy_time += c.energy_time;
@@ -651,6 +670,7 @@ impl Observer {
                 samples: 0,
                 observables: obs,
                 modes: Vec::new(),
+                species: Vec::new(),
                 grid_modes: Vec::new(),
                 profiles: Vec::new(),
                 haff: None,
@@ -689,6 +709,9 @@ impl Observer {
         if s.physics.roughness.is_some() {
             self.put_rough_observables(&blocks, &mut put);
         }
+        if s.physics.mixture.is_some() {
+            put(Observable::TemperatureRatio, stats::jackknife(&blocks, |b| b.species[0] / b.species[3]));
+        }
         put(Observable::CollisionFrequency, stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.speed_time)));
         let per_traj = s.execution.trajectories as f64;
         // Collisions per particle and trajectory: the mean per block times
@@ -701,6 +724,7 @@ impl Observer {
             stats::jackknife(&blocks, |b| 2.0 * b.collisions / (n * b.blocks) * per_block),
         );
 
+        let species = s.physics.mixture.as_ref().map_or_else(Vec::new, |m| species_results(s, m, &blocks));
         let modes = if self.grid.is_on() { Vec::new() } else { self.modes.results(s, &blocks) };
         let profiles = if s.observation.profiles { fields::profiles(s, &blocks) } else { Vec::new() };
         let grid_modes = if self.grid.is_on() {
@@ -768,6 +792,7 @@ impl Observer {
             samples,
             observables: obs,
             modes,
+            species,
             grid_modes,
             profiles,
             haff,
@@ -935,6 +960,79 @@ fn haff_fit(series: &[Vec<(f64, f64)>]) -> Option<HaffFit> {
     })
 }
 
+/// One species of a mixture in the results.
+#[derive(Clone, Debug, Serialize)]
+pub struct SpeciesResult {
+    pub name: String,
+    pub mass: f64,
+    pub diameter: f64,
+    pub particles: u32,
+    /// T_k (stationary states; NaN in a cooling run).
+    pub temperature: Estimate,
+    /// T_k/T, T the mixture's.
+    pub temperature_over_mixture: Estimate,
+    /// a2_k = (d/(d + 2))⟨v⁴⟩_k/⟨v²⟩_k² − 1.
+    pub a2: Estimate,
+    /// T_k/T of the Maxwellian HCS (docs/method.md §12).
+    pub theory_temperature_over_mixture: f64,
+}
+
+/// A mixture's sample reduced: per species (T_k, ⟨w²⟩_k, ⟨w⁴⟩_k), the
+/// physical |P|² = |Σ m v|² and the total mass.
+struct MixtureSample {
+    species: Vec<[f64; 3]>,
+    p2: f64,
+    mass: f64,
+}
+
+/// With the stored w = √m v: P = Σ_k √m_k Σ w, V = P/M, and
+/// T_k = Σ (w − √m_k V)²/(d N_k) (the peculiar velocities about the mixture's
+/// centre of mass).
+fn mixture_sample(m: &crate::species::Mixture, d: crate::dimension::Dimension, t: &TrajSample) -> MixtureSample {
+    let root = m.sqrt_masses();
+    let mass = m.total_mass();
+    let mut p = [0.0; 3];
+    for (q, r) in t.species.iter().zip(&root) {
+        (0..3).for_each(|c| p[c] += r * q.w[c]);
+    }
+    let v = p.map(|x| x / mass);
+    let species = (t.species.iter().zip(&root))
+        .map(|(q, r)| {
+            let vw: f64 = (0..3).map(|c| v[c] * q.w[c]).sum();
+            let v2: f64 = v.iter().map(|x| x * x).sum();
+            let peculiar = q.w2 - 2.0 * r * vw + q.count * r * r * v2;
+            [peculiar / (d.real() * q.count), q.w2 / q.count, q.w4 / q.count]
+        })
+        .collect();
+    MixtureSample { species, p2: p.iter().map(|x| x * x).sum(), mass }
+}
+
+/// Each species' T_k, T_k/T and a2_k from the blocks, by the jackknife.
+fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums]) -> Vec<SpeciesResult> {
+    let d = s.physics.dimension;
+    let theory = theory::MixtureTheory::new(m, d).hcs();
+    let kurtosis = d.kurtosis_normalisation();
+    let cooling = !s.is_stationary();
+    (m.species.iter().enumerate())
+        .map(|(k, sp)| SpeciesResult {
+            name: sp.name.clone(),
+            mass: sp.mass,
+            diameter: sp.diameter,
+            particles: sp.particles,
+            temperature: if cooling {
+                Estimate::new(f64::NAN, f64::NAN)
+            } else {
+                stats::jackknife(blocks, |b| b.species[3 * k] / b.samples)
+            },
+            temperature_over_mixture: stats::jackknife(blocks, |b| b.species[3 * k] / b.temperature),
+            a2: stats::jackknife(blocks, |b| {
+                kurtosis * b.species[3 * k + 2] * b.samples / (b.species[3 * k + 1] * b.species[3 * k + 1]) - 1.0
+            }),
+            theory_temperature_over_mixture: theory.temperatures[k],
+        })
+        .collect()
+}
+
 /// The theory the effects of a scene are compared with (docs/method.md §8,
 /// §9): rough spheres' Maxwellian T_rot/T_tr and ζ_rot/ζ_tr = 1; the
 /// white-noise steady T and a2. Empty for a smooth undriven gas (its
@@ -942,6 +1040,13 @@ fn haff_fit(series: &[Vec<(f64, f64)>]) -> Option<HaffFit> {
 /// driven one (no theory here).
 pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
     let mut t = BTreeMap::new();
+    if let Some(m) = &s.physics.mixture {
+        let h = theory::MixtureTheory::new(m, s.physics.dimension).hcs();
+        t.insert(Observable::TemperatureRatio.name().into(), h.temperature_ratio);
+        t.insert(Observable::ZetaStar.name().into(), h.zeta_star);
+        t.insert(Observable::CollisionFrequency.name().into(), h.collision_frequency);
+        return t;
+    }
     match (s.rough(), s.physics.thermostat) {
         (Some(r), None) => {
             t.insert(Observable::TemperatureRatio.name().into(), r.temperature_ratio());
@@ -967,6 +1072,11 @@ pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
 pub fn theory_references(s: &Setup) -> BTreeMap<String, f64> {
     if s.rough().is_some() || s.physics.thermostat.is_some() {
         return effect_theory(s);
+    }
+    if s.physics.mixture.is_some() {
+        let mut t = effect_theory(s);
+        t.insert(Observable::Temperature.name().into(), 0.5);
+        return t;
     }
     let (n, hcs) = (s.physics.particles as f64, s.hcs());
     [

@@ -250,7 +250,8 @@ impl SweepSpec {
             description: None,
             system: System {
                 dimension: self.dimension,
-                alpha,
+                alpha: Some(alpha),
+                restitution: None,
                 initial_temperature: 0.5,
                 initial_distribution: InitialDistribution::Maxwellian,
                 roughness: None,
@@ -279,6 +280,7 @@ impl SweepSpec {
                 reference: None,
             },
             gpu: Default::default(),
+            species: Vec::new(),
         }
     }
 }

@@ -30,6 +30,8 @@
 //! Units are those of docs/method.md §1: lengths in ℓ0 = 1/(nσ²), velocities in
 //! v_h = (2T_h/m)^{1/2}, times in ℓ0/v_h, m = 1, so T_h = 1/2.
 
+mod mixture;
+pub use mixture::{mixture_of, mixture_theory};
 mod reference;
 mod resolve;
 mod setup;
@@ -98,6 +100,37 @@ pub struct Scene {
     /// which reads every field.)
     #[serde(default)]
     pub gpu: std::collections::BTreeMap<String, GpuValue>,
+    /// `[[species]]`: a mixture's species (docs/method.md §12), at least two.
+    /// Default: none, a one-component gas of unit mass and diameter, which
+    /// stores no species.
+    #[serde(default)]
+    pub species: Vec<SpeciesSpec>,
+}
+
+/// One `[[species]]` table of a mixture.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeciesSpec {
+    /// The name the restitution table and the report use (letters, digits
+    /// and `_`). Required.
+    pub name: String,
+    /// m_k in the unit mass m. Default 1.
+    #[serde(default = "default_one")]
+    pub mass: f64,
+    /// σ_k in the unit diameter σ (ℓ0 = 1/(nσ^{d−1}), n the total density). Default 1.
+    #[serde(default = "default_one")]
+    pub diameter: f64,
+    /// The number fraction x_k = N_k/N (fractions sum to 1). Give this or
+    /// `particles` (the same choice for every species).
+    #[serde(default)]
+    pub fraction: Option<f64>,
+    /// N_k per trajectory (then N = Σ N_k, and geometry.particles may be left out).
+    #[serde(default)]
+    pub particles: Option<u64>,
+}
+
+fn default_one() -> f64 {
+    1.0
 }
 
 /// A `[gpu]` value as text: TOML's `true`/`false` read as "1"/"0", a
@@ -157,8 +190,15 @@ pub struct System {
     /// docs/method.md §11).
     #[serde(default)]
     pub dimension: crate::dimension::Dimension,
-    /// Coefficient of normal restitution α, 0 < α ≤ 1. Required.
-    pub alpha: f64,
+    /// Coefficient of normal restitution α, 0 < α ≤ 1: of every pair.
+    /// Required, unless a mixture gives `restitution` instead.
+    #[serde(default)]
+    pub alpha: Option<f64>,
+    /// A mixture's restitution matrix by pair of species names,
+    /// `restitution = { "a-a" = 0.9, "a-b" = 0.85, "b-b" = 0.8 }`: every
+    /// pair once (either order), each in (0, 1]. Give this or `alpha`.
+    #[serde(default)]
+    pub restitution: Option<std::collections::BTreeMap<String, f64>>,
     /// Temperature of the initial state. Default 0.5 (= T_h, so v_h = 1).
     #[serde(default = "default_half")]
     pub initial_temperature: f64,

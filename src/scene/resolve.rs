@@ -43,8 +43,12 @@ impl Scene {
         let hcs = theory::Hcs::new(alpha, self.resolve_dimension()?);
         let geo = self.resolve_geometry(&hcs, &mut warnings)?;
         let particles = geo.particles;
-        let rates = Rates::new(&hcs, roughness, self.dynamics.thermostat, particles);
-        let (dt, gamma) = self.resolve_dynamics(alpha, t0, &geo, &rates, &mut warnings)?;
+        let mixture = self.resolve_species(particles, &mut warnings)?;
+        let mut rates = Rates::new(&hcs, roughness, self.dynamics.thermostat, particles);
+        if let Some(m) = &mixture {
+            rates = Rates::of_mixture(m, hcs.dimension);
+        }
+        let (dt, gamma) = self.resolve_dynamics(alpha, t0, &geo, &rates, mixture.as_ref(), &mut warnings)?;
         let (equilibrate_steps, sample_steps) = self.resolve_run(t0, dt, gamma, &rates, &mut warnings)?;
         let (reference_temperature, reference_temperature_stderr, reference_source) =
             self.resolve_observe(alpha, dt, &geo, equilibrate_steps, sample_steps, &mut warnings)?;
@@ -55,6 +59,7 @@ impl Scene {
                 dimension: hcs.dimension,
                 alpha,
                 roughness,
+                mixture,
                 thermostat: d.thermostat,
                 particles: particles as u32,
                 initial_temperature: t0,
@@ -142,7 +147,7 @@ impl Scene {
 
     /// `system`: α ∈ (0, 1], T0 > 0, and the roughness (None when smooth).
     fn resolve_system(&self) -> Result<(f64, f64, Option<Roughness>), SceneError> {
-        let alpha = self.system.alpha;
+        let alpha = self.alpha_of_pairs()?;
         if !(alpha > 0.0 && alpha <= 1.0) {
             return Err(invalid(
                 "system.alpha",
@@ -323,7 +328,7 @@ impl Scene {
                         )));
                     }
                 }
-                let n = g.particles.ok_or_else(|| {
+                let n = g.particles.or(self.species_particles()).ok_or_else(|| {
                     SceneError::Format(
                         "geometry.particles is required for kind = \"homogeneous\" (e.g. particles = 10000)".into(),
                     )
@@ -400,6 +405,7 @@ impl Scene {
         t0: f64,
         geo: &ResolvedGeometry,
         rates: &Rates,
+        mixture: Option<&crate::species::Mixture>,
         warnings: &mut Vec<String>,
     ) -> Result<(f64, f64), SceneError> {
         let ResolvedGeometry { particles, layers, layer_width, .. } = *geo;
@@ -456,7 +462,7 @@ impl Scene {
         }
         // Collisions per particle per step at the larger of the initial and
         // the steady temperature.
-        let nu0 = rates.nu_star * (2.0 * t0.max(rates.steady_temperature(0.0))).sqrt();
+        let nu0 = rates.nu_fastest * (2.0 * t0.max(rates.steady_temperature(0.0))).sqrt();
         let per_step = nu0 * dt;
         if per_step > 0.3 {
             return Err(invalid(
@@ -522,7 +528,11 @@ impl Scene {
             }
         };
 
-        let t_max = t0.max(rates.steady_temperature(gamma));
+        let mut t_max = t0.max(rates.steady_temperature(gamma));
+        if let Some(m) = mixture {
+            // g_max is of σ_kl^{d−1}|g|, up to this scale times a unit-mass gas's.
+            t_max *= m.gmax_scale(self.system.dimension).powi(2);
+        }
         check_candidate_budget(particles, layers, g.kind != GeometryKind::Homogeneous, dt, t_max)?;
         Ok((dt, gamma))
     }
@@ -751,6 +761,8 @@ impl Scene {
 /// conversions of durations.
 pub(super) struct Rates {
     nu_star: f64,
+    /// ν* of the species that collides most often (ν* for one component).
+    nu_fastest: f64,
     zeta_star: f64,
     /// The white-noise steady temperature (the smooth-sphere theory's, also
     /// for rough spheres, where it is an estimate).
@@ -767,9 +779,19 @@ impl Rates {
         };
         Rates {
             nu_star: hcs.collision_frequency(),
+            nu_fastest: hcs.collision_frequency(),
             zeta_star,
             white_noise: thermostat.map(|t| theory::white_noise_temperature(alpha, t.strength, particles as f64)),
         }
+    }
+
+    /// A mixture's (docs/method.md §12): the Maxwellian HCS ζ* and ν*, and
+    /// for the time-step check the collision frequency of the species that
+    /// collides most often.
+    fn of_mixture(m: &crate::species::Mixture, d: Dimension) -> Rates {
+        let h = theory::MixtureTheory::new(m, d).hcs();
+        let fastest = h.species_collision_frequency.iter().copied().fold(0.0, f64::max);
+        Rates { nu_star: h.collision_frequency, nu_fastest: fastest, zeta_star: h.zeta_star, white_noise: None }
     }
 
     /// The temperature the run settles at: the thermostat's, or the steady

@@ -40,6 +40,10 @@ pub struct Physics {
     /// Rough spheres (None: smooth, also for β = −1): angular velocities
     /// are stored and the rough collision rule runs only when this is set.
     pub roughness: Option<Roughness>,
+    /// A mixture's species and restitution matrix (docs/method.md §12);
+    /// None for a one-component gas of unit mass and diameter, which stores
+    /// no species.
+    pub mixture: Option<crate::species::Mixture>,
     /// The white-noise thermostat (cooling representation only).
     pub thermostat: Option<Thermostat>,
     /// Particles per trajectory N.
@@ -229,6 +233,11 @@ impl Setup {
     /// The first-Sonine HCS of these particles (smooth, unforced).
     pub fn hcs(&self) -> crate::theory::Hcs {
         crate::theory::Hcs::new(self.physics.alpha, self.physics.dimension)
+    }
+
+    /// Σ m_k N_k: N for a one-component gas of unit mass.
+    pub fn total_mass(&self) -> f64 {
+        self.physics.mixture.as_ref().map_or(self.physics.particles as f64, |m| m.total_mass())
     }
 
     /// How the particles collide: rough where the spheres are (β > −1).

@@ -9,6 +9,10 @@
 //! [`Hcs`] holds the formulas for either dimension; the free functions of α
 //! are its values for spheres, which the sphere scenes have always used.
 
+mod mixture;
+
+pub use mixture::{MixtureHcs, MixtureReport, MixtureTheory, SpeciesTheory};
+
 use crate::dimension::Dimension;
 use serde::Serialize;
 use std::f64::consts::PI;

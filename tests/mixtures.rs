@@ -1,0 +1,123 @@
+//! Granular mixtures (docs/method.md §12) on the CPU engine: equipartition
+//! of elastic species, the broken equipartition of the HCS against the
+//! Maxwellian theory, a tracer, the hard cases (extreme mass ratios, α
+//! near 0) and the backends that refuse mixtures. Tolerances: a multiple
+//! of the run's own standard error, plus, where the Maxwellian
+//! approximation is the reference, the 1.5 % its temperature ratio is
+//! measured to be off by at most over docs/method.md §12's table; seeds fixed.
+
+use granwgpu::simulation::Outcome;
+use granwgpu::stats::Estimate;
+use granwgpu::{Backend, RunOptions, Scene, Simulation};
+use std::path::Path;
+
+fn run(text: &str) -> Outcome {
+    let scene = Scene::parse(text, Path::new("test"), &[]).unwrap();
+    Simulation::new(&scene, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap()
+}
+
+fn obs(o: &Outcome, name: &str) -> Estimate {
+    *o.results.observables.get(name).unwrap_or_else(|| panic!("no observable {name}"))
+}
+
+/// A binary mixture of N particles: species a (mass, diameter, fraction)
+/// and unit species b, restitution α for every pair, in d dimensions.
+fn binary(d: u32, alpha: f64, a: (f64, f64, f64), n: u32, extra: &str) -> String {
+    format!(
+        "version = 1
+[system]
+dimension = {d}
+alpha = {alpha}
+[[species]]
+name = \"a\"
+mass = {}
+diameter = {}
+fraction = {}
+[[species]]
+name = \"b\"
+fraction = {}
+[geometry]
+kind = \"homogeneous\"
+particles = {n}
+{extra}
+[run]
+trajectories = 8
+seed = 5
+equilibrate = {{ collisions_per_particle = 30 }}
+sample = {{ collisions_per_particle = 200 }}
+",
+        a.0,
+        a.1,
+        a.2,
+        1.0 - a.2
+    )
+}
+
+/// Elastic species of unequal masses and sizes share one temperature (T_a/T_b
+/// = 1 within 5σ, in 2D and 3D), conserve energy and momentum to round-off.
+#[test]
+fn elastic_species_equipartition() {
+    for d in [2, 3] {
+        let o = run(&binary(d, 1.0, (5.0, 2.0, 0.3), 2000, ""));
+        let r = obs(&o, "temperature_ratio");
+        assert!(r.z(1.0).abs() < 5.0, "d = {d}: T_a/T_b = {r}");
+        assert!(r.stderr < 0.01, "d = {d}: too short to test ({r})");
+        assert!(o.results.max_momentum < 1e-12, "d = {d}: |P| = {:e}", o.results.max_momentum);
+        assert_eq!(o.results.totals.loss, 0.0);
+        for s in &o.results.species {
+            assert!(
+                s.temperature_over_mixture.z(1.0).abs() < 5.0,
+                "d = {d}, {}: {}",
+                s.name,
+                s.temperature_over_mixture
+            );
+        }
+    }
+}
+
+/// The HCS of a heavy-light mixture (mass ratio 4, α = 0.9): the heavy
+/// species is hotter by more than 5σ, T_a/T_b within 5σ + 1.5 % of the
+/// Maxwellian ratio (1.157), and ζ* within 5σ + 1 % of the Maxwellian
+/// (which leaves out the a2 correction, 0.3 % here).
+#[test]
+fn heavy_species_are_hotter_in_the_hcs_as_the_maxwellian_theory_says() {
+    let o = run(&binary(3, 0.9, (4.0, 1.0, 0.5), 2000, ""));
+    let r = obs(&o, "temperature_ratio");
+    let want = o.results.theory["temperature_ratio"];
+    assert!((want - 1.1566).abs() < 1e-3, "theory {want}");
+    assert!(r.mean > 1.0 + 5.0 * r.stderr, "T_a/T_b = {r}");
+    assert!((r.mean - want).abs() < 5.0 * r.stderr + 0.015 * want, "T_a/T_b = {r} against {want}");
+    let (z, zt) = (obs(&o, "zeta_star"), o.results.theory["zeta_star"]);
+    assert!((z.mean - zt).abs() < 5.0 * z.stderr + 0.01 * zt, "zeta* = {z} against the Maxwellian {zt}");
+}
+
+/// Extreme mass ratios (10³ and 10⁻³) and α near 0 run to the end with
+/// finite temperatures and momentum conserved, or are refused by name.
+#[test]
+fn extreme_mixtures_stay_finite_and_conserve_momentum() {
+    for (alpha, mass, representation) in
+        [(0.9, 1000.0, "steady"), (0.9, 1e-3, "steady"), (0.05, 4.0, "steady"), (0.05, 100.0, "cooling")]
+    {
+        let extra = format!("[dynamics]\nrepresentation = \"{representation}\"\ntime_step = 0.002");
+        let text = binary(3, alpha, (mass, 1.0, 0.5), 400, &extra)
+            .replace("trajectories = 8", "trajectories = 2")
+            .replace("collisions_per_particle = 200", "collisions_per_particle = 20");
+        let scene = Scene::parse(&text, Path::new("extreme"), &[]).unwrap();
+        let o = Simulation::new(&scene, Backend::Cpu).and_then(|mut s| s.run(&RunOptions::default()));
+        let o = o.unwrap_or_else(|e| panic!("alpha {alpha}, mass {mass}: {e:#}"));
+        for s in &o.results.species {
+            assert!(s.temperature_over_mixture.mean.is_finite(), "alpha {alpha}, mass {mass}: {}", s.name);
+        }
+        assert!(o.results.max_momentum < 1e-10, "alpha {alpha}, mass {mass}: |P| = {:e}", o.results.max_momentum);
+    }
+}
+
+/// The GPU backends refuse a mixture by name; auto runs it on the CPU.
+#[test]
+fn gpu_backends_refuse_mixtures_by_name() {
+    let scene = Scene::parse(&binary(3, 0.9, (2.0, 1.0, 0.5), 200, ""), Path::new("gpu"), &[]).unwrap();
+    let e = Simulation::new(&scene, Backend::Vulkan).err().expect("refused").to_string();
+    assert!(e.contains("mixtures ([[species]]) run on the CPU engine only") && e.contains("--backend cpu"), "{e}");
+    let sim = Simulation::new(&scene, Backend::Auto).unwrap();
+    assert!(sim.notes().iter().any(|n| n.contains("mixtures run on the CPU engine")), "{:?}", sim.notes());
+}
