@@ -49,6 +49,9 @@ crate::named_enum! {
         /// The box's twin for hard disks: a planar box of 100 × 100 square cells of side λ/2
         /// (the disks' λ), 100 per cell (10⁶ disks), Δs = 0.1 mean free times of elastic disks.
         DisksBox => "disks-box",
+        /// The homogeneous workload as a binary mixture: 5 × 10⁴ particles of mass 4 and
+        /// 5 × 10⁴ of mass 1 (equal diameters, α = 0.9) in one cell.
+        Mixture => "mixture",
     }
 }
 
@@ -67,7 +70,11 @@ impl Workload {
     pub fn scene_sized(self, threads: usize, trajectories: Option<u32>, size: Option<u64>) -> Scene {
         let disks_scale = if self.dimension() == Dimension::Two { std::f64::consts::FRAC_PI_2 } else { 1.0 };
         let (alpha, geometry, dt, traj) = match self {
-            Workload::Homogeneous | Workload::Rough | Workload::WhiteNoise | Workload::WhiteNoiseK5 => (
+            Workload::Homogeneous
+            | Workload::Rough
+            | Workload::WhiteNoise
+            | Workload::WhiteNoiseK5
+            | Workload::Mixture => (
                 0.9,
                 Geometry {
                     kind: GeometryKind::Homogeneous,
@@ -191,7 +198,18 @@ impl Workload {
             },
             observe: Observe { moments: false, ..Observe::default() },
             gpu: Default::default(),
-            species: Vec::new(),
+            species: if self == Workload::Mixture {
+                let half = |name: &str, mass: f64| crate::scene::SpeciesSpec {
+                    name: name.into(),
+                    mass,
+                    diameter: 1.0,
+                    fraction: Some(0.5),
+                    particles: None,
+                };
+                vec![half("heavy", 4.0), half("light", 1.0)]
+            } else {
+                Vec::new()
+            },
         }
     }
 }
@@ -495,6 +513,16 @@ mod tests {
         let h = run(Workload::Homogeneous, &BenchOptions { size: Some(500), ..small(Backend::Cpu) }).unwrap();
         assert!(h.stages.iter().all(|s| s.stage != "bin"), "{:?}", h.stages);
         assert_eq!(r.sample_every, 10);
+        // The mixture workload is two species of half the particles each.
+        let m = Workload::Mixture.scene_sized(1, Some(1), Some(500)).resolve().unwrap();
+        let counts: Vec<u32> = m.physics.mixture.as_ref().unwrap().species.iter().map(|k| k.particles).collect();
+        assert_eq!(counts, [250, 250]);
+        assert!(
+            run(Workload::Mixture, &BenchOptions { size: Some(500), ..small(Backend::Cpu) })
+                .unwrap()
+                .collisions_per_second
+                > 0.0
+        );
 
         // Sampled as a run samples: four samples per repetition of 10 steps
         // (3 + 3 + 3 + 1).

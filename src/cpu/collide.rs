@@ -857,6 +857,16 @@ mod tests {
         }
     }
 
+    /// Smooth particles' velocities (v_z empty for disks) of these species.
+    fn smooth<'a>(
+        vx: &'a mut [f64],
+        vy: &'a mut [f64],
+        vz: &'a mut [f64],
+        species: &'a [u8],
+    ) -> CellVelocities<'a, f64> {
+        CellVelocities { vx, vy, vz, sx: &mut [], sy: &mut [], sz: &mut [], species }
+    }
+
     /// A binary mixture of unequal masses, sizes and α_kl.
     fn mixture() -> crate::species::Mixture {
         use crate::species::{Mixture, Species};
@@ -885,15 +895,7 @@ mod tests {
             let (p0, e0) = ([momentum(&vx), momentum(&vy), momentum(&vz)], energy(&vx, &vy, &vz));
             let (mut gmax, mut rem, mut c) = (10.0, 0.0, Counters::default());
             let prm = params(0.9, d);
-            let cell = CellVelocities {
-                vx: &mut vx,
-                vy: &mut vy,
-                vz: &mut vz,
-                sx: &mut [],
-                sy: &mut [],
-                sz: &mut [],
-                species: &kinds,
-            };
+            let cell = smooth(&mut vx, &mut vy, &mut vz, &kinds);
             match d {
                 Dimension::Two => collide_cell_of::<f64, 2, _>(cell, 0, &mut gmax, &mut rem, &prm, &table, &mut c),
                 Dimension::Three => collide_cell_of::<f64, 3, _>(cell, 0, &mut gmax, &mut rem, &prm, &table, &mut c),
@@ -940,15 +942,7 @@ mod tests {
                     let mut vy = vec![y1 * ti, y2 * tj];
                     let mut vz = if d == Dimension::Three { vec![z1 * ti, z2 * tj] } else { vec![] };
                     let before = 0.5 * (vx[0] * vx[0] + vy[0] * vy[0] + vz.first().map_or(0.0, |z| z * z));
-                    let cell = CellVelocities {
-                        vx: &mut vx,
-                        vy: &mut vy,
-                        vz: &mut vz,
-                        sx: &mut [],
-                        sy: &mut [],
-                        sz: &mut [],
-                        species: &kinds,
-                    };
+                    let cell = smooth(&mut vx, &mut vy, &mut vz, &kinds);
                     let (g, g2) = match d {
                         Dimension::Two => relative::<f64, 2, _>(&cell, &table, 0, 1),
                         Dimension::Three => relative::<f64, 3, _>(&cell, &table, 0, 1),
