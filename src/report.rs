@@ -198,7 +198,10 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
         let _ = writeln!(s, "  {name:32} {e}{th}");
     }
     if !r.species.is_empty() {
-        let _ = writeln!(s, "  species (T_k/T of the mixture's T; theory: the Maxwellian HCS):");
+        let _ = writeln!(
+            s,
+            "  species (T_k/T of the mixture's T; theory: the Maxwellian HCS or white-noise steady state):"
+        );
     }
     for k in &r.species {
         let _ = writeln!(

@@ -121,3 +121,22 @@ fn gpu_backends_refuse_mixtures_by_name() {
     let sim = Simulation::new(&scene, Backend::Auto).unwrap();
     assert!(sim.notes().iter().any(|n| n.contains("mixtures run on the CPU engine")), "{:?}", sim.notes());
 }
+
+/// A mixture under the white-noise thermostat (equal force variance): the
+/// heavy species, heated 4 times less, runs colder by more than 5σ; the
+/// mixture's T within 5σ + 1 % and T_a/T_b within 5σ + 1.5 % of the
+/// Maxwellian steady state, whose heating includes the removal of the
+/// centre of mass after every kick.
+#[test]
+fn a_kicked_mixture_settles_where_each_species_heating_balances_its_cooling() {
+    let extra = "[dynamics]\nrepresentation = \"cooling\"\nthermostat = { kind = \"white-noise\", strength = 0.3 }";
+    let o = run(&binary(3, 0.8, (4.0, 1.0, 0.5), 1000, extra).replace("= 200 }", "= 150 }"));
+    let (t, r) = (obs(&o, "temperature"), obs(&o, "temperature_ratio"));
+    let (tt, rt) = (o.results.theory["temperature"], o.results.theory["temperature_ratio"]);
+    assert!(r.mean < 1.0 - 5.0 * r.stderr, "T_a/T_b = {r}");
+    assert!((t.mean - tt).abs() < 5.0 * t.stderr + 0.01 * tt, "T = {t} against {tt}");
+    assert!((r.mean - rt).abs() < 5.0 * r.stderr + 0.015 * rt, "T_a/T_b = {r} against {rt}");
+    // A sample follows the half step of kicks the next recentre removes
+    // (one component: 2.4e-3 in scenes/white-noise.toml): |P| of about √N kicks.
+    assert!(o.results.max_momentum < 1e-2, "|P| = {:e}", o.results.max_momentum);
+}

@@ -23,7 +23,7 @@ pub use collide::{
 };
 pub use recentre::recentre;
 pub use sample::sample;
-pub use stream::{Kick, kick, stream, stream_parallel};
+pub use stream::{Kick, kick, kick_species, stream, stream_parallel};
 
 use crate::domain::Domain;
 use crate::engine::{Engine, TrajSample, diverged};
@@ -187,7 +187,10 @@ impl<R: Real> Trajectory<R> {
                     sd: th.kick_sd(kick),
                     normals: plan.kick_normals,
                 };
-                w.energy += self::kick(&mut w.particles, &k);
+                w.energy += match &s.physics.mixture {
+                    Some(m) => self::kick_species(&mut w.particles, &k, &m.inverse_sqrt_masses()),
+                    None => self::kick(&mut w.particles, &k),
+                };
             }
         }
     }

@@ -193,7 +193,20 @@ pub fn kick<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
         return unsafe { kick_avx2(p, k) };
     }
     let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
-    kick_with(p, k, seq, |first| blocks_one_by_one(&seq, first, k.block))
+    let sd = R::of(k.sd);
+    kick_with(p, k, seq, |first| blocks_one_by_one(&seq, first, k.block), |_| sd)
+}
+
+/// A mixture's kicks (docs/method.md §12): the same normals as [`kick`],
+/// particle i's scaled by `scale[species]` (1/√m_k: every particle's
+/// momentum gets the variance ξ²τ, its stored w = √m v the variance ξ²τ/m_k).
+pub fn kick_species<R: Real>(p: &mut Particles<R>, k: &Kick, scale: &[f64]) -> f64 {
+    let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
+    let sds: Vec<R> = scale.iter().map(|s| R::of(k.sd * s)).collect();
+    let kinds = std::mem::take(&mut p.species);
+    let added = kick_with(p, k, seq, |first| blocks_one_by_one(&seq, first, k.block), |i| sds[kinds[i] as usize]);
+    p.species = kinds;
+    added
 }
 
 /// Block `block` of particles first, …, first + 7, one Philox call each.
@@ -206,11 +219,18 @@ fn blocks_one_by_one(seq: &Sequence, first: u32, block: u32) -> [[u32; 4]; 8] {
 #[target_feature(enable = "avx2")]
 fn kick_avx2<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
     let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
-    kick_with(p, k, seq, |first| {
-        // SAFETY: this function runs only where the CPU has AVX2.
-        let w = unsafe { seq.block_x8(first, k.block) };
-        std::array::from_fn(|l| [w[0][l], w[1][l], w[2][l], w[3][l]])
-    })
+    let sd = R::of(k.sd);
+    kick_with(
+        p,
+        k,
+        seq,
+        |first| {
+            // SAFETY: this function runs only where the CPU has AVX2.
+            let w = unsafe { seq.block_x8(first, k.block) };
+            std::array::from_fn(|l| [w[0][l], w[1][l], w[2][l], w[3][l]])
+        },
+        |_| sd,
+    )
 }
 
 /// One particle's kick from the words `r` of its block (word q for
@@ -259,11 +279,17 @@ fn kick_box_muller<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
 }
 
 /// [`kick`]'s loop, 8 particles at a time: `blocks(first)` gives the kick
-/// blocks of particles first, …, first + 7 of `seq`.
+/// blocks of particles first, …, first + 7 of `seq`, `sd(i)` particle i's
+/// standard deviation.
 #[inline(always)]
-fn kick_with<R: Real>(p: &mut Particles<R>, k: &Kick, seq: Sequence, blocks: impl Fn(u32) -> [[u32; 4]; 8]) -> f64 {
+fn kick_with<R: Real>(
+    p: &mut Particles<R>,
+    k: &Kick,
+    seq: Sequence,
+    blocks: impl Fn(u32) -> [[u32; 4]; 8],
+    sd: impl Fn(usize) -> R,
+) -> f64 {
     let z: &Ziggurat = &ZIGGURAT;
-    let sd = R::of(k.sd);
     let n = p.vx.len();
     let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..n]);
     let mut added = 0.0;
@@ -271,7 +297,8 @@ fn kick_with<R: Real>(p: &mut Particles<R>, k: &Kick, seq: Sequence, blocks: imp
         let r = blocks(first as u32);
         for (l, r) in r.iter().enumerate().take(n - first) {
             let i = first + l;
-            added += kick_particle(z, seq.with_index(i as u32), k.block, *r, sd, [&mut vx[i], &mut vy[i], &mut vz[i]]);
+            added +=
+                kick_particle(z, seq.with_index(i as u32), k.block, *r, sd(i), [&mut vx[i], &mut vy[i], &mut vz[i]]);
         }
     }
     added
@@ -353,7 +380,12 @@ mod tests {
         // The portable loop gives the bits of the one `kick` runs (AVX2 here).
         let mut r: Particles = Particles::at_rest(n, 0, false);
         let seq = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, 0);
-        let added_portable = kick_with(&mut r, &k, seq, |first| blocks_one_by_one(&seq, first, k.block));
+        let added_portable = kick_with(&mut r, &k, seq, |first| blocks_one_by_one(&seq, first, k.block), |_| k.sd);
+        // A mixture's kicks: the same normals, scaled per species.
+        let mut m: Particles = Particles::at_rest(n, 0, false);
+        m.species = (0..n).map(|i| (i % 2) as u8).collect();
+        kick_species(&mut m, &k, &[1.0, 0.5]);
+        assert!((0..n).all(|i| m.vx[i] == p.vx[i] * [1.0, 0.5][i % 2]));
         assert_eq!((added.to_bits(), &r.vx, &r.vz), (added_portable.to_bits(), &p.vx, &p.vz));
         // Another block draws other numbers.
         let mut q: Particles = Particles::at_rest(n, 0, false);

@@ -973,7 +973,8 @@ pub struct SpeciesResult {
     pub temperature_over_mixture: Estimate,
     /// a2_k = (d/(d + 2))⟨v⁴⟩_k/⟨v²⟩_k² − 1.
     pub a2: Estimate,
-    /// T_k/T of the Maxwellian HCS (docs/method.md §12).
+    /// T_k/T of the Maxwellian theory (docs/method.md §12): the HCS, or
+    /// the white-noise steady state.
     pub theory_temperature_over_mixture: f64,
 }
 
@@ -1010,7 +1011,15 @@ fn mixture_sample(m: &crate::species::Mixture, d: crate::dimension::Dimension, t
 /// Each species' T_k, T_k/T and a2_k from the blocks, by the jackknife.
 fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums]) -> Vec<SpeciesResult> {
     let d = s.physics.dimension;
-    let theory = theory::MixtureTheory::new(m, d).hcs();
+    let th = theory::MixtureTheory::new(m, d);
+    let theory: Vec<f64> = match s.physics.thermostat {
+        Some(w) => {
+            let temps = th.white_noise(w.strength).0;
+            let mixture: f64 = temps.iter().zip(m.fractions()).map(|(t, x)| t * x).sum();
+            temps.iter().map(|t| t / mixture).collect()
+        }
+        None => th.hcs().temperatures,
+    };
     let kurtosis = d.kurtosis_normalisation();
     let cooling = !s.is_stationary();
     (m.species.iter().enumerate())
@@ -1028,7 +1037,7 @@ fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums])
             a2: stats::jackknife(blocks, |b| {
                 kurtosis * b.species[3 * k + 2] * b.samples / (b.species[3 * k + 1] * b.species[3 * k + 1]) - 1.0
             }),
-            theory_temperature_over_mixture: theory.temperatures[k],
+            theory_temperature_over_mixture: theory[k],
         })
         .collect()
 }
@@ -1041,7 +1050,16 @@ fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums])
 pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
     let mut t = BTreeMap::new();
     if let Some(m) = &s.physics.mixture {
-        let h = theory::MixtureTheory::new(m, s.physics.dimension).hcs();
+        let th = theory::MixtureTheory::new(m, s.physics.dimension);
+        if let Some(w) = s.physics.thermostat {
+            // The white-noise steady state (equal force variance).
+            let temps = th.white_noise(w.strength).0;
+            let mixture: f64 = temps.iter().zip(m.fractions()).map(|(t, x)| t * x).sum();
+            t.insert(Observable::TemperatureRatio.name().into(), temps[0] / temps[1]);
+            t.insert(Observable::Temperature.name().into(), mixture);
+            return t;
+        }
+        let h = th.hcs();
         t.insert(Observable::TemperatureRatio.name().into(), h.temperature_ratio);
         t.insert(Observable::ZetaStar.name().into(), h.zeta_star);
         t.insert(Observable::CollisionFrequency.name().into(), h.collision_frequency);

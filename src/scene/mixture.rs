@@ -60,14 +60,6 @@ impl Scene {
                 "leave system.roughness out for a mixture of smooth particles",
             ));
         }
-        if self.dynamics.thermostat.is_some() {
-            return Err(invalid(
-                "dynamics.thermostat",
-                "white-noise",
-                "the white-noise thermostat of a mixture (whose kicks need a convention per mass) is not built yet",
-                "leave it out: a mixture runs in the steady representation or cools freely",
-            ));
-        }
         mixture_of(sp, self.system.alpha, self.system.restitution.as_ref(), n, warnings).map(Some)
     }
 }

@@ -46,7 +46,7 @@ impl Scene {
         let mixture = self.resolve_species(particles, &mut warnings)?;
         let mut rates = Rates::new(&hcs, roughness, self.dynamics.thermostat, particles);
         if let Some(m) = &mixture {
-            rates = Rates::of_mixture(m, hcs.dimension);
+            rates = Rates::of_mixture(m, hcs.dimension, self.dynamics.thermostat);
         }
         let (dt, gamma) = self.resolve_dynamics(alpha, t0, &geo, &rates, mixture.as_ref(), &mut warnings)?;
         let (equilibrate_steps, sample_steps) = self.resolve_run(t0, dt, gamma, &rates, &mut warnings)?;
@@ -788,10 +788,16 @@ impl Rates {
     /// A mixture's (docs/method.md §12): the Maxwellian HCS ζ* and ν*, and
     /// for the time-step check the collision frequency of the species that
     /// collides most often.
-    fn of_mixture(m: &crate::species::Mixture, d: Dimension) -> Rates {
-        let h = theory::MixtureTheory::new(m, d).hcs();
+    fn of_mixture(m: &crate::species::Mixture, d: Dimension, thermostat: Option<Thermostat>) -> Rates {
+        let th = theory::MixtureTheory::new(m, d);
+        let h = th.hcs();
         let fastest = h.species_collision_frequency.iter().copied().fold(0.0, f64::max);
-        Rates { nu_star: h.collision_frequency, nu_fastest: fastest, zeta_star: h.zeta_star, white_noise: None }
+        // The thermostat's steady T = Σ x_k T_k (equal force variance).
+        let white_noise = thermostat.map(|t| {
+            let temps = th.white_noise(t.strength).0;
+            temps.iter().zip(m.fractions()).map(|(t, x)| t * x).sum()
+        });
+        Rates { nu_star: h.collision_frequency, nu_fastest: fastest, zeta_star: h.zeta_star, white_noise }
     }
 
     /// The temperature the run settles at: the thermostat's, or the steady

@@ -78,6 +78,27 @@ impl<'a> MixtureTheory<'a> {
         MixtureTheory { mixture, dimension, partners }
     }
 
+    /// The steady temperatures T_k under the white-noise thermostat of
+    /// strength ξ² with equal force variance (each particle's momentum kicked
+    /// with variance ξ² per unit time and component), followed by the
+    /// removal of the centre-of-mass velocity: the heating of species k is
+    /// H_k = ξ²(1/m_k − 2/M + m_k N/M²) per unit time (M = Σ m, N particles;
+    /// ξ²/m_k as N grows, ξ²(1 − 1/N) for one unit-mass species), and
+    /// ζ_k(T) T_k = H_k for every k. Returns (T_k, whether it converged).
+    pub fn white_noise(&self, strength: f64) -> (Vec<f64>, bool) {
+        let m = self.mixture;
+        let (n, mass) = (m.particles() as f64, m.total_mass());
+        let heat: Vec<f64> =
+            (m.species.iter()).map(|s| strength * (1.0 / s.mass - 2.0 / mass + s.mass * n / (mass * mass))).collect();
+        let residual = |lt: &[f64]| -> Vec<f64> {
+            let t: Vec<f64> = lt.iter().map(|x| x.exp()).collect();
+            let z = self.cooling_rates(&t);
+            (0..t.len()).map(|k| z[k] * t[k] / heat[k] - 1.0).collect()
+        };
+        let (lt, ok) = newton(residual, vec![0.0; m.len()]);
+        (lt.iter().map(|x| x.exp()).collect(), ok)
+    }
+
     /// The HCS and the tracer limit with the species' constants, as
     /// `granwgpu theory --species --json` prints them.
     pub fn report(&self) -> MixtureReport {
@@ -160,42 +181,7 @@ impl<'a> MixtureTheory<'a> {
             let scale = z.iter().map(|v| v.abs()).fold(1e-300, f64::max);
             (0..k - 1).map(|q| (z[q] - z[k - 1]) / scale).collect()
         };
-        let norm = |f: &[f64]| f.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let mut r = vec![0.0; k - 1];
-        let mut f = residual(&r);
-        for _ in 0..200 {
-            if norm(&f) < 1e-14 {
-                break;
-            }
-            // The Jacobian by central differences.
-            let h = 1e-6;
-            let mut jac = vec![0.0; (k - 1) * (k - 1)];
-            for c in 0..k - 1 {
-                let (mut up, mut down) = (r.clone(), r.clone());
-                up[c] += h;
-                down[c] -= h;
-                let (fu, fd) = (residual(&up), residual(&down));
-                for row in 0..k - 1 {
-                    jac[row * (k - 1) + c] = (fu[row] - fd[row]) / (2.0 * h);
-                }
-            }
-            let Some(step) = solve(&jac, &f) else { break };
-            // Backtracking: halve the step until |F| falls.
-            let mut lambda = 1.0;
-            let mut moved = false;
-            while lambda > 1e-6 {
-                let trial: Vec<f64> = r.iter().zip(&step).map(|(a, d)| a - lambda * d.clamp(-3.0, 3.0)).collect();
-                let ft = residual(&trial);
-                if norm(&ft) < norm(&f) {
-                    (r, f, moved) = (trial, ft, true);
-                    break;
-                }
-                lambda *= 0.5;
-            }
-            if !moved {
-                break;
-            }
-        }
+        let (r, _) = newton(residual, vec![0.0; k - 1]);
         let t = temps(&r);
         let z = self.cooling_rates(&t);
         let nu = self.collision_frequencies(&t);
@@ -239,6 +225,48 @@ pub struct MixtureReport {
     pub zeta_star: f64,
     pub collision_frequency: f64,
     pub converged: bool,
+}
+
+/// The root of `f` from `x0` by Newton's method with a central-difference
+/// Jacobian and a halving line search (steps clamped to ±3); the point
+/// reached and whether |f| < 1e-13 there.
+fn newton(f: impl Fn(&[f64]) -> Vec<f64>, x0: Vec<f64>) -> (Vec<f64>, bool) {
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let n = x0.len();
+    let (mut x, mut fx) = (x0.clone(), f(&x0));
+    for _ in 0..200 {
+        if norm(&fx) < 1e-14 {
+            break;
+        }
+        let h = 1e-6;
+        let mut jac = vec![0.0; n * n];
+        for c in 0..n {
+            let (mut up, mut down) = (x.clone(), x.clone());
+            up[c] += h;
+            down[c] -= h;
+            let (fu, fd) = (f(&up), f(&down));
+            for row in 0..n {
+                jac[row * n + c] = (fu[row] - fd[row]) / (2.0 * h);
+            }
+        }
+        let Some(step) = solve(&jac, &fx) else { break };
+        let mut lambda = 1.0;
+        let mut moved = false;
+        while lambda > 1e-6 {
+            let trial: Vec<f64> = x.iter().zip(&step).map(|(a, d)| a - lambda * d.clamp(-3.0, 3.0)).collect();
+            let ft = f(&trial);
+            if norm(&ft) < norm(&fx) {
+                (x, fx, moved) = (trial, ft, true);
+                break;
+            }
+            lambda *= 0.5;
+        }
+        if !moved {
+            break;
+        }
+    }
+    let ok = norm(&fx) < 1e-13;
+    (x, ok)
 }
 
 /// x with A x = b (Gaussian elimination with partial pivoting), None when A
@@ -292,6 +320,27 @@ mod tests {
             let h = MixtureTheory::new(&e, d).hcs();
             assert!((h.temperature_ratio - 1.0).abs() < 1e-12 && h.zeta_star.abs() < 1e-14);
         }
+    }
+
+    /// One unit-mass species as two: the one-component Maxwellian balance
+    /// ζ(T)T = ξ²(1 − 1/N), i.e. T = (ξ²(1 − 1/N)/(P_d(1 − α²)√2))^{2/3};
+    /// a heavy species, which equal force variance heats less (ξ²/m), runs
+    /// colder, and each species' heating balances its cooling.
+    #[test]
+    fn white_noise_temperatures_balance_heating_and_cooling() {
+        let d = Dimension::Three;
+        let m = binary([600, 400], [1.0, 1.0], [1.0, 1.0], [0.8; 3]);
+        let (t, ok) = MixtureTheory::new(&m, d).white_noise(0.3);
+        // ζ_k carries the partners (N_l − δ_kl)/N: (1 − 1/N) of the infinite gas's.
+        let want = (0.3 / (d.cooling_prefactor() * 0.36 * 2f64.sqrt())).powf(2.0 / 3.0);
+        assert!(ok && (t[0] - want).abs() < 1e-10 && (t[1] - want).abs() < 1e-10, "{t:?} against {want}");
+        let h = binary([500, 500], [4.0, 1.0], [1.0, 1.0], [0.8; 3]);
+        let th = MixtureTheory::new(&h, d);
+        let (t, ok) = th.white_noise(0.3);
+        let z = th.cooling_rates(&t);
+        assert!(ok && t[0] < t[1], "{t:?}");
+        let heat0 = 0.3 * (1.0 / 4.0 - 2.0 / 2500.0 + 4.0 * 1000.0 / (2500.0 * 2500.0));
+        assert!((z[0] * t[0] - heat0).abs() < 1e-12);
     }
 
     /// A heavy, large species at α = 0.9 is hotter than its light bath in
