@@ -32,7 +32,7 @@ crate::named_enum! {
         HaffZetaStar => "haff_zeta_star",
         /// Rough spheres: T_rot = κ⟨s²⟩/3 (stationary states).
         RotationalTemperature => "rotational_temperature",
-        /// Rough spheres: T_rot/T_tr.
+        /// Rough spheres: T_rot/T_tr; a mixture: T_0/T_1 of its first two species.
         TemperatureRatio => "temperature_ratio",
         /// Rough spheres: a2 of the spins.
         A2Rot => "a2_rot",

@@ -32,6 +32,13 @@
 //! [(1 − α²)(g·σ̂)² + (1 − β²) κ/(1 + κ) t²]/4 in all. The selection (NTC on
 //! the centres' |g|) and σ̂ are those of smooth spheres.
 //!
+//! Mixtures (docs/method.md §12; `species.rs`): the stored velocities are
+//! w = √m v, g = w_i/√m_k − w_j/√m_l, g_max bounds σ_kl^{d−1}|g| (the
+//! candidates are accepted with σ_kl^{d−1}|g|/g_max), and the pair's rule
+//! is w_i −= c_kl (g·σ̂)σ̂, w_j += c_lk (g·σ̂)σ̂ with the loss
+//! (μ_kl/2)(1 − α_kl²)(g·σ̂)²; one component is the case c = (1 + α)/2,
+//! σ = m = 1, compiled with those constants (trait `Pairs`).
+//!
 //! A pair with |g| > g_max should have been accepted with probability
 //! |g|/g_max > 1. It raises g_max and collides, and the d = |g|/g_max − 1
 //! collisions it is still owed are made up at once: the pair collides again
@@ -681,15 +688,7 @@ mod tests {
             // Many candidates in one call: 4·3·10·factor with factor = 1.
             let prm = params(alpha, Dimension::Three);
             let mut c = Counters::default();
-            let cell = CellVelocities {
-                vx: &mut vx,
-                vy: &mut vy,
-                vz: &mut vz,
-                sx: &mut [],
-                sy: &mut [],
-                sz: &mut [],
-                species: &[],
-            };
+            let cell = smooth(&mut vx, &mut vy, &mut vz, &[]);
             collide_cell::<f64, 3>(cell, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
             assert!(c.collisions > 5);
             let p1: [f64; 3] = [vx.iter().sum(), vy.iter().sum(), vz.iter().sum()];
@@ -724,15 +723,7 @@ mod tests {
         // cos θ = √u about ĝ.
         assert!((gs - gn * u.sqrt()).abs() < 1e-14);
         let (mut vx, mut vy, mut vz) = (vec![g[0], 0.0], vec![g[1], 0.0], vec![g[2], 0.0]);
-        let mut cell = CellVelocities {
-            vx: &mut vx,
-            vy: &mut vy,
-            vz: &mut vz,
-            sx: &mut [],
-            sy: &mut [],
-            sz: &mut [],
-            species: &[],
-        };
+        let mut cell = smooth(&mut vx, &mut vy, &mut vz, &[]);
         let prm = params(alpha, Dimension::Three);
         let mut c = Counters::default();
         collide_pair::<f64, 3>(&mut cell, 0, 1, g, gn * gn, &prm, one_rule(alpha), u, uprime, &mut c);
@@ -767,15 +758,7 @@ mod tests {
             assert!((sn - (2.0 * u - 1.0)).abs() < 1e-14 && c >= -1e-15, "u = {u}: cos {c}, sin {sn}");
         }
         let (mut vx, mut vy) = (vec![g[0], 0.0], vec![g[1], 0.0]);
-        let mut cell = CellVelocities {
-            vx: &mut vx,
-            vy: &mut vy,
-            vz: &mut [],
-            sx: &mut [],
-            sy: &mut [],
-            sz: &mut [],
-            species: &[],
-        };
+        let mut cell = smooth(&mut vx, &mut vy, &mut [], &[]);
         let prm = params(alpha, Dimension::Two);
         let mut c = Counters::default();
         let u = 0.3;
@@ -795,15 +778,7 @@ mod tests {
         let (p0, e0) =
             ([vx.iter().sum::<f64>(), vy.iter().sum::<f64>()], 0.5 * vx.iter().chain(&vy).map(|v| v * v).sum::<f64>());
         let (mut gmax, mut rem, mut c) = (10.0, 0.0, Counters::default());
-        let cell = CellVelocities {
-            vx: &mut vx,
-            vy: &mut vy,
-            vz: &mut [],
-            sx: &mut [],
-            sy: &mut [],
-            sz: &mut [],
-            species: &[],
-        };
+        let cell = smooth(&mut vx, &mut vy, &mut [], &[]);
         collide_cell::<f64, 2>(cell, 0, &mut gmax, &mut rem, &prm, &mut c).unwrap();
         assert!(c.collisions > 5);
         let e1 = 0.5 * vx.iter().chain(&vy).map(|v| v * v).sum::<f64>();

@@ -20,7 +20,11 @@
 //!   T_rot/T_tr averaged over samples, a2_rot = (3/5)⟨s⁴⟩/⟨s²⟩² − 1, the
 //!   correlation ⟨c²s²⟩/(⟨c²⟩⟨s²⟩) − 1, the rotational cooling rate
 //!   ζ_rot = Σ rot_loss / Σ E_rot Δs and its ratio to the translational
-//!   ζ_tr = Σ loss / Σ E Δs (1 in the HCS).
+//!   ζ_tr = Σ loss / Σ E Δs (1 in the HCS);
+//! - a mixture (docs/method.md §12; E of the stored w = √m v is Σ m v²/2):
+//!   T = (2/d)(E − |P|²/2M)/N with P = Σ m v, M = Σ m; per species
+//!   T_k = Σ m (v − V)²/(d N_k), a2_k from its ⟨w⁴⟩/⟨w²⟩², and the
+//!   temperature ratio T_0/T_1 as the ratio of their sums over the samples.
 //!
 //! A stationary state (the steady representation, or a thermostat) gets the
 //! energy observables; a freely cooling gas gets its moments in units of
