@@ -215,6 +215,18 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
             k.theory_temperature_over_mixture,
             k.a2
         );
+        let partners: Vec<String> = (k.partners.iter())
+            .map(|p| format!("{} {} ({:.4})", p.name, p.collision_frequency, p.theory_collision_frequency))
+            .collect();
+        let _ = writeln!(
+            s,
+            "               zeta_k* = {} (theory {:.5}), nu_k* = {} (theory {:.5}); with {}",
+            k.cooling_rate,
+            k.theory_cooling_rate,
+            k.collision_frequency,
+            k.theory_collision_frequency,
+            partners.join(", ")
+        );
     }
     for m in &r.modes {
         let th = m.theory.map_or("unstable".to_string(), |t| format!("{t:.4e}"));

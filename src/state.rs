@@ -199,7 +199,11 @@ impl<R: Real> Particles<R> {
 /// - reduced collision frequency ν* = 2 Σ collisions / (N Σ v_T Δs).
 ///
 /// The rule itself is [`crate::plan::collide_tally`], used by both engines.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+///
+/// A mixture also tallies its collisions per pair class and each species'
+/// kinetic-energy change in them (docs/method.md §12): species k's cooling
+/// rate is ζ_k = −Σ ΔE_k / Σ E_k Δs, and Σ_k ΔE_k = −loss.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Counters {
     /// Accepted collisions.
     pub collisions: u64,
@@ -221,6 +225,12 @@ pub struct Counters {
     pub gmax_raises: u64,
     /// Particles that moved by more than one cell in one step.
     pub multi_layer_crossings: u64,
+    /// A mixture's accepted collisions of species k with l, K × K row-major,
+    /// counted at (k, l) with k ≤ l (empty for one component).
+    pub pair_collisions: Vec<u64>,
+    /// A mixture's Σ ΔE_k: the change of species k's kinetic energy Σ w²/2
+    /// in collisions (empty for one component).
+    pub species_energy: Vec<f64>,
 }
 
 impl Counters {
@@ -234,6 +244,18 @@ impl Counters {
         self.speed_time += o.speed_time;
         self.gmax_raises += o.gmax_raises;
         self.multi_layer_crossings += o.multi_layer_crossings;
+        add_into(&mut self.pair_collisions, &o.pair_collisions);
+        add_into(&mut self.species_energy, &o.species_energy);
+    }
+}
+
+/// a += b element by element, `a` grown to `b`'s length.
+fn add_into<T: Copy + Default + std::ops::AddAssign>(a: &mut Vec<T>, b: &[T]) {
+    if a.len() < b.len() {
+        a.resize(b.len(), T::default());
+    }
+    for (x, y) in a.iter_mut().zip(b) {
+        *x += *y;
     }
 }
 
@@ -271,7 +293,7 @@ impl<R: Real> TrajectoryState<R> {
             energy: self.energy,
             rot_energy: self.rot_energy,
             pending_half: self.pending_half,
-            counters: self.counters,
+            counters: self.counters.clone(),
         }
     }
 

@@ -136,7 +136,38 @@ fn a_kicked_mixture_settles_where_each_species_heating_balances_its_cooling() {
     assert!(r.mean < 1.0 - 5.0 * r.stderr, "T_a/T_b = {r}");
     assert!((t.mean - tt).abs() < 5.0 * t.stderr + 0.01 * tt, "T = {t} against {tt}");
     assert!((r.mean - rt).abs() < 5.0 * r.stderr + 0.015 * rt, "T_a/T_b = {r} against {rt}");
+    // Each species' cooling balances its own heating: ζ_k* differ, as the theory's.
+    for s in &o.results.species {
+        let (c, want) = (&s.cooling_rate, s.theory_cooling_rate);
+        assert!((c.mean - want).abs() < 5.0 * c.stderr + 0.015 * want, "{}: zeta_k* = {c} against {want}", s.name);
+    }
+    let (za, zb) = (&o.results.species[0].cooling_rate, &o.results.species[1].cooling_rate);
+    assert!(zb.mean - za.mean > 5.0 * za.stderr.hypot(zb.stderr), "zeta_a* = {za}, zeta_b* = {zb}");
     // A sample follows the half step of kicks the next recentre removes
     // (one component: 2.4e-3 in scenes/white-noise.toml): |P| of about √N kicks.
     assert!(o.results.max_momentum < 1e-2, "|P| = {:e}", o.results.max_momentum);
+}
+
+/// The tallies per species: in the HCS of a heavy-light mixture every
+/// species cools at the mixture's rate (ζ_a* = ζ_b* = ζ* within 4σ of their
+/// combined errors: the HCS condition, measured from each species' energy
+/// change in collisions), each species' collision frequency within 4σ + 1 %
+/// of the Maxwellian's, and the partners' counts agree (N_a ν_ab = N_b ν_ba).
+#[test]
+fn every_species_cools_at_the_mixtures_rate_in_the_hcs() {
+    let o = run(&binary(3, 0.8, (4.0, 2.0, 0.3), 2000, ""));
+    let z = obs(&o, "zeta_star");
+    let sp = &o.results.species;
+    let (a, b) = (&sp[0].cooling_rate, &sp[1].cooling_rate);
+    assert!((a.mean - b.mean).abs() < 4.0 * a.stderr.hypot(b.stderr), "zeta_a* = {a}, zeta_b* = {b}");
+    for s in sp {
+        let c = &s.cooling_rate;
+        assert!((c.mean - z.mean).abs() < 4.0 * c.stderr.hypot(z.stderr), "{}: {c} against zeta* = {z}", s.name);
+        let (nu, want) = (&s.collision_frequency, s.theory_collision_frequency);
+        assert!((nu.mean - want).abs() < 4.0 * nu.stderr + 0.01 * want, "{}: nu* = {nu} against {want}", s.name);
+        assert!(c.stderr < 0.01 * c.mean, "{}: too short to test ({c})", s.name);
+    }
+    let (ab, ba) = (&sp[0].partners[1].collision_frequency, &sp[1].partners[0].collision_frequency);
+    let (na, nb) = (sp[0].particles as f64, sp[1].particles as f64);
+    assert!((na * ab.mean - nb * ba.mean).abs() < 1e-9 * na * ab.mean, "N_a nu_ab = {na} {ab}, N_b nu_ba = {nb} {ba}");
 }

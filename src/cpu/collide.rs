@@ -106,6 +106,14 @@ trait Pairs<R: Real>: Sync {
     fn weight(&self, kinds: &[u8], i: usize, j: usize) -> R;
     /// (c_kl, c_lk, (μ_kl/2)(1 − α_kl²)): w_i −= c_kl (g·σ̂)σ̂, w_j += c_lk (g·σ̂)σ̂.
     fn rule(&self, kinds: &[u8], i: usize, j: usize) -> (R, R, f64);
+    /// Empty tallies, sized for the species.
+    fn counters(&self) -> Counters {
+        Counters::default()
+    }
+    /// A mixture's tally of one collision of i and j, whose kinetic
+    /// energies changed by `de_i` and `de_j` (nothing for one component).
+    #[inline(always)]
+    fn tally(&self, _: &[u8], _: usize, _: usize, _: f64, _: f64, _: &mut Counters) {}
 }
 
 /// One component: every pair collides by (1 + α)/2 and loses (1 − α²)/4.
@@ -165,6 +173,16 @@ impl<R: Real> Pairs<R> for MixtureTable<R> {
     fn rule(&self, kinds: &[u8], i: usize, j: usize) -> (R, R, f64) {
         let q = kinds[i] as usize * self.k + kinds[j] as usize;
         (self.kick[q].0, self.kick[q].1, self.loss[q])
+    }
+    fn counters(&self) -> Counters {
+        Counters { pair_collisions: vec![0; self.k * self.k], species_energy: vec![0.0; self.k], ..Counters::default() }
+    }
+    #[inline(always)]
+    fn tally(&self, kinds: &[u8], i: usize, j: usize, de_i: f64, de_j: f64, c: &mut Counters) {
+        let (a, b) = (kinds[i] as usize, kinds[j] as usize);
+        c.pair_collisions[a.min(b) * self.k + a.max(b)] += 1;
+        c.species_energy[a] += de_i;
+        c.species_energy[b] += de_j;
     }
 }
 
@@ -322,7 +340,7 @@ fn collide_in<R: Real, const D: usize, P: Pairs<R>>(
     } else {
         tiles.into_iter().map(one).collect()
     };
-    let mut c = Counters::default();
+    let mut c = pairs.counters();
     for t in tallies {
         c.add(&t?);
     }
@@ -340,7 +358,7 @@ fn collide_tile<R: Real, const D: usize, P: Pairs<R>>(
     prm: &CollideParams,
     pairs: &P,
 ) -> Result<Counters, Diverged> {
-    let mut c = Counters::default();
+    let mut c = pairs.counters();
     let base = offsets[first];
     for l in 0..gmax.len() {
         let (a, b) = ((offsets[first + l] - base) as usize, (offsets[first + l + 1] - base) as usize);
@@ -452,7 +470,7 @@ fn collide_cell_of<R: Real, const D: usize, P: Pairs<R>>(
             (rng::u01(s[0]), rng::u01(s[1]))
         };
         let rule = pairs.rule(v.species, i, j);
-        collide_pair::<R, D>(&mut v, i, j, g, g2, prm, rule, u, uprime, c);
+        collide_tallied::<R, D, P>(&mut v, pairs, i, j, g, g2, prm, rule, u, uprime, c);
         let mut e = 0;
         while owed > 0.0 && e < MAX_OWED {
             let w = owed_stream.block(MAX_OWED * k + e);
@@ -460,13 +478,47 @@ fn collide_cell_of<R: Real, const D: usize, P: Pairs<R>>(
                 break;
             }
             let (g, g2) = relative::<R, D, P>(&v, pairs, i, j);
-            collide_pair::<R, D>(&mut v, i, j, g, g2, prm, rule, rng::u01(w[1]), rng::u01(w[2]), c);
+            collide_tallied::<R, D, P>(&mut v, pairs, i, j, g, g2, prm, rule, rng::u01(w[1]), rng::u01(w[2]), c);
             owed -= 1.0;
             e += 1;
         }
         k += 1;
     }
     Ok(())
+}
+
+/// [`collide_pair`], and for a mixture the tally of its pair class and of
+/// the exact changes of w_i²/2 and w_j²/2 (in f64, from the stored values).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn collide_tallied<R: Real, const D: usize, P: Pairs<R>>(
+    v: &mut CellVelocities<'_, R>,
+    pairs: &P,
+    i: usize,
+    j: usize,
+    g: [R; 3],
+    g2: R,
+    prm: &CollideParams,
+    rule: (R, R, f64),
+    u: f64,
+    uprime: f64,
+    c: &mut Counters,
+) {
+    if !P::MIXED {
+        return collide_pair::<R, D>(v, i, j, g, g2, prm, rule, u, uprime, c);
+    }
+    let (ei, ej) = (half_square::<R, D>(v, i), half_square::<R, D>(v, j));
+    collide_pair::<R, D>(v, i, j, g, g2, prm, rule, u, uprime, c);
+    let (di, dj) = (half_square::<R, D>(v, i) - ei, half_square::<R, D>(v, j) - ej);
+    pairs.tally(v.species, i, j, di, dj, c);
+}
+
+/// w_i²/2 in f64.
+#[inline(always)]
+fn half_square<R: Real, const D: usize>(v: &CellVelocities<'_, R>, i: usize) -> f64 {
+    let (a, b) = (v.vx[i].f64(), v.vy[i].f64());
+    let z = if D == 3 { v.vz[i].f64() } else { 0.0 };
+    0.5 * (a * a + b * b + z * z)
 }
 
 /// g = v_i − v_j (g_z = 0 for disks; v = w/√m) and |g|².
@@ -867,8 +919,15 @@ mod tests {
             let energy = |vx: &[f64], vy: &[f64], vz: &[f64]| -> f64 {
                 0.5 * vx.iter().chain(vy).chain(vz).map(|w| w * w).sum::<f64>()
             };
+            let of_kind = |v: &[f64], k: u8| -> Vec<f64> {
+                v.iter().zip(&kinds).map(|(w, q)| if *q == k { *w } else { 0.0 }).collect()
+            };
+            let species_energy = |vx: &[f64], vy: &[f64], vz: &[f64]| -> [f64; 2] {
+                [0, 1].map(|k| energy(&of_kind(vx, k), &of_kind(vy, k), &of_kind(vz, k)))
+            };
             let (p0, e0) = ([momentum(&vx), momentum(&vy), momentum(&vz)], energy(&vx, &vy, &vz));
-            let (mut gmax, mut rem, mut c) = (10.0, 0.0, Counters::default());
+            let ek0 = species_energy(&vx, &vy, &vz);
+            let (mut gmax, mut rem, mut c) = (10.0, 0.0, table.counters());
             let prm = params(0.9, d);
             let cell = smooth(&mut vx, &mut vy, &mut vz, &kinds);
             match d {
@@ -882,6 +941,14 @@ mod tests {
             }
             let e1 = energy(&vx, &vy, &vz);
             assert!((e0 - e1 - c.loss).abs() < 1e-12 * e0, "d = {d}: {e0} - {e1} != {}", c.loss);
+            // The tallies: each species' energy change, and every collision in its class.
+            for (k, e) in species_energy(&vx, &vy, &vz).iter().enumerate() {
+                let de = c.species_energy[k];
+                assert!((e - ek0[k] - de).abs() < 1e-12 * e0, "d = {d}, species {k}: {} != {de}", e - ek0[k]);
+            }
+            assert_eq!(c.pair_collisions.iter().sum::<u64>(), c.collisions);
+            assert_eq!(c.pair_collisions[2], 0, "counted at k <= l only");
+            assert!([0, 1, 3].iter().all(|&q| c.pair_collisions[q] > 0), "{:?}", c.pair_collisions);
         }
     }
 

@@ -144,6 +144,8 @@ impl<R: Real> Trajectory<R> {
                     rot_loss: c.rot_loss,
                     rot_energy_time,
                     gmax_raises: c.gmax_raises,
+                    pair_collisions: c.pair_collisions,
+                    species_energy: c.species_energy,
                     ..tally
                 });
             }

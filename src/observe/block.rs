@@ -102,6 +102,10 @@ block_sums! {
         /// A mixture's, three per species k: Σ T_k, Σ ⟨w²⟩_k, Σ ⟨w⁴⟩_k (w =
         /// √m v; a cooling run's moments in units of each sample's 2T_k, as c2, c4).
         species: Vec<f64>,
+        /// A mixture's collisions of species k with l (K × K row-major, at k ≤ l).
+        pair_collisions: Vec<f64>,
+        /// A mixture's Σ ΔE_k per species: its kinetic-energy change in collisions.
+        species_energy: Vec<f64>,
     }
 }
 
@@ -132,6 +136,8 @@ impl stats::Sums for BlockSums {
         }
         self.modes.add(&o.modes);
         self.species.add(&o.species);
+        self.pair_collisions.add(&o.pair_collisions);
+        self.species_energy.add(&o.species_energy);
         self.add_cells(&o.cells);
     }
 
@@ -141,6 +147,8 @@ impl stats::Sums for BlockSums {
         }
         self.modes.set_difference(&a.modes, &b.modes);
         self.species.set_difference(&a.species, &b.species);
+        self.pair_collisions.set_difference(&a.pair_collisions, &b.pair_collisions);
+        self.species_energy.set_difference(&a.species_energy, &b.species_energy);
         for ((l, t), x) in self.cells.iter_mut().zip(&a.cells).zip(&b.cells) {
             for ((l, t), x) in cell_values_mut(l).into_iter().zip(cell_values(t)).zip(cell_values(x)) {
                 *l = t - x;

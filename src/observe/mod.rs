@@ -291,6 +291,7 @@ impl Observer {
         // a shard's blocks are those of the whole run.
         let batches = if s.execution.ensemble_trajectories == 1 { SINGLE_TRAJECTORY_BATCHES } else { 1 };
         let grid = Grid::new(s);
+        let kinds = s.physics.mixture.as_ref().map_or(0, |m| m.len());
         let block = BlockSums {
             blocks: 1.0,
             modes: vec![0.0; if grid.is_on() { grid.fields * grid.modes.len() } else { s.observation.modes as usize }],
@@ -299,7 +300,9 @@ impl Observer {
             } else {
                 Vec::new()
             },
-            species: vec![0.0; 3 * s.physics.mixture.as_ref().map_or(0, |m| m.len())],
+            species: vec![0.0; 3 * kinds],
+            pair_collisions: vec![0.0; kinds * kinds],
+            species_energy: vec![0.0; kinds],
             ..BlockSums::default()
         };
         let records = (0..s.execution.trajectories)
@@ -456,6 +459,12 @@ impl Observer {
                         q[0] += k[0];
                         q[1] += k[1] * u;
                         q[2] += k[2] * u * u;
+                    }
+                    for (q, c) in b.pair_collisions.iter_mut().zip(&t.counters.pair_collisions) {
+                        *q += *c as f64;
+                    }
+                    for (q, e) in b.species_energy.iter_mut().zip(&t.counters.species_energy) {
+                        *q += e;
                     }
                 }
                 let c = &t.counters;
@@ -980,6 +989,26 @@ pub struct SpeciesResult {
     /// T_k/T of the Maxwellian theory (docs/method.md §12): the HCS, or
     /// the white-noise steady state.
     pub theory_temperature_over_mixture: f64,
+    /// ζ_k* = ζ_k/√(2T), from the species' energy change in collisions:
+    /// −Σ ΔE_k / (r_k Σ E v_T Δs), r_k = x_k Σ T_k/Σ T its share of E
+    /// (equal for every species in the HCS).
+    pub cooling_rate: Estimate,
+    /// ζ_k* of the Maxwellian theory at its T_k.
+    pub theory_cooling_rate: f64,
+    /// ν_k* = ν_k/√(2T): collisions per particle of this species and unit time.
+    pub collision_frequency: Estimate,
+    pub theory_collision_frequency: f64,
+    /// ν_kl* with each partner species l, in the scene's order.
+    pub partners: Vec<PartnerResult>,
+}
+
+/// Species k's collisions with partner species l.
+#[derive(Clone, Debug, Serialize)]
+pub struct PartnerResult {
+    pub name: String,
+    /// ν_kl* = ν_kl/√(2T): collisions per particle of k with particles of l.
+    pub collision_frequency: Estimate,
+    pub theory_collision_frequency: f64,
 }
 
 /// A mixture's sample reduced: per species (T_k, ⟨w²⟩_k, ⟨w⁴⟩_k), the
@@ -1026,6 +1055,15 @@ fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums])
     };
     let kurtosis = d.kurtosis_normalisation();
     let cooling = !s.is_stationary();
+    // The rates at T = 1/2 are the reduced ones (v_T = 1).
+    let t_half: Vec<f64> = theory.iter().map(|t| 0.5 * t).collect();
+    let zeta = th.cooling_rates(&t_half);
+    let (kinds, x) = (m.len(), m.fractions());
+    // ν_kl* = C_kl (1 + δ_kl) / (N_k Σ v_T Δs).
+    let nu = |b: &BlockSums, k: usize, l: usize| {
+        let both = if k == l { 2.0 } else { 1.0 };
+        both * b.pair_collisions[k.min(l) * kinds + k.max(l)] / (m.species[k].particles as f64 * b.speed_time)
+    };
     (m.species.iter().enumerate())
         .map(|(k, sp)| SpeciesResult {
             name: sp.name.clone(),
@@ -1042,6 +1080,19 @@ fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums])
                 kurtosis * b.species[3 * k + 2] * b.samples / (b.species[3 * k + 1] * b.species[3 * k + 1]) - 1.0
             }),
             theory_temperature_over_mixture: theory[k],
+            cooling_rate: stats::jackknife(blocks, |b| {
+                -b.species_energy[k] * b.temperature / (x[k] * b.species[3 * k] * b.energy_speed_time)
+            }),
+            theory_cooling_rate: zeta[k],
+            collision_frequency: stats::jackknife(blocks, |b| (0..kinds).map(|l| nu(b, k, l)).sum()),
+            theory_collision_frequency: th.collision_frequencies(&t_half)[k],
+            partners: (m.species.iter().enumerate())
+                .map(|(l, p)| PartnerResult {
+                    name: p.name.clone(),
+                    collision_frequency: stats::jackknife(blocks, |b| nu(b, k, l)),
+                    theory_collision_frequency: th.pair_collision_frequency(k, l, &t_half),
+                })
+                .collect(),
         })
         .collect()
 }
