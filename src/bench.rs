@@ -52,6 +52,9 @@ crate::named_enum! {
         /// The homogeneous workload as a binary mixture: 5 × 10⁴ particles of mass 4 and
         /// 5 × 10⁴ of mass 1 (equal diameters, α = 0.9) in one cell.
         Mixture => "mixture",
+        /// The column as a binary mixture: half of mass 4, half of mass 1 (equal diameters,
+        /// elastic), each species streaming at its own speed.
+        MixtureColumn => "mixture-column",
     }
 }
 
@@ -106,7 +109,7 @@ impl Workload {
                 0.01,
                 if self == Workload::Paper1 { 1 } else { 1000 },
             ),
-            Workload::Column | Workload::DisksColumn => (
+            Workload::Column | Workload::DisksColumn | Workload::MixtureColumn => (
                 1.0,
                 Geometry {
                     kind: GeometryKind::Layers,
@@ -198,7 +201,7 @@ impl Workload {
             },
             observe: Observe { moments: false, ..Observe::default() },
             gpu: Default::default(),
-            species: if self == Workload::Mixture {
+            species: if matches!(self, Workload::Mixture | Workload::MixtureColumn) {
                 let half = |name: &str, mass: f64| crate::scene::SpeciesSpec {
                     name: name.into(),
                     mass,

@@ -91,7 +91,14 @@ impl Dimension {
     /// centre of mass.
     #[inline]
     pub fn temperature(self, energy: f64, p2: f64, n: f64) -> f64 {
-        (2.0 / self.real()) * (energy - p2 / (2.0 * n)) / n
+        self.temperature_of_mass(energy, p2, n, n)
+    }
+
+    /// T = (2/d)(E − |P|²/2M)/N for N particles of total mass M (a
+    /// mixture: E = Σ m v²/2, P = Σ m v; M = N for unit masses).
+    #[inline]
+    pub fn temperature_of_mass(self, energy: f64, p2: f64, mass: f64, n: f64) -> f64 {
+        (2.0 / self.real()) * (energy - p2 / (2.0 * mass)) / n
     }
 
     /// E/(N T) = d/2 for a gas at rest.

@@ -15,10 +15,28 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CellSums {
     pub count: f64,
-    /// Σ w (three components).
+    /// Σ m: the count for one component.
+    pub mass: f64,
+    /// Σ m v (three components): Σ w for one component, Σ √m w for a mixture.
     pub momentum: [f64; 3],
-    /// Σ w²/2.
+    /// Σ w²/2 = Σ m v²/2.
     pub kinetic: f64,
+}
+
+impl CellSums {
+    /// The flow velocity u = Σ m v/Σ m (0 in an empty cell).
+    pub fn flow(&self) -> [f64; 3] {
+        if self.count > 0.0 { self.momentum.map(|p| p / self.mass) } else { [0.0; 3] }
+    }
+    /// T = (2/d)(E − |P|²/2M)/N relative to the cell's flow (0 in an empty cell).
+    pub fn temperature(&self, d: crate::dimension::Dimension) -> f64 {
+        if self.count > 0.0 {
+            let p2: f64 = self.momentum.iter().map(|p| p * p).sum();
+            d.temperature_of_mass(self.kinetic, p2, self.mass, self.count)
+        } else {
+            0.0
+        }
+    }
 }
 
 /// Sums over the spins s = (σ/2)ω of rough spheres.
@@ -57,6 +75,9 @@ pub struct TrajSample {
     pub c4: f64,
     /// Per-cell sums when profiles or modes are sampled, else empty.
     pub cells: Vec<CellSums>,
+    /// A mixture's particles of each species per cell (cells × K, row-major)
+    /// when the cells are sampled, else empty.
+    pub cell_species: Vec<f64>,
     /// Spin sums of rough spheres (zero for smooth ones).
     pub spin: SpinSums,
     /// A mixture's sums per species (empty for one component); `energy`,

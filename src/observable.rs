@@ -50,6 +50,11 @@ crate::named_enum! {
         DensityVariance => "density_variance",
         /// A box: the share of the cells in the largest face-connected set with n_c > 2N̄_c.
         LargestCluster => "largest_cluster",
+        /// A mixture's box: the first species' segregation index
+        /// ⟨(n_0c − x_0 n_c)²/(x_0(1 − x_0) n_c)⟩ over the occupied cells (≈ 1 mixed at random).
+        SegregationIndex => "segregation_index",
+        /// A mixture's box: the first species' fraction in the dense cells (n_c > 2N̄_c) over x_0.
+        ClusterComposition => "cluster_composition",
     }
 }
 

@@ -140,6 +140,25 @@ pub fn write(
         });
         write_csv(&dir.join("profiles.csv"), rows)?;
     }
+    if let (Some(m), Some(first)) = (&setup.physics.mixture, prof.first())
+        && !first.composition.is_empty()
+    {
+        // A mixture's composition profile: each species' fraction per layer.
+        let mut header = vec!["layer".to_string(), "x".to_string()];
+        for s in &m.species {
+            header.extend([format!("x_{}", s.name), format!("x_{}_stderr", s.name)]);
+        }
+        let rows: Vec<Vec<String>> = (prof.iter())
+            .map(|p| {
+                let mut r = vec![p.layer.to_string(), p.x.to_string()];
+                for e in &p.composition {
+                    r.extend([e.mean.to_string(), e.stderr.to_string()]);
+                }
+                r
+            })
+            .collect();
+        write_csv_records(&dir.join("composition.csv"), &header, &rows)?;
+    }
     if let (Some(g), Some(b)) = (grid, setup.domain.grid()) {
         write_csv_records(&dir.join("grid.csv"), &g.header, &g.rows)?;
         crate::snapshot::write_mode_figure(&dir.join("modes"), g, &outcome.results.grid_modes)?;

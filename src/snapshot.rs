@@ -5,8 +5,10 @@
 //! grid modes' powers against time beside the theory's growth lines.
 //!
 //! The fields of a snapshot, per cell c (N̄_c = N/M): the density n_c/N̄_c,
-//! the flow u_c = P_c/n_c, the temperature (2/3)(K_c − |P_c|²/2n_c)/n_c and
-//! the vorticity ∇ × u ([`crate::observe::vorticity`]).
+//! the flow u_c = P_c/M_c (M_c = Σ m, n_c for unit masses), the temperature
+//! (2/d)(K_c − |P_c|²/2M_c)/n_c and the vorticity ∇ × u
+//! ([`crate::observe::vorticity`]); for a mixture also the first species'
+//! fraction n_0c/n_c (its mean in an empty cell), as a map `composition_<step>`.
 
 use crate::dimension::Dimension;
 use crate::domain::BoxGrid;
@@ -25,6 +27,8 @@ pub struct CellFields {
     pub flow: Vec<[f64; 3]>,
     pub temperature: Vec<f64>,
     pub vorticity: Vec<[f64; 3]>,
+    /// A mixture: the first species' fraction per cell (empty for one component).
+    pub composition: Vec<f64>,
 }
 
 impl CellFields {
@@ -33,23 +37,28 @@ impl CellFields {
         let n: f64 = cells.iter().map(|c| c.count).sum();
         let mean = n / cells.len() as f64;
         let flow = observe::flow(cells);
-        let temperature = cells
-            .iter()
-            .map(|c| {
-                if c.count > 0.0 {
-                    let p2: f64 = c.momentum.iter().map(|p| p * p).sum();
-                    d.temperature(c.kinetic, p2, c.count)
-                } else {
-                    0.0
-                }
-            })
-            .collect();
+        let temperature = cells.iter().map(|c| c.temperature(d)).collect();
         CellFields {
             density: cells.iter().map(|c| c.count / mean).collect(),
             vorticity: observe::vorticity(grid, &flow),
             flow,
             temperature,
+            composition: Vec::new(),
         }
+    }
+
+    /// These fields with the first species' fraction per cell, from a
+    /// mixture's particles per species and cell (cells × K; none for one component).
+    pub fn with_composition(mut self, cells: &[CellSums], species: &[f64]) -> Self {
+        if species.is_empty() {
+            return self;
+        }
+        let k = species.len() / cells.len();
+        let first: Vec<f64> = species.iter().step_by(k).copied().collect();
+        let mean = first.iter().sum::<f64>() / cells.iter().map(|c| c.count).sum::<f64>();
+        self.composition =
+            cells.iter().zip(&first).map(|(c, n0)| if c.count > 0.0 { n0 / c.count } else { mean }).collect();
+        self
     }
 }
 
@@ -83,6 +92,9 @@ pub fn vti(grid: &BoxGrid, f: &CellFields) -> String {
     vector(&mut s, "flow", &f.flow);
     scalar(&mut s, "temperature", &f.temperature);
     vector(&mut s, "vorticity", &f.vorticity);
+    if !f.composition.is_empty() {
+        scalar(&mut s, "composition", &f.composition);
+    }
     let _ = writeln!(s, "      </CellData>\n    </Piece>\n  </ImageData>\n</VTKFile>");
     s
 }
@@ -161,7 +173,8 @@ pub fn write(dir: &Path, grid: &BoxGrid, d: Dimension, snapshots: &[FieldSnapsho
         return Ok(());
     }
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let fields: Vec<CellFields> = snapshots.iter().map(|s| CellFields::new(grid, &s.cells, d)).collect();
+    let fields: Vec<CellFields> =
+        snapshots.iter().map(|s| CellFields::new(grid, &s.cells, d).with_composition(&s.cells, &s.species)).collect();
     for (s, f) in snapshots.iter().zip(&fields) {
         crate::files::write_atomic(&dir.join(format!("fields_{:08}.vti", s.step)), vti(grid, f).as_bytes())?;
         let t = s.time;
@@ -180,6 +193,18 @@ pub fn write(dir: &Path, grid: &BoxGrid, d: Dimension, snapshots: &[FieldSnapsho
             0.0,
             &format!("vorticity w_z, t = {t:.1}"),
         )?;
+        if !f.composition.is_empty() {
+            let n: f64 = s.cells.iter().map(|c| c.count).sum();
+            let k = s.species.len() / s.cells.len();
+            let mean = s.species.iter().step_by(k).sum::<f64>() / n;
+            write_map(
+                &dir.join(format!("composition_{:08}", s.step)),
+                grid,
+                &slice(grid, &f.composition),
+                mean,
+                &format!("first species' fraction (mean {mean:.3}), t = {t:.1}"),
+            )?;
+        }
     }
     let scale = fields.iter().fold(1e-12, |m, f| spread(&slice(grid, &f.density), 1.0, m));
     let gif = dir.join("density.gif");
@@ -283,8 +308,8 @@ mod tests {
     fn fields_from_cell_sums() {
         let g = BoxGrid::new([2, 1, 1], [2.0, 1.0, 1.0]);
         let cells = vec![
-            CellSums { count: 3.0, momentum: [3.0, 0.0, 0.0], kinetic: 3.0 },
-            CellSums { count: 1.0, momentum: [1.0, 0.0, 0.0], kinetic: 0.5 + 1.5 * 0.2 },
+            CellSums { count: 3.0, mass: 3.0, momentum: [3.0, 0.0, 0.0], kinetic: 3.0 },
+            CellSums { count: 1.0, mass: 1.0, momentum: [1.0, 0.0, 0.0], kinetic: 0.5 + 1.5 * 0.2 },
         ];
         let f = CellFields::new(&g, &cells, Dimension::Three);
         assert_eq!(f.density, vec![1.5, 0.5]);

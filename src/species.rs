@@ -92,6 +92,11 @@ impl Mixture {
         self.species.iter().map(|s| s.mass * s.particles as f64).sum()
     }
 
+    /// m_k per species.
+    pub fn masses(&self) -> Vec<f64> {
+        self.species.iter().map(|s| s.mass).collect()
+    }
+
     /// 1/√m_k per species: v = w/√m.
     pub fn inverse_sqrt_masses(&self) -> Vec<f64> {
         self.species.iter().map(|s| 1.0 / s.mass.sqrt()).collect()

@@ -81,26 +81,39 @@ fn bad_boxes_are_refused_by_name() {
     assert!(e.contains("observe.profiles is not sampled in a box"), "{e}");
 }
 
-fn box_scene() -> Scene {
-    let text = format!(
+fn box_scene_text() -> String {
+    format!(
         "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [4, 3, 2]\nlengths = [0.8, 0.6, 0.4]\nparticles_per_cell = 20\n{COMMON}checkpoint_seconds = 0\n[observe]\nmodes = 1\nfields_every = 40\n"
-    );
-    Scene::parse(&text, Path::new("box"), &[]).unwrap()
+    )
+}
+
+fn box_scene() -> Scene {
+    Scene::parse(&box_scene_text(), Path::new("box"), &[]).unwrap()
 }
 
 /// A box run stopped at a checkpoint and resumed, and one run in three
 /// shards and merged, give bitwise the run done in one go: its observables,
-/// its grid modes, its grid time series and its field snapshots.
+/// its grid modes, its grid time series and its field snapshots; one
+/// component and a mixture (whose species results are compared too).
 #[test]
 fn box_runs_resume_and_merge_exactly() {
+    let mixture =
+        "[[species]]\nname = \"a\"\nmass = 3.0\nfraction = 0.4\n[[species]]\nname = \"b\"\nfraction = 0.6\n[geometry]";
+    let mixed = box_scene_text().replace("[geometry]", mixture);
+    resume_and_merge(&box_scene());
+    resume_and_merge(&Scene::parse(&mixed, Path::new("box"), &[]).unwrap());
+}
+
+fn resume_and_merge(sc: &Scene) {
     use granwgpu::scene::Shard;
     use granwgpu::shard::ShardFile;
-    let sc = box_scene();
+    let sc = sc.clone();
     let mut one = Simulation::new(&sc, Backend::Cpu).unwrap();
     let whole = one.run(&RunOptions::default()).unwrap();
     let grid = one.observer().grid_rows().unwrap();
     assert_eq!(grid.snapshots.len(), 5, "samples 0, 40, .., 160 of 181");
-    let want = serde_json::to_string(&(&whole.results.observables, &whole.results.grid_modes)).unwrap();
+    let want = serde_json::to_string(&(&whole.results.observables, &whole.results.grid_modes, &whole.results.species))
+        .unwrap();
     assert!(want.contains("flow_energy_fraction") && want.contains("\"x1\""));
 
     let dir = tempfile::tempdir().unwrap();
@@ -113,7 +126,9 @@ fn box_runs_resume_and_merge_exactly() {
     let c = granwgpu::checkpoint::read(&ck, granwgpu::checkpoint::Which::Latest).unwrap();
     let mut again = Simulation::resume(c, Backend::Cpu, None).unwrap();
     let resumed = again.run(&RunOptions::default()).unwrap();
-    let got = serde_json::to_string(&(&resumed.results.observables, &resumed.results.grid_modes)).unwrap();
+    let got =
+        serde_json::to_string(&(&resumed.results.observables, &resumed.results.grid_modes, &resumed.results.species))
+            .unwrap();
     assert_eq!(got, want, "resumed");
     assert!(again.observer().grid_rows().unwrap() == grid, "resumed grid series");
 
@@ -125,7 +140,12 @@ fn box_runs_resume_and_merge_exactly() {
         ShardFile::new(&sc, sim.setup(), sim.observer(), &o, sim.notes()).write(d).unwrap();
     }
     let m = granwgpu::merge(&dirs, false).unwrap();
-    let got = serde_json::to_string(&(&m.outcome.results.observables, &m.outcome.results.grid_modes)).unwrap();
+    let got = serde_json::to_string(&(
+        &m.outcome.results.observables,
+        &m.outcome.results.grid_modes,
+        &m.outcome.results.species,
+    ))
+    .unwrap();
     assert_eq!(got, want, "merged");
     assert!(m.grid.unwrap() == grid, "merged grid series");
 }
@@ -133,8 +153,8 @@ fn box_runs_resume_and_merge_exactly() {
 /// A big box with fewer trajectories than threads spreads its stream, bin
 /// and collide stages over the threads (2048 cells: two collide tiles); the
 /// observables and the final particles are bitwise those of one thread.
-/// Smooth and rough spheres in the steady representation (velocities
-/// growing), and an elastic gas in real time (the stream only moves).
+/// Smooth and rough spheres and a mixture in the steady representation
+/// (velocities growing), and an elastic gas in real time (the stream only moves).
 #[test]
 fn threads_within_a_box_give_the_one_thread_result() {
     use granwgpu::cpu::{CpuEngine, WITHIN_MIN_PARTICLES};
@@ -142,6 +162,11 @@ fn threads_within_a_box_give_the_one_thread_result() {
         ("alpha = 0.8\n", ""),
         ("alpha = 0.8\n[system.roughness]\nbeta = 0.0\ninertia = 0.4\n", ""),
         ("alpha = 1.0\n", "[dynamics]\nrepresentation = \"cooling\"\n"),
+        // A mixture: each species streams at its own speed, its index binned along.
+        (
+            "alpha = 0.8\n[[species]]\nname = \"a\"\nmass = 4.0\nfraction = 0.3\n[[species]]\nname = \"b\"\nfraction = 0.7\n",
+            "",
+        ),
     ];
     for (system, dynamics) in cases {
         let text = |threads: usize| {
@@ -172,10 +197,15 @@ fn threads_within_a_box_give_the_one_thread_result() {
 fn a_box_too_big_for_memory_is_refused_before_any_work() {
     use granwgpu::cpu::{CpuEngine, memory_needed};
     use granwgpu::engine::Engine;
-    let setup = box_scene().resolve().unwrap();
-    let engine = CpuEngine::<f64>::new(&setup, &granwgpu::plan::Plan::new(&setup)).unwrap();
-    let steady = memory_needed::<f64>(&setup);
-    assert!(engine.memory_bytes().abs_diff(steady) <= 4 * setup.execution.trajectories as u64);
+    let mixture =
+        "[[species]]\nname = \"a\"\nmass = 2.0\nfraction = 0.5\n[[species]]\nname = \"b\"\nfraction = 0.5\n[geometry]";
+    let mixed = box_scene_text().replace("[geometry]", mixture);
+    for scene in [box_scene(), Scene::parse(&mixed, Path::new("box"), &[]).unwrap()] {
+        let setup = scene.resolve().unwrap();
+        let engine = CpuEngine::<f64>::new(&setup, &granwgpu::plan::Plan::new(&setup)).unwrap();
+        let steady = memory_needed::<f64>(&setup);
+        assert!(engine.memory_bytes().abs_diff(steady) <= 4 * setup.execution.trajectories as u64);
+    }
     let huge = "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [400, 400, 250]\nlengths = [80.0, 80.0, 50.0]\nparticles_per_cell = 100\n[run]\ntrajectories = 1\n";
     let started = std::time::Instant::now();
     let e =

@@ -171,3 +171,44 @@ fn every_species_cools_at_the_mixtures_rate_in_the_hcs() {
     let (na, nb) = (sp[0].particles as f64, sp[1].particles as f64);
     assert!((na * ab.mean - nb * ba.mean).abs() < 1e-9 * na * ab.mean, "N_a nu_ab = {na} {ab}, N_b nu_ba = {nb} {ba}");
 }
+
+/// A heavy-light mixture in layers below L_c (homogeneous on average): each
+/// species streams at its own speed and keeps its fraction in every layer
+/// (within 4.5σ, 16 layers × 2 species), the momentum Σ m v stays at
+/// round-off, and T_a/T_b is the homogeneous cell's Maxwellian within
+/// 5σ + 1.5 %.
+#[test]
+fn a_layered_mixture_stays_mixed_at_the_homogeneous_temperature_ratio() {
+    let text = binary(3, 0.9, (4.0, 1.0, 0.3), 4000, "[observe]\nprofiles = true")
+        .replace("kind = \"homogeneous\"", "kind = \"layers\"\nlength_over_lc = 0.5\nlayer_width = 0.18");
+    let o = run(&text);
+    let prof = &o.results.profiles;
+    assert_eq!(prof.len(), 16);
+    for p in prof {
+        for (e, x) in p.composition.iter().zip([0.3, 0.7]) {
+            assert!(e.z(x).abs() < 4.5, "layer {}: fraction {e} against {x}", p.layer);
+        }
+    }
+    assert!(o.results.max_momentum < 1e-12, "|P| = {:e}", o.results.max_momentum);
+    let (r, want) = (obs(&o, "temperature_ratio"), o.results.theory["temperature_ratio"]);
+    assert!((r.mean - want).abs() < 5.0 * r.stderr + 0.015 * want, "T_a/T_b = {r} against {want}");
+}
+
+/// Elastic species of mass ratio 5 in a quasi-2D box stay mixed at random:
+/// the segregation index is its hypergeometric expectation (N − N̄_c)/(N − 1)
+/// within 4σ, the species share one temperature within 5σ.
+#[test]
+fn elastic_species_in_a_box_are_mixed_at_random() {
+    let text = binary(3, 1.0, (5.0, 1.0, 0.5), 4000, "").replace(
+        "kind = \"homogeneous\"\nparticles = 4000",
+        "kind = \"box\"\ncells = [10, 10, 1]\nlengths = [3.0, 3.0, 0.3]\nparticles_per_cell = 40",
+    );
+    let o = run(&text);
+    let s = obs(&o, "segregation_index");
+    let (n, cell) = (4000.0, 40.0);
+    let want = (n - cell) / (n - 1.0);
+    assert!(s.z(want).abs() < 4.0, "segregation index {s} against {want}");
+    assert!(s.stderr < 0.02, "too short to test ({s})");
+    let r = obs(&o, "temperature_ratio");
+    assert!(r.z(1.0).abs() < 5.0, "T_a/T_b = {r}");
+}

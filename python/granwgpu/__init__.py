@@ -139,7 +139,10 @@ class Results:
     - ``setup``: the resolved setup (dict)
     - ``modes``: the layered modes, a dict of numpy arrays (k, power, error …)
     - ``grid_modes``: a box's mode powers and growth rates, likewise
-    - ``timeseries``, ``profiles``, ``grid``: the CSV tables as dicts of arrays
+    - ``species``: a mixture's per-species results (T_k/T, a2_k, ζ_k*, ν_k*
+      beside the Maxwellian theory), a dict of arrays (empty for one component)
+    - ``timeseries``, ``profiles``, ``grid``, ``composition`` (a layered
+      mixture's fractions per layer): the CSV tables as dicts of arrays
     - ``summary``: the whole summary.json
     - ``interrupted``: whether the run was stopped before its end
     """
@@ -159,9 +162,14 @@ class Results:
         self.interrupted: bool = bool(self.summary.get("interrupted", False))
         self.modes = self._table(results.get("modes", []))
         self.grid_modes = self._table(results.get("grid_modes", []))
+        # The partners' rates stay in summary["results"]["species"][k]["partners"].
+        self.species = self._table(
+            [{k: v for k, v in r.items() if k != "partners"} for r in results.get("species", [])]
+        )
         self.timeseries = _read_csv(folder / "timeseries.csv")
         self.profiles = _read_csv(folder / "profiles.csv")
         self.grid = _read_csv(folder / "grid.csv")
+        self.composition = _read_csv(folder / "composition.csv")
 
     @staticmethod
     def _table(rows: List[Dict[str, Any]]) -> Dict[str, np.ndarray]:
@@ -185,13 +193,14 @@ class Results:
     def to_pandas(self) -> Dict[str, Any]:
         """The tables as pandas DataFrames (needs pandas): "observables"
         (index: name; columns mean, stderr) and each non-empty one of
-        "timeseries", "profiles", "grid", "modes", "grid_modes"."""
+        "timeseries", "profiles", "grid", "composition", "modes", "grid_modes",
+        "species"."""
         import pandas as pd
 
         out: Dict[str, Any] = {
             "observables": pd.DataFrame.from_dict(self.observables, orient="index", columns=["mean", "stderr"])
         }
-        for name in ["timeseries", "profiles", "grid", "modes", "grid_modes"]:
+        for name in ["timeseries", "profiles", "grid", "composition", "modes", "grid_modes", "species"]:
             table = getattr(self, name)
             if table:
                 out[name] = pd.DataFrame(table)

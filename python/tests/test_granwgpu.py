@@ -336,3 +336,17 @@ def test_a_mixture_from_python_gives_species_and_physical_velocities():
     # m = 4 against 1 at similar temperatures: the heavy ones move about half as fast.
     ratio = (v[heavy] ** 2).mean() / (v[~heavy] ** 2).mean()
     assert 0.15 < ratio < 0.4, ratio
+
+
+def test_a_layered_mixture_gives_its_species_rates_and_composition(tmp_path):
+    s = granwgpu.Scene.load(ROOT / "scenes" / "mixture-hcs.toml").set("run.trajectories", 2)
+    s = s.set("geometry.kind", "layers").set("geometry.length_over_lc", 0.4).set("geometry.layer_width", 0.25)
+    s = s.set("observe.profiles", True).set("run.sample", {"collisions_per_particle": 20})
+    r = granwgpu.run(s, out=tmp_path / "r", progress=False)
+    assert list(r.species["name"]) == ["heavy", "light"]
+    # Both species cool at the mixture's rate in the HCS (within 5 errors).
+    z, e = r.species["cooling_rate"], r.species["cooling_rate_stderr"]
+    assert abs(z[0] - z[1]) < 5 * np.hypot(e[0], e[1]), (z, e)
+    c = r.composition
+    assert len(c["layer"]) == len(r.profiles["layer"]) > 4
+    assert np.allclose(c["x_heavy"] + c["x_light"], 1.0)

@@ -60,7 +60,7 @@ use crate::collision::{CollisionModel, RoughRule};
 use crate::dimension::Dimension;
 use crate::rng::{self, MAX_CANDIDATES, MAX_OWED, Purpose, Sequence, cos_sin_turn};
 use crate::scene::Setup;
-use crate::species::PairRule;
+use crate::species::{MAX_SPECIES, PairRule};
 use crate::state::Counters;
 
 /// The constants of one step's collide stage.
@@ -106,6 +106,8 @@ trait Pairs<R: Real>: Sync {
     fn weight(&self, kinds: &[u8], i: usize, j: usize) -> R;
     /// (c_kl, c_lk, (μ_kl/2)(1 − α_kl²)): w_i −= c_kl (g·σ̂)σ̂, w_j += c_lk (g·σ̂)σ̂.
     fn rule(&self, kinds: &[u8], i: usize, j: usize) -> (R, R, f64);
+    /// The collide loop's tallies per species (none for one component).
+    type Species: Default;
     /// Empty tallies, sized for the species.
     fn counters(&self) -> Counters {
         Counters::default()
@@ -113,7 +115,46 @@ trait Pairs<R: Real>: Sync {
     /// A mixture's tally of one collision of i and j, whose kinetic
     /// energies changed by `de_i` and `de_j` (nothing for one component).
     #[inline(always)]
-    fn tally(&self, _: &[u8], _: usize, _: usize, _: f64, _: f64, _: &mut Counters) {}
+    fn tally(&self, _: &[u8], _: usize, _: usize, _: f64, _: f64, _: &mut Self::Species) {}
+    /// Adds the loop's species tallies to `c`.
+    fn merge(&self, _: &Self::Species, _: &mut Counters) {}
+}
+
+/// A mixture's tallies in the collide loop, in a local array per tile
+/// (through the [`Counters`]' vectors the mixture workload took 1 % more
+/// instructions, measured).
+pub struct SpeciesTally {
+    /// Collisions of k with l at k · MAX_SPECIES + l, k ≤ l.
+    collisions: [u64; MAX_SPECIES * MAX_SPECIES],
+    /// Σ ΔE_k.
+    energy: [f64; MAX_SPECIES],
+}
+
+impl Default for SpeciesTally {
+    fn default() -> Self {
+        SpeciesTally { collisions: [0; MAX_SPECIES * MAX_SPECIES], energy: [0.0; MAX_SPECIES] }
+    }
+}
+
+/// The collide loop's own tallies: plain numbers (the [`Counters`] that
+/// carry them out also hold a mixture's vectors, and with those in the loop's
+/// struct the column's collide took 2 % more instructions, measured).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Tally {
+    pub collisions: u64,
+    pub loss: f64,
+    pub rot_loss: f64,
+    pub gmax_raises: u64,
+}
+
+impl Tally {
+    /// Adds these to `c`.
+    fn add_to(self, c: &mut Counters) {
+        c.collisions += self.collisions;
+        c.loss += self.loss;
+        c.rot_loss += self.rot_loss;
+        c.gmax_raises += self.gmax_raises;
+    }
 }
 
 /// One component: every pair collides by (1 + α)/2 and loses (1 − α²)/4.
@@ -124,6 +165,7 @@ struct OneComponent<R> {
 
 impl<R: Real> Pairs<R> for OneComponent<R> {
     const MIXED: bool = false;
+    type Species = ();
     #[inline(always)]
     fn scale(&self, _: &[u8], _: usize) -> R {
         R::ONE
@@ -161,6 +203,7 @@ impl<R: Real> MixtureTable<R> {
 
 impl<R: Real> Pairs<R> for MixtureTable<R> {
     const MIXED: bool = true;
+    type Species = SpeciesTally;
     #[inline(always)]
     fn scale(&self, kinds: &[u8], i: usize) -> R {
         self.inv_sqrt_mass[kinds[i] as usize]
@@ -178,11 +221,19 @@ impl<R: Real> Pairs<R> for MixtureTable<R> {
         Counters { pair_collisions: vec![0; self.k * self.k], species_energy: vec![0.0; self.k], ..Counters::default() }
     }
     #[inline(always)]
-    fn tally(&self, kinds: &[u8], i: usize, j: usize, de_i: f64, de_j: f64, c: &mut Counters) {
-        let (a, b) = (kinds[i] as usize, kinds[j] as usize);
-        c.pair_collisions[a.min(b) * self.k + a.max(b)] += 1;
-        c.species_energy[a] += de_i;
-        c.species_energy[b] += de_j;
+    fn tally(&self, kinds: &[u8], i: usize, j: usize, de_i: f64, de_j: f64, t: &mut SpeciesTally) {
+        let (a, b) = (kinds[i] as usize % MAX_SPECIES, kinds[j] as usize % MAX_SPECIES);
+        t.collisions[a.min(b) * MAX_SPECIES + a.max(b)] += 1;
+        t.energy[a] += de_i;
+        t.energy[b] += de_j;
+    }
+    fn merge(&self, t: &SpeciesTally, c: &mut Counters) {
+        for a in 0..self.k {
+            c.species_energy[a] += t.energy[a];
+            for b in a..self.k {
+                c.pair_collisions[a * self.k + b] += t.collisions[a * MAX_SPECIES + b];
+            }
+        }
     }
 }
 
@@ -358,13 +409,16 @@ fn collide_tile<R: Real, const D: usize, P: Pairs<R>>(
     prm: &CollideParams,
     pairs: &P,
 ) -> Result<Counters, Diverged> {
-    let mut c = pairs.counters();
+    let (mut t, mut kinds, mut c) = (Tally::default(), P::Species::default(), pairs.counters());
     let base = offsets[first];
     for l in 0..gmax.len() {
         let (a, b) = ((offsets[first + l] - base) as usize, (offsets[first + l + 1] - base) as usize);
         let cell = v.range::<D>(a, b, P::MIXED);
-        collide_cell_of::<R, D, P>(cell, (first + l) as u32, &mut gmax[l], &mut remainder[l], prm, pairs, &mut c)?;
+        let (g, r) = (&mut gmax[l], &mut remainder[l]);
+        collide_cell_of::<R, D, P>(cell, (first + l) as u32, g, r, prm, pairs, &mut t, &mut kinds)?;
     }
+    t.add_to(&mut c);
+    pairs.merge(&kinds, &mut c);
     Ok(c)
 }
 
@@ -383,7 +437,10 @@ pub fn collide_cell<R: Real, const D: usize>(
 ) -> Result<(), Diverged> {
     let alpha = prm.model.alpha();
     let one = OneComponent { eta: R::of(0.5 * (1.0 + alpha)), loss: 0.25 * (1.0 - alpha * alpha) };
-    collide_cell_of::<R, D, _>(v, cell, gmax, remainder, prm, &one, c)
+    let mut t = Tally::default();
+    let done = collide_cell_of::<R, D, _>(v, cell, gmax, remainder, prm, &one, &mut t, &mut ());
+    t.add_to(c);
+    done
 }
 
 /// [`collide_cell`] for particles of these species: the candidates are
@@ -397,7 +454,8 @@ fn collide_cell_of<R: Real, const D: usize, P: Pairs<R>>(
     remainder: &mut R,
     prm: &CollideParams,
     pairs: &P,
-    c: &mut Counters,
+    c: &mut Tally,
+    mix: &mut P::Species,
 ) -> Result<(), Diverged> {
     let n = v.vx.len() as u32;
     if n < 2 {
@@ -470,7 +528,7 @@ fn collide_cell_of<R: Real, const D: usize, P: Pairs<R>>(
             (rng::u01(s[0]), rng::u01(s[1]))
         };
         let rule = pairs.rule(v.species, i, j);
-        collide_tallied::<R, D, P>(&mut v, pairs, i, j, g, g2, prm, rule, u, uprime, c);
+        collide_tallied::<R, D, P>(&mut v, pairs, i, j, g, g2, prm, rule, (u, uprime), c, mix);
         let mut e = 0;
         while owed > 0.0 && e < MAX_OWED {
             let w = owed_stream.block(MAX_OWED * k + e);
@@ -478,7 +536,8 @@ fn collide_cell_of<R: Real, const D: usize, P: Pairs<R>>(
                 break;
             }
             let (g, g2) = relative::<R, D, P>(&v, pairs, i, j);
-            collide_tallied::<R, D, P>(&mut v, pairs, i, j, g, g2, prm, rule, rng::u01(w[1]), rng::u01(w[2]), c);
+            let uu = (rng::u01(w[1]), rng::u01(w[2]));
+            collide_tallied::<R, D, P>(&mut v, pairs, i, j, g, g2, prm, rule, uu, c, mix);
             owed -= 1.0;
             e += 1;
         }
@@ -500,9 +559,9 @@ fn collide_tallied<R: Real, const D: usize, P: Pairs<R>>(
     g2: R,
     prm: &CollideParams,
     rule: (R, R, f64),
-    u: f64,
-    uprime: f64,
-    c: &mut Counters,
+    (u, uprime): (f64, f64),
+    c: &mut Tally,
+    mix: &mut P::Species,
 ) {
     if !P::MIXED {
         return collide_pair::<R, D>(v, i, j, g, g2, prm, rule, u, uprime, c);
@@ -510,7 +569,7 @@ fn collide_tallied<R: Real, const D: usize, P: Pairs<R>>(
     let (ei, ej) = (half_square::<R, D>(v, i), half_square::<R, D>(v, j));
     collide_pair::<R, D>(v, i, j, g, g2, prm, rule, u, uprime, c);
     let (di, dj) = (half_square::<R, D>(v, i) - ei, half_square::<R, D>(v, j) - ej);
-    pairs.tally(v.species, i, j, di, dj, c);
+    pairs.tally(v.species, i, j, di, dj, mix);
 }
 
 /// w_i²/2 in f64.
@@ -555,7 +614,7 @@ fn collide_pair<R: Real, const D: usize>(
     rule: (R, R, f64),
     u: f64,
     uprime: f64,
-    c: &mut Counters,
+    c: &mut Tally,
 ) {
     match &prm.model {
         CollisionModel::Smooth { .. } => c.loss += collide_smooth::<R, D>(v, i, j, g, g2, rule, u, uprime),
@@ -618,7 +677,7 @@ fn collide_rough<R: Real>(
     r: &RoughRule,
     u: f64,
     uprime: f64,
-    c: &mut Counters,
+    c: &mut Tally,
 ) {
     let n = impact_direction(g, g2.sqrt(), R::of(u), R::of(uprime));
     let gn = g[0] * n[0] + g[1] * n[1] + g[2] * n[2];
@@ -777,7 +836,7 @@ mod tests {
         let (mut vx, mut vy, mut vz) = (vec![g[0], 0.0], vec![g[1], 0.0], vec![g[2], 0.0]);
         let mut cell = smooth(&mut vx, &mut vy, &mut vz, &[]);
         let prm = params(alpha, Dimension::Three);
-        let mut c = Counters::default();
+        let mut c = Tally::default();
         collide_pair::<f64, 3>(&mut cell, 0, 1, g, gn * gn, &prm, one_rule(alpha), u, uprime, &mut c);
         assert_eq!(c.collisions, 1);
         let v1 = [vx[0], vy[0], vz[0]];
@@ -812,7 +871,7 @@ mod tests {
         let (mut vx, mut vy) = (vec![g[0], 0.0], vec![g[1], 0.0]);
         let mut cell = smooth(&mut vx, &mut vy, &mut [], &[]);
         let prm = params(alpha, Dimension::Two);
-        let mut c = Counters::default();
+        let mut c = Tally::default();
         let u = 0.3;
         collide_pair::<f64, 2>(&mut cell, 0, 1, g, gn * gn, &prm, one_rule(alpha), u, 0.9, &mut c);
         let s = impact_direction_2d(g, gn, u);
@@ -927,14 +986,20 @@ mod tests {
             };
             let (p0, e0) = ([momentum(&vx), momentum(&vy), momentum(&vz)], energy(&vx, &vy, &vz));
             let ek0 = species_energy(&vx, &vy, &vz);
-            let (mut gmax, mut rem, mut c) = (10.0, 0.0, table.counters());
+            let (mut gmax, mut rem, mut t, mut c) = (10.0, 0.0, Tally::default(), table.counters());
+            let mut by_kind = SpeciesTally::default();
             let prm = params(0.9, d);
             let cell = smooth(&mut vx, &mut vy, &mut vz, &kinds);
+            let tk = &mut by_kind;
             match d {
-                Dimension::Two => collide_cell_of::<f64, 2, _>(cell, 0, &mut gmax, &mut rem, &prm, &table, &mut c),
-                Dimension::Three => collide_cell_of::<f64, 3, _>(cell, 0, &mut gmax, &mut rem, &prm, &table, &mut c),
+                Dimension::Two => collide_cell_of::<f64, 2, _>(cell, 0, &mut gmax, &mut rem, &prm, &table, &mut t, tk),
+                Dimension::Three => {
+                    collide_cell_of::<f64, 3, _>(cell, 0, &mut gmax, &mut rem, &prm, &table, &mut t, tk)
+                }
             }
             .unwrap();
+            t.add_to(&mut c);
+            table.merge(&by_kind, &mut c);
             assert!(c.collisions > 10, "{} collisions", c.collisions);
             for (p, q) in p0.iter().zip([momentum(&vx), momentum(&vy), momentum(&vz)]) {
                 assert!((p - q).abs() < 1e-13, "d = {d}: momentum {p} -> {q}");
@@ -1085,7 +1150,7 @@ mod tests {
             let gc0 = contact(&vx, &vy, &vz, &sx, &sy, &sz);
             let l0 = ang(&vx, &vy, &vz, &sx, &sy, &sz);
             let p0 = [vx[0] + vx[1], vy[0] + vy[1], vz[0] + vz[1]];
-            let mut c = Counters::default();
+            let mut c = Tally::default();
             {
                 let mut v = CellVelocities {
                     vx: &mut vx,

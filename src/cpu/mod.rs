@@ -22,8 +22,8 @@ pub use collide::{
     CellVelocities, CollideParams, Diverged, collide, collide_cell, impact_direction, impact_direction_2d,
 };
 pub use recentre::recentre;
-pub use sample::sample;
-pub use stream::{Kick, kick, kick_species, stream, stream_parallel};
+pub use sample::{sample, sample_species};
+pub use stream::{Kick, kick, kick_species, stream, stream_parallel, stream_species};
 
 use crate::domain::Domain;
 use crate::engine::{Engine, TrajSample, diverged};
@@ -44,7 +44,9 @@ pub fn memory_needed<R: Real>(s: &Setup) -> u64 {
     let real = std::mem::size_of::<R>() as u64;
     let velocities = s.physics.dimension.count();
     let arrays = (s.domain.dimensions() + velocities + if s.physics.roughness.is_some() { 3 } else { 0 }) as u64;
-    let per_particle = 2 * arrays * real + 4;
+    // A mixture's species index (one byte), in the state and the scratch.
+    let kinds = if s.physics.mixture.is_some() { 2 } else { 0 };
+    let per_particle = 2 * arrays * real + 4 + kinds;
     let per_cell = 4 * (1 + bin::counts_len(1) as u64) + 2 * real;
     t * (n * per_particle + m * per_cell)
 }
@@ -103,6 +105,7 @@ impl<R: Real> Trajectory<R> {
                 .iter()
                 .map(|v| v.capacity() * real)
                 .sum::<usize>()
+                + p.species.capacity()
         };
         let w = &self.state;
         let words = w.offsets.capacity() + self.counts.capacity() + self.layer.capacity();
@@ -174,8 +177,12 @@ impl<R: Real> Trajectory<R> {
         parallel: bool,
     ) {
         if let Some(mode) = plan.stream {
-            let f = match (parallel, s.domain.grid()) {
-                (true, Some(grid)) => stream_parallel(&mut w.particles, mode, tau, s.dynamics.gamma, grid),
+            let f = match (&s.physics.mixture, parallel, s.domain.grid()) {
+                (Some(m), _, _) => {
+                    let scale = m.inverse_sqrt_masses();
+                    stream_species(&mut w.particles, mode, (tau, s.dynamics.gamma), &s.domain, &scale, parallel)
+                }
+                (None, true, Some(grid)) => stream_parallel(&mut w.particles, mode, tau, s.dynamics.gamma, grid),
                 _ => stream(&mut w.particles, mode, tau, s.dynamics.gamma, &s.domain),
             };
             w.energy *= f;
@@ -221,7 +228,8 @@ impl<R: Real> Trajectory<R> {
         self.synchronise(plan, s, step);
         let t = Instant::now();
         let w = &mut self.state;
-        let mut out = sample(&w.particles, &w.offsets, &plan.sample);
+        let masses: Vec<f64> = s.physics.mixture.as_ref().map_or_else(Vec::new, |m| m.masses());
+        let mut out = sample_species(&w.particles, &w.offsets, &plan.sample, &masses);
         w.energy = out.energy;
         if let Some(r) = s.physics.roughness {
             w.rot_energy = r.rotational_energy(out.spin.s2);

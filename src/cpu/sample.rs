@@ -3,8 +3,9 @@
 //!
 //! - E = Σ w²/2 and P = Σ w, always (w_z = 0 for disks);
 //! - Σ c², Σ c⁴ with c = w − P/N, when moments are sampled;
-//! - per cell: count, Σ w, Σ w²/2, when profiles or modes are sampled (the
-//!   cell assignment is that of the last binning);
+//! - per cell: count, mass, Σ m v, Σ w²/2, when profiles or modes are
+//!   sampled (the cell assignment is that of the last binning; Σ m v = Σ √m w
+//!   and each species' count per cell for a mixture);
 //! - Σ s², Σ s⁴ and Σ c² s² of rough spheres' spins s;
 //! - a mixture's count, Σ w, Σ w², Σ w⁴ per species (w = √m v stored).
 
@@ -14,9 +15,14 @@ use crate::engine::{CellSums, SpeciesSums, TrajSample};
 use crate::plan::SampleSpec;
 
 pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
+    sample_species(p, offsets, spec, &[])
+}
+
+/// [`sample`] of a mixture whose species have these masses (none for one component).
+pub fn sample_species<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec, masses: &[f64]) -> TrajSample {
     match p.velocity_dimension() {
-        Dimension::Three => sample_in::<R, 3>(p, offsets, spec),
-        Dimension::Two => sample_in::<R, 2>(p, offsets, spec),
+        Dimension::Three => sample_in::<R, 3>(p, offsets, spec, masses),
+        Dimension::Two => sample_in::<R, 2>(p, offsets, spec, masses),
     }
 }
 
@@ -28,7 +34,12 @@ fn velocity<R: Real, const D: usize>(p: &Particles<R>, i: usize) -> [f64; 3] {
 }
 
 /// [`sample`] for particles of D velocity components.
-fn sample_in<R: Real, const D: usize>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
+fn sample_in<R: Real, const D: usize>(
+    p: &Particles<R>,
+    offsets: &[u32],
+    spec: &SampleSpec,
+    masses: &[f64],
+) -> TrajSample {
     let mut s = TrajSample::default();
     let n = p.vx.len();
     for i in 0..n {
@@ -71,7 +82,7 @@ fn sample_in<R: Real, const D: usize>(p: &Particles<R>, offsets: &[u32], spec: &
             q.w4 += w2 * w2;
         }
     }
-    if spec.cell_sums {
+    if spec.cell_sums && masses.is_empty() {
         let m = offsets.len() - 1;
         s.cells = (0..m)
             .map(|l| {
@@ -83,6 +94,28 @@ fn sample_in<R: Real, const D: usize>(p: &Particles<R>, offsets: &[u32], spec: &
                     ls.momentum[1] += b;
                     ls.momentum[2] += c;
                     ls.kinetic += 0.5 * (a * a + b * b + c * c);
+                }
+                ls.mass = ls.count;
+                ls
+            })
+            .collect();
+    } else if spec.cell_sums {
+        let (m, k) = (offsets.len() - 1, masses.len());
+        let root: Vec<f64> = masses.iter().map(|m| m.sqrt()).collect();
+        s.cell_species = vec![0.0; m * k];
+        s.cells = (0..m)
+            .map(|l| {
+                let mut ls = CellSums::default();
+                for i in offsets[l] as usize..offsets[l + 1] as usize {
+                    let [a, b, c] = velocity::<R, D>(p, i);
+                    let q = p.species[i] as usize;
+                    ls.count += 1.0;
+                    ls.mass += masses[q];
+                    ls.momentum[0] += root[q] * a;
+                    ls.momentum[1] += root[q] * b;
+                    ls.momentum[2] += root[q] * c;
+                    ls.kinetic += 0.5 * (a * a + b * b + c * c);
+                    s.cell_species[l * k + q] += 1.0;
                 }
                 ls
             })

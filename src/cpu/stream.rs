@@ -112,6 +112,56 @@ pub fn stream_parallel<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64
     R::energy_growth(growth, delta)
 }
 
+/// The stream stage of a mixture (docs/method.md §12): particle i of
+/// species k moves with its velocity v = w/√m_k, x ← x + w (drift/√m_k)
+/// (`scale[k]` = 1/√m_k), then w grows (the same growth for every species:
+/// w ∝ v). Over the rayon pool where `parallel`, with the same result.
+pub fn stream_species<R: Real>(
+    p: &mut Particles<R>,
+    mode: StreamMode,
+    (tau, gamma): (f64, f64),
+    domain: &Domain,
+    scale: &[f64],
+    parallel: bool,
+) -> f64 {
+    use rayon::prelude::*;
+    const CHUNK: usize = 1 << 14;
+    let f = Flight::new(gamma, tau);
+    let (growth, delta) = (R::of(f.growth), R::of(f.growth_m1));
+    let drifts: Vec<R> = scale.iter().map(|s| R::of(f.drift * s)).collect();
+    let lengths: [f64; 3] = match domain {
+        Domain::Single => [0.0; 3],
+        Domain::Slabs(s) => [s.length, 0.0, 0.0],
+        Domain::Box(b) => b.length,
+    };
+    let kinds = &p.species;
+    let axes =
+        [(&mut p.x, &mut p.vx, lengths[0]), (&mut p.y, &mut p.vy, lengths[1]), (&mut p.z, &mut p.vz, lengths[2])];
+    for (pos, vel, length) in axes {
+        let length = R::of(length);
+        let moves = mode.moves && !pos.is_empty();
+        let one = |(pos, vel, kinds): (&mut [R], &mut [R], &[u8])| {
+            for ((x, w), &k) in pos.iter_mut().zip(vel.iter_mut()).zip(kinds) {
+                *x = Slabs::moved(*x, *w, drifts[k as usize], length);
+                if mode.grows {
+                    *w = w.grow(growth, delta);
+                }
+            }
+        };
+        if moves {
+            if parallel {
+                (pos.par_chunks_mut(CHUNK).zip(vel.par_chunks_mut(CHUNK)).zip(kinds.par_chunks(CHUNK)))
+                    .for_each(|((a, b), c)| one((a, b, c)));
+            } else {
+                one((pos, vel, kinds));
+            }
+        } else if mode.grows {
+            vel.iter_mut().for_each(|w| *w = w.grow(growth, delta));
+        }
+    }
+    if mode.grows { R::energy_growth(growth, delta) } else { 1.0 }
+}
+
 /// y and z of a box moved by w·drift and wrapped (out of line: the slabs'
 /// stream stays as it was).
 #[inline(never)]

@@ -127,6 +127,7 @@ pub fn trajectory_samples(
                 .iter()
                 .map(|ls| CellSums {
                     count: ls.count as f64,
+                    mass: ls.count as f64,
                     momentum: ls.momentum.map(|x| x as f64),
                     kinetic: ls.kinetic as f64,
                 })

@@ -93,6 +93,13 @@ block_sums! {
         density_variance,
         /// Σ share of the cells in the largest dense cluster.
         largest_cluster,
+        /// A mixture's box: Σ of the first species' segregation index
+        /// ([`super::grid`]).
+        segregation,
+        /// Σ particles of the first species in the dense cells (n_c > 2N̄_c).
+        dense_first_species,
+        /// Σ particles in the dense cells.
+        dense_particles,
         ;
         /// Σ |ω_k⊥|² per sampled mode (the domain's wave vectors, in order);
         /// in a box, the 1 + d powers of each grid mode ([`super::grid::FIELDS`]).
@@ -106,16 +113,18 @@ block_sums! {
         pair_collisions: Vec<f64>,
         /// A mixture's Σ ΔE_k per species: its kinetic-energy change in collisions.
         species_energy: Vec<f64>,
+        /// A mixture's Σ particles of each species per cell (cells × K) when profiles are sampled.
+        cell_species: Vec<f64>,
     }
 }
 
-fn cell_values(l: &CellSums) -> [f64; 5] {
-    [l.count, l.momentum[0], l.momentum[1], l.momentum[2], l.kinetic]
+fn cell_values(l: &CellSums) -> [f64; 6] {
+    [l.count, l.mass, l.momentum[0], l.momentum[1], l.momentum[2], l.kinetic]
 }
 
-fn cell_values_mut(l: &mut CellSums) -> [&mut f64; 5] {
+fn cell_values_mut(l: &mut CellSums) -> [&mut f64; 6] {
     let [a, b, c] = &mut l.momentum;
-    [&mut l.count, a, b, c, &mut l.kinetic]
+    [&mut l.count, &mut l.mass, a, b, c, &mut l.kinetic]
 }
 
 impl BlockSums {
@@ -138,6 +147,7 @@ impl stats::Sums for BlockSums {
         self.species.add(&o.species);
         self.pair_collisions.add(&o.pair_collisions);
         self.species_energy.add(&o.species_energy);
+        self.cell_species.add(&o.cell_species);
         self.add_cells(&o.cells);
     }
 
@@ -149,6 +159,7 @@ impl stats::Sums for BlockSums {
         self.species.set_difference(&a.species, &b.species);
         self.pair_collisions.set_difference(&a.pair_collisions, &b.pair_collisions);
         self.species_energy.set_difference(&a.species_energy, &b.species_energy);
+        self.cell_species.set_difference(&a.cell_species, &b.cell_species);
         for ((l, t), x) in self.cells.iter_mut().zip(&a.cells).zip(&b.cells) {
             for ((l, t), x) in cell_values_mut(l).into_iter().zip(cell_values(t)).zip(cell_values(x)) {
                 *l = t - x;
@@ -176,6 +187,6 @@ mod tests {
         let mut d = BlockSums::default();
         d.set_difference(&sum, &a);
         assert_eq!(d, a);
-        assert_eq!(BlockSums::SCALARS, 23);
+        assert_eq!(BlockSums::SCALARS, 26);
     }
 }

@@ -33,6 +33,8 @@ pub struct ProfileRow {
     pub density: Estimate,
     pub flow: [Estimate; 3],
     pub temperature: Estimate,
+    /// A mixture: each species' fraction n_kc/n_c in this cell (empty for one component).
+    pub composition: Vec<Estimate>,
 }
 
 /// The sampled transverse modes: e^{−i k·x_c} per mode and cell, and the
@@ -109,14 +111,25 @@ pub fn profiles(s: &Setup, blocks: &[BlockSums]) -> Vec<ProfileRow> {
     (0..s.domain.cells() as usize)
         .map(|l| {
             let density = stats::jackknife(blocks, |b| b.cells[l].count / b.samples / s.mean_per_cell());
-            let flow = [0, 1, 2].map(|c| stats::jackknife(blocks, |b| b.cells[l].momentum[c] / b.cells[l].count));
+            let flow = [0, 1, 2].map(|c| stats::jackknife(blocks, |b| b.cells[l].momentum[c] / b.cells[l].mass));
             let temperature = stats::jackknife(blocks, |b| {
                 let q = &b.cells[l];
                 let p = q.momentum;
                 let p2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
-                s.physics.dimension.temperature(q.kinetic, p2, q.count)
+                s.physics.dimension.temperature_of_mass(q.kinetic, p2, q.mass, q.count)
             });
-            ProfileRow { layer: l as u32, x: s.domain.cell_centre(l as u32)[0], density, flow, temperature }
+            let kinds = s.physics.mixture.as_ref().map_or(0, |m| m.len());
+            let composition = (0..kinds)
+                .map(|k| stats::jackknife(blocks, |b| b.cell_species[l * kinds + k] / b.cells[l].count))
+                .collect();
+            ProfileRow {
+                layer: l as u32,
+                x: s.domain.cell_centre(l as u32)[0],
+                density,
+                flow,
+                temperature,
+                composition,
+            }
         })
         .collect()
 }

@@ -66,6 +66,8 @@ pub struct FieldSnapshot {
     pub step: u64,
     pub time: f64,
     pub cells: Vec<crate::engine::CellSums>,
+    /// A mixture's particles of each species per cell (cells × K; empty for one component).
+    pub species: Vec<f64>,
 }
 
 /// One trajectory's grid observables at one sample.
@@ -77,6 +79,11 @@ pub struct GridPoint {
     pub enstrophy: f64,
     pub density_variance: f64,
     pub largest_cluster: f64,
+    /// A mixture: the first species' segregation index ([`segregation`]).
+    pub segregation: f64,
+    /// A mixture: the first species' particles, and all particles, in the dense cells.
+    pub dense_first_species: f64,
+    pub dense_particles: f64,
 }
 
 /// A mode power's time average and growth rate, beside the theory.
@@ -176,16 +183,29 @@ impl Grid {
         }
         let flow = flow(cells);
         let flow_energy: f64 =
-            cells.iter().zip(&flow).map(|(c, u)| 0.5 * c.count * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2])).sum();
+            cells.iter().zip(&flow).map(|(c, u)| 0.5 * c.mass * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2])).sum();
         let density_variance = cells.iter().map(|c| (c.count / mean - 1.0).powi(2)).sum::<f64>() / m as f64;
         let dense: Vec<bool> = cells.iter().map(|c| c.count > 2.0 * mean).collect();
-        GridPoint {
+        let mut point = GridPoint {
             powers,
             flow_fraction: flow_energy / energy,
             enstrophy: enstrophy(g, &flow),
             density_variance,
             largest_cluster: largest_cluster(g, &dense) as f64 / m as f64,
+            ..GridPoint::default()
+        };
+        if !t.cell_species.is_empty() {
+            let k = t.cell_species.len() / m;
+            let first: Vec<f64> = t.cell_species.iter().step_by(k).copied().collect();
+            point.segregation = segregation(cells, &first);
+            for ((c, n0), d) in cells.iter().zip(&first).zip(&dense) {
+                if *d {
+                    point.dense_first_species += n0;
+                    point.dense_particles += c.count;
+                }
+            }
         }
+        point
     }
 
     /// Adds a sample's point to a block's sums.
@@ -197,6 +217,9 @@ impl Grid {
         b.enstrophy += p.enstrophy;
         b.density_variance += p.density_variance;
         b.largest_cluster += p.largest_cluster;
+        b.segregation += p.segregation;
+        b.dense_first_species += p.dense_first_species;
+        b.dense_particles += p.dense_particles;
     }
 
     /// The modes' averages and growth rates. `series` holds, per
@@ -306,9 +329,27 @@ pub fn vorticity(g: &BoxGrid, u: &[[f64; 3]]) -> Vec<[f64; 3]> {
         .collect()
 }
 
-/// The flow u_c = P_c/n_c of each cell (0 in an empty one).
+/// A species' segregation index over the cells: S = ⟨(n_0c − x_0 n_c)²/(x_0(1 −
+/// x_0) n_c)⟩ over the occupied cells, x_0 its fraction of the whole box
+/// (`first`: its particles per cell). Placed at random among the particles,
+/// n_0c given n_c is hypergeometric and E[S] = ⟨(N − n_c)/(N − 1)⟩ ≈ 1 − 1/M
+/// (docs/method.md §12); a species gathering in some cells raises it.
+pub fn segregation(cells: &[crate::engine::CellSums], first: &[f64]) -> f64 {
+    let n: f64 = cells.iter().map(|c| c.count).sum();
+    let x = first.iter().sum::<f64>() / n;
+    let (mut s, mut occupied) = (0.0, 0.0);
+    for (c, n0) in cells.iter().zip(first) {
+        if c.count > 0.0 {
+            s += (n0 - x * c.count).powi(2) / (x * (1.0 - x) * c.count);
+            occupied += 1.0;
+        }
+    }
+    s / occupied
+}
+
+/// The flow u_c = P_c/M_c of each cell (0 in an empty one).
 pub fn flow(cells: &[crate::engine::CellSums]) -> Vec<[f64; 3]> {
-    cells.iter().map(|c| if c.count > 0.0 { c.momentum.map(|p| p / c.count) } else { [0.0; 3] }).collect()
+    cells.iter().map(|c| c.flow()).collect()
 }
 
 /// ½⟨|∇ × u|²⟩ over the cells ([`vorticity`]).

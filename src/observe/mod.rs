@@ -303,6 +303,7 @@ impl Observer {
             species: vec![0.0; 3 * kinds],
             pair_collisions: vec![0.0; kinds * kinds],
             species_energy: vec![0.0; kinds],
+            cell_species: vec![0.0; if s.observation.profiles { kinds * s.domain.cells() as usize } else { 0 }],
             ..BlockSums::default()
         };
         let records = (0..s.execution.trajectories)
@@ -393,6 +394,7 @@ impl Observer {
                 step,
                 time: step as f64 * self.s.dynamics.time_step,
                 cells: samples[0].cells.clone(),
+                species: samples[0].cell_species.clone(),
             });
         }
         let s = &self.s;
@@ -477,6 +479,9 @@ impl Observer {
                     *q += m;
                 }
                 b.add_cells(&t.cells);
+                for (q, c) in b.cell_species.iter_mut().zip(&t.cell_species) {
+                    *q += c;
+                }
                 if let Some(g) = &grid {
                     Grid::add(b, g);
                 }
@@ -745,6 +750,17 @@ impl Observer {
             put(Observable::Enstrophy, stats::jackknife(&blocks, |b| b.enstrophy / b.samples));
             put(Observable::DensityVariance, stats::jackknife(&blocks, |b| b.density_variance / b.samples));
             put(Observable::LargestCluster, stats::jackknife(&blocks, |b| b.largest_cluster / b.samples));
+            if let Some(m) = &s.physics.mixture {
+                put(Observable::SegregationIndex, stats::jackknife(&blocks, |b| b.segregation / b.samples));
+                // Only where every block saw a dense cell (the ratio is undefined otherwise).
+                if blocks.iter().all(|b| b.dense_particles > 0.0) {
+                    let x0 = m.fractions()[0];
+                    put(
+                        Observable::ClusterComposition,
+                        stats::jackknife(&blocks, |b| b.dense_first_species / b.dense_particles / x0),
+                    );
+                }
+            }
             let dt = s.dynamics.time_step;
             let series: Vec<Vec<(f64, &GridPoint)>> = (self.records.iter())
                 .map(|r| {

@@ -1,7 +1,7 @@
 //! `[[species]]` and `system.restitution`: a mixture resolved into a
 //! [`Mixture`], or an error that names the field and the fix.
 
-use super::{GeometryKind, Scene, SceneError, SpeciesSpec, invalid};
+use super::{Scene, SceneError, SpeciesSpec, invalid};
 use crate::species::{MAX_SPECIES, Mixture, Species};
 use std::collections::BTreeMap;
 
@@ -39,18 +39,15 @@ impl Scene {
     }
 
     /// The mixture of `[[species]]` among N particles, None without species.
-    pub(super) fn resolve_species(&self, n: u64, warnings: &mut Vec<String>) -> Result<Option<Mixture>, SceneError> {
+    pub(super) fn resolve_species(
+        &self,
+        n: u64,
+        cells: u32,
+        warnings: &mut Vec<String>,
+    ) -> Result<Option<Mixture>, SceneError> {
         let sp = &self.species;
         if sp.is_empty() {
             return Ok(None);
-        }
-        if self.geometry.kind != GeometryKind::Homogeneous {
-            return Err(invalid(
-                "geometry.kind",
-                format!("{:?}", self.geometry.kind).to_lowercase(),
-                "mixtures run in one homogeneous cell so far (layers and boxes would stream each species with its own speed, not built yet)",
-                "use geometry.kind = \"homogeneous\" with [[species]]",
-            ));
         }
         if self.system.roughness.is_some_and(|r| r.beta != -1.0) {
             return Err(invalid(
@@ -60,7 +57,19 @@ impl Scene {
                 "leave system.roughness out for a mixture of smooth particles",
             ));
         }
-        mixture_of(sp, self.system.alpha, self.system.restitution.as_ref(), n, warnings).map(Some)
+        let m = mixture_of(sp, self.system.alpha, self.system.restitution.as_ref(), n, warnings)?;
+        if cells > 1 {
+            for s in &m.species {
+                let per_cell = s.particles as f64 / cells as f64;
+                if per_cell < 1.0 {
+                    warnings.push(format!(
+                        "species {:?} has {per_cell:.2} particles per cell: its composition per cell is mostly 0 or 1 (noisy profiles and segregation index); use more particles or fewer cells",
+                        s.name
+                    ));
+                }
+            }
+        }
+        Ok(Some(m))
     }
 }
 

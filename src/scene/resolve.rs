@@ -43,7 +43,7 @@ impl Scene {
         let hcs = theory::Hcs::new(alpha, self.resolve_dimension()?);
         let geo = self.resolve_geometry(&hcs, &mut warnings)?;
         let particles = geo.particles;
-        let mixture = self.resolve_species(particles, &mut warnings)?;
+        let mixture = self.resolve_species(particles, geo.domain().cells(), &mut warnings)?;
         let mut rates = Rates::new(&hcs, roughness, self.dynamics.thermostat, particles);
         if let Some(m) = &mixture {
             rates = Rates::of_mixture(m, hcs.dimension, self.dynamics.thermostat);
@@ -482,8 +482,13 @@ impl Scene {
         }
         if g.kind != GeometryKind::Homogeneous {
             // Fraction of particles with |v_x| Δs > Δx for a Maxwellian at T0:
-            // libm::erfc(Δx / (Δs √(2T0))).
-            let t_max = t0.max(rates.steady_temperature(0.0));
+            // libm::erfc(Δx / (Δs √(2T0))); a mixture's fastest species has
+            // the largest T_k/(T m_k) of the Maxwellian HCS.
+            let fastest = mixture.map_or(1.0, |m| {
+                let t = crate::theory::MixtureTheory::new(m, self.system.dimension).hcs().temperatures;
+                m.species.iter().zip(&t).map(|(s, t)| t / s.mass).fold(0.0, f64::max)
+            });
+            let t_max = t0.max(rates.steady_temperature(0.0)) * fastest;
             let frac = libm::erfc(layer_width / (dt * (2.0 * t_max).sqrt()));
             if frac > 1e-3 {
                 return Err(invalid(
