@@ -37,7 +37,9 @@
 //! candidates are accepted with σ_kl^{d−1}|g|/g_max), and the pair's rule
 //! is w_i −= c_kl (g·σ̂)σ̂, w_j += c_lk (g·σ̂)σ̂ with the loss
 //! (μ_kl/2)(1 − α_kl²)(g·σ̂)²; one component is the case c = (1 + α)/2,
-//! σ = m = 1, compiled with those constants (trait `Pairs`).
+//! σ = m = 1, compiled with those constants (trait `Pairs`). A mixture also
+//! tallies each collision's pair class and both particles' exact energy
+//! changes (`Counters::pair_collisions`, `species_energy`).
 //!
 //! A pair with |g| > g_max should have been accepted with probability
 //! |g|/g_max > 1. It raises g_max and collides, and the d = |g|/g_max − 1
@@ -123,7 +125,7 @@ trait Pairs<R: Real>: Sync {
 /// A mixture's tallies in the collide loop, in a local array per tile
 /// (through the [`Counters`]' vectors the mixture workload took 1 % more
 /// instructions, measured).
-pub struct SpeciesTally {
+struct SpeciesTally {
     /// Collisions of k with l at k · MAX_SPECIES + l, k ≤ l.
     collisions: [u64; MAX_SPECIES * MAX_SPECIES],
     /// Σ ΔE_k.
@@ -140,11 +142,11 @@ impl Default for SpeciesTally {
 /// carry them out also hold a mixture's vectors, and with those in the loop's
 /// struct the column's collide took 2 % more instructions, measured).
 #[derive(Clone, Copy, Debug, Default)]
-pub struct Tally {
-    pub collisions: u64,
-    pub loss: f64,
-    pub rot_loss: f64,
-    pub gmax_raises: u64,
+struct Tally {
+    collisions: u64,
+    loss: f64,
+    rot_loss: f64,
+    gmax_raises: u64,
 }
 
 impl Tally {
@@ -222,6 +224,7 @@ impl<R: Real> Pairs<R> for MixtureTable<R> {
     }
     #[inline(always)]
     fn tally(&self, kinds: &[u8], i: usize, j: usize, de_i: f64, de_j: f64, t: &mut SpeciesTally) {
+        // (A species index is below K ≤ MAX_SPECIES: the % only spares the bounds checks.)
         let (a, b) = (kinds[i] as usize % MAX_SPECIES, kinds[j] as usize % MAX_SPECIES);
         t.collisions[a.min(b) * MAX_SPECIES + a.max(b)] += 1;
         t.energy[a] += de_i;

@@ -11,7 +11,8 @@
 //! the kernel. In the cooling representation γ = 0 and x ← x + w τ. Only the
 //! positions the domain stores move (x for slabs, none in a single cell).
 //! Rough spheres' spins s grow with the velocities (both temperatures of the
-//! HCS decay at one rate, docs/method.md §8).
+//! HCS decay at one rate, docs/method.md §8). A mixture's particles (w =
+//! √m v stored) move by w/√m_k ([`stream_species`], docs/method.md §12).
 //!
 //! With the white-noise thermostat (docs/method.md §9) the stage also kicks
 //! every velocity, [`kick`]: w ← w + √(ξ²τ) (n1, n2, n3), n standard

@@ -9,13 +9,16 @@
 //!   components b = x, y (, z) (b = a longitudinal, the other d − 1
 //!   transverse: the shear modes; disks have no z component). An
 //!   elastic gas of independent particles has ⟨S_ρ⟩ = 1 and ⟨S_b⟩ = T;
-//! - the flow's share of the kinetic energy, Σ_c |P_c|²/(2 n_c) / E;
-//! - the enstrophy ½⟨|∇ × u|²⟩ over the cells, u_c = P_c/n_c, by central
+//! - the flow's share of the kinetic energy, Σ_c |P_c|²/(2 M_c) / E;
+//! - the enstrophy ½⟨|∇ × u|²⟩ over the cells, u_c = P_c/M_c, by central
 //!   differences on the periodic grid (an axis of one or two cells
 //!   contributes no derivative);
 //! - the variance of the cell density, ⟨(n_c/N̄_c − 1)²⟩ over the cells, and
 //!   the largest cluster: the share of the cells in the largest set of
-//!   face-connected (periodic) cells with n_c > 2 N̄_c.
+//!   face-connected (periodic) cells with n_c > 2 N̄_c;
+//! - a mixture (docs/method.md §12; P_c = Σ m v and u_c = P_c/M_c, M_c the
+//!   cell's mass): the first species' segregation index [`segregation`] and
+//!   its fraction in the dense cells (n_c > 2 N̄_c).
 //!
 //! Each is a time average over the sampling window with its jackknife error
 //! (the block sums), and the mode powers are kept per sample for their growth

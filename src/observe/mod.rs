@@ -24,7 +24,10 @@
 //! - a mixture (docs/method.md §12; E of the stored w = √m v is Σ m v²/2):
 //!   T = (2/d)(E − |P|²/2M)/N with P = Σ m v, M = Σ m; per species
 //!   T_k = Σ m (v − V)²/(d N_k), a2_k from its ⟨w⁴⟩/⟨w²⟩², and the
-//!   temperature ratio T_0/T_1 as the ratio of their sums over the samples.
+//!   temperature ratio T_0/T_1 as the ratio of their sums over the samples;
+//!   from the tallies ζ_k* = −Σ ΔE_k/(r_k Σ E v_T Δs), r_k = x_k Σ T_k/Σ T,
+//!   and ν_kl* = (1 + δ_kl) C_kl/(N_k Σ v_T Δs); in layers each species'
+//!   fraction per layer, in a box the segregation statistics ([`grid`]).
 //!
 //! A stationary state (the steady representation, or a thermostat) gets the
 //! energy observables; a freely cooling gas gets its moments in units of
