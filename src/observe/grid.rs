@@ -395,6 +395,24 @@ fn largest_cluster(g: &BoxGrid, dense: &[bool]) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::CellSums;
+
+    /// The segregation index: 0 for cells that each hold the box's
+    /// composition, n_c for species in cells of their own, and a mixture
+    /// cell's flow and temperature mass-weighted.
+    #[test]
+    fn segregation_index_of_even_and_separated_species() {
+        let cell = |count: f64| CellSums { count, mass: count, ..CellSums::default() };
+        let cells = [cell(10.0), cell(10.0), cell(0.0)];
+        assert_eq!(segregation(&cells, &[5.0, 5.0, 0.0]), 0.0);
+        // (10 − 5)²/(0.25 · 10) = 10 in each occupied cell; the empty one is left out.
+        assert_eq!(segregation(&cells, &[10.0, 0.0, 0.0]), 10.0);
+        // Two particles, masses 4 and 1, velocities 1 and −1 along x:
+        // u = (4 − 1)/5, T = (2/3)(4/2 + 1/2 − 9/10)/2.
+        let c = CellSums { count: 2.0, mass: 5.0, momentum: [3.0, 0.0, 0.0], kinetic: 2.5 };
+        assert_eq!(c.flow(), [0.6, 0.0, 0.0]);
+        assert!((c.temperature(crate::dimension::Dimension::Three) - (2.0 / 3.0) * 1.6 / 2.0).abs() < 1e-15);
+    }
 
     /// A shear flow u_y = sin(2πx/L) has ω_z = ∂_x u_y, whose central
     /// difference is (sin kΔ/Δ) cos kx; a uniform flow has none.
