@@ -1064,14 +1064,7 @@ fn mixture_sample(m: &crate::species::Mixture, d: crate::dimension::Dimension, t
 fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums]) -> Vec<SpeciesResult> {
     let d = s.physics.dimension;
     let th = theory::MixtureTheory::new(m, d);
-    let theory: Vec<f64> = match s.physics.thermostat {
-        Some(w) => {
-            let temps = th.white_noise(w.strength).0;
-            let mixture: f64 = temps.iter().zip(m.fractions()).map(|(t, x)| t * x).sum();
-            temps.iter().map(|t| t / mixture).collect()
-        }
-        None => th.hcs().temperatures,
-    };
+    let theory = th.temperature_ratios(s.physics.thermostat.map(|w| w.strength));
     let kurtosis = d.kurtosis_normalisation();
     let cooling = !s.is_stationary();
     // The rates at T = 1/2 are the reduced ones (v_T = 1).

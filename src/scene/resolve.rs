@@ -483,9 +483,10 @@ impl Scene {
         if g.kind != GeometryKind::Homogeneous {
             // Fraction of particles with |v_x| Δs > Δx for a Maxwellian at T0:
             // libm::erfc(Δx / (Δs √(2T0))); a mixture's fastest species has
-            // the largest T_k/(T m_k) of the Maxwellian HCS.
+            // the largest T_k/(T m_k) of the Maxwellian steady state.
             let fastest = mixture.map_or(1.0, |m| {
-                let t = crate::theory::MixtureTheory::new(m, self.system.dimension).hcs().temperatures;
+                let th = crate::theory::MixtureTheory::new(m, self.system.dimension);
+                let t = th.temperature_ratios(d.thermostat.map(|w| w.strength));
                 m.species.iter().zip(&t).map(|(s, t)| t / s.mass).fold(0.0, f64::max)
             });
             let t_max = t0.max(rates.steady_temperature(0.0)) * fastest;

@@ -99,6 +99,20 @@ impl<'a> MixtureTheory<'a> {
         (lt.iter().map(|x| x.exp()).collect(), ok)
     }
 
+    /// T_k/T per species (T = Σ x_k T_k) of the steady state a run
+    /// compares with: the white-noise balance under a thermostat of this
+    /// strength, else the HCS.
+    pub fn temperature_ratios(&self, strength: Option<f64>) -> Vec<f64> {
+        match strength {
+            Some(w) => {
+                let temps = self.white_noise(w).0;
+                let mixture: f64 = temps.iter().zip(self.mixture.fractions()).map(|(t, x)| t * x).sum();
+                temps.iter().map(|t| t / mixture).collect()
+            }
+            None => self.hcs().temperatures,
+        }
+    }
+
     /// The HCS and the tracer limit with the species' constants, as
     /// `granwgpu theory --species --json` prints them.
     pub fn report(&self) -> MixtureReport {
