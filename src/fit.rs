@@ -15,8 +15,13 @@
 //! fixed-point iteration that could cycle; a minimum that runs off to
 //! L_c → ∞ (the data show no pole), onto the largest size, or to K ≤ 0 is a
 //! [`FitFailure`], never a result.
+//!
+//! The pole is the leading term in δL. [`Shape`] names the other functions
+//! of L a fit can use: the linear theory's shear mode whole (the pole times
+//! 1 − δL/2 + … for ⟨ε⟩ and 1 + 3δL + … for σ_E², docs/method.md §6), and
+//! the pole plus a fitted constant; both reduce to the pole as L → L_c.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 /// A weighted straight line y = a + b x.
@@ -57,6 +62,64 @@ impl Line {
     }
 }
 
+/// The function g(L) of L_x whose amplitude K a fit measures, y = K g(L) (+ C).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Shape {
+    /// The pole alone, g = [N_x (L_c − L)]^{−n}: the leading term in δL.
+    #[default]
+    Pole,
+    /// The linear theory's k_min shear mode whole (docs/method.md §5, §6):
+    /// with s = L_c²/(L_c² − L²) and N = N_x L, g = 2(s − 1)/N for n = 1 and
+    /// 4(s² − 1)/N² for n = 2, which are the pole times 2L/(L_c + L)
+    /// = 1 − δL/2 + O(δL²) and 4(2L_c² − L²)/(L_c + L)² = 1 + 3δL + O(δL²).
+    Mode,
+    /// The pole plus a constant C fitted beside K and L_c (one degree of
+    /// freedom fewer): the first correction of an unknown form.
+    PolePlusConstant,
+}
+
+impl Shape {
+    pub fn is_pole(&self) -> bool {
+        *self == Shape::Pole
+    }
+
+    /// Parameters of the fit: L_c, K and, for the pole plus a constant, C.
+    pub fn parameters(&self) -> usize {
+        if *self == Shape::PolePlusConstant { 3 } else { 2 }
+    }
+
+    /// g(L) at L_c for a pole of order n (1 or 2).
+    pub fn g(&self, order: i32, nx: f64, lc: f64, l: f64) -> f64 {
+        match (self, order) {
+            (Shape::Pole | Shape::PolePlusConstant, _) => (nx * (lc - l)).powi(-order),
+            (Shape::Mode, 1) => 2.0 * l / (nx * (lc * lc - l * l)),
+            (Shape::Mode, 2) => 4.0 * (2.0 * lc * lc - l * l) / (nx * (lc * lc - l * l)).powi(2),
+            (Shape::Mode, _) => unreachable!("the mode form has orders 1 and 2"),
+        }
+    }
+
+    /// The name `--fit-shape` takes.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Shape::Pole => "pole",
+            Shape::Mode => "mode",
+            Shape::PolePlusConstant => "pole-plus-constant",
+        }
+    }
+}
+
+impl std::str::FromStr for Shape {
+    type Err = anyhow::Error;
+    fn from_str(s: &str) -> anyhow::Result<Shape> {
+        [Shape::Pole, Shape::Mode, Shape::PolePlusConstant].into_iter().find(|x| x.name() == s).ok_or_else(|| {
+            anyhow::anyhow!(
+                "--fit-shape {s}: choose pole (the leading term), mode (the shear mode whole) or pole-plus-constant"
+            )
+        })
+    }
+}
+
 /// What is subtracted from each point before the pole is fitted.
 #[derive(Clone, Debug)]
 pub enum Background {
@@ -83,7 +146,7 @@ impl Background {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FitFailure {
-    /// Fewer than three points: two parameters leave no degree of freedom.
+    /// No more points than parameters: no degree of freedom is left.
     TooFewPoints,
     /// The χ² falls all the way to L_c → ∞: the points show no pole.
     NoPole,
@@ -96,7 +159,7 @@ pub enum FitFailure {
 impl std::fmt::Display for FitFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
-            FitFailure::TooFewPoints => "fewer than 3 sizes in the fit window",
+            FitFailure::TooFewPoints => "too few sizes in the fit window (a fit needs one more than its parameters)",
             FitFailure::NoPole => "no pole: the best fit has L_c at infinity",
             FitFailure::AtLargestSize => "the best fit puts L_c on the largest size",
             FitFailure::NegativeAmplitude => "the best amplitude is not positive",
@@ -104,12 +167,15 @@ impl std::fmt::Display for FitFailure {
     }
 }
 
-/// A fitted pole y = K [N_x (L_c − L)]^{−n}.
+/// A fitted y = K g(L) + C, g of [`Shape`] (the pole: [N_x (L_c − L)]^{−n}).
 #[derive(Clone, Debug, Serialize)]
 pub struct PoleFit {
     pub order: i32,
+    pub shape: Shape,
     pub critical_length: f64,
     pub amplitude: f64,
+    /// C (0 unless the shape is the pole plus a constant).
+    pub constant: f64,
     pub chi2: f64,
     pub dof: usize,
     /// P(χ² ≥ chi2) for `dof` degrees of freedom.
@@ -122,35 +188,56 @@ const SEARCH_FROM: f64 = 1e-5;
 const SEARCH_TO: f64 = 20.0;
 const SEARCH_GRID: usize = 300;
 
-/// Fits y = K [N_x (L_c − L)]^{−n} to `points` (L, y, σ) after subtracting
+/// (χ², K, C) at a fixed L_c, in closed form: the model is linear in K (and
+/// C). Without a constant K = Σ w y g / Σ w g²; with one, the 2 × 2 normal
+/// equations of (K, C).
+fn linear_at(
+    points: &[(f64, f64, f64)],
+    nx: f64,
+    order: i32,
+    shape: Shape,
+    background: &Background,
+    lc: f64,
+) -> (f64, f64, f64) {
+    let (mut syg, mut sgg, mut sg, mut sy, mut sw) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (i, &(l, v, e)) in points.iter().enumerate() {
+        let g = shape.g(order, nx, lc, l);
+        let w = 1.0 / (e * e);
+        let y = v - background.at(i, lc);
+        syg += w * y * g;
+        sgg += w * g * g;
+        sg += w * g;
+        sy += w * y;
+        sw += w;
+    }
+    let (k, c) = if shape == Shape::PolePlusConstant {
+        let det = sgg * sw - sg * sg;
+        ((sw * syg - sg * sy) / det, (sgg * sy - sg * syg) / det)
+    } else {
+        (syg / sgg, 0.0)
+    };
+    let chi2 = points
+        .iter()
+        .enumerate()
+        .map(|(i, &(l, v, e))| ((v - background.at(i, lc) - k * shape.g(order, nx, lc, l) - c) / e).powi(2))
+        .sum();
+    (chi2, k, c)
+}
+
+/// Fits y = K g(L) (+ C) of `shape` to `points` (L, y, σ) after subtracting
 /// `background` (module docs).
 pub fn pole_fit(
     points: &[(f64, f64, f64)],
     nx: f64,
     order: i32,
+    shape: Shape,
     background: &Background,
 ) -> Result<PoleFit, FitFailure> {
-    if points.len() < 3 {
+    if points.len() <= shape.parameters() {
         return Err(FitFailure::TooFewPoints);
     }
     let lmax = points.iter().map(|p| p.0).fold(f64::MIN, f64::max);
-    // (χ², K) at L_c: K = Σ w y g / Σ w g², g = [N_x (L_c − L)]^{−n}.
-    let profile = |lc: f64| -> (f64, f64) {
-        let (mut syg, mut sgg) = (0.0, 0.0);
-        for (i, &(l, v, e)) in points.iter().enumerate() {
-            let g = (nx * (lc - l)).powi(-order);
-            let w = 1.0 / (e * e);
-            syg += w * (v - background.at(i, lc)) * g;
-            sgg += w * g * g;
-        }
-        let k = syg / sgg;
-        let chi2 = points
-            .iter()
-            .enumerate()
-            .map(|(i, &(l, v, e))| ((v - background.at(i, lc) - k * (nx * (lc - l)).powi(-order)) / e).powi(2))
-            .sum();
-        (chi2, k)
-    };
+    let profile = |lc: f64| linear_at(points, nx, order, shape, background, lc);
     let t_at = |j: usize| lmax * SEARCH_FROM * (SEARCH_TO / SEARCH_FROM).powf(j as f64 / (SEARCH_GRID - 1) as f64);
     let chi2_at = |t: f64| profile(lmax + t).0;
     let best = (0..SEARCH_GRID).map(|j| (j, chi2_at(t_at(j)))).min_by(|a, b| a.1.total_cmp(&b.1)).unwrap().0;
@@ -179,54 +266,45 @@ pub fn pole_fit(
         }
     }
     let lc = lmax + (0.5 * (lo + hi)).exp();
-    let (chi2, k) = profile(lc);
+    let (chi2, k, c) = profile(lc);
     if k.is_nan() || k <= 0.0 {
         return Err(FitFailure::NegativeAmplitude);
     }
-    let dof = points.len() - 2;
+    let dof = points.len() - shape.parameters();
     let p_value = ChiSquared::new(dof as f64).map_or(f64::NAN, |d| d.sf(chi2));
-    Ok(PoleFit { order, critical_length: lc, amplitude: k, chi2, dof, p_value })
+    Ok(PoleFit { order, shape, critical_length: lc, amplitude: k, constant: c, chi2, dof, p_value })
 }
 
-/// The amplitude of the pole y = K [N_x (L_c − L)]^{−n} at a given L_c (one
-/// parameter, so `dof` = points − 1), e.g. σ_E²'s at the L_c of ⟨ε⟩.
+/// The amplitude of y = K g(L) (+ C) at a given L_c (one parameter fewer,
+/// so `dof` = points − 1, or − 2 with a constant), e.g. σ_E²'s at the L_c of ⟨ε⟩.
 pub fn pole_amplitude_at(
     points: &[(f64, f64, f64)],
     nx: f64,
     order: i32,
+    shape: Shape,
     background: &Background,
     lc: f64,
 ) -> Result<PoleFit, FitFailure> {
-    if points.len() < 2 {
+    let dof = points.len() as i64 - shape.parameters() as i64 + 1;
+    if dof < 1 {
         return Err(FitFailure::TooFewPoints);
     }
     if points.iter().any(|p| p.0 >= lc) {
         return Err(FitFailure::AtLargestSize);
     }
-    let (mut syg, mut sgg) = (0.0, 0.0);
-    for (i, &(l, v, e)) in points.iter().enumerate() {
-        let g = (nx * (lc - l)).powi(-order);
-        syg += (v - background.at(i, lc)) * g / (e * e);
-        sgg += g * g / (e * e);
-    }
-    let k = syg / sgg;
+    let (chi2, k, c) = linear_at(points, nx, order, shape, background, lc);
     if k.is_nan() || k <= 0.0 {
         return Err(FitFailure::NegativeAmplitude);
     }
-    let chi2: f64 = points
-        .iter()
-        .enumerate()
-        .map(|(i, &(l, v, e))| ((v - background.at(i, lc) - k * (nx * (lc - l)).powi(-order)) / e).powi(2))
-        .sum();
-    let dof = points.len() - 1;
+    let dof = dof as usize;
     let p_value = ChiSquared::new(dof as f64).map_or(f64::NAN, |d| d.sf(chi2));
-    Ok(PoleFit { order, critical_length: lc, amplitude: k, chi2, dof, p_value })
+    Ok(PoleFit { order, shape, critical_length: lc, amplitude: k, constant: c, chi2, dof, p_value })
 }
 
 impl PoleFit {
     /// The model at L (background not included).
     pub fn value(&self, nx: f64, l: f64) -> f64 {
-        self.amplitude * (nx * (self.critical_length - l)).powi(-self.order)
+        self.amplitude * self.shape.g(self.order, nx, self.critical_length, l) + self.constant
     }
 }
 
@@ -266,13 +344,13 @@ mod tests {
                     })
                     .collect();
                 let per = Background::PerPoint(pts.iter().map(|p| bg / (nx * p.0)).collect());
-                let f = pole_fit(&pts, nx, order, &per).unwrap();
+                let f = pole_fit(&pts, nx, order, Shape::Pole, &per).unwrap();
                 assert!((f.critical_length - lc).abs() < 1e-7 * lc, "{f:?}");
                 assert!((f.amplitude - k).abs() < 1e-5 * k, "{f:?}");
                 assert!(f.chi2 < 1e-10 && f.dof == 3 && f.p_value > 0.999);
                 // The paper's form subtracts bg/(N_x L_c): a different model,
                 // exact only when the background vanishes.
-                let paper = pole_fit(&pts, nx, order, &Background::AtCriticalLength(bg / nx)).unwrap();
+                let paper = pole_fit(&pts, nx, order, Shape::Pole, &Background::AtCriticalLength(bg / nx)).unwrap();
                 if bg == 0.0 {
                     assert!((paper.critical_length - lc).abs() < 1e-7 * lc);
                 } else if order == 2 {
@@ -296,7 +374,7 @@ mod tests {
                 (l, y * (1.0 + 0.05 * gauss(i as u64)), 0.05 * y)
             })
             .collect();
-        let f = pole_fit(&pts, nx, 2, &Background::None).unwrap();
+        let f = pole_fit(&pts, nx, 2, Shape::Pole, &Background::None).unwrap();
         assert!((f.critical_length - lc).abs() < 0.03 * lc && (f.amplitude - k).abs() < 0.5 * k, "{f:?}");
         assert!(f.p_value > 0.01);
     }
@@ -307,12 +385,68 @@ mod tests {
     fn pole_fit_failures_are_named() {
         let nx = 2500.0;
         let two = [(4.0, 1e-3, 1e-5), (4.1, 2e-3, 1e-5)];
-        assert_eq!(pole_fit(&two, nx, 1, &Background::None).unwrap_err(), FitFailure::TooFewPoints);
+        assert_eq!(pole_fit(&two, nx, 1, Shape::Pole, &Background::None).unwrap_err(), FitFailure::TooFewPoints);
         let flat: Vec<(f64, f64, f64)> = (0..5).map(|i| (4.0 + 0.05 * i as f64, 1e-3, 1e-5)).collect();
-        assert_eq!(pole_fit(&flat, nx, 1, &Background::None).unwrap_err(), FitFailure::NoPole);
+        assert_eq!(pole_fit(&flat, nx, 1, Shape::Pole, &Background::None).unwrap_err(), FitFailure::NoPole);
         let falling: Vec<(f64, f64, f64)> =
             (0..5).map(|i| (4.0 + 0.05 * i as f64, 1e-3 * (1.0 - 0.3 * i as f64), 1e-5)).collect();
-        let e = pole_fit(&falling, nx, 1, &Background::None).unwrap_err();
+        let e = pole_fit(&falling, nx, 1, Shape::Pole, &Background::None).unwrap_err();
         assert!(matches!(e, FitFailure::NegativeAmplitude | FitFailure::NoPole), "{e:?}");
+    }
+
+    /// The mode form is the pole near L_c, with the corrections the module
+    /// docs name: 2L/(L_c + L) = 1 − δL/2 + … and 1 + 3δL + … .
+    #[test]
+    fn mode_shape_is_the_pole_with_its_first_corrections() {
+        let (lc, nx) = (4.2, 2500.0);
+        for (order, slope) in [(1, -0.5), (2, 3.0)] {
+            for d in [1e-3, 1e-2] {
+                let l = lc * (1.0 - d);
+                let r = Shape::Mode.g(order, nx, lc, l) / Shape::Pole.g(order, nx, lc, l);
+                assert!((r - 1.0 - slope * d).abs() < 3.0 * d * d, "order {order}, δL {d}: ratio {r}");
+            }
+        }
+        // n = 1: 2(s − 1)/N with s = L_c²/(L_c² − L²), N = N_x L (§5's ⟨ε⟩ = 2 · 2(s − 1)/N).
+        let l = 3.9;
+        let s = lc * lc / (lc * lc - l * l);
+        assert!((Shape::Mode.g(1, nx, lc, l) - 2.0 * (s - 1.0) / (nx * l)).abs() < 1e-15);
+        assert!((Shape::Mode.g(2, nx, lc, l) - 4.0 * (s * s - 1.0) / (nx * l).powi(2)).abs() < 1e-18);
+    }
+
+    /// Exact points of the mode form and of a pole plus a constant give back
+    /// their parameters with the shape that made them, with χ² = 0; the
+    /// pole alone does not fit them exactly.
+    #[test]
+    fn other_shapes_recover_exact_points() {
+        let (lc, nx): (f64, f64) = (5.7, 2500.0);
+        let ratios = [0.88, 0.90, 0.93, 0.95, 0.97, 0.98];
+        for (shape, c) in [(Shape::Mode, 0.0), (Shape::PolePlusConstant, -0.1)] {
+            for (order, k) in [(1, 2.7), (2, 2.4)] {
+                // A constant of a tenth of the farthest point's pole.
+                let c = c * k * Shape::Pole.g(order, nx, lc, ratios[0] * lc);
+                let pts: Vec<(f64, f64, f64)> = ratios
+                    .iter()
+                    .map(|r| {
+                        let l = r * lc;
+                        let y = k * shape.g(order, nx, lc, l) + c;
+                        (l, y, 0.01 * y)
+                    })
+                    .collect();
+                let f = pole_fit(&pts, nx, order, shape, &Background::None).unwrap();
+                assert!((f.critical_length - lc).abs() < 1e-7 * lc, "{f:?}");
+                assert!((f.amplitude - k).abs() < 1e-5 * k, "{f:?}");
+                assert!((f.constant - c).abs() < 1e-5 * c.abs().max(1e-12), "{f:?}");
+                assert!(f.chi2 < 1e-10 && f.dof == ratios.len() - shape.parameters(), "{f:?}");
+                let pole = pole_fit(&pts, nx, order, Shape::Pole, &Background::None).unwrap();
+                assert!(pole.chi2 > 1.0, "the pole fits a {shape:?} exactly: {pole:?}");
+                let at = pole_amplitude_at(&pts, nx, order, shape, &Background::None, lc).unwrap();
+                assert!((at.amplitude - k).abs() < 1e-9 * k && at.dof == f.dof + 1, "{at:?}");
+            }
+        }
+        let three = [(4.0, 1e-3, 1e-5), (4.1, 2e-3, 1e-5), (4.15, 4e-3, 1e-5)];
+        let e = pole_fit(&three, nx, 1, Shape::PolePlusConstant, &Background::None).unwrap_err();
+        assert_eq!(e, FitFailure::TooFewPoints);
+        assert!("pole-plus-constant".parse::<Shape>().unwrap() == Shape::PolePlusConstant);
+        assert!("poles".parse::<Shape>().unwrap_err().to_string().contains("--fit-shape poles"));
     }
 }

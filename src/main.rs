@@ -93,6 +93,25 @@ enum SweepStep {
         /// size fitted), saved in OUT/sweep.json.
         #[arg(long, value_name = "RATIO")]
         fit_from: Option<f64>,
+        /// Refit with this function of L_x (pole, mode, pole-plus-constant),
+        /// saved in OUT/sweep.json.
+        #[arg(long, value_name = "SHAPE")]
+        fit_shape: Option<granwgpu::reproduce::FitShape>,
+    },
+    /// Table 1 of several sweep folders together (e.g. one per α): writes
+    /// OUT/table1.md, table1.json, amplitudes.{svg,png} and figure5.{svg,png}.
+    Combine {
+        /// The sweep folders (each a `reproduce --out`).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        /// Fit every folder from this window instead of its own.
+        #[arg(long, value_name = "RATIO")]
+        fit_from: Option<f64>,
+        /// Fit every folder with this shape instead of its own (needs --fit-from).
+        #[arg(long, value_name = "SHAPE", requires = "fit_from")]
+        fit_shape: Option<granwgpu::reproduce::FitShape>,
     },
     /// Bias and coverage of the Table 1 fits on synthetic sweeps with the
     /// finished sweep's sizes, measured errors and fitted parameters
@@ -108,6 +127,11 @@ enum SweepStep {
         /// Bootstrap redraws per synthetic sweep.
         #[arg(long, default_value_t = 200)]
         replicates: u32,
+        /// The function of L_x the synthetic sweeps are made from, fitted to
+        /// the sweep with this shape (default: the sweep's own fit shape,
+        /// which is the one studied).
+        #[arg(long, value_name = "SHAPE")]
+        truth_shape: Option<granwgpu::reproduce::FitShape>,
     },
 }
 
@@ -358,6 +382,11 @@ enum Command {
         /// L_x/L_c(theory) ≥ this (default: 0.9; smoke 0.8).
         #[arg(long, value_name = "RATIO")]
         fit_from: Option<f64>,
+        /// The function of L_x Table 1's fits use: pole (the leading term,
+        /// the default), mode (the linear theory's shear mode whole) or
+        /// pole-plus-constant (docs/method.md §6).
+        #[arg(long, value_name = "SHAPE")]
+        fit_shape: Option<granwgpu::reproduce::FitShape>,
         /// No progress bars.
         #[arg(long)]
         quiet: bool,
@@ -465,6 +494,7 @@ fn real_main() -> anyhow::Result<()> {
             sample_tau,
             reference_sample,
             fit_from,
+            fit_shape,
             quiet,
             estimate_only,
             shards,
@@ -488,6 +518,9 @@ fn real_main() -> anyhow::Result<()> {
             spec.tau_critical_lengths = tau_critical_length;
             if let Some(f) = fit_from {
                 spec.fit_from = f;
+            }
+            if let Some(s) = fit_shape {
+                spec.fit_shape = s;
             }
             for (given, field) in [
                 (equilibrate_tau, &mut spec.eq_tau),
@@ -1007,10 +1040,15 @@ fn sweep(step: SweepStep) -> anyhow::Result<()> {
             println!("alpha {alpha}: merged {} sizes", a.sizes.len());
             Ok(())
         }
-        SweepStep::Table { out, fit_from } => {
+        SweepStep::Table { out, fit_from, fit_shape } => {
             let mut spec = granwgpu::reproduce::load_spec(&out)?;
             if let Some(f) = fit_from {
                 spec.fit_from = granwgpu::reproduce::check_fit_from(f)?;
+            }
+            if let Some(s) = fit_shape {
+                spec.fit_shape = s;
+            }
+            if fit_from.is_some() || fit_shape.is_some() {
                 granwgpu::reproduce::save_spec(&spec, &out)?;
             }
             let results = granwgpu::reproduce::sweep_table(&spec, &out)?;
@@ -1018,7 +1056,20 @@ fn sweep(step: SweepStep) -> anyhow::Result<()> {
             println!("wrote {}", out.join("table1.md").display());
             Ok(())
         }
-        SweepStep::FitCoverage { out, alpha, sweeps, replicates } => {
+        SweepStep::Combine { dirs, out, fit_from, fit_shape } => {
+            let choice = match fit_from {
+                Some(f) => Some(granwgpu::reproduce::FitChoice {
+                    fit_from: granwgpu::reproduce::check_fit_from(f)?,
+                    shape: fit_shape.unwrap_or_default(),
+                }),
+                None => None,
+            };
+            let results = granwgpu::reproduce::sweep_combine(&dirs, &out, choice)?;
+            print!("{}", granwgpu::reproduce::table_markdown(&results));
+            println!("wrote {}", out.join("table1.md").display());
+            Ok(())
+        }
+        SweepStep::FitCoverage { out, alpha, sweeps, replicates, truth_shape } => {
             let spec = granwgpu::reproduce::load_spec(&out)?;
             if sweeps < 20 || replicates < 20 {
                 anyhow::bail!("--sweeps {sweeps} --replicates {replicates}: use at least 20 of each for a coverage");
@@ -1028,8 +1079,15 @@ fn sweep(step: SweepStep) -> anyhow::Result<()> {
                 if !spec.alphas.contains(&a) {
                     anyhow::bail!("--alpha {a}: the sweep in {} has alpha {:?}", out.display(), spec.alphas);
                 }
-                let c = granwgpu::reproduce::sweep_fit_coverage(&spec, a, &out, sweeps, replicates)?;
-                println!("alpha {a}: {sweeps} synthetic sweeps, {replicates} bootstrap redraws each");
+                let truth = truth_shape.unwrap_or(spec.fit_shape);
+                let c = granwgpu::reproduce::sweep_fit_coverage(&spec, a, &out, sweeps, replicates, truth)?;
+                println!(
+                    "alpha {a}: {sweeps} synthetic sweeps of the {} form, {replicates} bootstrap redraws each, \
+                     fitted with the {} form from {} L_c(theory)",
+                    truth.name(),
+                    spec.fit_shape.name(),
+                    spec.fit_from
+                );
                 println!(
                     "| quantity | truth | mean | bias/spread | spread | rms error | rms pull | within 1σ | within 2σ |"
                 );
@@ -1122,10 +1180,18 @@ fn reproduce(spec: SweepSpec, how: Reproduce) -> anyhow::Result<()> {
             ps * bytes / 3.0e12 / 3600.0
         );
     }
-    if shards > 1 && rate.is_finite() {
+    if rate.is_finite() && ps > 0.0 {
+        // A Slurm array: one (size, shard) task per node, the sweep as long
+        // as its longest task or its share of the total, whichever is more.
+        let (sizes, largest) = granwgpu::reproduce::pending_sizes(&spec, &out)?;
+        let s = if shards > 1 { shards } else { 64.min(spec.trajectories) };
+        let tasks = sizes * s as usize;
+        let hours = |x: f64| x / rate / 3600.0;
         eprintln!(
-            "in {shards} shards per size: about {:.1} min of such a machine per shard, so about that for the sweep on {shards} such machines at once",
-            ps / rate / 60.0 / shards as f64
+            "on a Slurm array (--shards {s}): {sizes} sizes × {s} shards = {tasks} tasks, the longest {:.1} h on a machine like this one; on {tasks} such nodes about {:.1} h, on 16 about {:.1} h",
+            hours(largest / s as f64),
+            hours(largest / s as f64),
+            hours((ps / 16.0).max(largest / s as f64))
         );
     }
     if estimate_only {

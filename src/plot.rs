@@ -1,5 +1,5 @@
 //! Figures, as SVG and PNG (plotters): data points with error bars and a
-//! fitted line ([`Figure`]), and log-log curves ([`Curves`]).
+//! fitted curve ([`Figure`]), and log-log curves ([`Curves`]).
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -20,7 +20,7 @@ fn series_color(i: usize) -> RGBAColor {
     RGBColor(r, g, b).to_rgba()
 }
 
-/// One figure: points used by the fit, points left out, and the fitted line.
+/// One figure: points used by the fit, points left out, and the fitted curve.
 pub struct Figure<'a> {
     pub title: &'a str,
     pub x_label: &'a str,
@@ -29,8 +29,8 @@ pub struct Figure<'a> {
     pub used: Vec<(f64, f64, f64)>,
     /// (x, y, σ_y) of the points outside the fit (drawn hollow).
     pub other: Vec<(f64, f64, f64)>,
-    /// y = a + b x, with its legend text.
-    pub line: Option<(f64, f64, &'a str)>,
+    /// The fit's curve as a polyline (two points for a straight line), with its legend text.
+    pub curve: Option<(Vec<(f64, f64)>, &'a str)>,
     /// A vertical marker (e.g. the theory L_c) with its legend text.
     pub marker: Option<(f64, &'a str)>,
 }
@@ -47,17 +47,15 @@ where
         xs.push(x);
     }
     let (mut x0, mut x1) = xs.iter().fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(*x), b.max(*x)));
-    if let Some((a, b, _)) = f.line
-        && b != 0.0
-    {
-        x1 = x1.max(-a / b);
+    if let Some((c, _)) = &f.curve {
+        x1 = c.iter().fold(x1, |m, p| m.max(p.0));
     }
     let pad = 0.05 * (x1 - x0).max(1e-6);
     x0 -= pad;
     x1 += pad;
     let mut ys: Vec<f64> = all.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2]).collect();
-    if let Some((a, b, _)) = f.line {
-        ys.extend([a + b * x0, a + b * x1]);
+    if let Some((c, _)) = &f.curve {
+        ys.extend(c.iter().map(|p| p.1).filter(|y| y.is_finite()));
     }
     ys.push(0.0);
     let (mut y0, mut y1) = ys.iter().fold((f64::MAX, f64::MIN), |(a, b), y| (a.min(*y), b.max(*y)));
@@ -79,11 +77,11 @@ where
         .axis_desc_style(AXIS_FONT)
         .draw()
         .map_err(err)?;
-    if let Some((a, b, label)) = f.line {
+    if let Some((c, label)) = &f.curve {
         chart
-            .draw_series(LineSeries::new([(x0, a + b * x0), (x1, a + b * x1)], RED.stroke_width(2)))
+            .draw_series(LineSeries::new(c.iter().copied().filter(|p| p.1.is_finite()), RED.stroke_width(2)))
             .map_err(err)?
-            .label(label)
+            .label(*label)
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
     }
     if let Some((x, label)) = f.marker {

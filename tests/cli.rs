@@ -187,8 +187,8 @@ fn the_command_line_adds_its_advice_to_library_errors() {
     assert!(err.contains("already holds the results of a run: choose another --out"), "{err}");
 }
 
-/// `reproduce --estimate-only` states the cost on this machine, on N
-/// machines at once with `--shards N`, and a GPU's bound from the traffic
+/// `reproduce --estimate-only` states the cost on this machine, on a Slurm
+/// array of `--shards N` per size (its tasks and longest task), and a GPU's bound from the traffic
 /// model, marked as a prediction; it runs nothing.
 #[test]
 fn the_paper_preset_states_its_cost_three_ways() {
@@ -202,6 +202,7 @@ fn the_paper_preset_states_its_cost_three_ways() {
     let text = String::from_utf8(out.stderr).unwrap();
     assert!(text.contains("estimated cost:") && text.contains("particle-steps/s on cpu"), "{text}");
     assert!(text.contains("on one GPU (a prediction, not a measurement)") && text.contains("bytes per particle-step"));
-    assert!(text.contains("in 4 shards per size"), "{text}");
+    // The paper's 16 ratios at α = 0.9 are 14 whole-layer sizes.
+    assert!(text.contains("on a Slurm array (--shards 4): 14 sizes × 4 shards = 56 tasks, the longest"), "{text}");
     assert!(!dir.path().join("p").join("alpha-0.900").exists(), "an estimate runs no size");
 }

@@ -5,7 +5,7 @@
 //! is written, a second call resumes from the finished sizes, and a damaged
 //! size file is refused.
 
-use granwgpu::reproduce::{self, Options, Preset, SweepSpec};
+use granwgpu::reproduce::{self, FitShape, Options, Preset, SweepSpec};
 use granwgpu::{Backend, theory};
 
 #[test]
@@ -78,6 +78,29 @@ fn smoke_reproduction_finds_the_critical_length() {
     let again = reproduce::reproduce(&spec, &opts).unwrap();
     assert!(t.elapsed().as_secs_f64() < 5.0, "resuming re-ran sizes");
     assert_eq!(again[0].energy_fit.critical_length.unwrap().mean, lc_e.mean, "resumed analysis differs");
+
+    // Combined from its folder: the same Table 1, and the amplitude figure;
+    // with a window and shape of its own the fits follow them (the smoke
+    // window's three sizes are too few for the pole plus a constant, a named
+    // failure; the whole mode fits them); an α in two folders is refused.
+    let combined = out.with_extension("combined");
+    let _ = std::fs::remove_dir_all(&combined);
+    reproduce::sweep_combine(std::slice::from_ref(&out), &combined, None).unwrap();
+    assert_eq!(std::fs::read_to_string(combined.join("table1.md")).unwrap(), table);
+    assert!(combined.join("amplitudes.png").exists() && out.join("amplitudes.svg").exists());
+    let choice = |shape| Some(reproduce::FitChoice { fit_from: 0.8, shape });
+    let pc =
+        reproduce::sweep_combine(std::slice::from_ref(&out), &combined, choice(FitShape::PolePlusConstant)).unwrap();
+    assert!(
+        pc[0].energy_fit.fit.is_none() && pc[0].energy_fit.flags[0].contains("too few sizes"),
+        "{:?}",
+        pc[0].energy_fit
+    );
+    let mode = reproduce::sweep_combine(std::slice::from_ref(&out), &combined, choice(FitShape::Mode)).unwrap();
+    assert!(mode[0].energy_fit.fit.as_ref().is_some_and(|f| f.shape == FitShape::Mode && f.dof == 1));
+    assert!(std::fs::read_to_string(combined.join("table1.md")).unwrap().contains("shear mode whole"));
+    let e = reproduce::sweep_combine(&[out.clone(), out.clone()], &combined, None).unwrap_err();
+    assert!(e.to_string().contains("alpha = 0.9 is in two of the folders"), "{e}");
 
     // A damaged size file is an error that names it, and is left as it is.
     let size = reproduce::size_path(&out, 0.9, a.sizes[0].ratio);

@@ -11,12 +11,13 @@
 //! analysis: the shared E_h(N) fit and background, and so their
 //! correlations across sizes, are inside it. The spread of the replicates is
 //! the error of L_c and of the amplitudes; failures of replicate fits are
-//! counted and flag the fit.
+//! counted and flag the fit. Every fit uses the sweep's [`Shape`] (the pole
+//! unless `--fit-shape` says otherwise).
 
 use super::SweepSpec;
 use super::size::SizeResult;
 use crate::dimension::Dimension;
-use crate::fit::{self, Background, FitFailure, PoleFit};
+use crate::fit::{self, Background, FitFailure, PoleFit, Shape};
 use crate::rng::{Purpose, Sequence, normal_pair};
 use crate::stats::Estimate;
 use serde::Serialize;
@@ -80,9 +81,17 @@ struct Core {
     fluctuations_common: Result<PoleFit, FitFailure>,
 }
 
+/// How the fits are made: the window's lower end and the shape.
+#[derive(Clone, Copy, Debug)]
+pub struct FitChoice {
+    pub fit_from: f64,
+    pub shape: Shape,
+}
+
 /// The analysis of `m` without errors of the fits: E_h(N), ε, (Nσ_E²)_h and
-/// the three pole fits over the sizes with ratio ≥ `fit_from`.
-fn core(m: &[Measured], nx: f64, fit_from: f64) -> Core {
+/// the fits of `how.shape` over the sizes with ratio ≥ `how.fit_from`.
+fn core(m: &[Measured], nx: f64, how: FitChoice) -> Core {
+    let (fit_from, shape) = (how.fit_from, how.shape);
     let refs: Vec<&Measured> = m.iter().filter(|s| s.reference).collect();
     // E_h(N) = E∞ + c/N over the references (weighted), or each size's own.
     let eh_fit = reference_line(&refs, 3);
@@ -119,18 +128,18 @@ fn core(m: &[Measured], nx: f64, fit_from: f64) -> Core {
     let window: Vec<usize> = (0..m.len()).filter(|&i| m[i].usable && m[i].ratio >= fit_from).collect();
     let energy_points: Vec<(f64, f64, f64)> =
         window.iter().filter_map(|&i| epsilon[i].map(|e| (m[i].length, e.mean, e.stderr))).collect();
-    let energy = fit::pole_fit(&energy_points, nx, 1, &Background::None);
+    let energy = fit::pole_fit(&energy_points, nx, 1, shape, &Background::None);
     let sigma_points: Vec<(f64, f64, f64)> =
         window.iter().map(|&i| (m[i].length, m[i].sigma_e2.mean, m[i].sigma_e2.stderr)).collect();
     let (fluctuations, fluctuations_paper, fluctuations_common) = if background.mean.is_finite() {
         let own = Background::PerPoint(window.iter().map(|&i| background.mean / m[i].particles).collect());
         let common = match &energy {
-            Ok(e) => fit::pole_amplitude_at(&sigma_points, nx, 2, &own, e.critical_length),
+            Ok(e) => fit::pole_amplitude_at(&sigma_points, nx, 2, shape, &own, e.critical_length),
             Err(e) => Err(*e),
         };
         (
-            fit::pole_fit(&sigma_points, nx, 2, &own),
-            fit::pole_fit(&sigma_points, nx, 2, &Background::AtCriticalLength(background.mean / nx)),
+            fit::pole_fit(&sigma_points, nx, 2, shape, &own),
+            fit::pole_fit(&sigma_points, nx, 2, shape, &Background::AtCriticalLength(background.mean / nx)),
             common,
         )
     } else {
@@ -260,6 +269,8 @@ pub struct AlphaResult {
     pub nx: f64,
     /// The fit window: sizes with L_x/L_c(theory) ≥ this.
     pub fit_from: f64,
+    /// The function of L_x the fits use.
+    pub fit_shape: Shape,
     /// (Nσ_E²)_h from the references.
     pub background: Estimate,
     /// ⟨ε⟩ per size (None for sizes left out).
@@ -312,15 +323,16 @@ struct Analysed {
     fluctuations_common: SweepFit,
 }
 
-fn analyse_measured(m: &[Measured], nx: f64, fit_from: f64, replicates: u32, seed: u64, sweep: u32) -> Analysed {
-    let core0 = core(m, nx, fit_from);
+fn analyse_measured(m: &[Measured], nx: f64, how: FitChoice, replicates: u32, seed: u64, sweep: u32) -> Analysed {
+    let fit_from = how.fit_from;
+    let core0 = core(m, nx, how);
     type Pick = fn(&Core) -> &Result<PoleFit, FitFailure>;
     let picks: [Pick; 4] = [|c| &c.energy, |c| &c.fluctuations, |c| &c.fluctuations_paper, |c| &c.fluctuations_common];
     // Per fit: the replicates' L_c and amplitudes, and their failures.
     type Replicates = (Vec<f64>, Vec<f64>, Vec<(FitFailure, u32)>);
     let mut samples: [Replicates; 4] = Default::default();
     for r in 0..replicates {
-        let c = core(&redraw(m, seed, r + 1, sweep), nx, fit_from);
+        let c = core(&redraw(m, seed, r + 1, sweep), nx, how);
         for (k, pick) in picks.iter().enumerate() {
             match pick(&c) {
                 Ok(f) => {
@@ -375,13 +387,15 @@ fn psi(m: &[Measured], nx: f64, background: Estimate, fit: &SweepFit) -> Vec<(f6
 pub fn analyse(spec: &SweepSpec, alpha: f64, sizes: Vec<SizeResult>) -> AlphaResult {
     let nx = spec.nx();
     let m: Vec<Measured> = sizes.iter().map(Measured::of).collect();
-    let a = analyse_measured(&m, nx, spec.fit_from, spec.bootstrap_replicates, spec.seed, 0);
+    let how = FitChoice { fit_from: spec.fit_from, shape: spec.fit_shape };
+    let a = analyse_measured(&m, nx, how, spec.bootstrap_replicates, spec.seed, 0);
     AlphaResult {
         dimension: spec.dimension,
         alpha,
         theory_critical_length: spec.hcs(alpha).critical_length(),
         nx,
         fit_from: spec.fit_from,
+        fit_shape: spec.fit_shape,
         background: a.core.background,
         epsilon: m.iter().zip(&a.core.epsilon).map(|(s, e)| (s.length, *e)).collect(),
         psi: psi(&m, nx, a.core.background, &a.fluctuations),
@@ -406,6 +420,11 @@ pub struct Truth {
     /// E_h(N) = e_inf + e_n/N per particle.
     pub e_inf: f64,
     pub e_n: f64,
+    /// The function of L the truth is (the pole, the mode form, or a pole
+    /// plus the constants below).
+    pub shape: Shape,
+    pub energy_constant: f64,
+    pub fluctuation_constant: f64,
 }
 
 impl Truth {
@@ -421,7 +440,8 @@ impl Truth {
 
     /// The parameters a finished α measured, as the truth of its synthetic
     /// sweeps: L_c and L_c N_x A_ε from the energy fit, (A_σ N_x L_c)² from
-    /// the fluctuation fit, the background and E_h(N) from the references.
+    /// the fluctuation fit (and their shape and constants), the background
+    /// and E_h(N) from the references.
     pub fn measured(a: &AlphaResult) -> Option<Truth> {
         let m: Vec<Measured> = a.sizes.iter().map(Measured::of).collect();
         let refs: Vec<&Measured> = m.iter().filter(|s| s.reference).collect();
@@ -433,6 +453,9 @@ impl Truth {
             background: a.background.mean,
             e_inf: line.a,
             e_n: line.b,
+            shape: a.fit_shape,
+            energy_constant: a.energy_fit.fit.as_ref()?.constant,
+            fluctuation_constant: a.fluctuation_fit.fit.as_ref()?.constant,
         })
     }
 }
@@ -446,12 +469,13 @@ pub fn synthetic(template: &[Measured], truth: &Truth, nx: f64, seed: u64, k: u3
         .iter()
         .map(|s| {
             let eh = t.e_inf + t.e_n / s.particles;
-            let d = nx * (t.critical_length - s.length);
-            let eps = t.energy_amplitude / d;
-            let s2 = t.background / s.particles + t.fluctuation_amplitude / (d * d);
+            let (lc, l) = (t.critical_length, s.length);
+            let eps = t.energy_amplitude * t.shape.g(1, nx, lc, l) + t.energy_constant;
+            let s2 =
+                t.background / s.particles + t.fluctuation_amplitude * t.shape.g(2, nx, lc, l) + t.fluctuation_constant;
             Measured {
                 // A size at or beyond the true L_c has no value here.
-                usable: s.usable && d > 0.0,
+                usable: s.usable && l < lc,
                 energy: Estimate::new(eh * (1.0 + eps), s.energy.stderr),
                 sigma_e2: Estimate::new(s2, s2 * s.sigma_e2.stderr / s.sigma_e2.mean),
                 reference_energy: Estimate::new(eh, s.reference_energy.stderr),
@@ -493,6 +517,9 @@ pub struct FitCoverage {
     pub sweeps: u32,
     pub replicates: u32,
     pub truth: Truth,
+    /// The window and shape of the fits studied (the truth's shape may differ).
+    pub fit_from: f64,
+    pub fit_shape: Shape,
     /// Bootstrap errors multiplied by this before the pulls are taken (1:
     /// as the analysis reports them; the tests use 0.5 and 2).
     pub error_scale: f64,
@@ -567,12 +594,12 @@ impl QuantityCoverage {
 }
 
 /// `sweeps` synthetic sweeps like `template` with parameters `truth`, each
-/// analysed with `replicates` bootstrap redraws.
+/// analysed with the fits `how` and `replicates` bootstrap redraws.
 pub fn fit_coverage(
     template: &[Measured],
     truth: &Truth,
     nx: f64,
-    fit_from: f64,
+    how: FitChoice,
     sweeps: u32,
     replicates: u32,
     seed: u64,
@@ -580,7 +607,7 @@ pub fn fit_coverage(
     let mut samples: Vec<Vec<Estimate>> = vec![Vec::new(); COVERED.len()];
     for k in 1..=sweeps {
         let m = synthetic(template, truth, nx, seed, k);
-        let a = analyse_measured(&m, nx, fit_from, replicates, seed, k);
+        let a = analyse_measured(&m, nx, how, replicates, seed, k);
         let fits = [&a.energy, &a.fluctuations, &a.fluctuations_paper, &a.fluctuations_common];
         for (j, &(_, f, lc)) in COVERED.iter().enumerate() {
             let x = if lc { fits[f].critical_length } else { fits[f].amplitude };
@@ -596,7 +623,16 @@ pub fn fit_coverage(
         .zip(&samples)
         .map(|(&(name, f, lc), v)| QuantityCoverage::of(name, truth.of(f, lc), v))
         .collect();
-    FitCoverage { sweeps, replicates, truth: *truth, error_scale: 1.0, quantities, samples }
+    FitCoverage {
+        sweeps,
+        replicates,
+        truth: *truth,
+        fit_from: how.fit_from,
+        fit_shape: how.shape,
+        error_scale: 1.0,
+        quantities,
+        samples,
+    }
 }
 
 #[cfg(test)]
@@ -645,7 +681,12 @@ mod tests {
         background: 0.41,
         e_inf: 0.7504,
         e_n: 0.0,
+        shape: Shape::Pole,
+        energy_constant: 0.0,
+        fluctuation_constant: 0.0,
     };
+
+    const POLE_FROM_0_9: FitChoice = FitChoice { fit_from: 0.9, shape: Shape::Pole };
 
     /// 300 synthetic sweeps with 200 redraws each: an rms pull is then known
     /// to about 1/√(2 · 300) = 4 %, so `covers`' band [0.8, 1.25] is five
@@ -656,7 +697,7 @@ mod tests {
     fn bootstrap_errors_cover_on_synthetic_sweeps() {
         let nx = 2500.0;
         let m = template(&TRUTH, nx);
-        let c = fit_coverage(&m, &TRUTH, nx, 0.9, 300, 200, 7);
+        let c = fit_coverage(&m, &TRUTH, nx, POLE_FROM_0_9, 300, 200, 7);
         for q in &c.quantities {
             eprintln!("{q:?}");
         }
@@ -671,6 +712,34 @@ mod tests {
         }
     }
 
+    /// The estimator Table 1 uses (docs/reproduce.md): on sweeps whose truth
+    /// is a pole plus the constants the α = 0.8 data fit (ε: −5.3 × 10⁻⁴,
+    /// σ_E²: −3.7 × 10⁻⁶), the pole plus a constant is unbiased and its
+    /// errors cover (errors off by 2 caught, as above); the pole alone on the
+    /// same sweeps is not: its L_c N_x A_ε sits more than one spread low
+    /// (the study measured 2.6), and its errors do not cover.
+    #[test]
+    fn pole_plus_constant_covers_where_the_pole_is_biased() {
+        let nx = 2500.0;
+        let truth =
+            Truth { shape: Shape::PolePlusConstant, energy_constant: -5.3e-4, fluctuation_constant: -3.7e-6, ..TRUTH };
+        let m = template(&truth, nx);
+        let how = FitChoice { fit_from: 0.85, shape: Shape::PolePlusConstant };
+        let c = fit_coverage(&m, &truth, nx, how, 300, 200, 7);
+        for q in &c.quantities {
+            eprintln!("{q:?}");
+        }
+        assert!(c.covers(), "the pole plus a constant's errors do not cover");
+        assert!(!c.with_error_scale(2.0).covers() && !c.with_error_scale(0.5).covers());
+        for q in c.quantities.iter().filter(|q| !q.name.ends_with("paper_form")) {
+            assert!(q.bias_over_spread.abs() < 0.2 && q.fitted == 300, "{q:?}");
+        }
+        let pole = fit_coverage(&m, &truth, nx, FitChoice { shape: Shape::Pole, ..how }, 300, 200, 7);
+        let k = pole.quantities.iter().find(|q| q.name == "lc_nx_a_epsilon").unwrap();
+        assert!(k.bias_over_spread < -1.0, "{k:?}");
+        assert!(!pole.covers(), "the pole's errors cover a truth it does not describe");
+    }
+
     /// A fit that cannot be made says why, in its flags, and gives no value;
     /// a bootstrap whose redraws often fail flags the fit it keeps.
     #[test]
@@ -678,9 +747,9 @@ mod tests {
         let nx = 2500.0;
         let m = synthetic(&template(&TRUTH, nx), &TRUTH, nx, 3, 1);
         // Window from 0.98: two sizes, no fit.
-        let a = analyse_measured(&m, nx, 0.98, 50, 3, 0);
+        let a = analyse_measured(&m, nx, FitChoice { fit_from: 0.98, ..POLE_FROM_0_9 }, 50, 3, 0);
         assert!(a.energy.critical_length.is_none() && a.energy.failure == Some(FitFailure::TooFewPoints));
-        assert!(a.energy.flags[0].contains("fewer than 3 sizes"), "{:?}", a.energy.flags);
+        assert!(a.energy.flags[0].contains("too few sizes"), "{:?}", a.energy.flags);
         // σ_E² at the background alone: no pole to find.
         let flat: Vec<Measured> = m
             .iter()
@@ -689,7 +758,7 @@ mod tests {
                 ..s.clone()
             })
             .collect();
-        let a = analyse_measured(&flat, nx, 0.9, 200, 3, 0);
+        let a = analyse_measured(&flat, nx, POLE_FROM_0_9, 200, 3, 0);
         let f = &a.fluctuations;
         assert!(f.flagged(), "{f:?}");
         assert!(
@@ -697,7 +766,7 @@ mod tests {
             "a fit of pure background passed unflagged: {f:?}"
         );
         // The sweep itself is not flagged.
-        let a = analyse_measured(&m, nx, 0.9, 200, 3, 0);
+        let a = analyse_measured(&m, nx, POLE_FROM_0_9, 200, 3, 0);
         assert!(!a.energy.flagged() && !a.fluctuations.flagged(), "{:?} {:?}", a.energy.flags, a.fluctuations.flags);
         assert_eq!(a.energy.ratios, vec![0.91, 0.94, 0.96, 0.97, 0.985]);
     }

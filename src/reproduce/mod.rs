@@ -25,7 +25,8 @@ mod paper;
 mod size;
 pub mod slurm;
 
-pub use analysis::{AlphaResult, FitCoverage, Measured, SweepFit, Truth, analyse, fit_coverage};
+pub use crate::fit::Shape as FitShape;
+pub use analysis::{AlphaResult, FitChoice, FitCoverage, Measured, SweepFit, Truth, analyse, fit_coverage};
 pub use output::table_markdown;
 pub use paper::{PAPER_TABLE1, PaperRow, paper_row};
 pub use size::{
@@ -34,6 +35,7 @@ pub use size::{
 
 use crate::dimension::Dimension;
 use crate::files::write_atomic;
+use crate::fit::Shape;
 use crate::scene::{Duration, Dynamics, Geometry, GeometryKind, InitialDistribution, Observe, Run, Scene, System};
 use crate::simulation::{Backend, Simulation, Watch};
 use crate::theory::Hcs;
@@ -93,6 +95,10 @@ pub struct SweepSpec {
     /// L_x/L_c(theory) ≥ this (docs/method.md §6).
     #[serde(default = "default_fit_from")]
     pub fit_from: f64,
+    /// The function of L_x the fits use (docs/method.md §6); the pole unless
+    /// `--fit-shape` chose another. Written to sweep.json only then.
+    #[serde(default, skip_serializing_if = "Shape::is_pole")]
+    pub fit_shape: Shape,
     /// Redraws of the parametric bootstrap that gives the fits' errors.
     #[serde(default = "default_bootstrap_replicates")]
     pub bootstrap_replicates: u32,
@@ -108,6 +114,11 @@ fn default_bootstrap_replicates() -> u32 {
 
 /// The quick and paper presets' fit window (docs/method.md §6).
 pub const FIT_FROM: f64 = 0.9;
+/// The estimator of Table 1 (docs/reproduce.md, "The estimator"): the pole
+/// plus a constant from 0.85 L_c(theory), the paper preset's fits; the
+/// quick preset, with four sizes in its window, keeps the pole.
+pub const TABLE_FIT_SHAPE: Shape = Shape::PolePlusConstant;
+pub const TABLE_FIT_FROM: f64 = 0.85;
 /// Bootstrap redraws of every preset.
 pub const BOOTSTRAP_REPLICATES: u32 = 1000;
 
@@ -133,6 +144,7 @@ impl SweepSpec {
                 ref_sample: 400.0,
                 tau_critical_lengths: Vec::new(),
                 fit_from: 0.8,
+                fit_shape: Shape::Pole,
                 bootstrap_replicates: BOOTSTRAP_REPLICATES,
             },
             Preset::Quick => SweepSpec {
@@ -154,6 +166,7 @@ impl SweepSpec {
                 ref_sample: 400.0,
                 tau_critical_lengths: Vec::new(),
                 fit_from: FIT_FROM,
+                fit_shape: Shape::Pole,
                 bootstrap_replicates: BOOTSTRAP_REPLICATES,
             },
             Preset::Paper => SweepSpec {
@@ -176,7 +189,8 @@ impl SweepSpec {
                 ref_equilibrate: 20.0,
                 ref_sample: 400.0,
                 tau_critical_lengths: Vec::new(),
-                fit_from: FIT_FROM,
+                fit_from: TABLE_FIT_FROM,
+                fit_shape: TABLE_FIT_SHAPE,
                 bootstrap_replicates: BOOTSTRAP_REPLICATES,
             },
         }
@@ -357,6 +371,21 @@ pub fn estimate(spec: &SweepSpec, opts: &Options) -> anyhow::Result<(f64, f64, f
     Ok((todo, collisions, rate))
 }
 
+/// The sizes still to run and the particle-steps of the largest: what a
+/// Slurm array's longest (size, shard) task is made of.
+pub fn pending_sizes(spec: &SweepSpec, out: &Path) -> anyhow::Result<(usize, f64)> {
+    let (mut n, mut largest) = (0, 0.0f64);
+    for &alpha in &spec.alphas {
+        for r in spec.sizes(alpha)?.0 {
+            if load_size(&size_path(out, alpha, r), &key(spec, alpha, r))?.is_none() {
+                n += 1;
+                largest = largest.max(size_cost(spec, alpha, r)?);
+            }
+        }
+    }
+    Ok((n, largest))
+}
+
 /// The GPU traffic model's bytes per particle-step (`bench::bytes_per_particle_step`,
 /// the default kernel variants) of the sweep's largest size of its first α:
 /// with a device's memory bandwidth, a lower bound on the sweep's time there.
@@ -527,16 +556,54 @@ pub fn sweep_table(spec: &SweepSpec, out: &Path) -> anyhow::Result<Vec<AlphaResu
     Ok(results)
 }
 
+/// Table 1 of several sweep folders together (one α each, say): each
+/// folder's α analysed from its finished sizes, with `choice` (window,
+/// shape) in place of the folders' own where given; writes OUT/table1.md,
+/// table1.json, amplitudes.{svg,png} and figure5.{svg,png}, in α order.
+pub fn sweep_combine(
+    dirs: &[PathBuf],
+    out: &Path,
+    choice: Option<analysis::FitChoice>,
+) -> anyhow::Result<Vec<AlphaResult>> {
+    let mut results = Vec::new();
+    for d in dirs {
+        let mut spec = load_spec(d)?;
+        if let Some(c) = choice {
+            (spec.fit_from, spec.fit_shape) = (c.fit_from, c.shape);
+        }
+        for &alpha in &spec.alphas {
+            if results.iter().any(|a: &AlphaResult| a.alpha == alpha) {
+                anyhow::bail!(
+                    "alpha = {alpha} is in two of the folders (the second: {}); give each α once",
+                    d.display()
+                );
+            }
+            results.push(analyse(&spec, alpha, finished_sizes(&spec, alpha, d)?));
+        }
+    }
+    if results.iter().any(|a| a.dimension != results[0].dimension) {
+        anyhow::bail!("the folders mix spheres and disks: combine each dimension on its own");
+    }
+    results.sort_by(|a, b| b.alpha.total_cmp(&a.alpha));
+    std::fs::create_dir_all(out)
+        .map_err(|e| anyhow::anyhow!("cannot create {}: {e}; choose another --out", out.display()))?;
+    output::write_table1(out, &results)?;
+    Ok(results)
+}
+
 /// The fits' bias and coverage for one α of a finished sweep: `sweeps`
-/// synthetic sweeps with its sizes and measured errors and its fitted
-/// parameters as the truth, each analysed with `replicates` bootstrap
-/// redraws (docs/method.md §6); also written to `alpha-*/fit-coverage.json`.
+/// synthetic sweeps with its sizes and measured errors and, as the truth,
+/// the parameters its fits of shape `truth_shape` give, each analysed with
+/// the sweep's own fits and `replicates` bootstrap redraws (docs/method.md
+/// §6); also written to `alpha-*/fit-coverage.json` (`fit-coverage-truth-SHAPE.json`
+/// where the truth's shape is not the fits').
 pub fn sweep_fit_coverage(
     spec: &SweepSpec,
     alpha: f64,
     out: &Path,
     sweeps: u32,
     replicates: u32,
+    truth_shape: Shape,
 ) -> anyhow::Result<FitCoverage> {
     let sizes = finished_sizes(spec, alpha, out)?;
     if sizes.is_empty() {
@@ -546,7 +613,7 @@ pub fn sweep_fit_coverage(
             out.display()
         );
     }
-    let a = analyse(spec, alpha, sizes);
+    let a = analyse(&SweepSpec { fit_shape: truth_shape, ..spec.clone() }, alpha, sizes);
     let truth = Truth::measured(&a).ok_or_else(|| {
         let flags: Vec<&String> = a.energy_fit.flags.iter().chain(&a.fluctuation_fit.flags).collect();
         anyhow::anyhow!(
@@ -555,9 +622,15 @@ pub fn sweep_fit_coverage(
         )
     })?;
     let m: Vec<Measured> = a.sizes.iter().map(Measured::of).collect();
-    let c = fit_coverage(&m, &truth, a.nx, spec.fit_from, sweeps, replicates, spec.seed);
+    let how = analysis::FitChoice { fit_from: spec.fit_from, shape: spec.fit_shape };
+    let c = fit_coverage(&m, &truth, a.nx, how, sweeps, replicates, spec.seed);
     let dir = alpha_dir(out, alpha);
-    write_atomic(&dir.join("fit-coverage.json"), serde_json::to_string_pretty(&c)?.as_bytes())?;
+    let name = if truth_shape == spec.fit_shape {
+        "fit-coverage.json".to_string()
+    } else {
+        format!("fit-coverage-truth-{}.json", truth_shape.name())
+    };
+    write_atomic(&dir.join(name), serde_json::to_string_pretty(&c)?.as_bytes())?;
     Ok(c)
 }
 

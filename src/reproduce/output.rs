@@ -7,20 +7,31 @@ use super::paper::{PaperRow, paper_row};
 use super::size::SizeResult;
 use crate::dimension::Dimension;
 use crate::files::{write_atomic, write_csv};
+use crate::fit::{PoleFit, Shape as FitShape};
 use crate::plot::{self, Figure};
 use crate::stats::Estimate;
 use serde::Serialize;
 use std::path::Path;
 
-/// The figures of one α: ⟨ε⟩⁻¹ and ψ against L_x, each with the line its
-/// pole fit implies (1/⟨ε⟩ = N_x (L_c − L)/K; ψ = (L_c − L)[N_x (Nσ_E²)_h/(L_c K)]^{1/2}).
+/// The figures of one α: ⟨ε⟩⁻¹ and ψ against L_x, each with the curve its
+/// fit implies (for the pole straight lines: 1/⟨ε⟩ = N_x (L_c − L)/K;
+/// ψ = (L_c − L)[N_x (Nσ_E²)_h/(L_c K)]^{1/2}).
 fn figures(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
     let nx = a.nx;
     let lc_label = format!("first-Sonine L_c = {:.2} ℓ₀", a.theory_critical_length);
-    // The fit's legend gives the L_c it measures (the line's zero).
+    // The fit's legend gives the L_c it measures (the curve's zero).
     let fit_label = |f: &SweepFit| match f.critical_length {
-        Some(lc) => format!("pole fit: L_c = {:.3} ± {:.3} ℓ₀", lc.mean, lc.stderr),
+        Some(lc) => format!("{} fit: L_c = {:.3} ± {:.3} ℓ₀", a.fit_shape.name(), lc.mean, lc.stderr),
         None => String::new(),
+    };
+    // The model from the smallest size to L_c (a straight line for the pole).
+    let l0 = a.sizes.iter().map(|s| s.length).fold(f64::MAX, f64::min);
+    let curve = |f: &PoleFit, y: &dyn Fn(f64) -> f64| -> Vec<(f64, f64)> {
+        let n = if a.fit_shape == FitShape::Pole { 1 } else { 60 };
+        let lc = f.critical_length;
+        let mut c: Vec<(f64, f64)> = (0..n).map(|i| l0 + (lc - l0) * i as f64 / n as f64).map(|l| (l, y(l))).collect();
+        c.push((lc, 0.0));
+        c
     };
     let e_label = fit_label(&a.energy_fit);
     let mut fig = Figure {
@@ -29,11 +40,7 @@ fn figures(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
         y_label: "1/⟨ε⟩",
         used: Vec::new(),
         other: Vec::new(),
-        line: a
-            .energy_fit
-            .fit
-            .as_ref()
-            .map(|f| (nx * f.critical_length / f.amplitude, -nx / f.amplitude, e_label.as_str())),
+        curve: a.energy_fit.fit.as_ref().map(|f| (curve(f, &|l| 1.0 / f.value(nx, l)), e_label.as_str())),
         marker: Some((a.theory_critical_length, &lc_label)),
     };
     for (l, e) in &a.epsilon {
@@ -47,14 +54,15 @@ fn figures(dir: &Path, a: &AlphaResult) -> anyhow::Result<()> {
     plot::write(&dir.join("fig-epsilon"), &fig)?;
     if let Some(f) = &a.fluctuation_fit.fit {
         let psi_label = fit_label(&a.fluctuation_fit);
-        let slope = (nx * a.background.mean / (f.critical_length * f.amplitude)).sqrt();
+        let bg = a.background.mean;
+        let psi = |l: f64| (nx * f.critical_length * f.value(nx, l) / bg).powf(-0.5);
         let mut fig = Figure {
             title: &format!("ψ against L_x, α = {}", a.alpha),
             x_label: "L_x / ℓ₀",
             y_label: "ψ = [N_x L_c (σ_E² − (Nσ_E²)_h/N)/(Nσ_E²)_h]^(−1/2)",
             used: Vec::new(),
             other: Vec::new(),
-            line: Some((slope * f.critical_length, -slope, psi_label.as_str())),
+            curve: Some((curve(f, &psi), psi_label.as_str())),
             marker: Some((a.theory_critical_length, &lc_label)),
         };
         for (l, p) in &a.psi {
@@ -129,9 +137,18 @@ pub fn table_markdown(results: &[AlphaResult]) -> String {
         }
         _ => "Theory predicts 2 for both amplitude columns.",
     };
+    let shape = match results.first().map(|a| a.fit_shape) {
+        Some(FitShape::Mode) => {
+            " The fitted function is the linear theory's shear mode whole (fit shape mode, docs/method.md §6)."
+        }
+        Some(FitShape::PolePlusConstant) => {
+            " The fitted function is the pole plus a constant (fit shape pole-plus-constant)."
+        }
+        _ => "",
+    };
     s.push_str(&format!(
         "\nErrors: standard deviation of a parametric bootstrap through the whole analysis. \
-         Fits use the stable sizes with L_x/L_c(theory) ≥ the fit window (analysis.json: fit_from). \
+         Fits use the stable sizes with L_x/L_c(theory) ≥ the fit window (analysis.json: fit_from).{shape} \
          {predicts}\n"
     ));
     s.push_str("\nCross-checks:\n");
@@ -450,5 +467,36 @@ pub fn write_table1(out: &Path, results: &[AlphaResult]) -> anyhow::Result<()> {
             }
         })
         .collect();
+    amplitudes(&out.join("amplitudes"), results)?;
     write_atomic(&out.join("table1.json"), serde_json::to_string_pretty(&rows)?.as_bytes())
+}
+
+/// Both amplitude columns against α: ours with their errors, the paper's
+/// (spheres only) and the theory's values, 2 and 2 (disks: 3/2 and 9/4).
+fn amplitudes(stem: &Path, results: &[AlphaResult]) -> anyhow::Result<()> {
+    let ours = |f: fn(&AlphaResult) -> &SweepFit| -> Vec<plot::PointWithError> {
+        results.iter().filter_map(|a| f(a).amplitude.map(|e| (a.alpha, e.mean, e.stderr))).collect()
+    };
+    let paper = |f: fn(&PaperRow) -> f64| -> Vec<plot::PointWithError> {
+        results.iter().filter_map(|a| paper_of(a).map(|p| (a.alpha, f(p), 0.0))).collect()
+    };
+    let shape = results.first().map_or("pole", |a| a.fit_shape.name());
+    let mut series = vec![
+        (format!("L_c N_x A_ε, ours ({shape} fit)"), ours(|a| &a.energy_fit)),
+        (format!("(A_σ N_x L_c)², ours ({shape} fit)"), ours(|a| &a.fluctuation_fit)),
+    ];
+    let lines = match results.first().map(|a| a.dimension) {
+        Some(Dimension::Two) => {
+            vec![("theory, L_c N_x A_ε: 3/2".into(), 1.5), ("theory, (A_σ N_x L_c)²: 9/4".into(), 2.25)]
+        }
+        _ => {
+            series.push(("L_c N_x A_ε, paper".into(), paper(|p| p.lc_nx_a_epsilon)));
+            series.push(("(A_σ N_x L_c)², paper".into(), paper(|p| p.a_sigma_nx_lc_squared)));
+            vec![("theory: 2 (both)".into(), 2.0)]
+        }
+    };
+    plot::write_points(
+        stem,
+        &plot::Points { title: "Table 1's amplitudes against α", x_label: "α", y_label: "amplitude", series, lines },
+    )
 }
