@@ -182,6 +182,17 @@ enum Command {
         /// model: a*, η*, P*_ii, P*_xy, ζ/ν₀ (docs/method.md §13).
         #[arg(long)]
         shear: bool,
+        /// With --shear: linear Grad's approach to the steady state of a gas
+        /// sheared at this rate a (v_h/ℓ₀) from an isotropic Maxwellian at
+        /// --from-temperature, printed at --points times up to --until.
+        #[arg(long, value_name = "A", requires = "shear")]
+        rate: Option<f64>,
+        #[arg(long, value_name = "T0", default_value_t = 0.5, requires = "rate")]
+        from_temperature: f64,
+        #[arg(long, value_name = "TIME", default_value_t = 100.0, requires = "rate")]
+        until: f64,
+        #[arg(long, value_name = "N", default_value_t = 40, requires = "rate")]
+        points: u32,
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
@@ -455,8 +466,15 @@ fn real_main() -> anyhow::Result<()> {
             species,
             restitution,
             shear,
+            rate,
+            from_temperature,
+            until,
+            points,
             json,
         } => {
+            if let Some(rate) = rate {
+                return shear_approach(&alpha, dimension, rate, from_temperature, (until, points), json);
+            }
             if shear {
                 return shear_theory(&alpha, dimension, json);
             }
@@ -931,6 +949,44 @@ fn shear_theory(alphas: &[f64], dimension: granwgpu::Dimension, json: bool) -> a
         );
     }
     println!("linear Grad and the viscosity-fitted BGK-type model give the same second moments (docs/method.md §13)");
+    Ok(())
+}
+
+/// `theory --shear --rate A`: linear Grad's approach to the steady state.
+fn shear_approach(
+    alphas: &[f64],
+    dimension: granwgpu::Dimension,
+    rate: f64,
+    t0: f64,
+    (until, points): (f64, u32),
+    json: bool,
+) -> anyhow::Result<()> {
+    let [alpha] = alphas else { anyhow::bail!("--rate: give one --alpha for the approach to the steady state") };
+    if !(until > 0.0 && until.is_finite()) {
+        anyhow::bail!("--until {until}: give a time > 0 (l0/v_h)");
+    }
+    if points == 0 || points > 1_000_000 {
+        anyhow::bail!("--points {points}: give 1 to 10^6 times to print");
+    }
+    let times: Vec<f64> = (0..=points).map(|i| until * i as f64 / points as f64).collect();
+    let path = granwgpu::shear::grad_approach(*alpha, dimension, rate, t0, &times).map_err(anyhow::Error::msg)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&path)?);
+        return Ok(());
+    }
+    let g = granwgpu::shear::ShearTheory::grad(*alpha, dimension);
+    println!(
+        "linear Grad's approach to steady shear (docs/method.md §13): alpha = {alpha}, a = {rate}, T0 = {t0}; steady T = {:.6}, a* = {:.5}",
+        g.steady_temperature(rate),
+        g.reduced_rate
+    );
+    println!("{:>9} {:>11} {:>9} {:>9} {:>9} {:>9}", "time", "T", "a*", "P*_xx", "P*_yy", "P*_xy");
+    for p in path {
+        println!(
+            "{:>9.3} {:>11.6} {:>9.5} {:>9.5} {:>9.5} {:>9.5}",
+            p.time, p.temperature, p.reduced_rate, p.pressure_xx, p.pressure_yy, p.pressure_xy
+        );
+    }
     Ok(())
 }
 

@@ -133,6 +133,108 @@ impl ShearTheory {
     }
 }
 
+/// One point of the closure's approach to the steady state
+/// ([`ShearTheory::approach`]): the temperature and the reduced rate and
+/// stresses at that time.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ShearApproach {
+    pub time: f64,
+    pub temperature: f64,
+    /// a/ν₀(T).
+    pub reduced_rate: f64,
+    /// P*_ij = P_ij/p (P*_zz = 0 for disks).
+    pub pressure_xx: f64,
+    pub pressure_yy: f64,
+    pub pressure_zz: f64,
+    pub pressure_xy: f64,
+}
+
+impl ShearTheory {
+    /// The closure's moment equations in time, from an isotropic Maxwellian
+    /// at `temperature` sheared at `rate` from t = 0: with p_ij = P_ij/n
+    /// (m = 1) and T = Σ p_ii/d,
+    ///
+    ///   dp_ij/dt = −a(δ_ix p_yj + δ_jx p_yi) − ν₀(T)[β(p_ij − T δ_ij) + ζ*_s T δ_ij],
+    ///
+    /// whose trace is the energy balance dT/dt = −(2a/d) p_xy − ζ*_s ν₀ T, a
+    /// closed nonlinear system through ν₀ ∝ √T (the same for both closures:
+    /// the BGK model's P equations are Grad's with its β). Integrated by
+    /// classical Runge–Kutta with steps of 1/200 of min(1/ν₀, 1/a), landing
+    /// on each of `times` (ascending, ≥ 0).
+    pub fn approach(&self, rate: f64, temperature: f64, times: &[f64]) -> Vec<ShearApproach> {
+        let d = self.dimension;
+        let x = d.real();
+        let three = d == Dimension::Three;
+        let (beta, zeta) = (self.beta, self.cooling_rate);
+        // p = (xx, yy, zz, xy).
+        let deriv = |p: [f64; 4]| -> [f64; 4] {
+            let t = (p[0] + p[1] + if three { p[2] } else { 0.0 }) / x;
+            let nu = nu0(d, t.max(0.0));
+            let relax = |pii: f64| -nu * (beta * (pii - t) + zeta * t);
+            [
+                -2.0 * rate * p[3] + relax(p[0]),
+                relax(p[1]),
+                if three { relax(p[2]) } else { 0.0 },
+                -rate * p[1] - nu * beta * p[3],
+            ]
+        };
+        let point = |time: f64, p: [f64; 4]| {
+            let t = (p[0] + p[1] + if three { p[2] } else { 0.0 }) / x;
+            ShearApproach {
+                time,
+                temperature: t,
+                reduced_rate: rate / nu0(d, t),
+                pressure_xx: p[0] / t,
+                pressure_yy: p[1] / t,
+                pressure_zz: p[2] / t,
+                pressure_xy: p[3] / t,
+            }
+        };
+        let mut p = [temperature, temperature, if three { temperature } else { 0.0 }, 0.0];
+        let (mut now, mut out) = (0.0, Vec::with_capacity(times.len()));
+        let add = |p: [f64; 4], k: [f64; 4], h: f64| [0, 1, 2, 3].map(|i| p[i] + h * k[i]);
+        for &until in times {
+            while now < until {
+                let t = (p[0] + p[1] + if three { p[2] } else { 0.0 }) / x;
+                let h = (0.005 / nu0(d, t).max(rate)).min(until - now);
+                let k1 = deriv(p);
+                let k2 = deriv(add(p, k1, h / 2.0));
+                let k3 = deriv(add(p, k2, h / 2.0));
+                let k4 = deriv(add(p, k3, h));
+                p = [0, 1, 2, 3].map(|i| p[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+                now += h;
+            }
+            out.push(point(until, p));
+        }
+        out
+    }
+}
+
+/// Linear Grad's approach ([`ShearTheory::approach`]) with its inputs
+/// checked: 0 < α ≤ 1, a > 0, T0 > 0, the times finite, ascending and ≥ 0
+/// (what `theory --shear --rate` and Python's `theory.shear_approach` run).
+pub fn grad_approach(
+    alpha: f64,
+    d: Dimension,
+    rate: f64,
+    temperature: f64,
+    times: &[f64],
+) -> Result<Vec<ShearApproach>, String> {
+    if !(alpha > 0.0 && alpha <= 1.0) {
+        return Err(format!("alpha = {alpha}: the coefficient of restitution must lie in (0, 1]"));
+    }
+    if !(rate > 0.0 && rate.is_finite()) {
+        return Err(format!("rate = {rate}: give the shear rate a > 0 (v_h/l0)"));
+    }
+    if !(temperature > 0.0 && temperature.is_finite()) {
+        return Err(format!("temperature = {temperature}: give the initial temperature T0 > 0 (0.5 is T_h)"));
+    }
+    if times.iter().any(|t| !(t.is_finite() && *t >= 0.0)) || times.windows(2).any(|w| w[1] < w[0]) {
+        return Err("times: give finite times >= 0 in ascending order".into());
+    }
+    Ok(ShearTheory::grad(alpha, d).approach(rate, temperature, times))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -174,5 +276,41 @@ mod tests {
         // The steady temperature makes a/ν₀(T) the steady a*.
         let t = g.steady_temperature(0.8);
         assert!((Shear { rate: 0.8 }.reduced_rate(Dimension::Three, t) - g.reduced_rate).abs() < 1e-13);
+    }
+
+    /// The approach: from 4 T_s and T_s/4 the closure reaches its own
+    /// steady state (T_s, a*, P*) to 10⁻⁸ by t = 200; along the way the trace obeys the
+    /// energy balance dT/dt = −(2a/d)p_xy − ζ*_s ν₀ T (finite differences);
+    /// the hot start cools and the cold start heats monotonically.
+    #[test]
+    fn the_approach_reaches_the_steady_state_from_either_side() {
+        for d in [Dimension::Two, Dimension::Three] {
+            let g = ShearTheory::grad(0.8, d);
+            let rate = 0.7;
+            let ts = g.steady_temperature(rate);
+            let times: Vec<f64> = (0..=800).map(|i| 0.25 * i as f64).collect();
+            for t0 in [4.0 * ts, 0.25 * ts] {
+                let path = g.approach(rate, t0, &times);
+                let last = path.last().unwrap();
+                assert!((last.temperature / ts - 1.0).abs() < 1e-8, "{d:?} from {t0}: {last:?}");
+                assert!(
+                    (last.reduced_rate - g.reduced_rate).abs() < 1e-8
+                        && (last.pressure_xy - g.pressure_xy).abs() < 1e-8
+                );
+                assert!((last.pressure_yy - g.pressure_yy).abs() < 1e-8, "{last:?}");
+                // The hot start cools, the cold one heats (it may overshoot T_s a little:
+                // the stress lags the temperature).
+                assert!((path[4].temperature - t0) * (ts - t0) > 0.0, "{d:?} from {t0}: {:?}", path[4]);
+                let over = path.iter().map(|q| q.temperature / ts).fold(0.0, f64::max);
+                eprintln!("{d:?} from {:.2} T_s: largest T/T_s {over:.4}", t0 / ts);
+                // The energy balance along the path, at t = 1 (centred difference).
+                let h = 1e-4;
+                let q = g.approach(rate, t0, &[1.0 - h, 1.0, 1.0 + h]);
+                let dtdt = (q[2].temperature - q[0].temperature) / (2.0 * h);
+                let t = q[1].temperature;
+                let balance = -(2.0 * rate / d.real()) * q[1].pressure_xy * t - g.cooling_rate * nu0(d, t) * t;
+                assert!((dtdt - balance).abs() < 1e-6 * balance.abs().max(1e-3), "{d:?}: {dtdt} against {balance}");
+            }
+        }
     }
 }

@@ -110,6 +110,42 @@ fn two_initial_temperatures_reach_one_steady_state() {
     assert!(c1 > 2.0 * c0 && h1 < 0.5 * h0, "cold {c0} -> {c1}, hot {h0} -> {h1}");
 }
 
+/// The approach itself (docs/method.md §13, `scripts/shear-approach.sh`):
+/// from 4 T_s(Grad) at α = 0.9, θ = T/T_s with the run's own T_s (its
+/// mean over t = 40–60) at reduced times t ν₀(T_s) = 5, 10, 20 follows linear
+/// Grad's moment equations started from the same θ0 within 4σ plus 1 %
+/// (the script measured 0.2–0.9 %).
+#[test]
+fn the_approach_follows_linear_grads_moment_equations() {
+    let (alpha, rate) = (0.9, 0.7194);
+    let g = ShearTheory::grad(alpha, Dimension::Three);
+    let ts_grad = g.steady_temperature(rate);
+    let t0 = 4.0 * ts_grad;
+    let text = sheared(alpha, 3, 1.0, 2000, &format!("initial_temperature = {t0}"))
+        .replace("shear = { reduced_rate = 1 }", &format!("shear = {{ rate = {rate} }}"))
+        .replace("trajectories = 8", "trajectories = 16")
+        .replace("equilibrate = { collisions_per_particle = 40 }", "equilibrate = { steps = 0 }")
+        .replace("sample = { collisions_per_particle = 150 }", "sample = { time = 60 }");
+    let scene = Scene::parse(&text, Path::new("shear"), &[]).unwrap();
+    let mut sim = Simulation::new(&scene, Backend::Cpu).unwrap();
+    sim.run(&RunOptions::default()).unwrap();
+    let series = sim.series();
+    let late: Vec<f64> = series.iter().filter(|r| r.time >= 40.0).map(|r| r.temperature.mean).collect();
+    let ts = late.iter().sum::<f64>() / late.len() as f64;
+    let nu = granwgpu::shear::nu0(Dimension::Three, ts);
+    let theta0 = series[0].temperature.mean / ts;
+    let reduced = [5.0, 10.0, 20.0];
+    let grad =
+        g.approach(rate, theta0 * ts_grad, &reduced.map(|s| s / granwgpu::shear::nu0(Dimension::Three, ts_grad)));
+    for (s, gp) in reduced.iter().zip(&grad) {
+        let r = series.iter().min_by(|a, b| (a.time - s / nu).abs().total_cmp(&(b.time - s / nu).abs())).unwrap();
+        let (m, e) = (r.temperature.mean / ts, r.temperature.stderr / ts);
+        let th = gp.temperature / ts_grad;
+        assert!((m - th).abs() < 4.0 * e + 0.01 * th, "t nu0 = {s}: theta {m:.4} ± {e:.4} against Grad's {th:.4}");
+    }
+    assert!(theta0 > 3.5 && (ts / ts_grad - 0.97).abs() < 0.02, "theta0 {theta0}, T_s/T_s(Grad) {}", ts / ts_grad);
+}
+
 /// Strong inelasticity (α = 0.1, a* ≈ 1.1) and a shear far above the
 /// steady one (a* = 5 at T0, which heats the gas 190-fold: a time step of
 /// 0.002 for its collision time, and 0.01 refused by name): finite

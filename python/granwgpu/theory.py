@@ -174,3 +174,18 @@ def shear(alpha: float, dimension: int = 3) -> Dict[str, Any]:
     --json``."""
     rows = json.loads(_granwgpu.theory_shear_json(float(alpha), int(dimension)))
     return {r["closure"]: r for r in rows}
+
+
+def shear_approach(
+    alpha: float, rate: float, temperature: float, times: Sequence[float], dimension: int = 3
+) -> List[Dict[str, Any]]:
+    """Linear Grad's approach to the steady uniform shear flow (docs/method.md
+    §13): a gas sheared at ``rate`` from an isotropic Maxwellian at
+    ``temperature``; per time of ``times`` (ascending, ≥ 0) a dict with
+    ``time``, ``temperature``, ``reduced_rate`` and ``pressure_xx`` …
+    ``pressure_xy``: ``granwgpu theory --shear --rate A --json``."""
+    return json.loads(
+        _granwgpu.theory_shear_approach_json(
+            float(alpha), float(rate), float(temperature), [float(t) for t in times], int(dimension)
+        )
+    )

@@ -276,6 +276,22 @@ fn theory_shear_json(alpha: f64, dimension: u32) -> PyResult<String> {
     serde_json::to_string_pretty(&rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
+/// `granwgpu theory --shear --rate A --json`: linear Grad's approach to the
+/// steady shear flow from an isotropic Maxwellian at `temperature`, at `times`.
+#[pyfunction]
+#[pyo3(signature = (alpha, rate, temperature, times, dimension = 3))]
+fn theory_shear_approach_json(
+    alpha: f64,
+    rate: f64,
+    temperature: f64,
+    times: Vec<f64>,
+    dimension: u32,
+) -> PyResult<String> {
+    let d = granwgpu::Dimension::try_from(dimension).map_err(PyValueError::new_err)?;
+    let path = granwgpu::shear::grad_approach(alpha, d, rate, temperature, &times).map_err(PyValueError::new_err)?;
+    serde_json::to_string_pretty(&path).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
 /// A scene on an engine, advanced sample by sample.
 #[pyclass(module = "granwgpu._granwgpu", name = "Simulation", unsendable)]
 struct PySimulation {
@@ -478,6 +494,7 @@ fn _granwgpu(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(theory_box_json, m)?)?;
     m.add_function(wrap_pyfunction!(theory_mixture_json, m)?)?;
     m.add_function(wrap_pyfunction!(theory_shear_json, m)?)?;
+    m.add_function(wrap_pyfunction!(theory_shear_approach_json, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

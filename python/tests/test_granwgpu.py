@@ -337,6 +337,13 @@ def test_shear_theory_agrees_with_the_command_line_and_a_sheared_run_reports_it(
     obs = r.observables
     assert abs(obs["pressure_xx"][0] + obs["pressure_yy"][0] + obs["pressure_zz"][0] - 3) < 1e-9
     assert obs["pressure_xy"][0] < 0 and "shear_energy_balance" in obs
+    # Linear Grad's approach: the same numbers as the command line, and the steady state at its end.
+    path = theory.shear_approach(0.9, 0.7194, 0.5, [0.0, 2.5, 200.0])
+    doc = json.loads(cli("theory", "--shear", "--alpha", 0.9, "--rate", 0.7194, "--until", 2.5, "--points", 1, "--json").stdout)
+    assert path[0]["temperature"] == 0.5 and path[1] == doc[1]
+    assert abs(path[-1]["reduced_rate"] - th["grad"]["reduced_rate"]) < 1e-6
+    with pytest.raises(ValueError, match="shear rate"):
+        theory.shear_approach(0.9, -1.0, 0.5, [1.0])
 
 
 def test_a_mixture_from_python_gives_species_and_physical_velocities():
