@@ -405,7 +405,11 @@ where
             .label(name.as_str())
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
     }
-    legend(&mut chart, SeriesLabelPosition::UpperLeft).map_err(err)?;
+    // The legend in the upper corner whose side's points reach less high.
+    let top = |keep: &dyn Fn(f64) -> bool| pts.iter().filter(|q| keep(q.0)).map(|q| q.1 + q.2).fold(f64::MIN, f64::max);
+    let (left, right) = (top(&|x| x < x0 + 0.45 * (x1 - x0)), top(&|x| x > x1 - 0.45 * (x1 - x0)));
+    let corner = if right < left { SeriesLabelPosition::UpperRight } else { SeriesLabelPosition::UpperLeft };
+    legend(&mut chart, corner).map_err(err)?;
     root.present().map_err(err)?;
     Ok(())
 }

@@ -83,10 +83,12 @@ fn fmt(e: Option<Estimate>) -> String {
     }
 }
 
-/// A fitted column's cell: value ± bootstrap error (paper) [sizes, flag].
+/// A fitted column's cell: value ± bootstrap error (paper) [sizes, the
+/// fit's χ² p-value, flag].
 fn cell(value: Option<Estimate>, paper: String, f: &SweepFit) -> String {
     let flag = if f.flagged() { "; ⚠ flagged" } else { "" };
-    format!("{} ({paper}) [{} sizes{flag}]", fmt(value), f.ratios.len())
+    let p = f.fit.as_ref().map_or(String::new(), |x| format!(", p {:.2}", x.p_value));
+    format!("{} ({paper}) [{} sizes{p}{flag}]", fmt(value), f.ratios.len())
 }
 
 /// The paper's row for this result: the paper is about spheres.
@@ -95,8 +97,9 @@ fn paper_of(a: &AlphaResult) -> Option<&'static PaperRow> {
 }
 
 /// table1.md: per α the fitted columns with the paper's value in
-/// parentheses and, in brackets, the number of sizes each fit used and a
-/// mark where it is flagged; the flags are spelled out below the table.
+/// parentheses and, in brackets, the number of sizes each fit used, its χ²
+/// p-value and a mark where it is flagged; the flags are spelled out below
+/// the table.
 pub fn table_markdown(results: &[AlphaResult]) -> String {
     let mut s = String::from(
         "| α | L_c theory | L_c from ⟨ε⟩ (paper) | L_c from σ_E (paper) | L_c N_x A_ε (paper) | (A_σ N_x L_c)² (paper) |\n|---|---|---|---|---|---|\n",
@@ -409,6 +412,7 @@ struct Table1Row<'a> {
     alpha: f64,
     theory_critical_length: f64,
     fit_from: f64,
+    fit_shape: FitShape,
     critical_length_energy: Column,
     critical_length_fluctuations: Column,
     lc_nx_a_epsilon: Column,
@@ -447,6 +451,7 @@ pub fn write_table1(out: &Path, results: &[AlphaResult]) -> anyhow::Result<()> {
                 alpha: a.alpha,
                 theory_critical_length: a.theory_critical_length,
                 fit_from: a.fit_from,
+                fit_shape: a.fit_shape,
                 critical_length_energy: Column::of(ef.critical_length, ef),
                 critical_length_fluctuations: Column::of(ff.critical_length, ff),
                 lc_nx_a_epsilon: Column::of(ef.amplitude, ef),
