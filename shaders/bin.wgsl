@@ -156,6 +156,9 @@ fn far(a: u32, b: u32, n: u32) -> bool {
     return d > 1u && n - d > 1u;
 }
 
+// A box with Lees–Edwards boundaries (a sheared box).
+override LEES_EDWARDS: bool = false;
+
 // OLD_FROM_OFFSETS (the host's variant GRANWGPU_BIN_OLD_CELL=offsets): a
 // particle's old cell, for the count of multi-cell moves, is found from the
 // last bin's offsets, which the count reads before the scan overwrites them
@@ -189,7 +192,9 @@ fn cell_and_jump(p: vec4<f32>, i: u32, old: u32) -> vec2<u32> {
         let c = box_coordinates(p.x, yz_src[i]);
         let nxy = run.nx * run.ny;
         let o = vec3<u32>(old % run.nx, (old / run.nx) % run.ny, old / nxy);
-        let jump = far(c.x, o.x, run.nx) || far(c.y, o.y, run.ny) || far(c.z, o.z, run.nz);
+        // With Lees–Edwards boundaries x moves with the flow and jumps by δ
+        // at a y crossing: y and z alone count (`cpu::bin_box`).
+        let jump = (!LEES_EDWARDS && far(c.x, o.x, run.nx)) || far(c.y, o.y, run.ny) || far(c.z, o.z, run.nz);
         return vec2<u32>(box_index(c), select(0u, 1u, jump));
     }
     let l = layer_of(p.x);

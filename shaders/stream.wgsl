@@ -42,11 +42,22 @@ fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
         drift = drift * r;
         kick_sd = kick_sd * r;
     }
-    var p = flight(p0, (stp.flags & STREAM_MOVE) != 0u, (stp.flags & STREAM_GROW) != 0u, drift, stp.growth_m1);
-    if ((stp.flags & STREAM_MOVE) != 0u && run.dims == 3u) {
+    let mv = (stp.flags & STREAM_MOVE) != 0u;
+    // A sheared box: (x, y) through its Lees–Edwards boundaries.
+    let sheared_box = mv && run.dims == 3u && (stp.flags & STREAM_SHEAR) != 0u;
+    var p = flight(p0, mv && !sheared_box, (stp.flags & STREAM_GROW) != 0u, drift, stp.growth_m1);
+    if (mv && run.dims == 3u) {
         // y and z move with the velocities from before they grow.
         let q = yz[idx];
-        yz[idx] = vec2<f32>(moved(q.x, p0.z, drift, run.length_y), moved(q.y, p0.w, drift, run.length_z));
+        var y = 0.0;
+        if (sheared_box) {
+            let xy = lees_edwards(p0.x, q.x, p0.y, p0.z, drift);
+            p.x = xy.x;
+            y = xy.y;
+        } else {
+            y = moved(q.x, p0.z, drift, run.length_y);
+        }
+        yz[idx] = vec2<f32>(y, moved(q.y, p0.w, drift, run.length_z));
     }
     if ((stp.flags & STREAM_GROW) != 0u) {
         if (run.eta_t > 0.0) {

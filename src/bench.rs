@@ -58,6 +58,10 @@ crate::named_enum! {
         /// The homogeneous workload sheared in real time (uniform shear flow at linear Grad's
         /// steady a*, α = 0.9): the shear's flight and the stress sums (docs/method.md §13).
         Shear => "shear",
+        /// The box3d box (10⁶ particles in 20 × 20 × 25 cells of λ/2, the same Δs) inelastic
+        /// (α = 0.9) and sheared at linear Grad's steady a* through its Lees–Edwards
+        /// boundaries: the sheared flight and the stress sums against box3d's step.
+        ShearBox => "shear-box",
     }
 }
 
@@ -133,12 +137,12 @@ impl Workload {
                 0.1 / theory::Hcs::new(1.0, self.dimension()).collision_frequency(),
                 1,
             ),
-            Workload::Box3d | Workload::DisksBox => {
+            Workload::Box3d | Workload::DisksBox | Workload::ShearBox => {
                 let hcs = theory::Hcs::new(1.0, self.dimension());
-                let cells = if self == Workload::Box3d { vec![20, 20, 25] } else { vec![100, 100] };
+                let cells = if self == Workload::DisksBox { vec![100, 100] } else { vec![20, 20, 25] };
                 let side = 0.5 * hcs.dimension.mean_free_path();
                 (
-                    1.0,
+                    if self == Workload::ShearBox { 0.9 } else { 1.0 },
                     Geometry {
                         kind: GeometryKind::Box,
                         particles: None,
@@ -179,7 +183,7 @@ impl Workload {
                 }),
                 ..Dynamics::default()
             },
-            Workload::Shear => Dynamics {
+            Workload::Shear | Workload::ShearBox => Dynamics {
                 time_step: dt,
                 representation: Representation::Cooling,
                 shear: Some(crate::scene::ShearScene {

@@ -16,6 +16,12 @@
 //!   as a box of one cell of unit depth in z, so every per-axis loop and
 //!   the cell index are those of the 3D box.
 //!
+//! A box's faces join by its [`Boundary`]: all periodic, or (uniform shear
+//! flow, docs/method.md §13) Lees–Edwards in y, the images above and below
+//! sliding at ±a L_y along x; both engines' stream stages move a particle
+//! by [`LeesEdwards::moved`] (its WGSL twin `lees_edwards` in
+//! shaders/shared/flight.wgsl) instead of the per-axis wrap.
+//!
 //! Particles store the position components [`Domain::dimensions`] says (none,
 //! x, (x, y) or (x, y, z)), so a domain with more dimensions adds position arrays and touches
 //! no collision code: the collide stage sees only cells (offsets into the
@@ -48,11 +54,118 @@ pub struct BoxGrid {
     pub width: [f64; 3],
     /// The axes particles have positions on: 3, or 2 in a planar box.
     pub axes: usize,
+    /// How the faces join.
+    pub boundary: Boundary,
+}
+
+/// How a box's faces join.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Boundary {
+    /// Every axis periodic.
+    #[default]
+    Periodic,
+    /// Lees–Edwards in y for the flow u_x = a (y − L_y/2), x and z periodic.
+    LeesEdwards(LeesEdwards),
+}
+
+/// Lees–Edwards boundaries (Lees and Edwards 1972; docs/method.md §13): the
+/// periodic images above and below the box move at ±a L_y along x, so the
+/// image above is shifted by δ(t) = a L_y t mod L_x. Velocities are stored
+/// peculiar, V = v − u(y) with u_x = a (y − L_y/2): a particle that leaves
+/// through y = L_y re-enters at y − L_y with x − δ and lab velocity
+/// v_x − a L_y, that is, the same V; only x is shifted.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LeesEdwards {
+    /// a.
+    pub rate: f64,
+}
+
+/// One sheared flight's constants in the engine's precision
+/// ([`LeesEdwards::flight`]).
+#[derive(Clone, Copy, Debug)]
+pub struct ShearedFlight<R> {
+    /// τ.
+    pub tau: R,
+    /// a τ.
+    pub strain: R,
+    /// L_y/2, where the flow is at rest.
+    pub middle: R,
+    /// δ at the flight's end.
+    pub shift: R,
+    /// L_x, L_y.
+    pub length: [R; 2],
+}
+
+impl LeesEdwards {
+    /// δ(t) = a L_y t mod L_x, in [0, L_x).
+    pub fn shift(&self, grid: &BoxGrid, time: f64) -> f64 {
+        (self.rate * grid.length[1] * time).rem_euclid(grid.length[0])
+    }
+
+    /// The constants of a flight over τ that ends at time `end`.
+    pub fn flight<R: Real>(&self, grid: &BoxGrid, tau: f64, end: f64) -> ShearedFlight<R> {
+        ShearedFlight {
+            tau: R::of(tau),
+            strain: R::of(self.rate * tau),
+            middle: R::of(0.5 * grid.length[1]),
+            shift: R::of(self.shift(grid, end)),
+            length: [R::of(grid.length[0]), R::of(grid.length[1])],
+        }
+    }
+
+    /// (x, y) after a free flight over τ with peculiar velocity (V_x, V_y).
+    /// The lab velocity V_x + a (y − L_y/2) is constant in flight (V_x
+    /// shears as −a V_y while y moves at V_y), so exactly
+    ///
+    ///   x ← x + V_x τ + a τ (y − L_y/2),   y ← y + V_y τ,
+    ///
+    /// then y wrapped into [0, L_y) by k periods (k = ⌊y/L_y⌋) and x shifted
+    /// by −k δ(end) (the image's offset when the flight ends: the images
+    /// move rigidly, so the crossing's moment does not enter), and x wrapped
+    /// into [0, L_x). V_x's own shear is the stream's `shears` mode.
+    #[inline(always)]
+    pub fn moved<R: Real>(x: R, y: R, wx: R, wy: R, f: &ShearedFlight<R>) -> (R, R) {
+        let [lx, ly] = f.length;
+        let mut x1 = x + wx * f.tau + f.strain * (y - f.middle);
+        let mut y1 = y + wy * f.tau;
+        if y1 < R::ZERO || y1 >= ly {
+            let mut k = (y1 / ly).floor();
+            y1 -= k * ly;
+            if y1 >= ly {
+                // Rounded up to L_y: the next period's y = 0.
+                (y1, k) = (R::ZERO, k + R::ONE);
+            } else if y1 < R::ZERO {
+                y1 = R::ZERO;
+            }
+            x1 -= k * f.shift;
+        }
+        (Slabs::moved(x1, R::ZERO, R::ZERO, lx), y1)
+    }
 }
 
 impl BoxGrid {
     pub fn new(cells: [u32; 3], length: [f64; 3]) -> BoxGrid {
-        BoxGrid { cells, length, width: [0, 1, 2].map(|a| length[a] / cells[a] as f64), axes: 3 }
+        BoxGrid {
+            cells,
+            length,
+            width: [0, 1, 2].map(|a| length[a] / cells[a] as f64),
+            axes: 3,
+            boundary: Boundary::Periodic,
+        }
+    }
+
+    /// The same box with its faces joined by `boundary`.
+    pub fn with_boundary(self, boundary: Boundary) -> BoxGrid {
+        BoxGrid { boundary, ..self }
+    }
+
+    /// The Lees–Edwards boundaries, if the box has them.
+    pub fn lees_edwards(&self) -> Option<&LeesEdwards> {
+        match &self.boundary {
+            Boundary::LeesEdwards(le) => Some(le),
+            Boundary::Periodic => None,
+        }
     }
 
     /// The planar box L_x × L_y in n_x × n_y cells (hard disks): positions
@@ -86,11 +199,13 @@ impl BoxGrid {
 
     /// The cell of a position, as [`BoxGrid::cell_of`], and whether it lies
     /// more than one cell (periodic distance) from the cell (i, j, k) `from`
-    /// along some axis of more than 3 cells.
+    /// along some axis of more than 3 cells (y or z with Lees–Edwards
+    /// boundaries, where x moves with the flow and jumps by δ at a crossing).
     #[inline(always)]
     pub fn cell_and_jump<R: Real>(&self, p: [R; 3], from: [u32; 3], inv_width: [R; 3]) -> (u32, bool) {
         let c = [0, 1, 2].map(|a| Slabs::cell_of(p[a], inv_width[a], self.cells[a]));
-        let jump = (0..3).any(|a| {
+        let first = if self.lees_edwards().is_some() { 1 } else { 0 };
+        let jump = (first..3).any(|a| {
             let (n, d) = (self.cells[a], c[a].wrapping_sub(from[a]));
             n > 3 && d.wrapping_add(1) > 2 && d != n - 1 && d != 1u32.wrapping_sub(n)
         });
@@ -300,6 +415,41 @@ mod tests {
         assert_eq!((d.cells(), d.dimensions(), b.cells[2], b.width[2]), (12, 2, 1, 1.0));
         assert_eq!(d.cell_centre(3 + 4 * 2), [1.75, 1.25, 0.5]);
         assert!(d.contains(&[1.0, 1.0]) && !d.contains(&[1.0, 1.0, 0.5]) && !d.contains(&[1.0, 1.5]));
+    }
+
+    /// A flight through Lees–Edwards boundaries: crossing the top shifts x
+    /// by −δ (and the bottom by +δ), and a flight over τ₁ + τ₂ is the
+    /// flights over τ₁ and τ₂ in turn, crossing in either: the images move
+    /// at +a L_y, which a shift of the wrong sign would break.
+    #[test]
+    fn lees_edwards_flights_compose_across_the_sliding_images() {
+        let b = BoxGrid::new([4, 4, 4], [2.0, 1.0, 1.0]);
+        let le = LeesEdwards { rate: 0.7 };
+        let b = b.with_boundary(Boundary::LeesEdwards(le));
+        assert!(b.lees_edwards().is_some() && BoxGrid::new([1, 1, 1], [1.0; 3]).lees_edwards().is_none());
+        assert!((le.shift(&b, 3.0) - (0.7 * 3.0f64).rem_euclid(2.0)).abs() < 1e-15);
+        // At rest in the flow's frame, a particle moves with u_x = a (y − 1/2).
+        let f = le.flight::<f64>(&b, 0.1, 1.0);
+        let (x, y) = LeesEdwards::moved(1.0, 0.75, 0.0, 0.0, &f);
+        assert!((x - (1.0 + 0.07 * 0.25)).abs() < 1e-15 && y == 0.75);
+        // Up through y = L_y: x − δ; down through y = 0: x + δ.
+        let (x, y) = LeesEdwards::moved(1.0, 0.95, 0.0, 1.0, &f);
+        assert!((y - 0.05).abs() < 1e-15 && (x - (1.0 + 0.07 * 0.45 - 0.7)).abs() < 1e-12, "{x} {y}");
+        let (x, y) = LeesEdwards::moved(1.0, 0.05, 0.0, -1.0, &f);
+        assert!((y - 0.95).abs() < 1e-15 && (x - (1.0 - 0.07 * 0.45 + 0.7)).abs() < 1e-12, "{x} {y}");
+        let start = 0.4;
+        for (x0, y0, wx, wy) in
+            [(0.3, 0.9, 0.2, 0.8), (1.9, 0.1, -0.5, -1.7), (0.0, 0.5, 3.0, 2.6), (1.2, 0.99, 0.1, 0.05)]
+        {
+            let (t1, t2) = (0.25, 0.5);
+            let whole = LeesEdwards::moved(x0, y0, wx, wy, &le.flight(&b, t1 + t2, start + t1 + t2));
+            let (x1, y1) = LeesEdwards::moved(x0, y0, wx, wy, &le.flight(&b, t1, start + t1));
+            // V_x shears in between: V_x − a τ₁ V_y.
+            let (x2, y2) = LeesEdwards::moved(x1, y1, wx - 0.7 * t1 * wy, wy, &le.flight(&b, t2, start + t1 + t2));
+            let dx = (x2 - whole.0).rem_euclid(2.0);
+            assert!(dx.min(2.0 - dx) < 1e-12 && (y2 - whole.1).abs() < 1e-12, "{whole:?} vs ({x2}, {y2})");
+            assert!((0.0..2.0).contains(&x2) && (0.0..1.0).contains(&y2));
+        }
     }
 
     #[test]

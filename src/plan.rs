@@ -270,6 +270,19 @@ impl Plan {
         op
     }
 
+    /// The time at which a stream of step `step` (0-based) ends: (step + 1)Δs
+    /// with Lie, (step + ½)Δs with Strang (its half or its fused whole
+    /// streams end mid-step); a sample's `sync` half stream after `step`
+    /// steps ends at step Δs. The clock of the Lees–Edwards images.
+    pub fn stream_end(&self, step: u64, sync: bool) -> f64 {
+        let dt = self.time_step;
+        match (sync, self.splitting) {
+            (true, _) => step as f64 * dt,
+            (false, Splitting::Lie) => (step + 1) as f64 * dt,
+            (false, Splitting::Strang) => (step as f64 + 0.5) * dt,
+        }
+    }
+
     /// The heating time of the kicks in a stream over τ at `step`: K τ on
     /// the kick clock's steps, 0 between them and without a thermostat.
     #[inline]
@@ -394,6 +407,9 @@ mod tests {
         );
         assert_eq!(p.sync_op(3, &mut pending), Some(Op::Stream { tau: 0.005, kick: 0.0 }));
         assert!(!pending && p.sync_op(3, &mut pending).is_none());
+        // The streams end at (k + ½)Δs, the sync at 3Δs: each ends where the next begins.
+        let ends = [p.stream_end(0, false), p.stream_end(2, false), p.stream_end(3, true)];
+        assert!(ends.iter().zip([0.005, 0.025, 0.03]).all(|(e, w)| (e - w).abs() < 1e-15), "{ends:?}");
 
         let lie = plan(&format!("{base}splitting = \"lie\"\n"));
         let mut pending = false;
@@ -402,6 +418,7 @@ mod tests {
             &[Op::Stream { tau: 0.01, kick: 0.0 }, Op::Bin, Op::Collide, Op::Recentre]
         );
         assert!(!pending && lie.sync_op(6, &mut pending).is_none());
+        assert!((lie.stream_end(5, false) - 0.06).abs() < 1e-15);
 
         // Nothing streams in homogeneous cooling: Strang leaves nothing to sync.
         let cool = plan(

@@ -1894,3 +1894,107 @@ fn whole_runs_agree_sheared() {
     let b = g.results.observables["shear_energy_balance"];
     assert!(b.mean.abs() < 4.0 * b.stderr + 6e-3, "GPU balance {b}");
 }
+
+const SHEAR: &str = "representation = \"cooling\"\nshear = { reduced_rate = 0.5 }\n";
+
+/// A sheared box of spheres (Lees–Edwards boundaries in y), and one of disks.
+fn sheared_boxes() -> [String; 2] {
+    let spheres = BOX.replace("[dynamics]\n", &format!("[dynamics]\n{SHEAR}"));
+    let disks = DISK_BOX.replace("[dynamics]\n", &format!("[dynamics]\n{SHEAR}"));
+    assert!(disks.contains("shear ="), "the disk box has a [dynamics] table");
+    [spheres, disks]
+}
+
+/// The sheared box's stream on the GPU is the CPU's flight through the
+/// Lees–Edwards boundaries (`stream_lees_edwards`, then the velocities'
+/// shear), with many particles through the y faces; the bin's count of
+/// multi-cell moves is the CPU's, both leaving x (moved by the flow and the
+/// images' shift) out.
+#[test]
+fn sheared_box_stages_match_cpu() {
+    let Some(a) = adapter() else { return };
+    for text in sheared_boxes() {
+        let s = setup(&text);
+        let grid = *s.domain.grid().unwrap();
+        let le = *grid.lees_edwards().expect("a sheared box has Lees–Edwards boundaries");
+        let (rate, plan) = (s.physics.shear.unwrap().rate, Plan::new(&s));
+        let (tau, step) = (0.3, 5);
+        let (mut trajs, mut g) = twins(&s, a.clone());
+        g.run_stage(Stage::Stream, step, tau).unwrap();
+        let st = g.state().unwrap();
+        let mut crossed = 0;
+        for (t, gp) in trajs.iter_mut().zip(&st.particles) {
+            let p = &mut t.state.particles;
+            let ly = grid.length[1];
+            crossed += p.y.iter().zip(&p.vy).filter(|(y, v)| !(0.0..ly).contains(&(*y + *v * tau))).count();
+            cpu::stream_lees_edwards(p, &le.flight(&grid, tau, plan.stream_end(step, false)), &grid, false);
+            cpu::shear(p, rate * tau);
+            assert_velocities_close(p, gp, 1e-5, "sheared box stream");
+            let d = max_position_diff(p, gp, grid.length);
+            assert!(d < 1e-5, "sheared box stream: max |Δposition| = {d:e}");
+        }
+        assert!(crossed > 100, "{crossed} particles through the y faces");
+        for tau in [0.05, 3.0] {
+            let (mut trajs, _, jumps) = gpu_bin_after_flight_with_jumps(&s, a.clone(), tau, GpuTuning::default());
+            for (k, t) in trajs.iter_mut().enumerate() {
+                let n = t.state.particles.len();
+                let m = s.domain.cells() as usize;
+                let (mut scratch, mut counts, mut cell) =
+                    (t.state.particles.same_shape(), vec![0; cpu::counts_len(m)], vec![0; n]);
+                let p = &mut t.state.particles;
+                let cpu_jumps =
+                    cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, &grid, false);
+                assert_eq!(cpu_jumps, jumps[k], "multi-cell moves of trajectory {k}, flight {tau}");
+            }
+            // The same flight in the periodic box counts x too.
+            let periodic = setup(&text.replace(SHEAR, ""));
+            let (_, _, all) = gpu_bin_after_flight_with_jumps(&periodic, a.clone(), tau, GpuTuning::default());
+            let (sheared, all) = (jumps.iter().sum::<u64>(), all.iter().sum::<u64>());
+            assert!(
+                all >= sheared && (tau < 1.0 || (all > sheared && sheared > 0)),
+                "flight {tau}: {sheared} sheared vs {all} periodic"
+            );
+        }
+    }
+}
+
+/// A sheared box over whole runs: the GPU's a*, η*, stresses, T and
+/// density variance agree with the CPU's within errors.
+#[test]
+fn whole_runs_agree_in_a_sheared_box() {
+    if adapter().is_none() {
+        return;
+    }
+    let (c, g) = run_both(
+        "version = 1
+[system]
+alpha = 0.8
+[geometry]
+kind = \"box\"
+cells = [4, 4, 4]
+lengths = [0.8, 0.8, 0.8]
+particles_per_cell = 20
+[dynamics]
+representation = \"cooling\"
+shear = { reduced_rate = 0.5 }
+[run]
+trajectories = 4
+seed = 8
+equilibrate = { collisions_per_particle = 30 }
+sample = { collisions_per_particle = 100 }
+",
+    );
+    for o in [
+        "reduced_shear_rate",
+        "reduced_viscosity",
+        "pressure_xx",
+        "pressure_yy",
+        "pressure_zz",
+        "pressure_xy",
+        "temperature",
+        "density_variance",
+    ] {
+        agree(&c, &g, o);
+    }
+    assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);
+}

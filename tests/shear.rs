@@ -34,6 +34,16 @@ sample = {{ collisions_per_particle = 150 }}
     )
 }
 
+/// The same gas in a box of 4 × 4 × 4 cells of side 0.2 (20 particles a
+/// cell: N = 1280) with Lees–Edwards boundaries in y: small enough that
+/// the homogeneous shear flow is stable in it.
+fn sheared_box(alpha: f64, reduced: f64, extra: &str) -> String {
+    sheared(alpha, 3, reduced, 1280, extra).replace(
+        "kind = \"homogeneous\"\nparticles = 1280",
+        "kind = \"box\"\ncells = [4, 4, 4]\nlengths = [0.8, 0.8, 0.8]\nparticles_per_cell = 20",
+    )
+}
+
 fn run(text: &str) -> Outcome {
     run_with_series(text).0
 }
@@ -83,6 +93,38 @@ fn the_steady_shear_flow_balances_and_follows_grad() {
         assert!(a2.mean > 5.0 * a2.stderr, "a2 = {a2}");
         assert!(o.results.theory.contains_key("reduced_shear_rate"));
     }
+}
+
+/// Lees–Edwards boundaries (docs/method.md §13): in a box too small for
+/// the sheared gas's instability the steady state is the homogeneous one
+/// (a*, η*, the stresses and T of the same N within 4σ of both runs'
+/// errors), its energy balance holds within 4σ, momentum is conserved to
+/// round-off, and the peculiar flow carries a small share of the energy
+/// (no spurious flow at the sliding faces).
+#[test]
+fn a_small_lees_edwards_box_is_the_homogeneous_shear() {
+    let a = ShearTheory::grad(0.9, Dimension::Three).reduced_rate;
+    let (boxed, one) = (run(&sheared_box(0.9, a, "")), run(&sheared(0.9, 3, a, 1280, "")));
+    for name in [
+        "reduced_shear_rate",
+        "reduced_viscosity",
+        "pressure_xx",
+        "pressure_yy",
+        "pressure_zz",
+        "pressure_xy",
+        "temperature",
+    ] {
+        let (x, y) = (get(&boxed, name), get(&one, name));
+        let z = (x.mean - y.mean).abs() / (x.stderr.powi(2) + y.stderr.powi(2)).sqrt();
+        assert!(z < 4.0, "{name}: box {x} vs one cell {y} ({z:.1} sigma)");
+    }
+    let balance = get(&boxed, "shear_energy_balance");
+    assert!(balance.mean.abs() < 4.0 * balance.stderr + 1e-3, "box balance {balance}");
+    assert!(boxed.results.max_momentum < 1e-10, "|P|/(N v_T) = {:e}", boxed.results.max_momentum);
+    // The flow's share of the energy is that of independent particles,
+    // 1/N̄_c = 0.05 (measured 0.0499 ± 0.0001), not that of a shear band.
+    let flow = get(&boxed, "flow_energy_fraction");
+    assert!(flow.mean < 0.05 + 4.0 * flow.stderr + 0.002, "flow energy fraction {flow}");
 }
 
 /// The same rate from a gas 4 times colder and one 4 times hotter than its
@@ -172,14 +214,23 @@ fn strong_inelasticity_and_strong_shear_stay_finite_and_balanced() {
 }
 
 /// A sheared run stopped at a checkpoint and resumed, and the same run in
-/// three shards merged, are bitwise the run in one go.
+/// three shards merged, are bitwise the run in one go: in one cell and in
+/// a Lees–Edwards box (whose images' offset is the clock's, step by step).
 #[test]
 fn a_sheared_run_resumed_is_bitwise_the_run_in_one_go() {
-    let text = sheared(0.8, 3, 0.5, 300, "").replace("collisions_per_particle = 150", "collisions_per_particle = 40");
+    let short = |t: String| t.replace("collisions_per_particle = 150", "collisions_per_particle = 40");
+    for (text, name) in [(short(sheared(0.8, 3, 0.5, 300, "")), "one-cell"), (short(sheared_box(0.8, 0.5, "")), "box")]
+    {
+        resumed_and_merged_bitwise(&text, name);
+    }
+}
+
+fn resumed_and_merged_bitwise(text: &str, name: &str) {
+    let text = text.to_string();
     let scene = Scene::parse(&text, Path::new("shear-resume"), &[]).unwrap();
     let s = scene.resolve().unwrap();
     let whole = Simulation::new(&scene, Backend::Cpu).unwrap().run(&RunOptions::default()).unwrap();
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("shear-resume");
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("shear-resume-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let stop = s.schedule.equilibrate_steps + (s.schedule.sample_steps / 2).next_multiple_of(s.schedule.sample_every);
@@ -193,7 +244,7 @@ fn a_sheared_run_resumed_is_bitwise_the_run_in_one_go() {
     let ck = granwgpu::checkpoint::read(&dir, granwgpu::checkpoint::Which::Latest).unwrap();
     let resumed = Simulation::resume(ck, Backend::Cpu, None).unwrap().run(&RunOptions::default()).unwrap();
     for (k, v) in &whole.results.observables {
-        assert_eq!(v, &resumed.results.observables[k], "{k} differs after the resume");
+        assert_eq!(v, &resumed.results.observables[k], "{name}: {k} differs after the resume");
     }
     assert!(whole.results.observables.contains_key("pressure_xy"));
     let dirs: Vec<_> = (0..3).map(|k| dir.join(format!("shard-{k}"))).collect();
@@ -205,6 +256,40 @@ fn a_sheared_run_resumed_is_bitwise_the_run_in_one_go() {
     }
     let merged = granwgpu::merge(&dirs, false).unwrap();
     for (k, v) in &whole.results.observables {
-        assert_eq!(v, &merged.outcome.results.observables[k], "{k} differs in the merge of three shards");
+        assert_eq!(v, &merged.outcome.results.observables[k], "{name}: {k} differs in the merge of three shards");
     }
+}
+
+/// A sheared box gets Lees–Edwards boundaries at the scene's rate; flat
+/// cells that the flow shears apart by more than their width per step
+/// (a Δy Δs > Δx) are warned with the time step to use, cubic ones not;
+/// layers are refused by name (`tests/scenes/bad/shear-in-layers.toml`).
+#[test]
+fn a_sheared_box_has_sliding_images_and_warns_of_flat_cells() {
+    let flat = |cells: &str| {
+        format!(
+            "version = 1
+[system]
+alpha = 0.9
+[geometry]
+kind = \"box\"
+cells = {cells}
+lengths = [0.8, 2.5, 0.2]
+particles_per_cell = 20
+[dynamics]
+representation = \"cooling\"
+time_step = 0.01
+shear = {{ rate = 3.0 }}
+"
+        )
+    };
+    let s = Scene::parse(&flat("[16, 1, 1]"), Path::new("flat"), &[]).unwrap().resolve().unwrap();
+    let le = s.domain.grid().and_then(|g| g.lees_edwards()).expect("Lees–Edwards boundaries");
+    assert_eq!(le.rate, 3.0);
+    let w = s.warnings.iter().find(|w| w.contains("shears a cell's particles")).expect("a warning");
+    assert!(w.contains("0.075 apart") && w.contains("use time_step <= 0.0067"), "{w}");
+    let s = Scene::parse(&flat("[16, 25, 1]"), Path::new("fine"), &[]).unwrap().resolve().unwrap();
+    assert!(!s.warnings.iter().any(|w| w.contains("shears a cell's particles")), "{:?}", s.warnings);
+    let homogeneous = Scene::parse(&sheared(0.9, 3, 0.36, 100, ""), Path::new("one"), &[]).unwrap();
+    assert!(homogeneous.resolve().unwrap().domain.grid().is_none());
 }

@@ -15,6 +15,27 @@ fn moved(x0: f32, w: f32, drift: f32, length: f32) -> f32 {
     return x;
 }
 
+// (x, y) of a sheared box's particle after a flight over τ = `drift` with
+// peculiar velocity (wx, wy), through Lees–Edwards boundaries in y
+// (`LeesEdwards::moved`): x + wx τ + a τ (y − L_y/2), y + wy τ, a crossing
+// of y by k periods shifting x by −k δ, both wrapped.
+fn lees_edwards(x: f32, y: f32, wx: f32, wy: f32, drift: f32) -> vec2<f32> {
+    var x1 = x + wx * drift + stp.strain * (y - 0.5 * run.length_y);
+    var y1 = y + wy * drift;
+    if (y1 < 0.0 || y1 >= run.length_y) {
+        var k = floor(y1 / run.length_y);
+        y1 = y1 - k * run.length_y;
+        if (y1 >= run.length_y) {
+            y1 = 0.0;
+            k = k + 1.0;
+        } else if (y1 < 0.0) {
+            y1 = 0.0;
+        }
+        x1 = x1 - k * stp.shift;
+    }
+    return vec2<f32>(moved(x1, 0.0, 0.0, run.length), y1);
+}
+
 // A particle (x, w) after a flight: x moved with w by `drift` (when
 // `mv`), then w grown by e^{γτ} (as w + w (e^{γτ} − 1), when `grow`).
 fn flight(p0: vec4<f32>, mv: bool, grow: bool, drift: f32, growth_m1: f32) -> vec4<f32> {

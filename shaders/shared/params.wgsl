@@ -73,7 +73,9 @@ struct StepParams {
     // With STREAM_SHEAR in its flags: the strain a τ of the uniform shear,
     // w_x −= strain · w_y.
     strain: f32,
-    _pad6: u32,
+    // With STREAM_SHEAR in a box: the Lees–Edwards images' offset
+    // δ = a L_y t mod L_x at the flight's end.
+    shift: f32,
     _pad7: u32,
     _pad8: u32,
 }

@@ -329,7 +329,8 @@ fn permute_kinds(dest: &[u32], from: &[u8], to: &mut [u8]) {
 /// The same for a box: particle i's cell from (x, y, z), or (x, y) in a
 /// planar box ([`BoxGrid::cell_of`]), the same exclusive scan and stable order. Returns
 /// the moves by more than one cell along any axis (periodic distance, as for
-/// slabs; an axis of 3 or fewer cells has none).
+/// slabs; an axis of 3 or fewer cells has none; with Lees–Edwards
+/// boundaries y and z only).
 ///
 /// A box has many cells (10⁴ in the SPARTA deck), so the scatter is split
 /// for the caches: the count (in [`BOX_PARTS`] runs of whole cells, each
@@ -374,7 +375,12 @@ pub fn bin_box<R: Real>(
     let [nx, ny, _] = grid.cells.map(|c| c as i32);
     let top = grid.cells.map(|c| (c - 1) as f64);
     // |d| ≥ 2 and |d| ≤ n − 2 for the change d of a coordinate on an axis of n cells.
-    let (span, width) = (grid.cells.map(|c| c as i32 - 2), grid.cells.map(|c| (2 * c as i32 - 4) as u32));
+    let (mut span, mut width) = (grid.cells.map(|c| c as i32 - 2), grid.cells.map(|c| (2 * c as i32 - 4) as u32));
+    if grid.lees_edwards().is_some() {
+        // Sheared: x moves with the flow and jumps by δ at a y crossing, so
+        // only y and z count (d + span wraps above width = 0: never far).
+        (span[0], width[0]) = (-(1 << 30), 0);
+    }
     let far = move |d: i32, a: usize| ((d + 1) as u32 > 2) & ((d + span[a]) as u32 <= width[a]);
     // Count: the part's cells, its histogram and its multi-cell moves.
     let count = move |(cells, buf, hist): &mut (std::ops::Range<usize>, &mut [u32], &mut [u32])| -> u64 {

@@ -23,7 +23,7 @@ pub use collide::{
 };
 pub use recentre::recentre;
 pub use sample::{sample, sample_species};
-pub use stream::{Kick, kick, kick_species, shear, stream, stream_parallel, stream_species};
+pub use stream::{Kick, kick, kick_species, shear, stream, stream_lees_edwards, stream_parallel, stream_species};
 
 use crate::domain::Domain;
 use crate::engine::{Engine, TrajSample, diverged};
@@ -177,12 +177,21 @@ impl<R: Real> Trajectory<R> {
         parallel: bool,
     ) {
         if let Some(mode) = plan.stream {
-            let f = match (&s.physics.mixture, parallel, s.domain.grid()) {
+            // A sheared box (one component, real time: the scene's resolve sees to it).
+            let sheared = s.domain.grid().and_then(|g| Some((g, *g.lees_edwards()?)));
+            let f = match (&s.physics.mixture, parallel, sheared) {
+                (_, _, Some((grid, le))) => {
+                    let flight = le.flight(grid, tau, plan.stream_end(step, block == 1));
+                    stream_lees_edwards(&mut w.particles, &flight, grid, parallel);
+                    1.0
+                }
                 (Some(m), _, _) => {
                     let scale = m.inverse_sqrt_masses();
                     stream_species(&mut w.particles, mode, (tau, s.dynamics.gamma), &s.domain, &scale, parallel)
                 }
-                (None, true, Some(grid)) => stream_parallel(&mut w.particles, mode, tau, s.dynamics.gamma, grid),
+                (None, true, _) if let Some(grid) = s.domain.grid() => {
+                    stream_parallel(&mut w.particles, mode, tau, s.dynamics.gamma, grid)
+                }
                 _ => stream(&mut w.particles, mode, tau, s.dynamics.gamma, &s.domain),
             };
             w.energy *= f;

@@ -14,13 +14,17 @@
 //! HCS decay at one rate, docs/method.md §8). A mixture's particles (w =
 //! √m v stored) move by w/√m_k ([`stream_species`], docs/method.md §12).
 //!
+//! A box with Lees–Edwards boundaries (uniform shear, docs/method.md §13)
+//! moves (x, y) with the flow and its sliding images,
+//! [`stream_lees_edwards`].
+//!
 //! With the white-noise thermostat (docs/method.md §9) the stage also kicks
 //! every velocity, [`kick`]: w ← w + √(ξ²τ) (n1, n2, n3), n standard
 //! normals, so that the Strang schedule of the stream times applies to the
 //! heating as well (half kicks around the collisions).
 
 use super::{Particles, Real};
-use crate::domain::{BoxGrid, Domain, Slabs};
+use crate::domain::{BoxGrid, Domain, LeesEdwards, ShearedFlight, Slabs};
 use crate::plan::{Flight, StreamMode};
 use crate::rng::ziggurat::{Extra, ZIGGURAT, Ziggurat};
 use crate::rng::{self, Normals, Purpose, Sequence, cos_sin_turn};
@@ -111,6 +115,32 @@ pub fn stream_parallel<R: Real>(p: &mut Particles<R>, mode: StreamMode, tau: f64
         v.par_chunks_mut(CHUNK).for_each(|v| v.iter_mut().for_each(|w| *w = w.grow(growth, delta)));
     }
     R::energy_growth(growth, delta)
+}
+
+/// The stream stage of a box with Lees–Edwards boundaries (docs/method.md
+/// §13; real time, one component): (x, y) by [`LeesEdwards::moved`] with
+/// the peculiar velocity before the shear, z by the periodic wrap. The
+/// velocities' shear V_x −= a τ V_y follows ([`shear`]). Over the rayon
+/// pool where `parallel`, with the same result.
+pub fn stream_lees_edwards<R: Real>(p: &mut Particles<R>, f: &ShearedFlight<R>, grid: &BoxGrid, parallel: bool) {
+    use rayon::prelude::*;
+    const CHUNK: usize = 1 << 14;
+    let one = |(x, y, wx, wy): (&mut [R], &mut [R], &[R], &[R])| {
+        for (((x, y), &wx), &wy) in x.iter_mut().zip(y.iter_mut()).zip(wx).zip(wy) {
+            (*x, *y) = LeesEdwards::moved(*x, *y, wx, wy, f);
+        }
+    };
+    let lz = R::of(grid.length[2]);
+    if parallel {
+        (p.x.par_chunks_mut(CHUNK).zip(p.y.par_chunks_mut(CHUNK)))
+            .zip(p.vx.par_chunks(CHUNK).zip(p.vy.par_chunks(CHUNK)))
+            .for_each(|((x, y), (wx, wy))| one((x, y, wx, wy)));
+        p.z.par_chunks_mut(CHUNK).zip(p.vz.par_chunks(CHUNK)).for_each(|(z, w)| move_all(z, w, f.tau, lz));
+    } else {
+        one((&mut p.x, &mut p.y, &p.vx, &p.vy));
+        // A planar box stores no z.
+        move_all(&mut p.z, &p.vz, f.tau, lz);
+    }
 }
 
 /// The stream stage of a mixture (docs/method.md §12): particle i of

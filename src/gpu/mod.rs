@@ -358,6 +358,7 @@ impl GpuEngine {
             ("SCATTER", tuning.bin_scatter.constant()),
             ("GLOBAL_CURSORS", global),
             ("OLD_FROM_OFFSETS", if tuning.old_cell_from_offsets { 1.0 } else { 0.0 }),
+            ("LEES_EDWARDS", if setup.domain.grid().is_some_and(|g| g.lees_edwards().is_some()) { 1.0 } else { 0.0 }),
             mix,
         ];
         // Smooth spheres get the collide pipeline without the spin code and cache.
@@ -556,6 +557,7 @@ impl GpuEngine {
     /// time `kick` (none if 0); `kick_block` as in [`crate::cpu::Kick`].
     fn stream_params(&self, step: u64, (tau, kick): (f64, f64), kick_block: u32) -> StepParams {
         let flight = Flight::new(self.setup.dynamics.gamma, tau);
+        let end = self.plan.stream_end(step, kick_block == 1);
         let flags = self.plan.stream.map_or(0, |m| {
             (if m.moves { STREAM_MOVE } else { 0 })
                 | (if m.grows { STREAM_GROW } else { 0 })
@@ -572,7 +574,8 @@ impl GpuEngine {
             next_growth_m1: 0.0,
             next_drift: 0.0,
             strain: self.setup.physics.shear.map_or(0.0, |sh| (sh.rate * tau) as f32),
-            _pad: [0; 3],
+            shift: self.setup.domain.grid().and_then(|g| Some(g.lees_edwards()?.shift(g, end))).unwrap_or(0.0) as f32,
+            _pad: [0; 2],
         }
     }
 

@@ -74,7 +74,10 @@ pub struct StepParams {
     /// With [`STREAM_SHEAR`]: the strain a τ of the stream's uniform shear,
     /// w_x −= a τ w_y.
     pub strain: f32,
-    pub _pad: [u32; 3],
+    /// With [`STREAM_SHEAR`] in a box: the Lees–Edwards images' offset
+    /// δ = a L_y t mod L_x at the flight's end (`domain::LeesEdwards`).
+    pub shift: f32,
+    pub _pad: [u32; 2],
 }
 
 /// One dispatch's part of the bin stage. Twin of `BinPart` in

@@ -377,7 +377,8 @@ pub struct Dynamics {
     #[serde(default)]
     pub thermostat: Option<Thermostat>,
     /// Uniform shear flow u_x = a y (docs/method.md §13; real time, one
-    /// homogeneous cell so far): `{ rate = a }` in v_h/ℓ0, or
+    /// homogeneous cell or a box with Lees–Edwards boundaries in y):
+    /// `{ rate = a }` in v_h/ℓ0, or
     /// `{ reduced_rate = a* }` for a = a* ν₀(T0) at the initial
     /// temperature. Default: none.
     #[serde(default)]

@@ -6,7 +6,7 @@
 
 use super::*;
 use crate::dimension::Dimension;
-use crate::domain::{BoxGrid, Domain, Slabs};
+use crate::domain::{Boundary, BoxGrid, Domain, LeesEdwards, Slabs};
 use crate::observable::Observable;
 use crate::{rng, theory};
 
@@ -60,6 +60,18 @@ impl Scene {
                 SHEAR_STRAIN_PER_STEP / sh.rate
             ));
         }
+        if let (Some(sh), Some(b)) = (shear, geo.grid) {
+            // The flow's advection a (y − L_y/2) Δs carries a cell's particles
+            // together; across one cell it shears them apart by a Δy Δs.
+            let apart = sh.rate * b.width[1] * dt;
+            if b.cells[0] > 1 && apart > b.width[0] {
+                warnings.push(format!(
+                    "dynamics.shear: the flow shears a cell's particles {apart:.3} apart along x per step (a Δy Δs), more than the cell's width Δx = {:.3}, so each step they cross cells in which they were not paired: use time_step <= {:.4}",
+                    b.width[0],
+                    b.width[0] / (sh.rate * b.width[1])
+                ));
+            }
+        }
         let (equilibrate_steps, sample_steps) = self.resolve_run(t0, dt, gamma, &rates, &mut warnings)?;
         let (reference_temperature, reference_temperature_stderr, reference_source) =
             self.resolve_observe(alpha, dt, &geo, equilibrate_steps, sample_steps, &mut warnings)?;
@@ -77,7 +89,12 @@ impl Scene {
                 initial_temperature: t0,
                 initial_distribution: self.system.initial_distribution,
             },
-            domain: geo.domain(),
+            domain: match (geo.domain(), shear) {
+                (Domain::Box(b), Some(sh)) => {
+                    Domain::Box(b.with_boundary(Boundary::LeesEdwards(LeesEdwards { rate: sh.rate })))
+                }
+                (domain, _) => domain,
+            },
             dynamics: TimeStepping {
                 representation: d.representation,
                 time_step: dt,
@@ -119,9 +136,9 @@ impl Scene {
     }
 
     /// `dynamics.shear` (docs/method.md §13): a > 0 given as `rate` or as
-    /// `reduced_rate` a* at T0; real time, one homogeneous cell, a smooth
-    /// one-component gas with α < 1 and no thermostat (what is not built yet
-    /// refused by name).
+    /// `reduced_rate` a* at T0; real time, one homogeneous cell or a box
+    /// (Lees–Edwards boundaries in y), a smooth one-component gas with α < 1
+    /// and no thermostat (what is not built yet refused by name).
     fn resolve_shear(
         &self,
         alpha: f64,
@@ -152,10 +169,12 @@ impl Scene {
         let later = |what: &str, fix: &str| {
             invalid("dynamics.shear", format!("{{ rate = {rate} }}"), format!("{what} is not built yet"), fix)
         };
-        if geo.layered || geo.domain().grid().is_some() {
-            return Err(later(
-                "shear in layers or a box (Lees–Edwards boundaries)",
-                "use geometry.kind = \"homogeneous\" (the uniform shear in one cell)",
+        if geo.layered && geo.grid.is_none() {
+            return Err(invalid(
+                "dynamics.shear",
+                format!("{{ rate = {rate} }}"),
+                "layers are slabs normal to x that store x alone, while the flow u_x = a y varies along y: they cannot carry it",
+                "use geometry.kind = \"box\" (Lees–Edwards boundaries in y) or \"homogeneous\" (one cell)",
             ));
         }
         if self.dynamics.representation == Representation::Steady {
