@@ -344,6 +344,11 @@ def test_shear_theory_agrees_with_the_command_line_and_a_sheared_run_reports_it(
     assert abs(path[-1]["reduced_rate"] - th["grad"]["reduced_rate"]) < 1e-6
     with pytest.raises(ValueError, match="shear rate"):
         theory.shear_approach(0.9, -1.0, 0.5, [1.0])
+    # The shipped Lees–Edwards box, shortened: the same observables and a closed stress trace.
+    box = granwgpu.Scene.load(ROOT / "scenes" / "shear-box.toml").set("run.sample", {"steps": 300})
+    obs = granwgpu.run(box.set("observe.fields_every", 0), progress=False).observables
+    assert abs(obs["pressure_xx"][0] + obs["pressure_yy"][0] + obs["pressure_zz"][0] - 3) < 1e-9
+    assert obs["pressure_xy"][0] < 0 and "flow_energy_fraction" in obs
 
 
 def test_a_mixture_from_python_gives_species_and_physical_velocities():
