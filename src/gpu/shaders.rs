@@ -245,7 +245,7 @@ mod tests {
         let sample = validate(Stage::Sample).unwrap();
         let run = rust_layout!(RunParams; n, m, trajectories, seed_lo, seed_hi, alpha, inv_dx, length, candidate_factor, first_trajectory, eta_t, spin, inertia, dims, nx, ny, nz, length_y, length_z, inv_dy, inv_dz, one, species);
         assert_eq!(wgsl_layout(&collide, "RunParams"), run, "RunParams");
-        let step = rust_layout!(StepParams; step, growth_m1, drift, flags, kick_sd, kick_block, next_growth_m1, next_drift, strain);
+        let step = rust_layout!(StepParams; step, growth_m1, drift, flags, kick_sd, kick_block, next_growth_m1, next_drift, strain, shift);
         assert_eq!(wgsl_layout(&collide, "StepParams"), step, "StepParams");
         let layer = rust_layout!(CellSample; momentum, kinetic, w4, count, s2, s4, w2s2);
         assert_eq!(wgsl_layout(&sample, "CellSample"), layer, "CellSample");
