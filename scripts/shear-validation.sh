@@ -3,7 +3,8 @@
 # at alpha = 0.95, 0.9, 0.8, 0.7, 0.5 (spheres; 0.9 and 0.7 disks), each
 # started at linear Grad's steady a* (so near its steady temperature), and
 # at alpha = 0.8 the time-step and N dependence. Prints one row per run:
-# a*, eta*, P*_xx, P*_yy, P*_zz, P*_xy, zeta/nu0, the energy balance and a2,
+# a*, eta*, P*_xx, P*_yy, P*_zz, P*_xy, zeta/nu0, the energy balance, a2
+# and the marginals' cumulants K_x, K_y, K_z,
 # each mean +- error (jackknife over the trajectories).
 #
 #   scripts/shear-validation.sh OUT [BINARY]     # ~3 min on 2 cores
@@ -11,7 +12,7 @@ set -euo pipefail
 out=${1:?usage: scripts/shear-validation.sh OUT [BINARY]}
 bin=${2:-target/release/granwgpu}
 mkdir -p "$out"
-names=(reduced_shear_rate reduced_viscosity pressure_xx pressure_yy pressure_zz pressure_xy shear_cooling_rate shear_energy_balance a2)
+names=(reduced_shear_rate reduced_viscosity pressure_xx pressure_yy pressure_zz pressure_xy shear_cooling_rate shear_energy_balance a2 cumulant_x cumulant_y cumulant_z)
 row() {
   local tag=$1; shift
   "$bin" run scenes/shear-homogeneous.toml --quiet --out "$out/$tag" "$@" >"$out/$tag.log" 2>&1

@@ -16,8 +16,8 @@
 // cell per species; the host weights them with the masses. (REDUCE is not
 // used for mixtures.)
 // SHEAR (a sheared gas, docs/method.md §13): each cell's Σ w_a w_b (xx, yy,
-// zz, xy, xz, yz) into `stress` as well, which the host takes about the
-// trajectory's mean velocity.
+// zz, xy, xz, yz), Σ w_a³ and Σ w_a⁴ (STRESS_SUMS in all) into `stress` as
+// well, which the host takes about the trajectory's mean velocity.
 // Uses shared/params.wgsl and shared/offsets.wgsl.
 
 // Twin of `granwgpu::gpu::params::CellSample`.
@@ -65,6 +65,8 @@ override SHEAR: bool = false;
 override STRESS_LEN: u32 = select(1u, 64u, SHEAR);
 var<workgroup> part_diag: array<vec3<f32>, STRESS_LEN>;
 var<workgroup> part_off: array<vec3<f32>, STRESS_LEN>;
+var<workgroup> part_cube: array<vec3<f32>, STRESS_LEN>;
+var<workgroup> part_quart: array<vec3<f32>, STRESS_LEN>;
 
 override REDUCE: bool = false;
 override RED_LEN: u32 = select(1u, 64u, REDUCE);
@@ -233,6 +235,8 @@ fn sample(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) l
     var sp = vec3<f32>(0.0);
     var diag = vec3<f32>(0.0);
     var off = vec3<f32>(0.0);
+    var cube = vec3<f32>(0.0);
+    var quart = vec3<f32>(0.0);
     let rough = run.eta_t > 0.0;
     for (var k = lid; k < n; k = k + WG) {
         let w = particles[a + k].yzw;
@@ -242,6 +246,8 @@ fn sample(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) l
         if (SHEAR) {
             diag = diag + w * w;
             off = off + vec3<f32>(w.x * w.y, w.x * w.z, w.y * w.z);
+            cube = cube + w * w * w;
+            quart = quart + (w * w) * (w * w);
         }
         if (rough) {
             let q = spins[a + k].xyz;
@@ -255,6 +261,8 @@ fn sample(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) l
     if (SHEAR) {
         part_diag[lid] = diag;
         part_off[lid] = off;
+        part_cube[lid] = cube;
+        part_quart[lid] = quart;
     }
     workgroupBarrier();
     for (var h = WG / 2u; h > 0u; h = h / 2u) {
@@ -265,20 +273,30 @@ fn sample(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) l
             if (SHEAR) {
                 part_diag[lid] = part_diag[lid] + part_diag[lid + h];
                 part_off[lid] = part_off[lid] + part_off[lid + h];
+                part_cube[lid] = part_cube[lid] + part_cube[lid + h];
+                part_quart[lid] = part_quart[lid] + part_quart[lid + h];
             }
         }
         workgroupBarrier();
     }
     if (SHEAR && lid == 0u) {
-        let at = 6u * (t * run.m + l);
+        let at = STRESS_SUMS * (t * run.m + l);
         let d = part_diag[0];
         let o = part_off[0];
+        let c = part_cube[0];
+        let q = part_quart[0];
         stress[at] = d.x;
         stress[at + 1u] = d.y;
         stress[at + 2u] = d.z;
         stress[at + 3u] = o.x;
         stress[at + 4u] = o.y;
         stress[at + 5u] = o.z;
+        stress[at + 6u] = c.x;
+        stress[at + 7u] = c.y;
+        stress[at + 8u] = c.z;
+        stress[at + 9u] = q.x;
+        stress[at + 10u] = q.y;
+        stress[at + 11u] = q.z;
     }
     if (lid == 0u) {
         let q = parts[0];

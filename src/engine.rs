@@ -87,6 +87,10 @@ pub struct TrajSample {
     /// xy, xz, yz (zero unless sampled).
     #[serde(default)]
     pub stress: [f64; 6],
+    /// A sheared gas's Σ c_a⁴ per axis (x, y, z; zero unless sampled): the
+    /// marginals' kurtosis.
+    #[serde(default)]
+    pub axis4: [f64; 3],
     /// Tallies since the previous sample.
     pub counters: Counters,
 }

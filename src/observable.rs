@@ -75,6 +75,12 @@ crate::named_enum! {
         ShearCoolingRate => "shear_cooling_rate",
         /// 2a*(−P*_xy)/(d ζ/ν₀) − 1: the steady energy balance, 0 within errors.
         ShearEnergyBalance => "shear_energy_balance",
+        /// A sheared gas: the x marginal's cumulant ⟨c_x⁴⟩/(3⟨c_x²⟩²) − 1.
+        CumulantX => "cumulant_x",
+        /// The y marginal's.
+        CumulantY => "cumulant_y",
+        /// The z marginal's (spheres).
+        CumulantZ => "cumulant_z",
     }
 }
 

@@ -1840,7 +1840,7 @@ sample = { collisions_per_particle = 100 }
 ";
 
 /// The shear's stream on the GPU is the CPU's w_x −= aτ w_y (to f32
-/// round-off), and the sample's stress sums are the CPU's.
+/// round-off), and the sample's stress and Σc_a⁴ sums are the CPU's.
 #[test]
 fn shear_stages_match_cpu() {
     let Some(a) = adapter() else { return };
@@ -1863,6 +1863,9 @@ fn shear_stages_match_cpu() {
             assert!((x - y).abs() < 1e-4 * c.stress[0], "stress {k}: cpu {x} vs gpu {y}");
         }
         assert!(c.stress[3].abs() > 1.0, "Σ c_x c_y = {}: the shear did not show", c.stress[3]);
+        for (a, (x, y)) in c.axis4.iter().zip(&gsm.axis4).enumerate() {
+            assert!(x > &0.0 && (x - y).abs() < 1e-4 * x, "Σ c⁴ along axis {a}: cpu {x} vs gpu {y}");
+        }
     }
 }
 
@@ -1879,16 +1882,9 @@ fn whole_runs_agree_sheared() {
         return;
     }
     let (c, g) = run_both(SHEARED);
-    for o in [
-        "reduced_shear_rate",
-        "reduced_viscosity",
-        "pressure_xx",
-        "pressure_yy",
-        "pressure_zz",
-        "pressure_xy",
-        "shear_cooling_rate",
-        "temperature",
-    ] {
+    for o in
+        common::SHEAR_OBSERVABLES.into_iter().chain(["shear_cooling_rate", "cumulant_x", "cumulant_y", "cumulant_z"])
+    {
         agree(&c, &g, o);
     }
     let b = g.results.observables["shear_energy_balance"];
@@ -1984,16 +1980,7 @@ equilibrate = { collisions_per_particle = 30 }
 sample = { collisions_per_particle = 100 }
 ",
     );
-    for o in [
-        "reduced_shear_rate",
-        "reduced_viscosity",
-        "pressure_xx",
-        "pressure_yy",
-        "pressure_zz",
-        "pressure_xy",
-        "temperature",
-        "density_variance",
-    ] {
+    for o in common::SHEAR_OBSERVABLES.into_iter().chain(["density_variance"]) {
         agree(&c, &g, o);
     }
     assert!(g.results.max_momentum < 1e-5, "GPU |P|/(N v_T) = {:e}", g.results.max_momentum);

@@ -6,6 +6,8 @@
 //! error (docs/method.md §13's table: a* 1–11 % above Grad's from α = 0.9
 //! to 0.5).
 
+mod common;
+
 use granwgpu::shear::ShearTheory;
 use granwgpu::simulation::Outcome;
 use granwgpu::{Backend, Dimension, RunOptions, Scene, Simulation};
@@ -91,6 +93,16 @@ fn the_steady_shear_flow_balances_and_follows_grad() {
         }
         let a2 = get(&o, "a2");
         assert!(a2.mean > 5.0 * a2.stderr, "a2 = {a2}");
+        // Each velocity marginal is non-Gaussian too, K_a > 0 by more than
+        // 3σ (K_x is the smallest: 0.010 ± 0.003 here, 0.0151 ± 0.0016 in
+        // the validation run), but less so than the whole, by more than 4σ:
+        // the stresses' anisotropy adds to a2.
+        let axes: &[&str] = if d == Dimension::Three { &["x", "y", "z"] } else { &["x", "y"] };
+        for axis in axes {
+            let k = get(&o, &format!("cumulant_{axis}"));
+            let gap = (a2.mean - k.mean) / (a2.stderr.powi(2) + k.stderr.powi(2)).sqrt();
+            assert!(k.mean > 3.0 * k.stderr && gap > 4.0, "{d:?}: K_{axis} = {k}, a2 = {a2}");
+        }
         assert!(o.results.theory.contains_key("reduced_shear_rate"));
     }
 }
@@ -105,15 +117,7 @@ fn the_steady_shear_flow_balances_and_follows_grad() {
 fn a_small_lees_edwards_box_is_the_homogeneous_shear() {
     let a = ShearTheory::grad(0.9, Dimension::Three).reduced_rate;
     let (boxed, one) = (run(&sheared_box(0.9, a, "")), run(&sheared(0.9, 3, a, 1280, "")));
-    for name in [
-        "reduced_shear_rate",
-        "reduced_viscosity",
-        "pressure_xx",
-        "pressure_yy",
-        "pressure_zz",
-        "pressure_xy",
-        "temperature",
-    ] {
+    for name in common::SHEAR_OBSERVABLES {
         let (x, y) = (get(&boxed, name), get(&one, name));
         let z = (x.mean - y.mean).abs() / (x.stderr.powi(2) + y.stderr.powi(2)).sqrt();
         assert!(z < 4.0, "{name}: box {x} vs one cell {y} ({z:.1} sigma)");

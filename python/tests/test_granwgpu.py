@@ -336,7 +336,7 @@ def test_shear_theory_agrees_with_the_command_line_and_a_sheared_run_reports_it(
     r = granwgpu.run(s.set("geometry.particles", 300).set("run.sample", {"steps": 400}), progress=False)
     obs = r.observables
     assert abs(obs["pressure_xx"][0] + obs["pressure_yy"][0] + obs["pressure_zz"][0] - 3) < 1e-9
-    assert obs["pressure_xy"][0] < 0 and "shear_energy_balance" in obs
+    assert obs["pressure_xy"][0] < 0 and "shear_energy_balance" in obs and "cumulant_y" in obs
     # Linear Grad's approach: the same numbers as the command line, and the steady state at its end.
     path = theory.shear_approach(0.9, 0.7194, 0.5, [0.0, 2.5, 200.0])
     doc = json.loads(cli("theory", "--shear", "--alpha", 0.9, "--rate", 0.7194, "--until", 2.5, "--points", 1, "--json").stdout)

@@ -8,7 +8,8 @@
 //!   and each species' count per cell for a mixture);
 //! - Σ s², Σ s⁴ and Σ c² s² of rough spheres' spins s;
 //! - a mixture's count, Σ w, Σ w², Σ w⁴ per species (w = √m v stored).
-//! - a sheared gas's kinetic stresses Σ c_a c_b (xx, yy, zz, xy, xz, yz).
+//! - a sheared gas's kinetic stresses Σ c_a c_b (xx, yy, zz, xy, xz, yz)
+//!   and Σ c_a⁴ per axis.
 
 use super::{Particles, Real};
 use crate::dimension::Dimension;
@@ -80,6 +81,9 @@ fn sample_in<R: Real, const D: usize>(
             for (q, (a, b)) in s.stress.iter_mut().zip([(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]) {
                 *q += c[a] * c[b];
             }
+            for (q, c) in s.axis4.iter_mut().zip(c) {
+                *q += c * c * c * c;
+            }
         }
     }
     if spec.species > 0 {
@@ -134,4 +138,29 @@ fn sample_in<R: Real, const D: usize>(
             .collect();
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The stress branch's sums are about the mean velocity: v_x = 3 ± 1
+    /// and v_y = ±2 in turn give Σc_x² = N, Σc_x⁴ = N, Σc_y⁴ = 16N and
+    /// Σc_x c_y = 2N (so K_x = N·N/(3N²) − 1 = −2/3, a two-point marginal).
+    #[test]
+    fn the_stress_sums_are_about_the_mean() {
+        let n = 8;
+        let mut p = Particles::<f64>::at_rest(n, 0, false);
+        for i in 0..n {
+            let s = if i % 2 == 0 { 1.0 } else { -1.0 };
+            (p.vx[i], p.vy[i]) = (3.0 + s, 2.0 * s);
+        }
+        let spec = SampleSpec { moments: false, cell_sums: false, spins: false, species: 0, stress: true };
+        let t = sample(&p, &[0, n as u32], &spec);
+        let nf = n as f64;
+        assert_eq!((t.stress[0], t.stress[1], t.stress[3]), (nf, 4.0 * nf, 2.0 * nf));
+        assert_eq!(t.axis4, [nf, 16.0 * nf, 0.0]);
+        let k = t.axis4[0] * nf / (3.0 * t.stress[0] * t.stress[0]) - 1.0;
+        assert!((k + 2.0 / 3.0).abs() < 1e-15);
+    }
 }

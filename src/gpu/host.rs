@@ -130,13 +130,21 @@ pub fn trajectory_samples(
             }
         }
         if !r.stress.is_empty() {
-            // Σ c_a c_b = Σ w_a w_b − P_a P_b/N about the mean velocity.
-            for cell in r.stress[6 * j * m..6 * (j + 1) * m].chunks(6) {
-                ts.stress.iter_mut().zip(cell).for_each(|(q, x)| *q += *x as f64);
+            let k = super::params::STRESS_SUMS as usize;
+            let mut raw = [0.0f64; super::params::STRESS_SUMS as usize];
+            for cell in r.stress[k * j * m..k * (j + 1) * m].chunks(k) {
+                raw.iter_mut().zip(cell).for_each(|(q, x)| *q += *x as f64);
             }
+            // About the mean velocity W = P/N: Σ c_a c_b = Σ w_a w_b − P_a P_b/N,
+            // Σ c_a⁴ = Σ w_a⁴ − 4W Σ w_a³ + 6W² Σ w_a² − 3N W⁴.
             let (p, n) = (ts.momentum, s.physics.particles as f64);
-            for (q, (a, b)) in ts.stress.iter_mut().zip([(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]) {
-                *q -= p[a] * p[b] / n;
+            let pairs = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)];
+            for ((q, (a, b)), x) in ts.stress.iter_mut().zip(pairs).zip(&raw) {
+                *q = x - p[a] * p[b] / n;
+            }
+            for (a, q) in ts.axis4.iter_mut().enumerate() {
+                let w = p[a] / n;
+                *q = raw[9 + a] - 4.0 * w * raw[6 + a] + 6.0 * w * w * raw[a] - 3.0 * n * w.powi(4);
             }
         }
         if let Some(masses) = &masses {

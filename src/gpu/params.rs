@@ -137,6 +137,11 @@ pub const BIN_COUNTED: u32 = 128;
 /// (uniform shear flow, docs/method.md §13).
 pub const STREAM_SHEAR: u32 = 256;
 
+/// A sheared gas's sums per (trajectory, cell) in the sample kernel's
+/// `stress` buffer: Σ w_a w_b (xx, yy, zz, xy, xz, yz), Σ w_a³ and Σ w_a⁴
+/// (x, y, z each).
+pub const STRESS_SUMS: u32 = 12;
+
 /// Per trajectory sums of the sample kernel's variant `REDUCE`. Twin of
 /// `TrajSums` in `shaders/sample.wgsl`.
 #[repr(C)]

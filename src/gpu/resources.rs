@@ -329,7 +329,7 @@ impl Buffers {
     /// Bytes of a sheared gas's stress sums, 6 f32 per cell (0 otherwise).
     pub fn stress_bytes(s: &Setup) -> u64 {
         let (m, t) = (s.domain.cells() as u64, s.execution.trajectories as u64);
-        if s.physics.shear.is_some() { t * m * 24 } else { 0 }
+        if s.physics.shear.is_some() { t * m * 4 * super::params::STRESS_SUMS as u64 } else { 0 }
     }
 
     /// Bytes of one spin buffer (0 for smooth spheres).

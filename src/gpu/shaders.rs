@@ -46,6 +46,7 @@ pub fn constants() -> String {
         ("NEXT_GROW", super::params::NEXT_GROW),
         ("BIN_COUNTED", super::params::BIN_COUNTED),
         ("STREAM_SHEAR", super::params::STREAM_SHEAR),
+        ("STRESS_SUMS", super::params::STRESS_SUMS),
         ("BIN_ALL", super::params::BIN_ALL),
         ("BIN_COUNT", super::params::BIN_COUNT),
         ("BIN_SCAN", super::params::BIN_SCAN),

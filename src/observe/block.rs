@@ -111,6 +111,13 @@ block_sums! {
         pressure_xy,
         /// Σ a* = a/ν₀(T).
         reduced_shear_rate,
+        /// Σ K_x = ⟨c_x⁴⟩/(3⟨c_x²⟩²) − 1 per sample: the x marginal's
+        /// a2-like cumulant (0 for a Gaussian).
+        cumulant_x,
+        /// Σ K_y.
+        cumulant_y,
+        /// Σ K_z.
+        cumulant_z,
         ;
         /// Σ |ω_k⊥|² per sampled mode (the domain's wave vectors, in order);
         /// in a box, the 1 + d powers of each grid mode ([`super::grid::FIELDS`]).
@@ -198,6 +205,6 @@ mod tests {
         let mut d = BlockSums::default();
         d.set_difference(&sum, &a);
         assert_eq!(d, a);
-        assert_eq!(BlockSums::SCALARS, 31);
+        assert_eq!(BlockSums::SCALARS, 34);
     }
 }

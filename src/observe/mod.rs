@@ -464,6 +464,12 @@ impl Observer {
                     (b.pressure_xx, b.pressure_yy) = (b.pressure_xx + p(0), b.pressure_yy + p(1));
                     (b.pressure_zz, b.pressure_xy) = (b.pressure_zz + p(2), b.pressure_xy + p(3));
                     b.reduced_shear_rate += sh.reduced_rate(s.physics.dimension, temp);
+                    // K_a = ⟨c_a⁴⟩/(3⟨c_a²⟩²) − 1, sample by sample.
+                    let k = |a: usize| t.axis4[a] * n / (3.0 * t.stress[a] * t.stress[a]) - 1.0;
+                    (b.cumulant_x, b.cumulant_y) = (b.cumulant_x + k(0), b.cumulant_y + k(1));
+                    if s.physics.dimension == Dimension::Three {
+                        b.cumulant_z += k(2);
+                    }
                 }
                 if let Some(m) = &mix {
                     for (q, k) in b.species.chunks_exact_mut(3).zip(&m.species) {
@@ -976,7 +982,10 @@ fn put_shear_observables(d: Dimension, blocks: &[BlockSums], put: &mut impl FnMu
     if d == Dimension::Three {
         put(Observable::PressureZz, mean(|b| b.pressure_zz));
         put(Observable::SecondNormalStressDifference, mean(|b| b.pressure_yy - b.pressure_zz));
+        put(Observable::CumulantZ, mean(|b| b.cumulant_z));
     }
+    put(Observable::CumulantX, mean(|b| b.cumulant_x));
+    put(Observable::CumulantY, mean(|b| b.cumulant_y));
     put(Observable::ReducedViscosity, stats::jackknife(blocks, |b| -b.pressure_xy / b.reduced_shear_rate));
     let eta = d.eta0();
     put(Observable::ShearCoolingRate, stats::jackknife(blocks, |b| 2.0 * eta * b.loss / b.energy_speed_time));
