@@ -91,9 +91,18 @@ pub struct TrajSample {
     /// marginals' kurtosis.
     #[serde(default)]
     pub axis4: [f64; 3],
+    /// A sheared box's kinetic stresses per cell, Σ c_a c_b about the
+    /// cell's own mean velocity (xx, yy, zz, xy, xz, yz; empty unless the
+    /// stresses and the cells are sampled).
+    #[serde(default)]
+    pub cell_stress: Vec<[f64; 6]>,
     /// Tallies since the previous sample.
     pub counters: Counters,
 }
+
+/// The components of the stress sums ([`TrajSample::stress`]), in their
+/// order: xx, yy, zz, xy, xz, yz.
+pub const STRESS_PAIRS: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)];
 
 /// The error of a trajectory whose energy is no longer finite, as both
 /// engines report it; `cell` is the first cell found with a non-finite

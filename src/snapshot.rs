@@ -8,7 +8,11 @@
 //! the flow u_c = P_c/M_c (M_c = Σ m, n_c for unit masses), the temperature
 //! (2/d)(K_c − |P_c|²/2M_c)/n_c and the vorticity ∇ × u
 //! ([`crate::observe::vorticity`]); for a mixture also the first species'
-//! fraction n_0c/n_c (its mean in an empty cell), as a map `composition_<step>`.
+//! fraction n_0c/n_c (its mean in an empty cell), as a map `composition_<step>`;
+//! for a sheared box also the local stresses P_ab/p_c = Σ c_a c_b/(n_c T_c)
+//! (c about the cell's mean, 0 in an empty cell), the VTK tensor `pressure`,
+//! and maps of the flow u_x (relative to a y) and of P_xy/p_c,
+//! `flow_x_<step>`, `shear_stress_<step>`.
 
 use crate::dimension::Dimension;
 use crate::domain::BoxGrid;
@@ -29,6 +33,8 @@ pub struct CellFields {
     pub vorticity: Vec<[f64; 3]>,
     /// A mixture: the first species' fraction per cell (empty for one component).
     pub composition: Vec<f64>,
+    /// A sheared box: P_ab/p_c per cell (xx, yy, zz, xy, xz, yz; empty otherwise).
+    pub pressure: Vec<[f64; 6]>,
 }
 
 impl CellFields {
@@ -44,7 +50,23 @@ impl CellFields {
             flow,
             temperature,
             composition: Vec::new(),
+            pressure: Vec::new(),
         }
+    }
+
+    /// These fields with a sheared box's local stresses P_ab/p_c =
+    /// Σ c_a c_b/(n_c T_c), from each cell's Σ c_a c_b (none otherwise).
+    pub fn with_stress(mut self, cells: &[CellSums], stress: &[[f64; 6]]) -> Self {
+        self.pressure = cells
+            .iter()
+            .zip(stress)
+            .zip(&self.temperature)
+            .map(|((c, q), t)| {
+                let p = c.count * t;
+                if p > 0.0 { q.map(|x| x / p) } else { [0.0; 6] }
+            })
+            .collect();
+        self
     }
 
     /// These fields with the first species' fraction per cell, from a
@@ -94,6 +116,15 @@ pub fn vti(grid: &BoxGrid, f: &CellFields) -> String {
     vector(&mut s, "vorticity", &f.vorticity);
     if !f.composition.is_empty() {
         scalar(&mut s, "composition", &f.composition);
+    }
+    if !f.pressure.is_empty() {
+        // The symmetric tensor's nine components, row by row.
+        let _ =
+            writeln!(s, r#"        <DataArray type="Float64" Name="pressure" NumberOfComponents="9" format="ascii">"#);
+        for [xx, yy, zz, xy, xz, yz] in &f.pressure {
+            let _ = write!(s, "{xx:e} {xy:e} {xz:e} {xy:e} {yy:e} {yz:e} {xz:e} {yz:e} {zz:e} ");
+        }
+        let _ = writeln!(s, "\n        </DataArray>");
     }
     let _ = writeln!(s, "      </CellData>\n    </Piece>\n  </ImageData>\n</VTKFile>");
     s
@@ -173,8 +204,12 @@ pub fn write(dir: &Path, grid: &BoxGrid, d: Dimension, snapshots: &[FieldSnapsho
         return Ok(());
     }
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let fields: Vec<CellFields> =
-        snapshots.iter().map(|s| CellFields::new(grid, &s.cells, d).with_composition(&s.cells, &s.species)).collect();
+    let fields: Vec<CellFields> = snapshots
+        .iter()
+        .map(|s| {
+            CellFields::new(grid, &s.cells, d).with_composition(&s.cells, &s.species).with_stress(&s.cells, &s.stress)
+        })
+        .collect();
     for (s, f) in snapshots.iter().zip(&fields) {
         crate::files::write_atomic(&dir.join(format!("fields_{:08}.vti", s.step)), vti(grid, f).as_bytes())?;
         let t = s.time;
@@ -193,6 +228,25 @@ pub fn write(dir: &Path, grid: &BoxGrid, d: Dimension, snapshots: &[FieldSnapsho
             0.0,
             &format!("vorticity w_z, t = {t:.1}"),
         )?;
+        if !f.pressure.is_empty() {
+            let ux: Vec<f64> = f.flow.iter().map(|u| u[0]).collect();
+            write_map(
+                &dir.join(format!("flow_x_{:08}", s.step)),
+                grid,
+                &slice(grid, &ux),
+                0.0,
+                &format!("flow u_x - a y, t = {t:.1}"),
+            )?;
+            let pxy: Vec<f64> = f.pressure.iter().map(|p| p[3]).collect();
+            let mean = pxy.iter().sum::<f64>() / pxy.len() as f64;
+            write_map(
+                &dir.join(format!("shear_stress_{:08}", s.step)),
+                grid,
+                &slice(grid, &pxy),
+                mean,
+                &format!("P_xy/p (mean {mean:.3}), t = {t:.1}"),
+            )?;
+        }
         if !f.composition.is_empty() {
             let n: f64 = s.cells.iter().map(|c| c.count).sum();
             let k = s.species.len() / s.cells.len();
@@ -317,5 +371,15 @@ mod tests {
         assert!((f.temperature[0] - 2.0 / 3.0 * (3.0 - 1.5) / 3.0).abs() < 1e-15);
         assert!((f.temperature[1] - 0.2).abs() < 1e-15);
         assert_eq!(f.vorticity, vec![[0.0; 3]; 2]);
+        assert!(f.pressure.is_empty() && !vti(&g, &f).contains("pressure"));
+        // A sheared box's local stresses: Σ c_a c_b/(n_c T_c), trace d; the
+        // VTK tensor row by row.
+        let stress = [[1.0, 0.5, 1.5, -0.4, 0.0, 0.0], [0.3, 0.2, 0.1, 0.05, 0.0, 0.0]];
+        let f = f.with_stress(&cells, &stress);
+        let trace = |p: &[f64; 6]| p[0] + p[1] + p[2];
+        assert!((trace(&f.pressure[0]) - 3.0).abs() < 1e-12 && (trace(&f.pressure[1]) - 3.0).abs() < 1e-12);
+        assert!((f.pressure[0][3] + 0.4 / 1.0).abs() < 1e-12, "{:?}", f.pressure[0]);
+        let xml = vti(&g, &f);
+        assert!(xml.contains(r#"Name="pressure" NumberOfComponents="9""#) && xml.contains("-4e-1 0e0 -4e-1 "));
     }
 }

@@ -1903,9 +1903,9 @@ fn sheared_boxes() -> [String; 2] {
 
 /// The sheared box's stream on the GPU is the CPU's flight through the
 /// Lees–Edwards boundaries (`stream_lees_edwards`, then the velocities'
-/// shear), with many particles through the y faces; the bin's count of
-/// multi-cell moves is the CPU's, both leaving x (moved by the flow and the
-/// images' shift) out.
+/// shear), with many particles through the y faces; each cell's stresses
+/// are the CPU's; the bin's count of multi-cell moves is the CPU's, both
+/// leaving x (moved by the flow and the images' shift) out.
 #[test]
 fn sheared_box_stages_match_cpu() {
     let Some(a) = adapter() else { return };
@@ -1930,6 +1930,14 @@ fn sheared_box_stages_match_cpu() {
             assert!(d < 1e-5, "sheared box stream: max |Δposition| = {d:e}");
         }
         assert!(crossed > 100, "{crossed} particles through the y faces");
+        // Each cell's stresses about its own mean, as the sample reduces them.
+        for (t, gsm) in trajs.iter().zip(&g.sample().unwrap()) {
+            let c = cpu::sample(&t.state.particles, &t.state.offsets, &plan.sample);
+            assert_eq!((c.cell_stress.len(), gsm.cell_stress.len()), (s.domain.cells() as usize, c.cell_stress.len()));
+            for (x, y) in c.cell_stress.iter().zip(&gsm.cell_stress) {
+                assert!(max_diff(x, y) < 1e-4 * x[0].max(1.0), "cell stresses: cpu {x:?} vs gpu {y:?}");
+            }
+        }
         for tau in [0.05, 3.0] {
             let (mut trajs, _, jumps) = gpu_bin_after_flight_with_jumps(&s, a.clone(), tau, GpuTuning::default());
             for (k, t) in trajs.iter_mut().enumerate() {

@@ -9,11 +9,12 @@
 //! - Σ s², Σ s⁴ and Σ c² s² of rough spheres' spins s;
 //! - a mixture's count, Σ w, Σ w², Σ w⁴ per species (w = √m v stored).
 //! - a sheared gas's kinetic stresses Σ c_a c_b (xx, yy, zz, xy, xz, yz)
-//!   and Σ c_a⁴ per axis.
+//!   and Σ c_a⁴ per axis; in a box, also each cell's Σ c_a c_b about the
+//!   cell's own mean velocity.
 
 use super::{Particles, Real};
 use crate::dimension::Dimension;
-use crate::engine::{CellSums, SpeciesSums, TrajSample};
+use crate::engine::{CellSums, STRESS_PAIRS, SpeciesSums, TrajSample};
 use crate::plan::SampleSpec;
 
 pub fn sample<R: Real>(p: &Particles<R>, offsets: &[u32], spec: &SampleSpec) -> TrajSample {
@@ -78,7 +79,7 @@ fn sample_in<R: Real, const D: usize>(
         for i in 0..n {
             let v = velocity::<R, D>(p, i);
             let c = [v[0] - w[0], v[1] - w[1], v[2] - w[2]];
-            for (q, (a, b)) in s.stress.iter_mut().zip([(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]) {
+            for (q, (a, b)) in s.stress.iter_mut().zip(STRESS_PAIRS) {
                 *q += c[a] * c[b];
             }
             for (q, c) in s.axis4.iter_mut().zip(c) {
@@ -97,6 +98,27 @@ fn sample_in<R: Real, const D: usize>(
             q.w2 += w2;
             q.w4 += w2 * w2;
         }
+    }
+    if spec.stress && spec.cell_sums {
+        s.cell_stress = (0..offsets.len() - 1)
+            .map(|l| {
+                let (a, b) = (offsets[l] as usize, offsets[l + 1] as usize);
+                let (mut w, mut q) = ([0.0; 3], [0.0; 6]);
+                for i in a..b {
+                    let v = velocity::<R, D>(p, i);
+                    (0..3).for_each(|c| w[c] += v[c]);
+                    for (q, (x, y)) in q.iter_mut().zip(STRESS_PAIRS) {
+                        *q += v[x] * v[y];
+                    }
+                }
+                // Σ c_a c_b = Σ w_a w_b − P_a P_b/n_c about the cell's mean.
+                let n = ((b - a) as f64).max(1.0);
+                for (q, (x, y)) in q.iter_mut().zip(STRESS_PAIRS) {
+                    *q -= w[x] * w[y] / n;
+                }
+                q
+            })
+            .collect();
     }
     if spec.cell_sums && masses.is_empty() {
         let m = offsets.len() - 1;
@@ -162,5 +184,15 @@ mod tests {
         assert_eq!(t.axis4, [nf, 16.0 * nf, 0.0]);
         let k = t.axis4[0] * nf / (3.0 * t.stress[0] * t.stress[0]) - 1.0;
         assert!((k + 2.0 / 3.0).abs() < 1e-15);
+        // As two cells of 4, the second moved by +5 in v_x: each cell's
+        // stresses about its own mean are the same, Σc_x² = 4 in each,
+        // while the whole's Σc_x² gains the cells' spread, 8 · 2.5².
+        (4..n).for_each(|i| p.vx[i] += 5.0);
+        let t = sample(&p, &[0, 4, 8], &SampleSpec { cell_sums: true, ..spec });
+        assert_eq!(t.cell_stress.len(), 2);
+        for q in &t.cell_stress {
+            assert_eq!((q[0], q[1], q[3]), (4.0, 16.0, 8.0));
+        }
+        assert_eq!(t.stress[0], 8.0 + 8.0 * 2.5 * 2.5);
     }
 }

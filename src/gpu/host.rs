@@ -14,7 +14,7 @@
 //! the stream times. Rough spheres' rotational energy is rebuilt likewise.
 
 use super::params::{CellSample, TrajSums};
-use crate::engine::{CellSums, SpeciesSums, TrajSample, diverged};
+use crate::engine::{CellSums, STRESS_PAIRS, SpeciesSums, TrajSample, diverged};
 use crate::plan::{Plan, collide_tally, rot_tally};
 use crate::scene::Setup;
 use crate::state::Counters;
@@ -138,8 +138,7 @@ pub fn trajectory_samples(
             // About the mean velocity W = P/N: Σ c_a c_b = Σ w_a w_b − P_a P_b/N,
             // Σ c_a⁴ = Σ w_a⁴ − 4W Σ w_a³ + 6W² Σ w_a² − 3N W⁴.
             let (p, n) = (ts.momentum, s.physics.particles as f64);
-            let pairs = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)];
-            for ((q, (a, b)), x) in ts.stress.iter_mut().zip(pairs).zip(&raw) {
+            for ((q, (a, b)), x) in ts.stress.iter_mut().zip(STRESS_PAIRS).zip(&raw) {
                 *q = x - p[a] * p[b] / n;
             }
             for (a, q) in ts.axis4.iter_mut().enumerate() {
@@ -153,6 +152,20 @@ pub fn trajectory_samples(
             let tally = &r.species_tally[j * m * words..(j + 1) * m * words];
             (ts.counters.pair_collisions, ts.counters.species_energy) = species_tallies(tally, k);
         } else if plan.sample.cell_sums {
+            if !r.stress.is_empty() {
+                // Each cell's Σ c_a c_b about its own mean: Σ w_a w_b − P_a P_b/n_c.
+                let w = super::params::STRESS_SUMS as usize;
+                let sums = r.stress[w * j * m..w * (j + 1) * m].chunks(w).zip(layer);
+                ts.cell_stress = sums
+                    .map(|(raw, ls)| {
+                        let (p, n) = (ls.momentum.map(|x| x as f64), (ls.count as f64).max(1.0));
+                        std::array::from_fn(|q| {
+                            let (a, b) = STRESS_PAIRS[q];
+                            raw[q] as f64 - p[a] * p[b] / n
+                        })
+                    })
+                    .collect();
+            }
             ts.cells = layer
                 .iter()
                 .map(|ls| CellSums {

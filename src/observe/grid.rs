@@ -71,6 +71,9 @@ pub struct FieldSnapshot {
     pub cells: Vec<crate::engine::CellSums>,
     /// A mixture's particles of each species per cell (cells × K; empty for one component).
     pub species: Vec<f64>,
+    /// A sheared box's Σ c_a c_b per cell about the cell's mean (empty otherwise).
+    #[serde(default)]
+    pub stress: Vec<[f64; 6]>,
 }
 
 /// One trajectory's grid observables at one sample.

@@ -399,6 +399,7 @@ impl Observer {
                 time: step as f64 * self.s.dynamics.time_step,
                 cells: samples[0].cells.clone(),
                 species: samples[0].cell_species.clone(),
+                stress: samples[0].cell_stress.clone(),
             });
         }
         let s = &self.s;
