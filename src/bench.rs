@@ -268,6 +268,26 @@ pub struct BenchResult {
     pub device_busy_fraction: Option<f64>,
     /// The engine's state and working buffers per particle (all trajectories).
     pub bytes_per_particle: f64,
+    /// CPU: the traffic model's bytes and the bandwidths they imply.
+    pub cpu_traffic: Option<CpuTraffic>,
+}
+
+/// The CPU engine's traffic ([`crate::cpu::traffic`]) at the measured rate.
+#[derive(Clone, Debug, Serialize)]
+pub struct CpuTraffic {
+    /// Modelled bytes per particle-step, by stage.
+    pub bytes: Vec<(&'static str, f64)>,
+    /// Each stage's bytes over its share of the step's time (bytes/s).
+    pub bandwidth: Vec<(&'static str, f64)>,
+    /// The step's bytes times the rate (bytes/s).
+    pub effective_bandwidth: f64,
+    /// The bytes stepped at once: a trajectory per busy thread, or the
+    /// one whose stages are spread over the threads.
+    pub working_set: u64,
+    pub last_level_cache: Option<u64>,
+    /// With `roofline`: a stream-like pass's bandwidth on the same threads
+    /// ([`crate::cpu::traffic::probe_bandwidth`]), measured after the repeats.
+    pub probe_bandwidth: Option<f64>,
 }
 
 /// Modelled device-memory traffic per particle-step of a layered step:
@@ -378,6 +398,8 @@ pub struct BenchOptions {
     /// GPU kernel variants for the workload's scene (its `[gpu]` table:
     /// `scene::GPU_VARIANTS`), as (key, value).
     pub gpu: Vec<(String, String)>,
+    /// CPU: also measure the machine's stream bandwidth, the roofline.
+    pub roofline: bool,
 }
 
 /// Times one workload.
@@ -450,6 +472,34 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
         peak_bandwidth: if is_gpu { known_peak_bandwidth(&name) } else { None },
         device_busy_fraction: (is_gpu && busy > 0.0).then(|| busy / wall),
         bytes_per_particle: engine.memory_bytes() as f64 / ps_per_step,
+        cpu_traffic: (!is_gpu).then(|| {
+            let collisions = median(&coll_rates) / rate;
+            let real = if setup.dynamics.precision == crate::scene::Precision::F32 { 4 } else { 8 };
+            let model = crate::cpu::traffic::model(&setup, &plan, real, collisions);
+            let shares = times.shares(&plan.stages);
+            let bandwidth = model
+                .stages
+                .iter()
+                .filter_map(|&(st, b)| {
+                    let f = shares.iter().find(|(s, _, _)| *s == st)?.2;
+                    (f > 0.0).then(|| (st.name(), b * rate / f))
+                })
+                .collect();
+            let t = setup.execution.trajectories as u64;
+            let at_once = if crate::cpu::CpuEngine::<f64>::within(&setup, threads) { 1 } else { t.min(threads as u64) };
+            let probe = o.roofline.then(|| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build();
+                pool.map_or(f64::NAN, |p| p.install(crate::cpu::traffic::probe_bandwidth))
+            });
+            CpuTraffic {
+                bytes: model.stages.iter().map(|&(s, b)| (s.name(), b)).collect(),
+                bandwidth,
+                effective_bandwidth: model.total() * rate,
+                working_set: engine.memory_bytes() / t.max(1) * at_once,
+                last_level_cache: crate::cpu::traffic::last_level_cache(),
+                probe_bandwidth: probe,
+            }
+        }),
     })
 }
 
@@ -483,6 +533,27 @@ pub fn human(r: &BenchResult) -> String {
             .map_or("peak unknown".to_string(), |p| format!("{:.1} % of the {:.0} GB/s peak", 100.0 * bw / p, p / 1e9));
         s.push_str(&format!("    effective bandwidth {:.1} GB/s ({peak})\n", bw / 1e9));
     }
+    if let Some(t) = &r.cpu_traffic {
+        let list = |v: &[(&str, f64)], scale: f64, digits: usize| {
+            v.iter().map(|(s, b)| format!("{s} {:.*}", digits, b * scale)).collect::<Vec<_>>().join(", ")
+        };
+        let total: f64 = t.bytes.iter().map(|(_, b)| b).sum();
+        s.push_str(&format!(
+            "    traffic model {total:.0} B per particle-step ({}): {:.1} GB/s; per stage {} GB/s\n",
+            list(&t.bytes, 1.0, 0),
+            t.effective_bandwidth / 1e9,
+            list(&t.bandwidth, 1e-9, 1)
+        ));
+        let cache = t.last_level_cache.map_or(String::new(), |c| {
+            let place = if t.working_set <= c { "fits in it: cache traffic" } else { "from memory" };
+            format!(" against a {:.0} MiB last-level cache ({place})", c as f64 / (1u64 << 20) as f64)
+        });
+        s.push_str(&format!("    working set {:.1} MB{cache}\n", t.working_set as f64 / 1e6));
+        if let Some(p) = t.probe_bandwidth {
+            let of = t.bandwidth.iter().map(|(s, b)| format!("{s} {:.0} %", 100.0 * b / p)).collect::<Vec<_>>();
+            s.push_str(&format!("    stream-pass probe {:.1} GB/s: {}\n", p / 1e9, of.join(", ")));
+        }
+    }
     if let Some(f) = r.device_busy_fraction {
         s.push_str(&format!(
             "    stages busy {:.0} % of the wall time (the rest: host encoding and submission, readbacks, gaps)\n",
@@ -507,6 +578,7 @@ mod tests {
             repeats: 3,
             sample_every: None,
             gpu: Vec::new(),
+            roofline: false,
         }
     }
 

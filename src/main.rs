@@ -342,6 +342,10 @@ enum Command {
         /// (docs/gpu.md; an environment variable GRANWGPU_KEY overrides it).
         #[arg(long = "gpu", value_name = "KEY=VALUE", value_parser = parse_key_value)]
         gpu: Vec<(String, String)>,
+        /// CPU: also measure this machine's stream bandwidth (a pass like the
+        /// stream stage's) and give each stage's modelled traffic as a share of it.
+        #[arg(long)]
+        roofline: bool,
         /// Print JSON instead of the human summary.
         #[arg(long)]
         json: bool,
@@ -563,6 +567,7 @@ fn real_main() -> anyhow::Result<()> {
             repeats,
             sample_every,
             gpu,
+            roofline,
             json,
             json_out,
         } => {
@@ -584,6 +589,7 @@ fn real_main() -> anyhow::Result<()> {
                 repeats,
                 sample_every,
                 gpu,
+                roofline,
             };
             let mut all = Vec::new();
             for w in list {

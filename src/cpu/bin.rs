@@ -326,6 +326,59 @@ fn permute_kinds(dest: &[u32], from: &[u8], to: &mut [u8]) {
     }
 }
 
+/// What a box's count needs to find a cell: the inverse widths, the top
+/// cell on each axis, the grid's strides and the multi-cell-move test's
+/// bounds (see [`bin_box`]).
+#[derive(Clone, Copy)]
+struct Axes<R> {
+    inv: [R; 3],
+    top: [f64; 3],
+    nx: i32,
+    ny: i32,
+    span: [i32; 3],
+    width: [u32; 3],
+}
+
+impl<R: Real> Axes<R> {
+    /// |d| ≥ 2 and |d| ≤ n − 2 for the change d of a coordinate on axis a.
+    #[inline(always)]
+    fn far(&self, d: i32, a: usize) -> bool {
+        ((d + 1) as u32 > 2) & ((d + self.span[a]) as u32 <= self.width[a])
+    }
+
+    /// The cells of one old cell's particles (at coordinates `from`) into
+    /// `out`, and how many moved by more than one cell; z empty for a
+    /// planar box. No histogram here, so the loop is vectorised; the caller
+    /// counts `out` in a second loop over these few words.
+    #[inline(always)]
+    fn cells(&self, x: &[R], y: &[R], z: &[R], out: &mut [u32], from: [i32; 3]) -> u64 {
+        let (inv, top, nx, ny) = (self.inv, self.top, self.nx, self.ny);
+        let mut jumps = 0u64;
+        if z.is_empty() {
+            for ((o, x), y) in out.iter_mut().zip(x).zip(y) {
+                let (i, j) = (floor_within((*x * inv[0]).f64(), top[0]), floor_within((*y * inv[1]).f64(), top[1]));
+                *o = (i + nx * j) as u32;
+                jumps += (self.far(i - from[0], 0) | self.far(j - from[1], 1)) as u64;
+            }
+            return jumps;
+        }
+        for (((o, x), y), z) in out.iter_mut().zip(x).zip(y).zip(z) {
+            let c = [*x, *y, *z];
+            let [i, j, k] = [0, 1, 2].map(|a| floor_within((c[a] * inv[a]).f64(), top[a]));
+            *o = (i + nx * (j + ny * k)) as u32;
+            jumps += (self.far(i - from[0], 0) | self.far(j - from[1], 1) | self.far(k - from[2], 2)) as u64;
+        }
+        jumps
+    }
+
+    /// [`Self::cells`] compiled for AVX2: the same values.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn cells_avx2(&self, x: &[R], y: &[R], z: &[R], out: &mut [u32], from: [i32; 3]) -> u64 {
+        self.cells(x, y, z, out, from)
+    }
+}
+
 /// The same for a box: particle i's cell from (x, y, z), or (x, y) in a
 /// planar box ([`BoxGrid::cell_of`]), the same exclusive scan and stable order. Returns
 /// the moves by more than one cell along any axis (periodic distance, as for
@@ -381,37 +434,34 @@ pub fn bin_box<R: Real>(
         // only y and z count (d + span wraps above width = 0: never far).
         (span[0], width[0]) = (-(1 << 30), 0);
     }
-    let far = move |d: i32, a: usize| ((d + 1) as u32 > 2) & ((d + span[a]) as u32 <= width[a]);
+    let axes = Axes { inv, top, nx, ny, span, width };
+    #[cfg(target_arch = "x86_64")]
+    let avx2 = std::arch::is_x86_feature_detected!("avx2");
     // Count: the part's cells, its histogram and its multi-cell moves.
     let count = move |(cells, buf, hist): &mut (std::ops::Range<usize>, &mut [u32], &mut [u32])| -> u64 {
         let base = old[cells.start] as usize;
         let mut jumps = 0u64;
-        if z.is_empty() {
-            for was in cells.clone() {
-                let [fx, fy, _] = grid.coordinates(was as u32).map(|c| c as i32);
-                let (a, b) = (old[was] as usize, old[was + 1] as usize);
-                let out = &mut buf[a - base..b - base];
-                for ((o, x), y) in out.iter_mut().zip(&x[a..b]).zip(&y[a..b]) {
-                    let (i, j) = (floor_within((*x * inv[0]).f64(), top[0]), floor_within((*y * inv[1]).f64(), top[1]));
-                    let l = (i + nx * j) as u32;
-                    *o = l;
-                    hist[l as usize] += 1;
-                    jumps += (far(i - fx, 0) | far(j - fy, 1)) as u64;
-                }
-            }
-            return jumps;
-        }
         for was in cells.clone() {
-            let [fx, fy, fz] = grid.coordinates(was as u32).map(|c| c as i32);
+            let from = grid.coordinates(was as u32).map(|c| c as i32);
             let (a, b) = (old[was] as usize, old[was + 1] as usize);
             let out = &mut buf[a - base..b - base];
-            for (((o, x), y), z) in out.iter_mut().zip(&x[a..b]).zip(&y[a..b]).zip(&z[a..b]) {
-                let c = [*x, *y, *z];
-                let [i, j, k] = [0, 1, 2].map(|a| floor_within((c[a] * inv[a]).f64(), top[a]));
-                let l = (i + nx * (j + ny * k)) as u32;
-                *o = l;
+            let zs = if z.is_empty() { &z[..0] } else { &z[a..b] };
+            let (xs, ys) = (&x[a..b], &y[a..b]);
+            #[cfg(target_arch = "x86_64")]
+            {
+                jumps += if avx2 {
+                    // SAFETY: the CPU has AVX2.
+                    unsafe { axes.cells_avx2(xs, ys, zs, out, from) }
+                } else {
+                    axes.cells(xs, ys, zs, out, from)
+                };
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                jumps += axes.cells(xs, ys, zs, out, from);
+            }
+            for &l in out.iter() {
                 hist[l as usize] += 1;
-                jumps += (far(i - fx, 0) | far(j - fy, 1) | far(k - fz, 2)) as u64;
             }
         }
         jumps
@@ -581,6 +631,48 @@ mod tests {
         unsafe { near_destinations_avx2(&mut b, o, &mut nb, &mut cb) };
         assert_eq!((a, na, ca), (b, nb, cb));
         assert!(seg.iter().any(|&l| !(4..=6).contains(&l)), "the test has farther moves");
+    }
+
+    /// A box's cells found by the vectorised loop are the scalar ones (and
+    /// `BoxGrid::cell_of`'s), positions outside the box and NaN clamped as
+    /// there, with the multi-cell moves counted; 3D and planar.
+    #[test]
+    fn a_box_count_finds_cell_of_with_and_without_avx2() {
+        let grid = BoxGrid::new([5, 4, 3], [1.0, 0.8, 0.6]);
+        let n = 203;
+        let c = |i: usize, a: usize| match i % 41 {
+            7 => f64::NAN,
+            11 => -0.3,
+            13 => 9.0,
+            _ => ((i * (7 + 3 * a) + a) % 97) as f64 / 97.0 * grid.length[a],
+        };
+        let [x, y, z]: [Vec<f64>; 3] = std::array::from_fn(|a| (0..n).map(|i| c(i, a)).collect());
+        let [nx, ny, _] = grid.cells.map(|c| c as i32);
+        let axes = Axes {
+            inv: grid.inv_width::<f64>(),
+            top: grid.cells.map(|c| (c - 1) as f64),
+            nx,
+            ny,
+            span: grid.cells.map(|c| c as i32 - 2),
+            width: grid.cells.map(|c| (2 * c as i32 - 4) as u32),
+        };
+        let from = [2, 1, 1];
+        for zs in [&z[..], &z[..0]] {
+            let mut out = vec![0; n];
+            let jumps = axes.cells(&x, &y, zs, &mut out, from);
+            for i in 0..n {
+                let want = grid.cell_of([x[i], y[i], if zs.is_empty() { 0.0 } else { z[i] }], axes.inv);
+                assert_eq!(out[i], want, "particle {i}");
+            }
+            assert!(jumps > 0 && jumps < n as u64, "{jumps}");
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut wide = vec![0; n];
+                // SAFETY: the CPU has AVX2.
+                let wide_jumps = unsafe { axes.cells_avx2(&x, &y, zs, &mut wide, from) };
+                assert_eq!((wide, wide_jumps), (out, jumps));
+            }
+        }
     }
 
     /// Rough spheres: the spins are permuted with their particles.

@@ -14,6 +14,7 @@ mod collide;
 mod recentre;
 mod sample;
 mod stream;
+pub mod traffic;
 
 pub use crate::real::Real;
 pub use crate::state::{Counters, Particles, TrajectoryState};
