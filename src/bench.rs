@@ -400,12 +400,49 @@ pub struct BenchOptions {
     pub gpu: Vec<(String, String)>,
     /// CPU: also measure the machine's stream bandwidth, the roofline.
     pub roofline: bool,
+    /// Override the cells (layers: their number; a box: per axis), each
+    /// of the workload's size: N scales at the same N̄_c.
+    pub cells: Option<Vec<u32>>,
+}
+
+/// The workload's scene with these cells of its own size ([`BenchOptions::cells`]).
+fn with_cells(scene: &mut Scene, cells: &[u32]) -> anyhow::Result<()> {
+    let g = &mut scene.geometry;
+    if cells.contains(&0) {
+        anyhow::bail!("--cells {cells:?}: every axis needs at least one cell");
+    }
+    match g.kind {
+        GeometryKind::Homogeneous => {
+            anyhow::bail!("--cells: this workload is one homogeneous cell; give its N with --size")
+        }
+        GeometryKind::Layers => {
+            let (&[layers], Some(width)) = (cells, g.layer_width) else {
+                anyhow::bail!("--cells {cells:?}: a layered workload takes one number, its layers")
+            };
+            (g.length, g.length_over_lc) = (Some(layers as f64 * width), None);
+        }
+        GeometryKind::Box => {
+            let (Some(old), Some(lengths)) = (&g.cells, &g.lengths) else {
+                unreachable!("the box workloads give both")
+            };
+            if old.len() != cells.len() {
+                anyhow::bail!("--cells {cells:?}: this box has {} axes: give {} numbers", old.len(), old.len());
+            }
+            let sides: Vec<f64> = lengths.iter().zip(old).map(|(l, &n)| l / n as f64).collect();
+            g.lengths = Some(cells.iter().zip(&sides).map(|(&n, s)| n as f64 * s).collect());
+            g.cells = Some(cells.to_vec());
+        }
+    }
+    Ok(())
 }
 
 /// Times one workload.
 pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
     let (steps, repeats) = (o.steps, o.repeats);
     let mut scene = w.scene_sized(o.threads, o.trajectories, o.size);
+    if let Some(cells) = &o.cells {
+        with_cells(&mut scene, cells)?;
+    }
     scene.gpu = o.gpu.iter().map(|(k, v)| (k.clone(), crate::scene::GpuValue(v.clone()))).collect();
     let setup: Setup = scene.resolve()?;
     let plan = Plan::new(&setup);
@@ -579,12 +616,33 @@ mod tests {
             sample_every: None,
             gpu: Vec::new(),
             roofline: false,
+            cells: None,
         }
     }
 
     /// The report of a small layered run: the stages the plan runs, in its
     /// order, with shares that add up to one; rates from every repeat, the
     /// median among them; no GPU-only fields on the CPU.
+    /// `--cells` scales N at the workload's cell size and N̄_c; a cell count
+    /// that does not fit the workload is refused by name.
+    #[test]
+    fn bench_cells_scale_the_workloads_domain() {
+        let o = |cells: &[u32]| BenchOptions { cells: Some(cells.to_vec()), ..small(Backend::Cpu) };
+        let b = run(Workload::Box3d, &BenchOptions { size: Some(4), ..o(&[4, 5, 6]) }).unwrap();
+        assert_eq!(b.particles, 4 * 4 * 5 * 6);
+        let c = run(Workload::Column, &o(&[30])).unwrap();
+        assert_eq!(c.particles, 30 * 20);
+        for (w, cells, says) in [
+            (Workload::Box3d, &[4, 5][..], "3 axes"),
+            (Workload::Column, &[3, 3][..], "one number"),
+            (Workload::Homogeneous, &[3][..], "--size"),
+            (Workload::DisksBox, &[0, 3][..], "at least one cell"),
+        ] {
+            let e = run(w, &o(cells)).err().unwrap().to_string();
+            assert!(e.contains(says), "{e}");
+        }
+    }
+
     #[test]
     fn bench_reports_the_plans_stages_and_the_median_rate() {
         let r = run(Workload::Paper1000, &small(Backend::Cpu)).unwrap();
@@ -600,6 +658,14 @@ mod tests {
         assert_eq!(r.particle_steps_per_second, all[1]);
         assert!(r.collisions_per_second > 0.0);
         assert!(r.effective_bandwidth.is_none() && r.device_busy_fraction.is_none());
+        let t = r.cpu_traffic.as_ref().unwrap();
+        assert!(t.probe_bandwidth.is_none() && t.working_set > 0);
+        let names: Vec<_> = t.bytes.iter().map(|(s, _)| *s).collect();
+        assert_eq!(names, ["stream", "bin", "collide", "recentre"]);
+        let total: f64 = t.bytes.iter().map(|(_, b)| b).sum();
+        assert!((t.effective_bandwidth / r.particle_steps_per_second - total).abs() < 1e-6 * total);
+        // Layers in the steady representation: x moves, the velocities grow.
+        assert_eq!(t.bytes[0].1, 72.0);
 
         // A homogeneous cell has no positions, so no bin.
         let h = run(Workload::Homogeneous, &BenchOptions { size: Some(500), ..small(Backend::Cpu) }).unwrap();

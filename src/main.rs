@@ -346,6 +346,11 @@ enum Command {
         /// stream stage's) and give each stage's modelled traffic as a share of it.
         #[arg(long)]
         roofline: bool,
+        /// Override the cells, each of the workload's size (N scales at the
+        /// same particles per cell): layers, e.g. --cells 1000, or a box's
+        /// per axis, e.g. --cells 40,40,50.
+        #[arg(long, value_delimiter = ',')]
+        cells: Option<Vec<u32>>,
         /// Print JSON instead of the human summary.
         #[arg(long)]
         json: bool,
@@ -568,6 +573,7 @@ fn real_main() -> anyhow::Result<()> {
             sample_every,
             gpu,
             roofline,
+            cells,
             json,
             json_out,
         } => {
@@ -590,6 +596,7 @@ fn real_main() -> anyhow::Result<()> {
                 sample_every,
                 gpu,
                 roofline,
+                cells,
             };
             let mut all = Vec::new();
             for w in list {

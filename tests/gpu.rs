@@ -1469,6 +1469,7 @@ fn bench_on_the_gpu_reports_stages_bandwidth_and_busy_share() {
         sample_every: None,
         gpu: Vec::new(),
         roofline: false,
+        cells: None,
     };
     let r = granwgpu::bench::run(granwgpu::bench::Workload::Paper1000, &opts).unwrap();
     assert!(r.backend.starts_with(&name), "{} is not {name}", r.backend);

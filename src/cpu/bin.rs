@@ -316,6 +316,22 @@ pub fn bin<R: Real>(
     far
 }
 
+/// K arrays permuted in one pass: value i of each to position dest[i].
+#[inline(always)]
+fn permute_together<R: Real, const K: usize>(dest: &[u32], mut arrays: [(&[R], &mut [R]); K]) {
+    let n = dest.len();
+    assert!(arrays.iter().all(|(from, to)| from.len() == n && to.len() == n));
+    debug_assert!(dest.iter().all(|&j| (j as usize) < n));
+    for (i, &j) in dest.iter().enumerate() {
+        for (from, to) in arrays.iter_mut() {
+            // SAFETY: i < n = every array's length (asserted); j < n: the
+            // destinations are the cursors' values, each below its cell's
+            // end offset (checked in debug builds).
+            unsafe { *to.get_unchecked_mut(j as usize) = *from.get_unchecked(i) };
+        }
+    }
+}
+
 /// A mixture's species indices permuted as the particles (nothing for one component).
 fn permute_kinds(dest: &[u32], from: &[u8], to: &mut [u8]) {
     if from.is_empty() {
@@ -499,31 +515,36 @@ pub fn bin_box<R: Real>(
     } else {
         parts.into_iter().for_each(dest);
     }
-    // Every array permuted on its own (a mixture's species first: after
-    // the others, its call took the box's permutations 3 % more
-    // instructions, measured).
+    // The arrays permuted a kind at a time: the positions, the velocities,
+    // the spins, each kind's two or three arrays in one pass (box3d's bin
+    // 30.5 → 23 ms against one array a pass, measured; all six in one pass
+    // 25 ms). A mixture's species first (after the others, its call took
+    // the box's permutations 3 % more instructions, measured).
     let dest = &cell[..n];
     permute_kinds(dest, &p.species, &mut scratch.species);
-    let permute = |(from, to): (&Vec<R>, &mut Vec<R>)| {
-        let to = &mut to[..n];
-        for (&j, &v) in dest.iter().zip(&from[..n]) {
-            to[j as usize] = v;
-        }
-    };
     let Particles { x, y, z, vx, vy, vz, sx, sy, sz, .. } = &*p;
     let t = &mut *scratch;
-    let mut arrays =
-        vec![(x, &mut t.x), (y, &mut t.y), (z, &mut t.z), (vx, &mut t.vx), (vy, &mut t.vy), (vz, &mut t.vz)];
-    if !sx.is_empty() {
-        arrays.extend([(sx, &mut t.sx), (sy, &mut t.sy), (sz, &mut t.sz)]);
-    }
-    // Disks store no v_z.
-    arrays.retain(|(from, _)| !from.is_empty());
+    let mut kinds = vec![
+        vec![(x, &mut t.x), (y, &mut t.y), (z, &mut t.z)],
+        vec![(vx, &mut t.vx), (vy, &mut t.vy), (vz, &mut t.vz)],
+        vec![(sx, &mut t.sx), (sy, &mut t.sy), (sz, &mut t.sz)],
+    ];
+    // A planar box stores no z, disks no v_z, smooth spheres no spins.
+    kinds.iter_mut().for_each(|k| k.retain(|(from, _)| !from.is_empty()));
+    kinds.retain(|k| !k.is_empty());
+    let permute = |kind: Vec<(&Vec<R>, &mut Vec<R>)>| {
+        let arrays: Vec<_> = kind.into_iter().map(|(from, to)| (&from[..n], &mut to[..n])).collect();
+        match arrays.len() {
+            1 => permute_together::<R, 1>(dest, arrays.try_into().ok().unwrap()),
+            2 => permute_together::<R, 2>(dest, arrays.try_into().ok().unwrap()),
+            _ => permute_together::<R, 3>(dest, arrays.try_into().ok().unwrap()),
+        }
+    };
     if parallel {
         use rayon::prelude::*;
-        arrays.into_par_iter().for_each(permute);
+        kinds.into_par_iter().for_each(permute);
     } else {
-        arrays.into_iter().for_each(permute);
+        kinds.into_iter().for_each(permute);
     }
     std::mem::swap(p, scratch);
     jumps
