@@ -588,7 +588,10 @@ pub fn human(r: &BenchResult) -> String {
         s.push_str(&format!("    working set {:.1} MB{cache}\n", t.working_set as f64 / 1e6));
         if let Some(p) = t.probe_bandwidth {
             let of = t.bandwidth.iter().map(|(s, b)| format!("{s} {:.0} %", 100.0 * b / p)).collect::<Vec<_>>();
-            s.push_str(&format!("    stream-pass probe {:.1} GB/s: {}\n", p / 1e9, of.join(", ")));
+            let cached = t.last_level_cache.is_some_and(|c| t.working_set <= c);
+            let note =
+                if cached { " (from memory; this working set is cached, so a share can pass 100 %)" } else { "" };
+            s.push_str(&format!("    stream-pass probe {:.1} GB/s{note}: {}\n", p / 1e9, of.join(", ")));
         }
     }
     if let Some(f) = r.device_busy_fraction {

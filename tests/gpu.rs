@@ -945,7 +945,7 @@ fn box_stages_match_cpu() {
                         (t.state.particles.same_shape(), vec![0; cpu::counts_len(m)], vec![0; n]);
                     let p = &mut t.state.particles;
                     let cpu_jumps =
-                        cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, &grid, false);
+                        cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, &grid, None, false);
                     let what = format!("trajectory {k} of a box of {m} cells, flight {tau}, {tuning:?}");
                     assert_eq!(t.state.offsets, st.offsets[k], "cell offsets of {what}");
                     assert_eq!(cpu_jumps, jumps[k], "multi-cell moves of {what}");
@@ -1052,7 +1052,7 @@ fn disk_stages_match_cpu() {
                 let (mut scratch, mut counts, mut cell) =
                     (t.state.particles.same_shape(), vec![0; cpu::counts_len(m)], vec![0; n]);
                 let p = &mut t.state.particles;
-                cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, &grid, false);
+                cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, &grid, None, false);
                 assert_eq!(t.state.offsets, st.offsets[k], "cell offsets of disk trajectory {k}");
                 assert_eq!((&p.x, &p.y, &p.vx), (&st.particles[k].x, &st.particles[k].y, &st.particles[k].vx));
             }
@@ -1528,7 +1528,9 @@ fn large_trajectories_bin_exactly_in_parts() {
             (t.state.particles.same_shape(), vec![0; cpu::counts_len(m)], vec![0; n]);
         let p = &mut t.state.particles;
         let cpu_jumps = match s.domain.grid() {
-            Some(grid) => cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, grid, false),
+            Some(grid) => {
+                cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, grid, None, false)
+            }
             None => cpu::bin(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, s.domain.slabs().unwrap()),
         };
         let what = format!("{n} particles in {m} cells, {tuning:?}");
@@ -1648,7 +1650,7 @@ fn mixture_stages_match_cpu() {
             let p = &mut t.state.particles;
             match (s.domain.grid(), s.domain.slabs()) {
                 (Some(grid), _) => {
-                    cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, grid, false)
+                    cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, grid, None, false)
                 }
                 (None, Some(slabs)) => cpu::bin(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, slabs),
                 _ => unreachable!(),
@@ -1949,7 +1951,7 @@ fn sheared_box_stages_match_cpu() {
                     (t.state.particles.same_shape(), vec![0; cpu::counts_len(m)], vec![0; n]);
                 let p = &mut t.state.particles;
                 let cpu_jumps =
-                    cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, &grid, false);
+                    cpu::bin_box(p, &mut scratch, &mut t.state.offsets, &mut counts, &mut cell, &grid, None, false);
                 assert_eq!(cpu_jumps, jumps[k], "multi-cell moves of trajectory {k}, flight {tau}");
             }
             // The same flight in the periodic box counts x too.

@@ -7,6 +7,7 @@
 //! Stability makes the result independent of how the sort is parallelised,
 //! which a GPU counting sort must reproduce.
 
+use super::stream::move_all;
 use super::{Particles, Real};
 use crate::domain::{BoxGrid, Slabs};
 use std::hint::select_unpredictable;
@@ -342,6 +343,18 @@ fn permute_kinds(dest: &[u32], from: &[u8], to: &mut [u8]) {
     }
 }
 
+/// `s` cut into runs of the `lens` given (all empty for an empty `s`: a planar box's z).
+fn split_by<'a, T>(mut s: &'a mut [T], lens: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(lens.len());
+    for &len in lens {
+        let len = if s.is_empty() { 0 } else { len };
+        let (mine, rest) = std::mem::take(&mut s).split_at_mut(len);
+        out.push(mine);
+        s = rest;
+    }
+    out
+}
+
 /// What a box's count needs to find a cell: the inverse widths, the top
 /// cell on each axis, the grid's strides and the multi-cell-move test's
 /// bounds (see [`bin_box`]).
@@ -412,7 +425,12 @@ impl<R: Real> Axes<R> {
 /// result does not depend on it.
 /// (The closures take their captures by value: by reference, the count
 /// reloaded them after every histogram store and took 2.7 times as long.)
+///
+/// With `drift`, the count first moves each cell's positions by
+/// x ← x + w·drift (wrapped) as the stream stage would ([`super::fuses_stream`]:
+/// the stream fused into bin, each particle's positions read once).
 #[inline(never)]
+#[allow(clippy::too_many_arguments)]
 pub fn bin_box<R: Real>(
     p: &mut Particles<R>,
     scratch: &mut Particles<R>,
@@ -420,6 +438,7 @@ pub fn bin_box<R: Real>(
     counts: &mut [u32],
     cell: &mut [u32],
     grid: &BoxGrid,
+    drift: Option<R>,
     parallel: bool,
 ) -> u64 {
     let m = offsets.len() - 1;
@@ -428,18 +447,26 @@ pub fn bin_box<R: Real>(
     hist.iter_mut().for_each(|c| *c = 0);
     let inv = grid.inv_width::<R>();
     let old = &*offsets;
+    let length = grid.length.map(R::of);
     // A planar box stores no z (its one layer of cells: k = 0).
-    let (x, y, z) = (&p.x[..n], &p.y[..n], &p.z[..if grid.is_planar() { 0 } else { n }]);
+    let nz = if grid.is_planar() { 0 } else { n };
+    let Particles { x, y, z, vx, vy, vz, .. } = &mut *p;
+    let (vx, vy, vz) = (&vx[..n], &vy[..n], &vz[..nz]);
     // The parts: runs of whole cells with about n/BOX_PARTS particles each.
     let mut bounds = [0usize; BOX_PARTS + 1];
     for (q, b) in bounds.iter_mut().enumerate().skip(1) {
         *b = if q == BOX_PARTS { m } else { old.partition_point(|&o| (o as usize) < q * n / BOX_PARTS).min(m) };
     }
     let lens: [usize; BOX_PARTS] = std::array::from_fn(|q| (old[bounds[q + 1]] - old[bounds[q]]) as usize);
+    let (mut xs, mut ys, mut zs) =
+        (split_by(&mut x[..n], &lens), split_by(&mut y[..n], &lens), split_by(&mut z[..nz], &lens));
     let mut parts: Vec<_> = split_parts(&mut cell[..n], hist, &lens, m)
         .into_iter()
         .enumerate()
-        .map(|(q, (c, h))| (bounds[q]..bounds[q + 1], c, h))
+        .map(|(q, (c, h))| {
+            let pos = [std::mem::take(&mut xs[q]), std::mem::take(&mut ys[q]), std::mem::take(&mut zs[q])];
+            (bounds[q]..bounds[q + 1], c, h, pos)
+        })
         .collect();
     let [nx, ny, _] = grid.cells.map(|c| c as i32);
     let top = grid.cells.map(|c| (c - 1) as f64);
@@ -454,15 +481,25 @@ pub fn bin_box<R: Real>(
     #[cfg(target_arch = "x86_64")]
     let avx2 = std::arch::is_x86_feature_detected!("avx2");
     // Count: the part's cells, its histogram and its multi-cell moves.
-    let count = move |(cells, buf, hist): &mut (std::ops::Range<usize>, &mut [u32], &mut [u32])| -> u64 {
+    type Part<'a, R> = (std::ops::Range<usize>, &'a mut [u32], &'a mut [u32], [&'a mut [R]; 3]);
+    let count = move |(cells, buf, hist, [px, py, pz]): &mut Part<'_, R>| -> u64 {
         let base = old[cells.start] as usize;
         let mut jumps = 0u64;
         for was in cells.clone() {
             let from = grid.coordinates(was as u32).map(|c| c as i32);
             let (a, b) = (old[was] as usize, old[was + 1] as usize);
             let out = &mut buf[a - base..b - base];
-            let zs = if z.is_empty() { &z[..0] } else { &z[a..b] };
-            let (xs, ys) = (&x[a..b], &y[a..b]);
+            let (xs, ys) = (&mut px[a - base..b - base], &mut py[a - base..b - base]);
+            let zs = if pz.is_empty() { &mut pz[..0] } else { &mut pz[a - base..b - base] };
+            if let Some(d) = drift {
+                // The stream stage's moves, each axis as `stream` does them.
+                move_all(xs, &vx[a..b], d, length[0]);
+                move_all(ys, &vy[a..b], d, length[1]);
+                if !zs.is_empty() {
+                    move_all(zs, &vz[a..b], d, length[2]);
+                }
+            }
+            let (xs, ys, zs) = (&*xs, &*ys, &*zs);
             #[cfg(target_arch = "x86_64")]
             {
                 jumps += if avx2 {
@@ -488,6 +525,7 @@ pub fn bin_box<R: Real>(
     } else {
         parts.iter_mut().map(count).sum()
     };
+    drop(parts);
     // Offsets, and each part's cursor in each cell (over its histogram).
     let mut acc = 0u32;
     for l in 0..m {
@@ -727,7 +765,7 @@ mod tests {
         let (mut p, mut s) = (mk(vec![0.5; 6]), Particles::at_rest(6, 3, false));
         let (mut off, mut cnt, mut lay) = (vec![0, 6, 6, 6, 6], vec![0; counts_len(4)], vec![0; 6]);
         let grid = BoxGrid::new([4, 1, 1], [4.0, 1.0, 1.0]);
-        let jumps = bin_box(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &grid, false);
+        let jumps = bin_box(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &grid, None, false);
         assert_eq!(off, vec![0, 2, 3, 4, 6]);
         assert_eq!(p.vx, vec![1.0, 3.0, 5.0, 2.0, 0.0, 4.0]);
         assert_eq!(jumps, 1);
@@ -736,7 +774,7 @@ mod tests {
         let mut p = mk(vec![0.1, 0.9, 0.9, 0.1, 0.1, 0.1]);
         let grid = BoxGrid::new([2, 2, 1], [4.0, 1.0, 1.0]);
         let (mut off, mut cnt) = (vec![0, 6, 6, 6, 6], vec![0; counts_len(4)]);
-        bin_box(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &grid, false);
+        bin_box(&mut p, &mut s, &mut off, &mut cnt, &mut lay, &grid, None, false);
         assert_eq!(off, vec![0, 2, 4, 5, 6]);
         assert_eq!(p.vx, vec![3.0, 5.0, 0.0, 4.0, 1.0, 2.0]);
         assert_eq!(p.y, vec![0.1, 0.1, 0.1, 0.1, 0.9, 0.9]);
@@ -766,7 +804,7 @@ mod tests {
         let run = |p: &mut Particles, g: &BoxGrid| {
             let (mut s, mut off) = (p.same_shape(), start.clone());
             let (mut cnt, mut lay) = (vec![0; counts_len(30)], vec![0; n]);
-            let jumps = bin_box(p, &mut s, &mut off, &mut cnt, &mut lay, g, false);
+            let jumps = bin_box(p, &mut s, &mut off, &mut cnt, &mut lay, g, None, false);
             (off, jumps)
         };
         let (a, b) = (run(&mut disks, &planar), run(&mut spheres, &deep));

@@ -28,7 +28,7 @@ pub use stream::{Kick, kick, kick_species, shear, stream, stream_lees_edwards, s
 
 use crate::domain::Domain;
 use crate::engine::{Engine, TrajSample, diverged};
-use crate::plan::{Op, Plan, Stage, StageTimes, collide_tally, rot_tally};
+use crate::plan::{Flight, Op, Plan, Stage, StageTimes, StreamMode, collide_tally, rot_tally};
 use crate::scene::Setup;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -50,6 +50,18 @@ pub fn memory_needed<R: Real>(s: &Setup) -> u64 {
     let per_particle = 2 * arrays * real + 4 + kinds;
     let per_cell = 4 * (1 + bin::counts_len(1) as u64) + 2 * real;
     t * (n * per_particle + m * per_cell)
+}
+
+/// Whether a step's stream runs inside the bin that follows it: a box
+/// whose stream only moves the positions (one component, no growth, kicks
+/// or shear, periodic), so that bin's count moves each cell's positions
+/// before it finds their cells and the positions are read once, not twice
+/// (docs/performance.md, "The CPU engine's traffic"). The same arithmetic,
+/// so the same bits; the stage times count the fused pass as bin.
+pub fn fuses_stream(s: &Setup, plan: &Plan) -> bool {
+    plan.stream == Some(StreamMode::MOVE_ONLY)
+        && s.physics.mixture.is_none()
+        && s.domain.grid().is_some_and(|g| g.lees_edwards().is_none())
 }
 
 /// MemAvailable of /proc/meminfo (None where there is none: the check is
@@ -123,15 +135,7 @@ impl<R: Real> Trajectory<R> {
         let w = &mut self.state;
         match op {
             Op::Stream { tau, kick } => Self::stream(w, plan, s, (tau, kick), step, 0, parallel),
-            Op::Bin => {
-                let (p, sc, o, c, l) =
-                    (&mut w.particles, &mut self.scratch, &mut w.offsets, &mut self.counts, &mut self.layer);
-                w.counters.multi_layer_crossings += match &s.domain {
-                    Domain::Slabs(slabs) => bin(p, sc, o, c, l, slabs),
-                    Domain::Box(grid) => bin_box(p, sc, o, c, l, grid, parallel),
-                    Domain::Single => 0,
-                };
-            }
+            Op::Bin => self.bin(s, None, parallel),
             Op::Collide => {
                 let prm = CollideParams::new(s, step as u32, w.index);
                 let c = collide(&mut w.particles, &w.offsets, &mut w.gmax, &mut w.remainder, &prm, parallel)?;
@@ -162,6 +166,18 @@ impl<R: Real> Trajectory<R> {
         }
         self.times.add(op.stage(), t.elapsed());
         Ok(())
+    }
+
+    /// The bin stage (with a box's stream over τ fused into it: [`fuses_stream`]).
+    fn bin(&mut self, s: &Setup, tau: Option<f64>, parallel: bool) {
+        let w = &mut self.state;
+        let (p, sc, o, c, l) = (&mut w.particles, &mut self.scratch, &mut w.offsets, &mut self.counts, &mut self.layer);
+        let drift = tau.map(|tau| R::of(Flight::new(s.dynamics.gamma, tau).drift));
+        w.counters.multi_layer_crossings += match &s.domain {
+            Domain::Slabs(slabs) => bin(p, sc, o, c, l, slabs),
+            Domain::Box(grid) => bin_box(p, sc, o, c, l, grid, drift, parallel),
+            Domain::Single => 0,
+        };
     }
 
     /// The stream stage over τ, with the energy it multiplies (and, with the
@@ -230,8 +246,22 @@ impl<R: Real> Trajectory<R> {
     /// Step number `step` (0-based) of this trajectory: the plan's
     /// operations in order (spread over the rayon pool where `parallel`).
     pub fn step(&mut self, plan: &Plan, s: &Setup, step: u64, parallel: bool) -> Result<(), Diverged> {
-        for &op in plan.step_ops(step, &mut self.state.pending_half).iter() {
-            self.run(op, plan, s, step, parallel)?;
+        let ops = plan.step_ops(step, &mut self.state.pending_half);
+        let mut i = 0;
+        while i < ops.len() {
+            if let (Op::Stream { tau, kick }, Some(Op::Bin)) = (ops[i], ops.get(i + 1))
+                && kick == 0.0
+                && fuses_stream(s, plan)
+            {
+                // Timed as bin, which does both.
+                let t = Instant::now();
+                self.bin(s, Some(tau), parallel);
+                self.times.add(Stage::Bin, t.elapsed());
+                i += 2;
+                continue;
+            }
+            self.run(ops[i], plan, s, step, parallel)?;
+            i += 1;
         }
         Ok(())
     }
@@ -378,5 +408,47 @@ impl<R: Real> Engine for CpuEngine<R> {
             all.merge(&t.times);
         }
         all
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    /// A box whose stream only moves (elastic, real time) streams inside
+    /// bin: the same particles, offsets and counters as the stream and bin
+    /// run one after the other, in 3D and planar boxes, on one thread and
+    /// spread over two; a box whose velocities grow does not fuse.
+    #[test]
+    fn a_stream_fused_into_bin_is_the_stream_then_bin() {
+        let geometry = [
+            "cells = [12, 10, 8]\nlengths = [2.4, 2.0, 1.6]\nparticles_per_cell = 20",
+            "cells = [30, 20]\nlengths = [6.0, 4.0]\nparticles_per_cell = 20",
+        ];
+        for (g, parallel) in [(geometry[0], false), (geometry[0], true), (geometry[1], false)] {
+            let disks = if g == geometry[1] { "dimension = 2\n" } else { "" };
+            let text = format!(
+                "version = 1\n[system]\n{disks}alpha = 1.0\n[geometry]\nkind = \"box\"\n{g}\n[dynamics]\nrepresentation = \"cooling\"\ntime_step = 0.05\n"
+            );
+            let s = Scene::parse(&text, std::path::Path::new("fused"), &[]).unwrap().resolve().unwrap();
+            let plan = Plan::new(&s);
+            assert!(fuses_stream(&s, &plan));
+            let (mut fused, mut apart) = (Trajectory::new(&s, 0), Trajectory::new(&s, 0));
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+            pool.install(|| {
+                for k in 0..12 {
+                    fused.step(&plan, &s, k, parallel).unwrap();
+                    for &op in plan.step_ops(k, &mut apart.state.pending_half).iter() {
+                        apart.run(op, &plan, &s, k, parallel).unwrap();
+                    }
+                }
+            });
+            assert!(fused.state.counters.collisions > 0);
+            assert_eq!(fused.state, apart.state, "{g}, parallel {parallel}");
+        }
+        let steady = "version = 1\n[system]\nalpha = 0.9\n[geometry]\nkind = \"box\"\ncells = [4, 4, 4]\nlengths = [0.8, 0.8, 0.8]\nparticles_per_cell = 20\n";
+        let s = Scene::parse(steady, std::path::Path::new("steady"), &[]).unwrap().resolve().unwrap();
+        assert!(!fuses_stream(&s, &Plan::new(&s)));
     }
 }

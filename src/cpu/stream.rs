@@ -208,7 +208,7 @@ fn move_yz<R: Real>(p: &mut Particles<R>, drift: R, b: &BoxGrid) {
 /// block with a wrap (or a NaN) takes [`Slabs::moved`] particle by
 /// particle. The same arithmetic either way, so the same bits.
 #[inline(always)]
-fn move_all<R: Real>(pos: &mut [R], vel: &[R], drift: R, length: R) {
+pub(super) fn move_all<R: Real>(pos: &mut [R], vel: &[R], drift: R, length: R) {
     const B: usize = 8;
     let mut ps = pos.chunks_exact_mut(B);
     let mut vs = vel.chunks_exact(B);

@@ -23,6 +23,10 @@
 //! - recentre: the velocities read (the sum) and written, 2RV per
 //!   `recentre_every` steps.
 //!
+//! A box whose stream only moves runs it inside bin's count
+//! ([`super::fuses_stream`]): the stream's 3RP are then bin's, whose count
+//! no longer reads the positions again (bin 3RP + 16 + …, no stream).
+//!
 //! The model counts what the passes move, not where it comes from: a
 //! trajectory whose arrays fit in the last-level cache (the column, the
 //! paper's layers) moves it between the cache and the core, and only
@@ -60,7 +64,8 @@ pub fn model(s: &Setup, plan: &Plan, real: usize, collisions: f64) -> Traffic {
     let spins = if s.physics.roughness.is_some() { 3.0 } else { 0.0 };
     let k = if s.physics.mixture.is_some() { 1.0 } else { 0.0 };
     let mut stages = Vec::new();
-    if let (true, Some(m)) = (plan.runs(Stage::Stream), plan.stream) {
+    let fused = super::fuses_stream(s, plan);
+    if let (true, Some(m), false) = (plan.runs(Stage::Stream), plan.stream, fused) {
         let mut b = 0.0;
         if m.moves {
             b += 3.0 * r * p;
@@ -78,7 +83,8 @@ pub fn model(s: &Setup, plan: &Plan, real: usize, collisions: f64) -> Traffic {
     }
     if plan.runs(Stage::Bin) {
         let arrays = p + v + spins;
-        stages.push((Stage::Bin, r * p + 16.0 + (4.0 + 3.0 * r) * arrays + 7.0 * k));
+        let count = if fused { 3.0 * r * p } else { r * p };
+        stages.push((Stage::Bin, count + 16.0 + (4.0 + 3.0 * r) * arrays + 7.0 * k));
     }
     if plan.runs(Stage::Collide) {
         let f = 1.0 - (1.0 - (2.0 * collisions).min(1.0)).powf(64.0 / r);
@@ -152,14 +158,20 @@ mod tests {
     }
 
     /// The model's counts, by hand: the SPARTA box (3 positions, 3
-    /// velocities: stream 72, bin 24 + 16 + 6 × 28 = 208), the column (one
+    /// velocities: its stream in bin, 72 + 16 + 6 × 28 = 256; with its
+    /// velocities growing, stream 72 + 48 and bin 24 + 16 + 168), the column (one
     /// position: stream 24, bin 8 + 16 + 4 × 28 = 136), one homogeneous cell
     /// (velocities growing, recentred: no bin), and collide's write-back
     /// from none (no collisions) to every line.
     #[test]
     fn the_model_counts_each_stages_arrays() {
         let b = traffic(Workload::Box3d, 0.0);
-        assert_eq!((b.of(Stage::Stream), b.of(Stage::Bin), b.of(Stage::Collide)), (72.0, 208.0, 24.0));
+        assert_eq!((b.of(Stage::Stream), b.of(Stage::Bin), b.of(Stage::Collide)), (0.0, 256.0, 24.0));
+        let mut grows = Workload::Box3d.scene(1, None);
+        grows.system.alpha = Some(0.9);
+        let g = grows.resolve().unwrap();
+        let t = model(&g, &Plan::new(&g), 8, 0.0);
+        assert_eq!((t.of(Stage::Stream), t.of(Stage::Bin)), (120.0, 208.0));
         let c = traffic(Workload::Column, 1.0);
         assert_eq!((c.of(Stage::Stream), c.of(Stage::Bin), c.of(Stage::Collide)), (24.0, 136.0, 48.0));
         let h = traffic(Workload::Homogeneous, 0.05);
@@ -173,7 +185,7 @@ mod tests {
         let r = traffic(Workload::Rough, 0.05);
         assert_eq!(r.of(Stage::Stream), 96.0);
         assert!((r.of(Stage::Collide) - (24.0 + 24.0 * f + 48.0 * f)).abs() < 1e-12);
-        assert!((b.total() - 304.0).abs() < 1e-12);
+        assert!((b.total() - 280.0).abs() < 1e-12);
     }
 
     #[test]
