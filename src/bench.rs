@@ -282,7 +282,8 @@ pub struct CpuTraffic {
     /// The step's bytes times the rate (bytes/s).
     pub effective_bandwidth: f64,
     /// The bytes stepped at once: a trajectory per busy thread, or the
-    /// one whose stages are spread over the threads.
+    /// one whose stages are spread over the threads (without a bin stage,
+    /// less the scratch copy it would permute into).
     pub working_set: u64,
     pub last_level_cache: Option<u64>,
     /// With `roofline`: a stream-like pass's bandwidth on the same threads
@@ -532,7 +533,8 @@ pub fn run(w: Workload, o: &BenchOptions) -> anyhow::Result<BenchResult> {
                 bytes: model.stages.iter().map(|&(s, b)| (s.name(), b)).collect(),
                 bandwidth,
                 effective_bandwidth: model.total() * rate,
-                working_set: engine.memory_bytes() / t.max(1) * at_once,
+                // Without a bin the scratch copy (half the bytes) is never touched.
+                working_set: engine.memory_bytes() / t.max(1) * at_once / if plan.runs(Stage::Bin) { 1 } else { 2 },
                 last_level_cache: crate::cpu::traffic::last_level_cache(),
                 probe_bandwidth: probe,
             }

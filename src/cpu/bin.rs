@@ -417,12 +417,11 @@ impl<R: Real> Axes<R> {
 /// A box has many cells (10⁴ in the SPARTA deck), so the scatter is split
 /// for the caches: the count (in [`BOX_PARTS`] runs of whole cells, each
 /// with its histogram) stores each particle's cell in `cell`, the cursors
-/// then turn it into the particle's destination, and each array is
-/// permuted on its own (one write stream per cell, where moving three
-/// arrays at once keeps three per cell in flight: 1.8 against 1.0 ms per
-/// array of 10⁶ in a microbenchmark, docs/performance.md). With `parallel`
-/// the parts and the arrays are spread over the current rayon pool; the
-/// result does not depend on it.
+/// then turn it into the particle's destination, and the arrays are
+/// permuted a kind at a time (the positions in one pass, the velocities in
+/// another: docs/performance.md, "The CPU engine's traffic"). With
+/// `parallel` the parts and the kinds are spread over the current rayon
+/// pool; the result does not depend on it.
 /// (The closures take their captures by value: by reference, the count
 /// reloaded them after every histogram store and took 2.7 times as long.)
 ///

@@ -13,9 +13,11 @@
 //!   thermostat's kicks 2RV on the steps that kick (one in `kick_every`);
 //!   the shear's V_x −= aτV_y 3R; a mixture's species read, K.
 //! - bin: the count reads the positions and writes each particle's cell
-//!   (RP + 8), the destinations read and write it (8), and each array is
-//!   permuted: its destinations and values read, the scattered values
-//!   written (4 + 3R per array of P + V + S, 4 + 3 for the species).
+//!   (RP + 8), the destinations read and write it (8), and the arrays are
+//!   permuted: their values read and scattered (3R per array of P + V + S),
+//!   the destinations read once per pass (4 each: one pass per array for
+//!   slabs, one per kind — positions, velocities, spins — for a box), and
+//!   the species (4 + 3).
 //! - collide: the velocities (and spins) read, and written back where a
 //!   line holds a particle that collided: a fraction f = 1 − (1 − 2c)^{64/R}
 //!   of the lines, c the collisions per particle-step; the spins read on
@@ -84,7 +86,10 @@ pub fn model(s: &Setup, plan: &Plan, real: usize, collisions: f64) -> Traffic {
     if plan.runs(Stage::Bin) {
         let arrays = p + v + spins;
         let count = if fused { 3.0 * r * p } else { r * p };
-        stages.push((Stage::Bin, count + 16.0 + (4.0 + 3.0 * r) * arrays + 7.0 * k));
+        // A box permutes a kind at a time, slabs an array at a time.
+        let passes =
+            if s.domain.grid().is_some() { [p, v, spins].iter().filter(|&&c| c > 0.0).count() as f64 } else { arrays };
+        stages.push((Stage::Bin, count + 16.0 + 4.0 * passes + 3.0 * r * arrays + 7.0 * k));
     }
     if plan.runs(Stage::Collide) {
         let f = 1.0 - (1.0 - (2.0 * collisions).min(1.0)).powf(64.0 / r);
@@ -158,20 +163,20 @@ mod tests {
     }
 
     /// The model's counts, by hand: the SPARTA box (3 positions, 3
-    /// velocities: its stream in bin, 72 + 16 + 6 × 28 = 256; with its
-    /// velocities growing, stream 72 + 48 and bin 24 + 16 + 168), the column (one
+    /// velocities: its stream in bin, 72 + 16 + 2 × 4 + 6 × 24 = 240; with
+    /// its velocities growing, stream 72 + 48 and bin 24 + 16 + 152), the column (one
     /// position: stream 24, bin 8 + 16 + 4 × 28 = 136), one homogeneous cell
     /// (velocities growing, recentred: no bin), and collide's write-back
     /// from none (no collisions) to every line.
     #[test]
     fn the_model_counts_each_stages_arrays() {
         let b = traffic(Workload::Box3d, 0.0);
-        assert_eq!((b.of(Stage::Stream), b.of(Stage::Bin), b.of(Stage::Collide)), (0.0, 256.0, 24.0));
+        assert_eq!((b.of(Stage::Stream), b.of(Stage::Bin), b.of(Stage::Collide)), (0.0, 240.0, 24.0));
         let mut grows = Workload::Box3d.scene(1, None);
         grows.system.alpha = Some(0.9);
         let g = grows.resolve().unwrap();
         let t = model(&g, &Plan::new(&g), 8, 0.0);
-        assert_eq!((t.of(Stage::Stream), t.of(Stage::Bin)), (120.0, 208.0));
+        assert_eq!((t.of(Stage::Stream), t.of(Stage::Bin)), (120.0, 192.0));
         let c = traffic(Workload::Column, 1.0);
         assert_eq!((c.of(Stage::Stream), c.of(Stage::Bin), c.of(Stage::Collide)), (24.0, 136.0, 48.0));
         let h = traffic(Workload::Homogeneous, 0.05);
@@ -185,7 +190,7 @@ mod tests {
         let r = traffic(Workload::Rough, 0.05);
         assert_eq!(r.of(Stage::Stream), 96.0);
         assert!((r.of(Stage::Collide) - (24.0 + 24.0 * f + 48.0 * f)).abs() < 1e-12);
-        assert!((b.total() - 280.0).abs() < 1e-12);
+        assert!((b.total() - 264.0).abs() < 1e-12);
     }
 
     #[test]
