@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 
 /// The seal of checkpoint files; the format is bumped whenever the layout
 /// changes, and other formats are refused.
-pub const SEAL: Seal = Seal { kind: "checkpoint", format: 14 };
+pub const SEAL: Seal = Seal { kind: "checkpoint", format: 15 };
 
 #[derive(Serialize, Deserialize)]
 pub struct Checkpoint {

@@ -96,6 +96,10 @@ pub struct TrajSample {
     /// stresses and the cells are sampled).
     #[serde(default)]
     pub cell_stress: Vec<[f64; 6]>,
+    /// The velocity marginals' sums of this sample when asked
+    /// ([`crate::velocity_pdf::sample_sums`]; else empty).
+    #[serde(default)]
+    pub velocity_pdf: Vec<f64>,
     /// Tallies since the previous sample.
     pub counters: Counters,
 }

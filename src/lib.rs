@@ -69,6 +69,8 @@ pub mod plan;
 pub mod rng;
 #[doc(hidden)]
 pub mod state;
+#[doc(hidden)]
+pub mod velocity_pdf;
 
 // ---- Private to the crate.
 mod fit;

@@ -109,7 +109,7 @@ pub fn gaussian(y: f64) -> f64 {
 }
 
 /// ∫ f over [lo, hi] by Simpson's rule on `n` (even) intervals.
-fn simpson(f: impl Fn(f64) -> f64, lo: f64, hi: f64, n: usize) -> f64 {
+pub fn simpson(f: impl Fn(f64) -> f64, lo: f64, hi: f64, n: usize) -> f64 {
     let h = (hi - lo) / n as f64;
     let mut s = f(lo) + f(hi);
     for i in 1..n {
@@ -119,7 +119,7 @@ fn simpson(f: impl Fn(f64) -> f64, lo: f64, hi: f64, n: usize) -> f64 {
 }
 
 /// The mean of `f` over [lo, hi]: a curve's value for a histogram bin.
-fn bin_mean(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
+pub fn bin_mean(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
     simpson(f, lo, hi, 8) / (hi - lo)
 }
 
@@ -168,7 +168,7 @@ pub fn binned(f: impl Fn(f64) -> f64 + Copy) -> Vec<f64> {
     bin_centres().iter().map(|c| bin_mean(f, c - 0.5 * w, c + 0.5 * w)).collect()
 }
 
-fn distance(density: &[Estimate], counts: &[f64], model: &[f64]) -> Distance {
+pub fn distance(density: &[Estimate], counts: &[f64], model: &[f64]) -> Distance {
     let mut chi2 = 0.0;
     let mut dof = 0;
     for ((d, c), m) in density.iter().zip(counts).zip(model) {

@@ -122,6 +122,8 @@ pub struct SampleSpec {
     pub species: usize,
     /// The kinetic stresses Σ c_a c_b (a sheared gas).
     pub stress: bool,
+    /// The velocity marginals' histograms ([`crate::velocity_pdf`]).
+    pub velocity_pdf: bool,
 }
 
 /// The stages a scene needs and their parameters.
@@ -222,6 +224,7 @@ impl Plan {
                 spins: s.physics.roughness.is_some(),
                 species: s.physics.mixture.as_ref().map_or(0, |m| m.len()),
                 stress: shears,
+                velocity_pdf: s.observation.velocity_pdf,
             },
         }
     }

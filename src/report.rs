@@ -71,8 +71,9 @@ struct ProfileCsvRow {
 }
 
 /// Writes summary.json, timeseries.csv, (if sampled) profiles.csv, (for
-/// rough spheres) rotation.csv and, for a box, grid.csv, the mode figure
-/// modes.png/svg and the field snapshots in fields/ ([`crate::snapshot`]).
+/// rough spheres) rotation.csv, (if asked) velocity_pdf.csv and, for a
+/// box, grid.csv, the mode figure modes.png/svg and the field snapshots in
+/// fields/ ([`crate::snapshot`]).
 pub fn write(
     dir: &Path,
     scene: &Scene,
@@ -158,6 +159,9 @@ pub fn write(
             })
             .collect();
         write_csv_records(&dir.join("composition.csv"), &header, &rows)?;
+    }
+    if let Some(v) = &outcome.results.velocity_pdf {
+        write_atomic(&dir.join("velocity_pdf.csv"), v.csv().as_bytes())?;
     }
     if let (Some(g), Some(b)) = (grid, setup.domain.grid()) {
         write_csv_records(&dir.join("grid.csv"), &g.header, &g.rows)?;
@@ -262,6 +266,28 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
             "    {:3} k={:.4} {:7} {:12}: S = {}{th}, rate {}{rate}",
             m.mode, m.k, m.field, m.kind, m.power, m.growth_rate
         );
+    }
+    if let Some(v) = &r.velocity_pdf {
+        let _ = writeln!(
+            s,
+            "  velocity marginals (c_a/sqrt(T); chi2/bin against: Gaussian, linear Grad, Gram-Charlier; P(|x| > 3)):"
+        );
+        for m in &v.axes {
+            let _ = writeln!(
+                s,
+                "    {}: <x^2> = {}, K = {}, chi2 {:.2} / {:.2} / {:.2}, tail {} (Gaussian {:.5}, Grad {:.5}, Gram-Charlier {:.5})",
+                m.axis,
+                m.variance,
+                m.cumulant,
+                m.gaussian_distance.chi2_per_dof,
+                m.grad_distance.chi2_per_dof,
+                m.gram_charlier_distance.chi2_per_dof,
+                m.tail,
+                m.tail_gaussian,
+                m.tail_grad,
+                m.tail_gram_charlier
+            );
+        }
     }
     if let Some(h) = &r.haff {
         let _ = writeln!(s, "  Haff's law: max relative deviation {:.2e}", h.max_relative_deviation);

@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The seal of `shard.bin`.
-pub const SEAL: Seal = Seal { kind: "shard", format: 11 };
+pub const SEAL: Seal = Seal { kind: "shard", format: 12 };
 
 /// The shard file of a shard folder.
 pub fn path(dir: &Path) -> PathBuf {

@@ -1880,12 +1880,16 @@ fn shear_stages_match_cpu() {
 /// ζ comes from the interval's even-split rebuild (`gpu::host`), 0.3 %
 /// below the CPU's exact tallies at 64 trajectories (0.15522 ± 0.00012
 /// against 0.15568 ± 0.00011), which leaves the balance 0.004 high.
+/// The velocity marginals (the GPU's from the velocities it reads back)
+/// agree bin by bin: χ² per bin of the two densities' difference within
+/// what two 8-block jackknife errors allow, and each axis's K and tail
+/// share within 3.5σ.
 #[test]
 fn whole_runs_agree_sheared() {
     if adapter().is_none() {
         return;
     }
-    let (c, g) = run_both(SHEARED);
+    let (c, g) = run_both(&format!("{SHEARED}[observe]\nvelocity_pdf = true\n"));
     for o in
         common::SHEAR_OBSERVABLES.into_iter().chain(["shear_cooling_rate", "cumulant_x", "cumulant_y", "cumulant_z"])
     {
@@ -1893,6 +1897,24 @@ fn whole_runs_agree_sheared() {
     }
     let b = g.results.observables["shear_energy_balance"];
     assert!(b.mean.abs() < 4.0 * b.stderr + 6e-3, "GPU balance {b}");
+    let (vc, vg) = (c.results.velocity_pdf.unwrap(), g.results.velocity_pdf.unwrap());
+    for (mc, mg) in vc.axes.iter().zip(&vg.axes) {
+        let z = |a: granwgpu::stats::Estimate, b: granwgpu::stats::Estimate| {
+            (a.mean - b.mean).abs() / (a.stderr.powi(2) + b.stderr.powi(2)).sqrt()
+        };
+        assert!(z(mc.cumulant, mg.cumulant) < 3.5 && z(mc.tail, mg.tail) < 3.5, "{}: {mc:?} vs {mg:?}", mc.axis);
+        let (mut chi2, mut dof) = (0.0, 0);
+        for (i, (a, b)) in mc.density.iter().zip(&mg.density).enumerate() {
+            if mc.counts[i] >= 20.0 && mg.counts[i] >= 20.0 {
+                chi2 += (a.mean - b.mean).powi(2) / (a.stderr.powi(2) + b.stderr.powi(2));
+                dof += 1;
+            }
+        }
+        // An 8-block jackknife variance has 7 degrees of freedom: a ratio of
+        // a difference to it has variance 7/5, and χ² per bin about 1.4.
+        let per = chi2 / dof as f64;
+        assert!(dof > 40 && per < 1.4 + 5.0 * (2.0 / dof as f64).sqrt(), "{}: chi2/bin {per:.2} over {dof}", mc.axis);
+    }
 }
 
 const SHEAR: &str = "representation = \"cooling\"\nshear = { reduced_rate = 0.5 }\n";

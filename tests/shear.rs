@@ -107,6 +107,41 @@ fn the_steady_shear_flow_balances_and_follows_grad() {
     }
 }
 
+/// The velocity marginals of the steady USF at α = 0.5
+/// (`observe.velocity_pdf`): each axis's ⟨x²⟩ is the run's P*_aa to
+/// round-off (the same samples' own T), the histogram holds all but the
+/// far tail, and
+/// the distribution's departure is measured, not assumed: every axis's
+/// tail P(|c_a| > 3√T) exceeds the Gaussian of the same variance by more
+/// than 5σ (K_a > 0), the Gram–Charlier form with the measured K_a is
+/// closer to the histogram than the Gaussian (χ² per bin at most a third),
+/// and linear Grad's marginal is the worst of the three.
+#[test]
+fn the_sheared_marginals_have_overpopulated_tails() {
+    let g = ShearTheory::grad(0.5, Dimension::Three);
+    let o = run(&sheared(0.5, 3, g.reduced_rate, 1000, "[observe]\nvelocity_pdf = true"));
+    let v = o.results.velocity_pdf.as_ref().expect("the marginals were asked for");
+    assert_eq!(v.axes.len(), 3);
+    let w = granwgpu::velocity_pdf::bin_width();
+    for m in &v.axes {
+        let p = get(&o, &format!("pressure_{0}{0}", m.axis));
+        assert!((m.variance.mean - p.mean).abs() < 1e-10, "{}: {:?} vs {p}", m.axis, m.variance);
+        let norm: f64 = m.density.iter().map(|d| d.mean * w).sum();
+        // All but the far tail beyond |x| = 6 (1.3 × 10⁻⁴ of x's here).
+        assert!(norm <= 1.0 + 1e-12 && norm > 0.999, "{}: norm {norm}", m.axis);
+        assert!(
+            m.tail.mean - m.tail_gaussian > 5.0 * m.tail.stderr,
+            "{}: tail {} vs {}",
+            m.axis,
+            m.tail,
+            m.tail_gaussian
+        );
+        let (gauss, grad, gc) =
+            (m.gaussian_distance.chi2_per_dof, m.grad_distance.chi2_per_dof, m.gram_charlier_distance.chi2_per_dof);
+        assert!(gc < gauss / 3.0 && grad > gauss, "{}: chi2 Gaussian {gauss}, Grad {grad}, Gram-Charlier {gc}", m.axis);
+    }
+}
+
 /// Lees–Edwards boundaries (docs/method.md §13): in a box too small for
 /// the sheared gas's instability the steady state is the homogeneous one
 /// (a*, η*, the stresses and T of the same N within 4σ of both runs'
@@ -223,7 +258,11 @@ fn strong_inelasticity_and_strong_shear_stay_finite_and_balanced() {
 #[test]
 fn a_sheared_run_resumed_is_bitwise_the_run_in_one_go() {
     let short = |t: String| t.replace("collisions_per_particle = 150", "collisions_per_particle = 40");
-    for (text, name) in [(short(sheared(0.8, 3, 0.5, 300, "")), "one-cell"), (short(sheared_box(0.8, 0.5, "")), "box")]
+    // The box's run carries the velocity marginals through the checkpoint
+    // and the shards' merge.
+    let marginals = "[observe]\nvelocity_pdf = true";
+    for (text, name) in
+        [(short(sheared(0.8, 3, 0.5, 300, "")), "one-cell"), (short(sheared_box(0.8, 0.5, marginals)), "box")]
     {
         resumed_and_merged_bitwise(&text, name);
     }
@@ -250,6 +289,7 @@ fn resumed_and_merged_bitwise(text: &str, name: &str) {
     for (k, v) in &whole.results.observables {
         assert_eq!(v, &resumed.results.observables[k], "{name}: {k} differs after the resume");
     }
+    assert_eq!(whole.results.velocity_pdf, resumed.results.velocity_pdf, "{name}: the marginals after the resume");
     assert!(whole.results.observables.contains_key("pressure_xy"));
     let dirs: Vec<_> = (0..3).map(|k| dir.join(format!("shard-{k}"))).collect();
     for (k, d) in dirs.iter().enumerate() {
@@ -262,6 +302,7 @@ fn resumed_and_merged_bitwise(text: &str, name: &str) {
     for (k, v) in &whole.results.observables {
         assert_eq!(v, &merged.outcome.results.observables[k], "{name}: {k} differs in the merge of three shards");
     }
+    assert_eq!(whole.results.velocity_pdf, merged.outcome.results.velocity_pdf, "{name}: the marginals merged");
 }
 
 /// A sheared box gets Lees–Edwards boundaries at the scene's rate; flat

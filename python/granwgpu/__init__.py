@@ -142,7 +142,10 @@ class Results:
     - ``species``: a mixture's per-species results (T_k/T, a2_k, ζ_k*, ν_k*
       beside the Maxwellian theory), a dict of arrays (empty for one component)
     - ``timeseries``, ``profiles``, ``grid``, ``composition`` (a layered
-      mixture's fractions per layer): the CSV tables as dicts of arrays
+      mixture's fractions per layer), ``velocity_pdf`` (with
+      ``observe.velocity_pdf``: per axis and bin the marginal's density, its
+      error and the Gaussian, linear Grad and Gram–Charlier curves): the CSV
+      tables as dicts of arrays
     - ``summary``: the whole summary.json
     - ``interrupted``: whether the run was stopped before its end
     """
@@ -170,6 +173,7 @@ class Results:
         self.profiles = _read_csv(folder / "profiles.csv")
         self.grid = _read_csv(folder / "grid.csv")
         self.composition = _read_csv(folder / "composition.csv")
+        self.velocity_pdf = _read_csv(folder / "velocity_pdf.csv")
 
     @staticmethod
     def _table(rows: List[Dict[str, Any]]) -> Dict[str, np.ndarray]:
@@ -193,14 +197,14 @@ class Results:
     def to_pandas(self) -> Dict[str, Any]:
         """The tables as pandas DataFrames (needs pandas): "observables"
         (index: name; columns mean, stderr) and each non-empty one of
-        "timeseries", "profiles", "grid", "composition", "modes", "grid_modes",
-        "species"."""
+        "timeseries", "profiles", "grid", "composition", "velocity_pdf", "modes",
+        "grid_modes", "species"."""
         import pandas as pd
 
         out: Dict[str, Any] = {
             "observables": pd.DataFrame.from_dict(self.observables, orient="index", columns=["mean", "stderr"])
         }
-        for name in ["timeseries", "profiles", "grid", "composition", "modes", "grid_modes", "species"]:
+        for name in ["timeseries", "profiles", "grid", "composition", "velocity_pdf", "modes", "grid_modes", "species"]:
             table = getattr(self, name)
             if table:
                 out[name] = pd.DataFrame(table)

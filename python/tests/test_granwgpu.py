@@ -337,6 +337,16 @@ def test_shear_theory_agrees_with_the_command_line_and_a_sheared_run_reports_it(
     obs = r.observables
     assert abs(obs["pressure_xx"][0] + obs["pressure_yy"][0] + obs["pressure_zz"][0] - 3) < 1e-9
     assert obs["pressure_xy"][0] < 0 and "shear_energy_balance" in obs and "cumulant_y" in obs
+    # The velocity marginals when asked: per axis a histogram of unit area
+    # whose second moment is the stress (to the bins' width), beside the curves.
+    small = s.set("geometry.particles", 300).set("run.sample", {"steps": 400})
+    marginals = granwgpu.run(small.set("observe.velocity_pdf", True), progress=False)
+    v = marginals.velocity_pdf
+    for axis in "xyz":
+        x, d = v["x"][v["axis"] == axis], v["density"][v["axis"] == axis]
+        p = marginals.observables[f"pressure_{axis}{axis}"][0]
+        assert len(x) == 120 and abs((d * 0.1).sum() - 1) < 1e-3
+        assert abs((x * x * d * 0.1).sum() - p) < 0.02 and "gram_charlier" in v
     # Linear Grad's approach: the same numbers as the command line, and the steady state at its end.
     path = theory.shear_approach(0.9, 0.7194, 0.5, [0.0, 2.5, 200.0])
     doc = json.loads(cli("theory", "--shear", "--alpha", 0.9, "--rate", 0.7194, "--until", 2.5, "--points", 1, "--json").stdout)

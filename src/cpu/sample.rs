@@ -8,6 +8,7 @@
 //!   and each species' count per cell for a mixture);
 //! - Σ s², Σ s⁴ and Σ c² s² of rough spheres' spins s;
 //! - a mixture's count, Σ w, Σ w², Σ w⁴ per species (w = √m v stored).
+//! - the velocity marginals' histograms when asked ([`crate::velocity_pdf`]);
 //! - a sheared gas's kinetic stresses Σ c_a c_b (xx, yy, zz, xy, xz, yz)
 //!   and Σ c_a⁴ per axis; in a box, also each cell's Σ c_a c_b about the
 //!   cell's own mean velocity.
@@ -86,6 +87,9 @@ fn sample_in<R: Real, const D: usize>(
                 *q += c * c * c * c;
             }
         }
+    }
+    if spec.velocity_pdf {
+        s.velocity_pdf = crate::velocity_pdf::sample_sums(p.velocity_dimension(), n, |i| velocity::<R, D>(p, i));
     }
     if spec.species > 0 {
         s.species = vec![SpeciesSums::default(); spec.species];
@@ -177,7 +181,14 @@ mod tests {
             let s = if i % 2 == 0 { 1.0 } else { -1.0 };
             (p.vx[i], p.vy[i]) = (3.0 + s, 2.0 * s);
         }
-        let spec = SampleSpec { moments: false, cell_sums: false, spins: false, species: 0, stress: true };
+        let spec = SampleSpec {
+            moments: false,
+            cell_sums: false,
+            spins: false,
+            species: 0,
+            stress: true,
+            velocity_pdf: false,
+        };
         let t = sample(&p, &[0, n as u32], &spec);
         let nf = n as f64;
         assert_eq!((t.stress[0], t.stress[1], t.stress[3]), (nf, 4.0 * nf, 2.0 * nf));

@@ -242,6 +242,17 @@ pub fn species_tallies(tally: &[u32], k: usize) -> (Vec<u64>, Vec<f64>) {
     (pairs, energy)
 }
 
+/// Each trajectory's velocity-marginal sums from the particles read back at
+/// the sample (`particles`: per trajectory N × (x, w_x, w_y, w_z) in f32),
+/// by the function the CPU's sample stage calls.
+pub fn add_velocity_pdf(s: &Setup, particles: &[f32], samples: &mut [TrajSample]) {
+    let n = s.physics.particles as usize;
+    for (ts, p) in samples.iter_mut().zip(particles.chunks_exact(4 * n)) {
+        let v = |i: usize| [p[4 * i + 1] as f64, p[4 * i + 2] as f64, p[4 * i + 3] as f64];
+        ts.velocity_pdf = crate::velocity_pdf::sample_sums(s.physics.dimension, n, v);
+    }
+}
+
 /// [`trajectory_samples`] from the per-trajectory sums of the sample
 /// kernel's variant `REDUCE` (no per-cell sums: the plan must not ask for
 /// them) and the multi-cell jumps.

@@ -696,7 +696,6 @@ impl GpuEngine {
     /// Waits for a submitted sample (only for its submission: later ones
     /// may still run) and turns its numbers into per-trajectory samples.
     fn finish_sample(&mut self, p: PendingSample) -> anyhow::Result<Vec<TrajSample>> {
-        let (m, t) = (self.setup.domain.cells() as u64, self.setup.execution.trajectories as u64);
         let mut bufs = vec![(&self.sample_staging, p.staged.max(16))];
         if let (Some(q), Some(bytes)) = (&self.timestamps, p.stamps) {
             bufs.push((q.read_buffer(), bytes));
@@ -707,27 +706,49 @@ impl GpuEngine {
             self.add_timestamps(&p.timed, ticks);
         }
         let last = host::Energies { energy: &mut self.energy, rot_energy: &mut self.rot_energy };
-        if self.reduce_sample {
+        let mut samples = if self.reduce_sample {
             let sums: &[params::TrajSums] = bytemuck::cast_slice(&parts[0]);
-            return host::reduced_samples(&self.setup, &self.plan, p.step, sums, &parts[1], last, &p.taus);
-        }
-        let tm = t * m;
-        let (loss, rot_loss) = bytemuck::cast_slice::<u32, f32>(&parts[2]).split_at(tm as usize);
-        let r = host::Readback {
-            sums: bytemuck::cast_slice(&parts[0]),
-            collisions: &parts[1],
-            loss,
-            rot_loss,
-            raises: &parts[3],
-            jumps: &parts[4],
-            species_tally: parts.get(5).filter(|_| self.setup.physics.mixture.is_some()).map_or(&[], |p| &p[..]),
-            stress: match (self.setup.physics.shear, parts.last()) {
-                (Some(_), Some(p)) => bytemuck::cast_slice(p),
-                _ => &[],
-            },
+            host::reduced_samples(&self.setup, &self.plan, p.step, sums, &parts[1], last, &p.taus)?
+        } else {
+            cell_samples(&self.setup, &self.plan, &parts, p.step, last, &p.taus)?
         };
-        host::trajectory_samples(&self.setup, &self.plan, p.step, &r, last, &p.taus)
+        if self.plan.sample.velocity_pdf {
+            let particles: &[f32] = bytemuck::cast_slice(parts.last().map_or(&[][..], |p| &p[..]));
+            host::add_velocity_pdf(&self.setup, particles, &mut samples);
+        }
+        Ok(samples)
     }
+}
+
+/// The samples from the per-cell sums and tallies of `parts` (the sample
+/// reads without the kernel's reduction).
+fn cell_samples(
+    setup: &Setup,
+    plan: &Plan,
+    parts: &[Vec<u32>],
+    step: u64,
+    last: host::Energies,
+    taus: &[f64],
+) -> anyhow::Result<Vec<TrajSample>> {
+    let (m, t) = (setup.domain.cells() as u64, setup.execution.trajectories as u64);
+    let tm = t * m;
+    let (loss, rot_loss) = bytemuck::cast_slice::<u32, f32>(&parts[2]).split_at(tm as usize);
+    let r = host::Readback {
+        sums: bytemuck::cast_slice(&parts[0]),
+        collisions: &parts[1],
+        loss,
+        rot_loss,
+        raises: &parts[3],
+        jumps: &parts[4],
+        species_tally: parts.get(5).filter(|_| setup.physics.mixture.is_some()).map_or(&[], |p| &p[..]),
+        stress: match setup.physics.shear {
+            Some(_) => {
+                bytemuck::cast_slice(&parts[if plan.sample.velocity_pdf { parts.len() - 2 } else { parts.len() - 1 }])
+            }
+            None => &[],
+        },
+    };
+    host::trajectory_samples(setup, plan, step, &r, last, taus)
 }
 
 /// A mixture's species table as the kernels read it

@@ -166,8 +166,19 @@ pub fn bin_parts(s: &Setup) -> Vec<BinPart> {
 /// sums (per species for a mixture), the collisions, the losses
 /// (translational, then rotational for rough spheres), the g_max raises,
 /// the multi-cell jumps and a mixture's species tallies; or, where the
-/// sample kernel reduces (`reduce`), the per-trajectory sums and the jumps.
+/// sample kernel reduces (`reduce`), the per-trajectory sums and the jumps;
+/// then, where the scene asks for the velocity marginals, the particles.
 pub fn sample_reads(s: &Setup, reduce: bool) -> Vec<(Res, u64)> {
+    let mut reads = counter_reads(s, reduce);
+    if s.observation.velocity_pdf {
+        let (n, t) = (s.physics.particles as u64, s.execution.trajectories as u64);
+        reads.push((Res::Particles, t * n * 16));
+    }
+    reads
+}
+
+/// [`sample_reads`] but the particles.
+fn counter_reads(s: &Setup, reduce: bool) -> Vec<(Res, u64)> {
     let (m, t) = (s.domain.cells() as u64, s.execution.trajectories as u64);
     let losses = if s.physics.roughness.is_some() { 2 } else { 1 };
     if reduce {

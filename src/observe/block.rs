@@ -9,19 +9,23 @@ use crate::stats;
 use serde::{Deserialize, Serialize};
 
 /// Declares [`BlockSums`]: its scalar sums (each an f64 summed over the
-/// block's samples) and, after them, the per-mode and per-cell sums; and
-/// the arrays of the scalars by value and by reference, so that adding or
-/// subtracting blocks names no field by hand.
+/// block's samples), after them its vector sums (each a `Vec<f64>` summed
+/// element by element) and then the per-cell sums; and the arrays of the
+/// scalars and vectors by value and by reference, so that adding or
+/// subtracting blocks names no scalar or vector by hand.
 macro_rules! block_sums {
     ($(#[$m:meta])* pub struct $name:ident {
         $($(#[doc = $d:literal])* $f:ident,)+
         ;
-        $($(#[doc = $vd:literal])* $v:ident: $vt:ty,)*
+        $($(#[doc = $vd:literal])* $v:ident,)*
+        ;
+        $($(#[doc = $od:literal])* $o:ident: $ot:ty,)*
     }) => {
         $(#[$m])*
         pub struct $name {
             $($(#[doc = $d])* pub $f: f64,)+
-            $($(#[doc = $vd])* pub $v: $vt,)*
+            $($(#[doc = $vd])* pub $v: Vec<f64>,)*
+            $($(#[doc = $od])* pub $o: $ot,)*
         }
 
         impl $name {
@@ -35,6 +39,17 @@ macro_rules! block_sums {
             fn scalars_mut(&mut self) -> [&mut f64; Self::SCALARS] {
                 [$(&mut self.$f),+]
             }
+
+            fn vectors(&self) -> [&Vec<f64>; Self::VECTORS] {
+                [$(&self.$v),*]
+            }
+
+            fn vectors_mut(&mut self) -> [&mut Vec<f64>; Self::VECTORS] {
+                [$(&mut self.$v),*]
+            }
+
+            /// The number of vector sums (each element summed like a scalar).
+            pub const VECTORS: usize = [$(stringify!($v)),*].len();
         }
     };
 }
@@ -121,18 +136,22 @@ block_sums! {
         ;
         /// Σ |ω_k⊥|² per sampled mode (the domain's wave vectors, in order);
         /// in a box, the 1 + d powers of each grid mode ([`super::grid::FIELDS`]).
-        modes: Vec<f64>,
-        /// Per cell when profiles are sampled: Σ count, Σ momentum, Σ kinetic energy.
-        cells: Vec<CellSums>,
+        modes,
         /// A mixture's, three per species k: Σ T_k, Σ ⟨w²⟩_k, Σ ⟨w⁴⟩_k (w =
         /// √m v; a cooling run's moments in units of each sample's 2T_k, as c2, c4).
-        species: Vec<f64>,
+        species,
         /// A mixture's collisions of species k with l (K × K row-major, at k ≤ l).
-        pair_collisions: Vec<f64>,
+        pair_collisions,
         /// A mixture's Σ ΔE_k per species: its kinetic-energy change in collisions.
-        species_energy: Vec<f64>,
+        species_energy,
         /// A mixture's Σ particles of each species per cell (cells × K) when profiles are sampled.
-        cell_species: Vec<f64>,
+        cell_species,
+        /// The velocity marginals' sums when asked (`observe.velocity_pdf`;
+        /// [`crate::velocity_pdf::sample_sums`]).
+        velocity_pdf,
+        ;
+        /// Per cell when profiles are sampled: Σ count, Σ momentum, Σ kinetic energy.
+        cells: Vec<CellSums>,
     }
 }
 
@@ -161,11 +180,9 @@ impl stats::Sums for BlockSums {
         for (t, x) in self.scalars_mut().into_iter().zip(o.scalars()) {
             *t += x;
         }
-        self.modes.add(&o.modes);
-        self.species.add(&o.species);
-        self.pair_collisions.add(&o.pair_collisions);
-        self.species_energy.add(&o.species_energy);
-        self.cell_species.add(&o.cell_species);
+        for (t, x) in self.vectors_mut().into_iter().zip(o.vectors()) {
+            t.add(x);
+        }
         self.add_cells(&o.cells);
     }
 
@@ -173,11 +190,9 @@ impl stats::Sums for BlockSums {
         for ((l, t), x) in self.scalars_mut().into_iter().zip(a.scalars()).zip(b.scalars()) {
             *l = t - x;
         }
-        self.modes.set_difference(&a.modes, &b.modes);
-        self.species.set_difference(&a.species, &b.species);
-        self.pair_collisions.set_difference(&a.pair_collisions, &b.pair_collisions);
-        self.species_energy.set_difference(&a.species_energy, &b.species_energy);
-        self.cell_species.set_difference(&a.cell_species, &b.cell_species);
+        for ((l, t), x) in self.vectors_mut().into_iter().zip(a.vectors()).zip(b.vectors()) {
+            l.set_difference(t, x);
+        }
         for ((l, t), x) in self.cells.iter_mut().zip(&a.cells).zip(&b.cells) {
             for ((l, t), x) in cell_values_mut(l).into_iter().zip(cell_values(t)).zip(cell_values(x)) {
                 *l = t - x;
@@ -206,5 +221,19 @@ mod tests {
         d.set_difference(&sum, &a);
         assert_eq!(d, a);
         assert_eq!(BlockSums::SCALARS, 34);
+        // And every vector, element by element.
+        let mut v = BlockSums::default();
+        for (k, f) in v.vectors_mut().into_iter().enumerate() {
+            *f = vec![k as f64 + 1.0, -(k as f64)];
+        }
+        let mut w = v.clone();
+        w.add(&v);
+        for (k, f) in w.vectors().into_iter().enumerate() {
+            assert_eq!(*f, vec![2.0 * (k as f64 + 1.0), -2.0 * k as f64]);
+        }
+        let mut d = v.clone();
+        d.set_difference(&w, &v);
+        assert_eq!(d, v);
+        assert_eq!(BlockSums::VECTORS, 6);
     }
 }

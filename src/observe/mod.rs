@@ -223,6 +223,9 @@ pub struct Results {
     /// The scaled energy distribution, when the scene asks for it (`observe.energy_pdf`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub energy_pdf: Option<crate::pdf::EnergyPdf>,
+    /// The velocity marginals, when the scene asks for them (`observe.velocity_pdf`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity_pdf: Option<crate::velocity_pdf::VelocityPdf>,
     /// The theory's values of observables of the effects a scene calls for
     /// ([`Observer::theory`]): rough spheres' T_rot/T_tr and ζ_rot/ζ_tr,
     /// the white-noise temperature and a2.
@@ -308,6 +311,14 @@ impl Observer {
             pair_collisions: vec![0.0; kinds * kinds],
             species_energy: vec![0.0; kinds],
             cell_species: vec![0.0; if s.observation.profiles { kinds * s.domain.cells() as usize } else { 0 }],
+            velocity_pdf: vec![
+                0.0;
+                if s.observation.velocity_pdf {
+                    crate::velocity_pdf::sums_len(s.physics.dimension)
+                } else {
+                    0
+                }
+            ],
             ..BlockSums::default()
         };
         let records = (0..s.execution.trajectories)
@@ -498,6 +509,9 @@ impl Observer {
                 }
                 b.add_cells(&t.cells);
                 for (q, c) in b.cell_species.iter_mut().zip(&t.cell_species) {
+                    *q += c;
+                }
+                for (q, c) in b.velocity_pdf.iter_mut().zip(&t.velocity_pdf) {
                     *q += c;
                 }
                 if let Some(g) = &grid {
@@ -720,6 +734,7 @@ impl Observer {
                 totals,
                 stationarity: None,
                 energy_pdf: None,
+                velocity_pdf: None,
                 theory: self.theory(),
                 warnings,
             };
@@ -824,6 +839,10 @@ impl Observer {
         // Only when asked: the histogram is the one piece of work it costs
         // (E is reduced at every sample anyway).
         let energy_pdf = (s.observation.energy_pdf && !self.cooling).then(|| self.energy_pdf()).flatten();
+        let velocity_pdf = s.observation.velocity_pdf.then(|| {
+            let sums: Vec<Vec<f64>> = blocks.iter().map(|b| b.velocity_pdf.clone()).collect();
+            crate::velocity_pdf::velocity_pdf(s.physics.dimension, &sums)
+        });
         if let Some(st) = &stationarity {
             if st.unstable {
                 warnings.push(format!(
@@ -856,6 +875,7 @@ impl Observer {
             collisions_per_particle: 2.0 * totals.collisions as f64 / (n * per_traj),
             totals,
             energy_pdf,
+            velocity_pdf: velocity_pdf.flatten(),
             theory: self.theory(),
             warnings,
         }

@@ -289,6 +289,7 @@ impl SweepSpec {
                 profiles: false,
                 modes: if homogeneous_n.is_some() { 0 } else { 1 },
                 energy_pdf: true,
+                velocity_pdf: false,
                 fields_every: 0,
                 reference_temperature: 0.5,
                 reference: None,

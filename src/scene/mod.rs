@@ -554,6 +554,11 @@ pub struct Observe {
     /// form ([`crate::pdf`]); steady runs only. Default false.
     #[serde(default)]
     pub energy_pdf: bool,
+    /// The marginals of the scaled velocity distribution, c_a/√T per axis,
+    /// beside the Gaussian, linear Grad's marginal and the Gram–Charlier
+    /// form ([`crate::velocity_pdf`]); one-component gases. Default false.
+    #[serde(default)]
+    pub velocity_pdf: bool,
     /// A box: keep the first trajectory's cell fields every this many
     /// samples (equilibration included, from the first), and write them as
     /// VTK image data with density and vorticity maps and a GIF
@@ -586,6 +591,7 @@ impl Default for Observe {
             profiles: false,
             modes: 0,
             energy_pdf: false,
+            velocity_pdf: false,
             fields_every: 0,
             reference_temperature: default_half(),
             reference: None,

@@ -115,6 +115,7 @@ impl Scene {
                 profiles: o.profiles,
                 modes: o.modes,
                 energy_pdf: o.energy_pdf,
+                velocity_pdf: o.velocity_pdf,
                 fields_every: o.fields_every,
                 reference: ReferenceTemperature {
                     temperature: reference_temperature,
@@ -755,6 +756,12 @@ impl Scene {
         if o.energy_pdf && d.representation == Representation::Cooling && d.thermostat.is_none() {
             return Err(SceneError::Format(
                 "observe.energy_pdf needs a steady state: a cooling gas's energy decays, it has no stationary distribution; use dynamics.representation = \"steady\" (or a thermostat)"
+                    .into(),
+            ));
+        }
+        if o.velocity_pdf && !self.species.is_empty() {
+            return Err(SceneError::Format(
+                "observe.velocity_pdf is built for one-component gases (a mixture's marginals would need each species' own temperature): set it to false, or drop the [[species]] tables"
                     .into(),
             ));
         }

@@ -91,6 +91,10 @@ pub struct Observation {
     /// The number of transverse modes sampled.
     pub modes: u32,
     pub energy_pdf: bool,
+    /// The velocity marginals' histograms. (Absent from summary.json files
+    /// written before it existed.)
+    #[serde(default)]
+    pub velocity_pdf: bool,
     /// A box: snapshots of the first trajectory's cell fields every this
     /// many samples (0: none). (Absent from summary.json files written
     /// before it existed, which `observe.reference` still reads.)
