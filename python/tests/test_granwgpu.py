@@ -386,3 +386,20 @@ def test_a_layered_mixture_gives_its_species_rates_and_composition(tmp_path):
     c = r.composition
     assert len(c["layer"]) == len(r.profiles["layer"]) > 4
     assert np.allclose(c["x_heavy"] + c["x_light"], 1.0)
+
+
+def test_the_usf_stability_model():
+    """scripts/usf-stability.py (docs/method.md §13): its moment model has
+    the Navier-Stokes modes of an elastic gas at rest (the script's own
+    check), a steady base state, and at alpha = 0.5 the layering (y) modes
+    not growing while the vorticity-direction (z) density mode grows below
+    a critical length of tens of mean free paths."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("usf_stability", ROOT / "scripts" / "usf-stability.py")
+    m = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(m)
+    m.check_elastic()
+    r = m.analyse(0.5)
+    assert r["y"]["max_rate"] < 1e-9 and "k_c" not in r["y"]
+    assert 10 < r["z"]["critical_length_mfp"] < 20 and r["z"]["fastest_mode"]["n"] == 1.0
