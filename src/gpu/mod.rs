@@ -721,7 +721,7 @@ impl GpuEngine {
 }
 
 /// The samples from the per-cell sums and tallies of `parts` (the sample
-/// reads without the kernel's reduction).
+/// reads without the kernel's reduction; the particles, when read, last).
 fn cell_samples(
     setup: &Setup,
     plan: &Plan,
@@ -732,6 +732,7 @@ fn cell_samples(
 ) -> anyhow::Result<Vec<TrajSample>> {
     let (m, t) = (setup.domain.cells() as u64, setup.execution.trajectories as u64);
     let tm = t * m;
+    let parts = &parts[..parts.len() - plan.sample.velocity_pdf as usize];
     let (loss, rot_loss) = bytemuck::cast_slice::<u32, f32>(&parts[2]).split_at(tm as usize);
     let r = host::Readback {
         sums: bytemuck::cast_slice(&parts[0]),
@@ -741,11 +742,9 @@ fn cell_samples(
         raises: &parts[3],
         jumps: &parts[4],
         species_tally: parts.get(5).filter(|_| setup.physics.mixture.is_some()).map_or(&[], |p| &p[..]),
-        stress: match setup.physics.shear {
-            Some(_) => {
-                bytemuck::cast_slice(&parts[if plan.sample.velocity_pdf { parts.len() - 2 } else { parts.len() - 1 }])
-            }
-            None => &[],
+        stress: match (setup.physics.shear, parts.last()) {
+            (Some(_), Some(p)) => bytemuck::cast_slice(p),
+            _ => &[],
         },
     };
     host::trajectory_samples(setup, plan, step, &r, last, taus)
