@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The HCS of binary mixtures against the Maxwellian theory (docs/method.md
-# §12): T_a/T_b and zeta* over mass ratios, a size ratio of 2, compositions
+# The HCS of binary mixtures against the Maxwellian theory and the first
+# Sonine approximation (docs/method.md §12): T_a/T_b, zeta* and each
+# species' a2 over mass ratios, a size ratio of 2, compositions
 # and restitution sets, then the time-step and N dependence of one case.
 # Prints one Markdown row per run; a few minutes on 2 cores.
 #   scripts/mixture-study.sh OUT [BINARY]
@@ -46,14 +47,17 @@ r = s["results"]
 o, th = r["observables"], r["theory"]
 t, z = o["temperature_ratio"], o["zeta_star"]
 dev = (t["mean"] - th["temperature_ratio"]) / th["temperature_ratio"]
-print("| %s | %s | %s | %s | %s | %s | %.4f ± %.4f | %.4f | %+.2f %% (%+.1fσ) | %.5f ± %.5f | %.5f |" % (
+ts = th["temperature_ratio_first_sonine"]
+a2 = " / ".join("%.3f ± %.3f (%.3f)" % (k["a2"]["mean"], k["a2"]["stderr"], k["first_sonine_a2"]) for k in r["species"])
+print("| %s | %s | %s | %s | %s | %s | %.4f ± %.4f | %.4f | %+.2f %% (%+.1fσ) | %.4f (%+.1fσ) | %.5f ± %.5f | %.5f | %.5f | %s |" % (
     sys.argv[5].replace(",", " / "), sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[6], sys.argv[7],
     t["mean"], t["stderr"], th["temperature_ratio"], 100 * dev,
-    (t["mean"] - th["temperature_ratio"]) / t["stderr"], z["mean"], z["stderr"], th["zeta_star"]))
+    (t["mean"] - th["temperature_ratio"]) / t["stderr"], ts, (t["mean"] - ts) / t["stderr"],
+    z["mean"], z["stderr"], th["zeta_star"], th["zeta_star_first_sonine"], a2))
 PY
 }
-echo "| α_aa / α_ab / α_bb | m_a/m_b | σ_a/σ_b | x_a | N | Δs | T_a/T_b | Maxwellian | difference | ζ* | ζ* Maxwellian |"
-echo "|---|---|---|---|---|---|---|---|---|---|---|"
+echo "| α_aa / α_ab / α_bb | m_a/m_b | σ_a/σ_b | x_a | N | Δs | T_a/T_b | Maxwellian | difference | first Sonine | ζ* | ζ* Maxwellian | ζ* first Sonine | a2_a / a2_b (first Sonine) |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 for m in 0.1 0.5 2 5 10; do row "m$m" "$m" 1 0.5 0.9,0.9,0.9; done
 for m in 1 4; do row "s2-m$m" "$m" 2 0.5 0.9,0.9,0.9; done
 for x in 0.1 0.9; do row "x$x" 4 1 "$x" 0.9,0.9,0.9; done

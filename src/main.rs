@@ -841,6 +841,19 @@ fn mixture_theory(
         r.collision_frequency,
         if r.converged { "" } else { " (NOT converged)" }
     );
+    let f = &r.first_sonine;
+    let rows: Vec<String> = (r.species.iter().zip(&f.temperatures).zip(&f.a2))
+        .map(|((k, t), a)| format!("{} T_k/T {t:.6}, a2 {a:.5}", k.name))
+        .collect();
+    println!(
+        "first Sonine: T_{}/T_{} = {:.6}; zeta* = {:.6}; {}{}",
+        r.species[0].name,
+        r.species[1].name,
+        f.temperature_ratio,
+        f.zeta_star,
+        rows.join("; "),
+        if f.converged { "" } else { " (NOT converged)" }
+    );
     Ok(())
 }
 

@@ -227,9 +227,13 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
         );
     }
     for k in &r.species {
+        let sonine = match (k.first_sonine_temperature_over_mixture, k.first_sonine_a2) {
+            (Some(t), Some(a)) => format!(" (first Sonine: T_k/T {t:.5}, a2 {a:.4})"),
+            _ => String::new(),
+        };
         let _ = writeln!(
             s,
-            "    {:10} m = {:<6} sigma = {:<5} N = {:<7} T_k/T = {} (theory {:.5}), a2 = {}",
+            "    {:10} m = {:<6} sigma = {:<5} N = {:<7} T_k/T = {} (theory {:.5}), a2 = {}{sonine}",
             k.name,
             k.mass,
             k.diameter,

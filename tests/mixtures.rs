@@ -78,7 +78,9 @@ fn elastic_species_equipartition() {
 /// The HCS of a heavy-light mixture (mass ratio 4, α = 0.9): the heavy
 /// species is hotter by more than 5σ, T_a/T_b within 5σ + 1.5 % of the
 /// Maxwellian ratio (1.157), and ζ* within 5σ + 1 % of the Maxwellian
-/// (which leaves out the a2 correction, 0.3 % here).
+/// (which leaves out the a2 correction, 0.3 % here); the first Sonine
+/// approximation (1.151) closer, within 5σ + 0.7 % (the most its ratio is
+/// off over §12's table), each species' a2 within 5σ + 0.005 of its a2_k.
 #[test]
 fn heavy_species_are_hotter_in_the_hcs_as_the_maxwellian_theory_says() {
     let o = run(&binary(3, 0.9, (4.0, 1.0, 0.5), 2000, ""));
@@ -89,6 +91,13 @@ fn heavy_species_are_hotter_in_the_hcs_as_the_maxwellian_theory_says() {
     assert!((r.mean - want).abs() < 5.0 * r.stderr + 0.015 * want, "T_a/T_b = {r} against {want}");
     let (z, zt) = (obs(&o, "zeta_star"), o.results.theory["zeta_star"]);
     assert!((z.mean - zt).abs() < 5.0 * z.stderr + 0.01 * zt, "zeta* = {z} against the Maxwellian {zt}");
+    let sonine = o.results.theory["temperature_ratio_first_sonine"];
+    assert!((r.mean - sonine).abs() < 5.0 * r.stderr + 0.007 * sonine, "T_a/T_b = {r} against {sonine}");
+    assert!((r.mean - sonine).abs() < (r.mean - want).abs(), "the first Sonine {sonine} closer than {want}");
+    for k in &o.results.species {
+        let a = k.first_sonine_a2.expect("the HCS has its first Sonine");
+        assert!((k.a2.mean - a).abs() < 5.0 * k.a2.stderr + 0.005, "{}: a2 {} against {a}", k.name, k.a2);
+    }
 }
 
 /// Extreme mass ratios (10³ and 10⁻³) and α near 0 run to the end with

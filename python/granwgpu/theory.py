@@ -160,7 +160,8 @@ def mixture(
     tuples, ``alpha`` for every pair or ``restitution`` by pair
     ({"a-b": 0.8, …}, every pair once). Returns ``granwgpu theory --species
     … --json``: per species T_k/T and ν_k*, T_0/T_1 (``temperature_ratio``),
-    its tracer limit, ζ* and ν*."""
+    its tracer limit, ζ* and ν*, and the first Sonine approximation
+    (``first_sonine``: T_k/T, the species' a2_k, T_0/T_1 and ζ*)."""
     rows = [(str(n), float(m), float(d), float(x)) for n, m, d, x in species]
     return json.loads(_granwgpu.theory_mixture_json(rows, alpha, restitution, int(dimension)))
 

@@ -1076,6 +1076,10 @@ pub struct SpeciesResult {
     /// T_k/T of the Maxwellian theory (docs/method.md §12): the HCS, or
     /// the white-noise steady state.
     pub theory_temperature_over_mixture: f64,
+    /// T_k/T and a2_k of the first Sonine approximation of the HCS
+    /// (docs/method.md §12; None under a thermostat, not derived there).
+    pub first_sonine_temperature_over_mixture: Option<f64>,
+    pub first_sonine_a2: Option<f64>,
     /// ζ_k* = ζ_k/√(2T), from the species' energy change in collisions:
     /// −Σ ΔE_k / (r_k Σ E v_T Δs), r_k = x_k Σ T_k/Σ T its share of E
     /// (equal for every species in the HCS).
@@ -1138,6 +1142,7 @@ fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums])
     // The rates at T = 1/2 are the reduced ones (v_T = 1).
     let t_half: Vec<f64> = theory.iter().map(|t| 0.5 * t).collect();
     let zeta = th.cooling_rates(&t_half);
+    let sonine = s.physics.thermostat.is_none().then(|| th.first_sonine());
     let (kinds, x) = (m.len(), m.fractions());
     // ν_kl* = C_kl (1 + δ_kl) / (N_k Σ v_T Δs).
     let nu = |b: &BlockSums, k: usize, l: usize| {
@@ -1160,6 +1165,8 @@ fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums])
                 kurtosis * b.species[3 * k + 2] * b.samples / (b.species[3 * k + 1] * b.species[3 * k + 1]) - 1.0
             }),
             theory_temperature_over_mixture: theory[k],
+            first_sonine_temperature_over_mixture: sonine.as_ref().map(|h| h.temperatures[k]),
+            first_sonine_a2: sonine.as_ref().map(|h| h.a2[k]),
             cooling_rate: stats::jackknife(blocks, |b| {
                 -b.species_energy[k] * b.temperature / (x[k] * b.species[3 * k] * b.energy_speed_time)
             }),
@@ -1200,6 +1207,10 @@ pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
         let h = th.hcs();
         t.insert(Observable::TemperatureRatio.name().into(), h.temperature_ratio);
         t.insert(Observable::ZetaStar.name().into(), h.zeta_star);
+        // The first Sonine approximation beside the Maxwellian (§12).
+        let f = th.first_sonine();
+        t.insert(format!("{}_first_sonine", Observable::TemperatureRatio.name()), f.temperature_ratio);
+        t.insert(format!("{}_first_sonine", Observable::ZetaStar.name()), f.zeta_star);
         t.insert(Observable::CollisionFrequency.name().into(), h.collision_frequency);
         return t;
     }

@@ -18,6 +18,19 @@
 //! by Newton's method. The partner density of species k in a gas of N
 //! particles is (N_l − δ_kl)/N in units of n, as the DSMC pairs count them
 //! (x_l as N grows).
+//!
+//! The first Sonine approximation ([`MixtureTheory::first_sonine`],
+//! docs/method.md §12): f_k = f_M,k[1 + a_k S₂(m_k v²/2T_k)], linear in the
+//! a_k. With θ = m/2T, the moments of Θ(g·σ̂)(g·σ̂)Δψ (ψ = v², v⁴ of the
+//! first particle, Δ its change in a collision with kick κ = μ_lk(1 + α_kl))
+//! between the two Maxwellians, and their parts weighted by either S₂,
+//! depend on θ_k, θ_l as λ^{−3/2} (ψ = v²) and λ^{−5/2} (v⁴) times a
+//! polynomial ratio in u = θ_k/λ and κ, λ = θ_k + θ_l ([`sonine_moments`],
+//! derived by writing v₁ = V + (θ_l/λ)g with the centre V and g independent
+//! Gaussians, integrating V's moments, σ̂ over the hemisphere and |g|; the
+//! algebra done by a computer algebra system, checked here against the
+//! one-component first Sonine a2 and ζ* exactly). The HCS conditions: equal
+//! ζ_k, and each species' fourth moment decaying at 2ζ, linearised in the a_k.
 
 use crate::dimension::Dimension;
 use crate::species::Mixture;
@@ -140,6 +153,7 @@ impl<'a> MixtureTheory<'a> {
             zeta_star: h.zeta_star,
             collision_frequency: h.collision_frequency,
             converged: h.converged,
+            first_sonine: self.first_sonine(),
         }
     }
 
@@ -212,6 +226,154 @@ impl<'a> MixtureTheory<'a> {
     }
 }
 
+/// The mixture's HCS in the first Sonine approximation.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct MixtureSonine {
+    /// T_k/T per species, T = Σ x_k T_k.
+    pub temperatures: Vec<f64>,
+    /// T_0/T_1.
+    pub temperature_ratio: f64,
+    /// Each species' kurtosis a2_k = d⟨v⁴⟩_k/((d + 2)⟨v²⟩_k²) − 1.
+    pub a2: Vec<f64>,
+    /// The common ζ/√(2T).
+    pub zeta_star: f64,
+    /// Whether Newton's method converged.
+    pub converged: bool,
+}
+
+/// The collision moments of a particle of species k (θ_k = m_k/2T_k) with
+/// one of species l (θ_l) between Maxwellians, per unit partner density
+/// and σ_kl^{d−1} (module docs): the v² moment, its S₂-weighted parts for
+/// the first and the second particle, then the same of v⁴, with κ =
+/// μ_lk(1 + α_kl).
+fn sonine_moments(d: Dimension, theta_k: f64, theta_l: f64, kick: f64) -> [f64; 6] {
+    let lambda = theta_k + theta_l;
+    let (u, k) = (theta_k / lambda, kick);
+    let (v, w) = (1.0 - u, std::f64::consts::PI.sqrt() * k);
+    let (s32, s52) = (lambda.powf(-1.5), lambda.powf(-2.5));
+    let common = k + 2.0 * u - 2.0;
+    // The closed forms of d = 3, then of d = 2.
+    let f = match d {
+        Dimension::Three => [
+            2.0 * w * common / (u * v).powf(1.5),
+            -w * v.sqrt() * (-3.0 * k + 2.0 * u + 6.0) / (4.0 * u.powf(1.5)),
+            -w * u.sqrt() * (-3.0 * k + 2.0 * u - 2.0) / (4.0 * v.powf(1.5)),
+            2.0 * w * common * (2.0 * k * k + 4.0 * k * u - 4.0 * k + u * u - 7.0 * u + 6.0)
+                / (u.powf(2.5) * v.powf(2.5)),
+            w * (30.0 * k.powi(3) + 24.0 * k * k * u - 120.0 * k * k - 9.0 * k * u * u - 69.0 * k * u
+                + 210.0 * k
+                + 6.0 * u.powi(3)
+                + 16.0 * u * u
+                + 78.0 * u
+                - 180.0)
+                / (4.0 * u.powf(2.5) * v.sqrt()),
+            w * (30.0 * k.powi(3) + 24.0 * k * k * u - 24.0 * k * k - 9.0 * k * u * u
+                + 3.0 * k * u
+                + 6.0 * k
+                + 6.0 * u.powi(3)
+                - 8.0 * u * u
+                - 2.0 * u
+                + 4.0)
+                / (4.0 * u.sqrt() * v.powf(2.5)),
+        ],
+        Dimension::Two => [
+            w * common / (u * v).powf(1.5),
+            -w * v.sqrt() * (-3.0 * k + 2.0 * u + 6.0) / (8.0 * u.powf(1.5)),
+            -w * u.sqrt() * (-3.0 * k + 2.0 * u - 2.0) / (8.0 * v.powf(1.5)),
+            w * common * (2.0 * k * k + 4.0 * k * u - 4.0 * k + u * u - 6.0 * u + 5.0) / (u.powf(2.5) * v.powf(2.5)),
+            w * (30.0 * k.powi(3) + 24.0 * k * k * u - 120.0 * k * k - 9.0 * k * u * u - 66.0 * k * u
+                + 195.0 * k
+                + 6.0 * u.powi(3)
+                + 14.0 * u * u
+                + 66.0 * u
+                - 150.0)
+                / (8.0 * u.powf(2.5) * v.sqrt()),
+            w * (30.0 * k.powi(3) + 24.0 * k * k * u - 24.0 * k * k - 9.0 * k * u * u
+                + 6.0 * k * u
+                + 3.0 * k
+                + 6.0 * u.powi(3)
+                - 10.0 * u * u
+                + 2.0 * u
+                + 2.0)
+                / (8.0 * u.sqrt() * v.powf(2.5)),
+        ],
+    };
+    [f[0] * s32, f[1] * s32, f[2] * s32, f[3] * s52, f[4] * s52, f[5] * s52]
+}
+
+impl MixtureTheory<'_> {
+    /// The first-Sonine cooling rates ζ_k and coefficients a_k at
+    /// temperatures T (absolute): for each species the fourth-moment
+    /// condition of the HCS, Σ_l ⟨v⁴⟩-moment = −2ζ_k d(d + 2)(T_k/m_k)²(1 + a_k),
+    /// linear in the a's once linearised, solved for them; None if singular.
+    fn sonine_rates(&self, t: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
+        let (m, k, d) = (self.mixture, self.mixture.len(), self.dimension.real());
+        let (mut z0, mut z, mut f0, mut f) = (vec![0.0; k], vec![0.0; k * k], vec![0.0; k], vec![0.0; k * k]);
+        for a in 0..k {
+            let (sa, c) = (&m.species[a], -m.species[a].mass / (d * t[a]));
+            for b in 0..k {
+                let sb = &m.species[b];
+                let weight = self.partners[a * k + b]
+                    * (0.5 * (sa.diameter + sb.diameter)).powi(self.dimension.count() as i32 - 1);
+                let kick = sb.mass / (sa.mass + sb.mass) * (1.0 + m.alpha(a, b));
+                let q = sonine_moments(self.dimension, sa.mass / (2.0 * t[a]), sb.mass / (2.0 * t[b]), kick);
+                z0[a] += c * weight * q[0];
+                z[a * k + a] += c * weight * q[1];
+                z[a * k + b] += c * weight * q[2];
+                f0[a] += weight * q[3];
+                f[a * k + a] += weight * q[4];
+                f[a * k + b] += weight * q[5];
+            }
+        }
+        // F0 + F a = q (Z0 (1 + a) + Z a), q = −2d(d + 2)(T/m)², to first order.
+        let (mut lhs, mut rhs) = (vec![0.0; k * k], vec![0.0; k]);
+        for a in 0..k {
+            let q = -2.0 * d * (d + 2.0) * (t[a] / m.species[a].mass).powi(2);
+            rhs[a] = q * z0[a] - f0[a];
+            for b in 0..k {
+                lhs[a * k + b] = f[a * k + b] - q * (z[a * k + b] + if a == b { z0[a] } else { 0.0 });
+            }
+        }
+        let coef = solve(&lhs, &rhs)?;
+        let zeta = (0..k).map(|a| z0[a] + (0..k).map(|b| z[a * k + b] * coef[b]).sum::<f64>()).collect();
+        Some((zeta, coef))
+    }
+
+    /// The HCS in the first Sonine approximation at T = 1/2: the species'
+    /// ζ_k equal, each a_k from its fourth moment (module docs).
+    pub fn first_sonine(&self) -> MixtureSonine {
+        let k = self.mixture.len();
+        let x = self.mixture.fractions();
+        let temps = |r: &[f64]| -> Vec<f64> {
+            let raw: Vec<f64> = (0..k).map(|q| if q + 1 < k { r[q].exp() } else { 1.0 }).collect();
+            let mean: f64 = raw.iter().zip(&x).map(|(t, x)| t * x).sum();
+            raw.iter().map(|t| 0.5 * t / mean).collect()
+        };
+        let residual = |r: &[f64]| -> Vec<f64> {
+            match self.sonine_rates(&temps(r)) {
+                Some((z, _)) => {
+                    let scale = z.iter().map(|v| v.abs()).fold(1e-300, f64::max);
+                    (0..k - 1).map(|q| (z[q] - z[k - 1]) / scale).collect()
+                }
+                None => vec![f64::NAN; k - 1],
+            }
+        };
+        // From the Maxwellian HCS, a few per cent away.
+        let start = self.hcs();
+        let r0: Vec<f64> = (0..k - 1).map(|q| (start.temperatures[q] / start.temperatures[k - 1]).ln()).collect();
+        let (r, ok) = newton(residual, r0);
+        let t = temps(&r);
+        let (zeta, a2) = self.sonine_rates(&t).unwrap_or_else(|| (vec![f64::NAN; k], vec![f64::NAN; k]));
+        MixtureSonine {
+            temperatures: t.iter().map(|t| t / 0.5).collect(),
+            temperature_ratio: t[0] / t[1],
+            zeta_star: zeta[k - 1],
+            converged: ok && zeta.iter().all(|z| z.is_finite()),
+            a2,
+        }
+    }
+}
+
 /// One species in [`MixtureReport`].
 #[derive(Clone, Debug, Serialize)]
 pub struct SpeciesTheory {
@@ -239,6 +401,8 @@ pub struct MixtureReport {
     pub zeta_star: f64,
     pub collision_frequency: f64,
     pub converged: bool,
+    /// The HCS in the first Sonine approximation.
+    pub first_sonine: MixtureSonine,
 }
 
 /// The root of `f` from `x0` by Newton's method with a central-difference
@@ -355,6 +519,128 @@ mod tests {
         assert!(ok && t[0] < t[1], "{t:?}");
         let heat0 = 0.3 * (1.0 / 4.0 - 2.0 / 2500.0 + 4.0 * 1000.0 / (2500.0 * 2500.0));
         assert!((z[0] * t[0] - heat0).abs() < 1e-12);
+    }
+
+    /// The first Sonine approximation of two identical species is the
+    /// one-component one (a2 and ζ* = P_d(1 − α²)(1 + 3a2/16), `Hcs`), in
+    /// d = 2 and 3 from near elastic to α = 0.2; elastic species of any
+    /// masses and sizes are Maxwellian (a_k = 0) at one temperature.
+    #[test]
+    fn first_sonine_of_identical_species_is_the_one_component_one() {
+        for d in [Dimension::Two, Dimension::Three] {
+            for alpha in [0.95, 0.7, 0.5, 0.2] {
+                let m = binary([500, 500], [1.0, 1.0], [1.0, 1.0], [alpha; 3]);
+                let s = MixtureTheory::infinite(&m, d).first_sonine();
+                let one = crate::theory::Hcs::new(alpha, d);
+                assert!(s.converged && (s.temperature_ratio - 1.0).abs() < 1e-10, "{s:?}");
+                for a in &s.a2 {
+                    assert!((a - one.a2()).abs() < 1e-12, "{d:?} {alpha}: a2 {a} against {}", one.a2());
+                }
+                assert!((s.zeta_star - one.zeta_star()).abs() < 1e-12, "{d:?} {alpha}: {s:?}");
+            }
+            let e = binary([100, 900], [5.0, 1.0], [2.0, 1.0], [1.0; 3]);
+            let s = MixtureTheory::new(&e, d).first_sonine();
+            assert!((s.temperature_ratio - 1.0).abs() < 1e-10 && s.a2.iter().all(|a| a.abs() < 1e-12), "{s:?}");
+        }
+    }
+
+    /// The S₂-weighted moments are derivatives of the Maxwellian ones: with
+    /// f_M ∝ θ^{d/2}e^{−θv²}, θ∂_θ f_M = (d/2 − θv²)f_M, so
+    /// (θ²∂²_θ + 2θ∂_θ)f_M = 2S₂(θv²)f_M, and each weighted moment is half
+    /// that operator on the unweighted one, in θ_k for the first particle's
+    /// weight and θ_l for the second's (central differences, to 10⁻⁶); and
+    /// the v² moment is the Maxwellian ζ_kl's (`pair_cooling_rate`).
+    #[test]
+    fn sonine_moments_are_derivatives_of_the_maxwellian_ones() {
+        for d in [Dimension::Two, Dimension::Three] {
+            for (tk, tl, kick) in [(1.25, 2.857, 1.44), (0.8, 0.3, 0.6), (2.0, 2.0, 0.95)] {
+                let q = |a: f64, b: f64| sonine_moments(d, a, b, kick);
+                let weighted = |m: usize, first: bool| {
+                    let h = 1e-4 * if first { tk } else { tl };
+                    let at = |e: f64| if first { q(tk + e, tl)[m] } else { q(tk, tl + e)[m] };
+                    let th = if first { tk } else { tl };
+                    let (d1, d2) = ((at(h) - at(-h)) / (2.0 * h), (at(h) - 2.0 * at(0.0) + at(-h)) / (h * h));
+                    0.5 * (th * th * d2 + 2.0 * th * d1)
+                };
+                let exact = q(tk, tl);
+                for (slot, base, first) in [(1, 0, true), (2, 0, false), (4, 3, true), (5, 3, false)] {
+                    let want = weighted(base, first);
+                    assert!(
+                        (exact[slot] - want).abs() < 1e-6 * want.abs().max(exact[base].abs()),
+                        "{d:?} {slot}: {} against {want}",
+                        exact[slot]
+                    );
+                }
+            }
+            // ζ_kl = −(m_k/(d T_k)) n_l σ_kl^{d−1} × the v² moment.
+            let m = binary([500, 500], [4.0, 1.0], [2.0, 1.0], [0.7; 3]);
+            let th = MixtureTheory::infinite(&m, d);
+            let t = [0.6, 0.35];
+            let (kick, sigma) = (1.0 / 5.0 * 1.7, 1.5f64.powi(d.count() as i32 - 1));
+            let v2 = sonine_moments(d, 4.0 / (2.0 * t[0]), 1.0 / (2.0 * t[1]), kick)[0];
+            let zeta = -(4.0 / (d.real() * t[0])) * 0.5 * sigma * v2;
+            assert!((zeta - th.pair_cooling_rate(0, 1, &t)).abs() < 1e-12 * zeta.abs(), "{d:?}: {zeta}");
+        }
+    }
+
+    /// The closed-form Maxwellian v⁴ moment (and v²'s) against a Monte
+    /// Carlo of their integrals at unequal masses, temperatures and
+    /// restitution (v₁, v₂ Maxwellian, σ̂ uniform on the sphere): within 5
+    /// standard errors (about 0.2 % here).
+    #[test]
+    fn sonine_moments_match_a_monte_carlo_of_their_integrals() {
+        use crate::rng::{self, Purpose, Sequence};
+        for (d, mk, ml, tk, tl, alpha) in
+            [(Dimension::Three, 1.0f64, 4.0f64, 0.4f64, 0.7f64, 0.8f64), (Dimension::Two, 3.0, 1.0, 0.6, 0.3, 0.5)]
+        {
+            let n = d.count();
+            let kick = ml / (mk + ml) * (1.0 + alpha);
+            let area = 2.0 * std::f64::consts::PI.powf(n as f64 / 2.0) / statrs::function::gamma::gamma(n as f64 / 2.0);
+            let s2 = |c2: f64| 0.5 * c2 * c2 - 0.5 * (n as f64 + 2.0) * c2 + (n * (n + 2)) as f64 / 8.0;
+            let draws = 400_000u32;
+            let (mut sum, mut sq) = ([0.0f64; 6], [0.0f64; 6]);
+            for i in 0..draws {
+                // Twelve normals: four each for x₁, x₂ and σ̂ (the first n of each).
+                let w = Sequence::new(11, Purpose::InitVelocity, 0, 0, i);
+                let normals: Vec<f64> = (0..3)
+                    .flat_map(|b| {
+                        let q = w.block(b);
+                        let ((p, r), (s, t)) = (rng::normal_pair(q[0], q[1]), rng::normal_pair(q[2], q[3]));
+                        [p, r, s, t]
+                    })
+                    .collect();
+                let (x1, x2, mut s) = (normals[..n].to_vec(), normals[4..4 + n].to_vec(), normals[8..8 + n].to_vec());
+                let norm = s.iter().map(|c| c * c).sum::<f64>().sqrt();
+                s.iter_mut().for_each(|c| *c /= norm);
+                let v1: Vec<f64> = x1.iter().map(|x| x * (tk / mk).sqrt()).collect();
+                let v2: Vec<f64> = x2.iter().map(|x| x * (tl / ml).sqrt()).collect();
+                let g = (0..n).map(|c| (v1[c] - v2[c]) * s[c]).sum::<f64>();
+                if g <= 0.0 {
+                    continue;
+                }
+                let v1s = (0..n).map(|c| v1[c] * s[c]).sum::<f64>();
+                let v1sq = v1.iter().map(|c| c * c).sum::<f64>();
+                let dv2 = -2.0 * kick * g * v1s + kick * kick * g * g;
+                let dv4 = 2.0 * v1sq * dv2 + dv2 * dv2;
+                let (w1, w2) =
+                    (s2(0.5 * x1.iter().map(|c| c * c).sum::<f64>()), s2(0.5 * x2.iter().map(|c| c * c).sum::<f64>()));
+                let vals = [dv2, dv2 * w1, dv2 * w2, dv4, dv4 * w1, dv4 * w2].map(|v| area * g * v);
+                for q in 0..6 {
+                    sum[q] += vals[q];
+                    sq[q] += vals[q] * vals[q];
+                }
+            }
+            let exact = sonine_moments(d, mk / (2.0 * tk), ml / (2.0 * tl), kick);
+            for q in [0, 3] {
+                let mean = sum[q] / draws as f64;
+                let err = ((sq[q] / draws as f64 - mean * mean) / draws as f64).sqrt();
+                assert!(
+                    (mean - exact[q]).abs() < 5.0 * err,
+                    "{d:?} moment {q}: Monte Carlo {mean} ± {err}, closed form {}",
+                    exact[q]
+                );
+            }
+        }
     }
 
     /// A heavy, large species at α = 0.9 is hotter than its light bath in

@@ -11,7 +11,7 @@
 
 mod mixture;
 
-pub use mixture::{MixtureHcs, MixtureReport, MixtureTheory, SpeciesTheory};
+pub use mixture::{MixtureHcs, MixtureReport, MixtureSonine, MixtureTheory, SpeciesTheory};
 
 use crate::dimension::Dimension;
 use serde::Serialize;
