@@ -153,7 +153,8 @@ enum Command {
         /// Rough spheres' κ = 4I/(mσ²).
         #[arg(long, default_value_t = 0.4)]
         inertia: f64,
-        /// White-noise strength ξ²: print the steady temperature it makes.
+        /// White-noise strength ξ²: print the steady temperature it makes
+        /// (with --species, the mixture's steady state).
         #[arg(long)]
         strength: Option<f64>,
         /// Particles N for the white-noise temperature (its 1/N correction;
@@ -170,9 +171,10 @@ enum Command {
         #[arg(long, value_name = "NX,NY,NZ", value_delimiter = ',', requires = "box_lengths")]
         cells: Vec<u32>,
         /// A mixture's species NAME:MASS:DIAMETER:FRACTION, one per flag (two
-        /// or more): the Maxwellian HCS's temperature ratios, cooling rate and
-        /// tracer limit (docs/method.md §12), with --alpha (one, every pair)
-        /// or --restitution.
+        /// or more): the HCS's temperature ratios, cooling rate and tracer
+        /// limit, Maxwellian and first Sonine (docs/method.md §12), with
+        /// --alpha (one, every pair) or --restitution; with --strength, also
+        /// the white-noise steady state of --particles N (default 2000).
         #[arg(long = "species", value_name = "NAME:MASS:DIAMETER:FRACTION")]
         species: Vec<String>,
         /// A mixture's α of one pair, K-L=ALPHA (every pair once).
@@ -488,7 +490,8 @@ fn real_main() -> anyhow::Result<()> {
                 return shear_theory(&alpha, dimension, json);
             }
             if !species.is_empty() {
-                return mixture_theory(&species, &alpha, &restitution, dimension, json);
+                let white_noise = strength.map(|s| (s, particles.unwrap_or(2000)));
+                return mixture_theory(&species, &alpha, &restitution, dimension, white_noise, json);
             }
             if !box_lengths.is_empty() {
                 return box_theory(&alpha, &box_lengths, &cells, particles, dimension, json);
@@ -797,6 +800,7 @@ fn mixture_theory(
     alpha: &[f64],
     restitution: &[String],
     dimension: granwgpu::Dimension,
+    white_noise: Option<(f64, u64)>,
     json: bool,
 ) -> anyhow::Result<()> {
     let specs = species.iter().map(|t| parse_species(t)).collect::<anyhow::Result<Vec<_>>>()?;
@@ -815,7 +819,7 @@ fn mixture_theory(
         ([], true) => anyhow::bail!("--species: give --alpha A (every pair) or --restitution K-L=ALPHA for each pair"),
         _ => anyhow::bail!("--species: give one --alpha (every pair) or --restitution, not both"),
     };
-    let r = granwgpu::scene::mixture_theory(&specs, a, (!table.is_empty()).then_some(&table), dimension)?;
+    let r = granwgpu::scene::mixture_theory(&specs, a, (!table.is_empty()).then_some(&table), dimension, white_noise)?;
     if json {
         println!("{}", serde_json::to_string_pretty(&r)?);
         return Ok(());
@@ -854,6 +858,31 @@ fn mixture_theory(
         rows.join("; "),
         if f.converged { "" } else { " (NOT converged)" }
     );
+    if let Some(w) = &r.white_noise {
+        let (f, names) = (&w.first_sonine, (&r.species[0].name, &r.species[1].name));
+        println!("white-noise steady state (equal force variance), strength {}, N = {}:", w.strength, w.particles);
+        println!(
+            "  Maxwellian: T = {:.6}, T_{}/T_{} = {:.6}{}",
+            w.temperature,
+            names.0,
+            names.1,
+            w.temperature_ratio,
+            if w.converged { "" } else { " (NOT converged: no steady state?)" }
+        );
+        let rows: Vec<String> = (r.species.iter().zip(&f.temperatures).zip(&f.a2))
+            .map(|((k, t), a)| format!("{} T_k/T {t:.6}, a2 {a:.5}", k.name))
+            .collect();
+        println!(
+            "  first Sonine: T = {:.6}, T_{}/T_{} = {:.6}; zeta* = {:.6}; {}{}",
+            f.temperature.unwrap_or(f64::NAN),
+            names.0,
+            names.1,
+            f.temperature_ratio,
+            f.zeta_star,
+            rows.join("; "),
+            if f.converged { "" } else { " (NOT converged: no steady state?)" }
+        );
+    }
     Ok(())
 }
 

@@ -214,11 +214,12 @@ pub fn human(setup: &Setup, o: &Outcome) -> String {
         r.samples, r.collisions_per_particle, r.error_method
     );
     for (name, e) in &r.observables {
-        let th = r
-            .theory
-            .get(name)
-            .map_or(String::new(), |t| format!("  (theory {t:.5}: {:+.1} sigma)", (e.mean - t) / e.stderr.max(1e-300)));
-        let _ = writeln!(s, "  {name:32} {e}{th}");
+        let pull = |t: f64| (e.mean - t) / e.stderr.max(1e-300);
+        let th = r.theory.get(name).map_or(String::new(), |t| format!("  (theory {t:.5}: {:+.1} sigma)", pull(*t)));
+        // A mixture's first Sonine value beside the Maxwellian one (§12).
+        let sonine = (r.theory.get(&format!("{name}_first_sonine")))
+            .map_or(String::new(), |t| format!("  (first Sonine {t:.5}: {:+.1} sigma)", pull(*t)));
+        let _ = writeln!(s, "  {name:32} {e}{th}{sonine}");
     }
     if !r.species.is_empty() {
         let _ = writeln!(

@@ -75,6 +75,34 @@ fn theory_command_describes_a_box() {
     }
 }
 
+/// `granwgpu theory --species … --strength XI2` adds the mixture's
+/// white-noise steady state, Maxwellian and first Sonine (the heavy
+/// species colder); a strength that is not positive, or an elastic mixture
+/// (no steady state), is an error that says so.
+#[test]
+fn theory_command_gives_a_mixtures_white_noise_state() {
+    let sp = ["theory", "--species", "heavy:4:1:0.5", "--species", "light:1:1:0.5", "--alpha", "0.8"];
+    let out = bin().args(sp).args(["--strength", "0.3", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let w = &v["white_noise"];
+    assert_eq!(w["particles"].as_u64(), Some(2000));
+    let (r, rs) = (w["temperature_ratio"].as_f64().unwrap(), w["first_sonine"]["temperature_ratio"].as_f64().unwrap());
+    assert!(r < 1.0 && rs < r && (r - rs).abs() < 0.01, "{w}");
+    assert!(w["first_sonine"]["temperature"].as_f64().unwrap() > 0.0 && w["converged"].as_bool().unwrap());
+    let text = String::from_utf8(bin().args(sp).args(["--strength", "0.3"]).output().unwrap().stdout).unwrap();
+    assert!(text.contains("white-noise steady state") && text.contains("first Sonine: T = "), "{text}");
+    for (bad, says) in [(&["--strength=-1"][..], "positive"), (&["--strength", "0.3", "--alpha", "1"][..], "elastic")] {
+        let mut args: Vec<&str> = sp.to_vec();
+        if bad.contains(&"--alpha") {
+            args.truncate(args.len() - 2);
+        }
+        let out = bin().args(&args).args(bad).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(says), "{bad:?}: {err}");
+    }
+}
+
 /// `granwgpu bench --json-out FILE` prints the human summary and writes the
 /// same results as JSON; `--repeats 0` is an error that says why.
 #[test]

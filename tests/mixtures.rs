@@ -125,7 +125,9 @@ fn extreme_mixtures_stay_finite_and_conserve_momentum() {
 /// heavy species, heated 4 times less, runs colder by more than 5σ; the
 /// mixture's T within 5σ + 1 % and T_a/T_b within 5σ + 1.5 % of the
 /// Maxwellian steady state, whose heating includes the removal of the
-/// centre of mass after every kick.
+/// centre of mass after every kick; the first Sonine approximation's T and
+/// T_a/T_b within 5σ + 0.5 % (the most its ratio is off over §12's
+/// white-noise table: 0.43 %), each species' a2 within 5σ + 0.005 of its a2_k.
 #[test]
 fn a_kicked_mixture_settles_where_each_species_heating_balances_its_cooling() {
     let extra = "[dynamics]\nrepresentation = \"cooling\"\nthermostat = { kind = \"white-noise\", strength = 0.3 }";
@@ -135,6 +137,13 @@ fn a_kicked_mixture_settles_where_each_species_heating_balances_its_cooling() {
     assert!(r.mean < 1.0 - 5.0 * r.stderr, "T_a/T_b = {r}");
     assert!((t.mean - tt).abs() < 5.0 * t.stderr + 0.01 * tt, "T = {t} against {tt}");
     assert!((r.mean - rt).abs() < 5.0 * r.stderr + 0.015 * rt, "T_a/T_b = {r} against {rt}");
+    let (ts, rs) = (o.results.theory["temperature_first_sonine"], o.results.theory["temperature_ratio_first_sonine"]);
+    assert!((t.mean - ts).abs() < 5.0 * t.stderr + 0.005 * ts, "T = {t} against {ts}");
+    assert!((r.mean - rs).abs() < 5.0 * r.stderr + 0.005 * rs, "T_a/T_b = {r} against {rs}");
+    for k in &o.results.species {
+        let a = k.first_sonine_a2.expect("the white-noise state has its first Sonine");
+        assert!((k.a2.mean - a).abs() < 5.0 * k.a2.stderr + 0.005, "{}: a2 {} against {a}", k.name, k.a2);
+    }
     // Each species' cooling balances its own heating: ζ_k* differ, as the theory's.
     for s in &o.results.species {
         let (c, want) = (&s.cooling_rate, s.theory_cooling_rate);

@@ -154,6 +154,8 @@ def mixture(
     alpha: Optional[float] = None,
     restitution: Optional[Dict[str, float]] = None,
     dimension: int = 3,
+    strength: Optional[float] = None,
+    particles: int = 2000,
 ) -> Dict[str, Any]:
     """A mixture's homogeneous cooling state in the Maxwellian approximation
     (docs/method.md §12): ``species`` as (name, mass, diameter, fraction)
@@ -161,9 +163,15 @@ def mixture(
     ({"a-b": 0.8, …}, every pair once). Returns ``granwgpu theory --species
     … --json``: per species T_k/T and ν_k*, T_0/T_1 (``temperature_ratio``),
     its tracer limit, ζ* and ν*, and the first Sonine approximation
-    (``first_sonine``: T_k/T, the species' a2_k, T_0/T_1 and ζ*)."""
+    (``first_sonine``: T_k/T, the species' a2_k, T_0/T_1 and ζ*). With
+    ``strength`` (ξ²), also ``white_noise``: the steady state of
+    ``particles`` particles under the white-noise thermostat, Maxwellian
+    (T, T_k/T, T_0/T_1) and first Sonine (``first_sonine``, with T)."""
     rows = [(str(n), float(m), float(d), float(x)) for n, m, d, x in species]
-    return json.loads(_granwgpu.theory_mixture_json(rows, alpha, restitution, int(dimension)))
+    text = _granwgpu.theory_mixture_json(
+        rows, alpha, restitution, int(dimension), None if strength is None else float(strength), int(particles)
+    )
+    return json.loads(text)
 
 
 def shear(alpha: float, dimension: int = 3) -> Dict[str, Any]:

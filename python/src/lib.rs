@@ -234,16 +234,19 @@ fn theory_box_json(
     serde_json::to_string_pretty(&rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
-/// `granwgpu theory --species … --json`: a mixture's Maxwellian HCS, from
-/// (name, mass, diameter, fraction) per species and α (every pair) or the
-/// restitution table by pair "k-l".
+/// `granwgpu theory --species … [--strength XI2 --particles N] --json`: a
+/// mixture's HCS (and white-noise steady state), from (name, mass,
+/// diameter, fraction) per species and α (every pair) or the restitution
+/// table by pair "k-l".
 #[pyfunction]
-#[pyo3(signature = (species, alpha = None, restitution = None, dimension = 3))]
+#[pyo3(signature = (species, alpha = None, restitution = None, dimension = 3, strength = None, particles = 2000))]
 fn theory_mixture_json(
     species: Vec<(String, f64, f64, f64)>,
     alpha: Option<f64>,
     restitution: Option<std::collections::BTreeMap<String, f64>>,
     dimension: u32,
+    strength: Option<f64>,
+    particles: u64,
 ) -> PyResult<String> {
     let d = granwgpu::Dimension::try_from(dimension).map_err(PyValueError::new_err)?;
     let specs: Vec<granwgpu::scene::SpeciesSpec> = species
@@ -256,7 +259,7 @@ fn theory_mixture_json(
             particles: None,
         })
         .collect();
-    let r = granwgpu::scene::mixture_theory(&specs, alpha, restitution.as_ref(), d)
+    let r = granwgpu::scene::mixture_theory(&specs, alpha, restitution.as_ref(), d, strength.map(|s| (s, particles)))
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     serde_json::to_string_pretty(&r).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }

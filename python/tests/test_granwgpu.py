@@ -323,6 +323,16 @@ def test_mixture_theory_agrees_with_the_command_line():
     assert disks["dimension"] == 2 and disks["restitution"] == pairs
     with pytest.raises(ValueError, match="not 1"):
         theory.mixture([("a", 1, 1, 0.5), ("b", 1, 1, 0.4)], alpha=0.9)
+    # The white-noise steady state: the heavy species colder, both theories.
+    sp = ["--species", "heavy:4:1:0.5", "--species", "light:1:1:0.5", "--alpha", 0.8]
+    doc = json.loads(cli("theory", *sp, "--strength", 0.3, "--particles", 1000, "--json").stdout)
+    wn = theory.mixture([("heavy", 4, 1, 0.5), ("light", 1, 1, 0.5)], alpha=0.8, strength=0.3, particles=1000)
+    assert wn == doc and wn["white_noise"]["particles"] == 1000
+    w = wn["white_noise"]
+    assert w["converged"] and w["temperature_ratio"] < 1 and w["first_sonine"]["temperature"] > 0
+    assert "white_noise" not in theory.mixture([("heavy", 4, 1, 0.5), ("light", 1, 1, 0.5)], alpha=0.8)
+    with pytest.raises(ValueError, match="elastic mixture"):
+        theory.mixture([("a", 1, 1, 0.5), ("b", 2, 1, 0.5)], alpha=1.0, strength=0.3)
 
 
 def test_shear_theory_agrees_with_the_command_line_and_a_sheared_run_reports_it():

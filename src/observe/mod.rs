@@ -1076,8 +1076,9 @@ pub struct SpeciesResult {
     /// T_k/T of the Maxwellian theory (docs/method.md §12): the HCS, or
     /// the white-noise steady state.
     pub theory_temperature_over_mixture: f64,
-    /// T_k/T and a2_k of the first Sonine approximation of the HCS
-    /// (docs/method.md §12; None under a thermostat, not derived there).
+    /// T_k/T and a2_k of the first Sonine approximation of the HCS, or of
+    /// the white-noise steady state (docs/method.md §12; None in summaries
+    /// written before they were derived).
     pub first_sonine_temperature_over_mixture: Option<f64>,
     pub first_sonine_a2: Option<f64>,
     /// ζ_k* = ζ_k/√(2T), from the species' energy change in collisions:
@@ -1142,7 +1143,10 @@ fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums])
     // The rates at T = 1/2 are the reduced ones (v_T = 1).
     let t_half: Vec<f64> = theory.iter().map(|t| 0.5 * t).collect();
     let zeta = th.cooling_rates(&t_half);
-    let sonine = s.physics.thermostat.is_none().then(|| th.first_sonine());
+    let sonine = match s.physics.thermostat {
+        Some(w) => th.white_noise_first_sonine(w.strength),
+        None => th.first_sonine(),
+    };
     let (kinds, x) = (m.len(), m.fractions());
     // ν_kl* = C_kl (1 + δ_kl) / (N_k Σ v_T Δs).
     let nu = |b: &BlockSums, k: usize, l: usize| {
@@ -1165,8 +1169,8 @@ fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums])
                 kurtosis * b.species[3 * k + 2] * b.samples / (b.species[3 * k + 1] * b.species[3 * k + 1]) - 1.0
             }),
             theory_temperature_over_mixture: theory[k],
-            first_sonine_temperature_over_mixture: sonine.as_ref().map(|h| h.temperatures[k]),
-            first_sonine_a2: sonine.as_ref().map(|h| h.a2[k]),
+            first_sonine_temperature_over_mixture: Some(sonine.temperatures[k]),
+            first_sonine_a2: Some(sonine.a2[k]),
             cooling_rate: stats::jackknife(blocks, |b| {
                 -b.species_energy[k] * b.temperature / (x[k] * b.species[3 * k] * b.energy_speed_time)
             }),
@@ -1197,11 +1201,16 @@ pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
     if let Some(m) = &s.physics.mixture {
         let th = theory::MixtureTheory::new(m, s.physics.dimension);
         if let Some(w) = s.physics.thermostat {
-            // The white-noise steady state (equal force variance).
+            // The white-noise steady state (equal force variance), and in
+            // the first Sonine approximation (§12).
             let temps = th.white_noise(w.strength).0;
             let mixture: f64 = temps.iter().zip(m.fractions()).map(|(t, x)| t * x).sum();
             t.insert(Observable::TemperatureRatio.name().into(), temps[0] / temps[1]);
             t.insert(Observable::Temperature.name().into(), mixture);
+            let f = th.white_noise_first_sonine(w.strength);
+            t.insert(format!("{}_first_sonine", Observable::TemperatureRatio.name()), f.temperature_ratio);
+            t.insert(format!("{}_first_sonine", Observable::Temperature.name()), f.temperature.unwrap_or(f64::NAN));
+            t.insert(format!("{}_first_sonine", Observable::ZetaStar.name()), f.zeta_star);
             return t;
         }
         let h = th.hcs();

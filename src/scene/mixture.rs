@@ -278,16 +278,41 @@ fn check_restitution(table: &BTreeMap<String, f64>) -> Result<(), SceneError> {
     }
 }
 
-/// The Maxwellian HCS of an infinite gas of these species
-/// ([`crate::theory::MixtureTheory::infinite`]): what `granwgpu theory
-/// --species` prints and Python's `theory.mixture` returns.
+/// The HCS of an infinite gas of these species
+/// ([`crate::theory::MixtureTheory::infinite`]), Maxwellian and first
+/// Sonine, and with `white_noise` = (ξ², N) the steady state of N particles
+/// under that thermostat: what `granwgpu theory --species` prints and
+/// Python's `theory.mixture` returns.
 pub fn mixture_theory(
     sp: &[SpeciesSpec],
     alpha: Option<f64>,
     restitution: Option<&BTreeMap<String, f64>>,
     d: crate::dimension::Dimension,
+    white_noise: Option<(f64, u64)>,
 ) -> Result<crate::theory::MixtureReport, SceneError> {
     // Fractions to 10⁻⁹: a billion particles.
     let m = mixture_of(sp, alpha, restitution, 1_000_000_000, &mut Vec::new())?;
-    Ok(crate::theory::MixtureTheory::infinite(&m, d).report())
+    let mut r = crate::theory::MixtureTheory::infinite(&m, d).report();
+    if let Some((strength, n)) = white_noise {
+        if !(strength > 0.0 && strength.is_finite()) {
+            return Err(invalid(
+                "strength",
+                strength.to_string(),
+                "the white-noise strength xi^2 is a positive number",
+                "e.g. --strength 0.3",
+            ));
+        }
+        if m.restitution.iter().all(|a| *a == 1.0) {
+            return Err(invalid(
+                "strength",
+                strength.to_string(),
+                "an elastic mixture does not cool, so the kicks would heat it without bound",
+                "give some alpha < 1 with a white-noise strength",
+            ));
+        }
+        // The species' counts as a scene of N particles makes them.
+        let finite = mixture_of(sp, alpha, restitution, n, &mut Vec::new())?;
+        r.white_noise = Some(crate::theory::MixtureTheory::new(&finite, d).white_noise_report(strength));
+    }
+    Ok(r)
 }

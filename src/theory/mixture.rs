@@ -31,6 +31,10 @@
 //! algebra done by a computer algebra system, checked here against the
 //! one-component first Sonine a2 and ζ* exactly). The HCS conditions: equal
 //! ζ_k, and each species' fourth moment decaying at 2ζ, linearised in the a_k.
+//! Under the white-noise thermostat ([`MixtureTheory::white_noise_first_sonine`]):
+//! ζ_k T_k = H_k, and the collisions' loss of ⟨v⁴⟩_k balancing the kicks'
+//! gain 2(d + 2)(H_k/m_k)⟨v²⟩_k (van Noije and Ernst's heated case for one
+//! species).
 
 use crate::dimension::Dimension;
 use crate::species::Mixture;
@@ -100,9 +104,7 @@ impl<'a> MixtureTheory<'a> {
     /// ζ_k(T) T_k = H_k for every k. Returns (T_k, whether it converged).
     pub fn white_noise(&self, strength: f64) -> (Vec<f64>, bool) {
         let m = self.mixture;
-        let (n, mass) = (m.particles() as f64, m.total_mass());
-        let heat: Vec<f64> =
-            (m.species.iter()).map(|s| strength * (1.0 / s.mass - 2.0 / mass + s.mass * n / (mass * mass))).collect();
+        let heat = self.heating(strength);
         let residual = |lt: &[f64]| -> Vec<f64> {
             let t: Vec<f64> = lt.iter().map(|x| x.exp()).collect();
             let z = self.cooling_rates(&t);
@@ -110,6 +112,14 @@ impl<'a> MixtureTheory<'a> {
         };
         let (lt, ok) = newton(residual, vec![0.0; m.len()]);
         (lt.iter().map(|x| x.exp()).collect(), ok)
+    }
+
+    /// Each species' heating H_k = ξ²(1/m_k − 2/M + m_k N/M²) per unit time
+    /// under the white-noise thermostat of strength ξ² ([`Self::white_noise`]).
+    pub fn heating(&self, strength: f64) -> Vec<f64> {
+        let m = self.mixture;
+        let (n, mass) = (m.particles() as f64, m.total_mass());
+        (m.species.iter()).map(|s| strength * (1.0 / s.mass - 2.0 / mass + s.mass * n / (mass * mass))).collect()
     }
 
     /// T_k/T per species (T = Σ x_k T_k) of the steady state a run
@@ -154,6 +164,23 @@ impl<'a> MixtureTheory<'a> {
             collision_frequency: h.collision_frequency,
             converged: h.converged,
             first_sonine: self.first_sonine(),
+            white_noise: None,
+        }
+    }
+
+    /// The white-noise steady state of strength ξ², Maxwellian
+    /// ([`Self::white_noise`]) and in the first Sonine approximation.
+    pub fn white_noise_report(&self, strength: f64) -> MixtureWhiteNoise {
+        let (t, converged) = self.white_noise(strength);
+        let mean: f64 = t.iter().zip(self.mixture.fractions()).map(|(t, x)| t * x).sum();
+        MixtureWhiteNoise {
+            strength,
+            particles: u64::from(self.mixture.particles()),
+            temperature: mean,
+            temperatures: t.iter().map(|t| t / mean).collect(),
+            temperature_ratio: t[0] / t[1],
+            converged,
+            first_sonine: self.white_noise_first_sonine(strength),
         }
     }
 
@@ -239,6 +266,10 @@ pub struct MixtureSonine {
     pub zeta_star: f64,
     /// Whether Newton's method converged.
     pub converged: bool,
+    /// The mixture's steady T = Σ x_k T_k under the white-noise thermostat
+    /// (absent for the HCS, whose T only sets the time scale).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub temperature: Option<f64>,
 }
 
 /// The collision moments of a particle of species k (θ_k = m_k/2T_k) with
@@ -303,10 +334,13 @@ fn sonine_moments(d: Dimension, theta_k: f64, theta_l: f64, kick: f64) -> [f64; 
 
 impl MixtureTheory<'_> {
     /// The first-Sonine cooling rates ζ_k and coefficients a_k at
-    /// temperatures T (absolute): for each species the fourth-moment
-    /// condition of the HCS, Σ_l ⟨v⁴⟩-moment = −2ζ_k d(d + 2)(T_k/m_k)²(1 + a_k),
-    /// linear in the a's once linearised, solved for them; None if singular.
-    fn sonine_rates(&self, t: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
+    /// temperatures T (absolute): for each species its fourth-moment
+    /// condition, linear in the a's, solved for them; None if singular.
+    /// The HCS's (`heat` None): the collisions' rate of ⟨v⁴⟩_k equals
+    /// −2ζ_k d(d + 2)(T_k/m_k)²(1 + a_k), linearised. Under white noise with
+    /// heating H_k: the kicks' 2(d + 2)(H_k/m_k)⟨v²⟩_k balance it, so it
+    /// equals −2d(d + 2)(T_k/m_k)² H_k/T_k, whatever the a's.
+    fn sonine_rates(&self, t: &[f64], heat: Option<&[f64]>) -> Option<(Vec<f64>, Vec<f64>)> {
         let (m, k, d) = (self.mixture, self.mixture.len(), self.dimension.real());
         let (mut z0, mut z, mut f0, mut f) = (vec![0.0; k], vec![0.0; k * k], vec![0.0; k], vec![0.0; k * k]);
         for a in 0..k {
@@ -325,13 +359,22 @@ impl MixtureTheory<'_> {
                 f[a * k + b] += weight * q[5];
             }
         }
-        // F0 + F a = q (Z0 (1 + a) + Z a), q = −2d(d + 2)(T/m)², to first order.
+        // HCS: F0 + F a = q (Z0 (1 + a) + Z a), q = −2d(d + 2)(T/m)², to first
+        // order; white noise: F0 + F a = q H/T.
         let (mut lhs, mut rhs) = (vec![0.0; k * k], vec![0.0; k]);
         for a in 0..k {
             let q = -2.0 * d * (d + 2.0) * (t[a] / m.species[a].mass).powi(2);
-            rhs[a] = q * z0[a] - f0[a];
-            for b in 0..k {
-                lhs[a * k + b] = f[a * k + b] - q * (z[a * k + b] + if a == b { z0[a] } else { 0.0 });
+            match heat {
+                None => {
+                    rhs[a] = q * z0[a] - f0[a];
+                    for b in 0..k {
+                        lhs[a * k + b] = f[a * k + b] - q * (z[a * k + b] + if a == b { z0[a] } else { 0.0 });
+                    }
+                }
+                Some(h) => {
+                    rhs[a] = q * h[a] / t[a] - f0[a];
+                    lhs[a * k..(a + 1) * k].copy_from_slice(&f[a * k..(a + 1) * k]);
+                }
             }
         }
         let coef = solve(&lhs, &rhs)?;
@@ -350,7 +393,7 @@ impl MixtureTheory<'_> {
             raw.iter().map(|t| 0.5 * t / mean).collect()
         };
         let residual = |r: &[f64]| -> Vec<f64> {
-            match self.sonine_rates(&temps(r)) {
+            match self.sonine_rates(&temps(r), None) {
                 Some((z, _)) => {
                     let scale = z.iter().map(|v| v.abs()).fold(1e-300, f64::max);
                     (0..k - 1).map(|q| (z[q] - z[k - 1]) / scale).collect()
@@ -363,13 +406,46 @@ impl MixtureTheory<'_> {
         let r0: Vec<f64> = (0..k - 1).map(|q| (start.temperatures[q] / start.temperatures[k - 1]).ln()).collect();
         let (r, ok) = newton(residual, r0);
         let t = temps(&r);
-        let (zeta, a2) = self.sonine_rates(&t).unwrap_or_else(|| (vec![f64::NAN; k], vec![f64::NAN; k]));
+        let (zeta, a2) = self.sonine_rates(&t, None).unwrap_or_else(|| (vec![f64::NAN; k], vec![f64::NAN; k]));
         MixtureSonine {
             temperatures: t.iter().map(|t| t / 0.5).collect(),
             temperature_ratio: t[0] / t[1],
             zeta_star: zeta[k - 1],
             converged: ok && zeta.iter().all(|z| z.is_finite()),
             a2,
+            temperature: None,
+        }
+    }
+
+    /// The white-noise steady state of strength ξ² in the first Sonine
+    /// approximation: ζ_k(T, a)T_k = H_k for every k, each a_k from its
+    /// fourth-moment balance ([`Self::sonine_rates`]), by Newton's method on
+    /// ln T_k from the Maxwellian steady state. `zeta_star` is the mixture's
+    /// Σ_k x_k ζ_k T_k/(T√(2T)), the energy's loss rate as a run measures it.
+    pub fn white_noise_first_sonine(&self, strength: f64) -> MixtureSonine {
+        let k = self.mixture.len();
+        let x = self.mixture.fractions();
+        let heat = self.heating(strength);
+        let residual = |lt: &[f64]| -> Vec<f64> {
+            let t: Vec<f64> = lt.iter().map(|v| v.exp()).collect();
+            match self.sonine_rates(&t, Some(&heat)) {
+                Some((z, _)) => (0..k).map(|q| z[q] * t[q] / heat[q] - 1.0).collect(),
+                None => vec![f64::NAN; k],
+            }
+        };
+        let (start, _) = self.white_noise(strength);
+        let (lt, ok) = newton(residual, start.iter().map(|t| t.ln()).collect());
+        let t: Vec<f64> = lt.iter().map(|v| v.exp()).collect();
+        let (zeta, a2) = self.sonine_rates(&t, Some(&heat)).unwrap_or_else(|| (vec![f64::NAN; k], vec![f64::NAN; k]));
+        let mean: f64 = t.iter().zip(&x).map(|(t, x)| t * x).sum();
+        let loss: f64 = (0..k).map(|q| x[q] * zeta[q] * t[q]).sum();
+        MixtureSonine {
+            temperatures: t.iter().map(|t| t / mean).collect(),
+            temperature_ratio: t[0] / t[1],
+            zeta_star: loss / (mean * (2.0 * mean).sqrt()),
+            converged: ok && zeta.iter().all(|z| z.is_finite()),
+            a2,
+            temperature: Some(mean),
         }
     }
 }
@@ -402,6 +478,26 @@ pub struct MixtureReport {
     pub collision_frequency: f64,
     pub converged: bool,
     /// The HCS in the first Sonine approximation.
+    pub first_sonine: MixtureSonine,
+    /// The white-noise steady state, when a strength is given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub white_noise: Option<MixtureWhiteNoise>,
+}
+
+/// A mixture's steady state under the white-noise thermostat (equal force
+/// variance), Maxwellian and in the first Sonine approximation.
+#[derive(Clone, Debug, Serialize)]
+pub struct MixtureWhiteNoise {
+    /// ξ².
+    pub strength: f64,
+    /// N, which the heating's centre-of-mass terms and the partner
+    /// densities (N_l − δ_kl)/N take.
+    pub particles: u64,
+    /// The Maxwellian steady state: the mixture's T, T_k/T, T_0/T_1.
+    pub temperature: f64,
+    pub temperatures: Vec<f64>,
+    pub temperature_ratio: f64,
+    pub converged: bool,
     pub first_sonine: MixtureSonine,
 }
 
@@ -541,6 +637,49 @@ mod tests {
             let e = binary([100, 900], [5.0, 1.0], [2.0, 1.0], [1.0; 3]);
             let s = MixtureTheory::new(&e, d).first_sonine();
             assert!((s.temperature_ratio - 1.0).abs() < 1e-10 && s.a2.iter().all(|a| a.abs() < 1e-12), "{s:?}");
+        }
+    }
+
+    /// The white-noise first Sonine of two identical species is the one
+    /// component's (van Noije and Ernst 1998): a2 = 16(1 − α)(1 − 2α²)/(73 +
+    /// 56d − 24αd − 105α + 30(1 − α)α²) (`theory::a2_white_noise` at d = 3)
+    /// and the balance ζ*(1 + 3a2/16)√2 T^{3/2} = ξ²(1 − 1/N), in d = 2 and
+    /// 3 from near elastic to α = 0.2; elastic species have no steady state
+    /// (not converged); and for a heavy-light pair each species' heating
+    /// balances its first-Sonine cooling, the heavy one colder.
+    #[test]
+    fn white_noise_first_sonine_of_identical_species_is_the_one_component_one() {
+        for d in [Dimension::Two, Dimension::Three] {
+            let dd = d.count() as f64;
+            for alpha in [0.95, 0.7, 0.5, 0.2] {
+                let m = binary([500, 500], [1.0, 1.0], [1.0, 1.0], [alpha; 3]);
+                let s = MixtureTheory::infinite(&m, d).white_noise_first_sonine(0.3);
+                let a2 = 16.0 * (1.0 - alpha) * (1.0 - 2.0 * alpha * alpha)
+                    / (73.0 + 56.0 * dd - 24.0 * alpha * dd - 105.0 * alpha + 30.0 * (1.0 - alpha) * alpha * alpha);
+                if d == Dimension::Three {
+                    assert!((a2 - crate::theory::a2_white_noise(alpha)).abs() < 1e-15);
+                }
+                assert!(s.converged && (s.temperature_ratio - 1.0).abs() < 1e-10, "{s:?}");
+                for a in &s.a2 {
+                    assert!((a - a2).abs() < 1e-12, "{d:?} {alpha}: a2 {a} against {a2}");
+                }
+                let zeta = d.cooling_prefactor() * (1.0 - alpha * alpha) * (1.0 + 3.0 * a2 / 16.0);
+                assert!((s.zeta_star - zeta).abs() < 1e-12, "{d:?} {alpha}: {s:?}");
+                let t = (0.3 * (1.0 - 1.0 / 1000.0) / (zeta * 2f64.sqrt())).powf(2.0 / 3.0);
+                assert!((s.temperature.unwrap() - t).abs() < 1e-10 * t, "{d:?} {alpha}: {s:?} against T = {t}");
+            }
+            // Elastic species have no steady state: said, not hidden.
+            let e = binary([100, 900], [5.0, 1.0], [2.0, 1.0], [1.0; 3]);
+            assert!(!MixtureTheory::new(&e, d).white_noise_first_sonine(0.3).converged);
+            let h = binary([500, 500], [4.0, 1.0], [1.0, 1.0], [0.8; 3]);
+            let th = MixtureTheory::new(&h, d);
+            let s = th.white_noise_first_sonine(0.3);
+            let t: Vec<f64> = s.temperatures.iter().map(|r| r * s.temperature.unwrap()).collect();
+            let (z, _) = th.sonine_rates(&t, Some(&th.heating(0.3))).unwrap();
+            for (k, heat) in th.heating(0.3).iter().enumerate() {
+                assert!((z[k] * t[k] - heat).abs() < 1e-12, "{d:?}: species {k}");
+            }
+            assert!(s.converged && s.temperature_ratio < 1.0, "{s:?}");
         }
     }
 

@@ -11,7 +11,7 @@
 
 mod mixture;
 
-pub use mixture::{MixtureHcs, MixtureReport, MixtureSonine, MixtureTheory, SpeciesTheory};
+pub use mixture::{MixtureHcs, MixtureReport, MixtureSonine, MixtureTheory, MixtureWhiteNoise, SpeciesTheory};
 
 use crate::dimension::Dimension;
 use serde::Serialize;
