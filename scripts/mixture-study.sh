@@ -2,7 +2,8 @@
 # The HCS of binary mixtures against the Maxwellian theory and the first
 # Sonine approximation (docs/method.md §12): T_a/T_b, zeta* and each
 # species' a2 over mass ratios, a size ratio of 2, compositions
-# and restitution sets, then the time-step and N dependence of one case.
+# and restitution sets, then the time-step and N dependence of one case,
+# then hard disks.
 # Prints one Markdown row per run; a few minutes on 2 cores.
 #   scripts/mixture-study.sh OUT [BINARY]
 set -euo pipefail
@@ -10,15 +11,17 @@ out=${1:?usage: scripts/mixture-study.sh OUT [BINARY]}
 bin=${2:-target/release/granwgpu}
 [ -e "$out" ] && { echo "mixture-study: $out exists: give a new folder" >&2; exit 2; }
 mkdir -p "$out"
-# row NAME MASS DIAMETER FRACTION RESTITUTION [N] [DT]: species a (mass,
-# diameter, fraction) among unit species b; RESTITUTION "a-a,a-b,b-b".
+# row NAME MASS DIAMETER FRACTION RESTITUTION [N] [DT] [D]: species a (mass,
+# diameter, fraction) among unit species b; RESTITUTION "a-a,a-b,b-b"; D
+# the dimension (3, or 2 for disks).
 row() {
-  local name=$1 mass=$2 diameter=$3 fraction=$4 rest=$5 n=${6:-2000} dt=${7:-0.01}
+  local name=$1 mass=$2 diameter=$3 fraction=$4 rest=$5 n=${6:-2000} dt=${7:-0.01} dim=${8:-3}
   IFS=, read -r aa ab bb <<<"$rest"
   cat >"$out/$name.toml" <<EOF
 version = 1
 name = "$name"
 [system]
+dimension = $dim
 restitution = { "a-a" = $aa, "a-b" = $ab, "b-b" = $bb }
 [[species]]
 name = "a"
@@ -40,7 +43,7 @@ equilibrate = { collisions_per_particle = 50 }
 sample = { collisions_per_particle = 300 }
 EOF
   "$bin" run "$out/$name.toml" --out "$out/$name" >"$out/$name.log" 2>&1
-  python3 - "$out/$name/summary.json" "$mass" "$diameter" "$fraction" "$rest" "$n" "$dt" <<'PY'
+  python3 - "$out/$name/summary.json" "$mass" "$diameter" "$fraction" "$rest" "$n" "$dt" "$dim" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
 r = s["results"]
@@ -50,7 +53,7 @@ dev = (t["mean"] - th["temperature_ratio"]) / th["temperature_ratio"]
 ts = th["temperature_ratio_first_sonine"]
 a2 = " / ".join("%.3f ± %.3f (%.3f)" % (k["a2"]["mean"], k["a2"]["stderr"], k["first_sonine_a2"]) for k in r["species"])
 print("| %s | %s | %s | %s | %s | %s | %.4f ± %.4f | %.4f | %+.2f %% (%+.1fσ) | %.4f (%+.1fσ) | %.5f ± %.5f | %.5f | %.5f | %s |" % (
-    sys.argv[5].replace(",", " / "), sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[6], sys.argv[7],
+    sys.argv[5].replace(",", " / ") + (" (disks)" if sys.argv[8] == "2" else ""), sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[6], sys.argv[7],
     t["mean"], t["stderr"], th["temperature_ratio"], 100 * dev,
     (t["mean"] - th["temperature_ratio"]) / t["stderr"], ts, (t["mean"] - ts) / t["stderr"],
     z["mean"], z["stderr"], th["zeta_star"], th["zeta_star_first_sonine"], a2))
@@ -68,3 +71,5 @@ row setB 2 1.5 0.5 0.5,0.7,0.9
 row elastic 10 2 0.3 1,1,1
 for dt in 0.02 0.005; do row "dt$dt" 4 1 0.5 0.9,0.9,0.9 2000 "$dt"; done
 for n in 500 8000; do row "n$n" 4 1 0.5 0.9,0.9,0.9 "$n"; done
+for a in 0.9 0.5; do row "disks-a$a" 4 1 0.5 "$a,$a,$a" 2000 0.01 2; done
+row disks-s2 4 2 0.5 0.8,0.8,0.8 2000 0.01 2

@@ -3,7 +3,7 @@
 # against the Maxwellian steady state and the first Sonine approximation
 # (docs/method.md §12): the mixture's T, T_a/T_b, zeta* and each species'
 # a2 over masses, sizes, α and ξ², then the time-step and N dependence of
-# the first case. Prints one Markdown row per run; about 30 s on 2 cores.
+# the first case (spheres: disks have no white-noise thermostat yet). Prints one Markdown row per run; about 30 s on 2 cores.
 #   scripts/mixture-white-noise-study.sh OUT [BINARY]
 set -euo pipefail
 out=${1:?usage: scripts/mixture-white-noise-study.sh OUT [BINARY]}
