@@ -3,22 +3,24 @@
 # against the Maxwellian steady state and the first Sonine approximation
 # (docs/method.md §12): the mixture's T, T_a/T_b, zeta* and each species'
 # a2 over masses, sizes, α and ξ², then the time-step and N dependence of
-# the first case (spheres: disks have no white-noise thermostat yet). Prints one Markdown row per run; about 30 s on 2 cores.
+# the first case, then hard disks. Prints one Markdown row per run; about 30 s on 2 cores.
 #   scripts/mixture-white-noise-study.sh OUT [BINARY]
 set -euo pipefail
 out=${1:?usage: scripts/mixture-white-noise-study.sh OUT [BINARY]}
 bin=${2:-target/release/granwgpu}
 [ -e "$out" ] && { echo "mixture-white-noise-study: $out exists: give a new folder" >&2; exit 2; }
 mkdir -p "$out"
-# row NAME MASS DIAMETER FRACTION RESTITUTION STRENGTH [N] [DT]: species a
-# (mass, diameter, fraction) among unit species b; RESTITUTION "a-a,a-b,b-b".
+# row NAME MASS DIAMETER FRACTION RESTITUTION STRENGTH [N] [DT] [D]: species
+# a (mass, diameter, fraction) among unit species b; RESTITUTION
+# "a-a,a-b,b-b"; D the dimension (3, or 2 for disks).
 row() {
-  local name=$1 mass=$2 diameter=$3 fraction=$4 rest=$5 xi2=$6 n=${7:-2000} dt=${8:-0.01}
+  local name=$1 mass=$2 diameter=$3 fraction=$4 rest=$5 xi2=$6 n=${7:-2000} dt=${8:-0.01} dim=${9:-3}
   IFS=, read -r aa ab bb <<<"$rest"
   cat >"$out/$name.toml" <<TOML
 version = 1
 name = "$name"
 [system]
+dimension = $dim
 restitution = { "a-a" = $aa, "a-b" = $ab, "b-b" = $bb }
 [[species]]
 name = "a"
@@ -42,7 +44,7 @@ equilibrate = { collisions_per_particle = 50 }
 sample = { collisions_per_particle = 300 }
 TOML
   "$bin" run "$out/$name.toml" --out "$out/$name" >"$out/$name.log" 2>&1
-  python3 - "$out/$name/summary.json" "$mass" "$diameter" "$fraction" "$rest" "$xi2" "$n" "$dt" <<'PY'
+  python3 - "$out/$name/summary.json" "$mass" "$diameter" "$fraction" "$rest" "$xi2" "$n" "$dt" "$dim" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
 r = s["results"]
@@ -52,7 +54,7 @@ def pull(e, v):
     return (e["mean"] - v) / e["stderr"]
 a2 = " / ".join("%.4f ± %.4f (%.4f)" % (k["a2"]["mean"], k["a2"]["stderr"], k["first_sonine_a2"]) for k in r["species"])
 print("| %s | %s | %s | %s | %s | %s | %s | %.5f ± %.5f | %.5f (%+.1fσ) | %.5f (%+.1fσ) | %.4f ± %.4f | %.4f (%+.1fσ) | %.4f (%+.1fσ) | %.4f ± %.4f | %.4f | %s |" % (
-    sys.argv[5].replace(",", " / "), sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[6], sys.argv[7], sys.argv[8],
+    sys.argv[5].replace(",", " / ") + (" (disks)" if sys.argv[9] == "2" else ""), sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[6], sys.argv[7], sys.argv[8],
     t["mean"], t["stderr"], th["temperature"], pull(t, th["temperature"]),
     th["temperature_first_sonine"], pull(t, th["temperature_first_sonine"]),
     q["mean"], q["stderr"], th["temperature_ratio"], pull(q, th["temperature_ratio"]),
@@ -74,3 +76,5 @@ row setA 2 1.5 0.5 0.9,0.8,0.7 0.3
 row setB 2 1.5 0.5 0.5,0.7,0.9 0.3
 for dt in 0.02 0.005; do row "dt$dt" 4 1 0.5 0.8,0.8,0.8 0.3 2000 "$dt"; done
 for n in 500 8000; do row "n$n" 4 1 0.5 0.8,0.8,0.8 0.3 "$n"; done
+for a in 0.8 0.5; do row "disks-a$a" 4 1 0.5 "$a,$a,$a" 0.3 2000 0.01 2; done
+row disks-s2 4 2 0.5 0.8,0.8,0.8 0.3 2000 0.01 2

@@ -5,7 +5,8 @@
 // with STREAM_SHEAR the uniform shear's exact flight w_x −= strain · w_y
 // (docs/method.md §13, CPU twin `cpu::shear`),
 // and, with the white-noise thermostat, the kicks
-//   w ← w + √(ξ²τ) (n1, n2, n3),  n from block kick_block of (Kick, step, t, i).
+//   w ← w + √(ξ²τ) (n1, n2, n3),  n from block kick_block of (Kick, step, t, i)
+//   (disks, DISKS: n3 = 0, w_z stays 0).
 // A mixture (MIXED; stored w = √m v): particle i of species k drifts by
 // drift/√m_k and is kicked by kick_sd/√m_k (every momentum gets the same
 // variance ξ²τ), 1/√m_k from the species table.
@@ -25,6 +26,7 @@
 @group(0) @binding(5) var<storage, read> kinds: array<u32>;
 @group(0) @binding(6) var<storage, read> table: array<vec4<f32>>;
 override MIXED: bool = false;
+override DISKS: bool = false;
 
 @compute @workgroup_size(STREAM_WORKGROUP)
 fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -72,7 +74,7 @@ fn stream(@builtin(global_invocation_id) gid: vec3<u32>) {
         let r = rng_block(PURPOSE_KICK, stp.step, run.first_trajectory + t, i, stp.kick_block);
         let ab = normal_pair(r.x, r.y);
         let c = normal_pair(r.z, r.w);
-        p = vec4<f32>(p.x, p.yzw + kick_sd * vec3<f32>(ab, c.x));
+        p = vec4<f32>(p.x, p.yzw + kick_sd * vec3<f32>(ab, select(c.x, 0.0, DISKS)));
     }
     particles[idx] = p;
 }

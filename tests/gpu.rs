@@ -873,6 +873,55 @@ fn kicked_stream_matches_cpu() {
     }
 }
 
+/// Hard disks' kicks (DISKS in the stream pipeline): w_x and w_y get the
+/// CPU mirror's two normals and w_z, which disks do not store, stays 0 — a
+/// kicked w_z would show in the sample's energy, which agrees with the
+/// CPU's; then three whole Strang steps with a sample agree too.
+#[test]
+fn kicked_disks_match_cpu() {
+    let Some(a) = adapter() else { return };
+    let text = kicked_layered().replace("alpha = 0.8\n", "alpha = 0.8\ndimension = 2\n");
+    let s = setup(&text);
+    assert_eq!(s.physics.dimension, Dimension::Two);
+    let plan = Plan::new(&s);
+    let (mut trajs, mut g) = twins(&s, a.clone());
+    let tau = 0.01;
+    g.run_stage(Stage::Stream, 9, tau).unwrap();
+    let st = g.state().unwrap();
+    let gs = g.sample().unwrap();
+    let sample_plan = Plan { kick_normals: Normals::BoxMuller, ..Plan::new(&s) }.sample;
+    for (k, ((t, gp), gsm)) in trajs.iter_mut().zip(&st.particles).zip(&gs).enumerate() {
+        let p = &mut t.state.particles;
+        cpu::stream(p, plan.stream.unwrap(), tau, 0.0, &s.domain);
+        let kick = cpu::Kick {
+            seed: s.execution.seed,
+            step: 9,
+            traj: k as u32,
+            block: 0,
+            sd: (0.2f64 * tau).sqrt(),
+            normals: Normals::BoxMuller,
+        };
+        assert!(cpu::kick(p, &kick) > 0.0 && p.vz.is_empty() && gp.vz.is_empty());
+        assert_velocities_close(p, gp, 2e-6, "kicked disk stream");
+        let c = cpu::sample(p, &t.state.offsets, &sample_plan);
+        assert!((c.energy - gsm.energy).abs() < 1e-5 * c.energy, "energy {} vs {}", c.energy, gsm.energy);
+    }
+    let s = setup(&text.replace("splitting = \"lie\"\n", ""));
+    let plan = Plan { kick_normals: Normals::BoxMuller, ..Plan::new(&s) };
+    let (mut trajs, mut g) = twins(&s, a);
+    g.advance(3).unwrap();
+    let gs = g.sample().unwrap();
+    let st = g.state().unwrap();
+    for ((t, gp), gsm) in trajs.iter_mut().zip(&st.particles).zip(&gs) {
+        for k in 0..3 {
+            t.step(&plan, &s, k, false).unwrap();
+        }
+        let c = t.sample(&plan, &s, 3);
+        assert_velocities_close(&t.state.particles, gp, 1e-4, "three kicked disk steps and a sample");
+        assert!((c.energy - gsm.energy).abs() < 1e-4 * c.energy, "energy {} vs {}", c.energy, gsm.energy);
+    }
+}
+
 /// A small box (5 × 4 × 3 cells of 0.2): its bin cursors fit workgroup memory.
 const BOX: &str = "version = 1
 [system]

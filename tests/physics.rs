@@ -335,3 +335,41 @@ sample = {{ collisions_per_particle = 400 }}
     assert!(o.results.stationarity.as_ref().unwrap().stationary);
     assert_eq!(s.plan().kick_every, k);
 }
+
+/// Hard disks under the white-noise thermostat (α = 0.5, ξ² for T = 1/2 by
+/// the d = 2 theory): T within 4σ of the balance, a2 of the d = 2 heated
+/// first Sonine (0.0356) within 4σ + 0.001 (scripts/disks-white-noise-study.sh
+/// measures the truncation at 0.0005–0.0009 at α = 0.5) and far from the
+/// disks' HCS value (0.0829), momentum at the recentre's round-off.
+#[test]
+fn white_noise_steady_state_of_disks() {
+    let (alpha, n) = (0.5, 2000.0);
+    let hcs = theory::Hcs::new(alpha, granwgpu::Dimension::Two);
+    let strength = hcs.white_noise_strength(0.5, n);
+    let (_, o) = run(&format!(
+        "version = 1
+[system]
+dimension = 2
+alpha = {alpha}
+[geometry]
+kind = \"homogeneous\"
+particles = {n}
+[dynamics]
+representation = \"cooling\"
+thermostat = {{ kind = \"white-noise\", strength = {strength} }}
+[run]
+trajectories = 8
+seed = 13
+equilibrate = {{ collisions_per_particle = 40 }}
+sample = {{ collisions_per_particle = 400 }}
+"
+    ));
+    let (t, a2) = (obs(&o, "temperature"), obs(&o, "a2"));
+    assert!((hcs.white_noise_temperature(strength, n) - 0.5).abs() < 1e-12);
+    assert!((t.mean - 0.5).abs() < 4.0 * t.stderr, "T = {t}");
+    let wn = hcs.a2_white_noise();
+    assert!((a2.mean - wn).abs() < 4.0 * a2.stderr + 1e-3, "a2 = {a2}, white-noise theory {wn}");
+    assert!((a2.mean - hcs.a2()).abs() > 10.0 * a2.stderr, "a2 = {a2} cannot tell the HCS value {}", hcs.a2());
+    assert_eq!(o.results.theory["a2"], wn);
+    assert!(o.results.max_momentum < 1e-2, "|P| = {:e}", o.results.max_momentum);
+}

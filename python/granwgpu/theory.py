@@ -118,11 +118,13 @@ def rough(alpha: Any, beta: Any, inertia: float = 0.4) -> Dict[str, np.ndarray]:
     return _columns(doc["rough"])
 
 
-def white_noise(alpha: Any, strength: float, particles: int = 2000) -> Dict[str, np.ndarray]:
+def white_noise(alpha: Any, strength: float, particles: int = 2000, dimension: int = 3) -> Dict[str, np.ndarray]:
     """The white-noise thermostat's steady temperature of each α at strength
-    ξ² for N particles (docs/method.md §9): {alpha, strength, particles, temperature, …}."""
+    ξ² for N particles, spheres or disks (docs/method.md §9): {alpha,
+    strength, particles, temperature, …}."""
     a, _ = _flat(alpha)
-    doc = json.loads(_granwgpu.theory_json([float(x) for x in a], [], 0.4, float(strength), int(particles)))
+    args = ([float(x) for x in a], [], 0.4, float(strength), int(particles), int(dimension))
+    doc = json.loads(_granwgpu.theory_json(*args))
     return _columns(doc["white_noise"])
 
 

@@ -168,10 +168,14 @@ def test_theory_agrees_with_the_command_line():
 def test_disk_theory_agrees_with_the_command_line():
     rows = json.loads(cli("theory", "--alpha", 0.8, "--alpha", 0.9, "--dimension", 2, "--json").stdout)
     t = theory.table([0.8, 0.9], dimension=2)
-    for k in ["a2", "zeta_star", "collision_frequency", "eta_star", "critical_length", "a_epsilon", "a_sigma"]:
+    keys = ["a2", "zeta_star", "collision_frequency", "eta_star", "critical_length", "a_epsilon", "a_sigma"]
+    for k in keys + ["a2_white_noise", "zeta_star_white_noise"]:
         assert list(t[k]) == [r[k] for r in rows], k
     assert theory.zeta_star(0.9, dimension=2) != theory.zeta_star(0.9)
-    assert np.isnan(t["a2_white_noise"]).all()
+    # The heated a2 of disks: 16(1 − α)(1 − 2α²)/(185 − 153α + 30α²(1 − α)).
+    a = np.array([0.8, 0.9])
+    want = 16 * (1 - a) * (1 - 2 * a * a) / (185 - 153 * a + 30 * a * a * (1 - a))
+    assert np.allclose(t["a2_white_noise"], want, rtol=1e-13, atol=0)
     with pytest.raises(ValueError, match="give 2"):
         theory.a2(0.9, dimension=4)
 
@@ -323,6 +327,9 @@ def test_mixture_theory_agrees_with_the_command_line():
     assert disks["dimension"] == 2 and disks["restitution"] == pairs
     with pytest.raises(ValueError, match="not 1"):
         theory.mixture([("a", 1, 1, 0.5), ("b", 1, 1, 0.4)], alpha=0.9)
+    # Disks' white-noise temperature: the d = 2 balance, as the command line's.
+    d2 = json.loads(cli("theory", "--dimension", 2, "--alpha", 0.8, "--strength", 0.3, "--json").stdout)
+    assert theory.white_noise(0.8, 0.3, dimension=2)["temperature"][0] == d2["white_noise"][0]["temperature"]
     # The white-noise steady state: the heavy species colder, both theories.
     sp = ["--species", "heavy:4:1:0.5", "--species", "light:1:1:0.5", "--alpha", 0.8]
     doc = json.loads(cli("theory", *sp, "--strength", 0.3, "--particles", 1000, "--json").stdout)

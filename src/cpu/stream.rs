@@ -336,15 +336,23 @@ fn kick_avx2<R: Real>(p: &mut Particles<R>, k: &Kick) -> f64 {
 }
 
 /// One particle's kick from the words `r` of its block (word q for
-/// component q, the fourth and further blocks for the slow path, [`Extra`]);
-/// returns the energy it adds, Σ ((w + δ)² − w²)/2 in f64.
+/// component q < D, the fourth and further blocks for the slow path,
+/// [`Extra`]; disks, D = 2, leave the third word unused); returns the energy
+/// it adds, Σ ((w + δ)² − w²)/2 in f64.
 #[inline(always)]
-fn kick_particle<R: Real>(z: &Ziggurat, seq: Sequence, block: u32, r: [u32; 4], sd: R, v: [&mut R; 3]) -> f64 {
+fn kick_particle<R: Real, const D: usize>(
+    z: &Ziggurat,
+    seq: Sequence,
+    block: u32,
+    r: [u32; 4],
+    sd: R,
+    v: [&mut R; D],
+) -> f64 {
     let mut extra = Extra::new(seq, block, r[3]);
     let mut more = || extra.word();
-    let w = [*v[0], *v[1], *v[2]];
-    let mut after = [R::ZERO; 3];
-    for q in 0..3 {
+    let w: [R; D] = std::array::from_fn(|q| *v[q]);
+    let mut after = [R::ZERO; D];
+    for q in 0..D {
         after[q] = w[q] + sd * R::of(z.normal(r[q], &mut more));
     }
     for (v, a) in v.into_iter().zip(after) {
@@ -356,22 +364,32 @@ fn kick_particle<R: Real>(z: &Ziggurat, seq: Sequence, block: u32, r: [u32; 4], 
 /// Σ ((w + δ)² − w²)/2 of the stored values before (`w`) and after a kick,
 /// in f64.
 #[inline(always)]
-fn energy_added<R: Real>(w: [R; 3], after: [R; 3]) -> f64 {
-    (0..3).map(|q| 0.5 * (after[q].f64() - w[q].f64()) * (after[q].f64() + w[q].f64())).sum::<f64>()
+fn energy_added<R: Real, const D: usize>(w: [R; D], after: [R; D]) -> f64 {
+    (0..D).map(|q| 0.5 * (after[q].f64() - w[q].f64()) * (after[q].f64() + w[q].f64())).sum::<f64>()
 }
 
 /// The GPU kernel's kicks in f64 (its CPU mirror, [`Normals::BoxMuller`]):
 /// block `block` of (Kick, step, traj, i), two Box–Muller pairs of which
-/// three normals are used, scaled by particle i's `sd(i)`.
+/// three normals are used (disks: the first pair), scaled by particle i's
+/// `sd(i)`.
 fn kick_box_muller<R: Real>(p: &mut Particles<R>, k: &Kick, sd: impl Fn(usize) -> R) -> f64 {
     let n = p.vx.len();
-    let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..n]);
+    let planar = p.vz.is_empty();
+    let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..]);
     let mut added = 0.0;
     for i in 0..n {
         let r = Sequence::new(k.seed, Purpose::Kick, k.step, k.traj, i as u32).block(k.block);
         let (a, b) = normal_pair(r[0], r[1]);
+        let sd = sd(i);
+        if planar {
+            let w = [vx[i], vy[i]];
+            let after = [w[0] + sd * R::of(a), w[1] + sd * R::of(b)];
+            (vx[i], vy[i]) = (after[0], after[1]);
+            added += energy_added(w, after);
+            continue;
+        }
         let (c, _) = normal_pair(r[2], r[3]);
-        let (w, sd) = ([vx[i], vy[i], vz[i]], sd(i));
+        let w = [vx[i], vy[i], vz[i]];
         let after = [w[0] + sd * R::of(a), w[1] + sd * R::of(b), w[2] + sd * R::of(c)];
         (vx[i], vy[i], vz[i]) = (after[0], after[1], after[2]);
         added += energy_added(w, after);
@@ -392,8 +410,20 @@ fn kick_with<R: Real>(
 ) -> f64 {
     let z: &Ziggurat = &ZIGGURAT;
     let n = p.vx.len();
-    let (vx, vy, vz) = (&mut p.vx[..n], &mut p.vy[..n], &mut p.vz[..n]);
+    let (vx, vy) = (&mut p.vx[..n], &mut p.vy[..n]);
     let mut added = 0.0;
+    // One loop per dimension: no branch in the particle loop.
+    if p.vz.is_empty() {
+        for first in (0..n).step_by(8) {
+            let r = blocks(first as u32);
+            for (l, r) in r.iter().enumerate().take(n - first) {
+                let (i, s) = (first + l, seq.with_index((first + l) as u32));
+                added += kick_particle(z, s, k.block, *r, sd(i), [&mut vx[i], &mut vy[i]]);
+            }
+        }
+        return added;
+    }
+    let vz = &mut p.vz[..n];
     for first in (0..n).step_by(8) {
         let r = blocks(first as u32);
         for (l, r) in r.iter().enumerate().take(n - first) {
@@ -408,6 +438,7 @@ fn kick_with<R: Real>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dimension::Dimension;
 
     fn slabs(length: f64) -> Domain {
         Domain::Slabs(Slabs { cells: 1, width: length, length })
@@ -506,5 +537,18 @@ mod tests {
         let mut q: Particles = Particles::at_rest(n, 0, false);
         kick(&mut q, &Kick { block: 1, ..k });
         assert_ne!(p.vx[0], q.vx[0]);
+        // Disks take the first two normals (the same bits) and store no v_z;
+        // the energy reported is theirs; likewise the Box–Muller mirror.
+        let mut d: Particles = Particles::at_rest_in(n, 0, Dimension::Two, false);
+        let added = kick(&mut d, &k);
+        assert!(d.vz.is_empty() && d.vx == p.vx && d.vy == p.vy);
+        assert!((added - d.kinetic_energy()).abs() < 1e-9);
+        let (mut b, mut b3): (Particles, Particles) =
+            (Particles::at_rest_in(n, 0, Dimension::Two, false), Particles::at_rest(n, 0, false));
+        let bm = Kick { normals: Normals::BoxMuller, ..k };
+        let added = kick(&mut b, &bm);
+        kick(&mut b3, &bm);
+        assert!(b.vz.is_empty() && b.vx == b3.vx && b.vy == b3.vy);
+        assert!((added - b.kinetic_energy()).abs() < 1e-9);
     }
 }

@@ -361,19 +361,21 @@ impl GpuEngine {
             ("LEES_EDWARDS", if setup.domain.grid().is_some_and(|g| g.lees_edwards().is_some()) { 1.0 } else { 0.0 }),
             mix,
         ];
+        let disks = ("DISKS", if setup.physics.dimension == Dimension::Two { 1.0 } else { 0.0 });
         // Smooth spheres get the collide pipeline without the spin code and cache.
         let collide_constants = [
             ("ROUGH", if setup.physics.roughness.is_some() { 1.0 } else { 0.0 }),
             ("MAX_LOCAL", tuning.collide_local as f64),
             ("CELLS", tuning.collide_cells as f64),
             ("LANES", if tuning.collide_lanes { 1.0 } else { 0.0 }),
-            ("DISKS", if setup.physics.dimension == Dimension::Two { 1.0 } else { 0.0 }),
+            disks,
             mix,
         ];
         let reduce_sample = reduces_sample(&tuning, plan);
         let shear = ("SHEAR", if plan.sample.stress { 1.0 } else { 0.0 });
         let sample_constants = [("REDUCE", if reduce_sample { 1.0 } else { 0.0 }), mix, shear];
         let mixed_constants = [mix];
+        let stream_constants = [mix, disks];
         let mut pipelines = Vec::new();
         let mut groups = Vec::new();
         for stage in Stage::ALL {
@@ -406,7 +408,8 @@ impl GpuEngine {
                         Stage::Bin => &bin_constants,
                         Stage::Collide => &collide_constants,
                         Stage::Sample => &sample_constants,
-                        Stage::Stream | Stage::Recentre => &mixed_constants,
+                        Stage::Stream => &stream_constants,
+                        Stage::Recentre => &mixed_constants,
                     },
                     zero_initialize_workgroup_memory: tuning.zero_workgroup_memory,
                 },

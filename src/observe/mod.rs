@@ -1229,11 +1229,9 @@ pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
             t.insert(Observable::ZetaRatio.name().into(), 1.0);
         }
         (None, Some(th)) => {
-            t.insert(
-                "temperature".into(),
-                theory::white_noise_temperature(s.physics.alpha, th.strength, s.physics.particles as f64),
-            );
-            t.insert(Observable::A2.name().into(), theory::a2_white_noise(s.physics.alpha));
+            let hcs = theory::Hcs::new(s.physics.alpha, s.physics.dimension);
+            t.insert("temperature".into(), hcs.white_noise_temperature(th.strength, s.physics.particles as f64));
+            t.insert(Observable::A2.name().into(), hcs.a2_white_noise());
         }
         _ => {}
     }

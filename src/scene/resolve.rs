@@ -235,9 +235,6 @@ impl Scene {
             if self.system.roughness.is_some_and(|r| r.beta != -1.0) {
                 return Err(later("system.roughness", "rough", "a rough collision rule"));
             }
-            if self.dynamics.thermostat.is_some() {
-                return Err(later("dynamics.thermostat", "white-noise", "the white-noise thermostat"));
-            }
         }
         Ok(d)
     }
@@ -525,7 +522,7 @@ impl Scene {
                     "the kick variance per unit time must be a positive finite number",
                     format!(
                         "use strength = {:.4} for a steady temperature of 0.5 (granwgpu theory gives T for others)",
-                        theory::white_noise_strength(alpha, 0.5, particles as f64)
+                        theory::Hcs::new(alpha, self.system.dimension).white_noise_strength(0.5, particles as f64)
                     ),
                 ));
             }
@@ -888,14 +885,14 @@ impl Rates {
         let alpha = hcs.alpha;
         let zeta_star = match (roughness, thermostat) {
             (Some(r), _) => r.theory(alpha).zeta_star(),
-            (None, Some(_)) => theory::zeta_star_white_noise(alpha),
+            (None, Some(_)) => hcs.zeta_star_white_noise(),
             (None, None) => hcs.zeta_star(),
         };
         Rates {
             nu_star: hcs.collision_frequency(),
             nu_fastest: hcs.collision_frequency(),
             zeta_star,
-            white_noise: thermostat.map(|t| theory::white_noise_temperature(alpha, t.strength, particles as f64)),
+            white_noise: thermostat.map(|t| hcs.white_noise_temperature(t.strength, particles as f64)),
             shear: None,
         }
     }

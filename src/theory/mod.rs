@@ -66,6 +66,38 @@ impl Hcs {
         self.dimension.collision_frequency() * (1.0 - self.a2() / 16.0)
     }
 
+    /// Fourth cumulant of the steady state under the white-noise thermostat
+    /// (van Noije and Ernst, heated case): the kicks replace the HCS's
+    /// ζ-term in the fourth-moment balance, a2 = 16(1 − α)(1 − 2α²) /
+    /// ((73 + 56d) − (105 + 24d)α + 30α²(1 − α)): 241 − 177α + … for
+    /// spheres, 185 − 153α + … for disks (docs/method.md §9).
+    pub fn a2_white_noise(&self) -> f64 {
+        let (alpha, d) = (self.alpha, self.d());
+        16.0 * (1.0 - alpha) * (1.0 - 2.0 * alpha * alpha)
+            / ((73.0 + 56.0 * d) - (105.0 + 24.0 * d) * alpha + 30.0 * alpha * alpha * (1.0 - alpha))
+    }
+
+    /// ζ* of the white-noise steady state: the cooling prefactor times
+    /// (1 − α²)(1 + 3a2_wn/16).
+    pub fn zeta_star_white_noise(&self) -> f64 {
+        let alpha = self.alpha;
+        self.dimension.cooling_prefactor() * (1.0 - alpha * alpha) * (1.0 + 3.0 * self.a2_white_noise() / 16.0)
+    }
+
+    /// Steady temperature of N particles driven by white noise of strength
+    /// ξ² (each velocity component kicked with variance ξ²Δs per step, then
+    /// the centre-of-mass velocity removed, which takes 1/N of the kicks'
+    /// energy): dT/dt = ξ²(1 − 1/N) in any d balances ζT = ζ*√(2T)T, so
+    /// T = (ξ²(1 − 1/N)/(√2 ζ*_wn))^{2/3} (docs/method.md §9).
+    pub fn white_noise_temperature(&self, strength: f64, particles: f64) -> f64 {
+        (strength * (1.0 - 1.0 / particles) / (std::f64::consts::SQRT_2 * self.zeta_star_white_noise())).powf(2.0 / 3.0)
+    }
+
+    /// The strength ξ² that makes [`Self::white_noise_temperature`] equal `t`.
+    pub fn white_noise_strength(&self, t: f64, particles: f64) -> f64 {
+        std::f64::consts::SQRT_2 * self.zeta_star_white_noise() * t.powf(1.5) / (1.0 - 1.0 / particles)
+    }
+
     /// ζ in the units of the elastic ν0 = p/η0 that the transport theory
     /// uses: ζ̂ = ((d + 2)/(4d))(1 − α²)(1 + 3a2/16) (5/12 for spheres).
     fn zeta_hat(&self) -> f64 {
@@ -261,34 +293,24 @@ pub fn energy_relaxation_time(alpha: f64, lx: f64) -> Option<f64> {
     Hcs::spheres(alpha).energy_relaxation_time(lx)
 }
 
-/// First-Sonine a2 of the steady state driven by a white-noise thermostat
-/// (van Noije & Ernst, Granular Matter 1, 57 (1998), heated case, d = 3):
-/// a2 = 16 (1 − α)(1 − 2α²) / (241 − 177α + 30 α² (1 − α)).
-/// The free HCS value is [`a2`]; the heating replaces the HCS's ζ-term in
-/// the fourth-moment balance by the kick's, which changes the denominator
-/// (docs/method.md §9).
+/// [`Hcs::a2_white_noise`] of spheres.
 pub fn a2_white_noise(alpha: f64) -> f64 {
-    16.0 * (1.0 - alpha) * (1.0 - 2.0 * alpha * alpha) / (241.0 - 177.0 * alpha + 30.0 * alpha * alpha * (1.0 - alpha))
+    Hcs::spheres(alpha).a2_white_noise()
 }
 
-/// Reduced cooling rate of the white-noise steady state:
-/// ζ* = (2√(2π)/3)(1 − α²)(1 + 3 a2_wn/16).
+/// [`Hcs::zeta_star_white_noise`] of spheres.
 pub fn zeta_star_white_noise(alpha: f64) -> f64 {
-    (2.0 * SQRT_2PI / 3.0) * (1.0 - alpha * alpha) * (1.0 + 3.0 * a2_white_noise(alpha) / 16.0)
+    Hcs::spheres(alpha).zeta_star_white_noise()
 }
 
-/// Steady temperature of N particles driven by white noise of strength ξ²
-/// (each velocity component kicked with variance ξ² Δs per step, then the
-/// centre-of-mass velocity removed, which takes 1/N of the kick's energy):
-/// heating ξ²(1 − 1/N) = cooling ζ T = ζ* √(2T) T, so
-/// T = (ξ² (1 − 1/N) / (√2 ζ*_wn))^{2/3} (docs/method.md §9).
+/// [`Hcs::white_noise_temperature`] of spheres.
 pub fn white_noise_temperature(alpha: f64, strength: f64, particles: f64) -> f64 {
-    (strength * (1.0 - 1.0 / particles) / (std::f64::consts::SQRT_2 * zeta_star_white_noise(alpha))).powf(2.0 / 3.0)
+    Hcs::spheres(alpha).white_noise_temperature(strength, particles)
 }
 
-/// The strength ξ² that makes [`white_noise_temperature`] equal `t`.
+/// [`Hcs::white_noise_strength`] of spheres.
 pub fn white_noise_strength(alpha: f64, t: f64, particles: f64) -> f64 {
-    std::f64::consts::SQRT_2 * zeta_star_white_noise(alpha) * t.powf(1.5) / (1.0 - 1.0 / particles)
+    Hcs::spheres(alpha).white_noise_strength(t, particles)
 }
 
 /// Rough inelastic hard spheres in the Maxwellian approximation
@@ -630,8 +652,7 @@ pub struct TheoryRow {
     pub a_epsilon: f64,
     /// A_σ for the paper's N_x = 2500.
     pub a_sigma: f64,
-    /// a2 and ζ* of the white-noise steady state ([`a2_white_noise`];
-    /// spheres only).
+    /// a2 and ζ* of the white-noise steady state ([`Hcs::a2_white_noise`]).
     pub a2_white_noise: Option<f64>,
     pub zeta_star_white_noise: Option<f64>,
 }
@@ -642,7 +663,6 @@ pub const PAPER_NX: f64 = 2500.0;
 impl TheoryRow {
     pub fn new(alpha: f64, dimension: Dimension) -> Self {
         let h = Hcs::new(alpha, dimension);
-        let spheres = dimension == Dimension::Three;
         TheoryRow {
             alpha,
             a2: h.a2(),
@@ -653,8 +673,8 @@ impl TheoryRow {
             critical_wavenumber: h.critical_wavenumber(),
             a_epsilon: h.a_epsilon(PAPER_NX),
             a_sigma: h.a_sigma(PAPER_NX),
-            a2_white_noise: spheres.then(|| a2_white_noise(alpha)),
-            zeta_star_white_noise: spheres.then(|| zeta_star_white_noise(alpha)),
+            a2_white_noise: Some(h.a2_white_noise()),
+            zeta_star_white_noise: Some(h.zeta_star_white_noise()),
         }
     }
 }
@@ -696,6 +716,12 @@ mod tests {
             assert_eq!(h.critical_length().to_bits(), lc.to_bits(), "L_c at {a}");
             assert_eq!(h.kappa_star().to_bits(), old_kappa(a).to_bits(), "kappa* at {a}");
             assert_eq!(h.mu_star().to_bits(), old_mu(a).to_bits(), "mu* at {a}");
+            let wn = 16.0 * (1.0 - a) * (1.0 - 2.0 * a * a) / (241.0 - 177.0 * a + 30.0 * a * a * (1.0 - a));
+            let wn_zeta = (2.0 * SQRT_2PI / 3.0) * (1.0 - a * a) * (1.0 + 3.0 * wn / 16.0);
+            assert_eq!(h.a2_white_noise().to_bits(), wn.to_bits(), "a2_wn at {a}");
+            assert_eq!(h.zeta_star_white_noise().to_bits(), wn_zeta.to_bits(), "zeta*_wn at {a}");
+            let t = (0.3 * (1.0 - 1.0 / 2000.0) / (std::f64::consts::SQRT_2 * wn_zeta)).powf(2.0 / 3.0);
+            assert_eq!(h.white_noise_temperature(0.3, 2000.0).to_bits(), t.to_bits(), "T_wn at {a}");
         }
     }
 
@@ -893,9 +919,7 @@ pub enum TheoryError {
     Strength(f64),
     #[error("--particles {0}: at least 2 particles are needed")]
     Particles(u64),
-    #[error(
-        "--dimension 2 with {0}: hard disks have no rough or white-noise theory yet; leave out --beta and --strength, or use --dimension 3"
-    )]
+    #[error("--dimension 2 with {0}: hard disks have no rough theory yet; leave out --beta, or use --dimension 3")]
     DisksEffect(&'static str),
 }
 
@@ -957,13 +981,8 @@ impl EffectsTable {
         strength: Option<f64>,
         particles: u64,
     ) -> Result<EffectsTable, TheoryError> {
-        if dimension == Dimension::Two {
-            if !betas.is_empty() {
-                return Err(TheoryError::DisksEffect("--beta"));
-            }
-            if strength.is_some() {
-                return Err(TheoryError::DisksEffect("--strength"));
-            }
+        if dimension == Dimension::Two && !betas.is_empty() {
+            return Err(TheoryError::DisksEffect("--beta"));
         }
         if let Some(a) = alphas.iter().find(|a| !(**a > 0.0 && **a <= 1.0)) {
             return Err(TheoryError::Alpha(*a));
@@ -1004,7 +1023,7 @@ impl EffectsTable {
                         alpha,
                         strength: x,
                         particles,
-                        temperature: white_noise_temperature(alpha, x, particles as f64),
+                        temperature: Hcs::new(alpha, dimension).white_noise_temperature(x, particles as f64),
                     })
                     .collect()
             })
