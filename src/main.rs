@@ -867,7 +867,7 @@ fn mixture_theory(
             names.0,
             names.1,
             w.temperature_ratio,
-            if w.converged { "" } else { " (NOT converged: no steady state?)" }
+            if w.converged { "" } else { " (NOT converged)" }
         );
         let rows: Vec<String> = (r.species.iter().zip(&f.temperatures).zip(&f.a2))
             .map(|((k, t), a)| format!("{} T_k/T {t:.6}, a2 {a:.5}", k.name))
@@ -880,7 +880,7 @@ fn mixture_theory(
             f.temperature_ratio,
             f.zeta_star,
             rows.join("; "),
-            if f.converged { "" } else { " (NOT converged: no steady state?)" }
+            if f.converged { "" } else { " (NOT converged)" }
         );
     }
     Ok(())

@@ -121,6 +121,28 @@ fn extreme_mixtures_stay_finite_and_conserve_momentum() {
     }
 }
 
+/// Kicked extremes (mass ratios 10³ and 10⁻³ at α = 0.05, spheres and
+/// disks): finite temperatures, |P| at the recentre's level, and the first
+/// Sonine either converged with finite values or left out (None), never a
+/// stale number.
+#[test]
+fn extreme_kicked_mixtures_stay_finite() {
+    for (d, mass) in [(3, 1000.0), (3, 1e-3), (2, 1000.0)] {
+        let extra = "[dynamics]\nrepresentation = \"cooling\"\ntime_step = 0.002\nthermostat = { kind = \"white-noise\", strength = 0.3 }";
+        let text = binary(d, 0.05, (mass, 1.0, 0.5), 400, extra)
+            .replace("trajectories = 8", "trajectories = 2")
+            .replace("collisions_per_particle = 200", "collisions_per_particle = 20");
+        let scene = Scene::parse(&text, Path::new("extreme-kicked"), &[]).unwrap();
+        let o = Simulation::new(&scene, Backend::Cpu).and_then(|mut s| s.run(&RunOptions::default()));
+        let o = o.unwrap_or_else(|e| panic!("d {d}, mass {mass}: {e:#}"));
+        for s in &o.results.species {
+            assert!(s.temperature.mean.is_finite() && s.temperature.mean > 0.0, "d {d}, mass {mass}: {}", s.name);
+            assert!(s.first_sonine_a2.is_none_or(f64::is_finite), "d {d}, mass {mass}: {:?}", s.first_sonine_a2);
+        }
+        assert!(o.results.max_momentum < 2e-2, "d {d}, mass {mass}: |P| = {:e}", o.results.max_momentum);
+    }
+}
+
 /// A mixture under the white-noise thermostat (equal force variance): the
 /// heavy species, heated 4 times less, runs colder by more than 5σ; the
 /// mixture's T within 5σ + 1 % and T_a/T_b within 5σ + 1.5 % of the

@@ -1077,8 +1077,8 @@ pub struct SpeciesResult {
     /// the white-noise steady state.
     pub theory_temperature_over_mixture: f64,
     /// T_k/T and a2_k of the first Sonine approximation of the HCS, or of
-    /// the white-noise steady state (docs/method.md §12; None in summaries
-    /// written before they were derived).
+    /// the white-noise steady state (docs/method.md §12; None where its
+    /// iteration did not converge, and in summaries written before).
     pub first_sonine_temperature_over_mixture: Option<f64>,
     pub first_sonine_a2: Option<f64>,
     /// ζ_k* = ζ_k/√(2T), from the species' energy change in collisions:
@@ -1169,8 +1169,8 @@ fn species_results(s: &Setup, m: &crate::species::Mixture, blocks: &[BlockSums])
                 kurtosis * b.species[3 * k + 2] * b.samples / (b.species[3 * k + 1] * b.species[3 * k + 1]) - 1.0
             }),
             theory_temperature_over_mixture: theory[k],
-            first_sonine_temperature_over_mixture: Some(sonine.temperatures[k]),
-            first_sonine_a2: Some(sonine.a2[k]),
+            first_sonine_temperature_over_mixture: sonine.converged.then(|| sonine.temperatures[k]),
+            first_sonine_a2: sonine.converged.then(|| sonine.a2[k]),
             cooling_rate: stats::jackknife(blocks, |b| {
                 -b.species_energy[k] * b.temperature / (x[k] * b.species[3 * k] * b.energy_speed_time)
             }),
@@ -1208,9 +1208,11 @@ pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
             t.insert(Observable::TemperatureRatio.name().into(), temps[0] / temps[1]);
             t.insert(Observable::Temperature.name().into(), mixture);
             let f = th.white_noise_first_sonine(w.strength);
-            t.insert(format!("{}_first_sonine", Observable::TemperatureRatio.name()), f.temperature_ratio);
-            t.insert(format!("{}_first_sonine", Observable::Temperature.name()), f.temperature.unwrap_or(f64::NAN));
-            t.insert(format!("{}_first_sonine", Observable::ZetaStar.name()), f.zeta_star);
+            if f.converged {
+                t.insert(format!("{}_first_sonine", Observable::TemperatureRatio.name()), f.temperature_ratio);
+                t.insert(format!("{}_first_sonine", Observable::Temperature.name()), f.temperature.unwrap_or(f64::NAN));
+                t.insert(format!("{}_first_sonine", Observable::ZetaStar.name()), f.zeta_star);
+            }
             return t;
         }
         let h = th.hcs();
@@ -1218,8 +1220,10 @@ pub fn effect_theory(s: &Setup) -> BTreeMap<String, f64> {
         t.insert(Observable::ZetaStar.name().into(), h.zeta_star);
         // The first Sonine approximation beside the Maxwellian (§12).
         let f = th.first_sonine();
-        t.insert(format!("{}_first_sonine", Observable::TemperatureRatio.name()), f.temperature_ratio);
-        t.insert(format!("{}_first_sonine", Observable::ZetaStar.name()), f.zeta_star);
+        if f.converged {
+            t.insert(format!("{}_first_sonine", Observable::TemperatureRatio.name()), f.temperature_ratio);
+            t.insert(format!("{}_first_sonine", Observable::ZetaStar.name()), f.zeta_star);
+        }
         t.insert(Observable::CollisionFrequency.name().into(), h.collision_frequency);
         return t;
     }

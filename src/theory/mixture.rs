@@ -420,7 +420,8 @@ impl MixtureTheory<'_> {
     /// The white-noise steady state of strength ξ² in the first Sonine
     /// approximation: ζ_k(T, a)T_k = H_k for every k, each a_k from its
     /// fourth-moment balance ([`Self::sonine_rates`]), by Newton's method on
-    /// ln T_k from the Maxwellian steady state. `zeta_star` is the mixture's
+    /// ln T_k from the Maxwellian steady state (converged where every
+    /// balance holds to 10⁻⁹). `zeta_star` is the mixture's
     /// Σ_k x_k ζ_k T_k/(T√(2T)), the energy's loss rate as a run measures it.
     pub fn white_noise_first_sonine(&self, strength: f64) -> MixtureSonine {
         let k = self.mixture.len();
@@ -434,7 +435,11 @@ impl MixtureTheory<'_> {
             }
         };
         let (start, _) = self.white_noise(strength);
-        let (lt, ok) = newton(residual, start.iter().map(|t| t.ln()).collect());
+        let (lt, _) = newton(residual, start.iter().map(|t| t.ln()).collect());
+        // Converged where every balance holds to 10⁻⁹ (the closed forms lose
+        // digits as 1 − u → m_light/m_heavy: beyond mass ratios of about 10⁴
+        // the iteration can stall above that).
+        let ok = residual(&lt).iter().all(|r| r.abs() < 1e-9);
         let t: Vec<f64> = lt.iter().map(|v| v.exp()).collect();
         let (zeta, a2) = self.sonine_rates(&t, Some(&heat)).unwrap_or_else(|| (vec![f64::NAN; k], vec![f64::NAN; k]));
         let mean: f64 = t.iter().zip(&x).map(|(t, x)| t * x).sum();
