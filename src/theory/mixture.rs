@@ -646,31 +646,26 @@ mod tests {
     }
 
     /// The white-noise first Sonine of two identical species is the one
-    /// component's (van Noije and Ernst 1998): a2 = 16(1 − α)(1 − 2α²)/(73 +
-    /// 56d − 24αd − 105α + 30(1 − α)α²) (`theory::a2_white_noise` at d = 3)
-    /// and the balance ζ*(1 + 3a2/16)√2 T^{3/2} = ξ²(1 − 1/N), in d = 2 and
+    /// component's (van Noije and Ernst 1998, `Hcs::a2_white_noise`): a2 =
+    /// 16(1 − α)(1 − 2α²)/((73 + 56d) − (105 + 24d)α + 30α²(1 − α)), ζ* and
+    /// the balance ζ*√2 T^{3/2} = ξ²(1 − 1/N), in d = 2 and
     /// 3 from near elastic to α = 0.2; elastic species have no steady state
     /// (not converged); and for a heavy-light pair each species' heating
     /// balances its first-Sonine cooling, the heavy one colder.
     #[test]
     fn white_noise_first_sonine_of_identical_species_is_the_one_component_one() {
         for d in [Dimension::Two, Dimension::Three] {
-            let dd = d.count() as f64;
             for alpha in [0.95, 0.7, 0.5, 0.2] {
                 let m = binary([500, 500], [1.0, 1.0], [1.0, 1.0], [alpha; 3]);
                 let s = MixtureTheory::infinite(&m, d).white_noise_first_sonine(0.3);
-                let a2 = 16.0 * (1.0 - alpha) * (1.0 - 2.0 * alpha * alpha)
-                    / (73.0 + 56.0 * dd - 24.0 * alpha * dd - 105.0 * alpha + 30.0 * (1.0 - alpha) * alpha * alpha);
-                if d == Dimension::Three {
-                    assert!((a2 - crate::theory::a2_white_noise(alpha)).abs() < 1e-15);
-                }
+                let one = crate::theory::Hcs::new(alpha, d);
+                let (a2, zeta, t) =
+                    (one.a2_white_noise(), one.zeta_star_white_noise(), one.white_noise_temperature(0.3, 1000.0));
                 assert!(s.converged && (s.temperature_ratio - 1.0).abs() < 1e-10, "{s:?}");
                 for a in &s.a2 {
                     assert!((a - a2).abs() < 1e-12, "{d:?} {alpha}: a2 {a} against {a2}");
                 }
-                let zeta = d.cooling_prefactor() * (1.0 - alpha * alpha) * (1.0 + 3.0 * a2 / 16.0);
                 assert!((s.zeta_star - zeta).abs() < 1e-12, "{d:?} {alpha}: {s:?}");
-                let t = (0.3 * (1.0 - 1.0 / 1000.0) / (zeta * 2f64.sqrt())).powf(2.0 / 3.0);
                 assert!((s.temperature.unwrap() - t).abs() < 1e-10 * t, "{d:?} {alpha}: {s:?} against T = {t}");
             }
             // Elastic species have no steady state: said, not hidden.

@@ -900,6 +900,19 @@ mod tests {
         let (xi2, n) = (0.3, 1000.0);
         let t = white_noise_temperature(0.8, xi2, n);
         assert!((xi2 * (1.0 - 1.0 / n) - zeta_star_white_noise(0.8) * (2.0 * t).sqrt() * t).abs() < 1e-14);
+        // Disks: 185 − 153α + 30α²(1 − α) below, the d = 2 prefactor √(2π)/2,
+        // and the same balance.
+        for alpha in [0.3, 0.5, 0.9] {
+            let h = Hcs::new(alpha, Dimension::Two);
+            let want = 16.0 * (1.0 - alpha) * (1.0 - 2.0 * alpha * alpha)
+                / (185.0 - 153.0 * alpha + 30.0 * alpha * alpha * (1.0 - alpha));
+            assert!((h.a2_white_noise() - want).abs() < 1e-15 && h.a2_white_noise().abs() < h.a2().abs());
+            let zeta = (SQRT_2PI / 2.0) * (1.0 - alpha * alpha) * (1.0 + 3.0 * want / 16.0);
+            assert!((h.zeta_star_white_noise() - zeta).abs() < 1e-15);
+            let t = h.white_noise_temperature(xi2, n);
+            assert!((xi2 * (1.0 - 1.0 / n) - zeta * (2.0 * t).sqrt() * t).abs() < 1e-14);
+            assert!((h.white_noise_temperature(h.white_noise_strength(0.5, n), n) - 0.5).abs() < 1e-14);
+        }
     }
 }
 
