@@ -857,7 +857,14 @@ fn kicked_stream_matches_cpu() {
         assert_velocities_close(p, gp, 2e-6, "kicked stream");
     }
     // Whole steps with Strang half kicks and the sample's synchronising one.
-    let s = setup(&kicked_layered().replace("splitting = \"lie\"\n", ""));
+    kicked_steps_agree(&kicked_layered(), a, "three kicked steps and a sample");
+}
+
+/// Three whole Strang steps of the scene `text` (Lie in it replaced) with
+/// the kicks and a sample on both engines: velocities and the sample's
+/// energy agree to f32 round-off.
+fn kicked_steps_agree(text: &str, a: wgpu::Adapter, what: &str) {
+    let s = setup(&text.replace("splitting = \"lie\"\n", ""));
     let plan = Plan { kick_normals: Normals::BoxMuller, ..Plan::new(&s) };
     let (mut trajs, mut g) = twins(&s, a);
     g.advance(3).unwrap();
@@ -868,8 +875,8 @@ fn kicked_stream_matches_cpu() {
             t.step(&plan, &s, k, false).unwrap();
         }
         let c = t.sample(&plan, &s, 3);
-        assert_velocities_close(&t.state.particles, gp, 1e-4, "three kicked steps and a sample");
-        assert!((c.energy - gsm.energy).abs() < 1e-4 * c.energy, "energy {} vs {}", c.energy, gsm.energy);
+        assert_velocities_close(&t.state.particles, gp, 1e-4, what);
+        assert!((c.energy - gsm.energy).abs() < 1e-4 * c.energy, "{what}: energy {} vs {}", c.energy, gsm.energy);
     }
 }
 
@@ -906,20 +913,7 @@ fn kicked_disks_match_cpu() {
         let c = cpu::sample(p, &t.state.offsets, &sample_plan);
         assert!((c.energy - gsm.energy).abs() < 1e-5 * c.energy, "energy {} vs {}", c.energy, gsm.energy);
     }
-    let s = setup(&text.replace("splitting = \"lie\"\n", ""));
-    let plan = Plan { kick_normals: Normals::BoxMuller, ..Plan::new(&s) };
-    let (mut trajs, mut g) = twins(&s, a);
-    g.advance(3).unwrap();
-    let gs = g.sample().unwrap();
-    let st = g.state().unwrap();
-    for ((t, gp), gsm) in trajs.iter_mut().zip(&st.particles).zip(&gs) {
-        for k in 0..3 {
-            t.step(&plan, &s, k, false).unwrap();
-        }
-        let c = t.sample(&plan, &s, 3);
-        assert_velocities_close(&t.state.particles, gp, 1e-4, "three kicked disk steps and a sample");
-        assert!((c.energy - gsm.energy).abs() < 1e-4 * c.energy, "energy {} vs {}", c.energy, gsm.energy);
-    }
+    kicked_steps_agree(&text, a, "three kicked disk steps and a sample");
 }
 
 /// A small box (5 × 4 × 3 cells of 0.2): its bin cursors fit workgroup memory.

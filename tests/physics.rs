@@ -303,17 +303,17 @@ fn white_noise_steady_state_with_kicks_every_five_steps() {
     white_noise_steady_state_kicked_every(5);
 }
 
-fn white_noise_steady_state_kicked_every(k: u64) {
-    let alpha = 0.5;
-    let n = 2000.0;
-    let strength = theory::white_noise_strength(alpha, 0.5, n);
-    let (s, o) = run(&format!(
+/// One cell of 2000 particles of dimension `d` at α, kicked with strength
+/// ξ² every `k` steps, 8 trajectories of 400 collisions per particle.
+fn kicked_cell(d: u32, alpha: f64, strength: f64, k: u64) -> String {
+    format!(
         "version = 1
 [system]
+dimension = {d}
 alpha = {alpha}
 [geometry]
 kind = \"homogeneous\"
-particles = {n}
+particles = 2000
 [dynamics]
 representation = \"cooling\"
 thermostat = {{ kind = \"white-noise\", strength = {strength}, kick_every = {k} }}
@@ -323,7 +323,14 @@ seed = 13
 equilibrate = {{ collisions_per_particle = 40 }}
 sample = {{ collisions_per_particle = 400 }}
 "
-    ));
+    )
+}
+
+fn white_noise_steady_state_kicked_every(k: u64) {
+    let alpha = 0.5;
+    let n = 2000.0;
+    let strength = theory::white_noise_strength(alpha, 0.5, n);
+    let (s, o) = run(&kicked_cell(3, alpha, strength, k));
     let t = obs(&o, "temperature");
     let t_th = theory::white_noise_temperature(alpha, strength, n);
     assert!((t_th - 0.5).abs() < 1e-12);
@@ -346,24 +353,7 @@ fn white_noise_steady_state_of_disks() {
     let (alpha, n) = (0.5, 2000.0);
     let hcs = theory::Hcs::new(alpha, granwgpu::Dimension::Two);
     let strength = hcs.white_noise_strength(0.5, n);
-    let (_, o) = run(&format!(
-        "version = 1
-[system]
-dimension = 2
-alpha = {alpha}
-[geometry]
-kind = \"homogeneous\"
-particles = {n}
-[dynamics]
-representation = \"cooling\"
-thermostat = {{ kind = \"white-noise\", strength = {strength} }}
-[run]
-trajectories = 8
-seed = 13
-equilibrate = {{ collisions_per_particle = 40 }}
-sample = {{ collisions_per_particle = 400 }}
-"
-    ));
+    let (_, o) = run(&kicked_cell(2, alpha, strength, 1));
     let (t, a2) = (obs(&o, "temperature"), obs(&o, "a2"));
     assert!((hcs.white_noise_temperature(strength, n) - 0.5).abs() < 1e-12);
     assert!((t.mean - 0.5).abs() < 4.0 * t.stderr, "T = {t}");
