@@ -11,37 +11,13 @@ out=${1:?usage: scripts/mixture-study.sh OUT [BINARY]}
 bin=${2:-target/release/granwgpu}
 [ -e "$out" ] && { echo "mixture-study: $out exists: give a new folder" >&2; exit 2; }
 mkdir -p "$out"
+. "$(dirname "$0")/binary-mixture-scene.sh"
 # row NAME MASS DIAMETER FRACTION RESTITUTION [N] [DT] [D]: species a (mass,
 # diameter, fraction) among unit species b; RESTITUTION "a-a,a-b,b-b"; D
 # the dimension (3, or 2 for disks).
 row() {
   local name=$1 mass=$2 diameter=$3 fraction=$4 rest=$5 n=${6:-2000} dt=${7:-0.01} dim=${8:-3}
-  IFS=, read -r aa ab bb <<<"$rest"
-  cat >"$out/$name.toml" <<EOF
-version = 1
-name = "$name"
-[system]
-dimension = $dim
-restitution = { "a-a" = $aa, "a-b" = $ab, "b-b" = $bb }
-[[species]]
-name = "a"
-mass = $mass
-diameter = $diameter
-fraction = $fraction
-[[species]]
-name = "b"
-fraction = $(python3 -c "print(1 - $fraction)")
-[geometry]
-kind = "homogeneous"
-particles = $n
-[dynamics]
-time_step = $dt
-[run]
-trajectories = 8
-seed = 7
-equilibrate = { collisions_per_particle = 50 }
-sample = { collisions_per_particle = 300 }
-EOF
+  binary_mixture_scene "$name" "$mass" "$diameter" "$fraction" "$rest" "$n" "$dt" "$dim" >"$out/$name.toml"
   "$bin" run "$out/$name.toml" --out "$out/$name" >"$out/$name.log" 2>&1
   python3 - "$out/$name/summary.json" "$mass" "$diameter" "$fraction" "$rest" "$n" "$dt" "$dim" <<'PY'
 import json, sys

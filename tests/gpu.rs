@@ -843,21 +843,22 @@ fn kicked_stream_matches_cpu() {
     let st = g.state().unwrap();
     for (k, (t, gp)) in trajs.iter_mut().zip(&st.particles).enumerate() {
         let p = &mut t.state.particles;
-        cpu::stream(p, plan.stream.unwrap(), tau, 0.0, &s.domain);
-        let kick = cpu::Kick {
-            seed: s.execution.seed,
-            step: 9,
-            traj: k as u32,
-            block: 0,
-            sd: (0.2f64 * tau).sqrt(),
-            normals: Normals::BoxMuller,
-        };
-        let added = cpu::kick(p, &kick);
-        assert!(added.abs() > 0.0);
+        assert!(cpu_kicked_stream(p, &s, k, tau).abs() > 0.0);
         assert_velocities_close(p, gp, 2e-6, "kicked stream");
     }
     // Whole steps with Strang half kicks and the sample's synchronising one.
     kicked_steps_agree(&kicked_layered(), a, "three kicked steps and a sample");
+}
+
+/// The CPU twin of one GPU stream stage of [`kicked_layered`]'s strength
+/// (0.2) at step 9 with the kernel's normals (`Normals::BoxMuller`, block 0)
+/// for trajectory `traj`; returns the energy the kicks added.
+fn cpu_kicked_stream(p: &mut Particles, s: &Setup, traj: usize, tau: f64) -> f64 {
+    cpu::stream(p, Plan::new(s).stream.unwrap(), tau, 0.0, &s.domain);
+    let normals = Normals::BoxMuller;
+    let kick =
+        cpu::Kick { seed: s.execution.seed, step: 9, traj: traj as u32, block: 0, sd: (0.2f64 * tau).sqrt(), normals };
+    cpu::kick(p, &kick)
 }
 
 /// Three whole Strang steps of the scene `text` (Lie in it replaced) with
@@ -890,27 +891,17 @@ fn kicked_disks_match_cpu() {
     let text = kicked_layered().replace("alpha = 0.8\n", "alpha = 0.8\ndimension = 2\n");
     let s = setup(&text);
     assert_eq!(s.physics.dimension, Dimension::Two);
-    let plan = Plan::new(&s);
+    let sample = Plan::new(&s).sample;
     let (mut trajs, mut g) = twins(&s, a.clone());
     let tau = 0.01;
     g.run_stage(Stage::Stream, 9, tau).unwrap();
     let st = g.state().unwrap();
     let gs = g.sample().unwrap();
-    let sample_plan = Plan { kick_normals: Normals::BoxMuller, ..Plan::new(&s) }.sample;
     for (k, ((t, gp), gsm)) in trajs.iter_mut().zip(&st.particles).zip(&gs).enumerate() {
         let p = &mut t.state.particles;
-        cpu::stream(p, plan.stream.unwrap(), tau, 0.0, &s.domain);
-        let kick = cpu::Kick {
-            seed: s.execution.seed,
-            step: 9,
-            traj: k as u32,
-            block: 0,
-            sd: (0.2f64 * tau).sqrt(),
-            normals: Normals::BoxMuller,
-        };
-        assert!(cpu::kick(p, &kick) > 0.0 && p.vz.is_empty() && gp.vz.is_empty());
+        assert!(cpu_kicked_stream(p, &s, k, tau) > 0.0 && p.vz.is_empty() && gp.vz.is_empty());
         assert_velocities_close(p, gp, 2e-6, "kicked disk stream");
-        let c = cpu::sample(p, &t.state.offsets, &sample_plan);
+        let c = cpu::sample(p, &t.state.offsets, &sample);
         assert!((c.energy - gsm.energy).abs() < 1e-5 * c.energy, "energy {} vs {}", c.energy, gsm.energy);
     }
     kicked_steps_agree(&text, a, "three kicked disk steps and a sample");

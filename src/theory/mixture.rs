@@ -179,8 +179,8 @@ impl<'a> MixtureTheory<'a> {
             temperature: mean,
             temperatures: t.iter().map(|t| t / mean).collect(),
             temperature_ratio: t[0] / t[1],
+            first_sonine: self.white_noise_sonine_from(strength, &t),
             converged,
-            first_sonine: self.white_noise_first_sonine(strength),
         }
     }
 
@@ -424,6 +424,12 @@ impl MixtureTheory<'_> {
     /// balance holds to 10⁻⁹). `zeta_star` is the mixture's
     /// Σ_k x_k ζ_k T_k/(T√(2T)), the energy's loss rate as a run measures it.
     pub fn white_noise_first_sonine(&self, strength: f64) -> MixtureSonine {
+        self.white_noise_sonine_from(strength, &self.white_noise(strength).0)
+    }
+
+    /// [`Self::white_noise_first_sonine`] from the Maxwellian steady
+    /// temperatures `start`.
+    fn white_noise_sonine_from(&self, strength: f64, start: &[f64]) -> MixtureSonine {
         let k = self.mixture.len();
         let x = self.mixture.fractions();
         let heat = self.heating(strength);
@@ -434,7 +440,6 @@ impl MixtureTheory<'_> {
                 None => vec![f64::NAN; k],
             }
         };
-        let (start, _) = self.white_noise(strength);
         let (lt, _) = newton(residual, start.iter().map(|t| t.ln()).collect());
         // Converged where every balance holds to 10⁻⁹ (the closed forms lose
         // digits as 1 − u → m_light/m_heavy: beyond mass ratios of about 10⁴
